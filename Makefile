@@ -1,0 +1,82 @@
+# flexarm: the one entry point. `make setup`, `make test`, `make demo`, `make bench`,
+# later `make target` and `make flash`. Every target depends on setup, so a fresh
+# clone needs nothing else. Areas add their own rules in mk/*.mk.
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+.DELETE_ON_ERROR:
+
+BUILD      := build
+HOST_BUILD := $(BUILD)/host
+UNIT_BUILD := $(BUILD)/unit
+VENV       := .venv
+PY         := $(VENV)/bin/python
+SETUP      := $(BUILD)/.setup-stamp
+
+CC      ?= gcc
+WARN    := -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Werror
+INCS    := -Ifirmware/core -Ifirmware/hal -Ifirmware/app -Iprotocol/gen/c
+CSTD    := -std=c99
+HOST_CFLAGS := $(CSTD) -O2 -g $(WARN) $(INCS)
+
+CORE_SRC := $(wildcard firmware/core/*.c)
+CORE_HDR := $(wildcard firmware/core/*.h)
+APP_SRC  := $(wildcard firmware/app/*.c) $(wildcard protocol/gen/c/*.c)
+APP_HDR  := $(wildcard firmware/app/*.h) $(wildcard firmware/hal/*.h) $(wildcard protocol/gen/c/*.h)
+
+# Unit tier: every tests/unit/test_*.c is one cmocka binary linked with the core,
+# the app and the shared test support (fake HAL, double references).
+UNIT_SRC     := $(wildcard tests/unit/test_*.c)
+UNIT_SUPPORT := $(wildcard tests/unit/support/*.c)
+UNIT_BINS    := $(patsubst tests/unit/%.c,$(UNIT_BUILD)/%,$(UNIT_SRC))
+
+# Test tiers, in the order `make test` runs them; mk/*.mk append theirs.
+TEST_TIERS  := test-unit test-py
+BENCH_PARTS :=
+
+# Area fragments (protocol, hil, target, fuzz, ...) append tiers, bench parts and rules.
+-include $(sort $(wildcard mk/*.mk))
+
+.PHONY: help setup build lib test test-unit test-py bench demo clean
+
+help:
+	@echo "make demo    the main job (see README)"
+	@echo "make test    every test tier: $(TEST_TIERS)"
+	@echo "make setup | build | bench | clean"
+
+setup: $(SETUP)
+$(SETUP): tools/setup.sh requirements.lock pyproject.toml
+	bash tools/setup.sh
+	@mkdir -p $(BUILD) && touch $@
+
+build: lib $(UNIT_BINS)
+
+# The same C sources the firmware runs, as a shared library for flexarm.core (ctypes).
+lib: $(HOST_BUILD)/libflexarm_core.so
+$(HOST_BUILD)/libflexarm_core.so: $(CORE_SRC) $(CORE_HDR) | $(SETUP)
+	@mkdir -p $(@D)
+	$(CC) $(HOST_CFLAGS) -fPIC -shared -o $@ $(CORE_SRC)
+
+$(UNIT_BUILD)/%: tests/unit/%.c $(UNIT_SUPPORT) $(CORE_SRC) $(APP_SRC) $(CORE_HDR) $(APP_HDR) $(wildcard tests/unit/support/*.h) | $(SETUP)
+	@mkdir -p $(@D)
+	$(CC) $(HOST_CFLAGS) -Itests/unit/support -o $@ $< $(UNIT_SUPPORT) $(CORE_SRC) $(APP_SRC) -lcmocka -lm
+
+test: $(TEST_TIERS)
+
+# Fails when a binary fails or when there is none: an empty tier is not green.
+test-unit: $(UNIT_BINS)
+	@n=0; fail=0; for t in $(UNIT_BINS); do n=$$((n+1)); echo "== $$t"; $$t || fail=$$((fail+1)); done; \
+	 if [ $$n -eq 0 ]; then echo "test-unit: no unit tests found" >&2; exit 1; fi; \
+	 echo "test-unit: $$((n-fail)) passed, $$fail failed"; [ $$fail -eq 0 ]
+
+# pytest exits 5 when it collects nothing, which fails this target as it should.
+test-py: lib | $(SETUP)
+	$(PY) -m pytest tests/python -q
+
+bench: $(BENCH_PARTS)
+
+demo: lib | $(SETUP)
+	$(PY) -m flexarm.demo
+
+clean:
+	rm -rf $(BUILD)
+

@@ -1,0 +1,20 @@
+"""`flexarm-plant` command line: one module per sub-command."""
+import importlib.util
+import sys
+
+from flexarm.cliutil import run_subcommands
+
+COMMANDS = {
+    "modes": "sim_plant.cmd_modes",
+    "gamma": "sim_plant.cmd_gamma",
+    "run": "sim_plant.cmd_run",
+}
+
+
+def main(argv=None):
+    available = {n: m for n, m in COMMANDS.items() if importlib.util.find_spec(m) is not None}
+    return run_subcommands("flexarm-plant", "flexible-arm plant emulator", available, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
