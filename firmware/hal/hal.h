@@ -1,0 +1,125 @@
+/*
+ * hal.h - the seam between the portable firmware node (firmware/app) and a port
+ * (firmware/port/linux, firmware/port/stm32f446, tests/unit/support/fake_hal.c).
+ *
+ * A port provides exactly the functions declared here, plus its own main(),
+ * which runs the node's tick loop (see "Tick loop" below). Nothing else in the
+ * app touches hardware or the operating system.
+ *
+ * Conventions
+ *   - Every function returns quickly unless its comment says it blocks.
+ *   - Return codes: HAL_OK (0) or a negative HAL_E* code. Receive-style calls
+ *     return 1 when they produced a frame, 0 when there was none.
+ *   - No function here allocates; buffers are owned by the caller.
+ *   - The HAL is single-threaded from the app's point of view: the app never
+ *     calls it from an interrupt. A port may use interrupts internally.
+ */
+#ifndef HAL_H
+#define HAL_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#define HAL_OK        0
+#define HAL_EFULL   (-1)  /* transmit queue/mailboxes full: frame not sent, retry later */
+#define HAL_EIO     (-2)  /* bus or device error (bus-off, interface down, I/O error) */
+#define HAL_EINVAL  (-3)  /* bad argument (too many filters, record out of range, ...) */
+#define HAL_ENODATA (-4)  /* storage record erased / never written */
+
+/* ---- CAN (classical CAN 2.0A, 11-bit identifiers, 0..8 data bytes) ---- */
+
+#define HAL_CAN_MAX_DLC     8u
+#define HAL_CAN_MAX_FILTERS 16u
+
+/* One classical CAN frame. id: 11-bit identifier (0..0x7FF); len: data length
+ * code 0..8; data: payload, bytes beyond len are don't-care. Remote and extended
+ * frames are never passed to the app (ports drop them). */
+typedef struct {
+    uint16_t id;
+    uint8_t len;
+    uint8_t data[HAL_CAN_MAX_DLC];
+} hal_can_frame_t;
+
+/* Acceptance filter: a received frame is delivered when (frame.id & mask) ==
+ * (id & mask) for at least one filter. mask 0x7FF = exact match. */
+typedef struct {
+    uint16_t id;
+    uint16_t mask;
+} hal_can_filter_t;
+
+/* Replace the receive acceptance filters with filters[0..count-1]
+ * (count <= HAL_CAN_MAX_FILTERS; count 0 = receive nothing). Frames already
+ * queued may still be delivered. Returns HAL_OK or HAL_EINVAL. */
+int hal_can_set_filters(const hal_can_filter_t *filters, size_t count);
+
+/* Queue one frame for transmission without blocking. Frames are sent in the
+ * order queued (a port must not reorder frames of equal or lower priority).
+ * Returns HAL_OK, HAL_EFULL (nothing queued) or HAL_EIO. */
+int hal_can_send(const hal_can_frame_t *frame);
+
+/* Take the oldest received frame that passed the filters, without blocking.
+ * Returns 1 (frame written to *frame), 0 (no frame pending) or HAL_EIO. */
+int hal_can_receive(hal_can_frame_t *frame);
+
+/* Block until a frame is received (returns 1, frame written) or until the
+ * sensor deadline of the current tick passes (returns 0), or HAL_EIO.
+ * The deadline is the port's business: real-time ports use a fixed offset after
+ * the tick start (e.g. 800 us into a 1 ms tick); lockstep ports use a wall-clock
+ * timeout that only trips when the sensor nodes are absent. After the deadline
+ * has passed, it returns 0 immediately until hal_tick_wait() starts a new tick. */
+int hal_can_wait(hal_can_frame_t *frame);
+
+/* ---- Tick (1 tick = 1 ms; see fx_signals.h, time as uint32 tick index) ---- */
+
+/* Block until the next tick starts and write its index to *tick. Tick indices
+ * start at 0 and increase by one per tick; a real-time port that overran one or
+ * more ticks returns the index of the tick that is now current (the app counts
+ * the gap as overruns). A lockstep port returns at once with the next index
+ * (SYNC(k+1) goes out as soon as command(k) is out).
+ * Returns false when the port wants the node to stop (signal, end of test). */
+bool hal_tick_wait(uint32_t *tick);
+
+/* ---- Persistent storage: HAL_STORAGE_RECORDS records of hal_storage_size() bytes ----
+ * A record is erased as a whole (reads back 0xFF), then written once. The app
+ * keeps two records and alternates between them (sequence number + CRC), so a
+ * reset during a write never loses the last good record. A port must make
+ * hal_storage_write of one record durable before it returns (flash program;
+ * file written to a temporary, fsync'ed and renamed). */
+
+#define HAL_STORAGE_RECORDS 2u
+
+/* Size of one record in bytes (>= 1024 on every port). */
+size_t hal_storage_size(void);
+
+/* Copy len bytes at offset of record into buf. Returns HAL_OK, HAL_EINVAL
+ * (record/offset/len out of range) or HAL_EIO. Reading an erased record gives
+ * 0xFF bytes and HAL_OK. */
+int hal_storage_read(uint32_t record, size_t offset, void *buf, size_t len);
+
+/* Write len bytes of buf at offset of an erased record, durably. Returns HAL_OK,
+ * HAL_EINVAL or HAL_EIO. */
+int hal_storage_write(uint32_t record, size_t offset, const void *buf, size_t len);
+
+/* Erase one record (all bytes 0xFF), durably. Returns HAL_OK, HAL_EINVAL or HAL_EIO. */
+int hal_storage_erase(uint32_t record);
+
+/*
+ * Tick loop (what each port's main() does; node_* are in firmware/app/node.h):
+ *
+ *     node_init(&node, node_id);                 // loads saved parameters, sets filters
+ *     while (hal_tick_wait(&k)) {
+ *         node_tick_begin(&node, k);             // sends SYNC(k)
+ *         while (!node_tick_complete(&node)) {   // all sensor frames of tick k in?
+ *             int r = hal_can_wait(&frame);
+ *             if (r <= 0) break;                 // deadline passed (or bus error)
+ *             node_on_frame(&node, &frame);      // any frame: sensors, params, commands
+ *         }
+ *         node_tick_end(&node);                  // supervisor, core step, command(k), heartbeat
+ *         while (hal_can_receive(&frame) == 1) node_on_frame(&node, &frame);
+ *     }
+ *
+ * node_run_tick() in node.h packages exactly this loop body.
+ */
+
+#endif /* HAL_H */
