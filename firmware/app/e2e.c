@@ -81,5 +81,7 @@ void e2e_count(e2e_counts_t *counts, e2e_class_t cls, e2e_cause_t cause)
         counts->bad_crc++;
     } else if (cause == E2E_CAUSE_COUNTER) {
         counts->bad_counter++;
+    } else if (cause == E2E_CAUSE_VALUE) {
+        counts->bad_value++;
     }
 }

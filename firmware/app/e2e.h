@@ -29,7 +29,8 @@ typedef enum {
     E2E_CAUSE_NONE = 0,
     E2E_CAUSE_LENGTH = 1,
     E2E_CAUSE_CRC = 2,
-    E2E_CAUSE_COUNTER = 3
+    E2E_CAUSE_COUNTER = 3,  /* counter 15, jump above max_delta, or not the expected one */
+    E2E_CAUSE_VALUE = 4     /* a signal outside its declared or plausible range */
 } e2e_cause_t;
 
 /* Receiver state of one data id. */
@@ -44,6 +45,7 @@ typedef struct {
     uint32_t bad_length;
     uint32_t bad_crc;
     uint32_t bad_counter;
+    uint32_t bad_value;
 } e2e_counts_t;
 
 /* CRC byte of a frame with CAN id `id` and payload data[0..len-1] (len >= 2). */

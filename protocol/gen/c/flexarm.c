@@ -161,19 +161,9 @@ bool flexarm_sync_crc_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_sync_crc_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_sync_counter_is_in_range(uint8_t value)
 {
     return (value <= 14u);
-}
-
-bool flexarm_sync_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 14.0));
 }
 
 int flexarm_sensor_j0_pack(
@@ -248,29 +238,14 @@ bool flexarm_sensor_j0_crc_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_sensor_j0_crc_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_sensor_j0_counter_is_in_range(uint8_t value)
 {
     return (value <= 14u);
 }
 
-bool flexarm_sensor_j0_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 14.0));
-}
-
 bool flexarm_sensor_j0_status_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool flexarm_sensor_j0_status_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 bool flexarm_sensor_j0_encoder_is_in_range(int32_t value)
@@ -280,21 +255,11 @@ bool flexarm_sensor_j0_encoder_is_in_range(int32_t value)
     return (true);
 }
 
-bool flexarm_sensor_j0_encoder_is_in_phys_range(double value)
-{
-    return ((value >= -2147483648.0) && (value <= 2147483647.0));
-}
-
 bool flexarm_sensor_j0_accel_is_in_range(int16_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_sensor_j0_accel_is_in_phys_range(double value)
-{
-    return ((value >= -32768.0) && (value <= 32767.0));
 }
 
 int flexarm_sensor_j1_pack(
@@ -369,29 +334,14 @@ bool flexarm_sensor_j1_crc_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_sensor_j1_crc_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_sensor_j1_counter_is_in_range(uint8_t value)
 {
     return (value <= 14u);
 }
 
-bool flexarm_sensor_j1_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 14.0));
-}
-
 bool flexarm_sensor_j1_status_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool flexarm_sensor_j1_status_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 bool flexarm_sensor_j1_encoder_is_in_range(int32_t value)
@@ -401,21 +351,11 @@ bool flexarm_sensor_j1_encoder_is_in_range(int32_t value)
     return (true);
 }
 
-bool flexarm_sensor_j1_encoder_is_in_phys_range(double value)
-{
-    return ((value >= -2147483648.0) && (value <= 2147483647.0));
-}
-
 bool flexarm_sensor_j1_accel_is_in_range(int16_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_sensor_j1_accel_is_in_phys_range(double value)
-{
-    return ((value >= -32768.0) && (value <= 32767.0));
 }
 
 int flexarm_sensor_j2_pack(
@@ -490,29 +430,14 @@ bool flexarm_sensor_j2_crc_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_sensor_j2_crc_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_sensor_j2_counter_is_in_range(uint8_t value)
 {
     return (value <= 14u);
 }
 
-bool flexarm_sensor_j2_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 14.0));
-}
-
 bool flexarm_sensor_j2_status_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool flexarm_sensor_j2_status_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 bool flexarm_sensor_j2_encoder_is_in_range(int32_t value)
@@ -522,21 +447,11 @@ bool flexarm_sensor_j2_encoder_is_in_range(int32_t value)
     return (true);
 }
 
-bool flexarm_sensor_j2_encoder_is_in_phys_range(double value)
-{
-    return ((value >= -2147483648.0) && (value <= 2147483647.0));
-}
-
 bool flexarm_sensor_j2_accel_is_in_range(int16_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_sensor_j2_accel_is_in_phys_range(double value)
-{
-    return ((value >= -32768.0) && (value <= 32767.0));
 }
 
 int flexarm_sensor_aux_j0_pack(
@@ -607,29 +522,14 @@ bool flexarm_sensor_aux_j0_crc_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_sensor_aux_j0_crc_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_sensor_aux_j0_counter_is_in_range(uint8_t value)
 {
     return (value <= 14u);
 }
 
-bool flexarm_sensor_aux_j0_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 14.0));
-}
-
 bool flexarm_sensor_aux_j0_status_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool flexarm_sensor_aux_j0_status_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 bool flexarm_sensor_aux_j0_tach_is_in_range(int16_t value)
@@ -639,21 +539,11 @@ bool flexarm_sensor_aux_j0_tach_is_in_range(int16_t value)
     return (true);
 }
 
-bool flexarm_sensor_aux_j0_tach_is_in_phys_range(double value)
-{
-    return ((value >= -32768.0) && (value <= 32767.0));
-}
-
 bool flexarm_sensor_aux_j0_strain_is_in_range(int16_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_sensor_aux_j0_strain_is_in_phys_range(double value)
-{
-    return ((value >= -32768.0) && (value <= 32767.0));
 }
 
 int flexarm_sensor_aux_j1_pack(
@@ -724,29 +614,14 @@ bool flexarm_sensor_aux_j1_crc_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_sensor_aux_j1_crc_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_sensor_aux_j1_counter_is_in_range(uint8_t value)
 {
     return (value <= 14u);
 }
 
-bool flexarm_sensor_aux_j1_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 14.0));
-}
-
 bool flexarm_sensor_aux_j1_status_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool flexarm_sensor_aux_j1_status_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 bool flexarm_sensor_aux_j1_tach_is_in_range(int16_t value)
@@ -756,21 +631,11 @@ bool flexarm_sensor_aux_j1_tach_is_in_range(int16_t value)
     return (true);
 }
 
-bool flexarm_sensor_aux_j1_tach_is_in_phys_range(double value)
-{
-    return ((value >= -32768.0) && (value <= 32767.0));
-}
-
 bool flexarm_sensor_aux_j1_strain_is_in_range(int16_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_sensor_aux_j1_strain_is_in_phys_range(double value)
-{
-    return ((value >= -32768.0) && (value <= 32767.0));
 }
 
 int flexarm_sensor_aux_j2_pack(
@@ -841,29 +706,14 @@ bool flexarm_sensor_aux_j2_crc_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_sensor_aux_j2_crc_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_sensor_aux_j2_counter_is_in_range(uint8_t value)
 {
     return (value <= 14u);
 }
 
-bool flexarm_sensor_aux_j2_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 14.0));
-}
-
 bool flexarm_sensor_aux_j2_status_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool flexarm_sensor_aux_j2_status_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 bool flexarm_sensor_aux_j2_tach_is_in_range(int16_t value)
@@ -873,21 +723,11 @@ bool flexarm_sensor_aux_j2_tach_is_in_range(int16_t value)
     return (true);
 }
 
-bool flexarm_sensor_aux_j2_tach_is_in_phys_range(double value)
-{
-    return ((value >= -32768.0) && (value <= 32767.0));
-}
-
 bool flexarm_sensor_aux_j2_strain_is_in_range(int16_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_sensor_aux_j2_strain_is_in_phys_range(double value)
-{
-    return ((value >= -32768.0) && (value <= 32767.0));
 }
 
 int flexarm_command_pack(
@@ -966,19 +806,9 @@ bool flexarm_command_crc_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_command_crc_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_command_counter_is_in_range(uint8_t value)
 {
     return (value <= 14u);
-}
-
-bool flexarm_command_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 14.0));
 }
 
 bool flexarm_command_flags_is_in_range(uint8_t value)
@@ -986,19 +816,9 @@ bool flexarm_command_flags_is_in_range(uint8_t value)
     return (value <= 15u);
 }
 
-bool flexarm_command_flags_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
-}
-
 bool flexarm_command_dac0_is_in_range(int16_t value)
 {
     return (value >= -32767);
-}
-
-bool flexarm_command_dac0_is_in_phys_range(double value)
-{
-    return ((value >= -32767.0) && (value <= 32767.0));
 }
 
 bool flexarm_command_dac1_is_in_range(int16_t value)
@@ -1006,19 +826,9 @@ bool flexarm_command_dac1_is_in_range(int16_t value)
     return (value >= -32767);
 }
 
-bool flexarm_command_dac1_is_in_phys_range(double value)
-{
-    return ((value >= -32767.0) && (value <= 32767.0));
-}
-
 bool flexarm_command_dac2_is_in_range(int16_t value)
 {
     return (value >= -32767);
-}
-
-bool flexarm_command_dac2_is_in_phys_range(double value)
-{
-    return ((value >= -32767.0) && (value <= 32767.0));
 }
 
 int flexarm_stop_req_pack(
@@ -1069,21 +879,11 @@ bool flexarm_stop_req_joint_mask_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_stop_req_joint_mask_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_stop_req_seq_is_in_range(uint8_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_stop_req_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
 }
 
 int flexarm_param_rsp_pack(
@@ -1152,19 +952,9 @@ bool flexarm_param_rsp_op_is_in_range(uint8_t value)
     return (value <= 15u);
 }
 
-bool flexarm_param_rsp_op_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
-}
-
 bool flexarm_param_rsp_status_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool flexarm_param_rsp_status_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 bool flexarm_param_rsp_seq_is_in_range(uint8_t value)
@@ -1174,11 +964,6 @@ bool flexarm_param_rsp_seq_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_param_rsp_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_param_rsp_param_id_is_in_range(uint16_t value)
 {
     (void)value;
@@ -1186,21 +971,11 @@ bool flexarm_param_rsp_param_id_is_in_range(uint16_t value)
     return (true);
 }
 
-bool flexarm_param_rsp_param_id_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
-}
-
 bool flexarm_param_rsp_value_is_in_range(int32_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_param_rsp_value_is_in_phys_range(double value)
-{
-    return ((value >= -2147483648.0) && (value <= 2147483647.0));
 }
 
 int flexarm_cmd_rsp_pack(
@@ -1269,21 +1044,11 @@ bool flexarm_cmd_rsp_req_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_cmd_rsp_req_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_cmd_rsp_status_is_in_range(uint8_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_cmd_rsp_status_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
 }
 
 bool flexarm_cmd_rsp_seq_is_in_range(uint8_t value)
@@ -1293,11 +1058,6 @@ bool flexarm_cmd_rsp_seq_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_cmd_rsp_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_cmd_rsp_joint_is_in_range(uint8_t value)
 {
     (void)value;
@@ -1305,21 +1065,11 @@ bool flexarm_cmd_rsp_joint_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_cmd_rsp_joint_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_cmd_rsp_value_is_in_range(int32_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_cmd_rsp_value_is_in_phys_range(double value)
-{
-    return ((value >= -2147483648.0) && (value <= 2147483647.0));
 }
 
 int flexarm_trace_data_pack(
@@ -1388,19 +1138,9 @@ bool flexarm_trace_data_sample_is_in_range(uint16_t value)
     return (true);
 }
 
-bool flexarm_trace_data_sample_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
-}
-
 bool flexarm_trace_data_channel_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool flexarm_trace_data_channel_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 bool flexarm_trace_data_last_is_in_range(uint8_t value)
@@ -1408,21 +1148,11 @@ bool flexarm_trace_data_last_is_in_range(uint8_t value)
     return (value <= 1u);
 }
 
-bool flexarm_trace_data_last_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
 bool flexarm_trace_data_value_is_in_range(int32_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_trace_data_value_is_in_phys_range(double value)
-{
-    return ((value >= -2147483648.0) && (value <= 2147483647.0));
 }
 
 int flexarm_param_req_pack(
@@ -1489,21 +1219,11 @@ bool flexarm_param_req_op_is_in_range(uint8_t value)
     return (value <= 15u);
 }
 
-bool flexarm_param_req_op_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
-}
-
 bool flexarm_param_req_seq_is_in_range(uint8_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_param_req_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
 }
 
 bool flexarm_param_req_param_id_is_in_range(uint16_t value)
@@ -1513,21 +1233,11 @@ bool flexarm_param_req_param_id_is_in_range(uint16_t value)
     return (true);
 }
 
-bool flexarm_param_req_param_id_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
-}
-
 bool flexarm_param_req_value_is_in_range(int32_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_param_req_value_is_in_phys_range(double value)
-{
-    return ((value >= -2147483648.0) && (value <= 2147483647.0));
 }
 
 int flexarm_move_req_pack(
@@ -1594,21 +1304,11 @@ bool flexarm_move_req_joint_is_in_range(uint8_t value)
     return (value <= 15u);
 }
 
-bool flexarm_move_req_joint_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
-}
-
 bool flexarm_move_req_seq_is_in_range(uint8_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_move_req_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
 }
 
 bool flexarm_move_req_duration_ms_is_in_range(uint16_t value)
@@ -1618,21 +1318,11 @@ bool flexarm_move_req_duration_ms_is_in_range(uint16_t value)
     return (true);
 }
 
-bool flexarm_move_req_duration_ms_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
-}
-
 bool flexarm_move_req_target_is_in_range(int32_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_move_req_target_is_in_phys_range(double value)
-{
-    return ((value >= -16.0) && (value <= 16.0));
 }
 
 int flexarm_mode_req_pack(
@@ -1683,21 +1373,11 @@ bool flexarm_mode_req_joint_is_in_range(uint8_t value)
     return (value <= 15u);
 }
 
-bool flexarm_mode_req_joint_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
-}
-
 bool flexarm_mode_req_seq_is_in_range(uint8_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_mode_req_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
 }
 
 bool flexarm_mode_req_mode_is_in_range(uint8_t value)
@@ -1707,26 +1387,22 @@ bool flexarm_mode_req_mode_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_mode_req_mode_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 int flexarm_clear_req_pack(
     uint8_t *dst_p,
     const struct flexarm_clear_req_t *src_p,
     size_t size)
 {
-    if (size < 2u) {
+    if (size < 3u) {
         return (-EINVAL);
     }
 
-    memset(&dst_p[0], 0, 2);
+    memset(&dst_p[0], 0, 3);
 
-    dst_p[0] |= pack_left_shift_u8(src_p->fault_mask, 0u, 0xffu);
-    dst_p[1] |= pack_left_shift_u8(src_p->seq, 0u, 0xffu);
+    dst_p[0] |= pack_left_shift_u16(src_p->fault_mask, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(src_p->fault_mask, 8u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->seq, 0u, 0xffu);
 
-    return (2);
+    return (3);
 }
 
 int flexarm_clear_req_unpack(
@@ -1734,12 +1410,13 @@ int flexarm_clear_req_unpack(
     const uint8_t *src_p,
     size_t size)
 {
-    if (size < 2u) {
+    if (size < 3u) {
         return (-EINVAL);
     }
 
-    dst_p->fault_mask = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
-    dst_p->seq = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->fault_mask = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    dst_p->fault_mask |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->seq = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
 
     return (0);
 }
@@ -1753,16 +1430,11 @@ int flexarm_clear_req_init(struct flexarm_clear_req_t *msg_p)
     return 0;
 }
 
-bool flexarm_clear_req_fault_mask_is_in_range(uint8_t value)
+bool flexarm_clear_req_fault_mask_is_in_range(uint16_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_clear_req_fault_mask_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
 }
 
 bool flexarm_clear_req_seq_is_in_range(uint8_t value)
@@ -1770,11 +1442,6 @@ bool flexarm_clear_req_seq_is_in_range(uint8_t value)
     (void)value;
 
     return (true);
-}
-
-bool flexarm_clear_req_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
 }
 
 int flexarm_trace_req_pack(
@@ -1829,11 +1496,6 @@ bool flexarm_trace_req_op_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_trace_req_op_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_trace_req_seq_is_in_range(uint8_t value)
 {
     (void)value;
@@ -1841,21 +1503,11 @@ bool flexarm_trace_req_seq_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_trace_req_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_trace_req_arg_is_in_range(uint16_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool flexarm_trace_req_arg_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
 }
 
 int flexarm_heartbeat_pack(
@@ -1924,11 +1576,6 @@ bool flexarm_heartbeat_state_is_in_range(uint8_t value)
     return (true);
 }
 
-bool flexarm_heartbeat_state_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
 bool flexarm_heartbeat_faults_is_in_range(uint16_t value)
 {
     (void)value;
@@ -1936,19 +1583,9 @@ bool flexarm_heartbeat_faults_is_in_range(uint16_t value)
     return (true);
 }
 
-bool flexarm_heartbeat_faults_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
-}
-
 bool flexarm_heartbeat_mode_j0_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool flexarm_heartbeat_mode_j0_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 bool flexarm_heartbeat_mode_j1_is_in_range(uint8_t value)
@@ -1956,19 +1593,9 @@ bool flexarm_heartbeat_mode_j1_is_in_range(uint8_t value)
     return (value <= 15u);
 }
 
-bool flexarm_heartbeat_mode_j1_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
-}
-
 bool flexarm_heartbeat_mode_j2_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool flexarm_heartbeat_mode_j2_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 bool flexarm_heartbeat_moving_is_in_range(uint8_t value)
@@ -1976,19 +1603,9 @@ bool flexarm_heartbeat_moving_is_in_range(uint8_t value)
     return (value <= 7u);
 }
 
-bool flexarm_heartbeat_moving_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 7.0));
-}
-
 bool flexarm_heartbeat_trace_state_is_in_range(uint8_t value)
 {
     return (value <= 1u);
-}
-
-bool flexarm_heartbeat_trace_state_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
 }
 
 bool flexarm_heartbeat_tick_is_in_range(uint32_t value)
@@ -1996,7 +1613,3 @@ bool flexarm_heartbeat_tick_is_in_range(uint32_t value)
     return (value <= 16777215u);
 }
 
-bool flexarm_heartbeat_tick_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 16777215.0));
-}

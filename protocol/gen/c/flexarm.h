@@ -80,7 +80,7 @@ extern "C" {
 #define FLEXARM_PARAM_REQ_LENGTH (8u)
 #define FLEXARM_MOVE_REQ_LENGTH (8u)
 #define FLEXARM_MODE_REQ_LENGTH (3u)
-#define FLEXARM_CLEAR_REQ_LENGTH (2u)
+#define FLEXARM_CLEAR_REQ_LENGTH (3u)
 #define FLEXARM_TRACE_REQ_LENGTH (4u)
 #define FLEXARM_HEARTBEAT_LENGTH (8u)
 
@@ -829,17 +829,17 @@ struct flexarm_mode_req_t {
 /**
  * Signals in message CLEAR_REQ.
  *
- * Clear latched faults (FaultMask bits; 0xFF = all) and leave the safe state.
+ * Clear latched faults (FaultMask bits as HEARTBEAT.Faults; 0xFFFF = all) and leave the safe state.
  *
  * All signal values are as on the CAN bus.
  */
 struct flexarm_clear_req_t {
     /**
-     * Range: 0..255 (0..255 -)
+     * Range: 0..65535 (0..65535 -)
      * Scale: 1
      * Offset: 0
      */
-    uint8_t fault_mask;
+    uint16_t fault_mask;
 
     /**
      * Range: 0..255 (0..255 -)
@@ -991,19 +991,6 @@ int flexarm_sync_init(struct flexarm_sync_t *msg_p);
 bool flexarm_sync_crc_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sync_crc_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1011,19 +998,6 @@ bool flexarm_sync_crc_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sync_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sync_counter_is_in_phys_range(double value);
 
 /**
  * Pack message SENSOR_J0.
@@ -1072,19 +1046,6 @@ int flexarm_sensor_j0_init(struct flexarm_sensor_j0_t *msg_p);
 bool flexarm_sensor_j0_crc_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j0_crc_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1092,19 +1053,6 @@ bool flexarm_sensor_j0_crc_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_j0_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j0_counter_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1116,19 +1064,6 @@ bool flexarm_sensor_j0_counter_is_in_phys_range(double value);
 bool flexarm_sensor_j0_status_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j0_status_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1138,19 +1073,6 @@ bool flexarm_sensor_j0_status_is_in_phys_range(double value);
 bool flexarm_sensor_j0_encoder_is_in_range(int32_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j0_encoder_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1158,19 +1080,6 @@ bool flexarm_sensor_j0_encoder_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_j0_accel_is_in_range(int16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j0_accel_is_in_phys_range(double value);
 
 /**
  * Pack message SENSOR_J1.
@@ -1219,19 +1128,6 @@ int flexarm_sensor_j1_init(struct flexarm_sensor_j1_t *msg_p);
 bool flexarm_sensor_j1_crc_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j1_crc_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1239,19 +1135,6 @@ bool flexarm_sensor_j1_crc_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_j1_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j1_counter_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1263,19 +1146,6 @@ bool flexarm_sensor_j1_counter_is_in_phys_range(double value);
 bool flexarm_sensor_j1_status_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j1_status_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1285,19 +1155,6 @@ bool flexarm_sensor_j1_status_is_in_phys_range(double value);
 bool flexarm_sensor_j1_encoder_is_in_range(int32_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j1_encoder_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1305,19 +1162,6 @@ bool flexarm_sensor_j1_encoder_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_j1_accel_is_in_range(int16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j1_accel_is_in_phys_range(double value);
 
 /**
  * Pack message SENSOR_J2.
@@ -1366,19 +1210,6 @@ int flexarm_sensor_j2_init(struct flexarm_sensor_j2_t *msg_p);
 bool flexarm_sensor_j2_crc_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j2_crc_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1386,19 +1217,6 @@ bool flexarm_sensor_j2_crc_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_j2_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j2_counter_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1410,19 +1228,6 @@ bool flexarm_sensor_j2_counter_is_in_phys_range(double value);
 bool flexarm_sensor_j2_status_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j2_status_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1432,19 +1237,6 @@ bool flexarm_sensor_j2_status_is_in_phys_range(double value);
 bool flexarm_sensor_j2_encoder_is_in_range(int32_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j2_encoder_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1452,19 +1244,6 @@ bool flexarm_sensor_j2_encoder_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_j2_accel_is_in_range(int16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j2_accel_is_in_phys_range(double value);
 
 /**
  * Pack message SENSOR_AUX_J0.
@@ -1513,19 +1292,6 @@ int flexarm_sensor_aux_j0_init(struct flexarm_sensor_aux_j0_t *msg_p);
 bool flexarm_sensor_aux_j0_crc_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j0_crc_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1533,19 +1299,6 @@ bool flexarm_sensor_aux_j0_crc_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_aux_j0_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j0_counter_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1557,19 +1310,6 @@ bool flexarm_sensor_aux_j0_counter_is_in_phys_range(double value);
 bool flexarm_sensor_aux_j0_status_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j0_status_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1579,19 +1319,6 @@ bool flexarm_sensor_aux_j0_status_is_in_phys_range(double value);
 bool flexarm_sensor_aux_j0_tach_is_in_range(int16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j0_tach_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1599,19 +1326,6 @@ bool flexarm_sensor_aux_j0_tach_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_aux_j0_strain_is_in_range(int16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j0_strain_is_in_phys_range(double value);
 
 /**
  * Pack message SENSOR_AUX_J1.
@@ -1660,19 +1374,6 @@ int flexarm_sensor_aux_j1_init(struct flexarm_sensor_aux_j1_t *msg_p);
 bool flexarm_sensor_aux_j1_crc_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j1_crc_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1680,19 +1381,6 @@ bool flexarm_sensor_aux_j1_crc_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_aux_j1_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j1_counter_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1704,19 +1392,6 @@ bool flexarm_sensor_aux_j1_counter_is_in_phys_range(double value);
 bool flexarm_sensor_aux_j1_status_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j1_status_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1726,19 +1401,6 @@ bool flexarm_sensor_aux_j1_status_is_in_phys_range(double value);
 bool flexarm_sensor_aux_j1_tach_is_in_range(int16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j1_tach_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1746,19 +1408,6 @@ bool flexarm_sensor_aux_j1_tach_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_aux_j1_strain_is_in_range(int16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j1_strain_is_in_phys_range(double value);
 
 /**
  * Pack message SENSOR_AUX_J2.
@@ -1807,19 +1456,6 @@ int flexarm_sensor_aux_j2_init(struct flexarm_sensor_aux_j2_t *msg_p);
 bool flexarm_sensor_aux_j2_crc_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j2_crc_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1827,19 +1463,6 @@ bool flexarm_sensor_aux_j2_crc_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_aux_j2_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j2_counter_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1851,19 +1474,6 @@ bool flexarm_sensor_aux_j2_counter_is_in_phys_range(double value);
 bool flexarm_sensor_aux_j2_status_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j2_status_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1873,19 +1483,6 @@ bool flexarm_sensor_aux_j2_status_is_in_phys_range(double value);
 bool flexarm_sensor_aux_j2_tach_is_in_range(int16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j2_tach_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1893,19 +1490,6 @@ bool flexarm_sensor_aux_j2_tach_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_aux_j2_strain_is_in_range(int16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_aux_j2_strain_is_in_phys_range(double value);
 
 /**
  * Pack message COMMAND.
@@ -1954,19 +1538,6 @@ int flexarm_command_init(struct flexarm_command_t *msg_p);
 bool flexarm_command_crc_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_command_crc_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1974,19 +1545,6 @@ bool flexarm_command_crc_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_command_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_command_counter_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1998,19 +1556,6 @@ bool flexarm_command_counter_is_in_phys_range(double value);
 bool flexarm_command_flags_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_command_flags_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2018,19 +1563,6 @@ bool flexarm_command_flags_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_command_dac0_is_in_range(int16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_command_dac0_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2042,19 +1574,6 @@ bool flexarm_command_dac0_is_in_phys_range(double value);
 bool flexarm_command_dac1_is_in_range(int16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_command_dac1_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2062,19 +1581,6 @@ bool flexarm_command_dac1_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_command_dac2_is_in_range(int16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_command_dac2_is_in_phys_range(double value);
 
 /**
  * Pack message STOP_REQ.
@@ -2123,19 +1629,6 @@ int flexarm_stop_req_init(struct flexarm_stop_req_t *msg_p);
 bool flexarm_stop_req_joint_mask_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_stop_req_joint_mask_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2143,19 +1636,6 @@ bool flexarm_stop_req_joint_mask_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_stop_req_seq_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_stop_req_seq_is_in_phys_range(double value);
 
 /**
  * Pack message PARAM_RSP.
@@ -2204,19 +1684,6 @@ int flexarm_param_rsp_init(struct flexarm_param_rsp_t *msg_p);
 bool flexarm_param_rsp_op_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_param_rsp_op_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2224,19 +1691,6 @@ bool flexarm_param_rsp_op_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_param_rsp_status_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_param_rsp_status_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2248,19 +1702,6 @@ bool flexarm_param_rsp_status_is_in_phys_range(double value);
 bool flexarm_param_rsp_seq_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_param_rsp_seq_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2270,19 +1711,6 @@ bool flexarm_param_rsp_seq_is_in_phys_range(double value);
 bool flexarm_param_rsp_param_id_is_in_range(uint16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_param_rsp_param_id_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2290,19 +1718,6 @@ bool flexarm_param_rsp_param_id_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_param_rsp_value_is_in_range(int32_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_param_rsp_value_is_in_phys_range(double value);
 
 /**
  * Pack message CMD_RSP.
@@ -2351,19 +1766,6 @@ int flexarm_cmd_rsp_init(struct flexarm_cmd_rsp_t *msg_p);
 bool flexarm_cmd_rsp_req_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_cmd_rsp_req_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2371,19 +1773,6 @@ bool flexarm_cmd_rsp_req_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_cmd_rsp_status_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_cmd_rsp_status_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2395,19 +1784,6 @@ bool flexarm_cmd_rsp_status_is_in_phys_range(double value);
 bool flexarm_cmd_rsp_seq_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_cmd_rsp_seq_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2417,19 +1793,6 @@ bool flexarm_cmd_rsp_seq_is_in_phys_range(double value);
 bool flexarm_cmd_rsp_joint_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_cmd_rsp_joint_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2437,19 +1800,6 @@ bool flexarm_cmd_rsp_joint_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_cmd_rsp_value_is_in_range(int32_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_cmd_rsp_value_is_in_phys_range(double value);
 
 /**
  * Pack message TRACE_DATA.
@@ -2498,19 +1848,6 @@ int flexarm_trace_data_init(struct flexarm_trace_data_t *msg_p);
 bool flexarm_trace_data_sample_is_in_range(uint16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_trace_data_sample_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2518,19 +1855,6 @@ bool flexarm_trace_data_sample_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_trace_data_channel_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_trace_data_channel_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2542,19 +1866,6 @@ bool flexarm_trace_data_channel_is_in_phys_range(double value);
 bool flexarm_trace_data_last_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_trace_data_last_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2562,19 +1873,6 @@ bool flexarm_trace_data_last_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_trace_data_value_is_in_range(int32_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_trace_data_value_is_in_phys_range(double value);
 
 /**
  * Pack message PARAM_REQ.
@@ -2623,19 +1921,6 @@ int flexarm_param_req_init(struct flexarm_param_req_t *msg_p);
 bool flexarm_param_req_op_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_param_req_op_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2643,19 +1928,6 @@ bool flexarm_param_req_op_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_param_req_seq_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_param_req_seq_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2667,19 +1939,6 @@ bool flexarm_param_req_seq_is_in_phys_range(double value);
 bool flexarm_param_req_param_id_is_in_range(uint16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_param_req_param_id_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2687,19 +1946,6 @@ bool flexarm_param_req_param_id_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_param_req_value_is_in_range(int32_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_param_req_value_is_in_phys_range(double value);
 
 /**
  * Pack message MOVE_REQ.
@@ -2748,19 +1994,6 @@ int flexarm_move_req_init(struct flexarm_move_req_t *msg_p);
 bool flexarm_move_req_joint_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_move_req_joint_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2768,19 +2001,6 @@ bool flexarm_move_req_joint_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_move_req_seq_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_move_req_seq_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2792,19 +2012,6 @@ bool flexarm_move_req_seq_is_in_phys_range(double value);
 bool flexarm_move_req_duration_ms_is_in_range(uint16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_move_req_duration_ms_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2812,19 +2019,6 @@ bool flexarm_move_req_duration_ms_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_move_req_target_is_in_range(int32_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_move_req_target_is_in_phys_range(double value);
 
 /**
  * Pack message MODE_REQ.
@@ -2873,19 +2067,6 @@ int flexarm_mode_req_init(struct flexarm_mode_req_t *msg_p);
 bool flexarm_mode_req_joint_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_mode_req_joint_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2895,19 +2076,6 @@ bool flexarm_mode_req_joint_is_in_phys_range(double value);
 bool flexarm_mode_req_seq_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_mode_req_seq_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2915,19 +2083,6 @@ bool flexarm_mode_req_seq_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_mode_req_mode_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_mode_req_mode_is_in_phys_range(double value);
 
 /**
  * Pack message CLEAR_REQ.
@@ -2973,20 +2128,7 @@ int flexarm_clear_req_init(struct flexarm_clear_req_t *msg_p);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_clear_req_fault_mask_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_clear_req_fault_mask_is_in_phys_range(double value);
+bool flexarm_clear_req_fault_mask_is_in_range(uint16_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2996,19 +2138,6 @@ bool flexarm_clear_req_fault_mask_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_clear_req_seq_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_clear_req_seq_is_in_phys_range(double value);
 
 /**
  * Pack message TRACE_REQ.
@@ -3057,19 +2186,6 @@ int flexarm_trace_req_init(struct flexarm_trace_req_t *msg_p);
 bool flexarm_trace_req_op_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_trace_req_op_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3079,19 +2195,6 @@ bool flexarm_trace_req_op_is_in_phys_range(double value);
 bool flexarm_trace_req_seq_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_trace_req_seq_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3099,19 +2202,6 @@ bool flexarm_trace_req_seq_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_trace_req_arg_is_in_range(uint16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_trace_req_arg_is_in_phys_range(double value);
 
 /**
  * Pack message HEARTBEAT.
@@ -3160,19 +2250,6 @@ int flexarm_heartbeat_init(struct flexarm_heartbeat_t *msg_p);
 bool flexarm_heartbeat_state_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_heartbeat_state_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3180,19 +2257,6 @@ bool flexarm_heartbeat_state_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_heartbeat_faults_is_in_range(uint16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_heartbeat_faults_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -3204,19 +2268,6 @@ bool flexarm_heartbeat_faults_is_in_phys_range(double value);
 bool flexarm_heartbeat_mode_j0_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_heartbeat_mode_j0_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3224,19 +2275,6 @@ bool flexarm_heartbeat_mode_j0_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_heartbeat_mode_j1_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_heartbeat_mode_j1_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -3248,19 +2286,6 @@ bool flexarm_heartbeat_mode_j1_is_in_phys_range(double value);
 bool flexarm_heartbeat_mode_j2_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_heartbeat_mode_j2_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3268,19 +2293,6 @@ bool flexarm_heartbeat_mode_j2_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_heartbeat_moving_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_heartbeat_moving_is_in_phys_range(double value);
 
 /**
  * Check that given signal is in allowed range.
@@ -3292,19 +2304,6 @@ bool flexarm_heartbeat_moving_is_in_phys_range(double value);
 bool flexarm_heartbeat_trace_state_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_heartbeat_trace_state_is_in_phys_range(double value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3312,19 +2311,6 @@ bool flexarm_heartbeat_trace_state_is_in_phys_range(double value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_heartbeat_tick_is_in_range(uint32_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_heartbeat_tick_is_in_phys_range(double value);
 
 
 #ifdef __cplusplus

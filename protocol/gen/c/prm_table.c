@@ -29,9 +29,9 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0310u, 0u, 4u, 0u, INT32_MIN, 2147483647, 0}, /* conv.enc_offset.j0 */
     {0x0311u, 0u, 4u, 0u, INT32_MIN, 2147483647, 0}, /* conv.enc_offset.j1 */
     {0x0312u, 0u, 4u, 0u, INT32_MIN, 2147483647, 0}, /* conv.enc_offset.j2 */
-    {0x0320u, 0u, 0u, 24u, -167772, 167772, 25105}, /* conv.acc_per_count.j0 */
-    {0x0321u, 0u, 0u, 24u, -167772, 167772, 25105}, /* conv.acc_per_count.j1 */
-    {0x0322u, 0u, 0u, 24u, -167772, 167772, 25105}, /* conv.acc_per_count.j2 */
+    {0x0320u, 0u, 0u, 24u, -167772, 167772, 25106}, /* conv.acc_per_count.j0 */
+    {0x0321u, 0u, 0u, 24u, -167772, 167772, 25106}, /* conv.acc_per_count.j1 */
+    {0x0322u, 0u, 0u, 24u, -167772, 167772, 25106}, /* conv.acc_per_count.j2 */
     {0x0330u, 0u, 0u, 0u, -32768, 32767, 0}, /* conv.acc_offset.j0 */
     {0x0331u, 0u, 0u, 0u, -32768, 32767, 0}, /* conv.acc_offset.j1 */
     {0x0332u, 0u, 0u, 0u, -32768, 32767, 0}, /* conv.acc_offset.j2 */
@@ -62,9 +62,9 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0500u, 3u, 4u, 0u, 0, 2, 0}, /* shaper.type */
     {0x0501u, 1u, 4u, 0u, 2, 8, 3}, /* shaper.impulses */
     {0x0502u, 0u, 4u, 16u, 0, 32768000, 163840}, /* shaper.f1_hz */
-    {0x0503u, 0u, 4u, 16u, 0, 64881, 1311}, /* shaper.z1 */
+    {0x0503u, 0u, 4u, 30u, 0, 1063004406, 21474836}, /* shaper.z1 */
     {0x0504u, 0u, 4u, 16u, 0, 32768000, 0}, /* shaper.f2_hz */
-    {0x0505u, 0u, 4u, 16u, 0, 64881, 1311}, /* shaper.z2 */
+    {0x0505u, 0u, 4u, 30u, 0, 1063004406, 21474836}, /* shaper.z2 */
     {0x0600u, 1u, 4u, 0u, 2, 8, 8}, /* filter.order */
     {0x0601u, 0u, 4u, 16u, 32768, 26214400, 1310720}, /* filter.cutoff_hz */
     {0x0701u, 1u, 0u, 0u, 0, 255, 1}, /* trace.sig0 */

@@ -7,7 +7,7 @@
 /* Parameter descriptors, sorted by id. Values are int32 raw: SI = raw / 2^q.
  * For PRM_T_U32 the int32 holds the uint32 bit pattern (compare as uint32). */
 #define PRM_COUNT 86u
-#define PRM_SCHEMA_CRC 0x943514B0u
+#define PRM_SCHEMA_CRC 0xF34AFF98u
 #define PRM_JOINTS 3u
 
 #define PRM_T_I32  0u

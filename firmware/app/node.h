@@ -1,0 +1,212 @@
+/*
+ * node.h - the firmware CAN node: SYNC producer, sensor collection, core step, command
+ * frame, heartbeat, parameter service, move/mode/stop/clear, safety supervisor, trace.
+ *
+ * Two ways in, one behaviour:
+ *   1. node_step(): transport-independent per-tick function, raw device values in, raw
+ *      DAC codes out. The CAN path calls it and so does Python SIL (ctypes, through
+ *      build/host/libflexarm_node.so), so a HIL trace can equal a SIL trace bit for bit.
+ *   2. The CAN path (hal.h tick loop): node_tick_begin / node_on_frame /
+ *      node_tick_complete / node_tick_end, or node_run_tick() for the whole loop body.
+ *
+ * Frames and ids: protocol/flexarm.dbc. Node-relative frames (PARAM_*, *_REQ, CMD_RSP,
+ * TRACE_DATA, HEARTBEAT) use the DBC id + (node_id - 1). Device units (fx_signals.h):
+ * encoder counts int32 wrapping, accelerometer ADC int16 (+-32767 = +-5 g), DAC int16
+ * (+-32767 = +-10 V). SI values inside: angle Q27 rad, tip acceleration Q24 m/s^2,
+ * command Q24 rad/s (velocity amplifier) or Q20 N m (torque amplifier).
+ */
+#ifndef NODE_H
+#define NODE_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "e2e.h"
+#include "hal.h"
+#include "node_ctl.h"
+#include "params.h"
+#include "pstore.h"
+#include "superv.h"
+#include "trace.h"
+
+#define NODE_JOINTS 3u
+#define NODE_ALL_JOINTS 15u  /* joint field value meaning "every joint" */
+
+/* HEARTBEAT.State */
+#define NODE_STATE_BOOT 0u
+#define NODE_STATE_STOPPED 4u
+#define NODE_STATE_OPERATIONAL 5u
+#define NODE_STATE_PREOPERATIONAL 127u
+#define NODE_STATE_FAULT 128u
+
+/* COMMAND.Flags */
+#define NODE_CMD_SAFE 0x1u             /* safe state commanded */
+#define NODE_CMD_DISABLE(j) (0x2u << (j)) /* amplifier of joint j disabled (zero torque) */
+
+/* PARAM_REQ.Op */
+#define NODE_OP_GET 1u
+#define NODE_OP_SET 2u
+#define NODE_OP_SAVE 3u
+#define NODE_OP_LOAD 4u
+#define NODE_OP_DEFAULTS 5u
+#define NODE_OP_GET_SAVED 6u
+#define NODE_OP_GET_MIN 7u
+#define NODE_OP_GET_MAX 8u
+#define NODE_OP_GET_DEFAULT 9u
+#define NODE_OP_IDENTIFY 10u
+
+/* CMD_RSP.Req */
+#define NODE_REQ_STOP 1u
+#define NODE_REQ_MOVE 2u
+#define NODE_REQ_MODE 3u
+#define NODE_REQ_CLEAR 4u
+#define NODE_REQ_TRACE 5u
+
+/* TRACE_REQ.Op */
+#define NODE_TRACE_ARM 1u
+#define NODE_TRACE_TRIGGER 2u
+#define NODE_TRACE_UPLOAD 3u
+#define NODE_TRACE_ABORT 4u
+#define NODE_TRACE_STATUS 5u
+
+/* Trace signal ids (trace.sigN): 16 * joint + kind; NODE_SIG_TICK is the tick index. */
+#define NODE_SIG_ENCODER 1u   /* raw encoder count */
+#define NODE_SIG_ACCEL 2u     /* raw accelerometer ADC */
+#define NODE_SIG_DAC 3u       /* DAC code sent */
+#define NODE_SIG_ANGLE 4u     /* angle, Q27 rad */
+#define NODE_SIG_TIP_ACC 5u   /* tip acceleration, Q24 m/s^2 */
+#define NODE_SIG_COMMAND 6u   /* controller command, Q24 rad/s or Q20 N m */
+#define NODE_SIG_FAULTS 7u    /* latched fault bits (any joint) */
+#define NODE_SIG_REFERENCE 8u /* controller reference angle, Q27 rad */
+#define NODE_SIG_TICK 0xF0u
+
+/* Raw inputs of one tick (device units). valid bit j = joint j's sensor frame was good
+ * for this tick; values of an invalid joint are ignored (the last good ones are held). */
+typedef struct {
+    int32_t encoder[NODE_JOINTS];  /* counts, wrapping */
+    int16_t accel[NODE_JOINTS];    /* ADC counts */
+    int16_t tach[NODE_JOINTS];     /* ADC counts (optional aux frame) */
+    int16_t strain[NODE_JOINTS];   /* ADC counts (optional aux frame) */
+    uint32_t valid;
+} node_inputs_t;
+
+/* Raw outputs of one tick. */
+typedef struct {
+    int16_t dac[NODE_JOINTS];  /* -32767..32767 */
+    uint8_t flags;             /* NODE_CMD_* */
+} node_outputs_t;
+
+typedef struct {
+    uint8_t node_id;   /* 1..15 */
+    par_t par;         /* RAM values */
+    int32_t saved[PRM_COUNT];
+    bool saved_valid;
+    pst_t pst;
+    sup_t sup;
+    trc_t trc;
+    nctl_t ctl[NODE_JOINTS];
+    e2e_rx_t rx_sensor[NODE_JOINTS];
+    e2e_rx_t rx_aux[NODE_JOINTS];
+    e2e_counts_t e2e;
+    /* tick state */
+    uint32_t tick;          /* current (or last) tick index */
+    bool started;           /* a tick has begun */
+    bool tick_open;         /* between node_tick_begin and node_tick_end */
+    uint32_t got;           /* joints whose sensor frame of this tick is in */
+    uint32_t got_aux;
+    node_inputs_t rx;       /* raw values received this tick */
+    int32_t last_enc[NODE_JOINTS];
+    bool enc_seen[NODE_JOINTS];
+    bool was_safe;
+    uint16_t prev_faults;
+    /* SI values of the last node_step (for traces / telemetry) */
+    node_inputs_t in;       /* inputs held (last good) */
+    int32_t angle_q27[NODE_JOINTS];
+    int32_t tip_acc_q24[NODE_JOINTS];
+    int32_t command[NODE_JOINTS];
+    node_outputs_t out;
+    /* diagnostics */
+    uint32_t ticks;
+    uint32_t unknown_id;
+    uint32_t bad_length;      /* non-cyclic frames of the wrong length */
+    uint32_t deadline_miss;
+    uint32_t overruns;
+    uint32_t bad_request;
+    uint32_t tx_dropped;
+    /* trace upload in progress */
+    bool uploading;
+    uint32_t up_sample;
+    uint32_t up_channel;
+} node_t;
+
+/* sizeof(node_t), for hosts that allocate the node (ctypes). */
+size_t node_sizeof(void);
+
+/* Start the node: defaults, then the newest valid saved record (values checked; a
+ * refused record raises SUP_F_PARAM_LOAD and keeps defaults), controller configured,
+ * CAN acceptance filters set. node_id 1..15 (others are taken as 1). */
+void node_init(node_t *n, uint8_t node_id);
+
+/* ---- transport-independent per-tick function ---- */
+
+/* One tick k: supervisor (in->valid), raw -> SI, controller step, SI -> DAC codes,
+ * safe state when a fault is latched, trace sample. Deterministic: the same inputs
+ * after the same requests give the same outputs. */
+void node_step(node_t *n, uint32_t tick, const node_inputs_t *in, node_outputs_t *out);
+
+/* ---- CAN path (see the tick loop in hal.h) ---- */
+
+/* Tick k starts: counts an overrun when k skips indices, sends SYNC(k). */
+void node_tick_begin(node_t *n, uint32_t tick);
+
+/* Handle one received frame (any id; sensors, requests; others counted unknown). */
+void node_on_frame(node_t *n, const hal_can_frame_t *f);
+
+/* True when every expected sensor frame of the current tick has arrived. */
+bool node_tick_complete(const node_t *n);
+
+/* Tick k ends: deadline misses counted, node_step, COMMAND(k), heartbeat when due,
+ * trace upload frames. */
+void node_tick_end(node_t *n);
+
+/* The whole loop body of hal.h: hal_tick_wait, begin, collect until complete or
+ * deadline, end, drain. Returns false when hal_tick_wait asks to stop. */
+bool node_run_tick(node_t *n);
+
+/* ---- services (the CAN requests call these; SIL may call them directly) ---- */
+
+/* Parameter service: op NODE_OP_*, id, value (SET) -> status PAR_*, *result = value
+ * answered (current value after the op, or the meta value asked for). */
+int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *result);
+
+/* Move joint (0..joints-1, or NODE_ALL_JOINTS) to target_q27 over duration_ms (0 =
+ * ctl.move_ms). PAR_EUNKNOWN (joint), PAR_ERANGE (target outside ctl.pos_min/max),
+ * PAR_EBUSY (safe state, or mode off), PAR_OK. A started move triggers an armed trace. */
+int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms);
+
+/* Set ctl.mode of joint (or all): PAR_EUNKNOWN, PAR_ERANGE, PAR_EBUSY (moving), PAR_OK. */
+int node_set_mode(node_t *n, uint8_t joint, uint8_t mode);
+
+/* Stop the joints in joint_mask (bit j): moves end, joints hold. PAR_OK. */
+int node_stop(node_t *n, uint8_t joint_mask);
+
+/* Clear latched faults in mask (0xFF.. = all) and leave the safe state. PAR_OK. */
+int node_clear(node_t *n, uint16_t mask);
+
+/* Trace control: op NODE_TRACE_*, arg (arm: trigger mask; upload: first sample).
+ * *result: arm/status -> state | count << 8; upload -> samples to send. */
+int node_trace(node_t *n, uint8_t op, uint16_t arg, int32_t *result);
+
+/* Latched fault bits, HEARTBEAT state, true if a joint is moving. */
+uint16_t node_faults(const node_t *n);
+uint8_t node_state(const node_t *n);
+bool node_moving(const node_t *n);
+
+/* Value of trace signal sig (NODE_SIG_*) after the last step. */
+int32_t node_signal(const node_t *n, uint32_t sig);
+
+/* CAN id of a DBC frame for this node: node-relative ids get + (node_id - 1). */
+uint16_t node_can_id(const node_t *n, uint16_t dbc_id);
+
+#endif /* NODE_H */

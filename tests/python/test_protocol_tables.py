@@ -1,0 +1,116 @@
+"""The protocol declarations: generated files current, DBC rules, parameter table, bus load."""
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import cantools
+import pytest
+
+from flexarm import gen_protocol, params, protocol
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools"))
+import busload  # noqa: E402
+import gen_protocol as gen_tool  # noqa: E402
+
+
+def test_generated_files_are_current():
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_protocol.py"), "--check"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_generated_c_codec_has_no_floating_point():
+    text = (ROOT / "protocol" / "gen" / "c" / "flexarm.c").read_text()
+    code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    assert not re.search(r"\b(float|double)\b", code)
+
+
+def test_dbc_matches_generated_copy():
+    assert gen_protocol.DBC_TEXT == (ROOT / "protocol" / "flexarm.dbc").read_text()
+
+
+def test_ids_by_priority_and_e2e_layout():
+    db = protocol.database()
+    by = {m.name: m for m in db.messages}
+    assert all(m.frame_id <= 0x7FF and not m.is_extended_frame for m in db.messages)
+    # SYNC and cyclic control frames before parameters, telemetry and heartbeat
+    cyclic = [m for m in db.messages if (m.cycle_time or 0) == 1]
+    others = [m for m in db.messages if (m.cycle_time or 0) != 1 and m.name != "STOP_REQ"]
+    assert by["SYNC"].frame_id == min(m.frame_id for m in cyclic)
+    assert max(m.frame_id for m in cyclic) < min(m.frame_id for m in others)
+    assert by["HEARTBEAT"].frame_id == max(m.frame_id for m in db.messages)
+    for name in gen_protocol.E2E_FRAMES:
+        sig = {s.name: s for s in by[name].signals}
+        assert (sig["Crc"].start, sig["Crc"].length) == (0, 8), name
+        assert (sig["Counter"].start, sig["Counter"].length) == (8, 4), name
+        assert sig["Counter"].maximum == 14
+    assert set(gen_protocol.E2E_FRAMES) == {m.name for m in cyclic}
+
+
+def test_node_relative_ids():
+    assert protocol.can_id("HEARTBEAT", 1) == 0x701
+    assert protocol.can_id("HEARTBEAT", 5) == 0x705
+    assert protocol.can_id("SYNC", 5) == 0x080
+    assert protocol.message_for_id(0x583, node_id=3).name == "PARAM_RSP"
+
+
+def test_param_table_invariants():
+    ids = [p.id for p in params.PARAMS]
+    assert ids == sorted(ids) and len(set(ids)) == len(ids)
+    assert params.SCHEMA_CRC == gen_tool.schema_crc(gen_tool.load_params())
+    h = (ROOT / "protocol" / "gen" / "c" / "prm_table.h").read_text()
+    assert f"#define PRM_SCHEMA_CRC 0x{params.SCHEMA_CRC:08X}u" in h
+    for p in params.PARAMS:
+        assert p.raw_min <= p.raw_default <= p.raw_max, p.name
+        assert p.help
+    # the names the SIL/CLI --set will use
+    for name in ("ctl.kp.j0", "ctl.eta.j1", "shaper.f1_hz", "filter.cutoff_hz", "sup.miss_limit",
+                 "amp.dac_per_unit.j0", "conv.enc_rad_per_count.j1", "trace.length"):
+        assert name in params.BY_NAME
+    assert params.expand("ctl.kp") == ["ctl.kp.j0", "ctl.kp.j1", "ctl.kp.j2"]
+    with pytest.raises(ValueError):
+        params.lookup("ctl.kp")
+    with pytest.raises(ValueError):
+        params.lookup("ctl.nonsense")
+
+
+def test_param_si_raw_conversion():
+    kp = params.lookup("ctl.kp.j0")
+    assert kp.to_raw(20) == 20 << 16
+    assert kp.from_raw(20 << 16) == 20
+    with pytest.raises(ValueError):
+        kp.to_raw(-1)
+    mode = params.lookup("ctl.mode.j0")
+    assert mode.to_raw("composite") == 5 and mode.from_raw(5) == "composite"
+    crc = params.lookup("node.schema_crc")
+    assert crc.wire(0xFFFFFFFF) == -1 and crc.from_raw(-1) == 0xFFFFFFFF
+    enc = params.lookup("conv.enc_rad_per_count.j0")
+    assert abs(enc.from_raw(enc.raw_default) * 7200 - 2 * 3.141592653589793) < 1e-6
+
+
+def test_frame_bits_formula():
+    assert busload.frame_bits(0) == 55
+    assert busload.frame_bits(8) == 135
+
+
+def test_two_link_bus_load_under_half():
+    db = cantools.database.load_file(str(ROOT / "protocol" / "flexarm.dbc"))
+    load, rows = busload.bus_load(db, joints=2)
+    names = {r["name"] for r in rows}
+    assert names == {"SYNC", "SENSOR_J0", "SENSOR_J1", "COMMAND", "HEARTBEAT"}
+    expected = (75 + 2 * 135 + 135) * 1000 + 135 * 10
+    assert load == pytest.approx(expected / 1e6)
+    assert load < 0.5
+    # the optional tachometer/strain frames are reported, not part of the budget
+    load_aux, _ = busload.bus_load(db, joints=2, aux=True)
+    assert load_aux > load
+
+
+def test_busload_cli_json():
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "busload.py"), "--json"],
+                       capture_output=True, text=True, check=True)
+    import json
+    obj = json.loads(r.stdout)
+    assert obj["load"] < 0.5 and obj["joints"] == 2

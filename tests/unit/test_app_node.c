@@ -1,0 +1,589 @@
+/* The firmware node against the fake HAL: tick sequencing, deadlines, supervisor,
+ * parameter service, bad frames, trace. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <string.h>
+
+#include "e2e.h"
+#include "fake_hal.h"
+#include "flexarm.h"
+#include "node.h"
+#include "test_frames.h"
+
+static node_t node_a, node_b;
+static const int32_t enc0[3] = {0, 0, 0};
+static const int16_t acc0[3] = {0, 0, 0};
+
+static int setup(void **state)
+{
+    (void)state;
+    fake_hal_reset();
+    node_init(&node_a, 1);
+    return 0;
+}
+
+static int32_t diag(node_t *n, uint16_t id)
+{
+    int32_t v = -1;
+    assert_int_equal(tf_param(n, NODE_OP_GET, id, 0, &v), PAR_OK);
+    return v;
+}
+
+static void test_init_sets_filters(void **state)
+{
+    (void)state;
+    assert_int_equal(fake_hal_filter_count(), 7);
+    hal_can_frame_t f = tf_sensor(1, 0, 0, 0, 0);
+    assert_true(fake_hal_rx_push(&f));
+    f = tf_aux(2, 0, 0, 0);
+    assert_true(fake_hal_rx_push(&f));
+    f.id = 0x700; /* heartbeat of another node: filtered out */
+    assert_false(fake_hal_rx_push(&f));
+    f.id = FLEXARM_PARAM_REQ_FRAME_ID + 1; /* node 2's request: not ours */
+    assert_false(fake_hal_rx_push(&f));
+    assert_int_equal(node_state(&node_a), NODE_STATE_BOOT);
+}
+
+static void test_tick_sequence_lockstep(void **state)
+{
+    (void)state;
+    fake_hal_ticks(0, 20);
+    for (uint32_t k = 0; k < 20; k++) {
+        /* the plant answers SYNC(k): frames waiting when the node collects */
+        hal_can_frame_t s0 = tf_sensor(0, k, (int32_t)k, 0, 0);
+        hal_can_frame_t s1 = tf_sensor(1, k, (int32_t)(2 * k), 0, 0);
+        fake_hal_rx_push(&s0);
+        fake_hal_rx_push(&s1);
+        size_t before = fake_hal_tx_count();
+        assert_true(node_run_tick(&node_a));
+        const hal_can_frame_t *sync = fake_hal_tx(before);
+        const hal_can_frame_t *cmd = fake_hal_tx(before + 1);
+        assert_non_null(cmd);
+        assert_int_equal(sync->id, FLEXARM_SYNC_FRAME_ID);
+        assert_int_equal(sync->len, 2);
+        assert_int_equal(e2e_counter(sync->data), k % 15);
+        assert_int_equal(e2e_crc(sync->id, sync->data, 2), sync->data[0]);
+        assert_int_equal(cmd->id, FLEXARM_COMMAND_FRAME_ID);
+        assert_int_equal(e2e_counter(cmd->data), k % 15);
+        assert_int_equal(e2e_crc(cmd->id, cmd->data, 8), cmd->data[0]);
+        size_t extra = fake_hal_tx_count() - before - 2;
+        assert_int_equal(extra, k % 100 == 0 ? 1 : 0); /* heartbeat every 100 ticks */
+    }
+    assert_false(node_run_tick(&node_a)); /* port asked to stop */
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_TICKS), 20);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_DEADLINE_MISS), 0);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_E2E_OK), 40);
+    assert_int_equal(node_a.in.encoder[1], 38);
+    assert_int_equal(node_state(&node_a), NODE_STATE_OPERATIONAL);
+}
+
+static void test_heartbeat_content(void **state)
+{
+    (void)state;
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    const hal_can_frame_t *hb = fake_hal_tx_last(FLEXARM_HEARTBEAT_FRAME_ID);
+    assert_non_null(hb);
+    struct flexarm_heartbeat_t m;
+    assert_int_equal(flexarm_heartbeat_unpack(&m, hb->data, hb->len), 0);
+    assert_int_equal(m.state, NODE_STATE_OPERATIONAL);
+    assert_int_equal(m.faults, 0);
+    assert_int_equal(m.mode_j0, 1);
+    /* node 3 uses id + 2 */
+    fake_hal_reset();
+    node_init(&node_b, 3);
+    tf_tick(&node_b, 0, 3, enc0, acc0);
+    assert_non_null(fake_hal_tx_last(FLEXARM_HEARTBEAT_FRAME_ID + 2));
+    assert_null(fake_hal_tx_last(FLEXARM_HEARTBEAT_FRAME_ID));
+}
+
+static void test_overrun_counted(void **state)
+{
+    (void)state;
+    tf_tick(&node_a, 10, 3, enc0, acc0);
+    tf_tick(&node_a, 11, 3, enc0, acc0);
+    tf_tick(&node_a, 15, 3, enc0, acc0);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_OVERRUNS), 3);
+}
+
+static void test_deadline_miss_and_fault_latch(void **state)
+{
+    (void)state;
+    tf_command_t c;
+    for (uint32_t k = 0; k < 5; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    /* joint 1 stops answering: misses counted, fault after sup.miss_limit = 3 ticks */
+    tf_tick(&node_a, 5, 1, enc0, acc0);
+    tf_tick(&node_a, 6, 1, enc0, acc0);
+    assert_int_equal(node_faults(&node_a), 0);
+    assert_true(tf_last_command(&c));
+    assert_int_equal(c.flags & NODE_CMD_SAFE, 0);
+    tf_tick(&node_a, 7, 1, enc0, acc0);
+    assert_int_equal(node_faults(&node_a), SUP_F_SENSOR(1));
+    assert_int_equal(node_state(&node_a), NODE_STATE_FAULT);
+    assert_true(tf_last_command(&c));
+    assert_int_equal(c.counter, 7);
+    assert_true(c.crc_ok);
+    assert_int_equal(c.flags & NODE_CMD_SAFE, NODE_CMD_SAFE);
+    assert_int_equal(c.dac[0], 0);
+    assert_int_equal(c.dac[1], 0);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_DEADLINE_MISS), 3);
+    /* frames come back: the fault stays latched */
+    for (uint32_t k = 8; k < 12; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    assert_int_equal(node_faults(&node_a), SUP_F_SENSOR(1));
+    assert_true(tf_last_command(&c));
+    assert_int_equal(c.flags & NODE_CMD_SAFE, NODE_CMD_SAFE);
+    /* a move is refused while in the safe state */
+    hal_can_frame_t mv = tf_move_req(&node_a, 0, 9, 1 << 26, 100);
+    tf_deliver(&node_a, &mv);
+    tf_cmd_rsp_t r;
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_EBUSY);
+    assert_false(node_moving(&node_a));
+    /* explicit clear */
+    hal_can_frame_t cl = tf_clear_req(&node_a, 0xFFFF, 10);
+    tf_deliver(&node_a, &cl);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.req, NODE_REQ_CLEAR);
+    assert_int_equal(r.status, PAR_OK);
+    assert_int_equal(r.seq, 10);
+    assert_int_equal(r.value, 0);
+    tf_tick(&node_a, 12, 3, enc0, acc0);
+    assert_true(tf_last_command(&c));
+    assert_int_equal(c.flags, 0);
+    assert_int_equal(node_state(&node_a), NODE_STATE_OPERATIONAL);
+}
+
+static void test_safe_state_kind_per_joint(void **state)
+{
+    (void)state;
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SUP_SAFE_J1, 1, NULL), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SUP_MISS_LIMIT, 1, NULL), PAR_OK);
+    tf_tick(&node_a, 0, 1, enc0, acc0); /* joint 1 missing once = fault at limit 1 */
+    tf_command_t c;
+    assert_true(tf_last_command(&c));
+    /* joint 0 zero velocity (amplifier on, DAC 0), joint 1 zero torque (amplifier off) */
+    assert_int_equal(c.flags, NODE_CMD_SAFE | NODE_CMD_DISABLE(1));
+    assert_int_equal(c.dac[0], 0);
+}
+
+static void test_param_status_codes(void **state)
+{
+    (void)state;
+    int32_t v = 0;
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET, 0x7777, 0, &v), PAR_EUNKNOWN);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, 0x7777, 1, &v), PAR_EUNKNOWN);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SUP_MISS_LIMIT, 1000, &v), PAR_ERANGE);
+    assert_int_equal(v, 3); /* answered with the value kept */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_DIAG_E2E_OK, 1, &v), PAR_ERO);
+    assert_int_equal(tf_param(&node_a, 12, PRM_ID_SUP_MISS_LIMIT, 1, &v), PAR_EBADREQ);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET_SAVED, PRM_ID_SUP_MISS_LIMIT, 0, &v), PAR_ENOSAVED);
+    assert_int_equal(tf_param(&node_a, NODE_OP_LOAD, 0, 0, &v), PAR_ENOSAVED);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET_MIN, PRM_ID_SUP_MISS_LIMIT, 0, &v), PAR_OK);
+    assert_int_equal(v, 1);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET_MAX, PRM_ID_SUP_MISS_LIMIT, 0, &v), PAR_OK);
+    assert_int_equal(v, 100);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET_DEFAULT, PRM_ID_SUP_MISS_LIMIT, 0, &v), PAR_OK);
+    assert_int_equal(v, 3);
+    assert_int_equal(tf_param(&node_a, NODE_OP_IDENTIFY, 0, 0, &v), PAR_OK);
+    assert_int_equal((uint32_t)v, PRM_SCHEMA_CRC);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_NODE_SCHEMA_CRC, 0, &v), PAR_OK);
+    assert_int_equal((uint32_t)v, PRM_SCHEMA_CRC);
+    /* busy: an idle-only parameter, save, load and defaults while a joint moves */
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    hal_can_frame_t mv = tf_move_req(&node_a, 0, 1, 1 << 26, 500);
+    tf_deliver(&node_a, &mv);
+    assert_true(node_moving(&node_a));
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_AMP_TYPE_J0, 1, &v), PAR_EBUSY);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SAVE, 0, 0, &v), PAR_EBUSY);
+    assert_int_equal(tf_param(&node_a, NODE_OP_DEFAULTS, 0, 0, &v), PAR_EBUSY);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J0, 655360, &v), PAR_OK);
+    hal_can_frame_t md = tf_mode_req(&node_a, 0, 2, 0);
+    tf_deliver(&node_a, &md);
+    tf_cmd_rsp_t r;
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_EBUSY);
+    /* storage error */
+    hal_can_frame_t st = tf_stop_req(&node_a, 0x7, 3);
+    tf_deliver(&node_a, &st);
+    assert_false(node_moving(&node_a));
+    fake_hal_storage_fail_erase(1);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SAVE, 0, 0, &v), PAR_ESTORAGE);
+    assert_int_equal(node_faults(&node_a) & SUP_F_STORAGE, SUP_F_STORAGE);
+    assert_int_equal(node_state(&node_a), NODE_STATE_OPERATIONAL); /* reported, not safe state */
+    assert_true(diag(&node_a, PRM_ID_DIAG_BAD_REQUEST) >= 10);
+}
+
+static void test_ram_vs_saved_and_refused_write(void **state)
+{
+    (void)state;
+    int32_t v = 0;
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J1, 5 << 16, &v), PAR_OK);
+    assert_int_equal(v, 5 << 16);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SAVE, 0, 0, &v), PAR_OK);
+    assert_int_equal(v, 1); /* record sequence */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J1, 9 << 16, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(v, 9 << 16);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET_SAVED, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(v, 5 << 16);
+    /* a refused write changes neither RAM nor storage */
+    static uint8_t rec0[FAKE_HAL_RECORD_BYTES], rec1[FAKE_HAL_RECORD_BYTES];
+    memcpy(rec0, fake_hal_record(0), sizeof rec0);
+    memcpy(rec1, fake_hal_record(1), sizeof rec1);
+    unsigned writes = fake_hal_storage_writes();
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J1, -1, &v), PAR_ERANGE);
+    assert_int_equal(v, 9 << 16);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(v, 9 << 16);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET_SAVED, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(v, 5 << 16);
+    assert_memory_equal(rec0, fake_hal_record(0), sizeof rec0);
+    assert_memory_equal(rec1, fake_hal_record(1), sizeof rec1);
+    assert_int_equal(writes, fake_hal_storage_writes());
+    /* load brings RAM back to the saved value; defaults to the table's */
+    assert_int_equal(tf_param(&node_a, NODE_OP_LOAD, 0, 0, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(v, 5 << 16);
+    assert_int_equal(tf_param(&node_a, NODE_OP_DEFAULTS, 0, 0, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(v, prm_table[PRM_CTL_KP_J1].def);
+    /* a reboot starts from the saved record */
+    node_init(&node_b, 1);
+    assert_int_equal(par_get(&node_b.par, PRM_CTL_KP_J1), 5 << 16);
+    assert_int_equal(node_faults(&node_b), 0);
+}
+
+static void test_saved_record_out_of_range_refused_at_boot(void **state)
+{
+    (void)state;
+    par_t p;
+    par_defaults(&p);
+    p.value[PRM_SUP_MISS_LIMIT] = 5000; /* outside [1, 100] but a valid record */
+    static uint8_t buf[PST_RECORD_BYTES];
+    pst_encode(buf, 1, p.value);
+    memcpy(fake_hal_record(0), buf, PST_RECORD_BYTES);
+    node_init(&node_b, 1);
+    assert_int_equal(par_get(&node_b.par, PRM_SUP_MISS_LIMIT), 3);
+    assert_int_equal(node_faults(&node_b), SUP_F_PARAM_LOAD);
+}
+
+static void test_bad_frames_counted_and_harmless(void **state)
+{
+    (void)state;
+    /* node_b gets only good frames, node_a the same good frames plus bad ones */
+    node_init(&node_b, 1);
+    for (uint32_t k = 0; k < 30; k++) {
+        int32_t enc[3] = {(int32_t)(k * 10), (int32_t)(k * 5), 0};
+        int16_t acc[3] = {(int16_t)k, (int16_t)-k, 0};
+        tf_tick(&node_b, k, 3, enc, acc);
+        tf_command_t cb;
+        assert_true(tf_last_command(&cb));
+
+        node_tick_begin(&node_a, k);
+        hal_can_frame_t bad;
+        if (k == 3) {
+            bad = tf_sensor(0, k, 99999, 0, 0);
+            bad.len = 7; /* wrong length */
+            tf_deliver(&node_a, &bad);
+        }
+        if (k == 4) {
+            bad = tf_sensor(0, k, 99999, 0, 0);
+            bad.data[3] ^= 0x40; /* bad CRC */
+            tf_deliver(&node_a, &bad);
+        }
+        if (k == 5) {
+            bad = tf_sensor(1, k - 1, 99999, 0, 0); /* stale counter (answer to SYNC(k-1)) */
+            tf_deliver(&node_a, &bad);
+        }
+        if (k == 6) {
+            bad.id = 0x555;
+            bad.len = 8;
+            fake_hal_rx_push_raw(&bad); /* unknown id past the filters */
+            hal_can_frame_t g;
+            while (hal_can_receive(&g) == 1) {
+                node_on_frame(&node_a, &g);
+            }
+        }
+        if (k == 7) {
+            bad = tf_sensor(0, k, 5000000, 0, 0); /* implausible encoder jump */
+            tf_deliver(&node_a, &bad);
+        }
+        if (k == 8) {
+            bad = tf_sensor(0, k, 0, 0, 0x2); /* sensor node reports encoder error */
+            tf_deliver(&node_a, &bad);
+        }
+        if (k == 9) {
+            bad = tf_param_req(&node_a, NODE_OP_SET, 4, PRM_ID_CTL_KP_J0, 1);
+            bad.len = 5; /* malformed request: answered bad request */
+            tf_deliver(&node_a, &bad);
+            tf_param_rsp_t pr;
+            assert_true(tf_last_param_rsp(&node_a, &pr));
+            assert_int_equal(pr.status, PAR_EBADREQ);
+            assert_int_equal(pr.seq, 4);
+        }
+        hal_can_frame_t s0 = tf_sensor(0, k, enc[0], acc[0], 0);
+        hal_can_frame_t s1 = tf_sensor(1, k, enc[1], acc[1], 0);
+        tf_deliver(&node_a, &s0);
+        tf_deliver(&node_a, &s1);
+        if (k == 10) {
+            tf_deliver(&node_a, &s0); /* duplicate: repeated */
+        }
+        node_tick_end(&node_a);
+        tf_command_t ca;
+        assert_true(tf_last_command(&ca));
+        assert_int_equal(ca.dac[0], cb.dac[0]);
+        assert_int_equal(ca.dac[1], cb.dac[1]);
+        assert_int_equal(ca.flags, cb.flags);
+    }
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_BAD_LENGTH), 2); /* sensor + request */
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_BAD_CRC), 1);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_UNKNOWN_ID), 1);
+    /* wrong: length, crc, implausible jump, encoder error; repeated: the stale answer to
+     * SYNC(4) and the duplicate at tick 10 */
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_E2E_WRONG), 4);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_E2E_REPEATED), 2);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_E2E_OK), 60);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_DEADLINE_MISS), 0);
+    assert_int_equal(node_faults(&node_a), 0);
+    assert_int_equal(par_get(&node_a.par, PRM_CTL_KP_J0), prm_table[PRM_CTL_KP_J0].def);
+}
+
+static void test_repeated_and_lost_some(void **state)
+{
+    (void)state;
+    /* joint 0 missed SYNC 1: its next answer (counter 2) is lost-some, still used */
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    tf_tick(&node_a, 1, 2, enc0, acc0);
+    tf_tick(&node_a, 2, 3, enc0, acc0);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_E2E_LOST_SOME), 1);
+    assert_true((node_a.in.valid & 1u) != 0u);
+    /* missed SYNC 3, 4 and 5: counter 6 jumps by 4 > sup.max_delta_counter = 2: wrong */
+    tf_tick(&node_a, 3, 2, enc0, acc0);
+    tf_tick(&node_a, 4, 2, enc0, acc0);
+    tf_tick(&node_a, 5, 2, enc0, acc0);
+    node_clear(&node_a, 0xFFFF);
+    tf_tick(&node_a, 6, 3, enc0, acc0);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_E2E_WRONG), 1);
+    assert_true((node_a.in.valid & 1u) == 0u);
+    tf_tick(&node_a, 7, 3, enc0, acc0); /* resynchronised */
+    assert_true((node_a.in.valid & 1u) != 0u);
+    /* a repeat of the same counter after the tick closed: repeated, not used */
+    hal_can_frame_t again = tf_sensor(1, 7, 0, 0, 0);
+    node_tick_begin(&node_a, 8);
+    tf_deliver(&node_a, &again);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_E2E_REPEATED), 1);
+    assert_false(node_tick_complete(&node_a));
+}
+
+static void test_move_refusals(void **state)
+{
+    (void)state;
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    tf_cmd_rsp_t r;
+    hal_can_frame_t f = tf_move_req(&node_a, 0, 1, 20 << 27 >> 1, 100); /* 10 rad > pos_max */
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_ERANGE);
+    f = tf_move_req(&node_a, 2, 2, 0, 100); /* joint 2 not served (node.joints = 2) */
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_EUNKNOWN);
+    f = tf_mode_req(&node_a, 1, 3, 0);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_OK);
+    f = tf_move_req(&node_a, 1, 4, 1 << 26, 100); /* mode off */
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_EBUSY);
+    assert_false(node_moving(&node_a));
+    f = tf_mode_req(&node_a, 1, 5, 9); /* no such mode */
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_ERANGE);
+}
+
+static void test_move_drives_and_finishes(void **state)
+{
+    (void)state;
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    hal_can_frame_t f = tf_move_req(&node_a, 0, 1, 1 << 26, 100); /* 0.5 rad in 100 ms */
+    tf_deliver(&node_a, &f);
+    tf_cmd_rsp_t r;
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_OK);
+    int min_dac = 32767;
+    for (uint32_t k = 1; k <= 120; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0); /* arm does not move */
+        tf_command_t c;
+        assert_true(tf_last_command(&c));
+        if (k > 5 && k < 100 && c.dac[0] < min_dac) {
+            min_dac = c.dac[0];
+        }
+        assert_int_equal(c.dac[1], 0);
+    }
+    assert_true(min_dac > 0); /* pushing toward the target the whole move */
+    assert_false(node_moving(&node_a));
+    /* held at 0.5 rad: kp 20 * 0.5 rad = 10 rad/s -> 32767 clamp at 1 rad/s/V */
+    assert_int_equal(node_a.out.dac[0], 32767);
+    assert_int_equal(nctl_reference(&node_a.ctl[0]), 1 << 26);
+}
+
+static void test_conversions(void **state)
+{
+    (void)state;
+    node_inputs_t in = {{7200, -2000, 0}, {1000, -32767, 0}, {0, 0, 0}, {0, 0, 0}, 3};
+    node_outputs_t out;
+    node_step(&node_a, 0, &in, &out);
+    /* 7200 counts of the 1800-line encoder = 2 pi rad; 2000 counts at 500 lines = 2 pi */
+    /* bound: the Q32 scale is within 0.5 LSB, times |counts| / 2^5, plus 1 for the rounding */
+    int32_t two_pi_q27 = 843314857; /* round(2 pi 2^27) */
+    int32_t tol0 = 7200 / 64 + 1, tol1 = 2000 / 64 + 1;
+    assert_true(node_a.angle_q27[0] - two_pi_q27 <= tol0 && two_pi_q27 - node_a.angle_q27[0] <= tol0);
+    assert_true(node_a.angle_q27[1] + two_pi_q27 <= tol1 && -two_pi_q27 - node_a.angle_q27[1] <= tol1);
+    /* 1000 ADC counts = 1000 * 5 g / 32767 = 1.4964 m/s^2 (Q24, parameter LSB 6e-8) */
+    int32_t a = node_a.tip_acc_q24[0];
+    assert_true(a > 25104800 && a < 25106800); /* exact: 25105791 */
+    /* encoder wrap: crossing INT32_MAX -> INT32_MIN is a small step */
+    par_put(&node_a.par, PRM_CONV_ENC_OFFSET_J0, INT32_MAX);
+    in.encoder[0] = INT32_MIN;
+    node_step(&node_a, 1, &in, &out);
+    assert_true(node_a.angle_q27[0] > 0 && node_a.angle_q27[0] < 200000);
+}
+
+static void test_trace_move_trigger_and_upload(void **state)
+{
+    (void)state;
+    int32_t v;
+    /* pretrigger must stay below length: shorten the pre-trigger first */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_LENGTH, 40, NULL), PAR_ERANGE);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_PRETRIGGER, 10, NULL), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_LENGTH, 40, NULL), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_SIG0, NODE_SIG_TICK, NULL), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_SIG2, 0, NULL), PAR_OK);
+    hal_can_frame_t f = tf_trace_req(&node_a, NODE_TRACE_ARM, 1, TRC_TRIG_MOVE);
+    tf_deliver(&node_a, &f);
+    tf_cmd_rsp_t r;
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_OK);
+    assert_int_equal(r.value & 0xFF, TRC_ARMED);
+    for (uint32_t k = 0; k < 20; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    assert_int_equal(trc_state(&node_a.trc), TRC_ARMED);
+    f = tf_move_req(&node_a, 0, 2, 1 << 24, 50);
+    tf_deliver(&node_a, &f);
+    assert_int_equal(trc_state(&node_a.trc), TRC_TRIGGERED);
+    for (uint32_t k = 20; k < 60; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    assert_int_equal(trc_state(&node_a.trc), TRC_DONE);
+    assert_int_equal(trc_count(&node_a.trc), 40);
+    /* 10 samples before the move (ticks 10..19), then from tick 20 */
+    assert_int_equal(trc_get(&node_a.trc, 0, 0), 10);
+    assert_int_equal(trc_get(&node_a.trc, 39, 0), 49);
+    /* upload: 40 samples x 3 enabled channels, 4 frames per tick */
+    fake_hal_tx_clear();
+    f = tf_trace_req(&node_a, NODE_TRACE_UPLOAD, 3, 0);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_OK);
+    for (uint32_t k = 60; k < 100; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    uint16_t tid = node_can_id(&node_a, FLEXARM_TRACE_DATA_FRAME_ID);
+    assert_int_equal(fake_hal_tx_count_id(tid), 120);
+    size_t lasts = 0;
+    int32_t expect_tick = 10;
+    for (size_t i = 0; i < fake_hal_tx_count(); i++) {
+        const hal_can_frame_t *t = fake_hal_tx(i);
+        if (t->id != tid) {
+            continue;
+        }
+        struct flexarm_trace_data_t m;
+        assert_int_equal(flexarm_trace_data_unpack(&m, t->data, t->len), 0);
+        assert_int_not_equal(m.channel, 2);
+        if (m.channel == 0) {
+            assert_int_equal(m.value, expect_tick);
+            expect_tick++;
+        }
+        lasts += m.last;
+        if (m.last) {
+            assert_int_equal(m.sample, 39);
+            assert_int_equal(m.channel, 3);
+        }
+    }
+    assert_int_equal(lasts, 1);
+    v = 0;
+    (void)v;
+}
+
+static void test_trace_fault_and_request_triggers(void **state)
+{
+    (void)state;
+    int32_t res;
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_PRETRIGGER, 5, NULL), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_LENGTH, 20, NULL), PAR_OK);
+    /* armed for faults only: a move does not trigger, a fault does */
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_ARM, TRC_TRIG_FAULT, &res), PAR_OK);
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    assert_int_equal(node_move(&node_a, 0, 1 << 24, 10), PAR_OK);
+    assert_int_equal(trc_state(&node_a.trc), TRC_ARMED);
+    for (uint32_t k = 1; k < 4; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    for (uint32_t k = 4; k < 7; k++) {
+        tf_tick(&node_a, k, 1, enc0, acc0);
+    }
+    assert_int_equal(trc_state(&node_a.trc), TRC_TRIGGERED);
+    assert_int_equal(node_a.trc.trig_source, TRC_TRIG_FAULT);
+    assert_int_equal(node_a.trc.trig_tick, 6);
+    /* upload before the record is complete: busy */
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_UPLOAD, 0, &res), PAR_EBUSY);
+    /* request trigger */
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_ARM, 0, &res), PAR_OK);
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_TRIGGER, 0, &res), PAR_OK);
+    assert_int_equal(trc_state(&node_a.trc), TRC_TRIGGERED);
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_TRIGGER, 0, &res), PAR_EBUSY);
+    assert_int_equal(node_trace(&node_a, 77, 0, &res), PAR_EBADREQ);
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_ABORT, 0, &res), PAR_OK);
+    assert_int_equal(trc_state(&node_a.trc), TRC_DONE);
+}
+
+static void test_tx_full_counted(void **state)
+{
+    (void)state;
+    fake_hal_tx_fail(2);
+    tf_tick(&node_a, 1, 3, enc0, acc0);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_TX_DROPPED), 2);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup(test_init_sets_filters, setup),
+        cmocka_unit_test_setup(test_tick_sequence_lockstep, setup),
+        cmocka_unit_test_setup(test_heartbeat_content, setup),
+        cmocka_unit_test_setup(test_overrun_counted, setup),
+        cmocka_unit_test_setup(test_deadline_miss_and_fault_latch, setup),
+        cmocka_unit_test_setup(test_safe_state_kind_per_joint, setup),
+        cmocka_unit_test_setup(test_param_status_codes, setup),
+        cmocka_unit_test_setup(test_ram_vs_saved_and_refused_write, setup),
+        cmocka_unit_test_setup(test_saved_record_out_of_range_refused_at_boot, setup),
+        cmocka_unit_test_setup(test_bad_frames_counted_and_harmless, setup),
+        cmocka_unit_test_setup(test_repeated_and_lost_some, setup),
+        cmocka_unit_test_setup(test_move_refusals, setup),
+        cmocka_unit_test_setup(test_move_drives_and_finishes, setup),
+        cmocka_unit_test_setup(test_conversions, setup),
+        cmocka_unit_test_setup(test_trace_move_trigger_and_upload, setup),
+        cmocka_unit_test_setup(test_trace_fault_and_request_triggers, setup),
+        cmocka_unit_test_setup(test_tx_full_counted, setup),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

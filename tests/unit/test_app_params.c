@@ -1,0 +1,187 @@
+/* Parameter RAM store checks and the two-record saved store. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <string.h>
+
+#include "crc.h"
+#include "fake_hal.h"
+#include "params.h"
+#include "pstore.h"
+
+static int setup(void **state)
+{
+    (void)state;
+    fake_hal_reset();
+    return 0;
+}
+
+static void test_defaults_in_range_and_consistent(void **state)
+{
+    (void)state;
+    par_t p;
+    par_defaults(&p);
+    for (unsigned i = 0; i < PRM_COUNT; i++) {
+        assert_true(par_in_range(i, p.value[i]));
+        if (i > 0) {
+            assert_true(prm_table[i - 1].id < prm_table[i].id); /* sorted for prm_find */
+        }
+        assert_int_equal(prm_find(prm_table[i].id), (int)i);
+    }
+    assert_true(par_consistent(p.value));
+    assert_int_equal(prm_find(0x7777), -1);
+    assert_int_equal(par_get(&p, PRM_SUP_MISS_LIMIT), 3);
+}
+
+static void test_write_status_codes(void **state)
+{
+    (void)state;
+    par_t p;
+    par_defaults(&p);
+    unsigned idx = 99;
+    assert_int_equal(par_write(&p, 0x7777, 1, false, &idx), PAR_EUNKNOWN);
+    assert_int_equal(par_write(&p, PRM_ID_DIAG_TICKS, 5, false, NULL), PAR_ERO);
+    assert_int_equal(par_write(&p, PRM_ID_SUP_MISS_LIMIT, 0, false, NULL), PAR_ERANGE);
+    assert_int_equal(par_write(&p, PRM_ID_SUP_MISS_LIMIT, 101, false, NULL), PAR_ERANGE);
+    assert_int_equal(par_get(&p, PRM_SUP_MISS_LIMIT), 3);
+    assert_int_equal(par_write(&p, PRM_ID_SUP_MISS_LIMIT, 7, false, &idx), PAR_OK);
+    assert_int_equal(idx, PRM_SUP_MISS_LIMIT);
+    assert_int_equal(par_get(&p, PRM_SUP_MISS_LIMIT), 7);
+    /* idle-only parameter while busy */
+    assert_int_equal(par_write(&p, PRM_ID_NODE_JOINTS, 3, true, NULL), PAR_EBUSY);
+    assert_int_equal(par_get(&p, PRM_NODE_JOINTS), 2);
+    assert_int_equal(par_write(&p, PRM_ID_NODE_JOINTS, 3, false, NULL), PAR_OK);
+    /* unsigned compare for u32 entries: -1 is 0xFFFFFFFF, above max */
+    assert_int_equal(par_write(&p, PRM_ID_NODE_HB_PERIOD_MS, -1, false, NULL), PAR_ERANGE);
+    /* consistency: pretrigger must stay below length; refused write changes nothing */
+    assert_int_equal(par_write(&p, PRM_ID_TRACE_PRETRIGGER, 2000, false, NULL), PAR_ERANGE);
+    assert_int_equal(par_get(&p, PRM_TRACE_PRETRIGGER), 100);
+    assert_int_equal(par_write(&p, PRM_ID_FILTER_ORDER, 7, false, NULL), PAR_ERANGE);
+    assert_int_equal(par_get(&p, PRM_FILTER_ORDER), 8);
+}
+
+static void test_record_roundtrip_and_corruption(void **state)
+{
+    (void)state;
+    par_t p;
+    par_defaults(&p);
+    p.value[PRM_CTL_KP_J1] = 12345;
+    p.value[PRM_DIAG_TICKS] = 999; /* live: not stored */
+    static uint8_t buf[PST_RECORD_BYTES];
+    pst_encode(buf, 7, p.value);
+    int32_t v[PRM_COUNT];
+    memset(v, 0, sizeof v);
+    uint32_t seq = 0;
+    assert_int_equal(pst_decode(buf, &seq, v), PST_OK);
+    assert_int_equal(seq, 7);
+    assert_int_equal(v[PRM_CTL_KP_J1], 12345);
+    assert_int_equal(v[PRM_DIAG_TICKS], 0); /* untouched */
+    for (size_t i = 0; i < PST_RECORD_BYTES; i += 37) {
+        buf[i] ^= 0x10;
+        assert_int_equal(pst_decode(buf, &seq, NULL), PST_ENONE);
+        buf[i] ^= 0x10;
+    }
+    /* another schema: refused even with a correct record CRC */
+    buf[4] ^= 1;
+    uint32_t c = crc_32(buf, PST_RECORD_BYTES - 4);
+    buf[PST_RECORD_BYTES - 4] = (uint8_t)c;
+    buf[PST_RECORD_BYTES - 3] = (uint8_t)(c >> 8);
+    buf[PST_RECORD_BYTES - 2] = (uint8_t)(c >> 16);
+    buf[PST_RECORD_BYTES - 1] = (uint8_t)(c >> 24);
+    assert_int_equal(pst_decode(buf, &seq, NULL), PST_ENONE);
+    buf[4] ^= 1;
+    c = crc_32(buf, PST_RECORD_BYTES - 4);
+    buf[PST_RECORD_BYTES - 4] = (uint8_t)c;
+    buf[PST_RECORD_BYTES - 3] = (uint8_t)(c >> 8);
+    buf[PST_RECORD_BYTES - 2] = (uint8_t)(c >> 16);
+    buf[PST_RECORD_BYTES - 1] = (uint8_t)(c >> 24);
+    assert_int_equal(pst_decode(buf, &seq, NULL), PST_OK);
+}
+
+static void test_save_alternates_and_load_newest(void **state)
+{
+    (void)state;
+    pst_t ps;
+    int32_t v[PRM_COUNT];
+    par_t p;
+    par_defaults(&p);
+    assert_int_equal(pst_load(&ps, v), PST_ENONE); /* erased storage */
+    assert_int_equal(ps.seq, 0);
+    p.value[PRM_CTL_KP_J0] = 111;
+    assert_int_equal(pst_save(&ps, p.value), PST_OK);
+    assert_int_equal(ps.seq, 1);
+    assert_int_equal(ps.newest, 0);
+    p.value[PRM_CTL_KP_J0] = 222;
+    assert_int_equal(pst_save(&ps, p.value), PST_OK);
+    assert_int_equal(ps.newest, 1);
+    p.value[PRM_CTL_KP_J0] = 333;
+    assert_int_equal(pst_save(&ps, p.value), PST_OK);
+    assert_int_equal(ps.newest, 0);
+    assert_int_equal(ps.seq, 3);
+    pst_t ps2;
+    assert_int_equal(pst_load(&ps2, v), PST_OK);
+    assert_int_equal(ps2.seq, 3);
+    assert_int_equal(v[PRM_CTL_KP_J0], 333);
+}
+
+static void test_reset_during_save_keeps_previous(void **state)
+{
+    (void)state;
+    pst_t ps;
+    int32_t v[PRM_COUNT];
+    par_t p;
+    par_defaults(&p);
+    (void)pst_load(&ps, v);
+    p.value[PRM_CTL_KP_J0] = 111;
+    assert_int_equal(pst_save(&ps, p.value), PST_OK);
+    p.value[PRM_CTL_KP_J0] = 222;
+    assert_int_equal(pst_save(&ps, p.value), PST_OK);
+    /* third save dies halfway through programming record 0 */
+    p.value[PRM_CTL_KP_J0] = 333;
+    fake_hal_storage_fail_write(1);
+    assert_int_equal(pst_save(&ps, p.value), PST_EIO);
+    assert_int_equal(ps.seq, 2);
+    pst_t after_reset;
+    assert_int_equal(pst_load(&after_reset, v), PST_OK);
+    assert_int_equal(after_reset.seq, 2);
+    assert_int_equal(v[PRM_CTL_KP_J0], 222);
+    /* the next save goes to the damaged record again and wins */
+    assert_int_equal(pst_save(&after_reset, p.value), PST_OK);
+    assert_int_equal(pst_load(&ps, v), PST_OK);
+    assert_int_equal(v[PRM_CTL_KP_J0], 333);
+    assert_int_equal(ps.seq, 3);
+}
+
+static void test_sequence_wrap_compare(void **state)
+{
+    (void)state;
+    par_t p;
+    par_defaults(&p);
+    static uint8_t buf[PST_RECORD_BYTES];
+    p.value[PRM_CTL_KP_J0] = 1;
+    pst_encode(buf, 0xFFFFFFFFu, p.value);
+    memcpy(fake_hal_record(0), buf, PST_RECORD_BYTES);
+    p.value[PRM_CTL_KP_J0] = 2;
+    pst_encode(buf, 1u, p.value); /* newer: 1 follows 0xFFFFFFFF (0 is skipped) */
+    memcpy(fake_hal_record(1), buf, PST_RECORD_BYTES);
+    pst_t ps;
+    int32_t v[PRM_COUNT];
+    assert_int_equal(pst_load(&ps, v), PST_OK);
+    assert_int_equal(v[PRM_CTL_KP_J0], 2);
+    assert_int_equal(ps.newest, 1);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup(test_defaults_in_range_and_consistent, setup),
+        cmocka_unit_test_setup(test_write_status_codes, setup),
+        cmocka_unit_test_setup(test_record_roundtrip_and_corruption, setup),
+        cmocka_unit_test_setup(test_save_alternates_and_load_newest, setup),
+        cmocka_unit_test_setup(test_reset_during_save_keeps_previous, setup),
+        cmocka_unit_test_setup(test_sequence_wrap_compare, setup),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
