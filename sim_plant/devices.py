@@ -1,0 +1,241 @@
+"""Bench devices between the arm's physics and the raw integers on the CAN bus.
+
+Every device turns an SI quantity into the raw integer its hardware produces
+(or a raw DAC code into an SI quantity) with the device's quantisation,
+range, saturation and, where the hardware has it, noise. All numbers are
+documented in the constructors; the arm models pick defaults from the papers.
+
+Conventions (DESIGN.md / TEAM.md numeric policy, device edge):
+- amplifier command: DAC code, int16, +-32767 = +-10 V (code * 10/32767 V).
+- encoder: quadrature counter of `bits` bits (default 32) counting
+  `cpr` counts per revolution (lines x 4), two's complement, sign-extended
+  to int32, counting from 0 at joint angle 0 (homed), wrapping as the
+  hardware counter does.
+- accelerometer: +-5 g over +-5 V at 1 V/g into a 16-bit ADC whose full
+  scale is +-5 V (int16 +-32767 = +-5 V = +-5 g); the analog output
+  saturates at +-5 V.
+- tachometer: V per rad/s into a 16-bit ADC over +-10 V.
+- base strain gauge: bridge calibrated in root bending moment, int16 over
+  +-`full_scale_nm` N m.
+"""
+import math
+
+import numpy as np
+
+DAC_FULL_SCALE_CODE = 32767
+DAC_FULL_SCALE_V = 10.0
+G0 = 9.80665  # m/s^2 per g
+
+
+def check_dac_code(code):
+    """Validate one int16 DAC code; returns it as int."""
+    c = int(code)
+    if c != code or c < -32768 or c > 32767:
+        raise ValueError(f"amplifier command {code!r} is not an int16 DAC code")
+    return c
+
+
+def dac_volts(code):
+    """Volts out of the command DAC for an int16 code (-32768 clips to -10 V)."""
+    c = max(-DAC_FULL_SCALE_CODE, min(DAC_FULL_SCALE_CODE, code))
+    return c * (DAC_FULL_SCALE_V / DAC_FULL_SCALE_CODE)
+
+
+def _sat16(x):
+    """Round to nearest and saturate to the int16 range used on the bus (+-32767)."""
+    if x != x:  # NaN guard: a broken model must not crash the bus codec
+        return 0
+    r = math.floor(x + 0.5)
+    if r > 32767:
+        return 32767
+    if r < -32767:
+        return -32767
+    return int(r)
+
+
+class Encoder:
+    """Incremental quadrature encoder with a wrapping hardware counter."""
+
+    def __init__(self, cpr, bits=32, offset_counts=0):
+        if cpr <= 0 or int(cpr) != cpr:
+            raise ValueError(f"encoder counts per revolution must be a positive integer, got {cpr!r}")
+        if bits not in (16, 24, 32):
+            raise ValueError(f"encoder counter width must be 16, 24 or 32 bits, got {bits!r}")
+        self.cpr = int(cpr)
+        self.bits = int(bits)
+        self.offset_counts = int(offset_counts)
+        self.counts_per_rad = self.cpr / (2.0 * math.pi)
+        self._mod = 1 << self.bits
+        self._half = 1 << (self.bits - 1)
+
+    def counts(self, angle_rad):
+        """Counter value (int32) for a joint angle: floor(angle * cpr / 2pi) + offset, wrapped."""
+        n = math.floor(angle_rad * self.counts_per_rad) + self.offset_counts
+        n = (n + self._half) % self._mod - self._half
+        return int(n)
+
+    def angle(self, counts):
+        """Nominal angle of a count (lower edge of its cell) without unwrapping."""
+        return counts / self.counts_per_rad
+
+
+class Accelerometer:
+    """Single-axis tip accelerometer (Kistler PiezoBEAM class, Hillsley-Yurkovich sec. 2).
+
+    range_g: analog output saturates at +-range_g (volts = g * sensitivity);
+    sensitivity_v_per_g: 1 V/g; adc_full_scale_v: ADC input range +-5 V over int16;
+    noise_density_g_rthz: white noise density (g/sqrt(Hz)), sampled at 1/dt so the rms
+    per sample is density * sqrt(1/(2 dt)); rng: numpy Generator or None (noise off).
+    """
+
+    def __init__(self, dt, range_g=5.0, sensitivity_v_per_g=1.0, adc_full_scale_v=5.0,
+                 noise_density_g_rthz=50e-6, rng=None, mass_kg=0.0067):
+        if range_g <= 0 or sensitivity_v_per_g <= 0 or adc_full_scale_v <= 0:
+            raise ValueError("accelerometer range, sensitivity and ADC full scale must be > 0")
+        if noise_density_g_rthz < 0:
+            raise ValueError("accelerometer noise density must be >= 0")
+        self.range_g = float(range_g)
+        self.sensitivity = float(sensitivity_v_per_g)
+        self.adc_fs_v = float(adc_full_scale_v)
+        self.mass_kg = float(mass_kg)
+        self.counts_per_v = 32767.0 / self.adc_fs_v
+        self.v_limit = self.range_g * self.sensitivity
+        self.noise_rms_g = noise_density_g_rthz * math.sqrt(0.5 / dt)
+        self.rng = rng if self.noise_rms_g > 0 else None
+
+    def counts(self, accel_mps2):
+        """ADC counts (int16) for the acceleration along the sensitive axis."""
+        g = accel_mps2 / G0
+        if self.rng is not None:
+            g += self.noise_rms_g * self.rng.standard_normal()
+        v = g * self.sensitivity
+        if v > self.v_limit:
+            v = self.v_limit
+        elif v < -self.v_limit:
+            v = -self.v_limit
+        return _sat16(v * self.counts_per_v)
+
+    def mps2(self, counts):
+        """Acceleration (m/s^2) of an ADC count (inverse of the noiseless conversion)."""
+        return counts / self.counts_per_v / self.sensitivity * G0
+
+
+class Tachometer:
+    """Colocated velocity sensor: volts = v_per_rad_s * joint rate, 16-bit ADC over +-10 V."""
+
+    def __init__(self, v_per_rad_s, adc_full_scale_v=10.0):
+        if v_per_rad_s <= 0:
+            raise ValueError("tachometer gain must be > 0")
+        self.v_per_rad_s = float(v_per_rad_s)
+        self.counts_per_rad_s = self.v_per_rad_s * 32767.0 / adc_full_scale_v
+
+    def counts(self, rate_rad_s):
+        return _sat16(rate_rad_s * self.counts_per_rad_s)
+
+
+class StrainGauge:
+    """Root bending-moment bridge: int16 counts over +-full_scale_nm N m."""
+
+    def __init__(self, full_scale_nm):
+        if full_scale_nm <= 0:
+            raise ValueError("strain gauge full scale must be > 0")
+        self.full_scale_nm = float(full_scale_nm)
+        self.counts_per_nm = 32767.0 / self.full_scale_nm
+
+    def counts(self, moment_nm):
+        return _sat16(moment_nm * self.counts_per_nm)
+
+
+class Amplifier:
+    """Servo amplifier of one joint, in "torque" (current) or "velocity" mode.
+
+    All parameters are at the joint (after any gearbox).
+
+    torque mode: tau_ref = torque_per_volt * V; the current loop makes the joint
+      torque follow tau_ref as a first-order lag of bandwidth torque_bandwidth_hz
+      (exact exponential inside a tick, the command being held by the DAC);
+      |tau| <= torque_limit.
+    velocity mode (the Hillsley-Yurkovich amplifiers, an analog loop closed
+      around the motor with a tachometer): the command passes an input low-pass
+      of velocity_input_bandwidth_hz, w_ref = velocity_per_volt * V_f, and the
+      loop torque is tau = velocity_loop_gain * (w_ref - w_joint), limited by
+      the torque (current) limit and by the supply voltage through back-EMF:
+      tau <= torque_limit * (1 - w/no_load_speed) when accelerating,
+      tau >= -torque_limit * (1 + w/no_load_speed) when braking (motor line).
+      The joint rate then follows w_ref as a low-pass whose corner is
+      velocity_loop_gain / (inertia seen by the joint).
+    """
+
+    MODES = ("torque", "velocity")
+
+    def __init__(self, mode, dt, torque_per_volt, torque_limit, torque_bandwidth_hz,
+                 velocity_per_volt, velocity_loop_gain, velocity_input_bandwidth_hz,
+                 no_load_speed):
+        if mode not in self.MODES:
+            raise ValueError(f"amplifier mode must be torque or velocity, got {mode!r}")
+        for name, v in (("torque_per_volt", torque_per_volt), ("torque_limit", torque_limit),
+                        ("torque_bandwidth_hz", torque_bandwidth_hz),
+                        ("velocity_per_volt", velocity_per_volt),
+                        ("velocity_loop_gain", velocity_loop_gain),
+                        ("velocity_input_bandwidth_hz", velocity_input_bandwidth_hz),
+                        ("no_load_speed", no_load_speed)):
+            if not (v > 0 and math.isfinite(v)):
+                raise ValueError(f"amplifier {name} must be a positive number, got {v!r}")
+        self.mode = mode
+        self.dt = dt
+        self.torque_per_volt = float(torque_per_volt)
+        self.torque_limit = float(torque_limit)
+        self.tau_c = 1.0 / (2.0 * math.pi * torque_bandwidth_hz)
+        self.velocity_per_volt = float(velocity_per_volt)
+        self.loop_gain = float(velocity_loop_gain)
+        self.tau_v = 1.0 / (2.0 * math.pi * velocity_input_bandwidth_hz)
+        self.no_load_speed = float(no_load_speed)
+        self.reset()
+
+    def reset(self):
+        self.state = 0.0     # torque mode: joint torque (N m); velocity mode: filtered volts
+        self.target = 0.0    # value the state relaxes to during this tick
+        self.volts = 0.0
+
+    def command(self, code):
+        """Latch a DAC code for the coming tick."""
+        self.volts = dac_volts(code)
+        if self.mode == "torque":
+            t = self.torque_per_volt * self.volts
+            self.target = max(-self.torque_limit, min(self.torque_limit, t))
+        else:
+            self.target = self.volts
+
+    def lag(self):
+        return self.tau_c if self.mode == "torque" else self.tau_v
+
+    def state_at(self, s, tau):
+        """State s seconds into the tick (exact first-order response)."""
+        return self.target + (self.state - self.target) * math.exp(-s / tau)
+
+    def end_tick(self, h):
+        self.state = self.state_at(h, self.lag())
+
+    def torque(self, x, rate):
+        """Joint torque for amplifier state x (see state_at) and joint rate (rad/s)."""
+        if self.mode == "torque":
+            return x
+        t = self.loop_gain * (self.velocity_per_volt * x - rate)
+        lim = self.torque_limit
+        w = rate / self.no_load_speed
+        hi = lim * (1.0 - w)   # motor line: back-EMF eats the supply voltage
+        lo = -lim * (1.0 + w)
+        if hi > lim:
+            hi = lim
+        if lo < -lim:
+            lo = -lim
+        if t > hi:
+            t = hi
+        elif t < lo:
+            t = lo
+        return t
+
+
+def make_rng(seed):
+    """Deterministic noise source (PCG64) for a seed."""
+    return np.random.Generator(np.random.PCG64(int(seed)))

@@ -1,0 +1,591 @@
+"""Two-link very flexible arm of Hillsley-Yurkovich (1993), sections 2-3.
+
+Apparatus (section 2): two aluminium links in the horizontal plane,
+upper arm 0.75 m x 0.127 m x 2.3 mm, forearm 0.5 m x 0.038 m x 1 mm, bending
+in the plane of motion (about the thin direction). A direct-drive servomotor
+(4.802 N m stall) at the shoulder with an 1800-line quadrature encoder; at the
+end of the upper arm the elbow joint: an Electro-Craft gearmotor (30:1, 250 rpm,
+1.5 lb-in = 0.169 N m), an external 500 pulse/rev encoder, bearings and hub,
+"less than 1.5 lb" in total; 6.7 g accelerometers at both tips; both motors
+driven by analog amplifiers that close a velocity loop.
+
+Model. Generalised coordinates q = [theta1, theta2, delta1 (n1), delta2 (n2)]:
+theta1 the shoulder angle, theta2 the elbow joint angle (forearm relative to the
+housing at the deformed upper-arm tip; 0 = fully extended; the angle between the
+links of Table 1 is 180 deg - theta2), delta_b the amplitudes (m) of n clamped-mass
+assumed modes of link b (beam.ModeSet; link 1 with the elbow plus the rigid
+forearm as tip load, link 2 with its accelerometer). Each link is a floating
+frame; link 2's frame is carried by link 1's deformed tip (position and slope),
+which is the rigid-flexible coupling that makes the modes move with the elbow
+angle. Equations by Kane's method (exact for this kinematics, hence Lagrangian
+and energy-conserving with zero damping and torque):
+
+    M(q) qdd + h(q, qd) + D deltad + K delta = [tau1, tau2, 0...]
+
+with M = sum_b P_b^T Mb_b P_b (+ shoulder hub, elbow rotor N^2 J_r terms),
+h = sum_b P_b^T (Mb_b c_b + v_b), where for body b with frame velocity
+u_b = [V_x, V_y, Omega, deltad_b] (frame components) = P_b(q) qd:
+
+    Mb = [[m, 0, -s.delta, 0], [0, m, S, s^T],
+          [-s.delta, S, I + delta^T Mphi delta + J_t, sigma^T + J_t phi'_t^T],
+          [0, s, sigma + J_t phi'_t, Mphi + J_t phi'_t phi'_t^T]]
+    v  = [-Omega^2 S - 2 Omega s.deltad, -Omega^2 s.delta,
+          2 Omega delta^T Mphi deltad, -Omega^2 Mphi delta]
+
+(m, S, I: mass, first and second moment of the link with its lumped bodies;
+s = int rho phi, sigma = int rho x phi, Mphi = int rho phi phi^T; J_t, phi'_t: tip
+rotary inertia and slope shape.) K_b = EI_b/L_b^3 int phi''phi''^T. Structural
+damping: Lee (NBS) eq. 92, D = Mff [sum_i 2 zeta_i omega_i Z_i Z_i^T] Mff from the
+joint-locked flexible modes at elbow `damping_reference_elbow_deg`.
+
+Damping ratios 0.11 and 0.065 (section 5.2, the 1.07 and 2.33 Hz modes): the
+zeta_i of eq. 92 are calibrated so that the Table 1 configuration ("locked",
+elbow 90 deg, shoulder in its velocity loop) shows 0.11 and 0.065.
+
+Fit to Table 1 (see README "Plant" and `fit_table1()`): the elbow stator mass,
+and a common effective-modulus factor are fitted by least squares on the eight
+damped frequencies of Table 1; every other number is the paper's or a stated
+assumption (PARAMS docs).
+"""
+import math
+
+import numpy as np
+
+from . import beam, devices, modal
+from .plant import Param, Plant, in_range, non_negative, positive
+
+RHO_AL = 2700.0      # kg/m^3, aluminium
+E_AL = 69.0e9        # Pa, aluminium 6061
+G_ACC = 0.0067       # kg, accelerometer (section 2)
+LB = 0.45359237      # kg
+OZ = LB / 16.0
+LBIN = 4.4482216152605 * 0.0254  # N m
+
+
+def _floats_positive(v):
+    return None if v and all(x > 0 for x in v) else "must be positive numbers"
+
+
+PARAMS = (
+    Param("dt", 0.001, "s", "float", "tick period (one advance())", positive),
+    Param("substeps", 1, "1", "int", "RK4 steps per tick", in_range(1, 1000)),
+    Param("modes_per_link", 1, "1", "int", "assumed modes per link", in_range(1, 4)),
+    # geometry and material (section 2)
+    Param("length_1", 0.75, "m", "float", "upper-arm length", positive),
+    Param("height_1", 0.127, "m", "float", "upper-arm height", positive),
+    Param("thickness_1", 2.3e-3, "m", "float", "upper-arm thickness", positive),
+    Param("length_2", 0.5, "m", "float", "forearm length", positive),
+    Param("height_2", 0.038, "m", "float", "forearm height", positive),
+    Param("thickness_2", 1.0e-3, "m", "float", "forearm thickness", positive),
+    Param("density", RHO_AL, "kg/m^3", "float", "link material density (aluminium)", positive),
+    Param("modulus", E_AL, "Pa", "float", "Young's modulus (aluminium 6061)", positive),
+    Param("modulus_factor", 1.0, "1", "float",
+          "effective-modulus factor on both links (Table 1 fit; clamps, holes)", positive),
+    # lumped bodies
+    Param("elbow_mass", 0.55, "kg", "float",
+          "elbow stator on the upper-arm tip: gearmotor (12 oz), encoder, housing, bearings",
+          non_negative),
+    Param("elbow_inertia", 6.0e-4, "kg m^2", "float", "elbow stator inertia about its axis",
+          non_negative),
+    Param("forearm_hub_mass", 0.08, "kg", "float", "forearm hub/clamp (rotates with link 2)",
+          non_negative),
+    Param("forearm_hub_inertia", 2.0e-5, "kg m^2", "float", "forearm hub inertia", non_negative),
+    Param("elbow_rotor_inertia", 1.5e-6, "kg m^2", "float", "elbow motor rotor inertia",
+          non_negative),
+    Param("elbow_gear_ratio", 30.0, "1", "float", "elbow gearhead ratio", positive),
+    Param("shoulder_hub_inertia", 0.02, "kg m^2", "float",
+          "shoulder rotor + hub + counterweight inertia", non_negative),
+    Param("accel_mass", G_ACC, "kg", "float", "mass of each tip accelerometer", non_negative),
+    # damping
+    Param("damping_ratios", (0.11, 0.065), "1", "floats",
+          "zeta_i of eq. 92 (structural); calibrated, see module doc",
+          lambda v: None if v and all(0 <= x < 1 for x in v) else "must be in [0, 1)"),
+    Param("damping_reference_elbow_deg", 90.0, "deg", "float",
+          "elbow angle where eq. 92's modes are taken", in_range(0.0, 360.0)),
+    # configuration
+    Param("theta1_deg", 0.0, "deg", "float", "initial shoulder angle"),
+    Param("theta2_deg", 0.0, "deg", "float", "initial elbow joint angle (0 = extended)"),
+    Param("elbow_deg", 180.0, "deg", "float",
+          "initial angle between the links (180 = extended; = 180 - theta2_deg)",
+          in_range(-360.0, 360.0)),
+    Param("q0", (), "rad", "floats", "initial joint angles [theta1, theta2] in rad"),
+    Param("joints", "locked", "1", "str",
+          "boundary condition for modes(): locked (elbow bracketed, shoulder in its velocity "
+          "loop: Table 1) | free (torque mode, zero torque) | servo (both velocity loops)",
+          choices=("locked", "free", "servo")),
+    # amplifiers (per joint, at the joint)
+    Param("amplifier", "velocity", "1", "str", "amplifier mode of both joints: velocity|torque",
+          choices=("torque", "velocity")),
+    Param("amplifier_1", "", "1", "str", "override for the shoulder (velocity|torque)",
+          choices=("", "torque", "velocity")),
+    Param("amplifier_2", "", "1", "str", "override for the elbow (velocity|torque)",
+          choices=("", "torque", "velocity")),
+    Param("torque_limit_1", 4.802, "N m", "float", "shoulder stall torque (section 2)", positive),
+    Param("torque_limit_2", 1.5 * LBIN, "N m", "float", "elbow gearmotor max torque (1.5 lb-in)",
+          positive),
+    Param("torque_per_volt_1", 0.4802, "N m/V", "float", "shoulder torque-mode gain", positive),
+    Param("torque_per_volt_2", 0.01695, "N m/V", "float", "elbow torque-mode gain", positive),
+    Param("torque_bandwidth_hz", 1000.0, "Hz", "float", "current-loop bandwidth", positive),
+    Param("velocity_per_volt_1", 0.5, "rad/s/V", "float", "shoulder velocity-mode gain", positive),
+    Param("velocity_per_volt_2", 1.0, "rad/s/V", "float", "elbow velocity-mode gain", positive),
+    Param("velocity_loop_gain_1", 4.0, "N m s/rad", "float", "shoulder analog velocity-loop gain",
+          positive),
+    Param("velocity_loop_gain_2", 0.15, "N m s/rad", "float", "elbow analog velocity-loop gain",
+          positive),
+    Param("velocity_input_bandwidth_hz", 50.0, "Hz", "float", "velocity-mode input low-pass",
+          positive),
+    Param("no_load_speed_1", 12.0, "rad/s", "float", "shoulder motor no-load speed", positive),
+    Param("no_load_speed_2", 250.0 * 2 * math.pi / 60, "rad/s", "float",
+          "elbow gearmotor no-load speed (250 rpm)", positive),
+    # sensors
+    Param("encoder_cpr_1", 7200, "counts/rev", "int", "shoulder encoder (1800 lines x4)",
+          lambda v: None if v > 0 else "must be > 0"),
+    Param("encoder_cpr_2", 2000, "counts/rev", "int", "elbow encoder (500 pulses/rev x4)",
+          lambda v: None if v > 0 else "must be > 0"),
+    Param("encoder_cpr", 0, "counts/rev", "int", "if > 0: both encoders (e.g. 1048576)",
+          lambda v: None if v >= 0 else "must be >= 0"),
+    Param("encoder_bits", 32, "bit", "int", "hardware counter width (16, 24 or 32)",
+          lambda v: None if v in (16, 24, 32) else "must be 16, 24 or 32"),
+    Param("accel_range_g", 5.0, "g", "float", "accelerometer range (output saturates)", positive),
+    Param("accel_sensitivity", 1.0, "V/g", "float", "accelerometer sensitivity", positive),
+    Param("accel_noise_density", 50e-6, "g/sqrt(Hz)", "float", "accelerometer noise density",
+          non_negative),
+    Param("noise", True, "1", "bool", "sensor noise on/off"),
+    Param("seed", 1, "1", "int", "noise seed (PCG64)", non_negative),
+    Param("tacho_v_per_rad_s", 1.0, "V/(rad/s)", "float", "tachometer gain (+-10 V ADC)", positive),
+    Param("strain_full_scale", 5.0, "N m", "float", "root strain gauge full scale", positive),
+)
+
+
+class _Link:
+    """Integrals of one link with its lumped bodies (see module doc)."""
+
+    def __init__(self, length, rho_a, ei, tip_load_mass, tip_load_inertia, n,
+                 points, tip_inertia):
+        # points: list of (x, mass, rotary inertia at x) lumped on the link; tip_inertia
+        # is the part of the rotary inertia that turns with the tip slope.
+        self.length = L = length
+        self.rho_a = rho_a
+        mb = rho_a * L
+        self.modes = beam.ModeSet(tip_load_mass / mb, tip_load_inertia / (mb * L * L), n)
+        mom = self.modes.moments()
+        self.n = n
+        m = mb
+        S = mb * L / 2.0
+        I = mb * L * L / 3.0
+        s = mb * mom["int_phi"]
+        sig = mb * L * mom["int_xi_phi"]
+        mphi = mb * mom["int_phi_phi"]
+        for x, pm, pj in points:
+            ph = self.modes.phi(x / L, 0)[:, 0]
+            m += pm
+            S += pm * x
+            I += pm * x * x + pj
+            s = s + pm * ph
+            sig = sig + pm * x * ph
+            mphi = mphi + pm * np.outer(ph, ph)
+        self.mass, self.S, self.I = m, S, I
+        self.s, self.sigma, self.mphi = s, sig, mphi
+        self.tip_inertia = tip_inertia
+        self.phi_e = self.modes.tip(0)
+        self.dphi_e = self.modes.tip(1) / L
+        self.ddphi_0 = self.modes.phi(0.0, 2)[:, 0] / (L * L)
+        self.ei = ei
+        self.K = ei / L ** 3 * mom["int_ddphi_ddphi"]
+
+    def body_matrix(self):
+        """Mb at delta = 0 in u = [Vx, Vy, Omega, deltad]."""
+        n = self.n
+        jt, dp = self.tip_inertia, self.dphi_e
+        mb = np.zeros((3 + n, 3 + n))
+        mb[0, 0] = mb[1, 1] = self.mass
+        mb[1, 2] = mb[2, 1] = self.S
+        mb[1, 3:] = mb[3:, 1] = self.s
+        mb[2, 2] = self.I + jt
+        mb[2, 3:] = mb[3:, 2] = self.sigma + jt * dp
+        mb[3:, 3:] = self.mphi + jt * np.outer(dp, dp)
+        return mb
+
+
+class TwoLinkArm(Plant):
+    """Hillsley-Yurkovich two-link arm; see the module docstring."""
+
+    name = "two_link"
+    joint_count = 2
+    PARAMS = PARAMS
+
+    def _build(self):
+        c = self.config
+        n = c["modes_per_link"]
+        self.n1 = self.n2 = n
+        E = c["modulus"] * c["modulus_factor"]
+        L1, L2 = c["length_1"], c["length_2"]
+        rho_a1 = c["density"] * c["height_1"] * c["thickness_1"]
+        rho_a2 = c["density"] * c["height_2"] * c["thickness_2"]
+        ei1 = E * c["height_1"] * c["thickness_1"] ** 3 / 12.0
+        ei2 = E * c["height_2"] * c["thickness_2"] ** 3 / 12.0
+        ma = c["accel_mass"]
+        mh2, jh2 = c["forearm_hub_mass"], c["forearm_hub_inertia"]
+        # link 2: hub at the root, accelerometer at the tip
+        link2 = _Link(L2, rho_a2, ei2, ma, 0.0, n, [(0.0, mh2, jh2), (L2, ma, 0.0)], 0.0)
+        fore_mass = link2.mass
+        fore_inertia = link2.I  # rigid forearm about the elbow axis
+        me, je = c["elbow_mass"], c["elbow_inertia"]
+        N = c["elbow_gear_ratio"]
+        jr = c["elbow_rotor_inertia"]
+        # link 1: elbow stator + accelerometer at the tip; assumed shapes with the whole
+        # forearm as tip load (mass at the joint, inertia about it)
+        link1 = _Link(L1, rho_a1, ei1, me + ma + fore_mass, je + jr + fore_inertia, n,
+                      [(L1, me + ma, 0.0)], je)
+        self.links = (link1, link2)
+        self.gear, self.rotor = N, jr
+        nd = 2 + 2 * n
+        self.ndof = nd
+        self.i_d1 = np.arange(2, 2 + n)
+        self.i_d2 = np.arange(2 + n, 2 + 2 * n)
+        # constant part of M: shoulder hub, elbow rotor (angle theta1 + slope1 + N theta2)
+        m_const = np.zeros((nd, nd))
+        m_const[0, 0] += c["shoulder_hub_inertia"]
+        p = np.zeros(nd)
+        p[0], p[1] = 1.0, N
+        p[self.i_d1] = link1.dphi_e
+        m_const += jr * np.outer(p, p)
+        # body 1 (Omega, delta1) block embedded at [0, d1]
+        mb1 = link1.body_matrix()[2:, 2:]
+        idx1 = np.concatenate(([0], self.i_d1))
+        m_const[np.ix_(idx1, idx1)] += mb1
+        self.m_const = m_const
+        self.mb2_0 = link2.body_matrix()
+        self.k_full = np.zeros((nd, nd))
+        self.k_full[np.ix_(self.i_d1, self.i_d1)] = link1.K
+        self.k_full[np.ix_(self.i_d2, self.i_d2)] = link2.K
+        # initial configuration
+        given = self._given
+        if "elbow_deg" in given and "theta2_deg" in given:
+            raise ValueError("config: give elbow_deg or theta2_deg, not both")
+        q0 = c["q0"]
+        if q0 and (given & {"elbow_deg", "theta2_deg", "theta1_deg"}):
+            raise ValueError("config: give q0 or theta1_deg/theta2_deg/elbow_deg, not both")
+        if q0 and len(q0) != 2:
+            raise ValueError("config q0: two_link has two joint angles")
+        if q0:
+            self.q0 = (q0[0], q0[1])
+        else:
+            th2 = 180.0 - c["elbow_deg"] if "elbow_deg" in given else c["theta2_deg"]
+            self.q0 = (math.radians(c["theta1_deg"]), math.radians(th2))
+        self.d_full = np.zeros((nd, nd))
+        self.d_full = self._structural_damping(math.radians(180.0 - c["damping_reference_elbow_deg"]))
+        # devices
+        modes = []
+        for j in (1, 2):
+            mo = c[f"amplifier_{j}"] or c["amplifier"]
+            modes.append(mo)
+        self.amplifiers = [
+            devices.Amplifier(modes[j - 1], self.dt, c[f"torque_per_volt_{j}"],
+                              c[f"torque_limit_{j}"], c["torque_bandwidth_hz"],
+                              c[f"velocity_per_volt_{j}"], c[f"velocity_loop_gain_{j}"],
+                              c["velocity_input_bandwidth_hz"], c[f"no_load_speed_{j}"])
+            for j in (1, 2)]
+        cpr = (c["encoder_cpr"], c["encoder_cpr"]) if c["encoder_cpr"] > 0 else (
+            c["encoder_cpr_1"], c["encoder_cpr_2"])
+        self.encoders = [devices.Encoder(cpr[0], c["encoder_bits"]),
+                         devices.Encoder(cpr[1], c["encoder_bits"])]
+        self.tachos = [devices.Tachometer(c["tacho_v_per_rad_s"]) for _ in range(2)]
+        self.strains = [devices.StrainGauge(c["strain_full_scale"]) for _ in range(2)]
+        nd_ = c["accel_noise_density"] if c["noise"] else 0.0
+        self.accels = [devices.Accelerometer(self.dt, range_g=c["accel_range_g"],
+                                             sensitivity_v_per_g=c["accel_sensitivity"],
+                                             noise_density_g_rthz=nd_, mass_kg=ma)
+                       for _ in range(2)]
+        cols = ["t", "theta1", "theta2", "theta1_dot", "theta2_dot"]
+        cols += [f"delta1_{i+1}" for i in range(n)] + [f"delta2_{i+1}" for i in range(n)]
+        cols += [f"delta1_{i+1}_dot" for i in range(n)] + [f"delta2_{i+1}_dot" for i in range(n)]
+        cols += ["tau1", "tau2", "elbow_x", "elbow_y", "tip_x", "tip_y", "energy"]
+        self.TRACE_COLUMNS = tuple(cols)
+        self._setup_fast()
+
+    def _rng_reset(self):
+        c = self.config
+        rng = devices.make_rng(c["seed"]) if c["noise"] else None
+        for a in self.accels:
+            a.rng = rng if a.noise_rms_g > 0 else None
+
+    def _initial_state(self):
+        x = np.zeros(2 * self.ndof)
+        x[0], x[1] = self.q0
+        return x
+
+    # --- dynamics ----------------------------------------------------------------
+    def _setup_fast(self):
+        l1, l2 = self.links
+        n = self.n1
+        nd = self.ndof
+        self._pe1, self._dpe1 = l1.phi_e, l1.dphi_e
+        self._mphi1, self._mphi2 = l1.mphi, l2.mphi
+        self._s2, self._S2 = l2.s, l2.S
+        self._L1 = l1.length
+        # body-2 map P2 (3 + n rows): rows 0,1 filled per call; row 2, rows 3.. constant
+        self._p2 = np.zeros((3 + n, nd))
+        self._p2[2, 0] = 1.0
+        self._p2[2, 1] = 1.0
+        self._p2[2, 2:2 + n] = l1.dphi_e
+        self._p2[3:, 2 + n:] = np.eye(n)
+        self._pa = np.zeros((2, nd))
+        self._pa[1, 0] = l1.length
+        self._pa[1, 2:2 + n] = l1.phi_e
+
+    def _mass_bias(self, x):
+        """M(q) and h(q, qd) (module doc)."""
+        nd = self.ndof
+        n = self.n1
+        q = x[:nd]
+        qd = x[nd:]
+        d1 = q[2:2 + n]
+        d2 = q[2 + n:]
+        d1d = qd[2:2 + n]
+        d2d = qd[2 + n:]
+        th1d = qd[0]
+        pe1 = self._pe1
+        w1e = float(pe1 @ d1)
+        w1ed = float(pe1 @ d1d)
+        psi = q[1] + float(self._dpe1 @ d1)
+        cp, sp = math.cos(psi), math.sin(psi)
+        om1 = th1d
+        om2 = th1d + qd[1] + float(self._dpe1 @ d1d)
+        mphi1_d1 = self._mphi1 @ d1
+        mphi2_d2 = self._mphi2 @ d2
+        sd2 = float(self._s2 @ d2)
+        # body 2
+        mb2 = self.mb2_0.copy()
+        mb2[0, 2] = mb2[2, 0] = -sd2
+        mb2[2, 2] += float(d2 @ mphi2_d2)
+        pa = self._pa
+        pa[0, 0] = -w1e
+        p2 = self._p2
+        p2[0] = cp * pa[0] + sp * pa[1]
+        p2[1] = -sp * pa[0] + cp * pa[1]
+        ca0 = -th1d * th1d * self._L1 - 2.0 * th1d * w1ed
+        ca1 = -th1d * th1d * w1e
+        c2 = np.zeros(3 + n)
+        c2[0] = cp * ca0 + sp * ca1
+        c2[1] = -sp * ca0 + cp * ca1
+        v2 = np.empty(3 + n)
+        v2[0] = -om2 * om2 * self._S2 - 2.0 * om2 * float(self._s2 @ d2d)
+        v2[1] = -om2 * om2 * sd2
+        v2[2] = 2.0 * om2 * float(mphi2_d2 @ d2d)
+        v2[3:] = -om2 * om2 * mphi2_d2
+        p2t = p2.T
+        mass = self.m_const + p2t @ mb2 @ p2
+        mass[0, 0] += float(d1 @ mphi1_d1)
+        h = p2t @ (mb2 @ c2 + v2)
+        # body 1 bias in (Omega, delta1)
+        h[0] += 2.0 * om1 * float(mphi1_d1 @ d1d)
+        h[2:2 + n] -= om1 * om1 * mphi1_d1
+        return mass, h
+
+    def _torques(self, x, s):
+        nd = self.ndof
+        a1, a2 = self.amplifiers
+        return (a1.torque(a1.state_at(s, a1.lag()), float(x[nd])),
+                a2.torque(a2.state_at(s, a2.lag()), float(x[nd + 1])))
+
+    def _qdd(self, x, taus):
+        nd = self.ndof
+        mass, h = self._mass_bias(x)
+        rhs = -h - self.k_full @ x[:nd] - self.d_full @ x[nd:]
+        rhs[0] += taus[0]
+        rhs[1] += taus[1]
+        return np.linalg.solve(mass, rhs)
+
+    def _deriv(self, x, s):
+        nd = self.ndof
+        out = np.empty(2 * nd)
+        out[:nd] = x[nd:]
+        out[nd:] = self._qdd(x, self._torques(x, s))
+        return out
+
+    @staticmethod
+    def _axpy(x, a, y):
+        return x + a * y
+
+    @staticmethod
+    def _rk4_combine(x, h, k1, k2, k3, k4):
+        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def set_state(self, x):
+        x = np.array([float(v) for v in x])
+        if x.shape != self._x.shape:
+            raise ValueError(f"{self.name}: state has {self._x.size} entries, got {x.size}")
+        self._x = x
+        self._last = None
+        self.trace.rows[-1] = self._trace_row(self._x)
+
+    # --- damping (Lee eq. 92) ----------------------------------------------------
+    def _structural_damping(self, theta2_ref):
+        nd = self.ndof
+        x = np.zeros(2 * nd)
+        x[1] = theta2_ref
+        mass, _ = self._mass_bias_at_rest(x)
+        idx = np.concatenate((self.i_d1, self.i_d2))
+        mff = mass[np.ix_(idx, idx)]
+        kff = self.k_full[np.ix_(idx, idx)]
+        import scipy.linalg
+        w2, z = scipy.linalg.eigh(kff, mff)  # z^T mff z = I
+        zetas = list(self.config["damping_ratios"])
+        while len(zetas) < len(w2):
+            zetas.append(zetas[-1])
+        inner = sum(2.0 * zetas[i] * math.sqrt(max(w2[i], 0.0)) * np.outer(z[:, i], z[:, i])
+                    for i in range(len(w2)))
+        dff = mff @ inner @ mff
+        d = np.zeros((nd, nd))
+        d[np.ix_(idx, idx)] = dff
+        return d
+
+    def _mass_bias_at_rest(self, x):
+        if not hasattr(self, "_p2"):
+            self._setup_fast()
+        return self._mass_bias(x)
+
+    # --- outputs -----------------------------------------------------------------
+    def _kinematics(self, x, taus):
+        nd = self.ndof
+        n = self.n1
+        l1, l2 = self.links
+        q, qd = x[:nd], x[nd:]
+        qdd = self._qdd(x, taus)
+        d1, d2 = q[2:2 + n], q[2 + n:]
+        d1d, d2d = qd[2:2 + n], qd[2 + n:]
+        d1dd, d2dd = qdd[2:2 + n], qdd[2 + n:]
+        th1, th2 = float(q[0]), float(q[1])
+        th1d, th1dd = float(qd[0]), float(qdd[0])
+        L1, L2 = l1.length, l2.length
+        w1, w1d, w1dd = (float(l1.phi_e @ v) for v in (d1, d1d, d1dd))
+        sl1, sl1d, sl1dd = (float(l1.dphi_e @ v) for v in (d1, d1d, d1dd))
+        w2, w2d, w2dd = (float(l2.phi_e @ v) for v in (d2, d2d, d2dd))
+        sl2 = float(l2.dphi_e @ d2)
+        # link-1 tip acceleration, frame 1
+        a1x = -th1dd * w1 - th1d * th1d * L1 - 2.0 * th1d * w1d
+        a1y = w1dd + th1dd * L1 - th1d * th1d * w1
+        psi = th2 + sl1
+        cp, sp = math.cos(psi), math.sin(psi)
+        om2 = th1d + float(qd[1]) + sl1d
+        om2d = th1dd + float(qdd[1]) + sl1dd
+        # link-2 tip acceleration, frame 2
+        Ax, Ay = cp * a1x + sp * a1y, -sp * a1x + cp * a1y
+        a2x = Ax - om2d * w2 - om2 * om2 * L2 - 2.0 * om2 * w2d
+        a2y = Ay + w2dd + om2d * L2 - om2 * om2 * w2
+        s1 = -math.sin(sl1) * a1x + math.cos(sl1) * a1y
+        s2 = -math.sin(sl2) * a2x + math.cos(sl2) * a2y
+        c1, s1_ = math.cos(th1), math.sin(th1)
+        elbow = (L1 * c1 - w1 * s1_, L1 * s1_ + w1 * c1)
+        a2 = th1 + psi
+        c2, s2_ = math.cos(a2), math.sin(a2)
+        tip = (elbow[0] + L2 * c2 - w2 * s2_, elbow[1] + L2 * s2_ + w2 * c2)
+        return {"qdd": qdd, "accel_sensor": (s1, s2), "accel_frame": ((a1x, a1y), (a2x, a2y)),
+                "elbow": elbow, "tip": tip, "w": (w1, w2), "slope": (sl1, sl2)}
+
+    def _sensors(self, x):
+        nd = self.ndof
+        n = self.n1
+        kin = self._kinematics(x, self._torques(x, 0.0))
+        l1, l2 = self.links
+        enc = (self.encoders[0].counts(float(x[0])), self.encoders[1].counts(float(x[1])))
+        acc = (self.accels[0].counts(kin["accel_sensor"][0]),
+               self.accels[1].counts(kin["accel_sensor"][1]))
+        tac = (self.tachos[0].counts(float(x[nd])), self.tachos[1].counts(float(x[nd + 1])))
+        m1 = l1.ei * float(l1.ddphi_0 @ x[2:2 + n])
+        m2 = l2.ei * float(l2.ddphi_0 @ x[2 + n:nd])
+        stn = (self.strains[0].counts(m1), self.strains[1].counts(m2))
+        return enc, acc, tac, stn
+
+    def energy(self, x=None):
+        """Kinetic + elastic energy (J) at state x (default: current)."""
+        x = self._x if x is None else x
+        nd = self.ndof
+        mass, _ = self._mass_bias(x)
+        qd = x[nd:]
+        q = x[:nd]
+        return float(0.5 * qd @ mass @ qd + 0.5 * q @ self.k_full @ q)
+
+    def _positions(self, x):
+        nd = self.ndof
+        n = self.n1
+        l1, l2 = self.links
+        th1 = float(x[0])
+        w1 = float(l1.phi_e @ x[2:2 + n])
+        sl1 = float(l1.dphi_e @ x[2:2 + n])
+        w2 = float(l2.phi_e @ x[2 + n:nd])
+        c1, s1 = math.cos(th1), math.sin(th1)
+        elbow = (l1.length * c1 - w1 * s1, l1.length * s1 + w1 * c1)
+        a2 = th1 + float(x[1]) + sl1
+        c2, s2 = math.cos(a2), math.sin(a2)
+        tip = (elbow[0] + l2.length * c2 - w2 * s2, elbow[1] + l2.length * s2 + w2 * c2)
+        return elbow, tip
+
+    def _trace_row(self, x):
+        taus = self._torques(x, 0.0)
+        elbow, tip = self._positions(x)
+        nd = self.ndof
+        return tuple([self.tick * self.dt, float(x[0]), float(x[1]), float(x[nd]),
+                      float(x[nd + 1])] + [float(v) for v in x[2:nd]]
+                     + [float(v) for v in x[nd + 2:]]
+                     + [taus[0], taus[1], elbow[0], elbow[1], tip[0], tip[1], self.energy(x)])
+
+    def true_state(self):
+        """Physical state at t_k (SI): see sim_plant docstring."""
+        x = self._x
+        nd = self.ndof
+        n = self.n1
+        taus = self._torques(x, 0.0)
+        kin = self._kinematics(x, taus)
+        th1, th2 = float(x[0]), float(x[1])
+        L1, L2 = self.links[0].length, self.links[1].length
+        rig = (L1 * math.cos(th1) + L2 * math.cos(th1 + th2),
+               L1 * math.sin(th1) + L2 * math.sin(th1 + th2))
+        return {
+            "tick": self.tick, "t": self.time,
+            "theta": [th1, th2], "theta_dot": [float(x[nd]), float(x[nd + 1])],
+            "theta_ddot": [float(kin["qdd"][0]), float(kin["qdd"][1])],
+            "elbow_deg": 180.0 - math.degrees(th2),
+            "delta": [[float(v) for v in x[2:2 + n]], [float(v) for v in x[2 + n:nd]]],
+            "delta_dot": [[float(v) for v in x[nd + 2:nd + 2 + n]],
+                          [float(v) for v in x[nd + 2 + n:]]],
+            "joint_torque": list(taus),
+            "elbow_position": list(kin["elbow"]),
+            "tip_position": list(kin["tip"]),
+            "tip_deflection": list(kin["w"]),
+            "tip_slope": list(kin["slope"]),
+            "endpoint_x_error": kin["tip"][0] - rig[0],
+            "endpoint_error": [kin["tip"][0] - rig[0], kin["tip"][1] - rig[1]],
+            "tip_accel_link_frame": [list(v) for v in kin["accel_frame"]],
+            "tip_accel_sensor": list(kin["accel_sensor"]),
+            "energy": self.energy(x),
+        }
+
+    # --- linear analysis ---------------------------------------------------------
+    def linear_matrices(self, joints=None, elbow_deg=None):
+        """(M, C, K) linearised at rest at the current elbow angle (or elbow_deg)."""
+        joints = joints or self.config["joints"]
+        nd = self.ndof
+        x = np.zeros(2 * nd)
+        x[0] = self._x[0]
+        x[1] = self._x[1] if elbow_deg is None else math.radians(180.0 - elbow_deg)
+        mass, _ = self._mass_bias(x)
+        damp = self.d_full.copy()
+        stiff = self.k_full.copy()
+        c = self.config
+        if joints == "locked":
+            damp[0, 0] += c["velocity_loop_gain_1"]
+            keep = [i for i in range(nd) if i != 1]
+            ix = np.ix_(keep, keep)
+            return mass[ix], damp[ix], stiff[ix]
+        if joints == "servo":
+            damp[0, 0] += c["velocity_loop_gain_1"]
+            damp[1, 1] += c["velocity_loop_gain_2"]
+        elif joints != "free":
+            raise ValueError(f"joints must be locked|free|servo, got {joints!r}")
+        return mass, damp, stiff
+
+    def modes(self, joints=None, elbow_deg=None):
+        """(frequencies_hz ascending, damping_ratios) of the oscillatory modes."""
+        return modal.oscillatory_modes(*self.linear_matrices(joints, elbow_deg))
