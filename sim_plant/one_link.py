@@ -148,7 +148,8 @@ def fit_section5():
 
 PARAMS = (
     Param("dt", 0.001, "s", "float", "tick period (one advance())", positive),
-    Param("substeps", 4, "1", "int", "RK4 steps per tick", in_range(1, 1000)),
+    Param("substeps", 0, "1", "int", "RK4 steps per tick (0 = auto: fastest pole * h <= 0.05)",
+          in_range(0, 1000)),
     Param("modes", 2, "1", "int", "number of assumed clamped-mass modes m", in_range(1, 6)),
     Param("length", PAPER_LENGTH_FT * FT, "m", "float", "link length L (4 ft)", positive),
     Param("link_mass", FIT_LINK_MASS_SLUG * SLUG, "kg", "float",
@@ -250,11 +251,15 @@ class OneLinkArm(Plant):
         self._g = [float(v) for v in self.g]
         self._binv = [[float(v) for v in row] for row in self.b22_inv]
         self._ml = float(ml)
+        self._b11s = float(self.b11_0 - self.s)
+        self._b22l = [[float(v) for v in row] for row in self.b22]
+        self._b12l = [float(v) for v in self.b12]
         amp = devices.Amplifier(
             c["amplifier"], self.dt, c["torque_per_volt"], c["torque_limit"],
             c["torque_bandwidth_hz"], c["velocity_per_volt"], c["velocity_loop_gain"],
             c["velocity_input_bandwidth_hz"], c["no_load_speed"])
         self.amplifiers = [amp]
+        amp._lag = amp.lag()
         self.encoders = [devices.Encoder(c["encoder_cpr"], c["encoder_bits"])]
         self.tachos = [devices.Tachometer(c["tacho_v_per_rad_s"])]
         self.strains = [devices.StrainGauge(c["strain_full_scale"])]
@@ -283,7 +288,7 @@ class OneLinkArm(Plant):
 
     # --- dynamics ----------------------------------------------------------------
     def _accel(self, x, tau):
-        """(thetadd, deltadd list) for state x and joint torque tau."""
+        """(thetadd, deltadd list) for state x and joint torque tau (closed-form B^-1)."""
         m = self._m
         pe = self._pe
         thd = x[m + 1]
@@ -293,28 +298,26 @@ class OneLinkArm(Plant):
             w += pe[i] * x[1 + i]
             wd += pe[i] * x[m + 2 + i]
         ml = self._ml
-        b11 = self.b11_0 + ml * w * w
-        n1 = 2.0 * ml * thd * w * wd
         c2 = ml * thd * thd * w  # -n2 = c2 * Phi_e
         k, f, g = self._k, self._f, self._g
         r2 = [c2 * pe[i] - k[i] * x[1 + i] - f[i] * x[m + 2 + i] for i in range(m)]
         gr = 0.0
         for i in range(m):
             gr += g[i] * r2[i]
-        thdd = (tau - n1 - gr) / (b11 - self.s)
-        binv = self._binv
+        # b11(delta) - B12^T B22^-1 B12, n1 = 2 M_L thetad w wd
+        thdd = (tau - 2.0 * ml * thd * w * wd - gr) / (self._b11s + ml * w * w)
         dd = []
         for i in range(m):
-            row = binv[i]
-            acc = 0.0
+            row = self._binv[i]
+            acc = -g[i] * thdd
             for j in range(m):
                 acc += row[j] * r2[j]
-            dd.append(acc - g[i] * thdd)
+            dd.append(acc)
         return thdd, dd
 
     def _torque(self, x, s):
         a = self.amplifiers[0]
-        return a.torque(a.state_at(s, a.lag()), x[self._m + 1])
+        return a.torque(a.target + (a.state - a.target) * math.exp(-s / a._lag), x[self._m + 1])
 
     def _deriv(self, x, s):
         m = self._m
@@ -359,14 +362,21 @@ class OneLinkArm(Plant):
         """Kinetic + elastic energy (J) of the paper's model at state x (default: current)."""
         x = self._x if x is None else x
         m = self._m
-        q = np.array(x[:m + 1])
-        qd = np.array(x[m + 1:])
-        w = float(np.dot(self.phi_e, q[1:]))
-        b = np.zeros((m + 1, m + 1))
-        b[0, 0] = self.b11_0 + self._ml * w * w
-        b[0, 1:] = b[1:, 0] = self.b12
-        b[1:, 1:] = self.b22
-        return float(0.5 * qd @ b @ qd + 0.5 * q[1:] @ (self.k * q[1:]))
+        d = x[1:m + 1]
+        v = x[m + 2:]
+        thd = x[m + 1]
+        w = 0.0
+        for i in range(m):
+            w += self._pe[i] * d[i]
+        t = (self.b11_0 + self._ml * w * w) * thd * thd
+        b12, b22 = self._b12l, self._b22l
+        for i in range(m):
+            t += 2.0 * b12[i] * thd * v[i]
+            row = b22[i]
+            for j in range(m):
+                t += row[j] * v[i] * v[j]
+            t += self._k[i] * d[i] * d[i]
+        return 0.5 * t
 
     def _trace_row(self, x):
         m = self._m

@@ -183,11 +183,34 @@ class Plant:
         self.config = cfg
         self.config_units = {k: p.unit for k, p in table.items()}
         self.dt = cfg["dt"]
-        self.substeps = cfg["substeps"]
-        self._h = self.dt / self.substeps
         self._build()
+        self._x = self._initial_state()
+        self.substeps = cfg["substeps"] or self.auto_substeps()
+        self._h = self.dt / self.substeps
         self.trace = Trace(self.TRACE_COLUMNS)
         self.reset()
+
+    AUTO_STEP_OSC = 0.05   # rad of an oscillatory pole per RK4 step
+    AUTO_STEP_REAL = 0.8   # |lambda| h of a real (first-order, decaying) pole per step
+
+    def auto_substeps(self):
+        """RK4 steps per tick: oscillatory poles turn <= 0.05 rad per step (RK4 energy
+        error ~ (w h)^6/144 per step), real poles (servo lags) have |lambda| h <= 0.8."""
+        import numpy as np
+        import scipy.linalg
+        need = 1.0
+        for joints in ("free", "servo", "locked"):
+            mass, damp, stiff = self.linear_matrices(joints)
+            n = mass.shape[0]
+            a = np.zeros((2 * n, 2 * n))
+            a[:n, n:] = np.eye(n)
+            a[n:, :n] = -np.linalg.solve(mass, stiff)
+            a[n:, n:] = -np.linalg.solve(mass, damp)
+            for lam in scipy.linalg.eigvals(a):
+                osc = abs(lam.imag) > 1e-9 * max(1.0, abs(lam))
+                lim = self.AUTO_STEP_OSC if osc else self.AUTO_STEP_REAL
+                need = max(need, abs(lam) * self.dt / lim)
+        return max(1, int(math.ceil(need - 1e-9)))
 
     # --- configuration -------------------------------------------------------------
     def describe(self):

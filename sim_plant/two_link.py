@@ -62,13 +62,69 @@ OZ = LB / 16.0
 LBIN = 4.4482216152605 * 0.0254  # N m
 
 
+# Least-squares fit to Table 1 and the section-5.2 damping ratios (fit_table1()).
+FIT = {
+    "elbow_mass": 0.3983,
+    "stiffness_factor_1": 0.5755,
+    "stiffness_factor_2": 0.7931,
+    "velocity_loop_gain_1": 14.66,
+    "zeta_2": 0.0622,
+}
+TABLE1_ELBOW_DEG = (180.0, 135.0, 90.0, 45.0)
+TABLE1_UPPER_HZ = (1.074, 1.074, 1.123, 1.172)
+TABLE1_FOREARM_HZ = (2.588, 2.539, 2.393, 2.344)
+PAPER_ZETAS = (0.11, 0.065)
+
+
+def table1(**config):
+    """Damped frequencies (Hz) and damping ratios of the two lowest locked modes at the
+    four Table 1 elbow angles: list of (elbow_deg, (f1, f2), (zeta1, zeta2))."""
+    cfg = dict(noise=False, substeps=1, joints="locked")
+    cfg.update(config)
+    p = TwoLinkArm(**cfg)
+    out = []
+    for e in TABLE1_ELBOW_DEG:
+        f, z = p.modes(elbow_deg=e)
+        fd = modal.damped_hz(f, z)
+        out.append((e, (fd[0], fd[1]), (z[0], z[1])))
+    return out
+
+
+def fit_table1():
+    """Re-run the fit behind FIT: elbow stator mass, the two stiffness factors, the
+    shoulder velocity-loop gain and the forearm's structural zeta (eq. 92; the upper
+    arm's is fixed at 0.01, aluminium) by least squares on the eight Table 1 damped
+    frequencies (relative errors) and the damping ratios 0.11 / 0.065 at 90 deg
+    (weight 0.3). Returns dict of the fitted values and the residuals (relative)."""
+    from scipy.optimize import least_squares
+
+    def residuals(x):
+        rows = table1(elbow_mass=x[0], stiffness_factor_1=x[1], stiffness_factor_2=x[2],
+                      velocity_loop_gain_1=x[3], damping_ratios=(0.01, x[4]))
+        r = [row[1][0] / f - 1.0 for row, f in zip(rows, TABLE1_UPPER_HZ)]
+        r += [row[1][1] / f - 1.0 for row, f in zip(rows, TABLE1_FOREARM_HZ)]
+        z = rows[2][2]
+        r += [0.3 * (z[0] / PAPER_ZETAS[0] - 1.0), 0.3 * (z[1] / PAPER_ZETAS[1] - 1.0)]
+        return r
+
+    x0 = [FIT["elbow_mass"], FIT["stiffness_factor_1"], FIT["stiffness_factor_2"],
+          FIT["velocity_loop_gain_1"], FIT["zeta_2"]]
+    r = least_squares(residuals, x0, bounds=([0.0, 0.2, 0.2, 3.0, 0.0], [0.6, 2.0, 2.0, 300.0, 0.5]))
+    keys = ("elbow_mass", "stiffness_factor_1", "stiffness_factor_2", "velocity_loop_gain_1",
+            "zeta_2")
+    out = {k: float(v) for k, v in zip(keys, r.x)}
+    out["residuals"] = [float(v) for v in r.fun]
+    return out
+
+
 def _floats_positive(v):
     return None if v and all(x > 0 for x in v) else "must be positive numbers"
 
 
 PARAMS = (
     Param("dt", 0.001, "s", "float", "tick period (one advance())", positive),
-    Param("substeps", 1, "1", "int", "RK4 steps per tick", in_range(1, 1000)),
+    Param("substeps", 0, "1", "int", "RK4 steps per tick (0 = auto: fastest pole * h <= 0.05)",
+          in_range(0, 1000)),
     Param("modes_per_link", 1, "1", "int", "assumed modes per link", in_range(1, 4)),
     # geometry and material (section 2)
     Param("length_1", 0.75, "m", "float", "upper-arm length", positive),
@@ -79,10 +135,13 @@ PARAMS = (
     Param("thickness_2", 1.0e-3, "m", "float", "forearm thickness", positive),
     Param("density", RHO_AL, "kg/m^3", "float", "link material density (aluminium)", positive),
     Param("modulus", E_AL, "Pa", "float", "Young's modulus (aluminium 6061)", positive),
-    Param("modulus_factor", 1.0, "1", "float",
-          "effective-modulus factor on both links (Table 1 fit; clamps, holes)", positive),
+    Param("stiffness_factor_1", FIT["stiffness_factor_1"], "1", "float",
+          "effective bending-stiffness factor of the upper arm (Table 1 fit: root clamp "
+          "compliance, thickness tolerance)", positive),
+    Param("stiffness_factor_2", FIT["stiffness_factor_2"], "1", "float",
+          "effective bending-stiffness factor of the forearm (Table 1 fit)", positive),
     # lumped bodies
-    Param("elbow_mass", 0.55, "kg", "float",
+    Param("elbow_mass", FIT["elbow_mass"], "kg", "float",
           "elbow stator on the upper-arm tip: gearmotor (12 oz), encoder, housing, bearings",
           non_negative),
     Param("elbow_inertia", 6.0e-4, "kg m^2", "float", "elbow stator inertia about its axis",
@@ -97,7 +156,7 @@ PARAMS = (
           "shoulder rotor + hub + counterweight inertia", non_negative),
     Param("accel_mass", G_ACC, "kg", "float", "mass of each tip accelerometer", non_negative),
     # damping
-    Param("damping_ratios", (0.11, 0.065), "1", "floats",
+    Param("damping_ratios", (0.01, FIT["zeta_2"]), "1", "floats",
           "zeta_i of eq. 92 (structural); calibrated, see module doc",
           lambda v: None if v and all(0 <= x < 1 for x in v) else "must be in [0, 1)"),
     Param("damping_reference_elbow_deg", 90.0, "deg", "float",
@@ -126,11 +185,13 @@ PARAMS = (
     Param("torque_per_volt_1", 0.4802, "N m/V", "float", "shoulder torque-mode gain", positive),
     Param("torque_per_volt_2", 0.01695, "N m/V", "float", "elbow torque-mode gain", positive),
     Param("torque_bandwidth_hz", 1000.0, "Hz", "float", "current-loop bandwidth", positive),
-    Param("velocity_per_volt_1", 0.5, "rad/s/V", "float", "shoulder velocity-mode gain", positive),
+    Param("velocity_per_volt_1", 1.0, "rad/s/V", "float", "shoulder velocity-mode gain", positive),
     Param("velocity_per_volt_2", 1.0, "rad/s/V", "float", "elbow velocity-mode gain", positive),
-    Param("velocity_loop_gain_1", 4.0, "N m s/rad", "float", "shoulder analog velocity-loop gain",
+    Param("velocity_loop_gain_1", FIT["velocity_loop_gain_1"], "N m s/rad", "float",
+          "shoulder analog velocity-loop gain (Table 1 / damping fit)",
           positive),
-    Param("velocity_loop_gain_2", 0.15, "N m s/rad", "float", "elbow analog velocity-loop gain",
+    Param("velocity_loop_gain_2", 0.5, "N m s/rad", "float",
+          "elbow analog velocity-loop gain (assumption: ~60 Hz loop on the reflected rotor)",
           positive),
     Param("velocity_input_bandwidth_hz", 50.0, "Hz", "float", "velocity-mode input low-pass",
           positive),
@@ -213,17 +274,18 @@ class TwoLinkArm(Plant):
     name = "two_link"
     joint_count = 2
     PARAMS = PARAMS
+    _force_numpy = False  # tests set it to compare the generic path with the scalar one
 
     def _build(self):
         c = self.config
         n = c["modes_per_link"]
         self.n1 = self.n2 = n
-        E = c["modulus"] * c["modulus_factor"]
+        E = c["modulus"]
         L1, L2 = c["length_1"], c["length_2"]
         rho_a1 = c["density"] * c["height_1"] * c["thickness_1"]
         rho_a2 = c["density"] * c["height_2"] * c["thickness_2"]
-        ei1 = E * c["height_1"] * c["thickness_1"] ** 3 / 12.0
-        ei2 = E * c["height_2"] * c["thickness_2"] ** 3 / 12.0
+        ei1 = c["stiffness_factor_1"] * E * c["height_1"] * c["thickness_1"] ** 3 / 12.0
+        ei2 = c["stiffness_factor_2"] * E * c["height_2"] * c["thickness_2"] ** 3 / 12.0
         ma = c["accel_mass"]
         mh2, jh2 = c["forearm_hub_mass"], c["forearm_hub_inertia"]
         # link 2: hub at the root, accelerometer at the tip
@@ -303,6 +365,9 @@ class TwoLinkArm(Plant):
         cols += ["tau1", "tau2", "elbow_x", "elbow_y", "tip_x", "tip_y", "energy"]
         self.TRACE_COLUMNS = tuple(cols)
         self._setup_fast()
+        self._scalar = _ScalarDynamics(self) if (n == 1 and not self._force_numpy) else None
+        for a in self.amplifiers:
+            a._lag = a.lag()
 
     def _rng_reset(self):
         c = self.config
@@ -311,9 +376,9 @@ class TwoLinkArm(Plant):
             a.rng = rng if a.noise_rms_g > 0 else None
 
     def _initial_state(self):
-        x = np.zeros(2 * self.ndof)
+        x = [0.0] * (2 * self.ndof)
         x[0], x[1] = self.q0
-        return x
+        return x if self._scalar is not None else np.array(x)
 
     # --- dynamics ----------------------------------------------------------------
     def _setup_fast(self):
@@ -333,6 +398,9 @@ class TwoLinkArm(Plant):
         self._pa = np.zeros((2, nd))
         self._pa[1, 0] = l1.length
         self._pa[1, 2:2 + n] = l1.phi_e
+        self._t = {"pe1": tuple(float(v) for v in l1.phi_e), "dpe1": tuple(float(v) for v in l1.dphi_e),
+                   "pe2": tuple(float(v) for v in l2.phi_e), "dpe2": tuple(float(v) for v in l2.dphi_e),
+                   "dd01": tuple(float(v) for v in l1.ddphi_0), "dd02": tuple(float(v) for v in l2.ddphi_0)}
 
     def _mass_bias(self, x):
         """M(q) and h(q, qd) (module doc)."""
@@ -390,6 +458,12 @@ class TwoLinkArm(Plant):
                 a2.torque(a2.state_at(s, a2.lag()), float(x[nd + 1])))
 
     def _qdd(self, x, taus):
+        """Joint and modal accelerations (list of floats) for state x and joint torques."""
+        if self._scalar is not None:
+            return list(self._scalar.qdd(x, taus[0], taus[1]))
+        return [float(v) for v in self._qdd_numpy(np.asarray(x, dtype=float), taus)]
+
+    def _qdd_numpy(self, x, taus):
         nd = self.ndof
         mass, h = self._mass_bias(x)
         rhs = -h - self.k_full @ x[:nd] - self.d_full @ x[nd:]
@@ -398,25 +472,34 @@ class TwoLinkArm(Plant):
         return np.linalg.solve(mass, rhs)
 
     def _deriv(self, x, s):
+        if self._scalar is not None:
+            a1, a2 = self.amplifiers
+            t1 = a1.torque(a1.target + (a1.state - a1.target) * math.exp(-s / a1._lag), x[4])
+            t2 = a2.torque(a2.target + (a2.state - a2.target) * math.exp(-s / a2._lag), x[5])
+            return x[4:] + list(self._scalar.qdd(x, t1, t2))
         nd = self.ndof
         out = np.empty(2 * nd)
         out[:nd] = x[nd:]
-        out[nd:] = self._qdd(x, self._torques(x, s))
+        out[nd:] = self._qdd_numpy(x, self._torques(x, s))
         return out
 
-    @staticmethod
-    def _axpy(x, a, y):
+    def _axpy(self, x, a, y):
+        if self._scalar is not None:
+            return [xi + a * yi for xi, yi in zip(x, y)]
         return x + a * y
 
-    @staticmethod
-    def _rk4_combine(x, h, k1, k2, k3, k4):
+    def _rk4_combine(self, x, h, k1, k2, k3, k4):
+        if self._scalar is not None:
+            c = h / 6.0
+            return [xi + c * (a + 2.0 * b + 2.0 * cc + d)
+                    for xi, a, b, cc, d in zip(x, k1, k2, k3, k4)]
         return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
     def set_state(self, x):
-        x = np.array([float(v) for v in x])
-        if x.shape != self._x.shape:
-            raise ValueError(f"{self.name}: state has {self._x.size} entries, got {x.size}")
-        self._x = x
+        x = [float(v) for v in x]
+        if len(x) != 2 * self.ndof:
+            raise ValueError(f"{self.name}: state has {2 * self.ndof} entries, got {len(x)}")
+        self._x = x if self._scalar is not None else np.array(x)
         self._last = None
         self.trace.rows[-1] = self._trace_row(self._x)
 
@@ -447,40 +530,47 @@ class TwoLinkArm(Plant):
         return self._mass_bias(x)
 
     # --- outputs -----------------------------------------------------------------
+    @staticmethod
+    def _dot(a, b):
+        acc = 0.0
+        for u, v in zip(a, b):
+            acc += u * v
+        return acc
+
     def _kinematics(self, x, taus):
+        x = [float(v) for v in x]
         nd = self.ndof
         n = self.n1
+        t = self._t
+        dot = self._dot
         l1, l2 = self.links
-        q, qd = x[:nd], x[nd:]
+        qd = x[nd:]
         qdd = self._qdd(x, taus)
-        d1, d2 = q[2:2 + n], q[2 + n:]
+        d1, d2 = x[2:2 + n], x[2 + n:nd]
         d1d, d2d = qd[2:2 + n], qd[2 + n:]
         d1dd, d2dd = qdd[2:2 + n], qdd[2 + n:]
-        th1, th2 = float(q[0]), float(q[1])
-        th1d, th1dd = float(qd[0]), float(qdd[0])
+        th1, th2 = x[0], x[1]
+        th1d, th1dd = qd[0], qdd[0]
         L1, L2 = l1.length, l2.length
-        w1, w1d, w1dd = (float(l1.phi_e @ v) for v in (d1, d1d, d1dd))
-        sl1, sl1d, sl1dd = (float(l1.dphi_e @ v) for v in (d1, d1d, d1dd))
-        w2, w2d, w2dd = (float(l2.phi_e @ v) for v in (d2, d2d, d2dd))
-        sl2 = float(l2.dphi_e @ d2)
+        w1, w1d, w1dd = (dot(t["pe1"], v) for v in (d1, d1d, d1dd))
+        sl1, sl1d, sl1dd = (dot(t["dpe1"], v) for v in (d1, d1d, d1dd))
+        w2, w2d, w2dd = (dot(t["pe2"], v) for v in (d2, d2d, d2dd))
+        sl2 = dot(t["dpe2"], d2)
         # link-1 tip acceleration, frame 1
         a1x = -th1dd * w1 - th1d * th1d * L1 - 2.0 * th1d * w1d
         a1y = w1dd + th1dd * L1 - th1d * th1d * w1
         psi = th2 + sl1
         cp, sp = math.cos(psi), math.sin(psi)
-        om2 = th1d + float(qd[1]) + sl1d
-        om2d = th1dd + float(qdd[1]) + sl1dd
+        om2 = th1d + qd[1] + sl1d
+        om2d = th1dd + qdd[1] + sl1dd
         # link-2 tip acceleration, frame 2
         Ax, Ay = cp * a1x + sp * a1y, -sp * a1x + cp * a1y
         a2x = Ax - om2d * w2 - om2 * om2 * L2 - 2.0 * om2 * w2d
         a2y = Ay + w2dd + om2d * L2 - om2 * om2 * w2
+        # sensitive axes: normal to the deformed link at each tip
         s1 = -math.sin(sl1) * a1x + math.cos(sl1) * a1y
         s2 = -math.sin(sl2) * a2x + math.cos(sl2) * a2y
-        c1, s1_ = math.cos(th1), math.sin(th1)
-        elbow = (L1 * c1 - w1 * s1_, L1 * s1_ + w1 * c1)
-        a2 = th1 + psi
-        c2, s2_ = math.cos(a2), math.sin(a2)
-        tip = (elbow[0] + L2 * c2 - w2 * s2_, elbow[1] + L2 * s2_ + w2 * c2)
+        elbow, tip = self._positions(x)
         return {"qdd": qdd, "accel_sensor": (s1, s2), "accel_frame": ((a1x, a1y), (a2x, a2y)),
                 "elbow": elbow, "tip": tip, "w": (w1, w2), "slope": (sl1, sl2)}
 
@@ -489,18 +579,22 @@ class TwoLinkArm(Plant):
         n = self.n1
         kin = self._kinematics(x, self._torques(x, 0.0))
         l1, l2 = self.links
+        t = self._t
         enc = (self.encoders[0].counts(float(x[0])), self.encoders[1].counts(float(x[1])))
         acc = (self.accels[0].counts(kin["accel_sensor"][0]),
                self.accels[1].counts(kin["accel_sensor"][1]))
         tac = (self.tachos[0].counts(float(x[nd])), self.tachos[1].counts(float(x[nd + 1])))
-        m1 = l1.ei * float(l1.ddphi_0 @ x[2:2 + n])
-        m2 = l2.ei * float(l2.ddphi_0 @ x[2 + n:nd])
+        m1 = l1.ei * self._dot(t["dd01"], x[2:2 + n])
+        m2 = l2.ei * self._dot(t["dd02"], x[2 + n:nd])
         stn = (self.strains[0].counts(m1), self.strains[1].counts(m2))
         return enc, acc, tac, stn
 
     def energy(self, x=None):
         """Kinetic + elastic energy (J) at state x (default: current)."""
         x = self._x if x is None else x
+        if self._scalar is not None:
+            return self._scalar.energy([float(v) for v in x])
+        x = np.asarray(x, dtype=float)
         nd = self.ndof
         mass, _ = self._mass_bias(x)
         qd = x[nd:]
@@ -510,11 +604,12 @@ class TwoLinkArm(Plant):
     def _positions(self, x):
         nd = self.ndof
         n = self.n1
+        t = self._t
         l1, l2 = self.links
         th1 = float(x[0])
-        w1 = float(l1.phi_e @ x[2:2 + n])
-        sl1 = float(l1.dphi_e @ x[2:2 + n])
-        w2 = float(l2.phi_e @ x[2 + n:nd])
+        w1 = self._dot(t["pe1"], x[2:2 + n])
+        sl1 = self._dot(t["dpe1"], x[2:2 + n])
+        w2 = self._dot(t["pe2"], x[2 + n:nd])
         c1, s1 = math.cos(th1), math.sin(th1)
         elbow = (l1.length * c1 - w1 * s1, l1.length * s1 + w1 * c1)
         a2 = th1 + float(x[1]) + sl1
@@ -568,8 +663,8 @@ class TwoLinkArm(Plant):
         joints = joints or self.config["joints"]
         nd = self.ndof
         x = np.zeros(2 * nd)
-        x[0] = self._x[0]
-        x[1] = self._x[1] if elbow_deg is None else math.radians(180.0 - elbow_deg)
+        x[0] = float(self._x[0])
+        x[1] = float(self._x[1]) if elbow_deg is None else math.radians(180.0 - elbow_deg)
         mass, _ = self._mass_bias(x)
         damp = self.d_full.copy()
         stiff = self.k_full.copy()
@@ -589,3 +684,138 @@ class TwoLinkArm(Plant):
     def modes(self, joints=None, elbow_deg=None):
         """(frequencies_hz ascending, damping_ratios) of the oscillatory modes."""
         return modal.oscillatory_modes(*self.linear_matrices(joints, elbow_deg))
+
+
+class _ScalarDynamics:
+    """Pure-float M(q), h(q, qd) and qdd for one mode per link (the default).
+
+    The same equations as TwoLinkArm._mass_bias, written out entry by entry
+    (P2 has nonzeros only in the theta1 and delta1 columns of its V rows), because
+    small numpy calls cost more than the arithmetic; tests compare both paths.
+    """
+
+    def __init__(self, arm):
+        l1, l2 = arm.links
+        self.L1 = l1.length
+        self.p = float(l1.phi_e[0])
+        self.e = float(l1.dphi_e[0])
+        self.mp1 = float(l1.mphi[0, 0])
+        mb1 = l1.body_matrix()
+        self.A11 = float(mb1[2, 2])
+        self.A12 = float(mb1[2, 3])
+        self.A22 = float(mb1[3, 3])
+        self.m2 = float(l2.mass)
+        self.S2 = float(l2.S)
+        self.I2 = float(l2.I)
+        self.s2 = float(l2.s[0])
+        self.sig2 = float(l2.sigma[0])
+        self.mp2 = float(l2.mphi[0, 0])
+        self.k1 = float(l1.K[0, 0])
+        self.k2 = float(l2.K[0, 0])
+        d = arm.d_full
+        self.c11, self.c12, self.c22 = float(d[2, 2]), float(d[2, 3]), float(d[3, 3])
+        jr, N = arm.rotor, arm.gear
+        jh = float(arm.config["shoulder_hub_inertia"])
+        e, p, L1, m2 = self.e, self.p, self.L1, self.m2
+        # constant parts of M (hub, rotor, body 1 without d1^2, m2 terms without w^2)
+        self.M00c = jh + jr + self.A11 + m2 * L1 * L1
+        self.M01c = jr * N
+        self.M02c = jr * e + self.A12 + m2 * L1 * p
+        self.M11c = jr * N * N
+        self.M12c = jr * N * e
+        self.M22c = jr * e * e + self.A22 + m2 * p * p
+
+    def mass(self, q0, q1, q2, q3):
+        """Upper triangle of M as a tuple (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33)."""
+        p, e, L1 = self.p, self.e, self.L1
+        w = p * q2
+        psi = q1 + e * q2
+        c, s = math.cos(psi), math.sin(psi)
+        return self._mass(w, c, s, q2, q3)
+
+    def _mass(self, w, c, s, q2, q3):
+        p, e, L1 = self.p, self.e, self.L1
+        a0 = -c * w + s * L1
+        a1 = s * w + c * L1
+        sd = self.s2 * q3
+        I2 = self.I2 + self.mp2 * q3 * q3
+        S2 = self.S2
+        sp, cp = s * p, c * p
+        m00 = self.M00c + self.m2 * w * w + self.mp1 * q2 * q2 + I2 - 2.0 * sd * a0 + 2.0 * S2 * a1
+        m01 = self.M01c + I2 - sd * a0 + S2 * a1
+        m02 = self.M02c + I2 * e - sd * (a0 * e + sp) + S2 * (a1 * e + cp)
+        m03 = self.s2 * a1 + self.sig2
+        m11 = self.M11c + I2
+        m12 = self.M12c + I2 * e - sd * sp + S2 * cp
+        m13 = self.sig2
+        m22 = self.M22c + I2 * e * e - 2.0 * sd * sp * e + 2.0 * S2 * cp * e
+        m23 = self.s2 * cp + self.sig2 * e
+        m33 = self.mp2
+        return (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33), a0, a1, sd, c, s
+
+    def qdd(self, x, tau1, tau2):
+        q0, q1, q2, q3, v0, v1, v2, v3 = x
+        p, e, L1 = self.p, self.e, self.L1
+        w = p * q2
+        wd = p * v2
+        psi = q1 + e * q2
+        c, s = math.cos(psi), math.sin(psi)
+        (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33), a0, a1, sd, c, s = \
+            self._mass(w, c, s, q2, q3)
+        om1 = v0
+        om2 = v0 + v1 + e * v2
+        ca0 = -v0 * v0 * L1 - 2.0 * v0 * wd
+        ca1 = -v0 * v0 * w
+        C0 = c * ca0 + s * ca1
+        C1 = -s * ca0 + c * ca1
+        om22 = om2 * om2
+        mp2d = self.mp2 * q3
+        g0 = self.m2 * C0 - om22 * self.S2 - 2.0 * om2 * self.s2 * v3
+        g1 = self.m2 * C1 - om22 * sd
+        g2 = -sd * C0 + self.S2 * C1 + 2.0 * om2 * mp2d * v3
+        g3 = self.s2 * C1 - om22 * mp2d
+        mp1d = self.mp1 * q2
+        h0 = a0 * g0 + a1 * g1 + g2 + 2.0 * om1 * mp1d * v2
+        h1 = g2
+        h2 = s * p * g0 + c * p * g1 + e * g2 - om1 * om1 * mp1d
+        h3 = g3
+        r0 = tau1 - h0
+        r1 = tau2 - h1
+        r2 = -h2 - self.k1 * q2 - self.c11 * v2 - self.c12 * v3
+        r3 = -h3 - self.k2 * q3 - self.c12 * v2 - self.c22 * v3
+        # LDL^T-free symmetric Gaussian elimination (M is SPD)
+        l10 = m01 / m00
+        l20 = m02 / m00
+        l30 = m03 / m00
+        b11 = m11 - l10 * m01
+        b12 = m12 - l10 * m02
+        b13 = m13 - l10 * m03
+        b22 = m22 - l20 * m02
+        b23 = m23 - l20 * m03
+        b33 = m33 - l30 * m03
+        r1 -= l10 * r0
+        r2 -= l20 * r0
+        r3 -= l30 * r0
+        l21 = b12 / b11
+        l31 = b13 / b11
+        c22 = b22 - l21 * b12
+        c23 = b23 - l21 * b13
+        c33 = b33 - l31 * b13
+        r2 -= l21 * r1
+        r3 -= l31 * r1
+        l32 = c23 / c22
+        d33 = c33 - l32 * c23
+        r3 -= l32 * r2
+        a3 = r3 / d33
+        a2 = (r2 - c23 * a3) / c22
+        a1_ = (r1 - b12 * a2 - b13 * a3) / b11
+        a0_ = (r0 - m01 * a1_ - m02 * a2 - m03 * a3) / m00
+        return a0_, a1_, a2, a3
+
+    def energy(self, x):
+        q0, q1, q2, q3, v0, v1, v2, v3 = x
+        (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33) = self.mass(q0, q1, q2, q3)[0]
+        t = (m00 * v0 * v0 + m11 * v1 * v1 + m22 * v2 * v2 + m33 * v3 * v3
+             + 2.0 * (m01 * v0 * v1 + m02 * v0 * v2 + m03 * v0 * v3
+                      + m12 * v1 * v2 + m13 * v1 * v3 + m23 * v2 * v3))
+        return 0.5 * t + 0.5 * (self.k1 * q2 * q2 + self.k2 * q3 * q3)
