@@ -29,13 +29,13 @@ the model's clamped (joint-locked) eigenfrequencies eig(B22^{-1} K) against 2.12
 and 14.3 Hz and of eta* against 0.934 ft, with M, J >= 0. Result (constants
 below, checked against a fresh fit by the tests):
 
-    M = 0.05449 (M_L = 0.01892 kg, a 19 g tip payload), J = 0 (bound active),
-    m_b = 0.023789 slug = 0.3472 kg, betas 1.7845, 4.5004.
-    model: f = 2.198, 13.730 Hz (+3.7 %, -4.0 %), eta* = 0.922 ft (-1.3 %),
-           second zero 3.513 ft (-3.8 % from 3.650).
-    EI implied by k_i = EI/L^3 int phi_i''^2: 28.65 and 26.96 lbf ft^2 for the two
-    modes (5.9 % apart: the paper's k are not exactly one EI); the root strain
-    gauge uses their mean, 27.80 lbf ft^2 = 11.48 N m^2.
+    M = 0.05367 (M_L = 0.01866 kg, a 19 g tip payload), J = 0 (bound active),
+    m_b = 0.023829 slug = 0.3478 kg, betas 1.7857, 4.5027.
+    model: f = 2.199, 13.723 Hz (+3.7 %, -4.0 %), eta* = 0.927 ft (-0.8 %),
+           second zero 3.510 ft (-3.8 % from 3.650).
+    EI implied by k_i = EI/L^3 int phi_i''^2: 28.65 and 26.94 lbf ft^2 for the two
+    modes (6 % apart: the paper's k are not exactly one EI); the root strain
+    gauge uses their mean, 27.79 lbf ft^2 = 11.48 N m^2.
 
 Why not exact: with J >= 0 no (M, J) gives the paper's frequency ratio 6.745 and
 eta* = 0.934 together in the paper's B22 (a frequency-ratio/k-ratio fit gives
@@ -75,9 +75,9 @@ PAPER_ETA_STAR_FT = 0.934
 PAPER_ETA_ZERO2_FT = 3.650
 
 # Fitted (fit_section5, see module doc).
-FIT_MASS_RATIO = 0.05449065
+FIT_MASS_RATIO = 0.05366504
 FIT_INERTIA_RATIO = 0.0
-FIT_LINK_MASS_SLUG = 0.02378854
+FIT_LINK_MASS_SLUG = 0.02382912
 
 HUB_INERTIA_SLUG_FT2 = 0.1
 

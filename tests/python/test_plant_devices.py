@@ -1,0 +1,118 @@
+"""Devices: encoder quantisation and wrap, accelerometer range/ADC/noise, DAC, determinism."""
+import math
+
+import numpy as np
+import pytest
+
+import sim_plant
+from sim_plant import devices
+
+
+def test_encoder_quantisation_and_wrap():
+    e = devices.Encoder(7200)
+    step = 2 * math.pi / 7200
+    assert e.counts(0.0) == 0
+    assert e.counts(0.999 * step) == 0 and e.counts(1.001 * step) == 1
+    assert e.counts(-0.001 * step) == -1          # floor: the counter steps down at once
+    assert e.counts(2 * math.pi) == 7200
+    e16 = devices.Encoder(2000, bits=16)
+    assert e16.counts(32767.5 * 2 * math.pi / 2000) == 32767
+    assert e16.counts(32768.5 * 2 * math.pi / 2000) == -32768   # wraps like a 16-bit timer
+    e32 = devices.Encoder(1048576)
+    revs = 2048  # 2^31 counts
+    assert e32.counts(revs * 2 * math.pi + 1e-3) < 0             # int32 wrap
+    assert -2 ** 31 <= e32.counts(revs * 2 * math.pi + 1e-3) < 2 ** 31
+    with pytest.raises(ValueError):
+        devices.Encoder(0)
+
+
+def test_accelerometer_adc_and_saturation():
+    a = devices.Accelerometer(0.001, noise_density_g_rthz=0.0)
+    g = devices.G0
+    assert a.counts(0.0) == 0
+    assert a.counts(1.0 * g) == round(32767 / 5)
+    assert a.counts(-2.5 * g) == math.floor(-2.5 * 32767 / 5 + 0.5)  # nearest, ties up
+    assert a.counts(5.0 * g) == 32767
+    assert a.counts(7.9 * g) == 32767 and a.counts(-80 * g) == -32767
+    lsb = 5 * g / 32767
+    assert a.counts(0.49 * lsb) == 0 and a.counts(0.51 * lsb) == 1
+    assert a.mps2(a.counts(1.234)) == pytest.approx(1.234, abs=lsb)
+
+
+def test_accelerometer_noise_density():
+    rng = devices.make_rng(7)
+    a = devices.Accelerometer(0.001, noise_density_g_rthz=1e-3, rng=rng)
+    c = np.array([a.counts(0.0) for _ in range(20000)])
+    rms_g = c.std() * 5 / 32767
+    assert rms_g == pytest.approx(1e-3 * math.sqrt(500), rel=0.05)
+
+
+def test_dac_codes():
+    assert devices.dac_volts(32767) == pytest.approx(10.0)
+    assert devices.dac_volts(-32767) == pytest.approx(-10.0)
+    assert devices.dac_volts(-32768) == pytest.approx(-10.0)
+    assert devices.dac_volts(1) == pytest.approx(10 / 32767)
+    p = sim_plant.make_plant("one_link")
+    for bad in (40000, -40000, 1.5, "x"):
+        with pytest.raises(ValueError):
+            p.advance([bad])
+    with pytest.raises(ValueError):
+        p.advance([1, 2])
+
+
+@pytest.mark.parametrize("name", ["one_link", "two_link"])
+def test_determinism_and_reset(name):
+    def run(**cfg):
+        cfg.setdefault("seed", 3)
+        p = sim_plant.make_plant(name, **cfg)
+        n = p.joint_count
+        out = [p.sample().as_dict()]
+        for k in range(300):
+            out.append(p.advance([int(9000 * math.sin(k / 20))] * n).as_dict())
+        return p, out
+    p1, a = run()
+    p2, b = run()
+    assert a == b
+    assert p1.trace.rows == p2.trace.rows
+    p1.reset()
+    n = p1.joint_count
+    again = [p1.sample().as_dict()] + [p1.advance([int(9000 * math.sin(k / 20))] * n).as_dict()
+                                      for k in range(300)]
+    assert again == a
+    _, c = run(noise=False)
+    assert c != a                      # noise is on by default and seeded
+    _, d = run(seed=4)
+    assert d != a
+    # sampling without advancing draws no extra noise
+    p3 = sim_plant.make_plant(name, seed=3)
+    for _ in range(5):
+        p3.sample()
+    assert p3.advance([0] * n).as_dict() == sim_plant.make_plant(name, seed=3).advance([0] * n).as_dict()
+
+
+def test_trace_export(tmp_path):
+    p = sim_plant.make_plant("two_link", noise=False)
+    for _ in range(10):
+        p.advance([1000, -1000])
+    path = tmp_path / "trace.csv"
+    p.trace.to_csv(path)
+    lines = path.read_text().splitlines()
+    assert lines[0].split(",") == list(p.trace.columns)
+    assert len(lines) == 12
+    arr = p.trace.as_arrays()
+    assert arr["t"][-1] == pytest.approx(0.01)
+
+
+def test_config_coercion_and_description():
+    p = sim_plant.make_plant("two_link", elbow_deg="90", noise="off", encoder_cpr_2="4096")
+    assert p.config["elbow_deg"] == 90.0 and p.config["noise"] is False
+    assert p.encoders[1].cpr == 4096
+    d = p.describe()
+    assert d["length_1"]["unit"] == "m" and d["length_1"]["value"] == 0.75
+    assert p.amplifier_modes == ("velocity", "velocity")
+    assert sim_plant.make_plant("one_link").amplifier_modes == ("torque",)
+    with pytest.raises(ValueError):
+        sim_plant.make_plant("two_link", noise="maybe")
+    with pytest.raises(ValueError):
+        sim_plant.parse_config(["a=1", "a=2"])
+    assert sim_plant.parameters("one_link")["encoder_cpr"]["default"] == 7200

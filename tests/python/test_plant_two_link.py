@@ -1,0 +1,216 @@
+"""Two-link arm (Hillsley-Yurkovich): Table 1, damping, coupling, energy, both code paths."""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import sim_plant
+from sim_plant import two_link
+from sim_plant.two_link import TwoLinkArm
+
+UPPER = dict(zip(two_link.TABLE1_ELBOW_DEG, two_link.TABLE1_UPPER_HZ))
+FORE = dict(zip(two_link.TABLE1_ELBOW_DEG, two_link.TABLE1_FOREARM_HZ))
+
+
+@pytest.mark.parametrize("modes_per_link", [1, 2])
+def test_table1_frequencies_and_trends(modes_per_link):
+    rows = two_link.table1(modes_per_link=modes_per_link)
+    up = [r[1][0] for r in rows]
+    fo = [r[1][1] for r in rows]
+    for (e, (f1, f2), _), u, f in zip(rows, up, fo):
+        assert f1 == pytest.approx(UPPER[e], rel=0.10)
+        assert f2 == pytest.approx(FORE[e], rel=0.10)
+        if modes_per_link == 1:  # the fitted model
+            assert f1 == pytest.approx(UPPER[e], rel=0.02)
+            assert f2 == pytest.approx(FORE[e], rel=0.02)
+    # trends of Table 1: the upper-arm mode rises, the forearm mode falls as the angle closes
+    assert up[-1] > up[0] and all(b >= a - 1e-3 for a, b in zip(up, up[1:]))
+    assert fo[-1] < fo[0] and all(b < a for a, b in zip(fo, fo[1:]))
+
+
+def test_damping_ratios():
+    for e, _, (z1, z2) in two_link.table1():
+        assert z1 == pytest.approx(0.11, rel=0.10)
+        assert z2 == pytest.approx(0.065, rel=0.15)
+        if e == 90.0:
+            assert z1 == pytest.approx(0.11, rel=0.01)
+            assert z2 == pytest.approx(0.065, rel=0.01)
+
+
+def test_fit_is_a_least_squares_optimum():
+    r = two_link.fit_table1()
+    for k in ("elbow_mass", "stiffness_factor_1", "stiffness_factor_2", "velocity_loop_gain_1",
+              "zeta_2"):
+        assert r[k] == pytest.approx(two_link.FIT[k], rel=0.01)
+    assert max(abs(v) for v in r["residuals"]) < 0.02
+
+
+def test_boundary_conditions_change_modes():
+    p = sim_plant.make_plant("two_link", noise=False, elbow_deg=90)
+    locked = p.modes("locked")[0]
+    free = p.modes("free")[0]
+    servo = p.modes("servo")[0]
+    assert free[0] > 2 * locked[0]  # free joints: pinned-pinned, much stiffer first mode
+    assert servo != locked
+    assert all(np.diff(free) > 0) and all(np.diff(servo) > 0)
+
+
+def test_scalar_and_generic_paths_agree():
+    fast = sim_plant.make_plant("two_link", noise=False, amplifier="torque")
+
+    class Generic(TwoLinkArm):
+        _force_numpy = True
+
+    slow = Generic(noise=False, amplifier="torque")
+    assert fast._scalar is not None and slow._scalar is None
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        x = rng.normal(size=8) * np.array([1, 1, 0.05, 0.05, 2, 2, 0.3, 0.3])
+        a = np.array(fast._qdd(list(map(float, x)), (0.4, -0.05)))
+        b = np.array(slow._qdd(x, (0.4, -0.05)))
+        assert np.allclose(a, b, rtol=1e-11, atol=1e-12)
+        assert fast.energy(list(map(float, x))) == pytest.approx(slow.energy(x), rel=1e-12)
+    for k in range(50):
+        cmd = [int(8000 * math.sin(k / 7)), int(-5000 * math.cos(k / 5))]
+        ra, rb = fast.advance(cmd), slow.advance(cmd)
+    assert np.allclose(fast.state_vector(), slow.state_vector(), rtol=1e-9, atol=1e-12)
+
+
+def _free_spin(p):
+    nd = p.ndof
+    x = p.state_vector()
+    x[nd] = 1.5       # shoulder spinning
+    x[nd + 1] = -2.0  # elbow spinning
+    x[2] = 0.02
+    x[2 + p.n1] = -0.01
+    x[nd + 2] = 0.1
+    p.set_state(x)
+
+
+@pytest.mark.parametrize("modes_per_link,ticks", [(1, 10000), (2, 1500)])
+def test_energy_conserved_free_joints(modes_per_link, ticks):
+    p = sim_plant.make_plant("two_link", noise=False, amplifier="torque",
+                             damping_ratios="0", modes_per_link=modes_per_link, elbow_deg=120)
+    _free_spin(p)
+    e0 = p.energy()
+    for _ in range(ticks):
+        p.advance([0, 0])
+    assert abs(p.energy() - e0) / e0 < 1e-6
+    assert abs(p.state_vector()[1] - p.q0[1]) > 1.0  # large elbow motion: coupling exercised
+
+
+def test_static_equilibrium_and_decay():
+    p = sim_plant.make_plant("two_link", noise=False, elbow_deg=45, theta1_deg=10)
+    x0 = p.state_vector()
+    r0 = p.sample()
+    for _ in range(300):
+        r = p.advance([0, 0])
+    assert p.state_vector() == x0
+    assert r.accel == (0, 0) and r.encoder == r0.encoder
+    x = list(x0)
+    x[2] = 0.02
+    p.set_state(x)
+    for _ in range(8000):
+        p.advance([0, 0])
+    s = p.true_state()
+    assert abs(s["delta"][0][0]) < 2e-5 and abs(s["delta"][1][0]) < 2e-5
+
+
+def test_velocity_mode_step_response():
+    """The analog velocity loop: the shoulder rate follows velocity_per_volt * V as a low-pass."""
+    p = sim_plant.make_plant("two_link", noise=False, elbow_deg=90)
+    code = 3277  # 1.0 V
+    w_ref = p.config["velocity_per_volt_1"] * code * 10 / 32767
+    rates = []
+    for _ in range(3000):
+        p.advance([code, 0])
+        rates.append(p.true_state()["theta_dot"][0])
+    rates = np.array(rates)
+    assert rates[-1] == pytest.approx(w_ref, rel=0.02)
+    assert rates[2] < 0.9 * w_ref  # low-pass (input filter, loop, arm) not instantaneous
+    assert np.max(rates) < 1.5 * w_ref
+    # torque limit: a full-scale step saturates the amplifier at first
+    q = sim_plant.make_plant("two_link", noise=False)
+    q.advance([32767, 32767])
+    tr = q.trace.as_arrays()
+    for j in (1, 2):  # on the motor line: limit * (1 - w / no-load speed)
+        lim = q.config[f"torque_limit_{j}"] * (1 - tr[f"theta{j}_dot"][1]
+                                                / q.config[f"no_load_speed_{j}"])
+        assert tr[f"tau{j}"][1] == pytest.approx(lim, rel=1e-12)
+        assert 0.8 * q.config[f"torque_limit_{j}"] < lim < q.config[f"torque_limit_{j}"]
+
+
+def test_accelerometer_sees_tangential_and_centripetal():
+    p = sim_plant.make_plant("two_link", noise=False, amplifier="torque", elbow_deg=180)
+    nd = p.ndof
+    x = p.state_vector()
+    x[nd] = 2.0  # rigid spin at 2 rad/s, extended
+    p.set_state(x)
+    st = p.true_state()
+    L1, L2 = p.links[0].length, p.links[1].length
+    ax1 = st["tip_accel_link_frame"][0][0]
+    ax2 = st["tip_accel_link_frame"][1][0]
+    assert ax1 == pytest.approx(-4.0 * L1, rel=0.02)          # centripetal, link frame
+    assert ax2 == pytest.approx(-4.0 * (L1 + L2), rel=0.02)
+    # tangential: torque from rest gives a = L * thetadd plus flexible terms
+    q = sim_plant.make_plant("two_link", noise=False, amplifier="torque", accel_noise_density=0)
+    for _ in range(3):
+        r = q.advance([10000, 0])
+    s = q.true_state()
+    expect = [round(a / 9.80665 * 32767 / 5) for a in s["tip_accel_sensor"]]
+    assert list(r.accel) == expect and r.accel[0] != 0
+
+
+def test_encoders_two_link():
+    p = sim_plant.make_plant("two_link", noise=False, theta1_deg=90, elbow_deg=90)
+    r = p.sample()
+    assert r.encoder == (1800, 500)
+    p = sim_plant.make_plant("two_link", noise=False, theta1_deg=90, encoder_cpr=1048576)
+    assert p.sample().encoder[0] == 262144
+    with pytest.raises(ValueError):
+        sim_plant.make_plant("two_link", elbow_deg=90, theta2_deg=10)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "sim_plant.cli", *args],
+                          capture_output=True, text=True)
+
+
+def test_cli_modes_table1():
+    r = _cli("modes", "--model", "two_link", "--config", "elbow_deg=45", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["damped_frequencies_hz"][0] == pytest.approx(1.172, rel=0.05)
+    assert out["damped_frequencies_hz"][1] == pytest.approx(2.344, rel=0.05)
+    assert out["frequencies_hz"] == sorted(out["frequencies_hz"])
+    r = _cli("modes", "--model", "two_link", "--config", "joints=free", "--json")
+    assert json.loads(r.stdout)["joints"] == "free"
+
+
+@pytest.mark.parametrize("args", [
+    ("modes", "--model", "nope", "--json"),
+    ("modes", "--model", "two_link", "--config", "wings=2", "--json"),
+    ("modes", "--model", "two_link", "--config", "joints=glued", "--json"),
+    ("modes", "--model", "two_link", "--config", "length_1=-0.75", "--json"),
+    ("modes", "--model", "one_link", "--config", "modes", "--json"),
+    ("gamma", "--model", "two_link", "--json"),
+])
+def test_cli_bad_config_one_line(args):
+    r = _cli(*args)
+    assert r.returncode != 0
+    assert r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_cli_gamma_and_one_link_modes():
+    r = _cli("gamma", "--model", "one_link", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["eta_star_ft"] == pytest.approx(0.934, rel=0.10)
+    assert len(out["eta_ft"]) == len(out["gamma"]) > 10
+    r = _cli("modes", "--model", "one_link", "--json")
+    f = json.loads(r.stdout)["frequencies_hz"]
+    assert f[0] == pytest.approx(2.12, rel=0.05) and f[1] == pytest.approx(14.3, rel=0.05)
