@@ -50,7 +50,9 @@ int32_t nctl_step(nctl_t *c, uint32_t tick, int32_t angle_q27, int32_t tip_acc_q
         c->ref_q27 = angle_q27;
     }
     int32_t ref_vel_q24 = 0;
-    if (c->moving) {
+    if (c->moving && (int32_t)(tick - c->t0) < 0) {
+        c->ref_q27 = c->start_q27;  /* requested during this tick: starts with the next */
+    } else if (c->moving) {
         uint32_t el = tick - c->t0;
         if (el >= c->len) {
             c->moving = false;

@@ -1,0 +1,162 @@
+"""The plant as CAN nodes: the sensor nodes and the amplifier (drive) nodes of the bench.
+
+Per tick (DESIGN.md, "The tick"): SYNC(k) from the firmware -> the plant first applies
+the command it holds (COMMAND(k-1), zero-order hold) over [t_{k-1}, t_k), then answers
+with SENSOR_J<j> frames sampled at t_k (counter = the SYNC's counter), optionally
+SENSOR_AUX_J<j> (tachometer, strain). COMMAND(k) frames are checked (length, CRC,
+counter = the counter of the SYNC last answered, DAC range) before they reach the
+amplifiers; a bad one is counted and not applied (the previous command stays).
+
+Lockstep: exactly one physics tick per SYNC, every SYNC answered. Real time: the same
+stepping, but when SYNCs queued up (the plant fell behind) only the newest is answered.
+python-can only: works on 'virtual' (unit tests) and 'socketcan' (vcan0, can0).
+"""
+import time
+
+import can
+
+from flexarm import e2e, protocol
+
+SENSOR_STATUS_ACCEL_OVER = 0x1
+
+
+class PlantNode:
+    """Serve `plant` (sim_plant.Plant) on `bus` (a python-can Bus)."""
+
+    def __init__(self, plant, bus, lockstep=True, aux=False):
+        self.plant = plant
+        self.bus = bus
+        self.lockstep = lockstep
+        self.aux = aux
+        self.joints = plant.joint_count
+        self.command = [0] * self.joints       # DAC codes held by the amplifiers
+        self.flags = 0
+        self.started = False
+        self.sync_rx = e2e.E2EReceiver(max_delta=14)
+        self.cmd_rx = e2e.E2EReceiver(max_delta=2)
+        self.last_sync_counter = None
+        self.cmd_for_tick = False               # a good COMMAND arrived for the last SYNC
+        self.stats = {"syncs": 0, "syncs_bad": 0, "syncs_skipped": 0, "commands_applied": 0,
+                      "commands_bad": 0, "commands_missing": 0, "commands_late": 0,
+                      "safe_ticks": 0, "frames_sent": 0}
+        self.command_log = []                   # (tick, dac codes applied, flags)
+        self._ids = {protocol.can_id("SYNC"): "SYNC", protocol.can_id("COMMAND"): "COMMAND"}
+        self._sync_len = protocol.database().get_message_by_name("SYNC").length
+        self._cmd_len = protocol.database().get_message_by_name("COMMAND").length
+
+    # ---- frames ----
+    def _send(self, name, signals, counter):
+        fid, data = protocol.encode(name, signals, counter=counter)
+        self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+        self.stats["frames_sent"] += 1
+
+    def _answer(self, counter):
+        r = self.plant.sample()
+        limit = 32767
+        for j in range(self.joints):
+            status = SENSOR_STATUS_ACCEL_OVER if abs(r.accel[j]) >= limit else 0
+            enc = ((r.encoder[j] + (1 << 31)) % (1 << 32)) - (1 << 31)
+            self._send(f"SENSOR_J{j}", {"Status": status, "Encoder": enc, "Accel": r.accel[j]}, counter)
+        if self.aux:
+            for j in range(self.joints):
+                self._send(f"SENSOR_AUX_J{j}", {"Tach": r.tacho[j], "Strain": r.strain[j]}, counter)
+
+    def on_sync(self, data, newest=True):
+        cls = self.sync_rx.check(protocol.can_id("SYNC"), data, self._sync_len)
+        if cls in (e2e.E2EClass.WRONG, e2e.E2EClass.REPEATED):
+            self.stats["syncs_bad"] += 1
+            return
+        self.stats["syncs"] += 1
+        if self.started:
+            if not self.cmd_for_tick:
+                self.stats["commands_missing"] += 1
+            self.command_log.append((self.plant.tick, tuple(self.command), self.flags))
+            if self.flags & protocol.CMD_SAFE:
+                self.stats["safe_ticks"] += 1
+            self.plant.advance(list(self.command))
+        self.started = True
+        self.last_sync_counter = e2e.counter_of(data)
+        self.cmd_for_tick = False
+        if newest or self.lockstep:
+            self._answer(self.last_sync_counter)
+        else:
+            self.stats["syncs_skipped"] += 1
+
+    def on_command(self, data):
+        fid = protocol.can_id("COMMAND")
+        cls = self.cmd_rx.check(fid, data, self._cmd_len)
+        ok = cls in (e2e.E2EClass.OK, e2e.E2EClass.LOST_SOME) and self.started
+        if ok and e2e.counter_of(data) != self.last_sync_counter:
+            ok = False
+            self.stats["commands_late"] += 1
+        if ok and self.cmd_for_tick:
+            ok = False  # a second command for the same tick
+        values = protocol.decode("COMMAND", data) if ok else None
+        if ok:
+            dacs = [values[f"Dac{j}"] for j in range(self.joints)]
+            if any(not -32767 <= d <= 32767 for d in dacs):
+                ok = False
+        if not ok:
+            self.stats["commands_bad"] += 1
+            return
+        flags = values["Flags"]
+        # amplifier disabled (zero torque) or zero command: the drive gets 0 V
+        self.command = [0 if flags >> (j + 1) & 1 else dacs[j] for j in range(self.joints)]
+        self.flags = flags
+        self.cmd_for_tick = True
+        self.stats["commands_applied"] += 1
+
+    def handle(self, msg, newest=True):
+        if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
+            return
+        kind = self._ids.get(msg.arbitration_id)
+        if kind == "SYNC":
+            self.on_sync(bytes(msg.data), newest)
+        elif kind == "COMMAND":
+            self.on_command(bytes(msg.data))
+
+    # ---- loop ----
+    def run(self, max_ticks=0, idle_timeout=0.0, stop=lambda: False, poll=0.05):
+        """Serve until `max_ticks` SYNCs were answered, no SYNC came for `idle_timeout`
+        seconds after the first one (0 = wait forever), or stop() is true."""
+        last = time.monotonic()
+        while not stop():
+            msg = self.bus.recv(timeout=poll)
+            if msg is None:
+                if idle_timeout and self.started and time.monotonic() - last > idle_timeout:
+                    break
+                continue
+            newest = True
+            if not self.lockstep and msg.arbitration_id == protocol.can_id("SYNC"):
+                # real time: look ahead for newer SYNCs queued behind this one
+                pending = []
+                nxt = self.bus.recv(timeout=0)
+                while nxt is not None:
+                    pending.append(nxt)
+                    nxt = self.bus.recv(timeout=0)
+                if any(p.arbitration_id == msg.arbitration_id for p in pending):
+                    newest = False
+                self.handle(msg, newest)
+                for i, p in enumerate(pending):
+                    later = any(q.arbitration_id == p.arbitration_id for q in pending[i + 1:])
+                    self.handle(p, not later)
+            else:
+                self.handle(msg, newest)
+            if msg.arbitration_id == protocol.can_id("SYNC"):
+                last = time.monotonic()
+            if max_ticks and self.stats["syncs"] >= max_ticks:
+                break
+        return self.stats
+
+    def write_trace(self, path):
+        """True-state trace (row k = state at t_k) with the DAC codes and COMMAND flags
+        the amplifiers held over [t_k, t_k+1) (the last row: the codes held at exit)."""
+        import csv
+        held = {tick: (dacs, flags) for tick, dacs, flags in self.command_log}
+        cols = list(self.plant.trace.columns)
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["tick"] + cols + [f"dac_j{j}" for j in range(self.joints)] + ["cmd_flags"])
+            for k, row in enumerate(self.plant.trace.rows):
+                dacs, flags = held.get(k, (tuple(self.command), self.flags))
+                w.writerow([k] + [repr(float(v)) for v in row] + list(dacs) + [flags])

@@ -1,0 +1,147 @@
+"""The C firmware node (in-process, libflexarm_node.so), the plant node and the client on
+a python-can 'virtual' bus, in lockstep: frames, parameters, motion, faults, trace."""
+import itertools
+import threading
+
+import can
+import pytest
+
+import sim_plant
+from flexarm import protocol
+from flexarm.client import Client, NodeAbsent, NodeError
+from flexarm.sil_bus import SilBusFirmware
+from sim_plant.node import PlantNode
+
+_chan = itertools.count()
+
+
+class Rig:
+    def __init__(self, plant=True, model="two_link"):
+        self.name = f"loop-{next(_chan)}"
+        self.stop = threading.Event()
+        self.buses = []
+        self.fw = SilBusFirmware(self._bus(), lockstep_timeout=0.05)
+        self.threads = [threading.Thread(target=self.fw.run, kwargs={"stop": self.stop.is_set}, daemon=True)]
+        self.plant_node = None
+        if plant:
+            self.plant = sim_plant.make_plant(model, noise=False)
+            self.plant_node = PlantNode(self.plant, self._bus(), lockstep=True)
+            self.threads.append(threading.Thread(target=self.plant_node.run,
+                                                 kwargs={"stop": self.stop.is_set}, daemon=True))
+        self.client = Client(bus=self._bus(), timeout=2.0)
+        for t in self.threads:
+            t.start()
+
+    def _bus(self):
+        b = can.Bus(interface="virtual", channel=self.name)
+        self.buses.append(b)
+        return b
+
+    def wait_ticks(self, n):
+        start = self.fw.tick
+        ev = threading.Event()
+        while self.fw.tick < start + n:
+            ev.wait(0.01)
+
+    def close(self):
+        self.stop.set()
+        for t in self.threads:
+            t.join(timeout=5)
+        self.client.close()
+        for b in self.buses:
+            b.shutdown()
+
+
+@pytest.fixture
+def rig():
+    r = Rig()
+    yield r
+    r.close()
+
+
+def test_lockstep_exchange_and_discovery(rig):
+    info = rig.client.discover()
+    assert info.state == "operational" and info.faults == []
+    rig.wait_ticks(300)
+    assert rig.client.get("diag.deadline_miss") == 0
+    ticks = rig.client.get("diag.ticks")
+    assert rig.client.get("diag.e2e_ok") >= 2 * (ticks - 1)
+    assert rig.client.get("diag.e2e_wrong") == 0
+    assert rig.plant_node.stats["commands_bad"] == 0
+    assert rig.plant_node.stats["commands_missing"] == 0
+    st = rig.client.status(fresh=True)
+    assert st["modes"][:2] == ["pd", "pd"] and st["tick"] > 0
+
+
+def test_parameters_by_name_and_errors(rig):
+    c = rig.client
+    assert c.set("ctl.kp.j0", 12.5) == 12.5
+    assert c.get("ctl.kp.j0") == 12.5
+    d = c.describe("sup.miss_limit")
+    assert (d["min"], d["max"], d["default"], d["unit"]) == (1, 100, 3, "tick")
+    with pytest.raises(ValueError):
+        c.set("ctl.kp.j0", -5)        # refused by the host table before sending
+    with pytest.raises(NodeError) as e:
+        c._param("set", 0x7777, 1)    # unknown id
+    assert e.value.status == 1 and e.value.status_name == "unknown id"
+    with pytest.raises(NodeError) as e:
+        c.set("diag.ticks", 3)
+    assert e.value.status_name == "read-only"
+    with pytest.raises(NodeError) as e:
+        c.get_saved("ctl.kp.j0")
+    assert e.value.status_name == "no saved record"
+    assert c.save() == 1
+    c.set("ctl.kp.j0", 30)
+    assert c.get_saved("ctl.kp.j0") == 12.5
+    c.load()
+    assert c.get("ctl.kp.j0") == 12.5
+    c.defaults()
+    assert c.get("ctl.kp.j0") == 20
+
+
+def test_move_reaches_target_and_trace_upload(rig):
+    c = rig.client
+    c.set("trace.pretrigger", 50)
+    c.trace_arm(["move"], signals=[("tick",), ("angle", 0), ("dac", 0), ("reference", 0)],
+                length=400, pretrigger=50)
+    c.move(0, 0.3, duration_s=0.3)
+    with pytest.raises(NodeError) as e:
+        c.set("amp.type.j0", "torque")  # idle-only while moving
+    assert e.value.status_name == "busy"
+    st = c.trace_wait_done(timeout=30)
+    assert st["samples"] == 400
+    rig.wait_ticks(600)
+    theta = rig.plant.true_state()["theta"][0]
+    assert abs(theta - 0.3) < 0.02, theta
+    up = c.trace_upload()
+    ticks = up["data"][0]
+    assert ticks == list(range(ticks[0], ticks[0] + 400))
+    ref = up["data"][3]
+    assert ref[0] == 0 and abs(ref[-1] - round(0.3 * 2**27)) <= 1
+    assert max(up["data"][2]) > 0
+
+
+def test_fault_latch_and_clear_over_the_bus():
+    r = Rig(plant=False)  # nobody answers SYNC
+    try:
+        c = r.client
+        c.set("node.hb_period_ms", 10)  # ticks are slow here: each waits out the deadline
+        r.wait_ticks(5)
+        st = c.status(fresh=True)
+        assert st["state"] == "fault"
+        assert st["faults"] == ["sensor_j0", "sensor_j1"]
+        with pytest.raises(NodeError) as e:
+            c.move(0, 0.1)
+        assert e.value.status_name == "busy"
+        left = c.clear()
+        assert left in (0, 3)  # re-latches after 3 more ticks without sensors
+    finally:
+        r.close()
+
+
+def test_node_absent():
+    bus = can.Bus(interface="virtual", channel="nobody-here")
+    with Client(bus=bus, timeout=0.2) as c:
+        with pytest.raises(NodeAbsent):
+            c.discover()
+    bus.shutdown()

@@ -1,0 +1,109 @@
+"""The plant CAN node on python-can 'virtual': SYNC answers, command checks, trace file."""
+import csv
+import itertools
+
+import can
+import pytest
+
+import sim_plant
+from flexarm import e2e, protocol
+from sim_plant.node import PlantNode
+
+_chan = itertools.count()
+
+
+@pytest.fixture
+def rig():
+    name = f"plant-test-{next(_chan)}"
+    host = can.Bus(interface="virtual", channel=name)
+    pbus = can.Bus(interface="virtual", channel=name)
+    plant = sim_plant.make_plant("two_link", noise=False)
+    node = PlantNode(plant, pbus, lockstep=True)
+    yield host, node, plant
+    host.shutdown()
+    pbus.shutdown()
+
+
+def sync(host, node, k):
+    fid, data = protocol.encode("SYNC", {}, counter=k)
+    host.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+    node.handle(node.bus.recv(timeout=1))
+    out = {}
+    for _ in range(node.joints):
+        m = host.recv(timeout=1)
+        out[m.arbitration_id] = m
+    return out
+
+
+def command(host, node, k, dacs, counter=None, mutate=None, flags=0):
+    fid, data = protocol.encode("COMMAND", {"Dac0": dacs[0], "Dac1": dacs[1], "Flags": flags},
+                                counter=k if counter is None else counter)
+    if mutate:
+        data = mutate(bytearray(data))
+    host.send(can.Message(arbitration_id=fid, data=bytes(data), is_extended_id=False))
+    node.handle(node.bus.recv(timeout=1))
+
+
+def test_answers_each_sync_with_samples_at_that_instant(rig):
+    host, node, plant = rig
+    rx = {j: e2e.E2EReceiver() for j in range(2)}
+    for k in range(20):
+        frames = sync(host, node, k)
+        assert sorted(frames) == [0x181, 0x182]
+        for j in range(2):
+            m = frames[0x181 + j]
+            assert rx[j].check(m.arbitration_id, bytes(m.data), 8) == e2e.E2EClass.OK
+            assert e2e.counter_of(m.data) == k % 15
+            v = protocol.decode(f"SENSOR_J{j}", m.data)
+            assert v["Encoder"] == plant.sample().encoder[j]
+            assert v["Accel"] == plant.sample().accel[j]
+        assert plant.tick == k  # SYNC(k) answered at t_k
+        command(host, node, k, [3000, -2000])
+    assert node.stats["commands_applied"] == 20
+    assert node.stats["commands_bad"] == 0
+    assert plant.sample().encoder[0] > 0 and plant.sample().encoder[1] < 0
+
+
+@pytest.mark.parametrize("kind", ["crc", "counter", "length", "range", "twice"])
+def test_bad_commands_not_applied(rig, kind):
+    host, node, plant = rig
+    sync(host, node, 0)
+    command(host, node, 0, [1000, 1000])
+    sync(host, node, 1)
+    if kind == "crc":
+        command(host, node, 1, [9000, 9000], mutate=lambda d: d[:3] + bytes([d[3] ^ 1]) + d[4:])
+    elif kind == "counter":
+        command(host, node, 1, [9000, 9000], counter=5)
+    elif kind == "length":
+        command(host, node, 1, [9000, 9000], mutate=lambda d: d[:7])
+    elif kind == "range":
+        def minus_32768(d):
+            d[2], d[3] = 0x00, 0x80  # Dac0 = -32768, outside the DBC's -32767..32767
+            return bytearray(e2e.protect(0x201, d, 1))
+        command(host, node, 1, [9000, 9000], mutate=minus_32768)
+    elif kind == "twice":
+        command(host, node, 1, [2000, 2000])
+        command(host, node, 1, [9000, 9000], counter=1)
+    assert node.command == ([2000, 2000] if kind == "twice" else [1000, 1000])
+    assert node.stats["commands_bad"] == 1
+
+
+def test_safe_state_disable_bits_zero_the_drive(rig):
+    host, node, plant = rig
+    sync(host, node, 0)
+    command(host, node, 0, [1000, 1000], flags=protocol.CMD_SAFE | 0x4)  # joint 1 disabled
+    assert node.command == [1000, 0]
+    assert node.flags == protocol.CMD_SAFE | 0x4
+
+
+def test_trace_csv(rig, tmp_path):
+    host, node, plant = rig
+    for k in range(5):
+        sync(host, node, k)
+        command(host, node, k, [100 * k, 0])
+    path = tmp_path / "t.csv"
+    node.write_trace(path)
+    rows = list(csv.DictReader(open(path)))
+    assert len(rows) == 5
+    assert [int(r["dac_j0"]) for r in rows[:4]] == [0, 100, 200, 300]
+    assert float(rows[4]["theta1"]) > 0
