@@ -114,3 +114,143 @@ def fx_w56(name, *args):
     exp, sin, cos, tan, atan2 (raw int64 in, raw int64 out)."""
     fn = declare(f"fx_w56_{name}", _i64, [_i64] * len(args))
     return fn(*args)
+
+
+# ---------------------------------------------------------------- shaper
+
+SHAPER_HISTORY = 4096
+SHAPER_MAX_IMPULSES = 128
+SHAPER_MAX_MODES = 4
+SHAPER_TYPES = {"nimpulse": 0, "mzv": 1, "ei": 2}
+SHAPER_STATUS = {
+    0: "ok",
+    1: "damping ratio outside [0, 0.99)",
+    2: "frequency not positive or above fs/4",
+    3: "impulse count invalid for this shaper type",
+    4: f"total duration longer than the history buffer ({SHAPER_HISTORY - 1} ticks)",
+    5: f"more than {SHAPER_MAX_IMPULSES} impulses after convolution",
+    6: f"need 1 to {SHAPER_MAX_MODES} modes",
+    7: "unknown shaper type",
+    8: "sample rate outside [1, 100000] Hz",
+    9: "malformed impulse sequence",
+}
+
+
+class ShaperMode(ctypes.Structure):
+    _fields_ = [("freq_q16", ctypes.c_uint32), ("zeta_q30", ctypes.c_int32)]
+
+
+class ShaperSeq(ctypes.Structure):
+    _fields_ = [
+        ("count", ctypes.c_uint32),
+        ("tick", ctypes.c_uint32 * SHAPER_MAX_IMPULSES),
+        ("amp_q30", ctypes.c_int32 * SHAPER_MAX_IMPULSES),
+        ("time_q24", ctypes.c_int64 * SHAPER_MAX_IMPULSES),
+        ("duration_ticks", ctypes.c_uint32),
+        ("centroid_q16", ctypes.c_uint32),
+    ]
+
+
+class ShaperState(ctypes.Structure):
+    _fields_ = [
+        ("seq", ShaperSeq),
+        ("hist", ctypes.c_int32 * SHAPER_HISTORY),
+        ("head", ctypes.c_uint32),
+    ]
+
+
+class ShaperError(ValueError):
+    """The firmware refused a shaper design; .code is the shaper_status_t value."""
+
+    def __init__(self, code):
+        super().__init__(SHAPER_STATUS.get(code, f"shaper error {code}"))
+        self.code = code
+
+
+def _modes_array(modes):
+    arr = (ShaperMode * max(1, len(modes)))()
+    for i, (f_hz, zeta) in enumerate(modes):
+        f_raw = int(round(float(f_hz) * 65536))
+        if f_raw < 0 or f_raw > 0xFFFFFFFF:
+            raise ShaperError(2)
+        z_raw = int(round(float(zeta) * 2**30))
+        if not -2**31 <= z_raw < 2**31:
+            raise ShaperError(1)
+        arr[i].freq_q16 = f_raw
+        arr[i].zeta_q30 = z_raw
+    return arr
+
+
+def _seq_dict(seq, fs_hz):
+    n = seq.count
+    ticks = [int(seq.tick[i]) for i in range(n)]
+    amps_raw = [int(seq.amp_q30[i]) for i in range(n)]
+    return {
+        "ticks": ticks,
+        "times_s": [t / fs_hz for t in ticks],
+        "design_times_s": [seq.time_q24[i] / 2**24 / fs_hz for i in range(n)],
+        "amplitudes": [a / 2**30 for a in amps_raw],
+        "amplitudes_q30": amps_raw,
+        "duration_ticks": int(seq.duration_ticks),
+        "duration_s": seq.duration_ticks / fs_hz,
+        "centroid_ticks": seq.centroid_q16 / 65536,
+        "centroid_s": seq.centroid_q16 / 65536 / fs_hz,
+    }
+
+
+def shaper_design(modes, n, shaper_type="nimpulse", fs_hz=1000):
+    """Design through the C core. modes: [(f_hz, zeta), ...]. Returns a dict
+    (ticks, times_s as applied, design_times_s unrounded, amplitudes, amplitudes_q30,
+    duration, centroid). Raises ShaperError with the firmware's status code."""
+    if shaper_type not in SHAPER_TYPES:
+        raise ShaperError(7)
+    fn = declare("shaper_design", ctypes.c_int,
+                 [ctypes.POINTER(ShaperSeq), ctypes.c_int, ctypes.POINTER(ShaperMode),
+                  ctypes.c_uint32, ctypes.c_uint32, ctypes.c_uint32])
+    seq = ShaperSeq()
+    arr = _modes_array(modes)
+    st = fn(ctypes.byref(seq), SHAPER_TYPES[shaper_type], arr, len(modes), int(n), int(fs_hz))
+    if st != 0:
+        raise ShaperError(st)
+    return _seq_dict(seq, fs_hz)
+
+
+class Shaper:
+    """A real-time shaper instance (shaper_t) in the C core."""
+
+    def __init__(self, initial=0):
+        self._s = ShaperState()
+        declare("shaper_init", None, [ctypes.POINTER(ShaperState), ctypes.c_int32])(ctypes.byref(self._s), initial)
+
+    def configure(self, modes, n, shaper_type="nimpulse", fs_hz=1000):
+        """Design and activate; on refusal raise ShaperError (previous shaper stays)."""
+        if shaper_type not in SHAPER_TYPES:
+            raise ShaperError(7)
+        fn = declare("shaper_configure", ctypes.c_int,
+                     [ctypes.POINTER(ShaperState), ctypes.c_int, ctypes.POINTER(ShaperMode),
+                      ctypes.c_uint32, ctypes.c_uint32, ctypes.c_uint32])
+        st = fn(ctypes.byref(self._s), SHAPER_TYPES[shaper_type], _modes_array(modes), len(modes), int(n), int(fs_hz))
+        if st != 0:
+            raise ShaperError(st)
+
+    def reset(self, value):
+        declare("shaper_reset", None, [ctypes.POINTER(ShaperState), ctypes.c_int32])(ctypes.byref(self._s), value)
+
+    def step(self, r):
+        """One tick: raw int32 reference in, raw int32 shaped reference out."""
+        return declare("shaper_step", ctypes.c_int32, [ctypes.POINTER(ShaperState), ctypes.c_int32])(
+            ctypes.byref(self._s), r)
+
+    def run(self, samples):
+        return [self.step(int(r)) for r in samples]
+
+    @property
+    def duration_ticks(self):
+        return int(self._s.seq.duration_ticks)
+
+    @property
+    def centroid_ticks(self):
+        return self._s.seq.centroid_q16 / 65536
+
+    def sequence(self, fs_hz=1000):
+        return _seq_dict(self._s.seq, fs_hz)
