@@ -254,3 +254,105 @@ class Shaper:
 
     def sequence(self, fs_hz=1000):
         return _seq_dict(self._s.seq, fs_hz)
+
+
+# ---------------------------------------------------------------- butter
+
+BUTTER_MAX_SECTIONS = 4
+BUTTER_STATUS = {
+    0: "ok",
+    1: "order outside 1..8",
+    2: "cutoff outside [fs/1000, fs/4]",
+    3: "sample rate outside [1, 100000] Hz",
+}
+
+
+class ButterSos(ctypes.Structure):
+    _fields_ = [("b0", ctypes.c_int32), ("b1", ctypes.c_int32), ("b2", ctypes.c_int32),
+                ("a1", ctypes.c_int32), ("a2", ctypes.c_int32)]
+
+
+class ButterState(ctypes.Structure):
+    _fields_ = [
+        ("order", ctypes.c_uint32), ("n_sections", ctypes.c_uint32),
+        ("cutoff_q16", ctypes.c_uint32), ("fs_hz", ctypes.c_uint32),
+        ("sos", ButterSos * BUTTER_MAX_SECTIONS),
+        ("h", (ctypes.c_int32 * 2) * (BUTTER_MAX_SECTIONS + 1)),
+        ("e", (ctypes.c_int32 * 2) * BUTTER_MAX_SECTIONS),
+        ("last_input", ctypes.c_int32),
+    ]
+
+
+class ButterError(ValueError):
+    """The firmware refused a filter design; .code is the butter_status_t value."""
+
+    def __init__(self, code):
+        super().__init__(BUTTER_STATUS.get(code, f"filter error {code}"))
+        self.code = code
+
+
+def _cutoff_q16(cutoff_hz):
+    raw = int(round(float(cutoff_hz) * 65536))
+    if raw < 0 or raw > 0xFFFFFFFF:
+        raise ButterError(2)
+    return raw
+
+
+def butter_design(order, cutoff_hz, fs_hz):
+    """Quantised sections as designed by the firmware: list of (b0, b1, b2, a1, a2) raw Q30."""
+    fn = declare("butter_design", ctypes.c_int,
+                 [ctypes.POINTER(ButterSos), ctypes.POINTER(ctypes.c_uint32), ctypes.c_uint32,
+                  ctypes.c_uint32, ctypes.c_uint32])
+    sos = (ButterSos * BUTTER_MAX_SECTIONS)()
+    ns = ctypes.c_uint32(0)
+    st = fn(sos, ctypes.byref(ns), int(order), _cutoff_q16(cutoff_hz), int(fs_hz))
+    if st != 0:
+        raise ButterError(st)
+    return [(s.b0, s.b1, s.b2, s.a1, s.a2) for s in sos[: ns.value]]
+
+
+def sos_to_float(sections):
+    """Raw Q30 sections -> scipy-style sos array rows [b0 b1 b2 1 a1 a2] (exact values)."""
+    import numpy as np
+    return np.array([[b0 / 2**30, b1 / 2**30, b2 / 2**30, 1.0, a1 / 2**30, a2 / 2**30]
+                     for b0, b1, b2, a1, a2 in sections])
+
+
+class Butter:
+    """A filter instance (butter_t) in the C core; samples are raw int32."""
+
+    def __init__(self, initial=0):
+        self._f = ButterState()
+        declare("butter_init", None, [ctypes.POINTER(ButterState), ctypes.c_int32])(ctypes.byref(self._f), initial)
+
+    def configure(self, order, cutoff_hz, fs_hz):
+        fn = declare("butter_configure", ctypes.c_int,
+                     [ctypes.POINTER(ButterState), ctypes.c_uint32, ctypes.c_uint32, ctypes.c_uint32])
+        st = fn(ctypes.byref(self._f), int(order), _cutoff_q16(cutoff_hz), int(fs_hz))
+        if st != 0:
+            raise ButterError(st)
+
+    def reset(self, value):
+        declare("butter_reset", None, [ctypes.POINTER(ButterState), ctypes.c_int32])(ctypes.byref(self._f), value)
+
+    def step(self, x):
+        return declare("butter_step", ctypes.c_int32, [ctypes.POINTER(ButterState), ctypes.c_int32])(
+            ctypes.byref(self._f), x)
+
+    def run(self, samples):
+        """Filter a sequence of raw int32 samples (numpy int32 array out)."""
+        import numpy as np
+        x = np.ascontiguousarray(np.asarray(samples, dtype=np.int64).clip(-2**31, 2**31 - 1).astype(np.int32))
+        y = np.empty_like(x)
+        p32 = ctypes.POINTER(ctypes.c_int32)
+        fn = declare("butter_run", None, [ctypes.POINTER(ButterState), p32, p32, ctypes.c_size_t])
+        fn(ctypes.byref(self._f), x.ctypes.data_as(p32), y.ctypes.data_as(p32), len(x))
+        return y
+
+    @property
+    def sections(self):
+        return [(s.b0, s.b1, s.b2, s.a1, s.a2) for s in self._f.sos[: self._f.n_sections]]
+
+    @property
+    def order(self):
+        return int(self._f.order)
