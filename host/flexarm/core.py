@@ -356,3 +356,51 @@ class Butter:
     @property
     def order(self):
         return int(self._f.order)
+
+
+# ---------------------------------------------------------------- traj
+
+TRAJ_TYPES = {"cosine": 0, "quintic": 1, "pulse": 2}
+TRAJ_STATUS = {0: "ok", 1: "unknown trajectory type", 2: "duration must be 1 .. 2^31-1 ticks",
+               3: "sample rate outside [1, 100000] Hz", 4: "end position outside the angle range (+-16 rad)"}
+
+
+class TrajState(ctypes.Structure):
+    _fields_ = [("type", ctypes.c_int), ("start_tick", ctypes.c_uint32), ("duration_ticks", ctypes.c_uint32),
+                ("fs_hz", ctypes.c_uint32), ("p0_q27", ctypes.c_int32), ("dist_q27", ctypes.c_int32)]
+
+
+class TrajPoint(ctypes.Structure):
+    _fields_ = [("pos_q27", ctypes.c_int32), ("vel_q24", ctypes.c_int32), ("acc_q20", ctypes.c_int32)]
+
+
+class TrajError(ValueError):
+    def __init__(self, code):
+        super().__init__(TRAJ_STATUS.get(code, f"trajectory error {code}"))
+        self.code = code
+
+
+class Traj:
+    """A trajectory (traj_t) in the C core. Raw: p0/dist Q27 rad, results Q27/Q24/Q20."""
+
+    def __init__(self, kind, start_tick, duration_ticks, fs_hz, p0_q27, dist_q27):
+        if kind not in TRAJ_TYPES:
+            raise TrajError(1)
+        self._t = TrajState()
+        fn = declare("traj_init", ctypes.c_int, [ctypes.POINTER(TrajState), ctypes.c_int, ctypes.c_uint32,
+                                                  ctypes.c_uint32, ctypes.c_uint32, ctypes.c_int32, ctypes.c_int32])
+        st = fn(ctypes.byref(self._t), TRAJ_TYPES[kind], start_tick & 0xFFFFFFFF, int(duration_ticks), int(fs_hz),
+                int(p0_q27), int(dist_q27))
+        if st != 0:
+            raise TrajError(st)
+
+    def eval(self, tick):
+        """(pos_q27, vel_q24, acc_q20) raw at `tick`."""
+        pt = TrajPoint()
+        declare("traj_eval", None, [ctypes.POINTER(TrajState), ctypes.c_uint32, ctypes.POINTER(TrajPoint)])(
+            ctypes.byref(self._t), tick & 0xFFFFFFFF, ctypes.byref(pt))
+        return pt.pos_q27, pt.vel_q24, pt.acc_q20
+
+    def done(self, tick):
+        return bool(declare("traj_done", ctypes.c_bool, [ctypes.POINTER(TrajState), ctypes.c_uint32])(
+            ctypes.byref(self._t), tick & 0xFFFFFFFF))

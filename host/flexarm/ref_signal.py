@@ -79,3 +79,19 @@ def shaped_reference(times_ticks, amps, reference):
         shifted = np.concatenate([np.full(t, r[0]), r[: len(r) - t]]) if t else r
         y += a * shifted[: len(r)]
     return y
+
+
+def trajectory(kind, s, dist, duration_s):
+    """(p - p0, v, a) of a rest-to-rest move at normalised time s in [0, 1) (floats).
+    cosine: De Luca-Siciliano section 5, v = (D/T)(1 - cos(2 pi t/T)); quintic: minimum
+    jerk; pulse: constant velocity D/T."""
+    d, tt = dist, duration_s
+    th = 2 * math.pi * s
+    if kind == "cosine":
+        return d * (s - math.sin(th) / (2 * math.pi)), d / tt * (1 - math.cos(th)), d / tt**2 * 2 * math.pi * math.sin(th)
+    if kind == "quintic":
+        return (d * (10 * s**3 - 15 * s**4 + 6 * s**5), d / tt * (30 * s**2 - 60 * s**3 + 30 * s**4),
+                d / tt**2 * (60 * s - 180 * s**2 + 120 * s**3))
+    if kind == "pulse":
+        return d * s, d / tt, 0.0
+    raise ValueError(kind)

@@ -1,0 +1,123 @@
+/* traj.c - rest-to-rest trajectories; formulas and formats in traj.h. */
+#include "traj.h"
+
+#define TRAJ_2PI (2 * FX_W56_PI)
+
+/* round(n / d), d > 0, ties away from zero */
+static int64_t traj_div_round(int64_t n, int64_t d)
+{
+    return n >= 0 ? (n + d / 2) / d : -((-n + d / 2) / d);
+}
+
+traj_status_t traj_init(traj_t *t, traj_type_t type, uint32_t start_tick, uint32_t duration_ticks, uint32_t fs_hz,
+                        int32_t p0_q27, int32_t dist_q27)
+{
+    int64_t end = (int64_t)p0_q27 + dist_q27;
+
+    if (type != TRAJ_COSINE && type != TRAJ_QUINTIC && type != TRAJ_PULSE) {
+        return TRAJ_E_TYPE;
+    }
+    if (duration_ticks == 0u || duration_ticks >= 0x80000000u) {
+        return TRAJ_E_DURATION;
+    }
+    if (fs_hz == 0u || fs_hz > TRAJ_FS_MAX) {
+        return TRAJ_E_FS;
+    }
+    if (end > INT32_MAX || end < INT32_MIN) {
+        return TRAJ_E_RANGE;
+    }
+    t->type = type;
+    t->start_tick = start_tick;
+    t->duration_ticks = duration_ticks;
+    t->fs_hz = fs_hz;
+    t->p0_q27 = p0_q27;
+    t->dist_q27 = dist_q27;
+    return TRAJ_OK;
+}
+
+bool traj_done(const traj_t *t, uint32_t tick)
+{
+    uint32_t el = tick - t->start_tick;
+    return el < 0x80000000u && el >= t->duration_ticks;
+}
+
+/* D fs g_v / (8 N): velocity, Q24, for the W56 shape factor g_v */
+static int32_t traj_vel(const traj_t *t, int64_t gv)
+{
+    int64_t num = (int64_t)t->dist_q27 * (int64_t)t->fs_hz; /* |.| < 2^48 */
+    int64_t tmp = fx_w56_mul(num * 256, gv);
+    return fx_sat32(traj_div_round(tmp, (int64_t)t->duration_ticks * 2048));
+}
+
+/* D fs^2 g_a / (2^7 N^2): acceleration, Q20, for the W56 shape factor g_a */
+static int32_t traj_acc(const traj_t *t, int64_t ga)
+{
+    int64_t n = (int64_t)t->duration_ticks;
+    int64_t fs = (int64_t)t->fs_hz;
+    int64_t m = fx_w56_mul((int64_t)t->dist_q27 * 256, ga); /* |.| < 2^42 */
+    int64_t m1 = traj_div_round(m * fs, n);                  /* |m fs| < 2^59 */
+    int64_t lim = INT64_MAX / fs;
+
+    if (m1 > lim || m1 < -lim) {
+        return m1 > 0 ? INT32_MAX : INT32_MIN;
+    }
+    return fx_sat32(traj_div_round(traj_div_round(m1 * fs, n), (int64_t)1 << 15));
+}
+
+void traj_eval(const traj_t *t, uint32_t tick, traj_point_t *out)
+{
+    uint32_t el = tick - t->start_tick;
+    int64_t s;
+    int64_t gp;
+    int64_t gv;
+    int64_t ga;
+
+    if (el >= 0x80000000u) { /* before the start */
+        out->pos_q27 = t->p0_q27;
+        out->vel_q24 = 0;
+        out->acc_q20 = 0;
+        return;
+    }
+    if (el >= t->duration_ticks) { /* exact end point */
+        out->pos_q27 = (int32_t)((int64_t)t->p0_q27 + t->dist_q27);
+        out->vel_q24 = 0;
+        out->acc_q20 = 0;
+        if (t->type == TRAJ_PULSE && el == t->duration_ticks) {
+            out->acc_q20 = fx_sat32(-(((int64_t)traj_vel(t, FX_W56_ONE) * (int64_t)t->fs_hz + 8) >> 4));
+        }
+        return;
+    }
+    s = fx_w56_ratio((int64_t)el, (int64_t)t->duration_ticks);
+    switch (t->type) {
+    case TRAJ_COSINE: {
+        int64_t th = fx_w56_mul(TRAJ_2PI, s);
+        int64_t sn = fx_w56_sin(th);
+        gp = s - fx_w56_div(sn, TRAJ_2PI);
+        gv = FX_W56_ONE - fx_w56_cos(th);
+        ga = fx_w56_mul(TRAJ_2PI, sn);
+        break;
+    }
+    case TRAJ_QUINTIC: {
+        int64_t u = FX_W56_ONE - s;
+        int64_t su = fx_w56_mul(s, u);
+        int64_t s3 = fx_w56_mul(fx_w56_mul(s, s), s);
+        gp = fx_w56_mul(s3, 10 * FX_W56_ONE + fx_w56_mul(s, 6 * s - 15 * FX_W56_ONE)); /* s^3 (10 - 15 s + 6 s^2) */
+        gv = 30 * fx_w56_mul(su, su);                                               /* 30 s^2 (1 - s)^2 */
+        ga = 60 * fx_w56_mul(su, u - s);                                            /* 60 s (1-s)(1-2s) */
+        break;
+    }
+    default: /* TRAJ_PULSE */
+        gp = s;
+        gv = FX_W56_ONE;
+        ga = 0;
+        break;
+    }
+    out->pos_q27 = (int32_t)((int64_t)t->p0_q27 +
+                             fx_rshift_round64(fx_w56_mul((int64_t)t->dist_q27 * ((int64_t)1 << 24), gp), 24u));
+    out->vel_q24 = traj_vel(t, gv);
+    if (t->type == TRAJ_PULSE) {
+        out->acc_q20 = el == 0u ? fx_sat32((((int64_t)out->vel_q24 * (int64_t)t->fs_hz) + 8) >> 4) : 0;
+    } else {
+        out->acc_q20 = traj_acc(t, ga);
+    }
+}
