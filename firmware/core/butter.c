@@ -126,7 +126,7 @@ int32_t butter_step(butter_t *f, int32_t x)
         int32_t *e = f->e[i];
         int64_t acc = (int64_t)s->b0 * in + (int64_t)s->b1 * hx[0] + (int64_t)s->b2 * hx[1] -
                       (int64_t)s->a1 * hy[0] - (int64_t)s->a2 * hy[1] + 2 * (int64_t)e[0] - (int64_t)e[1];
-        int64_t yr = fx_rshift_round64(acc, BUTTER_Q);
+        int64_t yr = (acc + ((int64_t)1 << (BUTTER_Q - 1u))) >> BUTTER_Q; /* |acc| < 2^62.6: no overflow */
         int32_t y;
         int32_t res;
 
