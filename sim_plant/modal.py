@@ -26,11 +26,11 @@ def oscillatory_modes(mass, damping, stiffness):
     for v in lam:
         if v.imag > 1e-9 * scale:
             w = abs(v)
-            out.append((w / (2.0 * np.pi), -v.real / w))
+            out.append((float(w / (2.0 * np.pi)), float(-v.real / w)))
     out.sort()
     return [f for f, _ in out], [z for _, z in out]
 
 
 def damped_hz(frequencies_hz, damping_ratios):
     """Damped natural frequencies f sqrt(1 - zeta^2) (what an FFT of free decay shows)."""
-    return [f * (1.0 - z * z) ** 0.5 for f, z in zip(frequencies_hz, damping_ratios)]
+    return [float(f * max(0.0, 1.0 - z * z) ** 0.5) for f, z in zip(frequencies_hz, damping_ratios)]

@@ -456,6 +456,23 @@ class OneLinkArm(Plant):
         """(frequencies_hz ascending, damping_ratios) of the oscillatory modes."""
         return modal.oscillatory_modes(*self.linear_matrices(joints))
 
+    def paper_model(self):
+        """The section-2 model as numbers (SI; delta in m): the double-precision reference
+        for the firmware's inversion law. Keys: length, link_mass, payload_mass,
+        payload_inertia, b11_0 (b11 at delta = 0), b12 (m,), b22 (m, m), k (m,), f (m,),
+        phi_e (m,) tip values, dphi_e (m,) tip slopes (1/m), betas, and mode_shape(eta)."""
+        return {
+            "length": self.length, "link_mass": self.config["link_mass"],
+            "payload_mass": self.payload[0], "payload_inertia": self.payload[1],
+            "hub_inertia": self.config["hub_inertia"],
+            "b11_0": float(self.b11_0), "b12": [float(v) for v in self.b12],
+            "b22": [[float(v) for v in r] for r in self.b22],
+            "k": [float(v) for v in self.k], "f": [float(v) for v in self.f],
+            "phi_e": [float(v) for v in self.phi_e], "dphi_e": [float(v) for v in self.dphi_e],
+            "betas": [float(v) for v in self.mode_set.betas],
+            "mode_shape": lambda eta: self.mode_set.phi(np.asarray(eta, dtype=float) / self.length),
+        }
+
     def gamma(self, eta):
         """Gamma(eta) of section 4 for link points eta (m) of this arm (load as configured)."""
         return beam.gamma(eta, self.length, self.mode_set.phi, self.b12, self.b22)
