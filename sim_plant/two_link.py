@@ -38,14 +38,36 @@ rotary inertia and slope shape.) K_b = EI_b/L_b^3 int phi''phi''^T. Structural
 damping: Lee (NBS) eq. 92, D = Mff [sum_i 2 zeta_i omega_i Z_i Z_i^T] Mff from the
 joint-locked flexible modes at elbow `damping_reference_elbow_deg`.
 
-Damping ratios 0.11 and 0.065 (section 5.2, the 1.07 and 2.33 Hz modes): the
-zeta_i of eq. 92 are calibrated so that the Table 1 configuration ("locked",
-elbow 90 deg, shoulder in its velocity loop) shows 0.11 and 0.065.
+Boundary conditions for modes() (`joints`): locked = the Table 1 experiment (elbow
+held by a bracket at `elbow_deg`, shoulder in its analog velocity loop with zero
+command, i.e. a joint damper velocity_loop_gain_1); servo = both joints in their
+velocity loops; free = torque mode with zero torque (pinned joints, rigid-body
+modes not listed).
 
-Fit to Table 1 (see README "Plant" and `fit_table1()`): the elbow stator mass,
-and a common effective-modulus factor are fitted by least squares on the eight
-damped frequencies of Table 1; every other number is the paper's or a stated
-assumption (PARAMS docs).
+Fit to Table 1 and to the damping ratios of section 5.2 (`fit_table1()`, FIT):
+least squares on the eight damped frequencies of Table 1 (relative errors) and on
+zeta = 0.11 / 0.065 of the two locked modes at 90 deg (weight 0.3), over
+  elbow stator mass (bounded by the paper's "less than 1.5 lb" joint, with the
+    0.08 kg forearm hub):                           0.398 kg
+  bending-stiffness factors (root clamp compliance, thickness tolerance):
+    upper arm 0.5755 (EI 5.11 N m^2), forearm 0.7931 (EI 0.173 N m^2)
+  shoulder velocity-loop gain:                      14.66 N m s/rad
+  forearm structural zeta (eq. 92; upper arm fixed at 0.01): 0.0622.
+Result (one mode per link, the default):
+  elbow   180     135     90      45   deg
+  upper   1.064   1.082   1.127   1.170 Hz  (Table 1: 1.074 1.074 1.123 1.172; <= 1.0 %)
+  forearm 2.596   2.521   2.398   2.349 Hz  (Table 1: 2.588 2.539 2.393 2.344; <= 0.7 %)
+  zeta    0.108/0.073  0.109/0.070  0.110/0.065  0.111/0.061
+With modes_per_link=2 the same parameters give 1.127 / 2.341 Hz at 90 deg (Ritz
+convergence lowers the forearm mode), within 3.3 % of Table 1 at all four angles. The upper-arm damping comes mostly from
+the shoulder's velocity loop (with eq. 92 damping off it alone gives ~0.10), the
+forearm's from the structure.
+
+Assumed, not in the paper (PARAMS docs): aluminium E = 69 GPa, rho = 2700 kg/m^3;
+forearm hub 0.08 kg; stator and hub inertias; elbow rotor 1.5e-6 kg m^2 (x 30^2
+reflected); shoulder hub + counterweight 0.02 kg m^2; amplifier gains 1 rad/s per
+volt, elbow loop gain 0.5 N m s/rad, 50 Hz input low-pass, no-load speeds 12 rad/s
+(shoulder) and 250 rpm (elbow); torque-mode gains 10 V = the torque limits.
 """
 import math
 
