@@ -815,8 +815,8 @@ int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms
     if (sup_safe_state(&n->sup)) {
         return PAR_EBUSY;
     }
-    /* the move starts with the next tick's step */
-    uint32_t t0 = n->started ? n->tick + 1u : n->tick;
+    /* the move starts with the next node_step: this tick's if one is open (or none ran yet) */
+    uint32_t t0 = (n->tick_open || n->ticks == 0u) ? n->tick : n->tick + 1u;
     for (unsigned j = first; j <= last; j++) {
         uint32_t dur = duration_ms != 0u ? duration_ms : (uint32_t)par_get(&n->par, PRM_CTL_MOVE_MS_J0 + j);
         (void)nctl_move(&n->ctl[j], t0, target_q27, dur);
@@ -902,4 +902,14 @@ int node_trace(node_t *n, uint8_t op, uint16_t arg, int32_t *result)
     }
     *result = (int32_t)((uint32_t)trc_state(&n->trc) | (trc_count(&n->trc) << 8));
     return st;
+}
+
+uint32_t node_trace_count(const node_t *n)
+{
+    return trc_count(&n->trc);
+}
+
+int32_t node_trace_value(const node_t *n, uint32_t sample, uint32_t ch)
+{
+    return trc_get(&n->trc, sample, ch);
 }

@@ -182,7 +182,9 @@ int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *resul
 
 /* Move joint (0..joints-1, or NODE_ALL_JOINTS) to target_q27 over duration_ms (0 =
  * ctl.move_ms). PAR_EUNKNOWN (joint), PAR_ERANGE (target outside ctl.pos_min/max),
- * PAR_EBUSY (safe state, or mode off), PAR_OK. A started move triggers an armed trace. */
+ * PAR_EBUSY (safe state, or mode off), PAR_OK. The move starts with the next node_step
+ * (the open tick's, when called between node_tick_begin and node_tick_end; else the
+ * following one); that step is the first sample after a move trigger of an armed trace. */
 int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms);
 
 /* Set ctl.mode of joint (or all): PAR_EUNKNOWN, PAR_ERANGE, PAR_EBUSY (moving), PAR_OK. */
@@ -197,6 +199,11 @@ int node_clear(node_t *n, uint16_t mask);
 /* Trace control: op NODE_TRACE_*, arg (arm: trigger mask; upload: first sample).
  * *result: arm/status -> state | count << 8; upload -> samples to send. */
 int node_trace(node_t *n, uint8_t op, uint16_t arg, int32_t *result);
+
+/* Recorded trace: samples available (0 unless triggered/done) and sample i (0 = oldest)
+ * of channel ch, exactly the values a TRACE_DATA upload carries. */
+uint32_t node_trace_count(const node_t *n);
+int32_t node_trace_value(const node_t *n, uint32_t sample, uint32_t ch);
 
 /* Latched fault bits, HEARTBEAT state, true if a joint is moving. */
 uint16_t node_faults(const node_t *n);

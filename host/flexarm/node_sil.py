@@ -69,6 +69,8 @@ def lib():
             "node_tick_begin": (None, [P, ctypes.c_uint32]),
             "node_tick_end": (None, [P]),
             "node_tick_complete": (ctypes.c_bool, [P]),
+            "node_trace_count": (ctypes.c_uint32, [P]),
+            "node_trace_value": (ctypes.c_int32, [P, ctypes.c_uint32, ctypes.c_uint32]),
             "sil_tx_pop": (ctypes.c_int, [ctypes.POINTER(Frame)]),
             "sil_tx_clear": (None, []),
             "sil_storage_erase_all": (None, []),
@@ -157,6 +159,12 @@ class SilNode:
     def moving(self):
         return bool(lib().node_moving(self._p))
 
+    def trace_data(self):
+        """The recorded trace: {channel: [values]} for the channels with a signal."""
+        n = lib().node_trace_count(self._p)
+        sig = [self.get(f"trace.sig{c}") for c in range(4)]
+        return {c: [lib().node_trace_value(self._p, i, c) for i in range(n)] for c in range(4) if sig[c]}
+
     def signal(self, sig):
         return lib().node_signal(self._p, sig)
 
@@ -185,3 +193,22 @@ class SilNode:
         while lib().sil_tx_pop(ctypes.byref(f)):
             out.append((f.id, bytes(f.data[: f.len])))
         return out
+
+
+def run_with_plant(node, plant, ticks, before_step=None, after_step=None):
+    """Lockstep SIL: tick k reads the plant at t_k, node.step(k), plant.advance(command(k)).
+    before_step/after_step(k, node) may issue requests (moves, modes) at exact ticks.
+    Returns the DAC codes of every tick."""
+    joints = plant.joint_count
+    out = []
+    r = plant.sample()
+    for k in range(ticks):
+        if before_step:
+            before_step(k, node)
+        dac, flags = node.step(k, list(r.encoder), list(r.accel))
+        if after_step:
+            after_step(k, node)
+        codes = [0 if flags >> (j + 1) & 1 else dac[j] for j in range(joints)]
+        out.append(codes)
+        r = plant.advance(codes)
+    return out

@@ -1,0 +1,54 @@
+"""The transport-independent node_step (SIL, in-process) and the CAN path (frames on a
+python-can virtual bus, plant node, client) give the same trace, bit for bit."""
+import can
+import pytest
+
+import sim_plant
+from flexarm import protocol
+from flexarm.node_sil import SilNode, run_with_plant
+
+from test_node_loop import Rig
+
+SIGNALS = [("angle", 0), ("dac", 0), ("reference", 0), ("tip_acc", 0)]
+LENGTH = 300
+TARGET = 0.2
+MOVE_MS = 150
+
+
+def sil_trace(move_tick=20):
+    plant = sim_plant.make_plant("two_link", noise=False)
+    node = SilNode()
+    for c, s in enumerate(SIGNALS):
+        assert node.set(f"trace.sig{c}", protocol.sig_id(*s)) == 0
+    assert node.set("trace.pretrigger", 0) == 0
+    assert node.set("trace.length", LENGTH) == 0
+    assert node.trace("arm", protocol.TRIGGER["move"])[0] == 0
+
+    def mover(k, n):
+        if k == move_tick:
+            assert n.move(0, TARGET, MOVE_MS) == 0
+
+    run_with_plant(node, plant, move_tick + LENGTH + 5, after_step=mover)
+    data = node.trace_data()
+    assert len(data[0]) == LENGTH
+    return data
+
+
+def test_sil_is_time_invariant():
+    assert sil_trace(20) == sil_trace(57)
+
+
+def test_can_path_trace_equals_sil_trace():
+    expected = sil_trace()
+    r = Rig()
+    try:
+        c = r.client
+        c.trace_arm(["move"], signals=SIGNALS, length=LENGTH, pretrigger=0)
+        r.wait_ticks(30)
+        c.move(0, TARGET, duration_s=MOVE_MS / 1000)
+        c.trace_wait_done(timeout=60)
+        got = c.trace_upload()["data"]
+    finally:
+        r.close()
+    assert got == expected
+    assert max(expected[1]) > 1000  # the move really drove the amplifier
