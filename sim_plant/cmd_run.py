@@ -39,6 +39,10 @@ def run(args):
         raise UsageError("--ticks must be >= 0")
     plant = sim_plant.make_plant(args.model, **sim_plant.parse_config(args.config))
     bus = open_bus(args.interface, args.channel)
+    import sys
+    sys.stderr.write(f"flexarm-plant: {args.model} ready on {args.channel}"
+                     f"{' (lockstep)' if args.lockstep else ''}\n")
+    sys.stderr.flush()
     stopping = []
     old = {s: signal.signal(s, lambda *_: stopping.append(1)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:

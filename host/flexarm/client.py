@@ -148,7 +148,14 @@ class Client:
     def discover(self, timeout=None):
         """Identify the node: schema CRC must match this host's parameter table."""
         t = self.timeout if timeout is None else timeout
-        crc = self._param("identify", what="identify", timeout=t) & 0xFFFFFFFF
+        end = time.monotonic() + t
+        while True:  # the node may still be starting: ask again until the timeout
+            try:
+                crc = self._param("identify", what="identify", timeout=min(0.5, t)) & 0xFFFFFFFF
+                break
+            except NodeAbsent:
+                if time.monotonic() >= end:
+                    raise NodeAbsent(f"discover: no node {self.node_id} answered within {t} s") from None
         if crc != prm.SCHEMA_CRC:
             raise NodeError(f"identify: node schema 0x{crc:08X} != host 0x{prm.SCHEMA_CRC:08X}", 1)
         version = self.get("node.protocol_version")

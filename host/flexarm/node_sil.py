@@ -212,3 +212,30 @@ def run_with_plant(node, plant, ticks, before_step=None, after_step=None):
         out.append(codes)
         r = plant.advance(codes)
     return out
+
+
+def sil_move_trace(model="two_link", signals=(("angle", 0),), joint=0, target_rad=0.2,
+                   duration_ms=150, length=300, move_tick=20, plant_config=None, params=None):
+    """Reference trace of one move, SIL: a trace armed on move start (no pre-trigger) of
+    `signals` ((kind, joint) pairs), the move requested after step `move_tick`.
+    Returns {channel: [values]} as a CAN trace upload of the same scenario gives it."""
+    import sim_plant
+    plant = sim_plant.make_plant(model, **(plant_config or {"noise": False}))
+    node = SilNode()
+    for name, value in (params or {}).items():
+        if node.set(name, value):
+            raise ValueError(f"sil_move_trace: {name}={value} refused")
+    for c in range(4):
+        sid = protocol.sig_id(*signals[c]) if c < len(signals) else 0
+        if node.set(f"trace.sig{c}", sid):
+            raise ValueError("sil_move_trace: bad signal")
+    node.set("trace.pretrigger", 0)
+    node.set("trace.length", length)
+    node.trace("arm", protocol.TRIGGER["move"])
+
+    def mover(k, n):
+        if k == move_tick and n.move(joint, target_rad, duration_ms):
+            raise ValueError("sil_move_trace: move refused")
+
+    run_with_plant(node, plant, move_tick + length + 2, after_step=mover)
+    return node.trace_data()

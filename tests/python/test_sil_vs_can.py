@@ -1,11 +1,6 @@
 """The transport-independent node_step (SIL, in-process) and the CAN path (frames on a
 python-can virtual bus, plant node, client) give the same trace, bit for bit."""
-import can
-import pytest
-
-import sim_plant
-from flexarm import protocol
-from flexarm.node_sil import SilNode, run_with_plant
+from flexarm.node_sil import sil_move_trace
 
 from test_node_loop import Rig
 
@@ -16,20 +11,8 @@ MOVE_MS = 150
 
 
 def sil_trace(move_tick=20):
-    plant = sim_plant.make_plant("two_link", noise=False)
-    node = SilNode()
-    for c, s in enumerate(SIGNALS):
-        assert node.set(f"trace.sig{c}", protocol.sig_id(*s)) == 0
-    assert node.set("trace.pretrigger", 0) == 0
-    assert node.set("trace.length", LENGTH) == 0
-    assert node.trace("arm", protocol.TRIGGER["move"])[0] == 0
-
-    def mover(k, n):
-        if k == move_tick:
-            assert n.move(0, TARGET, MOVE_MS) == 0
-
-    run_with_plant(node, plant, move_tick + LENGTH + 5, after_step=mover)
-    data = node.trace_data()
+    data = sil_move_trace(signals=SIGNALS, target_rad=TARGET, duration_ms=MOVE_MS, length=LENGTH,
+                          move_tick=move_tick)
     assert len(data[0]) == LENGTH
     return data
 

@@ -1,0 +1,146 @@
+"""The firmware binary (build/host/flexarm-fw) and the plant node (flexarm-plant run) over
+a real SocketCAN vcan, in lockstep: frame sequence on the wire, counters, the client, the
+storage file, and the HIL trace equal to the SIL trace bit for bit."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cantools
+import pytest
+
+from flexarm import e2e, protocol
+from flexarm.client import Client
+from flexarm.node_sil import sil_move_trace
+
+ROOT = Path(__file__).resolve().parents[2]
+FW = ROOT / "build" / "host" / "flexarm-fw"
+PLANT = [str(ROOT / ".venv" / "bin" / "flexarm-plant"), "run"]
+TIMEOUT_MS = "20000"   # lockstep wait for sensor frames: generous under TCG
+
+
+def start_plant(channel, *extra):
+    p = subprocess.Popen(PLANT + ["--model", "two_link", "--channel", channel, "--lockstep",
+                                  "--config", "noise=false", *extra],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = p.stderr.readline()  # "flexarm-plant: two_link ready on vcan0 (lockstep)"
+    assert "ready on" in line, line + p.stderr.read()
+    return p
+
+
+def start_fw(channel, *extra):
+    assert FW.exists(), f"{FW} missing: run make fw"
+    return subprocess.Popen([str(FW), "--can", channel, "--lockstep",
+                             "--lockstep-timeout-ms", TIMEOUT_MS, *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def stop(p, timeout=60):
+    if p.poll() is None:
+        p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=timeout)
+    return p.returncode, out, err
+
+
+def test_fw_exits_with_reason_when_interface_missing_or_down(can_channel):
+    r = subprocess.run([str(FW), "--can", "nosuchcan0", "--lockstep"], capture_output=True, text=True,
+                       timeout=30)
+    assert r.returncode == 1
+    assert r.stderr.count("\n") == 1 and "CAN interface nosuchcan0 not found" in r.stderr
+    subprocess.run(["ip", "link", "add", "dev", "vcandown", "type", "vcan"], check=True)
+    try:
+        r = subprocess.run([str(FW), "--can", "vcandown"], capture_output=True, text=True, timeout=30)
+        assert r.returncode == 1
+        assert "CAN interface vcandown is down" in r.stderr
+    finally:
+        subprocess.run(["ip", "link", "del", "dev", "vcandown"], check=False)
+
+
+def test_lockstep_exchange_on_the_wire(can_channel, tmp_path):
+    ticks = 150
+    log = tmp_path / "bus.log"
+    dump = subprocess.Popen(["candump", "-L", can_channel], stdout=open(log, "w"))
+    try:
+        time.sleep(0.5)
+        plant = start_plant(can_channel, "--ticks", str(ticks), "--json", "--trace", str(tmp_path / "t.csv"))
+        fw = start_fw(can_channel, "--ticks", str(ticks))
+        rc_fw, _, err_fw = stop_wait(fw)
+        rc_pl, out_pl, err_pl = stop_wait(plant)
+        time.sleep(0.5)
+    finally:
+        dump.send_signal(signal.SIGINT)
+        dump.wait(timeout=10)
+    assert rc_fw == 0, err_fw
+    assert rc_pl == 0, err_pl
+    summary = err_fw.strip().splitlines()[-1]
+    assert f"stopped after {ticks} ticks: faults 0x0000" in summary, summary
+    assert "deadline misses 0" in summary and "wrong 0" in summary
+    stats = json.loads(out_pl)
+    assert stats["syncs"] == ticks and stats["commands_bad"] == 0 and stats["commands_missing"] == 0
+    assert stats["commands_applied"] >= ticks - 1
+    # the wire, in order: SYNC(k), SENSOR_J0(k), SENSOR_J1(k), COMMAND(k), (heartbeat)
+    db = protocol.database()
+    frames = []
+    for line in log.read_text().splitlines():
+        _ts, _chan, frame = line.split()
+        fid, data = frame.split("#")
+        frames.append((int(fid, 16), bytes.fromhex(data)))
+    seq = [f for f in frames if f[0] in (0x080, 0x181, 0x182, 0x201)]
+    assert len(seq) >= 4 * ticks - 1
+    for k in range(ticks - 1):
+        ids = [f[0] for f in seq[4 * k: 4 * k + 4]]
+        assert ids[0] == 0x080 and ids[3] == 0x201 and sorted(ids[1:3]) == [0x181, 0x182], (k, ids)
+        for fid, data in seq[4 * k: 4 * k + 4]:
+            msg = db.get_message_by_frame_id(fid)
+            v = msg.decode(data, scaling=False)
+            assert v["Counter"] == k % 15
+            assert data[0] == e2e.frame_crc(fid, data)
+    assert sum(1 for f in frames if f[0] == 0x701) == (ticks + 99) // 100
+    rows = (tmp_path / "t.csv").read_text().splitlines()
+    assert len(rows) == 1 + ticks
+
+
+def stop_wait(p, timeout=300):
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, err = p.communicate()
+        pytest.fail(f"process did not finish: {err}")
+    return p.returncode, out, err
+
+
+def test_client_move_trace_equals_sil_and_storage_persists(can_channel, tmp_path):
+    signals = [("angle", 0), ("dac", 0), ("reference", 0), ("tip_acc", 0)]
+    length, target, ms = 200, 0.2, 120
+    expected = sil_move_trace(signals=signals, target_rad=target, duration_ms=ms, length=length)
+    storage = tmp_path / "params.bin"
+    plant = start_plant(can_channel, "--idle-timeout", "30")
+    fw = start_fw(can_channel, "--storage", str(storage))
+    try:
+        with Client(channel=can_channel, timeout=20.0) as c:
+            info = c.discover()
+            assert info.state == "operational" and info.schema_crc == protocol.gen.SCHEMA_CRC
+            c.trace_arm(["move"], signals=signals, length=length, pretrigger=0)
+            c.move(0, target, duration_s=ms / 1000)
+            c.trace_wait_done(timeout=240, poll=0.2)
+            got = c.trace_upload(timeout=240)["data"]
+            assert got == expected
+            assert c.get("diag.deadline_miss") == 0
+            c.set("ctl.kp.j1", 17.25)
+            assert c.save() >= 1
+        rc, _, err = stop(fw)
+        assert rc == 0, err
+        assert storage.stat().st_size == 2048 and not Path(str(storage) + ".tmp").exists()
+        fw = start_fw(can_channel, "--storage", str(storage))
+        with Client(channel=can_channel, timeout=20.0) as c:
+            c.discover()
+            assert c.get("ctl.kp.j1") == 17.25
+            assert c.get_saved("ctl.kp.j1") == 17.25
+    finally:
+        rc, _, err = stop(fw)
+        stop(plant)
+    assert rc == 0, err
