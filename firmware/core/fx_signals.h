@@ -20,9 +20,11 @@
  * | shaper impulse amplitude          | 1        | Q30, sum 2^30 | [0, 1]         | 9.3e-10   |
  * | shaper design frequency           | Hz       | Q16 (uint32)  | (0, fs/4]      | 1.5e-5 Hz |
  * | shaper design damping ratio       | 1        | Q30           | [0, 0.99)      | 9.3e-10   |
- * | filter SOS coefficients b, a      | 1        | Q30 (a1: Q30, |a1| < 2) see butter.h | | 9.3e-10 |
- * | filter cutoff frequency           | Hz       | Q16 (uint32)  | (0, 0.45 fs]   | 1.5e-5 Hz |
+ * | filter SOS coefficients b, a      | 1        | Q30 (|a1| < 2) | see butter.h  | 9.3e-10   |
+ * | filter cutoff frequency           | Hz       | Q16 (uint32)  | [fs/1000, fs/4]| 1.5e-5 Hz |
  * | sample rate                       | Hz       | uint32        | [1, 100000]    | 1 Hz      |
+ * | shaper centroid lag               | ticks    | Q16 (uint32)  | [0, 4095]      | 1.5e-5    |
+ * | trajectory pos / vel / acc        | rad, rad/s, rad/s^2 | Q27 / Q24 / Q20 | as above | as above |
  * | time                              | ticks    | uint32 index  | 1 tick = 1 ms  | 1 tick    |
  * | trajectory duration               | ticks    | uint32        | [1, 2^31)      | 1 tick    |
  * | design-time wide intermediate     | 1        | W56 (int64)   | +-128          | 1.4e-17   |

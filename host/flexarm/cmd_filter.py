@@ -16,7 +16,7 @@ def add_arguments(p):
     p.add_argument("--cutoff", required=True, metavar="HZ", help="-3 dB frequency in Hz, fs/1000 .. fs/4")
     p.add_argument("--fs", required=True, metavar="HZ", help="sample rate in Hz (integer)")
     p.add_argument("--input", metavar="CSV", help="one column of samples, physical units (default: stdin); "
-                   "blank lines and lines starting with # are ignored")
+                   "blank lines and lines starting with # are ignored; the filter starts at rest at the first sample")
     p.add_argument("--output", metavar="CSV", help="write the filtered column here (default: stdout, "
                    "or the 'output' field with --json)")
     p.add_argument("--q", metavar="BITS", help="fractional bits of the int32 samples (default: the largest "

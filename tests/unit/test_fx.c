@@ -174,12 +174,27 @@ static void test_wide(void **state)
     assert_true(fabs(w56_to_d(FX_W56_LN2) - log(2.0)) < 1e-16);
 }
 
+static void test_signal_table(void **state)
+{
+    (void)state;
+    /* the numeric policy of TEAM.md, as fx_signals.h states it */
+    assert_int_equal(FXS_ANGLE_Q, 27);
+    assert_int_equal(FXS_ANG_VEL_Q, 24);
+    assert_int_equal(FXS_ANG_ACC_Q, 20);
+    assert_int_equal(FXS_LIN_ACC_Q, 24);
+    assert_int_equal(FXS_TORQUE_Q, 20);
+    assert_int_equal(FXS_GAIN_Q, 16);
+    assert_int_equal(FXS_SHAPER_AMP_Q, 30);
+    assert_int_equal(FXS_FILTER_COEF_Q, 30);
+    assert_int_equal(FXS_TICK_HZ * FXS_TICK_US, 1000000u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_saturation), cmocka_unit_test(test_rounding), cmocka_unit_test(test_division),
         cmocka_unit_test(test_sqrt),       cmocka_unit_test(test_exp),      cmocka_unit_test(test_trig),
-        cmocka_unit_test(test_wide),
+        cmocka_unit_test(test_wide),       cmocka_unit_test(test_signal_table),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
