@@ -418,6 +418,8 @@ static void fxi_sincos(fx_w56_t a, fx_w56_t *s_out, fx_w56_t *c_out)
     }
 }
 
+void fx_w56_sincos(fx_w56_t a, fx_w56_t *s, fx_w56_t *c) { fxi_sincos(a, s, c); }
+
 fx_w56_t fx_w56_sin(fx_w56_t a)
 {
     fx_w56_t s;

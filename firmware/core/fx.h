@@ -44,10 +44,11 @@ typedef int64_t fx_w56_t; /* design-time wide: [-128, 128), LSB 1.4e-17 */
 
 #define FX_W56_FRAC 56
 #define FX_W56_ONE ((int64_t)1 << 56)
-/* pi, pi/2 and ln 2 in W56 (rounded to nearest). */
+/* pi, pi/2, ln 2 and 1/(2 pi) in W56 (rounded to nearest). */
 #define FX_W56_PI INT64_C(226375608064910089)
 #define FX_W56_PI_2 INT64_C(113187804032455044)
 #define FX_W56_LN2 INT64_C(49946518145322874)
+#define FX_W56_INV_2PI INT64_C(11468322278445317) /* 1 / (2 pi) */
 
 /* 1.0 in Q q (q <= 30) as int32. */
 #define FX_ONE(q) ((int32_t)((int32_t)1 << (q)))
@@ -145,6 +146,9 @@ fx_w56_t fx_w56_exp(fx_w56_t a);
 fx_w56_t fx_w56_sin(fx_w56_t a);
 fx_w56_t fx_w56_cos(fx_w56_t a);
 fx_w56_t fx_w56_tan(fx_w56_t a);
+
+/* sin(a) and cos(a) together (one reduction, one series): *s, *c. */
+void fx_w56_sincos(fx_w56_t a, fx_w56_t *s, fx_w56_t *c);
 
 /* atan2(y, x) in rad, result in (-pi, pi]; atan2(0, 0) = 0; |error| <= 1e-15. */
 fx_w56_t fx_w56_atan2(fx_w56_t y, fx_w56_t x);

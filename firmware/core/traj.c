@@ -91,9 +91,11 @@ void traj_eval(const traj_t *t, uint32_t tick, traj_point_t *out)
     switch (t->type) {
     case TRAJ_COSINE: {
         int64_t th = fx_w56_mul(TRAJ_2PI, s);
-        int64_t sn = fx_w56_sin(th);
-        gp = s - fx_w56_div(sn, TRAJ_2PI);
-        gv = FX_W56_ONE - fx_w56_cos(th);
+        int64_t sn;
+        int64_t cs;
+        fx_w56_sincos(th, &sn, &cs);
+        gp = s - fx_w56_mul(sn, FX_W56_INV_2PI);
+        gv = FX_W56_ONE - cs;
         ga = fx_w56_mul(TRAJ_2PI, sn);
         break;
     }

@@ -25,9 +25,10 @@
  * Formats (fx_signals.h): position Q27 rad, velocity Q24 rad/s, acceleration Q20
  * rad/s^2; results are rounded to nearest and saturate at the format limits.
  * Time is the tick index passed in (uint32, wrapping: ticks more than 2^31 before
- * k0 count as "before"). Evaluation uses the W56 design-time math of fx.h
- * (sin/cos per call for TRAJ_COSINE): accurate to 1 LSB of each format, a few
- * thousand instructions per call.
+ * k0 count as "before"). Evaluation uses the W56 math of fx.h (one sin/cos per
+ * call for TRAJ_COSINE): accurate to 1 LSB of each format; about 2100 host
+ * instructions per call for TRAJ_COSINE (`make bench`), so a controller may also
+ * evaluate it once per tick and hold the point.
  */
 #ifndef FLEXARM_TRAJ_H
 #define FLEXARM_TRAJ_H

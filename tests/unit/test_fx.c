@@ -140,6 +140,13 @@ static void test_trig(void **state)
         assert_true(fabs(w56_to_d(fx_w56_cos(d_to_w56(a))) - cos(a)) < 1e-15);
     }
     assert_true(fabs(w56_to_d(fx_w56_tan(d_to_w56(0.7))) - tan(0.7)) < 1e-15);
+    {
+        int64_t s;
+        int64_t c;
+        fx_w56_sincos(d_to_w56(-2.5), &s, &c);
+        assert_true(s == fx_w56_sin(d_to_w56(-2.5)) && c == fx_w56_cos(d_to_w56(-2.5)));
+        assert_true(fabs(w56_to_d(FX_W56_INV_2PI) - 1.0 / (2.0 * TEST_PI)) < 1e-16);
+    }
     for (a = -3.14; a < 3.14; a += 0.0517) {
         double y = sin(a) * 1000.0;
         double x = cos(a) * 1000.0;
