@@ -113,6 +113,37 @@ butter_status_t butter_configure(butter_t *f, uint32_t order, uint32_t cutoff_q1
     return BUTTER_OK;
 }
 
+static int64_t butter_abs64(int64_t v) { return v < 0 ? -v : v; }
+
+butter_status_t butter_install(butter_t *f, const butter_sos_t *sos, uint32_t n_sections)
+{
+    const int64_t one = (int64_t)1 << BUTTER_Q;
+    uint32_t i;
+
+    if (n_sections < 1u || n_sections > BUTTER_MAX_SECTIONS) {
+        return BUTTER_E_SECTIONS;
+    }
+    for (i = 0u; i < n_sections; i++) {
+        const butter_sos_t *s = &sos[i];
+        int64_t mag = butter_abs64(s->b0) + butter_abs64(s->b1) + butter_abs64(s->b2) + butter_abs64(s->a1) +
+                      butter_abs64(s->a2);
+        if (butter_abs64(s->a2) >= one || butter_abs64(s->a1) >= one + s->a2) {
+            return BUTTER_E_UNSTABLE;
+        }
+        if ((int64_t)s->b0 + s->b1 + s->b2 != one + s->a1 + s->a2 || mag > 3 * one) {
+            return BUTTER_E_COEFS;
+        }
+    }
+    for (i = 0u; i < n_sections; i++) {
+        f->sos[i] = sos[i];
+    }
+    f->n_sections = n_sections;
+    f->order = 2u * n_sections - ((sos[0].a2 == 0 && sos[0].b2 == 0) ? 1u : 0u);
+    f->cutoff_q16 = 0u;
+    butter_reset(f, f->last_input);
+    return BUTTER_OK;
+}
+
 int32_t butter_step(butter_t *f, int32_t x)
 {
     int32_t in = x;

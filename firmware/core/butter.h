@@ -58,7 +58,10 @@ typedef enum {
     BUTTER_OK = 0,
     BUTTER_E_ORDER = 1,  /* order outside 1..8 */
     BUTTER_E_CUTOFF = 2, /* cutoff below fs/1000 or above fs/4 */
-    BUTTER_E_FS = 3      /* sample rate 0 or above BUTTER_FS_MAX */
+    BUTTER_E_FS = 3,      /* sample rate 0 or above BUTTER_FS_MAX */
+    BUTTER_E_SECTIONS = 4, /* butter_install: section count outside 1..BUTTER_MAX_SECTIONS */
+    BUTTER_E_UNSTABLE = 5, /* butter_install: a section is not strictly stable */
+    BUTTER_E_COEFS = 6     /* butter_install: DC gain not exactly 1, or coefficients too large */
 } butter_status_t;
 
 /* One second-order section, Q30; a0 = 1 implied. First-order: b2 = a2 = 0. */
@@ -93,6 +96,16 @@ void butter_reset(butter_t *f, int32_t value);
 /* Design and activate; on error the active filter is unchanged. On success the
  * states are reset to the last input (butter_reset(f, last input)). */
 butter_status_t butter_configure(butter_t *f, uint32_t order, uint32_t cutoff_q16, uint32_t fs_hz);
+
+/* Activate sections designed elsewhere (e.g. on the host), after checking them:
+ * 1..BUTTER_MAX_SECTIONS sections; each strictly stable (|a2| < 2^30 and
+ * |a1| < 2^30 + a2, the stability triangle); exactly unity DC gain
+ * (b0 + b1 + b2 == 2^30 + a1 + a2); |b0| + |b1| + |b2| + |a1| + |a2| <= 3 * 2^30
+ * (the no-overflow bound of the accumulator). A first-order section has
+ * b2 = a2 = 0. On success order = 2 * n_sections (minus 1 if the first section is
+ * first order), cutoff_q16 = 0 (unknown), fs_hz kept, states reset to the last
+ * input. On error nothing changes. */
+butter_status_t butter_install(butter_t *f, const butter_sos_t *sos, uint32_t n_sections);
 
 /* One sample in, one sample out (same format). */
 int32_t butter_step(butter_t *f, int32_t x);

@@ -27,8 +27,7 @@
  * Time is the tick index passed in (uint32, wrapping: ticks more than 2^31 before
  * k0 count as "before"). Evaluation uses the W56 math of fx.h (one sin/cos per
  * call for TRAJ_COSINE): accurate to 1 LSB of each format; about 2100 host
- * instructions per call for TRAJ_COSINE (`make bench`), so a controller may also
- * evaluate it once per tick and hold the point.
+ * instructions per call for TRAJ_COSINE (`make bench`).
  */
 #ifndef FLEXARM_TRAJ_H
 #define FLEXARM_TRAJ_H

@@ -233,6 +233,20 @@ class Shaper:
         if st != 0:
             raise ShaperError(st)
 
+    def install(self, ticks, amplitudes_q30):
+        """Activate an externally designed sequence after the firmware's checks
+        (ShaperError on refusal, previous shaper stays)."""
+        if not 1 <= len(ticks) <= SHAPER_MAX_IMPULSES or len(ticks) != len(amplitudes_q30):
+            raise ShaperError(9)
+        seq = ShaperSeq()
+        seq.count = len(ticks)
+        for i, (t, a) in enumerate(zip(ticks, amplitudes_q30)):
+            seq.tick[i], seq.amp_q30[i] = int(t), int(a)
+        fn = declare("shaper_install", ctypes.c_int, [ctypes.POINTER(ShaperState), ctypes.POINTER(ShaperSeq)])
+        st = fn(ctypes.byref(self._s), ctypes.byref(seq))
+        if st != 0:
+            raise ShaperError(st)
+
     def reset(self, value):
         declare("shaper_reset", None, [ctypes.POINTER(ShaperState), ctypes.c_int32])(ctypes.byref(self._s), value)
 
@@ -264,6 +278,9 @@ BUTTER_STATUS = {
     1: "order outside 1..8",
     2: "cutoff outside [fs/1000, fs/4]",
     3: "sample rate outside [1, 100000] Hz",
+    4: f"section count outside 1..{BUTTER_MAX_SECTIONS}",
+    5: "a section is not strictly stable",
+    6: "DC gain not exactly 1 or coefficients too large",
 }
 
 
@@ -329,6 +346,18 @@ class Butter:
         fn = declare("butter_configure", ctypes.c_int,
                      [ctypes.POINTER(ButterState), ctypes.c_uint32, ctypes.c_uint32, ctypes.c_uint32])
         st = fn(ctypes.byref(self._f), int(order), _cutoff_q16(cutoff_hz), int(fs_hz))
+        if st != 0:
+            raise ButterError(st)
+
+    def install(self, sections):
+        """Activate externally designed raw Q30 sections [(b0, b1, b2, a1, a2), ...]
+        after the firmware's checks (ButterError on refusal, filter unchanged)."""
+        arr = (ButterSos * max(1, len(sections)))()
+        for i, sec in enumerate(sections[:len(arr)]):
+            arr[i] = ButterSos(*[int(v) for v in sec])
+        fn = declare("butter_install", ctypes.c_int,
+                     [ctypes.POINTER(ButterState), ctypes.POINTER(ButterSos), ctypes.c_uint32])
+        st = fn(ctypes.byref(self._f), arr, len(sections))
         if st != 0:
             raise ButterError(st)
 

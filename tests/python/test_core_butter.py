@@ -117,3 +117,28 @@ def test_retune_transient_bounded_by_new_step_response():
     yr, _ = ss.sosfilt(sos, x[2000:].astype(float), zi=zi)
     assert np.max(np.abs(y2 - yr)) < 4
     assert y1.dtype == np.int32
+
+
+def test_install_host_designed_sections():
+    """Sections designed on the host (scipy, quantised with the unity-DC rule) pass the
+    firmware's checks and filter like the firmware's own design; unstable ones are refused."""
+    sos = ss.butter(4, 20.0, fs=FS, output="sos")
+    sections = []
+    for row in sos[::-1]:   # scipy puts the least damped first; any order is accepted
+        a1, a2 = round(row[4] * 2**30), round(row[5] * 2**30)
+        total = 2**30 + a1 + a2
+        b0 = round(total / 4)
+        sections.append((b0, total - 2 * b0, b0, a1, a2))
+    f = core.Butter(0)
+    f.install(sections)
+    x = composite(3000, 0.2)
+    y = f.run(x).astype(float)
+    yr = ss.sosfilt(core.sos_to_float(sections), x.astype(float))
+    assert 10 * np.log10(np.sum(yr**2) / np.sum((y - yr) ** 2)) > 125
+    with pytest.raises(core.ButterError) as info:
+        f.install([(0, 0, 0, -2**31, 2**30 - 1)])   # a1 = -2, a2 < 1: |a1| >= 1 + a2
+    assert info.value.code == 5
+    with pytest.raises(core.ButterError) as info:
+        f.install([])
+    assert info.value.code == 4
+    assert f.sections == sections

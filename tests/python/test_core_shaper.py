@@ -149,3 +149,24 @@ def test_realtime_matches_reference_convolution():
     assert np.max(np.abs(got - want)) <= 1.0
     assert got[-1] == r[-1]
     assert s.duration_ticks == d["ticks"][-1]
+
+
+def test_install_host_designed_sequence():
+    """A sequence designed in double on the host, quantised to sum 2^30, is accepted and
+    applied; malformed ones are refused and the active shaper stays."""
+    times, amps = ref.shaper([(1.5, 0.05)], 3)
+    ticks = [round(t * FS) for t in times]
+    q = [round(a * 2**30) for a in amps]
+    q[0] += 2**30 - sum(q)
+    s = core.Shaper(0)
+    s.install(ticks, q)
+    assert s.duration_ticks == ticks[-1]
+    assert s.centroid_ticks == pytest.approx(sum(a * t for a, t in zip(q, ticks)) / 2**30, abs=1 / 65536)
+    out = s.run([1000] * (ticks[-1] + 1))
+    assert out[-1] == 1000 and out[0] == round(1000 * q[0] / 2**30)
+    for bad_ticks, bad_amps, code in [([0, 10], [2**29, 2**29 + 1], 9), ([5, 10], [2**29, 2**29], 9),
+                                      ([0, 10], [2**30 + 1, -1], 9), ([0, 4096], [2**29, 2**29], 4)]:
+        with pytest.raises(core.ShaperError) as info:
+            s.install(bad_ticks, bad_amps)
+        assert info.value.code == code
+    assert s.duration_ticks == ticks[-1]

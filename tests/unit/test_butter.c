@@ -249,13 +249,55 @@ static void test_run_block_equals_steps(void **state)
     }
 }
 
+static void test_install_checks(void **state)
+{
+    butter_sos_t s[BUTTER_MAX_SECTIONS];
+    butter_sos_t bad[1];
+    butter_t before;
+    uint32_t ns = 0;
+    uint32_t k;
+    butter_t ref;
+    (void)state;
+    butter_init(&g_f, 5);
+    butter_init(&ref, 5);
+    assert_int_equal(butter_design(s, &ns, 7, hz_q16(12.0), 1000), BUTTER_OK);
+    assert_int_equal(butter_install(&g_f, s, ns), BUTTER_OK);
+    assert_int_equal(g_f.order, 7);
+    assert_int_equal(butter_configure(&ref, 7, hz_q16(12.0), 1000), BUTTER_OK);
+    for (k = 0; k < 200; k++) {
+        int32_t x = (int32_t)(k * 100003u % 2000000u) - 1000000;
+        assert_int_equal(butter_step(&g_f, x), butter_step(&ref, x));
+    }
+    memcpy(&before, &g_f, sizeof before);
+    assert_int_equal(butter_install(&g_f, s, 0), BUTTER_E_SECTIONS);
+    assert_int_equal(butter_install(&g_f, s, BUTTER_MAX_SECTIONS + 1), BUTTER_E_SECTIONS);
+    bad[0] = s[1];
+    bad[0].a2 = 1 << 30; /* pole on the unit circle */
+    bad[0].b1 += (1 << 30) - s[1].a2;
+    assert_int_equal(butter_install(&g_f, bad, 1), BUTTER_E_UNSTABLE);
+    bad[0] = s[1];
+    bad[0].a1 = -(int32_t)((1 << 30) + s[1].a2); /* |a1| = 1 + a2: real pole at z = 1 */
+    assert_int_equal(butter_install(&g_f, bad, 1), BUTTER_E_UNSTABLE);
+    bad[0] = s[1];
+    bad[0].b1 += 1; /* DC gain 1 + 2^-30 */
+    assert_int_equal(butter_install(&g_f, bad, 1), BUTTER_E_COEFS);
+    /* stable, unity DC, but |coefficients| sum to 3.8 > 3: accumulator could overflow */
+    bad[0].a1 = -(1 << 29);                  /* -0.5 */
+    bad[0].a2 = 322122547;                   /* 0.3 */
+    bad[0].b0 = 2040109465;                  /* 1.9 */
+    bad[0].b1 = -(1 << 29);                  /* -0.5 */
+    bad[0].b2 = (int32_t)(((int64_t)1 << 30) + bad[0].a1 + bad[0].a2 - bad[0].b0 - bad[0].b1);
+    assert_int_equal(butter_install(&g_f, bad, 1), BUTTER_E_COEFS);
+    assert_memory_equal(&before, &g_f, sizeof before);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_design_matches_formulas), cmocka_unit_test(test_minus3db_range),
         cmocka_unit_test(test_refusals_keep_previous),  cmocka_unit_test(test_precision_vs_double),
         cmocka_unit_test(test_retune_without_transient), cmocka_unit_test(test_saturation_full_scale),
-        cmocka_unit_test(test_run_block_equals_steps),
+        cmocka_unit_test(test_run_block_equals_steps), cmocka_unit_test(test_install_checks),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
