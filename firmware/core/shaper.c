@@ -230,11 +230,17 @@ shaper_status_t shaper_design(shaper_seq_t *out, shaper_type_t type, const shape
         diff -= r;
     }
     while (diff != 0) {
-        uint32_t best = 0u;
-        for (i = 1u; i < count; i++) {
-            if (diff > 0 ? rem[i] > rem[best] : rem[i] < rem[best]) {
+        uint32_t best = count;
+        for (i = 0u; i < count; i++) {
+            if (diff < 0 && out->amp_q30[i] == 0) {
+                continue; /* never below zero */
+            }
+            if (best == count || (diff > 0 ? rem[i] > rem[best] : rem[i] < rem[best])) {
                 best = i;
             }
+        }
+        if (best == count) {
+            break; /* unreachable: the rounded amplitudes exceed 2^30 only if some are > 0 */
         }
         if (diff > 0) {
             out->amp_q30[best] += 1;
