@@ -12,6 +12,8 @@ import ctypes
 import os
 from pathlib import Path
 
+from .errors import UsageError
+
 LIB_ENV = "FLEXARM_CORE_LIB"
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_LIB = _REPO_ROOT / "build" / "host" / "libflexarm_core.so"
@@ -20,8 +22,8 @@ _lib = None
 _declared = set()
 
 
-class CoreLibraryMissing(RuntimeError):
-    """The shared library has not been built (run `make lib`)."""
+class CoreLibraryMissing(UsageError, RuntimeError):
+    """The shared library has not been built (run `make lib`); the CLI prints it as one line."""
 
 
 def lib_path():
