@@ -7,6 +7,17 @@ Other areas add their own modules (e.g. flexarm.core_ctl) that call `lib()` and
 `declare()` from here; keep signatures of the helpers below stable.
 
 Environment: FLEXARM_CORE_LIB overrides the library path.
+
+Stable API (other modules build on it):
+  lib(), declare(name, restype, argtypes), lib_path(), CoreLibraryMissing
+  to_q(value, q, bits=32), from_q(raw, q), to_w56(value), from_w56(raw)
+  fx_exp_q, fx_sqrt_q, fx_div_q, fx_mul_q, fx_sin_q30, fx_cos_q30, fx_atan2_q27, fx_w56(name, *raw)
+  shaper_design(modes, n, type, fs_hz) -> dict; Shaper(initial).configure/install/step/run/reset/sequence,
+      .duration_ticks, .centroid_ticks; ShaperError(.code), ShaperMode, ShaperSeq, ShaperState
+  butter_design(order, cutoff_hz, fs_hz) -> [(b0, b1, b2, a1, a2) raw Q30]; sos_to_float(sections);
+      Butter(initial).configure/install/step/run/reset, .sections, .order; ButterError(.code)
+  Traj(kind, start_tick, duration_ticks, fs_hz, p0_q27, dist_q27).eval(tick) -> (pos_q27, vel_q24,
+      acc_q20), .done(tick); TrajError(.code)
 """
 import ctypes
 import os
