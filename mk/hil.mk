@@ -1,0 +1,20 @@
+# HIL tier: the test suite against a live SocketCAN vcan0 (tools/with-vcan, flexarm.hil).
+# Native where this kernel has vcan, else ONE QEMU VM boot (Debian stock kernel, fetched
+# and cached under build/hil/ on first use) for the whole pytest session.
+# Fails, never skips, when no vcan environment can be set up (exit 125 with the reason).
+TEST_TIERS  += test-hil
+BENCH_PARTS += bench-hil
+
+WITH_VCAN        := tools/with-vcan
+HIL_TEST_TIMEOUT ?= 900
+# What the suite runs against (firmware binary, core library), built before the VM boots.
+HIL_DEPS         +=
+
+.PHONY: test-hil bench-hil hil-kernel
+
+test-hil: $(HIL_DEPS) | $(SETUP)
+	$(WITH_VCAN) --timeout $(HIL_TEST_TIMEOUT) $(PY) -m pytest tests/hil -q
+
+# Fetch (once) and show the VM kernel; `make test-hil` does this by itself when needed.
+hil-kernel: | $(SETUP)
+	$(PY) -c 'from flexarm import hil_kernel as k; v = k.ensure_kernel(print); print(v.package, v.version, v.vmlinuz)'
