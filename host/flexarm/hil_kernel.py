@@ -98,6 +98,27 @@ def _load_cached(directory, package, version):
     return VmKernel(package, version, release, vmlinuz, modules)
 
 
+def newest_cached():
+    """The most recently fetched complete kernel in the cache, or None.
+
+    Runs do not ask apt again once a kernel is cached (fast, works offline);
+    FLEXARM_HIL_KERNEL_REFRESH=1 makes ensure_kernel resolve the current package.
+    """
+    base = cache_root() / "kernel"
+    if not base.is_dir():
+        return None
+    for directory in sorted(base.iterdir(), key=lambda d: (d / STAMP).stat().st_mtime
+                            if (d / STAMP).is_file() else 0, reverse=True):
+        try:
+            package, version = (directory / "package").read_text().split()
+        except (OSError, ValueError):
+            continue
+        cached = _load_cached(directory, package, version)
+        if cached:
+            return cached
+    return None
+
+
 def _find_module(tree, name):
     """Path of NAME.ko under lib/modules/<release>/kernel (plain .ko in Debian 12)."""
     hits = [p for p in tree.rglob(f"{name}.ko*") if p.name.split(".ko")[0] == name]
@@ -115,6 +136,10 @@ def ensure_kernel(progress=None):
     Raises KernelFetchError with the reason when apt cannot provide it.
     """
     say = progress or (lambda _msg: None)
+    if not os.environ.get("FLEXARM_HIL_KERNEL_REFRESH"):
+        cached = newest_cached()
+        if cached:
+            return cached
     package, version = resolve_package()
     directory = _kernel_dir(package, version)
     cached = _load_cached(directory, package, version)

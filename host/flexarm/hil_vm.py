@@ -303,7 +303,10 @@ def _boot_and_run(kernel, initramfs, job_dir, accel, opts, shell_mode, timeout_s
         for r in relays:
             r.start()
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        command_end = None
         while proc.poll() is None:
+            if command_end is None and status.exists():
+                command_end = time.monotonic()
             if deadline is not None and time.monotonic() > deadline:
                 raise HilTimeout(f"command did not finish within {timeout_s:.0f} s (VM killed)")
             time.sleep(0.05)
@@ -313,8 +316,12 @@ def _boot_and_run(kernel, initramfs, job_dir, accel, opts, shell_mode, timeout_s
         if not status.exists():
             reason = error.read_text().strip() if error.exists() else "no exit status written"
             raise HilSetupError(f"VM ended without the command's exit status: {reason}\n{_console_tail(job_dir)}")
+        ended = time.monotonic()
+        command_end = command_end or ended
         return VmResult(int(status.read_text().strip()), boot_s, uptime, accel, kernel.release,
-                        {"total_s": time.monotonic() - started})
+                        {"command_s": round(command_end - started - boot_s, 3),
+                         "shutdown_s": round(ended - command_end, 3),
+                         "vm_total_s": round(ended - started, 3)})
     finally:
         _kill(proc)
         for r in relays:

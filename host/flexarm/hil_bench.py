@@ -1,0 +1,137 @@
+"""`make bench` part of the HIL environment: boot time and CAN round-trip latency.
+
+On the host: boots the environment BOOTS times (medians, since the machine is
+shared), the last boot runs the in-environment part, which measures a round trip
+on vcan0 (frame out on one socket, echoed from a second socket, back on the first):
+with python-can (interface socketcan) and with raw AF_CAN sockets, median of N.
+Prints one line per figure, or one JSON object with --json.
+"""
+import argparse
+import json
+import os
+import socket
+import statistics
+import struct
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from . import hil, hil_kernel
+
+CAN_FRAME = struct.Struct("=IB3x8s")   # struct can_frame: id, dlc, pad, data
+
+
+def python_can_round_trip(channel, count):
+    import can
+    samples = []
+    with can.Bus(interface="socketcan", channel=channel) as ping, \
+         can.Bus(interface="socketcan", channel=channel) as pong:
+        for i in range(count + 20):
+            start = time.perf_counter()
+            ping.send(can.Message(arbitration_id=0x100, is_extended_id=False, data=struct.pack("<I", i)))
+            got = pong.recv(timeout=5.0)
+            if got is None:
+                raise RuntimeError("python-can: frame lost on the way out")
+            pong.send(can.Message(arbitration_id=0x101, is_extended_id=False, data=got.data))
+            back = ping.recv(timeout=5.0)
+            if back is None or bytes(back.data) != struct.pack("<I", i):
+                raise RuntimeError("python-can: echo lost or wrong")
+            if i >= 20:       # warm-up excluded
+                samples.append(time.perf_counter() - start)
+    return samples
+
+
+def raw_socket_round_trip(channel, count):
+    samples = []
+    socks = []
+    try:
+        for _ in range(2):
+            s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+            s.bind((channel,))
+            s.settimeout(5.0)
+            socks.append(s)
+        ping, pong = socks
+        for i in range(count + 20):
+            payload = struct.pack("<I4x", i)
+            start = time.perf_counter()
+            ping.send(CAN_FRAME.pack(0x100, 8, payload))
+            _cid, _dlc, data = CAN_FRAME.unpack(pong.recv(16))
+            pong.send(CAN_FRAME.pack(0x101, 8, data))
+            _cid, _dlc, back = CAN_FRAME.unpack(ping.recv(16))
+            if back != payload:
+                raise RuntimeError("raw socket: echo wrong")
+            if i >= 20:
+                samples.append(time.perf_counter() - start)
+    finally:
+        for s in socks:
+            s.close()
+    return samples
+
+
+def inside(channel, count):
+    pc = python_can_round_trip(channel, count)
+    raw = raw_socket_round_trip(channel, count)
+    return {
+        "path": os.environ.get("FLEXARM_HIL_PATH", "unknown"),
+        "round_trips": count,
+        "python_can_round_trip_median_ms": round(statistics.median(pc) * 1e3, 4),
+        "raw_socket_round_trip_median_us": round(statistics.median(raw) * 1e6, 2),
+    }
+
+
+def run_bench(boots, count, progress=None):
+    boot_times = []
+    path = None
+    figures = {}
+    hil_kernel.cache_root().mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="hil-bench-", dir=hil_kernel.cache_root()) as tmp:
+        out = Path(tmp) / "inside.json"
+        for n in range(boots):
+            last = n == boots - 1
+            command = [sys.executable, "-m", "flexarm.hil_bench", "--inside", "--count", str(count),
+                       "--out", str(out)] if last else ["true"]
+            result = hil.run(command, timeout_s=600, progress=progress)
+            if result.status != 0:
+                raise RuntimeError(f"bench command failed in the HIL environment (exit {result.status})")
+            path = result.path
+            boot_times.append(result.boot_s)
+        figures = json.loads(out.read_text())
+    report = {"path": path, "boots": boots, "boot_s": [round(b, 2) for b in boot_times]}
+    if path == "vm":
+        report["vm_boot_median_s"] = round(statistics.median(boot_times), 2)
+    report.update({k: v for k, v in figures.items() if k != "path"})
+    return report
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m flexarm.hil_bench", description=__doc__.splitlines()[0])
+    p.add_argument("--boots", type=int, default=3, help="environment bring-ups (median), default 3")
+    p.add_argument("--count", type=int, default=300, help="round trips per median, default 300")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--out", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.inside:
+        figures = inside(os.environ.get("FLEXARM_HIL_CAN", "vcan0"), args.count)
+        Path(args.out).write_text(json.dumps(figures))
+        return 0
+    report = run_bench(args.boots, args.count, progress=None if args.json else
+                       (lambda m: print(m, file=sys.stderr)))
+    if args.json:
+        print(json.dumps(report, sort_keys=True))
+        return 0
+    if report["path"] == "vm":
+        print(f"bench-hil: VM boot to vcan0 up (TCG): median {report['vm_boot_median_s']:.2f} s "
+              f"of {report['boots']} {report['boot_s']}")
+    else:
+        print("bench-hil: native vcan (no VM boot)")
+    print(f"bench-hil: python-can round trip on vcan0 ({report['path']}): median "
+          f"{report['python_can_round_trip_median_ms']:.3f} ms of {report['round_trips']}")
+    print(f"bench-hil: raw AF_CAN socket round trip on vcan0 ({report['path']}): median "
+          f"{report['raw_socket_round_trip_median_us']:.1f} us of {report['round_trips']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
