@@ -1,0 +1,249 @@
+/*
+ * ctl.h - the per-joint controller of the flexarm core: one step per 1 ms tick.
+ *
+ * The firmware app converts sensor device units to SI formats (fx_signals.h),
+ * calls ctl_step(ctl, tick, inputs, outputs) once per tick and converts the
+ * SI command of each joint to the amplifier's DAC code. Time arrives as the
+ * tick index; the controller never reads a clock, allocates or does I/O.
+ *
+ * Up to CTL_MAX_JOINTS joints, each with its own mode, reference generator
+ * (moves), limits and laws. Joint 0 may also run the one-link inversion law
+ * and each joint may run an observer of its link.
+ *
+ * Modes and the command each produces (cmd_kind = the joint's amplifier):
+ * | mode              | law                                                           | amplifier  |
+ * |-------------------|---------------------------------------------------------------|------------|
+ * | CTL_MODE_IDLE     | cmd = 0 exactly (no rate limit), references follow the joint  | any        |
+ * | CTL_MODE_HOLD     | PD (pd.h, no feed-forward) on the reference frozen where it is | any        |
+ * | CTL_MODE_PD       | PD on the move reference (kp, kv, kff_v)                      | any        |
+ * | CTL_MODE_PD_FF    | PD + acceleration feed-forward (kff_a)                        | any        |
+ * | CTL_MODE_FEEDBACK | eqs. 24-25 (accfb.h) on the unshaped move reference           | any        |
+ * | CTL_MODE_SHAPED   | shaped slew: velocity amp: open-loop shaped velocity w_s;     | any        |
+ * |                   | torque amp: PD on the shaped position reference theta_s       |            |
+ * | CTL_MODE_COMPOSITE| SHAPED until t = T (end of the shaped profile), then FEEDBACK | any        |
+ * |                   | on the target with a bumpless switch (sec. 5.2)               |            |
+ * | CTL_MODE_SHAPED_FB| shaped reference + feedback together from the start:          | any        |
+ * |                   | velocity amp: w_s + eq. 24 on theta_s; torque: PD(theta_s) - Ka alpha |    |
+ * | CTL_MODE_INV_OL   | u_OL,PD (inversion.h), joint 0 only                           | torque     |
+ * | CTL_MODE_INV_CL   | u_CL,PD from the modal state (inputs or observer), joint 0    | torque     |
+ * Velocity amplifier commands are rad/s Q24; torque amplifier commands N m Q20.
+ *
+ * Reference generator (per joint): a move goes from the current reference
+ * position to `target` in `duration` ticks with a profile (CTL_PROFILE_*); the
+ * reference is (theta_r Q27, w_r Q24, a_r Q20). The reference runs in every
+ * mode, so a mode change never restarts a move:
+ * - a new move while moving starts at the current reference position (position
+ *   continuous; the profile's velocity starts at 0, so the velocity reference
+ *   may jump; shaped modes smooth it through the shaper);
+ * - ctl_stop freezes the reference at its current position and puts the joint
+ *   in HOLD; IDLE makes the reference follow the measured angle (so leaving
+ *   IDLE starts from where the arm is);
+ * - a change between two active modes is bumpless: the step of the command at
+ *   the switch is taken up by an offset that decays with time constant
+ *   bumpless_ticks (0: hard switch). The composite switch at t = T uses the
+ *   same mechanism.
+ * Output limits: |cmd| <= out_limit (saturation) and |cmd(k) - cmd(k-1)| <=
+ * rate_limit (0 = none), applied in that order after the law (IDLE excepted).
+ *
+ * Inputs without a valid flag are not used: without a tachometer the joint
+ * rate is the filtered difference of the angle (or the observer's estimate
+ * when configured); without a valid accelerometer the feedback term
+ * uses alpha = 0 and the output flag CTL_OF_NO_ACC is set. INV_CL takes the
+ * modal state from the inputs when CTL_IN_MODAL is valid, else from the
+ * observer of joint 0, else it uses the reference deflection (flag
+ * CTL_OF_STATE_FALLBACK).
+ */
+#ifndef FLEXARM_CTL_H
+#define FLEXARM_CTL_H
+
+#include <stdint.h>
+#include <stdbool.h>
+
+#include "ctl_status.h"
+#include "pd.h"
+#include "accfb.h"
+#include "slew.h"
+#include "inversion.h"
+#include "observer.h"
+
+#define CTL_MAX_JOINTS 2
+#define CTL_MAX_MODES INV_MAX_MODES /* modal inputs (joint 0) */
+
+typedef enum {
+    CTL_MODE_IDLE = 0,
+    CTL_MODE_HOLD = 1,
+    CTL_MODE_PD = 2,
+    CTL_MODE_PD_FF = 3,
+    CTL_MODE_FEEDBACK = 4,
+    CTL_MODE_SHAPED = 5,
+    CTL_MODE_COMPOSITE = 6,
+    CTL_MODE_SHAPED_FB = 7,
+    CTL_MODE_INV_OL = 8,
+    CTL_MODE_INV_CL = 9,
+    CTL_MODE_COUNT = 10
+} ctl_mode_t;
+
+typedef enum {
+    CTL_AMP_VELOCITY = 0, /* command: rad/s Q24 (velocity-loop amplifier) */
+    CTL_AMP_TORQUE = 1    /* command: N m Q20 (current/torque amplifier) */
+} ctl_amp_t;
+
+typedef enum {
+    CTL_PROFILE_STEP = 0,    /* reference jumps to the target (duration ignored) */
+    CTL_PROFILE_CYCLOID = 1, /* w = (D/T)(1 - cos(2 pi t/T)): De Luca-Siciliano sec. 5 */
+    CTL_PROFILE_VPULSE = 2,  /* w = D/T for 0 <= t < T: the velocity pulse of Hillsley-Yurkovich */
+    CTL_PROFILE_COUNT = 3
+} ctl_profile_t;
+
+/* Input validity bits (ctl_inputs_t.valid). */
+#define CTL_IN_THETA(j) (1u << (0 + 4 * (j)))
+#define CTL_IN_OMEGA(j) (1u << (1 + 4 * (j)))
+#define CTL_IN_ACC(j) (1u << (2 + 4 * (j)))
+#define CTL_IN_STRAIN(j) (1u << (3 + 4 * (j)))
+#define CTL_IN_MODAL (1u << 16)
+
+typedef struct {
+    int32_t theta[CTL_MAX_JOINTS];          /* joint angle, rad Q27 */
+    int32_t omega[CTL_MAX_JOINTS];          /* joint rate (tachometer), rad/s Q24 */
+    int32_t tip_acc[CTL_MAX_JOINTS];        /* link-tip acceleration, m/s^2 Q24 */
+    int32_t strain[CTL_MAX_JOINTS];         /* base strain, microstrain Q16 */
+    int32_t delta[CTL_MAX_MODES];           /* joint 0 modal amplitudes, m Q27 (simulation/estimator) */
+    int32_t delta_dot[CTL_MAX_MODES];       /* m/s Q24 */
+    uint32_t valid;                         /* CTL_IN_* bits */
+} ctl_inputs_t;
+
+/* Output flags (ctl_joint_out_t.flags). */
+#define CTL_OF_SAT 0x01u            /* command clipped at out_limit */
+#define CTL_OF_RATE 0x02u           /* command rate-limited */
+#define CTL_OF_MOVING 0x04u         /* move reference not yet at its end */
+#define CTL_OF_SHAPING 0x08u        /* shaped reference not yet at rest */
+#define CTL_OF_FB_PHASE 0x10u       /* composite: feedback phase (t >= T) */
+#define CTL_OF_NO_ACC 0x20u         /* tip acceleration invalid, alpha = 0 used */
+#define CTL_OF_STATE_FALLBACK 0x40u /* INV_CL without state: reference deflection used */
+#define CTL_OF_NO_THETA 0x80u       /* joint angle invalid: command 0 */
+
+typedef struct {
+    int32_t cmd;                        /* amplifier command: Q24 rad/s or Q20 N m (cmd_kind) */
+    uint8_t cmd_kind;                   /* ctl_amp_t */
+    uint8_t mode;                       /* ctl_mode_t in effect */
+    uint8_t flags;                      /* CTL_OF_* */
+    int32_t theta_ref;                  /* unshaped reference, rad Q27 */
+    int32_t omega_ref;                  /* rad/s Q24 */
+    int32_t acc_ref;                    /* rad/s^2 Q20 */
+    int32_t theta_sref;                 /* shaped reference, rad Q27 */
+    int32_t omega_sref;                 /* rad/s Q24 */
+    int32_t acc_filt;                   /* filtered tip acceleration, m/s^2 Q24 */
+    int32_t omega_used;                 /* joint rate used by the laws, rad/s Q24 */
+    int32_t y_out;                      /* inversion output y (joint 0), rad Q27 */
+    int32_t est_theta;                  /* observer estimate, rad Q27 (theta if none) */
+    int32_t est_omega;                  /* rad/s Q24 */
+    int32_t est_delta[CTL_MAX_MODES];   /* observer (or reference, INV_OL) deflection, m Q27 */
+    int32_t raw_cmd;                    /* law output before offset and limits */
+} ctl_joint_out_t;
+
+typedef struct {
+    ctl_joint_out_t j[CTL_MAX_JOINTS];
+    uint32_t tick;                      /* the tick this output belongs to */
+} ctl_outputs_t;
+
+typedef struct {
+    uint8_t amp;                        /* ctl_amp_t */
+    int32_t out_limit;                  /* > 0, in the command format */
+    int32_t rate_limit;                 /* >= 0 per tick, command format; 0 = none */
+    uint32_t bumpless_ticks;            /* decay time constant of the switch offset; 0 = hard */
+    uint32_t vel_filter_hz_q16;         /* cutoff of the angle-difference rate filter, Hz Q16, (0, 500] */
+    pd_params_t pd;
+    bool fb_enabled;                    /* accfb configured (FEEDBACK, COMPOSITE, SHAPED_FB) */
+    accfb_params_t fb;
+    bool slew_enabled;                  /* shaper configured (SHAPED, COMPOSITE, SHAPED_FB) */
+    slew_params_t slew;
+    bool obs_enabled;                   /* observer of this joint's link */
+    observer_params_t obs;
+} ctl_joint_params_t;
+
+typedef struct {
+    uint8_t n_joints;                   /* 1..CTL_MAX_JOINTS */
+    ctl_joint_params_t joint[CTL_MAX_JOINTS];
+    bool inv_enabled;                   /* inversion law on joint 0 (torque amplifier) */
+    inversion_params_t inv;
+} ctl_params_t;
+
+typedef struct {
+    /* reference generator */
+    int32_t ref_start;                  /* rad Q27 */
+    int32_t ref_target;
+    uint32_t ref_t0;                    /* tick of move start */
+    uint32_t ref_dur;                   /* ticks */
+    uint8_t ref_profile;
+    bool ref_moving;
+    int32_t theta_r, omega_r, acc_r;    /* at the current tick */
+    /* state */
+    uint8_t mode;
+    bool comp_fb;                       /* composite in feedback phase */
+    uint32_t comp_switch_tick;          /* t = T */
+    bool active_prev;                   /* last step ran a law (not IDLE) */
+    bool need_bump;                     /* bumpless switch pending for the next step */
+    int64_t bump_off;                   /* switch offset, command Q + 16 */
+    int32_t cmd_prev;
+    int32_t theta_prev;                 /* for the rate estimate */
+    int32_t omega_f;                    /* filtered angle-difference rate, Q24 */
+    bool have_prev;
+    /* laws */
+    pd_t pd;
+    accfb_t fb;
+    slew_t slew;
+    observer_t obs;
+    unsigned out_q;
+    int32_t bump_decay_q30;
+    int32_t vel_alpha_q30;
+} ctl_joint_t;
+
+typedef struct {
+    ctl_params_t p;
+    ctl_joint_t j[CTL_MAX_JOINTS];
+    inversion_t inv;
+    bool configured;
+    bool started;                       /* first step done */
+    uint32_t tick;
+} ctl_t;
+
+/* Zero everything; the controller is IDLE and unconfigured (ctl_step gives 0). */
+void ctl_init(ctl_t *ctl);
+
+/* Check all parameters and precompute (filters, shapers, inversion model,
+ * observer, decay factors). On success every joint is IDLE with its reference
+ * following the measured angle. On error nothing changes. Returns CTL_OK or a
+ * CTL_ERR_* code (CTL_ERR_GAMMA: inversion output point refused). */
+int ctl_configure(ctl_t *ctl, const ctl_params_t *p);
+
+/* Select a joint's mode at `tick` (effective at the next ctl_step). Returns
+ * CTL_ERR_MODE when the mode needs a law that is not configured or another
+ * amplifier (inversion: torque amplifier, joint 0, inv_enabled). Setting the
+ * same mode again is a no-op except for COMPOSITE (restarts the phase logic:
+ * back to the slew phase). HOLD freezes the reference. */
+int ctl_set_mode(ctl_t *ctl, unsigned joint, ctl_mode_t mode, uint32_t tick);
+
+/* Start a move of `joint` at `tick` to target (rad Q27, |target| <= 4 pi)
+ * over duration ticks (1..600000; ignored by STEP) with a profile. Allowed in
+ * any mode (IDLE: the reference moves, the command stays 0). A move while
+ * moving starts from the current reference (see top). Returns CTL_ERR_MOVE for
+ * an out-of-range target, duration or profile. */
+int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_profile_t profile, uint32_t tick);
+
+/* Abort: freeze the reference where it is and switch to HOLD. */
+int ctl_stop(ctl_t *ctl, unsigned joint, uint32_t tick);
+
+/* One control tick. inputs: sensors sampled at `tick`; outputs: the commands
+ * to apply over [tick, tick + 1) and the traced signals. Returns CTL_OK, or
+ * CTL_ERR_STATE before ctl_configure (outputs then hold zero commands). */
+int ctl_step(ctl_t *ctl, uint32_t tick, const ctl_inputs_t *in, ctl_outputs_t *out);
+
+/* Current mode of a joint (CTL_MODE_IDLE for a bad index). */
+ctl_mode_t ctl_mode(const ctl_t *ctl, unsigned joint);
+
+/* sizeof of the public structs, for bindings that mirror them:
+ * [ctl_t, ctl_params_t, ctl_inputs_t, ctl_outputs_t, inversion_params_t,
+ *  observer_params_t, slew_params_t, accfb_params_t]. Returns the count written. */
+unsigned ctl_abi_sizes(uint32_t *out, unsigned n);
+
+#endif /* FLEXARM_CTL_H */

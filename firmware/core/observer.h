@@ -1,0 +1,83 @@
+/*
+ * observer.h - discrete linear observer of the flexible dynamics (Lee, Haynes,
+ * Wang, Tsai, NBS: eq. 65 "alpha_hat' = A alpha_hat + B u + L (delta - H alpha_hat)",
+ * here in discrete "current estimator" form at 1 kHz):
+ *
+ *   correct:  x(k|k)   = x(k|k-1) + M (y(k) - C x(k|k-1) - D u(k-1))
+ *   predict:  x(k+1|k) = Phi x(k|k) + Gam u(k)
+ *
+ * Phi = exp(A dt), Gam = ZOH input matrix, C, D the measurement model, M the
+ * gain; the host (flexarm.observer_design) builds them from the plant's
+ * model with possibly fewer modes than the plant (the paper: 4 elements
+ * against 12), places the error poles eig(Phi - Phi M C) with Bass-Gura
+ * (eqs. 71-81, pole displacements eqs. 75-76) and writes them here as
+ * parameters. The firmware only checks formats and dimensions.
+ *
+ * State layout (one link, m modes): x = [theta, delta_1..delta_m,
+ * theta_dot, delta_dot_1..delta_dot_m], n = 2 (m + 1), all in one internal
+ * format Q24 (rad, m, rad/s, m/s), so the matrices are unit-consistent.
+ * Measurements, converted to Q24 on entry:
+ *   OBS_Y_THETA   joint angle, rad Q27
+ *   OBS_Y_TIP_ACC tip acceleration, m/s^2 Q24
+ *   OBS_Y_STRAIN  base strain, microstrain Q16
+ * Input u: the command actually applied (after saturation), Q u_q (20: torque
+ * N m, 24: velocity command rad/s).
+ * Each matrix has one Q format (entries int32 with *_q fractional bits), chosen
+ * by the host as the largest that holds its biggest entry.
+ */
+#ifndef FLEXARM_OBSERVER_H
+#define FLEXARM_OBSERVER_H
+
+#include <stdint.h>
+#include <stdbool.h>
+
+#define OBS_MAX_MODES 4
+#define OBS_MAX_STATES (2 * (OBS_MAX_MODES + 1))
+#define OBS_MAX_OUTPUTS 3
+#define OBS_STATE_Q 24
+
+enum { OBS_Y_THETA = 0, OBS_Y_TIP_ACC = 1, OBS_Y_STRAIN = 2 };
+
+typedef struct {
+    uint8_t n_modes;                      /* m, 0..OBS_MAX_MODES; n = 2 (m + 1) */
+    uint8_t n_outputs;                    /* 1..OBS_MAX_OUTPUTS */
+    uint8_t out_kind[OBS_MAX_OUTPUTS];    /* OBS_Y_* of each measurement row, distinct */
+    uint8_t u_q;                          /* 20 or 24 */
+    uint8_t phi_q, gam_q, c_q, d_q, m_q;  /* fractional bits of each matrix, 0..30 */
+    int32_t phi[OBS_MAX_STATES][OBS_MAX_STATES];
+    int32_t gam[OBS_MAX_STATES];
+    int32_t c[OBS_MAX_OUTPUTS][OBS_MAX_STATES];
+    int32_t d[OBS_MAX_OUTPUTS];
+    int32_t m[OBS_MAX_STATES][OBS_MAX_OUTPUTS];
+} observer_params_t;
+
+typedef struct {
+    observer_params_t p;
+    uint8_t n;
+    int32_t x[OBS_MAX_STATES];            /* estimate, Q24 */
+    int32_t innov[OBS_MAX_OUTPUTS];       /* last innovation, Q24 */
+    bool configured;
+} observer_t;
+
+/* Check and store the matrices, state reset to x0 = 0 except theta = theta0
+ * (rad Q27). CTL_OK, CTL_ERR_ARG or CTL_ERR_PARAM. */
+int observer_configure(observer_t *o, const observer_params_t *p, int32_t theta0);
+
+/* Reset the estimate to rest at theta0 (rad Q27). */
+void observer_reset(observer_t *o, int32_t theta0);
+
+/* Measurement update with the sensor values (indexed by OBS_Y_*: y[OBS_Y_THETA]
+ * Q27, y[OBS_Y_TIP_ACC] Q24, y[OBS_Y_STRAIN] Q16) and the previous command. */
+void observer_correct(observer_t *o, const int32_t y[OBS_MAX_OUTPUTS], int32_t u_prev);
+
+/* Time update with the command applied over the coming tick. */
+void observer_predict(observer_t *o, int32_t u);
+
+/* Estimates in the signal formats: theta Q27, theta_dot Q24, delta_i m Q27,
+ * delta_dot_i m/s Q24 (i < n_modes; 0 beyond). */
+int32_t observer_theta(const observer_t *o);
+int32_t observer_theta_dot(const observer_t *o);
+int32_t observer_delta(const observer_t *o, unsigned i);
+int32_t observer_delta_dot(const observer_t *o, unsigned i);
+
+#endif /* FLEXARM_OBSERVER_H */
