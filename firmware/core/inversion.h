@@ -62,7 +62,7 @@ typedef struct {
     int32_t j_load;                   /* JL, tip load inertia, kg m^2, Q24, >= 0 */
     int32_t length;                   /* L, m, Q24, > 0 */
     int32_t phi_e[INV_MAX_MODES];     /* phi_i(1), 1, Q28 */
-    int32_t dphi_e[INV_MAX_MODES];    /* phi'_i(1) (d/dxi), 1, Q28 */
+    int32_t dphi_e[INV_MAX_MODES];    /* dphi_i/deta at the tip, 1/m, Q28 (JL phi'_e has kg m) */
     int32_t sigma[INV_MAX_MODES];     /* rho A L^2 int phi_i xi dxi, kg m, Q24 */
     int32_t k[INV_MAX_MODES];         /* k_i, N/m, Q12, > 0 */
     int32_t f[INV_MAX_MODES];         /* f_i, N s/m, Q16, >= 0 */

@@ -1,0 +1,170 @@
+"""flexarm.core_ctl: ctypes binding to the controller modules of the C core.
+
+Mirrors the public parameter/input/output structs of firmware/core (ctl.h,
+inversion.h, observer.h, pd.h, accfb.h, slew.h) and wraps the step functions so
+Python can drive the fixed-point controller (software in the loop) and compare
+it with the double-precision twins (flexarm.ref_inversion, ref_observer,
+ref_ctl). Library loading is flexarm.core's.
+"""
+import ctypes
+
+import numpy as np
+
+from . import core
+
+c_i32, c_u32, c_u8, c_bool, c_i64, c_int, c_uint = (ctypes.c_int32, ctypes.c_uint32, ctypes.c_uint8,
+                                                    ctypes.c_bool, ctypes.c_int64, ctypes.c_int, ctypes.c_uint)
+
+INV_MAX_MODES = 4
+OBS_MAX_MODES = 4
+OBS_MAX_STATES = 2 * (OBS_MAX_MODES + 1)
+OBS_MAX_OUTPUTS = 3
+CTL_MAX_JOINTS = 2
+SLEW_MAX_MODES = 3
+
+STATUS = {0: "ok", -1: "arg", -2: "param", -3: "gamma", -4: "mode", -5: "state", -6: "move",
+          -7: "singular", -8: "dependency"}
+
+
+class CtlError(RuntimeError):
+    def __init__(self, fn, rc):
+        super().__init__(f"{fn} returned {rc} ({STATUS.get(rc, '?')})")
+        self.rc = rc
+
+
+def _check(fn, rc):
+    if rc != 0:
+        raise CtlError(fn, rc)
+    return rc
+
+
+# Opaque state structs are allocated with room to spare; ctl_abi_sizes checks.
+_OPAQUE = 1 << 17
+
+
+def _opaque():
+    return ctypes.create_string_buffer(_OPAQUE)
+
+
+# ---------------------------------------------------------------- inversion
+
+class InversionParams(ctypes.Structure):
+    _fields_ = [("n_modes", c_u8), ("b11_0", c_i32), ("m_link", c_i32), ("m_load", c_i32),
+                ("j_load", c_i32), ("length", c_i32), ("phi_e", c_i32 * INV_MAX_MODES),
+                ("dphi_e", c_i32 * INV_MAX_MODES), ("sigma", c_i32 * INV_MAX_MODES),
+                ("k", c_i32 * INV_MAX_MODES), ("f", c_i32 * INV_MAX_MODES), ("use_damping", c_bool),
+                ("eta", c_i32), ("phi_eta", c_i32 * INV_MAX_MODES), ("gamma_margin", c_i32),
+                ("kp", c_i32), ("kv", c_i32)]
+
+
+class InversionState(ctypes.Structure):
+    _fields_ = [("theta", c_i32), ("theta_dot", c_i32), ("delta", c_i32 * INV_MAX_MODES),
+                ("delta_dot", c_i32 * INV_MAX_MODES)]
+
+
+class InversionRef(ctypes.Structure):
+    _fields_ = [("y", c_i32), ("y_d", c_i32), ("y_dd", c_i32)]
+
+
+def fill_struct(st, raw):
+    """Set the fields of a ctypes struct from a dict (lists for arrays)."""
+    for name, v in raw.items():
+        cur = getattr(st, name)
+        if isinstance(cur, ctypes.Array):
+            for i, x in enumerate(v):
+                if isinstance(cur[i], ctypes.Array):
+                    for j, y in enumerate(x):
+                        cur[i][j] = int(y)
+                else:
+                    cur[i] = int(x)
+        else:
+            setattr(st, name, v if isinstance(v, bool) else int(v))
+    return st
+
+
+def inversion_params(model):
+    """InversionParams struct from a flexarm.ref_inversion.InversionModel."""
+    return fill_struct(InversionParams(), model.raw())
+
+
+def q(v, n):
+    return core.to_q(v, n)
+
+
+def state_struct(theta, theta_dot, delta, delta_dot):
+    s = InversionState()
+    s.theta = q(theta, 27)
+    s.theta_dot = q(theta_dot, 24)
+    for i, v in enumerate(delta):
+        s.delta[i] = q(v, 27)
+    for i, v in enumerate(delta_dot):
+        s.delta_dot[i] = q(v, 24)
+    return s
+
+
+def ref_struct(y, y_d, y_dd):
+    r = InversionRef()
+    r.y, r.y_d, r.y_dd = q(y, 27), q(y_d, 24), q(y_dd, 20)
+    return r
+
+
+class Inversion:
+    """The C inversion law (inversion.h); SI floats in and out."""
+
+    def __init__(self, model):
+        self.buf = _opaque()
+        self.params = inversion_params(model)
+        fn = core.declare("inversion_configure", c_int, [ctypes.c_void_p, ctypes.POINTER(InversionParams)])
+        _check("inversion_configure", fn(self.buf, ctypes.byref(self.params)))
+        self.m = model.m
+
+    @staticmethod
+    def gamma_of(model):
+        """(status, Gamma) computed by the firmware for a model."""
+        g = c_i32()
+        p = inversion_params(model)
+        fn = core.declare("inversion_gamma_of", c_int, [ctypes.POINTER(InversionParams), ctypes.POINTER(c_i32)])
+        rc = fn(ctypes.byref(p), ctypes.byref(g))
+        return rc, core.from_q(g.value, 30)
+
+    @staticmethod
+    def configure_status(model):
+        buf = _opaque()
+        p = inversion_params(model)
+        fn = core.declare("inversion_configure", c_int, [ctypes.c_void_p, ctypes.POINTER(InversionParams)])
+        return fn(buf, ctypes.byref(p))
+
+    def gamma(self):
+        return core.from_q(core.declare("inversion_gamma_q30", c_i32, [ctypes.c_void_p])(self.buf), 30)
+
+    def ustar(self, a, theta_dot, delta, delta_dot):
+        s = state_struct(0.0, theta_dot, delta, delta_dot)
+        fn = core.declare("inversion_ustar", c_i32, [ctypes.c_void_p, c_i32, ctypes.POINTER(InversionState)])
+        return core.from_q(fn(self.buf, q(a, 20), ctypes.byref(s)), 20)
+
+    def cl(self, yd, yd_d, yd_dd, theta, theta_dot, delta, delta_dot):
+        s = state_struct(theta, theta_dot, delta, delta_dot)
+        r = ref_struct(yd, yd_d, yd_dd)
+        fn = core.declare("inversion_cl", c_i32, [ctypes.c_void_p, ctypes.POINTER(InversionRef),
+                                                 ctypes.POINTER(InversionState)])
+        return core.from_q(fn(self.buf, ctypes.byref(r), ctypes.byref(s)), 20)
+
+    def ol(self, yd, yd_d, yd_dd, theta, theta_dot):
+        r = ref_struct(yd, yd_d, yd_dd)
+        fn = core.declare("inversion_ol", c_i32, [ctypes.c_void_p, ctypes.POINTER(InversionRef), c_i32, c_i32])
+        return core.from_q(fn(self.buf, ctypes.byref(r), q(theta, 27), q(theta_dot, 24)), 20)
+
+    def advance(self, yd, yd_d, yd_dd):
+        r = ref_struct(yd, yd_d, yd_dd)
+        core.declare("inversion_advance", None, [ctypes.c_void_p, ctypes.POINTER(InversionRef)])(
+            self.buf, ctypes.byref(r))
+
+    def ref_state(self, yd, yd_d):
+        r = ref_struct(yd, yd_d, 0.0)
+        s = InversionState()
+        core.declare("inversion_ref_state", None, [ctypes.c_void_p, ctypes.POINTER(InversionRef),
+                                                   ctypes.POINTER(InversionState)])(
+            self.buf, ctypes.byref(r), ctypes.byref(s))
+        return (core.from_q(s.theta, 27), core.from_q(s.theta_dot, 24),
+                np.array([core.from_q(s.delta[i], 27) for i in range(self.m)]),
+                np.array([core.from_q(s.delta_dot[i], 24) for i in range(self.m)]))
