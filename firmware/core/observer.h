@@ -14,14 +14,20 @@
  * parameters. The firmware only checks formats and dimensions.
  *
  * State layout (one link, m modes): x = [theta, delta_1..delta_m,
- * theta_dot, delta_dot_1..delta_dot_m], n = 2 (m + 1), all in one internal
- * format Q24 (rad, m, rad/s, m/s), so the matrices are unit-consistent.
- * Measurements, converted to Q24 on entry:
+ * theta_dot, delta_dot_1..delta_dot_m], n = 2 (m + 1), SI units (rad, m,
+ * rad/s, m/s). State i is held as an int32 with x_q[i] fractional bits
+ * chosen by the host for its range (e.g. theta Q27, delta Q30, rates Q24/Q27);
+ * the matrices are given for these raw integers (the host applies the diagonal
+ * scaling), so the firmware works on raw values only:
+ *   innov_k = y_k - (C x >> c_q) - (D_k u >> d_q)
+ *   x      += (M innov) >> m_q
+ *   x       = (Phi x >> phi_q) + (Gam u >> gam_q)
+ * Measurements are taken raw in their signal formats:
  *   OBS_Y_THETA   joint angle, rad Q27
  *   OBS_Y_TIP_ACC tip acceleration, m/s^2 Q24
  *   OBS_Y_STRAIN  base strain, microstrain Q16
- * Input u: the command actually applied (after saturation), Q u_q (20: torque
- * N m, 24: velocity command rad/s).
+ * Input u: the command actually applied (after saturation), raw in Q u_q (20:
+ * torque N m, 24: velocity command rad/s).
  * Each matrix has one Q format (entries int32 with *_q fractional bits), chosen
  * by the host as the largest that holds its biggest entry.
  */
@@ -34,7 +40,6 @@
 #define OBS_MAX_MODES 4
 #define OBS_MAX_STATES (2 * (OBS_MAX_MODES + 1))
 #define OBS_MAX_OUTPUTS 3
-#define OBS_STATE_Q 24
 
 enum { OBS_Y_THETA = 0, OBS_Y_TIP_ACC = 1, OBS_Y_STRAIN = 2 };
 
@@ -44,6 +49,7 @@ typedef struct {
     uint8_t out_kind[OBS_MAX_OUTPUTS];    /* OBS_Y_* of each measurement row, distinct */
     uint8_t u_q;                          /* 20 or 24 */
     uint8_t phi_q, gam_q, c_q, d_q, m_q;  /* fractional bits of each matrix, 0..30 */
+    uint8_t x_q[OBS_MAX_STATES];          /* fractional bits of each state, 0..30 */
     int32_t phi[OBS_MAX_STATES][OBS_MAX_STATES];
     int32_t gam[OBS_MAX_STATES];
     int32_t c[OBS_MAX_OUTPUTS][OBS_MAX_STATES];
@@ -54,8 +60,8 @@ typedef struct {
 typedef struct {
     observer_params_t p;
     uint8_t n;
-    int32_t x[OBS_MAX_STATES];            /* estimate, Q24 */
-    int32_t innov[OBS_MAX_OUTPUTS];       /* last innovation, Q24 */
+    int32_t x[OBS_MAX_STATES];            /* estimate, state i in Q x_q[i] */
+    int32_t innov[OBS_MAX_OUTPUTS];       /* last innovation, raw in the measurement's format */
     bool configured;
 } observer_t;
 

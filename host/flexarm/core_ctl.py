@@ -168,3 +168,61 @@ class Inversion:
         return (core.from_q(s.theta, 27), core.from_q(s.theta_dot, 24),
                 np.array([core.from_q(s.delta[i], 27) for i in range(self.m)]),
                 np.array([core.from_q(s.delta_dot[i], 24) for i in range(self.m)]))
+
+
+# ---------------------------------------------------------------- observer
+
+class ObserverParams(ctypes.Structure):
+    _fields_ = [("n_modes", c_u8), ("n_outputs", c_u8), ("out_kind", c_u8 * OBS_MAX_OUTPUTS), ("u_q", c_u8),
+                ("phi_q", c_u8), ("gam_q", c_u8), ("c_q", c_u8), ("d_q", c_u8), ("m_q", c_u8),
+                ("x_q", c_u8 * OBS_MAX_STATES), ("phi", (c_i32 * OBS_MAX_STATES) * OBS_MAX_STATES), ("gam", c_i32 * OBS_MAX_STATES),
+                ("c", (c_i32 * OBS_MAX_STATES) * OBS_MAX_OUTPUTS), ("d", c_i32 * OBS_MAX_OUTPUTS),
+                ("m", (c_i32 * OBS_MAX_OUTPUTS) * OBS_MAX_STATES)]
+
+
+def observer_params(design):
+    """ObserverParams struct from a flexarm.observer_design.ObserverDesign."""
+    return fill_struct(ObserverParams(), design.raw())
+
+
+Y_Q = (27, 24, 16)  # OBS_Y_THETA, OBS_Y_TIP_ACC, OBS_Y_STRAIN input formats
+U_SCALE = {20: 20, 24: 24}
+
+
+class Observer:
+    """The C observer (observer.h); SI floats in and out."""
+
+    def __init__(self, design, theta0=0.0):
+        self.buf = _opaque()
+        self.design = design
+        self.params = observer_params(design)
+        fn = core.declare("observer_configure", c_int, [ctypes.c_void_p, ctypes.POINTER(ObserverParams), c_i32])
+        _check("observer_configure", fn(self.buf, ctypes.byref(self.params), q(theta0, 27)))
+        self.m = design.m_obs
+
+    @staticmethod
+    def configure_status(raw):
+        p = fill_struct(ObserverParams(), raw)
+        fn = core.declare("observer_configure", c_int, [ctypes.c_void_p, ctypes.POINTER(ObserverParams), c_i32])
+        return fn(_opaque(), ctypes.byref(p), 0)
+
+    def correct(self, y_by_kind, u_prev):
+        """y_by_kind: dict OBS_Y_* -> SI value."""
+        arr = (c_i32 * OBS_MAX_OUTPUTS)()
+        for kind, v in y_by_kind.items():
+            arr[kind] = q(v, Y_Q[kind])
+        core.declare("observer_correct", None, [ctypes.c_void_p, c_i32 * OBS_MAX_OUTPUTS, c_i32])(
+            self.buf, arr, q(u_prev, self.design.u_q))
+
+    def predict(self, u):
+        core.declare("observer_predict", None, [ctypes.c_void_p, c_i32])(self.buf, q(u, self.design.u_q))
+
+    def state(self):
+        """[theta, delta.., theta_d, delta_d..] in SI."""
+        g = lambda name: core.declare(name, c_i32, [ctypes.c_void_p])  # noqa: E731
+        gi = lambda name: core.declare(name, c_i32, [ctypes.c_void_p, c_uint])  # noqa: E731
+        th = core.from_q(g("observer_theta")(self.buf), 27)
+        thd = core.from_q(g("observer_theta_dot")(self.buf), 24)
+        dl = [core.from_q(gi("observer_delta")(self.buf, i), 27) for i in range(self.m)]
+        dd = [core.from_q(gi("observer_delta_dot")(self.buf, i), 24) for i in range(self.m)]
+        return np.array([th] + dl + [thd] + dd)
