@@ -14,7 +14,8 @@
  * | mode              | law                                                           | amplifier  |
  * |-------------------|---------------------------------------------------------------|------------|
  * | CTL_MODE_IDLE     | cmd = 0 exactly (no rate limit), references follow the joint  | any        |
- * | CTL_MODE_HOLD     | PD (pd.h, no feed-forward) on the reference frozen where it is | any        |
+ * | CTL_MODE_HOLD     | PD (pd.h, no acc. feed-forward) on the reference, which is    | any        |
+ * |                   | frozen where it is on entry (a later move still moves it)     |            |
  * | CTL_MODE_PD       | PD on the move reference (kp, kv, kff_v)                      | any        |
  * | CTL_MODE_PD_FF    | PD + acceleration feed-forward (kff_a)                        | any        |
  * | CTL_MODE_FEEDBACK | eqs. 24-25 (accfb.h) on the unshaped move reference           | any        |
@@ -23,7 +24,8 @@
  * | CTL_MODE_COMPOSITE| SHAPED until t = T (end of the shaped profile), then FEEDBACK | any        |
  * |                   | on the target with a bumpless switch (sec. 5.2)               |            |
  * | CTL_MODE_SHAPED_FB| shaped reference + feedback together from the start:          | any        |
- * |                   | velocity amp: w_s + eq. 24 on theta_s; torque: PD(theta_s) - Ka alpha |    |
+ * |                   | velocity amp: w_s + eq. 24 on theta_s;                        |            |
+ * |                   | torque amp: PD(theta_s) - Ka alpha (accfb kp unused)          |            |
  * | CTL_MODE_INV_OL   | u_OL,PD (inversion.h), joint 0 only                           | torque     |
  * | CTL_MODE_INV_CL   | u_CL,PD from the modal state (inputs or observer), joint 0    | torque     |
  * Velocity amplifier commands are rad/s Q24; torque amplifier commands N m Q20.
@@ -47,8 +49,9 @@
  *
  * Inputs without a valid flag are not used: without a tachometer the joint
  * rate is the filtered difference of the angle (or the observer's estimate
- * when configured); without a valid accelerometer the feedback term
- * uses alpha = 0 and the output flag CTL_OF_NO_ACC is set. INV_CL takes the
+ * when configured); without a valid accelerometer the filter is fed 0
+ * (alpha decays to 0) and the output flag CTL_OF_NO_ACC is set; the observer
+ * skips its measurement update when one of its measurements is invalid. INV_CL takes the
  * modal state from the inputs when CTL_IN_MODAL is valid, else from the
  * observer of joint 0, else it uses the reference deflection (flag
  * CTL_OF_STATE_FALLBACK).
@@ -65,6 +68,7 @@
 #include "slew.h"
 #include "inversion.h"
 #include "observer.h"
+#include "traj.h"
 
 #define CTL_MAX_JOINTS 2
 #define CTL_MAX_MODES INV_MAX_MODES /* modal inputs (joint 0) */
@@ -92,7 +96,8 @@ typedef enum {
     CTL_PROFILE_STEP = 0,    /* reference jumps to the target (duration ignored) */
     CTL_PROFILE_CYCLOID = 1, /* w = (D/T)(1 - cos(2 pi t/T)): De Luca-Siciliano sec. 5 */
     CTL_PROFILE_VPULSE = 2,  /* w = D/T for 0 <= t < T: the velocity pulse of Hillsley-Yurkovich */
-    CTL_PROFILE_COUNT = 3
+    CTL_PROFILE_QUINTIC = 3, /* minimum jerk (traj.h TRAJ_QUINTIC) */
+    CTL_PROFILE_COUNT = 4
 } ctl_profile_t;
 
 /* Input validity bits (ctl_inputs_t.valid). */
@@ -170,19 +175,17 @@ typedef struct {
 
 typedef struct {
     /* reference generator */
-    int32_t ref_start;                  /* rad Q27 */
-    int32_t ref_target;
-    uint32_t ref_t0;                    /* tick of move start */
-    uint32_t ref_dur;                   /* ticks */
-    uint8_t ref_profile;
+    traj_t traj;                        /* the active move (when ref_moving) */
     bool ref_moving;
-    int32_t theta_r, omega_r, acc_r;    /* at the current tick */
+    int32_t ref_target;                 /* final reference of the move / frozen reference, rad Q27 */
+    int32_t theta_r, omega_r, acc_r;    /* reference at the current tick */
     /* state */
     uint8_t mode;
     bool comp_fb;                       /* composite in feedback phase */
     uint32_t comp_switch_tick;          /* t = T */
     bool active_prev;                   /* last step ran a law (not IDLE) */
     bool need_bump;                     /* bumpless switch pending for the next step */
+    bool leaving_idle;                  /* reset shaper/observer references at the next step */
     int64_t bump_off;                   /* switch offset, command Q + 16 */
     int32_t cmd_prev;
     int32_t theta_prev;                 /* for the rate estimate */

@@ -1,0 +1,612 @@
+/* ctl.c - per-joint controller step; contract and mode table in ctl.h. */
+#include "ctl.h"
+
+#include "fx.h"
+
+#include <stddef.h>
+
+#define CTL_MAX_TARGET_Q27 1686629713 /* 4 pi rad in Q27 */
+#define CTL_MAX_DURATION 600000u
+#define CTL_VEL_FILTER_MAX_Q16 (500u << 16)
+
+static void ctl_zero(void *p, size_t n)
+{
+    unsigned char *b = (unsigned char *)p;
+    for (size_t i = 0; i < n; i++) {
+        b[i] = 0u;
+    }
+}
+
+void ctl_init(ctl_t *ctl)
+{
+    if (ctl != NULL) {
+        ctl_zero(ctl, sizeof *ctl);
+    }
+}
+
+static bool ctl_mode_needs_fb(unsigned m)
+{
+    return m == CTL_MODE_FEEDBACK || m == CTL_MODE_COMPOSITE || m == CTL_MODE_SHAPED_FB;
+}
+
+static bool ctl_mode_needs_slew(unsigned m)
+{
+    return m == CTL_MODE_SHAPED || m == CTL_MODE_COMPOSITE || m == CTL_MODE_SHAPED_FB;
+}
+
+static bool ctl_mode_is_inv(unsigned m) { return m == CTL_MODE_INV_OL || m == CTL_MODE_INV_CL; }
+
+/* exp(-1/tau) in Q30 (bumpless offset decay per tick) */
+static int32_t ctl_decay_q30(uint32_t tau)
+{
+    if (tau == 0u) {
+        return 0;
+    }
+    fx_w56_t x = -fx_w56_ratio(1, (int64_t)tau);
+    return fx_w56_to_q(fx_w56_exp(x), 30u);
+}
+
+/* 1 - exp(-2 pi f dt): first-order low-pass coefficient at 1 kHz, Q30 */
+static int32_t ctl_lowpass_q30(uint32_t f_q16)
+{
+    fx_w56_t r = fx_w56_ratio((int64_t)f_q16, (int64_t)1000 << 16); /* f dt <= 0.5 */
+    fx_w56_t x = fx_w56_mul(r, 2 * FX_W56_PI);
+    return fx_w56_to_q(FX_W56_ONE - fx_w56_exp(-x), 30u);
+}
+
+static int ctl_check_joint(const ctl_joint_params_t *jp, unsigned j, const ctl_params_t *p)
+{
+    if (jp->amp != CTL_AMP_VELOCITY && jp->amp != CTL_AMP_TORQUE) {
+        return CTL_ERR_PARAM;
+    }
+    if (jp->out_limit <= 0 || jp->rate_limit < 0) {
+        return CTL_ERR_PARAM;
+    }
+    if (jp->vel_filter_hz_q16 == 0u || jp->vel_filter_hz_q16 > CTL_VEL_FILTER_MAX_Q16) {
+        return CTL_ERR_PARAM;
+    }
+    if (jp->obs_enabled && jp->obs.u_q != (jp->amp == CTL_AMP_VELOCITY ? 24u : 20u)) {
+        return CTL_ERR_PARAM;
+    }
+    if (j == 0u && p->inv_enabled && jp->amp != CTL_AMP_TORQUE) {
+        return CTL_ERR_MODE;
+    }
+    return CTL_OK;
+}
+
+int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
+{
+    if (ctl == NULL || p == NULL) {
+        return CTL_ERR_ARG;
+    }
+    if (p->n_joints < 1u || p->n_joints > CTL_MAX_JOINTS) {
+        return CTL_ERR_PARAM;
+    }
+    /* validate everything before touching ctl */
+    for (unsigned j = 0; j < p->n_joints; j++) {
+        const ctl_joint_params_t *jp = &p->joint[j];
+        int rc = ctl_check_joint(jp, j, p);
+        if (rc != CTL_OK) {
+            return rc;
+        }
+        unsigned q = jp->amp == CTL_AMP_VELOCITY ? 24u : 20u;
+        pd_t pd;
+        rc = pd_configure(&pd, &jp->pd, q);
+        if (rc != CTL_OK) {
+            return rc;
+        }
+        if (jp->fb_enabled) {
+            accfb_t fb;
+            rc = accfb_configure(&fb, &jp->fb, q);
+            if (rc != CTL_OK) {
+                return rc;
+            }
+        }
+        if (jp->slew_enabled) {
+            shaper_seq_t seq;
+            if (jp->slew.n_modes > SLEW_MAX_MODES) {
+                return CTL_ERR_PARAM;
+            }
+            if (jp->slew.n_modes > 0u && shaper_design(&seq, (shaper_type_t)jp->slew.type, jp->slew.modes,
+                                                       jp->slew.n_modes, jp->slew.n_impulses, 1000u) != SHAPER_OK) {
+                return CTL_ERR_DEPENDENCY;
+            }
+        }
+        if (jp->obs_enabled) {
+            observer_t o;
+            rc = observer_configure(&o, &jp->obs, 0);
+            if (rc != CTL_OK) {
+                return rc;
+            }
+        }
+    }
+    inversion_t inv;
+    if (p->inv_enabled) {
+        int rc = inversion_configure(&inv, &p->inv);
+        if (rc != CTL_OK) {
+            return rc;
+        }
+    }
+    /* commit */
+    ctl_init(ctl);
+    ctl->p = *p;
+    if (p->inv_enabled) {
+        ctl->inv = inv;
+    }
+    for (unsigned j = 0; j < p->n_joints; j++) {
+        const ctl_joint_params_t *jp = &p->joint[j];
+        ctl_joint_t *cj = &ctl->j[j];
+        cj->out_q = jp->amp == CTL_AMP_VELOCITY ? 24u : 20u;
+        (void)pd_configure(&cj->pd, &jp->pd, cj->out_q);
+        if (jp->fb_enabled) {
+            (void)accfb_configure(&cj->fb, &jp->fb, cj->out_q);
+        }
+        if (jp->slew_enabled) {
+            (void)slew_configure(&cj->slew, &jp->slew, 0);
+        }
+        if (jp->obs_enabled) {
+            (void)observer_configure(&cj->obs, &jp->obs, 0);
+        }
+        cj->bump_decay_q30 = ctl_decay_q30(jp->bumpless_ticks);
+        cj->vel_alpha_q30 = ctl_lowpass_q30(jp->vel_filter_hz_q16);
+        cj->mode = CTL_MODE_IDLE;
+        cj->leaving_idle = false;
+    }
+    ctl->configured = true;
+    return CTL_OK;
+}
+
+static bool ctl_joint_ok(const ctl_t *ctl, unsigned joint)
+{
+    return ctl != NULL && ctl->configured && joint < ctl->p.n_joints;
+}
+
+/* reference position at a tick (move in progress or frozen target) */
+static int32_t ctl_ref_pos_at(const ctl_joint_t *cj, uint32_t tick)
+{
+    if (!cj->ref_moving) {
+        return cj->ref_target;
+    }
+    traj_point_t pt;
+    traj_eval(&cj->traj, tick, &pt);
+    return pt.pos_q27;
+}
+
+static void ctl_freeze(ctl_joint_t *cj, uint32_t tick)
+{
+    cj->ref_target = ctl_ref_pos_at(cj, tick);
+    cj->ref_moving = false;
+}
+
+static void ctl_composite_arm(ctl_joint_t *cj, uint32_t tick)
+{
+    uint32_t end = cj->ref_moving ? cj->traj.start_tick + cj->traj.duration_ticks : tick;
+    if (cj->comp_fb) {
+        cj->need_bump = true; /* back from feedback to the slew phase */
+    }
+    cj->comp_fb = false;
+    cj->comp_switch_tick = end + slew_duration_ticks(&cj->slew);
+}
+
+int ctl_set_mode(ctl_t *ctl, unsigned joint, ctl_mode_t mode, uint32_t tick)
+{
+    if (ctl == NULL || (unsigned)mode >= CTL_MODE_COUNT) {
+        return CTL_ERR_ARG;
+    }
+    if (!ctl->configured) {
+        return CTL_ERR_STATE;
+    }
+    if (joint >= ctl->p.n_joints) {
+        return CTL_ERR_ARG;
+    }
+    const ctl_joint_params_t *jp = &ctl->p.joint[joint];
+    ctl_joint_t *cj = &ctl->j[joint];
+    if ((ctl_mode_needs_fb(mode) && !jp->fb_enabled) || (ctl_mode_needs_slew(mode) && !jp->slew_enabled)) {
+        return CTL_ERR_MODE;
+    }
+    if (ctl_mode_is_inv(mode) && (joint != 0u || !ctl->p.inv_enabled || jp->amp != CTL_AMP_TORQUE)) {
+        return CTL_ERR_MODE;
+    }
+    if (mode == cj->mode && mode != CTL_MODE_COMPOSITE) {
+        return CTL_OK;
+    }
+    if (cj->mode == CTL_MODE_IDLE && mode != CTL_MODE_IDLE) {
+        cj->leaving_idle = true;
+    }
+    if (mode == CTL_MODE_HOLD) {
+        ctl_freeze(cj, tick);
+    }
+    if (mode == CTL_MODE_COMPOSITE) {
+        ctl_composite_arm(cj, tick);
+    }
+    if (mode != cj->mode) {
+        cj->need_bump = true;
+    }
+    cj->mode = (uint8_t)mode;
+    return CTL_OK;
+}
+
+int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_profile_t profile, uint32_t tick)
+{
+    if (ctl == NULL || (unsigned)profile >= CTL_PROFILE_COUNT) {
+        return ctl == NULL ? CTL_ERR_ARG : CTL_ERR_MOVE;
+    }
+    if (!ctl->configured) {
+        return CTL_ERR_STATE;
+    }
+    if (joint >= ctl->p.n_joints) {
+        return CTL_ERR_ARG;
+    }
+    if (target > CTL_MAX_TARGET_Q27 || target < -CTL_MAX_TARGET_Q27) {
+        return CTL_ERR_MOVE;
+    }
+    if (profile != CTL_PROFILE_STEP && (duration < 1u || duration > CTL_MAX_DURATION)) {
+        return CTL_ERR_MOVE;
+    }
+    ctl_joint_t *cj = &ctl->j[joint];
+    int32_t start = ctl_ref_pos_at(cj, tick);
+    if (profile == CTL_PROFILE_STEP) {
+        cj->ref_moving = false;
+        cj->ref_target = target;
+    } else {
+        traj_type_t type = profile == CTL_PROFILE_CYCLOID ? TRAJ_COSINE
+                         : (profile == CTL_PROFILE_VPULSE ? TRAJ_PULSE : TRAJ_QUINTIC);
+        traj_t t;
+        if (traj_init(&t, type, tick, duration, 1000u, start, target - start) != TRAJ_OK) {
+            return CTL_ERR_MOVE;
+        }
+        cj->traj = t;
+        cj->ref_moving = true;
+        cj->ref_target = target;
+    }
+    if (cj->mode == CTL_MODE_COMPOSITE) {
+        ctl_composite_arm(cj, tick);
+    }
+    return CTL_OK;
+}
+
+int ctl_stop(ctl_t *ctl, unsigned joint, uint32_t tick)
+{
+    if (!ctl_joint_ok(ctl, joint)) {
+        return ctl == NULL ? CTL_ERR_ARG : (ctl->configured ? CTL_ERR_ARG : CTL_ERR_STATE);
+    }
+    ctl_joint_t *cj = &ctl->j[joint];
+    ctl_freeze(cj, tick);
+    if (cj->mode != CTL_MODE_HOLD && cj->mode != CTL_MODE_IDLE) {
+        cj->need_bump = true;
+        cj->mode = CTL_MODE_HOLD;
+    }
+    return CTL_OK;
+}
+
+ctl_mode_t ctl_mode(const ctl_t *ctl, unsigned joint)
+{
+    if (ctl == NULL || joint >= CTL_MAX_JOINTS) {
+        return CTL_MODE_IDLE;
+    }
+    return (ctl_mode_t)ctl->j[joint].mode;
+}
+
+static void ctl_out_zero(ctl_joint_out_t *o)
+{
+    ctl_zero(o, sizeof *o);
+}
+
+/* the reference at `tick`; ends the move when its last point is reached */
+static void ctl_reference(ctl_joint_t *cj, uint32_t tick)
+{
+    if (cj->ref_moving) {
+        traj_point_t pt;
+        traj_eval(&cj->traj, tick, &pt);
+        cj->theta_r = pt.pos_q27;
+        cj->omega_r = pt.vel_q24;
+        cj->acc_r = pt.acc_q20;
+        if (traj_done(&cj->traj, tick)) {
+            cj->ref_moving = false;
+            cj->ref_target = pt.pos_q27;
+        }
+    } else {
+        cj->theta_r = cj->ref_target;
+        cj->omega_r = 0;
+        cj->acc_r = 0;
+    }
+}
+
+/* x * f / 2^30 for |x| < 2^62 and f in [0, 2^30], without overflow */
+static int64_t ctl_scale_q30(int64_t x, int32_t f)
+{
+    int64_t hi = x >> 30; /* floor; arithmetic shift (as fx.c) */
+    int64_t lo = x - hi * ((int64_t)1 << 30);
+    return hi * f + fx_rshift_round64(lo * f, 30u);
+}
+
+static int32_t ctl_limit(const ctl_joint_params_t *jp, ctl_joint_t *cj, int32_t cmd, uint8_t *flags)
+{
+    if (cmd > jp->out_limit) {
+        cmd = jp->out_limit;
+        *flags |= CTL_OF_SAT;
+    } else if (cmd < -jp->out_limit) {
+        cmd = -jp->out_limit;
+        *flags |= CTL_OF_SAT;
+    }
+    if (jp->rate_limit > 0) { /* from the last command sent (0 after IDLE) */
+        int64_t lo = (int64_t)cj->cmd_prev - jp->rate_limit, hi = (int64_t)cj->cmd_prev + jp->rate_limit;
+        if (cmd > hi) {
+            cmd = (int32_t)hi;
+            *flags |= CTL_OF_RATE;
+        } else if (cmd < lo) {
+            cmd = (int32_t)lo;
+            *flags |= CTL_OF_RATE;
+        }
+    }
+    return cmd;
+}
+
+static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inputs_t *in, ctl_joint_out_t *o)
+{
+    const ctl_joint_params_t *jp = &ctl->p.joint[j];
+    ctl_joint_t *cj = &ctl->j[j];
+    bool inv_here = (j == 0u) && ctl->p.inv_enabled;
+    uint8_t flags = 0;
+    ctl_out_zero(o);
+    o->cmd_kind = jp->amp;
+    o->mode = cj->mode;
+
+    if ((in->valid & CTL_IN_THETA(j)) == 0u) {
+        /* no angle, no law: command 0, laws restart from the next valid sample */
+        o->flags = CTL_OF_NO_THETA;
+        cj->cmd_prev = 0;
+        cj->active_prev = false;
+        cj->have_prev = false;
+        cj->bump_off = 0;
+        return;
+    }
+    int32_t theta = in->theta[j];
+    if (!cj->have_prev) {
+        cj->theta_prev = theta;
+        cj->omega_f = 0;
+        cj->have_prev = true;
+        if (cj->mode == CTL_MODE_IDLE) {
+            cj->ref_target = theta;
+            cj->ref_moving = false;
+        }
+        if (jp->slew_enabled) {
+            slew_reset(&cj->slew, ctl_ref_pos_at(cj, tick));
+        }
+        if (jp->obs_enabled) {
+            observer_reset(&cj->obs, theta);
+        }
+    }
+    /* joint rate: filtered difference of the angle (always run, so it is warm) */
+    int32_t w_raw = fx_sat32(((int64_t)theta - cj->theta_prev) * 125); /* Q27 per ms -> Q24 rad/s */
+    cj->omega_f = fx_add_sat(cj->omega_f, fx_mul_q(cj->vel_alpha_q30, fx_sub_sat(w_raw, cj->omega_f), 30u));
+    cj->theta_prev = theta;
+
+    /* reference generator; IDLE: the reference follows the arm */
+    if (cj->mode == CTL_MODE_IDLE) {
+        cj->ref_moving = false;
+        cj->ref_target = theta;
+    }
+    if (cj->leaving_idle) {
+        cj->leaving_idle = false;
+        if (jp->slew_enabled) {
+            slew_reset(&cj->slew, ctl_ref_pos_at(cj, tick));
+        }
+        if (inv_here) {
+            inversion_reset(&ctl->inv);
+        }
+    }
+    ctl_reference(cj, tick);
+    if (jp->slew_enabled) {
+        slew_step(&cj->slew, ctl_ref_pos_at(cj, tick + 1u));
+    }
+
+    /* tip acceleration filter (always run) */
+    int32_t acc_in = 0;
+    if ((in->valid & CTL_IN_ACC(j)) != 0u) {
+        acc_in = in->tip_acc[j];
+    } else {
+        flags |= CTL_OF_NO_ACC;
+    }
+    if (jp->fb_enabled) {
+        (void)accfb_filter(&cj->fb, acc_in);
+    }
+
+    /* observer measurement update with the command applied over the last tick */
+    if (jp->obs_enabled) {
+        bool ok = true;
+        int32_t y[OBS_MAX_OUTPUTS] = {0, 0, 0};
+        y[OBS_Y_THETA] = theta;
+        y[OBS_Y_TIP_ACC] = in->tip_acc[j];
+        y[OBS_Y_STRAIN] = in->strain[j];
+        for (unsigned k = 0; k < jp->obs.n_outputs; k++) {
+            uint8_t kind = jp->obs.out_kind[k];
+            uint32_t bit = kind == OBS_Y_THETA ? CTL_IN_THETA(j) : (kind == OBS_Y_TIP_ACC ? CTL_IN_ACC(j) : CTL_IN_STRAIN(j));
+            ok = ok && (in->valid & bit) != 0u;
+        }
+        if (ok) {
+            observer_correct(&cj->obs, y, cj->cmd_prev);
+        }
+    }
+    int32_t omega;
+    if ((in->valid & CTL_IN_OMEGA(j)) != 0u) {
+        omega = in->omega[j];
+    } else if (jp->obs_enabled) {
+        omega = observer_theta_dot(&cj->obs);
+    } else {
+        omega = cj->omega_f;
+    }
+
+    /* shaped reference */
+    int32_t ths = cj->theta_r, ws = cj->omega_r;
+    if (jp->slew_enabled) {
+        ths = slew_pos(&cj->slew);
+        ws = slew_vel(&cj->slew);
+    }
+
+    inversion_ref_t ir;
+    inversion_state_t st;
+    ir.y = cj->theta_r;
+    ir.y_d = cj->omega_r;
+    ir.y_dd = cj->acc_r;
+    ctl_zero(&st, sizeof st);
+    bool have_state = false;
+
+    int32_t raw = 0;
+    int32_t bump_from = cj->cmd_prev; /* bumpless reference: the last command, or the old law now */
+    bool bump_from_law = false;
+    bool vel_amp = jp->amp == CTL_AMP_VELOCITY;
+    switch (cj->mode) {
+    case CTL_MODE_HOLD:
+    case CTL_MODE_PD:
+        raw = pd_step(&cj->pd, cj->theta_r, theta, cj->omega_r, omega, cj->acc_r, false);
+        break;
+    case CTL_MODE_PD_FF:
+        raw = pd_step(&cj->pd, cj->theta_r, theta, cj->omega_r, omega, cj->acc_r, true);
+        break;
+    case CTL_MODE_FEEDBACK:
+        raw = accfb_law(&cj->fb, cj->theta_r, theta); /* eqs. 24-25 */
+        break;
+    case CTL_MODE_COMPOSITE: {
+        int32_t slew_cmd = vel_amp ? ws : pd_step(&cj->pd, ths, theta, ws, omega, 0, false);
+        if (!cj->comp_fb && (int32_t)(tick - cj->comp_switch_tick) >= 0) {
+            /* t = T: the shaped profile has ended (sec. 5.2); bumpless against the slew law at T */
+            cj->comp_fb = true;
+            cj->need_bump = true;
+            bump_from = slew_cmd;
+            bump_from_law = true;
+        }
+        if (cj->comp_fb) {
+            raw = accfb_law(&cj->fb, cj->ref_target, theta);
+            flags |= CTL_OF_FB_PHASE;
+            break;
+        }
+        raw = slew_cmd;
+        break;
+    }
+    case CTL_MODE_SHAPED:
+        raw = vel_amp ? ws : pd_step(&cj->pd, ths, theta, ws, omega, 0, false);
+        break;
+    case CTL_MODE_SHAPED_FB:
+        if (vel_amp) {
+            raw = fx_add_sat(ws, accfb_law(&cj->fb, ths, theta));
+        } else {
+            raw = fx_add_sat(pd_step(&cj->pd, ths, theta, ws, omega, 0, false), accfb_law(&cj->fb, theta, theta));
+        }
+        break;
+    case CTL_MODE_INV_OL:
+        raw = inversion_ol(&ctl->inv, &ir, theta, omega);
+        inversion_ref_state(&ctl->inv, &ir, &st);
+        have_state = true;
+        break;
+    case CTL_MODE_INV_CL:
+        st.theta = theta;
+        st.theta_dot = omega;
+        if ((in->valid & CTL_IN_MODAL) != 0u) {
+            for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+                st.delta[i] = in->delta[i];
+                st.delta_dot[i] = in->delta_dot[i];
+            }
+        } else if (jp->obs_enabled) {
+            for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+                st.delta[i] = observer_delta(&cj->obs, i);
+                st.delta_dot[i] = observer_delta_dot(&cj->obs, i);
+            }
+        } else {
+            inversion_state_t d;
+            inversion_ref_state(&ctl->inv, &ir, &d);
+            for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+                st.delta[i] = d.delta[i];
+                st.delta_dot[i] = d.delta_dot[i];
+            }
+            flags |= CTL_OF_STATE_FALLBACK;
+        }
+        raw = inversion_cl(&ctl->inv, &ir, &st);
+        have_state = true;
+        break;
+    default:
+        raw = 0;
+        break;
+    }
+    if (inv_here) {
+        inversion_advance(&ctl->inv, &ir); /* reference deflection along the desired trajectory, 1 kHz */
+    }
+
+    int32_t cmd = 0;
+    if (cj->mode != CTL_MODE_IDLE) {
+        if (cj->need_bump) {
+            cj->need_bump = false;
+            cj->bump_off = ((cj->active_prev || bump_from_law) && cj->bump_decay_q30 > 0)
+                               ? ((int64_t)bump_from - raw) * 65536 : 0;
+        }
+        int64_t c = (int64_t)raw + fx_rshift_round64(cj->bump_off, 16u);
+        cj->bump_off = ctl_scale_q30(cj->bump_off, cj->bump_decay_q30);
+        cmd = ctl_limit(jp, cj, fx_sat32(c), &flags);
+        cj->active_prev = true;
+    } else {
+        cj->need_bump = false;
+        cj->bump_off = 0;
+        cj->active_prev = false;
+    }
+    if (jp->obs_enabled) {
+        observer_predict(&cj->obs, cmd);
+    }
+
+    if (cj->ref_moving) {
+        flags |= CTL_OF_MOVING;
+    }
+    if (jp->slew_enabled && (ths != cj->theta_r || ws != 0)) {
+        flags |= CTL_OF_SHAPING;
+    }
+    o->cmd = cmd;
+    o->raw_cmd = raw;
+    o->flags = flags;
+    o->theta_ref = cj->theta_r;
+    o->omega_ref = cj->omega_r;
+    o->acc_ref = cj->acc_r;
+    o->theta_sref = ths;
+    o->omega_sref = ws;
+    o->acc_filt = jp->fb_enabled ? cj->fb.acc_f : acc_in;
+    o->omega_used = omega;
+    o->est_theta = jp->obs_enabled ? observer_theta(&cj->obs) : theta;
+    o->est_omega = jp->obs_enabled ? observer_theta_dot(&cj->obs) : omega;
+    for (unsigned i = 0; i < CTL_MAX_MODES; i++) {
+        o->est_delta[i] = have_state ? st.delta[i] : (jp->obs_enabled ? observer_delta(&cj->obs, i) : 0);
+    }
+    o->y_out = (inv_here && have_state) ? inversion_output(&ctl->inv, &st) : theta;
+    cj->cmd_prev = cmd;
+}
+
+int ctl_step(ctl_t *ctl, uint32_t tick, const ctl_inputs_t *in, ctl_outputs_t *out)
+{
+    if (ctl == NULL || in == NULL || out == NULL) {
+        return CTL_ERR_ARG;
+    }
+    ctl_zero(out, sizeof *out);
+    out->tick = tick;
+    if (!ctl->configured) {
+        return CTL_ERR_STATE;
+    }
+    for (unsigned j = 0; j < ctl->p.n_joints; j++) {
+        ctl_step_joint(ctl, j, tick, in, &out->j[j]);
+        out->j[j].cmd_kind = ctl->p.joint[j].amp;
+    }
+    ctl->started = true;
+    ctl->tick = tick;
+    return CTL_OK;
+}
+
+unsigned ctl_abi_sizes(uint32_t *out, unsigned n)
+{
+    const uint32_t sizes[] = {(uint32_t)sizeof(ctl_t), (uint32_t)sizeof(ctl_params_t), (uint32_t)sizeof(ctl_inputs_t),
+                              (uint32_t)sizeof(ctl_outputs_t), (uint32_t)sizeof(inversion_params_t),
+                              (uint32_t)sizeof(observer_params_t), (uint32_t)sizeof(slew_params_t),
+                              (uint32_t)sizeof(accfb_params_t), (uint32_t)sizeof(inversion_t),
+                              (uint32_t)sizeof(observer_t)};
+    unsigned count = (unsigned)(sizeof sizes / sizeof sizes[0]);
+    unsigned i = 0;
+    for (; out != NULL && i < n && i < count; i++) {
+        out[i] = sizes[i];
+    }
+    return i;
+}
