@@ -226,3 +226,211 @@ class Observer:
         dl = [core.from_q(gi("observer_delta")(self.buf, i), 27) for i in range(self.m)]
         dd = [core.from_q(gi("observer_delta_dot")(self.buf, i), 24) for i in range(self.m)]
         return np.array([th] + dl + [thd] + dd)
+
+
+# ---------------------------------------------------------------- controller (ctl.h)
+
+class PdParams(ctypes.Structure):
+    _fields_ = [("kp", c_i32), ("kv", c_i32), ("kff_v", c_i32), ("kff_a", c_i32)]
+
+
+class AccfbParams(ctypes.Structure):
+    _fields_ = [("kp", c_i32), ("ka", c_i32), ("filter_order", c_u8), ("filter_cutoff_q16", c_u32)]
+
+
+class ShaperModeP(ctypes.Structure):
+    _fields_ = [("freq_q16", c_u32), ("zeta_q30", c_i32)]
+
+
+class SlewParams(ctypes.Structure):
+    _fields_ = [("type", c_u8), ("n_impulses", c_u8), ("n_modes", c_u8), ("modes", ShaperModeP * SLEW_MAX_MODES)]
+
+
+class JointParams(ctypes.Structure):
+    _fields_ = [("amp", c_u8), ("out_limit", c_i32), ("rate_limit", c_i32), ("bumpless_ticks", c_u32),
+                ("vel_filter_hz_q16", c_u32), ("pd", PdParams), ("fb_enabled", c_bool), ("fb", AccfbParams),
+                ("slew_enabled", c_bool), ("slew", SlewParams), ("obs_enabled", c_bool), ("obs", ObserverParams)]
+
+
+class CtlParams(ctypes.Structure):
+    _fields_ = [("n_joints", c_u8), ("joint", JointParams * CTL_MAX_JOINTS), ("inv_enabled", c_bool),
+                ("inv", InversionParams)]
+
+
+class CtlInputs(ctypes.Structure):
+    _fields_ = [("theta", c_i32 * CTL_MAX_JOINTS), ("omega", c_i32 * CTL_MAX_JOINTS),
+                ("tip_acc", c_i32 * CTL_MAX_JOINTS), ("strain", c_i32 * CTL_MAX_JOINTS),
+                ("delta", c_i32 * INV_MAX_MODES), ("delta_dot", c_i32 * INV_MAX_MODES), ("valid", c_u32)]
+
+
+class JointOut(ctypes.Structure):
+    _fields_ = [("cmd", c_i32), ("cmd_kind", c_u8), ("mode", c_u8), ("flags", c_u8), ("theta_ref", c_i32),
+                ("omega_ref", c_i32), ("acc_ref", c_i32), ("theta_sref", c_i32), ("omega_sref", c_i32),
+                ("acc_filt", c_i32), ("omega_used", c_i32), ("y_out", c_i32), ("est_theta", c_i32),
+                ("est_omega", c_i32), ("est_delta", c_i32 * INV_MAX_MODES), ("raw_cmd", c_i32)]
+
+
+class CtlOutputs(ctypes.Structure):
+    _fields_ = [("j", JointOut * CTL_MAX_JOINTS), ("tick", c_u32)]
+
+
+def in_theta(j):
+    return 1 << (4 * j)
+
+
+def in_omega(j):
+    return 1 << (1 + 4 * j)
+
+
+def in_acc(j):
+    return 1 << (2 + 4 * j)
+
+
+def in_strain(j):
+    return 1 << (3 + 4 * j)
+
+
+IN_MODAL = 1 << 16
+FLAGS = {"sat": 0x01, "rate": 0x02, "moving": 0x04, "shaping": 0x08, "fb_phase": 0x10, "no_acc": 0x20,
+         "state_fallback": 0x40, "no_theta": 0x80}
+
+
+def abi_sizes():
+    arr = (c_u32 * 16)()
+    n = core.declare("ctl_abi_sizes", c_uint, [ctypes.POINTER(c_u32), c_uint])(arr, 16)
+    return [arr[i] for i in range(n)]
+
+
+def check_abi():
+    """The mirrored structs have the C sizes (ctl_abi_sizes)."""
+    s = abi_sizes()
+    mine = [None, ctypes.sizeof(CtlParams), ctypes.sizeof(CtlInputs), ctypes.sizeof(CtlOutputs),
+            ctypes.sizeof(InversionParams), ctypes.sizeof(ObserverParams), ctypes.sizeof(SlewParams),
+            ctypes.sizeof(AccfbParams)]
+    for i, m in enumerate(mine):
+        if m is not None and m != s[i]:
+            raise RuntimeError(f"ABI mismatch for struct #{i}: python {m}, C {s[i]}")
+    if max(s[0], s[8], s[9]) > _OPAQUE:
+        raise RuntimeError("opaque buffer too small")
+    return s
+
+
+def ctl_params(config):
+    """CtlParams struct from a flexarm.ctl_config.CtlConfig."""
+    p = CtlParams()
+    raw = config.raw()
+    p.n_joints = raw["n_joints"]
+    p.inv_enabled = raw["inv_enabled"]
+    if raw["inv_enabled"]:
+        fill_struct(p.inv, raw["inv"])
+    for j, jr in enumerate(raw["joint"]):
+        jp = p.joint[j]
+        for key in ("amp", "out_limit", "rate_limit", "bumpless_ticks", "vel_filter_hz_q16", "fb_enabled",
+                    "slew_enabled", "obs_enabled"):
+            setattr(jp, key, jr[key])
+        fill_struct(jp.pd, jr["pd"])
+        if "fb" in jr:
+            fill_struct(jp.fb, jr["fb"])
+        if "slew" in jr:
+            s = jr["slew"]
+            jp.slew.type, jp.slew.n_impulses, jp.slew.n_modes = s["type"], s["n_impulses"], s["n_modes"]
+            for i, m in enumerate(s["modes"]):
+                jp.slew.modes[i].freq_q16, jp.slew.modes[i].zeta_q30 = m["freq_q16"], m["zeta_q30"]
+        if "obs" in jr:
+            fill_struct(jp.obs, jr["obs"])
+    return p
+
+
+class Controller:
+    """The C controller (ctl.h). SI in, SI out; raw structs available as .inputs / .outputs."""
+
+    def __init__(self, config=None):
+        check_abi()
+        self.buf = _opaque()
+        self.inputs = CtlInputs()
+        self.outputs = CtlOutputs()
+        core.declare("ctl_init", None, [ctypes.c_void_p])(self.buf)
+        self.config = None
+        if config is not None:
+            self.configure(config)
+
+    def configure(self, config, check=True):
+        self.params = ctl_params(config)
+        rc = core.declare("ctl_configure", c_int, [ctypes.c_void_p, ctypes.POINTER(CtlParams)])(
+            self.buf, ctypes.byref(self.params))
+        if check:
+            _check("ctl_configure", rc)
+        if rc == 0:
+            self.config = config
+        return rc
+
+    def set_mode(self, joint, mode, tick, check=True):
+        from .ctl_config import MODE_ID
+        rc = core.declare("ctl_set_mode", c_int, [ctypes.c_void_p, c_uint, c_int, c_u32])(
+            self.buf, joint, MODE_ID[mode] if isinstance(mode, str) else int(mode), tick)
+        return _check("ctl_set_mode", rc) if check else rc
+
+    def move(self, joint, target, duration, profile, tick, check=True):
+        from .ctl_config import PROFILES
+        rc = core.declare("ctl_move", c_int, [ctypes.c_void_p, c_uint, c_i32, c_u32, c_int, c_u32])(
+            self.buf, joint, q(target, 27), int(duration), PROFILES[profile], tick)
+        return _check("ctl_move", rc) if check else rc
+
+    def stop(self, joint, tick):
+        return _check("ctl_stop", core.declare("ctl_stop", c_int, [ctypes.c_void_p, c_uint, c_u32])(
+            self.buf, joint, tick))
+
+    def step_raw(self, tick):
+        """ctl_step with self.inputs (raw) -> self.outputs (raw); returns the status."""
+        return core.declare("ctl_step", c_int, [ctypes.c_void_p, c_u32, ctypes.POINTER(CtlInputs),
+                                                ctypes.POINTER(CtlOutputs)])(
+            self.buf, tick, ctypes.byref(self.inputs), ctypes.byref(self.outputs))
+
+    def set_inputs(self, theta=(), omega=None, tip_acc=None, strain=None, delta=None, delta_dot=None):
+        """SI values; None = not valid. Lists per joint."""
+        inp = self.inputs
+        valid = 0
+        for j, v in enumerate(theta):
+            if v is not None:
+                inp.theta[j] = q(v, 27)
+                valid |= in_theta(j)
+        for arr, name, qq, bit in ((omega, "omega", 24, in_omega), (tip_acc, "tip_acc", 24, in_acc),
+                                   (strain, "strain", 16, in_strain)):
+            if arr is None:
+                continue
+            for j, v in enumerate(arr):
+                if v is not None:
+                    getattr(inp, name)[j] = q(v, qq)
+                    valid |= bit(j)
+        if delta is not None:
+            for i, v in enumerate(delta):
+                inp.delta[i] = q(v, 27)
+            for i, v in enumerate(delta_dot):
+                inp.delta_dot[i] = q(v, 24)
+            valid |= IN_MODAL
+        inp.valid = valid
+
+    def step(self, tick, **inputs):
+        """Set inputs (SI) and step; returns a list of per-joint dicts (SI)."""
+        self.set_inputs(**inputs)
+        rc = self.step_raw(tick)
+        if rc != 0:
+            raise CtlError("ctl_step", rc)
+        return self.decode()
+
+    def decode(self):
+        out = []
+        n = len(self.config.joints) if self.config else CTL_MAX_JOINTS
+        for j in range(n):
+            o = self.outputs.j[j]
+            cq = 24 if o.cmd_kind == 0 else 20
+            out.append({"cmd": core.from_q(o.cmd, cq), "cmd_raw": o.cmd, "raw_cmd": core.from_q(o.raw_cmd, cq),
+                        "cmd_kind": "velocity" if o.cmd_kind == 0 else "torque", "mode": o.mode,
+                        "flags": o.flags, "theta_ref": core.from_q(o.theta_ref, 27),
+                        "omega_ref": core.from_q(o.omega_ref, 24), "acc_ref": core.from_q(o.acc_ref, 20),
+                        "theta_sref": core.from_q(o.theta_sref, 27), "omega_sref": core.from_q(o.omega_sref, 24),
+                        "acc_filt": core.from_q(o.acc_filt, 24), "omega_used": core.from_q(o.omega_used, 24),
+                        "y_out": core.from_q(o.y_out, 27), "est_theta": core.from_q(o.est_theta, 27),
+                        "est_omega": core.from_q(o.est_omega, 24),
+                        "est_delta": [core.from_q(o.est_delta[i], 27) for i in range(INV_MAX_MODES)]})
+        return out
