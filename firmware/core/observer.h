@@ -30,6 +30,13 @@
  * torque N m, 24: velocity command rad/s).
  * Each matrix has one Q format (entries int32 with *_q fractional bits), chosen
  * by the host as the largest that holds its biggest entry.
+ *
+ * Stability check (observer_configure): the estimation error of these exact
+ * integer matrices, e(k+1) = Phi (I - M C) e(k), is iterated from e = 2^20 in
+ * every state for OBS_CHECK_TICKS ticks; the design is refused
+ * (CTL_ERR_UNSTABLE) unless every component ends below half its start and
+ * never exceeds 2^30 on the way. This accepts error poles with |z| up to about
+ * 0.99991 (time constant below ~11 s at 1 kHz).
  */
 #ifndef FLEXARM_OBSERVER_H
 #define FLEXARM_OBSERVER_H
@@ -40,6 +47,7 @@
 #define OBS_MAX_MODES 4
 #define OBS_MAX_STATES (2 * (OBS_MAX_MODES + 1))
 #define OBS_MAX_OUTPUTS 3
+#define OBS_CHECK_TICKS 8192u
 
 enum { OBS_Y_THETA = 0, OBS_Y_TIP_ACC = 1, OBS_Y_STRAIN = 2 };
 
@@ -66,7 +74,8 @@ typedef struct {
 } observer_t;
 
 /* Check and store the matrices, state reset to x0 = 0 except theta = theta0
- * (rad Q27). CTL_OK, CTL_ERR_ARG or CTL_ERR_PARAM. */
+ * (rad Q27). CTL_OK, CTL_ERR_ARG, CTL_ERR_PARAM or CTL_ERR_UNSTABLE (see the
+ * stability check above). On error *o is unchanged. */
 int observer_configure(observer_t *o, const observer_params_t *p, int32_t theta0);
 
 /* Reset the estimate to rest at theta0 (rad Q27). */
