@@ -48,11 +48,12 @@ static void node_send(node_t *n, uint16_t dbc_id, const uint8_t *data, uint8_t l
     }
 }
 
-static void node_configure_all(node_t *n)
+/* Parameters that change the controller's configuration (reconfiguring resets it). */
+static bool node_is_ctl_param(unsigned idx)
 {
-    for (unsigned j = 0; j < NODE_JOINTS; j++) {
-        (void)nctl_configure(&n->ctl[j], &n->par);
-    }
+    uint16_t id = prm_table[idx].id;
+    return idx == PRM_NODE_JOINTS || (idx >= PRM_AMP_TYPE_J0 && idx <= PRM_AMP_TYPE_J2) ||
+           (id >= 0x0400u && id < 0x04B0u) || (id >= 0x0500u && id < 0x0700u);
 }
 
 /* Check a full value set before it replaces the RAM values. */
@@ -91,8 +92,8 @@ void node_init(node_t *n, uint8_t node_id)
     n->saved_valid = false;
     sup_init(&n->sup);
     trc_init(&n->trc);
+    nctl_init(&n->ctl);
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
-        nctl_init(&n->ctl[j], j);
         e2e_rx_init(&n->rx_sensor[j]);
         e2e_rx_init(&n->rx_aux[j]);
         n->last_enc[j] = 0;
@@ -135,7 +136,11 @@ void node_init(node_t *n, uint8_t node_id)
     }
     int r = pst_load(&n->pst, loaded);
     if (r == PST_OK) {
-        if (node_values_ok(loaded)) {
+        static par_t trial;
+        for (unsigned i = 0; i < PRM_COUNT; i++) {
+            trial.value[i] = loaded[i];
+        }
+        if (node_values_ok(loaded) && nctl_configure(&n->ctl, &trial, 0) == PAR_OK) {
             for (unsigned i = 0; i < PRM_COUNT; i++) {
                 n->par.value[i] = loaded[i];
                 n->saved[i] = loaded[i];
@@ -147,7 +152,9 @@ void node_init(node_t *n, uint8_t node_id)
     } else if (r == PST_EIO) {
         sup_raise(&n->sup, SUP_F_STORAGE);
     }
-    node_configure_all(n);
+    if (!n->ctl.configured) {
+        (void)nctl_configure(&n->ctl, &n->par, 0);
+    }
     node_apply_filters(n);
 }
 
@@ -206,7 +213,15 @@ int32_t node_signal(const node_t *n, uint32_t sig)
     case NODE_SIG_FAULTS:
         return n->sup.faults;
     case NODE_SIG_REFERENCE:
-        return nctl_reference(&n->ctl[j]);
+        return nctl_out(&n->ctl, j)->theta_ref;
+    case NODE_SIG_SHAPED_REF:
+        return nctl_out(&n->ctl, j)->theta_sref;
+    case NODE_SIG_ACC_FILT:
+        return nctl_out(&n->ctl, j)->acc_filt;
+    case NODE_SIG_RATE:
+        return nctl_out(&n->ctl, j)->omega_used;
+    case NODE_SIG_CTL_FLAGS:
+        return nctl_out(&n->ctl, j)->flags;
     default:
         return 0;
     }
@@ -230,24 +245,23 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in, node_outputs_t
                                (uint32_t)par_get(&n->par, PRM_SUP_MISS_LIMIT));
     bool safe = sup_safe_state(&n->sup);
     uint8_t flags = safe ? (uint8_t)NODE_CMD_SAFE : 0u;
+    if (safe && !n->was_safe) {
+        nctl_idle_all(&n->ctl, tick);  /* command 0, references follow the arm */
+    }
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         n->angle_q27[j] = node_angle_q27(n, j, n->in.encoder[j]);
         n->tip_acc_q24[j] = node_tip_acc_q24(n, j, n->in.accel[j]);
-        if (j >= joints) {
-            n->command[j] = 0;
-            out->dac[j] = 0;
-            continue;
-        }
-        if (safe) {
+    }
+    nctl_step(&n->ctl, tick, n->angle_q27, n->tip_acc_q24, in->valid, n->command, NODE_JOINTS);
+    for (unsigned j = 0; j < NODE_JOINTS; j++) {
+        if (j >= joints || safe) {
             /* safe state: zero command; zero_torque also disables the amplifier */
-            nctl_resync(&n->ctl[j]);
             n->command[j] = 0;
             out->dac[j] = 0;
-            if (par_get(&n->par, PRM_SUP_SAFE_J0 + j) == 1) {
+            if (safe && j < joints && par_get(&n->par, PRM_SUP_SAFE_J0 + j) == 1) {
                 flags = (uint8_t)(flags | NODE_CMD_DISABLE(j));
             }
         } else {
-            n->command[j] = nctl_step(&n->ctl[j], tick, n->angle_q27[j], n->tip_acc_q24[j]);
             out->dac[j] = node_dac(n, j, n->command[j]);
         }
     }
@@ -454,7 +468,7 @@ void node_on_frame(node_t *n, const hal_can_frame_t *f)
         }
         struct flexarm_move_req_t m;
         (void)flexarm_move_req_unpack(&m, f->data, f->len);
-        int st = node_move(n, m.joint, m.target, m.duration_ms);
+        int st = node_move(n, m.joint, m.target, m.duration_ms, m.profile);
         node_cmd_rsp(n, NODE_REQ_MOVE, st, m.seq, m.joint, m.target);
     } else if (id == node_can_id(n, FLEXARM_MODE_REQ_FRAME_ID)) {
         if (!node_len_ok(n, f, FLEXARM_MODE_REQ_LENGTH, NODE_REQ_MODE, 1u)) {
@@ -490,12 +504,12 @@ static void node_send_heartbeat(node_t *n)
     struct flexarm_heartbeat_t m;
     m.state = node_state(n);
     m.faults = node_faults(n);
-    m.mode_j0 = (uint8_t)par_get(&n->par, PRM_CTL_MODE_J0);
-    m.mode_j1 = (uint8_t)par_get(&n->par, PRM_CTL_MODE_J1);
-    m.mode_j2 = (uint8_t)par_get(&n->par, PRM_CTL_MODE_J2);
+    m.mode_j0 = (uint8_t)nctl_mode(&n->ctl, 0);
+    m.mode_j1 = (uint8_t)nctl_mode(&n->ctl, 1);
+    m.mode_j2 = (uint8_t)nctl_mode(&n->ctl, 2);
     m.moving = 0;
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
-        if (nctl_moving(&n->ctl[j])) {
+        if (nctl_moving(&n->ctl, j)) {
             m.moving = (uint8_t)(m.moving | (1u << j));
         }
     }
@@ -611,7 +625,7 @@ bool node_run_tick(node_t *n)
 bool node_moving(const node_t *n)
 {
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
-        if (nctl_moving(&n->ctl[j])) {
+        if (nctl_moving(&n->ctl, j)) {
             return true;
         }
     }
@@ -650,16 +664,10 @@ static void node_refresh_live(node_t *n)
     par_put(&n->par, PRM_DIAG_TX_DROPPED, (int32_t)n->tx_dropped);
 }
 
-/* Re-read the controller configuration; PAR_ERANGE if a joint refuses it. */
+/* Configure the controller from the RAM values; PAR_ERANGE (nothing changed) if refused. */
 static int node_reconfigure(node_t *n)
 {
-    for (unsigned j = 0; j < NODE_JOINTS; j++) {
-        int st = nctl_configure(&n->ctl[j], &n->par);
-        if (st != PAR_OK) {
-            return st;
-        }
-    }
-    return PAR_OK;
+    return nctl_configure(&n->ctl, &n->par, n->tick);
 }
 
 /* Replace all RAM values by value[] if they are acceptable to the table and the
@@ -679,9 +687,8 @@ static int node_replace_values(node_t *n, const int32_t value[PRM_COUNT])
     int st = node_reconfigure(n);
     if (st != PAR_OK) {
         for (unsigned i = 0; i < PRM_COUNT; i++) {
-            n->par.value[i] = old[i];
+            n->par.value[i] = old[i];  /* the controller refused: it is unchanged too */
         }
-        (void)node_reconfigure(n);
     }
     return st;
 }
@@ -723,11 +730,10 @@ int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *resul
             old = n->par.value[i];
         }
         int st = par_write(&n->par, id, value, busy, &idx);
-        if (st == PAR_OK) {
+        if (st == PAR_OK && node_is_ctl_param(idx) && old != value) {
             st = node_reconfigure(n);
             if (st != PAR_OK) {
-                n->par.value[idx] = old;
-                (void)node_reconfigure(n);
+                n->par.value[idx] = old;  /* refused by the controller, which is unchanged */
             }
         }
         if (i >= 0) {
@@ -792,7 +798,7 @@ int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *resul
     }
 }
 
-int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms)
+int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms, uint8_t profile)
 {
     uint32_t joints = node_joints(n);
     unsigned first = joint;
@@ -808,9 +814,12 @@ int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms
             target_q27 > par_get(&n->par, PRM_CTL_POS_MAX_J0 + j)) {
             return PAR_ERANGE;
         }
-        if (par_get(&n->par, PRM_CTL_MODE_J0 + j) == 0) {
+        if (nctl_mode(&n->ctl, j) == CTL_MODE_IDLE) {
             return PAR_EBUSY;
         }
+    }
+    if (profile > CTL_PROFILE_COUNT) {
+        return PAR_ERANGE;
     }
     if (sup_safe_state(&n->sup)) {
         return PAR_EBUSY;
@@ -819,7 +828,10 @@ int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms
     uint32_t t0 = (n->tick_open || n->ticks == 0u) ? n->tick : n->tick + 1u;
     for (unsigned j = first; j <= last; j++) {
         uint32_t dur = duration_ms != 0u ? duration_ms : (uint32_t)par_get(&n->par, PRM_CTL_MOVE_MS_J0 + j);
-        (void)nctl_move(&n->ctl[j], t0, target_q27, dur);
+        unsigned prof = profile != 0u ? profile - 1u : (unsigned)par_get(&n->par, PRM_CTL_PROFILE_J0 + j);
+        if (nctl_move(&n->ctl, j, t0, target_q27, dur, prof) != PAR_OK) {
+            return PAR_ERANGE;
+        }
     }
     (void)trc_trigger(&n->trc, TRC_TRIG_MOVE, t0);
     return PAR_OK;
@@ -836,20 +848,25 @@ int node_set_mode(node_t *n, uint8_t joint, uint8_t mode)
     if (!par_in_range(PRM_CTL_MODE_J0, mode)) {
         return PAR_ERANGE;
     }
-    if (node_moving(n)) {
+    if (node_moving(n) || sup_safe_state(&n->sup)) {
         return PAR_EBUSY;
     }
     for (unsigned j = first; j <= last; j++) {
+        int st = nctl_set_mode(&n->ctl, j, mode, n->tick);
+        if (st != PAR_OK) {
+            return st;
+        }
         n->par.value[PRM_CTL_MODE_J0 + j] = mode;
     }
-    return node_reconfigure(n);
+    return PAR_OK;
 }
 
 int node_stop(node_t *n, uint8_t joint_mask)
 {
-    for (unsigned j = 0; j < NODE_JOINTS; j++) {
+    for (unsigned j = 0; j < node_joints(n); j++) {
         if ((joint_mask >> j) & 1u) {
-            nctl_stop(&n->ctl[j]);
+            nctl_stop(&n->ctl, j, n->tick);
+            n->par.value[PRM_CTL_MODE_J0 + j] = CTL_MODE_HOLD;
         }
     }
     return PAR_OK;
@@ -857,8 +874,16 @@ int node_stop(node_t *n, uint8_t joint_mask)
 
 int node_clear(node_t *n, uint16_t mask)
 {
+    bool was = sup_safe_state(&n->sup);
     sup_clear(&n->sup, mask);
     n->prev_faults = n->sup.faults;
+    if (was && !sup_safe_state(&n->sup)) {
+        for (unsigned j = 0; j < node_joints(n); j++) {
+            (void)nctl_set_mode(&n->ctl, j, CTL_MODE_HOLD, n->tick);
+            n->par.value[PRM_CTL_MODE_J0 + j] = CTL_MODE_HOLD;
+        }
+        n->was_safe = false;
+    }
     return PAR_OK;
 }
 

@@ -79,6 +79,10 @@
 #define NODE_SIG_COMMAND 6u   /* controller command, Q24 rad/s or Q20 N m */
 #define NODE_SIG_FAULTS 7u    /* latched fault bits (any joint) */
 #define NODE_SIG_REFERENCE 8u /* controller reference angle, Q27 rad */
+#define NODE_SIG_SHAPED_REF 9u /* shaped reference angle, Q27 rad */
+#define NODE_SIG_ACC_FILT 10u /* filtered tip acceleration, Q24 m/s^2 */
+#define NODE_SIG_RATE 11u     /* joint rate used by the laws, Q24 rad/s */
+#define NODE_SIG_CTL_FLAGS 12u /* controller output flags (ctl.h CTL_OF_*) */
 #define NODE_SIG_TICK 0xF0u
 
 /* Raw inputs of one tick (device units). valid bit j = joint j's sensor frame was good
@@ -105,7 +109,7 @@ typedef struct {
     pst_t pst;
     sup_t sup;
     trc_t trc;
-    nctl_t ctl[NODE_JOINTS];
+    nctl_t ctl;        /* the controller of all joints (core ctl.h) */
     e2e_rx_t rx_sensor[NODE_JOINTS];
     e2e_rx_t rx_aux[NODE_JOINTS];
     e2e_counts_t e2e;
@@ -181,19 +185,22 @@ bool node_run_tick(node_t *n);
 int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *result);
 
 /* Move joint (0..joints-1, or NODE_ALL_JOINTS) to target_q27 over duration_ms (0 =
- * ctl.move_ms). PAR_EUNKNOWN (joint), PAR_ERANGE (target outside ctl.pos_min/max),
- * PAR_EBUSY (safe state, or mode off), PAR_OK. The move starts with the next node_step
+ * ctl.move_ms) with profile (0 = ctl.profile of the joint, else 1 + CTL_PROFILE_*).
+ * PAR_EUNKNOWN (joint), PAR_ERANGE (target outside ctl.pos_min/max, profile, or refused
+ * by the controller), PAR_EBUSY (safe state, or the joint is idle), PAR_OK. The move starts with the next node_step
  * (the open tick's, when called between node_tick_begin and node_tick_end; else the
  * following one); that step is the first sample after a move trigger of an armed trace. */
-int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms);
+int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms, uint8_t profile);
 
-/* Set ctl.mode of joint (or all): PAR_EUNKNOWN, PAR_ERANGE, PAR_EBUSY (moving), PAR_OK. */
+/* Set the mode of joint (or all) and ctl.mode: PAR_EUNKNOWN, PAR_ERANGE (no such mode or
+ * not available with this configuration), PAR_EBUSY (moving, or safe state), PAR_OK. */
 int node_set_mode(node_t *n, uint8_t joint, uint8_t mode);
 
-/* Stop the joints in joint_mask (bit j): moves end, joints hold. PAR_OK. */
+/* Stop the joints in joint_mask (bit j): reference frozen, mode hold. PAR_OK. */
 int node_stop(node_t *n, uint8_t joint_mask);
 
-/* Clear latched faults in mask (0xFF.. = all) and leave the safe state. PAR_OK. */
+/* Clear latched faults in mask (0xFFFF = all). Leaving the safe state puts every joint
+ * in hold at its measured angle. PAR_OK. */
 int node_clear(node_t *n, uint16_t mask);
 
 /* Trace control: op NODE_TRACE_*, arg (arm: trigger mask; upload: first sample).

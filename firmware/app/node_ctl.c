@@ -1,116 +1,183 @@
 #include "node_ctl.h"
 
-#include "fx.h"
 #include "fx_signals.h"
 
-void nctl_init(nctl_t *c, unsigned joint)
+void nctl_init(nctl_t *c)
 {
-    c->joint = joint;
-    c->mode = 0;
-    c->amp_type = 0;
-    c->kp_q16 = 0;
-    c->kv_q16 = 0;
-    c->have_angle = false;
-    c->angle_q27 = 0;
-    c->prev_angle_q27 = 0;
-    c->start_q27 = 0;
-    c->target_q27 = 0;
-    c->ref_q27 = 0;
-    c->t0 = 0;
-    c->len = 1;
-    c->moving = false;
-}
-
-int nctl_configure(nctl_t *c, const par_t *p)
-{
-    unsigned j = c->joint;
-    c->mode = par_get(p, PRM_CTL_MODE_J0 + j);
-    c->amp_type = par_get(p, PRM_AMP_TYPE_J0 + j);
-    c->kp_q16 = par_get(p, PRM_CTL_KP_J0 + j);
-    c->kv_q16 = par_get(p, PRM_CTL_KV_J0 + j);
-    return PAR_OK;
-}
-
-/* smoothstep 3 s^2 - 2 s^3 for s in [0, 1], Q30 in and out */
-static int32_t nctl_blend_q30(int64_t s)
-{
-    int64_t s2 = (s * s) >> 30;
-    int64_t s3 = (s2 * s) >> 30;
-    return (int32_t)(3 * s2 - 2 * s3);
-}
-
-int32_t nctl_step(nctl_t *c, uint32_t tick, int32_t angle_q27, int32_t tip_acc_q24)
-{
-    (void)tip_acc_q24;
-    c->prev_angle_q27 = c->have_angle ? c->angle_q27 : angle_q27;
-    c->angle_q27 = angle_q27;
-    if (!c->have_angle) {
-        c->have_angle = true;
-        c->target_q27 = angle_q27;
-        c->ref_q27 = angle_q27;
+    ctl_init(&c->ctl);
+    c->joints = 0;
+    c->configured = false;
+    for (unsigned j = 0; j < NCTL_JOINTS; j++) {
+        c->out.j[j].cmd = 0;
+        c->out.j[j].theta_ref = 0;
+        c->out.j[j].theta_sref = 0;
+        c->out.j[j].acc_filt = 0;
+        c->out.j[j].omega_used = 0;
+        c->out.j[j].flags = 0;
     }
-    int32_t ref_vel_q24 = 0;
-    if (c->moving && (int32_t)(tick - c->t0) < 0) {
-        c->ref_q27 = c->start_q27;  /* requested during this tick: starts with the next */
-    } else if (c->moving) {
-        uint32_t el = tick - c->t0;
-        if (el >= c->len) {
-            c->moving = false;
-            c->ref_q27 = c->target_q27;
-        } else {
-            int64_t s = ((int64_t)el << 30) / (int64_t)c->len;
-            int64_t span = (int64_t)c->target_q27 - c->start_q27;
-            c->ref_q27 = fx_sat32(c->start_q27 + ((span * nctl_blend_q30(s)) >> 30));
-            /* d/dt smoothstep = 6 s (1 - s) / T; span Q27 -> Q24 rad/s with T in ticks */
-            int64_t ds = (6 * ((s * (((int64_t)1 << 30) - s)) >> 30)) >> 6;  /* Q24 */
-            ref_vel_q24 = fx_sat32(((span * ds) >> 27) * (int64_t)FXS_TICK_HZ / (int64_t)c->len);
+    c->out.tick = 0;
+}
+
+/* SI value in Q16 -> command format (Q24 or Q20) */
+static int32_t nctl_cmd_units(int32_t v_q16, unsigned cmd_q)
+{
+    int64_t v = (int64_t)v_q16 << (cmd_q - 16u);
+    return v > INT32_MAX ? INT32_MAX : (int32_t)v;
+}
+
+static bool nctl_mode_needs(unsigned mode, bool *fb, bool *slew, bool *inv)
+{
+    *fb = mode == CTL_MODE_FEEDBACK || mode == CTL_MODE_COMPOSITE || mode == CTL_MODE_SHAPED_FB;
+    *slew = mode == CTL_MODE_SHAPED || mode == CTL_MODE_COMPOSITE || mode == CTL_MODE_SHAPED_FB;
+    *inv = mode == CTL_MODE_INV_OL || mode == CTL_MODE_INV_CL;
+    return mode < CTL_MODE_COUNT;
+}
+
+static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
+{
+    static const unsigned fidx[3] = {PRM_SHAPER_F1_HZ, PRM_SHAPER_F2_HZ, PRM_SHAPER_F3_HZ};
+    static const unsigned zidx[3] = {PRM_SHAPER_Z1, PRM_SHAPER_Z2, PRM_SHAPER_Z3};
+    cp->n_joints = (uint8_t)joints;
+    cp->inv_enabled = false;
+    for (unsigned j = 0; j < NCTL_JOINTS; j++) {
+        ctl_joint_params_t *jp = &cp->joint[j];
+        unsigned amp = par_get(p, PRM_AMP_TYPE_J0 + j) == 0 ? CTL_AMP_VELOCITY : CTL_AMP_TORQUE;
+        unsigned q = amp == CTL_AMP_VELOCITY ? FXS_ANG_VEL_Q : FXS_TORQUE_Q;
+        jp->amp = (uint8_t)amp;
+        jp->out_limit = nctl_cmd_units(par_get(p, PRM_CTL_OUT_LIMIT_J0 + j), q);
+        jp->rate_limit = nctl_cmd_units(par_get(p, PRM_CTL_RATE_LIMIT_J0 + j), q);
+        jp->bumpless_ticks = (uint32_t)par_get(p, PRM_CTL_BUMPLESS_MS_J0 + j);
+        jp->vel_filter_hz_q16 = (uint32_t)par_get(p, PRM_CTL_VEL_FILTER_HZ_J0 + j);
+        jp->pd.kp = par_get(p, PRM_CTL_KP_J0 + j);
+        jp->pd.kv = par_get(p, PRM_CTL_KV_J0 + j);
+        jp->pd.kff_v = par_get(p, PRM_CTL_KFF_V_J0 + j);
+        jp->pd.kff_a = par_get(p, PRM_CTL_KFF_A_J0 + j);
+        jp->fb_enabled = true;
+        jp->fb.kp = par_get(p, PRM_CTL_FB_KP_J0 + j);
+        jp->fb.ka = par_get(p, PRM_CTL_KA_J0 + j);
+        jp->fb.filter_order = (uint8_t)par_get(p, PRM_FILTER_ORDER);
+        jp->fb.filter_cutoff_q16 = (uint32_t)par_get(p, PRM_FILTER_CUTOFF_HZ);
+        jp->slew_enabled = par_get(p, PRM_SHAPER_F1_HZ) > 0;
+        jp->slew.type = (uint8_t)par_get(p, PRM_SHAPER_TYPE);
+        jp->slew.n_impulses = (uint8_t)par_get(p, PRM_SHAPER_IMPULSES);
+        jp->slew.n_modes = 0;
+        for (unsigned m = 0; m < 3u && m < SLEW_MAX_MODES; m++) {
+            if (par_get(p, fidx[m]) > 0) {
+                jp->slew.modes[jp->slew.n_modes].freq_q16 = (uint32_t)par_get(p, fidx[m]);
+                jp->slew.modes[jp->slew.n_modes].zeta_q30 = par_get(p, zidx[m]);
+                jp->slew.n_modes++;
+            }
         }
-    } else {
-        c->ref_q27 = c->target_q27;
+        jp->obs_enabled = false;
     }
-    if (c->mode == 0) {
-        return 0;
-    }
-    int64_t err_q27 = (int64_t)c->ref_q27 - angle_q27;
-    if (c->amp_type == 0) {
-        /* Q27 * Q16 -> Q24: shift 19 */
-        int64_t u = fx_rshift_round64(err_q27 * c->kp_q16, 19) + ref_vel_q24;
-        return fx_sat32(u);
-    }
-    int64_t rate_q27 = ((int64_t)angle_q27 - c->prev_angle_q27) * (int64_t)FXS_TICK_HZ;
-    int64_t u = fx_rshift_round64(err_q27 * c->kp_q16, 23) - fx_rshift_round64(rate_q27 * c->kv_q16, 23);
-    return fx_sat32(u);
 }
 
-int nctl_move(nctl_t *c, uint32_t tick, int32_t target_q27, uint32_t duration_ticks)
+int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
 {
-    c->start_q27 = c->have_angle ? c->ref_q27 : target_q27;
-    c->target_q27 = target_q27;
-    c->t0 = tick;
-    c->len = duration_ticks == 0u ? 1u : duration_ticks;
-    c->moving = true;
+    static ctl_params_t cp;
+    uint32_t joints = (uint32_t)par_get(p, PRM_NODE_JOINTS);
+    if (joints < 1u || joints > NCTL_JOINTS) {
+        return PAR_ERANGE;
+    }
+    nctl_build(p, &cp, joints);  /* unmapped fields (observer) stay zero: disabled */
+    for (unsigned j = 0; j < joints; j++) {
+        bool fb, slew, inv;
+        if (!nctl_mode_needs((unsigned)par_get(p, PRM_CTL_MODE_J0 + j), &fb, &slew, &inv) ||
+            (slew && !cp.joint[j].slew_enabled) || (inv && !cp.inv_enabled)) {
+            return PAR_ERANGE;
+        }
+    }
+    if (ctl_configure(&c->ctl, &cp) != CTL_OK) {
+        return PAR_ERANGE;
+    }
+    c->cp = cp;
+    c->joints = joints;
+    c->configured = true;
+    for (unsigned j = 0; j < joints; j++) {
+        (void)ctl_set_mode(&c->ctl, j, (ctl_mode_t)par_get(p, PRM_CTL_MODE_J0 + j), tick);
+    }
     return PAR_OK;
 }
 
-void nctl_stop(nctl_t *c)
+void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t *tip_acc_q24,
+               uint32_t valid, int32_t *cmd, unsigned n_cmd)
 {
-    c->moving = false;
-    c->target_q27 = c->angle_q27;
-    c->ref_q27 = c->angle_q27;
+    ctl_inputs_t in;
+    for (unsigned j = 0; j < NCTL_JOINTS; j++) {
+        in.theta[j] = j < n_cmd ? angle_q27[j] : 0;
+        in.tip_acc[j] = j < n_cmd ? tip_acc_q24[j] : 0;
+        in.omega[j] = 0;
+        in.strain[j] = 0;
+    }
+    for (unsigned m = 0; m < CTL_MAX_MODES; m++) {
+        in.delta[m] = 0;
+        in.delta_dot[m] = 0;
+    }
+    in.valid = 0;
+    for (unsigned j = 0; j < NCTL_JOINTS && j < c->joints; j++) {
+        if ((valid >> j) & 1u) {
+            in.valid |= CTL_IN_THETA(j) | CTL_IN_ACC(j);
+        }
+    }
+    if (!c->configured || ctl_step(&c->ctl, tick, &in, &c->out) != CTL_OK) {
+        for (unsigned j = 0; j < NCTL_JOINTS; j++) {
+            c->out.j[j].cmd = 0;
+        }
+    }
+    for (unsigned j = 0; j < n_cmd; j++) {
+        cmd[j] = (j < NCTL_JOINTS && j < c->joints) ? c->out.j[j].cmd : 0;
+    }
 }
 
-void nctl_resync(nctl_t *c)
+int nctl_move(nctl_t *c, unsigned joint, uint32_t tick, int32_t target_q27, uint32_t duration,
+              unsigned profile)
 {
-    c->moving = false;
-    c->have_angle = false;
+    if (!c->configured || joint >= c->joints ||
+        ctl_move(&c->ctl, joint, target_q27, duration, (ctl_profile_t)profile, tick) != CTL_OK) {
+        return PAR_ERANGE;
+    }
+    return PAR_OK;
 }
 
-bool nctl_moving(const nctl_t *c)
+int nctl_set_mode(nctl_t *c, unsigned joint, unsigned mode, uint32_t tick)
 {
-    return c->moving;
+    if (!c->configured || joint >= c->joints || mode >= CTL_MODE_COUNT ||
+        ctl_set_mode(&c->ctl, joint, (ctl_mode_t)mode, tick) != CTL_OK) {
+        return PAR_ERANGE;
+    }
+    return PAR_OK;
 }
 
-int32_t nctl_reference(const nctl_t *c)
+void nctl_stop(nctl_t *c, unsigned joint, uint32_t tick)
 {
-    return c->ref_q27;
+    if (c->configured && joint < c->joints) {
+        (void)ctl_stop(&c->ctl, joint, tick);
+    }
+}
+
+void nctl_idle_all(nctl_t *c, uint32_t tick)
+{
+    for (unsigned j = 0; j < c->joints; j++) {
+        (void)ctl_set_mode(&c->ctl, j, CTL_MODE_IDLE, tick);
+    }
+}
+
+bool nctl_moving(const nctl_t *c, unsigned joint)
+{
+    if (!c->configured || joint >= c->joints) {
+        return false;
+    }
+    unsigned m = nctl_mode(c, joint);
+    bool shaped = m == CTL_MODE_SHAPED || m == CTL_MODE_COMPOSITE || m == CTL_MODE_SHAPED_FB;
+    return c->ctl.j[joint].ref_moving || (shaped && (c->out.j[joint].flags & CTL_OF_SHAPING) != 0u);
+}
+
+unsigned nctl_mode(const nctl_t *c, unsigned joint)
+{
+    return (unsigned)ctl_mode(&c->ctl, joint);
+}
+
+const ctl_joint_out_t *nctl_out(const nctl_t *c, unsigned joint)
+{
+    return &c->out.j[joint < NCTL_JOINTS ? joint : 0];
 }

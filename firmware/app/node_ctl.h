@@ -1,16 +1,15 @@
 /*
- * node_ctl.h - the one seam between the node and the per-joint controller of the core.
+ * node_ctl.h - the one seam between the node and the controller of the core (ctl.h).
  *
  * The node converts raw sensor values to SI (angle Q27 rad, tip acceleration Q24 m/s^2)
- * and hands them here once per tick; the command comes back in SI: Q24 rad/s for a
- * velocity-loop amplifier, Q20 N m for a torque amplifier (amp.type.jN). Everything
- * the controller needs from the parameter table is read in nctl_configure().
- *
- * INTERIM: until firmware/core/ctl.h (issue3) is integrated, this is a joint position
- * servo: reference = smoothstep blend start -> target over the move duration
- * (3 s^2 - 2 s^3, s in Q30), command = reference velocity + kp * (ref - angle) for a
- * velocity amplifier, kp * (ref - angle) - kv * angle rate for a torque amplifier;
- * mode "off" commands 0. Modes other than off run this same servo.
+ * and hands them here once per tick; the commands come back in SI: Q24 rad/s for a
+ * velocity-loop amplifier, Q20 N m for a torque amplifier (amp.type.jN). The parameter
+ * table is mapped onto ctl_params_t in nctl_configure():
+ *   amp.type.jN -> amp;  ctl.out_limit/rate_limit (SI, Q16) -> command format;
+ *   ctl.bumpless_ms -> bumpless_ticks; ctl.vel_filter_hz; ctl.kp/kv/kff_v/kff_a -> pd;
+ *   ctl.fb_kp, ctl.ka, filter.order, filter.cutoff_hz -> accfb (eqs. 24-25), always on;
+ *   shaper.type/impulses/f1..f3_hz/z1..z3 -> slew of every joint (on when f1_hz > 0).
+ * Not mapped (yet): observer and inversion model (those modes are refused).
  */
 #ifndef NODE_CTL_H
 #define NODE_CTL_H
@@ -18,52 +17,52 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "ctl.h"
 #include "params.h"
 
+#define NCTL_JOINTS CTL_MAX_JOINTS
+
 typedef struct {
-    unsigned joint;
-    /* configuration (from parameters) */
-    int32_t mode;        /* ctl.mode.jN index, 0 = off */
-    int32_t amp_type;    /* 0 velocity (command Q24 rad/s), 1 torque (command Q20 N m) */
-    int32_t kp_q16;
-    int32_t kv_q16;
-    /* state */
-    bool have_angle;
-    int32_t angle_q27;      /* last angle seen */
-    int32_t prev_angle_q27;
-    int32_t start_q27;      /* move start reference */
-    int32_t target_q27;     /* move target (= reference when not moving) */
-    int32_t ref_q27;        /* reference of the last step */
-    uint32_t t0;            /* tick the move started */
-    uint32_t len;           /* move duration in ticks, >= 1 */
-    bool moving;
+    ctl_t ctl;
+    ctl_params_t cp;     /* the configuration in effect */
+    ctl_outputs_t out;   /* outputs of the last step */
+    uint32_t joints;     /* joints configured */
+    bool configured;
 } nctl_t;
 
-/* Reset joint `joint`'s controller (not moving, reference taken from the first angle). */
-void nctl_init(nctl_t *c, unsigned joint);
+/* Unconfigured controller: nctl_step commands 0. */
+void nctl_init(nctl_t *c);
 
-/* Read the joint's parameters. Returns PAR_OK, or PAR_ERANGE when the combination would
- * not be a usable controller (then the previous configuration stays). */
-int nctl_configure(nctl_t *c, const par_t *p);
+/* Map the parameters onto the controller and configure it at `tick`; then every
+ * joint enters its ctl.mode.jN. Returns PAR_OK, or PAR_ERANGE when the controller
+ * refuses the configuration or a joint's mode is not available with it (then the
+ * controller is exactly as before). node.joints above NCTL_JOINTS is refused. */
+int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick);
 
-/* One tick: angle (Q27 rad), tip acceleration (Q24 m/s^2) -> command (Q24 rad/s or Q20
- * N m as configured). */
-int32_t nctl_step(nctl_t *c, uint32_t tick, int32_t angle_q27, int32_t tip_acc_q24);
+/* One tick: angle_q27[j], tip_acc_q24[j] for j < joints, valid bit j = joint j's
+ * sensors usable; writes cmd[j] (Q24 rad/s or Q20 N m; 0 for j >= joints). */
+void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t *tip_acc_q24,
+               uint32_t valid, int32_t *cmd, unsigned n_cmd);
 
-/* Start a move from the current reference to target (Q27 rad) over duration_ticks
- * (>= 1) beginning at tick. Returns PAR_OK. */
-int nctl_move(nctl_t *c, uint32_t tick, int32_t target_q27, uint32_t duration_ticks);
+/* Move joint to target (Q27 rad) over duration ticks with profile (CTL_PROFILE_*),
+ * starting at tick. PAR_OK or PAR_ERANGE (controller refused). */
+int nctl_move(nctl_t *c, unsigned joint, uint32_t tick, int32_t target_q27, uint32_t duration,
+              unsigned profile);
 
-/* Stop: end any move, hold the last measured angle. */
-void nctl_stop(nctl_t *c);
+/* Mode of a joint (ctl_mode_t) from tick: PAR_OK or PAR_ERANGE (not available). */
+int nctl_set_mode(nctl_t *c, unsigned joint, unsigned mode, uint32_t tick);
 
-/* After a safe-state period: forget the reference so the next step holds where the
- * joint is (no jump when the fault is cleared). */
-void nctl_resync(nctl_t *c);
+/* Stop the joint: reference frozen, mode HOLD. */
+void nctl_stop(nctl_t *c, unsigned joint, uint32_t tick);
 
-bool nctl_moving(const nctl_t *c);
+/* Safe state: every joint IDLE (command 0, references follow the measured angles). */
+void nctl_idle_all(nctl_t *c, uint32_t tick);
 
-/* Reference of the last step (Q27 rad), for traces. */
-int32_t nctl_reference(const nctl_t *c);
+/* Moving: reference not yet at its end, or (shaped modes) shaped reference not at rest. */
+bool nctl_moving(const nctl_t *c, unsigned joint);
+
+/* Mode in effect (ctl_mode_t), and the outputs of the last step for traces. */
+unsigned nctl_mode(const nctl_t *c, unsigned joint);
+const ctl_joint_out_t *nctl_out(const nctl_t *c, unsigned joint);
 
 #endif /* NODE_CTL_H */

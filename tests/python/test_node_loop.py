@@ -70,7 +70,7 @@ def test_lockstep_exchange_and_discovery(rig):
     assert rig.plant_node.stats["commands_bad"] == 0
     assert rig.plant_node.stats["commands_missing"] == 0
     st = rig.client.status(fresh=True)
-    assert st["modes"][:2] == ["pd", "pd"] and st["tick"] > 0
+    assert st["modes"][:2] == ["hold", "hold"] and st["tick"] > 0
 
 
 def test_parameters_by_name_and_errors(rig):

@@ -90,7 +90,7 @@ static void test_heartbeat_content(void **state)
     assert_int_equal(flexarm_heartbeat_unpack(&m, hb->data, hb->len), 0);
     assert_int_equal(m.state, NODE_STATE_OPERATIONAL);
     assert_int_equal(m.faults, 0);
-    assert_int_equal(m.mode_j0, 1);
+    assert_int_equal(m.mode_j0, CTL_MODE_HOLD);
     /* node 3 uses id + 2 */
     fake_hal_reset();
     node_init(&node_b, 3);
@@ -202,7 +202,8 @@ static void test_param_status_codes(void **state)
     assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_AMP_TYPE_J0, 1, &v), PAR_EBUSY);
     assert_int_equal(tf_param(&node_a, NODE_OP_SAVE, 0, 0, &v), PAR_EBUSY);
     assert_int_equal(tf_param(&node_a, NODE_OP_DEFAULTS, 0, 0, &v), PAR_EBUSY);
-    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J0, 655360, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J0, 655360, &v), PAR_EBUSY);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SUP_MISS_LIMIT, 5, &v), PAR_OK);
     hal_can_frame_t md = tf_mode_req(&node_a, 0, 2, 0);
     tf_deliver(&node_a, &md);
     tf_cmd_rsp_t r;
@@ -403,7 +404,11 @@ static void test_move_refusals(void **state)
     assert_true(tf_last_cmd_rsp(&node_a, &r));
     assert_int_equal(r.status, PAR_EBUSY);
     assert_false(node_moving(&node_a));
-    f = tf_mode_req(&node_a, 1, 5, 9); /* no such mode */
+    f = tf_mode_req(&node_a, 1, 6, CTL_MODE_INV_CL); /* needs the inversion model */
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_ERANGE);
+    f = tf_mode_req(&node_a, 1, 5, 10); /* no such mode */
     tf_deliver(&node_a, &f);
     assert_true(tf_last_cmd_rsp(&node_a, &r));
     assert_int_equal(r.status, PAR_ERANGE);
@@ -430,9 +435,9 @@ static void test_move_drives_and_finishes(void **state)
     }
     assert_true(min_dac > 0); /* pushing toward the target the whole move */
     assert_false(node_moving(&node_a));
-    /* held at 0.5 rad: kp 20 * 0.5 rad = 10 rad/s -> 32767 clamp at 1 rad/s/V */
+    /* held at 0.5 rad: kp 20 * 0.5 rad = 10 rad/s = ctl.out_limit -> 32767 at 1 rad/s/V */
     assert_int_equal(node_a.out.dac[0], 32767);
-    assert_int_equal(nctl_reference(&node_a.ctl[0]), 1 << 26);
+    assert_int_equal(node_signal(&node_a, NODE_SIG_REFERENCE), 1 << 26);
 }
 
 static void test_conversions(void **state)
@@ -533,7 +538,7 @@ static void test_trace_fault_and_request_triggers(void **state)
     /* armed for faults only: a move does not trigger, a fault does */
     assert_int_equal(node_trace(&node_a, NODE_TRACE_ARM, TRC_TRIG_FAULT, &res), PAR_OK);
     tf_tick(&node_a, 0, 3, enc0, acc0);
-    assert_int_equal(node_move(&node_a, 0, 1 << 24, 10), PAR_OK);
+    assert_int_equal(node_move(&node_a, 0, 1 << 24, 10, 0), PAR_OK);
     assert_int_equal(trc_state(&node_a.trc), TRC_ARMED);
     for (uint32_t k = 1; k < 4; k++) {
         tf_tick(&node_a, k, 3, enc0, acc0);
@@ -554,6 +559,33 @@ static void test_trace_fault_and_request_triggers(void **state)
     assert_int_equal(node_trace(&node_a, 77, 0, &res), PAR_EBADREQ);
     assert_int_equal(node_trace(&node_a, NODE_TRACE_ABORT, 0, &res), PAR_OK);
     assert_int_equal(trc_state(&node_a.trc), TRC_DONE);
+}
+
+static void test_controller_refusals_change_nothing(void **state)
+{
+    (void)state;
+    int32_t v;
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_MODE_J0, CTL_MODE_COMPOSITE, &v), PAR_OK);
+    assert_int_equal(nctl_mode(&node_a.ctl, 0), CTL_MODE_COMPOSITE);
+    int32_t f1 = par_get(&node_a.par, PRM_SHAPER_F1_HZ);
+    /* composite needs the shaper: switching it off is refused */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SHAPER_F1_HZ, 0, &v), PAR_ERANGE);
+    assert_int_equal(v, f1);
+    assert_int_equal(nctl_mode(&node_a.ctl, 0), CTL_MODE_COMPOSITE);
+    /* a shaper the core cannot build (16 impulses of 1.07 Hz and 2.33 Hz: > 4095 ticks) */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SHAPER_IMPULSES, 16, &v), PAR_ERANGE);
+    assert_int_equal(v, 2);
+    assert_int_equal(node_a.ctl.cp.joint[0].slew.n_impulses, 2);
+    /* mzv needs 3 impulses: refused with 2 */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SHAPER_TYPE, 1, &v), PAR_ERANGE);
+    assert_int_equal(par_get(&node_a.par, PRM_SHAPER_TYPE), 0);
+    /* three joints: the core controller serves two */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_NODE_JOINTS, 3, &v), PAR_ERANGE);
+    assert_int_equal(v, 2);
+    /* move profile out of range */
+    assert_int_equal(node_move(&node_a, 0, 0, 100, 9), PAR_ERANGE);
+    assert_false(node_moving(&node_a));
 }
 
 static void test_tx_full_counted(void **state)
@@ -583,6 +615,7 @@ int main(void)
         cmocka_unit_test_setup(test_conversions, setup),
         cmocka_unit_test_setup(test_trace_move_trigger_and_upload, setup),
         cmocka_unit_test_setup(test_trace_fault_and_request_triggers, setup),
+        cmocka_unit_test_setup(test_controller_refusals_change_nothing, setup),
         cmocka_unit_test_setup(test_tx_full_counted, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

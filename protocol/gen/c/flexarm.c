@@ -1254,6 +1254,7 @@ int flexarm_move_req_pack(
     memset(&dst_p[0], 0, 8);
 
     dst_p[0] |= pack_left_shift_u8(src_p->joint, 0u, 0x0fu);
+    dst_p[0] |= pack_left_shift_u8(src_p->profile, 4u, 0xf0u);
     dst_p[1] |= pack_left_shift_u8(src_p->seq, 0u, 0xffu);
     dst_p[2] |= pack_left_shift_u16(src_p->duration_ms, 0u, 0xffu);
     dst_p[3] |= pack_right_shift_u16(src_p->duration_ms, 8u, 0xffu);
@@ -1278,6 +1279,7 @@ int flexarm_move_req_unpack(
     }
 
     dst_p->joint = unpack_right_shift_u8(src_p[0], 0u, 0x0fu);
+    dst_p->profile = unpack_right_shift_u8(src_p[0], 4u, 0xf0u);
     dst_p->seq = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
     dst_p->duration_ms = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
     dst_p->duration_ms |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
@@ -1302,6 +1304,11 @@ int flexarm_move_req_init(struct flexarm_move_req_t *msg_p)
 bool flexarm_move_req_joint_is_in_range(uint8_t value)
 {
     return (value <= 15u);
+}
+
+bool flexarm_move_req_profile_is_in_range(uint8_t value)
+{
+    return (value <= 4u);
 }
 
 bool flexarm_move_req_seq_is_in_range(uint8_t value)

@@ -202,6 +202,7 @@ extern "C" {
 #define FLEXARM_PARAM_REQ_PARAM_ID_NAME "ParamId"
 #define FLEXARM_PARAM_REQ_VALUE_NAME "Value"
 #define FLEXARM_MOVE_REQ_JOINT_NAME "Joint"
+#define FLEXARM_MOVE_REQ_PROFILE_NAME "Profile"
 #define FLEXARM_MOVE_REQ_SEQ_NAME "Seq"
 #define FLEXARM_MOVE_REQ_DURATION_MS_NAME "DurationMs"
 #define FLEXARM_MOVE_REQ_TARGET_NAME "Target"
@@ -760,7 +761,7 @@ struct flexarm_param_req_t {
 /**
  * Signals in message MOVE_REQ.
  *
- * Move joint Joint (15 = all joints with the same target) to Target (rad) within DurationMs (0 = controller default).
+ * Move joint Joint (15 = all joints with the same target) to Target (rad) within DurationMs (0 = ctl.move_ms) with Profile (0 = ctl.profile of the joint, 1 step, 2 cycloid, 3 velocity pulse, 4 quintic).
  *
  * All signal values are as on the CAN bus.
  */
@@ -771,6 +772,13 @@ struct flexarm_move_req_t {
      * Offset: 0
      */
     uint8_t joint;
+
+    /**
+     * Range: 0..4 (0..4 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t profile;
 
     /**
      * Range: 0..255 (0..255 -)
@@ -1992,6 +2000,15 @@ int flexarm_move_req_init(struct flexarm_move_req_t *msg_p);
  * @return true if in range, false otherwise.
  */
 bool flexarm_move_req_joint_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_move_req_profile_is_in_range(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.

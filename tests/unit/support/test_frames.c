@@ -45,7 +45,7 @@ hal_can_frame_t tf_param_req(const node_t *n, uint8_t op, uint8_t seq, uint16_t 
 
 hal_can_frame_t tf_move_req(const node_t *n, uint8_t joint, uint8_t seq, int32_t target_q27, uint16_t ms)
 {
-    struct flexarm_move_req_t m = {joint, seq, ms, target_q27};
+    struct flexarm_move_req_t m = {joint, 0, seq, ms, target_q27};
     uint8_t d[8];
     (void)flexarm_move_req_pack(d, &m, sizeof d);
     return tf_frame(node_can_id(n, FLEXARM_MOVE_REQ_FRAME_ID), d, 8);
