@@ -14,5 +14,6 @@
 #define CTL_ERR_MOVE (-6)       /* move target or duration out of range */
 #define CTL_ERR_SINGULAR (-7)   /* model matrix not positive definite / not invertible */
 #define CTL_ERR_DEPENDENCY (-8) /* a signal-core module (butter, shaper, traj) refused its part */
+#define CTL_ERR_UNSTABLE (-9)   /* observer: the estimation error does not decay (checked at configure) */
 
 #endif /* FLEXARM_CTL_STATUS_H */

@@ -9,6 +9,62 @@
 static unsigned obs_n(const observer_params_t *p) { return 2u * ((unsigned)p->n_modes + 1u); }
 
 
+/* e <- Phi (I - M C) e with the observer's own integer arithmetic */
+static void obs_error_step(const observer_params_t *p, unsigned n, int32_t *e)
+{
+    int32_t ce[OBS_MAX_OUTPUTS];
+    int32_t t[OBS_MAX_STATES];
+    for (unsigned k = 0; k < p->n_outputs; k++) {
+        int64_t acc = 0;
+        for (unsigned j = 0; j < n; j++) {
+            acc = fx_mac(acc, p->c[k][j], e[j]);
+        }
+        ce[k] = fx_rshift_round_sat(acc, p->c_q);
+    }
+    for (unsigned i = 0; i < n; i++) {
+        int64_t acc = 0;
+        for (unsigned k = 0; k < p->n_outputs; k++) {
+            acc = fx_mac(acc, p->m[i][k], ce[k]);
+        }
+        t[i] = fx_sat32((int64_t)e[i] - fx_rshift_round64(acc, p->m_q));
+    }
+    for (unsigned i = 0; i < n; i++) {
+        int64_t acc = 0;
+        for (unsigned j = 0; j < n; j++) {
+            acc = fx_mac(acc, p->phi[i][j], t[j]);
+        }
+        e[i] = fx_rshift_round_sat(acc, p->phi_q);
+    }
+}
+
+static bool obs_error_decays(const observer_params_t *p, unsigned n)
+{
+    const int32_t start = 1 << 20, limit = 1 << 30;
+    const uint32_t half = OBS_CHECK_TICKS / 2u, win = OBS_CHECK_TICKS / 8u;
+    int32_t e[OBS_MAX_STATES];
+    int32_t peak1 = 0, peak2 = 0; /* max |e| over the last window of each half */
+    for (unsigned i = 0; i < n; i++) {
+        e[i] = start;
+    }
+    for (uint32_t k = 0; k < OBS_CHECK_TICKS; k++) {
+        obs_error_step(p, n, e);
+        for (unsigned i = 0; i < n; i++) {
+            int32_t a = fx_abs_sat(e[i]);
+            if (a >= limit) {
+                return false;
+            }
+            if (k >= half - win && k < half && a > peak1) {
+                peak1 = a;
+            }
+            if (k >= OBS_CHECK_TICKS - win && a > peak2) {
+                peak2 = a;
+            }
+        }
+    }
+    /* decayed by more than half over the second half (or down to rounding level) */
+    return peak2 <= 4 || peak2 < peak1 / 2;
+}
+
 int observer_configure(observer_t *o, const observer_params_t *p, int32_t theta0)
 {
     if (o == NULL || p == NULL) {
@@ -32,6 +88,9 @@ int observer_configure(observer_t *o, const observer_params_t *p, int32_t theta0
             return CTL_ERR_PARAM;
         }
         seen |= 1u << p->out_kind[k];
+    }
+    if (!obs_error_decays(p, obs_n(p))) {
+        return CTL_ERR_UNSTABLE;
     }
     o->p = *p;
     o->n = (uint8_t)obs_n(p);

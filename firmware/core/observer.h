@@ -30,6 +30,14 @@
  * torque N m, 24: velocity command rad/s).
  * Each matrix has one Q format (entries int32 with *_q fractional bits), chosen
  * by the host as the largest that holds its biggest entry.
+ *
+ * Stability check (observer_configure): the estimation error of these exact
+ * integer matrices, e(k+1) = Phi (I - M C) e(k), is iterated from e = 2^20 in
+ * every state for OBS_CHECK_TICKS ticks; the design is refused
+ * (CTL_ERR_UNSTABLE) when a component reaches 2^30, or when the peak |e| over
+ * the last eighth of the run is not below half the peak over the eighth before
+ * the midpoint (down to a few LSB of rounding). That accepts error poles with
+ * |z|^(OBS_CHECK_TICKS/2) < 1/2, i.e. |z| < 0.99983 (time constant < ~5.9 s).
  */
 #ifndef FLEXARM_OBSERVER_H
 #define FLEXARM_OBSERVER_H
@@ -40,6 +48,7 @@
 #define OBS_MAX_MODES 4
 #define OBS_MAX_STATES (2 * (OBS_MAX_MODES + 1))
 #define OBS_MAX_OUTPUTS 3
+#define OBS_CHECK_TICKS 8192u
 
 enum { OBS_Y_THETA = 0, OBS_Y_TIP_ACC = 1, OBS_Y_STRAIN = 2 };
 
@@ -66,7 +75,8 @@ typedef struct {
 } observer_t;
 
 /* Check and store the matrices, state reset to x0 = 0 except theta = theta0
- * (rad Q27). CTL_OK, CTL_ERR_ARG or CTL_ERR_PARAM. */
+ * (rad Q27). CTL_OK, CTL_ERR_ARG, CTL_ERR_PARAM or CTL_ERR_UNSTABLE (see the
+ * stability check above). On error *o is unchanged. */
 int observer_configure(observer_t *o, const observer_params_t *p, int32_t theta0);
 
 /* Reset the estimate to rest at theta0 (rad Q27). */

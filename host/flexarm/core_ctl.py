@@ -23,7 +23,7 @@ CTL_MAX_JOINTS = 2
 SLEW_MAX_MODES = 3
 
 STATUS = {0: "ok", -1: "arg", -2: "param", -3: "gamma", -4: "mode", -5: "state", -6: "move",
-          -7: "singular", -8: "dependency"}
+          -7: "singular", -8: "dependency", -9: "unstable"}
 
 
 class CtlError(RuntimeError):

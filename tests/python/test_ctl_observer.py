@@ -87,3 +87,17 @@ def test_bad_observer_parameters_refused(model):
         bad = dict(raw)
         bad[key] = val
         assert core_ctl.Observer.configure_status(bad) == -2, key
+
+
+def test_non_decaying_observer_refused(model):
+    raw = od.design(model).raw()
+    # no correction at all: the rigid-body pair stays at z = 1, the error never decays
+    open_loop = dict(raw, m=[[0] * 3 for _ in range(10)])
+    assert core_ctl.Observer.configure_status(open_loop) == -9
+    # gains of the wrong sign push the error poles out of the unit circle
+    flipped = dict(raw, m=[[-v for v in row] for row in raw["m"]])
+    assert core_ctl.Observer.configure_status(flipped) == -9
+    # very slow poles (gamma0 = 0.05 /s: time constant 20 s) are refused as well
+    slow = od.design(model, gamma0=0.05).raw()
+    assert core_ctl.Observer.configure_status(slow) == -9
+    assert core_ctl.Observer.configure_status(od.design(model, gamma0=15.0).raw()) == 0
