@@ -61,8 +61,8 @@ static bool obs_error_decays(const observer_params_t *p, unsigned n)
             }
         }
     }
-    /* decayed by more than half over the second half (or down to rounding level) */
-    return peak2 <= 4 || peak2 < peak1 / 2;
+    /* decayed by 60 dB (rounding level), or by more than half over the second half */
+    return peak2 <= (start >> 10) || peak2 < peak1 / 2;
 }
 
 int observer_configure(observer_t *o, const observer_params_t *p, int32_t theta0)

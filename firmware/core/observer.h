@@ -36,7 +36,7 @@
  * every state for OBS_CHECK_TICKS ticks; the design is refused
  * (CTL_ERR_UNSTABLE) when a component reaches 2^30, or when the peak |e| over
  * the last eighth of the run is not below half the peak over the eighth before
- * the midpoint (down to a few LSB of rounding). That accepts error poles with
+ * the midpoint, unless it is already 60 dB below the start (rounding level). That accepts error poles with
  * |z|^(OBS_CHECK_TICKS/2) < 1/2, i.e. |z| < 0.99983 (time constant < ~5.9 s).
  */
 #ifndef FLEXARM_OBSERVER_H
