@@ -244,6 +244,9 @@ int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_
         return CTL_ERR_MOVE;
     }
     ctl_joint_t *cj = &ctl->j[joint];
+    if (cj->mode == CTL_MODE_IDLE) {
+        return CTL_ERR_MODE;
+    }
     int32_t start = ctl_ref_pos_at(cj, tick);
     if (profile == CTL_PROFILE_STEP) {
         cj->ref_moving = false;

@@ -227,10 +227,11 @@ int ctl_configure(ctl_t *ctl, const ctl_params_t *p);
 int ctl_set_mode(ctl_t *ctl, unsigned joint, ctl_mode_t mode, uint32_t tick);
 
 /* Start a move of `joint` at `tick` to target (rad Q27, |target| <= 4 pi)
- * over duration ticks (1..600000; ignored by STEP) with a profile. Allowed in
- * any mode (IDLE: the reference moves, the command stays 0). A move while
- * moving starts from the current reference (see top). Returns CTL_ERR_MOVE for
- * an out-of-range target, duration or profile. */
+ * over duration ticks (1..600000; ignored by STEP) with a profile, in any
+ * active mode; in IDLE (where the reference follows the arm) it is refused with
+ * CTL_ERR_MODE: select the mode first. A move while moving starts from the
+ * current reference (see top). Returns CTL_ERR_MOVE for an out-of-range target,
+ * duration or profile. */
 int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_profile_t profile, uint32_t tick);
 
 /* Abort: freeze the reference where it is and switch to HOLD. */

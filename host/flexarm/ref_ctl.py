@@ -151,6 +151,8 @@ class RefController:
 
     def move(self, joint, target, duration, profile, tick):
         cj = self.j[joint]
+        if MODES[cj.mode] == "idle":
+            raise ValueError("a move needs an active mode (ctl_move: CTL_ERR_MODE)")
         target = round(target * 2**27) / 2**27
         start = cj.ref_pos_at(tick)
         if PROFILES[profile] == 0:

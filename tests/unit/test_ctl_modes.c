@@ -191,6 +191,7 @@ static void test_idle_outputs_zero_and_follows(void **state)
     (void)state;
     velocity_params(&prm);
     assert_int_equal(ctl_configure(&ctl, &prm), CTL_OK);
+    assert_int_equal(ctl_move(&ctl, 0, q(1.0, 27), 100, CTL_PROFILE_CYCLOID, 0), CTL_ERR_MODE);
     ctl_outputs_t out;
     for (uint32_t k = 0; k < 20; k++) {
         ctl_inputs_t in = inputs(0.1 * k, -0.05 * k);
