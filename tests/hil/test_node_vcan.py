@@ -144,3 +144,27 @@ def test_client_move_trace_equals_sil_and_storage_persists(can_channel, tmp_path
         rc, _, err = stop(fw)
         stop(plant)
     assert rc == 0, err
+
+
+def test_realtime_tick_latches_sensor_loss_and_clears(can_channel):
+    """Real-time mode (absolute-deadline timerfd): no sensor node on the bus -> the
+    supervisor latches sensor loss, the node keeps ticking and answering, clear works."""
+    fw = subprocess.Popen([str(FW), "--can", can_channel], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+    try:
+        with Client(channel=can_channel, timeout=20.0) as c:
+            c.discover()
+            c.set("node.hb_period_ms", 10)
+            first = c.status(fresh=True)
+            second = c.status(fresh=True)
+            assert first["state"] == "fault" and first["faults"] == ["sensor_j0", "sensor_j1"]
+            assert second["tick"] > first["tick"]
+            assert c.get("diag.deadline_miss") >= 6
+            assert c.get("diag.e2e_ok") == 0
+            left = c.clear()
+            assert left & 0x3 in (0, 0x3)  # cleared; re-latched after 3 more ticks without sensors
+            assert c.status(fresh=True)["faults"][:2] == ["sensor_j0", "sensor_j1"]
+    finally:
+        rc, _, err = stop(fw)
+    assert rc == 0, err
+    assert "real-time 1 ms" in err and "stopped after" in err

@@ -1,0 +1,84 @@
+"""The node's edge conversions (raw device units <-> SI, firmware/app/node.c) against their
+double-precision twins: encoder counts -> rad (wrapping), accelerometer ADC -> m/s^2,
+controller command -> DAC code (rounded, clamped)."""
+import math
+import random
+
+import pytest
+
+from flexarm import params, protocol
+from flexarm.node_sil import SilNode
+
+G0 = 9.80665
+ANGLE_LSB = 2.0 ** -27
+ACC_LSB = 2.0 ** -24
+
+
+def p_si(name):
+    p = params.lookup(name)
+    return p.from_raw(p.raw_default)
+
+
+@pytest.fixture(scope="module")
+def node():
+    n = SilNode()
+    assert n.set_mode(0, "idle") == 0 and n.set_mode(1, "idle") == 0
+    return n
+
+
+def test_encoder_to_angle_matches_double(node):
+    rng = random.Random(1)
+    for j, cpr in ((0, 7200), (1, 2000)):
+        k_q = params.lookup(f"conv.enc_rad_per_count.j{j}")
+        k = k_q.raw_default / 2 ** 32  # the quantised scale the firmware holds
+        assert abs(k - 2 * math.pi / cpr) < 2 ** -33
+        for counts in [0, 1, -1, cpr, -cpr, 123456, -98765] + [rng.randint(-2_000_000, 2_000_000) for _ in range(50)]:
+            enc = [0, 0]
+            enc[j] = counts
+            node.step(0, enc, [0, 0])
+            got = node.signal(protocol.sig_id("angle", j)) * ANGLE_LSB
+            ref = counts * k
+            if abs(ref) < 15.9:
+                assert abs(got - ref) <= 0.5 * ANGLE_LSB + 1e-15, (j, counts)
+
+
+def test_encoder_wraps_like_the_counter(node):
+    for j in range(2):
+        assert node.set(f"conv.enc_offset.j{j}", 2**31 - 10) == 0
+    node.step(0, [-(2**31) + 5, 2**31 - 20], [0, 0])
+    k0 = params.lookup("conv.enc_rad_per_count.j0").raw_default / 2 ** 32
+    k1 = params.lookup("conv.enc_rad_per_count.j1").raw_default / 2 ** 32
+    assert abs(node.signal(protocol.sig_id("angle", 0)) * ANGLE_LSB - 15 * k0) < ANGLE_LSB
+    assert abs(node.signal(protocol.sig_id("angle", 1)) * ANGLE_LSB + 10 * k1) < ANGLE_LSB
+    for j in range(2):
+        assert node.set(f"conv.enc_offset.j{j}", 0) == 0
+
+
+def test_accel_adc_to_si_matches_double(node):
+    k = params.lookup("conv.acc_per_count.j0").raw_default / 2 ** 24
+    assert abs(k - 5 * G0 / 32767) < 2 ** -25
+    for adc in (-32768, -32767, -1, 0, 1, 1000, 32767, 12345):
+        other = min(-adc, 32767)
+        node.step(0, [0, 0], [adc, other])
+        got = node.signal(protocol.sig_id("tip_acc", 0)) * ACC_LSB
+        assert got == pytest.approx(adc * k, abs=1e-12)
+        assert node.signal(protocol.sig_id("tip_acc", 1)) * ACC_LSB == pytest.approx(other * k, abs=1e-12)
+
+
+def test_command_to_dac_matches_double():
+    """hold mode at an angle error: DAC = round(cmd * dac_per_unit), clamped to the limit."""
+    node = SilNode()
+    assert node.set("ctl.out_limit.j0", 100) == 0
+    assert node.set("ctl.kff_v.j0", 0) == 0
+    node.step(0, [0, 0], [0, 0])           # hold at angle 0
+    dpu = params.lookup("amp.dac_per_unit.j0").raw_default / 2 ** 16
+    for counts in (5, 17, -40, 111, 400):
+        for k in range(1, 4):
+            dac, _ = node.step(k, [counts, 0], [0, 0])
+        cmd = node.signal(protocol.sig_id("command", 0)) / 2 ** 24
+        ref = max(-32767, min(32767, math.floor(cmd * dpu + 0.5)))
+        assert dac[0] == ref, (counts, cmd)
+        assert node.signal(protocol.sig_id("dac", 0)) == dac[0]
+    assert node.set("amp.dac_limit.j0", 1000) == 0
+    dac, _ = node.step(10, [400, 0], [0, 0])
+    assert dac[0] == -1000
