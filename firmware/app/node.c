@@ -53,7 +53,8 @@ static bool node_is_ctl_param(unsigned idx)
 {
     uint16_t id = prm_table[idx].id;
     return idx == PRM_NODE_JOINTS || (idx >= PRM_AMP_TYPE_J0 && idx <= PRM_AMP_TYPE_J2) ||
-           (id >= 0x0400u && id < 0x04B0u) || (id >= 0x0500u && id < 0x0700u);
+           (id >= 0x0400u && id < 0x04B0u) || (id >= 0x0500u && id < 0x0700u) ||
+           (id >= 0x0800u && id < 0x0900u);
 }
 
 /* Check a full value set before it replaces the RAM values. */

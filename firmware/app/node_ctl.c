@@ -38,7 +38,27 @@ static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
     static const unsigned fidx[3] = {PRM_SHAPER_F1_HZ, PRM_SHAPER_F2_HZ, PRM_SHAPER_F3_HZ};
     static const unsigned zidx[3] = {PRM_SHAPER_Z1, PRM_SHAPER_Z2, PRM_SHAPER_Z3};
     cp->n_joints = (uint8_t)joints;
-    cp->inv_enabled = false;
+    cp->inv_enabled = par_get(p, PRM_INV_ENABLE) != 0;
+    inversion_params_t *iv = &cp->inv;
+    iv->n_modes = (uint8_t)par_get(p, PRM_INV_N_MODES);
+    iv->b11_0 = par_get(p, PRM_INV_B11_0);
+    iv->m_link = par_get(p, PRM_INV_M_LINK);
+    iv->m_load = par_get(p, PRM_INV_M_LOAD);
+    iv->j_load = par_get(p, PRM_INV_J_LOAD);
+    iv->length = par_get(p, PRM_INV_LENGTH);
+    iv->use_damping = par_get(p, PRM_INV_USE_DAMPING) != 0;
+    iv->eta = par_get(p, PRM_INV_ETA);
+    iv->gamma_margin = par_get(p, PRM_INV_GAMMA_MARGIN);
+    iv->kp = par_get(p, PRM_INV_KP);
+    iv->kv = par_get(p, PRM_INV_KV);
+    for (unsigned m = 0; m < INV_MAX_MODES; m++) {
+        iv->phi_e[m] = par_get(p, PRM_INV_PHI_E_M0 + m);
+        iv->dphi_e[m] = par_get(p, PRM_INV_DPHI_E_M0 + m);
+        iv->sigma[m] = par_get(p, PRM_INV_SIGMA_M0 + m);
+        iv->k[m] = par_get(p, PRM_INV_K_M0 + m);
+        iv->f[m] = par_get(p, PRM_INV_F_M0 + m);
+        iv->phi_eta[m] = par_get(p, PRM_INV_PHI_ETA_M0 + m);
+    }
     for (unsigned j = 0; j < NCTL_JOINTS; j++) {
         ctl_joint_params_t *jp = &cp->joint[j];
         unsigned amp = par_get(p, PRM_AMP_TYPE_J0 + j) == 0 ? CTL_AMP_VELOCITY : CTL_AMP_TORQUE;
@@ -83,7 +103,8 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
     for (unsigned j = 0; j < joints; j++) {
         bool fb, slew, inv;
         if (!nctl_mode_needs((unsigned)par_get(p, PRM_CTL_MODE_J0 + j), &fb, &slew, &inv) ||
-            (slew && !cp.joint[j].slew_enabled) || (inv && !cp.inv_enabled)) {
+            (slew && !cp.joint[j].slew_enabled) ||
+            (inv && (!cp.inv_enabled || j != 0u || cp.joint[j].amp != CTL_AMP_TORQUE))) {
             return PAR_ERANGE;
         }
     }

@@ -8,8 +8,10 @@
  *   amp.type.jN -> amp;  ctl.out_limit/rate_limit (SI, Q16) -> command format;
  *   ctl.bumpless_ms -> bumpless_ticks; ctl.vel_filter_hz; ctl.kp/kv/kff_v/kff_a -> pd;
  *   ctl.fb_kp, ctl.ka, filter.order, filter.cutoff_hz -> accfb (eqs. 24-25), always on;
- *   shaper.type/impulses/f1..f3_hz/z1..z3 -> slew of every joint (on when f1_hz > 0).
- * Not mapped (yet): observer and inversion model (those modes are refused).
+ *   shaper.type/impulses/f1..f3_hz/z1..z3 -> slew of every joint (on when f1_hz > 0);
+ *   inv.* (enable, model, eta, gamma_margin, kp, kv) -> the inversion law of joint 0.
+ * Not mapped (yet): the observer (inversion_cl then runs on the reference deflection,
+ * CTL_OF_STATE_FALLBACK).
  */
 #ifndef NODE_CTL_H
 #define NODE_CTL_H

@@ -194,6 +194,13 @@ class Client:
         raw = p.to_raw(value)
         return p.from_raw(self._param("set", p.id, p.wire(raw), what=f"set {name}"))
 
+    def set_raw(self, name, raw):
+        """Write a raw value (Q format of the table) as it goes on the wire; returns raw now in RAM."""
+        p = prm.lookup(name)
+        if not p.raw_min <= raw <= p.raw_max:
+            raise ValueError(f"{name}: raw {raw} outside [{p.raw_min}, {p.raw_max}]")
+        return self._param("set", p.id, p.wire(raw), what=f"set {name}")
+
     def get_saved(self, name):
         p = prm.lookup(name)
         return p.from_raw(self._param("get_saved", p.id, what=f"get saved {name}"))

@@ -122,6 +122,12 @@ class SilNode:
         st, _ = self.param_op("set", p.id, p.wire(p.to_raw(value)))
         return st
 
+    def set_raw(self, name, raw):
+        """Write a raw value (as the table's Q format holds it); returns the status."""
+        p = prm.lookup(name)
+        st, _ = self.param_op("set", p.id, p.wire(raw))
+        return st
+
     def get(self, name):
         p = prm.lookup(name)
         st, raw = self.param_op("get", p.id)

@@ -25,6 +25,7 @@ class Param:
     idle: bool
     choices: tuple
     joint: object
+    mode: object
     help: str
 
     def to_raw(self, value):
@@ -70,17 +71,18 @@ def lookup(name):
     """Parameter by exact name; a name without .jN that exists per joint raises with a hint."""
     if name in BY_NAME:
         return BY_NAME[name]
-    joints = [n for n in BY_NAME if n.startswith(name + ".j")]
+    joints = [n for n in BY_NAME if n.startswith(name + ".j") or n.startswith(name + ".m")]
     if joints:
-        raise ValueError(f"{name} is per joint: use {', '.join(joints)}")
+        raise ValueError(f"{name} is per joint/mode: use {', '.join(joints)}")
     raise ValueError(f"unknown parameter {name!r}")
 
 
 def expand(name):
-    """Names a user key stands for: 'ctl.kp' -> ctl.kp.j0..j2 (all joints), exact otherwise."""
+    """Names a user key stands for: 'ctl.kp' -> ctl.kp.j0..j2 (all joints), 'inv.k' ->
+    inv.k.m0..m3 (all modes), exact otherwise."""
     if name in BY_NAME:
         return [name]
-    joints = [n for n in BY_NAME if n.startswith(name + ".j")]
+    joints = [n for n in BY_NAME if n.startswith(name + ".j") or n.startswith(name + ".m")]
     if not joints:
         raise ValueError(f"unknown parameter {name!r}")
     return joints
