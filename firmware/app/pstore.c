@@ -3,6 +3,9 @@
 #include "crc.h"
 #include "hal.h"
 
+/* every port offers records of at least 1024 bytes (hal.h) */
+typedef char pst_record_fits_1024[(PST_RECORD_BYTES <= 1024u) ? 1 : -1];
+
 static void pst_put32(uint8_t *b, uint32_t v)
 {
     b[0] = (uint8_t)v;

@@ -28,7 +28,7 @@ static void fw_usage(FILE *f)
             "  --storage PATH           parameter records file (replaced atomically); default RAM\n"
             "  --node-id N              node id 1..15 (default 1)\n"
             "  --ticks N                stop after N ticks (default: run until SIGINT/SIGTERM)\n"
-            "  --lockstep-timeout-ms MS lockstep: wait this long for sensor frames (default 200)\n");
+            "  --lockstep-timeout-ms MS lockstep: wait this long for sensor frames (default 1000)\n");
 }
 
 static int fw_uint(const char *s, unsigned long lo, unsigned long hi, unsigned long *out)
@@ -44,7 +44,7 @@ static int fw_uint(const char *s, unsigned long lo, unsigned long hi, unsigned l
 
 int main(int argc, char **argv)
 {
-    hal_linux_config_t cfg = {NULL, false, 200, NULL, 0};
+    hal_linux_config_t cfg = {NULL, false, 1000, NULL, 0};
     unsigned long node_id = 1;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
