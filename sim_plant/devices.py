@@ -86,10 +86,14 @@ class Accelerometer:
     sensitivity_v_per_g: 1 V/g; adc_full_scale_v: ADC input range +-5 V over int16;
     noise_density_g_rthz: white noise density (g/sqrt(Hz)), sampled at 1/dt so the rms
     per sample is density * sqrt(1/(2 dt)); rng: numpy Generator or None (noise off).
+    highpass_hz: piezoelectric sensors do not pass DC; > 0 applies a first-order
+    high-pass of that corner to the samples (y_k = a (y_k-1 + x_k - x_k-1),
+    a = tau / (tau + dt)); 0 (default) = ideal DC response.
+    counts() must be called once per sample instant (Plant.sample() does).
     """
 
     def __init__(self, dt, range_g=5.0, sensitivity_v_per_g=1.0, adc_full_scale_v=5.0,
-                 noise_density_g_rthz=50e-6, rng=None, mass_kg=0.0067):
+                 noise_density_g_rthz=50e-6, rng=None, mass_kg=0.0067, highpass_hz=0.0):
         if range_g <= 0 or sensitivity_v_per_g <= 0 or adc_full_scale_v <= 0:
             raise ValueError("accelerometer range, sensitivity and ADC full scale must be > 0")
         if noise_density_g_rthz < 0:
@@ -102,10 +106,28 @@ class Accelerometer:
         self.v_limit = self.range_g * self.sensitivity
         self.noise_rms_g = noise_density_g_rthz * math.sqrt(0.5 / dt)
         self.rng = rng if self.noise_rms_g > 0 else None
+        if highpass_hz < 0:
+            raise ValueError("accelerometer high-pass corner must be >= 0")
+        if highpass_hz > 0:
+            tau = 1.0 / (2.0 * math.pi * highpass_hz)
+            self.hp_alpha = tau / (tau + dt)
+        else:
+            self.hp_alpha = None
+        self.reset()
+
+    def reset(self):
+        self._hp_x = None
+        self._hp_y = 0.0
 
     def counts(self, accel_mps2):
         """ADC counts (int16) for the acceleration along the sensitive axis."""
         g = accel_mps2 / G0
+        if self.hp_alpha is not None:
+            if self._hp_x is None:
+                self._hp_x = g  # switched on in a steady state
+            self._hp_y = self.hp_alpha * (self._hp_y + g - self._hp_x)
+            self._hp_x = g
+            g = self._hp_y
         if self.rng is not None:
             g += self.noise_rms_g * self.rng.standard_normal()
         v = g * self.sensitivity

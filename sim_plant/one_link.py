@@ -167,6 +167,8 @@ PARAMS = (
           "c in f_i = c * 0.2 sqrt(k_i) lbf s/ft (1 = section 5's passive damping)", non_negative),
     Param("hub_inertia", HUB_INERTIA_SLUG_FT2 * SLUG_FT2, "kg m^2", "float",
           "actuator/hub inertia I0 (assumption, not in the paper)", non_negative),
+    Param("joint_friction", 0.0, "N m s/rad", "float", "viscous friction at the joint",
+          non_negative),
     Param("theta1_deg", 0.0, "deg", "float", "initial joint angle"),
     Param("q0", (), "rad", "floats", "initial joint angle(s) in rad (alternative to theta1_deg)"),
     Param("joints", "locked", "1", "str", "boundary condition for modes(): locked|free|servo",
@@ -190,6 +192,8 @@ PARAMS = (
     Param("accel_sensitivity", 1.0, "V/g", "float", "accelerometer sensitivity", positive),
     Param("accel_noise_density", 50e-6, "g/sqrt(Hz)", "float", "accelerometer noise density",
           non_negative),
+    Param("accel_highpass_hz", 0.0, "Hz", "float",
+          "piezo accelerometer low-frequency corner (0 = DC response)", non_negative),
     Param("noise", True, "1", "bool", "sensor noise on/off"),
     Param("seed", 1, "1", "int", "noise seed (PCG64)", non_negative),
     Param("tacho_v_per_rad_s", 0.5, "V/(rad/s)", "float", "tachometer gain (+-10 V ADC)", positive),
@@ -252,6 +256,7 @@ class OneLinkArm(Plant):
         self._binv = [[float(v) for v in row] for row in self.b22_inv]
         self._ml = float(ml)
         self._b11s = float(self.b11_0 - self.s)
+        self._bj = float(c["joint_friction"])
         self._b22l = [[float(v) for v in row] for row in self.b22]
         self._b12l = [float(v) for v in self.b12]
         amp = devices.Amplifier(
@@ -264,6 +269,7 @@ class OneLinkArm(Plant):
         self.tachos = [devices.Tachometer(c["tacho_v_per_rad_s"])]
         self.strains = [devices.StrainGauge(c["strain_full_scale"])]
         self._accel_args = dict(range_g=c["accel_range_g"], sensitivity_v_per_g=c["accel_sensitivity"],
+                                highpass_hz=c["accel_highpass_hz"],
                                 noise_density_g_rthz=c["accel_noise_density"] if c["noise"] else 0.0)
         self.accels = [devices.Accelerometer(self.dt, rng=None, **self._accel_args)]
         q0 = c["q0"]
@@ -282,6 +288,7 @@ class OneLinkArm(Plant):
         rng = devices.make_rng(c["seed"]) if c["noise"] else None
         for a in self.accels:
             a.rng = rng if a.noise_rms_g > 0 else None
+            a.reset()
 
     def _initial_state(self):
         return [self.theta0] + [0.0] * self._m + [0.0] * (self._m + 1)
@@ -305,7 +312,8 @@ class OneLinkArm(Plant):
         for i in range(m):
             gr += g[i] * r2[i]
         # b11(delta) - B12^T B22^-1 B12, n1 = 2 M_L thetad w wd
-        thdd = (tau - 2.0 * ml * thd * w * wd - gr) / (self._b11s + ml * w * w)
+        thdd = ((tau - self._bj * thd - 2.0 * ml * thd * w * wd - gr)
+                / (self._b11s + ml * w * w))
         dd = []
         for i in range(m):
             row = self._binv[i]
@@ -442,6 +450,7 @@ class OneLinkArm(Plant):
         mass[1:, 1:] = self.b22
         damp = np.zeros_like(mass)
         damp[1:, 1:] = np.diag(self.f)
+        damp[0, 0] = self._bj
         stiff = np.zeros_like(mass)
         stiff[1:, 1:] = np.diag(self.k)
         if joints == "locked":

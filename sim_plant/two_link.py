@@ -177,6 +177,10 @@ PARAMS = (
     Param("shoulder_hub_inertia", 0.02, "kg m^2", "float",
           "shoulder rotor + hub + counterweight inertia", non_negative),
     Param("accel_mass", G_ACC, "kg", "float", "mass of each tip accelerometer", non_negative),
+    Param("joint_friction_1", 0.0, "N m s/rad", "float", "viscous friction at the shoulder",
+          non_negative),
+    Param("joint_friction_2", 0.0, "N m s/rad", "float", "viscous friction at the elbow joint",
+          non_negative),
     # damping
     Param("damping_ratios", (0.01, FIT["zeta_2"]), "1", "floats",
           "zeta_i of eq. 92 (structural); calibrated, see module doc",
@@ -233,6 +237,8 @@ PARAMS = (
     Param("accel_sensitivity", 1.0, "V/g", "float", "accelerometer sensitivity", positive),
     Param("accel_noise_density", 50e-6, "g/sqrt(Hz)", "float", "accelerometer noise density",
           non_negative),
+    Param("accel_highpass_hz", 0.0, "Hz", "float",
+          "piezo accelerometer low-frequency corner (0 = DC response)", non_negative),
     Param("noise", True, "1", "bool", "sensor noise on/off"),
     Param("seed", 1, "1", "int", "noise seed (PCG64)", non_negative),
     Param("tacho_v_per_rad_s", 1.0, "V/(rad/s)", "float", "tachometer gain (+-10 V ADC)", positive),
@@ -359,6 +365,8 @@ class TwoLinkArm(Plant):
             self.q0 = (math.radians(c["theta1_deg"]), math.radians(th2))
         self.d_full = np.zeros((nd, nd))
         self.d_full = self._structural_damping(math.radians(180.0 - c["damping_reference_elbow_deg"]))
+        self.d_full[0, 0] += c["joint_friction_1"]
+        self.d_full[1, 1] += c["joint_friction_2"]
         # devices
         modes = []
         for j in (1, 2):
@@ -379,7 +387,8 @@ class TwoLinkArm(Plant):
         nd_ = c["accel_noise_density"] if c["noise"] else 0.0
         self.accels = [devices.Accelerometer(self.dt, range_g=c["accel_range_g"],
                                              sensitivity_v_per_g=c["accel_sensitivity"],
-                                             noise_density_g_rthz=nd_, mass_kg=ma)
+                                             noise_density_g_rthz=nd_, mass_kg=ma,
+                                             highpass_hz=c["accel_highpass_hz"])
                        for _ in range(2)]
         cols = ["t", "theta1", "theta2", "theta1_dot", "theta2_dot"]
         cols += [f"delta1_{i+1}" for i in range(n)] + [f"delta2_{i+1}" for i in range(n)]
@@ -396,6 +405,7 @@ class TwoLinkArm(Plant):
         rng = devices.make_rng(c["seed"]) if c["noise"] else None
         for a in self.accels:
             a.rng = rng if a.noise_rms_g > 0 else None
+            a.reset()
 
     def _initial_state(self):
         x = [0.0] * (2 * self.ndof)
@@ -736,6 +746,7 @@ class _ScalarDynamics:
         self.k2 = float(l2.K[0, 0])
         d = arm.d_full
         self.c11, self.c12, self.c22 = float(d[2, 2]), float(d[2, 3]), float(d[3, 3])
+        self.b1, self.b2 = float(d[0, 0]), float(d[1, 1])  # joint viscous friction
         jr, N = arm.rotor, arm.gear
         jh = float(arm.config["shoulder_hub_inertia"])
         e, p, L1, m2 = self.e, self.p, self.L1, self.m2
@@ -801,8 +812,8 @@ class _ScalarDynamics:
         h1 = g2
         h2 = s * p * g0 + c * p * g1 + e * g2 - om1 * om1 * mp1d
         h3 = g3
-        r0 = tau1 - h0
-        r1 = tau2 - h1
+        r0 = tau1 - h0 - self.b1 * v0
+        r1 = tau2 - h1 - self.b2 * v1
         r2 = -h2 - self.k1 * q2 - self.c11 * v2 - self.c12 * v3
         r3 = -h3 - self.k2 * q3 - self.c12 * v2 - self.c22 * v3
         # LDL^T-free symmetric Gaussian elimination (M is SPD)

@@ -116,3 +116,31 @@ def test_config_coercion_and_description():
     with pytest.raises(ValueError):
         sim_plant.parse_config(["a=1", "a=2"])
     assert sim_plant.parameters("one_link")["encoder_cpr"]["default"] == 7200
+
+
+def test_accelerometer_highpass_option():
+    a = devices.Accelerometer(0.001, noise_density_g_rthz=0.0, highpass_hz=0.5)
+    g = devices.G0
+    assert a.counts(0.0) == 0
+    first = a.counts(1.0 * g)
+    tau = 1 / (2 * math.pi * 0.5)
+    alpha = tau / (tau + 0.001)
+    assert first == math.floor(alpha * 32767 / 5 + 0.5)
+    for _ in range(int(3 * tau / 0.001)):
+        last = a.counts(1.0 * g)
+    assert abs(last) < 0.06 * first  # DC is not passed: decays like exp(-t/tau)
+    a.reset()
+    assert a.counts(2.0 * g) == 0   # switched on in a steady state
+
+
+def test_joint_friction_damps_free_modes():
+    plain = sim_plant.make_plant("one_link", noise=False, joints="free")
+    rough = sim_plant.make_plant("one_link", noise=False, joints="free", joint_friction=0.5)
+    assert max(plain.modes()[1]) < 1e-9 < min(rough.modes()[1])
+    p = sim_plant.make_plant("one_link", noise=False, joint_friction=0.5)
+    x = p.state_vector()
+    x[p._m + 1] = 1.0
+    p.set_state(x)
+    for _ in range(2000):
+        p.advance([0])
+    assert abs(p.true_state()["theta_dot"][0]) < 0.2
