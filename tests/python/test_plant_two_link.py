@@ -174,19 +174,41 @@ def test_encoders_two_link():
         sim_plant.make_plant("two_link", elbow_deg=90, theta2_deg=10)
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "sim_plant.cli", *args],
-                          capture_output=True, text=True)
+class _Result:
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
 
 
-def test_cli_modes_table1():
-    r = _cli("modes", "--model", "two_link", "--config", "elbow_deg=45", "--json")
+@pytest.fixture
+def cli(capsys):
+    """flexarm-plant in-process (the console script is checked once by subprocess)."""
+    from sim_plant.cli import main
+
+    def run(*args):
+        try:
+            rc = main(list(args))
+        except SystemExit as exc:
+            rc = exc.code
+        out = capsys.readouterr()
+        return _Result(rc, out.out, out.err)
+    return run
+
+
+def test_console_script_runs():
+    r = subprocess.run([sys.executable, "-m", "sim_plant.cli", "modes", "--model", "two_link",
+                        "--config", "elbow_deg=bent", "--json"], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and "elbow_deg" in r.stderr
+
+
+def test_cli_modes_table1(cli):
+    r = cli("modes", "--model", "two_link", "--config", "elbow_deg=45", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["damped_frequencies_hz"][0] == pytest.approx(1.172, rel=0.05)
     assert out["damped_frequencies_hz"][1] == pytest.approx(2.344, rel=0.05)
     assert out["frequencies_hz"] == sorted(out["frequencies_hz"])
-    r = _cli("modes", "--model", "two_link", "--config", "joints=free", "--json")
+    r = cli("modes", "--model", "two_link", "--config", "joints=free", "--json")
     assert json.loads(r.stdout)["joints"] == "free"
 
 
@@ -196,21 +218,25 @@ def test_cli_modes_table1():
     ("modes", "--model", "two_link", "--config", "joints=glued", "--json"),
     ("modes", "--model", "two_link", "--config", "length_1=-0.75", "--json"),
     ("modes", "--model", "one_link", "--config", "modes", "--json"),
+    ("modes", "--json"),
     ("gamma", "--model", "two_link", "--json"),
+    ("gamma", "--model", "one_link", "--samples", "1", "--json"),
 ])
-def test_cli_bad_config_one_line(args):
-    r = _cli(*args)
-    assert r.returncode != 0
+def test_cli_bad_config_one_line(cli, args):
+    r = cli(*args)
+    assert r.returncode not in (0, None)
     assert r.stdout == ""
     assert len(r.stderr.strip().splitlines()) == 1
 
 
-def test_cli_gamma_and_one_link_modes():
-    r = _cli("gamma", "--model", "one_link", "--json")
+def test_cli_gamma_and_one_link_modes(cli):
+    r = cli("gamma", "--model", "one_link", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["eta_star_ft"] == pytest.approx(0.934, rel=0.10)
     assert len(out["eta_ft"]) == len(out["gamma"]) > 10
-    r = _cli("modes", "--model", "one_link", "--json")
+    r = cli("gamma", "--model", "one_link", "--config", "load_scale=2", "--json")
+    assert json.loads(r.stdout)["eta_star_ft"] != out["eta_star_ft"]
+    r = cli("modes", "--model", "one_link", "--json")
     f = json.loads(r.stdout)["frequencies_hz"]
     assert f[0] == pytest.approx(2.12, rel=0.05) and f[1] == pytest.approx(14.3, rel=0.05)
