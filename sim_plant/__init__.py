@@ -16,6 +16,16 @@ make_plant(name, **config) -> Plant
     sim_plant.parse_config(["k=v", ...]) -> dict does the KEY=VALUE splitting.
     sim_plant.parameters(name) -> {key: {"default", "unit", "kind", "doc"}} lists every key.
 
+Config keys most scenarios use (all keys: sim_plant.parameters(name) or describe()):
+    common     dt (s, 0.001), substeps (0 = auto), amplifier (torque|velocity), joints
+               (locked|free|servo, for modes()), noise (bool), seed, q0 (rad list),
+               theta1_deg, accel_noise_density, accel_highpass_hz, encoder_bits
+    one_link   encoder_cpr (7200), load_scale (2 = double M_L and J_L), passive_damping
+               (1 = f_i = 0.2 sqrt(k_i)), modes (2), joint_friction; default amplifier torque
+    two_link   elbow_deg (180 = extended) or theta2_deg, encoder_cpr_1 (7200),
+               encoder_cpr_2 (2000), encoder_cpr (both), modes_per_link (1),
+               amplifier_1 / amplifier_2, joint_friction_1/_2; default amplifier velocity
+
 Plant
     advance(commands) -> SensorReadings
         commands: one int16 DAC code per joint (+-32767 = +-10 V; exactly what the
@@ -81,7 +91,10 @@ Functions
 CLI: flexarm-plant modes --model NAME [--config KEY=VALUE ...] --json;
      flexarm-plant gamma --model one_link --json.
 """
-from .plant import Plant, SensorReadings, Trace  # noqa: F401
+from .plant import Plant, SensorReadings, Trace
+
+__all__ = ["MODELS", "Plant", "SensorReadings", "Trace", "make_plant", "parameters",
+           "parse_config", "gamma_samples"]
 
 MODELS = ("one_link", "two_link")
 

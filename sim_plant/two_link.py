@@ -581,7 +581,7 @@ class TwoLinkArm(Plant):
         d1, d2 = x[2:2 + n], x[2 + n:nd]
         d1d, d2d = qd[2:2 + n], qd[2 + n:]
         d1dd, d2dd = qdd[2:2 + n], qdd[2 + n:]
-        th1, th2 = x[0], x[1]
+        th2 = x[1]
         th1d, th1dd = qd[0], qdd[0]
         L1, L2 = l1.length, l2.length
         w1, w1d, w1dd = (dot(t["pe1"], v) for v in (d1, d1d, d1dd))
@@ -760,7 +760,7 @@ class _ScalarDynamics:
 
     def mass(self, q0, q1, q2, q3):
         """Upper triangle of M as a tuple (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33)."""
-        p, e, L1 = self.p, self.e, self.L1
+        p, e = self.p, self.e
         w = p * q2
         psi = q1 + e * q2
         c, s = math.cos(psi), math.sin(psi)

@@ -76,6 +76,7 @@ def test_scalar_and_generic_paths_agree():
     for k in range(50):
         cmd = [int(8000 * math.sin(k / 7)), int(-5000 * math.cos(k / 5))]
         ra, rb = fast.advance(cmd), slow.advance(cmd)
+        assert ra.encoder == rb.encoder
     assert np.allclose(fast.state_vector(), slow.state_vector(), rtol=1e-9, atol=1e-12)
 
 
