@@ -238,6 +238,39 @@ class Amplifier:
     def end_tick(self, h):
         self.state = self.state_at(h, self.lag())
 
+    def stage_values(self, substeps, h):
+        """Amplifier states for the RK4 stages of each sub-step of this tick:
+        list of (start, mid, end) per sub-step.
+
+        velocity mode: the exact input-filter samples (its lag is slow next to h).
+        torque mode: the current loop's lag (0.16 ms at 1 kHz) is much shorter than a
+        sub-step, so samples would integrate its transient badly (Simpson on
+        exp(-6 x)); instead the three values are chosen so that the RK4 update of a
+        double integrator driven by tau(t) = c + d exp(-t/T) is exact for both the
+        velocity (int tau) and the position (int (h - t) tau) increment, with the end
+        value the true one. For constant or linear tau they are the samples.
+        """
+        T = self.lag()
+        c = self.target
+        d0 = self.state - c
+        out = []
+        if self.mode != "torque":
+            for j in range(substeps):
+                s0 = j * h
+                out.append((c + d0 * math.exp(-s0 / T), c + d0 * math.exp(-(s0 + 0.5 * h) / T),
+                            c + d0 * math.exp(-(s0 + h) / T)))
+            return out
+        E = math.exp(-h / T)
+        for j in range(substeps):
+            d = d0 * math.exp(-j * h / T)
+            i0 = c * h + d * T * (1.0 - E)
+            i1 = 0.5 * c * h * h + d * (h * T - T * T * (1.0 - E))
+            g4 = c + d * E
+            gm = 0.5 * (6.0 * i0 / h - 6.0 * i1 / (h * h) - g4)
+            g1 = 6.0 * i1 / (h * h) - 2.0 * gm
+            out.append((g1, gm, g4))
+        return out
+
     def torque(self, x, rate):
         """Joint torque for amplifier state x (see state_at) and joint rate (rad/s)."""
         if self.mode == "torque":

@@ -264,7 +264,7 @@ class OneLinkArm(Plant):
             c["torque_bandwidth_hz"], c["velocity_per_volt"], c["velocity_loop_gain"],
             c["velocity_input_bandwidth_hz"], c["no_load_speed"])
         self.amplifiers = [amp]
-        amp._lag = amp.lag()
+        self._amp = amp
         self.encoders = [devices.Encoder(c["encoder_cpr"], c["encoder_bits"])]
         self.tachos = [devices.Tachometer(c["tacho_v_per_rad_s"])]
         self.strains = [devices.StrainGauge(c["strain_full_scale"])]
@@ -323,13 +323,14 @@ class OneLinkArm(Plant):
             dd.append(acc)
         return thdd, dd
 
-    def _torque(self, x, s):
+    def _torque(self, x):
+        """Joint torque at the tick instant (amplifier state at t_k)."""
         a = self.amplifiers[0]
-        return a.torque(a.target + (a.state - a.target) * math.exp(-s / a._lag), x[self._m + 1])
+        return a.torque(a.state, x[self._m + 1])
 
-    def _deriv(self, x, s):
+    def _deriv(self, x, u):
         m = self._m
-        thdd, dd = self._accel(x, self._torque(x, s))
+        thdd, dd = self._accel(x, self._amp.torque(u[0], x[m + 1]))
         return x[m + 1:] + [thdd] + dd
 
     # --- outputs -----------------------------------------------------------------
@@ -356,7 +357,7 @@ class OneLinkArm(Plant):
                 "a_sensor": a_sensor, "tip": tip}
 
     def _sensors(self, x):
-        tau = self._torque(x, 0.0)
+        tau = self._torque(x)
         kin = self._kinematics(x, tau)
         m = self._m
         enc = (self.encoders[0].counts(x[0]),)
@@ -388,7 +389,7 @@ class OneLinkArm(Plant):
 
     def _trace_row(self, x):
         m = self._m
-        tau = self._torque(x, 0.0)
+        tau = self._torque(x)
         L = self.length
         th = x[0]
         w = sum(p * v for p, v in zip(self._pe, x[1:m + 1]))
@@ -411,7 +412,7 @@ class OneLinkArm(Plant):
         """Physical state at t_k (SI): see sim_plant docstring."""
         x = self._x
         m = self._m
-        tau = self._torque(x, 0.0)
+        tau = self._torque(x)
         kin = self._kinematics(x, tau)
         th = x[0]
         L = self.length

@@ -4,7 +4,7 @@ A model subclasses `Plant` and provides
   PARAMS            table of `Param` (key, default, unit, kind, doc, check)
   _build()          derive matrices from self.config (called once)
   _initial_state()  list/array x0 = [q..., qdot...]
-  _deriv(x, s)      time derivative of the state s seconds into the tick
+  _deriv(x, u)      time derivative of the state, u = amplifier states (one per joint)
   _sensors(x)       (encoder counts, accel counts, tacho counts, strain counts)
   _trace_row(x)     tuple of floats matching TRACE_COLUMNS
   true_state(), modes()
@@ -13,7 +13,8 @@ Stepping contract (DESIGN.md, "The tick"): at tick k the plant holds x(t_k);
 sample() returns the sensor values at t_k (what SYNC(k) gets); advance(cmd)
 latches the DAC codes of command(k) in the amplifiers (zero-order hold),
 integrates [t_k, t_k+1) with `substeps` fixed RK4 steps (amplifier lags are
-exact exponentials inside the tick) and returns the readings at t_k+1.
+exact exponentials inside the tick, see Amplifier.stage_values) and returns the
+readings at t_k+1.
 Everything is deterministic: the same configuration and commands give
 bit-identical readings and traces (noise comes from a seeded PCG64).
 """
@@ -263,14 +264,16 @@ class Plant:
         h = self._h
         deriv = self._deriv
         add = self._axpy
-        s = 0.0
-        for _ in range(self.substeps):
-            k1 = deriv(x, s)
-            k2 = deriv(add(x, 0.5 * h, k1), s + 0.5 * h)
-            k3 = deriv(add(x, 0.5 * h, k2), s + 0.5 * h)
-            k4 = deriv(add(x, h, k3), s + h)
+        stages = [a.stage_values(self.substeps, h) for a in self.amplifiers]
+        for j in range(self.substeps):
+            u1 = [st[j][0] for st in stages]
+            um = [st[j][1] for st in stages]
+            u4 = [st[j][2] for st in stages]
+            k1 = deriv(x, u1)
+            k2 = deriv(add(x, 0.5 * h, k1), um)
+            k3 = deriv(add(x, 0.5 * h, k2), um)
+            k4 = deriv(add(x, h, k3), u4)
             x = self._rk4_combine(x, h, k1, k2, k3, k4)
-            s += h
         for a in self.amplifiers:
             a.end_tick(self.dt)
         self._x = x
@@ -289,9 +292,6 @@ class Plant:
         return [xi + c * (a + 2.0 * b + 2.0 * cc + d)
                 for xi, a, b, cc, d in zip(x, k1, k2, k3, k4)]
 
-    def _amp_states(self, s):
-        """Amplifier states s seconds into the current tick."""
-        return [a.state_at(s, a.lag()) for a in self.amplifiers]
 
     def set_state(self, x):
         """Overwrite the full mechanical state [q..., qdot...] (tests, scenario setup)."""

@@ -397,8 +397,6 @@ class TwoLinkArm(Plant):
         self.TRACE_COLUMNS = tuple(cols)
         self._setup_fast()
         self._scalar = _ScalarDynamics(self) if (n == 1 and not self._force_numpy) else None
-        for a in self.amplifiers:
-            a._lag = a.lag()
 
     def _rng_reset(self):
         c = self.config
@@ -483,11 +481,11 @@ class TwoLinkArm(Plant):
         h[2:2 + n] -= om1 * om1 * mphi1_d1
         return mass, h
 
-    def _torques(self, x, s):
+    def _torques(self, x):
+        """Joint torques at the tick instant (amplifier states at t_k)."""
         nd = self.ndof
         a1, a2 = self.amplifiers
-        return (a1.torque(a1.state_at(s, a1.lag()), float(x[nd])),
-                a2.torque(a2.state_at(s, a2.lag()), float(x[nd + 1])))
+        return (a1.torque(a1.state, float(x[nd])), a2.torque(a2.state, float(x[nd + 1])))
 
     def _qdd(self, x, taus):
         """Joint and modal accelerations (list of floats) for state x and joint torques."""
@@ -503,16 +501,17 @@ class TwoLinkArm(Plant):
         rhs[1] += taus[1]
         return np.linalg.solve(mass, rhs)
 
-    def _deriv(self, x, s):
+    def _deriv(self, x, u):
+        a1, a2 = self.amplifiers
         if self._scalar is not None:
-            a1, a2 = self.amplifiers
-            t1 = a1.torque(a1.target + (a1.state - a1.target) * math.exp(-s / a1._lag), x[4])
-            t2 = a2.torque(a2.target + (a2.state - a2.target) * math.exp(-s / a2._lag), x[5])
+            t1 = a1.torque(u[0], x[4])
+            t2 = a2.torque(u[1], x[5])
             return x[4:] + list(self._scalar.qdd(x, t1, t2))
         nd = self.ndof
         out = np.empty(2 * nd)
         out[:nd] = x[nd:]
-        out[nd:] = self._qdd_numpy(x, self._torques(x, s))
+        out[nd:] = self._qdd_numpy(x, (a1.torque(u[0], float(x[nd])),
+                                       a2.torque(u[1], float(x[nd + 1]))))
         return out
 
     def _axpy(self, x, a, y):
@@ -609,7 +608,7 @@ class TwoLinkArm(Plant):
     def _sensors(self, x):
         nd = self.ndof
         n = self.n1
-        kin = self._kinematics(x, self._torques(x, 0.0))
+        kin = self._kinematics(x, self._torques(x))
         l1, l2 = self.links
         t = self._t
         enc = (self.encoders[0].counts(float(x[0])), self.encoders[1].counts(float(x[1])))
@@ -650,7 +649,7 @@ class TwoLinkArm(Plant):
         return elbow, tip
 
     def _trace_row(self, x):
-        taus = self._torques(x, 0.0)
+        taus = self._torques(x)
         elbow, tip = self._positions(x)
         nd = self.ndof
         return tuple([self.tick * self.dt, float(x[0]), float(x[1]), float(x[nd]),
@@ -663,7 +662,7 @@ class TwoLinkArm(Plant):
         x = self._x
         nd = self.ndof
         n = self.n1
-        taus = self._torques(x, 0.0)
+        taus = self._torques(x)
         kin = self._kinematics(x, taus)
         th1, th2 = float(x[0]), float(x[1])
         L1, L2 = self.links[0].length, self.links[1].length
