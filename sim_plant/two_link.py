@@ -68,6 +68,15 @@ forearm hub 0.08 kg; stator and hub inertias; elbow rotor 1.5e-6 kg m^2 (x 30^2
 reflected); shoulder hub + counterweight 0.02 kg m^2; amplifier gains 1 rad/s per
 volt, elbow loop gain 0.5 N m s/rad, 50 Hz input low-pass, no-load speeds 12 rad/s
 (shoulder) and 250 rpm (elbow); torque-mode gains 10 V = the torque limits.
+Check of the 1 rad/s per volt assumption: with the paper's shaft-position gains
+(eqs. 24-25, K_p1 = 0.0025 and K_p2 = 0.01 V per encoder count, i.e. 2.86 and
+3.18 V/rad) the position loops get time constants of ~0.35 s and ~0.31 s, which
+fits the 2.25-2.5 s settling of Figs 8 and 10.
+
+One mode per link is the default because the paper finds a single dominant mode
+per link ("neither link exhibits significant spectrum amplitudes corresponding to
+higher frequency modes"); modes_per_link=2 adds the second bending modes
+(~12 and ~16 Hz) at a higher cost per step (generic numpy path).
 """
 import math
 
