@@ -24,7 +24,8 @@ Config keys most scenarios use (all keys: sim_plant.parameters(name) or describe
                (1 = f_i = 0.2 sqrt(k_i)), modes (2), joint_friction; default amplifier torque
     two_link   elbow_deg (180 = extended) or theta2_deg, encoder_cpr_1 (7200),
                encoder_cpr_2 (2000), encoder_cpr (both), modes_per_link (1),
-               amplifier_1 / amplifier_2, joint_friction_1/_2; default amplifier velocity
+               amplifier_1 / amplifier_2, joint_friction_1/_2, elbow_locked (simulate the
+               Table 1 bracket); default amplifier velocity
 
 Plant
     advance(commands) -> SensorReadings

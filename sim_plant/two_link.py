@@ -203,6 +203,9 @@ PARAMS = (
           "initial angle between the links (180 = extended; = 180 - theta2_deg)",
           in_range(-360.0, 360.0)),
     Param("q0", (), "rad", "floats", "initial joint angles [theta1, theta2] in rad"),
+    Param("elbow_locked", False, "1", "bool",
+          "simulate the forearm bracketed to the upper arm at its initial angle (the Table 1 "
+          "experiment): theta2 stays fixed, the elbow amplifier's torque goes into the bracket"),
     Param("joints", "locked", "1", "str",
           "boundary condition for modes(): locked (elbow bracketed, shoulder in its velocity "
           "loop: Table 1) | free (torque mode, zero torque) | servo (both velocity loops)",
@@ -406,6 +409,7 @@ class TwoLinkArm(Plant):
         self.TRACE_COLUMNS = tuple(cols)
         self._setup_fast()
         self._scalar = _ScalarDynamics(self) if (n == 1 and not self._force_numpy) else None
+        self._unlocked = np.array([i for i in range(nd) if i != 1])
 
     def _rng_reset(self):
         c = self.config
@@ -508,6 +512,11 @@ class TwoLinkArm(Plant):
         rhs = -h - self.k_full @ x[:nd] - self.d_full @ x[nd:]
         rhs[0] += taus[0]
         rhs[1] += taus[1]
+        if self.config["elbow_locked"]:
+            keep = self._unlocked
+            out = np.zeros(nd)
+            out[keep] = np.linalg.solve(mass[np.ix_(keep, keep)], rhs[keep])
+            return out
         return np.linalg.solve(mass, rhs)
 
     def _deriv(self, x, u):
@@ -539,6 +548,8 @@ class TwoLinkArm(Plant):
         x = [float(v) for v in x]
         if len(x) != 2 * self.ndof:
             raise ValueError(f"{self.name}: state has {2 * self.ndof} entries, got {len(x)}")
+        if self.config["elbow_locked"] and x[self.ndof + 1] != 0.0:
+            raise ValueError(f"{self.name}: elbow_locked: the elbow rate must be 0")
         self._x = x if self._scalar is not None else np.array(x)
         self._last = None
         self.trace.rows[-1] = self._trace_row(self._x)
@@ -765,6 +776,7 @@ class _ScalarDynamics:
         self.M11c = jr * N * N
         self.M12c = jr * N * e
         self.M22c = jr * e * e + self.A22 + m2 * p * p
+        self.locked = bool(arm.config["elbow_locked"])
 
     def mass(self, q0, q1, q2, q3):
         """Upper triangle of M as a tuple (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33)."""
@@ -824,6 +836,21 @@ class _ScalarDynamics:
         r1 = tau2 - h1 - self.b2 * v1
         r2 = -h2 - self.k1 * q2 - self.c11 * v2 - self.c12 * v3
         r3 = -h3 - self.k2 * q3 - self.c12 * v2 - self.c22 * v3
+        if self.locked:  # theta2dd = 0: the rows and columns of theta1, delta1, delta2
+            l20 = m02 / m00
+            l30 = m03 / m00
+            b22 = m22 - l20 * m02
+            b23 = m23 - l20 * m03
+            b33 = m33 - l30 * m03
+            r2 -= l20 * r0
+            r3 -= l30 * r0
+            l32 = b23 / b22
+            d33 = b33 - l32 * b23
+            r3 -= l32 * r2
+            a3 = r3 / d33
+            a2 = (r2 - b23 * a3) / b22
+            a0_ = (r0 - m02 * a2 - m03 * a3) / m00
+            return a0_, 0.0, a2, a3
         # LDL^T-free symmetric Gaussian elimination (M is SPD)
         l10 = m01 / m00
         l20 = m02 / m00

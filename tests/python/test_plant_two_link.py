@@ -241,3 +241,46 @@ def test_cli_gamma_and_one_link_modes(cli):
     r = cli("modes", "--model", "one_link", "--json")
     f = json.loads(r.stdout)["frequencies_hz"]
     assert f[0] == pytest.approx(2.12, rel=0.05) and f[1] == pytest.approx(14.3, rel=0.05)
+
+
+@pytest.mark.parametrize("elbow", two_link.TABLE1_ELBOW_DEG)
+def test_table1_experiment_in_time_domain(elbow):
+    """Section 3.2 procedure: forearm bracketed at the angle, a pulse voltage on the upper-arm
+    actuator (a ~20 deg slew), tip accelerations recorded; their spectra peak at Table 1."""
+    p = sim_plant.make_plant("two_link", noise=True, elbow_deg=elbow, elbow_locked=True)
+    th2 = p.state_vector()[1]
+    ticks = 0
+    while math.degrees(p.state_vector()[0]) < 16.0 and ticks < 1000:
+        p.advance([32767, 5000])  # the elbow command goes into the bracket
+        ticks += 1
+    acc = [p.advance([0, 0]).accel for _ in range(6000)]
+    assert math.degrees(p.state_vector()[0]) == pytest.approx(20, abs=6)
+    assert p.state_vector()[1] == th2
+    a1 = np.array([a[0] for a in acc], dtype=float)
+    a2 = np.array([a[1] for a in acc], dtype=float)
+
+    def peak(x, lo, hi):
+        x = (x - x.mean()) * np.hanning(len(x))
+        n = 8 * len(x)
+        spec = np.abs(np.fft.rfft(x, n))
+        f = np.fft.rfftfreq(n, p.dt)
+        band = (f > lo) & (f < hi)
+        return f[band][np.argmax(spec[band])]
+    assert peak(a1, 0.6, 1.7) == pytest.approx(UPPER[elbow], rel=0.05)
+    assert peak(a2, 1.9, 3.5) == pytest.approx(FORE[elbow], rel=0.05)
+
+
+def test_elbow_locked_both_paths():
+    class Generic(TwoLinkArm):
+        _force_numpy = True
+    a = sim_plant.make_plant("two_link", noise=False, elbow_deg=90, elbow_locked=True)
+    b = Generic(noise=False, elbow_deg=90, elbow_locked=True)
+    for _ in range(200):
+        a.advance([20000, 20000])
+        b.advance([20000, 20000])
+    assert np.allclose(a.state_vector(), b.state_vector(), rtol=1e-9, atol=1e-12)
+    assert a.state_vector()[1] == pytest.approx(math.pi / 2)
+    with pytest.raises(ValueError):
+        x = a.state_vector()
+        x[a.ndof + 1] = 1.0
+        a.set_state(x)
