@@ -161,7 +161,7 @@ PARAMS = (
     Param("load_scale", 1.0, "1", "float", "multiplies M_L and J_L (2 = double load, Figs 8-12)",
           non_negative),
     Param("stiffness", tuple(k * LBF_PER_FT for k in PAPER_K_LBF_PER_FT), "N/m", "floats",
-          "modal springs k_i (paper: 5.54, 198.56 lbf/ft); extra modes scale with beta^4",
+          "modal springs k_i (paper: 5.54, 198.56 lbf/ft); further modes use the EI of the last",
           lambda v: None if v and all(x > 0 for x in v) else "must be positive numbers"),
     Param("passive_damping", 0.0, "1", "float",
           "c in f_i = c * 0.2 sqrt(k_i) lbf s/ft (1 = section 5's passive damping)", non_negative),
