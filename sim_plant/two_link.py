@@ -76,7 +76,7 @@ fits the 2.25-2.5 s settling of Figs 8 and 10.
 One mode per link is the default because the paper finds a single dominant mode
 per link ("neither link exhibits significant spectrum amplitudes corresponding to
 higher frequency modes"); modes_per_link=2 adds the second bending modes
-(~12 and ~16 Hz) at a higher cost per step (generic numpy path).
+(~12 and ~17 Hz) at a higher cost per step (generic pure-float path, _ListDynamics).
 """
 import math
 
@@ -408,7 +408,12 @@ class TwoLinkArm(Plant):
         cols += ["tau1", "tau2", "elbow_x", "elbow_y", "tip_x", "tip_y", "energy"]
         self.TRACE_COLUMNS = tuple(cols)
         self._setup_fast()
-        self._scalar = _ScalarDynamics(self) if (n == 1 and not self._force_numpy) else None
+        if self._force_numpy:
+            self._scalar = None
+        elif n == 1:
+            self._scalar = _ScalarDynamics(self)
+        else:
+            self._scalar = _ListDynamics(self)
         self._unlocked = np.array([i for i in range(nd) if i != 1])
 
     def _rng_reset(self):
@@ -521,11 +526,11 @@ class TwoLinkArm(Plant):
 
     def _deriv(self, x, u):
         a1, a2 = self.amplifiers
-        if self._scalar is not None:
-            t1 = a1.torque(u[0], x[4])
-            t2 = a2.torque(u[1], x[5])
-            return x[4:] + list(self._scalar.qdd(x, t1, t2))
         nd = self.ndof
+        if self._scalar is not None:
+            t1 = a1.torque(u[0], x[nd])
+            t2 = a2.torque(u[1], x[nd + 1])
+            return x[nd:] + list(self._scalar.qdd(x, t1, t2))
         out = np.empty(2 * nd)
         out[:nd] = x[nd:]
         out[nd:] = self._qdd_numpy(x, (a1.torque(u[0], float(x[nd])),
@@ -887,3 +892,197 @@ class _ScalarDynamics:
              + 2.0 * (m01 * v0 * v1 + m02 * v0 * v2 + m03 * v0 * v3
                       + m12 * v1 * v2 + m13 * v1 * v3 + m23 * v2 * v3))
         return 0.5 * t + 0.5 * (self.k1 * q2 * q2 + self.k2 * q3 * q3)
+
+
+class _ListDynamics:
+    """Pure-float M(q), h(q, qd) and qdd for any number of modes per link.
+
+    The entries of TwoLinkArm._mass_bias written out (see _ScalarDynamics for the
+    structure of P2); a dense symmetric solve by Gaussian elimination. Used for
+    modes_per_link >= 2; tests compare it with the numpy path.
+    """
+
+    def __init__(self, arm):
+        l1, l2 = arm.links
+        n = arm.n1
+        self.n = n
+        self.nd = nd = 2 + 2 * n
+        self.L1 = l1.length
+        self.p = [float(v) for v in l1.phi_e]
+        self.e = [float(v) for v in l1.dphi_e]
+        self.mphi1 = [[float(v) for v in r] for r in l1.mphi]
+        self.mphi2 = [[float(v) for v in r] for r in l2.mphi]
+        self.m2, self.S2, self.I2 = float(l2.mass), float(l2.S), float(l2.I)
+        self.s2 = [float(v) for v in l2.s]
+        self.sig2 = [float(v) for v in l2.sigma]
+        # constant part of M: everything but the configuration-dependent terms below
+        mc = np.array(arm.m_const, dtype=float)
+        i1 = np.arange(2, 2 + n)
+        i2 = np.arange(2 + n, nd)
+        mc[0, 0] += l2.mass * l1.length ** 2
+        mc[0, i1] += l2.mass * l1.length * l1.phi_e
+        mc[i1, 0] += l2.mass * l1.length * l1.phi_e
+        mc[np.ix_(i1, i1)] += l2.mass * np.outer(l1.phi_e, l1.phi_e)
+        mc[np.ix_(i2, i2)] += l2.mphi
+        mc[1, i2] += l2.sigma
+        mc[i2, 1] += l2.sigma
+        self.mconst = [[float(v) for v in r] for r in mc]
+        self.K = [[float(v) for v in r] for r in arm.k_full]
+        self.D = [[float(v) for v in r] for r in arm.d_full]
+        self.locked = bool(arm.config["elbow_locked"])
+        self.active = [i for i in range(nd) if not (self.locked and i == 1)]
+
+    def mass(self, q):
+        n, nd = self.n, self.nd
+        p, e, L1 = self.p, self.e, self.L1
+        d1 = q[2:2 + n]
+        d2 = q[2 + n:nd]
+        w = 0.0
+        sl = 0.0
+        for i in range(n):
+            w += p[i] * d1[i]
+            sl += e[i] * d1[i]
+        psi = q[1] + sl
+        c, s = math.cos(psi), math.sin(psi)
+        a0 = -c * w + s * L1
+        a1 = s * w + c * L1
+        sd = 0.0
+        dmd2 = 0.0
+        dmd1 = 0.0
+        m2d = [0.0] * n
+        m1d = [0.0] * n
+        for i in range(n):
+            sd += self.s2[i] * d2[i]
+            acc2 = 0.0
+            acc1 = 0.0
+            for j in range(n):
+                acc2 += self.mphi2[i][j] * d2[j]
+                acc1 += self.mphi1[i][j] * d1[j]
+            m2d[i] = acc2
+            m1d[i] = acc1
+            dmd2 += d2[i] * acc2
+            dmd1 += d1[i] * acc1
+        I2 = self.I2 + dmd2
+        S2 = self.S2
+        M = [row[:] for row in self.mconst]
+        M[0][0] += self.m2 * w * w + dmd1 + I2 - 2.0 * sd * a0 + 2.0 * S2 * a1
+        t01 = I2 - sd * a0 + S2 * a1
+        M[0][1] += t01
+        M[1][0] += t01
+        M[1][1] += I2
+        for i in range(n):
+            ii = 2 + i
+            t0 = I2 * e[i] - sd * (a0 * e[i] + s * p[i]) + S2 * (a1 * e[i] + c * p[i])
+            t1 = I2 * e[i] - sd * s * p[i] + S2 * c * p[i]
+            M[0][ii] += t0
+            M[ii][0] += t0
+            M[1][ii] += t1
+            M[ii][1] += t1
+            for j in range(n):
+                jj = 2 + j
+                pe = p[i] * e[j] + e[i] * p[j]
+                M[ii][jj] += I2 * e[i] * e[j] - sd * s * pe + S2 * c * pe
+            for k in range(n):
+                kk = 2 + n + k
+                t = self.s2[k] * c * p[i] + self.sig2[k] * e[i]
+                M[ii][kk] += t
+                M[kk][ii] += t
+        for k in range(n):
+            kk = 2 + n + k
+            t = self.s2[k] * a1 + self.sig2[k]
+            M[0][kk] += t
+            M[kk][0] += t
+        return M, (w, c, s, a0, a1, sd, m1d, m2d)
+
+    def qdd(self, x, tau1, tau2):
+        n, nd = self.n, self.nd
+        q, v = x[:nd], x[nd:]
+        M, (w, c, s, a0, a1, sd, m1d, m2d) = self.mass(q)
+        p, e, L1 = self.p, self.e, self.L1
+        d1d = v[2:2 + n]
+        d2d = v[2 + n:]
+        wd = 0.0
+        sld = 0.0
+        s2d = 0.0
+        m2dd = 0.0
+        m1dd = 0.0
+        for i in range(n):
+            wd += p[i] * d1d[i]
+            sld += e[i] * d1d[i]
+            s2d += self.s2[i] * d2d[i]
+            m2dd += m2d[i] * d2d[i]
+            m1dd += m1d[i] * d1d[i]
+        v0 = v[0]
+        om1 = v0
+        om2 = v0 + v[1] + sld
+        ca0 = -v0 * v0 * L1 - 2.0 * v0 * wd
+        ca1 = -v0 * v0 * w
+        C0 = c * ca0 + s * ca1
+        C1 = -s * ca0 + c * ca1
+        om22 = om2 * om2
+        g0 = self.m2 * C0 - om22 * self.S2 - 2.0 * om2 * s2d
+        g1 = self.m2 * C1 - om22 * sd
+        g2 = -sd * C0 + self.S2 * C1 + 2.0 * om2 * m2dd
+        h = [0.0] * nd
+        h[0] = a0 * g0 + a1 * g1 + g2 + 2.0 * om1 * m1dd
+        h[1] = g2
+        for i in range(n):
+            h[2 + i] = s * p[i] * g0 + c * p[i] * g1 + e[i] * g2 - om1 * om1 * m1d[i]
+            h[2 + n + i] = self.s2[i] * C1 - om22 * m2d[i]
+        r = [-h[i] for i in range(nd)]
+        r[0] += tau1
+        r[1] += tau2
+        K, D = self.K, self.D
+        for i in range(nd):
+            Ki, Di = K[i], D[i]
+            acc = 0.0
+            for j in range(2, nd):
+                acc += Ki[j] * q[j]
+            for j in range(nd):
+                acc += Di[j] * v[j]
+            r[i] -= acc
+        # Gaussian elimination on the active rows (M is SPD, no pivoting needed)
+        act = self.active
+        na = len(act)
+        A = [[M[i][j] for j in act] for i in act]
+        b = [r[i] for i in act]
+        for k in range(na):
+            Ak = A[k]
+            inv = 1.0 / Ak[k]
+            for i in range(k + 1, na):
+                Ai = A[i]
+                f = Ai[k] * inv
+                if f != 0.0:
+                    for j in range(k + 1, na):
+                        Ai[j] -= f * Ak[j]
+                    b[i] -= f * b[k]
+        sol = [0.0] * na
+        for k in range(na - 1, -1, -1):
+            Ak = A[k]
+            acc = b[k]
+            for j in range(k + 1, na):
+                acc -= Ak[j] * sol[j]
+            sol[k] = acc / Ak[k]
+        out = [0.0] * nd
+        for idx, i in enumerate(act):
+            out[i] = sol[idx]
+        return out
+
+    def energy(self, x):
+        nd = self.nd
+        q, v = x[:nd], x[nd:]
+        M, _ = self.mass(q)
+        t = 0.0
+        for i in range(nd):
+            Mi = M[i]
+            acc = 0.0
+            for j in range(nd):
+                acc += Mi[j] * v[j]
+            t += v[i] * acc
+        u = 0.0
+        for i in range(2, nd):
+            acc = 0.0
+            for j in range(2, nd):
+                acc += self.K[i][j] * q[j]
+            u += q[i] * acc
+        return 0.5 * (t + u)

@@ -58,17 +58,24 @@ def test_boundary_conditions_change_modes():
     assert all(np.diff(free) > 0) and all(np.diff(servo) > 0)
 
 
-def test_scalar_and_generic_paths_agree():
-    fast = sim_plant.make_plant("two_link", noise=False, amplifier="torque")
+@pytest.mark.parametrize("modes_per_link", [1, 2, 3])
+def test_scalar_and_generic_paths_agree(modes_per_link):
+    """The pure-float paths (one mode: _ScalarDynamics, more: _ListDynamics) against the
+    numpy formulation of the module doc."""
+    cfg = dict(noise=False, amplifier="torque", modes_per_link=modes_per_link,
+               joint_friction_2=0.01)
+    fast = sim_plant.make_plant("two_link", **cfg)
 
     class Generic(TwoLinkArm):
         _force_numpy = True
 
-    slow = Generic(noise=False, amplifier="torque")
+    slow = Generic(**cfg)
     assert fast._scalar is not None and slow._scalar is None
+    nd = fast.ndof
+    scale = np.array([1, 1] + [0.05] * (nd - 2) + [2, 2] + [0.3] * (nd - 2))
     rng = np.random.default_rng(5)
     for _ in range(5):
-        x = rng.normal(size=8) * np.array([1, 1, 0.05, 0.05, 2, 2, 0.3, 0.3])
+        x = rng.normal(size=2 * nd) * scale
         a = np.array(fast._qdd(list(map(float, x)), (0.4, -0.05)))
         b = np.array(slow._qdd(x, (0.4, -0.05)))
         assert np.allclose(a, b, rtol=1e-11, atol=1e-12)
