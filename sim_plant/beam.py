@@ -136,6 +136,11 @@ class ModeSet:
         """Integral over xi in [0, 1] of fn(xi) (vectorised callable), Gauss-Legendre."""
         return float(np.dot(_GL_W, fn(_GL_X)))
 
+    def slope_integral(self, weight):
+        """int_0^1 weight(xi) phi'_i(xi) phi'_j(xi) dxi (slopes in d/dxi), matrix (m, m)."""
+        d = self.phi(_GL_X, 1)
+        return (d * (_GL_W * weight(_GL_X))) @ d.T
+
     def moments(self):
         """Modal integrals over xi in [0,1]: dict with
         int_phi (m,), int_xi_phi (m,), int_phi_phi (m,m), int_ddphi_ddphi (m,m)."""

@@ -34,7 +34,14 @@ u_b = [V_x, V_y, Omega, deltad_b] (frame components) = P_b(q) qd:
 
 (m, S, I: mass, first and second moment of the link with its lumped bodies;
 s = int rho phi, sigma = int rho x phi, Mphi = int rho phi phi^T; J_t, phi'_t: tip
-rotary inertia and slope shape.) K_b = EI_b/L_b^3 int phi''phi''^T. Structural
+rotary inertia and slope shape.) K_b = EI_b/L_b^3 int phi''phi''^T.
+Centrifugal stiffening (geometric_stiffening, default on): the foreshortening
+u(x) = -1/2 int_0^x w'^2 adds -1/2 Omega^2 delta^T G delta to the kinetic energy,
+G = int n(x) phi' phi'^T dx, n(x) = int_x^L rho x' dx' (+ tip loads x L; for the
+upper arm the elbow and the forearm's mass at the elbow): in Mb and v above the
+Omega terms use Mphi - G (the deltad block keeps Mphi). Without it the model
+softens by -Omega^2 Mphi and a fast slew (~8 rad/s) diverges; the first-mode
+Southwell coefficient of a uniform cantilever comes out 1.193 (tested). Structural
 damping: Lee (NBS) eq. 92, D = Mff [sum_i 2 zeta_i omega_i Z_i Z_i^T] Mff from the
 joint-locked flexible modes at elbow `damping_reference_elbow_deg`.
 
@@ -203,6 +210,8 @@ PARAMS = (
           "initial angle between the links (180 = extended; = 180 - theta2_deg)",
           in_range(-360.0, 360.0)),
     Param("q0", (), "rad", "floats", "initial joint angles [theta1, theta2] in rad"),
+    Param("geometric_stiffening", True, "1", "bool",
+          "centrifugal stiffening of the spinning links (foreshortening term, module doc)"),
     Param("elbow_locked", False, "1", "bool",
           "simulate the forearm bracketed to the upper arm at its initial angle (the Table 1 "
           "experiment): theta2 stays fixed, the elbow amplifier's torque goes into the bracket"),
@@ -262,7 +271,7 @@ class _Link:
     """Integrals of one link with its lumped bodies (see module doc)."""
 
     def __init__(self, length, rho_a, ei, tip_load_mass, tip_load_inertia, n,
-                 points, tip_inertia):
+                 points, tip_inertia, extra_tip_pull=0.0):
         # points: list of (x, mass, rotary inertia at x) lumped on the link; tip_inertia
         # is the part of the rotary inertia that turns with the tip slope.
         self.length = L = length
@@ -293,6 +302,11 @@ class _Link:
         self.ddphi_0 = self.modes.phi(0.0, 2)[:, 0] / (L * L)
         self.ei = ei
         self.K = ei / L ** 3 * mom["int_ddphi_ddphi"]
+        # centrifugal (geometric) stiffness: axial force n(x) = Omega^2 int_x^L rho x' dx'
+        # from the foreshortening u = -1/2 int_0^x w'^2 (module doc); tip loads at L
+        tip_pull = sum(pm * x for x, pm, _ in points if x >= L) + extra_tip_pull
+        self.G = (rho_a * L / 2.0 * self.modes.slope_integral(lambda xi: 1.0 - xi * xi)
+                  + tip_pull / L * self.modes.slope_integral(lambda xi: np.ones_like(xi)))
 
     def body_matrix(self):
         """Mb at delta = 0 in u = [Vx, Vy, Omega, deltad]."""
@@ -338,7 +352,7 @@ class TwoLinkArm(Plant):
         # link 1: elbow stator + accelerometer at the tip; assumed shapes with the whole
         # forearm as tip load (mass at the joint, inertia about it)
         link1 = _Link(L1, rho_a1, ei1, me + ma + fore_mass, je + jr + fore_inertia, n,
-                      [(L1, me + ma, 0.0)], je)
+                      [(L1, me + ma, 0.0)], je, extra_tip_pull=fore_mass * L1)
         self.links = (link1, link2)
         self.gear, self.rotor = N, jr
         nd = 2 + 2 * n
@@ -434,7 +448,9 @@ class TwoLinkArm(Plant):
         n = self.n1
         nd = self.ndof
         self._pe1, self._dpe1 = l1.phi_e, l1.dphi_e
-        self._mphi1, self._mphi2 = l1.mphi, l2.mphi
+        # Mphi in the Omega terms (not in the deltad block): minus the geometric stiffness
+        gs = 1.0 if self.config["geometric_stiffening"] else 0.0
+        self._mphi1, self._mphi2 = l1.mphi - gs * l1.G, l2.mphi - gs * l2.G
         self._s2, self._S2 = l2.s, l2.S
         self._L1 = l1.length
         # body-2 map P2 (3 + n rows): rows 0,1 filled per call; row 2, rows 3.. constant
@@ -755,7 +771,8 @@ class _ScalarDynamics:
         self.L1 = l1.length
         self.p = float(l1.phi_e[0])
         self.e = float(l1.dphi_e[0])
-        self.mp1 = float(l1.mphi[0, 0])
+        gs = 1.0 if arm.config["geometric_stiffening"] else 0.0
+        self.mp1 = float(l1.mphi[0, 0] - gs * l1.G[0, 0])  # Omega terms: Mphi - G
         mb1 = l1.body_matrix()
         self.A11 = float(mb1[2, 2])
         self.A12 = float(mb1[2, 3])
@@ -765,7 +782,8 @@ class _ScalarDynamics:
         self.I2 = float(l2.I)
         self.s2 = float(l2.s[0])
         self.sig2 = float(l2.sigma[0])
-        self.mp2 = float(l2.mphi[0, 0])
+        self.mp2 = float(l2.mphi[0, 0])                     # deltad block: Mphi
+        self.mq2 = float(l2.mphi[0, 0] - gs * l2.G[0, 0])  # Omega terms: Mphi - G
         self.k1 = float(l1.K[0, 0])
         self.k2 = float(l2.K[0, 0])
         d = arm.d_full
@@ -796,7 +814,7 @@ class _ScalarDynamics:
         a0 = -c * w + s * L1
         a1 = s * w + c * L1
         sd = self.s2 * q3
-        I2 = self.I2 + self.mp2 * q3 * q3
+        I2 = self.I2 + self.mq2 * q3 * q3
         S2 = self.S2
         sp, cp = s * p, c * p
         m00 = self.M00c + self.m2 * w * w + self.mp1 * q2 * q2 + I2 - 2.0 * sd * a0 + 2.0 * S2 * a1
@@ -827,7 +845,7 @@ class _ScalarDynamics:
         C0 = c * ca0 + s * ca1
         C1 = -s * ca0 + c * ca1
         om22 = om2 * om2
-        mp2d = self.mp2 * q3
+        mp2d = self.mq2 * q3
         g0 = self.m2 * C0 - om22 * self.S2 - 2.0 * om2 * self.s2 * v3
         g1 = self.m2 * C1 - om22 * sd
         g2 = -sd * C0 + self.S2 * C1 + 2.0 * om2 * mp2d * v3
@@ -910,8 +928,10 @@ class _ListDynamics:
         self.L1 = l1.length
         self.p = [float(v) for v in l1.phi_e]
         self.e = [float(v) for v in l1.dphi_e]
-        self.mphi1 = [[float(v) for v in r] for r in l1.mphi]
-        self.mphi2 = [[float(v) for v in r] for r in l2.mphi]
+        gs = 1.0 if arm.config["geometric_stiffening"] else 0.0
+        # Omega terms use Mphi - G (geometric stiffness); the deltad block (mconst) Mphi
+        self.mphi1 = [[float(v) for v in r] for r in (l1.mphi - gs * l1.G)]
+        self.mphi2 = [[float(v) for v in r] for r in (l2.mphi - gs * l2.G)]
         self.m2, self.S2, self.I2 = float(l2.mass), float(l2.S), float(l2.I)
         self.s2 = [float(v) for v in l2.s]
         self.sig2 = [float(v) for v in l2.sigma]

@@ -54,3 +54,11 @@ def test_gamma_at_root_is_one_and_first_zero():
     xs = np.linspace(0, 1, 11)
     assert beam.first_zero(xs, 1 - 2 * xs) == pytest.approx(0.5)
     assert beam.first_zero(xs, 1 + xs) is None
+
+
+def test_southwell_coefficient_of_a_rotating_cantilever():
+    """Centrifugal stiffening: omega^2(Omega) = omega_0^2 + (S - 1) Omega^2 with the first-mode
+    Southwell coefficient S = 1.193 of a uniform cantilever spun about its root."""
+    link = _Link(1.0, 1.0, 1.0, 0.0, 0.0, 1, [], 0.0)
+    s = link.G[0, 0] / link.mphi[0, 0]
+    assert s == pytest.approx(1.193, abs=0.002)

@@ -27,8 +27,9 @@ def test_torque_mode_fourth_order_and_default_converged(name):
 
 
 def test_velocity_mode_default_converged():
+    """Velocity mode with torque saturation (kinks: no 4th order): 1e-4 relative."""
     ref = _run("two_link", 8)
-    assert np.max(np.abs(_run("two_link", 0) - ref)) < 2e-4
+    assert np.max(np.abs(_run("two_link", 0) - ref)) < 1e-4 * np.max(np.abs(ref))
 
 
 def test_stage_values_exact_moments():

@@ -291,3 +291,23 @@ def test_elbow_locked_both_paths():
         x = a.state_vector()
         x[a.ndof + 1] = 1.0
         a.set_state(x)
+
+
+def test_centrifugal_stiffening_keeps_a_fast_spin_bounded():
+    """Without the foreshortening term the assumed-mode model softens by -Omega^2 Mphi and a
+    9 rad/s spin makes the upper arm diverge; with it the deflection stays put."""
+    out = {}
+    for gs in (True, False):
+        p = sim_plant.make_plant("two_link", noise=False, amplifier="torque", elbow_locked=True,
+                                 geometric_stiffening=gs, damping_ratios="0")
+        x = p.state_vector()
+        x[p.ndof] = 9.0
+        x[2] = 0.001
+        p.set_state(x)
+        peak = 0.0
+        for _ in range(3000):
+            p.advance([0, 0])
+            peak = max(peak, abs(p.state_vector()[2]))
+        out[gs] = peak
+    assert out[True] < 0.0011
+    assert out[False] > 0.05

@@ -62,7 +62,9 @@ def _kinetic(p, q, qd, eps=1e-6):
 
 @pytest.mark.parametrize("modes_per_link", [1, 2])
 def test_mass_matrix_matches_brute_force_kinetic_energy(modes_per_link):
-    p = sim_plant.make_plant("two_link", noise=False, modes_per_link=modes_per_link)
+    # without the centrifugal-stiffening term, which is not in these kinematics
+    p = sim_plant.make_plant("two_link", noise=False, modes_per_link=modes_per_link,
+                             geometric_stiffening=False)
     nd = p.ndof
     rng = np.random.default_rng(11)
     for _ in range(4):
@@ -71,3 +73,19 @@ def test_mass_matrix_matches_brute_force_kinetic_energy(modes_per_link):
         x = np.concatenate([q, qd])
         kin = p.energy(list(x) if p._scalar is not None else x) - 0.5 * q @ p.k_full @ q
         assert kin == pytest.approx(_kinetic(p, q, qd), rel=1e-7)
+
+
+def test_geometric_stiffness_is_the_foreshortening_term():
+    """-1/2 Omega^2 delta^T G delta is the rotational kinetic energy of the foreshortened
+    link, Omega^2 int rho x u dx with u(x) = -1/2 int_0^x w'^2 (brute force, link 2 alone)."""
+    p = sim_plant.make_plant("two_link", noise=False, modes_per_link=2)
+    l2 = p.links[1]
+    d = np.array([0.03, -0.01])
+    xs = XG * l2.length
+    slope = lambda x: float(d @ l2.modes.phi(x / l2.length, 1)[:, 0]) / l2.length  # noqa: E731
+    def u(x):
+        t = XG * x
+        return -0.5 * x * sum(w * slope(tt) ** 2 for tt, w in zip(t, WG))
+    brute = sum(l2.rho_a * l2.length * w * x * u(x) for x, w in zip(xs, WG))
+    brute += p.config["accel_mass"] * l2.length * u(l2.length)
+    assert -0.5 * d @ l2.G @ d == pytest.approx(brute, rel=1e-6)
