@@ -26,7 +26,10 @@ def oscillatory_modes(mass, damping, stiffness):
     for v in lam:
         if v.imag > 1e-9 * scale:
             w = abs(v)
-            out.append((float(w / (2.0 * np.pi)), float(-v.real / w)))
+            zeta = float(-v.real / w)
+            if abs(zeta) < 1e-12:  # rounding of an undamped pair
+                zeta = 0.0
+            out.append((float(w / (2.0 * np.pi)), zeta))
     out.sort()
     return [f for f, _ in out], [z for _, z in out]
 
