@@ -58,17 +58,24 @@ def test_boundary_conditions_change_modes():
     assert all(np.diff(free) > 0) and all(np.diff(servo) > 0)
 
 
-def test_scalar_and_generic_paths_agree():
-    fast = sim_plant.make_plant("two_link", noise=False, amplifier="torque")
+@pytest.mark.parametrize("modes_per_link", [1, 2, 3])
+def test_scalar_and_generic_paths_agree(modes_per_link):
+    """The pure-float paths (one mode: _ScalarDynamics, more: _ListDynamics) against the
+    numpy formulation of the module doc."""
+    cfg = dict(noise=False, amplifier="torque", modes_per_link=modes_per_link,
+               joint_friction_2=0.01)
+    fast = sim_plant.make_plant("two_link", **cfg)
 
     class Generic(TwoLinkArm):
         _force_numpy = True
 
-    slow = Generic(noise=False, amplifier="torque")
+    slow = Generic(**cfg)
     assert fast._scalar is not None and slow._scalar is None
+    nd = fast.ndof
+    scale = np.array([1, 1] + [0.05] * (nd - 2) + [2, 2] + [0.3] * (nd - 2))
     rng = np.random.default_rng(5)
     for _ in range(5):
-        x = rng.normal(size=8) * np.array([1, 1, 0.05, 0.05, 2, 2, 0.3, 0.3])
+        x = rng.normal(size=2 * nd) * scale
         a = np.array(fast._qdd(list(map(float, x)), (0.4, -0.05)))
         b = np.array(slow._qdd(x, (0.4, -0.05)))
         assert np.allclose(a, b, rtol=1e-11, atol=1e-12)
@@ -76,6 +83,7 @@ def test_scalar_and_generic_paths_agree():
     for k in range(50):
         cmd = [int(8000 * math.sin(k / 7)), int(-5000 * math.cos(k / 5))]
         ra, rb = fast.advance(cmd), slow.advance(cmd)
+        assert ra.encoder == rb.encoder
     assert np.allclose(fast.state_vector(), slow.state_vector(), rtol=1e-9, atol=1e-12)
 
 
@@ -174,19 +182,41 @@ def test_encoders_two_link():
         sim_plant.make_plant("two_link", elbow_deg=90, theta2_deg=10)
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "sim_plant.cli", *args],
-                          capture_output=True, text=True)
+class _Result:
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
 
 
-def test_cli_modes_table1():
-    r = _cli("modes", "--model", "two_link", "--config", "elbow_deg=45", "--json")
+@pytest.fixture
+def cli(capsys):
+    """flexarm-plant in-process (the console script is checked once by subprocess)."""
+    from sim_plant.cli import main
+
+    def run(*args):
+        try:
+            rc = main(list(args))
+        except SystemExit as exc:
+            rc = exc.code
+        out = capsys.readouterr()
+        return _Result(rc, out.out, out.err)
+    return run
+
+
+def test_console_script_runs():
+    r = subprocess.run([sys.executable, "-m", "sim_plant.cli", "modes", "--model", "two_link",
+                        "--config", "elbow_deg=bent", "--json"], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and "elbow_deg" in r.stderr
+
+
+def test_cli_modes_table1(cli):
+    r = cli("modes", "--model", "two_link", "--config", "elbow_deg=45", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["damped_frequencies_hz"][0] == pytest.approx(1.172, rel=0.05)
     assert out["damped_frequencies_hz"][1] == pytest.approx(2.344, rel=0.05)
     assert out["frequencies_hz"] == sorted(out["frequencies_hz"])
-    r = _cli("modes", "--model", "two_link", "--config", "joints=free", "--json")
+    r = cli("modes", "--model", "two_link", "--config", "joints=free", "--json")
     assert json.loads(r.stdout)["joints"] == "free"
 
 
@@ -196,21 +226,88 @@ def test_cli_modes_table1():
     ("modes", "--model", "two_link", "--config", "joints=glued", "--json"),
     ("modes", "--model", "two_link", "--config", "length_1=-0.75", "--json"),
     ("modes", "--model", "one_link", "--config", "modes", "--json"),
+    ("modes", "--json"),
     ("gamma", "--model", "two_link", "--json"),
+    ("gamma", "--model", "one_link", "--samples", "1", "--json"),
 ])
-def test_cli_bad_config_one_line(args):
-    r = _cli(*args)
-    assert r.returncode != 0
+def test_cli_bad_config_one_line(cli, args):
+    r = cli(*args)
+    assert r.returncode not in (0, None)
     assert r.stdout == ""
     assert len(r.stderr.strip().splitlines()) == 1
 
 
-def test_cli_gamma_and_one_link_modes():
-    r = _cli("gamma", "--model", "one_link", "--json")
+def test_cli_gamma_and_one_link_modes(cli):
+    r = cli("gamma", "--model", "one_link", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["eta_star_ft"] == pytest.approx(0.934, rel=0.10)
     assert len(out["eta_ft"]) == len(out["gamma"]) > 10
-    r = _cli("modes", "--model", "one_link", "--json")
+    r = cli("gamma", "--model", "one_link", "--config", "load_scale=2", "--json")
+    assert json.loads(r.stdout)["eta_star_ft"] != out["eta_star_ft"]
+    r = cli("modes", "--model", "one_link", "--json")
     f = json.loads(r.stdout)["frequencies_hz"]
     assert f[0] == pytest.approx(2.12, rel=0.05) and f[1] == pytest.approx(14.3, rel=0.05)
+
+
+@pytest.mark.parametrize("elbow", two_link.TABLE1_ELBOW_DEG)
+def test_table1_experiment_in_time_domain(elbow):
+    """Section 3.2 procedure: forearm bracketed at the angle, a pulse voltage on the upper-arm
+    actuator (a ~20 deg slew), tip accelerations recorded; their spectra peak at Table 1."""
+    p = sim_plant.make_plant("two_link", noise=True, elbow_deg=elbow, elbow_locked=True)
+    th2 = p.state_vector()[1]
+    ticks = 0
+    while math.degrees(p.state_vector()[0]) < 16.0 and ticks < 1000:
+        p.advance([32767, 5000])  # the elbow command goes into the bracket
+        ticks += 1
+    acc = [p.advance([0, 0]).accel for _ in range(6000)]
+    assert math.degrees(p.state_vector()[0]) == pytest.approx(20, abs=6)
+    assert p.state_vector()[1] == th2
+    a1 = np.array([a[0] for a in acc], dtype=float)
+    a2 = np.array([a[1] for a in acc], dtype=float)
+
+    def peak(x, lo, hi):
+        x = (x - x.mean()) * np.hanning(len(x))
+        n = 8 * len(x)
+        spec = np.abs(np.fft.rfft(x, n))
+        f = np.fft.rfftfreq(n, p.dt)
+        band = (f > lo) & (f < hi)
+        return f[band][np.argmax(spec[band])]
+    assert peak(a1, 0.6, 1.7) == pytest.approx(UPPER[elbow], rel=0.05)
+    assert peak(a2, 1.9, 3.5) == pytest.approx(FORE[elbow], rel=0.05)
+
+
+def test_elbow_locked_both_paths():
+    class Generic(TwoLinkArm):
+        _force_numpy = True
+    a = sim_plant.make_plant("two_link", noise=False, elbow_deg=90, elbow_locked=True)
+    b = Generic(noise=False, elbow_deg=90, elbow_locked=True)
+    for _ in range(200):
+        a.advance([20000, 20000])
+        b.advance([20000, 20000])
+    assert np.allclose(a.state_vector(), b.state_vector(), rtol=1e-9, atol=1e-12)
+    assert a.state_vector()[1] == pytest.approx(math.pi / 2)
+    with pytest.raises(ValueError):
+        x = a.state_vector()
+        x[a.ndof + 1] = 1.0
+        a.set_state(x)
+
+
+def test_centrifugal_stiffening_keeps_a_fast_spin_bounded():
+    """Without the foreshortening term the assumed-mode model softens by -Omega^2 Mphi and a
+    9 rad/s spin makes the upper arm diverge; with it the deflection stays put."""
+    out = {}
+    for gs in (True, False):
+        p = sim_plant.make_plant("two_link", noise=False, amplifier="torque", elbow_locked=True,
+                                 geometric_stiffening=gs, damping_ratios="0")
+        x = p.state_vector()
+        x[p.ndof] = 9.0
+        x[2] = 0.001
+        p.set_state(x)
+        peak = 0.0
+        for _ in range(3000):
+            p.advance([0, 0])
+            peak = max(peak, abs(p.state_vector()[2]))
+        out[gs] = peak
+    assert out[True] < 0.0011
+    assert out[False] > 0.05
