@@ -33,3 +33,5 @@ busload: | $(SETUP)
 
 test-py: $(NODE_LIB) $(FW_BIN)
 build: $(NODE_LIB) $(FW_BIN)
+# the HIL suite (tests/hil/test_node_vcan.py) runs the firmware binary and the SIL library
+test-hil: $(NODE_LIB) $(FW_BIN)
