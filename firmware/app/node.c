@@ -101,6 +101,7 @@ void node_init(node_t *n, uint8_t node_id)
         n->enc_seen[j] = false;
         n->angle_q27[j] = 0;
         n->tip_acc_q24[j] = 0;
+        n->rate_q24[j] = 0;
         n->command[j] = 0;
         n->rx.encoder[j] = 0;
         n->rx.accel[j] = 0;
@@ -116,6 +117,7 @@ void node_init(node_t *n, uint8_t node_id)
     n->tick = 0;
     n->started = false;
     n->tick_open = false;
+    n->aux_tick = false;
     n->got = 0;
     n->got_aux = 0;
     n->was_safe = false;
@@ -223,6 +225,8 @@ int32_t node_signal(const node_t *n, uint32_t sig)
         return nctl_out(&n->ctl, j)->omega_used;
     case NODE_SIG_CTL_FLAGS:
         return nctl_out(&n->ctl, j)->flags;
+    case NODE_SIG_TACH:
+        return n->in.tach[j];
     default:
         return 0;
     }
@@ -249,11 +253,19 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in, node_outputs_t
     if (safe && !n->was_safe) {
         nctl_idle_all(&n->ctl, tick);  /* command 0, references follow the arm */
     }
+    bool aux = par_get(&n->par, PRM_NODE_AUX_ENABLE) != 0;
+    uint32_t rate_valid = 0;
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         n->angle_q27[j] = node_angle_q27(n, j, n->in.encoder[j]);
         n->tip_acc_q24[j] = node_tip_acc_q24(n, j, n->in.accel[j]);
+        int32_t k = par_get(&n->par, PRM_CONV_TACH_PER_COUNT_J0 + j);
+        n->rate_q24[j] = aux ? fx_sat32((int64_t)n->in.tach[j] * k) : 0;
+        if (aux && k != 0) {
+            rate_valid |= 1u << j;
+        }
     }
-    nctl_step(&n->ctl, tick, n->angle_q27, n->tip_acc_q24, in->valid, n->command, NODE_JOINTS);
+    nctl_step(&n->ctl, tick, n->angle_q27, n->tip_acc_q24, n->rate_q24, in->valid, rate_valid,
+              n->command, NODE_JOINTS);
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         if (j >= joints || safe) {
             /* safe state: zero command; zero_torque also disables the amplifier */
@@ -293,6 +305,7 @@ void node_tick_begin(node_t *n, uint32_t tick)
     n->started = true;
     n->tick = tick;
     n->tick_open = true;
+    n->aux_tick = par_get(&n->par, PRM_NODE_AUX_ENABLE) != 0;  /* a change applies from a tick start */
     n->got = 0;
     n->got_aux = 0;
     n->rx.valid = 0;
@@ -309,7 +322,7 @@ bool node_tick_complete(const node_t *n)
     if (!n->tick_open || (n->got & need) != need) {
         return false;
     }
-    return par_get(&n->par, PRM_NODE_AUX_ENABLE) == 0 || (n->got_aux & need) == need;
+    return !n->aux_tick || (n->got_aux & need) == need;
 }
 
 static void node_sensor_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
@@ -439,6 +452,9 @@ void node_on_frame(node_t *n, const hal_can_frame_t *f)
             return;
         }
         if (id == FLEXARM_SENSOR_AUX_J0_FRAME_ID + j) {
+            if (!n->aux_tick) {
+                return;  /* auxiliary sensors not used: their frames are ignored */
+            }
             if (j < node_joints(n)) {
                 node_aux_frame(n, j, f);
             } else {
@@ -566,7 +582,7 @@ void node_tick_end(node_t *n)
     uint32_t joints = node_joints(n);
     uint32_t need = (1u << joints) - 1u;
     uint32_t good = n->got & need;
-    if (par_get(&n->par, PRM_NODE_AUX_ENABLE) != 0) {
+    if (n->aux_tick) {
         good &= n->got_aux;
     }
     for (unsigned j = 0; j < joints; j++) {

@@ -83,10 +83,13 @@
 #define NODE_SIG_ACC_FILT 10u /* filtered tip acceleration, Q24 m/s^2 */
 #define NODE_SIG_RATE 11u     /* joint rate used by the laws, Q24 rad/s */
 #define NODE_SIG_CTL_FLAGS 12u /* controller output flags (ctl.h CTL_OF_*) */
+#define NODE_SIG_TACH 13u     /* raw tachometer ADC */
 #define NODE_SIG_TICK 0xF0u
 
 /* Raw inputs of one tick (device units). valid bit j = joint j's sensor frame was good
- * for this tick; values of an invalid joint are ignored (the last good ones are held). */
+ * for this tick; values of an invalid joint are ignored (the last good ones are held).
+ * With node.aux_enable, tach/strain come from SENSOR_AUX (part of "good"); the
+ * tachometer feeds the controller when conv.tach_per_count.jN != 0. */
 typedef struct {
     int32_t encoder[NODE_JOINTS];  /* counts, wrapping */
     int16_t accel[NODE_JOINTS];    /* ADC counts */
@@ -119,6 +122,7 @@ typedef struct {
     bool tick_open;         /* between node_tick_begin and node_tick_end */
     uint32_t got;           /* joints whose sensor frame of this tick is in */
     uint32_t got_aux;
+    bool aux_tick;          /* node.aux_enable as of this tick's start */
     node_inputs_t rx;       /* raw values received this tick */
     int32_t last_enc[NODE_JOINTS];
     bool enc_seen[NODE_JOINTS];
@@ -128,6 +132,7 @@ typedef struct {
     node_inputs_t in;       /* inputs held (last good) */
     int32_t angle_q27[NODE_JOINTS];
     int32_t tip_acc_q24[NODE_JOINTS];
+    int32_t rate_q24[NODE_JOINTS];  /* tachometer rate (0 when not used) */
     int32_t command[NODE_JOINTS];
     node_outputs_t out;
     /* diagnostics */

@@ -121,13 +121,14 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
 }
 
 void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t *tip_acc_q24,
-               uint32_t valid, int32_t *cmd, unsigned n_cmd)
+               const int32_t *rate_q24, uint32_t valid, uint32_t rate_valid, int32_t *cmd,
+               unsigned n_cmd)
 {
     ctl_inputs_t in;
     for (unsigned j = 0; j < NCTL_JOINTS; j++) {
         in.theta[j] = j < n_cmd ? angle_q27[j] : 0;
         in.tip_acc[j] = j < n_cmd ? tip_acc_q24[j] : 0;
-        in.omega[j] = 0;
+        in.omega[j] = j < n_cmd ? rate_q24[j] : 0;
         in.strain[j] = 0;
     }
     for (unsigned m = 0; m < CTL_MAX_MODES; m++) {
@@ -138,6 +139,9 @@ void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t
     for (unsigned j = 0; j < NCTL_JOINTS && j < c->joints; j++) {
         if ((valid >> j) & 1u) {
             in.valid |= CTL_IN_THETA(j) | CTL_IN_ACC(j);
+            if ((rate_valid >> j) & 1u) {
+                in.valid |= CTL_IN_OMEGA(j);
+            }
         }
     }
     if (!c->configured || ctl_step(&c->ctl, tick, &in, &c->out) != CTL_OK) {

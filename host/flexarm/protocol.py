@@ -25,7 +25,8 @@ FAULT_BITS = {0: "sensor_j0", 1: "sensor_j1", 2: "sensor_j2", 8: "storage", 9: "
 ALL_JOINTS = 15
 CMD_SAFE = 0x1
 SIG_KINDS = {"encoder": 1, "accel": 2, "dac": 3, "angle": 4, "tip_acc": 5, "command": 6,
-             "faults": 7, "reference": 8}
+             "faults": 7, "reference": 8, "shaped_reference": 9, "acc_filtered": 10, "rate": 11,
+             "ctl_flags": 12, "tach": 13}
 SIG_TICK = 0xF0
 
 

@@ -7,7 +7,7 @@ import can
 import pytest
 
 import sim_plant
-from flexarm import protocol
+from flexarm import params, protocol
 from flexarm.client import Client, NodeAbsent, NodeError
 from flexarm.sil_bus import SilBusFirmware
 from sim_plant.node import PlantNode
@@ -16,16 +16,18 @@ _chan = itertools.count()
 
 
 class Rig:
-    def __init__(self, plant=True, model="two_link"):
+    def __init__(self, plant=True, model="two_link", aux=False):
         self.name = f"loop-{next(_chan)}"
         self.stop = threading.Event()
         self.buses = []
-        self.fw = SilBusFirmware(self._bus(), lockstep_timeout=0.05)
+        # lockstep: with a plant, wait long enough that a busy machine never misses a frame;
+        # without one, every tick waits this out
+        self.fw = SilBusFirmware(self._bus(), lockstep_timeout=1.0 if plant else 0.05)
         self.threads = [threading.Thread(target=self.fw.run, kwargs={"stop": self.stop.is_set}, daemon=True)]
         self.plant_node = None
         if plant:
             self.plant = sim_plant.make_plant(model, noise=False)
-            self.plant_node = PlantNode(self.plant, self._bus(), lockstep=True)
+            self.plant_node = PlantNode(self.plant, self._bus(), lockstep=True, aux=aux)
             self.threads.append(threading.Thread(target=self.plant_node.run,
                                                  kwargs={"stop": self.stop.is_set}, daemon=True))
         self.client = Client(bus=self._bus(), timeout=2.0)
@@ -145,3 +147,22 @@ def test_node_absent():
         with pytest.raises(NodeAbsent):
             c.discover()
     bus.shutdown()
+
+
+def test_tachometer_frames_feed_the_controller():
+    r = Rig(aux=True)
+    try:
+        c = r.client
+        c.set("node.aux_enable", True)
+        c.trace_arm(["move"], signals=[("tach", 0), ("rate", 0), ("angle", 0)], length=200, pretrigger=0)
+        c.move(0, 0.3, duration_s=0.2)
+        c.trace_wait_done(timeout=30)
+        up = c.trace_upload()["data"]
+        k = c.set_raw("conv.tach_per_count.j0", params.lookup("conv.tach_per_count.j0").raw_default)
+        assert max(abs(v) for v in up[0]) > 100          # the shaft turned
+        # the controller used the tachometer: rate = tach * k (Q24), not a differentiated angle
+        assert up[1] == [v * k for v in up[0]]
+        assert c.get("diag.deadline_miss") == 0
+        assert c.get("diag.e2e_wrong") == 0
+    finally:
+        r.close()

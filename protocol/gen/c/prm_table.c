@@ -35,6 +35,9 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0330u, 0u, 0u, 0u, -32768, 32767, 0}, /* conv.acc_offset.j0 */
     {0x0331u, 0u, 0u, 0u, -32768, 32767, 0}, /* conv.acc_offset.j1 */
     {0x0332u, 0u, 0u, 0u, -32768, 32767, 0}, /* conv.acc_offset.j2 */
+    {0x0340u, 0u, 0u, 24u, -1677722, 1677722, 5120}, /* conv.tach_per_count.j0 */
+    {0x0341u, 0u, 0u, 24u, -1677722, 1677722, 5120}, /* conv.tach_per_count.j1 */
+    {0x0342u, 0u, 0u, 24u, -1677722, 1677722, 5120}, /* conv.tach_per_count.j2 */
     {0x0400u, 3u, 4u, 0u, 0, 9, 1}, /* ctl.mode.j0 */
     {0x0401u, 3u, 4u, 0u, 0, 9, 1}, /* ctl.mode.j1 */
     {0x0402u, 3u, 4u, 0u, 0, 9, 1}, /* ctl.mode.j2 */
