@@ -301,6 +301,7 @@ void node_tick_begin(node_t *n, uint32_t tick)
     if (n->started && tick != n->tick + 1u) {
         uint32_t gap = tick - n->tick - 1u;
         n->overruns += gap;
+        sup_raise(&n->sup, SUP_F_OVERRUN);
     }
     n->started = true;
     n->tick = tick;

@@ -19,10 +19,11 @@
 #define SUP_F_SENSOR(j) ((uint16_t)(1u << (j)))
 #define SUP_F_SENSOR_ALL 0x0007u
 #define SUP_F_STORAGE    0x0100u  /* storage failed at boot or during a save */
-#define SUP_F_OVERRUN    0x0200u  /* real-time tick overrun */
+#define SUP_F_OVERRUN    0x0200u  /* real-time tick overrun (ticks skipped; reported only) */
 #define SUP_F_PARAM_LOAD 0x0400u  /* saved record refused at load (defaults used) */
-/* Faults that force the safe state (the others are reported only). */
-#define SUP_F_SAFE_MASK  (SUP_F_SENSOR_ALL | SUP_F_OVERRUN)
+/* Faults that force the safe state (the others are reported only: a skipped tick is
+ * already caught by the sensor-loss check when it lasts). */
+#define SUP_F_SAFE_MASK  SUP_F_SENSOR_ALL
 
 typedef struct {
     uint32_t miss[SUP_JOINTS];  /* consecutive ticks without a good frame */

@@ -106,6 +106,13 @@ static void test_overrun_counted(void **state)
     tf_tick(&node_a, 11, 3, enc0, acc0);
     tf_tick(&node_a, 15, 3, enc0, acc0);
     assert_int_equal(diag(&node_a, PRM_ID_DIAG_OVERRUNS), 3);
+    assert_int_equal(node_faults(&node_a), SUP_F_OVERRUN);
+    assert_int_equal(node_state(&node_a), NODE_STATE_OPERATIONAL); /* reported, not safe */
+    tf_command_t c;
+    assert_true(tf_last_command(&c));
+    assert_int_equal(c.flags, 0);
+    assert_int_equal(node_clear(&node_a, SUP_F_OVERRUN), PAR_OK);
+    assert_int_equal(node_faults(&node_a), 0);
 }
 
 static void test_deadline_miss_and_fault_latch(void **state)
