@@ -64,10 +64,10 @@ def two_link_config(plant, out_limit=10.0, bumpless_ticks=20):
     return CtlConfig(joints)
 
 
-def one_link_config(plant, eta=0.0, observer=None, use_damping=False):
+def one_link_config(plant, eta=0.0, observer=None, use_damping=False, modes=None):
     """Torque-amplifier joint: PD gains of section 5 (kp = 2500, kv = 100 /s^2 scaled by b11(0)),
     the inversion law from the plant's model, optional observer design."""
-    model = inversion_model(plant, eta=eta, use_damping=use_damping)
+    model = inversion_model(plant, eta=eta, use_damping=use_damping, modes=modes)
     b = model.b11_0
     limit = plant.config["torque_limit"]
     j = JointConfig(amp="torque", out_limit=limit, bumpless_ticks=0, vel_filter_hz=100.0, kp=2500.0 * b,

@@ -32,7 +32,17 @@ def test_quantized_design_still_stable(model):
         assert np.max(np.abs(q.error_poles())) < 1.0
 
 
+_RUNS = {}
+
+
 def _run(model, m_obs, ticks=4000, offset=0.0):
+    key = (m_obs, ticks, offset)
+    if key not in _RUNS:
+        _RUNS[key] = _run_uncached(model, m_obs, ticks, offset)
+    return _RUNS[key]
+
+
+def _run_uncached(model, m_obs, ticks, offset):
     law = InversionLaw(model)
     design = od.design(model, m_obs=m_obs).quantized()
     cobs = core_ctl.Observer(design)

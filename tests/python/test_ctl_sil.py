@@ -113,3 +113,17 @@ def test_two_link_twin(mode):
     assert rel <= 1e-4, (worst, rel)
     th = log[-1][2]["theta"]
     assert abs(th[0] - math.pi / 4) < math.radians(3) and abs(th[1] - math.pi / 2) < math.radians(3), th
+
+
+def test_reduced_observer_on_a_four_mode_plant():
+    """Lee et al.: the observer (and here the law) use fewer modes than the plant."""
+    plant = sim_plant.make_plant("one_link", modes=4)
+    assert len(plant.modes()[0]) == 4
+    base = ctl_model.inversion_model(plant, modes=2)
+    cfg = ctl_model.one_link_config(plant, observer=observer_design.design(base, m_obs=2), modes=2)
+    schedule = {1: [("mode", 0, "inversion_cl"), ("move", 0, math.pi / 2, 2000, "cycloid")]}
+    log = sil.run(plant, core_ctl.Controller(cfg), schedule, TICKS)
+    twin = sil.replay(RefController(cfg), schedule, log)
+    worst, rel = _compare(log, twin, cfg.joints[0].out_limit)
+    assert rel <= 1e-4, (worst, rel)
+    assert abs(log[-1][2]["theta"][0] - math.pi / 2) < math.radians(0.1)
