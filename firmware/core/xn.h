@@ -5,7 +5,7 @@
  * m an int32 normalised to 2^29 <= |m| < 2^30 (or m == 0, e == 0). It gives
  * ~9 significant digits over any range a physical model needs (stiffness of
  * 1e5 N/m next to masses of 1e-3 kg), which the fixed Q formats of
- * fx_signals.h cannot hold at once. Integers only (no float anywhere).
+ * fx_signals.h cannot hold at once. Integer arithmetic only.
  *
  * Uses:
  * - configure time (when parameters change): model algebra of the inversion

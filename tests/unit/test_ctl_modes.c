@@ -503,6 +503,100 @@ static void test_rest_no_limit_cycle(void **state)
     }
 }
 
+
+/* every ordered pair of modes, switched in the middle of a move on a rigid
+ * joint (theta'' = u / J, torque amplifier; theta' = u, velocity amplifier):
+ * accepted, in effect at the next step, bumpless (no command step beyond the
+ * law's own change per tick), and the joint keeps converging afterwards. */
+static void test_every_mode_transition(void **state)
+{
+    (void)state;
+    for (int amp = 0; amp < 2; amp++) {
+        unsigned nmodes = amp == 1 ? CTL_MODE_COUNT : CTL_MODE_INV_OL;
+        for (unsigned from = 1; from < nmodes; from++) {
+            for (unsigned to = 0; to < nmodes; to++) {
+                if (to == from) {
+                    continue;
+                }
+                if (amp == 1) {
+                    torque_params(&prm);
+                    ctl_joint_params_t *jp = &prm.joint[0];
+                    jp->bumpless_ticks = 40;
+                    jp->fb_enabled = true;
+                    jp->fb.kp = q(300.0, 16);
+                    jp->fb.ka = q(-0.01, ACCFB_KA_Q);
+                    jp->fb.filter_order = 8;
+                    jp->fb.filter_cutoff_q16 = 7u << 16;
+                    jp->slew_enabled = true;
+                    jp->slew.type = SHAPER_NIMPULSE;
+                    jp->slew.n_impulses = 2;
+                    jp->slew.n_modes = 1;
+                    jp->slew.modes[0].freq_q16 = 2u << 16;
+                    jp->slew.modes[0].zeta_q30 = q(0.05, 30);
+                } else {
+                    velocity_params(&prm);
+                    prm.n_joints = 1;
+                }
+                assert_int_equal(ctl_configure(&ctl, &prm), CTL_OK);
+                double th = 0.0, w = 0.0, fs = amp == 1 ? 20.0 : 10.0;
+                int cq = amp == 1 ? 20 : 24;
+                ctl_outputs_t out;
+                double prev = 0.0, jump_at_switch = 0.0, max_step_before = 0.0;
+                for (uint32_t k = 0; k < 2500; k++) {
+                    if (k == 1) {
+                        assert_int_equal(ctl_set_mode(&ctl, 0, (ctl_mode_t)from, k), CTL_OK);
+                        assert_int_equal(ctl_move(&ctl, 0, q(0.5, 27), 800, CTL_PROFILE_CYCLOID, k), CTL_OK);
+                    }
+                    if (k == 400) {
+                        assert_int_equal(ctl_set_mode(&ctl, 0, (ctl_mode_t)to, k), CTL_OK);
+                    }
+                    ctl_inputs_t in = inputs(th, 0);
+                    in.omega[0] = q(w, 24);
+                    in.valid |= CTL_IN_OMEGA(0);
+                    assert_int_equal(ctl_step(&ctl, k, &in, &out), CTL_OK);
+                    double c = dq(out.j[0].cmd, cq);
+                    assert_true(fabs(c) <= fs);
+                    if (k > 300 && k < 400) {
+                        max_step_before = fmax(max_step_before, fabs(c - prev));
+                    }
+                    if (k == 400) {
+                        assert_int_equal(out.j[0].mode, to);
+                        jump_at_switch = fabs(c - prev);
+                    }
+                    prev = c;
+                    if (amp == 1) {
+                        w += c / 0.34 * 0.001;
+                        th += w * 0.001;
+                    } else {
+                        w = c;
+                        th += c * 0.001;
+                    }
+                }
+                if (to != CTL_MODE_IDLE) {
+                    /* bumpless: the switch adds no step beyond the law's own change per tick */
+                    assert_true(jump_at_switch <= 3.0 * max_step_before + 1e-3 * fs);
+                    /* and the joint converges: to the target, or to the reference frozen
+                     * by HOLD; the open-loop shaped slew of a velocity amplifier only adds
+                     * the remaining shaped increments to where the arm was at the switch,
+                     * so it lands on the target only when it came from a mode tracking
+                     * the same shaped reference */
+                    double goal = to == CTL_MODE_HOLD ? dq(out.j[0].theta_ref, 27) : 0.5;
+                    bool open_loop = amp == 0 && to == CTL_MODE_SHAPED && from != CTL_MODE_COMPOSITE &&
+                                     from != CTL_MODE_SHAPED_FB;
+                    if (!open_loop) {
+                        assert_true(fabs(th - goal) < 0.02);
+                    }
+                    if (to == CTL_MODE_HOLD) {
+                        assert_true(fabs(goal - 0.25) < 0.05); /* frozen half way */
+                    }
+                } else {
+                    assert_int_equal(out.j[0].cmd, 0);
+                }
+            }
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -518,6 +612,7 @@ int main(void)
         cmocka_unit_test(test_inversion_modes),
         cmocka_unit_test(test_invalid_angle_gives_zero),
         cmocka_unit_test(test_rest_no_limit_cycle),
+        cmocka_unit_test(test_every_mode_transition),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
