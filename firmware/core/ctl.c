@@ -161,14 +161,28 @@ static bool ctl_joint_ok(const ctl_t *ctl, unsigned joint)
     return ctl != NULL && ctl->configured && joint < ctl->p.n_joints;
 }
 
+/* the move's point at a tick; the point of tick + 1 evaluated for the shaper is
+ * kept for the next step (traj_eval of the cosine profile costs a sin/cos) */
+static void ctl_traj_at(ctl_joint_t *cj, uint32_t tick, traj_point_t *pt)
+{
+    if (cj->next_valid && cj->next_tick == tick) {
+        *pt = cj->next_pt;
+        return;
+    }
+    traj_eval(&cj->traj, tick, pt);
+    cj->next_pt = *pt;
+    cj->next_tick = tick;
+    cj->next_valid = true;
+}
+
 /* reference position at a tick (move in progress or frozen target) */
-static int32_t ctl_ref_pos_at(const ctl_joint_t *cj, uint32_t tick)
+static int32_t ctl_ref_pos_at(ctl_joint_t *cj, uint32_t tick)
 {
     if (!cj->ref_moving) {
         return cj->ref_target;
     }
     traj_point_t pt;
-    traj_eval(&cj->traj, tick, &pt);
+    ctl_traj_at(cj, tick, &pt);
     return pt.pos_q27;
 }
 
@@ -259,6 +273,7 @@ int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_
             return CTL_ERR_MOVE;
         }
         cj->traj = t;
+        cj->next_valid = false;
         cj->ref_moving = true;
         cj->ref_target = target;
     }
@@ -300,7 +315,7 @@ static void ctl_reference(ctl_joint_t *cj, uint32_t tick)
 {
     if (cj->ref_moving) {
         traj_point_t pt;
-        traj_eval(&cj->traj, tick, &pt);
+        ctl_traj_at(cj, tick, &pt);
         cj->theta_r = pt.pos_q27;
         cj->omega_r = pt.vel_q24;
         cj->acc_r = pt.acc_q20;

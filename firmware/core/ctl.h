@@ -179,6 +179,9 @@ typedef struct {
     bool ref_moving;
     int32_t ref_target;                 /* final reference of the move / frozen reference, rad Q27 */
     int32_t theta_r, omega_r, acc_r;    /* reference at the current tick */
+    traj_point_t next_pt;               /* traj_eval of the move at next_tick (cache) */
+    uint32_t next_tick;
+    bool next_valid;
     /* state */
     uint8_t mode;
     bool comp_fb;                       /* composite in feedback phase */
