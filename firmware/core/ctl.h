@@ -47,7 +47,8 @@
  * Output limits: |cmd| <= out_limit (saturation) and |cmd(k) - cmd(k-1)| <=
  * rate_limit (0 = none), applied in that order after the law (IDLE excepted).
  *
- * Inputs without a valid flag are not used: without a tachometer the joint
+ * Inputs without a valid flag are not used (the strain input is the link-root
+ * bending moment the gauge bridge is calibrated in, used by an observer only): without a tachometer the joint
  * rate is the filtered difference of the angle (or the observer's estimate
  * when configured); without a valid accelerometer the filter is fed 0
  * (alpha decays to 0) and the output flag CTL_OF_NO_ACC is set; the observer
@@ -111,7 +112,7 @@ typedef struct {
     int32_t theta[CTL_MAX_JOINTS];          /* joint angle, rad Q27 */
     int32_t omega[CTL_MAX_JOINTS];          /* joint rate (tachometer), rad/s Q24 */
     int32_t tip_acc[CTL_MAX_JOINTS];        /* link-tip acceleration, m/s^2 Q24 */
-    int32_t strain[CTL_MAX_JOINTS];         /* base strain, microstrain Q16 */
+    int32_t strain[CTL_MAX_JOINTS];         /* link-root bending moment (strain-gauge bridge), N m Q20 */
     int32_t delta[CTL_MAX_MODES];           /* joint 0 modal amplitudes, m Q27 (simulation/estimator) */
     int32_t delta_dot[CTL_MAX_MODES];       /* m/s Q24 */
     uint32_t valid;                         /* CTL_IN_* bits */

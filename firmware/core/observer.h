@@ -25,7 +25,7 @@
  * Measurements are taken raw in their signal formats:
  *   OBS_Y_THETA   joint angle, rad Q27
  *   OBS_Y_TIP_ACC tip acceleration, m/s^2 Q24
- *   OBS_Y_STRAIN  base strain, microstrain Q16
+ *   OBS_Y_STRAIN  link-root bending moment (strain gauge), N m Q20
  * Input u: the command actually applied (after saturation), raw in Q u_q (20:
  * torque N m, 24: velocity command rad/s).
  * Each matrix has one Q format (entries int32 with *_q fractional bits), chosen
@@ -83,7 +83,7 @@ int observer_configure(observer_t *o, const observer_params_t *p, int32_t theta0
 void observer_reset(observer_t *o, int32_t theta0);
 
 /* Measurement update with the sensor values (indexed by OBS_Y_*: y[OBS_Y_THETA]
- * Q27, y[OBS_Y_TIP_ACC] Q24, y[OBS_Y_STRAIN] Q16) and the previous command. */
+ * Q27, y[OBS_Y_TIP_ACC] Q24, y[OBS_Y_STRAIN] Q20) and the previous command. */
 void observer_correct(observer_t *o, const int32_t y[OBS_MAX_OUTPUTS], int32_t u_prev);
 
 /* Time update with the command applied over the coming tick. */

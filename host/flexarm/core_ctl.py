@@ -185,7 +185,7 @@ def observer_params(design):
     return fill_struct(ObserverParams(), design.raw())
 
 
-Y_Q = (27, 24, 16)  # OBS_Y_THETA, OBS_Y_TIP_ACC, OBS_Y_STRAIN input formats
+Y_Q = (27, 24, 20)  # OBS_Y_THETA, OBS_Y_TIP_ACC, OBS_Y_STRAIN (root moment N m) input formats
 U_SCALE = {20: 20, 24: 24}
 
 
@@ -395,7 +395,7 @@ class Controller:
                 inp.theta[j] = q(v, 27)
                 valid |= in_theta(j)
         for arr, name, qq, bit in ((omega, "omega", 24, in_omega), (tip_acc, "tip_acc", 24, in_acc),
-                                   (strain, "strain", 16, in_strain)):
+                                   (strain, "strain", 20, in_strain)):
             if arr is None:
                 continue
             for j, v in enumerate(arr):

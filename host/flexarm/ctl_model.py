@@ -39,6 +39,13 @@ def inversion_model(plant, eta=0.0, kp=2500.0, kv=100.0, gamma_margin=0.05, use_
                           eta=eta, phi_eta=[float(v) for v in phi_eta], gamma_margin=gamma_margin, kp=kp, kv=kv)
 
 
+def strain_row(plant, modes=None):
+    """Root bending moment per modal amplitude (N m per m): EI phi_i''(0)/L^2, from the
+    one_link plant's strain-gauge model (its `ei` and `ddphi_0`)."""
+    r = [plant.ei * c for c in plant.ddphi_0]
+    return r if modes is None else r[:modes]
+
+
 def paper_feedback_gains(plant):
     """[(kp, ka)] per joint in SI for a velocity-amplifier plant (two_link)."""
     cfg = plant.config

@@ -8,7 +8,9 @@ the plant: 4 against 12):
     B(0) [theta_dd; delta_dd] + [0; K delta + F delta_d] = [u; 0]
 state x = [theta, delta_1..m, theta_d, delta_d_1..m], input u = joint torque.
 Measurements: joint angle theta; tip acceleration L theta_dd + Phi_e^T delta_dd
-(it depends on u: row of C and D).
+(it depends on u: row of C and D); optionally the link-root bending moment of a
+strain gauge, sum_i r_i delta_i (r = EI phi_i''(0) / L^2, N m per m, given by the caller:
+flexarm.ctl_model.strain_row(plant)).
 Poles: the open-loop polynomial s^2 prod(s^2 + w_i^2) (eq. 72; with damping the
 actual eigenvalues) is moved to (s + g0)^2 prod(s + g_i -+ j w_i) (eq. 74) with
 g_i = g0 exp(-zeta w_i / w_max) (eq. 76); mapped to z = exp(s dt).
@@ -25,7 +27,7 @@ MAX_MODES = 4
 MAX_STATES = 2 * (MAX_MODES + 1)
 MAX_OUTPUTS = 3
 Y_THETA, Y_TIP_ACC, Y_STRAIN = 0, 1, 2
-Y_Q = (27, 24, 16)  # raw formats of the measurements (observer.h)
+Y_Q = (27, 24, 20)  # raw formats of the measurements (observer.h): rad, m/s^2, N m
 
 
 def default_state_q(m):
@@ -34,8 +36,8 @@ def default_state_q(m):
     return [27] + [30] * m + [24] + [27] * m
 
 
-def linear_model(model, m_obs=None):
-    """(A, B, C, D) continuous, outputs [theta, tip_acc]."""
+def linear_model(model, m_obs=None, strain_row=None):
+    """(A, B, C, D) continuous, outputs [theta, tip_acc] (+ root moment with strain_row)."""
     m = model.m if m_obs is None else m_obs
     if not 0 <= m <= model.m:
         raise ValueError(f"m_obs must be in 0..{model.m}")
@@ -65,6 +67,11 @@ def linear_model(model, m_obs=None):
     C[0, 0] = 1.0
     C[1, :] = r @ A[m + 1:, :]
     D = np.array([0.0, r @ B[m + 1:]])
+    if strain_row is not None:
+        srow = np.zeros(n)
+        srow[1:m + 1] = np.asarray(strain_row, float)[:m]
+        C = np.vstack([C, srow])
+        D = np.concatenate([D, [0.0]])
     return A, B, C, D
 
 
@@ -184,11 +191,13 @@ class ObserverDesign:
         return np.linalg.eigvals(self.Phi - self.Phi @ self.M @ self.C)
 
 
-def design(model, m_obs=None, gamma0=26.25, zeta=4.0, dt=0.001, weights=(1.0, 1e-3)):
+def design(model, m_obs=None, gamma0=26.25, zeta=4.0, dt=0.001, weights=(1.0, 1e-3), strain_row=None):
     """Observer for the link of `model` with m_obs modes; paper defaults
     gamma0 = 26.25 /s, zeta = 4 (Numerical results (h)). weights: the output
-    combination c = w^T C used by Bass-Gura (theta, tip acceleration)."""
-    A, B, C, D = linear_model(model, m_obs)
+    combination c = w^T C used by Bass-Gura (theta, tip acceleration[, root moment])."""
+    A, B, C, D = linear_model(model, m_obs, strain_row)
+    if strain_row is not None and len(weights) < 3:
+        weights = tuple(weights) + (1e-3,)
     Phi, Gam = discretize(A, B, dt)
     poles_s = desired_poles(A, gamma0, zeta)
     poles_z = np.exp(poles_s * dt)
@@ -196,4 +205,5 @@ def design(model, m_obs=None, gamma0=26.25, zeta=4.0, dt=0.001, weights=(1.0, 1e
     Lp = bass_gura(Phi, w @ C, poles_z)
     M = np.linalg.solve(Phi, np.outer(Lp, w))
     m = model.m if m_obs is None else m_obs
-    return ObserverDesign(m, Phi, Gam, C, D, M, poles_z, (Y_THETA, Y_TIP_ACC))
+    kinds = (Y_THETA, Y_TIP_ACC) + ((Y_STRAIN,) if strain_row is not None else ())
+    return ObserverDesign(m, Phi, Gam, C, D, M, poles_z, kinds)

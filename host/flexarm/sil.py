@@ -46,6 +46,7 @@ class DeviceScales:
         sens = cfg["accel_sensitivity"]
         self.mps2_per_count = ACC_FS_V / DAC_FS / sens * G0
         self.rad_s_per_count = TACHO_FS_V / DAC_FS / cfg["tacho_v_per_rad_s"]
+        self.nm_per_strain_count = cfg["strain_full_scale"] / DAC_FS
         self.si_per_volt = []
         for j in range(n):
             key = "velocity_per_volt" if self.amp[j] == "velocity" else "torque_per_volt"
@@ -54,7 +55,8 @@ class DeviceScales:
     def inputs(self, r):
         return {"theta": [r.encoder[j] * self.rad_per_count[j] for j in range(self.n)],
                 "omega": [r.tacho[j] * self.rad_s_per_count for j in range(self.n)],
-                "tip_acc": [r.accel[j] * self.mps2_per_count for j in range(self.n)]}
+                "tip_acc": [r.accel[j] * self.mps2_per_count for j in range(self.n)],
+                "strain": [r.strain[j] * self.nm_per_strain_count for j in range(len(r.strain))]}
 
     def codes(self, cmds):
         out = []
@@ -76,7 +78,7 @@ def apply(ctl, actions, tick):
             raise ValueError(f"unknown action {a[0]}")
 
 
-def run(plant, ctl, schedule, ticks, use_tacho=False, use_acc=True, modal=False):
+def run(plant, ctl, schedule, ticks, use_tacho=False, use_acc=True, modal=False, use_strain=False):
     """Closed loop for `ticks` ticks. Returns a list of (inputs, outputs, true_state)."""
     sc = DeviceScales(plant)
     r = plant.sample()
@@ -89,6 +91,8 @@ def run(plant, ctl, schedule, ticks, use_tacho=False, use_acc=True, modal=False)
             inp["omega"] = si["omega"]
         if use_acc:
             inp["tip_acc"] = si["tip_acc"]
+        if use_strain:
+            inp["strain"] = si["strain"]
         st = plant.true_state()
         if modal:
             d = list(st["delta"])

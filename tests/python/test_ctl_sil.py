@@ -127,3 +127,24 @@ def test_reduced_observer_on_a_four_mode_plant():
     worst, rel = _compare(log, twin, cfg.joints[0].out_limit)
     assert rel <= 1e-4, (worst, rel)
     assert abs(log[-1][2]["theta"][0] - math.pi / 2) < math.radians(0.1)
+
+
+def test_observer_with_root_strain_gauge():
+    """Lee et al.'s observer with the optional base strain gauge as a third measurement."""
+    plant = sim_plant.make_plant("one_link")
+    base = ctl_model.inversion_model(plant)
+    obs = observer_design.design(base, m_obs=2, strain_row=ctl_model.strain_row(plant))
+    assert obs.out_kind == (0, 1, 2)
+    assert np.max(np.abs(obs.error_poles())) < 1.0
+    cfg = ctl_model.one_link_config(plant, observer=obs)
+    schedule = {1: [("mode", 0, "inversion_cl"), ("move", 0, math.pi / 2, 2000, "cycloid")]}
+    log = sil.run(plant, core_ctl.Controller(cfg), schedule, TICKS, use_strain=True)
+    twin = sil.replay(RefController(cfg), schedule, log)
+    worst, rel = _compare(log, twin, cfg.joints[0].out_limit)
+    assert rel <= 1e-4, (worst, rel)
+    true_d = np.array([st["delta"][0] for _, _, st in log])
+    est_d = np.array([o[0]["est_delta"][0] for _, o, _ in log])
+    assert np.max(np.abs(true_d[1000:] - est_d[1000:])) < 0.2 * np.max(np.abs(true_d))
+    assert abs(log[-1][2]["theta"][0] - math.pi / 2) < math.radians(0.5)
+    # strain channel really used: the moment input was non-zero during the move
+    assert max(abs(inp["strain"][0]) for inp, _, _ in log) > 0.01
