@@ -28,7 +28,7 @@
 typedef struct {
     int32_t kp;               /* Q16, see table, >= 0 */
     int32_t ka;               /* Q20, see table (the paper's are negative) */
-    uint8_t filter_order;     /* Butterworth order: 0 = no filter, else even 2..8 */
+    uint8_t filter_order;     /* Butterworth order: 0 = no filter, else 1..8 (the paper: 8) */
     uint32_t filter_cutoff_q16; /* Hz, Q16 (the paper: 7 Hz) */
 } accfb_params_t;
 

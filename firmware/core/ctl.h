@@ -45,16 +45,23 @@
  *   bumpless_ticks (0: hard switch). The composite switch at t = T uses the
  *   same mechanism.
  * Output limits: |cmd| <= out_limit (saturation) and |cmd(k) - cmd(k-1)| <=
- * rate_limit (0 = none), applied in that order after the law (IDLE excepted).
+ * rate_limit (0 = none; from 0 when leaving IDLE), applied in that order after
+ * the law (IDLE excepted: exactly 0). ctl_configure resets every joint to IDLE.
  *
- * Inputs without a valid flag are not used (the strain input is the link-root
- * bending moment the gauge bridge is calibrated in, used by an observer only): without a tachometer the joint
- * rate is the filtered difference of the angle (or the observer's estimate
- * when configured); without a valid accelerometer the filter is fed 0
- * (alpha decays to 0) and the output flag CTL_OF_NO_ACC is set; the observer
- * skips its measurement update when one of its measurements is invalid. INV_CL takes the
- * modal state from the inputs when CTL_IN_MODAL is valid, else from the
- * observer of joint 0, else it uses the reference deflection (flag
+ * Memory: ctl_t holds two shaper histories (shaper.h, 16 kB each): ~41 kB,
+ * allocate it statically. Cost per tick: `make bench-ctl`.
+ *
+ * Inputs without a valid flag are not used. Without a tachometer the joint
+ * rate is the observer's estimate when one is configured, else the filtered
+ * difference of the angle (first-order low-pass, vel_filter_hz). Without a
+ * valid accelerometer the Butterworth is fed 0 (alpha decays to 0) and
+ * CTL_OF_NO_ACC is set. The strain input (the link-root bending moment the
+ * gauge bridge is calibrated in) is used by an observer only; the observer
+ * skips its measurement update in a tick where one of its measurements is
+ * invalid. Without a valid angle the joint commands 0 (CTL_OF_NO_THETA) and
+ * restarts its estimates at the next valid angle. INV_CL takes the modal
+ * state from the inputs when CTL_IN_MODAL is valid, else from the observer of
+ * joint 0, else it uses the reference deflection (flag
  * CTL_OF_STATE_FALLBACK).
  */
 #ifndef FLEXARM_CTL_H
