@@ -36,8 +36,11 @@ def default_state_q(m):
     return [27] + [30] * m + [24] + [27] * m
 
 
-def linear_model(model, m_obs=None, strain_row=None):
-    """(A, B, C, D) continuous, outputs [theta, tip_acc] (+ root moment with strain_row)."""
+def linear_model(model, m_obs=None, strain_row=None, velocity_loop_gain=None):
+    """(A, B, C, D) continuous, outputs [theta, tip_acc] (+ root moment with strain_row).
+    velocity_loop_gain (N m s/rad): the input is a velocity command u (rad/s) of a
+    velocity-loop amplifier, joint torque = K (u - theta_d) (its input low-pass is
+    neglected); None: the input is the joint torque."""
     m = model.m if m_obs is None else m_obs
     if not 0 <= m <= model.m:
         raise ValueError(f"m_obs must be in 0..{model.m}")
@@ -62,6 +65,10 @@ def linear_model(model, m_obs=None, strain_row=None):
     A[m + 1:, m + 1:] = -Mi @ Ff
     B = np.zeros(n)
     B[m + 1:] = Mi[:, 0]
+    if velocity_loop_gain is not None:
+        kvl = float(velocity_loop_gain)
+        A[m + 1:, m + 1] -= Mi[:, 0] * kvl   # torque = K (u - theta_d)
+        B = B * kvl
     r = np.concatenate([[model.length], pe])  # tip acceleration = r^T q_dd
     C = np.zeros((2, n))
     C[0, 0] = 1.0
@@ -86,11 +93,13 @@ def discretize(A, B, dt):
 
 
 def desired_poles(A, gamma0, zeta):
-    """Continuous observer poles from eqs. 72-76 (rigid pair at -gamma0)."""
+    """Continuous observer poles from eqs. 72-76: the oscillatory pairs keep their
+    frequency and get the displacement of eq. 76; the real eigenvalues (the rigid
+    pair of eq. 73, a velocity loop's pole) go to -gamma0."""
     ev = np.linalg.eigvals(A)
     w = np.sort(np.unique(np.round(np.abs(ev.imag[ev.imag > 1e-9]), 9)))
     wmax = w.max() if len(w) else 1.0
-    poles = [-gamma0, -gamma0]
+    poles = [-gamma0] * (A.shape[0] - 2 * len(w))
     for wi in w:
         gi = gamma0 * np.exp(-zeta * wi / wmax)   # eq. 76
         poles += [complex(-gi, wi), complex(-gi, -wi)]
@@ -191,11 +200,12 @@ class ObserverDesign:
         return np.linalg.eigvals(self.Phi - self.Phi @ self.M @ self.C)
 
 
-def design(model, m_obs=None, gamma0=26.25, zeta=4.0, dt=0.001, weights=(1.0, 1e-3), strain_row=None):
+def design(model, m_obs=None, gamma0=26.25, zeta=4.0, dt=0.001, weights=(1.0, 1e-3), strain_row=None,
+           velocity_loop_gain=None):
     """Observer for the link of `model` with m_obs modes; paper defaults
     gamma0 = 26.25 /s, zeta = 4 (Numerical results (h)). weights: the output
     combination c = w^T C used by Bass-Gura (theta, tip acceleration[, root moment])."""
-    A, B, C, D = linear_model(model, m_obs, strain_row)
+    A, B, C, D = linear_model(model, m_obs, strain_row, velocity_loop_gain)
     if strain_row is not None and len(weights) < 3:
         weights = tuple(weights) + (1e-3,)
     Phi, Gam = discretize(A, B, dt)
@@ -206,4 +216,4 @@ def design(model, m_obs=None, gamma0=26.25, zeta=4.0, dt=0.001, weights=(1.0, 1e
     M = np.linalg.solve(Phi, np.outer(Lp, w))
     m = model.m if m_obs is None else m_obs
     kinds = (Y_THETA, Y_TIP_ACC) + ((Y_STRAIN,) if strain_row is not None else ())
-    return ObserverDesign(m, Phi, Gam, C, D, M, poles_z, kinds)
+    return ObserverDesign(m, Phi, Gam, C, D, M, poles_z, kinds, u_q=20 if velocity_loop_gain is None else 24)

@@ -148,3 +148,21 @@ def test_observer_with_root_strain_gauge():
     assert abs(log[-1][2]["theta"][0] - math.pi / 2) < math.radians(0.5)
     # strain channel really used: the moment input was non-zero during the move
     assert max(abs(inp["strain"][0]) for inp, _, _ in log) > 0.01
+
+
+def test_observer_behind_a_velocity_loop_amplifier():
+    """The observer model with a velocity-loop amplifier input (rad/s command)."""
+    from flexarm.ctl_config import CtlConfig, JointConfig
+    plant = sim_plant.make_plant("one_link", amplifier="velocity")
+    obs = observer_design.design(ctl_model.inversion_model(plant),
+                                 velocity_loop_gain=plant.config["velocity_loop_gain"])
+    assert obs.u_q == 24 and np.max(np.abs(obs.error_poles())) < 1.0
+    cfg = CtlConfig([JointConfig(amp="velocity", out_limit=10.0, kp=5.0, kff_v=1.0, obs=obs)])
+    schedule = {1: [("mode", 0, "pd"), ("move", 0, math.pi / 2, 2000, "cycloid")]}
+    log = sil.run(plant, core_ctl.Controller(cfg), schedule, TICKS)
+    twin = sil.replay(RefController(cfg), schedule, log)
+    worst, rel = _compare(log, twin, 10.0)
+    assert rel <= 1e-4, (worst, rel)
+    true_d = np.array([st["delta"][0] for _, _, st in log])
+    est_d = np.array([o[0]["est_delta"][0] for _, o, _ in log])
+    assert np.max(np.abs(true_d[1000:] - est_d[1000:])) < 0.1 * np.max(np.abs(true_d))
