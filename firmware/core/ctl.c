@@ -446,6 +446,16 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
             observer_correct(&cj->obs, y, cj->cmd_prev);
         }
     }
+    /* the estimate this tick's law uses (after the measurement update) is the one traced */
+    int32_t est_th = theta, est_w = 0;
+    int32_t est_d[CTL_MAX_MODES] = {0, 0, 0, 0};
+    if (jp->obs_enabled) {
+        est_th = observer_theta(&cj->obs);
+        est_w = observer_theta_dot(&cj->obs);
+        for (unsigned i = 0; i < CTL_MAX_MODES; i++) {
+            est_d[i] = observer_delta(&cj->obs, i);
+        }
+    }
     int32_t omega;
     if ((in->valid & CTL_IN_OMEGA(j)) != 0u) {
         omega = in->omega[j];
@@ -586,10 +596,10 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
     o->omega_sref = ws;
     o->acc_filt = jp->fb_enabled ? cj->fb.acc_f : acc_in;
     o->omega_used = omega;
-    o->est_theta = jp->obs_enabled ? observer_theta(&cj->obs) : theta;
-    o->est_omega = jp->obs_enabled ? observer_theta_dot(&cj->obs) : omega;
+    o->est_theta = est_th;
+    o->est_omega = jp->obs_enabled ? est_w : omega;
     for (unsigned i = 0; i < CTL_MAX_MODES; i++) {
-        o->est_delta[i] = have_state ? st.delta[i] : (jp->obs_enabled ? observer_delta(&cj->obs, i) : 0);
+        o->est_delta[i] = have_state ? st.delta[i] : est_d[i];
     }
     o->y_out = (inv_here && have_state) ? inversion_output(&ctl->inv, &st) : theta;
     cj->cmd_prev = cmd;

@@ -148,7 +148,8 @@ typedef struct {
     int32_t acc_filt;                   /* filtered tip acceleration, m/s^2 Q24 */
     int32_t omega_used;                 /* joint rate used by the laws, rad/s Q24 */
     int32_t y_out;                      /* inversion output y (joint 0), rad Q27 */
-    int32_t est_theta;                  /* observer estimate, rad Q27 (theta if none) */
+    int32_t est_theta;                  /* observer estimate used this tick (after the
+                                           measurement update), rad Q27 (theta if none) */
     int32_t est_omega;                  /* rad/s Q24 */
     int32_t est_delta[CTL_MAX_MODES];   /* observer (or reference, INV_OL) deflection, m Q27 */
     int32_t raw_cmd;                    /* law output before offset and limits */

@@ -238,6 +238,7 @@ class RefController:
             kinds = c.obs.out_kind
             if all(ys[k] is not None for k in kinds):
                 cj.obs.correct([ys[k] for k in kinds], cj.cmd_prev)
+        est = cj.obs.x.copy() if cj.obs else None
         if omega is not None and j < len(omega) and omega[j] is not None:
             w = omega[j]
         elif cj.obs:
@@ -315,8 +316,8 @@ class RefController:
             flags |= F_MOVING
         out.update(cmd=cmd, raw_cmd=raw, flags=flags, theta_ref=cj.theta_r, omega_ref=cj.omega_r,
                    acc_ref=cj.acc_r, theta_sref=ths, omega_sref=ws, acc_filt=alpha, omega_used=w)
-        if cj.obs:
-            out["est"] = cj.obs.x.copy()
+        if est is not None:
+            out["est"] = est
         if state is not None:
             out["est_delta"] = list(state[2])
         cj.cmd_prev = cmd

@@ -597,6 +597,56 @@ static void test_every_mode_transition(void **state)
     }
 }
 
+/* an observer in the loop (rigid joint model, n = 2): INV_CL takes its state from it,
+ * the rate comes from it when there is no tachometer, estimates are traced */
+static void test_observer_in_the_loop(void **state)
+{
+    (void)state;
+    torque_params(&prm);
+    observer_params_t *o = &prm.joint[0].obs;
+    prm.joint[0].obs_enabled = true;
+    o->n_modes = 0;
+    o->n_outputs = 1;
+    o->out_kind[0] = OBS_Y_THETA;
+    o->u_q = 20;
+    o->x_q[0] = 27;
+    o->x_q[1] = 24;
+    o->phi_q = 28;
+    o->gam_q = 30;
+    o->c_q = 30;
+    o->m_q = 30;
+    double J = 0.3357 - 0.02; /* about beta0: the rigid part the law sees */
+    o->phi[0][0] = q(1.0, 28);
+    o->phi[0][1] = q(0.008, 28);
+    o->phi[1][1] = q(1.0, 28);
+    o->gam[0] = q(128.0 * 1e-6 / 2.0 / J, 30);
+    o->gam[1] = q(16.0 * 1e-3 / J, 30);
+    o->c[0][0] = q(1.0, 30);
+    o->m[0][0] = q(0.1 - 0.0025, 30);
+    o->m[1][0] = q(2.5 / 8.0, 30);
+    assert_int_equal(ctl_configure(&ctl, &prm), CTL_OK);
+    ctl_outputs_t out;
+    double th = 0.0, w = 0.0;
+    for (uint32_t k = 0; k < 3000; k++) {
+        if (k == 1) {
+            assert_int_equal(ctl_set_mode(&ctl, 0, CTL_MODE_INV_CL, k), CTL_OK);
+            assert_int_equal(ctl_move(&ctl, 0, q(0.5, 27), 1500, CTL_PROFILE_CYCLOID, k), CTL_OK);
+        }
+        ctl_inputs_t in = inputs(th, 0);
+        in.valid = CTL_IN_THETA(0); /* no tachometer, no accelerometer */
+        assert_int_equal(ctl_step(&ctl, k, &in, &out), CTL_OK);
+        if (k > 1) {
+            assert_false(out.j[0].flags & CTL_OF_STATE_FALLBACK);
+            assert_int_equal(out.j[0].omega_used, out.j[0].est_omega);
+        }
+        double u = dq(out.j[0].cmd, 20);
+        w += u / 0.3357 * 0.001; /* a rigid joint of inertia b11(0) */
+        th += w * 0.001;
+    }
+    assert_true(fabs(th - 0.5) < 2e-3);
+    assert_true(fabs(dq(out.j[0].est_theta, 27) - th) < 1e-3);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -613,6 +663,7 @@ int main(void)
         cmocka_unit_test(test_invalid_angle_gives_zero),
         cmocka_unit_test(test_rest_no_limit_cycle),
         cmocka_unit_test(test_every_mode_transition),
+        cmocka_unit_test(test_observer_in_the_loop),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
