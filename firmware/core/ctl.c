@@ -161,14 +161,28 @@ static bool ctl_joint_ok(const ctl_t *ctl, unsigned joint)
     return ctl != NULL && ctl->configured && joint < ctl->p.n_joints;
 }
 
+/* the move's point at a tick; the point of tick + 1 evaluated for the shaper is
+ * kept for the next step (traj_eval of the cosine profile costs a sin/cos) */
+static void ctl_traj_at(ctl_joint_t *cj, uint32_t tick, traj_point_t *pt)
+{
+    if (cj->next_valid && cj->next_tick == tick) {
+        *pt = cj->next_pt;
+        return;
+    }
+    traj_eval(&cj->traj, tick, pt);
+    cj->next_pt = *pt;
+    cj->next_tick = tick;
+    cj->next_valid = true;
+}
+
 /* reference position at a tick (move in progress or frozen target) */
-static int32_t ctl_ref_pos_at(const ctl_joint_t *cj, uint32_t tick)
+static int32_t ctl_ref_pos_at(ctl_joint_t *cj, uint32_t tick)
 {
     if (!cj->ref_moving) {
         return cj->ref_target;
     }
     traj_point_t pt;
-    traj_eval(&cj->traj, tick, &pt);
+    ctl_traj_at(cj, tick, &pt);
     return pt.pos_q27;
 }
 
@@ -259,6 +273,7 @@ int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_
             return CTL_ERR_MOVE;
         }
         cj->traj = t;
+        cj->next_valid = false;
         cj->ref_moving = true;
         cj->ref_target = target;
     }
@@ -300,7 +315,7 @@ static void ctl_reference(ctl_joint_t *cj, uint32_t tick)
 {
     if (cj->ref_moving) {
         traj_point_t pt;
-        traj_eval(&cj->traj, tick, &pt);
+        ctl_traj_at(cj, tick, &pt);
         cj->theta_r = pt.pos_q27;
         cj->omega_r = pt.vel_q24;
         cj->acc_r = pt.acc_q20;
@@ -429,6 +444,16 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
         }
         if (ok) {
             observer_correct(&cj->obs, y, cj->cmd_prev);
+        }
+    }
+    /* the estimate this tick's law uses (after the measurement update) is the one traced */
+    int32_t est_th = theta, est_w = 0;
+    int32_t est_d[CTL_MAX_MODES] = {0, 0, 0, 0};
+    if (jp->obs_enabled) {
+        est_th = observer_theta(&cj->obs);
+        est_w = observer_theta_dot(&cj->obs);
+        for (unsigned i = 0; i < CTL_MAX_MODES; i++) {
+            est_d[i] = observer_delta(&cj->obs, i);
         }
     }
     int32_t omega;
@@ -571,10 +596,10 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
     o->omega_sref = ws;
     o->acc_filt = jp->fb_enabled ? cj->fb.acc_f : acc_in;
     o->omega_used = omega;
-    o->est_theta = jp->obs_enabled ? observer_theta(&cj->obs) : theta;
-    o->est_omega = jp->obs_enabled ? observer_theta_dot(&cj->obs) : omega;
+    o->est_theta = est_th;
+    o->est_omega = jp->obs_enabled ? est_w : omega;
     for (unsigned i = 0; i < CTL_MAX_MODES; i++) {
-        o->est_delta[i] = have_state ? st.delta[i] : (jp->obs_enabled ? observer_delta(&cj->obs, i) : 0);
+        o->est_delta[i] = have_state ? st.delta[i] : est_d[i];
     }
     o->y_out = (inv_here && have_state) ? inversion_output(&ctl->inv, &st) : theta;
     cj->cmd_prev = cmd;

@@ -45,15 +45,23 @@
  *   bumpless_ticks (0: hard switch). The composite switch at t = T uses the
  *   same mechanism.
  * Output limits: |cmd| <= out_limit (saturation) and |cmd(k) - cmd(k-1)| <=
- * rate_limit (0 = none), applied in that order after the law (IDLE excepted).
+ * rate_limit (0 = none; from 0 when leaving IDLE), applied in that order after
+ * the law (IDLE excepted: exactly 0). ctl_configure resets every joint to IDLE.
  *
- * Inputs without a valid flag are not used: without a tachometer the joint
- * rate is the filtered difference of the angle (or the observer's estimate
- * when configured); without a valid accelerometer the filter is fed 0
- * (alpha decays to 0) and the output flag CTL_OF_NO_ACC is set; the observer
- * skips its measurement update when one of its measurements is invalid. INV_CL takes the
- * modal state from the inputs when CTL_IN_MODAL is valid, else from the
- * observer of joint 0, else it uses the reference deflection (flag
+ * Memory: ctl_t holds two shaper histories (shaper.h, 16 kB each): ~41 kB,
+ * allocate it statically. Cost per tick: `make bench-ctl`.
+ *
+ * Inputs without a valid flag are not used. Without a tachometer the joint
+ * rate is the observer's estimate when one is configured, else the filtered
+ * difference of the angle (first-order low-pass, vel_filter_hz). Without a
+ * valid accelerometer the Butterworth is fed 0 (alpha decays to 0) and
+ * CTL_OF_NO_ACC is set. The strain input (the link-root bending moment the
+ * gauge bridge is calibrated in) is used by an observer only; the observer
+ * skips its measurement update in a tick where one of its measurements is
+ * invalid. Without a valid angle the joint commands 0 (CTL_OF_NO_THETA) and
+ * restarts its estimates at the next valid angle. INV_CL takes the modal
+ * state from the inputs when CTL_IN_MODAL is valid, else from the observer of
+ * joint 0, else it uses the reference deflection (flag
  * CTL_OF_STATE_FALLBACK).
  */
 #ifndef FLEXARM_CTL_H
@@ -111,7 +119,7 @@ typedef struct {
     int32_t theta[CTL_MAX_JOINTS];          /* joint angle, rad Q27 */
     int32_t omega[CTL_MAX_JOINTS];          /* joint rate (tachometer), rad/s Q24 */
     int32_t tip_acc[CTL_MAX_JOINTS];        /* link-tip acceleration, m/s^2 Q24 */
-    int32_t strain[CTL_MAX_JOINTS];         /* base strain, microstrain Q16 */
+    int32_t strain[CTL_MAX_JOINTS];         /* link-root bending moment (strain-gauge bridge), N m Q20 */
     int32_t delta[CTL_MAX_MODES];           /* joint 0 modal amplitudes, m Q27 (simulation/estimator) */
     int32_t delta_dot[CTL_MAX_MODES];       /* m/s Q24 */
     uint32_t valid;                         /* CTL_IN_* bits */
@@ -140,7 +148,8 @@ typedef struct {
     int32_t acc_filt;                   /* filtered tip acceleration, m/s^2 Q24 */
     int32_t omega_used;                 /* joint rate used by the laws, rad/s Q24 */
     int32_t y_out;                      /* inversion output y (joint 0), rad Q27 */
-    int32_t est_theta;                  /* observer estimate, rad Q27 (theta if none) */
+    int32_t est_theta;                  /* observer estimate used this tick (after the
+                                           measurement update), rad Q27 (theta if none) */
     int32_t est_omega;                  /* rad/s Q24 */
     int32_t est_delta[CTL_MAX_MODES];   /* observer (or reference, INV_OL) deflection, m Q27 */
     int32_t raw_cmd;                    /* law output before offset and limits */
@@ -179,6 +188,9 @@ typedef struct {
     bool ref_moving;
     int32_t ref_target;                 /* final reference of the move / frozen reference, rad Q27 */
     int32_t theta_r, omega_r, acc_r;    /* reference at the current tick */
+    traj_point_t next_pt;               /* traj_eval of the move at next_tick (cache) */
+    uint32_t next_tick;
+    bool next_valid;
     /* state */
     uint8_t mode;
     bool comp_fb;                       /* composite in feedback phase */
