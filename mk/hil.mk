@@ -8,7 +8,7 @@ BENCH_PARTS += bench-hil
 WITH_VCAN        := tools/with-vcan
 HIL_TEST_TIMEOUT ?= 900
 # What the suite runs against (firmware binary, core library), built before the VM boots.
-HIL_DEPS         +=
+HIL_DEPS         += $(HOST_BUILD)/flexarm-fw
 
 .PHONY: test-hil bench-hil hil-kernel
 

@@ -27,3 +27,26 @@ def can_channel():
 @pytest.fixture(scope="session")
 def hil_path():
     return os.environ.get("FLEXARM_HIL_PATH", "")
+
+
+@pytest.fixture(scope="module")
+def live_node(can_channel):
+    """flexarm-fw + flexarm-plant run (two_link) in lockstep on the HIL channel, per module
+    (stopped after it, so that the other modules see a quiet bus).
+
+    Fails (never skips) when the firmware binary or the plant node is missing.
+    """
+    from flexarm.hil_errors import HilSetupError
+    from flexarm.hil_node import LiveNode, check_pieces
+    missing = check_pieces()
+    if missing:
+        pytest.fail("live node pieces missing: " + "; ".join(missing))
+    node = LiveNode("two_link", can_channel)
+    try:
+        node.start()
+    except HilSetupError as exc:
+        node.stop()
+        pytest.fail(str(exc))
+    yield node
+    status = node.stop()
+    assert status["fw"] == 0, f"flexarm-fw did not exit cleanly on SIGTERM: {status}"
