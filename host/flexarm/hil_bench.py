@@ -3,7 +3,8 @@
 On the host: boots the environment BOOTS times (medians, since the machine is
 shared), the last boot runs the in-environment part, which measures a round trip
 on vcan0 (frame out on one socket, echoed from a second socket, back on the first):
-with python-can (interface socketcan) and with raw AF_CAN sockets, median of N.
+with python-can (interface socketcan) and with raw AF_CAN sockets, median of N; then
+the lockstep speed of the firmware binary with the two_link plant node.
 Prints one line per figure, or one JSON object with --json.
 """
 import argparse
@@ -69,10 +70,30 @@ def raw_socket_round_trip(channel, count):
     return samples
 
 
-def inside(channel, count):
+def lockstep_speed(channel, window_s):
+    """Simulated seconds per wall second of flexarm-fw + the two_link plant node in lockstep."""
+    from .client import Client
+    from .hil_node import LiveNode, check_pieces
+    if check_pieces():
+        return {"lockstep_missing": "; ".join(check_pieces())}
+    with LiveNode("two_link", channel) as node, Client(channel=channel, timeout=30.0) as client:
+        first = client.get("diag.ticks")
+        t0 = time.perf_counter()
+        time.sleep(window_s)
+        last = client.get("diag.ticks")
+        wall = time.perf_counter() - t0
+        misses = client.get("diag.deadline_miss")
+        bringup = sum(node.bringup_s.values())
+    return {"lockstep_sim_s_per_wall_s": round((last - first) / 1000.0 / wall, 4),
+            "lockstep_ticks_per_s": round((last - first) / wall, 1),
+            "lockstep_deadline_misses": misses, "node_bringup_s": round(bringup, 2)}
+
+
+def inside(channel, count, window_s):
     pc = python_can_round_trip(channel, count)
     raw = raw_socket_round_trip(channel, count)
-    return {
+    speed = lockstep_speed(channel, window_s) if window_s > 0 else {}
+    return {**speed,
         "path": os.environ.get("FLEXARM_HIL_PATH", "unknown"),
         "round_trips": count,
         "python_can_round_trip_median_ms": round(statistics.median(pc) * 1e3, 4),
@@ -80,7 +101,7 @@ def inside(channel, count):
     }
 
 
-def run_bench(boots, count, progress=None):
+def run_bench(boots, count, window_s, progress=None):
     boot_times = []
     path = None
     figures = {}
@@ -90,7 +111,7 @@ def run_bench(boots, count, progress=None):
         for n in range(boots):
             last = n == boots - 1
             command = [sys.executable, "-m", "flexarm.hil_bench", "--inside", "--count", str(count),
-                       "--out", str(out)] if last else ["true"]
+                       "--window", str(window_s), "--out", str(out)] if last else ["true"]
             result = hil.run(command, timeout_s=600, progress=progress)
             if result.status != 0:
                 raise RuntimeError(f"bench command failed in the HIL environment (exit {result.status})")
@@ -108,15 +129,17 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m flexarm.hil_bench", description=__doc__.splitlines()[0])
     p.add_argument("--boots", type=int, default=3, help="environment bring-ups (median), default 3")
     p.add_argument("--count", type=int, default=300, help="round trips per median, default 300")
+    p.add_argument("--window", type=float, default=20.0, metavar="S",
+                   help="wall seconds of lockstep firmware + plant measured (0: skip), default 20")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--out", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.inside:
-        figures = inside(os.environ.get("FLEXARM_HIL_CAN", "vcan0"), args.count)
+        figures = inside(os.environ.get("FLEXARM_HIL_CAN", "vcan0"), args.count, args.window)
         Path(args.out).write_text(json.dumps(figures))
         return 0
-    report = run_bench(args.boots, args.count, progress=None if args.json else
+    report = run_bench(args.boots, args.count, args.window, progress=None if args.json else
                        (lambda m: print(m, file=sys.stderr)))
     if args.json:
         print(json.dumps(report, sort_keys=True))
@@ -130,6 +153,13 @@ def main(argv=None):
           f"{report['python_can_round_trip_median_ms']:.3f} ms of {report['round_trips']}")
     print(f"bench-hil: raw AF_CAN socket round trip on vcan0 ({report['path']}): median "
           f"{report['raw_socket_round_trip_median_us']:.1f} us of {report['round_trips']}")
+    if "lockstep_sim_s_per_wall_s" in report:
+        print(f"bench-hil: lockstep flexarm-fw + two_link plant node over vcan0 ({report['path']}): "
+              f"{report['lockstep_sim_s_per_wall_s']:.3f} simulated s per wall s "
+              f"({report['lockstep_ticks_per_s']:.0f} ticks/s, {report['lockstep_deadline_misses']} deadline misses, "
+              f"node up in {report['node_bringup_s']:.1f} s)")
+    elif "lockstep_missing" in report:
+        print(f"bench-hil: lockstep speed not measured: {report['lockstep_missing']}")
     return 0
 
 
