@@ -40,6 +40,7 @@ INIT_TEMPLATE = r"""#!/bin/busybox sh
 /bin/busybox mkdir -p /bin /proc /sys /dev /host /job
 /bin/busybox --install -s /bin
 export PATH=/bin
+hostname flexarm-hil
 mount -t proc proc /proc
 mount -t sysfs sysfs /sys
 mount -t devtmpfs devtmpfs /dev 2>/dev/null
