@@ -84,6 +84,8 @@ def run(args):
             inner += ["--set", item]
         if args.trace:
             inner += ["--trace", str(Path(args.trace).resolve())]
+        if args.capture:
+            inner += ["--capture", str(Path(args.capture).resolve())]
     else:
         inner = [python, "-m", "flexarm.hil_node", *quiet, "--plant", plant]
         for item in _plant_configs(args.set):
@@ -124,4 +126,6 @@ def run(args):
             print(f"  {key}: {value}")
         if result.get("trace"):
             print(f"  trace: {result['trace']}")
+        if result.get("capture"):
+            print(f"  bus capture: {result['capture']} ({result['capture_frames']} frames, candump -L)")
     return outcome.status

@@ -122,10 +122,14 @@ def make_plan(args):
 def run_scenario(args, progress=None):
     plan = make_plan(args)
     trace = Path(args.trace) if args.trace else Path(tempfile.mkdtemp(prefix="hil-trace-")) / "trace.csv"
+    from contextlib import nullcontext
+
     from .client import Client
+    from .hil_capture import BusCapture
     t0 = time.monotonic()
-    with LiveNode(args.plant, args.channel, plant_config=plan.plant_config, plant_trace=trace,
-                  progress=progress) as node:
+    capture = BusCapture(args.channel, args.capture) if args.capture else nullcontext()
+    with capture, LiveNode(args.plant, args.channel, plant_config=plan.plant_config, plant_trace=trace,
+                           progress=progress) as node:
         with Client(channel=args.channel, timeout=30.0) as client:
             plan.configure(client)
             start_tick = client.status(fresh=True)["tick"]
@@ -146,6 +150,7 @@ def run_scenario(args, progress=None):
     simulated = (last_tick - start_tick) / 1000.0
     return {"plant": args.plant, "controller": args.controller, "move_deg": parse_move(args.move),
             "duration_s": args.duration, "metrics": metrics, "trace": str(trace) if args.trace else None,
+            "capture": args.capture, "capture_frames": capture.frames if args.capture else None,
             "node_state": final["state"], "faults": final["faults"],
             "sim_s_per_wall_s": round(simulated / wall, 4) if wall > 0 else None,
             "bringup_s": node.bringup_s, "total_wall_s": round(time.monotonic() - t0, 2),
@@ -162,6 +167,8 @@ def add_scenario_arguments(p):
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override plant.NAME (plant node config) or ctl.NAME (node parameter)")
     p.add_argument("--trace", metavar="CSV", help="write the plant's per-tick true-state trace here")
+    p.add_argument("--capture", metavar="LOG",
+                   help="record every bus frame of the run here (candump -L format, via python-can)")
 
 
 def main(argv=None):

@@ -8,6 +8,7 @@ import pytest
 
 from flexarm import protocol
 from flexarm.client import Client
+from flexarm.hil_capture import BusCapture, decode_log
 
 CAPTURE_FRAMES = 400
 TICK_FRAMES = ("SYNC", "SENSOR_J0", "SENSOR_J1", "COMMAND")
@@ -90,3 +91,15 @@ def test_move_over_vcan_reaches_target(live_node, client):
     # vcan) starts away from the target and ends on it
     assert abs(angle[0] / 2**27 - target) > 0.2
     assert abs(angle[-1] / 2**27 - target) < 0.03, angle[-1] / 2**27
+
+
+def test_python_can_capture_during_traffic_decodes_completely(live_node, client, tmp_path):
+    log = tmp_path / "capture.log"
+    with BusCapture(live_node.channel, log) as capture:
+        client.get("diag.ticks")              # host traffic (PARAM_REQ/RSP) besides the cyclic set
+        wait_ticks(client, 40)
+    decoded = decode_log(log)                 # every frame declared in the DBC and decodable
+    assert len(decoded) == capture.frames and len(decoded) >= 4 * 40
+    names = {n for n, _s in decoded}
+    assert set(TICK_FRAMES) <= names
+    assert {"PARAM_REQ", "PARAM_RSP"} <= names
