@@ -77,7 +77,7 @@ def test_bus_capture_decodes_with_the_dbc_in_tick_order(live_node, tmp_path):
 
 def test_move_over_vcan_reaches_target(live_node, client):
     target = 0.25
-    samples, decimation = 250, 4          # 1000 ticks = 1 s of simulated time
+    samples, decimation = 100, 10         # 1000 ticks = 1 s of simulated time, 300 upload frames
     client.trace_arm(["move"], signals=[("tick",), ("angle", 0), ("reference", 0)], length=samples,
                      pretrigger=0, decimation=decimation)
     client.move(0, target, duration_s=0.2)
