@@ -27,6 +27,8 @@ from .hil_errors import EXIT_SETUP_FAILED, HilSetupError
 
 FW_BINARY = hil_kernel.repo_root() / "build" / "host" / "flexarm-fw"
 STOP_GRACE_S = 10.0
+# Joints each plant model serves; the node is told (node.joints) before it is declared live.
+PLANT_JOINTS = {"one_link": 1, "two_link": 2}
 
 
 def firmware_path():
@@ -73,7 +75,7 @@ class LiveNode:
     """Context manager: plant node + firmware on `channel`, in lockstep, torn down on exit."""
 
     def __init__(self, plant, channel="vcan0", plant_config=(), plant_trace=None, fw_args=(),
-                 log_dir=None, ready_timeout_s=180.0, lockstep_timeout_ms=10000, progress=None):
+                 log_dir=None, ready_timeout_s=180.0, lockstep_timeout_ms=3000, progress=None):
         self.plant = plant
         self.channel = channel
         self.plant_config = list(plant_config)
@@ -141,6 +143,19 @@ class LiveNode:
                         self._fail(f"firmware did not answer identify within {self.ready_timeout_s:.0f} s")
                 except NodeError as exc:
                     self._fail(f"firmware refused identify: {exc}")
+            joints = PLANT_JOINTS.get(self.plant)
+            client.timeout = 60.0      # a tick may last up to the lockstep timeout from here on
+            try:
+                if joints is not None and client.get("node.joints") != joints:
+                    # until now the node waited (lockstep timeout) for a joint the plant lacks
+                    client.set("node.joints", joints)
+                    if client.status(fresh=True)["faults"]:
+                        client.clear()
+                    self.info = client.discover()
+            except (NodeAbsent, NodeError) as exc:
+                self._fail(f"configuring node.joints={joints} for {self.plant} failed: {exc}")
+            if self.info.faults:
+                self._fail(f"node reports faults after bring-up: {self.info.faults}")
         self.bringup_s["fw"] = round(time.monotonic() - t1, 3)
         self.say(f"hil: node live (state {self.info.state}) after {time.monotonic() - t0:.1f} s")
         return self
