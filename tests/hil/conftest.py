@@ -32,7 +32,8 @@ def hil_path():
 @pytest.fixture(scope="module")
 def live_node(can_channel):
     """flexarm-fw + flexarm-plant run (two_link) in lockstep on the HIL channel, per module
-    (stopped after it, so that the other modules see a quiet bus).
+    (stopped after it, so that the other modules see a quiet bus). For tests that only need
+    a running node; each bring-up costs 20-40 s under TCG (the plant's Python start).
 
     Fails (never skips) when the firmware binary or the plant node is missing.
     """
