@@ -332,6 +332,20 @@ def _boot_and_run(kernel, initramfs, job_dir, accel, opts, shell_mode, timeout_s
                 r.join(timeout=2)
 
 
+# The project's Python sources, byte-compiled on the host before a boot: under TCG,
+# compiling them again in every guest process costs seconds (PYTHONDONTWRITEBYTECODE
+# is often set, so the guest would never cache them itself).
+PRECOMPILE_DIRS = ("host", "sim_plant", "tests", "tools")
+
+
+def precompile_project():
+    import compileall
+    root = hil_kernel.repo_root()
+    for name in PRECOMPILE_DIRS:
+        if (root / name).is_dir():
+            compileall.compile_dir(str(root / name), quiet=2, workers=1)
+
+
 def run_in_vm(command, cwd=None, env=None, timeout_s=None, opts=None, shell_mode=False,
               progress=None, keep_job=False, out_fds=(1, 2)):
     """Boot the VM, bring up vcan0, run command (shell string or argv) in the host root.
@@ -348,6 +362,7 @@ def run_in_vm(command, cwd=None, env=None, timeout_s=None, opts=None, shell_mode
     except hil_kernel.KernelFetchError as exc:
         raise HilSetupError(f"VM kernel: {exc}") from exc
     initramfs = build_initramfs(kernel, progress)
+    precompile_project()
     jobs = hil_kernel.cache_root() / "jobs"
     jobs.mkdir(parents=True, exist_ok=True)
     job_dir = Path(tempfile.mkdtemp(prefix="job-", dir=jobs))
