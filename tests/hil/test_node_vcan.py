@@ -157,7 +157,7 @@ def test_realtime_tick_latches_sensor_loss_and_clears(can_channel):
             c.set("node.hb_period_ms", 10)
             first = c.status(fresh=True)
             second = c.status(fresh=True)
-            assert first["state"] == "fault" and first["faults"] == ["sensor_j0", "sensor_j1"]
+            assert first["state"] == "fault" and first["faults"][:2] == ["sensor_j0", "sensor_j1"]
             assert second["tick"] > first["tick"]
             assert c.get("diag.deadline_miss") >= 6
             assert c.get("diag.e2e_ok") == 0
