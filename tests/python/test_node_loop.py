@@ -166,3 +166,22 @@ def test_tachometer_frames_feed_the_controller():
         assert c.get("diag.e2e_wrong") == 0
     finally:
         r.close()
+
+
+def test_stop_and_request_triggered_capture(rig):
+    c = rig.client
+    c.trace_arm([], signals=[("tick",), ("reference", 0)], length=50, pretrigger=10)
+    assert c.trace_status()["state"] == "armed"
+    c.move(0, 0.5, duration_s=5.0)
+    rig.wait_ticks(100)
+    assert c.trace_status()["state"] == "armed"      # move start not enabled as a trigger
+    c.stop([0])
+    st = c.status(fresh=True)
+    assert st["moving"][0] is False and st["modes"][0] == "hold"
+    assert c.get("ctl.mode.j0") == "hold"
+    c.trace_trigger()
+    c.trace_wait_done(timeout=30)
+    up = c.trace_upload()
+    ticks, ref = up["data"][0], up["data"][1]
+    assert up["samples"] == 50 and ticks == list(range(ticks[0], ticks[0] + 50))
+    assert len(set(ref)) == 1 and 0 < ref[0] < round(0.5 * 2**27)  # frozen part-way
