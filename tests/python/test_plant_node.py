@@ -107,3 +107,29 @@ def test_trace_csv(rig, tmp_path):
     assert len(rows) == 5
     assert [int(r["dac_j0"]) for r in rows[:4]] == [0, 100, 200, 300]
     assert float(rows[4]["theta1"]) > 0
+
+
+def test_realtime_backlog_advances_every_sync_answers_newest():
+    name = f"plant-test-{next(_chan)}"
+    host = can.Bus(interface="virtual", channel=name)
+    pbus = can.Bus(interface="virtual", channel=name)
+    plant = sim_plant.make_plant("two_link", noise=False)
+    node = PlantNode(plant, pbus, lockstep=False)
+    try:
+        for k in range(3):  # the plant fell behind: three SYNCs queued
+            fid, data = protocol.encode("SYNC", {}, counter=k)
+            host.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+        stats = node.run(max_ticks=3, poll=0.2)
+        assert stats["syncs"] == 3 and stats["syncs_skipped"] == 2
+        assert plant.tick == 2                      # physics advanced for every SYNC
+        answers = []
+        m = host.recv(timeout=0.5)
+        while m is not None:
+            answers.append(m)
+            m = host.recv(timeout=0.1)
+        assert [a.arbitration_id for a in answers] == [0x181, 0x182]
+        assert all(e2e.counter_of(a.data) == 2 for a in answers)
+        assert stats["commands_missing"] == 2       # no COMMAND came between the SYNCs
+    finally:
+        host.shutdown()
+        pbus.shutdown()
