@@ -253,6 +253,13 @@ def _console_tail(job_dir, lines=15):
     return "\n".join(tail) if tail else "(empty console)"
 
 
+def _read_tail(path, chars=600):
+    try:
+        return path.read_text(errors="replace").strip()[-chars:]
+    except OSError:
+        return ""
+
+
 def _kill(proc):
     if proc.poll() is None:
         proc.kill()
@@ -273,10 +280,12 @@ def _boot_and_run(kernel, initramfs, job_dir, accel, opts, shell_mode, timeout_s
     started = time.monotonic()
     # Batch: own session, so a terminal ^C reaches us (we kill QEMU) and not QEMU first.
     # Shell: QEMU must stay in the terminal's foreground group to read the keyboard.
-    proc = subprocess.Popen(argv, stdin=None if shell_mode else subprocess.DEVNULL,
-                            stdout=None if shell_mode else subprocess.DEVNULL,
-                            stderr=subprocess.PIPE if not shell_mode else None,
-                            start_new_session=not shell_mode)
+    # QEMU's own messages go to a file (a pipe nobody drains could stall a long run).
+    with open(Path(job_dir) / "qemu.stderr", "wb") as qemu_log:
+        proc = subprocess.Popen(argv, stdin=None if shell_mode else subprocess.DEVNULL,
+                                stdout=None if shell_mode else subprocess.DEVNULL,
+                                stderr=None if shell_mode else qemu_log,
+                                start_new_session=not shell_mode)
     booted = Path(job_dir) / "booted"
     status = Path(job_dir) / "status"
     error = Path(job_dir) / "error"
@@ -288,7 +297,7 @@ def _boot_and_run(kernel, initramfs, job_dir, accel, opts, shell_mode, timeout_s
                 break
             if proc.poll() is not None:
                 reason = error.read_text().strip() if error.exists() else "QEMU exited before vcan0 was up"
-                qemu_err = proc.stderr.read().decode(errors="replace").strip() if proc.stderr else ""
+                qemu_err = _read_tail(Path(job_dir) / "qemu.stderr")
                 raise HilSetupError(f"VM boot failed ({accel}): {reason}; QEMU exit {proc.returncode}"
                                     f"{': ' + qemu_err if qemu_err else ''}\n{_console_tail(job_dir)}")
             if time.monotonic() - started > boot_timeout_s:
