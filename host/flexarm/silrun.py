@@ -1,0 +1,127 @@
+"""flexarm.sil: software in the loop, the C controller core stepped against sim_plant.
+
+Each tick k (DESIGN.md "The tick", lockstep):
+  plant.sample()            raw readings at t_k (encoder counts, accelerometer ADC)
+  edge: raw -> SI           the node's conversions (firmware/app/node.c node_angle_q27,
+                            node_tip_acc_q24), in integers with the node's parameters
+  ctl_step(k)               firmware/core/ctl.h through ctypes (flexarm.core_ctl)
+  edge: SI -> DAC           node.c node_dac (dac_per_unit Q16, round, clamp dac_limit)
+  plant.advance(dac)        physics over [t_k, t_k+1)
+
+The edge functions below are integer transcriptions of node.c so that the DAC codes are
+the node's; `EdgeConverter` is tested against the node library (node_step) in
+tests/python/test_sil.py. Until the node's controller seam (firmware/app/node_ctl.c)
+runs ctl.h, SIL calls ctl_step directly instead of node_step (see README "SIL").
+"""
+from . import core_ctl
+from . import params as prm
+from .ctl_config import MODE_ID
+from .tracefile import TraceRecorder
+
+
+def _rshift_round(x, s):
+    """fx_rshift_round64: floor(x / 2^s + 1/2) (ties toward +inf)."""
+    return (x >> s) + ((x >> (s - 1)) & 1) if s else x
+
+
+def _sat32(x):
+    return max(-(1 << 31), min((1 << 31) - 1, x))
+
+
+def _wrap32(x):
+    x &= 0xFFFFFFFF
+    return x - (1 << 32) if x >= 1 << 31 else x
+
+
+class EdgeConverter:
+    """The node's device edge for joint j with the node's raw parameter values."""
+
+    def __init__(self, node_params, joint):
+        raw = {}
+        for name in ("conv.enc_rad_per_count", "conv.enc_offset", "conv.acc_per_count", "conv.acc_offset",
+                     "amp.dac_per_unit", "amp.dac_limit", "amp.type"):
+            full = f"{name}.j{joint}"
+            p = prm.lookup(full)
+            v = node_params.get(full, p.default)
+            raw[name] = p.to_raw(v)
+        self.rad_per_count = raw["conv.enc_rad_per_count"]     # Q32
+        self.enc_offset = raw["conv.enc_offset"]
+        self.acc_per_count = raw["conv.acc_per_count"]         # Q24
+        self.acc_offset = raw["conv.acc_offset"]
+        self.dac_per_unit = raw["amp.dac_per_unit"]            # Q16
+        self.dac_limit = raw["amp.dac_limit"]
+        self.cmd_q = 24 if raw["amp.type"] == 0 else 20
+
+    def angle_q27(self, enc):
+        d = _wrap32(enc - self.enc_offset)
+        return _sat32(_rshift_round(d * self.rad_per_count, 32 - 27))
+
+    def tip_acc_q24(self, adc):
+        return _sat32((adc - self.acc_offset) * self.acc_per_count)
+
+    def dac(self, cmd):
+        d = _sat32(_rshift_round(cmd * self.dac_per_unit, self.cmd_q + 16))
+        return max(-self.dac_limit, min(self.dac_limit, d))
+
+
+class SilRun:
+    """One scenario run in process. `run()` -> flexarm.tracefile.Trace."""
+
+    def __init__(self, scenario):
+        self.sc = scenario
+        self.plant = scenario.make_plant()
+        self.ctl = core_ctl.Controller(scenario.ctl_config)
+        self.edges = [EdgeConverter(scenario.node_params, j) for j in range(self.plant.joint_count)]
+        meta = scenario.describe()
+        meta.update(scenario.meta)
+        meta.update({"move_tick": scenario.move_tick, "dt": self.plant.dt,
+                     "move_ticks": [m.duration_ticks for m in scenario.moves],
+                     "profile": [m.profile for m in scenario.moves], "eta_m": scenario.eta_m})
+        self.recorder = TraceRecorder(self.plant, meta)
+
+    def _modal(self, inp):
+        x = self.plant.state_vector()
+        m = (len(x) - 2) // 2
+        for i in range(m):
+            inp.delta[i] = core_ctl.q(x[1 + i], 27)
+            inp.delta_dot[i] = core_ctl.q(x[m + 2 + i], 24)
+        return core_ctl.IN_MODAL
+
+    def run(self, progress=None):
+        sc, plant, ctl = self.sc, self.plant, self.ctl
+        n = plant.joint_count
+        inp, out = ctl.inputs, ctl.outputs
+        step = ctl.step_raw
+        valid_base = 0
+        for j in range(n):
+            valid_base |= core_ctl.in_theta(j) | core_ctl.in_acc(j)
+        for k in range(sc.ticks):
+            if k == sc.move_tick:
+                for j, mode in enumerate(sc.modes):
+                    ctl.set_mode(j, MODE_ID[mode], k)
+                for mv in sc.moves:
+                    ctl.move(mv.joint, mv.target_rad, mv.duration_ticks, mv.profile, k)
+            r = plant.sample()
+            for j in range(n):
+                e = self.edges[j]
+                inp.theta[j] = e.angle_q27(r.encoder[j])
+                inp.tip_acc[j] = e.tip_acc_q24(r.accel[j])
+            valid = valid_base
+            if sc.use_modal_state:
+                valid |= self._modal(inp)
+            inp.valid = valid
+            rc = step(k)
+            if rc != 0:
+                raise core_ctl.CtlError("ctl_step", rc)
+            dac = [self.edges[j].dac(out.j[j].cmd) for j in range(n)]
+            ref = [out.j[j].theta_ref / (1 << 27) for j in range(n)]
+            self.recorder.record(r, dac, ref)
+            plant.advance(dac)
+            if progress is not None and k % 500 == 0:
+                progress(k, sc.ticks)
+        return self.recorder.trace()
+
+
+def run(scenario, progress=None):
+    return SilRun(scenario).run(progress)
+
