@@ -1,0 +1,97 @@
+"""SIL scenario runner: edge conversions equal the node's, traces, CLI contract, determinism."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flexarm import metrics, scenario, silrun
+from flexarm.node_sil import SilNode
+from flexarm.tracefile import read_trace_csv, write_trace_csv
+
+SIG_ANGLE, SIG_TIP_ACC, SIG_COMMAND, SIG_DAC = 4, 5, 6, 3
+
+
+@pytest.mark.parametrize("plant,ctrl,move,sets", [
+    ("two_link", "composite", "45,90", {}),
+    ("one_link", "pd", "90", {"plant.encoder_cpr": "1048576"}),
+])
+def test_edge_conversions_equal_the_node(plant, ctrl, move, sets):
+    sc = scenario.make_scenario(plant, ctrl, move, 1.0, sets)
+    node = SilNode()
+    for name, value in sc.node_params.items():
+        if name.startswith(("conv.", "amp.")):
+            assert node.set(name, value) == 0, name
+    edges = [silrun.EdgeConverter(sc.node_params, j) for j in range(len(sc.moves))]
+    rng = np.random.default_rng(7)
+    for k in range(200):
+        enc = [int(v) for v in rng.integers(-2**31, 2**31 - 1, 3)]
+        acc = [int(v) for v in rng.integers(-32767, 32767, 3)]
+        node.step(k, enc, acc)
+        for j, e in enumerate(edges):
+            assert node.signal(16 * j + SIG_ANGLE) == e.angle_q27(enc[j])
+            assert node.signal(16 * j + SIG_TIP_ACC) == e.tip_acc_q24(acc[j])
+            assert node.signal(16 * j + SIG_DAC) == e.dac(node.signal(16 * j + SIG_COMMAND))
+    for e in edges:  # saturating DAC edge
+        assert e.dac(2**31 - 1) == e.dac_limit and e.dac(-2**31) == -e.dac_limit
+
+
+def test_same_scenario_twice_is_bit_identical():
+    a = silrun.run(scenario.make_scenario("two_link", "composite", "20,20", 0.6, {}))
+    b = silrun.run(scenario.make_scenario("two_link", "composite", "20,20", 0.6, {}))
+    for name in a.names:
+        assert np.array_equal(a[name], b[name], equal_nan=True), name
+
+
+def test_trace_csv_has_units_and_round_trips(tmp_path):
+    tr = silrun.run(scenario.make_scenario("one_link", "pd_ff", "30", 0.3, {}))
+    path = tmp_path / "t.csv"
+    write_trace_csv(path, tr)
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[0] == "t [s]" and "theta [deg]" in header and "dac1 [count]" in header
+    back = read_trace_csv(path)
+    assert back.columns == tr.columns
+    for name in tr.names:
+        assert np.array_equal(back[name], np.asarray(tr[name], dtype=float), equal_nan=True), name
+
+
+def test_metrics_settling_definition():
+    tr = silrun.run(scenario.make_scenario("two_link", "composite", "45,90", 2.0, {}))
+    m = metrics.run_metrics(tr)
+    target = m["target_deg"]
+    t = tr["t"] - tr.meta["move_tick"] * tr.meta["dt"]
+    after = tr["endpoint"][t >= m["settling_time_s"]]
+    assert np.all(np.abs(after - target) <= 1.0)
+    just_before = tr["endpoint"][t < m["settling_time_s"]][-1]
+    assert abs(just_before - target) > 1.0
+
+
+def cli(*args):
+    return subprocess.run([sys.executable, "-m", "flexarm.cli", "sim", *args], capture_output=True, text=True)
+
+
+def test_cli_json_and_trace(tmp_path):
+    path = tmp_path / "c.csv"
+    r = cli("--plant", "one_link", "--controller", "inversion_cl", "--move", "90", "--duration", "0.5",
+            "--trace", str(path), "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert set(out["metrics"]) >= {"max_joint_error_deg", "max_output_error_deg", "max_tip_error_m"}
+    assert path.exists() and len(path.read_text().splitlines()) == 501
+
+
+@pytest.mark.parametrize("args", [
+    ("--plant", "three_link", "--controller", "pd", "--move", "9"),
+    ("--plant", "one_link", "--controller", "pid", "--move", "9"),
+    ("--plant", "two_link", "--controller", "composite", "--move", "45"),
+    ("--plant", "one_link", "--controller", "pd", "--move", "x"),
+    ("--plant", "one_link", "--controller", "pd", "--move", "9", "--set", "plant.no_such=1"),
+    ("--plant", "one_link", "--controller", "pd", "--move", "9", "--set", "ctl.kp=-5"),
+    ("--plant", "one_link", "--controller", "pd", "--move", "9", "--set", "novalue"),
+    ("--plant", "two_link", "--controller", "inversion_cl", "--move", "9,9"),
+])
+def test_cli_bad_input_one_line(args):
+    r = cli(*args, "--json")
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
