@@ -1,16 +1,20 @@
-"""Interim demo: shaped steps through the C core cancel the mode, the PNG is written."""
+"""make demo: the three controllers of Hillsley-Yurkovich 5.2, metrics table, two PNGs."""
 import json
 
 from flexarm import demo
 
 
-def test_demo_metrics_and_png(tmp_path, capsys):
-    png = tmp_path / "demo.png"
-    assert demo.main(["--output", str(png), "--json"]) == 0
+def test_demo_metrics_and_pngs(tmp_path, capsys):
+    assert demo.main(["--outdir", str(tmp_path), "--duration", "2.5", "--json"]) == 0
     obj = json.loads(capsys.readouterr().out)
-    assert png.exists() and png.stat().st_size > 10000 and obj["png"] == str(png)
-    cases = obj["cases"]
-    assert cases["unshaped"]["residual_deg"] > 5.0            # the mode rings
-    assert cases["ZV (N=2)"]["residual_deg"] < 0.05           # tick rounding only
-    assert cases["ZVD (N=3)"]["residual_deg"] < 0.005
-    assert cases["ZVD (N=3)"]["duration_s"] > cases["ZV (N=2)"]["duration_s"]
+    for key in ("endpoint_png", "joints_png"):
+        assert (tmp_path / key.replace("_png", ".png").replace("endpoint", "hy52_endpoint")
+                .replace("joints", "hy52_joints")).exists()
+        assert obj[key].endswith(".png")
+    from pathlib import Path
+    assert Path(obj["endpoint_png"]).stat().st_size > 20000
+    m = obj["metrics"]
+    assert set(m) == {"feedback", "shaped", "composite"}
+    assert m["composite"]["settling_time_s"] < m["feedback"]["settling_time_s"]
+    assert m["composite"]["undershoot_deg"] < m["feedback"]["undershoot_deg"]
+    assert len(obj["traces"]) == 3
