@@ -95,3 +95,36 @@ def test_cli_bad_input_one_line(args):
     r = cli(*args, "--json")
     assert r.returncode == 2 and r.stdout == ""
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_hil_plan_metrics_from_plant_trace_equal_sil(tmp_path):
+    """The plan flexarm hil uses computes the same metrics from the plant's own trace CSV."""
+    from flexarm import scenarios
+
+    class FakeClient:
+        def __init__(self):
+            self.calls = []
+
+        def set(self, name, value):
+            self.calls.append(("set", name, value))
+
+        def mode(self, j, m):
+            self.calls.append(("mode", j, m))
+
+        def move(self, j, target, duration_s=None):
+            self.calls.append(("move", j, target, duration_s))
+
+    plan = scenarios.hil_plan("two_link", "composite", (45, 90), 2.0, ["plant.seed=3"])
+    c = FakeClient()
+    plan.configure(c)
+    plan.start(c)
+    assert ("mode", 1, "composite") in c.calls and any(x[0] == "move" and x[1] == 1 for x in c.calls)
+    assert "theta2_deg=-90.0" in plan.plant_config and plan.ticks == 2000
+    run = silrun.SilRun(plan.sc)
+    tr = run.run()
+    path = tmp_path / "plant.csv"
+    run.plant.trace.to_csv(path)
+    m_sil = metrics.run_metrics(tr)
+    m_hil = plan.metrics(path)
+    assert m_hil["settling_time_s"] == pytest.approx(m_sil["settling_time_s"], abs=2e-3)
+    assert m_hil["residual_pp_deg"] == pytest.approx(m_sil["residual_pp_deg"], rel=1e-2)

@@ -1,0 +1,87 @@
+"""flexarm.scenarios: the scenario layer as `flexarm hil` uses it (contract of flexarm.hil_scenario).
+
+hil_plan(plant, controller, move_deg, duration_s, sets) -> HilPlan with
+  plant_config    ["KEY=VALUE", ...] for `flexarm-plant run --config` (the scenario's plant)
+  configure(c)    the node's parameters by name over CAN (flexarm.client.Client.set), then
+                  the controller mode of every joint (the same values SIL applies)
+  start(c)        one move per joint to the scenario's target over its move time
+  ticks           run length
+  metrics(path)   flexarm.metrics.run_metrics of the plant's true-state trace CSV
+The scenario itself is flexarm.scenario.make_scenario, exactly as `flexarm sim` builds it.
+"""
+import math
+
+import numpy as np
+
+from . import metrics as metrics_mod
+from . import scenario as scenario_mod
+from .tracefile import Trace
+
+DEG = 180.0 / math.pi
+
+
+class HilPlan:
+    def __init__(self, sc):
+        self.sc = sc
+        self.plant_config = [f"{k}={v}" for k, v in sc.plant_config.items()]
+        self.ticks = sc.ticks
+
+    def configure(self, client):
+        for name, value in self.sc.node_params.items():
+            if name.startswith("ctl.mode."):
+                continue
+            client.set(name, value)
+        for j, mode in enumerate(self.sc.modes):
+            client.mode(j, mode)
+
+    def start(self, client):
+        for mv in self.sc.moves:
+            client.move(mv.joint, mv.target_rad, duration_s=mv.duration_ticks / 1000.0)
+
+    def trace(self, plant_trace_csv):
+        return trace_from_plant_csv(plant_trace_csv, self.sc)
+
+    def metrics(self, plant_trace_csv):
+        return metrics_mod.run_metrics(self.trace(plant_trace_csv))
+
+
+def hil_plan(plant, controller, move_deg, duration_s, sets):
+    if isinstance(sets, (list, tuple)):
+        sets = scenario_mod.parse_sets(sets)
+    return HilPlan(scenario_mod.make_scenario(plant, controller, tuple(move_deg), duration_s, sets))
+
+
+def trace_from_plant_csv(path, sc):
+    """sim_plant Trace.to_csv output (SI, header without units) -> flexarm Trace for metrics.
+    The move start is the last row before a joint first leaves its initial angle."""
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    joints = ["theta"] if sc.plant == "one_link" else ["theta1", "theta2"]
+    cols, out = [("t", "s")], {"t": np.asarray(data["t"], dtype=float)}
+    moved = np.zeros(len(out["t"]), dtype=bool)
+    for jn in joints:
+        th = np.asarray(data[jn], dtype=float)
+        moved |= np.abs(th - th[0]) > 1e-6
+        cols.append((jn, "deg"))
+        out[jn] = th * DEG
+    first = int(np.argmax(moved)) if moved.any() else 0
+    for c in ("tip_x", "tip_y"):
+        cols.append((c, "m"))
+        out[c] = np.asarray(data[c], dtype=float)
+    if sc.plant == "two_link":
+        cols.append(("endpoint", "deg"))
+        out["endpoint"] = np.degrees(np.arctan2(out["tip_y"], out["tip_x"]))
+    else:
+        cols.append(("y_eta", "deg"))
+        out["y_eta"] = out["theta"]
+        if sc.eta_m > 0:
+            import sim_plant
+            p = sim_plant.make_plant("one_link", **sc.plant_config)
+            phi = np.ravel(p.mode_set.phi(np.array([sc.eta_m / p.length])))
+            w = sum(np.asarray(data[f"delta{i + 1}"], dtype=float) * phi[i] for i in range(len(phi)))
+            out["y_eta"] = (np.radians(out["theta"]) + w / sc.eta_m) * DEG
+    meta = sc.describe()
+    meta.update(sc.meta)
+    dt = float(out["t"][1] - out["t"][0]) if len(out["t"]) > 1 else 0.001
+    meta.update({"move_tick": max(0, first - 1), "dt": dt, "move_ticks": [m.duration_ticks for m in sc.moves],
+                 "profile": [m.profile for m in sc.moves], "eta_m": sc.eta_m})
+    return Trace(cols, out, meta)
