@@ -27,6 +27,8 @@ class HilPlan:
         self.ticks = sc.ticks
 
     def configure(self, client):
+        for j in range(len(self.sc.modes)):   # idle-only parameters need the joint off
+            client.mode(j, "off")
         for name, value in self.sc.node_params.items():
             if name.startswith("ctl.mode."):
                 continue
