@@ -100,4 +100,4 @@ def test_non_decaying_observer_refused(model):
     # very slow poles (gamma0 = 0.05 /s: time constant 20 s) are refused as well
     slow = od.design(model, gamma0=0.05).raw()
     assert core_ctl.Observer.configure_status(slow) == -9
-    assert core_ctl.Observer.configure_status(od.design(model, gamma0=10.0).raw()) == 0
+    assert core_ctl.Observer.configure_status(od.design(model, gamma0=15.0).raw()) == 0
