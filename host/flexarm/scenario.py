@@ -75,7 +75,7 @@ DLS_T_MS = 2000
 GAMMA_MARGIN = 0.01
 
 DEFAULT_DURATION_S = {"one_link": 4.0, "two_link": 5.0}
-EXTRA_CTL_KEYS = ("ctl.kff_a", "ctl.profile", "ctl.shaper_per_joint")
+EXTRA_CTL_KEYS = ("ctl.eta", "ctl.gamma_margin", "ctl.shaper_per_joint")
 # Plant keys that are "the real arm differs from the model": the controller's model
 # (inversion constants, PD inertia) stays nominal, as in the paper's robustness runs.
 UNMODELLED_PLANT_KEYS = ("load_scale", "passive_damping", "noise", "seed")
@@ -113,9 +113,10 @@ class Scenario:
     ctl_config: CtlConfig
     modes: list                   # controller mode per joint (ctl_config.MODES names)
     moves: list                   # Move per joint
-    move_tick: int = 1            # tick the moves start (tick 0 takes the first reading)
+    move_tick: int = 2            # tick the moves start (step 0 IDLE, mode from step 1)
     eta_m: float = 0.0            # output point (one_link)
     use_modal_state: bool = False  # inversion_cl: modal state from the plant (section 5)
+    engine: str = "node"          # node: node_step (firmware app + core); core: ctl_step only
     meta: dict = field(default_factory=dict)
 
     @property
@@ -201,21 +202,17 @@ def make_scenario(plant, controller, move, duration_s=None, sets=None):
     for key, value in sets.items():
         if key.startswith("plant."):
             plant_cfg[key[6:]] = value
-        elif key.split(".jN")[0] in EXTRA_CTL_KEYS or any(key.startswith(k + ".j") for k in EXTRA_CTL_KEYS):
+        elif key in EXTRA_CTL_KEYS or any(key.startswith(k + ".j") for k in EXTRA_CTL_KEYS):
             extra[key] = value
         elif key.startswith(("ctl.", "shaper.", "filter.")):
-            names = _table_key(key)
-            for n in names:
+            for n in _table_key(key):
                 table[n] = _quantised(n, value)
         else:
             raise UsageError(f"--set {key}: keys start with plant. or ctl.")
     if controller in ("inversion_ol", "inversion_cl") and plant != "one_link":
         raise UsageError(f"--controller {controller}: the inversion law is for the one_link plant")
     if controller in ("feedback", "shaped", "composite") and plant != "two_link":
-        # allowed, but the one-link arm has neither paper gains nor shaper design: refuse clearly
         raise UsageError(f"--controller {controller}: the Hillsley-Yurkovich laws are set up for two_link")
-    if plant == "two_link" and controller in ("pd_ff",):
-        pass
     if plant == "two_link":
         probe = _plant_defaults(plant, plant_cfg).config
         for j in (1, 2):   # the amplifier's +-10 V input spans the motor's speed range
@@ -235,10 +232,6 @@ def make_scenario(plant, controller, move, duration_s=None, sets=None):
     return sc
 
 
-def _joint_table(table, name, j, default):
-    return table.get(f"{name}.j{j}", default)
-
-
 def _extra(extra, name, j, default, conv=float):
     for key in (f"{name}.j{j}", name):
         if key in extra:
@@ -249,12 +242,17 @@ def _extra(extra, name, j, default, conv=float):
     return default
 
 
+def _put(params, table, name, value):
+    """params[name] = the user's table value if given, else `value` quantised by the table."""
+    params[name] = table[name] if name in table else _quantised(name, value)
+
+
 def _edge_params(plant, table):
     """Node parameters of the device edge (conversions, amplifier), from the plant's devices."""
     c = plant.config
     out = {}
-    n = plant.joint_count
-    for j in range(n):
+    _put(out, table, "node.joints", plant.joint_count)
+    for j in range(plant.joint_count):
         if plant.name == "one_link":
             cpr = c["encoder_cpr"]
             amp = c["amplifier"]
@@ -267,61 +265,77 @@ def _edge_params(plant, table):
                 "conv.acc_per_count": c["accel_range_g"] * G / 32767.0,
                 "amp.dac_per_unit": 3276.7 / per_volt}
         for name, v in vals.items():
-            full = f"{name}.j{j}"
-            out[full] = table.get(full, _quantised(full, v))
+            _put(out, table, f"{name}.j{j}", v)
     return out
 
 
-def _profile(extra, default):
-    p = extra.get("ctl.profile", default)
+def _profile(extra, table, j, default):
+    p = table.get(f"ctl.profile.j{j}", default)
     if p not in PROFILES:
         raise UsageError(f"--set ctl.profile={p}: must be one of {', '.join(PROFILES)}")
     return p
 
 
+def _joint_params(params, table, j, controller, **vals):
+    """The per-joint controller parameters of the table (names as protocol/params.toml)."""
+    for key, v in vals.items():
+        _put(params, table, f"ctl.{key}.j{j}", v)
+    params[f"ctl.mode.j{j}"] = controller
+
+
+def joint_config(params, j):
+    """JointConfig of joint j from the node's parameters, as firmware/app/node_ctl.c maps
+    them onto ctl_params_t (nctl_build): accfb always on, slew on when shaper.f1_hz > 0."""
+    g = lambda name: params[f"{name}.j{j}"]  # noqa: E731
+    modes = [(params[f"shaper.f{i}_hz"], params[f"shaper.z{i}"]) for i in (1, 2, 3) if params[f"shaper.f{i}_hz"] > 0]
+    slew = None
+    if params["shaper.f1_hz"] > 0:
+        slew = {"type": params["shaper.type"], "n_impulses": int(params["shaper.impulses"]), "modes": modes}
+    return JointConfig(amp=g("amp.type"), out_limit=g("ctl.out_limit"), rate_limit=g("ctl.rate_limit"),
+                       bumpless_ticks=int(g("ctl.bumpless_ms")), vel_filter_hz=g("ctl.vel_filter_hz"),
+                       kp=g("ctl.kp"), kv=g("ctl.kv"), kff_v=g("ctl.kff_v"), kff_a=g("ctl.kff_a"),
+                       fb={"kp": g("ctl.fb_kp"), "ka": g("ctl.ka"), "filter_order": int(params["filter.order"]),
+                           "cutoff_hz": params["filter.cutoff_hz"]},
+                       slew=slew)
+
+
+def _global_params(params, table, shaper_modes, impulses, filt):
+    f = list(shaper_modes) + [(0.0, 0.02)] * (3 - len(shaper_modes))
+    for i, (fr, z) in enumerate(f[:3], start=1):
+        _put(params, table, f"shaper.f{i}_hz", fr)
+        _put(params, table, f"shaper.z{i}", z)
+    _put(params, table, "shaper.type", "nimpulse")
+    _put(params, table, "shaper.impulses", impulses)
+    _put(params, table, "filter.order", filt[0])
+    _put(params, table, "filter.cutoff_hz", filt[1])
+
+
+def _moves(params, start, move_deg):
+    return [Move(j, start[j], start[j] + math.radians(move_deg[j]), int(params[f"ctl.move_ms.j{j}"]),
+                 params[f"ctl.profile.j{j}"]) for j in range(len(start))]
+
+
 def _two_link(plant, controller, move_deg, table, extra):
     kp_si, ka_si = hy_gains_si(plant)
     params = _edge_params(plant, table)
-    f1 = table.get("shaper.f1_hz", _quantised("shaper.f1_hz", HY_MODES[0][0]))
-    z1 = table.get("shaper.z1", _quantised("shaper.z1", HY_MODES[0][1]))
-    f2 = table.get("shaper.f2_hz", _quantised("shaper.f2_hz", HY_MODES[1][0]))
-    z2 = table.get("shaper.z2", _quantised("shaper.z2", HY_MODES[1][1]))
-    n_imp = int(table.get("shaper.impulses", 2))
-    stype = table.get("shaper.type", "nimpulse")
-    order = int(table.get("filter.order", HY_FILTER[0]))
-    cutoff = table.get("filter.cutoff_hz", _quantised("filter.cutoff_hz", HY_FILTER[1]))
-    params.update({"shaper.f1_hz": f1, "shaper.z1": z1, "shaper.f2_hz": f2, "shaper.z2": z2,
-                   "shaper.impulses": n_imp, "shaper.type": stype, "filter.order": order,
-                   "filter.cutoff_hz": cutoff})
+    _global_params(params, table, HY_MODES, 2, HY_FILTER)
+    profile = {"feedback": "step"}.get(controller, "pulse")
+    for j in range(2):
+        _joint_params(params, table, j, controller, kp=kp_si[j], kv=0.0, kff_v=1.0, kff_a=0.0, fb_kp=kp_si[j],
+                      ka=ka_si[j], out_limit=plant.config[f"no_load_speed_{j + 1}"], rate_limit=0.0,
+                      bumpless_ms=0, vel_filter_hz=50.0, move_ms=HY_SLEW_MS, profile=profile)
+    joints = [joint_config(params, j) for j in range(2)]
     per_joint = _extra(extra, "ctl.shaper_per_joint", 0, 0, int) == 1
-    all_modes = [(f, z) for f, z in ((f1, z1), (f2, z2)) if f > 0]
-    default_profile = {"feedback": "step", "pd": "pulse", "pd_ff": "pulse"}.get(controller, "pulse")
-    profile = _profile(extra, default_profile)
-    move_ms = int(table.get("ctl.move_ms.j0", HY_SLEW_MS))
-    joints, moves, modes = [], [], []
+    if per_joint:   # section 4.2: joint j shaped for mode j+1 only (not expressible in the table)
+        for j, jc in enumerate(joints):
+            if jc.slew is not None:
+                jc.slew = dict(jc.slew, modes=jc.slew["modes"][j:j + 1])
     start = (math.radians(float(plant.config["theta1_deg"])), math.radians(float(plant.config["theta2_deg"])))
     if plant.config["q0"]:
         start = tuple(plant.config["q0"][:2])
-    for j in range(2):
-        kp = _joint_table(table, "ctl.kp", j, _quantised(f"ctl.kp.j{j}", kp_si[j]))
-        ka = _joint_table(table, "ctl.ka", j, _quantised(f"ctl.ka.j{j}", ka_si[j]))
-        kv = _joint_table(table, "ctl.kv", j, 0.0)
-        params.update({f"ctl.kp.j{j}": kp, f"ctl.ka.j{j}": ka, f"ctl.kv.j{j}": kv,
-                       f"ctl.mode.j{j}": controller, f"ctl.move_ms.j{j}": move_ms})
-        if per_joint:
-            smodes = [all_modes[j]] if j < len(all_modes) else []
-        else:
-            smodes = all_modes
-        out_limit = plant.config[f"no_load_speed_{j + 1}"]
-        jc = JointConfig(amp=plant.amplifier_modes[j], out_limit=out_limit, kp=kp, kv=kv,
-                         kff_v=1.0 if controller in ("pd", "pd_ff") else 0.0,
-                         kff_a=_extra(extra, "ctl.kff_a", j, 0.0),
-                         fb={"kp": kp, "ka": ka, "filter_order": order, "cutoff_hz": cutoff},
-                         slew={"type": stype, "n_impulses": n_imp, "modes": smodes} if smodes else None)
-        joints.append(jc)
-        moves.append(Move(j, start[j], start[j] + math.radians(move_deg[j]), move_ms, profile))
-        modes.append(controller)
-    sc = Scenario("two_link", controller, move_deg, 0.0, {}, {}, params, CtlConfig(joints), modes, moves)
+    moves = _moves(params, start, move_deg)
+    sc = Scenario("two_link", controller, move_deg, 0.0, {}, {}, params, CtlConfig(joints), [controller] * 2, moves)
+    sc.engine = "core" if per_joint else "node"
     sc.meta = {"start_rad": list(start), "target_rad": [m.target_rad for m in moves],
                "kp_si": kp_si, "ka_si": ka_si, "lengths": [plant.config["length_1"], plant.config["length_2"]]}
     return sc
@@ -342,34 +356,33 @@ def inversion_model(nominal, eta_m, kp=DLS_KP, kv=DLS_KV, margin=None):
 
 def _one_link(plant, nominal, controller, move_deg, table, extra):
     params = _edge_params(plant, table)
-    amp = plant.amplifier_modes[0]
-    if amp != "torque":
+    if plant.amplifier_modes[0] != "torque":
         raise UsageError("one_link scenarios need plant.amplifier=torque (section 5: torque input)")
     b11 = nominal.paper_model()["b11_0"]
-    kp = _joint_table(table, "ctl.kp", 0, _quantised("ctl.kp.j0", DLS_KP * b11))
-    kv = _joint_table(table, "ctl.kv", 0, _quantised("ctl.kv.j0", DLS_KV * b11))
-    eta = _joint_table(table, "ctl.eta", 0, 0.0)
-    move_ms = int(table.get("ctl.move_ms.j0", DLS_T_MS))
-    params.update({"ctl.kp.j0": kp, "ctl.kv.j0": kv, "ctl.eta.j0": eta, "ctl.mode.j0": controller,
-                   "ctl.move_ms.j0": move_ms})
-    kff_a = _extra(extra, "ctl.kff_a", 0, b11 if controller == "pd_ff" else 0.0)
+    _global_params(params, table, [], 2, HY_FILTER)
+    _joint_params(params, table, 0, controller, kp=DLS_KP * b11, kv=DLS_KV * b11, kff_v=0.0,
+                  kff_a=b11 if controller == "pd_ff" else 0.0, fb_kp=0.0, ka=0.0,
+                  out_limit=plant.config["torque_limit"], rate_limit=0.0, bumpless_ms=0, vel_filter_hz=200.0,
+                  move_ms=DLS_T_MS, profile="cycloid")
+    eta = _extra(extra, "ctl.eta", 0, 0.0)
+    if not 0 <= eta <= plant.length:
+        raise UsageError(f"--set ctl.eta={eta}: the output point must be in [0, L = {plant.length:.4f} m]")
     inv = None
     if controller in ("inversion_ol", "inversion_cl"):
-        inv = inversion_model(nominal, eta)
+        inv = inversion_model(nominal, eta, margin=_extra(extra, "ctl.gamma_margin", 0, GAMMA_MARGIN))
     elif eta != 0:
         raise UsageError("--set ctl.eta: the output point is used by the inversion controllers only")
-    jc = JointConfig(amp="torque", out_limit=plant.config["torque_limit"], kp=kp, kv=kv, kff_v=0.0,
-                     kff_a=kff_a, vel_filter_hz=200.0)
     start = math.radians(float(plant.config["theta1_deg"]))
     if plant.config["q0"]:
         start = plant.config["q0"][0]
-    profile = _profile(extra, "cycloid")
-    mv = Move(0, start, start + math.radians(move_deg[0]), move_ms, profile)
-    sc = Scenario("one_link", controller, move_deg, 0.0, {}, {}, params, CtlConfig([jc], inv), [controller], [mv])
+    moves = _moves(params, [start], move_deg)
+    sc = Scenario("one_link", controller, move_deg, 0.0, {}, {}, params, CtlConfig([joint_config(params, 0)], inv),
+                  [controller], moves)
+    sc.engine = "core" if inv is not None else "node"
     sc.eta_m = eta
     sc.use_modal_state = controller == "inversion_cl"
     pm = nominal.paper_model()
-    sc.meta = {"start_rad": [start], "target_rad": [mv.target_rad], "length": pm["length"], "eta_m": eta,
+    sc.meta = {"start_rad": [start], "target_rad": [moves[0].target_rad], "length": pm["length"], "eta_m": eta,
                "b11_0": b11, "gamma_zero_m": nominal.gamma_zero()}
     return sc
 

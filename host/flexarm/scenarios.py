@@ -28,7 +28,7 @@ class HilPlan:
 
     def configure(self, client):
         for j in range(len(self.sc.modes)):   # idle-only parameters need the joint off
-            client.mode(j, "off")
+            client.mode(j, "idle")
         for name, value in self.sc.node_params.items():
             if name.startswith("ctl.mode."):
                 continue

@@ -8,10 +8,16 @@ Each tick k (DESIGN.md "The tick", lockstep):
   edge: SI -> DAC           node.c node_dac (dac_per_unit Q16, round, clamp dac_limit)
   plant.advance(dac)        physics over [t_k, t_k+1)
 
-The edge functions below are integer transcriptions of node.c so that the DAC codes are
-the node's; `EdgeConverter` is tested against the node library (node_step) in
-tests/python/test_sil.py. Until the node's controller seam (firmware/app/node_ctl.c)
-runs ctl.h, SIL calls ctl_step directly instead of node_step (see README "SIL").
+Two engines, one result:
+  node   (default) the firmware node itself, build/host/libflexarm_node.so through
+         flexarm.node_sil: node_step(k) does the edge and ctl_step, with the scenario's
+         parameters set by name through the parameter service -- the code path of the
+         CAN node, so a lockstep HIL run of the scenario can equal SIL bit for bit.
+  core   ctl_step directly with the edge functions below (integer transcriptions of
+         node.c, tested equal to node_step), for what the node's parameter table cannot
+         express yet: the inversion law (model constants, eta; modal state from the
+         plant) and per-joint shapers (section 4.2).
+tests/python/test_silrun.py checks that both engines give the same DAC codes.
 """
 from . import core_ctl
 from . import params as prm
@@ -72,12 +78,7 @@ class SilRun:
         self.plant = scenario.make_plant()
         self.ctl = core_ctl.Controller(scenario.ctl_config)
         self.edges = [EdgeConverter(scenario.node_params, j) for j in range(self.plant.joint_count)]
-        meta = scenario.describe()
-        meta.update(scenario.meta)
-        meta.update({"move_tick": scenario.move_tick, "dt": self.plant.dt,
-                     "move_ticks": [m.duration_ticks for m in scenario.moves],
-                     "profile": [m.profile for m in scenario.moves], "eta_m": scenario.eta_m})
-        self.recorder = TraceRecorder(self.plant, meta)
+        self.recorder = TraceRecorder(self.plant, _meta(scenario, self.plant, "core"))
 
     def _modal(self, inp):
         x = self.plant.state_vector()
@@ -96,9 +97,10 @@ class SilRun:
         for j in range(n):
             valid_base |= core_ctl.in_theta(j) | core_ctl.in_acc(j)
         for k in range(sc.ticks):
-            if k == sc.move_tick:
+            if k == sc.move_tick - 1:   # step 0 ran IDLE (references = measured angles)
                 for j, mode in enumerate(sc.modes):
                     ctl.set_mode(j, MODE_ID[mode], k)
+            if k == sc.move_tick:
                 for mv in sc.moves:
                     ctl.move(mv.joint, mv.target_rad, mv.duration_ticks, mv.profile, k)
             r = plant.sample()
@@ -122,6 +124,74 @@ class SilRun:
         return self.recorder.trace()
 
 
-def run(scenario, progress=None):
-    return SilRun(scenario).run(progress)
+class NodeRun:
+    """The scenario through the firmware node library (node_step), lockstep."""
+
+    SIG_REFERENCE = 8
+
+    def __init__(self, scenario):
+        from .node_sil import SilNode
+        self.sc = scenario
+        self.plant = scenario.make_plant()
+        self.node = node = SilNode()
+        n = self.plant.joint_count
+        for j in range(n):
+            self._set(f"ctl.mode.j{j}", "idle")
+        for name, value in scenario.node_params.items():
+            if not name.startswith("ctl.mode."):
+                self._set(name, value)
+        self.recorder = TraceRecorder(self.plant, _meta(scenario, self.plant, "node"))
+
+    def _set(self, name, value):
+        st = self.node.set(name, value)
+        if st != 0:
+            raise RuntimeError(f"node refused {name}={value} (status {st})")
+
+    def run(self, progress=None):
+        sc, plant, node = self.sc, self.plant, self.node
+        n = plant.joint_count
+        valid = (1 << n) - 1
+        for k in range(sc.ticks):
+            r = plant.sample()
+            dac, flags = node.step(k, list(r.encoder) + [0] * (3 - n), list(r.accel) + [0] * (3 - n), valid)
+            codes = [0 if (flags >> (j + 1)) & 1 else dac[j] for j in range(n)]
+            ref = [node.signal(16 * j + self.SIG_REFERENCE) / (1 << 27) for j in range(n)]
+            self.recorder.record(r, codes, ref)
+            if k == sc.move_tick - 2:   # after the IDLE step 0: references = measured angles
+                for j, mode in enumerate(sc.modes):
+                    st = node.set_mode(j, mode)
+                    if st != 0:
+                        raise RuntimeError(f"node refused mode {mode} for joint {j} (status {st})")
+            if k == sc.move_tick - 1:   # requested after step k: starts with step k + 1
+                for mv in sc.moves:
+                    st = node.move(mv.joint, mv.target_rad, mv.duration_ticks)
+                    if st != 0:
+                        raise RuntimeError(f"node refused the move of joint {mv.joint} (status {st})")
+            plant.advance(codes)
+            if progress is not None and k % 500 == 0:
+                progress(k, sc.ticks)
+        return self.recorder.trace()
+
+
+def _meta(scenario, plant, engine):
+    meta = scenario.describe()
+    meta.update(scenario.meta)
+    meta.update({"move_tick": scenario.move_tick, "dt": plant.dt, "engine": engine,
+                 "move_ticks": [m.duration_ticks for m in scenario.moves],
+                 "profile": [m.profile for m in scenario.moves], "eta_m": scenario.eta_m})
+    return meta
+
+
+def runner(scenario, engine=None):
+    engine = engine or scenario.engine
+    if engine == "node":
+        return NodeRun(scenario)
+    if engine == "core":
+        return SilRun(scenario)
+    raise ValueError(f"unknown SIL engine {engine!r}")
+
+
+def run(scenario, progress=None, engine=None):
+    """Run the scenario (engine: scenario.engine by default) -> Trace."""
+    return runner(scenario, engine).run(progress)
 

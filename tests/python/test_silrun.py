@@ -128,3 +128,27 @@ def test_hil_plan_metrics_from_plant_trace_equal_sil(tmp_path):
     m_hil = plan.metrics(path)
     assert m_hil["settling_time_s"] == pytest.approx(m_sil["settling_time_s"], abs=2e-3)
     assert m_hil["residual_pp_deg"] == pytest.approx(m_sil["residual_pp_deg"], rel=1e-2)
+
+
+@pytest.mark.parametrize("plant,ctrl,move,sets", [
+    ("two_link", "composite", "45,90", {}),
+    ("two_link", "feedback", "20,-30", {"ctl.ka": "0.01"}),
+    ("one_link", "pd_ff", "90", {"plant.encoder_cpr": "1048576"}),
+])
+def test_node_engine_equals_core_engine_bit_for_bit(plant, ctrl, move, sets):
+    """SIL through node_step (the firmware node library) gives exactly the DAC codes of
+    ctl_step with the node's edge: the parameter table maps onto the same controller."""
+    sc = scenario.make_scenario(plant, ctrl, move, 1.5, sets)
+    assert sc.engine == "node"
+    a = silrun.run(sc, engine="node")
+    b = silrun.run(sc, engine="core")
+    for j in range(1, len(sc.moves) + 1):
+        assert np.array_equal(a[f"dac{j}"], b[f"dac{j}"]), j
+        assert np.any(a[f"dac{j}"] != 0)
+    assert a.meta["engine"] == "node" and b.meta["engine"] == "core"
+
+
+def test_engines_by_controller():
+    assert scenario.make_scenario("one_link", "inversion_cl", "90", 1.0, {}).engine == "core"
+    assert scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"ctl.shaper_per_joint": "1"}).engine == "core"
+    assert scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {}).engine == "node"
