@@ -1,15 +1,18 @@
 """`make demo`: the two-link 45/90 deg move of Hillsley-Yurkovich 5.2 with the three controllers.
 
 Feedback only (the paper's gains), shaping only (two-impulse 1.07 Hz/0.11 * 2.33 Hz/0.065)
-and composite, each run as a scenario (flexarm.scenario) in lockstep: the firmware's C
-controller core against the emulated arm (flexarm.silrun, SIL). Prints the metrics table
+and composite, each run as a scenario (flexarm.scenario). Prints the metrics table
 (flexarm.metrics) next to the paper's figures and writes two PNGs (flexarm.plots): the
 forearm endpoint angle over time (like Fig. 10) and the joint angles.
 
-NOTE: this runs SIL in-process. The HIL path (`flexarm hil`, firmware binary and plant
-node on vcan0) takes over once the node runs the ctl.h controller (see README).
+--mode hil (the default of `make demo`): one HIL environment (flexarm.hil: native vcan0, or
+the QEMU VM with Debian's stock kernel) in which each run is the firmware binary
+(flexarm-fw) and the plant node (flexarm-plant run) in lockstep over SocketCAN
+(flexarm.hil_scenario with the plan of flexarm.scenarios); metrics and plots from the
+plant's true-state traces. If no HIL path can be set up, the reason is printed and the
+demo runs SIL, saying so. --mode sil: in-process (flexarm.silrun, the node library).
 
-Run: python -m flexarm.demo [--outdir DIR] [--duration S] [--json]
+Run: python -m flexarm.demo [--mode hil|sil] [--outdir DIR] [--duration S] [--json]
 """
 import argparse
 import sys
@@ -45,6 +48,53 @@ def run_demo(outdir, duration=3.0, progress=None):
                    "traces": [str(outdir / f"hy52_{k}.csv") for k in traces]}
 
 
+def _inside_hil(outdir, duration):
+    """Inside the HIL environment: each run over vcan0, results to outdir/hil_results.json."""
+    import argparse as ap
+    import json
+    from . import hil_scenario
+    results = {}
+    for label, plant, ctrl, move, _, sets in experiments.EXPERIMENTS["hy52"]:
+        args = ap.Namespace(plant=plant, controller=ctrl, move=move, duration=duration,
+                            set=[f"{k}={v}" for k, v in sets.items()], move_time=1.0, channel="vcan0",
+                            trace=str(Path(outdir) / f"hy52_{label}_plant.csv"))
+        say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+        say(f"demo: {label} over vcan0")
+        results[label] = hil_scenario.run_scenario(args, say)
+    (Path(outdir) / "hil_results.json").write_text(json.dumps(results))
+    return 0
+
+
+def run_demo_hil(outdir, duration=3.0, progress=None):
+    """The three runs in one HIL environment; (table, files, hil_path)."""
+    import json
+    from . import hil, scenarios
+    outdir = Path(outdir).resolve()
+    outdir.mkdir(parents=True, exist_ok=True)
+    res_path = outdir / "hil_results.json"
+    if res_path.exists():
+        res_path.unlink()
+    say = progress or (lambda m: None)
+    cmd = [sys.executable, "-m", "flexarm.demo", "--inside-hil", "--outdir", str(outdir), "--duration", str(duration)]
+    run = hil.run(cmd, cwd=str(Path(__file__).resolve().parents[2]), progress=say,
+                  timeout_s=max(900.0, 400.0 * duration))
+    status = getattr(run, "status", getattr(run, "returncode", 1))
+    if status != 0 or not res_path.exists():
+        from .hil_errors import HilSetupError
+        raise HilSetupError(f"the HIL runs failed (status {status}); see the messages above")
+    results = json.loads(res_path.read_text())
+    traces, table = {}, {}
+    for label, plant, ctrl, move, _, sets in experiments.EXPERIMENTS["hy52"]:
+        sc = experiments.make((label, plant, ctrl, move, duration, sets))
+        tr = scenarios.trace_from_plant_csv(outdir / f"hy52_{label}_plant.csv", sc)
+        traces[label] = tr
+        table[label] = dict(metrics.run_metrics(tr), sim_s_per_wall_s=results[label].get("sim_s_per_wall_s"))
+    files = {"endpoint_png": str(plots.plot_endpoint(traces, outdir / "hy52_endpoint.png")),
+             "joints_png": str(plots.plot_joints(traces, outdir / "hy52_joints.png")),
+             "traces": [str(outdir / f"hy52_{k}_plant.csv") for k in traces]}
+    return table, files, getattr(run, "path", None) or results[RUNS[0]].get("hil_path", "hil")
+
+
 def _fmt(v, unit=""):
     return "     -" if v is None else f"{v:6.2f}{unit}"
 
@@ -53,16 +103,38 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m flexarm.demo", description=__doc__.splitlines()[0])
     p.add_argument("--outdir", type=Path, default=DEFAULT_OUT, help=f"output directory (default {DEFAULT_OUT})")
     p.add_argument("--duration", type=float, default=3.0, help="seconds per run (default 3)")
+    p.add_argument("--mode", choices=("hil", "sil"), default="hil",
+                   help="hil: firmware binary + plant node on vcan0 (default); sil: in-process")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--inside-hil", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
-    if not a.json:
-        print("flexarm demo: two-link arm, upper arm 45 deg + forearm 90 deg, ending extended "
-              "(Hillsley-Yurkovich 5.2), SIL: C controller core in lockstep with the emulated arm")
-    say = None if a.json else (lambda label, m: print(f"  ran {label:9s} ({m['sim_s_per_wall_s']} x real time)"))
-    table, files = run_demo(a.outdir, a.duration, say)
+    if a.inside_hil:
+        return _inside_hil(a.outdir, a.duration)
+    head = ("flexarm demo: two-link arm, upper arm 45 deg + forearm 90 deg, ending extended "
+            "(Hillsley-Yurkovich 5.2)")
+    mode, why = a.mode, None
+    if mode == "hil":
+        from .hil_errors import HilSetupError, HilTimeout
+        if not a.json:
+            print(head + ", HIL: flexarm-fw and flexarm-plant in lockstep on vcan0 (first run: kernel fetch, VM boot)")
+        say = None if a.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
+        try:
+            table, files, path = run_demo_hil(a.outdir, a.duration, say)
+            mode = f"hil ({path})"
+        except (HilSetupError, HilTimeout, OSError) as exc:
+            why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            print(f"flexarm demo: HIL environment not available: {why}", file=sys.stderr)
+            print("flexarm demo: running the same scenarios in SIL instead", file=sys.stderr)
+            mode = "sil (HIL unavailable)"
+    if not mode.startswith("hil"):
+        if not a.json and a.mode == "sil":
+            print(head + ", SIL: the firmware node library in lockstep with the emulated arm")
+        say = None if a.json else (lambda label, m: print(f"  ran {label:9s} ({m['sim_s_per_wall_s']} x real time)"))
+        table, files = run_demo(a.outdir, a.duration, say)
     if a.json:
-        print_json({"mode": "sil", "metrics": table, "paper": PAPER, **files})
+        print_json({"mode": mode, "hil_unavailable": why, "metrics": table, "paper": PAPER, **files})
         return 0
+    print(f"\n  ({mode})")
     print(f"\n  {'controller':10s} {'settling':>10s} {'undershoot':>11s} {'overshoot':>10s} {'residual pp':>12s}"
           f" {'final err':>10s}   paper")
     for label in RUNS:
@@ -75,7 +147,7 @@ def main(argv=None):
     print("\n  settling: endpoint within +-1 deg of the target from then on; undershoot: deepest swing "
           "back short of the target after first arriving; residual: peak-to-peak over the last second")
     print(f"\nplots:  {files['endpoint_png']}\n        {files['joints_png']}")
-    print(f"traces: {a.outdir}/hy52_*.csv")
+    print("traces: " + " ".join(files["traces"]))
     return 0
 
 

@@ -48,7 +48,8 @@ def plot_joints(runs, path, title="Joint angles"):
     for ax, name in zip(axes[:, 0], names):
         for label, tr in runs.items():
             line, = ax.plot(tr["t"], tr[name], label=label, lw=1.2)
-            ax.plot(tr["t"], tr[f"{name}_ref"], color=line.get_color(), lw=0.7, ls=":")
+            if f"{name}_ref" in tr:
+                ax.plot(tr["t"], tr[f"{name}_ref"], color=line.get_color(), lw=0.7, ls=":")
         ax.set_ylabel(f"{name} [deg]")
         ax.grid(alpha=0.3)
     axes[0, 0].set_title(title + " (dotted: controller reference)")

@@ -362,7 +362,7 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
     _global_params(params, table, [], 2, HY_FILTER)
     _joint_params(params, table, 0, controller, kp=DLS_KP * b11, kv=DLS_KV * b11, kff_v=0.0,
                   kff_a=b11 if controller == "pd_ff" else 0.0, fb_kp=0.0, ka=0.0,
-                  out_limit=plant.config["torque_limit"], rate_limit=0.0, bumpless_ms=0, vel_filter_hz=200.0,
+                  out_limit=min(plant.config["torque_limit"], 127.0), rate_limit=0.0, bumpless_ms=0, vel_filter_hz=200.0,
                   move_ms=DLS_T_MS, profile="cycloid")
     eta = _extra(extra, "ctl.eta", 0, 0.0)
     if not 0 <= eta <= plant.length:

@@ -5,7 +5,7 @@ from flexarm import demo
 
 
 def test_demo_metrics_and_pngs(tmp_path, capsys):
-    assert demo.main(["--outdir", str(tmp_path), "--duration", "3", "--json"]) == 0
+    assert demo.main(["--mode", "sil", "--outdir", str(tmp_path), "--duration", "3", "--json"]) == 0
     obj = json.loads(capsys.readouterr().out)
     for key in ("endpoint_png", "joints_png"):
         assert (tmp_path / key.replace("_png", ".png").replace("endpoint", "hy52_endpoint")
