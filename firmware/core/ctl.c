@@ -369,7 +369,9 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
         cj->theta_prev = theta;
         cj->omega_f = 0;
         cj->have_prev = true;
-        if (cj->mode == CTL_MODE_IDLE) {
+        /* IDLE follows the arm; so does any mode entered before the very first step
+         * (e.g. HOLD set at configuration): hold where the arm is, not at 0 */
+        if (cj->mode == CTL_MODE_IDLE || (!ctl->started && !cj->ref_moving)) {
             cj->ref_target = theta;
             cj->ref_moving = false;
         }

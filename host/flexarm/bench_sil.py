@@ -20,7 +20,8 @@ def main():
             t0 = time.perf_counter()
             silrun.run(sc)
             speeds.append(dur / (time.perf_counter() - t0))
-        print(f"bench-sil: {plant}/{ctrl} lockstep {statistics.median(speeds):.2f} simulated s per wall s "
+        print(f"bench-sil: {plant}/{ctrl} (engine {sc.engine}) lockstep {statistics.median(speeds):.2f} "
+              f"simulated s per wall s "
               f"(median of {REPEATS}; {dur:g} s runs)")
     return 0
 

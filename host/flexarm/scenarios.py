@@ -55,20 +55,31 @@ def hil_plan(plant, controller, move_deg, duration_s, sets):
 
 def trace_from_plant_csv(path, sc):
     """sim_plant Trace.to_csv output (SI, header without units) -> flexarm Trace for metrics.
-    The move start is the last row before a joint first leaves its initial angle."""
+
+    Over CAN the moves start whenever the requests arrive, so the run is aligned on the
+    data: the move starts at the first row where a joint leaves its initial angle (the arm
+    rests until then), and the trace is cut to the scenario's length with the move at the
+    same row as in SIL (scenario.move_tick)."""
     data = np.genfromtxt(path, delimiter=",", names=True)
     joints = ["theta"] if sc.plant == "one_link" else ["theta1", "theta2"]
-    cols, out = [("t", "s")], {"t": np.asarray(data["t"], dtype=float)}
-    moved = np.zeros(len(out["t"]), dtype=bool)
+    n = len(np.atleast_1d(data["t"]))
+    moved = np.zeros(n, dtype=bool)
     for jn in joints:
         th = np.asarray(data[jn], dtype=float)
-        moved |= np.abs(th - th[0]) > 1e-6
-        cols.append((jn, "deg"))
-        out[jn] = th * DEG
+        moved |= np.abs(th - th[0]) > 1e-9
     first = int(np.argmax(moved)) if moved.any() else 0
+    lo = max(0, first - sc.move_tick)     # row `first` is the first state after command(move tick)
+    lo = max(0, lo - 1) if first > 0 else 0
+    hi = min(n, lo + sc.ticks)
+    col = lambda name: np.asarray(data[name], dtype=float)[lo:hi]  # noqa: E731
+    dt = float(data["t"][1] - data["t"][0]) if n > 1 else 0.001
+    cols, out = [("t", "s")], {"t": np.arange(hi - lo) * dt}
+    for jn in joints:
+        cols.append((jn, "deg"))
+        out[jn] = col(jn) * DEG
     for c in ("tip_x", "tip_y"):
         cols.append((c, "m"))
-        out[c] = np.asarray(data[c], dtype=float)
+        out[c] = col(c)
     if sc.plant == "two_link":
         cols.append(("endpoint", "deg"))
         out["endpoint"] = np.degrees(np.arctan2(out["tip_y"], out["tip_x"]))
@@ -79,11 +90,11 @@ def trace_from_plant_csv(path, sc):
             import sim_plant
             p = sim_plant.make_plant("one_link", **sc.plant_config)
             phi = np.ravel(p.mode_set.phi(np.array([sc.eta_m / p.length])))
-            w = sum(np.asarray(data[f"delta{i + 1}"], dtype=float) * phi[i] for i in range(len(phi)))
+            w = sum(col(f"delta{i + 1}") * phi[i] for i in range(len(phi)))
             out["y_eta"] = (np.radians(out["theta"]) + w / sc.eta_m) * DEG
     meta = sc.describe()
     meta.update(sc.meta)
-    dt = float(out["t"][1] - out["t"][0]) if len(out["t"]) > 1 else 0.001
-    meta.update({"move_tick": max(0, first - 1), "dt": dt, "move_ticks": [m.duration_ticks for m in sc.moves],
-                 "profile": [m.profile for m in sc.moves], "eta_m": sc.eta_m})
+    meta.update({"move_tick": sc.move_tick, "dt": dt, "move_ticks": [m.duration_ticks for m in sc.moves],
+                 "profile": [m.profile for m in sc.moves], "eta_m": sc.eta_m, "engine": "hil",
+                 "hil_first_motion_row": first})
     return Trace(cols, out, meta)

@@ -126,8 +126,13 @@ def test_hil_plan_metrics_from_plant_trace_equal_sil(tmp_path):
     run.plant.trace.to_csv(path)
     m_sil = metrics.run_metrics(tr)
     m_hil = plan.metrics(path)
-    assert m_hil["settling_time_s"] == pytest.approx(m_sil["settling_time_s"], abs=2e-3)
-    assert m_hil["residual_pp_deg"] == pytest.approx(m_sil["residual_pp_deg"], rel=1e-2)
+    assert m_hil == pytest.approx(m_sil, abs=1e-12)
+    # the same run found in a plant trace that starts 137 rows earlier (CAN requests arrive late)
+    rows = path.read_text().splitlines()
+    late = tmp_path / "late.csv"
+    late.write_text("\n".join([rows[0]] + [rows[1]] * 137 + rows[1:]) + "\n")
+    back = plan.trace(late)
+    assert np.array_equal(back["theta2"], tr["theta2"]) and np.array_equal(back["endpoint"], tr["endpoint"])
 
 
 @pytest.mark.parametrize("plant,ctrl,move,sets", [
