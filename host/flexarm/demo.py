@@ -55,9 +55,14 @@ def _inside_hil(outdir, duration):
     from . import hil_scenario
     results = {}
     for label, plant, ctrl, move, _, sets in experiments.EXPERIMENTS["hy52"]:
-        args = ap.Namespace(plant=plant, controller=ctrl, move=move, duration=duration,
-                            set=[f"{k}={v}" for k, v in sets.items()], move_time=1.0, channel="vcan0",
-                            trace=str(Path(outdir) / f"hy52_{label}_plant.csv"))
+        parser = ap.ArgumentParser()
+        hil_scenario.add_scenario_arguments(parser)   # the options flexarm hil takes, with their defaults
+        parser.add_argument("--channel", default="vcan0")
+        argv = ["--plant", plant, "--controller", ctrl, "--move", move, "--duration", str(duration),
+                "--trace", str(Path(outdir) / f"hy52_{label}_plant.csv")]
+        for k, v in sets.items():
+            argv += ["--set", f"{k}={v}"]
+        args = parser.parse_args(argv)
         say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
         say(f"demo: {label} over vcan0")
         results[label] = hil_scenario.run_scenario(args, say)
