@@ -25,9 +25,19 @@ def test_scenario_writes_metrics_trace_and_a_decodable_capture(can_channel, tmp_
         rows = list(csv.DictReader(fh))
     assert len(rows) >= 300                           # one row per tick of the run
     assert [int(r["tick"]) for r in rows] == list(range(len(rows)))
-    final = out["metrics"]["final_error_deg"][0]
-    assert abs(final - (math.degrees(float(rows[-1]["theta"])) - 5.0)) < 1e-6
     assert float(rows[0]["theta"]) == 0.0 and abs(float(rows[-1]["theta"])) > 0.0   # the arm moved
+    # The same scenario in SIL (flexarm sim, in-process C node) gives nearly the same metrics.
+    # Not bit for bit: over CAN the move request lands on whichever tick it arrives at, and
+    # the HIL trace is aligned on the first motion (bit-exact HIL == SIL at the node level is
+    # tests/hil/test_node_vcan.py).
+    sil = subprocess.run(
+        [sys.executable, "-m", "flexarm.cli", "sim", "--plant", "one_link", "--controller", "pd",
+         "--move", "5", "--duration", "0.3", "--json"],
+        capture_output=True, text=True, timeout=900, check=False)
+    assert sil.returncode == 0, sil.stderr
+    sil_metrics = json.loads(sil.stdout)["metrics"]
+    assert math.isclose(out["metrics"]["max_joint_error_deg"], sil_metrics["max_joint_error_deg"], rel_tol=0.05)
+    assert out["metrics"]["max_joint_error_deg"] > 0.0
     frames = decode_log(capture)                      # every frame of the run decodes with the DBC
     assert len(frames) == out["capture_frames"] and len(frames) >= 3 * 300
     assert {"SYNC", "SENSOR_J0", "COMMAND", "MODE_REQ", "MOVE_REQ"} <= {n for n, _s in frames}
