@@ -1,0 +1,35 @@
+"""Shared runner of the non-interactive node commands (param, move, capture, identify):
+connect, run console commands, print their text or one JSON object, one-line errors."""
+import sys
+
+from . import console_capture, console_commands, console_tune, console_view  # noqa: F401 - register
+from .client import NodeAbsent, NodeError
+from .cliutil import print_json
+from .console_session import ConsoleError, Session
+from .errors import UsageError
+from .node_connect import connect
+
+
+def run_commands(args, token_lists, result_key=None):
+    """Run console commands [tokens...] on the node of args; returns the exit status."""
+    try:
+        conn = connect(args)
+    except (NodeAbsent, NodeError) as exc:
+        raise UsageError(f"node absent: {exc}") from None
+    with conn:
+        session = Session(conn.client, out=(lambda *_: None) if args.json else print,
+                          bus_factory=conn.bus_factory)
+        try:
+            results = [session.run_tokens(t) for t in token_lists]
+        except ConsoleError as exc:
+            raise UsageError(str(exc)) from None
+    if args.json:
+        from .cmd_console import _jsonable
+        out = results[-1] if result_key is None else {result_key: results}
+        print_json(_jsonable(out))
+    return 0
+
+
+def fail_line(prog, exc):
+    sys.stderr.write(f"{prog}: error: {exc}\n")
+    return 2

@@ -1,0 +1,64 @@
+"""flexarm.sil_rig: the real C firmware node (flexarm.sil_bus) and the plant CAN node
+(sim_plant.node) on one python-can 'virtual' channel, in lockstep, in this process.
+
+The console, `flexarm identify` and the tests use it where no SocketCAN exists
+(`--sil two_link`): the host side talks to it through flexarm.client exactly as it
+would to flexarm-fw and `flexarm-plant run` on vcan0; only the bus differs.
+"""
+import itertools
+import threading
+
+import can
+
+import sim_plant
+
+from .client import Client
+from .sil_bus import SilBusFirmware
+
+_channels = itertools.count()
+
+
+class SilRig:
+    def __init__(self, model="two_link", plant_config=None, timeout=2.0):
+        from sim_plant.node import PlantNode
+        self.channel = f"flexarm-sil-{next(_channels)}"
+        self.stop_event = threading.Event()
+        self.buses = []
+        self.firmware = SilBusFirmware(self._bus(), lockstep_timeout=0.05)
+        cfg = {"noise": True}
+        cfg.update(plant_config or {})
+        self.plant = sim_plant.make_plant(model, **cfg)
+        self.plant_node = PlantNode(self.plant, self._bus(), lockstep=True)
+        self.threads = [
+            threading.Thread(target=self.firmware.run, kwargs={"stop": self.stop_event.is_set},
+                             name="sil-firmware", daemon=True),
+            threading.Thread(target=self.plant_node.run, kwargs={"stop": self.stop_event.is_set},
+                             name="sil-plant", daemon=True)]
+        for t in self.threads:
+            t.start()
+        self.timeout = timeout
+
+    def _bus(self):
+        b = can.Bus(interface="virtual", channel=self.channel)
+        self.buses.append(b)
+        return b
+
+    def client(self):
+        """A new flexarm.client.Client on the rig's bus (close it before the rig)."""
+        return Client(bus=self._bus(), timeout=self.timeout)
+
+    def close(self):
+        self.stop_event.set()
+        for t in self.threads:
+            t.join(timeout=5)
+        for b in self.buses:
+            try:
+                b.shutdown()
+            except Exception:  # noqa: BLE001 - already shut down by its client
+                pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
