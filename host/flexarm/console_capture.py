@@ -7,7 +7,7 @@ from pathlib import Path
 import can
 import numpy as np
 
-from . import plots, tuning
+from . import tuning
 from .console_session import ConsoleError, command
 
 
@@ -37,6 +37,7 @@ def capture_record(s, c, label=None, length=None, timeout=120.0):
 
 
 def run_for_plot(run):
+    from . import plots
     ang = {k: plots.deg(v) for k, v in run["signals"].items() if k.startswith(("angle", "reference"))}
     acc = {k: v for k, v in run["signals"].items() if k.startswith("tip_acc")}
     return {"label": run["label"], "t": run["t"], "angles_deg": ang, "tip_acc": acc,
@@ -70,7 +71,7 @@ def cmd_capture(s, a):
     s.out(f"{run['label']}: {len(run['t'])} samples over {run['t'][-1] - run['t'][0]:.3f} s "
           f"(every {run['decimation']} ms); peak tip acceleration " +
           ", ".join(f"{k} {v:.3f} m/s^2" for k, v in peaks.items()))
-    final = {k: float(plots.deg(v[-1])) for k, v in run["signals"].items() if k.startswith("angle")}
+    final = {k: math.degrees(float(v[-1])) for k, v in run["signals"].items() if k.startswith("angle")}
     return {"label": run["label"], "samples": len(run["t"]), "signals": list(run["signals"]),
             "final_angles_deg": final, "peak_tip_acc": peaks, "csv": a.csv}
 
@@ -84,6 +85,7 @@ def _plot_setup(p):
 @command("plot", "plot the captured runs (angles and tip accelerations vs time) to a PNG",
          _plot_setup, needs_node=False)
 def cmd_plot(s, a):
+    from . import ident, plots
     runs = s.runs[-a.last:] if a.last else s.runs
     if not runs:
         raise ConsoleError("plot: no runs captured yet (move ...; wait; capture)")
@@ -98,7 +100,7 @@ def cmd_plot(s, a):
         if not cols:
             raise ConsoleError("plot: the runs have no tip accelerations")
         fs = 1000.0 / runs[0]["decimation"]
-        f, mag = tuning.ident.spectrum(np.column_stack(cols), fs)
+        f, mag = ident.spectrum(np.column_stack(cols), fs)
         modes = s.identification["modes"] if s.identification else []
         path = plots.spectrum(f, mag, modes, a.file, names)
     else:
@@ -153,8 +155,7 @@ def cmd_record(s, a):
 
 def _stop(s):
     r = s.recording
-    r["notifier"].stop()
-    r["writer"].stop()
+    r["notifier"].stop()          # also stops (flushes and closes) the writer
     r["bus"].shutdown()
     s.recording = None
     secs = time.monotonic() - r["start"]

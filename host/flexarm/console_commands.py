@@ -357,11 +357,12 @@ def arm_move_trace(s, c, seconds):
 
 @command("move", "move joints to absolute targets (deg), e.g. `move 45 90 --time 1.5`", _move_setup)
 def cmd_move(s, a):
+    if a.time is not None and not 0 < a.time <= 65.535:
+        raise ConsoleError("move: --time must be in (0, 65.535] s")
+    parse_targets(a.targets, a.rad, 3)
     c = s.node()
     n = c.get("node.joints")
     targets = parse_targets(a.targets, a.rad, n)
-    if a.time is not None and not 0 < a.time <= 65.535:
-        raise ConsoleError("move: --time must be in (0, 65.535] s")
     if a.relative:
         now = tuning.read_angles(c, n)
         targets = [None if t is None else now[j] + t for j, t in enumerate(targets)]

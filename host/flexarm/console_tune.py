@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from . import core, ident, plots, tuning
+from . import core, tuning
 from .console_capture import capture_record, run_for_plot
 from .console_session import ConsoleError, command
 
@@ -25,6 +25,7 @@ def mode_rows(modes):
 
 
 def run_identify(s, c, joint, amplitude, duration, png, stay=False):
+    from . import plots
     res = tuning.identify_node(c, joint, amplitude, duration, return_to_start=not stay)
     s.identification = res
     f, mag = res["spectrum"]
@@ -43,6 +44,7 @@ def run_identify(s, c, joint, amplitude, duration, png, stay=False):
          _identify_setup)
 def cmd_identify(s, a):
     out = run_identify(s, s.node(), a.joint, a.amplitude, a.duration, a.png, a.stay)
+    from . import ident
     s.out(ident.format_table(s.identification["modes"]))
     s.out(f"pose during the ring-down: " + ", ".join(f"{v:.2f}" for v in out["pose_deg"]) +
           f" deg; spectrum in {out['png']}")
@@ -114,6 +116,7 @@ def cmd_shaper(s, a):
 
 
 def _design(s, a, modes):
+    from . import plots
     try:
         seq = core.shaper_design(modes, a.impulses, a.type)
     except core.ShaperError as exc:
@@ -134,6 +137,7 @@ def _design(s, a, modes):
 
 def _verify(s, a, c):
     """Unshaped then shaped run of the same relative move; residual at each mode."""
+    from . import plots
     try:
         disp = [math.radians(float(v)) for v in a.move.split(",")]
     except ValueError:

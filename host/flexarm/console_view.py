@@ -1,9 +1,11 @@
 """flexarm.console_view: the console's live view (`monitor`) and banner.
 
 monitor reads the node through short request-triggered trace records (decimated):
-each refresh uploads DEPTH samples x 4 channels = 4 * DEPTH TRACE_DATA frames plus a
-handful of parameter requests. At the default 4 refreshes/s and DEPTH 8 that is about
-150 frames/s, well under 1 % of a 1 Mbit/s bus (and under the 1 kHz cyclic set's share).
+each refresh uploads two records of DEPTH samples x 4 channels (8 * DEPTH TRACE_DATA
+frames) plus about 40 request/answer frames. At the default 2 refreshes/s and DEPTH 16
+(the trace's shortest record) that is about 340 frames/s of 135 bits (worst-case
+stuffing), about 4.6 % of a 1 Mbit/s bus, beside the cyclic set's < 50 %; the load is
+computed and shown.
 Two alternating records (angles + tip accelerations, commands + references) cover
 joint angles, commands and tip accelerations; the heartbeat gives state and faults;
 diag.* counters the fault and bus statistics.
@@ -18,7 +20,7 @@ from rich.table import Table
 from . import tuning
 from .console_session import ConsoleError, command
 
-DEPTH = 8
+DEPTH = 16
 FRAME_BITS = 55 + 10 * 8          # worst-case stuffed 8-byte standard frame (DESIGN.md)
 FAULT_COUNTERS = ("diag.e2e_lost_some", "diag.e2e_wrong", "diag.bad_crc", "diag.deadline_miss",
                   "diag.overruns", "diag.tx_dropped")
@@ -43,7 +45,7 @@ def snapshot(c, n, decimation=5):
     vals.update(sample(c, b[:4], decimation))
     st = c.status()
     counters = {k.split(".", 1)[1]: c.get(k) for k in FAULT_COUNTERS}
-    frames = 2 * 4 * DEPTH + 2 * 12 + 2 * len(FAULT_COUNTERS)
+    frames = 2 * 4 * DEPTH + 2 * 14 + 2 * len(FAULT_COUNTERS)
     return {"values": vals, "status": st, "counters": counters}, frames
 
 
@@ -71,14 +73,14 @@ def render(snap, n, bus_load):
 
 def _monitor_setup(p):
     p.add_argument("--seconds", type=float, default=None, help="stop after this long (default: Ctrl-C)")
-    p.add_argument("--rate", type=float, default=4.0, help="refreshes per second (0.5..10)")
+    p.add_argument("--rate", type=float, default=2.0, help="refreshes per second (0.5..4)")
 
 
 @command("monitor", "live view: joint angles, commands, tip accelerations, state, fault counters",
          _monitor_setup)
 def cmd_monitor(s, a):
-    if not 0.5 <= a.rate <= 10:
-        raise ConsoleError("monitor: --rate must be 0.5..10 per second")
+    if not 0.5 <= a.rate <= 4:
+        raise ConsoleError("monitor: --rate must be 0.5..4 per second (bus budget)")
     c = s.node()
     n = min(c.get("node.joints"), 2)
     end = None if a.seconds is None else time.monotonic() + a.seconds

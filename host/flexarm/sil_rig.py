@@ -22,9 +22,11 @@ class SilRig:
     def __init__(self, model="two_link", plant_config=None, timeout=2.0):
         from sim_plant.node import PlantNode
         self.channel = f"flexarm-sil-{next(_channels)}"
-        self.stop_event = threading.Event()
+        self.stop_event = threading.Event()          # firmware first, then the plant
+        self.plant_stop = threading.Event()
         self.buses = []
-        self.firmware = SilBusFirmware(self._bus(), lockstep_timeout=0.05)
+        # lockstep: wait for the plant however long Python scheduling takes (no false sensor loss)
+        self.firmware = SilBusFirmware(self._bus(), lockstep_timeout=2.0)
         cfg = {"noise": True}
         cfg.update(plant_config or {})
         self.plant = sim_plant.make_plant(model, **cfg)
@@ -32,7 +34,7 @@ class SilRig:
         self.threads = [
             threading.Thread(target=self.firmware.run, kwargs={"stop": self.stop_event.is_set},
                              name="sil-firmware", daemon=True),
-            threading.Thread(target=self.plant_node.run, kwargs={"stop": self.stop_event.is_set},
+            threading.Thread(target=self.plant_node.run, kwargs={"stop": self.plant_stop.is_set},
                              name="sil-plant", daemon=True)]
         for t in self.threads:
             t.start()
@@ -49,8 +51,9 @@ class SilRig:
 
     def close(self):
         self.stop_event.set()
-        for t in self.threads:
-            t.join(timeout=5)
+        self.threads[0].join(timeout=5)
+        self.plant_stop.set()
+        self.threads[1].join(timeout=5)
         for b in self.buses:
             try:
                 b.shutdown()

@@ -23,12 +23,12 @@ import math
 
 import numpy as np
 
-from . import ident
 from . import params as prm
 from . import protocol
 from . import ref_signal
 
 TRACE_LEN = 2048
+EXCITATION_MAX_S = 5.0      # = flexarm.ident.EXCITATION_MAX_S
 PRE = 100
 FS = 1000.0
 Q = {"angle": 27, "reference": 27, "tip_acc": 24}
@@ -122,8 +122,8 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
         amplitude_rad = 0.02 if joint == 0 else 0.1
     if duration_s is None:
         duration_s = 0.15 if joint == 0 else 0.25
-    if not 0 < duration_s <= ident.EXCITATION_MAX_S:
-        raise ValueError(f"identify: pulse duration must be in (0, {ident.EXCITATION_MAX_S}] s")
+    if not 0 < duration_s <= EXCITATION_MAX_S:
+        raise ValueError(f"identify: pulse duration must be in (0, {EXCITATION_MAX_S}] s")
     if not 0 < abs(amplitude_rad) <= 0.5:
         raise ValueError("identify: amplitude must be in (0, 0.5] rad")
     if 1.5 * abs(amplitude_rad) / duration_s > max_velocity:
@@ -153,6 +153,7 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
     acc = np.column_stack([si["signals"][f"tip_acc.j{j}"] for j in range(min(n, 2))])
     t0 = PRE / FS          # the move starts at sample PRE
     excitation = si["signals"].get(f"command.j{joint}")
+    from . import ident      # scipy: imported when needed (CLI start-up time)
     res = ident.identify(acc, FS, t0 + duration_s + settle_s, excitation_v=excitation)
     pose = read_angles(client, n)
     if return_to_start:
@@ -168,10 +169,9 @@ def wait_idle(client, timeout=30.0, poll=0.05):
     """Block until no joint is moving (fresh heartbeats)."""
     import time
     end = time.monotonic() + timeout
-    seen_period = False
     while time.monotonic() < end:
-        st = client.status(fresh=seen_period, timeout=max(1.0, client.timeout))
-        seen_period = True
+        # a heartbeat sent after this call: an older one may predate a move just requested
+        st = client.status(fresh=True, timeout=max(1.0, client.timeout))
         if not any(st["moving"]):
             return st
         time.sleep(poll)

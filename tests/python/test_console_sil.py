@@ -1,0 +1,232 @@
+"""The console against the real C firmware node and the plant node on a python-can virtual
+bus (flexarm.sil_rig), through flexarm.client: scripted sessions, dump/restore, bad input
+that changes nothing, motion and capture, bus recording, identify, shaper apply/verify."""
+import json
+import math
+import subprocess
+import sys
+
+import can
+import numpy as np
+import pytest
+
+from flexarm import console_capture, console_commands, console_tune, console_view  # noqa: F401
+from flexarm import params as prm
+from flexarm import protocol
+from flexarm.console_session import ConsoleError, Session
+from flexarm.sil_rig import SilRig
+
+
+@pytest.fixture
+def rig():
+    r = SilRig("two_link", {"seed": 4})
+    yield r
+    r.close()
+
+
+@pytest.fixture
+def session(rig):
+    c = rig.client()
+    c.discover()
+    lines = []
+    s = Session(c, out=lines.append, bus_factory=rig._bus)
+    s.lines = lines
+    yield s
+    if getattr(s, "recording", None):
+        s.execute("record stop")
+    c.close()
+
+
+def snapshot(c):
+    return {p.name: c.get(p.name) for p in prm.PARAMS if not (p.ro or p.live)}
+
+
+def test_set_diff_save_load_defaults(session):
+    s, c = session, session.client
+    s.execute("set ctl.kp.j0 25 ctl.ka=-0.5; diff")
+    assert c.get("ctl.kp.j0") == 25 and c.get("ctl.ka.j2") == -0.5
+    diff = s.results[-1]["differences"]
+    assert set(diff) == {"ctl.kp.j0", "ctl.ka.j0", "ctl.ka.j1", "ctl.ka.j2"}
+    s.execute("save; diff")
+    assert s.results[-1]["differences"] == {} and s.results[-1]["against"] == "saved"
+    s.execute("set ctl.kp.j1 7; load")
+    assert c.get("ctl.kp.j1") == 20
+    s.execute("defaults; diff ctl.kp")
+    assert set(s.results[-1]["differences"]) == {"ctl.kp.j0"}
+    assert c.get("ctl.kp.j0") == 20
+
+
+def test_dump_restore_and_malformed_dumps_change_nothing(session, tmp_path):
+    s, c = session, session.client
+    s.execute(f"set ctl.kp.j0 31 shaper.f1_hz 1.5; dump {tmp_path / 'a.json'}")
+    s.execute("defaults")
+    s.execute(f"restore {tmp_path / 'a.json'}")
+    assert c.get("ctl.kp.j0") == 31 and c.get("shaper.f1_hz") == 1.5
+    good = json.loads((tmp_path / "a.json").read_text())
+    before = snapshot(c)
+    bad_docs = {
+        "notjson.json": "{ nope",
+        "wrongfmt.json": json.dumps({"format": "x", "params": {}}),
+        "schema.json": json.dumps({**good, "schema_crc": "0x00000000"}),
+        "unknown.json": json.dumps({**good, "params": {**good["params"], "ctl.nope": 1}}),
+        "range.json": json.dumps({**good, "params": {**good["params"], "ctl.kp.j0": 1, "ctl.kp.j1": -3}}),
+        "ro.json": json.dumps({**good, "params": {**good["params"], "node.schema_crc": 1}}),
+        "type.json": json.dumps({**good, "params": {**good["params"], "ctl.mode.j0": "turbo"}}),
+    }
+    for name, text in bad_docs.items():
+        (tmp_path / name).write_text(text)
+        with pytest.raises(ConsoleError) as exc:
+            s.execute(f"restore {tmp_path / name}")
+        assert "\n" not in str(exc.value)
+        assert snapshot(c) == before, name
+    with pytest.raises(ConsoleError, match="cannot read"):
+        s.execute(f"restore {tmp_path / 'missing.json'}")
+
+
+def test_bad_values_change_nothing_on_the_node(session):
+    s, c = session, session.client
+    before = snapshot(c)
+    for line in ("set ctl.kp.j0 30 ctl.kp.j1 -1", "set ctl.kp.j0 30 nope 1", "mode 5 pd",
+                 "move 400 0", "set shaper.z1 2"):
+        with pytest.raises(ConsoleError):
+            s.execute(line)
+    assert snapshot(c) == before
+    assert not any(c.status(fresh=True)["moving"])
+
+
+def test_move_wait_capture_plot_record(session, tmp_path):
+    s = session
+    log = tmp_path / "bus.log"
+    s.execute(f"record {log}; move 10 -20 --time 0.8; wait; capture --label a --csv {tmp_path / 'a.csv'}")
+    s.execute(f"move 0 0 --time 0.8; wait; capture --label b; record stop; plot {tmp_path / 'r.png'}")
+    cap = [r for r in s.results if r["command"] == "capture"]
+    assert abs(cap[0]["final_angles_deg"]["angle.j0"] - 10) < 0.3
+    assert abs(cap[0]["final_angles_deg"]["angle.j1"] + 20) < 0.6
+    assert abs(cap[1]["final_angles_deg"]["angle.j0"]) < 0.3
+    assert cap[0]["peak_tip_acc"]["tip_acc.j1"] > 0.1
+    assert (tmp_path / "r.png").read_bytes()[:4] == b"\x89PNG"
+    rows = (tmp_path / "a.csv").read_text().splitlines()
+    assert rows[0].startswith("t_s,angle.j0 (rad)") and len(rows) == 2049
+    rec = [r for r in s.results if r["command"] == "record"][-1]
+    frames = list(can.LogReader(str(log)))
+    assert len(frames) == rec["frames"] > 1000
+    ids = {f.arbitration_id for f in frames}
+    assert protocol.can_id("SYNC") in ids and protocol.can_id("COMMAND") in ids
+    # decodes with the DBC
+    sync = next(f for f in frames if f.arbitration_id == protocol.can_id("SYNC"))
+    protocol.decode("SYNC", sync.data)
+
+
+def test_record_blf(session, tmp_path):
+    s = session
+    s.execute(f"record {tmp_path / 'b.blf'} --seconds 0.3")
+    frames = list(can.BLFReader(str(tmp_path / "b.blf")))
+    assert len(frames) == s.results[-1]["frames"] > 10
+
+
+def test_monitor_runs_within_bus_budget(session):
+    from rich.console import Console
+    import io
+    buf = io.StringIO()
+    session.rich_console = Console(file=buf, width=140, force_terminal=False)
+    session.execute("monitor --seconds 1.6 --rate 2")
+    r = session.results[-1]
+    assert r["refreshes"] >= 2
+    assert 0 < r["bus_load_fraction"] < 0.05
+    assert "angle deg" in buf.getvalue() and "operational" in buf.getvalue()
+    assert set(r["last"]["values"]) >= {"angle.j0", "tip_acc.j1", "command.j0", "reference.j1"}
+
+
+def test_identify_then_shaper_apply_and_verify(session, tmp_path):
+    s, c = session, session.client
+    s.execute(f"identify --joint 0 --png {tmp_path / 'id.png'}")
+    modes = s.results[-1]["modes"]
+    true_f, true_z = session_plant_modes(s)
+    assert len(modes) == 2
+    for m, f, z in zip(modes, true_f, true_z):
+        assert abs(m["frequency_hz"] / f - 1) < 0.01 and abs(m["damping_ratio"] / z - 1) < 0.15
+    assert (tmp_path / "id.png").read_bytes()[:4] == b"\x89PNG"
+    assert c.get("ctl.kp.j0") == 20 and c.get("ctl.mode.j0") == "pd"      # restored
+    s.execute(f"shaper apply; shaper design --png {tmp_path / 'v.png'}")
+    assert abs(c.get("shaper.f1_hz") - modes[0]["frequency_hz"]) < 1e-3
+    assert abs(c.get("shaper.z2") - modes[1]["damping_ratio"]) < 1e-3
+    assert max(v for _, v in s.results[-1]["predicted"]) < 0.01
+    s.execute(f"shaper verify --move 10,20 --time 0.8 --png {tmp_path / 'verify.png'}")
+    r = s.results[-1]
+    assert len(r["measured"]) == 2 and all(np.isfinite(m) for _, m in r["measured"])
+    assert (tmp_path / "verify.png").read_bytes()[:4] == b"\x89PNG"
+    assert c.get("ctl.mode.j0") == "pd"
+
+
+def session_plant_modes(s):
+    # the rig's plant, linearised where the ring-down happened (joint 0 displaced only)
+    rig_plant = s._rig_plant
+    return rig_plant.modes(joints="servo")
+
+
+@pytest.fixture(autouse=True)
+def _attach_plant(request):
+    if "session" in request.fixturenames:
+        s = request.getfixturevalue("session")
+        s._rig_plant = request.getfixturevalue("rig").plant
+
+
+def cli(*args, timeout=120):
+    return subprocess.run([sys.executable, "-m", "flexarm.cli", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_cli_scripted_console_and_file(tmp_path):
+    script = tmp_path / "s.txt"
+    script.write_text("# a session\nset ctl.kp.j0 22\nget ctl.kp.j0; move 5 --time 0.5\nwait\ncapture\n")
+    p = cli("console", "--sil", "two_link", str(script), "--json")
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert out["ok"] and [r["command"] for r in out["results"]] == ["set", "get", "move", "wait", "capture"]
+    assert out["results"][1]["values"]["ctl.kp.j0"] == 22
+    p = cli("console", "--sil", "two_link", "-c", "get ctl.kp.j0; get ctl.nope; get ctl.kp.j1")
+    assert p.returncode == 2
+    assert p.stderr.strip().count("\n") == 0 and "unknown parameter 'ctl.nope'" in p.stderr
+    assert "ctl.kp.j0 = 20" in p.stdout and "ctl.kp.j1" not in p.stdout
+
+
+def test_cli_identify_json_matches_plant_modes():
+    p = cli("identify", "--sil", "two_link", "--plant", "elbow_deg=135", "--joint", "0", "--json",
+            "--png", "/dev/null")
+    assert p.returncode == 0, p.stderr
+    modes = json.loads(p.stdout)["modes"]
+    ref = cli("-m", "sim_plant.cli")  # placeholder replaced below
+    ref = subprocess.run([sys.executable, "-m", "sim_plant.cli", "modes", "--model", "two_link",
+                          "--config", "elbow_deg=135", "--config", "joints=servo", "--json"],
+                         capture_output=True, text=True)
+    truth = json.loads(ref.stdout)
+    assert len(modes) == 2
+    for m, f, z in zip(modes, truth["frequencies_hz"], truth["damping_ratios"]):
+        assert abs(m["frequency_hz"] / f - 1) < 0.01
+        assert abs(m["damping_ratio"] / z - 1) < 0.15
+        assert m["frequency_hz_std"] > 0 and m["damping_ratio_std"] > 0
+
+
+def test_cli_param_and_node_absent():
+    p = cli("param", "get", "ctl.kp.j0", "ctl.mode.j1", "--sil", "two_link", "--json")
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["values"] == {"ctl.kp.j0": 20.0, "ctl.mode.j1": "pd"}
+    p = cli("param", "set", "ctl.kp.j0", "-4", "--sil", "two_link")
+    assert p.returncode == 2 and "outside" in p.stderr and p.stderr.count("\n") == 1
+    p = cli("param", "get", "ctl.kp.j0", "--channel", "nobody-here", "--interface", "virtual",
+            "--timeout", "0.3")
+    assert p.returncode == 2 and "node absent" in p.stderr and p.stderr.count("\n") == 1
+    p = cli("move", "10", "--channel", "nobody-here", "--interface", "virtual", "--timeout", "0.3")
+    assert p.returncode == 2 and "node absent" in p.stderr
+
+
+def test_cli_move_and_capture(tmp_path):
+    p = cli("capture", "--sil", "two_link", "--move", "8,4", "--time", "0.6", "--csv",
+            str(tmp_path / "c.csv"), "--png", str(tmp_path / "c.png"), "--json")
+    assert p.returncode == 0, p.stderr
+    res = json.loads(p.stdout)["results"]
+    assert abs(res[2]["final_angles_deg"]["angle.j0"] - 8) < 0.3
+    assert (tmp_path / "c.png").exists() and (tmp_path / "c.csv").exists()
+    p = cli("move", "3", "-", "--time", "0.4", "--wait", "--sil", "two_link", "--json")
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["results"][0]["targets_rad"] == {"0": math.radians(3)}
