@@ -26,4 +26,9 @@ def run(args):
     cmds = [tok]
     if args.apply:
         cmds.append(["shaper", "apply", "--impulses", str(args.impulses)])
-    return run_commands(args, cmds, result_key=None)
+    def combine(results):
+        out = dict(results[0])
+        if len(results) > 1:
+            out["shaper"] = results[1]["values"]
+        return out
+    return run_commands(args, cmds, combine=combine)

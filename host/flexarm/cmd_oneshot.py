@@ -10,7 +10,7 @@ from .errors import UsageError
 from .node_connect import connect
 
 
-def run_commands(args, token_lists, result_key=None):
+def run_commands(args, token_lists, result_key=None, combine=None):
     """Run console commands [tokens...] on the node of args; returns the exit status."""
     try:
         conn = connect(args)
@@ -25,7 +25,10 @@ def run_commands(args, token_lists, result_key=None):
             raise UsageError(str(exc)) from None
     if args.json:
         from .cmd_console import _jsonable
-        out = results[-1] if result_key is None else {result_key: results}
+        if combine is not None:
+            out = combine(results)
+        else:
+            out = results[-1] if result_key is None else {result_key: results}
         print_json(_jsonable(out))
     return 0
 
