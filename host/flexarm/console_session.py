@@ -21,6 +21,11 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):
         raise ConsoleError(f"{self.prog}: {message}")
 
+    def print_help(self, file=None):
+        if file is None:          # -h inside the console: the session prints the usage
+            raise _HelpShown()
+        super().print_help(file)
+
     def exit(self, status=0, message=None):
         if message:
             raise ConsoleError(message.strip())

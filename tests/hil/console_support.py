@@ -13,6 +13,8 @@ ROOT = Path(__file__).resolve().parents[2]
 FW = ROOT / "build" / "host" / "flexarm-fw"
 PLANT = ROOT / ".venv" / "bin" / "flexarm-plant"
 FLEXARM = [sys.executable, "-m", "flexarm.cli"]
+LOG_DIR = ROOT / "build" / "hil"
+LOG_DIR.mkdir(parents=True, exist_ok=True)
 
 
 class LiveNode:
@@ -23,27 +25,36 @@ class LiveNode:
         cfg = []
         for kv in plant_config:
             cfg += ["--config", kv]
+        # logs go to files: a full pipe would stall a process and starve the lockstep
+        self.logs = {n: open(LOG_DIR / f"{n}-{channel}.log", "w+") for n in ("plant", "firmware")}
         self.plant = subprocess.Popen([str(PLANT), "run", "--model", "two_link", "--channel", channel,
-                                       "--lockstep", *cfg], stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.PIPE, text=True)
-        time.sleep(1.0)              # the plant listens before the first SYNC
+                                       "--lockstep", *cfg], stdout=self.logs["plant"],
+                                      stderr=subprocess.STDOUT, text=True)
+        time.sleep(3.0)              # the plant should listen before the first SYNC (see wait_ready)
         self.fw = subprocess.Popen([str(FW), "--can", channel, "--lockstep",
                                     "--lockstep-timeout-ms", "5000"],
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                                   stdout=self.logs["firmware"], stderr=subprocess.STDOUT, text=True)
         self.wait_ready()
 
-    def wait_ready(self, timeout=60.0):
+    def wait_ready(self, timeout=180.0):
         end = time.monotonic() + timeout
         last = None
         while time.monotonic() < end:
             for p, name in ((self.plant, "plant"), (self.fw, "firmware")):
                 if p.poll() is not None:
-                    pytest.fail(f"{name} exited ({p.returncode}): {p.stderr.read()[-2000:]}")
-            r = flexarm("param", "get", "node.joints", "--channel", self.channel, "--json",
-                        "--timeout", "2")
+                    self.logs[name].seek(0)
+                    pytest.fail(f"{name} exited ({p.returncode}): {self.logs[name].read()[-2000:]}")
+            # the firmware may have counted SYNCs the plant was still starting up for
+            # (sensor-loss fault): clear them once both answer, then require a clean state
+            r = flexarm("console", "--channel", self.channel, "--json", "--timeout", "2",
+                        "-c", "clear; status")
             if r.returncode == 0:
-                return
-            last = r.stderr
+                st = json.loads(r.stdout)["results"][-1]
+                if st["state"] == "operational" and not st["faults"]:
+                    return
+                last = f"state {st['state']}, faults {st['faults']}"
+            else:
+                last = r.stderr
             time.sleep(0.5)
         pytest.fail(f"node not answering on {self.channel}: {last}")
 
@@ -58,7 +69,10 @@ class LiveNode:
                     p.wait()
 
 
-def flexarm(*args, timeout=600):
+def flexarm(*args, timeout=900):
+    # under TCG a lockstep tick takes ~10 ms and heartbeats come ~1 s apart: answer timeout 5 s
+    if "--channel" in args and "--timeout" not in args:
+        args = (*args, "--timeout", "5")
     return subprocess.run([*FLEXARM, *args], capture_output=True, text=True, timeout=timeout,
                           cwd=ROOT)
 

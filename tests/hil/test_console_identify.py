@@ -18,7 +18,7 @@ def node(can_channel):
 
 def test_identify_matches_plant_modes_and_tunes_the_shaper(node, tmp_path):
     r = flexarm("identify", "--channel", node.channel, "--joint", "0", "--json", "--apply",
-                "--png", str(tmp_path / "id.png"), "--timeout", "5")
+                "--png", str(tmp_path / "id.png"))
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     truth = plant_modes("elbow_deg=135", "joints=servo")

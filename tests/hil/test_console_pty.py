@@ -13,7 +13,7 @@ def node(can_channel):
 
 
 def test_interactive_console(node, tmp_path):
-    s = PtySession(["console", "--channel", node.channel],
+    s = PtySession(["console", "--channel", node.channel, "--timeout", "5"],
                    env={"FLEXARM_CONSOLE_HISTORY": str(tmp_path / "hist")}, cwd=ROOT)
     try:
         s.expect(r"state operational", timeout=120)
