@@ -7,10 +7,23 @@ Other areas add their own modules (e.g. flexarm.core_ctl) that call `lib()` and
 `declare()` from here; keep signatures of the helpers below stable.
 
 Environment: FLEXARM_CORE_LIB overrides the library path.
+
+Stable API (other modules build on it):
+  lib(), declare(name, restype, argtypes), lib_path(), CoreLibraryMissing
+  to_q(value, q, bits=32), from_q(raw, q), to_w56(value), from_w56(raw)
+  fx_exp_q, fx_sqrt_q, fx_div_q, fx_mul_q, fx_sin_q30, fx_cos_q30, fx_atan2_q27, fx_w56(name, *raw)
+  shaper_design(modes, n, type, fs_hz) -> dict; Shaper(initial).configure/install/step/run/reset/sequence,
+      .duration_ticks, .centroid_ticks; ShaperError(.code), ShaperMode, ShaperSeq, ShaperState
+  butter_design(order, cutoff_hz, fs_hz) -> [(b0, b1, b2, a1, a2) raw Q30]; sos_to_float(sections);
+      Butter(initial).configure/install/step/run/reset, .sections, .order; ButterError(.code)
+  Traj(kind, start_tick, duration_ticks, fs_hz, p0_q27, dist_q27).eval(tick) -> (pos_q27, vel_q24,
+      acc_q20), .done(tick); TrajError(.code)
 """
 import ctypes
 import os
 from pathlib import Path
+
+from .errors import UsageError
 
 LIB_ENV = "FLEXARM_CORE_LIB"
 _REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -20,8 +33,8 @@ _lib = None
 _declared = set()
 
 
-class CoreLibraryMissing(RuntimeError):
-    """The shared library has not been built (run `make lib`)."""
+class CoreLibraryMissing(UsageError, RuntimeError):
+    """The shared library has not been built (run `make lib`); the CLI prints it as one line."""
 
 
 def lib_path():
@@ -233,6 +246,20 @@ class Shaper:
         if st != 0:
             raise ShaperError(st)
 
+    def install(self, ticks, amplitudes_q30):
+        """Activate an externally designed sequence after the firmware's checks
+        (ShaperError on refusal, previous shaper stays)."""
+        if not 1 <= len(ticks) <= SHAPER_MAX_IMPULSES or len(ticks) != len(amplitudes_q30):
+            raise ShaperError(9)
+        seq = ShaperSeq()
+        seq.count = len(ticks)
+        for i, (t, a) in enumerate(zip(ticks, amplitudes_q30)):
+            seq.tick[i], seq.amp_q30[i] = int(t), int(a)
+        fn = declare("shaper_install", ctypes.c_int, [ctypes.POINTER(ShaperState), ctypes.POINTER(ShaperSeq)])
+        st = fn(ctypes.byref(self._s), ctypes.byref(seq))
+        if st != 0:
+            raise ShaperError(st)
+
     def reset(self, value):
         declare("shaper_reset", None, [ctypes.POINTER(ShaperState), ctypes.c_int32])(ctypes.byref(self._s), value)
 
@@ -264,6 +291,9 @@ BUTTER_STATUS = {
     1: "order outside 1..8",
     2: "cutoff outside [fs/1000, fs/4]",
     3: "sample rate outside [1, 100000] Hz",
+    4: f"section count outside 1..{BUTTER_MAX_SECTIONS}",
+    5: "a section is not strictly stable",
+    6: "DC gain not exactly 1 or coefficients too large",
 }
 
 
@@ -329,6 +359,18 @@ class Butter:
         fn = declare("butter_configure", ctypes.c_int,
                      [ctypes.POINTER(ButterState), ctypes.c_uint32, ctypes.c_uint32, ctypes.c_uint32])
         st = fn(ctypes.byref(self._f), int(order), _cutoff_q16(cutoff_hz), int(fs_hz))
+        if st != 0:
+            raise ButterError(st)
+
+    def install(self, sections):
+        """Activate externally designed raw Q30 sections [(b0, b1, b2, a1, a2), ...]
+        after the firmware's checks (ButterError on refusal, filter unchanged)."""
+        arr = (ButterSos * max(1, len(sections)))()
+        for i, sec in enumerate(sections[:len(arr)]):
+            arr[i] = ButterSos(*[int(v) for v in sec])
+        fn = declare("butter_install", ctypes.c_int,
+                     [ctypes.POINTER(ButterState), ctypes.POINTER(ButterSos), ctypes.c_uint32])
+        st = fn(ctypes.byref(self._f), arr, len(sections))
         if st != 0:
             raise ButterError(st)
 
