@@ -183,9 +183,9 @@ def cmd_save(s, a):
 
 @command("load", "load the saved parameters into RAM")
 def cmd_load(s, a):
-    s.node().load()
+    rec = s.node().load()
     s.out("loaded the saved record into RAM")
-    return {"loaded": True}
+    return {"record": rec}
 
 
 @command("defaults", "reset the RAM parameters to their defaults (not saved)")
