@@ -313,6 +313,8 @@ def cmd_mode(s, a):
         raise ConsoleError(f"mode: {a.mode!r} is not one of {', '.join(choices)}")
     c = s.node()
     j = parse_joint(a.joint, c.get("node.joints"))
+    if any(c.status(fresh=True)["moving"]):
+        raise ConsoleError("mode: a joint is moving (wait first)")
     c.mode(j, a.mode)
     s.out(f"joint {j}: mode {a.mode}")
     return {"joint": j, "mode": a.mode}

@@ -6,6 +6,9 @@ import numpy as np
 from . import core, tuning
 from .console_capture import capture_record, run_for_plot
 from .console_session import ConsoleError, command
+from . import params as prm
+
+SHAPER_PARAMS = [p.name for p in prm.PARAMS if p.name.startswith("shaper.")]
 
 
 def _identify_setup(p):
@@ -76,7 +79,7 @@ def _shaper_setup(p):
 
 def _modes_from(s, a):
     if a.mode:
-        return [parse_mode(m) for m in a.mode][:2]
+        return [parse_mode(m) for m in a.mode][:3]
     if s.identification and s.identification["modes"]:
         v = tuning.shaper_params(s.identification["modes"], a.impulses, a.type)
         return tuning.shaper_modes(v)
@@ -91,17 +94,14 @@ def cmd_shaper(s, a):
         return _design(s, a, _modes_from(s, a))
     c = s.node()
     if a.action == "show":
-        vals = {n: c.get(n) for n in ("shaper.type", "shaper.impulses", "shaper.f1_hz",
-                                      "shaper.z1", "shaper.f2_hz", "shaper.z2")}
+        vals = {n: c.get(n) for n in SHAPER_PARAMS}
         for n, v in vals.items():
             s.out(f"{n} = {v}")
         return {"values": vals}
     if a.action == "apply":
         modes = _modes_from(s, a)
-        values = {"shaper.type": a.type, "shaper.impulses": a.impulses,
-                  "shaper.f1_hz": modes[0][0], "shaper.z1": modes[0][1],
-                  "shaper.f2_hz": modes[1][0] if len(modes) > 1 else 0.0,
-                  "shaper.z2": modes[1][1] if len(modes) > 1 else 0.02}
+        values = tuning.shaper_params([{"frequency_hz": f, "damping_ratio": z} for f, z in modes],
+                                      a.impulses, a.type)
         try:
             core.shaper_design(modes, a.impulses, a.type)     # the firmware's own design check
         except core.ShaperError as exc:
@@ -145,8 +145,7 @@ def _verify(s, a, c):
     n = c.get("node.joints")
     if len(disp) > n:
         raise ConsoleError(f"shaper verify: {len(disp)} displacements for {n} joints")
-    vals = {k: c.get(k) for k in ("shaper.type", "shaper.impulses", "shaper.f1_hz", "shaper.z1",
-                                  "shaper.f2_hz", "shaper.z2")}
+    vals = {k: c.get(k) for k in SHAPER_PARAMS}
     modes = tuning.shaper_modes(vals)
     seq = core.shaper_design(modes, vals["shaper.impulses"], vals["shaper.type"])
     plant = [(m["frequency_hz"], m["damping_ratio"]) for m in s.identification["modes"]] \
@@ -158,21 +157,21 @@ def _verify(s, a, c):
     try:
         for label, mode in (("unshaped", "pd_ff"), ("shaped", "shaped")):
             for j in range(len(disp)):
-                c.mode(j, mode)
+                tuning.set_mode(c, j, mode)
             arm_move_trace(s, c, a.time + seq["duration_s"] + 2.5)
             for j, d in enumerate(disp):
                 c.move(j, start[j] + d, a.time)
             tuning.wait_idle(c, 60.0)
             runs[label] = capture_record(s, c, f"verify {label}")
             for j in range(len(disp)):
-                c.mode(j, saved_modes[j])
+                tuning.set_mode(c, j, saved_modes[j])
             for j in range(len(disp)):
                 c.move(j, start[j], a.time)
             tuning.wait_idle(c, 60.0)
     finally:
         for j in range(n):
             if c.get(f"ctl.mode.j{j}") != saved_modes[j]:
-                c.mode(j, saved_modes[j])
+                tuning.set_mode(c, j, saved_modes[j])
     t_end = {"unshaped": a.time, "shaped": a.time + seq["duration_s"]}
     measured, rms = [], {}
     for label, run in runs.items():

@@ -104,6 +104,8 @@ def _restore(client, saved):
     for name, value in sorted(saved, key=lambda nv: nv[0] != "trace.length"):
         try:
             if client.get(name) != value:
+                if prm.lookup(name).idle:
+                    wait_idle(client, 30.0)
                 client.set(name, value)
         except Exception as exc:  # noqa: BLE001 - keep restoring the rest
             errors.append(f"{name}: {exc}")
@@ -134,7 +136,7 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
         raise ValueError(f"identify: node is {st['state']} (faults: {', '.join(st['faults']) or 'none'})")
     if any(st["moving"]):
         raise ValueError("identify: a joint is moving")
-    start = read_angles(client, n)
+    start = wait_at_rest(client, n)
     touched = [f"ctl.{k}.j{j}" for j in range(n) for k in ("mode", "kp", "ka")]
     saved = _snapshot(client, touched + _trace_names())
     try:
@@ -165,6 +167,25 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
     return res
 
 
+def wait_at_rest(client, n, tol_rad=1e-3, window_ticks=200, timeout_s=60.0):
+    """Angles (rad) once no joint angle changed by more than tol_rad over window_ticks
+    node ticks (the modes depend on the pose: identify only a resting arm)."""
+    import time
+    end = time.monotonic() + timeout_s
+    prev, prev_tick = read_angles(client, n), client.status(fresh=True)["tick"]
+    while time.monotonic() < end:
+        time.sleep(0.05)
+        tick = client.status(fresh=True)["tick"]
+        if (tick - prev_tick) % (1 << 32) < window_ticks:
+            continue
+        now = read_angles(client, n)
+        if max(abs(a - b) for a, b in zip(now, prev)) <= tol_rad:
+            return now
+        prev, prev_tick = now, tick
+    raise ValueError(f"identify: the arm is not at rest (angles still change by more than "
+                     f"{tol_rad} rad per {window_ticks} ticks)")
+
+
 def wait_idle(client, timeout=30.0, poll=0.05):
     """Block until no joint is moving (fresh heartbeats)."""
     import time
@@ -178,29 +199,43 @@ def wait_idle(client, timeout=30.0, poll=0.05):
     raise TimeoutError(f"wait: joints still moving after {timeout} s")
 
 
+def set_mode(client, joint, mode, timeout=30.0):
+    """Change a joint's mode at rest: the node refuses mode changes while any joint moves
+    (a shaped mode may also settle its reference after the change: wait for that too)."""
+    wait_idle(client, timeout)
+    client.mode(joint, mode)
+    wait_idle(client, timeout)
+
+
 def shaper_params(modes, impulses=2, shaper_type="nimpulse"):
-    """shaper.* parameter values for up to two modes (the node's table holds f1/z1, f2/z2),
-    most significant first by amplitude, written in ascending frequency."""
+    """shaper.* parameter values for the identified modes: the most significant ones (by
+    fitted amplitude) up to the node's shaper.fN_hz slots, in ascending frequency; unused
+    slots get frequency 0 (the node skips them)."""
     if not modes:
         raise ValueError("shaper: no identified modes")
-    best = sorted(modes, key=lambda m: -m.get("amplitude", 1.0))[:2]
+    slots = [n for n in ("1", "2", "3") if f"shaper.f{n}_hz" in prm.BY_NAME]
+    best = sorted(modes, key=lambda m: -m.get("amplitude", 1.0))[:len(slots)]
     best = sorted(best, key=lambda m: m["frequency_hz"])
-    out = {"shaper.type": shaper_type, "shaper.impulses": int(impulses),
-           "shaper.f1_hz": round(best[0]["frequency_hz"], 4),
-           "shaper.z1": round(best[0]["damping_ratio"], 4),
-           "shaper.f2_hz": round(best[1]["frequency_hz"], 4) if len(best) > 1 else 0.0,
-           "shaper.z2": round(best[1]["damping_ratio"], 4) if len(best) > 1 else 0.02}
+    out = {"shaper.type": shaper_type, "shaper.impulses": int(impulses)}
+    for i, n in enumerate(slots):
+        if i < len(best):
+            out[f"shaper.f{n}_hz"] = round(best[i]["frequency_hz"], 4)
+            out[f"shaper.z{n}"] = round(best[i]["damping_ratio"], 4)
+        else:
+            out[f"shaper.f{n}_hz"] = 0.0
     for name, value in out.items():
         prm.lookup(name).to_raw(value)        # range check before anything is written
     return out
 
 
 def shaper_modes(values):
-    """[(f, zeta)] of shaper.* values (f2 = 0: one mode)."""
-    m = [(float(values["shaper.f1_hz"]), float(values["shaper.z1"]))]
-    if float(values.get("shaper.f2_hz", 0.0)) > 0:
-        m.append((float(values["shaper.f2_hz"]), float(values["shaper.z2"])))
-    return m
+    """[(f, zeta)] of shaper.* values (a slot with frequency 0 is unused)."""
+    out = []
+    for n in ("1", "2", "3"):
+        f = float(values.get(f"shaper.f{n}_hz", 0.0) or 0.0)
+        if f > 0:
+            out.append((f, float(values[f"shaper.z{n}"])))
+    return out
 
 
 def apply_shaper(client, values):

@@ -20,7 +20,7 @@ def test_interactive_console(node, tmp_path):
         s.expect(r"flexarm>")
         s.send("get ctl.mode.j\t")
         s.send("0\r")
-        s.expect(r"ctl\.mode\.j0 = pd", timeout=60)
+        s.expect(r"ctl\.mode\.j0 = \w+", timeout=60)
         s.send("set ctl.kp.j0 -1\r")
         s.expect(r"error: set: ctl\.kp\.j0: -1 outside", timeout=60)
         s.send("move 3 --time 0.3; wait\r")

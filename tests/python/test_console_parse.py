@@ -116,5 +116,7 @@ def test_completion(text, expect, absent):
 
 def test_prompt_toolkit_completer_replaces_the_word():
     comp = list(ConsoleCompleter().get_completions(Document("get shaper.z"), None))
-    assert {c.text for c in comp} == {"shaper.z1", "shaper.z2"}
+    from flexarm import params as prm
+    assert {c.text for c in comp} == {p.name for p in prm.PARAMS if p.name.startswith("shaper.z")}
+    assert {"shaper.z1", "shaper.z2"} <= {c.text for c in comp}
     assert all(c.start_position == -len("shaper.z") for c in comp)

@@ -16,6 +16,9 @@ from flexarm import protocol
 from flexarm.console_session import ConsoleError, Session
 from flexarm.sil_rig import SilRig
 
+_m = prm.lookup("ctl.mode.j0")
+DEFAULT_MODE = _m.from_raw(_m.raw_default)
+
 
 @pytest.fixture
 def rig():
@@ -146,7 +149,7 @@ def test_identify_then_shaper_apply_and_verify(session, tmp_path):
     for m, f, z in zip(modes, true_f, true_z):
         assert abs(m["frequency_hz"] / f - 1) < 0.01 and abs(m["damping_ratio"] / z - 1) < 0.15
     assert (tmp_path / "id.png").read_bytes()[:4] == b"\x89PNG"
-    assert c.get("ctl.kp.j0") == 20 and c.get("ctl.mode.j0") == "pd"      # restored
+    assert c.get("ctl.kp.j0") == 20 and c.get("ctl.mode.j0") == DEFAULT_MODE      # restored
     s.execute(f"shaper apply; shaper design --png {tmp_path / 'v.png'}")
     assert abs(c.get("shaper.f1_hz") - modes[0]["frequency_hz"]) < 1e-3
     assert abs(c.get("shaper.z2") - modes[1]["damping_ratio"]) < 1e-3
@@ -155,7 +158,7 @@ def test_identify_then_shaper_apply_and_verify(session, tmp_path):
     r = s.results[-1]
     assert len(r["measured"]) == 2 and all(np.isfinite(m) for _, m in r["measured"])
     assert (tmp_path / "verify.png").read_bytes()[:4] == b"\x89PNG"
-    assert c.get("ctl.mode.j0") == "pd"
+    assert c.get("ctl.mode.j0") == DEFAULT_MODE
 
 
 def session_plant_modes(s):
@@ -194,12 +197,15 @@ def test_cli_identify_json_matches_plant_modes():
     p = cli("identify", "--sil", "two_link", "--plant", "elbow_deg=135", "--joint", "0", "--json",
             "--png", "/dev/null")
     assert p.returncode == 0, p.stderr
-    modes = json.loads(p.stdout)["modes"]
-    ref = cli("-m", "sim_plant.cli")  # placeholder replaced below
+    out = json.loads(p.stdout)
+    modes = out["modes"]
+    # the modes of the pose the arm rang down in (the node's start-up hold may have moved it)
+    elbow = 180.0 - out["pose_deg"][1]
     ref = subprocess.run([sys.executable, "-m", "sim_plant.cli", "modes", "--model", "two_link",
-                          "--config", "elbow_deg=135", "--config", "joints=servo", "--json"],
+                          "--config", f"elbow_deg={elbow}", "--config", "joints=servo", "--json"],
                          capture_output=True, text=True)
     truth = json.loads(ref.stdout)
+    assert out["excitation"]["duration_s"] <= 5.0
     assert len(modes) == 2
     for m, f, z in zip(modes, truth["frequencies_hz"], truth["damping_ratios"]):
         assert abs(m["frequency_hz"] / f - 1) < 0.01
@@ -210,7 +216,7 @@ def test_cli_identify_json_matches_plant_modes():
 def test_cli_param_and_node_absent():
     p = cli("param", "get", "ctl.kp.j0", "ctl.mode.j1", "--sil", "two_link", "--json")
     assert p.returncode == 0, p.stderr
-    assert json.loads(p.stdout)["values"] == {"ctl.kp.j0": 20.0, "ctl.mode.j1": "pd"}
+    assert json.loads(p.stdout) == {"ctl.kp.j0": 20.0, "ctl.mode.j1": DEFAULT_MODE}
     p = cli("param", "set", "ctl.kp.j0", "-4", "--sil", "two_link")
     assert p.returncode == 2 and "outside" in p.stderr and p.stderr.count("\n") == 1
     p = cli("param", "get", "ctl.kp.j0", "--channel", "nobody-here", "--interface", "virtual",
