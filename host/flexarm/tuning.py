@@ -149,6 +149,7 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
         client.move(joint, start[joint] + amplitude_rad, duration_s)
         client.trace_wait_done(timeout=60.0)
         rec = client.trace_upload(timeout=120.0)
+        pose = read_angles(client, n)      # the pose of the ring-down, before anything changes
     finally:
         _restore(client, saved)
     si = record_to_si(client, rec, 1, PRE)
@@ -157,7 +158,6 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
     excitation = si["signals"].get(f"command.j{joint}")
     from . import ident      # scipy: imported when needed (CLI start-up time)
     res = ident.identify(acc, FS, t0 + duration_s + settle_s, excitation_v=excitation)
-    pose = read_angles(client, n)
     if return_to_start:
         client.move(joint, start[joint], max(0.5, duration_s))
         wait_idle(client, 10.0)

@@ -236,3 +236,22 @@ def test_cli_move_and_capture(tmp_path):
     p = cli("move", "3", "-", "--time", "0.4", "--wait", "--sil", "two_link", "--json")
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["results"][0]["targets_rad"] == {"0": math.radians(3)}
+
+
+def test_identify_through_the_node_at_elbow_90(rig):
+    from flexarm import tuning
+    c = rig.client()
+    try:
+        c.discover()
+        c.mode(1, "pd")
+        c.move(1, math.radians(90), 2.0)
+        tuning.wait_idle(c, 60)
+        r = tuning.identify_node(c, 0)
+    finally:
+        c.close()
+    elbow = 180.0 - math.degrees(r["pose_rad"][1])
+    assert 80 < elbow < 100
+    f, z = rig.plant.modes(joints="servo", elbow_deg=elbow)
+    assert len(r["modes"]) == 2
+    for m, ft, zt in zip(r["modes"], f, z):
+        assert abs(m["frequency_hz"] / ft - 1) < 0.01 and abs(m["damping_ratio"] / zt - 1) < 0.15
