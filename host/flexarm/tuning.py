@@ -140,13 +140,17 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
     touched = [f"ctl.{k}.j{j}" for j in range(n) for k in ("mode", "kp", "ka")]
     saved = _snapshot(client, touched + _trace_names())
     try:
-        for j in range(n):
-            client.set(f"ctl.mode.j{j}", "pd_ff")
+        for j in range(n):                 # position gains first: then nothing pulls
             client.set(f"ctl.kp.j{j}", 0.0)
+        for j in range(n):
             client.set(f"ctl.ka.j{j}", 0.0)
+            client.set(f"ctl.mode.j{j}", "pd_ff")
+        # a parameter write reconfigures the node's controller, which can make the arm
+        # move (see the report of issue 8): excite only once it is at rest again
+        here = wait_at_rest(client, n)
         sigs = [("tip_acc", j) for j in range(min(n, 2))] + [("command", joint), ("angle", joint)]
         client.trace_arm(["move"], signals=sigs, length=TRACE_LEN, pretrigger=PRE, decimation=1)
-        client.move(joint, start[joint] + amplitude_rad, duration_s)
+        client.move(joint, here[joint] + amplitude_rad, duration_s)
         client.trace_wait_done(timeout=60.0)
         rec = client.trace_upload(timeout=120.0)
         pose = read_angles(client, n)      # the pose of the ring-down, before anything changes
