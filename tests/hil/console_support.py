@@ -30,13 +30,26 @@ class LiveNode:
         self.plant = subprocess.Popen([str(PLANT), "run", "--model", "two_link", "--channel", channel,
                                        "--lockstep", *cfg], stdout=self.logs["plant"],
                                       stderr=subprocess.STDOUT, text=True)
-        time.sleep(3.0)              # the plant should listen before the first SYNC (see wait_ready)
+        self.wait_plant_ready()      # the plant listens before the first SYNC
         self.fw = subprocess.Popen([str(FW), "--can", channel, "--lockstep",
                                     "--lockstep-timeout-ms", "5000"],
                                    stdout=self.logs["firmware"], stderr=subprocess.STDOUT, text=True)
         self.wait_ready()
 
-    def wait_ready(self, timeout=180.0):
+    def wait_plant_ready(self, timeout=900.0):
+        """Under TCG on a loaded host the plant's start-up (numpy, scipy) takes minutes."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self.plant.poll() is not None:
+                break
+            self.logs["plant"].seek(0)
+            if "ready" in self.logs["plant"].read():
+                return
+            time.sleep(0.5)
+        self.logs["plant"].seek(0)
+        pytest.fail(f"plant node not ready: {self.logs['plant'].read()[-2000:]}")
+
+    def wait_ready(self, timeout=600.0):
         end = time.monotonic() + timeout
         last = None
         while time.monotonic() < end:
@@ -67,6 +80,22 @@ class LiveNode:
                 except subprocess.TimeoutExpired:
                     p.kill()
                     p.wait()
+
+
+_SHARED = {}
+
+
+def shared_node(channel):
+    """One live node for every console test module of the session (start-up is slow)."""
+    if channel not in _SHARED:
+        import atexit
+        _SHARED[channel] = LiveNode(channel, ["seed=21"])
+        atexit.register(_SHARED[channel].close)
+    node = _SHARED[channel]
+    r = flexarm("console", "--channel", channel, "-c", "stop; clear; defaults")
+    if r.returncode != 0:
+        pytest.fail(f"live node unusable: {r.stderr}")
+    return node
 
 
 def flexarm(*args, timeout=900):

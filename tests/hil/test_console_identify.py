@@ -6,14 +6,12 @@ import json
 
 import pytest
 
-from console_support import LiveNode, flexarm, plant_modes
+from console_support import flexarm, plant_modes, shared_node
 
 
 @pytest.fixture(scope="module")
 def node(can_channel):
-    n = LiveNode(can_channel, ["seed=23", "elbow_deg=135"])
-    yield n
-    n.close()
+    return shared_node(can_channel)
 
 
 def test_identify_matches_plant_modes_and_tunes_the_shaper(node, tmp_path):

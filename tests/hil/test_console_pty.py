@@ -2,14 +2,12 @@
 import pytest
 
 from console_pty import PtySession
-from console_support import ROOT, LiveNode
+from console_support import ROOT, shared_node
 
 
 @pytest.fixture(scope="module")
 def node(can_channel):
-    n = LiveNode(can_channel, ["seed=22"])
-    yield n
-    n.close()
+    return shared_node(can_channel)
 
 
 def test_interactive_console(node, tmp_path):

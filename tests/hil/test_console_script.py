@@ -4,14 +4,12 @@ import json
 
 import pytest
 
-from console_support import LiveNode, flexarm
+from console_support import flexarm, shared_node
 
 
 @pytest.fixture(scope="module")
 def node(can_channel):
-    n = LiveNode(can_channel, ["seed=21"])
-    yield n
-    n.close()
+    return shared_node(can_channel)
 
 
 def snapshot(node, tmp_path, name):
