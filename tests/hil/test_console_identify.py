@@ -6,12 +6,12 @@ import json
 
 import pytest
 
-from console_support import flexarm, plant_modes, shared_node
+from console_support import flexarm, plant_modes, ready
 
 
 @pytest.fixture(scope="module")
-def node(can_channel):
-    return shared_node(can_channel)
+def node(live_node):
+    return ready(live_node)
 
 
 def test_identify_matches_plant_modes_and_tunes_the_shaper(node, tmp_path):

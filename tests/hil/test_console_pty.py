@@ -2,12 +2,12 @@
 import pytest
 
 from console_pty import PtySession
-from console_support import ROOT, shared_node
+from console_support import ROOT, ready
 
 
 @pytest.fixture(scope="module")
-def node(can_channel):
-    return shared_node(can_channel)
+def node(live_node):
+    return ready(live_node)
 
 
 def test_interactive_console(node, tmp_path):

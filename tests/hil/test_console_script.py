@@ -4,12 +4,12 @@ import json
 
 import pytest
 
-from console_support import flexarm, shared_node
+from console_support import flexarm, ready
 
 
 @pytest.fixture(scope="module")
-def node(can_channel):
-    return shared_node(can_channel)
+def node(live_node):
+    return ready(live_node)
 
 
 def snapshot(node, tmp_path, name):
