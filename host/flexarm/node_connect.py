@@ -5,12 +5,21 @@ identify, and opening the node through flexarm.client (python-can only).
 --sil MODEL [--plant KEY=VALUE ...]: the C firmware node and the emulator in this process
 on a python-can virtual bus (flexarm.sil_rig), for trying the tools without a CAN adapter.
 """
+import logging
+
 import can
 
 import sim_plant
 
 from .client import Client, NodeAbsent
 from .errors import UsageError
+
+
+# python-can logs an interface it cannot open (e.g. "Could not access SocketCAN device")
+# before raising; the raised error is reported as the command's one line, so the log
+# record is dropped here (no handler output on stderr)
+logging.getLogger("can").addHandler(logging.NullHandler())
+logging.getLogger("can").propagate = False
 
 
 def add_connection_arguments(p):
