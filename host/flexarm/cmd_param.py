@@ -1,90 +1,88 @@
-"""`flexarm param`: the node's parameters by name over CAN (flexarm.client)."""
+"""`flexarm param list|get|describe|set|save|load|defaults|diff|dump|restore`: the node's
+parameters by name over CAN (flexarm.client), the console's parameter commands.
+
+--json: get/set print {name: value}; describe {name: {unit, min, max, default, value}};
+save/load {"record": n}; diff/dump/restore the console command's result. A value the
+node refuses (or a read-only name) prints {"error", "status", "status_name"}, exit 1;
+bad input (unknown name, out of range, malformed dump) is one line, exit 2, nothing sent.
+"""
+from . import params
+from . import protocol
 from .cliutil import print_json
+from .cmd_oneshot import run_commands
 from .errors import UsageError
+from .node_connect import add_connection_arguments
 
-HELP = "list, get, set, save, load or reset the firmware node's parameters over CAN"
-
-
-def add_arguments(p):
-    p.add_argument("action", choices=["list", "get", "set", "describe", "save", "load", "defaults"])
-    p.add_argument("items", nargs="*", metavar="NAME[=VALUE]",
-                   help="parameter names (a per-joint base name such as ctl.kp means every joint); "
-                        "set takes NAME=VALUE (SI units, enum by name); list takes a name prefix")
-    p.add_argument("--channel", default="vcan0", help="CAN channel (default vcan0)")
-    p.add_argument("--interface", default="socketcan", help="python-can interface (default socketcan)")
-    p.add_argument("--node-id", type=int, default=1, help="firmware node id 1..15 (default 1)")
-    p.add_argument("--timeout", type=float, default=1.0, help="seconds to wait for each answer")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+HELP = "list, get, set, save, load, reset, diff, dump or restore the node's parameters over CAN"
+ACTIONS = ["list", "get", "describe", "set", "save", "load", "defaults", "diff", "dump", "restore"]
 
 
-def _names(items):
-    from . import params
-    out = []
-    for item in items:
-        out += params.expand(item)
-    if not out:
-        raise UsageError("give at least one parameter name")
-    return out
+def add_arguments(parser):
+    parser.add_argument("action", choices=ACTIONS)
+    parser.add_argument("items", nargs="*", metavar="NAME[=VALUE]",
+                        help="get/describe/diff: names (ctl.kp = every joint) or globs; set: NAME=VALUE "
+                             "or NAME VALUE (SI units, enum by name); list: name prefixes; dump/restore: FILE")
+    parser.add_argument("--saved", action="store_true", help="get: the saved value")
+    add_connection_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _list(args):
+    rows = [p for p in params.PARAMS if not args.items or any(p.name.startswith(i) for i in args.items)]
+    if args.json:
+        print_json({"parameters": [{"name": p.name, "id": p.id, "type": p.type, "unit": p.unit,
+                                    "min": p.min, "max": p.max, "default": p.default,
+                                    "read_only": p.ro, "choices": list(p.choices), "help": p.help}
+                                   for p in rows]})
+    else:
+        for p in rows:
+            rng = "|".join(p.choices) if p.choices else f"[{p.min}, {p.max}]"
+            print(f"{p.name:<28} {p.default!s:>12} {p.unit:<14} {rng:<24} {p.help}")
+    return 0
+
+
+def _read_only_refusal(args):
+    """set of a read-only name: refused as the node would (status 3), nothing sent."""
+    for item in args.items:
+        name = item.split("=", 1)[0].strip()
+        try:
+            targets = params.expand(name)
+        except ValueError:
+            continue
+        for n in targets:
+            if params.lookup(n).ro or params.lookup(n).live:
+                msg = f"set {n}: read-only (status 3)"
+                if args.json:
+                    print_json({"error": msg, "status": 3, "status_name": protocol.STATUS_NAMES[3]})
+                else:
+                    import sys
+                    sys.stderr.write(f"flexarm param: {msg}\n")
+                return 1
+    return None
 
 
 def run(args):
-    from . import params
-    from .client import Client, NodeAbsent, NodeError
     if not 1 <= args.node_id <= 15:
         raise UsageError("--node-id must be 1..15")
     if args.action == "list":
-        rows = [p for p in params.PARAMS if not args.items or any(p.name.startswith(i) for i in args.items)]
-        if args.json:
-            print_json({"parameters": [{"name": p.name, "id": p.id, "type": p.type, "unit": p.unit,
-                                        "min": p.min, "max": p.max, "default": p.default,
-                                        "read_only": p.ro, "choices": list(p.choices), "help": p.help}
-                                       for p in rows]})
-        else:
-            for p in rows:
-                rng = "|".join(p.choices) if p.choices else f"[{p.min}, {p.max}]"
-                print(f"{p.name:<28} {p.default!s:>12} {p.unit:<14} {rng:<24} {p.help}")
-        return 0
-    result = {}
-    try:
-        with Client(channel=args.channel, interface=args.interface, node_id=args.node_id,
-                    timeout=args.timeout) as c:
-            c.discover()
-            if args.action == "get":
-                result = {n: c.get(n) for n in _names(args.items)}
-            elif args.action == "describe":
-                result = {n: c.describe(n) for n in _names(args.items)}
-            elif args.action == "set":
-                pairs = []
-                for item in args.items:
-                    if "=" not in item:
-                        raise UsageError(f"set {item!r}: expected NAME=VALUE")
-                    k, v = item.split("=", 1)
-                    pairs += [(n, v) for n in params.expand(k.strip())]
-                if not pairs:
-                    raise UsageError("set: give NAME=VALUE")
-                for n, v in pairs:
-                    p = params.lookup(n)
-                    value = v if p.type in ("enum", "bool") else float(v)
-                    result[n] = c.set(n, value)
-            elif args.action == "save":
-                result = {"record": c.save()}
-            elif args.action == "load":
-                result = {"record": c.load()}
-            else:
-                c.defaults()
-                result = {"defaults": True}
-    except NodeAbsent as exc:
-        raise UsageError(str(exc)) from None
-    except NodeError as exc:
-        if args.json:
-            print_json({"error": str(exc), "status": exc.status, "status_name": exc.status_name})
-        else:
-            import sys
-            sys.stderr.write(f"flexarm param: {exc}\n")
-        return 1
-    if args.json:
-        print_json(result)
-    else:
-        for k, v in result.items():
-            print(f"{k} = {v}")
-    return 0
+        return _list(args)
+    if not args.channel and not args.sil:
+        args.channel = "vcan0"
+    if args.action in ("get", "describe", "set") and not args.items:
+        raise UsageError(f"{args.action}: give at least one parameter name")
+    if args.action == "set":
+        rc = _read_only_refusal(args)
+        if rc is not None:
+            return rc
+    tokens = ["get" if args.action == "describe" else args.action] + list(args.items)
+    if args.action == "describe":
+        tokens.append("--describe")
+    if args.saved:
+        tokens.append("--saved")
+
+    def combine(results):
+        r = results[-1]
+        if args.action in ("get", "set", "describe"):
+            return r["values"]
+        return r
+    return run_commands(args, [tokens], combine=combine)
