@@ -1,0 +1,16 @@
+#include "replay.h"
+#include "scen_fx.h"
+
+static const replay_scenario_t *const replay_table[] = {
+    &scen_fx,
+};
+
+const replay_scenario_t *replay_find(uint32_t id)
+{
+    for (size_t i = 0; i < sizeof replay_table / sizeof replay_table[0]; i++) {
+        if (replay_table[i]->id == id) {
+            return replay_table[i];
+        }
+    }
+    return 0;
+}
