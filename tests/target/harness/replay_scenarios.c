@@ -1,8 +1,13 @@
 #include "replay.h"
 #include "scen_fx.h"
+#include "scen_inversion.h"
+#include "scen_shaper.h"
 
 static const replay_scenario_t *const replay_table[] = {
     &scen_fx,
+    &scen_shaper,
+    &scen_inversion_cl,
+    &scen_inversion_ol,
 };
 
 const replay_scenario_t *replay_find(uint32_t id)

@@ -1,0 +1,125 @@
+"""Recorded inputs of the target replay scenarios (tests/target/harness/replay.h).
+
+Each function returns (scenario_id, config_words, rows): rows is a list of per-tick
+input word lists. write_input() stores them in the replay input format. The sensor
+trajectories come from closed-loop runs of the double-precision models (the C core
+is not involved in producing them), quantised to the firmware's Q formats.
+"""
+import math
+import random
+import struct
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+IN_MAGIC = 0x49525846
+OUT_MAGIC = 0x4F525846
+
+
+def q(v, frac):
+    """float -> int32 in Q(frac), rounded and saturated (the C side's convention)."""
+    return int(np.clip(round(float(v) * (1 << frac)), -(1 << 31), (1 << 31) - 1))
+
+
+def write_input(path, scenario, cfg, rows):
+    n_in = len(rows[0])
+    words = [IN_MAGIC, 1, scenario, len(rows), n_in, len(cfg)] + list(cfg)
+    for r in rows:
+        assert len(r) == n_in
+        words.extend(r)
+    signed = [w - (1 << 32) if w >= (1 << 31) else w for w in words]
+    Path(path).write_bytes(struct.pack(f"<{len(signed)}i", *signed))
+
+
+def read_output(path):
+    """(scenario, ticks, n_out, numpy int32 array ticks x n_out)."""
+    data = Path(path).read_bytes()
+    magic, scenario, ticks, n_out = struct.unpack_from("<IIII", data)
+    if magic != OUT_MAGIC:
+        raise ValueError(f"{path}: not a replay output")
+    arr = np.frombuffer(data, dtype="<i4", offset=16)
+    return scenario, ticks, n_out, arr.reshape(ticks, n_out)
+
+
+# -- scenario 1: fx primitives on random operands --------------------------------------
+def fx_inputs(ticks=2000, seed=7):
+    rng = random.Random(seed)
+    special = [0, 1, -1, -(1 << 31), (1 << 31) - 1, 1 << 27, -(1 << 27), 3 << 24]
+    rows = []
+    for _ in range(ticks):
+        row = []
+        for _ in range(4):
+            if rng.random() < 0.15:
+                row.append(rng.choice(special))
+            else:
+                row.append(rng.getrandbits(32) - (1 << 31) >> rng.randrange(0, 24))
+        rows.append(row)
+    return 1, [], rows
+
+
+# -- scenario 2: shaper of the two-link arm (Hillsley-Yurkovich sec. 5.2 modes) ------------
+TWO_LINK_MODES = ((1.07, 0.11), (2.33, 0.065))
+
+
+def two_link_shaper_inputs(ticks=3000, shaper_type=0, n_impulses=3):
+    cfg = [shaper_type, n_impulses, len(TWO_LINK_MODES)]
+    for f, z in TWO_LINK_MODES:
+        cfg += [q(f, 16), q(z, 30)]
+    rows = []
+    # velocity pulses (the paper's slew): joint 0 to +45 deg in 1.0 s from t = 0.1 s,
+    # joint 1 to -30 deg in 0.8 s from t = 0.3 s, then joint 0 back by 20 deg at 1.8 s.
+    for k in range(ticks):
+        t = k * 1e-3
+
+        def pulse(t0, dur, dist):
+            return dist * min(max((t - t0) / dur, 0.0), 1.0)
+        th0 = pulse(0.1, 1.0, math.radians(45)) + pulse(1.8, 0.5, -math.radians(20))
+        th1 = pulse(0.3, 0.8, -math.radians(30))
+        rows.append([q(th0, 27), q(th1, 27)])
+    return 2, cfg, rows
+
+
+# -- scenario 3: one-link inversion on a closed-loop run (De Luca-Siciliano sec. 5) --------
+def one_link_inversion_inputs(ticks=2500, scenario=3):
+    sys.path.insert(0, str(REPO / "tests" / "python"))
+    try:
+        from ctl_fixtures import cycloid, paper_like_model, simulate
+    finally:
+        sys.path.pop(0)
+    from flexarm.ref_inversion import InversionLaw
+
+    model = paper_like_model().quantized()
+    law = InversionLaw(model)
+    m = model.m
+
+    def controller(k, x):
+        yd, yd_d, yd_dd = cycloid(k * 1e-3)
+        return law.cl(yd, yd_d, yd_dd, x[0], x[m + 1], x[1:m + 1], x[m + 2:])
+
+    xs, _ = simulate(law, controller, ticks)
+    raw = model.raw()
+    cfg = [raw["n_modes"], raw["b11_0"], raw["m_link"], raw["m_load"], raw["j_load"], raw["length"]]
+    for name in ("phi_e", "dphi_e", "sigma", "k", "f"):
+        cfg += raw[name]
+    cfg += [1 if raw["use_damping"] else 0, raw["eta"]] + raw["phi_eta"]
+    cfg += [raw["gamma_margin"], raw["kp"], raw["kv"]]
+    rows = []
+    for k, x in enumerate(xs):
+        yd, yd_d, yd_dd = cycloid(k * 1e-3)
+        delta = list(x[1:m + 1]) + [0.0] * (4 - m)
+        delta_dot = list(x[m + 2:]) + [0.0] * (4 - m)
+        rows.append([q(yd, 27), q(yd_d, 24), q(yd_dd, 20), q(x[0], 27), q(x[m + 1], 24)]
+                    + [q(v, 27) for v in delta] + [q(v, 24) for v in delta_dot])
+    return scenario, cfg, rows
+
+
+SCENARIOS = {
+    "fx": fx_inputs,
+    "two_link_shaper": two_link_shaper_inputs,
+    "one_link_inversion_cl": lambda: one_link_inversion_inputs(scenario=3),
+    "one_link_inversion_ol": lambda: one_link_inversion_inputs(scenario=4),
+}
+# scenarios whose per-tick cost is a controller's (CPU budget <= 5000 instructions)
+CONTROLLERS = ("two_link_shaper", "one_link_inversion_cl", "one_link_inversion_ol")

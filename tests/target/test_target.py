@@ -1,0 +1,177 @@
+"""Target tier: the STM32F446 image's static checks and the core replayed under QEMU
+(mps2-an386, Cortex-M4, target compiler flags) bit for bit against the host build."""
+import shutil
+import struct
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import recordings
+from qemu_run import (BOOT_ELF, IMAGE_ELF, INSNS_PER_COUNT, REPLAY_ELF, REPO, Replay, run_qemu)
+
+ELFCHECK = [sys.executable, str(REPO / "tools" / "target" / "elfcheck.py")]
+TARGET_CC = ["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft", "-O2",
+             "-nostartfiles", "-nostdlib"]
+BUDGET = 5000            # instructions per control tick, either controller
+STACK_LIMIT = 4096       # bytes, tick path
+ISRS = ["SysTick_Handler", "CAN1_TX_IRQHandler", "CAN1_RX0_IRQHandler"]  # one per priority level
+
+
+def elfcheck(*args):
+    return subprocess.run(ELFCHECK + [str(a) for a in args], capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built():
+    for f in (IMAGE_ELF, REPLAY_ELF, BOOT_ELF):
+        if not f.exists():
+            pytest.fail(f"{f} missing: run make target target-harness (make test-target does)")
+
+
+# ---- QEMU machine ------------------------------------------------------------------
+def test_qemu_boots_minimal_vector_table(tmp_path):
+    r = run_qemu(BOOT_ELF, tmp_path, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert "flexarm-boot: vector table ok, semihosting ok" in r.stdout + r.stderr
+
+
+# ---- static checks on the flash image ---------------------------------------------------
+def test_image_vectors_sp_reset_and_bounds():
+    r = elfcheck("image", IMAGE_ELF)
+    print(r.stdout)
+    assert r.returncode == 0, r.stderr
+    assert "ok: vector table at 0x08000000" in r.stdout
+
+
+def _patched(tmp_path, offset_in_vectors, value):
+    """copy of the image with one vector-table word replaced"""
+    elf = (tmp_path / "broken.elf")
+    shutil.copy(IMAGE_ELF, elf)
+    sys.path.insert(0, str(REPO / "tools" / "target"))
+    try:
+        import elfcheck as ec
+    finally:
+        sys.path.pop(0)
+    img = ec.Elf(str(elf))
+    vt = img.section(".isr_vector")
+    data = bytearray(elf.read_bytes())
+    struct.pack_into("<I", data, vt["offset"] + offset_in_vectors, value)
+    elf.write_bytes(bytes(data))
+    return elf
+
+
+def test_image_check_rejects_reset_without_thumb_bit(tmp_path):
+    sys.path.insert(0, str(REPO / "tools" / "target"))
+    import elfcheck as ec
+    sys.path.pop(0)
+    reset = ec.Elf(str(IMAGE_ELF)).symbols["Reset_Handler"][0]
+    r = elfcheck("image", _patched(tmp_path, 4, reset & ~1))
+    assert r.returncode == 1 and "Thumb bit" in r.stderr
+
+
+def test_image_check_rejects_sp_outside_sram(tmp_path):
+    r = elfcheck("image", _patched(tmp_path, 0, 0x20040000))
+    assert r.returncode == 1 and "initial SP" in r.stderr
+
+
+def test_no_soft_float_helper_in_image():
+    r = elfcheck("float", IMAGE_ELF)
+    assert r.returncode == 0, r.stderr
+
+
+def test_float_check_catches_float_code(tmp_path):
+    src = tmp_path / "f.c"
+    src.write_text("volatile float a = 1.5f, b = 2.0f; volatile int i = 3;\n"
+                   "void _start(void) { a = a * b + (float)i; for (;;) {} }\n")
+    elf = tmp_path / "f.elf"
+    subprocess.run(TARGET_CC + [str(src), "-o", str(elf), "-lgcc"], check=True)
+    r = elfcheck("float", elf)
+    assert r.returncode == 1
+    assert "__aeabi_fmul" in r.stderr and "__aeabi_i2f" in r.stderr
+
+
+def test_tick_path_stack_within_4k():
+    r = elfcheck("stack", IMAGE_ELF, "--root", "main", *sum((["--isr", i] for i in ISRS), []),
+                 "--su-dir", REPO / "build" / "target" / "obj", "--limit", STACK_LIMIT)
+    print(r.stdout)
+    assert r.returncode == 0, r.stderr
+    assert "worst-case stack" in r.stdout
+
+
+@pytest.mark.parametrize("step", ["scen_shaper_step", "scen_inversion_cl_step", "scen_inversion_ol_step"])
+def test_controller_step_stack_within_4k(step):
+    r = elfcheck("stack", REPLAY_ELF, "--root", step, "--su-dir",
+                 REPO / "build" / "target" / "harness" / "obj", "--limit", STACK_LIMIT)
+    print(r.stdout)
+    assert r.returncode == 0, r.stderr
+
+
+def test_stack_check_catches_deep_frame(tmp_path):
+    src = tmp_path / "s.c"
+    src.write_text("void sink(volatile char *p);\n"
+                   "void leaf(void) { volatile char big[5000]; sink(big); }\n"
+                   "void sink(volatile char *p) { p[0] = 1; }\n"
+                   "void _start(void) { leaf(); for (;;) {} }\n")
+    elf = tmp_path / "s.elf"
+    subprocess.run(TARGET_CC + ["-fstack-usage", "-c", str(src), "-o", str(tmp_path / "s.o")],
+                   check=True, cwd=tmp_path)
+    subprocess.run(TARGET_CC + [str(tmp_path / "s.o"), "-o", str(elf)], check=True)
+    r = elfcheck("stack", elf, "--root", "_start", "--su-dir", tmp_path, "--limit", STACK_LIMIT)
+    assert r.returncode == 1 and "> 4096" in r.stderr
+
+
+# ---- replay: target outputs bit-identical to the host build --------------------------------
+@pytest.fixture(scope="module")
+def replays(tmp_path_factory):
+    done = {}
+    for name in recordings.SCENARIOS:
+        rp = Replay(name, tmp_path_factory.mktemp(name))
+        rp.expected = rp.run_host()
+        rp.actual = rp.run_target()
+        done[name] = rp
+    return done
+
+
+@pytest.mark.parametrize("name", list(recordings.SCENARIOS))
+def test_replay_bit_identical_to_host(replays, name):
+    rp = replays[name]
+    _, ticks_e, n_e, exp = rp.expected
+    _, ticks_a, n_a, act = rp.actual
+    assert (ticks_a, n_a) == (ticks_e, n_e) and ticks_e == len(rp.inputs)
+    diff = np.argwhere(exp != act)
+    if len(diff):
+        k, w = diff[0]
+        pytest.fail(f"{name}: {len(diff)} output words differ; first at tick {k} word {w}: "
+                    f"host {exp[k, w]} target {act[k, w]}")
+    assert (rp.dir / "expected.out").read_bytes() == (rp.dir / "replay.out").read_bytes()
+
+
+def test_replays_exercise_the_core(replays):
+    """The comparison means something only if the outputs move."""
+    sh = replays["two_link_shaper"].expected[3]
+    inp = replays["two_link_shaper"].inputs
+    assert np.any(sh != inp) and np.ptp(sh[:, 0]) > (1 << 26)          # shaped, and > 0.5 rad swing
+    inv = replays["one_link_inversion_cl"].expected[3]
+    assert np.count_nonzero(inv[:, 0]) > 0.9 * len(inv[:1900])            # torque active in the move
+    assert np.ptp(inv[:, 0]) > (1 << 20)                                   # > 1 N m of swing
+    ol = replays["one_link_inversion_ol"].expected[3]
+    assert np.ptp(ol[:, 0]) > (1 << 20) and np.ptp(ol[:, 3]) > 0            # torque, delta_d move
+    fx = replays["fx"].expected[3]
+    assert len(np.unique(fx[:, 4])) > 1000                                  # sin of random angles
+
+
+def test_instruction_count_calibration(replays):
+    """40000 instructions of a known loop read back as 1000 SysTick counts (1 count = 40)."""
+    counts = replays["fx"].calibration_counts()
+    assert abs(counts * INSNS_PER_COUNT - 40000) <= INSNS_PER_COUNT, counts
+
+
+@pytest.mark.parametrize("name", recordings.CONTROLLERS)
+def test_cpu_budget_per_tick(replays, name):
+    ins = replays[name].instructions()
+    print(f"{name}: worst {ins.max()} mean {ins.mean():.0f} instructions per tick")
+    assert len(ins) == len(replays[name].inputs)
+    assert ins.max() > 0
+    assert ins.max() <= BUDGET, f"{name}: worst case {ins.max()} > {BUDGET} instructions per tick"
