@@ -1,7 +1,7 @@
 /*
  * Clock tree of the STM32F446 for flexarm.
  *
- *   HSE bypass, 8 MHz (the ST-LINK V2-1 MCO on a Nucleo-F446RE, SB16/SB50 default)
+ *   HSE bypass, 8 MHz (the ST-LINK MCO on PH0 of a Nucleo-F446RE, the board default)
  *     -> PLL M=4 (2 MHz VCO input) N=180 (360 MHz VCO) P=2 -> SYSCLK = HCLK = 180 MHz
  *   fallback when HSE does not become ready: HSI 16 MHz, PLL M=8 N=180 P=2 -> 180 MHz
  *   last resort when the PLL does not lock: HSI 16 MHz direct, prescalers 1.
