@@ -59,25 +59,42 @@ def fx_inputs(ticks=2000, seed=7):
     return 1, [], rows
 
 
-# -- scenario 2: shaper of the two-link arm (Hillsley-Yurkovich sec. 5.2 modes) ------------
-TWO_LINK_MODES = ((1.07, 0.11), (2.33, 0.065))
+# -- scenario 2: signal core of the two-link composite move (Hillsley-Yurkovich) ----------
+TWO_LINK_MODES = ((1.07, 0.11), (2.33, 0.065))     # sec. 5.2, Table 1 configuration
+TWO_LINK_MOVES = ((100, 1000, math.radians(45)), (300, 800, -math.radians(30)))  # start, ticks, D
+G = 9.80665
 
 
-def two_link_shaper_inputs(ticks=3000, shaper_type=0, n_impulses=3):
+def two_link_signal_inputs(ticks=3000, shaper_type=0, n_impulses=3):
+    """Tip accelerations of the two-link plant (sim_plant, noise on) during the shaped
+    slew of both joints: the velocity pulses shaped in double precision (flexarm.ref_signal)
+    drive the velocity-loop amplifiers; the accelerometer ADC counts are converted to
+    m/s^2 Q24 as the node's edge conversion does (+-32767 counts = +-5 g)."""
+    import sim_plant
+    from flexarm import ref_signal
+
+    plant = sim_plant.make_plant("two_link")
+    times, amps = ref_signal.shaper(TWO_LINK_MODES, n_impulses)
+    delays = [int(round(t * 1000)) for t in times]
+    vel = np.zeros((2, ticks))
+    for j, (k0, n, dist) in enumerate(TWO_LINK_MOVES):
+        vel[j, k0:k0 + n] = dist / (n * 1e-3)
+    shaped = np.array([ref_signal.shaped_reference(delays, amps, v) for v in vel])
+    v_per_volt = [plant.config["velocity_per_volt_1"], plant.config["velocity_per_volt_2"]]
+    full_scale_g = plant.config["accel_range_g"]
+    rows = []
+    readings = plant.sample()
+    for k in range(ticks):
+        rows.append([q(c / 32767 * full_scale_g * G, 24) for c in readings.accel])
+        codes = [int(np.clip(round(shaped[j, k] / v_per_volt[j] / 10.0 * 32767), -32767, 32767))
+                 for j in range(2)]
+        readings = plant.advance(codes)
     cfg = [shaper_type, n_impulses, len(TWO_LINK_MODES)]
     for f, z in TWO_LINK_MODES:
         cfg += [q(f, 16), q(z, 30)]
-    rows = []
-    # velocity pulses (the paper's slew): joint 0 to +45 deg in 1.0 s from t = 0.1 s,
-    # joint 1 to -30 deg in 0.8 s from t = 0.3 s, then joint 0 back by 20 deg at 1.8 s.
-    for k in range(ticks):
-        t = k * 1e-3
-
-        def pulse(t0, dur, dist):
-            return dist * min(max((t - t0) / dur, 0.0), 1.0)
-        th0 = pulse(0.1, 1.0, math.radians(45)) + pulse(1.8, 0.5, -math.radians(20))
-        th1 = pulse(0.3, 0.8, -math.radians(30))
-        rows.append([q(th0, 27), q(th1, 27)])
+    cfg += [8, q(7.0, 16)]                             # 8th-order Butterworth, 7 Hz
+    for k0, n, dist in TWO_LINK_MOVES:
+        cfg += [k0, n, q(dist, 27)]
     return 2, cfg, rows
 
 
@@ -117,9 +134,9 @@ def one_link_inversion_inputs(ticks=2500, scenario=3):
 
 SCENARIOS = {
     "fx": fx_inputs,
-    "two_link_shaper": two_link_shaper_inputs,
+    "two_link_signal": two_link_signal_inputs,
     "one_link_inversion_cl": lambda: one_link_inversion_inputs(scenario=3),
     "one_link_inversion_ol": lambda: one_link_inversion_inputs(scenario=4),
 }
 # scenarios whose per-tick cost is a controller's (CPU budget <= 5000 instructions)
-CONTROLLERS = ("two_link_shaper", "one_link_inversion_cl", "one_link_inversion_ol")
+CONTROLLERS = ("two_link_signal", "one_link_inversion_cl", "one_link_inversion_ol")

@@ -100,7 +100,7 @@ def test_tick_path_stack_within_4k():
     assert "worst-case stack" in r.stdout
 
 
-@pytest.mark.parametrize("step", ["scen_shaper_step", "scen_inversion_cl_step", "scen_inversion_ol_step"])
+@pytest.mark.parametrize("step", ["scen_signal_step", "scen_inversion_cl_step", "scen_inversion_ol_step"])
 def test_controller_step_stack_within_4k(step):
     r = elfcheck("stack", REPLAY_ELF, "--root", step, "--su-dir",
                  REPO / "build" / "target" / "harness" / "obj", "--limit", STACK_LIMIT)
@@ -150,9 +150,11 @@ def test_replay_bit_identical_to_host(replays, name):
 
 def test_replays_exercise_the_core(replays):
     """The comparison means something only if the outputs move."""
-    sh = replays["two_link_shaper"].expected[3]
-    inp = replays["two_link_shaper"].inputs
-    assert np.any(sh != inp) and np.ptp(sh[:, 0]) > (1 << 26)          # shaped, and > 0.5 rad swing
+    sig = replays["two_link_signal"].expected[3]
+    acc_in = replays["two_link_signal"].inputs
+    assert np.ptp(sig[:, 3]) > (1 << 26) and np.any(sig[:, 3] != sig[:, 0])  # shaped move > 0.5 rad
+    assert np.ptp(acc_in[:, 0]) > (1 << 22)                                # recorded accel > 0.25 m/s^2
+    assert np.any(sig[:, 5] != acc_in[:, 0]) and np.ptp(sig[:, 5]) > 0     # filtered
     inv = replays["one_link_inversion_cl"].expected[3]
     assert np.count_nonzero(inv[:, 0]) > 0.9 * len(inv[:1900])            # torque active in the move
     assert np.ptp(inv[:, 0]) > (1 << 20)                                   # > 1 N m of swing

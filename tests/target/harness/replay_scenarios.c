@@ -1,11 +1,11 @@
 #include "replay.h"
 #include "scen_fx.h"
 #include "scen_inversion.h"
-#include "scen_shaper.h"
+#include "scen_signal.h"
 
 static const replay_scenario_t *const replay_table[] = {
     &scen_fx,
-    &scen_shaper,
+    &scen_signal,
     &scen_inversion_cl,
     &scen_inversion_ol,
 };
