@@ -177,3 +177,76 @@ def test_cpu_budget_per_tick(replays, name):
     assert len(ins) == len(replays[name].inputs)
     assert ins.max() > 0
     assert ins.max() <= BUDGET, f"{name}: worst case {ins.max()} > {BUDGET} instructions per tick"
+
+
+# ---- the flash image itself on QEMU's STM32F405 model (netduinoplus2) ----------------------
+def _image_symbol(name):
+    sys.path.insert(0, str(REPO / "tools" / "target"))
+    try:
+        import elfcheck as ec
+    finally:
+        sys.path.pop(0)
+    return ec.Elf(str(IMAGE_ELF)).symbols[name][0]
+
+
+def test_flash_image_boots_and_ticks_on_stm32f4_model():
+    """The real image on netduinoplus2 (STM32F405: same core, flash at 0x08000000, SRAM at
+    0x20000000, SysTick; no RCC, bxCAN or IWDG model): reset, bounded clock start-up that
+    falls back to HSI, SysTick ticking and the tick loop running in thread mode."""
+    import re
+    import time
+    ticks_addr = _image_symbol("systick_ticks")
+    state_addr = _image_symbol("hal_stm32_state")
+    cmd = ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-serial", "none",
+           "-monitor", "stdio", "-kernel", str(IMAGE_ELF)]
+    p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                         text=True)
+    try:
+        time.sleep(2.0)
+        script = (f"stop\nxp /1wx 0x{ticks_addr:08x}\nxp /6wx 0x{state_addr:08x}\n"
+                  "info registers\nquit\n")
+        out, _ = p.communicate(script, timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    mem = {}
+    for a, ws in re.findall(r"([0-9a-f]{16}): ((?:0x[0-9a-f]{8} ?)+)", out):
+        for i, w in enumerate(ws.split()):
+            mem[int(a, 16) + 4 * i] = int(w, 16)
+    ticks = mem[ticks_addr]
+    state = [mem[state_addr + 4 * i] for i in range(6)]
+    assert ticks > 100, f"SysTick did not run the tick: {ticks}"
+    assert state[0] == 2 and state[1] == 16_000_000       # CLOCK_SOURCE_HSI, 16 MHz: no RCC model
+    flags = state[4]
+    assert flags & 0xFF == 0                               # can_ok false: no bxCAN model (bounded wait)
+    assert (flags >> 8) & 0xFF == 1                        # tick_ok
+    assert state[5] == 50                                  # watchdog started, 50 ms nominal
+    pc = int(re.search(r"R15=([0-9a-f]{8})", out).group(1), 16)
+    assert 0x08000000 <= pc < 0x08040000 and "priv-thread" in out
+
+
+# ---- port arithmetic that runs on the host too ----------------------------------------------
+def test_bxcan_bit_timing(tmp_path):
+    """bxcan_timing_compute (the port's bit-timing search) built for the host."""
+    src = tmp_path / "t.c"
+    src.write_text('#include <stdio.h>\n#include "bxcan.h"\n'
+                   "int main(void) { const unsigned long p[] = {45000000, 16000000, 42000000, 1000000, 36000000};\n"
+                   "for (int i = 0; i < 5; i++) { bxcan_timing_t t = {0};\n"
+                   "  int ok = bxcan_timing_compute((uint32_t)p[i], 1000000u, &t);\n"
+                   '  printf("%d %u %u %u %u %u\\n", ok, t.brp, t.tseg1, t.tseg2, t.sjw, t.sample_permille); }\n'
+                   "return 0; }\n")
+    exe = tmp_path / "t"
+    port = REPO / "firmware" / "port" / "stm32f446"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", f"-I{port}", str(src),
+                    str(port / "bxcan_timing.c"), "-o", str(exe)], check=True)
+    rows = [list(map(int, line.split())) for line in
+            subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.splitlines()]
+    for ok, brp, ts1, ts2, sjw, sp in rows:
+        if ok:   # whatever was chosen: 1 Mbit/s exactly, legal segments, sample point near 87.5 %
+            assert 1 <= ts1 <= 16 and 1 <= ts2 <= 8 and 1 <= sjw <= min(4, ts2)
+            assert 800 <= sp <= 900
+    assert rows[0] == [1, 3, 12, 2, 2, 866]     # 45 MHz APB1 (180 MHz HCLK / 4): 15 tq
+    assert rows[1] == [1, 1, 13, 2, 2, 875]     # 16 MHz HSI fallback: 16 tq, 87.5 %
+    assert rows[2][0] == 1 and 42_000_000 // (rows[2][1] * (1 + rows[2][2] + rows[2][3])) == 1_000_000
+    assert rows[3][0] == 0                      # 1 MHz clock: fewer than 8 tq per bit, refused
+    assert rows[4][0] == 1 and rows[4][1] * (1 + rows[4][2] + rows[4][3]) == 36
