@@ -253,28 +253,24 @@ def test_bxcan_bit_timing(tmp_path):
 
 
 # ---- parameter records: a reset during a save never loses both ------------------------------
-def _build_powerloss(tmp_path, pstore_c):
+def _build_powerloss(tmp_path, *defines):
     exe = tmp_path / "powerloss"
     inc = [f"-I{REPO / d}" for d in ("firmware/hal", "firmware/app", "protocol/gen/c", "firmware/core")]
-    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *inc,
-                    str(REPO / "tests/target/host/pstore_powerloss.c"), str(pstore_c),
+    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *defines, *inc,
+                    str(REPO / "tests/target/host/pstore_powerloss.c"), str(REPO / "firmware/app/pstore.c"),
                     str(REPO / "firmware/app/crc.c"), str(REPO / "protocol/gen/c/prm_table.c"),
                     "-o", str(exe)], check=True)
     return subprocess.run([str(exe)], capture_output=True, text=True)
 
 
 def test_reset_during_save_keeps_a_record(tmp_path):
-    r = _build_powerloss(tmp_path, REPO / "firmware/app/pstore.c")
+    r = _build_powerloss(tmp_path)
     print(r.stdout)
     assert r.returncode == 0, r.stdout
     assert int(r.stdout.split()[1]) > 1000          # every erase step and every byte, 4 histories
 
 
-def test_powerloss_test_catches_a_non_alternating_store(tmp_path):
-    """The same injection against a pstore that always overwrites record 0 must fail."""
-    src = (REPO / "firmware/app/pstore.c").read_text()
-    bad = src.replace("uint32_t target = (ps->newest == 0) ? 1u : 0u;", "uint32_t target = 0u;")
-    assert bad != src
-    (tmp_path / "pstore_bad.c").write_text(bad)
-    r = _build_powerloss(tmp_path, tmp_path / "pstore_bad.c")
-    assert r.returncode == 1 and "no valid record" in r.stdout
+def test_powerloss_test_catches_a_single_record_store(tmp_path):
+    """The same injection on storage with one record for both must find the loss."""
+    r = _build_powerloss(tmp_path, "-DPL_ONE_SLOT")
+    assert r.returncode == 1 and "no valid record" in r.stdout, r.stdout

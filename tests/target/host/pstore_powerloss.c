@@ -8,6 +8,8 @@
  * (a random subset of its bits cleared). After every reset the load must find the
  * record of the previous save or of the interrupted one: never none.
  * Prints "pstore-powerloss: N cuts ok" and exits 0, or the first failure and exits 1.
+ * Built with -DPL_ONE_SLOT the storage maps both records onto one (a store without
+ * alternation): the test must then fail, which shows it can.
  */
 #include <setjmp.h>
 #include <stdio.h>
@@ -20,6 +22,11 @@
 #define PL_ERASE_STEPS 8u
 
 static uint8_t pl_store[HAL_STORAGE_RECORDS][PL_RECORD];
+#ifdef PL_ONE_SLOT
+#define PL_SLOT(r) 0u
+#else
+#define PL_SLOT(r) (r)
+#endif
 static long pl_budget = -1;          /* steps left before the power fails; < 0 = never */
 static jmp_buf pl_reset;
 static uint32_t pl_rng = 12345u;
@@ -47,7 +54,7 @@ int hal_storage_read(uint32_t record, size_t offset, void *buf, size_t len)
     if (record >= HAL_STORAGE_RECORDS || offset + len > PL_RECORD) {
         return HAL_EINVAL;
     }
-    memcpy(buf, &pl_store[record][offset], len);
+    memcpy(buf, &pl_store[PL_SLOT(record)][offset], len);
     return HAL_OK;
 }
 
@@ -56,6 +63,7 @@ int hal_storage_erase(uint32_t record)
     if (record >= HAL_STORAGE_RECORDS) {
         return HAL_EINVAL;
     }
+    record = PL_SLOT(record);
     for (uint32_t s = 0; s < PL_ERASE_STEPS; s++) {
         if (pl_budget == 0) {
             /* interrupted erase: the rest of the record keeps garbage */
@@ -75,6 +83,7 @@ int hal_storage_write(uint32_t record, size_t offset, const void *buf, size_t le
     if (record >= HAL_STORAGE_RECORDS || offset + len > PL_RECORD) {
         return HAL_EINVAL;
     }
+    record = PL_SLOT(record);
     for (size_t i = 0; i < len; i++) {
         if (pl_budget == 0) {
             pl_store[record][offset + i] &= (uint8_t)(src[i] | pl_rand());   /* half-programmed */
