@@ -236,9 +236,12 @@ def disassemble(elf_path, objdump):
                 f["branches"].append((int(t.group(1), 16), t.group(2)))
         elif opb == "bx" and "lr" not in rest:
             f["indirect"].append(addr)
-        elif (op.startswith("ldr") and rest.startswith("pc,") and "[sp" not in rest) or \
+        elif (op.startswith("ldr") and rest.startswith("pc,") and "[sp" not in rest
+              and not re.search(r"\[\w+,\s*\w+,\s*lsl #2\]", rest)) or \
                 (opb == "mov" and rest.startswith("pc,")):
-            f["indirect"].append(addr)          # ldr pc, [sp], #4 is a return, not a call
+            # ldr pc, [sp], #4 is a return; ldr pc, [rT, rI, lsl #2] a switch jump table
+            # inside the function (calls set LR: bl/blx; pointer tail calls are bx rN)
+            f["indirect"].append(addr)
     # a branch to the first instruction of another function is a tail call
     for name, f in funcs.items():
         if name.startswith("__") and name.endswith("_veneer"):
