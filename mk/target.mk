@@ -75,8 +75,9 @@ $(TGT_HBUILD)/boot.elf: tests/target/boot/boot.c $(TGT_HARNESS)/mps2.ld | $(SETU
 
 target-harness: $(TGT_HBUILD)/replay.elf $(TGT_HBUILD)/replay-host $(TGT_HBUILD)/boot.elf
 
-test-target: target target-harness | $(SETUP)
+# node scenarios record their inputs with the host node library (flexarm.node_sil)
+test-target: target target-harness $(NODE_LIB) | $(SETUP)
 	TGT_QEMU="$(TGT_QEMU)" $(PY) -m pytest tests/target -q
 
-bench-target: target-harness | $(SETUP)
+bench-target: target-harness $(NODE_LIB) | $(SETUP)
 	TGT_QEMU="$(TGT_QEMU)" $(PY) tools/target/bench_target.py

@@ -37,6 +37,8 @@ class Replay:
         self.dir = Path(workdir)
         self.dir.mkdir(parents=True, exist_ok=True)
         scenario, cfg, rows = recordings.SCENARIOS[name]()
+        # node scenarios: the DAC codes the host SIL node produced while recording
+        self.sil_dac = getattr(recordings._node_run, "last_sil_dac", None) if name in recordings.NODES else None
         self.scenario = scenario
         self.inputs = np.array(rows, dtype=np.int64)
         recordings.write_input(self.dir / "replay.in", scenario, cfg, rows)

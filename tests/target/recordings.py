@@ -132,11 +132,82 @@ def one_link_inversion_inputs(ticks=2500, scenario=3):
     return scenario, cfg, rows
 
 
+# -- scenarios 5 and 6: the whole node on raw sensor values ------------------------------
+def _node_run(scenario, plant_name, settings, requests, ticks):
+    """Closed loop: the host build of the node (flexarm.node_sil, ctypes) against the plant
+    (sim_plant); records the raw sensor values the node saw each tick and the requests, as
+    words. settings: (name, SI value) applied at tick 0; requests: (tick, kind, a, b, c)."""
+    import sim_plant
+    from flexarm import params as prm
+    from flexarm.node_sil import SilNode
+
+    plant = sim_plant.make_plant(plant_name, noise=True)
+    node = SilNode(node_id=1)
+    reqs = []
+    for name, value in settings:
+        p = prm.lookup(name)
+        reqs.append((0, 1, p.id, p.wire(p.to_raw(value)), 0))
+    reqs += list(requests)
+    n = plant.joint_count
+    rows, sil_dac = [], []
+    readings = plant.sample()
+    i = 0
+    for k in range(ticks):
+        while i < len(reqs) and reqs[i][0] == k:
+            _, kind, a, b, c = reqs[i]
+            if kind == 1:
+                node.param_op("set", a, b)
+            elif kind == 2:
+                from flexarm.node_sil import lib
+                lib().node_move(node._p, a, b, c)
+            elif kind == 3:
+                node.set_mode(a, b)
+            i += 1
+        pad = lambda v: list(v) + [0] * (3 - len(v))   # noqa: E731
+        enc, acc = pad(readings.encoder), pad(readings.accel)
+        tach, strain = pad(readings.tacho), pad(readings.strain)
+        valid = (1 << n) - 1
+        rows.append(enc + acc + tach + strain + [valid])
+        dac, _ = node.step(k, enc, acc, valid=valid, tach=tach, strain=strain)
+        sil_dac.append(dac)
+        readings = plant.advance(dac[:n])
+    cfg = [1, len(reqs)]
+    for r in reqs:
+        cfg += list(r)
+    _node_run.last_sil_dac = sil_dac
+    return scenario, cfg, rows
+
+
+def two_link_node_inputs(ticks=2500):
+    """Two-link arm, velocity amplifiers: composite moves of both joints."""
+    from flexarm import params as prm
+    composite = prm.lookup("ctl.mode.j0").choices.index("composite")
+    return _node_run(5, "two_link", [("node.joints", 2)],
+                     [(0, 3, NODE_ALL, composite, 0),
+                      (100, 2, 0, q(math.radians(45), 27), 1200),
+                      (300, 2, 1, q(-math.radians(30), 27), 1000)], ticks)
+
+
+def one_link_node_inputs(ticks=2500):
+    """One-link arm, torque amplifier: the section-5 move under the inversion law."""
+    from flexarm import params as prm
+    inv = prm.lookup("ctl.mode.j0").choices.index("inversion_cl")
+    return _node_run(6, "one_link", [("node.joints", 1), ("amp.type.j0", "torque")],
+                     [(0, 3, 0, inv, 0), (100, 2, 0, q(math.pi / 2, 27), 2000)], ticks)
+
+
+NODE_ALL = 15
+
+
 SCENARIOS = {
     "fx": fx_inputs,
     "two_link_signal": two_link_signal_inputs,
     "one_link_inversion_cl": lambda: one_link_inversion_inputs(scenario=3),
     "one_link_inversion_ol": lambda: one_link_inversion_inputs(scenario=4),
+    "two_link_node": two_link_node_inputs,
+    "one_link_node": one_link_node_inputs,
 }
+# the whole node_step per tick (supervisor, conversions, controller, trace): reported
+NODES = ("two_link_node", "one_link_node")
 # scenarios whose per-tick cost is a controller's (CPU budget <= 5000 instructions)
 CONTROLLERS = ("two_link_signal", "one_link_inversion_cl", "one_link_inversion_ol")

@@ -100,7 +100,8 @@ def test_tick_path_stack_within_4k():
     assert "worst-case stack" in r.stdout
 
 
-@pytest.mark.parametrize("step", ["scen_signal_step", "scen_inversion_cl_step", "scen_inversion_ol_step"])
+@pytest.mark.parametrize("step", ["scen_signal_step", "scen_inversion_cl_step", "scen_inversion_ol_step",
+                                  "scen_node_step"])
 def test_controller_step_stack_within_4k(step):
     r = elfcheck("stack", REPLAY_ELF, "--root", step, "--su-dir",
                  REPO / "build" / "target" / "harness" / "obj", "--limit", STACK_LIMIT)
@@ -164,13 +165,25 @@ def test_replays_exercise_the_core(replays):
     assert len(np.unique(fx[:, 4])) > 1000                                  # sin of random angles
 
 
+@pytest.mark.parametrize("name", recordings.NODES)
+def test_node_replay_equals_the_recording_run(replays, name):
+    """The node replayed (host and target) commands exactly what the host SIL node
+    commanded in the closed-loop run that recorded its inputs; and the arm moved."""
+    rp = replays[name]
+    dac = rp.expected[3][:, 0:3]
+    assert np.array_equal(dac, np.array(rp.sil_dac)), "replay differs from the recording run"
+    assert np.ptp(dac[:, 0]) > 500                                  # commands of > 150 mV swing
+    assert np.ptp(rp.inputs[:, 0]) > 500                            # encoder moved > 500 counts
+    assert rp.expected[3][:, 4].max() == 0                          # no fault latched
+
+
 def test_instruction_count_calibration(replays):
     """40000 instructions of a known loop read back as 1000 SysTick counts (1 count = 40)."""
     counts = replays["fx"].calibration_counts()
     assert abs(counts * INSNS_PER_COUNT - 40000) <= INSNS_PER_COUNT, counts
 
 
-@pytest.mark.parametrize("name", recordings.CONTROLLERS)
+@pytest.mark.parametrize("name", recordings.CONTROLLERS + recordings.NODES)
 def test_cpu_budget_per_tick(replays, name):
     ins = replays[name].instructions()
     print(f"{name}: worst {ins.max()} mean {ins.mean():.0f} instructions per tick")

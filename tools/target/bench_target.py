@@ -24,7 +24,7 @@ def main():
           f"{'worst/budget':>13} {'worst/tick@180MHz':>18}")
     failed = False
     with tempfile.TemporaryDirectory() as tmp:
-        for name in recordings.CONTROLLERS:
+        for name in recordings.CONTROLLERS + recordings.NODES:
             rp = Replay(name, Path(tmp) / name)
             rp.run_target()
             ins = rp.instructions()

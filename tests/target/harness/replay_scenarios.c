@@ -1,6 +1,7 @@
 #include "replay.h"
 #include "scen_fx.h"
 #include "scen_inversion.h"
+#include "scen_node.h"
 #include "scen_signal.h"
 
 static const replay_scenario_t *const replay_table[] = {
@@ -8,6 +9,8 @@ static const replay_scenario_t *const replay_table[] = {
     &scen_signal,
     &scen_inversion_cl,
     &scen_inversion_ol,
+    &scen_node_two_link,
+    &scen_node_one_link,
 };
 
 const replay_scenario_t *replay_find(uint32_t id)
