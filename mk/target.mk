@@ -68,12 +68,17 @@ $(TGT_HBUILD)/replay-host: $(TGT_H_COMMON) $(TGT_HARNESS)/main_host.c $(CORE_SRC
 	@mkdir -p $(@D)
 	$(CC) $(HOST_CFLAGS) -I$(TGT_HARNESS) -o $@ $(TGT_H_COMMON) $(TGT_HARNESS)/main_host.c $(CORE_SRC) $(APP_SRC)
 
+# The scenarios as a host shared library: Python records closed-loop runs with it.
+$(TGT_HBUILD)/libreplay.so: $(TGT_H_COMMON) $(TGT_HARNESS)/main_lib.c $(CORE_SRC) $(APP_SRC) $(TGT_IMAGE_HDR) $(TGT_H_HDR) | $(SETUP)
+	@mkdir -p $(@D)
+	$(CC) $(HOST_CFLAGS) -fPIC -shared -I$(TGT_HARNESS) -o $@ $(TGT_H_COMMON) $(TGT_HARNESS)/main_lib.c $(CORE_SRC) $(APP_SRC)
+
 # A minimal vector table that only prints over semihosting: proves the QEMU machine boots.
 $(TGT_HBUILD)/boot.elf: tests/target/boot/boot.c $(TGT_HARNESS)/mps2.ld | $(SETUP)
 	@mkdir -p $(@D)
 	$(TGT_CC) $(TGT_CFLAGS) $(TGT_LDFLAGS) -nostdlib -T $(TGT_HARNESS)/mps2.ld -o $@ $<
 
-target-harness: $(TGT_HBUILD)/replay.elf $(TGT_HBUILD)/replay-host $(TGT_HBUILD)/boot.elf
+target-harness: $(TGT_HBUILD)/replay.elf $(TGT_HBUILD)/replay-host $(TGT_HBUILD)/libreplay.so $(TGT_HBUILD)/boot.elf
 
 # node scenarios record their inputs with the host node library (flexarm.node_sil)
 test-target: target target-harness $(NODE_LIB) | $(SETUP)

@@ -199,6 +199,153 @@ def one_link_node_inputs(ticks=2500):
 NODE_ALL = 15
 
 
+# -- scenarios 7 and 8: the controller (ctl.h) in closed loop --------------------------
+class ReplayLib:
+    """ctypes binding of build/target/harness/libreplay.so (the scenarios, host build)."""
+
+    def __init__(self):
+        import ctypes
+        path = REPO / "build" / "target" / "harness" / "libreplay.so"
+        if not path.exists():
+            raise RuntimeError(f"{path} missing: run make target-harness")
+        self.ct = ctypes
+        self.lib = ctypes.CDLL(str(path))
+        self.i32 = ctypes.POINTER(ctypes.c_int32)
+
+    def init(self, scenario, cfg):
+        arr = (self.ct.c_int32 * max(1, len(cfg)))(*cfg)
+        rc = self.lib.replay_lib_init(self.ct.c_uint32(scenario), arr, self.ct.c_uint32(len(cfg)))
+        if rc != 0:
+            raise RuntimeError(f"scenario {scenario}: init refused the configuration ({rc})")
+
+    def step(self, scenario, tick, words, n_out):
+        inp = (self.ct.c_int32 * len(words))(*words)
+        out = (self.ct.c_int32 * n_out)()
+        self.lib.replay_lib_step(self.ct.c_uint32(scenario), self.ct.c_uint32(tick), inp, out)
+        return list(out)
+
+
+CTL_IN_MODAL = 1 << 16
+CTL_MODE = {"composite": 6, "inv_cl": 9}
+CTL_PROFILE = {"cycloid": 1, "vpulse": 2}
+
+
+def _ctl_joint(amp, out_limit, pd_kp=0, pd_kv=0, fb=None, slew=None, mode=0, rate_limit=0,
+               bumpless_ticks=20, vel_filter_hz=50.0):
+    w = [amp, out_limit, rate_limit, bumpless_ticks, q(vel_filter_hz, 16), pd_kp, pd_kv, 0, 0]
+    w += [1, *fb] if fb else [0, 0, 0, 0, 0]
+    if slew:
+        typ, n, modes = slew
+        w += [1, typ, n, len(modes)]
+        for f, z in list(modes) + [(0.0, 0.0)] * (2 - len(modes)):
+            w += [q(f, 16), q(z, 30)]
+    else:
+        w += [0] * 8
+    w += [mode, 0]
+    assert len(w) == 24
+    return w
+
+
+def _inversion_words(model):
+    raw = model.raw()
+    w = [raw["n_modes"], raw["b11_0"], raw["m_link"], raw["m_load"], raw["j_load"], raw["length"]]
+    for name in ("phi_e", "dphi_e", "sigma", "k", "f"):
+        w += raw[name]
+    w += [1 if raw["use_damping"] else 0, raw["eta"]] + raw["phi_eta"]
+    return w + [raw["gamma_margin"], raw["kp"], raw["kv"]]
+
+
+def two_link_composite_inputs(ticks=3500):
+    """Composite control of the two-link arm (Hillsley-Yurkovich 5.2): upper arm 45 deg,
+    forearm 90 deg, two-impulse shaper for 1.07 Hz / 0.11 and 2.33 Hz / 0.065, then
+    eqs. 24-25 with the paper's gains (Kp1 0.0025 V/count, Ka1 -0.04 V/V, Kp2 0.01 V/count,
+    Ka2 -0.1 V/V) converted to SI for the emulated encoders, accelerometers and velocity
+    amplifiers. The controller (host build) runs against sim_plant; inputs are recorded."""
+    import sim_plant
+    sys.path.insert(0, str(REPO / "tests" / "python"))
+    plant = sim_plant.make_plant("two_link")
+    c = plant.config
+    cpr = [c["encoder_cpr_1"], c["encoder_cpr_2"]]
+    vpv = [c["velocity_per_volt_1"], c["velocity_per_volt_2"]]
+    g_per_count = c["accel_range_g"] / 32767
+    tacho = c["tacho_v_per_rad_s"]
+    gains = ((0.0025, -0.04), (0.01, -0.1))
+    joints = []
+    for j, (kp_v, ka_v) in enumerate(gains):
+        kp = kp_v * cpr[j] / (2 * math.pi) * vpv[j]           # (rad/s)/rad
+        ka = ka_v / G * vpv[j]                                   # (rad/s)/(m/s^2)
+        fb = (q(kp, 16), q(ka, 20), 8, q(7.0, 16))
+        joints += _ctl_joint(0, q(10.0 * vpv[j], 24), pd_kp=q(kp, 16), fb=fb,
+                             slew=(0, 2, TWO_LINK_MODES), mode=CTL_MODE["composite"])
+    moves = [(100, 0, q(math.radians(45), 27), 1000, CTL_PROFILE["vpulse"]),
+             (100, 1, q(math.radians(90), 27), 1000, CTL_PROFILE["vpulse"])]
+    cfg = [2, 0] + joints + [0] * 35 + [len(moves)]
+    for m in moves:
+        cfg += list(m)
+    lib = ReplayLib()
+    lib.init(7, cfg)
+    rows = []
+    r = plant.sample()
+    for k in range(ticks):
+        theta = [q(r.encoder[j] * 2 * math.pi / cpr[j], 27) for j in range(2)]
+        omega = [q(r.tacho[j] / 32767 * 10.0 / tacho, 24) for j in range(2)]
+        acc = [q(r.accel[j] * g_per_count * G, 24) for j in range(2)]
+        valid = 0x77                          # theta, omega, acc of joints 0 and 1
+        words = theta + omega + acc + [0] * 8 + [valid]
+        rows.append(words)
+        out = lib.step(7, k, words, 16)
+        codes = [int(np.clip(round(out[8 * j] / (1 << 24) / vpv[j] / 10.0 * 32767), -32767, 32767))
+                 for j in range(2)]
+        r = plant.advance(codes)
+    return 7, cfg, rows
+
+
+def one_link_inversion_ctl_inputs(ticks=2500):
+    """u_CL,PD of the controller (joint output, eta = 0) with the modal state as input,
+    on the assumed-modes one-link arm (RK4 of the same model, tests/python/ctl_fixtures):
+    the section-5 cycloid of 90 deg in 2 s."""
+    sys.path.insert(0, str(REPO / "tests" / "python"))
+    try:
+        from ctl_fixtures import paper_like_model, simulate
+    finally:
+        sys.path.pop(0)
+    from flexarm.ref_inversion import InversionLaw
+
+    model = paper_like_model().quantized()
+    law = InversionLaw(model)
+    m = model.m
+    joint0 = _ctl_joint(1, q(20.0, 20), pd_kp=q(50.0, 16), pd_kv=q(5.0, 16), mode=CTL_MODE["inv_cl"])
+    joint1 = _ctl_joint(1, q(20.0, 20))
+    moves = [(0, 0, q(math.pi / 2, 27), 2000, CTL_PROFILE["cycloid"])]
+    cfg = [1, 1] + joint0 + joint1 + _inversion_words(model) + [len(moves)]
+    for mv in moves:
+        cfg += list(mv)
+    lib = ReplayLib()
+    lib.init(8, cfg)
+    rows = []
+
+    def controller(k, x):
+        delta = list(x[1:m + 1]) + [0.0] * (4 - m)
+        delta_dot = list(x[m + 2:]) + [0.0] * (4 - m)
+        words = ([q(x[0], 27), 0, q(x[m + 1], 24), 0, 0, 0] + [q(v, 27) for v in delta]
+                 + [q(v, 24) for v in delta_dot] + [0x1 | 0x2 | CTL_IN_MODAL])
+        rows.append(words)
+        return lib.step(8, k, words, 16)[0] / (1 << 20)
+
+    simulate(law, controller, ticks)
+    return 8, cfg, rows
+
+
+# -- scenario 9: one core operation per tick (cost breakdown for make bench) -------------
+COST_OPS = ("traj_eval cosine", "traj_eval pulse", "shaper_step 2 modes ZV", "butter_step order 8",
+            "shaper_reset (4096 history)", "accfb_filter + law")
+
+
+def core_costs_inputs(ticks=600, seed=11):
+    rng = random.Random(seed)
+    return 9, [], [[rng.randrange(-(1 << 27), 1 << 27)] for _ in range(ticks)]
+
+
 SCENARIOS = {
     "fx": fx_inputs,
     "two_link_signal": two_link_signal_inputs,
@@ -206,8 +353,12 @@ SCENARIOS = {
     "one_link_inversion_ol": lambda: one_link_inversion_inputs(scenario=4),
     "two_link_node": two_link_node_inputs,
     "one_link_node": one_link_node_inputs,
+    "two_link_composite": two_link_composite_inputs,
+    "one_link_inversion": one_link_inversion_ctl_inputs,
+    "core_costs": core_costs_inputs,
 }
 # the whole node_step per tick (supervisor, conversions, controller, trace): reported
 NODES = ("two_link_node", "one_link_node")
-# scenarios whose per-tick cost is a controller's (CPU budget <= 5000 instructions)
-CONTROLLERS = ("two_link_signal", "one_link_inversion_cl", "one_link_inversion_ol")
+CONTROLLERS = ("two_link_composite", "one_link_inversion")   # the budget applies to these
+# reported beside them: the signal core, the inversion law alone, the whole node_step
+COMPONENTS = ("two_link_signal", "one_link_inversion_cl", "one_link_inversion_ol")

@@ -14,7 +14,6 @@ from qemu_run import (BOOT_ELF, IMAGE_ELF, INSNS_PER_COUNT, REPLAY_ELF, REPO, Re
 ELFCHECK = [sys.executable, str(REPO / "tools" / "target" / "elfcheck.py")]
 TARGET_CC = ["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft", "-O2",
              "-nostartfiles", "-nostdlib"]
-BUDGET = 5000            # instructions per control tick, either controller
 STACK_LIMIT = 4096       # bytes, tick path
 ISRS = ["SysTick_Handler", "CAN1_TX_IRQHandler", "CAN1_RX0_IRQHandler"]  # one per priority level
 
@@ -101,7 +100,7 @@ def test_tick_path_stack_within_4k():
 
 
 @pytest.mark.parametrize("step", ["scen_signal_step", "scen_inversion_cl_step", "scen_inversion_ol_step",
-                                  "scen_node_step"])
+                                  "scen_node_step", "scen_ctl_step"])
 def test_controller_step_stack_within_4k(step):
     r = elfcheck("stack", REPLAY_ELF, "--root", step, "--su-dir",
                  REPO / "build" / "target" / "harness" / "obj", "--limit", STACK_LIMIT)
@@ -161,6 +160,12 @@ def test_replays_exercise_the_core(replays):
     assert np.ptp(inv[:, 0]) > (1 << 20)                                   # > 1 N m of swing
     ol = replays["one_link_inversion_ol"].expected[3]
     assert np.ptp(ol[:, 0]) > (1 << 20) and np.ptp(ol[:, 3]) > 0            # torque, delta_d move
+    comp = replays["two_link_composite"].expected[3]
+    flags = comp[:, 1] & 0xFF
+    assert np.any(flags & 0x10) and np.any(flags & 0x08)                  # shaped phase, then feedback
+    assert np.ptp(comp[:, 3]) > (1 << 26) and np.ptp(comp[:, 5]) > (1 << 22)  # shaped move, acc filtered
+    inv_ctl = replays["one_link_inversion"].expected[3]
+    assert (inv_ctl[:, 1] >> 8 & 0xFF).max() == 9 and np.ptp(inv_ctl[:, 0]) > (1 << 20)  # INV_CL torque
     fx = replays["fx"].expected[3]
     assert len(np.unique(fx[:, 4])) > 1000                                  # sin of random angles
 
@@ -183,13 +188,24 @@ def test_instruction_count_calibration(replays):
     assert abs(counts * INSNS_PER_COUNT - 40000) <= INSNS_PER_COUNT, counts
 
 
-@pytest.mark.parametrize("name", recordings.CONTROLLERS + recordings.NODES)
-def test_cpu_budget_per_tick(replays, name):
+@pytest.mark.parametrize("name", list(recordings.SCENARIOS))
+def test_cost_measured_every_tick(replays, name):
+    """One cost per tick, every one a positive multiple of 40 instructions (the budget
+    itself, <= 5000 per controller tick, is enforced by make bench: bench-target)."""
     ins = replays[name].instructions()
-    print(f"{name}: worst {ins.max()} mean {ins.mean():.0f} instructions per tick")
     assert len(ins) == len(replays[name].inputs)
-    assert ins.max() > 0
-    assert ins.max() <= BUDGET, f"{name}: worst case {ins.max()} > {BUDGET} instructions per tick"
+    assert ins.min() > 0 and np.all(ins % INSNS_PER_COUNT == 0)
+
+
+def test_cost_breakdown_separates_operations(replays):
+    """core_costs: the same operation costs the same within a few counts every time it
+    runs, and the operations differ (so make bench's breakdown is meaningful)."""
+    ins = replays["core_costs"].instructions()
+    ops = len(recordings.COST_OPS)
+    per_op = [ins[i::ops] for i in range(ops)]
+    shaper_step, butter_step = per_op[2], per_op[3]
+    assert np.ptp(shaper_step) <= 4 * INSNS_PER_COUNT and np.ptp(butter_step) <= 4 * INSNS_PER_COUNT
+    assert np.median(per_op[4]) > 10 * np.median(shaper_step)          # history fill vs one step
 
 
 # ---- the flash image itself on QEMU's STM32F405 model (netduinoplus2) ----------------------

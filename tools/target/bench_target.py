@@ -17,24 +17,44 @@ BUDGET = 5000
 TICK_CYCLES = 180_000
 
 
+def _row(name, ins):
+    worst = int(ins.max())
+    return (f"  {name:<28} {len(ins):>6} {worst:>7} {int(np.argmax(ins)):>7} {ins.mean():>7.0f} "
+            f"{np.median(ins):>7.0f} {np.percentile(ins, 99):>7.0f} {worst / BUDGET:>7.2f}x "
+            f"{100 * worst / TICK_CYCLES:>7.2f} %")
+
+
 def main():
-    print("bench-target: instructions per 1 ms control tick on the Cortex-M4 "
-          "(QEMU icount; resolution 40 instructions)")
-    print(f"  {'controller':<24} {'ticks':>6} {'worst':>7} {'mean':>7} {'median':>7} "
-          f"{'worst/budget':>13} {'worst/tick@180MHz':>18}")
-    failed = False
+    head = (f"  {'scenario':<28} {'ticks':>6} {'worst':>7} {'at tick':>7} {'mean':>7} {'median':>7} "
+            f"{'p99':>7} {'/budget':>8} {'/tick':>9}")
+    print("bench-target: instructions per 1 ms control tick on the Cortex-M4 (QEMU mps2-an386, "
+          "-icount shift=0, resolution 40 instructions); budget 5000 = 2.8 % of 180000 cycles")
+    over = []
     with tempfile.TemporaryDirectory() as tmp:
-        for name in recordings.CONTROLLERS + recordings.NODES:
+        def run(name):
             rp = Replay(name, Path(tmp) / name)
             rp.run_target()
-            ins = rp.instructions()
-            worst = int(ins.max())
-            failed |= worst > BUDGET
-            print(f"  {name:<24} {len(ins):>6} {worst:>7} {ins.mean():>7.0f} "
-                  f"{np.median(ins):>7.0f} {worst / BUDGET:>12.2f}x {100 * worst / TICK_CYCLES:>16.2f} %")
-    if failed:
-        print(f"bench-target: a controller exceeds {BUDGET} instructions per tick", file=sys.stderr)
+            return rp.instructions()
+        print("controllers (ctl_step; the budget applies):")
+        print(head)
+        for name in recordings.CONTROLLERS:
+            ins = run(name)
+            print(_row(name, ins))
+            if ins.max() > BUDGET:
+                over.append(f"{name} worst {int(ins.max())} at tick {int(np.argmax(ins))}")
+        print("components and the whole node (node_step) for comparison:")
+        print(head)
+        for name in recordings.COMPONENTS + recordings.NODES:
+            print(_row(name, run(name)))
+        ins = run("core_costs")
+        ops = len(recordings.COST_OPS)
+        print("core operations (median / worst instructions per call):")
+        for i, op in enumerate(recordings.COST_OPS):
+            print(f"  {op:<28} {np.median(ins[i::ops]):>7.0f} {int(ins[i::ops].max()):>7}")
+    if over:
+        print(f"bench-target: FAIL: over {BUDGET} instructions per tick: " + "; ".join(over), file=sys.stderr)
         return 1
+    print(f"bench-target: ok, every controller within {BUDGET} instructions per tick")
     return 0
 
 

@@ -1,4 +1,6 @@
 #include "replay.h"
+#include "scen_costs.h"
+#include "scen_ctl.h"
 #include "scen_fx.h"
 #include "scen_inversion.h"
 #include "scen_node.h"
@@ -11,6 +13,9 @@ static const replay_scenario_t *const replay_table[] = {
     &scen_inversion_ol,
     &scen_node_two_link,
     &scen_node_one_link,
+    &scen_ctl_two_link,
+    &scen_ctl_one_link,
+    &scen_costs,
 };
 
 const replay_scenario_t *replay_find(uint32_t id)
