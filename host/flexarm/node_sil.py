@@ -69,6 +69,8 @@ def lib():
             "node_tick_begin": (None, [P, ctypes.c_uint32]),
             "node_tick_end": (None, [P]),
             "node_tick_complete": (ctypes.c_bool, [P]),
+            "node_trace_count": (ctypes.c_uint32, [P]),
+            "node_trace_value": (ctypes.c_int32, [P, ctypes.c_uint32, ctypes.c_uint32]),
             "sil_tx_pop": (ctypes.c_int, [ctypes.POINTER(Frame)]),
             "sil_tx_clear": (None, []),
             "sil_storage_erase_all": (None, []),
@@ -157,6 +159,12 @@ class SilNode:
     def moving(self):
         return bool(lib().node_moving(self._p))
 
+    def trace_data(self):
+        """The recorded trace: {channel: [values]} for the channels with a signal."""
+        n = lib().node_trace_count(self._p)
+        sig = [self.get(f"trace.sig{c}") for c in range(4)]
+        return {c: [lib().node_trace_value(self._p, i, c) for i in range(n)] for c in range(4) if sig[c]}
+
     def signal(self, sig):
         return lib().node_signal(self._p, sig)
 
@@ -185,3 +193,49 @@ class SilNode:
         while lib().sil_tx_pop(ctypes.byref(f)):
             out.append((f.id, bytes(f.data[: f.len])))
         return out
+
+
+def run_with_plant(node, plant, ticks, before_step=None, after_step=None):
+    """Lockstep SIL: tick k reads the plant at t_k, node.step(k), plant.advance(command(k)).
+    before_step/after_step(k, node) may issue requests (moves, modes) at exact ticks.
+    Returns the DAC codes of every tick."""
+    joints = plant.joint_count
+    out = []
+    r = plant.sample()
+    for k in range(ticks):
+        if before_step:
+            before_step(k, node)
+        dac, flags = node.step(k, list(r.encoder), list(r.accel))
+        if after_step:
+            after_step(k, node)
+        codes = [0 if flags >> (j + 1) & 1 else dac[j] for j in range(joints)]
+        out.append(codes)
+        r = plant.advance(codes)
+    return out
+
+
+def sil_move_trace(model="two_link", signals=(("angle", 0),), joint=0, target_rad=0.2,
+                   duration_ms=150, length=300, move_tick=20, plant_config=None, params=None):
+    """Reference trace of one move, SIL: a trace armed on move start (no pre-trigger) of
+    `signals` ((kind, joint) pairs), the move requested after step `move_tick`.
+    Returns {channel: [values]} as a CAN trace upload of the same scenario gives it."""
+    import sim_plant
+    plant = sim_plant.make_plant(model, **(plant_config or {"noise": False}))
+    node = SilNode()
+    for name, value in (params or {}).items():
+        if node.set(name, value):
+            raise ValueError(f"sil_move_trace: {name}={value} refused")
+    for c in range(4):
+        sid = protocol.sig_id(*signals[c]) if c < len(signals) else 0
+        if node.set(f"trace.sig{c}", sid):
+            raise ValueError("sil_move_trace: bad signal")
+    node.set("trace.pretrigger", 0)
+    node.set("trace.length", length)
+    node.trace("arm", protocol.TRIGGER["move"])
+
+    def mover(k, n):
+        if k == move_tick and n.move(joint, target_rad, duration_ms):
+            raise ValueError("sil_move_trace: move refused")
+
+    run_with_plant(node, plant, move_tick + length + 2, after_step=mover)
+    return node.trace_data()
