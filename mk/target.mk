@@ -21,10 +21,12 @@ TGT_IMAGE_SRC := $(wildcard $(TGT_PORT)/*.c) $(CORE_SRC) $(APP_SRC)
 TGT_IMAGE_OBJ := $(patsubst %.c,$(TGT_BUILD)/obj/%.o,$(TGT_IMAGE_SRC))
 TGT_IMAGE_HDR := $(wildcard $(TGT_PORT)/*.h) $(CORE_HDR) $(APP_HDR)
 TGT_ELF       := $(TGT_BUILD)/flexarm.elf
+# CAN node id of the image (1..15): make target TGT_NODE_ID=2
+TGT_NODE_ID   ?= 1
 
 $(TGT_BUILD)/obj/%.o: %.c $(TGT_IMAGE_HDR) mk/target.mk | $(SETUP)
 	@mkdir -p $(@D)
-	$(TGT_CC) $(TGT_CFLAGS) -I$(TGT_PORT) -fcallgraph-info=su -c $< -o $@
+	$(TGT_CC) $(TGT_CFLAGS) -I$(TGT_PORT) -DFLEXARM_NODE_ID=$(TGT_NODE_ID) -fcallgraph-info=su -c $< -o $@
 
 $(TGT_ELF): $(TGT_IMAGE_OBJ) $(TGT_PORT)/stm32f446.ld tools/target/elfcheck.py
 	$(TGT_CC) $(TGT_LDFLAGS) -T $(TGT_PORT)/stm32f446.ld -Wl,-Map=$(TGT_BUILD)/flexarm.map \
