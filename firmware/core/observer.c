@@ -40,24 +40,29 @@ static void obs_error_step(const observer_params_t *p, unsigned n, int32_t *e)
 static bool obs_error_decays(const observer_params_t *p, unsigned n)
 {
     const int32_t start = 1 << 20, limit = 1 << 30;
+    const uint32_t half = OBS_CHECK_TICKS / 2u, win = OBS_CHECK_TICKS / 8u;
     int32_t e[OBS_MAX_STATES];
+    int32_t peak1 = 0, peak2 = 0; /* max |e| over the last window of each half */
     for (unsigned i = 0; i < n; i++) {
         e[i] = start;
     }
-    for (unsigned k = 0; k < OBS_CHECK_TICKS; k++) {
+    for (uint32_t k = 0; k < OBS_CHECK_TICKS; k++) {
         obs_error_step(p, n, e);
         for (unsigned i = 0; i < n; i++) {
-            if (e[i] >= limit || e[i] <= -limit) {
+            int32_t a = fx_abs_sat(e[i]);
+            if (a >= limit) {
                 return false;
+            }
+            if (k >= half - win && k < half && a > peak1) {
+                peak1 = a;
+            }
+            if (k >= OBS_CHECK_TICKS - win && a > peak2) {
+                peak2 = a;
             }
         }
     }
-    for (unsigned i = 0; i < n; i++) {
-        if (e[i] >= start / 2 || e[i] <= -start / 2) {
-            return false;
-        }
-    }
-    return true;
+    /* decayed by 60 dB (rounding level), or by more than half over the second half */
+    return peak2 <= (start >> 10) || peak2 < peak1 / 2;
 }
 
 int observer_configure(observer_t *o, const observer_params_t *p, int32_t theta0)

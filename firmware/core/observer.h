@@ -34,9 +34,10 @@
  * Stability check (observer_configure): the estimation error of these exact
  * integer matrices, e(k+1) = Phi (I - M C) e(k), is iterated from e = 2^20 in
  * every state for OBS_CHECK_TICKS ticks; the design is refused
- * (CTL_ERR_UNSTABLE) unless every component ends below half its start and
- * never exceeds 2^30 on the way. This accepts error poles with |z| up to about
- * 0.99991 (time constant below ~11 s at 1 kHz).
+ * (CTL_ERR_UNSTABLE) when a component reaches 2^30, or when the peak |e| over
+ * the last eighth of the run is not below half the peak over the eighth before
+ * the midpoint, unless it is already 60 dB below the start (rounding level). That accepts error poles with
+ * |z|^(OBS_CHECK_TICKS/2) < 1/2, i.e. |z| < 0.99983 (time constant < ~5.9 s).
  */
 #ifndef FLEXARM_OBSERVER_H
 #define FLEXARM_OBSERVER_H
