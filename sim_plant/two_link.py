@@ -34,7 +34,14 @@ u_b = [V_x, V_y, Omega, deltad_b] (frame components) = P_b(q) qd:
 
 (m, S, I: mass, first and second moment of the link with its lumped bodies;
 s = int rho phi, sigma = int rho x phi, Mphi = int rho phi phi^T; J_t, phi'_t: tip
-rotary inertia and slope shape.) K_b = EI_b/L_b^3 int phi''phi''^T. Structural
+rotary inertia and slope shape.) K_b = EI_b/L_b^3 int phi''phi''^T.
+Centrifugal stiffening (geometric_stiffening, default on): the foreshortening
+u(x) = -1/2 int_0^x w'^2 adds -1/2 Omega^2 delta^T G delta to the kinetic energy,
+G = int n(x) phi' phi'^T dx, n(x) = int_x^L rho x' dx' (+ tip loads x L; for the
+upper arm the elbow and the forearm's mass at the elbow): in Mb and v above the
+Omega terms use Mphi - G (the deltad block keeps Mphi). Without it the model
+softens by -Omega^2 Mphi and a fast slew (~8 rad/s) diverges; the first-mode
+Southwell coefficient of a uniform cantilever comes out 1.193 (tested). Structural
 damping: Lee (NBS) eq. 92, D = Mff [sum_i 2 zeta_i omega_i Z_i Z_i^T] Mff from the
 joint-locked flexible modes at elbow `damping_reference_elbow_deg`.
 
@@ -68,6 +75,15 @@ forearm hub 0.08 kg; stator and hub inertias; elbow rotor 1.5e-6 kg m^2 (x 30^2
 reflected); shoulder hub + counterweight 0.02 kg m^2; amplifier gains 1 rad/s per
 volt, elbow loop gain 0.5 N m s/rad, 50 Hz input low-pass, no-load speeds 12 rad/s
 (shoulder) and 250 rpm (elbow); torque-mode gains 10 V = the torque limits.
+Check of the 1 rad/s per volt assumption: with the paper's shaft-position gains
+(eqs. 24-25, K_p1 = 0.0025 and K_p2 = 0.01 V per encoder count, i.e. 2.86 and
+3.18 V/rad) the position loops get time constants of ~0.35 s and ~0.31 s, which
+fits the 2.25-2.5 s settling of Figs 8 and 10.
+
+One mode per link is the default because the paper finds a single dominant mode
+per link ("neither link exhibits significant spectrum amplitudes corresponding to
+higher frequency modes"); modes_per_link=2 adds the second bending modes
+(~12 and ~17 Hz) at a higher cost per step (generic pure-float path, _ListDynamics).
 """
 import math
 
@@ -177,6 +193,10 @@ PARAMS = (
     Param("shoulder_hub_inertia", 0.02, "kg m^2", "float",
           "shoulder rotor + hub + counterweight inertia", non_negative),
     Param("accel_mass", G_ACC, "kg", "float", "mass of each tip accelerometer", non_negative),
+    Param("joint_friction_1", 0.0, "N m s/rad", "float", "viscous friction at the shoulder",
+          non_negative),
+    Param("joint_friction_2", 0.0, "N m s/rad", "float", "viscous friction at the elbow joint",
+          non_negative),
     # damping
     Param("damping_ratios", (0.01, FIT["zeta_2"]), "1", "floats",
           "zeta_i of eq. 92 (structural); calibrated, see module doc",
@@ -190,6 +210,11 @@ PARAMS = (
           "initial angle between the links (180 = extended; = 180 - theta2_deg)",
           in_range(-360.0, 360.0)),
     Param("q0", (), "rad", "floats", "initial joint angles [theta1, theta2] in rad"),
+    Param("geometric_stiffening", True, "1", "bool",
+          "centrifugal stiffening of the spinning links (foreshortening term, module doc)"),
+    Param("elbow_locked", False, "1", "bool",
+          "simulate the forearm bracketed to the upper arm at its initial angle (the Table 1 "
+          "experiment): theta2 stays fixed, the elbow amplifier's torque goes into the bracket"),
     Param("joints", "locked", "1", "str",
           "boundary condition for modes(): locked (elbow bracketed, shoulder in its velocity "
           "loop: Table 1) | free (torque mode, zero torque) | servo (both velocity loops)",
@@ -233,6 +258,8 @@ PARAMS = (
     Param("accel_sensitivity", 1.0, "V/g", "float", "accelerometer sensitivity", positive),
     Param("accel_noise_density", 50e-6, "g/sqrt(Hz)", "float", "accelerometer noise density",
           non_negative),
+    Param("accel_highpass_hz", 0.0, "Hz", "float",
+          "piezo accelerometer low-frequency corner (0 = DC response)", non_negative),
     Param("noise", True, "1", "bool", "sensor noise on/off"),
     Param("seed", 1, "1", "int", "noise seed (PCG64)", non_negative),
     Param("tacho_v_per_rad_s", 1.0, "V/(rad/s)", "float", "tachometer gain (+-10 V ADC)", positive),
@@ -244,7 +271,7 @@ class _Link:
     """Integrals of one link with its lumped bodies (see module doc)."""
 
     def __init__(self, length, rho_a, ei, tip_load_mass, tip_load_inertia, n,
-                 points, tip_inertia):
+                 points, tip_inertia, extra_tip_pull=0.0):
         # points: list of (x, mass, rotary inertia at x) lumped on the link; tip_inertia
         # is the part of the rotary inertia that turns with the tip slope.
         self.length = L = length
@@ -275,6 +302,11 @@ class _Link:
         self.ddphi_0 = self.modes.phi(0.0, 2)[:, 0] / (L * L)
         self.ei = ei
         self.K = ei / L ** 3 * mom["int_ddphi_ddphi"]
+        # centrifugal (geometric) stiffness: axial force n(x) = Omega^2 int_x^L rho x' dx'
+        # from the foreshortening u = -1/2 int_0^x w'^2 (module doc); tip loads at L
+        tip_pull = sum(pm * x for x, pm, _ in points if x >= L) + extra_tip_pull
+        self.G = (rho_a * L / 2.0 * self.modes.slope_integral(lambda xi: 1.0 - xi * xi)
+                  + tip_pull / L * self.modes.slope_integral(lambda xi: np.ones_like(xi)))
 
     def body_matrix(self):
         """Mb at delta = 0 in u = [Vx, Vy, Omega, deltad]."""
@@ -320,7 +352,7 @@ class TwoLinkArm(Plant):
         # link 1: elbow stator + accelerometer at the tip; assumed shapes with the whole
         # forearm as tip load (mass at the joint, inertia about it)
         link1 = _Link(L1, rho_a1, ei1, me + ma + fore_mass, je + jr + fore_inertia, n,
-                      [(L1, me + ma, 0.0)], je)
+                      [(L1, me + ma, 0.0)], je, extra_tip_pull=fore_mass * L1)
         self.links = (link1, link2)
         self.gear, self.rotor = N, jr
         nd = 2 + 2 * n
@@ -359,6 +391,8 @@ class TwoLinkArm(Plant):
             self.q0 = (math.radians(c["theta1_deg"]), math.radians(th2))
         self.d_full = np.zeros((nd, nd))
         self.d_full = self._structural_damping(math.radians(180.0 - c["damping_reference_elbow_deg"]))
+        self.d_full[0, 0] += c["joint_friction_1"]
+        self.d_full[1, 1] += c["joint_friction_2"]
         # devices
         modes = []
         for j in (1, 2):
@@ -379,7 +413,8 @@ class TwoLinkArm(Plant):
         nd_ = c["accel_noise_density"] if c["noise"] else 0.0
         self.accels = [devices.Accelerometer(self.dt, range_g=c["accel_range_g"],
                                              sensitivity_v_per_g=c["accel_sensitivity"],
-                                             noise_density_g_rthz=nd_, mass_kg=ma)
+                                             noise_density_g_rthz=nd_, mass_kg=ma,
+                                             highpass_hz=c["accel_highpass_hz"])
                        for _ in range(2)]
         cols = ["t", "theta1", "theta2", "theta1_dot", "theta2_dot"]
         cols += [f"delta1_{i+1}" for i in range(n)] + [f"delta2_{i+1}" for i in range(n)]
@@ -387,15 +422,20 @@ class TwoLinkArm(Plant):
         cols += ["tau1", "tau2", "elbow_x", "elbow_y", "tip_x", "tip_y", "energy"]
         self.TRACE_COLUMNS = tuple(cols)
         self._setup_fast()
-        self._scalar = _ScalarDynamics(self) if (n == 1 and not self._force_numpy) else None
-        for a in self.amplifiers:
-            a._lag = a.lag()
+        if self._force_numpy:
+            self._scalar = None
+        elif n == 1:
+            self._scalar = _ScalarDynamics(self)
+        else:
+            self._scalar = _ListDynamics(self)
+        self._unlocked = np.array([i for i in range(nd) if i != 1])
 
     def _rng_reset(self):
         c = self.config
         rng = devices.make_rng(c["seed"]) if c["noise"] else None
         for a in self.accels:
             a.rng = rng if a.noise_rms_g > 0 else None
+            a.reset()
 
     def _initial_state(self):
         x = [0.0] * (2 * self.ndof)
@@ -408,7 +448,9 @@ class TwoLinkArm(Plant):
         n = self.n1
         nd = self.ndof
         self._pe1, self._dpe1 = l1.phi_e, l1.dphi_e
-        self._mphi1, self._mphi2 = l1.mphi, l2.mphi
+        # Mphi in the Omega terms (not in the deltad block): minus the geometric stiffness
+        gs = 1.0 if self.config["geometric_stiffening"] else 0.0
+        self._mphi1, self._mphi2 = l1.mphi - gs * l1.G, l2.mphi - gs * l2.G
         self._s2, self._S2 = l2.s, l2.S
         self._L1 = l1.length
         # body-2 map P2 (3 + n rows): rows 0,1 filled per call; row 2, rows 3.. constant
@@ -473,11 +515,11 @@ class TwoLinkArm(Plant):
         h[2:2 + n] -= om1 * om1 * mphi1_d1
         return mass, h
 
-    def _torques(self, x, s):
+    def _torques(self, x):
+        """Joint torques at the tick instant (amplifier states at t_k)."""
         nd = self.ndof
         a1, a2 = self.amplifiers
-        return (a1.torque(a1.state_at(s, a1.lag()), float(x[nd])),
-                a2.torque(a2.state_at(s, a2.lag()), float(x[nd + 1])))
+        return (a1.torque(a1.state, float(x[nd])), a2.torque(a2.state, float(x[nd + 1])))
 
     def _qdd(self, x, taus):
         """Joint and modal accelerations (list of floats) for state x and joint torques."""
@@ -491,18 +533,24 @@ class TwoLinkArm(Plant):
         rhs = -h - self.k_full @ x[:nd] - self.d_full @ x[nd:]
         rhs[0] += taus[0]
         rhs[1] += taus[1]
+        if self.config["elbow_locked"]:
+            keep = self._unlocked
+            out = np.zeros(nd)
+            out[keep] = np.linalg.solve(mass[np.ix_(keep, keep)], rhs[keep])
+            return out
         return np.linalg.solve(mass, rhs)
 
-    def _deriv(self, x, s):
-        if self._scalar is not None:
-            a1, a2 = self.amplifiers
-            t1 = a1.torque(a1.target + (a1.state - a1.target) * math.exp(-s / a1._lag), x[4])
-            t2 = a2.torque(a2.target + (a2.state - a2.target) * math.exp(-s / a2._lag), x[5])
-            return x[4:] + list(self._scalar.qdd(x, t1, t2))
+    def _deriv(self, x, u):
+        a1, a2 = self.amplifiers
         nd = self.ndof
+        if self._scalar is not None:
+            t1 = a1.torque(u[0], x[nd])
+            t2 = a2.torque(u[1], x[nd + 1])
+            return x[nd:] + list(self._scalar.qdd(x, t1, t2))
         out = np.empty(2 * nd)
         out[:nd] = x[nd:]
-        out[nd:] = self._qdd_numpy(x, self._torques(x, s))
+        out[nd:] = self._qdd_numpy(x, (a1.torque(u[0], float(x[nd])),
+                                       a2.torque(u[1], float(x[nd + 1]))))
         return out
 
     def _axpy(self, x, a, y):
@@ -521,6 +569,8 @@ class TwoLinkArm(Plant):
         x = [float(v) for v in x]
         if len(x) != 2 * self.ndof:
             raise ValueError(f"{self.name}: state has {2 * self.ndof} entries, got {len(x)}")
+        if self.config["elbow_locked"] and x[self.ndof + 1] != 0.0:
+            raise ValueError(f"{self.name}: elbow_locked: the elbow rate must be 0")
         self._x = x if self._scalar is not None else np.array(x)
         self._last = None
         self.trace.rows[-1] = self._trace_row(self._x)
@@ -571,7 +621,7 @@ class TwoLinkArm(Plant):
         d1, d2 = x[2:2 + n], x[2 + n:nd]
         d1d, d2d = qd[2:2 + n], qd[2 + n:]
         d1dd, d2dd = qdd[2:2 + n], qdd[2 + n:]
-        th1, th2 = x[0], x[1]
+        th2 = x[1]
         th1d, th1dd = qd[0], qdd[0]
         L1, L2 = l1.length, l2.length
         w1, w1d, w1dd = (dot(t["pe1"], v) for v in (d1, d1d, d1dd))
@@ -599,7 +649,7 @@ class TwoLinkArm(Plant):
     def _sensors(self, x):
         nd = self.ndof
         n = self.n1
-        kin = self._kinematics(x, self._torques(x, 0.0))
+        kin = self._kinematics(x, self._torques(x))
         l1, l2 = self.links
         t = self._t
         enc = (self.encoders[0].counts(float(x[0])), self.encoders[1].counts(float(x[1])))
@@ -640,7 +690,7 @@ class TwoLinkArm(Plant):
         return elbow, tip
 
     def _trace_row(self, x):
-        taus = self._torques(x, 0.0)
+        taus = self._torques(x)
         elbow, tip = self._positions(x)
         nd = self.ndof
         return tuple([self.tick * self.dt, float(x[0]), float(x[1]), float(x[nd]),
@@ -653,7 +703,7 @@ class TwoLinkArm(Plant):
         x = self._x
         nd = self.ndof
         n = self.n1
-        taus = self._torques(x, 0.0)
+        taus = self._torques(x)
         kin = self._kinematics(x, taus)
         th1, th2 = float(x[0]), float(x[1])
         L1, L2 = self.links[0].length, self.links[1].length
@@ -721,7 +771,8 @@ class _ScalarDynamics:
         self.L1 = l1.length
         self.p = float(l1.phi_e[0])
         self.e = float(l1.dphi_e[0])
-        self.mp1 = float(l1.mphi[0, 0])
+        gs = 1.0 if arm.config["geometric_stiffening"] else 0.0
+        self.mp1 = float(l1.mphi[0, 0] - gs * l1.G[0, 0])  # Omega terms: Mphi - G
         mb1 = l1.body_matrix()
         self.A11 = float(mb1[2, 2])
         self.A12 = float(mb1[2, 3])
@@ -731,11 +782,13 @@ class _ScalarDynamics:
         self.I2 = float(l2.I)
         self.s2 = float(l2.s[0])
         self.sig2 = float(l2.sigma[0])
-        self.mp2 = float(l2.mphi[0, 0])
+        self.mp2 = float(l2.mphi[0, 0])                     # deltad block: Mphi
+        self.mq2 = float(l2.mphi[0, 0] - gs * l2.G[0, 0])  # Omega terms: Mphi - G
         self.k1 = float(l1.K[0, 0])
         self.k2 = float(l2.K[0, 0])
         d = arm.d_full
         self.c11, self.c12, self.c22 = float(d[2, 2]), float(d[2, 3]), float(d[3, 3])
+        self.b1, self.b2 = float(d[0, 0]), float(d[1, 1])  # joint viscous friction
         jr, N = arm.rotor, arm.gear
         jh = float(arm.config["shoulder_hub_inertia"])
         e, p, L1, m2 = self.e, self.p, self.L1, self.m2
@@ -746,10 +799,11 @@ class _ScalarDynamics:
         self.M11c = jr * N * N
         self.M12c = jr * N * e
         self.M22c = jr * e * e + self.A22 + m2 * p * p
+        self.locked = bool(arm.config["elbow_locked"])
 
     def mass(self, q0, q1, q2, q3):
         """Upper triangle of M as a tuple (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33)."""
-        p, e, L1 = self.p, self.e, self.L1
+        p, e = self.p, self.e
         w = p * q2
         psi = q1 + e * q2
         c, s = math.cos(psi), math.sin(psi)
@@ -760,7 +814,7 @@ class _ScalarDynamics:
         a0 = -c * w + s * L1
         a1 = s * w + c * L1
         sd = self.s2 * q3
-        I2 = self.I2 + self.mp2 * q3 * q3
+        I2 = self.I2 + self.mq2 * q3 * q3
         S2 = self.S2
         sp, cp = s * p, c * p
         m00 = self.M00c + self.m2 * w * w + self.mp1 * q2 * q2 + I2 - 2.0 * sd * a0 + 2.0 * S2 * a1
@@ -791,7 +845,7 @@ class _ScalarDynamics:
         C0 = c * ca0 + s * ca1
         C1 = -s * ca0 + c * ca1
         om22 = om2 * om2
-        mp2d = self.mp2 * q3
+        mp2d = self.mq2 * q3
         g0 = self.m2 * C0 - om22 * self.S2 - 2.0 * om2 * self.s2 * v3
         g1 = self.m2 * C1 - om22 * sd
         g2 = -sd * C0 + self.S2 * C1 + 2.0 * om2 * mp2d * v3
@@ -801,10 +855,25 @@ class _ScalarDynamics:
         h1 = g2
         h2 = s * p * g0 + c * p * g1 + e * g2 - om1 * om1 * mp1d
         h3 = g3
-        r0 = tau1 - h0
-        r1 = tau2 - h1
+        r0 = tau1 - h0 - self.b1 * v0
+        r1 = tau2 - h1 - self.b2 * v1
         r2 = -h2 - self.k1 * q2 - self.c11 * v2 - self.c12 * v3
         r3 = -h3 - self.k2 * q3 - self.c12 * v2 - self.c22 * v3
+        if self.locked:  # theta2dd = 0: the rows and columns of theta1, delta1, delta2
+            l20 = m02 / m00
+            l30 = m03 / m00
+            b22 = m22 - l20 * m02
+            b23 = m23 - l20 * m03
+            b33 = m33 - l30 * m03
+            r2 -= l20 * r0
+            r3 -= l30 * r0
+            l32 = b23 / b22
+            d33 = b33 - l32 * b23
+            r3 -= l32 * r2
+            a3 = r3 / d33
+            a2 = (r2 - b23 * a3) / b22
+            a0_ = (r0 - m02 * a2 - m03 * a3) / m00
+            return a0_, 0.0, a2, a3
         # LDL^T-free symmetric Gaussian elimination (M is SPD)
         l10 = m01 / m00
         l20 = m02 / m00
@@ -841,3 +910,199 @@ class _ScalarDynamics:
              + 2.0 * (m01 * v0 * v1 + m02 * v0 * v2 + m03 * v0 * v3
                       + m12 * v1 * v2 + m13 * v1 * v3 + m23 * v2 * v3))
         return 0.5 * t + 0.5 * (self.k1 * q2 * q2 + self.k2 * q3 * q3)
+
+
+class _ListDynamics:
+    """Pure-float M(q), h(q, qd) and qdd for any number of modes per link.
+
+    The entries of TwoLinkArm._mass_bias written out (see _ScalarDynamics for the
+    structure of P2); a dense symmetric solve by Gaussian elimination. Used for
+    modes_per_link >= 2; tests compare it with the numpy path.
+    """
+
+    def __init__(self, arm):
+        l1, l2 = arm.links
+        n = arm.n1
+        self.n = n
+        self.nd = nd = 2 + 2 * n
+        self.L1 = l1.length
+        self.p = [float(v) for v in l1.phi_e]
+        self.e = [float(v) for v in l1.dphi_e]
+        gs = 1.0 if arm.config["geometric_stiffening"] else 0.0
+        # Omega terms use Mphi - G (geometric stiffness); the deltad block (mconst) Mphi
+        self.mphi1 = [[float(v) for v in r] for r in (l1.mphi - gs * l1.G)]
+        self.mphi2 = [[float(v) for v in r] for r in (l2.mphi - gs * l2.G)]
+        self.m2, self.S2, self.I2 = float(l2.mass), float(l2.S), float(l2.I)
+        self.s2 = [float(v) for v in l2.s]
+        self.sig2 = [float(v) for v in l2.sigma]
+        # constant part of M: everything but the configuration-dependent terms below
+        mc = np.array(arm.m_const, dtype=float)
+        i1 = np.arange(2, 2 + n)
+        i2 = np.arange(2 + n, nd)
+        mc[0, 0] += l2.mass * l1.length ** 2
+        mc[0, i1] += l2.mass * l1.length * l1.phi_e
+        mc[i1, 0] += l2.mass * l1.length * l1.phi_e
+        mc[np.ix_(i1, i1)] += l2.mass * np.outer(l1.phi_e, l1.phi_e)
+        mc[np.ix_(i2, i2)] += l2.mphi
+        mc[1, i2] += l2.sigma
+        mc[i2, 1] += l2.sigma
+        self.mconst = [[float(v) for v in r] for r in mc]
+        self.K = [[float(v) for v in r] for r in arm.k_full]
+        self.D = [[float(v) for v in r] for r in arm.d_full]
+        self.locked = bool(arm.config["elbow_locked"])
+        self.active = [i for i in range(nd) if not (self.locked and i == 1)]
+
+    def mass(self, q):
+        n, nd = self.n, self.nd
+        p, e, L1 = self.p, self.e, self.L1
+        d1 = q[2:2 + n]
+        d2 = q[2 + n:nd]
+        w = 0.0
+        sl = 0.0
+        for i in range(n):
+            w += p[i] * d1[i]
+            sl += e[i] * d1[i]
+        psi = q[1] + sl
+        c, s = math.cos(psi), math.sin(psi)
+        a0 = -c * w + s * L1
+        a1 = s * w + c * L1
+        sd = 0.0
+        dmd2 = 0.0
+        dmd1 = 0.0
+        m2d = [0.0] * n
+        m1d = [0.0] * n
+        for i in range(n):
+            sd += self.s2[i] * d2[i]
+            acc2 = 0.0
+            acc1 = 0.0
+            for j in range(n):
+                acc2 += self.mphi2[i][j] * d2[j]
+                acc1 += self.mphi1[i][j] * d1[j]
+            m2d[i] = acc2
+            m1d[i] = acc1
+            dmd2 += d2[i] * acc2
+            dmd1 += d1[i] * acc1
+        I2 = self.I2 + dmd2
+        S2 = self.S2
+        M = [row[:] for row in self.mconst]
+        M[0][0] += self.m2 * w * w + dmd1 + I2 - 2.0 * sd * a0 + 2.0 * S2 * a1
+        t01 = I2 - sd * a0 + S2 * a1
+        M[0][1] += t01
+        M[1][0] += t01
+        M[1][1] += I2
+        for i in range(n):
+            ii = 2 + i
+            t0 = I2 * e[i] - sd * (a0 * e[i] + s * p[i]) + S2 * (a1 * e[i] + c * p[i])
+            t1 = I2 * e[i] - sd * s * p[i] + S2 * c * p[i]
+            M[0][ii] += t0
+            M[ii][0] += t0
+            M[1][ii] += t1
+            M[ii][1] += t1
+            for j in range(n):
+                jj = 2 + j
+                pe = p[i] * e[j] + e[i] * p[j]
+                M[ii][jj] += I2 * e[i] * e[j] - sd * s * pe + S2 * c * pe
+            for k in range(n):
+                kk = 2 + n + k
+                t = self.s2[k] * c * p[i] + self.sig2[k] * e[i]
+                M[ii][kk] += t
+                M[kk][ii] += t
+        for k in range(n):
+            kk = 2 + n + k
+            t = self.s2[k] * a1 + self.sig2[k]
+            M[0][kk] += t
+            M[kk][0] += t
+        return M, (w, c, s, a0, a1, sd, m1d, m2d)
+
+    def qdd(self, x, tau1, tau2):
+        n, nd = self.n, self.nd
+        q, v = x[:nd], x[nd:]
+        M, (w, c, s, a0, a1, sd, m1d, m2d) = self.mass(q)
+        p, e, L1 = self.p, self.e, self.L1
+        d1d = v[2:2 + n]
+        d2d = v[2 + n:]
+        wd = 0.0
+        sld = 0.0
+        s2d = 0.0
+        m2dd = 0.0
+        m1dd = 0.0
+        for i in range(n):
+            wd += p[i] * d1d[i]
+            sld += e[i] * d1d[i]
+            s2d += self.s2[i] * d2d[i]
+            m2dd += m2d[i] * d2d[i]
+            m1dd += m1d[i] * d1d[i]
+        v0 = v[0]
+        om1 = v0
+        om2 = v0 + v[1] + sld
+        ca0 = -v0 * v0 * L1 - 2.0 * v0 * wd
+        ca1 = -v0 * v0 * w
+        C0 = c * ca0 + s * ca1
+        C1 = -s * ca0 + c * ca1
+        om22 = om2 * om2
+        g0 = self.m2 * C0 - om22 * self.S2 - 2.0 * om2 * s2d
+        g1 = self.m2 * C1 - om22 * sd
+        g2 = -sd * C0 + self.S2 * C1 + 2.0 * om2 * m2dd
+        h = [0.0] * nd
+        h[0] = a0 * g0 + a1 * g1 + g2 + 2.0 * om1 * m1dd
+        h[1] = g2
+        for i in range(n):
+            h[2 + i] = s * p[i] * g0 + c * p[i] * g1 + e[i] * g2 - om1 * om1 * m1d[i]
+            h[2 + n + i] = self.s2[i] * C1 - om22 * m2d[i]
+        r = [-h[i] for i in range(nd)]
+        r[0] += tau1
+        r[1] += tau2
+        K, D = self.K, self.D
+        for i in range(nd):
+            Ki, Di = K[i], D[i]
+            acc = 0.0
+            for j in range(2, nd):
+                acc += Ki[j] * q[j]
+            for j in range(nd):
+                acc += Di[j] * v[j]
+            r[i] -= acc
+        # Gaussian elimination on the active rows (M is SPD, no pivoting needed)
+        act = self.active
+        na = len(act)
+        A = [[M[i][j] for j in act] for i in act]
+        b = [r[i] for i in act]
+        for k in range(na):
+            Ak = A[k]
+            inv = 1.0 / Ak[k]
+            for i in range(k + 1, na):
+                Ai = A[i]
+                f = Ai[k] * inv
+                if f != 0.0:
+                    for j in range(k + 1, na):
+                        Ai[j] -= f * Ak[j]
+                    b[i] -= f * b[k]
+        sol = [0.0] * na
+        for k in range(na - 1, -1, -1):
+            Ak = A[k]
+            acc = b[k]
+            for j in range(k + 1, na):
+                acc -= Ak[j] * sol[j]
+            sol[k] = acc / Ak[k]
+        out = [0.0] * nd
+        for idx, i in enumerate(act):
+            out[i] = sol[idx]
+        return out
+
+    def energy(self, x):
+        nd = self.nd
+        q, v = x[:nd], x[nd:]
+        M, _ = self.mass(q)
+        t = 0.0
+        for i in range(nd):
+            Mi = M[i]
+            acc = 0.0
+            for j in range(nd):
+                acc += Mi[j] * v[j]
+            t += v[i] * acc
+        u = 0.0
+        for i in range(2, nd):
+            acc = 0.0
+            for j in range(2, nd):
+                acc += self.K[i][j] * q[j]
+            u += q[i] * acc
+        return 0.5 * (t + u)
