@@ -56,7 +56,8 @@ class Replay:
                                f"{self.console.strip()[-400:]}")
         out = recordings.read_output(self.dir / "replay.out")
         data = (self.dir / "replay.cost").read_bytes()
-        self.costs = np.array(struct.unpack(f"<{len(data) // 4}I", data), dtype=np.int64)
+        costs = np.array(struct.unpack(f"<{len(data) // 4}I", data), dtype=np.int64)
+        self.prep_costs, self.costs = costs[0::2], costs[1::2]    # (prepare, step) per tick
         return out
 
     def calibration_counts(self):
@@ -66,5 +67,9 @@ class Replay:
         raise RuntimeError("no calibration line in the QEMU console")
 
     def instructions(self):
-        """per-tick instruction counts (resolution 40 instructions)"""
+        """per-tick instruction counts of the step (resolution 40 instructions)"""
         return self.costs * INSNS_PER_COUNT
+
+    def request_instructions(self):
+        """per-tick instruction counts of the requests handled before the step"""
+        return self.prep_costs * INSNS_PER_COUNT

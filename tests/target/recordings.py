@@ -159,7 +159,7 @@ def _node_run(scenario, plant_name, settings, requests, ticks):
                 node.param_op("set", a, b)
             elif kind == 2:
                 from flexarm.node_sil import lib
-                lib().node_move(node._p, a, b, c)
+                lib().node_move(node._p, a, b, c & 0xFFFF, c >> 16)
             elif kind == 3:
                 node.set_mode(a, b)
             i += 1

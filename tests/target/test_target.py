@@ -99,8 +99,27 @@ def test_tick_path_stack_within_4k():
     assert "worst-case stack" in r.stdout
 
 
+def test_worst_stack_fits_the_reserved_stack():
+    """Whatever the 4 KB budget says, the worst case (thread mode, every call path, plus
+    nested interrupts) must fit the stack the linker script reserves."""
+    import json
+    r = elfcheck("stack", IMAGE_ELF, "--root", "main", *sum((["--isr", i] for i in ISRS), []),
+                 "--su-dir", REPO / "build" / "target" / "obj", "--limit", 1 << 20, "--json")
+    assert r.returncode == 0, r.stderr
+    worst = json.loads(r.stdout)["worst_bytes"]
+    sys.path.insert(0, str(REPO / "tools" / "target"))
+    try:
+        import elfcheck as ec
+    finally:
+        sys.path.pop(0)
+    reserve = ec.Elf(str(IMAGE_ELF)).section(".stack_reserve")["size"]
+    print(f"worst-case stack {worst} bytes, reserved {reserve}")
+    assert worst < reserve
+
+
+# per-tick functions of the core and the node (the harness's request replay is not firmware)
 @pytest.mark.parametrize("step", ["scen_signal_step", "scen_inversion_cl_step", "scen_inversion_ol_step",
-                                  "scen_node_step", "scen_ctl_step"])
+                                  "node_step", "ctl_step"])
 def test_controller_step_stack_within_4k(step):
     r = elfcheck("stack", REPLAY_ELF, "--root", step, "--su-dir",
                  REPO / "build" / "target" / "harness" / "obj", "--limit", STACK_LIMIT)

@@ -11,7 +11,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests" / "target"))
 import recordings  # noqa: E402
-from qemu_run import Replay  # noqa: E402
+from qemu_run import INSNS_PER_COUNT, Replay  # noqa: E402
 
 BUDGET = 5000
 TICK_CYCLES = 180_000
@@ -31,9 +31,14 @@ def main():
           "-icount shift=0, resolution 40 instructions); budget 5000 = 2.8 % of 180000 cycles")
     over = []
     with tempfile.TemporaryDirectory() as tmp:
+        requests = []
+
         def run(name):
             rp = Replay(name, Path(tmp) / name)
             rp.run_target()
+            req = rp.request_instructions()
+            if req.max() > 2 * INSNS_PER_COUNT:
+                requests.append((name, int(req.max()), int(np.argmax(req))))
             return rp.instructions()
         print("controllers (ctl_step; the budget applies):")
         print(head)
@@ -51,6 +56,9 @@ def main():
         print("core operations (median / worst instructions per call):")
         for i, op in enumerate(recordings.COST_OPS):
             print(f"  {op:<28} {np.median(ins[i::ops]):>7.0f} {int(ins[i::ops].max()):>7}")
+        print("requests handled between ticks (moves, modes, parameter writes), worst:")
+        for name, worst, tick in requests:
+            print(f"  {name:<28} {worst:>7} instructions at tick {tick}")
     if over:
         print(f"bench-target: FAIL: over {BUDGET} instructions per tick: " + "; ".join(over), file=sys.stderr)
         return 1

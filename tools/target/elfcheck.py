@@ -299,7 +299,7 @@ def worst_stack(funcs, su, root, extra_edges):
             b, p = visit(c, stack + [name])
             if b > best:
                 best, best_path = b, p
-        memo[name] = (frame(name) + best, [name] + best_path)
+        memo[name] = (frame(name) + best, [f"{name}({frame(name)})"] + best_path)
         return memo[name]
 
     return visit(root, [])

@@ -20,6 +20,9 @@ int replay_lib_step(uint32_t id, uint32_t tick, const int32_t *in, int32_t *out)
     if (sc == 0) {
         return -2;
     }
+    if (sc->prepare != 0) {
+        sc->prepare(tick);
+    }
     sc->step(tick, in, out);
     return 0;
 }

@@ -39,6 +39,15 @@ int replay_run(const replay_io_t *io)
         if (io->cost_start != 0) {
             io->cost_start(io->ctx);
         }
+        if (sc->prepare != 0) {
+            sc->prepare(k);
+        }
+        if (io->cost_stop != 0) {
+            io->cost_stop(io->ctx, k);
+        }
+        if (io->cost_start != 0) {
+            io->cost_start(io->ctx);
+        }
         sc->step(k, in, out);
         if (io->cost_stop != 0) {
             io->cost_stop(io->ctx, k);

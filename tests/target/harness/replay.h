@@ -7,7 +7,9 @@
  *   'FXRI' (0x49525846), version 1, scenario id, ticks, words per tick (= scenario n_in),
  *   config word count, config words..., then ticks x n_in input words.
  * Output file: 'FXRO' (0x4F525846), scenario id, ticks, n_out, then ticks x n_out words.
- * Cost file (target only): one uint32 per tick, SysTick counts spent in the step.
+ * Cost file (target only): two uint32 per tick, the SysTick counts spent in the
+ * scenario's prepare (requests arriving at that tick: moves, parameter writes) and in
+ * its step (the per-tick control function).
  */
 #ifndef FLEXARM_REPLAY_H
 #define FLEXARM_REPLAY_H
@@ -28,6 +30,8 @@ typedef struct {
     uint32_t n_out;
     /* Configure from cfg[0..n_cfg-1]; 0 = ok. */
     int (*init)(const int32_t *cfg, uint32_t n_cfg);
+    /* Requests of tick k (moves, mode and parameter changes), before the step; NULL if none. */
+    void (*prepare)(uint32_t tick);
     /* One control tick: inputs of tick k to outputs of tick k. */
     void (*step)(uint32_t tick, const int32_t *in, int32_t *out);
 } replay_scenario_t;
@@ -36,7 +40,7 @@ typedef struct {
     size_t (*read)(void *ctx, void *buf, size_t len);           /* bytes read */
     int (*write)(void *ctx, const void *buf, size_t len);       /* 0 = ok */
     void (*cost_start)(void *ctx);                              /* NULL on the host */
-    void (*cost_stop)(void *ctx, uint32_t tick);
+    void (*cost_stop)(void *ctx, uint32_t tick);                /* one cost per call */
     void *ctx;
 } replay_io_t;
 

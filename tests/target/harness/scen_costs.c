@@ -67,4 +67,4 @@ static void scen_costs_step(uint32_t tick, const int32_t *in, int32_t *out)
     }
 }
 
-const replay_scenario_t scen_costs = { 9u, "core_costs", 1u, 3u, scen_costs_init, scen_costs_step };
+const replay_scenario_t scen_costs = { 9u, "core_costs", 1u, 3u, scen_costs_init, 0, scen_costs_step };

@@ -96,14 +96,18 @@ static int scen_ctl_init(const int32_t *cfg, uint32_t n_cfg)
     return 0;
 }
 
-static void scen_ctl_step(uint32_t tick, const int32_t *in, int32_t *out)
+static void scen_ctl_prepare(uint32_t tick)
 {
-    ctl_inputs_t ci;
-    ctl_outputs_t co;
     while (scen_ctl_next < scen_ctl_nmoves && (uint32_t)scen_ctl_moves[scen_ctl_next][0] == tick) {
         const int32_t *m = scen_ctl_moves[scen_ctl_next++];
         (void)ctl_move(&scen_ctl, (unsigned)m[1], m[2], (uint32_t)m[3], (ctl_profile_t)m[4], tick);
     }
+}
+
+static void scen_ctl_step(uint32_t tick, const int32_t *in, int32_t *out)
+{
+    ctl_inputs_t ci;
+    ctl_outputs_t co;
     for (uint32_t j = 0; j < CTL_MAX_JOINTS; j++) {
         ci.theta[j] = in[j];
         ci.omega[j] = in[2u + j];
@@ -130,5 +134,7 @@ static void scen_ctl_step(uint32_t tick, const int32_t *in, int32_t *out)
     }
 }
 
-const replay_scenario_t scen_ctl_two_link = { 7u, "two_link_composite", 15u, 16u, scen_ctl_init, scen_ctl_step };
-const replay_scenario_t scen_ctl_one_link = { 8u, "one_link_inversion", 15u, 16u, scen_ctl_init, scen_ctl_step };
+const replay_scenario_t scen_ctl_two_link = { 7u, "two_link_composite", 15u, 16u, scen_ctl_init, scen_ctl_prepare,
+                                              scen_ctl_step };
+const replay_scenario_t scen_ctl_one_link = { 8u, "one_link_inversion", 15u, 16u, scen_ctl_init, scen_ctl_prepare,
+                                              scen_ctl_step };

@@ -38,4 +38,4 @@ static void scen_fx_step(uint32_t tick, const int32_t *in, int32_t *out)
     scen_fx_put64(&out[18], fx_w56_atan2(wa, wb));
 }
 
-const replay_scenario_t scen_fx = { 1u, "fx", 4u, 20u, scen_fx_init, scen_fx_step };
+const replay_scenario_t scen_fx = { 1u, "fx", 4u, 20u, scen_fx_init, 0, scen_fx_step };

@@ -79,7 +79,5 @@ static void scen_inversion_ol_step(uint32_t tick, const int32_t *in, int32_t *ou
     inversion_advance(&scen_inversion_law, &r);
 }
 
-const replay_scenario_t scen_inversion_cl = { 3u, "one_link_inversion_cl", 13u, 3u, scen_inversion_init,
-                                              scen_inversion_cl_step };
-const replay_scenario_t scen_inversion_ol = { 4u, "one_link_inversion_ol", 13u, 11u, scen_inversion_init,
-                                              scen_inversion_ol_step };
+const replay_scenario_t scen_inversion_cl = { 3u, "one_link_inversion_cl", 13u, 3u, scen_inversion_init, 0, scen_inversion_cl_step };
+const replay_scenario_t scen_inversion_ol = { 4u, "one_link_inversion_ol", 13u, 11u, scen_inversion_init, 0, scen_inversion_ol_step };

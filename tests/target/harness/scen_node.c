@@ -27,7 +27,7 @@ static int scen_node_init(const int32_t *cfg, uint32_t n_cfg)
     return 0;
 }
 
-static void scen_node_requests(uint32_t tick)
+static void scen_node_prepare(uint32_t tick)
 {
     while (scen_node_next < scen_node_nreq && (uint32_t)scen_node_req[scen_node_next][0] == tick) {
         const int32_t *r = scen_node_req[scen_node_next++];
@@ -37,7 +37,8 @@ static void scen_node_requests(uint32_t tick)
             (void)node_param(&scen_node, NODE_OP_SET, (uint16_t)r[2], r[3], &result);
             break;
         case 2:
-            (void)node_move(&scen_node, (uint8_t)r[2], r[3], (uint16_t)r[4]);
+            (void)node_move(&scen_node, (uint8_t)r[2], r[3], (uint16_t)((uint32_t)r[4] & 0xFFFFu),
+                            (uint8_t)((uint32_t)r[4] >> 16));
             break;
         case 3:
             (void)node_set_mode(&scen_node, (uint8_t)r[2], (uint8_t)r[3]);
@@ -53,7 +54,6 @@ static void scen_node_step(uint32_t tick, const int32_t *in, int32_t *out)
     node_inputs_t ni;
     node_outputs_t no;
     hal_can_frame_t f;
-    scen_node_requests(tick);
     for (uint32_t j = 0; j < NODE_JOINTS; j++) {
         ni.encoder[j] = in[j];
         ni.accel[j] = (int16_t)in[3u + j];
@@ -80,5 +80,7 @@ static void scen_node_step(uint32_t tick, const int32_t *in, int32_t *out)
     }
 }
 
-const replay_scenario_t scen_node_two_link = { 5u, "two_link_node", 13u, 15u, scen_node_init, scen_node_step };
-const replay_scenario_t scen_node_one_link = { 6u, "one_link_node", 13u, 15u, scen_node_init, scen_node_step };
+const replay_scenario_t scen_node_two_link = { 5u, "two_link_node", 13u, 15u, scen_node_init, scen_node_prepare,
+                                               scen_node_step };
+const replay_scenario_t scen_node_one_link = { 6u, "one_link_node", 13u, 15u, scen_node_init, scen_node_prepare,
+                                               scen_node_step };

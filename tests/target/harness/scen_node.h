@@ -5,7 +5,8 @@
  * plant with the host build of the same node (flexarm.node_sil).
  * Config: node id, request count R, then R requests of 5 words (tick, kind, a, b, c),
  *   applied in order before node_step of their tick: kind 1 parameter SET (a = id,
- *   b = raw value), 2 move (a = joint, b = target rad Q27, c = duration ms),
+ *   b = raw value), 2 move (a = joint, b = target rad Q27, c = duration ms | profile << 16,
+ *   profile as node_move),
  *   3 mode (a = joint, b = mode).
  * Inputs per tick (13): encoder[3] counts, accel[3], tach[3], strain[3] ADC counts, valid.
  * Outputs per tick (15): dac[3], command flags, faults, state, moving, then for joints

@@ -60,4 +60,4 @@ static void scen_signal_step(uint32_t tick, const int32_t *in, int32_t *out)
     }
 }
 
-const replay_scenario_t scen_signal = { 2u, "two_link_signal", 2u, 12u, scen_signal_init, scen_signal_step };
+const replay_scenario_t scen_signal = { 2u, "two_link_signal", 2u, 12u, scen_signal_init, 0, scen_signal_step };
