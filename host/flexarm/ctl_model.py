@@ -39,6 +39,13 @@ def inversion_model(plant, eta=0.0, kp=2500.0, kv=100.0, gamma_margin=0.05, use_
                           eta=eta, phi_eta=[float(v) for v in phi_eta], gamma_margin=gamma_margin, kp=kp, kv=kv)
 
 
+def strain_row(plant, modes=None):
+    """Root bending moment per modal amplitude (N m per m): EI phi_i''(0)/L^2, from the
+    one_link plant's strain-gauge model (its `ei` and `ddphi_0`)."""
+    r = [plant.ei * c for c in plant.ddphi_0]
+    return r if modes is None else r[:modes]
+
+
 def paper_feedback_gains(plant):
     """[(kp, ka)] per joint in SI for a velocity-amplifier plant (two_link)."""
     cfg = plant.config
@@ -64,10 +71,10 @@ def two_link_config(plant, out_limit=10.0, bumpless_ticks=20):
     return CtlConfig(joints)
 
 
-def one_link_config(plant, eta=0.0, observer=None, use_damping=False):
+def one_link_config(plant, eta=0.0, observer=None, use_damping=False, modes=None):
     """Torque-amplifier joint: PD gains of section 5 (kp = 2500, kv = 100 /s^2 scaled by b11(0)),
     the inversion law from the plant's model, optional observer design."""
-    model = inversion_model(plant, eta=eta, use_damping=use_damping)
+    model = inversion_model(plant, eta=eta, use_damping=use_damping, modes=modes)
     b = model.b11_0
     limit = plant.config["torque_limit"]
     j = JointConfig(amp="torque", out_limit=limit, bumpless_ticks=0, vel_filter_hz=100.0, kp=2500.0 * b,

@@ -113,3 +113,56 @@ def test_two_link_twin(mode):
     assert rel <= 1e-4, (worst, rel)
     th = log[-1][2]["theta"]
     assert abs(th[0] - math.pi / 4) < math.radians(3) and abs(th[1] - math.pi / 2) < math.radians(3), th
+
+
+def test_reduced_observer_on_a_four_mode_plant():
+    """Lee et al.: the observer (and here the law) use fewer modes than the plant."""
+    plant = sim_plant.make_plant("one_link", modes=4)
+    assert len(plant.modes()[0]) == 4
+    base = ctl_model.inversion_model(plant, modes=2)
+    cfg = ctl_model.one_link_config(plant, observer=observer_design.design(base, m_obs=2), modes=2)
+    schedule = {1: [("mode", 0, "inversion_cl"), ("move", 0, math.pi / 2, 2000, "cycloid")]}
+    log = sil.run(plant, core_ctl.Controller(cfg), schedule, TICKS)
+    twin = sil.replay(RefController(cfg), schedule, log)
+    worst, rel = _compare(log, twin, cfg.joints[0].out_limit)
+    assert rel <= 1e-4, (worst, rel)
+    assert abs(log[-1][2]["theta"][0] - math.pi / 2) < math.radians(0.1)
+
+
+def test_observer_with_root_strain_gauge():
+    """Lee et al.'s observer with the optional base strain gauge as a third measurement."""
+    plant = sim_plant.make_plant("one_link")
+    base = ctl_model.inversion_model(plant)
+    obs = observer_design.design(base, m_obs=2, strain_row=ctl_model.strain_row(plant))
+    assert obs.out_kind == (0, 1, 2)
+    assert np.max(np.abs(obs.error_poles())) < 1.0
+    cfg = ctl_model.one_link_config(plant, observer=obs)
+    schedule = {1: [("mode", 0, "inversion_cl"), ("move", 0, math.pi / 2, 2000, "cycloid")]}
+    log = sil.run(plant, core_ctl.Controller(cfg), schedule, TICKS, use_strain=True)
+    twin = sil.replay(RefController(cfg), schedule, log)
+    worst, rel = _compare(log, twin, cfg.joints[0].out_limit)
+    assert rel <= 1e-4, (worst, rel)
+    true_d = np.array([st["delta"][0] for _, _, st in log])
+    est_d = np.array([o[0]["est_delta"][0] for _, o, _ in log])
+    assert np.max(np.abs(true_d[1000:] - est_d[1000:])) < 0.2 * np.max(np.abs(true_d))
+    assert abs(log[-1][2]["theta"][0] - math.pi / 2) < math.radians(0.5)
+    # strain channel really used: the moment input was non-zero during the move
+    assert max(abs(inp["strain"][0]) for inp, _, _ in log) > 0.01
+
+
+def test_observer_behind_a_velocity_loop_amplifier():
+    """The observer model with a velocity-loop amplifier input (rad/s command)."""
+    from flexarm.ctl_config import CtlConfig, JointConfig
+    plant = sim_plant.make_plant("one_link", amplifier="velocity")
+    obs = observer_design.design(ctl_model.inversion_model(plant),
+                                 velocity_loop_gain=plant.config["velocity_loop_gain"])
+    assert obs.u_q == 24 and np.max(np.abs(obs.error_poles())) < 1.0
+    cfg = CtlConfig([JointConfig(amp="velocity", out_limit=10.0, kp=5.0, kff_v=1.0, obs=obs)])
+    schedule = {1: [("mode", 0, "pd"), ("move", 0, math.pi / 2, 2000, "cycloid")]}
+    log = sil.run(plant, core_ctl.Controller(cfg), schedule, TICKS)
+    twin = sil.replay(RefController(cfg), schedule, log)
+    worst, rel = _compare(log, twin, 10.0)
+    assert rel <= 1e-4, (worst, rel)
+    true_d = np.array([st["delta"][0] for _, _, st in log])
+    est_d = np.array([o[0]["est_delta"][0] for _, o, _ in log])
+    assert np.max(np.abs(true_d[1000:] - est_d[1000:])) < 0.1 * np.max(np.abs(true_d))
