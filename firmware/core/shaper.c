@@ -144,6 +144,15 @@ static shaper_status_t shaper_design_mode(shaper_mode_seq_t *q, shaper_type_t ty
     return SHAPER_OK;
 }
 
+/* Design-time scratch (about 4.4 KB), module-static instead of on the stack so that a
+ * parameter write fits the tick path's stack budget; see "Memory" in shaper.h. */
+static struct {
+    int64_t amp[SHAPER_MAX_IMPULSES]; /* W56, convolution workspace */
+    int64_t rem[SHAPER_MAX_IMPULSES]; /* rounding remainders */
+    shaper_mode_seq_t q;              /* one mode's sequence */
+    shaper_seq_t seq;                 /* candidate sequence (configure, install, check) */
+} shaper_scratch;
+
 /* Recompute duration and centroid lag from ticks and amplitudes. */
 static void shaper_summarise(shaper_seq_t *seq)
 {
@@ -160,9 +169,9 @@ static void shaper_summarise(shaper_seq_t *seq)
 shaper_status_t shaper_design(shaper_seq_t *out, shaper_type_t type, const shaper_mode_t *modes,
                               uint32_t n_modes, uint32_t n, uint32_t fs_hz)
 {
-    int64_t amp[SHAPER_MAX_IMPULSES]; /* W56, convolution workspace */
-    int64_t rem[SHAPER_MAX_IMPULSES];
-    shaper_mode_seq_t q;
+    int64_t *amp = shaper_scratch.amp;
+    int64_t *rem = shaper_scratch.rem;
+    shaper_mode_seq_t *q = &shaper_scratch.q;
     uint32_t count = 1u;
     uint32_t m;
     uint32_t i;
@@ -180,14 +189,14 @@ shaper_status_t shaper_design(shaper_seq_t *out, shaper_type_t type, const shape
     out->time_q24[0] = 0;
     amp[0] = FX_W56_ONE;
     for (m = 0; m < n_modes; m++) {
-        shaper_status_t st = shaper_design_mode(&q, type, &modes[m], n, fs_hz);
+        shaper_status_t st = shaper_design_mode(q, type, &modes[m], n, fs_hz);
         if (st != SHAPER_OK) {
             return st;
         }
-        if ((uint64_t)count * q.n > SHAPER_MAX_IMPULSES) {
+        if ((uint64_t)count * q->n > SHAPER_MAX_IMPULSES) {
             return SHAPER_E_IMPULSES;
         }
-        total += q.t[q.n - 1u];
+        total += q->t[q->n - 1u];
         if (total > (int64_t)SHAPER_MAX_DURATION * SHAPER_T_ONE + SHAPER_T_ONE / 2 - 1) {
             return SHAPER_E_DURATION; /* would round to more than the maximum */
         }
@@ -195,12 +204,12 @@ shaper_status_t shaper_design(shaper_seq_t *out, shaper_type_t type, const shape
         for (i = count; i-- > 0u;) {
             int64_t ti = out->time_q24[i];
             int64_t ai = amp[i];
-            for (j = q.n; j-- > 0u;) {
-                out->time_q24[i * q.n + j] = ti + q.t[j];
-                amp[i * q.n + j] = fx_w56_mul(ai, q.a[j]);
+            for (j = q->n; j-- > 0u;) {
+                out->time_q24[i * q->n + j] = ti + q->t[j];
+                amp[i * q->n + j] = fx_w56_mul(ai, q->a[j]);
             }
         }
-        count *= q.n;
+        count *= q->n;
     }
     /* order by design time (insertion sort, stable) */
     for (i = 1u; i < count; i++) {
@@ -258,10 +267,8 @@ shaper_status_t shaper_design(shaper_seq_t *out, shaper_type_t type, const shape
 
 void shaper_reset(shaper_t *s, int32_t value)
 {
-    uint32_t i;
-    for (i = 0; i < SHAPER_HISTORY; i++) {
-        s->hist[i] = value;
-    }
+    s->fill = value;
+    s->valid = 0u;
     s->head = 0u;
 }
 
@@ -291,17 +298,22 @@ static void shaper_copy(shaper_seq_t *dst, const shaper_seq_t *src)
 shaper_status_t shaper_configure(shaper_t *s, shaper_type_t type, const shaper_mode_t *modes,
                                  uint32_t n_modes, uint32_t n, uint32_t fs_hz)
 {
-    shaper_seq_t tmp;
-    shaper_status_t st = shaper_design(&tmp, type, modes, n_modes, n, fs_hz);
+    shaper_status_t st = shaper_design(&shaper_scratch.seq, type, modes, n_modes, n, fs_hz);
     if (st == SHAPER_OK) {
-        shaper_copy(&s->seq, &tmp);
+        shaper_copy(&s->seq, &shaper_scratch.seq);
     }
     return st;
 }
 
+shaper_status_t shaper_check(shaper_type_t type, const shaper_mode_t *modes, uint32_t n_modes, uint32_t n,
+                             uint32_t fs_hz)
+{
+    return shaper_design(&shaper_scratch.seq, type, modes, n_modes, n, fs_hz);
+}
+
 shaper_status_t shaper_install(shaper_t *s, const shaper_seq_t *seq)
 {
-    shaper_seq_t tmp;
+    shaper_seq_t *tmp = &shaper_scratch.seq;
     int64_t sum = 0;
     uint32_t i;
 
@@ -320,9 +332,9 @@ shaper_status_t shaper_install(shaper_t *s, const shaper_seq_t *seq)
     if (seq->tick[seq->count - 1u] > SHAPER_MAX_DURATION) {
         return SHAPER_E_DURATION;
     }
-    shaper_copy(&tmp, seq);
-    shaper_summarise(&tmp);
-    shaper_copy(&s->seq, &tmp);
+    shaper_copy(tmp, seq);
+    shaper_summarise(tmp);
+    shaper_copy(&s->seq, tmp);
     return SHAPER_OK;
 }
 
@@ -332,8 +344,13 @@ int32_t shaper_step(shaper_t *s, int32_t r)
     uint32_t i;
 
     s->hist[s->head] = r;
+    if (s->valid < SHAPER_HISTORY) {
+        s->valid++; /* lags < valid were written since the last reset */
+    }
     for (i = 0; i < s->seq.count; i++) {
-        acc += (int64_t)s->seq.amp_q30[i] * s->hist[(s->head - s->seq.tick[i]) & SHAPER_MASK];
+        uint32_t lag = s->seq.tick[i];
+        int32_t x = lag < s->valid ? s->hist[(s->head - lag) & SHAPER_MASK] : s->fill;
+        acc += (int64_t)s->seq.amp_q30[i] * x;
     }
     s->head = (s->head + 1u) & SHAPER_MASK;
     return fx_rshift_round_sat(acc, 30u);

@@ -42,6 +42,19 @@
  * after convolution, fs outside [1, SHAPER_FS_MAX].
  *
  * Sizes: sizeof(shaper_t) is about 18 KB (history 4096 x int32 + one sequence).
+ *
+ * Memory and reentrancy: the design-time workspace of shaper_design, shaper_configure,
+ * shaper_check and shaper_install (about 4.4 KB: convolution amplitudes, rounding
+ * remainders, one candidate sequence) is ONE module-static scratch area, not stack, so
+ * that a parameter write stays within the firmware's 4 KB tick-path stack. These four
+ * functions are therefore not reentrant: call them from one context at a time (the
+ * firmware designs only from its parameter service, never from an interrupt).
+ * shaper_step, shaper_reset and the accessors use only their shaper_t and are reentrant
+ * per instance.
+ *
+ * History reset in O(1): shaper_reset stores the rest value as `fill` and the count of
+ * samples pushed since (`valid`); a history entry older than `valid` reads as `fill`,
+ * which is exactly what filling the whole buffer gave (same outputs bit for bit).
  */
 #ifndef FLEXARM_SHAPER_H
 #define FLEXARM_SHAPER_H
@@ -103,18 +116,27 @@ typedef struct {
     shaper_seq_t seq;                /* active sequence */
     int32_t hist[SHAPER_HISTORY];    /* unshaped reference, ring buffer (any Q) */
     uint32_t head;                   /* index of the next sample to write */
+    int32_t fill;                    /* value of every entry not written since the reset */
+    uint32_t valid;                  /* samples written since the reset, 0..SHAPER_HISTORY */
 } shaper_t;
 
 /* Design a sequence for n_modes modes (convolved in the given order, eq. 23),
- * n impulses per mode, at sample rate fs_hz. Pure: writes only *out, and only
- * returns SHAPER_OK with *out valid; on error *out is unspecified. */
+ * n impulses per mode, at sample rate fs_hz. Writes only *out and the module
+ * scratch (not reentrant, see above); returns SHAPER_OK only with *out valid; on
+ * error *out is unspecified. */
 shaper_status_t shaper_design(shaper_seq_t *out, shaper_type_t type, const shaper_mode_t *modes,
                               uint32_t n_modes, uint32_t n, uint32_t fs_hz);
+
+/* Validate a design without activating it: shaper_design into the module scratch
+ * (not reentrant, see above); returns what shaper_configure would. */
+shaper_status_t shaper_check(shaper_type_t type, const shaper_mode_t *modes, uint32_t n_modes, uint32_t n,
+                             uint32_t fs_hz);
 
 /* Identity shaper (one impulse of 2^30 at tick 0), history filled with `initial`. */
 void shaper_init(shaper_t *s, int32_t initial);
 
-/* Fill the history with `value` (a reference at rest); keeps the sequence. */
+/* Fill the history with `value` (a reference at rest); keeps the sequence. O(1):
+ * entries not written since read as `value`. */
 void shaper_reset(shaper_t *s, int32_t value);
 
 /* Design and activate. On error the active shaper and its history are unchanged. */

@@ -169,6 +169,8 @@ class ShaperState(ctypes.Structure):
         ("seq", ShaperSeq),
         ("hist", ctypes.c_int32 * SHAPER_HISTORY),
         ("head", ctypes.c_uint32),
+        ("fill", ctypes.c_int32),
+        ("valid", ctypes.c_uint32),
     ]
 
 
