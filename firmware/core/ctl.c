@@ -103,12 +103,11 @@ int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
             }
         }
         if (jp->slew_enabled) {
-            shaper_seq_t seq;
             if (jp->slew.n_modes > SLEW_MAX_MODES) {
                 return CTL_ERR_PARAM;
             }
-            if (jp->slew.n_modes > 0u && shaper_design(&seq, (shaper_type_t)jp->slew.type, jp->slew.modes,
-                                                       jp->slew.n_modes, jp->slew.n_impulses, 1000u) != SHAPER_OK) {
+            if (jp->slew.n_modes > 0u && shaper_check((shaper_type_t)jp->slew.type, jp->slew.modes,
+                                                      jp->slew.n_modes, jp->slew.n_impulses, 1000u) != SHAPER_OK) {
                 return CTL_ERR_DEPENDENCY;
             }
         }
