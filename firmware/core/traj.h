@@ -25,9 +25,14 @@
  * Formats (fx_signals.h): position Q27 rad, velocity Q24 rad/s, acceleration Q20
  * rad/s^2; results are rounded to nearest and saturate at the format limits.
  * Time is the tick index passed in (uint32, wrapping: ticks more than 2^31 before
- * k0 count as "before"). Evaluation uses the W56 math of fx.h (one sin/cos per
- * call for TRAJ_COSINE): accurate to 1 LSB of each format; about 2100 host
- * instructions per call for TRAJ_COSINE (`make bench`).
+ * k0 count as "before"). Evaluation uses the W56 math of fx.h, accurate to 1 LSB of
+ * each format, without any division in traj_eval: traj_init precomputes per-move
+ * constants (2^56 / N as integer part + Q32 fraction, so s = el / N is within 2 LSB of
+ * W56; D fs / (8 N) with 14 extra fraction bits for the velocity; D fs^2 / (2^7 N^2)
+ * with 15 extra bits for the acceleration, or a flag to take the per-tick division path
+ * when that scale does not fit int64). TRAJ_COSINE evaluates sin/cos of 2 pi s by an
+ * exact quarter-turn reduction of s and a Horner polynomial on |r| <= pi/4 (truncation
+ * below 2^-44). Cost on the Cortex-M4: see `make bench-target` (traj_eval rows).
  */
 #ifndef FLEXARM_TRAJ_H
 #define FLEXARM_TRAJ_H
@@ -62,6 +67,13 @@ typedef struct {
     uint32_t fs_hz;          /* ticks per second */
     int32_t p0_q27;          /* start position, rad, Q27 */
     int32_t dist_q27;        /* D, rad, Q27 */
+    /* per-move constants, set by traj_init (derived, never set by hand) */
+    uint64_t inv_n_w56;      /* floor(2^56 / N) */
+    uint32_t inv_n_frac;     /* fraction of 2^56 / N, Q32 */
+    int32_t pulse_vel_q24;   /* D / T, rad/s, Q24 (TRAJ_PULSE velocity) */
+    int64_t vel_k;           /* D fs / (8 N): velocity per unit shape factor, Q24 + 14 bits */
+    int64_t acc_k;           /* D fs^2 / (2^7 N^2): acceleration per unit shape, Q20 + 15 bits */
+    bool acc_k_ok;           /* acc_k fits int64 (else traj_eval divides per tick) */
 } traj_t;
 
 /* Set up a move; on error *t is unchanged. */

@@ -411,7 +411,9 @@ TRAJ_STATUS = {0: "ok", 1: "unknown trajectory type", 2: "duration must be 1 .. 
 
 class TrajState(ctypes.Structure):
     _fields_ = [("type", ctypes.c_int), ("start_tick", ctypes.c_uint32), ("duration_ticks", ctypes.c_uint32),
-                ("fs_hz", ctypes.c_uint32), ("p0_q27", ctypes.c_int32), ("dist_q27", ctypes.c_int32)]
+                ("fs_hz", ctypes.c_uint32), ("p0_q27", ctypes.c_int32), ("dist_q27", ctypes.c_int32),
+                ("inv_n_w56", ctypes.c_uint64), ("inv_n_frac", ctypes.c_uint32), ("pulse_vel_q24", ctypes.c_int32),
+                ("vel_k", ctypes.c_int64), ("acc_k", ctypes.c_int64), ("acc_k_ok", ctypes.c_bool)]
 
 
 class TrajPoint(ctypes.Structure):
