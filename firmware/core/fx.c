@@ -9,19 +9,14 @@ typedef char fx_check_arith_shift[((-8) >> 1) == -4 ? 1 : -1];
 
 /* ---------------- run-time helpers ---------------- */
 
-int32_t fx_sat32(int64_t x)
-{
-    if (x > INT32_MAX) {
-        return INT32_MAX;
-    }
-    if (x < INT32_MIN) {
-        return INT32_MIN;
-    }
-    return (int32_t)x;
-}
+/* external definitions of the inline helpers of fx.h (C99 6.7.4) */
+extern inline int32_t fx_sat32(int64_t x);
+extern inline int32_t fx_add_sat(int32_t a, int32_t b);
+extern inline int32_t fx_sub_sat(int32_t a, int32_t b);
+extern inline int64_t fx_rshift_round64(int64_t x, unsigned s);
+extern inline int32_t fx_rshift_round_sat(int64_t x, unsigned s);
+extern inline int32_t fx_mul_q(int32_t a, int32_t b, unsigned q);
 
-int32_t fx_add_sat(int32_t a, int32_t b) { return fx_sat32((int64_t)a + b); }
-int32_t fx_sub_sat(int32_t a, int32_t b) { return fx_sat32((int64_t)a - b); }
 int32_t fx_neg_sat(int32_t a) { return fx_sat32(-(int64_t)a); }
 int32_t fx_abs_sat(int32_t a) { return fx_sat32(a < 0 ? -(int64_t)a : (int64_t)a); }
 
@@ -47,19 +42,6 @@ int64_t fx_sub_sat64(int64_t a, int64_t b)
     return a - b;
 }
 
-int64_t fx_rshift_round64(int64_t x, unsigned s)
-{
-    if (s == 0u) {
-        return x;
-    }
-    if (s > 62u) {
-        s = 62u;
-    }
-    /* floor(x / 2^s + 1/2) without forming x + half (which could overflow) */
-    return (x >> s) + ((x >> (s - 1u)) & 1);
-}
-
-int32_t fx_rshift_round_sat(int64_t x, unsigned s) { return fx_sat32(fx_rshift_round64(x, s)); }
 
 int32_t fx_lshift_sat(int32_t x, unsigned s)
 {
@@ -70,7 +52,6 @@ int32_t fx_lshift_sat(int32_t x, unsigned s)
     return fx_sat32((int64_t)x * ((int64_t)1 << s));
 }
 
-int32_t fx_mul_q(int32_t a, int32_t b, unsigned q) { return fx_rshift_round_sat((int64_t)a * b, q); }
 
 int64_t fx_mac(int64_t acc, int32_t a, int32_t b) { return fx_add_sat64(acc, (int64_t)a * b); }
 

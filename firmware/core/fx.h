@@ -53,14 +53,21 @@ typedef int64_t fx_w56_t; /* design-time wide: [-128, 128), LSB 1.4e-17 */
 /* 1.0 in Q q (q <= 30) as int32. */
 #define FX_ONE(q) ((int32_t)((int32_t)1 << (q)))
 
-/* ---------------- run-time helpers (int32 / int64) ---------------- */
+/* ---------------- run-time helpers (int32 / int64) ----------------
+ * The hottest helpers (fx_sat32, fx_add_sat, fx_sub_sat, fx_rshift_round64,
+ * fx_rshift_round_sat, fx_mul_q) are C99 inline definitions here so that the tick
+ * path inlines them (a call and a variable 64-bit shift cost more than the work on
+ * the Cortex-M4); fx.c provides their one external definition (same results). */
 
 /* Clamp an int64 to int32 range. */
-int32_t fx_sat32(int64_t x);
+inline int32_t fx_sat32(int64_t x)
+{
+    return x > INT32_MAX ? INT32_MAX : (x < INT32_MIN ? INT32_MIN : (int32_t)x);
+}
 
 /* a + b, a - b, -a, |a| in int32, saturating (so -INT32_MIN = INT32_MAX). */
-int32_t fx_add_sat(int32_t a, int32_t b);
-int32_t fx_sub_sat(int32_t a, int32_t b);
+inline int32_t fx_add_sat(int32_t a, int32_t b) { return fx_sat32((int64_t)a + b); }
+inline int32_t fx_sub_sat(int32_t a, int32_t b) { return fx_sat32((int64_t)a - b); }
 int32_t fx_neg_sat(int32_t a);
 int32_t fx_abs_sat(int32_t a);
 
@@ -68,18 +75,29 @@ int32_t fx_abs_sat(int32_t a);
 int64_t fx_add_sat64(int64_t a, int64_t b);
 int64_t fx_sub_sat64(int64_t a, int64_t b);
 
-/* round(x / 2^s) as int64, s in [0, 62]; ties toward +inf. Never overflows. */
-int64_t fx_rshift_round64(int64_t x, unsigned s);
+/* round(x / 2^s) as int64, s in [0, 62]; ties toward +inf. Never overflows.
+ * (floor(x / 2^s + 1/2) without forming x + half; >> of a negative value is
+ * arithmetic on every compiler we build with, checked in fx.c) */
+inline int64_t fx_rshift_round64(int64_t x, unsigned s)
+{
+    if (s == 0u) {
+        return x;
+    }
+    if (s > 62u) {
+        s = 62u;
+    }
+    return (x >> s) + ((x >> (s - 1u)) & 1);
+}
 
 /* round(x / 2^s) saturated to int32, s in [0, 62]. */
-int32_t fx_rshift_round_sat(int64_t x, unsigned s);
+inline int32_t fx_rshift_round_sat(int64_t x, unsigned s) { return fx_sat32(fx_rshift_round64(x, s)); }
 
 /* x * 2^s saturated to int32, s in [0, 31]. */
 int32_t fx_lshift_sat(int32_t x, unsigned s);
 
 /* round(a * b / 2^q) saturated to int32: product of Q(qa) and Q(qb) values
  * gives Q(qa + qb - q). q in [0, 62]. Exact before the single rounding. */
-int32_t fx_mul_q(int32_t a, int32_t b, unsigned q);
+inline int32_t fx_mul_q(int32_t a, int32_t b, unsigned q) { return fx_rshift_round_sat((int64_t)a * b, q); }
 
 /* acc + a * b (exact 62-bit product), saturating at the int64 range. */
 int64_t fx_mac(int64_t acc, int32_t a, int32_t b);
