@@ -56,7 +56,7 @@ def lib():
             "node_step": (None, [P, ctypes.c_uint32, ctypes.POINTER(Inputs), ctypes.POINTER(Outputs)]),
             "node_param": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_uint16, ctypes.c_int32,
                                           ctypes.POINTER(ctypes.c_int32)]),
-            "node_move": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_int32, ctypes.c_uint16]),
+            "node_move": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_int32, ctypes.c_uint16, ctypes.c_uint8]),
             "node_set_mode": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_uint8]),
             "node_stop": (ctypes.c_int, [P, ctypes.c_uint8]),
             "node_clear": (ctypes.c_int, [P, ctypes.c_uint16]),
@@ -135,8 +135,9 @@ class SilNode:
             raise RuntimeError(f"get {name}: {protocol.STATUS_NAMES.get(st, st)}")
         return p.from_raw(raw)
 
-    def move(self, joint, target_rad, duration_ms=0):
-        return lib().node_move(self._p, joint, round(target_rad * (1 << 27)), duration_ms)
+    def move(self, joint, target_rad, duration_ms=0, profile=0):
+        """profile: 0 = the joint's ctl.profile, else 1 + CTL_PROFILE_* (node.h)."""
+        return lib().node_move(self._p, joint, round(target_rad * (1 << 27)), duration_ms, profile)
 
     def set_mode(self, joint, mode):
         m = prm.lookup("ctl.mode.j0").choices.index(mode) if isinstance(mode, str) else mode
