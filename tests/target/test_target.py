@@ -224,7 +224,9 @@ def test_cost_breakdown_separates_operations(replays):
     per_op = [ins[i::ops] for i in range(ops)]
     shaper_step, butter_step = per_op[2], per_op[3]
     assert np.ptp(shaper_step) <= 4 * INSNS_PER_COUNT and np.ptp(butter_step) <= 4 * INSNS_PER_COUNT
-    assert np.median(per_op[4]) > 10 * np.median(shaper_step)          # history fill vs one step
+    # shaper_reset is O(1) (fill value + count of valid samples), not a 4096-sample fill
+    assert np.median(per_op[4]) <= np.median(shaper_step) + 2 * INSNS_PER_COUNT
+    assert np.median(per_op[0]) > 4 * np.median(per_op[1])              # cosine (sin/cos) vs pulse
 
 
 # ---- the flash image itself on QEMU's STM32F405 model (netduinoplus2) ----------------------
