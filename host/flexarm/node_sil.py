@@ -136,7 +136,7 @@ class SilNode:
         return p.from_raw(raw)
 
     def move(self, joint, target_rad, duration_ms=0, profile=0):
-        """profile: 0 = the joint's ctl.profile, else 1 + CTL_PROFILE_* (node.h)."""
+        """node_move; profile 0 = the joint's ctl.profile, else CTL_PROFILE_* + 1."""
         return lib().node_move(self._p, joint, round(target_rad * (1 << 27)), duration_ms, profile)
 
     def set_mode(self, joint, mode):
