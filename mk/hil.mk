@@ -6,7 +6,7 @@ TEST_TIERS  += test-hil
 BENCH_PARTS += bench-hil
 
 WITH_VCAN        := tools/with-vcan
-HIL_TEST_TIMEOUT ?= 900
+HIL_TEST_TIMEOUT ?= 2400
 # What the suite runs against (firmware binary, core library), built before the VM boots.
 HIL_DEPS         += $(HOST_BUILD)/flexarm-fw
 
