@@ -155,15 +155,23 @@ def test_realtime_tick_latches_sensor_loss_and_clears(can_channel):
         with Client(channel=can_channel, timeout=20.0) as c:
             c.discover()
             c.set("node.hb_period_ms", 10)
+            sensor_loss = {"sensor_j0", "sensor_j1"}
             first = c.status(fresh=True)
             second = c.status(fresh=True)
-            assert first["state"] == "fault" and first["faults"][:2] == ["sensor_j0", "sensor_j1"]
+            # 'overrun' may be reported too: under emulation the 1 ms deadlines are missed.
+            assert first["state"] == "fault" and sensor_loss <= set(first["faults"])
             assert second["tick"] > first["tick"]
             assert c.get("diag.deadline_miss") >= 6
             assert c.get("diag.e2e_ok") == 0
             left = c.clear()
             assert left & 0x3 in (0, 0x3)  # cleared; re-latched after 3 more ticks without sensors
-            assert c.status(fresh=True)["faults"][:2] == ["sensor_j0", "sensor_j1"]
+            # The latch comes back within a few ticks of the clear; heartbeats are counted,
+            # not timed (a heartbeat sent before the third tick may still show it cleared).
+            for _ in range(20):
+                if sensor_loss <= set(c.status(fresh=True)["faults"]):
+                    break
+            else:
+                pytest.fail("sensor loss did not latch again after clear without sensors")
     finally:
         rc, _, err = stop(fw)
     assert rc == 0, err
