@@ -5,7 +5,14 @@ the command it holds (COMMAND(k-1), zero-order hold) over [t_{k-1}, t_k), then a
 with SENSOR_J<j> frames sampled at t_k (counter = the SYNC's counter), optionally
 SENSOR_AUX_J<j> (tachometer, strain). COMMAND(k) frames are checked (length, CRC,
 counter = the counter of the SYNC last answered, DAC range) before they reach the
-amplifiers; a bad one is counted and not applied (the previous command stays).
+amplifiers; a bad one is counted and not applied (the previous command stays). The
+drives zero their output after DRIVE_WATCHDOG_TICKS ticks without a good COMMAND, and for
+a tick that got two good COMMANDs (a second node uses the firmware's id).
+
+Fault injection (issue 9): sim_plant.faults; `faults=` SPEC strings, add_fault(SPEC) and
+clear_faults() while running. The hooks: sensor values before framing, sensor frames
+before sending (drop/delay/duplicate/reorder/corrupt, silent node), COMMAND as received,
+DAC codes as applied, impostor frames after the answer.
 
 Lockstep: exactly one physics tick per SYNC, every SYNC answered. Real time: the same
 stepping, but when SYNCs queued up (the plant fell behind) only the newest is answered.
@@ -17,15 +24,25 @@ import can
 
 from flexarm import e2e, protocol
 
+from .faults import FaultSet
+
 SENSOR_STATUS_ACCEL_OVER = 0x1
 
 
 class PlantNode:
     """Serve `plant` (sim_plant.Plant) on `bus` (a python-can Bus)."""
 
-    def __init__(self, plant, bus, lockstep=True, aux=False):
+    # the drives zero their output after this many ticks without a good COMMAND
+    DRIVE_WATCHDOG_TICKS = 3
+
+    def __init__(self, plant, bus, lockstep=True, aux=False, faults=(), second_bus=None):
         self.plant = plant
         self.bus = bus
+        # fault injection (sim_plant.faults); second_bus: where the impostor sends from
+        self.faults = FaultSet()
+        self.second_bus = second_bus
+        self.cmd_missing_run = 0                # ticks in a row without a good COMMAND
+        self.cmd_conflict = False               # two commands for one tick (a second node)
         self.lockstep = lockstep
         self.aux = aux
         self.joints = plant.joint_count
@@ -38,25 +55,59 @@ class PlantNode:
         self.cmd_for_tick = False               # a good COMMAND arrived for the last SYNC
         self.stats = {"syncs": 0, "syncs_bad": 0, "syncs_skipped": 0, "commands_applied": 0,
                       "commands_bad": 0, "commands_missing": 0, "commands_late": 0,
-                      "safe_ticks": 0, "frames_sent": 0}
+                      "safe_ticks": 0, "frames_sent": 0, "commands_conflict": 0,
+                      "drive_watchdog_ticks": 0}
         self.command_log = []                   # (tick, dac codes applied, flags)
         self._ids = {protocol.can_id("SYNC"): "SYNC", protocol.can_id("COMMAND"): "COMMAND"}
         self._sync_len = protocol.database().get_message_by_name("SYNC").length
         self._cmd_len = protocol.database().get_message_by_name("COMMAND").length
+        for spec in faults:
+            self.add_fault(spec)
+
+    # ---- faults (sim_plant.faults SPEC strings) ----
+    def add_fault(self, spec, start=None):
+        """Inject a fault from the next tick on (or from plant tick `start`)."""
+        f = self.faults.add(spec, now=self.plant.tick)
+        if start is not None:
+            f.start = start
+        return f
+
+    def clear_faults(self):
+        self.faults.clear()
 
     # ---- frames ----
-    def _send(self, name, signals, counter):
+    def _send(self, name, signals, counter, joint=None):
         fid, data = protocol.encode(name, signals, counter=counter)
-        self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+        frames = [(fid, data)]
+        if joint is not None and self.faults:
+            frames = self.faults.sensor_frame(self.plant.tick, joint, fid, data)
+        for fid, data in frames:
+            self._send_raw(fid, data)
+
+    def _send_raw(self, fid, data, bus=None):
+        (bus or self.bus).send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
         self.stats["frames_sent"] += 1
 
     def _answer(self, counter):
         r = self.plant.sample()
         limit = 32767
+        tick = self.plant.tick
+        if self.faults:
+            self.faults.now = tick
+            if self.faults.silent(tick):
+                return
+            for fid, data in self.faults.released(tick, after=False):
+                self._send_raw(fid, data)
         for j in range(self.joints):
-            status = SENSOR_STATUS_ACCEL_OVER if abs(r.accel[j]) >= limit else 0
-            enc = ((r.encoder[j] + (1 << 31)) % (1 << 32)) - (1 << 31)
-            self._send(f"SENSOR_J{j}", {"Status": status, "Encoder": enc, "Accel": r.accel[j]}, counter)
+            enc, acc = r.encoder[j], r.accel[j]
+            if self.faults:
+                enc, acc = self.faults.sensor_values(tick, j, enc, acc)
+            status = SENSOR_STATUS_ACCEL_OVER if abs(acc) >= limit else 0
+            enc = ((enc + (1 << 31)) % (1 << 32)) - (1 << 31)
+            self._send(f"SENSOR_J{j}", {"Status": status, "Encoder": enc, "Accel": acc}, counter, joint=j)
+        if self.faults:
+            for fid, data in self.faults.released(tick, after=True):
+                self._send_raw(fid, data)
         if self.aux:
             for j in range(self.joints):
                 self._send(f"SENSOR_AUX_J{j}", {"Tach": r.tacho[j], "Strain": r.strain[j]}, counter)
@@ -70,6 +121,14 @@ class PlantNode:
         if self.started:
             if not self.cmd_for_tick:
                 self.stats["commands_missing"] += 1
+                self.cmd_missing_run += 1
+            else:
+                self.cmd_missing_run = 0
+            if self.cmd_conflict or self.cmd_missing_run >= self.DRIVE_WATCHDOG_TICKS:
+                # two sources of COMMAND, or the firmware silent: the drives go to 0 V
+                self.command = [0] * self.joints
+                self.stats["drive_watchdog_ticks"] += 1
+            self.cmd_conflict = False
             self.command_log.append((self.plant.tick, tuple(self.command), self.flags))
             if self.flags & protocol.CMD_SAFE:
                 self.stats["safe_ticks"] += 1
@@ -81,16 +140,26 @@ class PlantNode:
             self._answer(self.last_sync_counter)
         else:
             self.stats["syncs_skipped"] += 1
+        if self.faults:
+            for fid, data in self.faults.extra_frames(self.plant.tick, self.last_sync_counter):
+                self._send_raw(fid, data, bus=self.second_bus)
 
     def on_command(self, data):
         fid = protocol.can_id("COMMAND")
+        if self.faults:
+            data = self.faults.command_in(self.plant.tick, data)
         cls = self.cmd_rx.check(fid, data, self._cmd_len)
+        if (self.cmd_for_tick and cls != e2e.E2EClass.WRONG
+                and e2e.counter_of(data) == self.last_sync_counter):
+            # a second well-formed COMMAND for this tick: two senders, trust neither
+            self.cmd_conflict = True
+            self.stats["commands_conflict"] += 1
         ok = cls in (e2e.E2EClass.OK, e2e.E2EClass.LOST_SOME) and self.started
         if ok and e2e.counter_of(data) != self.last_sync_counter:
             ok = False
             self.stats["commands_late"] += 1
         if ok and self.cmd_for_tick:
-            ok = False  # a second command for the same tick
+            ok = False  # a second command for the same tick (counted above)
         values = protocol.decode("COMMAND", data) if ok else None
         if ok:
             dacs = [values[f"Dac{j}"] for j in range(self.joints)]
@@ -101,6 +170,8 @@ class PlantNode:
             return
         flags = values["Flags"]
         # amplifier disabled (zero torque) or zero command: the drive gets 0 V
+        if self.faults:
+            dacs = self.faults.amplifier(self.plant.tick, dacs)
         self.command = [0 if flags >> (j + 1) & 1 else dacs[j] for j in range(self.joints)]
         self.flags = flags
         self.cmd_for_tick = True

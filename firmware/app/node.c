@@ -73,12 +73,19 @@ static void node_apply_filters(node_t *n)
     static const uint16_t req[] = {FLEXARM_STOP_REQ_FRAME_ID, FLEXARM_PARAM_REQ_FRAME_ID,
                                    FLEXARM_MOVE_REQ_FRAME_ID, FLEXARM_MODE_REQ_FRAME_ID,
                                    FLEXARM_CLEAR_REQ_FRAME_ID, FLEXARM_TRACE_REQ_FRAME_ID};
-    hal_can_filter_t flt[1u + sizeof req / sizeof req[0]];
+    hal_can_filter_t flt[1u + sizeof req / sizeof req[0] + 3u];
     flt[0].id = 0x180u; /* SENSOR_J* 0x181..0x183 and SENSOR_AUX_J* 0x191..0x193 */
     flt[0].mask = 0x7E0u;
     for (size_t i = 0; i < sizeof req / sizeof req[0]; i++) {
         flt[i + 1u].id = node_can_id(n, req[i]);
         flt[i + 1u].mask = 0x7FFu;
+    }
+    /* our own transmit ids, to notice a second node using them (SUP_F_ID_CLASH) */
+    static const uint16_t own[] = {FLEXARM_SYNC_FRAME_ID, FLEXARM_COMMAND_FRAME_ID,
+                                   FLEXARM_HEARTBEAT_FRAME_ID};
+    for (size_t i = 0; i < 3u; i++) {
+        flt[1u + sizeof req / sizeof req[0] + i].id = node_can_id(n, own[i]);
+        flt[1u + sizeof req / sizeof req[0] + i].mask = 0x7FFu;
     }
     (void)hal_can_set_filters(flt, sizeof flt / sizeof flt[0]);
 }
@@ -99,6 +106,9 @@ void node_init(node_t *n, uint8_t node_id)
         e2e_rx_init(&n->rx_aux[j]);
         n->last_enc[j] = 0;
         n->enc_seen[j] = false;
+        n->accel_same[j] = 0;
+        n->follow_ticks[j] = 0;
+        n->follow_active[j] = false;
         n->angle_q27[j] = 0;
         n->tip_acc_q24[j] = 0;
         n->rate_q24[j] = 0;
@@ -120,6 +130,7 @@ void node_init(node_t *n, uint8_t node_id)
     n->aux_tick = false;
     n->got = 0;
     n->got_aux = 0;
+    n->got_bad = 0;
     n->was_safe = false;
     n->prev_faults = 0;
     n->ticks = 0;
@@ -129,6 +140,7 @@ void node_init(node_t *n, uint8_t node_id)
     n->overruns = 0;
     n->bad_request = 0;
     n->tx_dropped = 0;
+    n->id_clash = 0;
     n->uploading = false;
     n->up_sample = 0;
     n->up_channel = 0;
@@ -232,11 +244,94 @@ int32_t node_signal(const node_t *n, uint32_t sig)
     }
 }
 
-void node_step(node_t *n, uint32_t tick, const node_inputs_t *in, node_outputs_t *out)
+/* Sensor plausibility (issue 9): a frame that passed E2E but whose values cannot be
+ * physical is not used (the last good sample is held) and names its cause to the
+ * supervisor: encoder step above sup.enc_step_max in one tick, accelerometer at its rail,
+ * or the same accelerometer code for SUP_STUCK_TICKS ticks while the joint moves. */
+/* The accelerometer feeds the control law only in the modes with eqs. 24-25 (feedback,
+ * composite, shaped_fb): only there is an unchanging ADC code during a move a stuck
+ * sensor. */
+static bool node_uses_accel(const node_t *n, unsigned j)
+{
+    unsigned mode = nctl_mode(&n->ctl, j);
+    return mode == CTL_MODE_FEEDBACK || mode == CTL_MODE_COMPOSITE || mode == CTL_MODE_SHAPED_FB;
+}
+
+static unsigned node_implausible(const node_t *n, unsigned j, int32_t enc, int16_t accel)
+{
+    if (n->enc_seen[j]) {
+        int32_t step = (int32_t)((uint32_t)enc - (uint32_t)n->last_enc[j]);
+        uint32_t mag = step < 0 ? (uint32_t)0 - (uint32_t)step : (uint32_t)step;
+        if (mag > (uint32_t)par_get(&n->par, PRM_SUP_ENC_STEP_MAX)) {
+            return SUP_BAD_ENC_JUMP;
+        }
+    }
+    bool same = nctl_moving(&n->ctl, j) && node_uses_accel(n, j) && accel == n->in.accel[j];
+    if (accel >= SUP_ACCEL_RAIL || accel <= -SUP_ACCEL_RAIL ||
+        (same && n->accel_same[j] + 1u >= SUP_STUCK_TICKS)) {
+        return SUP_BAD_ACCEL;
+    }
+    return SUP_BAD_MISSING;  /* plausible */
+}
+
+static uint32_t node_plausible(node_t *n, const node_inputs_t *in, uint32_t joints)
+{
+    uint32_t valid = in->valid;
+    for (unsigned j = 0; j < NODE_JOINTS && j < joints; j++) {
+        if (((valid >> j) & 1u) == 0u) {
+            continue;
+        }
+        unsigned bad = node_implausible(n, j, in->encoder[j], in->accel[j]);
+        if (nctl_moving(&n->ctl, j) && node_uses_accel(n, j) && in->accel[j] == n->in.accel[j]) {
+            if (n->accel_same[j] < 0xFFFFFFFFu) {
+                n->accel_same[j]++;
+            }
+        } else {
+            n->accel_same[j] = 0;
+        }
+        if (bad != SUP_BAD_MISSING) {
+            sup_note(&n->sup, j, (sup_bad_t)bad);
+            valid &= ~(1u << j);
+            continue;
+        }
+        n->last_enc[j] = in->encoder[j];
+        n->enc_seen[j] = true;
+    }
+    return valid;
+}
+
+/* Following error (issue 9): reference and measured angle apart by more than
+ * SUP_FOLLOW_MAX_Q27 for SUP_FOLLOW_TICKS ticks (amplifier ignores or saturates). */
+static void node_follow_check(node_t *n, unsigned j)
+{
+    unsigned m = nctl_mode(&n->ctl, j);
+    bool shaped = m == CTL_MODE_SHAPED || m == CTL_MODE_COMPOSITE || m == CTL_MODE_SHAPED_FB;
+    const ctl_joint_out_t *o = nctl_out(&n->ctl, j);
+    int64_t e = (int64_t)(shaped ? o->theta_sref : o->theta_ref) - n->angle_q27[j];
+    /* only for a commanded move, until the joint has caught up with its end: a joint
+     * holding still that is pushed off by the other link's motion is a disturbance-
+     * rejection matter, not a drive fault */
+    bool over = e > SUP_FOLLOW_MAX_Q27 || e < -SUP_FOLLOW_MAX_Q27;
+    if (!over && !nctl_moving(&n->ctl, j)) {
+        n->follow_active[j] = false;
+    }
+    if (nctl_mode(&n->ctl, j) != CTL_MODE_IDLE && n->follow_active[j] && over) {
+        if (++n->follow_ticks[j] >= SUP_FOLLOW_TICKS) {
+            sup_raise(&n->sup, SUP_F_FOLLOW);
+        }
+    } else {
+        n->follow_ticks[j] = 0;
+    }
+}
+
+void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outputs_t *out)
 {
     uint32_t joints = node_joints(n);
     n->tick = tick;
     n->ticks++;
+    node_inputs_t in_checked = *in_raw;
+    in_checked.valid = node_plausible(n, in_raw, joints);
+    const node_inputs_t *in = &in_checked;
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         if ((in->valid >> j) & 1u) {
             n->in.encoder[j] = in->encoder[j];
@@ -246,8 +341,8 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in, node_outputs_t
         }
     }
     n->in.valid = in->valid;
-    uint16_t faults = sup_step(&n->sup, in->valid, joints,
-                               (uint32_t)par_get(&n->par, PRM_SUP_MISS_LIMIT));
+    uint16_t faults = sup_step_at(&n->sup, tick, in->valid, joints,
+                                  (uint32_t)par_get(&n->par, PRM_SUP_MISS_LIMIT));
     bool safe = sup_safe_state(&n->sup);
     uint8_t flags = safe ? (uint8_t)NODE_CMD_SAFE : 0u;
     if (safe && !n->was_safe) {
@@ -276,6 +371,21 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in, node_outputs_t
             }
         } else {
             out->dac[j] = node_dac(n, j, n->command[j]);
+            node_follow_check(n, j);
+        }
+    }
+    if (!safe && sup_safe_state(&n->sup)) {
+        /* latched during this step (following error): this tick's command is already safe */
+        faults = n->sup.faults;
+        safe = true;
+        flags = (uint8_t)NODE_CMD_SAFE;
+        nctl_idle_all(&n->ctl, tick);
+        for (unsigned j = 0; j < NODE_JOINTS; j++) {
+            n->command[j] = 0;
+            out->dac[j] = 0;
+            if (j < joints && par_get(&n->par, PRM_SUP_SAFE_J0 + j) == 1) {
+                flags = (uint8_t)(flags | NODE_CMD_DISABLE(j));
+            }
         }
     }
     out->flags = flags;
@@ -309,6 +419,7 @@ void node_tick_begin(node_t *n, uint32_t tick)
     n->aux_tick = par_get(&n->par, PRM_NODE_AUX_ENABLE) != 0;  /* a change applies from a tick start */
     n->got = 0;
     n->got_aux = 0;
+    n->got_bad = 0;
     n->rx.valid = 0;
     struct flexarm_sync_t m = {0, 0};
     uint8_t d[FLEXARM_SYNC_LENGTH];
@@ -320,16 +431,33 @@ void node_tick_begin(node_t *n, uint32_t tick)
 bool node_tick_complete(const node_t *n)
 {
     uint32_t need = (1u << node_joints(n)) - 1u;
-    if (!n->tick_open || (n->got & need) != need) {
+    /* a joint whose frame of this tick came but was refused (CRC, length, implausible
+     * values) sends no other one: do not wait for it (issue 9) */
+    if (!n->tick_open || ((n->got | n->got_bad) & need) != need) {
         return false;
     }
     return !n->aux_tick || (n->got_aux & need) == need;
 }
 
+/* E2E counter window of sensor frames: sup.max_delta_counter, but at least
+ * sup.miss_limit (at most 7, e2e.h): a loss of fewer ticks than the latch limit must not
+ * turn the next good frame into a counter error, which would make it one bad tick more
+ * and latch a loss below the limit (found by the soak, issue 9). Freshness is checked
+ * anyway: the counter must be the one of this tick's SYNC. */
+static uint8_t node_max_delta(const node_t *n)
+{
+    int32_t d = par_get(&n->par, PRM_SUP_MAX_DELTA_COUNTER);
+    int32_t m = par_get(&n->par, PRM_SUP_MISS_LIMIT);
+    if (m > d) {
+        d = m;
+    }
+    return (uint8_t)(d > 7 ? 7 : d);
+}
+
 static void node_sensor_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
 {
     e2e_cause_t cause;
-    uint8_t maxd = (uint8_t)par_get(&n->par, PRM_SUP_MAX_DELTA_COUNTER);
+    uint8_t maxd = node_max_delta(n);
     e2e_rx_t before = n->rx_sensor[j];
     e2e_class_t cls = e2e_check(&n->rx_sensor[j], f->id, f->data, f->len, FLEXARM_SENSOR_J0_LENGTH,
                                 maxd, &cause);
@@ -342,12 +470,13 @@ static void node_sensor_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
         } else if ((m.status & 0x2u) != 0u) {
             cls = E2E_WRONG;  /* the sensor node reports an encoder error */
             cause = E2E_CAUSE_VALUE;
-        } else if (n->enc_seen[j]) {
-            int32_t step = (int32_t)((uint32_t)m.encoder - (uint32_t)n->last_enc[j]);
-            uint32_t mag = step < 0 ? (uint32_t)0 - (uint32_t)step : (uint32_t)step;
-            if (mag > (uint32_t)par_get(&n->par, PRM_SUP_ENC_STEP_MAX)) {
+        } else {
+            /* implausible values refused here too, so a later good frame can still serve */
+            unsigned bad = node_implausible(n, j, m.encoder, m.accel);
+            if (bad != SUP_BAD_MISSING) {
                 cls = E2E_WRONG;
                 cause = E2E_CAUSE_VALUE;
+                sup_note(&n->sup, j, (sup_bad_t)bad);
             }
         }
         if (cls == E2E_WRONG) {
@@ -355,11 +484,12 @@ static void node_sensor_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
         }
     }
     e2e_count(&n->e2e, cls, cause);
+    if (cls == E2E_WRONG && cause != E2E_CAUSE_COUNTER && n->tick_open) {
+        n->got_bad |= 1u << j;
+    }
     if (cls == E2E_OK || cls == E2E_LOST_SOME) {
         n->rx.encoder[j] = m.encoder;
         n->rx.accel[j] = m.accel;
-        n->last_enc[j] = m.encoder;
-        n->enc_seen[j] = true;
         n->got |= 1u << j;
     }
 }
@@ -367,7 +497,7 @@ static void node_sensor_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
 static void node_aux_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
 {
     e2e_cause_t cause;
-    uint8_t maxd = (uint8_t)par_get(&n->par, PRM_SUP_MAX_DELTA_COUNTER);
+    uint8_t maxd = node_max_delta(n);
     e2e_rx_t before = n->rx_aux[j];
     e2e_class_t cls = e2e_check(&n->rx_aux[j], f->id, f->data, f->len,
                                 FLEXARM_SENSOR_AUX_J0_LENGTH, maxd, &cause);
@@ -443,6 +573,13 @@ static bool node_len_ok(node_t *n, const hal_can_frame_t *f, uint8_t want, uint8
 void node_on_frame(node_t *n, const hal_can_frame_t *f)
 {
     uint16_t id = f->id;
+    if (id == FLEXARM_SYNC_FRAME_ID || id == FLEXARM_COMMAND_FRAME_ID ||
+        id == node_can_id(n, FLEXARM_HEARTBEAT_FRAME_ID)) {
+        /* a port never receives its own frames: another node transmits with our ids */
+        n->id_clash++;
+        sup_raise(&n->sup, SUP_F_ID_CLASH);
+        return;
+    }
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         if (id == FLEXARM_SENSOR_J0_FRAME_ID + j) {
             if (j < node_joints(n)) {
@@ -850,6 +987,7 @@ int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms
         if (nctl_move(&n->ctl, j, t0, target_q27, dur, prof) != PAR_OK) {
             return PAR_ERANGE;
         }
+        n->follow_active[j] = true;
     }
     (void)trc_trigger(&n->trc, TRC_TRIG_MOVE, t0);
     return PAR_OK;
@@ -894,6 +1032,14 @@ int node_clear(node_t *n, uint16_t mask)
 {
     bool was = sup_safe_state(&n->sup);
     sup_clear(&n->sup, mask);
+    for (unsigned j = 0; j < NODE_JOINTS; j++) {
+        if (mask & SUP_F_ENC_JUMP(j)) {
+            n->enc_seen[j] = false;  /* acknowledged: the next frame is the new reference */
+        }
+        if (mask & SUP_F_FOLLOW) {
+            n->follow_ticks[j] = 0;
+        }
+    }
     n->prev_faults = n->sup.faults;
     if (was && !sup_safe_state(&n->sup)) {
         for (unsigned j = 0; j < node_joints(n); j++) {

@@ -122,10 +122,14 @@ typedef struct {
     bool tick_open;         /* between node_tick_begin and node_tick_end */
     uint32_t got;           /* joints whose sensor frame of this tick is in */
     uint32_t got_aux;
+    uint32_t got_bad;       /* joints whose frame of this tick was refused (not stale) */
     bool aux_tick;          /* node.aux_enable as of this tick's start */
     node_inputs_t rx;       /* raw values received this tick */
-    int32_t last_enc[NODE_JOINTS];
+    int32_t last_enc[NODE_JOINTS];   /* last plausible encoder count (jump check) */
     bool enc_seen[NODE_JOINTS];
+    uint32_t accel_same[NODE_JOINTS];   /* ticks with an unchanged ADC code while moving */
+    uint32_t follow_ticks[NODE_JOINTS]; /* consecutive ticks beyond the following limit */
+    bool follow_active[NODE_JOINTS];    /* a commanded move not yet caught up with */
     bool was_safe;
     uint16_t prev_faults;
     /* SI values of the last node_step (for traces / telemetry) */
@@ -143,6 +147,7 @@ typedef struct {
     uint32_t overruns;
     uint32_t bad_request;
     uint32_t tx_dropped;
+    uint32_t id_clash;        /* frames received with this node's own transmit ids */
     /* trace upload in progress */
     bool uploading;
     uint32_t up_sample;

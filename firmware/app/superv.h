@@ -7,7 +7,22 @@
  * raised directly (sup_raise). Any latched bit puts the node in the safe state (the
  * node commands each joint's safe state, sup.safe.jN) until sup_clear() removes it.
  * Fault bits (HEARTBEAT.Faults): bit j sensor loss of joint j, SUP_F_STORAGE,
- * SUP_F_OVERRUN, SUP_F_PARAM_LOAD.
+ * SUP_F_OVERRUN, SUP_F_PARAM_LOAD, and (issue 9) the plausibility and bus faults below.
+ *
+ * Why a tick was not good (issue 9): the node may name the cause with sup_note() before
+ * sup_step(); when a joint's count of consecutive bad ticks reaches miss_limit the bit
+ * latched is the one of the cause last named during that run of bad ticks (a refused
+ * frame does not advance the E2E counter, so later frames of the run may only show as
+ * counter errors), reset by a good tick: SUP_F_ENC_JUMP(j) (encoder step
+ * larger than sup.enc_step_max counts in one tick), SUP_F_ACCEL(j) (accelerometer at its
+ * rails, or the same ADC code for SUP_STUCK_TICKS ticks while the joint moves), else
+ * SUP_F_SENSOR(j) (no frame, E2E error, late or stale frame). E2E errors themselves are
+ * only counted (e2e.h); they act only through the missing good frame. A single bad tick
+ * below the limit holds the last good sample and latches nothing.
+ * Raised directly (sup_raise): SUP_F_FOLLOW (following error larger than
+ * SUP_FOLLOW_MAX_Q27 for SUP_FOLLOW_TICKS consecutive ticks while the joint executes a
+ * move), SUP_F_ID_CLASH (a frame
+ * with one of this node's transmit ids was received: a second node uses its ids).
  */
 #ifndef SUPERV_H
 #define SUPERV_H
@@ -21,13 +36,35 @@
 #define SUP_F_STORAGE    0x0100u  /* storage failed at boot or during a save */
 #define SUP_F_OVERRUN    0x0200u  /* real-time tick overrun (ticks skipped; reported only) */
 #define SUP_F_PARAM_LOAD 0x0400u  /* saved record refused at load (defaults used) */
+#define SUP_F_ENC_JUMP(j) ((uint16_t)(0x0008u << (j)))  /* bits 3..5 */
+#define SUP_F_ENC_JUMP_ALL 0x0038u
+#define SUP_F_FOLLOW     0x0040u  /* following error (amplifier ignores / saturates) */
+#define SUP_F_ACCEL(j)   ((uint16_t)(0x0800u << (j)))   /* bits 11..13 */
+#define SUP_F_ACCEL_ALL  0x3800u
+#define SUP_F_ID_CLASH   0x4000u  /* another node sends with this node's ids */
 /* Faults that force the safe state (the others are reported only: a skipped tick is
- * already caught by the sensor-loss check when it lasts). */
-#define SUP_F_SAFE_MASK  SUP_F_SENSOR_ALL
+ * already caught by the sensor-loss check when it lasts; issue5). */
+#define SUP_F_SAFE_MASK  (SUP_F_SENSOR_ALL | SUP_F_ENC_JUMP_ALL | SUP_F_FOLLOW | SUP_F_ACCEL_ALL | \
+                          SUP_F_ID_CLASH)
+
+/* Plausibility limits (device-independent; the encoder step limit is sup.enc_step_max). */
+#define SUP_ACCEL_RAIL 32767          /* |ADC code| >= this: accelerometer at its rail */
+#define SUP_STUCK_TICKS 100u          /* identical ADC codes while moving: stuck sensor */
+#define SUP_FOLLOW_MAX_Q27 67108864   /* 0.5 rad in Q27: |reference - angle| limit */
+#define SUP_FOLLOW_TICKS 100u         /* ... exceeded this many consecutive ticks */
+
+/* Cause of a bad tick of one joint (sup_note). */
+typedef enum { SUP_BAD_MISSING = 0, SUP_BAD_ENC_JUMP = 1, SUP_BAD_ACCEL = 2 } sup_bad_t;
 
 typedef struct {
     uint32_t miss[SUP_JOINTS];  /* consecutive ticks without a good frame */
     uint16_t faults;            /* latched fault bits */
+    uint8_t cause[SUP_JOINTS];  /* sup_bad_t of the current run of bad ticks */
+    uint8_t noted[SUP_JOINTS];  /* sup_bad_t noted during the current tick */
+    uint32_t bad_enc_jump;      /* ticks refused as encoder jumps (all joints) */
+    uint32_t bad_accel;         /* ticks refused as accelerometer at rail / stuck */
+    uint32_t latched_at[16];    /* tick index at which each fault bit last latched */
+    uint32_t tick;              /* tick of the last sup_step */
 } sup_t;
 
 void sup_init(sup_t *s);
@@ -35,6 +72,13 @@ void sup_init(sup_t *s);
 /* One tick: good_mask bit j = joint j had a good frame; joints = joints served;
  * miss_limit >= 1. Returns the latched faults after this tick. */
 uint16_t sup_step(sup_t *s, uint32_t good_mask, uint32_t joints, uint32_t miss_limit);
+
+/* Name the cause of joint j's bad tick (called before sup_step of that tick). */
+void sup_note(sup_t *s, unsigned j, sup_bad_t cause);
+
+/* As sup_step, recording `tick` as the latch tick of bits that latch now. */
+uint16_t sup_step_at(sup_t *s, uint32_t tick, uint32_t good_mask, uint32_t joints,
+                     uint32_t miss_limit);
 
 /* Latch extra fault bits. */
 void sup_raise(sup_t *s, uint16_t bits);

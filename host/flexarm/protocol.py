@@ -21,7 +21,10 @@ TRIGGER = {"move": 1, "fault": 2, "request": 4}
 TRACE_STATES = {0: "idle", 1: "armed", 2: "triggered", 3: "done"}
 NODE_STATES = {0: "boot", 4: "stopped", 5: "operational", 127: "preoperational", 128: "fault"}
 FAULT_BITS = {0: "sensor_j0", 1: "sensor_j1", 2: "sensor_j2", 8: "storage", 9: "overrun",
-              10: "param_load"}
+              10: "param_load",
+              # issue 9 (superv.h): plausibility, following error, id clash
+              3: "enc_jump_j0", 4: "enc_jump_j1", 5: "enc_jump_j2", 6: "following",
+              11: "accel_j0", 12: "accel_j1", 13: "accel_j2", 14: "id_clash"}
 ALL_JOINTS = 15
 CMD_SAFE = 0x1
 SIG_KINDS = {"encoder": 1, "accel": 2, "dac": 3, "angle": 4, "tip_acc": 5, "command": 6,

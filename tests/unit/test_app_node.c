@@ -35,7 +35,7 @@ static int32_t diag(node_t *n, uint16_t id)
 static void test_init_sets_filters(void **state)
 {
     (void)state;
-    assert_int_equal(fake_hal_filter_count(), 7);
+    assert_int_equal(fake_hal_filter_count(), 10); /* + SYNC, COMMAND, HEARTBEAT: id clash */
     hal_can_frame_t f = tf_sensor(1, 0, 0, 0, 0);
     assert_true(fake_hal_rx_push(&f));
     f = tf_aux(2, 0, 0, 0);
@@ -394,7 +394,7 @@ static void test_move_refusals(void **state)
     (void)state;
     tf_tick(&node_a, 0, 3, enc0, acc0);
     tf_cmd_rsp_t r;
-    hal_can_frame_t f = tf_move_req(&node_a, 0, 1, 20 << 27 >> 1, 100); /* 10 rad > pos_max */
+    hal_can_frame_t f = tf_move_req(&node_a, 0, 1, 10 << 27, 100); /* 10 rad > pos_max */
     tf_deliver(&node_a, &f);
     assert_true(tf_last_cmd_rsp(&node_a, &r));
     assert_int_equal(r.status, PAR_ERANGE);
@@ -450,7 +450,7 @@ static void test_move_drives_and_finishes(void **state)
 static void test_conversions(void **state)
 {
     (void)state;
-    node_inputs_t in = {{7200, -2000, 0}, {1000, -32767, 0}, {0, 0, 0}, {0, 0, 0}, 3};
+    node_inputs_t in = {{7200, -2000, 0}, {1000, -32766, 0}, {0, 0, 0}, {0, 0, 0}, 3};
     node_outputs_t out;
     node_step(&node_a, 0, &in, &out);
     /* 7200 counts of the 1800-line encoder = 2 pi rad; 2000 counts at 500 lines = 2 pi */
@@ -465,6 +465,7 @@ static void test_conversions(void **state)
     /* encoder wrap: crossing INT32_MAX -> INT32_MIN is a small step */
     par_put(&node_a.par, PRM_CONV_ENC_OFFSET_J0, INT32_MAX);
     in.encoder[0] = INT32_MIN;
+    node_a.enc_seen[0] = false; /* new reference: the jump check (issue 9) is not tested here */
     node_step(&node_a, 1, &in, &out);
     assert_true(node_a.angle_q27[0] > 0 && node_a.angle_q27[0] < 200000);
 }

@@ -182,6 +182,12 @@ int hal_linux_open(const hal_linux_config_t *cfg, char *why, unsigned long why_l
     return 0;
 }
 
+int hal_linux_storage_open(const char *storage_path)
+{
+    lx_cfg.storage_path = storage_path;
+    return lx_store_load();
+}
+
 void hal_linux_set_deadline_us(uint32_t us) { lx_deadline_us = us; }
 void hal_linux_request_stop(void) { lx_stop = 1; }
 uint32_t hal_linux_ticks(void) { return lx_ticks_started; }

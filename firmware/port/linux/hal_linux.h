@@ -20,6 +20,11 @@ typedef struct {
  * why[0..why_len-1] (interface missing or down, kernel without SocketCAN, ...). */
 int hal_linux_open(const hal_linux_config_t *cfg, char *why, unsigned long why_len);
 
+/* Storage only, no CAN: load the records file at storage_path (missing file = erased
+ * records) so that hal_storage_* work. For tools and tests that exercise the storage
+ * path of this port without SocketCAN (tests/reset). 0, or -1 with errno set. */
+int hal_linux_storage_open(const char *storage_path);
+
 /* Real-time sensor deadline after the tick start, in microseconds. */
 void hal_linux_set_deadline_us(uint32_t us);
 

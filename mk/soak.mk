@@ -1,0 +1,12 @@
+# issue9: soak. Not part of `make test` (a 30-minute simulated run takes ~15 min wall);
+# tests/python/test_soak_short.py runs 20 simulated seconds of it in test-py.
+#   make soak [SOAK_MINUTES=30] [SOAK_SEED=1]   prints ticks, faults injected/detected,
+#                                                undetected, false alarms, RSS; log CSV in
+#                                                build/soak/faults.csv
+.PHONY: soak
+SOAK_MINUTES ?= 30
+SOAK_SEED    ?= 1
+
+soak: $(NODE_LIB) | $(SETUP)
+	@mkdir -p $(BUILD)/soak
+	$(PY) tools/soak.py --minutes $(SOAK_MINUTES) --seed $(SOAK_SEED) --log $(BUILD)/soak/faults.csv

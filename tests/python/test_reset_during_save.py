@@ -1,0 +1,79 @@
+"""Reset during save: the node's parameters survive a kill at any point of a save.
+
+What runs: build/host/flexarm-pstore-harness (tests/reset/pstore_harness.c), i.e. the
+real app's parameter service (node_param SET + SAVE -> pstore.c, two alternating
+records with sequence numbers and CRC-32) on the real Linux port storage backend
+(firmware/port/linux/hal_linux.c: the records file rewritten as temp + fsync + rename
++ fsync dir, once for the erase and once for the write of every save). It is NOT the
+flexarm-fw binary: that one needs SocketCAN, which this kernel lacks outside the HIL
+VM; the harness runs exactly the same storage code (node_init load path included)
+without CAN, so it can be killed hundreds of times in a few seconds. The same
+two-record scheme (pstore.c) is what the STM32 target uses over its flash HAL, where a
+reset can also tear a write; tests/unit/test_app_pstore_torn.c covers torn records.
+
+Each round starts the harness saving generation after generation of an 8-parameter set,
+SIGKILLs it after a random delay (mostly mid-save), then boots a fresh harness from the
+file: it must come up with exactly the last generation reported saved or the one being
+saved when killed -- never a mix, never defaults, never a storage fault.
+"""
+import random
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+HARNESS = ROOT / "build" / "host" / "flexarm-pstore-harness"
+ROUNDS = 200
+
+
+def _check(store):
+    out = subprocess.run([str(HARNESS), str(store), "check"], capture_output=True, text=True,
+                         timeout=10, check=True).stdout.split()
+    return {"gen": int(out[1]), "faults": int(out[3], 16), "saved_valid": int(out[5]), "seq": int(out[7])}
+
+
+@pytest.fixture(scope="module")
+def harness():
+    if not HARNESS.exists():
+        pytest.fail(f"{HARNESS} not built (make {HARNESS.relative_to(ROOT)})")
+    return HARNESS
+
+
+def test_harness_saves_and_reloads(harness, tmp_path):
+    store = tmp_path / "params.bin"
+    assert _check(store) == {"gen": 0, "faults": 0, "saved_valid": 0, "seq": 0}
+    out = subprocess.run([str(harness), str(store), "save", "3"], capture_output=True, text=True,
+                         check=True, timeout=30).stdout.split("\n")
+    assert out[:3] == ["saved 1", "saved 2", "saved 3"]
+    assert _check(store) == {"gen": 3, "faults": 0, "saved_valid": 1, "seq": 3}
+
+
+def test_kill_during_save_keeps_old_or_new_set(harness, tmp_path):
+    store = tmp_path / "params.bin"
+    subprocess.run([str(harness), str(store), "save", "1"], check=True, capture_output=True, timeout=30)
+    # one save's duration on this disk, to spread the kill points over several saves
+    t0 = time.monotonic()
+    subprocess.run([str(harness), str(store), "save", "5"], check=True, capture_output=True, timeout=60)
+    save_s = (time.monotonic() - t0) / 5
+    rng = random.Random(9)
+    gen = _check(store)["gen"]
+    outcomes = {"old": 0, "new": 0}
+    for rnd in range(ROUNDS):
+        p = subprocess.Popen([str(harness), str(store), "save"], stdout=subprocess.PIPE, text=True)
+        time.sleep(rng.uniform(0.0, 3.0 * save_s))
+        p.send_signal(signal.SIGKILL)
+        out, _ = p.communicate(timeout=10)
+        done = [int(ln.split()[1]) for ln in out.splitlines() if ln.startswith("saved ")]
+        last_done = done[-1] if done else gen
+        st = _check(store)
+        assert st["gen"] >= 1, f"round {rnd}: booted with defaults or a mix: {st}"
+        assert st["gen"] in (last_done, last_done + 1), f"round {rnd}: gen {st['gen']}, saved {last_done}"
+        assert st["faults"] == 0 and st["saved_valid"] == 1, f"round {rnd}: {st}"
+        outcomes["old" if st["gen"] == last_done else "new"] += 1
+        gen = st["gen"]
+    # the kills did land on both sides of the commit point: some rounds lost the save
+    # in progress (old set), some kept it (new set)
+    assert outcomes["old"] > 10 and outcomes["new"] > 10, outcomes
