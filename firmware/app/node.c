@@ -246,8 +246,9 @@ int32_t node_signal(const node_t *n, uint32_t sig)
 
 /* Sensor plausibility (issue 9): a frame that passed E2E but whose values cannot be
  * physical is not used (the last good sample is held) and names its cause to the
- * supervisor: encoder step above sup.enc_step_max in one tick, accelerometer at its rail,
- * or the same accelerometer code for SUP_STUCK_TICKS ticks while the joint moves. */
+ * supervisor: encoder step (wrapping difference) above sup.enc_step_max in one tick,
+ * accelerometer at its rail (|code| >= sup.acc_rail), or the same accelerometer code for
+ * sup.acc_stuck_ticks ticks while the joint moves. */
 /* The accelerometer feeds the control law only in the modes with eqs. 24-25 (feedback,
  * composite, shaped_fb): only there is an unchanging ADC code during a move a stuck
  * sensor. */
@@ -267,8 +268,9 @@ static unsigned node_implausible(const node_t *n, unsigned j, int32_t enc, int16
         }
     }
     bool same = nctl_moving(&n->ctl, j) && node_uses_accel(n, j) && accel == n->in.accel[j];
-    if (accel >= SUP_ACCEL_RAIL || accel <= -SUP_ACCEL_RAIL ||
-        (same && n->accel_same[j] + 1u >= SUP_STUCK_TICKS)) {
+    int32_t rail = par_get(&n->par, PRM_SUP_ACC_RAIL);
+    uint32_t stuck = (uint32_t)par_get(&n->par, PRM_SUP_ACC_STUCK_TICKS);
+    if (accel >= rail || accel <= -rail || (same && n->accel_same[j] + 1u >= stuck)) {
         return SUP_BAD_ACCEL;
     }
     return SUP_BAD_MISSING;  /* plausible */
@@ -301,7 +303,7 @@ static uint32_t node_plausible(node_t *n, const node_inputs_t *in, uint32_t join
 }
 
 /* Following error (issue 9): reference and measured angle apart by more than
- * SUP_FOLLOW_MAX_Q27 for SUP_FOLLOW_TICKS ticks (amplifier ignores or saturates). */
+ * sup.follow_max for sup.follow_ticks ticks (amplifier ignores or saturates). */
 static void node_follow_check(node_t *n, unsigned j)
 {
     unsigned m = nctl_mode(&n->ctl, j);
@@ -311,12 +313,13 @@ static void node_follow_check(node_t *n, unsigned j)
     /* only for a commanded move, until the joint has caught up with its end: a joint
      * holding still that is pushed off by the other link's motion is a disturbance-
      * rejection matter, not a drive fault */
-    bool over = e > SUP_FOLLOW_MAX_Q27 || e < -SUP_FOLLOW_MAX_Q27;
+    int64_t lim = par_get(&n->par, PRM_SUP_FOLLOW_MAX); /* Q27 rad */
+    bool over = e > lim || e < -lim;
     if (!over && !nctl_moving(&n->ctl, j)) {
         n->follow_active[j] = false;
     }
     if (nctl_mode(&n->ctl, j) != CTL_MODE_IDLE && n->follow_active[j] && over) {
-        if (++n->follow_ticks[j] >= SUP_FOLLOW_TICKS) {
+        if (++n->follow_ticks[j] >= (uint32_t)par_get(&n->par, PRM_SUP_FOLLOW_TICKS)) {
             sup_raise(&n->sup, SUP_F_FOLLOW);
         }
     } else {

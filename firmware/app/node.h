@@ -210,7 +210,8 @@ int node_set_mode(node_t *n, uint8_t joint, uint8_t mode);
 int node_stop(node_t *n, uint8_t joint_mask);
 
 /* Clear latched faults in mask (0xFFFF = all). Leaving the safe state puts every joint
- * in hold at its measured angle. PAR_OK. */
+ * in hold at its measured angle. A mask with SUP_F_ENC_JUMP(j) also acknowledges joint
+ * j's encoder position: its next count is the new reference of the jump check. PAR_OK. */
 int node_clear(node_t *n, uint16_t mask);
 
 /* Trace control: op NODE_TRACE_*, arg (arm: trigger mask; upload: first sample).

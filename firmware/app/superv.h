@@ -13,14 +13,15 @@
  * sup_step(); when a joint's count of consecutive bad ticks reaches miss_limit the bit
  * latched is the one of the cause last named during that run of bad ticks (a refused
  * frame does not advance the E2E counter, so later frames of the run may only show as
- * counter errors), reset by a good tick: SUP_F_ENC_JUMP(j) (encoder step
- * larger than sup.enc_step_max counts in one tick), SUP_F_ACCEL(j) (accelerometer at its
- * rails, or the same ADC code for SUP_STUCK_TICKS ticks while the joint moves), else
+ * counter errors), reset by a good tick: SUP_F_ENC_JUMP(j) (encoder step, as the
+ * wrapping int32 difference, larger than sup.enc_step_max counts in one tick),
+ * SUP_F_ACCEL(j) (accelerometer at its rails, |code| >= sup.acc_rail, or the same ADC
+ * code for sup.acc_stuck_ticks ticks while the joint moves), else
  * SUP_F_SENSOR(j) (no frame, E2E error, late or stale frame). E2E errors themselves are
  * only counted (e2e.h); they act only through the missing good frame. A single bad tick
  * below the limit holds the last good sample and latches nothing.
  * Raised directly (sup_raise): SUP_F_FOLLOW (following error larger than
- * SUP_FOLLOW_MAX_Q27 for SUP_FOLLOW_TICKS consecutive ticks while the joint executes a
+ * sup.follow_max for sup.follow_ticks consecutive ticks while the joint executes a
  * move), SUP_F_ID_CLASH (a frame
  * with one of this node's transmit ids was received: a second node uses its ids).
  */
@@ -47,11 +48,9 @@
 #define SUP_F_SAFE_MASK  (SUP_F_SENSOR_ALL | SUP_F_ENC_JUMP_ALL | SUP_F_FOLLOW | SUP_F_ACCEL_ALL | \
                           SUP_F_ID_CLASH)
 
-/* Plausibility limits (device-independent; the encoder step limit is sup.enc_step_max). */
-#define SUP_ACCEL_RAIL 32767          /* |ADC code| >= this: accelerometer at its rail */
-#define SUP_STUCK_TICKS 100u          /* identical ADC codes while moving: stuck sensor */
-#define SUP_FOLLOW_MAX_Q27 67108864   /* 0.5 rad in Q27: |reference - angle| limit */
-#define SUP_FOLLOW_TICKS 100u         /* ... exceeded this many consecutive ticks */
+/* Plausibility limits are parameters (protocol/params.toml, defaults derived there):
+ * sup.enc_step_max, sup.acc_rail, sup.acc_stuck_ticks, sup.follow_max, sup.follow_ticks;
+ * the node (node.c) applies them and names the cause with sup_note / sup_raise. */
 
 /* Cause of a bad tick of one joint (sup_note). */
 typedef enum { SUP_BAD_MISSING = 0, SUP_BAD_ENC_JUMP = 1, SUP_BAD_ACCEL = 2 } sup_bad_t;

@@ -35,6 +35,15 @@ Calibration of the emulated apparatus (documented choices; README "Scenarios"):
   * De Luca-Siciliano PD gains kp = 2500 1/s^2, kv = 100 1/s act on the acceleration;
     for the torque amplifier they are multiplied by the joint inertia b11(0) of the
     nominal model; pd_ff adds kff_a = b11(0) (acceleration feed-forward).
+  * Supervisor plausibility limits (protocol/params.toml, issue 9) from the same devices
+    (plausibility_params): sup.enc_step_max = ceil(ENC_STEP_MARGIN * max_j(no-load
+    speed_j * 1 ms * cpr_j / 2 pi)) (two_link paper encoders: 56 counts; one_link at
+    2^20 counts/rev: 20027), sup.acc_rail = the accelerometer's clipped ADC code. A step
+    move (feedback: profile step) has no path to follow: its reference is the target from
+    the first tick, so the whole move is following error at once, closed as fast as the
+    torque-limited joint and the flexible link allow (hy52 elbow: 90 deg, still > 0.5 rad
+    after 365 ms). There sup.follow_max = max_j |move_j| + the default 0.5 rad: the check
+    catches a drive that runs away or the wrong way, not a slow one (README, Faults).
 """
 import math
 from dataclasses import dataclass, field
@@ -73,6 +82,9 @@ DLS_T_MS = 2000
 # 1 % model error could put the zero dynamics on the unstable side. Gamma(0.9 ft) = 0.019
 # on the emulated arm (eta* = 0.927 ft; paper 0.934 ft), Gamma(2 ft) = -0.335.
 GAMMA_MARGIN = 0.01
+
+# Plausibility limits (plausibility_params): margins over the physical bound.
+ENC_STEP_MARGIN = 4.0     # a link can back-drive its joint past the motor's no-load speed
 
 DEFAULT_DURATION_S = {"one_link": 4.0, "two_link": 5.0}
 EXTRA_CTL_KEYS = ("ctl.eta", "ctl.gamma_margin", "ctl.shaper_per_joint")
@@ -247,18 +259,22 @@ def _put(params, table, name, value):
     params[name] = table[name] if name in table else _quantised(name, value)
 
 
+def _cpr(plant, j):
+    c = plant.config
+    return c["encoder_cpr"] if plant.name == "one_link" else (c["encoder_cpr"] or c[f"encoder_cpr_{j + 1}"])
+
+
 def _edge_params(plant, table):
     """Node parameters of the device edge (conversions, amplifier), from the plant's devices."""
     c = plant.config
     out = {}
     _put(out, table, "node.joints", plant.joint_count)
     for j in range(plant.joint_count):
+        cpr = _cpr(plant, j)
         if plant.name == "one_link":
-            cpr = c["encoder_cpr"]
             amp = c["amplifier"]
             per_volt = c["torque_per_volt"] if amp == "torque" else c["velocity_per_volt"]
         else:
-            cpr = c["encoder_cpr"] or c[f"encoder_cpr_{j + 1}"]
             amp = plant.amplifier_modes[j]
             per_volt = c[f"torque_per_volt_{j + 1}"] if amp == "torque" else c[f"velocity_per_volt_{j + 1}"]
         vals = {"amp.type": amp, "conv.enc_rad_per_count": 2 * math.pi / cpr,
@@ -266,6 +282,29 @@ def _edge_params(plant, table):
                 "amp.dac_per_unit": 3276.7 / per_volt}
         for name, v in vals.items():
             _put(out, table, f"{name}.j{j}", v)
+    return out
+
+
+def _no_load_speed(plant, j):
+    c = plant.config
+    return c["no_load_speed"] if plant.name == "one_link" else c[f"no_load_speed_{j + 1}"]
+
+
+def plausibility_params(plant, params, table, move_deg):
+    """sup.* plausibility limits consistent with the plant's devices and the scenario's
+    calibration (module docstring), as node parameters by name."""
+    out = {}
+    steps = [_no_load_speed(plant, j) * plant.dt * _cpr(plant, j) / (2 * math.pi)
+             for j in range(plant.joint_count)]
+    _put(out, table, "sup.enc_step_max", int(math.ceil(ENC_STEP_MARGIN * max(steps))))
+    rails = [min(32767, int(round(a.v_limit * a.counts_per_v))) for a in plant.accels]
+    _put(out, table, "sup.acc_rail", min(rails))
+    default_max = prm.lookup("sup.follow_max").default
+    follow_max = default_max
+    for j in range(plant.joint_count):
+        if params[f"ctl.profile.j{j}"] == "step":   # the whole move is following error at once
+            follow_max = max(follow_max, abs(math.radians(move_deg[j])) + default_max)
+    _put(out, table, "sup.follow_max", min(follow_max, prm.lookup("sup.follow_max").max))
     return out
 
 
@@ -324,6 +363,7 @@ def _two_link(plant, controller, move_deg, table, extra):
         _joint_params(params, table, j, controller, kp=kp_si[j], kv=0.0, kff_v=1.0, kff_a=0.0, fb_kp=kp_si[j],
                       ka=ka_si[j], out_limit=plant.config[f"no_load_speed_{j + 1}"], rate_limit=0.0,
                       bumpless_ms=0, vel_filter_hz=50.0, move_ms=HY_SLEW_MS, profile=profile)
+    params.update(plausibility_params(plant, params, table, move_deg))
     joints = [joint_config(params, j) for j in range(2)]
     per_joint = _extra(extra, "ctl.shaper_per_joint", 0, 0, int) == 1
     if per_joint:   # section 4.2: joint j shaped for mode j+1 only (not expressible in the table)
@@ -364,6 +404,7 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
                   kff_a=b11 if controller == "pd_ff" else 0.0, fb_kp=0.0, ka=0.0,
                   out_limit=min(plant.config["torque_limit"], 127.0), rate_limit=0.0, bumpless_ms=0, vel_filter_hz=200.0,
                   move_ms=DLS_T_MS, profile="cycloid")
+    params.update(plausibility_params(plant, params, table, move_deg))
     eta = _extra(extra, "ctl.eta", 0, 0.0)
     if not 0 <= eta <= plant.length:
         raise UsageError(f"--set ctl.eta={eta}: the output point must be in [0, L = {plant.length:.4f} m]")

@@ -25,10 +25,16 @@ def test_edge_conversions_equal_the_node(plant, ctrl, move, sets):
             assert node.set(name, value) == 0, name
     edges = [silrun.EdgeConverter(sc.node_params, j) for j in range(len(sc.moves))]
     rng = np.random.default_rng(7)
+    rail = int(node.get("sup.acc_rail"))
     for k in range(200):
+        # random full-range counts tick after tick are encoder jumps to the node's
+        # plausibility check: re-reference every tick (CLEAR of the jump bits), so every
+        # value is converted; ADC codes below the rail (at the rail a reading is refused)
+        assert node.clear(0x0038) == 0
         enc = [int(v) for v in rng.integers(-2**31, 2**31 - 1, 3)]
-        acc = [int(v) for v in rng.integers(-32767, 32767, 3)]
+        acc = [int(v) for v in rng.integers(-rail + 1, rail, 3)]
         node.step(k, enc, acc)
+        assert node.faults == 0
         for j, e in enumerate(edges):
             assert node.signal(16 * j + SIG_ANGLE) == e.angle_q27(enc[j])
             assert node.signal(16 * j + SIG_TIP_ACC) == e.tip_acc_q24(acc[j])

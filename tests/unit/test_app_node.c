@@ -462,11 +462,18 @@ static void test_conversions(void **state)
     /* 1000 ADC counts = 1000 * 5 g / 32767 = 1.4964 m/s^2 (Q24, parameter LSB 6e-8) */
     int32_t a = node_a.tip_acc_q24[0];
     assert_true(a > 25104800 && a < 25106800); /* exact: 25105791 */
-    /* encoder wrap: crossing INT32_MAX -> INT32_MIN is a small step */
+    /* encoder wrap: crossing INT32_MAX -> INT32_MIN is a small step, for the conversion
+     * and for the jump check (wrapping difference, issue 9). The counter is re-based near
+     * the wrap as a homing would do: CLEAR of the jump bit takes the next count as the
+     * new reference. */
     par_put(&node_a.par, PRM_CONV_ENC_OFFSET_J0, INT32_MAX);
-    in.encoder[0] = INT32_MIN;
-    node_a.enc_seen[0] = false; /* new reference: the jump check (issue 9) is not tested here */
+    assert_int_equal(node_clear(&node_a, SUP_F_ENC_JUMP(0)), PAR_OK);
+    in.encoder[0] = INT32_MAX - 3;
     node_step(&node_a, 1, &in, &out);
+    in.encoder[0] = INT32_MIN; /* 4 counts on, across the wrap */
+    node_step(&node_a, 2, &in, &out);
+    assert_int_equal(node_a.in.encoder[0], INT32_MIN); /* used, not refused as a jump */
+    assert_int_equal(node_a.sup.bad_enc_jump, 0);
     assert_true(node_a.angle_q27[0] > 0 && node_a.angle_q27[0] < 200000);
 }
 

@@ -118,8 +118,8 @@ static void test_stuck_accel_in_feedback_mode(void **state)
         k++;
     }
     assert_int_equal(node_faults(&nd), SUP_F_ACCEL(0));
-    /* stuck from tick 1: bad from the SUP_STUCK_TICKS-th equal code on, latched 2 later */
-    assert_int_equal(nd.sup.latched_at[11], SUP_STUCK_TICKS + 2u);
+    /* stuck from tick 1: bad from the sup.acc_stuck_ticks-th equal code on, latched 2 later */
+    assert_int_equal(nd.sup.latched_at[11], (uint32_t)par_get(&nd.par, PRM_SUP_ACC_STUCK_TICKS) + 2u);
 }
 
 static void test_single_losses_hold_one_sample(void **state)
@@ -206,7 +206,8 @@ static void test_following_error_latches(void **state)
     }
     assert_int_equal(node_faults(&nd), SUP_F_FOLLOW);
     assert_true(out.flags & NODE_CMD_SAFE);
-    assert_true(k > SUP_FOLLOW_TICKS && k < 600u); /* reference rate-limited by the controller */
+    /* reference rate-limited by the controller */
+    assert_true(k > (uint32_t)par_get(&nd.par, PRM_SUP_FOLLOW_TICKS) && k < 600u);
 }
 
 static void test_encoder_wrap_is_not_a_jump(void **state)
@@ -246,6 +247,58 @@ static void test_loss_below_limit_never_latches(void **state)
     assert_int_equal(node_faults(&nd), SUP_F_SENSOR(0));
 }
 
+/* a write through the parameter service (range-checked as over CAN) */
+static int set_param(unsigned idx, int32_t raw)
+{
+    int32_t res = 0;
+    return node_param(&nd, NODE_OP_SET, prm_table[idx].id, raw, &res);
+}
+
+/* the limits are parameters (params.toml): each one moves its check's threshold */
+static void test_limits_are_parameters(void **state)
+{
+    (void)state;
+    node_outputs_t out;
+    /* encoder: a step of exactly sup.enc_step_max is plausible, one count more is not */
+    int32_t lim = par_get(&nd.par, PRM_SUP_ENC_STEP_MAX);
+    assert_int_equal(lim, 56); /* params.toml derivation: ceil(4 x 13.751 counts/tick) */
+    step(0, 0, 0, 3, &out);
+    step(1, lim, 0, 3, &out);
+    assert_int_equal(nd.in.encoder[0], lim);
+    step(2, 2 * lim + 1, 0, 3, &out);
+    assert_int_equal(nd.in.encoder[0], lim); /* refused, held */
+    assert_int_equal(nd.sup.bad_enc_jump, 1);
+    assert_int_equal(set_param(PRM_SUP_ENC_STEP_MAX, lim + 1), PAR_OK);
+    step(3, 2 * lim + 1, 0, 3, &out);
+    assert_int_equal(nd.in.encoder[0], 2 * lim + 1);
+    /* accelerometer rail lowered to 30000: 29999 passes, -30000 is at the rail */
+    assert_int_equal(set_param(PRM_SUP_ACC_RAIL, 30000), PAR_OK);
+    step(4, 2 * lim + 1, 29999, 3, &out);
+    assert_int_equal(nd.in.accel[0], 29999);
+    step(5, 2 * lim + 1, -30000, 3, &out);
+    assert_int_equal(nd.in.accel[0], 29999);
+    assert_int_equal(nd.sup.bad_accel, 1);
+    assert_int_equal(node_faults(&nd), 0);
+    /* following error: 0.25 rad for 20 ticks latches 20 ticks after the error exceeds it */
+    assert_int_equal(set_param(PRM_SUP_FOLLOW_MAX, 1 << 25), PAR_OK);
+    assert_int_equal(set_param(PRM_SUP_FOLLOW_TICKS, 20), PAR_OK);
+    assert_int_equal(node_move(&nd, 0, 1 << 27, 50, 0), PAR_OK);
+    uint32_t k = 6;
+    uint32_t over_at = 0;
+    while (node_faults(&nd) == 0 && k < 1000) {
+        step(k, 2 * lim + 1, (int16_t)(k & 0xFF), 3, &out); /* the joint never moves */
+        const ctl_joint_out_t *o = nctl_out(&nd.ctl, 0);
+        int64_t e = (int64_t)o->theta_ref - nd.angle_q27[0];
+        if (over_at == 0 && e > (1 << 25)) {
+            over_at = k;
+        }
+        k++;
+    }
+    assert_int_equal(node_faults(&nd), SUP_F_FOLLOW);
+    assert_true(over_at > 0);
+    assert_int_equal(k - 1u, over_at + 19u); /* the 20th tick beyond the limit latches */
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -258,6 +311,7 @@ int main(void)
         cmocka_unit_test_setup(test_following_error_latches, setup),
         cmocka_unit_test_setup(test_encoder_wrap_is_not_a_jump, setup),
         cmocka_unit_test_setup(test_loss_below_limit_never_latches, setup),
+        cmocka_unit_test_setup(test_limits_are_parameters, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -10,10 +10,14 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0006u, 1u, 3u, 0u, 0, 65535, 1}, /* node.protocol_version */
     {0x0100u, 1u, 0u, 0u, 1, 100, 3}, /* sup.miss_limit */
     {0x0101u, 1u, 0u, 0u, 1, 7, 2}, /* sup.max_delta_counter */
-    {0x0102u, 1u, 0u, 0u, 1, 1000000, 20000}, /* sup.enc_step_max */
+    {0x0102u, 1u, 0u, 0u, 1, 1000000, 56}, /* sup.enc_step_max */
     {0x0110u, 3u, 0u, 0u, 0, 1, 0}, /* sup.safe.j0 */
     {0x0111u, 3u, 0u, 0u, 0, 1, 0}, /* sup.safe.j1 */
     {0x0112u, 3u, 0u, 0u, 0, 1, 0}, /* sup.safe.j2 */
+    {0x0120u, 1u, 0u, 0u, 1, 32768, 32767}, /* sup.acc_rail */
+    {0x0121u, 1u, 0u, 0u, 2, 60000, 100}, /* sup.acc_stuck_ticks */
+    {0x0122u, 0u, 0u, 27u, 134218, 2146141471, 67108864}, /* sup.follow_max */
+    {0x0123u, 1u, 0u, 0u, 1, 60000, 100}, /* sup.follow_ticks */
     {0x0200u, 3u, 4u, 0u, 0, 1, 0}, /* amp.type.j0 */
     {0x0201u, 3u, 4u, 0u, 0, 1, 0}, /* amp.type.j1 */
     {0x0202u, 3u, 4u, 0u, 0, 1, 0}, /* amp.type.j2 */
