@@ -9,7 +9,7 @@ of the first faulty tick (other limits where the table says so); the safe state 
 while the cause lasts and after it (latched); a clear while the cause is present does
 not stick; a clear after the cause is gone does.
 """
-from flexarm import protocol
+from flexarm import params, protocol
 
 MISS_LIMIT = 3
 SENSOR = {0: 0x0001, 1: 0x0002}
@@ -17,8 +17,8 @@ ENC_JUMP = {0: 0x0008, 1: 0x0010}
 FOLLOW = 0x0040
 ACCEL = {0: 0x0800, 1: 0x1000}
 ID_CLASH = 0x4000
-STUCK_TICKS = 100        # superv.h SUP_STUCK_TICKS
-FOLLOW_TICKS = 100       # superv.h SUP_FOLLOW_TICKS
+STUCK_TICKS = int(params.lookup("sup.acc_stuck_ticks").default)   # node defaults (params.toml)
+FOLLOW_TICKS = int(params.lookup("sup.follow_ticks").default)
 
 
 def _prepare(r):
@@ -100,7 +100,7 @@ def row_accel_saturated(r):
 
 def row_accel_stuck(r):
     """Stuck accelerometer: detected only where the law uses it (feedback, composite)
-    and while the joint moves: SUP_STUCK_TICKS equal codes, then miss_limit ticks."""
+    and while the joint moves: sup.acc_stuck_ticks equal codes, then miss_limit ticks."""
     r.client.mode(0, "feedback")
     r.client.move(0, 0.3, duration_s=1.0)
     r.wait_ticks(5)
@@ -110,14 +110,14 @@ def row_accel_stuck(r):
 
 def row_amplifier_ignores(r):
     """The amplifier ignores commands during a 1 rad move: following error > 0.5 rad for
-    SUP_FOLLOW_TICKS ticks latches SUP_F_FOLLOW (limit counted from the move start)."""
+    sup.follow_ticks ticks latches SUP_F_FOLLOW (limit counted from the move start)."""
     _prepare(r)
     k0 = r.tick + 10
     r.plant_node.add_fault("amp_ignore:joint=0,ticks=2000", start=k0)
     r.wait_tick(k0)
     r.client.move(0, 1.0, duration_s=0.2)
     # the (rate-limited) reference passes 0.5 rad a few hundred ms into the move; then
-    # SUP_FOLLOW_TICKS of persistence
+    # sup.follow_ticks of persistence
     r.wait_tick(k0 + 900)
     det_tick, bits = r.detection()
     assert bits & FOLLOW, f"latched {bits:#06x}"

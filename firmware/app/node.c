@@ -131,6 +131,7 @@ void node_init(node_t *n, uint8_t node_id)
     n->got = 0;
     n->got_aux = 0;
     n->got_bad = 0;
+    n->sampled = 0;
     n->was_safe = false;
     n->prev_faults = 0;
     n->ticks = 0;
@@ -346,6 +347,16 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outpu
     n->in.valid = in->valid;
     uint16_t faults = sup_step_at(&n->sup, tick, in->valid, joints,
                                   (uint32_t)par_get(&n->par, PRM_SUP_MISS_LIMIT));
+    /* a bad tick below the latch limit holds the last good sample, for exactly that
+     * sample: the law runs on it as a held sample (issue 9, README fault table) */
+    uint32_t held = 0;
+    for (unsigned j = 0; j < NODE_JOINTS && j < joints; j++) {
+        if ((in->valid >> j) & 1u) {
+            n->sampled |= 1u << j;
+        } else if ((n->sampled >> j) & 1u) {
+            held |= 1u << j;
+        }
+    }
     bool safe = sup_safe_state(&n->sup);
     uint8_t flags = safe ? (uint8_t)NODE_CMD_SAFE : 0u;
     if (safe && !n->was_safe) {
@@ -362,8 +373,8 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outpu
             rate_valid |= 1u << j;
         }
     }
-    nctl_step(&n->ctl, tick, n->angle_q27, n->tip_acc_q24, n->rate_q24, in->valid, rate_valid,
-              n->command, NODE_JOINTS);
+    nctl_step(&n->ctl, tick, n->angle_q27, n->tip_acc_q24, n->rate_q24, in->valid | held, held,
+              rate_valid, n->command, NODE_JOINTS);
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         if (j >= joints || safe) {
             /* safe state: zero command; zero_torque also disables the amplifier */

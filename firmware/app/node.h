@@ -123,6 +123,7 @@ typedef struct {
     uint32_t got;           /* joints whose sensor frame of this tick is in */
     uint32_t got_aux;
     uint32_t got_bad;       /* joints whose frame of this tick was refused (not stale) */
+    uint32_t sampled;       /* joints with a good sample so far (one can be held) */
     bool aux_tick;          /* node.aux_enable as of this tick's start */
     node_inputs_t rx;       /* raw values received this tick */
     int32_t last_enc[NODE_JOINTS];   /* last plausible encoder count (jump check) */

@@ -121,8 +121,8 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
 }
 
 void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t *tip_acc_q24,
-               const int32_t *rate_q24, uint32_t valid, uint32_t rate_valid, int32_t *cmd,
-               unsigned n_cmd)
+               const int32_t *rate_q24, uint32_t valid, uint32_t held, uint32_t rate_valid,
+               int32_t *cmd, unsigned n_cmd)
 {
     ctl_inputs_t in;
     for (unsigned j = 0; j < NCTL_JOINTS; j++) {
@@ -141,6 +141,9 @@ void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t
             in.valid |= CTL_IN_THETA(j) | CTL_IN_ACC(j);
             if ((rate_valid >> j) & 1u) {
                 in.valid |= CTL_IN_OMEGA(j);
+            }
+            if ((held >> j) & 1u) {
+                in.valid |= CTL_IN_HELD(j);
             }
         }
     }

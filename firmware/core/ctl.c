@@ -387,6 +387,7 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
         cj->theta_prev = theta;
         cj->omega_f = 0;
         cj->have_prev = true;
+        cj->prev_gap = 1u;
         /* IDLE follows the arm; so does any mode entered before the very first step
          * (e.g. HOLD set at configuration): hold where the arm is, not at 0 */
         if (cj->mode == CTL_MODE_IDLE || (!ctl->started && !cj->ref_moving)) {
@@ -400,10 +401,25 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
             observer_reset(&cj->obs, theta);
         }
     }
-    /* joint rate: filtered difference of the angle (always run, so it is warm) */
-    int32_t w_raw = fx_sat32(((int64_t)theta - cj->theta_prev) * 125); /* Q27 per ms -> Q24 rad/s */
-    cj->omega_f = fx_add_sat(cj->omega_f, fx_mul_q(cj->vel_alpha_q30, fx_sub_sat(w_raw, cj->omega_f), 30u));
-    cj->theta_prev = theta;
+    /* joint rate: filtered difference of the angle (always run, so it is warm); a held
+     * sample adds no difference (it would read as 0 rad/s, then twice the rate): the
+     * estimate keeps its value and the next fresh difference spans the gap */
+    bool held = (in->valid & CTL_IN_HELD(j)) != 0u;
+    if (held) {
+        if (cj->prev_gap < 1000u) {
+            cj->prev_gap = cj->prev_gap < 1u ? 2u : cj->prev_gap + 1u;
+        }
+    } else {
+        int64_t d = ((int64_t)theta - cj->theta_prev) * 125; /* Q27 per ms -> Q24 rad/s */
+        if (cj->prev_gap > 1u) {
+            int64_t g = (int64_t)cj->prev_gap; /* round to nearest, ties away from zero */
+            d = d >= 0 ? (d + g / 2) / g : -((-d + g / 2) / g);
+        }
+        int32_t w_raw = fx_sat32(d);
+        cj->omega_f = fx_add_sat(cj->omega_f, fx_mul_q(cj->vel_alpha_q30, fx_sub_sat(w_raw, cj->omega_f), 30u));
+        cj->theta_prev = theta;
+        cj->prev_gap = 1u;
+    }
 
     /* reference generator; IDLE: the reference follows the arm */
     if (cj->mode == CTL_MODE_IDLE) {
@@ -437,11 +453,11 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
 
     /* observer measurement update with the command applied over the last tick */
     if (jp->obs_enabled) {
-        bool ok = true;
         int32_t y[OBS_MAX_OUTPUTS] = {0, 0, 0};
         y[OBS_Y_THETA] = theta;
         y[OBS_Y_TIP_ACC] = in->tip_acc[j];
         y[OBS_Y_STRAIN] = in->strain[j];
+        bool ok = !held; /* a held sample is no new measurement */
         for (unsigned k = 0; k < jp->obs.n_outputs; k++) {
             uint8_t kind = jp->obs.out_kind[k];
             uint32_t bit = kind == OBS_Y_THETA ? CTL_IN_THETA(j) : (kind == OBS_Y_TIP_ACC ? CTL_IN_ACC(j) : CTL_IN_STRAIN(j));

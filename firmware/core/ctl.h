@@ -114,6 +114,11 @@ typedef enum {
 #define CTL_IN_ACC(j) (1u << (2 + 4 * (j)))
 #define CTL_IN_STRAIN(j) (1u << (3 + 4 * (j)))
 #define CTL_IN_MODAL (1u << 16)
+/* The (valid) theta/omega/tip_acc/strain of joint j are a sample held from an earlier
+ * tick (a lost sensor frame, issue 9): the laws run on them, but the angle-difference
+ * rate estimate and the observer's measurement update skip them; the next fresh
+ * angle's difference is divided by the ticks since the last fresh one. */
+#define CTL_IN_HELD(j) (1u << (20 + (j)))
 
 typedef struct {
     int32_t theta[CTL_MAX_JOINTS];          /* joint angle, rad Q27 */
@@ -203,6 +208,7 @@ typedef struct {
     int32_t theta_prev;                 /* for the rate estimate */
     int32_t omega_f;                    /* filtered angle-difference rate, Q24 */
     bool have_prev;
+    uint32_t prev_gap;                  /* ticks from theta_prev's sample to this one (held samples) */
     /* laws */
     pd_t pd;
     accfb_t fb;

@@ -291,6 +291,10 @@ def in_strain(j):
 
 
 IN_MODAL = 1 << 16
+
+
+def in_held(j):
+    return 1 << (20 + j)
 FLAGS = {"sat": 0x01, "rate": 0x02, "moving": 0x04, "shaping": 0x08, "fb_phase": 0x10, "no_acc": 0x20,
          "state_fallback": 0x40, "no_theta": 0x80}
 
@@ -386,10 +390,14 @@ class Controller:
                                                 ctypes.POINTER(CtlOutputs)])(
             self.buf, tick, ctypes.byref(self.inputs), ctypes.byref(self.outputs))
 
-    def set_inputs(self, theta=(), omega=None, tip_acc=None, strain=None, delta=None, delta_dot=None):
-        """SI values; None = not valid. Lists per joint."""
+    def set_inputs(self, theta=(), omega=None, tip_acc=None, strain=None, delta=None, delta_dot=None,
+                   held=()):
+        """SI values; None = not valid. Lists per joint. held: joints whose values are a
+        sample held from an earlier tick (CTL_IN_HELD, a lost frame)."""
         inp = self.inputs
         valid = 0
+        for j in held:
+            valid |= in_held(j)
         for j, v in enumerate(theta):
             if v is not None:
                 inp.theta[j] = q(v, 27)

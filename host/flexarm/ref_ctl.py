@@ -107,6 +107,7 @@ class _Joint:
         self.theta_prev = 0.0
         self.omega_f = 0.0
         self.have_prev = False
+        self.prev_gap = 1       # ticks from theta_prev's sample (held samples, CTL_IN_HELD)
         self.decay = math.exp(-1.0 / jc.bumpless_ticks) if jc.bumpless_ticks > 0 else 0.0
         self.alpha = 1.0 - math.exp(-2.0 * math.pi * jc.vel_filter_hz / FS)
         self.fb = _Butter(jc.fb["filter_order"], jc.fb["cutoff_hz"]) if jc.fb is not None else None
@@ -174,8 +175,11 @@ class RefController:
             cj.mode = MODE_ID["hold"]
 
     # ------------------------------------------------------------ step
-    def step(self, tick, theta=(), omega=None, tip_acc=None, strain=None, delta=None, delta_dot=None):
-        return [self._step_joint(j, tick, theta, omega, tip_acc, strain, delta, delta_dot)
+    def step(self, tick, theta=(), omega=None, tip_acc=None, strain=None, delta=None, delta_dot=None,
+             held=()):
+        """held: joints whose inputs are a sample held from an earlier tick (ctl.h
+        CTL_IN_HELD): no rate-estimate update, no observer correction."""
+        return [self._step_joint(j, tick, theta, omega, tip_acc, strain, delta, delta_dot, j in held)
                 for j in range(len(self.j))]
 
     @staticmethod
@@ -186,7 +190,7 @@ class RefController:
     def _accfb(c, alpha, th_d, th):
         return c.fb["kp"] * (th_d - th) - c.fb["ka"] * alpha   # eqs. 24-25
 
-    def _step_joint(self, j, tick, theta, omega, tip_acc, strain, delta, delta_dot):
+    def _step_joint(self, j, tick, theta, omega, tip_acc, strain, delta, delta_dot, held=False):
         cj, c = self.j[j], self.j[j].c
         mode = MODES[cj.mode]
         inv_here = j == 0 and self.inv is not None
@@ -201,16 +205,19 @@ class RefController:
             out.update(cmd=0.0, flags=F_NO_THETA)
             return out
         if not cj.have_prev:
-            cj.theta_prev, cj.omega_f, cj.have_prev = th, 0.0, True
+            cj.theta_prev, cj.omega_f, cj.have_prev, cj.prev_gap = th, 0.0, True, 1
             if mode == "idle":
                 cj.ref_target, cj.moving = th, False
             if cj.slew:
                 cj.slew.reset(cj.ref_pos_at(tick))
             if cj.obs:
                 cj.obs.reset(th)
-        w_raw = (th - cj.theta_prev) * FS
-        cj.omega_f += cj.alpha * (w_raw - cj.omega_f)
-        cj.theta_prev = th
+        if held:   # a held sample adds no angle difference; the next fresh one spans the gap
+            cj.prev_gap = min(cj.prev_gap + 1, 1000)
+        else:
+            w_raw = (th - cj.theta_prev) * FS / cj.prev_gap
+            cj.omega_f += cj.alpha * (w_raw - cj.omega_f)
+            cj.theta_prev, cj.prev_gap = th, 1
         if mode == "idle":
             cj.moving, cj.ref_target = False, th
         if cj.leaving_idle:
@@ -236,7 +243,7 @@ class RefController:
             ys = {0: th, 1: tip_acc[j] if acc_ok else None,
                   2: strain[j] if strain is not None and strain[j] is not None else None}
             kinds = c.obs.out_kind
-            if all(ys[k] is not None for k in kinds):
+            if not held and all(ys[k] is not None for k in kinds):
                 cj.obs.correct([ys[k] for k in kinds], cj.cmd_prev)
         est = cj.obs.x.copy() if cj.obs else None
         if omega is not None and j < len(omega) and omega[j] is not None:

@@ -78,13 +78,28 @@ def apply(ctl, actions, tick):
             raise ValueError(f"unknown action {a[0]}")
 
 
-def run(plant, ctl, schedule, ticks, use_tacho=False, use_acc=True, modal=False, use_strain=False):
-    """Closed loop for `ticks` ticks. Returns a list of (inputs, outputs, true_state)."""
+def run(plant, ctl, schedule, ticks, use_tacho=False, use_acc=True, modal=False, use_strain=False,
+        hold_every=0):
+    """Closed loop for `ticks` ticks. Returns a list of (inputs, outputs, true_state).
+    hold_every = N > 0: every N-th tick the sensors of joint 0 are lost and the previous
+    sample is held (inputs of the last tick, CTL_IN_HELD), as the node does."""
     sc = DeviceScales(plant)
     r = plant.sample()
     log = []
+    last = None
     for k in range(ticks):
         apply(ctl, schedule.get(k, []), k)
+        if hold_every and k % hold_every == hold_every - 1 and last is not None:
+            inp = {key: (list(v) if isinstance(v, (list, tuple)) else v) for key, v in last.items()}
+            fresh = sc.inputs(r)
+            for key in ("theta", "omega", "tip_acc", "strain"):   # other joints stay fresh
+                if key in inp:
+                    inp[key][1:] = list(fresh[key])[1:]
+            inp["held"] = (0,)
+            out = ctl.step(k, **inp)
+            log.append((inp, out, plant.true_state()))
+            r = plant.advance(sc.codes([o["cmd"] for o in out]))
+            continue
         si = sc.inputs(r)
         inp = {"theta": si["theta"]}
         if use_tacho:
@@ -100,6 +115,7 @@ def run(plant, ctl, schedule, ticks, use_tacho=False, use_acc=True, modal=False,
             inp["delta"], inp["delta_dot"] = d, dd
         out = ctl.step(k, **inp)
         log.append((inp, out, st))
+        last = inp
         r = plant.advance(sc.codes([o["cmd"] for o in out]))
     return log
 

@@ -29,8 +29,7 @@ def test_command_frames_with_bad_e2e_not_applied(rig):
     fc.row_command_corrupt(rig)
 
 
-# Known violation (open finding, see tests/python/test_faults_sil.py): strict xfail.
-@pytest.mark.xfail(strict=True, reason="ctl.h differentiates the held sample (open finding)")
+# Single lost frames: held one sample (ctl.h CTL_IN_HELD; see tests/python/test_faults_sil.py).
 def test_isolated_losses_hold_one_sample(can_channel):
     dev, step = fc.row_isolated_losses(
         lambda: Rig("hil", channel=can_channel, lockstep_timeout=LOCKSTEP_TIMEOUT_S), drops=12)

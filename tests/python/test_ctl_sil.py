@@ -166,3 +166,24 @@ def test_observer_behind_a_velocity_loop_amplifier():
     true_d = np.array([st["delta"][0] for _, _, st in log])
     est_d = np.array([o[0]["est_delta"][0] for _, o, _ in log])
     assert np.max(np.abs(true_d[1000:] - est_d[1000:])) < 0.1 * np.max(np.abs(true_d))
+
+
+@pytest.mark.parametrize("mode,kw", [("pd", {}), ("inversion_cl", {"observer_modes": 2})],
+                         ids=["pd", "inversion_cl-observer"])
+def test_held_samples_twin(mode, kw):
+    """ctl.h CTL_IN_HELD (a lost frame's sample held by the node, issue 9): every 7th tick
+    joint 0's inputs are the previous tick's; the rate estimate (angle difference, no
+    tachometer) and the observer skip them. C and twin agree, and the move still ends
+    at the target."""
+    plant = sim_plant.make_plant("one_link")
+    obs = None
+    if "observer_modes" in kw:
+        obs = observer_design.design(ctl_model.inversion_model(plant), m_obs=kw["observer_modes"])
+    cfg = ctl_model.one_link_config(plant, observer=obs)
+    schedule = {1: [("mode", 0, mode), ("move", 0, math.pi / 2, 2000, "cycloid")]}
+    log = sil.run(plant, core_ctl.Controller(cfg), schedule, TICKS, use_tacho=False, hold_every=7)
+    assert sum(1 for inp, _, _ in log if inp.get("held")) > TICKS // 8
+    twin = sil.replay(RefController(cfg), schedule, log)
+    worst, rel = _compare(log, twin, cfg.joints[0].out_limit)
+    assert rel <= 1e-4, (worst, rel)
+    assert abs(log[-1][0]["theta"][0] - math.pi / 2) < math.radians(0.5)

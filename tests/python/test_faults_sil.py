@@ -31,11 +31,9 @@ def test_counted_row(rig, row):
     row(rig)
 
 
-# Known violation (issue 9 finding, open): since the core controller (ctl.h) drives the
-# joints, a held sample is differentiated into a velocity spike and one lost frame moves
-# the trajectory by ~8 one-tick steps (1.6e-2 rad vs 1.8e-3 rad). The bound is the spec;
-# strict xfail so the test turns red when the controller is fixed and this mark stays.
-@pytest.mark.xfail(strict=True, reason="ctl.h differentiates the held sample (open finding)")
+# Single lost frames below the latch limit: the node holds the last good sample for that
+# tick and marks it held (ctl.h CTL_IN_HELD), so the rate estimate does not differentiate
+# the held sample (it did: one lost frame moved the trajectory by ~8 one-tick steps).
 def test_isolated_losses_hold_one_sample():
     dev, step = fc.row_isolated_losses(lambda: Rig("sil", lockstep_timeout=0.1), drops=40)
     print(f"isolated losses: max deviation {dev:.3e} rad, one-sample step {step:.3e} rad")
