@@ -9,7 +9,9 @@ reads; the target is that angle of the rigid arm at the target joint angles):
                     +-1 deg of the target (null when it is still outside at the end)
   undershoot_deg    the deepest swing back short of the target after the endpoint first
                     arrived within 1 deg of it (the dip after the first passage of Fig. 10;
-                    measured against the direction of the move), >= 0
+                    measured against the direction of the move), >= 0: at each sample the
+                    retreat below min(closest approach so far, target), so a monotone
+                    approach from short of the target reads 0, not the 1 deg band
   overshoot_deg     the largest excursion beyond the target in the direction of the move
   residual_pp_deg   peak-to-peak endpoint angle over the last second of the run
   final_error_deg   endpoint angle minus target at the end
@@ -77,7 +79,11 @@ def two_link_metrics(trace):
     else:
         settle = float(max(0.0, t[outside[-1] + 1]))
     arrived = np.nonzero(err >= -SETTLE_BAND_DEG)[0]
-    undershoot = float(max(0.0, -err[arrived[0]:].min())) if len(arrived) else None
+    undershoot = None
+    if len(arrived):
+        after = err[arrived[0]:]
+        reached = np.minimum(np.maximum.accumulate(after), 0.0)   # closest approach, capped at the target
+        undershoot = float(max(0.0, (reached - after).max()))
     last = e[trace["t"] >= trace["t"][-1] - RESIDUAL_WINDOW_S + 1e-9]
     return {"settling_time_s": settle, "undershoot_deg": undershoot,
             "overshoot_deg": float(max(0.0, err.max())), "residual_pp_deg": float(last.max() - last.min()),

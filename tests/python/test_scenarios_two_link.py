@@ -46,15 +46,16 @@ def test_shaping_little_undershoot(hy52):
     assert hy52["shaped"]["undershoot_deg"] < 0.25 * hy52["feedback"]["undershoot_deg"]
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: the emulated composite run reaches the target with "
-                   "about 1 deg undershoot, not the paper's 5 deg (README, Scenarios)")
+@pytest.mark.xfail(strict=True, reason="known gap: the emulated composite run swings back only 0.77 deg "
+                   "after its first passage (its open-loop slew ends 1.2 deg past the target with little "
+                   "vibration), not the paper's 5 deg (README, Scenarios)")
 def test_composite_undershoot_like_paper(hy52):
     assert within(hy52["composite"]["undershoot_deg"], 5.0), hy52["composite"]
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: with the paper's Ka on the emulated arm the feedback "
-                   "phase damps the ~1 Hz upper-arm mode no faster than its structural damping "
-                   "(README, Scenarios)")
+@pytest.mark.xfail(strict=True, reason="known gap: the feedback phase's position correction of the "
+                   "slew's joint errors (elbow ~2 deg past) re-excites the ~1 Hz upper-arm mode, which the "
+                   "paper's Ka barely damps on the emulated arm (README, Scenarios)")
 def test_shaping_alone_leaves_more_residual_than_composite(hy52):
     assert hy52["shaped"]["residual_pp_deg"] > hy52["composite"]["residual_pp_deg"]
 

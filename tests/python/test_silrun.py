@@ -157,3 +157,26 @@ def test_engines_by_controller():
     assert scenario.make_scenario("one_link", "inversion_cl", "90", 1.0, {}).engine == "core"
     assert scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"ctl.shaper_per_joint": "1"}).engine == "core"
     assert scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {}).engine == "node"
+
+
+def _endpoint_trace(endpoint_deg):
+    """A two-link trace whose forearm endpoint angle is the given series (target 45 deg)."""
+    from flexarm.tracefile import Trace
+    e = np.asarray(endpoint_deg, dtype=float)
+    t = np.arange(len(e)) * 0.001
+    meta = {"plant": "two_link", "move_tick": 0, "dt": 0.001, "target_rad": [np.radians(45.0), 0.0],
+            "lengths": [0.75, 0.5]}
+    return Trace([("t", "s"), ("endpoint", "deg")], {"t": t, "endpoint": e}, meta)
+
+
+def test_metrics_undershoot_is_the_swing_back():
+    ramp = np.linspace(0.0, 45.0, 2000)
+    # monotone approach from short of the target: no swing back (not the 1 deg band)
+    assert metrics.run_metrics(_endpoint_trace(np.r_[ramp[:-200], np.full(500, 44.5)]))["undershoot_deg"] == 0.0
+    # overshoot to 50, back to 41 (4 deg short), settle: the dip after the first passage
+    m = metrics.run_metrics(_endpoint_trace(np.r_[ramp, np.linspace(45, 50, 100), np.linspace(50, 41, 200),
+                                                  np.linspace(41, 45, 200), np.full(500, 45.0)]))
+    assert m["undershoot_deg"] == pytest.approx(4.0) and m["overshoot_deg"] == pytest.approx(5.0)
+    # arrives at 44.5 without reaching the target, falls back to 43: 1.5 deg of swing back
+    m = metrics.run_metrics(_endpoint_trace(np.r_[ramp[:-22], np.linspace(44.5, 43.0, 100), np.full(500, 44.9)]))
+    assert m["undershoot_deg"] == pytest.approx(1.5, abs=0.03)
