@@ -1,7 +1,7 @@
 """Hillsley-Yurkovich sections 5.2 and 4.2 as SIL scenarios, held to the paper."""
 import pytest
 
-from flexarm import experiments
+from flexarm import experiments, hy_gain_study
 
 PAPER_FACTOR = 1.5
 
@@ -68,3 +68,34 @@ def test_every_run_ends_near_the_target(hy52):
 def test_coupled_shaper_leaves_less_residual_vibration(hy42):
     assert hy42["coupled"]["residual_pp_deg"] < hy42["per_link"]["residual_pp_deg"]
     assert hy42["coupled"]["overshoot_deg"] < hy42["per_link"]["overshoot_deg"]
+
+
+# Section 5.1's tuning procedure repeated on the emulated arm (flexarm.hy_gain_study): the paper's
+# Ka_i are the gains that minimised vibration, so with a faithful arm and unit mapping the
+# procedure's optimum sits near the mapped paper gain (1x).
+@pytest.fixture(scope="module")
+def ka_forearm():
+    return hy_gain_study.sweep(1)
+
+
+@pytest.fixture(scope="module")
+def ka_upper_arm():
+    return hy_gain_study.sweep(0)
+
+
+def test_ka_sweep_measures_vibration(ka_forearm, ka_upper_arm):
+    # the measure responds to the gain: zero Ka vibrates more than the best, too much Ka goes unstable
+    for rows in (ka_forearm, ka_upper_arm):
+        rms = [r[3] for r in rows]
+        assert rms[0] > 1.1 * min(rms) and rms[-1] > 1.5 * min(rms)
+
+
+def test_forearm_ka_tuning_procedure_gives_the_papers_gain(ka_forearm):
+    assert 0.5 <= hy_gain_study.best_multiple(ka_forearm) <= 2.0, ka_forearm
+
+
+@pytest.mark.xfail(strict=True, reason="known gap: on the emulated arm the section 5.1 procedure's "
+                   "vibration minimum for the upper arm is at ~30x the mapped Ka1 = -0.04 V/V "
+                   "(README, Scenarios)")
+def test_upper_arm_ka_tuning_procedure_gives_the_papers_gain(ka_upper_arm):
+    assert 0.5 <= hy_gain_study.best_multiple(ka_upper_arm) <= 2.0, ka_upper_arm
