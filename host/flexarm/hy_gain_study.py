@@ -19,7 +19,11 @@ much the link vibrates; if the mapping (and the arm) matched the paper, the mini
 Vibration measure: rms of the link's tip deflection (its first assumed mode, m) after the move
 (from 0.5 s for the forearm, 0.6 s for the upper arm, to the end of a 4 s run).
 
-    python -m flexarm.hy_gain_study [--joint 0|1] [--json]
+`--kp` (kp_sweep): the shaft-position half of the procedure, Ka = 0, per multiple of the mapped
+Kp_i: settling time of the link's tip angle (upper arm: elbow seen from the shoulder; forearm: its
+tip seen from the elbow) to +-1 deg of the 20 deg step's target, over a 6 s run (None: not settled).
+
+    python -m flexarm.hy_gain_study [--joint 0|1] [--kp] [--json]
 """
 import argparse
 import json
@@ -29,6 +33,9 @@ import numpy as np
 
 from . import scenario, silrun
 
+KP_MULTIPLES = (0.25, 0.5, 0.75, 1, 1.5, 2, 4)
+KP_RUN_S = 6.0
+SETTLE_BAND_DEG = 1.0
 MULTIPLES = {0: (0, 1, 2, 4, 7, 10, 15, 20, 30, 45), 1: (0, 0.5, 1, 1.5, 2, 3)}
 PAPER_KA_V_PER_V = scenario.HY_KA_V_PER_V
 RUN_S = 4.0
@@ -54,6 +61,36 @@ def sweep(joint, multiples=None, duration_s=RUN_S):
     return out
 
 
+def _tip_angle_deg(tr, joint):
+    if joint == 0:
+        return np.degrees(np.arctan2(tr["elbow_y"], tr["elbow_x"]))
+    return np.degrees(np.arctan2(tr["tip_y"] - tr["elbow_y"], tr["tip_x"] - tr["elbow_x"]))
+
+
+def kp_sweep(joint, multiples=KP_MULTIPLES, duration_s=KP_RUN_S):
+    """[(multiple of the mapped Kp, kp in 1/s, settling time s or None)] with Ka = 0 on both joints."""
+    mapped = scenario.make_scenario("two_link", "feedback", "0,0", 0.01, {}).meta["kp_si"][joint]
+    out = []
+    for mult in multiples:
+        move, sets = _sets(joint, 0.0)
+        sets = {**sets, "ctl.ka": "0", f"ctl.fb_kp.j{joint}": repr(mult * mapped)}
+        sets.pop(f"ctl.ka.j{joint}", None)
+        sets.pop("ctl.ka.j0", None)
+        tr = silrun.run(scenario.make_scenario("two_link", "feedback", move, duration_s, sets))
+        err = _tip_angle_deg(tr, joint) - (20.0 if joint == 0 else 0.0)
+        outside = np.nonzero(np.abs(err) > SETTLE_BAND_DEG)[0]
+        t = tr["t"] - tr.meta["move_tick"] * tr.meta["dt"]
+        settle = None if len(outside) and outside[-1] == len(err) - 1 else float(t[outside[-1] + 1]) if len(outside) else 0.0
+        out.append((float(mult), float(mult * mapped), settle))
+    return out
+
+
+def fastest_kp_multiple(rows):
+    """Multiple of the mapped Kp with the shortest settling time."""
+    settled = [r for r in rows if r[2] is not None]
+    return min(settled, key=lambda r: r[2])[0] if settled else None
+
+
 def best_multiple(rows):
     """Multiple of the mapped Ka with the least vibration."""
     return min(rows, key=lambda r: r[3])[0]
@@ -62,9 +99,24 @@ def best_multiple(rows):
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m flexarm.hy_gain_study", description=__doc__.splitlines()[0])
     ap.add_argument("--joint", type=int, choices=(0, 1), action="append")
+    ap.add_argument("--kp", action="store_true", help="sweep Kp (Ka = 0) instead of Ka")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     result = {}
+    if a.kp:
+        for j in a.joint or (1, 0):
+            rows = kp_sweep(j)
+            result[f"j{j}"] = {"fastest_multiple": fastest_kp_multiple(rows),
+                               "rows": [dict(zip(("multiple", "kp_per_s", "settling_time_s"), r)) for r in rows]}
+        if a.json:
+            print(json.dumps(result, sort_keys=True))
+            return 0
+        for key, res in result.items():
+            print(f"== {key}: fastest settling at {res['fastest_multiple']}x of the mapped Kp")
+            for r in res["rows"]:
+                st = "not settled" if r["settling_time_s"] is None else f"{r['settling_time_s']:.3f} s"
+                print(f"  {r['multiple']:5g}x  kp {r['kp_per_s']:7.3f} 1/s  settling {st}")
+        return 0
     for j in a.joint or (1, 0):
         rows = sweep(j)
         result[f"j{j}"] = {"paper_ka_v_per_v": PAPER_KA_V_PER_V[j], "best_multiple": best_multiple(rows),

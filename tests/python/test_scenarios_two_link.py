@@ -99,3 +99,11 @@ def test_forearm_ka_tuning_procedure_gives_the_papers_gain(ka_forearm):
                    "(README, Scenarios)")
 def test_upper_arm_ka_tuning_procedure_gives_the_papers_gain(ka_upper_arm):
     assert 0.5 <= hy_gain_study.best_multiple(ka_upper_arm) <= 2.0, ka_upper_arm
+
+
+@pytest.mark.parametrize("joint", [0, 1])
+def test_kp_tuning_procedure_gives_the_papers_gain_within_2x(joint):
+    # shaft-position half of the procedure (Ka = 0): fastest settling near the mapped paper Kp,
+    # so the amplifier scale behind kp (and ka) is not the source of the upper arm's Ka gap
+    rows = hy_gain_study.kp_sweep(joint, multiples=(0.25, 0.5, 1, 2, 4))
+    assert 0.5 <= hy_gain_study.fastest_kp_multiple(rows) <= 2.0, rows
