@@ -24,6 +24,7 @@ uint16_t node_can_id(const node_t *n, uint16_t dbc_id)
     case FLEXARM_CLEAR_REQ_FRAME_ID:
     case FLEXARM_TRACE_REQ_FRAME_ID:
     case FLEXARM_HEARTBEAT_FRAME_ID:
+    case FLEXARM_CAN_STATUS_FRAME_ID:
         return (uint16_t)(dbc_id + n->node_id - 1u);
     default:
         return dbc_id;
@@ -538,6 +539,30 @@ static void node_send_heartbeat(node_t *n)
     node_send(n, FLEXARM_HEARTBEAT_FRAME_ID, d, FLEXARM_HEARTBEAT_LENGTH);
 }
 
+static uint16_t node_sat16(uint32_t v)
+{
+    return v > 0xFFFFu ? (uint16_t)0xFFFFu : (uint16_t)v;
+}
+
+static void node_send_can_status(node_t *n)
+{
+    hal_can_status_t st = {0};
+    (void)hal_can_status(&st);   /* a port that cannot tell reports zeros */
+    struct flexarm_can_status_t m;
+    m.tec = st.tx_errors;
+    m.rec = st.rx_errors;
+    m.error_warning = (st.state & HAL_CAN_ST_WARNING) != 0u ? 1u : 0u;
+    m.error_passive = (st.state & (HAL_CAN_ST_PASSIVE | HAL_CAN_ST_BUS_OFF)) != 0u ? 1u : 0u;
+    m.bus_off = (st.state & HAL_CAN_ST_BUS_OFF) != 0u ? 1u : 0u;
+    m.last_error = (uint8_t)(st.last_error & 7u);
+    m.bus_off_count = node_sat16(st.bus_off_count);
+    m.bus_off_recoveries = node_sat16(st.bus_off_recoveries);
+    m.rx_overruns = st.rx_overruns > 0xFFu ? (uint8_t)0xFFu : (uint8_t)st.rx_overruns;
+    uint8_t d[FLEXARM_CAN_STATUS_LENGTH];
+    (void)flexarm_can_status_pack(d, &m, sizeof d);
+    node_send(n, FLEXARM_CAN_STATUS_FRAME_ID, d, FLEXARM_CAN_STATUS_LENGTH);
+}
+
 static void node_upload(node_t *n)
 {
     uint32_t count = trc_count(&n->trc);
@@ -612,6 +637,9 @@ void node_tick_end(node_t *n)
     uint32_t hb = (uint32_t)par_get(&n->par, PRM_NODE_HB_PERIOD_MS);
     if (n->tick % hb == 0u) {
         node_send_heartbeat(n);
+    }
+    if (n->tick % NODE_CAN_STATUS_PERIOD == NODE_CAN_STATUS_PHASE) {
+        node_send_can_status(n);
     }
     node_upload(n);
 }

@@ -10,7 +10,7 @@
  *      node_tick_complete / node_tick_end, or node_run_tick() for the whole loop body.
  *
  * Frames and ids: protocol/flexarm.dbc. Node-relative frames (PARAM_*, *_REQ, CMD_RSP,
- * TRACE_DATA, HEARTBEAT) use the DBC id + (node_id - 1). Device units (fx_signals.h):
+ * TRACE_DATA, HEARTBEAT, CAN_STATUS) use the DBC id + (node_id - 1). Device units (fx_signals.h):
  * encoder counts int32 wrapping, accelerometer ADC int16 (+-32767 = +-5 g), DAC int16
  * (+-32767 = +-10 V). SI values inside: angle Q27 rad, tip acceleration Q24 m/s^2,
  * command Q24 rad/s (velocity amplifier) or Q20 N m (torque amplifier).
@@ -39,6 +39,12 @@
 #define NODE_STATE_OPERATIONAL 5u
 #define NODE_STATE_PREOPERATIONAL 127u
 #define NODE_STATE_FAULT 128u
+
+/* CAN_STATUS (controller error state, hal_can_status): sent on ticks k with
+ * k % NODE_CAN_STATUS_PERIOD == NODE_CAN_STATUS_PHASE (1 s, half a second off the
+ * default heartbeat ticks). Counts saturate at the signal maximum. */
+#define NODE_CAN_STATUS_PERIOD 1000u
+#define NODE_CAN_STATUS_PHASE 500u
 
 /* COMMAND.Flags */
 #define NODE_CMD_SAFE 0x1u             /* safe state commanded */
@@ -176,7 +182,7 @@ void node_on_frame(node_t *n, const hal_can_frame_t *f);
 bool node_tick_complete(const node_t *n);
 
 /* Tick k ends: deadline misses counted, node_step, COMMAND(k), heartbeat when due,
- * trace upload frames. */
+ * CAN_STATUS when due (hal_can_status), trace upload frames. */
 void node_tick_end(node_t *n);
 
 /* The whole loop body of hal.h: hal_tick_wait, begin, collect until complete or

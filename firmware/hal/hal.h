@@ -70,6 +70,39 @@ int hal_can_receive(hal_can_frame_t *frame);
  * has passed, it returns 0 immediately until hal_tick_wait() starts a new tick. */
 int hal_can_wait(hal_can_frame_t *frame);
 
+/* ---- CAN controller error state (ISO 11898-1 fault confinement) ----
+ * What the node exports in its CAN_STATUS frame (protocol/flexarm.dbc). A port with a
+ * real controller reports its counters; a port without error states (vcan, SIL) reports
+ * zeros. Counts are since the port started and wrap as uint32. */
+
+#define HAL_CAN_ST_WARNING 0x1u  /* error warning: TEC or REC >= 96 */
+#define HAL_CAN_ST_PASSIVE 0x2u  /* error passive: TEC or REC >= 128 (sends passive error flags) */
+#define HAL_CAN_ST_BUS_OFF 0x4u  /* bus off: TEC > 255, the node does not transmit */
+
+/* Last error code: the type of the most recent bus error (bxCAN ESR.LEC numbering). */
+#define HAL_CAN_LEC_NONE 0u
+#define HAL_CAN_LEC_STUFF 1u
+#define HAL_CAN_LEC_FORM 2u
+#define HAL_CAN_LEC_ACK 3u
+#define HAL_CAN_LEC_BIT_RECESSIVE 4u  /* sent recessive, read dominant */
+#define HAL_CAN_LEC_BIT_DOMINANT 5u   /* sent dominant, read recessive */
+#define HAL_CAN_LEC_CRC 6u
+#define HAL_CAN_LEC_OTHER 7u          /* an error of unknown type (or none since the last read) */
+
+typedef struct {
+    uint8_t tx_errors;            /* transmit error counter TEC, 0..255 (count, ISO 11898-1 rules) */
+    uint8_t rx_errors;            /* receive error counter REC, 0..255 (count) */
+    uint8_t state;                /* HAL_CAN_ST_* bits; 0 = error active */
+    uint8_t last_error;           /* HAL_CAN_LEC_*, 0..7 */
+    uint32_t bus_off_count;       /* bus-off entries (count) */
+    uint32_t bus_off_recoveries;  /* returns from bus off to error active (count) */
+    uint32_t rx_overruns;         /* received frames lost in the controller or driver (count) */
+} hal_can_status_t;
+
+/* Write the CAN controller's current error state to *st. Returns HAL_OK, or HAL_EIO when
+ * the controller is not running (then *st holds zeros, except counts kept so far). */
+int hal_can_status(hal_can_status_t *st);
+
 /* ---- Tick (1 tick = 1 ms; see fx_signals.h, time as uint32 tick index) ---- */
 
 /* Block until the next tick starts and write its index to *tick. Tick indices

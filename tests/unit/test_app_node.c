@@ -603,6 +603,73 @@ static void test_tx_full_counted(void **state)
     assert_int_equal(diag(&node_a, PRM_ID_DIAG_TX_DROPPED), 2);
 }
 
+/* CAN_STATUS: the port's error state (fake HAL) encoded once per second at phase 500,
+ * node-relative, flags derived from the state bits, counts saturated to the signals. */
+static void test_can_status_frame(void **state)
+{
+    (void)state;
+    hal_can_status_t st = {0};
+    st.tx_errors = 130u;
+    st.rx_errors = 7u;
+    st.state = HAL_CAN_ST_WARNING | HAL_CAN_ST_PASSIVE;
+    st.last_error = HAL_CAN_LEC_ACK;
+    st.bus_off_count = 70000u;      /* > 16 bits: saturates */
+    st.bus_off_recoveries = 3u;
+    st.rx_overruns = 300u;          /* > 8 bits: saturates */
+    fake_hal_can_status_set(&st, HAL_OK);
+    tf_tick(&node_a, NODE_CAN_STATUS_PHASE - 1u, 3, enc0, acc0);
+    assert_null(fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID));
+    assert_int_equal(fake_hal_can_status_calls(), 0);
+    tf_tick(&node_a, NODE_CAN_STATUS_PHASE, 3, enc0, acc0);
+    const hal_can_frame_t *f = fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID);
+    assert_non_null(f);
+    assert_int_equal(fake_hal_tx_count_id(FLEXARM_CAN_STATUS_FRAME_ID), 1);
+    assert_int_equal(f->len, FLEXARM_CAN_STATUS_LENGTH);
+    const uint8_t want[8] = {130u, 7u, 0x01u | 0x02u | (HAL_CAN_LEC_ACK << 4), 0xFFu, 0xFFu, 3u, 0u, 0xFFu};
+    assert_memory_equal(f->data, want, 8);
+    struct flexarm_can_status_t m;
+    assert_int_equal(flexarm_can_status_unpack(&m, f->data, f->len), 0);
+    assert_int_equal(m.tec, 130);
+    assert_int_equal(m.rec, 7);
+    assert_int_equal(m.error_warning, 1);
+    assert_int_equal(m.error_passive, 1);
+    assert_int_equal(m.bus_off, 0);
+    assert_int_equal(m.last_error, HAL_CAN_LEC_ACK);
+    assert_int_equal(m.bus_off_count, 65535);
+    assert_int_equal(m.bus_off_recoveries, 3);
+    assert_int_equal(m.rx_overruns, 255);
+    /* not again until a period later; a port reporting bus off alone is also passive */
+    st.state = HAL_CAN_ST_BUS_OFF;
+    st.tx_errors = 255u;
+    st.bus_off_count = 4u;
+    st.rx_overruns = 0u;
+    fake_hal_can_status_set(&st, HAL_OK);
+    tf_tick(&node_a, NODE_CAN_STATUS_PHASE + 1u, 3, enc0, acc0);
+    tf_tick(&node_a, NODE_CAN_STATUS_PHASE + NODE_CAN_STATUS_PERIOD - 1u, 3, enc0, acc0);
+    assert_int_equal(fake_hal_tx_count_id(FLEXARM_CAN_STATUS_FRAME_ID), 1);
+    tf_tick(&node_a, NODE_CAN_STATUS_PHASE + NODE_CAN_STATUS_PERIOD, 3, enc0, acc0);
+    assert_int_equal(fake_hal_tx_count_id(FLEXARM_CAN_STATUS_FRAME_ID), 2);
+    assert_int_equal(fake_hal_can_status_calls(), 2);
+    f = fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID);
+    assert_int_equal(flexarm_can_status_unpack(&m, f->data, f->len), 0);
+    assert_int_equal(m.tec, 255);
+    assert_int_equal(m.bus_off, 1);
+    assert_int_equal(m.error_passive, 1);
+    assert_int_equal(m.bus_off_count, 4);
+    assert_int_equal(m.rx_overruns, 0);
+    /* a port that cannot read its controller (HAL_EIO, zeros) still sends the frame */
+    fake_hal_reset();
+    node_init(&node_b, 3);
+    memset(&st, 0, sizeof st);
+    fake_hal_can_status_set(&st, HAL_EIO);
+    tf_tick(&node_b, NODE_CAN_STATUS_PHASE, 3, enc0, acc0);
+    assert_null(fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID));
+    f = fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID + 2);
+    assert_non_null(f);
+    const uint8_t zeros[8] = {0};
+    assert_memory_equal(f->data, zeros, 8);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -624,6 +691,7 @@ int main(void)
         cmocka_unit_test_setup(test_trace_fault_and_request_triggers, setup),
         cmocka_unit_test_setup(test_controller_refusals_change_nothing, setup),
         cmocka_unit_test_setup(test_tx_full_counted, setup),
+        cmocka_unit_test_setup(test_can_status_frame, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -4,6 +4,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <linux/can.h>
+#include <linux/can/error.h>
 #include <linux/can/raw.h>
 #include <net/if.h>
 #include <poll.h>
@@ -31,6 +32,7 @@ static struct timespec lx_t0;          /* real-time: time of tick 0 */
 static struct timespec lx_tick_start;  /* start of the current tick */
 static bool lx_deadline_passed;
 static uint8_t lx_store[HAL_STORAGE_RECORDS][LX_RECORD_BYTES];
+static hal_can_status_t lx_can_st;     /* folded from error frames; zeros on vcan */
 
 static int64_t lx_ns(const struct timespec *t)
 {
@@ -164,6 +166,11 @@ int hal_linux_open(const hal_linux_config_t *cfg, char *why, unsigned long why_l
         lx_sock = -1;
         return -1;
     }
+    /* error frames carry the controller's state; without them the status stays zeros */
+    can_err_mask_t err_mask = CAN_ERR_CRTL | CAN_ERR_PROT | CAN_ERR_ACK | CAN_ERR_BUSOFF
+                            | CAN_ERR_RESTARTED | CAN_ERR_CNT;
+    (void)setsockopt(lx_sock, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &err_mask, sizeof err_mask);
+    memset(&lx_can_st, 0, sizeof lx_can_st);
     if (lx_store_load() != 0) {
         snprintf(why, why_len, "cannot read storage file %s: %s", cfg->storage_path, strerror(errno));
         close(lx_sock);
@@ -258,6 +265,12 @@ static int lx_read_frame(hal_can_frame_t *frame)
             }
             return (errno == EAGAIN || errno == EWOULDBLOCK) ? 0 : HAL_EIO;
         }
+        if (n == (ssize_t)sizeof cf && (cf.can_id & CAN_ERR_FLAG) != 0u) {
+            uint8_t d[8] = {0};
+            memcpy(d, cf.data, cf.can_dlc > 8 ? 8 : cf.can_dlc);
+            hal_linux_can_error(&lx_can_st, cf.can_id, d);
+            continue;
+        }
         if (n != (ssize_t)sizeof cf || (cf.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))) {
             continue;
         }
@@ -267,6 +280,70 @@ static int lx_read_frame(hal_can_frame_t *frame)
         memcpy(frame->data, cf.data, frame->len);
         return 1;
     }
+}
+
+void hal_linux_can_error(hal_can_status_t *st, uint32_t can_id, const uint8_t data[8])
+{
+    uint32_t cls = can_id & CAN_ERR_MASK;
+    if (cls & CAN_ERR_CRTL) {
+        uint8_t c = data[1];
+        if (c & CAN_ERR_CRTL_RX_OVERFLOW) {
+            st->rx_overruns++;
+        }
+        if (c & CAN_ERR_CRTL_ACTIVE) {
+            st->state = 0u;
+        }
+        if (c & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING)) {
+            st->state = (uint8_t)(st->state | HAL_CAN_ST_WARNING);
+        }
+        if (c & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE)) {
+            st->state = (uint8_t)(st->state | HAL_CAN_ST_WARNING | HAL_CAN_ST_PASSIVE);
+        }
+    }
+    if (cls & CAN_ERR_PROT) {
+        uint8_t type = data[2];
+        uint8_t loc = data[3];
+        uint8_t lec = HAL_CAN_LEC_OTHER;
+        if (loc == CAN_ERR_PROT_LOC_CRC_SEQ || loc == CAN_ERR_PROT_LOC_CRC_DEL) {
+            lec = HAL_CAN_LEC_CRC;
+        } else if (type & CAN_ERR_PROT_STUFF) {
+            lec = HAL_CAN_LEC_STUFF;
+        } else if (type & CAN_ERR_PROT_FORM) {
+            lec = HAL_CAN_LEC_FORM;
+        } else if (type & CAN_ERR_PROT_BIT1) {
+            lec = HAL_CAN_LEC_BIT_RECESSIVE;   /* could not send recessive: read dominant */
+        } else if (type & CAN_ERR_PROT_BIT0) {
+            lec = HAL_CAN_LEC_BIT_DOMINANT;
+        }
+        st->last_error = lec;
+    }
+    if (cls & CAN_ERR_ACK) {
+        st->last_error = HAL_CAN_LEC_ACK;
+    }
+    if (cls & CAN_ERR_BUSOFF) {
+        if ((st->state & HAL_CAN_ST_BUS_OFF) == 0u) {
+            st->bus_off_count++;
+        }
+        st->state = HAL_CAN_ST_WARNING | HAL_CAN_ST_PASSIVE | HAL_CAN_ST_BUS_OFF;
+    }
+    if (cls & CAN_ERR_RESTARTED) {
+        if (st->state & HAL_CAN_ST_BUS_OFF) {
+            st->bus_off_recoveries++;
+        }
+        st->state = 0u;                     /* a restarted controller is error active */
+        st->tx_errors = 0u;
+        st->rx_errors = 0u;
+    }
+    if (cls & CAN_ERR_CNT) {
+        st->tx_errors = data[6];
+        st->rx_errors = data[7];
+    }
+}
+
+int hal_can_status(hal_can_status_t *st)
+{
+    *st = lx_can_st;
+    return lx_sock >= 0 ? HAL_OK : HAL_EIO;
 }
 
 int hal_can_receive(hal_can_frame_t *frame)

@@ -8,6 +8,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "hal.h"
+
 typedef struct {
     const char *iface;            /* SocketCAN interface, e.g. "vcan0" */
     bool lockstep;                /* SYNC(k+1) right after command(k); else 1 ms timerfd */
@@ -30,5 +32,14 @@ void hal_linux_request_stop(void);
 uint32_t hal_linux_ticks(void);
 
 void hal_linux_close(void);
+
+/* CAN error state (hal_can_status) from SocketCAN error frames (linux/can/error.h), which
+ * the socket subscribes to: controller state changes (warning, passive, active again),
+ * bus off, restart after bus off, protocol error type, missing ACK, RX overflow, and the
+ * TEC/REC counters when the driver reports them (CAN_ERR_CNT). vcan has no controller
+ * and never sends error frames: the status stays zeros there.
+ * Folds one error frame (can_id with CAN_ERR_FLAG, data[0..7]) into *st. Pure. */
+void hal_linux_can_error(hal_can_status_t *st, uint32_t can_id, const uint8_t data[8]);
+
 
 #endif /* HAL_LINUX_H */

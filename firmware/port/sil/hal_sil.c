@@ -18,6 +18,7 @@ static hal_can_frame_t sil_tx[SIL_TX_MAX];
 static size_t sil_tx_head, sil_tx_n;
 static uint8_t sil_store[HAL_STORAGE_RECORDS][SIL_RECORD_BYTES];
 static bool sil_store_init;
+static hal_can_status_t sil_can_st;       /* zeros: the in-process bus has no error states */
 
 static void sil_store_check(void)
 {
@@ -53,6 +54,18 @@ void sil_storage_erase_all(void)
 {
     memset(sil_store, 0xFF, sizeof sil_store);
     sil_store_init = true;
+}
+
+/* Set what hal_can_status reports (tests drive the CAN_STATUS frame with it). */
+void sil_can_status_set(const hal_can_status_t *st)
+{
+    sil_can_st = *st;
+}
+
+int hal_can_status(hal_can_status_t *st)
+{
+    *st = sil_can_st;
+    return HAL_OK;
 }
 
 int hal_can_set_filters(const hal_can_filter_t *filters, size_t count)

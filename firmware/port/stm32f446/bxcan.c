@@ -167,20 +167,24 @@ bool bxcan_receive(bxcan_frame_t *frame)
     return true;
 }
 
+/* Caller masks interrupts (or runs in the SCE handler). */
+static void bxcan_track_bus_off(bool bus_off)
+{
+    if (bus_off && !bxcan_in_bus_off) {
+        bxcan_counters.bus_off_count = bxcan_counters.bus_off_count + 1u;
+    } else if (!bus_off && bxcan_in_bus_off) {
+        bxcan_counters.bus_off_recoveries = bxcan_counters.bus_off_recoveries + 1u;
+    }
+    bxcan_in_bus_off = bus_off;
+}
+
 void bxcan_get_status(bxcan_status_t *out)
 {
     uint32_t primask = cm4_irq_save();
-    uint32_t esr = CAN1->ESR;
-    out->tec = (uint8_t)(esr >> CAN_ESR_TEC_SHIFT);
-    out->rec = (uint8_t)(esr >> CAN_ESR_REC_SHIFT);
-    out->error_warning = (esr & CAN_ESR_EWGF) != 0u;
-    out->error_passive = (esr & CAN_ESR_EPVF) != 0u;
-    out->bus_off = (esr & CAN_ESR_BOFF) != 0u;
-    if (!out->bus_off) {
-        bxcan_in_bus_off = false;     /* recovered (ABOM raises no interrupt for that) */
-    }
-    out->last_error_code = (uint8_t)((esr & CAN_ESR_LEC_MASK) >> CAN_ESR_LEC_SHIFT);
+    bxcan_esr_decode(CAN1->ESR, out);
+    bxcan_track_bus_off(out->bus_off);  /* ABOM recovers without an interrupt */
     out->bus_off_count = bxcan_counters.bus_off_count;
+    out->bus_off_recoveries = bxcan_counters.bus_off_recoveries;
     out->error_interrupts = bxcan_counters.error_interrupts;
     out->rx_frames = bxcan_counters.rx_frames;
     out->rx_overruns = bxcan_counters.rx_overruns;
@@ -236,12 +240,7 @@ void CAN1_RX0_IRQHandler(void)
 
 void CAN1_SCE_IRQHandler(void)
 {
-    uint32_t esr = CAN1->ESR;
-    bool bus_off = (esr & CAN_ESR_BOFF) != 0u;
-    if (bus_off && !bxcan_in_bus_off) {
-        bxcan_counters.bus_off_count = bxcan_counters.bus_off_count + 1u;
-    }
-    bxcan_in_bus_off = bus_off;
+    bxcan_track_bus_off((CAN1->ESR & CAN_ESR_BOFF) != 0u);
     bxcan_counters.error_interrupts = bxcan_counters.error_interrupts + 1u;
     CAN1->MSR = CAN_MSR_ERRI;         /* write 1 to clear */
 }

@@ -14,7 +14,7 @@
  * bxcan_receive. Transmission: the three mailboxes in request order (TXFP), a
  * software ring behind them refilled from the TX-complete interrupt.
  * Bus-off: automatic recovery by hardware (ABOM) after 128 x 11 recessive bits;
- * every bus-off entry is counted. Error counters (TEC, REC), error-warning,
+ * every bus-off entry and every recovery is counted. Error counters (TEC, REC), error-warning,
  * error-passive and bus-off state are read live by bxcan_get_status.
  */
 #ifndef FLEXARM_BXCAN_H
@@ -64,6 +64,7 @@ typedef struct {
     bool bus_off;                 /* TEC > 255: off the bus until ABOM recovers */
     uint8_t last_error_code;      /* ESR.LEC: 0 none, 1 stuff, 2 form, 3 ack, 4 bit1, 5 bit0, 6 crc */
     uint32_t bus_off_count;       /* bus-off entries since init */
+    uint32_t bus_off_recoveries;  /* bus off -> error active (ABOM) seen since init */
     uint32_t error_interrupts;    /* error-status-change interrupts since init */
     uint32_t rx_frames;           /* frames accepted into the ring */
     uint32_t rx_overruns;         /* frames lost: hardware FIFO overrun or full ring */
@@ -93,8 +94,13 @@ bool bxcan_send(const bxcan_frame_t *frame);
 /* Pops the oldest received frame; false when none is waiting. */
 bool bxcan_receive(bxcan_frame_t *frame);
 
-/* Live error state and counters. */
+/* Live error state and counters. A recovery from bus off raises no interrupt: it is
+ * counted by the first bxcan_get_status (or error interrupt) that sees BOFF clear. */
 void bxcan_get_status(bxcan_status_t *out);
+
+/* The ESR fields of *out (tec, rec, error_warning, error_passive, bus_off,
+ * last_error_code) from an ESR register value; the counters are left alone. */
+void bxcan_esr_decode(uint32_t esr, bxcan_status_t *out);
 
 /* Interrupt handlers (vector table). */
 void CAN1_TX_IRQHandler(void);

@@ -33,6 +33,19 @@ void hal_stm32_can_status(bxcan_status_t *out)
     bxcan_get_status(out);
 }
 
+int hal_can_status(hal_can_status_t *st)
+{
+    bxcan_status_t b = {0};
+    if (!hal_stm32_state.can_ok) {
+        /* never joined the bus: nothing to count, and the controller is not touched */
+        hal_stm32_can_convert(&b, st);
+        return HAL_EIO;
+    }
+    bxcan_get_status(&b);
+    hal_stm32_can_convert(&b, st);
+    return HAL_OK;
+}
+
 uint32_t hal_stm32_overruns(void)
 {
     return hal_stm32_lost_ticks;

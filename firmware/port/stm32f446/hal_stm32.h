@@ -14,6 +14,7 @@
 
 #include "bxcan.h"
 #include "clock.h"
+#include "hal.h"
 
 #define HAL_STM32_TICK_HZ            1000u
 #define HAL_STM32_SENSOR_DEADLINE_US 800u   /* of the 1000 us tick; the rest is compute + TX */
@@ -30,9 +31,14 @@ typedef struct {
 /* Clock tree, SysTick, bxCAN (pins: PB8/PB9 AF9), then the watchdog. Call once from main. */
 hal_stm32_info_t hal_stm32_init(void);
 
-/* CAN controller error state for the node's status frame: TEC, REC, error passive,
- * bus-off and the event counters (see bxcan_status_t). */
+/* CAN controller error state with every driver counter (see bxcan_status_t); the node's
+ * CAN_STATUS frame gets the hal.h subset through hal_can_status. */
 void hal_stm32_can_status(bxcan_status_t *out);
+
+/* The hal.h view of a bxCAN status: TEC, REC, state bits (HAL_CAN_ST_*), ESR.LEC as
+ * HAL_CAN_LEC_* (same numbering), bus-off entries, recoveries and RX overruns.
+ * Pure (bxcan_status.c), so the host tests it. */
+void hal_stm32_can_convert(const bxcan_status_t *b, hal_can_status_t *st);
 
 /* Ticks lost to overruns so far (index gaps returned by hal_tick_wait). */
 uint32_t hal_stm32_overruns(void);

@@ -1620,3 +1620,117 @@ bool flexarm_heartbeat_tick_is_in_range(uint32_t value)
     return (value <= 16777215u);
 }
 
+int flexarm_can_status_pack(
+    uint8_t *dst_p,
+    const struct flexarm_can_status_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->tec, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->rec, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->error_warning, 0u, 0x01u);
+    dst_p[2] |= pack_left_shift_u8(src_p->error_passive, 1u, 0x02u);
+    dst_p[2] |= pack_left_shift_u8(src_p->bus_off, 2u, 0x04u);
+    dst_p[2] |= pack_left_shift_u8(src_p->last_error, 4u, 0x70u);
+    dst_p[3] |= pack_left_shift_u16(src_p->bus_off_count, 0u, 0xffu);
+    dst_p[4] |= pack_right_shift_u16(src_p->bus_off_count, 8u, 0xffu);
+    dst_p[5] |= pack_left_shift_u16(src_p->bus_off_recoveries, 0u, 0xffu);
+    dst_p[6] |= pack_right_shift_u16(src_p->bus_off_recoveries, 8u, 0xffu);
+    dst_p[7] |= pack_left_shift_u8(src_p->rx_overruns, 0u, 0xffu);
+
+    return (8);
+}
+
+int flexarm_can_status_unpack(
+    struct flexarm_can_status_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->tec = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->rec = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->error_warning = unpack_right_shift_u8(src_p[2], 0u, 0x01u);
+    dst_p->error_passive = unpack_right_shift_u8(src_p[2], 1u, 0x02u);
+    dst_p->bus_off = unpack_right_shift_u8(src_p[2], 2u, 0x04u);
+    dst_p->last_error = unpack_right_shift_u8(src_p[2], 4u, 0x70u);
+    dst_p->bus_off_count = unpack_right_shift_u16(src_p[3], 0u, 0xffu);
+    dst_p->bus_off_count |= unpack_left_shift_u16(src_p[4], 8u, 0xffu);
+    dst_p->bus_off_recoveries = unpack_right_shift_u16(src_p[5], 0u, 0xffu);
+    dst_p->bus_off_recoveries |= unpack_left_shift_u16(src_p[6], 8u, 0xffu);
+    dst_p->rx_overruns = unpack_right_shift_u8(src_p[7], 0u, 0xffu);
+
+    return (0);
+}
+
+int flexarm_can_status_init(struct flexarm_can_status_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct flexarm_can_status_t));
+
+    return 0;
+}
+
+bool flexarm_can_status_tec_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_can_status_rec_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_can_status_error_warning_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool flexarm_can_status_error_passive_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool flexarm_can_status_bus_off_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool flexarm_can_status_last_error_is_in_range(uint8_t value)
+{
+    return (value <= 7u);
+}
+
+bool flexarm_can_status_bus_off_count_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_can_status_bus_off_recoveries_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_can_status_rx_overruns_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+

@@ -63,6 +63,7 @@ extern "C" {
 #define FLEXARM_CLEAR_REQ_FRAME_ID (0x631u)
 #define FLEXARM_TRACE_REQ_FRAME_ID (0x641u)
 #define FLEXARM_HEARTBEAT_FRAME_ID (0x701u)
+#define FLEXARM_CAN_STATUS_FRAME_ID (0x711u)
 
 /* Frame lengths in bytes. */
 #define FLEXARM_SYNC_LENGTH (2u)
@@ -83,6 +84,7 @@ extern "C" {
 #define FLEXARM_CLEAR_REQ_LENGTH (3u)
 #define FLEXARM_TRACE_REQ_LENGTH (4u)
 #define FLEXARM_HEARTBEAT_LENGTH (8u)
+#define FLEXARM_CAN_STATUS_LENGTH (8u)
 
 /* Extended or standard frame types. */
 #define FLEXARM_SYNC_IS_EXTENDED (0)
@@ -103,6 +105,7 @@ extern "C" {
 #define FLEXARM_CLEAR_REQ_IS_EXTENDED (0)
 #define FLEXARM_TRACE_REQ_IS_EXTENDED (0)
 #define FLEXARM_HEARTBEAT_IS_EXTENDED (0)
+#define FLEXARM_CAN_STATUS_IS_EXTENDED (0)
 
 /* Frame cycle times in milliseconds. */
 #define FLEXARM_SYNC_CYCLE_TIME_MS (1u)
@@ -114,6 +117,7 @@ extern "C" {
 #define FLEXARM_SENSOR_AUX_J2_CYCLE_TIME_MS (1u)
 #define FLEXARM_COMMAND_CYCLE_TIME_MS (1u)
 #define FLEXARM_HEARTBEAT_CYCLE_TIME_MS (100u)
+#define FLEXARM_CAN_STATUS_CYCLE_TIME_MS (1000u)
 
 /* Signal choices. */
 #define FLEXARM_HEARTBEAT_STATE_BOOT_CHOICE (0u)
@@ -121,6 +125,15 @@ extern "C" {
 #define FLEXARM_HEARTBEAT_STATE_OPERATIONAL_CHOICE (5u)
 #define FLEXARM_HEARTBEAT_STATE_PREOPERATIONAL_CHOICE (127u)
 #define FLEXARM_HEARTBEAT_STATE_FAULT_CHOICE (128u)
+
+#define FLEXARM_CAN_STATUS_LAST_ERROR_NONE_CHOICE (0u)
+#define FLEXARM_CAN_STATUS_LAST_ERROR_STUFF_CHOICE (1u)
+#define FLEXARM_CAN_STATUS_LAST_ERROR_FORM_CHOICE (2u)
+#define FLEXARM_CAN_STATUS_LAST_ERROR_ACK_CHOICE (3u)
+#define FLEXARM_CAN_STATUS_LAST_ERROR_BIT_RECESSIVE_CHOICE (4u)
+#define FLEXARM_CAN_STATUS_LAST_ERROR_BIT_DOMINANT_CHOICE (5u)
+#define FLEXARM_CAN_STATUS_LAST_ERROR_CRC_CHOICE (6u)
+#define FLEXARM_CAN_STATUS_LAST_ERROR_OTHER_CHOICE (7u)
 
 /* Frame Names. */
 #define FLEXARM_SYNC_NAME "SYNC"
@@ -141,6 +154,7 @@ extern "C" {
 #define FLEXARM_CLEAR_REQ_NAME "CLEAR_REQ"
 #define FLEXARM_TRACE_REQ_NAME "TRACE_REQ"
 #define FLEXARM_HEARTBEAT_NAME "HEARTBEAT"
+#define FLEXARM_CAN_STATUS_NAME "CAN_STATUS"
 
 /* Signal Names. */
 #define FLEXARM_SYNC_CRC_NAME "Crc"
@@ -222,6 +236,15 @@ extern "C" {
 #define FLEXARM_HEARTBEAT_MOVING_NAME "Moving"
 #define FLEXARM_HEARTBEAT_TRACE_STATE_NAME "TraceState"
 #define FLEXARM_HEARTBEAT_TICK_NAME "Tick"
+#define FLEXARM_CAN_STATUS_TEC_NAME "Tec"
+#define FLEXARM_CAN_STATUS_REC_NAME "Rec"
+#define FLEXARM_CAN_STATUS_ERROR_WARNING_NAME "ErrorWarning"
+#define FLEXARM_CAN_STATUS_ERROR_PASSIVE_NAME "ErrorPassive"
+#define FLEXARM_CAN_STATUS_BUS_OFF_NAME "BusOff"
+#define FLEXARM_CAN_STATUS_LAST_ERROR_NAME "LastError"
+#define FLEXARM_CAN_STATUS_BUS_OFF_COUNT_NAME "BusOffCount"
+#define FLEXARM_CAN_STATUS_BUS_OFF_RECOVERIES_NAME "BusOffRecoveries"
+#define FLEXARM_CAN_STATUS_RX_OVERRUNS_NAME "RxOverruns"
 
 /**
  * Signals in message SYNC.
@@ -950,6 +973,96 @@ struct flexarm_heartbeat_t {
      * Offset: 0
      */
     uint32_t tick;
+};
+
+/**
+ * Signals in message CAN_STATUS.
+ *
+ * CAN controller error state of the node (hal.h hal_can_status) every 1000 ms, 500 ms after a heartbeat tick. Counts since the node started, saturating at the signal maximum. Ports without error states (vcan, SIL) send zeros.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct flexarm_can_status_t {
+    /**
+     * Transmit error counter (ISO 11898-1), 0..255.
+     *
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t tec;
+
+    /**
+     * Receive error counter (ISO 11898-1), 0..255.
+     *
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t rec;
+
+    /**
+     * 1 = a counter >= 96.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t error_warning;
+
+    /**
+     * 1 = error passive (a counter >= 128, or bus off).
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t error_passive;
+
+    /**
+     * 1 = bus off (TEC > 255); the frame is sent after recovery.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t bus_off;
+
+    /**
+     * Type of the last bus error: 0 none, 1 stuff, 2 form, 3 ack, 4 bit recessive, 5 bit dominant, 6 crc, 7 other.
+     *
+     * Range: 0..7 (0..7 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t last_error;
+
+    /**
+     * Bus-off entries since start, saturating.
+     *
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t bus_off_count;
+
+    /**
+     * Returns from bus off to error active since start, saturating.
+     *
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t bus_off_recoveries;
+
+    /**
+     * Received frames lost in the controller or driver since start, saturating.
+     *
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t rx_overruns;
 };
 
 /**
@@ -2328,6 +2441,124 @@ bool flexarm_heartbeat_trace_state_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_heartbeat_tick_is_in_range(uint32_t value);
+
+/**
+ * Pack message CAN_STATUS.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int flexarm_can_status_pack(
+    uint8_t *dst_p,
+    const struct flexarm_can_status_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message CAN_STATUS.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int flexarm_can_status_unpack(
+    struct flexarm_can_status_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from CAN_STATUS.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int flexarm_can_status_init(struct flexarm_can_status_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_can_status_tec_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_can_status_rec_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_can_status_error_warning_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_can_status_error_passive_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_can_status_bus_off_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_can_status_last_error_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_can_status_bus_off_count_is_in_range(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_can_status_bus_off_recoveries_is_in_range(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_can_status_rx_overruns_is_in_range(uint8_t value);
 
 
 #ifdef __cplusplus

@@ -65,6 +65,19 @@ int hal_can_set_filters(const hal_can_filter_t *filters, size_t count)
     return HAL_OK;
 }
 
+int hal_can_status(hal_can_status_t *st)
+{
+    /* the replayed bus has no error states: zeros, as the SIL library reports by default */
+    st->tx_errors = 0u;
+    st->rx_errors = 0u;
+    st->state = 0u;
+    st->last_error = 0u;
+    st->bus_off_count = 0u;
+    st->bus_off_recoveries = 0u;
+    st->rx_overruns = 0u;
+    return HAL_OK;
+}
+
 int hal_can_send(const hal_can_frame_t *frame)
 {
     if (replay_hal_tx_head - replay_hal_tx_tail >= REPLAY_HAL_QUEUE) {

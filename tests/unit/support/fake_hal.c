@@ -13,8 +13,30 @@ static uint32_t fh_tick_next, fh_tick_left;
 static uint8_t fh_store[HAL_STORAGE_RECORDS][FAKE_HAL_RECORD_BYTES];
 static unsigned fh_fail_write, fh_fail_erase, fh_writes;
 
+static hal_can_status_t fh_can_st;
+static int fh_can_st_rc;
+static unsigned fh_can_st_calls;
+
+void fake_hal_can_status_set(const hal_can_status_t *st, int rc)
+{
+    fh_can_st = *st;
+    fh_can_st_rc = rc;
+}
+
+unsigned fake_hal_can_status_calls(void) { return fh_can_st_calls; }
+
+int hal_can_status(hal_can_status_t *st)
+{
+    fh_can_st_calls++;
+    *st = fh_can_st;
+    return fh_can_st_rc;
+}
+
 void fake_hal_reset(void)
 {
+    memset(&fh_can_st, 0, sizeof fh_can_st);
+    fh_can_st_rc = HAL_OK;
+    fh_can_st_calls = 0;
     fh_tx_n = 0;
     fh_tx_fail = 0;
     fh_rx_head = 0;

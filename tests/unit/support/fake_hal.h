@@ -35,6 +35,10 @@ bool fake_hal_rx_push(const hal_can_frame_t *f);
 void fake_hal_rx_push_raw(const hal_can_frame_t *f);
 size_t fake_hal_rx_pending(void);
 
+/* What hal_can_status reports (zeros after fake_hal_reset), and its return code. */
+void fake_hal_can_status_set(const hal_can_status_t *st, int rc);
+unsigned fake_hal_can_status_calls(void);
+
 /* Filters as last set by the app. */
 size_t fake_hal_filter_count(void);
 const hal_can_filter_t *fake_hal_filter(size_t i);
