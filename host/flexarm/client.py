@@ -8,6 +8,7 @@
         c.save(); c.load(); c.defaults(); c.get_saved("ctl.kp.j0")
         c.mode(0, "composite"); c.move(0, 0.5, duration_s=2.0); c.stop(); c.clear()
         c.status()                               # state, faults, modes, moving, tick
+        c.can_status()                           # CAN controller TEC/REC/passive/bus-off (1 s)
         c.trace_arm(["move"], signals=[("angle", 0), ("tip_acc", 0)])
         ...; c.trace_wait_done(); data = c.trace_upload()
 
@@ -55,7 +56,8 @@ class Client:
     def __init__(self, channel="vcan0", interface="socketcan", node_id=1, timeout=1.0, bus=None):
         self.node_id = node_id
         self.timeout = timeout
-        ids = {n: protocol.can_id(n, node_id) for n in ("PARAM_RSP", "CMD_RSP", "TRACE_DATA", "HEARTBEAT")}
+        ids = {n: protocol.can_id(n, node_id) for n in ("PARAM_RSP", "CMD_RSP", "TRACE_DATA", "HEARTBEAT",
+                                                         "CAN_STATUS")}
         self._ids = {v: k for k, v in ids.items()}
         filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids.values()]
         self._own_bus = bus is None
@@ -70,6 +72,9 @@ class Client:
         self.heartbeat = None        # decoded signals of the newest heartbeat
         self.heartbeat_time = None
         self._hb_event = threading.Event()
+        self.can_status_values = None  # decoded signals of the newest CAN_STATUS
+        self.can_status_time = None
+        self._cs_event = threading.Event()
         self._stop = threading.Event()
         self._reader = threading.Thread(target=self._read, name="flexarm-client", daemon=True)
         self._reader.start()
@@ -106,6 +111,10 @@ class Client:
                 self.heartbeat = values
                 self.heartbeat_time = time.monotonic()
                 self._hb_event.set()
+            elif kind == "CAN_STATUS":
+                self.can_status_values = values
+                self.can_status_time = time.monotonic()
+                self._cs_event.set()
             elif kind == "TRACE_DATA":
                 self._trace.put(values)
             else:
@@ -177,6 +186,19 @@ class Client:
                           for j in range(3)],
                 "moving": [bool(hb["Moving"] >> j & 1) for j in range(3)],
                 "trace_done": bool(hb["TraceState"]), "tick": hb["Tick"]}
+
+    def can_status(self, timeout=None, fresh=False):
+        """Newest CAN_STATUS (sent every 1 s): the node's CAN controller error state as
+        protocol.can_status_fields gives it, plus age_s (seconds since it arrived).
+        NodeAbsent when none arrived within timeout (0 = only what is already here)."""
+        t = self.timeout if timeout is None else timeout
+        if fresh:
+            self._cs_event.clear()
+        if (fresh or self.can_status_values is None) and not self._cs_event.wait(t):
+            raise NodeAbsent(f"no CAN_STATUS from node {self.node_id} within {t} s (sent every 1 s)")
+        out = protocol.can_status_fields(self.can_status_values)
+        out["age_s"] = time.monotonic() - self.can_status_time
+        return out
 
     # ---- parameters ----
     @staticmethod

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from . import params as prm
 from . import tuning
-from .client import NodeError
+from .client import NodeAbsent, NodeError
 from .console_session import COMMANDS, ConsoleError, command
 
 DUMP_FORMAT = "flexarm-params"
@@ -71,7 +71,23 @@ def node_status(c):
     return {"node_id": c.node_id, "schema_crc": f"0x{c.get('node.schema_crc'):08X}",
             "protocol_version": c.get("node.protocol_version"), "joints": c.get("node.joints"),
             "state": st["state"], "faults": st["faults"], "modes": st["modes"],
-            "moving": st["moving"], "tick": st["tick"], "bus": bus}
+            "moving": st["moving"], "tick": st["tick"], "bus": bus, "can": can_controller(c)}
+
+
+def can_controller(c):
+    """The newest CAN_STATUS already received (sent every 1 s), None before the first."""
+    try:
+        return c.can_status(timeout=0)
+    except NodeAbsent:
+        return None
+
+
+def fmt_can_controller(can):
+    if can is None:
+        return "can controller: no CAN_STATUS yet (sent every 1 s)"
+    return (f"can controller {can['state']}  tec {can['tec']}  rec {can['rec']}  "
+            f"last error {can['last_error']}  bus-off {can['bus_off_count']}  "
+            f"recoveries {can['bus_off_recoveries']}  rx overruns {can['rx_overruns']}")
 
 
 @command("status", "node identity, state, faults, modes and bus statistics")
@@ -83,6 +99,7 @@ def cmd_status(s, a):
     s.out(f"state {info['state']}  faults {', '.join(info['faults']) or 'none'}  "
           f"modes {' '.join(info['modes'][:n])}  moving {' '.join(str(int(m)) for m in info['moving'][:n])}")
     s.out("bus " + "  ".join(f"{k} {v}" for k, v in info["bus"].items()))
+    s.out(fmt_can_controller(info["can"]))
     return info
 
 

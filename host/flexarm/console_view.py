@@ -8,7 +8,8 @@ stuffing), about 4.6 % of a 1 Mbit/s bus, beside the cyclic set's < 50 %; the lo
 computed and shown.
 Two alternating records (angles + tip accelerations, commands + references) cover
 joint angles, commands and tip accelerations; the heartbeat gives state and faults;
-diag.* counters the fault and bus statistics.
+diag.* counters the fault and bus statistics; the node's CAN_STATUS frame (every 1 s,
+no request needed) the CAN controller's error counters and state.
 """
 import math
 import time
@@ -18,6 +19,7 @@ from rich.live import Live
 from rich.table import Table
 
 from . import tuning
+from .console_commands import can_controller
 from .console_session import ConsoleError, command
 
 DEPTH = 16
@@ -46,7 +48,7 @@ def snapshot(c, n, decimation=5):
     st = c.status()
     counters = {k.split(".", 1)[1]: c.get(k) for k in FAULT_COUNTERS}
     frames = 2 * 4 * DEPTH + 2 * 14 + 2 * len(FAULT_COUNTERS)
-    return {"values": vals, "status": st, "counters": counters}, frames
+    return {"values": vals, "status": st, "counters": counters, "can": can_controller(c)}, frames
 
 
 def render(snap, n, bus_load):
@@ -68,7 +70,16 @@ def render(snap, n, bus_load):
     f.add_column("monitor bus load", justify="right")
     f.add_row(", ".join(snap["status"]["faults"]) or "none",
               *[str(x) for x in snap["counters"].values()], f"{100 * bus_load:.2f} %")
-    return Group(t, f)
+    can = snap.get("can")
+    b = Table(title="CAN controller (CAN_STATUS, every 1 s)")
+    for col in ("state", "tec", "rec", "last error", "bus-off", "recoveries", "rx overruns"):
+        b.add_column(col, justify="right")
+    if can is None:
+        b.add_row("no CAN_STATUS yet", *["-"] * 6)
+    else:
+        b.add_row(can["state"], str(can["tec"]), str(can["rec"]), can["last_error"],
+                  str(can["bus_off_count"]), str(can["bus_off_recoveries"]), str(can["rx_overruns"]))
+    return Group(t, f, b)
 
 
 def _monitor_setup(p):

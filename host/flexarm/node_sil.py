@@ -42,6 +42,17 @@ class Frame(ctypes.Structure):
     _fields_ = [("id", ctypes.c_uint16), ("len", ctypes.c_uint8), ("data", ctypes.c_uint8 * 8)]
 
 
+class CanStatus(ctypes.Structure):
+    """hal.h hal_can_status_t: what the SIL HAL's hal_can_status reports."""
+    _fields_ = [("tx_errors", ctypes.c_uint8), ("rx_errors", ctypes.c_uint8),
+                ("state", ctypes.c_uint8), ("last_error", ctypes.c_uint8),
+                ("bus_off_count", ctypes.c_uint32), ("bus_off_recoveries", ctypes.c_uint32),
+                ("rx_overruns", ctypes.c_uint32)]
+
+
+CAN_ST_WARNING, CAN_ST_PASSIVE, CAN_ST_BUS_OFF = 0x1, 0x2, 0x4   # hal.h HAL_CAN_ST_*
+
+
 def lib():
     global _lib
     if _lib is None:
@@ -74,6 +85,7 @@ def lib():
             "sil_tx_pop": (ctypes.c_int, [ctypes.POINTER(Frame)]),
             "sil_tx_clear": (None, []),
             "sil_storage_erase_all": (None, []),
+            "sil_can_status_set": (None, [ctypes.POINTER(CanStatus)]),
         }
         for name, (res, args) in sig.items():
             fn = getattr(L, name)
@@ -91,6 +103,7 @@ class SilNode:
         if erase_storage:
             L.sil_storage_erase_all()
         L.sil_tx_clear()
+        L.sil_can_status_set(ctypes.byref(CanStatus()))   # no error states, as vcan
         self._buf = ctypes.create_string_buffer(L.node_sizeof())
         self._p = ctypes.cast(self._buf, ctypes.c_void_p)
         self.node_id = node_id
@@ -192,6 +205,11 @@ class SilNode:
         for i, b in enumerate(data):
             f.data[i] = b
         lib().node_on_frame(self._p, ctypes.byref(f))
+
+    def set_can_status(self, **fields):
+        """What the node's hal_can_status reports from now on (CanStatus field names;
+        the SIL bus itself has no error states: all zero unless set here)."""
+        lib().sil_can_status_set(ctypes.byref(CanStatus(**fields)))
 
     def sent(self):
         """Frames the node sent since the last call: list of (id, bytes)."""

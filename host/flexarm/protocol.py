@@ -79,3 +79,25 @@ def sig_id(kind, joint=0):
 
 def fault_names(bits):
     return [n for b, n in FAULT_BITS.items() if bits >> b & 1]
+
+
+def can_status_fields(values):
+    """CAN_STATUS raw signals -> the controller's error state, names from the DBC:
+    tec, rec (0..255), state (error_active / error_warning / error_passive / bus_off),
+    the three flags, last_error (DBC choice name), bus_off_count, bus_off_recoveries,
+    rx_overruns (counts since the node started, saturated at the signal maximum)."""
+    lec = database().get_message_by_name("CAN_STATUS").get_signal_by_name("LastError")
+    if values["BusOff"]:
+        state = "bus_off"
+    elif values["ErrorPassive"]:
+        state = "error_passive"
+    elif values["ErrorWarning"]:
+        state = "error_warning"
+    else:
+        state = "error_active"
+    return {"tec": values["Tec"], "rec": values["Rec"], "state": state,
+            "error_warning": bool(values["ErrorWarning"]), "error_passive": bool(values["ErrorPassive"]),
+            "bus_off": bool(values["BusOff"]),
+            "last_error": str(lec.choices.get(values["LastError"], values["LastError"])),
+            "bus_off_count": values["BusOffCount"], "bus_off_recoveries": values["BusOffRecoveries"],
+            "rx_overruns": values["RxOverruns"]}

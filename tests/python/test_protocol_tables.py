@@ -104,8 +104,8 @@ def test_two_link_bus_load_under_half():
     db = cantools.database.load_file(str(ROOT / "protocol" / "flexarm.dbc"))
     load, rows = busload.bus_load(db, joints=2)
     names = {r["name"] for r in rows}
-    assert names == {"SYNC", "SENSOR_J0", "SENSOR_J1", "COMMAND", "HEARTBEAT"}
-    expected = (75 + 2 * 135 + 135) * 1000 + 135 * 10
+    assert names == {"SYNC", "SENSOR_J0", "SENSOR_J1", "COMMAND", "HEARTBEAT", "CAN_STATUS"}
+    expected = (75 + 2 * 135 + 135) * 1000 + 135 * 10 + 135 * 1
     assert load == pytest.approx(expected / 1e6)
     assert load < 0.5
     # the optional tachometer/strain frames are reported, not part of the budget

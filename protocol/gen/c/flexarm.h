@@ -63,7 +63,7 @@ extern "C" {
 #define FLEXARM_CLEAR_REQ_FRAME_ID (0x631u)
 #define FLEXARM_TRACE_REQ_FRAME_ID (0x641u)
 #define FLEXARM_HEARTBEAT_FRAME_ID (0x701u)
-#define FLEXARM_CAN_STATUS_FRAME_ID (0x711u)
+#define FLEXARM_CAN_STATUS_FRAME_ID (0x6f1u)
 
 /* Frame lengths in bytes. */
 #define FLEXARM_SYNC_LENGTH (2u)
