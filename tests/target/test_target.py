@@ -324,3 +324,38 @@ def test_powerloss_test_catches_a_single_record_store(tmp_path):
     """The same injection on storage with one record for both must find the loss."""
     r = _build_powerloss(tmp_path, "-DPL_ONE_SLOT")
     assert r.returncode == 1 and "no valid record" in r.stdout, r.stdout
+
+
+# ---- CAN error state: ESR register -> bxcan_status_t -> hal.h hal_can_status_t -------------
+def test_bxcan_esr_decoding_to_hal_status(tmp_path):
+    """bxcan_esr_decode + hal_stm32_can_convert built for the host, against the ESR layout of
+    RM0390 (EWGF bit 0, EPVF bit 1, BOFF bit 2, LEC bits 6:4, TEC 23:16, REC 31:24)."""
+    exe = tmp_path / "esr"
+    port = REPO / "firmware" / "port" / "stm32f446"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Wconversion", "-Werror",
+                    f"-I{port}", f"-I{REPO / 'firmware/hal'}",
+                    str(REPO / "tests/target/host/can_status_decode.c"), str(port / "bxcan_status.c"),
+                    "-o", str(exe)], check=True)
+
+    def esr(tec=0, rec=0, ewg=0, epv=0, boff=0, lec=0, junk=0):
+        return (rec << 24) | (tec << 16) | (lec << 4) | (boff << 2) | (epv << 1) | ewg | junk
+
+    cases = [esr(),
+             esr(tec=96, rec=1, ewg=1, lec=3),                   # ack errors, warning
+             esr(tec=136, rec=0, ewg=1, epv=1, lec=5),           # error passive
+             esr(tec=248, rec=127, ewg=1, epv=1, boff=1, lec=4),  # bus off
+             esr(tec=0, rec=255, lec=7),                         # LEC 7 (set by software)
+             esr(boff=1),                                        # bus off, counters already 0
+             esr(tec=1, rec=2, lec=6, junk=0x8)]                 # reserved bit 3 ignored
+    out = subprocess.run([str(exe), *[f"{c:x}" for c in cases]], check=True, capture_output=True,
+                         text=True).stdout.splitlines()
+    rows = [[list(map(int, half.split())) for half in line.split("|")] for line in out]
+    assert len(rows) == len(cases)
+    expect_hw = [[0, 0, 0, 0, 0, 0], [96, 1, 1, 0, 0, 3], [136, 0, 1, 1, 0, 5],
+                 [248, 127, 1, 1, 1, 4], [0, 255, 0, 0, 0, 7], [0, 0, 0, 0, 1, 0], [1, 2, 0, 0, 0, 6]]
+    # hal state: warning 1, passive 2 (also set when bus off), bus off 4; counters from the driver
+    expect_hal = [[0, 0, 0, 0], [96, 1, 1, 3], [136, 0, 3, 5], [248, 127, 7, 4], [0, 255, 0, 7],
+                  [0, 0, 6, 0], [1, 2, 0, 6]]
+    for (hw, hal), ehw, ehal in zip(rows, expect_hw, expect_hal):
+        assert hw == ehw
+        assert hal == ehal + [3, 2, 7]
