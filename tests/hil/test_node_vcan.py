@@ -176,3 +176,39 @@ def test_realtime_tick_latches_sensor_loss_and_clears(can_channel):
         rc, _, err = stop(fw)
     assert rc == 0, err
     assert "real-time 1 ms" in err and "stopped after" in err
+
+
+def test_can_status_carries_socketcan_error_state(can_channel):
+    """CAN_STATUS from the Linux port: zeros on vcan (no controller), then the state of
+    SocketCAN error frames put on the bus (as a controller's driver would send them):
+    TX passive with TEC 130 / REC 2, then bus off and restart."""
+    import can
+    plant = start_plant(can_channel, "--idle-timeout", "60")
+    fw = start_fw(can_channel)
+    err = lambda cls, data: can.Message(arbitration_id=cls, data=data, is_error_frame=True,  # noqa: E731
+                                        is_extended_id=False, dlc=8)
+    try:
+        with Client(channel=can_channel, timeout=20.0) as c, \
+                can.Bus(interface="socketcan", channel=can_channel) as bus:
+            c.discover()
+            first = c.can_status(timeout=240)
+            assert first["state"] == "error_active" and first["tec"] == 0 and first["bus_off_count"] == 0
+            bus.send(err(0x004 | 0x200, bytes([0, 0x20, 0, 0, 0, 0, 130, 2])))   # CRTL TX passive + CNT
+            bus.send(err(0x008, bytes([0, 0, 0x04, 0, 0, 0, 0, 0])))             # PROT stuff error
+            for _ in range(3):       # the next CAN_STATUS after the injection (1 s apart)
+                st = c.can_status(timeout=240, fresh=True)
+                if st["tec"] == 130:
+                    break
+            assert (st["tec"], st["rec"], st["state"], st["last_error"]) == (130, 2, "error_passive", "stuff")
+            bus.send(err(0x040, bytes(8)))                                       # BUSOFF
+            bus.send(err(0x100, bytes(8)))                                       # RESTARTED
+            for _ in range(3):
+                st = c.can_status(timeout=240, fresh=True)
+                if st["bus_off_count"] == 1:
+                    break
+            assert st["bus_off_count"] == 1 and st["bus_off_recoveries"] == 1
+            assert st["state"] == "error_active" and st["tec"] == 0
+    finally:
+        rc, _, e = stop(fw)
+        stop(plant)
+    assert rc == 0, e
