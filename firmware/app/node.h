@@ -41,10 +41,10 @@
 #define NODE_STATE_FAULT 128u
 
 /* CAN_STATUS (controller error state, hal_can_status): sent on ticks k with
- * k % NODE_CAN_STATUS_PERIOD == NODE_CAN_STATUS_PHASE (1 s, half a second off the
- * default heartbeat ticks). Counts saturate at the signal maximum. */
+ * k % NODE_CAN_STATUS_PERIOD == NODE_CAN_STATUS_PHASE (1 s; not on a heartbeat tick
+ * for heartbeat periods of 100, 200, 500 or 1000 ms). Counts saturate at the signal maximum. */
 #define NODE_CAN_STATUS_PERIOD 1000u
-#define NODE_CAN_STATUS_PHASE 500u
+#define NODE_CAN_STATUS_PHASE 550u
 
 /* COMMAND.Flags */
 #define NODE_CMD_SAFE 0x1u             /* safe state commanded */

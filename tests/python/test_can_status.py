@@ -35,12 +35,13 @@ def test_frame_declared_low_rate_node_relative():
 
 
 def test_sil_node_encodes_the_port_status_once_a_second():
+    """Node 2 (id + 1), once per second at tick 550 + 1000 n: not on a heartbeat tick."""
     node = SilNode(node_id=2)
     node.set_can_status(tx_errors=200, rx_errors=5, state=CAN_ST_WARNING | CAN_ST_PASSIVE,
                         last_error=6, bus_off_count=2, bus_off_recoveries=1, rx_overruns=9)
     frames = run_ticks(node, 0, 1600)
     status = [(k, data) for k, fid, data in frames if fid == 0x6F2]
-    assert [k for k, _ in status] == [500, 1500]
+    assert [k for k, _ in status] == [550, 1550]
     assert not [f for f in frames if f[1] == 0x6F1]            # node 2 uses id + 1
     v = MSG.decode(status[0][1], decode_choices=True)
     assert v["Tec"] == 200 and v["Rec"] == 5
@@ -55,13 +56,13 @@ def test_sil_node_bus_off_and_saturation():
     node = SilNode()
     node.set_can_status(tx_errors=248, state=CAN_ST_BUS_OFF, bus_off_count=70000,
                         bus_off_recoveries=65535, rx_overruns=1000)
-    (_, _, data), = [f for f in run_ticks(node, 495, 505) if f[1] == 0x6F1]
+    (_, _, data), = [f for f in run_ticks(node, 545, 555) if f[1] == 0x6F1]
     v = MSG.decode(data, decode_choices=False)
     assert v["BusOff"] == 1 and v["ErrorPassive"] == 1 and v["Tec"] == 248
     assert (v["BusOffCount"], v["BusOffRecoveries"], v["RxOverruns"]) == (65535, 65535, 255)
     assert protocol.can_status_fields(v)["state"] == "bus_off"
     node.set_can_status()                                      # vcan/SIL default: zeros
-    (_, _, data), = [f for f in run_ticks(node, 1495, 1505) if f[1] == 0x6F1]
+    (_, _, data), = [f for f in run_ticks(node, 1545, 1555) if f[1] == 0x6F1]
     assert data == bytes(8)
 
 

@@ -620,7 +620,9 @@ static void test_can_status_frame(void **state)
     tf_tick(&node_a, NODE_CAN_STATUS_PHASE - 1u, 3, enc0, acc0);
     assert_null(fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID));
     assert_int_equal(fake_hal_can_status_calls(), 0);
+    size_t hb_before = fake_hal_tx_count_id(FLEXARM_HEARTBEAT_FRAME_ID);
     tf_tick(&node_a, NODE_CAN_STATUS_PHASE, 3, enc0, acc0);
+    assert_int_equal(fake_hal_tx_count_id(FLEXARM_HEARTBEAT_FRAME_ID), hb_before); /* not a heartbeat tick */
     const hal_can_frame_t *f = fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID);
     assert_non_null(f);
     assert_int_equal(fake_hal_tx_count_id(FLEXARM_CAN_STATUS_FRAME_ID), 1);

@@ -978,7 +978,7 @@ struct flexarm_heartbeat_t {
 /**
  * Signals in message CAN_STATUS.
  *
- * CAN controller error state of the node (hal.h hal_can_status) every 1000 ms, 500 ms after a heartbeat tick. Counts since the node started, saturating at the signal maximum. Ports without error states (vcan, SIL) send zeros.
+ * CAN controller error state of the node (hal.h hal_can_status) every 1000 ms (ticks k with k mod 1000 = 550, off the 100 ms heartbeat ticks). Counts since the node started, saturating at the signal maximum. Ports without error states (vcan, SIL) send zeros.
  *
  * All signal values are as on the CAN bus.
  */
