@@ -24,6 +24,7 @@ uint16_t node_can_id(const node_t *n, uint16_t dbc_id)
     case FLEXARM_CLEAR_REQ_FRAME_ID:
     case FLEXARM_TRACE_REQ_FRAME_ID:
     case FLEXARM_HEARTBEAT_FRAME_ID:
+    case FLEXARM_MOVE_AT_REQ_FRAME_ID:
         return (uint16_t)(dbc_id + n->node_id - 1u);
     default:
         return dbc_id;
@@ -72,7 +73,8 @@ static void node_apply_filters(node_t *n)
 {
     static const uint16_t req[] = {FLEXARM_STOP_REQ_FRAME_ID, FLEXARM_PARAM_REQ_FRAME_ID,
                                    FLEXARM_MOVE_REQ_FRAME_ID, FLEXARM_MODE_REQ_FRAME_ID,
-                                   FLEXARM_CLEAR_REQ_FRAME_ID, FLEXARM_TRACE_REQ_FRAME_ID};
+                                   FLEXARM_CLEAR_REQ_FRAME_ID, FLEXARM_TRACE_REQ_FRAME_ID,
+                                   FLEXARM_MOVE_AT_REQ_FRAME_ID};
     hal_can_filter_t flt[1u + sizeof req / sizeof req[0]];
     flt[0].id = 0x180u; /* SENSOR_J* 0x181..0x183 and SENSOR_AUX_J* 0x191..0x193 */
     flt[0].mask = 0x7E0u;
@@ -132,6 +134,15 @@ void node_init(node_t *n, uint8_t node_id)
     n->uploading = false;
     n->up_sample = 0;
     n->up_channel = 0;
+    n->at_mask = 0;
+    n->at_staged = 0;
+    n->at_tick = 0;
+    n->at_dropped = 0;
+    for (unsigned j = 0; j < NODE_JOINTS; j++) {
+        n->at_target[j] = 0;
+        n->at_duration[j] = 0;
+        n->at_profile[j] = 0;
+    }
 
     static int32_t loaded[PRM_COUNT];
     for (unsigned i = 0; i < PRM_COUNT; i++) {
@@ -232,6 +243,30 @@ int32_t node_signal(const node_t *n, uint32_t sig)
     }
 }
 
+/* The staged moves of a synchronised start, at the step of `tick` (node_move_at). */
+static void node_start_staged(node_t *n, uint32_t tick, bool safe)
+{
+    bool ok = !safe && n->at_staged == n->at_mask;
+    for (unsigned j = 0; ok && j < NODE_JOINTS; j++) {
+        if (((n->at_mask >> j) & 1u) != 0u && nctl_mode(&n->ctl, j) == CTL_MODE_IDLE) {
+            ok = false;
+        }
+    }
+    for (unsigned j = 0; ok && j < NODE_JOINTS; j++) {
+        if (((n->at_mask >> j) & 1u) != 0u &&
+            nctl_move(&n->ctl, j, tick, n->at_target[j], n->at_duration[j], n->at_profile[j]) != PAR_OK) {
+            ok = false;
+        }
+    }
+    if (ok) {
+        (void)trc_trigger(&n->trc, TRC_TRIG_MOVE, tick);
+    } else {
+        n->at_dropped++;
+    }
+    n->at_mask = 0;
+    n->at_staged = 0;
+}
+
 void node_step(node_t *n, uint32_t tick, const node_inputs_t *in, node_outputs_t *out)
 {
     uint32_t joints = node_joints(n);
@@ -252,6 +287,9 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in, node_outputs_t
     uint8_t flags = safe ? (uint8_t)NODE_CMD_SAFE : 0u;
     if (safe && !n->was_safe) {
         nctl_idle_all(&n->ctl, tick);  /* command 0, references follow the arm */
+    }
+    if (n->at_mask != 0u && (safe || (int32_t)(tick - n->at_tick) >= 0)) {
+        node_start_staged(n, tick, safe);  /* before the step: as a move requested just before it */
     }
     bool aux = par_get(&n->par, PRM_NODE_AUX_ENABLE) != 0;
     uint32_t rate_valid = 0;
@@ -488,6 +526,16 @@ void node_on_frame(node_t *n, const hal_can_frame_t *f)
         (void)flexarm_move_req_unpack(&m, f->data, f->len);
         int st = node_move(n, m.joint, m.target, m.duration_ms, m.profile);
         node_cmd_rsp(n, NODE_REQ_MOVE, st, m.seq, m.joint, m.target);
+    } else if (id == node_can_id(n, FLEXARM_MOVE_AT_REQ_FRAME_ID)) {
+        if (!node_len_ok(n, f, FLEXARM_MOVE_AT_REQ_LENGTH, NODE_REQ_MOVE_AT, 1u)) {
+            return;
+        }
+        struct flexarm_move_at_req_t m;
+        (void)flexarm_move_at_req_unpack(&m, f->data, f->len);
+        uint32_t earliest = 0;
+        int st = node_move_at(n, m.joint_mask, m.start_tick, &earliest);
+        node_cmd_rsp(n, NODE_REQ_MOVE_AT, st, m.seq, m.joint_mask,
+                     (int32_t)(st == PAR_OK ? m.start_tick : earliest));
     } else if (id == node_can_id(n, FLEXARM_MODE_REQ_FRAME_ID)) {
         if (!node_len_ok(n, f, FLEXARM_MODE_REQ_LENGTH, NODE_REQ_MODE, 1u)) {
             return;
@@ -816,6 +864,12 @@ int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *resul
     }
 }
 
+/* Tick of the next node_step: this tick's if one is open (or none ran yet). */
+static uint32_t node_next_step_tick(const node_t *n)
+{
+    return (n->tick_open || n->ticks == 0u) ? n->tick : n->tick + 1u;
+}
+
 int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms, uint8_t profile)
 {
     uint32_t joints = node_joints(n);
@@ -843,15 +897,63 @@ int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms
         return PAR_EBUSY;
     }
     /* the move starts with the next node_step: this tick's if one is open (or none ran yet) */
-    uint32_t t0 = (n->tick_open || n->ticks == 0u) ? n->tick : n->tick + 1u;
+    uint32_t t0 = node_next_step_tick(n);
+    uint32_t armed = 0;
+    for (unsigned j = first; j <= last; j++) {
+        armed |= n->at_mask & (1u << j);
+    }
+    if (armed != 0u && (int32_t)(n->at_tick - t0) < 0) {
+        n->at_mask = 0;  /* the synchronised start is lost: none of it may start */
+        n->at_staged = 0;
+        n->at_dropped++;
+        return PAR_ELATE;
+    }
+    bool started = false;
     for (unsigned j = first; j <= last; j++) {
         uint32_t dur = duration_ms != 0u ? duration_ms : (uint32_t)par_get(&n->par, PRM_CTL_MOVE_MS_J0 + j);
         unsigned prof = profile != 0u ? profile - 1u : (unsigned)par_get(&n->par, PRM_CTL_PROFILE_J0 + j);
-        if (nctl_move(&n->ctl, j, t0, target_q27, dur, prof) != PAR_OK) {
-            return PAR_ERANGE;
+        if (((armed >> j) & 1u) != 0u) {
+            if (prof != CTL_PROFILE_STEP && dur == 0u) {
+                return PAR_ERANGE;
+            }
+            n->at_target[j] = target_q27;   /* staged: started by node_step(at_tick) */
+            n->at_duration[j] = dur;
+            n->at_profile[j] = (uint8_t)prof;
+            n->at_staged |= 1u << j;
+        } else {
+            if (nctl_move(&n->ctl, j, t0, target_q27, dur, prof) != PAR_OK) {
+                return PAR_ERANGE;
+            }
+            started = true;
         }
     }
-    (void)trc_trigger(&n->trc, TRC_TRIG_MOVE, t0);
+    if (started) {
+        (void)trc_trigger(&n->trc, TRC_TRIG_MOVE, t0);
+    }
+    return PAR_OK;
+}
+
+int node_move_at(node_t *n, uint8_t joint_mask, uint32_t start_tick, uint32_t *earliest)
+{
+    uint32_t t0 = node_next_step_tick(n);
+    *earliest = t0;
+    if (joint_mask == 0u) {
+        n->at_mask = 0;
+        n->at_staged = 0;
+        return PAR_OK;
+    }
+    if ((joint_mask >> node_joints(n)) != 0u) {
+        return PAR_EUNKNOWN;
+    }
+    if (sup_safe_state(&n->sup)) {
+        return PAR_EBUSY;
+    }
+    if ((int32_t)(start_tick - t0) < 0) {
+        return PAR_ELATE;
+    }
+    n->at_mask = joint_mask;  /* a new arm replaces the previous one and its staged moves */
+    n->at_staged = 0;
+    n->at_tick = start_tick;
     return PAR_OK;
 }
 
@@ -881,6 +983,10 @@ int node_set_mode(node_t *n, uint8_t joint, uint8_t mode)
 
 int node_stop(node_t *n, uint8_t joint_mask)
 {
+    if ((n->at_mask & joint_mask) != 0u) {
+        n->at_mask = 0;  /* a stopped joint cancels the synchronised start it was part of */
+        n->at_staged = 0;
+    }
     for (unsigned j = 0; j < node_joints(n); j++) {
         if ((joint_mask >> j) & 1u) {
             nctl_stop(&n->ctl, j, n->tick);

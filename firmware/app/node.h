@@ -62,6 +62,7 @@
 #define NODE_REQ_MODE 3u
 #define NODE_REQ_CLEAR 4u
 #define NODE_REQ_TRACE 5u
+#define NODE_REQ_MOVE_AT 6u
 
 /* TRACE_REQ.Op */
 #define NODE_TRACE_ARM 1u
@@ -147,6 +148,14 @@ typedef struct {
     bool uploading;
     uint32_t up_sample;
     uint32_t up_channel;
+    /* synchronised start (node_move_at): joints armed, their staged moves, start tick */
+    uint32_t at_mask;          /* armed joints (bit j) */
+    uint32_t at_staged;        /* armed joints with a staged move */
+    uint32_t at_tick;          /* tick whose step starts them */
+    int32_t at_target[NODE_JOINTS];   /* staged move: target, rad Q27 */
+    uint32_t at_duration[NODE_JOINTS]; /* ticks (ctl.move_ms resolved at staging) */
+    uint8_t at_profile[NODE_JOINTS];  /* CTL_PROFILE_* (ctl.profile resolved at staging) */
+    uint32_t at_dropped;       /* synchronised starts dropped (incomplete or refused at start) */
 } node_t;
 
 /* sizeof(node_t), for hosts that allocate the node (ctypes). */
@@ -196,6 +205,19 @@ int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *resul
  * (the open tick's, when called between node_tick_begin and node_tick_end; else the
  * following one); that step is the first sample after a move trigger of an armed trace. */
 int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms, uint8_t profile);
+
+/* Synchronised start at a given tick (MOVE_AT_REQ). Arms the joints of joint_mask (bit j):
+ * the next node_move of each of them is checked as usual, then staged instead of started
+ * (PAR_OK), or answered PAR_ELATE (and the arm dropped) when start_tick has passed by then.
+ * The node_step of tick start_tick (or the first one after it, if ticks were skipped)
+ * starts all staged moves together, exactly as node_move calls made right before that
+ * step would; all or nothing: if an armed joint has no staged move then, or the node is in
+ * the safe state, or the controller refuses one, none starts (counted in at_dropped).
+ * node_stop of an armed joint, and the safe state, cancel the arm. Returns PAR_OK;
+ * PAR_OK with joint_mask 0: cancel every arm; PAR_EUNKNOWN: a joint >= node.joints;
+ * PAR_EBUSY: safe state; PAR_ELATE: start_tick is before the next step's tick (the
+ * earliest start a request can still get), which *earliest receives (also on PAR_OK). */
+int node_move_at(node_t *n, uint8_t joint_mask, uint32_t start_tick, uint32_t *earliest);
 
 /* Set the mode of joint (or all) and ctl.mode: PAR_EUNKNOWN, PAR_ERANGE (no such mode or
  * not available with this configuration), PAR_EBUSY (moving, or safe state), PAR_OK. */

@@ -25,6 +25,7 @@
 #define PAR_EBADREQ   5  /* malformed request: length, op code */
 #define PAR_ESTORAGE  6  /* storage read/write failed */
 #define PAR_ENOSAVED  7  /* no valid saved record */
+#define PAR_ELATE     8  /* node commands: the requested start tick has passed */
 
 typedef struct {
     int32_t value[PRM_COUNT];  /* raw, index = prm_table index */

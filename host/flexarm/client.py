@@ -7,6 +7,7 @@
         c.get("ctl.kp.j0"), c.describe("ctl.kp.j0")
         c.save(); c.load(); c.defaults(); c.get_saved("ctl.kp.j0")
         c.mode(0, "composite"); c.move(0, 0.5, duration_s=2.0); c.stop(); c.clear()
+        c.move_at([0, 1], tick); c.move(0, ..); c.move(1, ..)   # both start at `tick`
         c.status()                               # state, faults, modes, moving, tick
         c.trace_arm(["move"], signals=[("angle", 0), ("tip_acc", 0)])
         ...; c.trace_wait_done(); data = c.trace_upload()
@@ -34,11 +35,21 @@ class NodeAbsent(Exception):
 class NodeError(Exception):
     """The node refused a request: .status (int), .status_name, .request."""
 
-    def __init__(self, request, status):
+    def __init__(self, request, status, value=None):
         self.request = request
         self.status = status
+        self.value = value          # the answer's Value field (request-specific), if any
         self.status_name = protocol.STATUS_NAMES.get(status, f"status {status}")
         super().__init__(f"{request}: {self.status_name} (status {status})")
+
+
+class MoveTooLate(NodeError):
+    """A synchronised start (Client.move_at) or a staged move came after its start tick:
+    .earliest = the earliest start tick the node still accepted when it answered."""
+
+    def __init__(self, request, earliest):
+        super().__init__(request, protocol.STATUS_LATE, earliest)
+        self.earliest = earliest
 
 
 @dataclass
@@ -133,7 +144,9 @@ class Client:
                 continue
             if r["Seq"] == seq:
                 if r["Status"] != 0:
-                    raise NodeError(what, r["Status"])
+                    if r["Status"] == protocol.STATUS_LATE:
+                        raise MoveTooLate(what, r.get("Value") if name == "MOVE_AT_REQ" else None)
+                    raise NodeError(what, r["Status"], r.get("Value"))
                 return r
 
     def _param(self, op, pid=0, value=0, what=None, timeout=None):
@@ -238,6 +251,16 @@ class Client:
             raise ValueError("move: target outside +-16 rad")
         self._cmd("MOVE_REQ", {"Joint": self._joint(joint), "DurationMs": ms, "Target": target},
                   f"move joint {joint}")
+
+    def move_at(self, joints, start_tick):
+        """Arm a synchronised start (MOVE_AT_REQ): the next move() of each joint in `joints`
+        is staged and all start with the node step of tick `start_tick`. Returns start_tick;
+        raises MoveTooLate (.earliest = the earliest tick the node still accepts) when the
+        tick has passed, NodeError otherwise. joints=() cancels."""
+        mask = sum(1 << int(j) for j in joints)
+        self._cmd("MOVE_AT_REQ", {"JointMask": mask, "StartTick": int(start_tick) & 0xFFFFFFFF},
+                  f"move at tick {start_tick}")
+        return start_tick
 
     def mode(self, joint, mode):
         choices = prm.lookup("ctl.mode.j0").choices

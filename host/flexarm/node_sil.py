@@ -58,6 +58,7 @@ def lib():
                                           ctypes.POINTER(ctypes.c_int32)]),
             "node_move": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_int32, ctypes.c_uint16, ctypes.c_uint8]),
             "node_set_mode": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_uint8]),
+            "node_move_at": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_uint32, ctypes.POINTER(ctypes.c_uint32)]),
             "node_stop": (ctypes.c_int, [P, ctypes.c_uint8]),
             "node_clear": (ctypes.c_int, [P, ctypes.c_uint16]),
             "node_trace": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_uint16, ctypes.POINTER(ctypes.c_int32)]),
@@ -138,6 +139,12 @@ class SilNode:
     def move(self, joint, target_rad, duration_ms=0, profile=0):
         """node_move; profile 0 = the joint's ctl.profile, else CTL_PROFILE_* + 1."""
         return lib().node_move(self._p, joint, round(target_rad * (1 << 27)), duration_ms, profile)
+
+    def move_at(self, joint_mask, start_tick):
+        """node_move_at: arm a synchronised start -> (status, earliest acceptable tick)."""
+        earliest = ctypes.c_uint32(0)
+        st = lib().node_move_at(self._p, joint_mask, start_tick & 0xFFFFFFFF, ctypes.byref(earliest))
+        return st, earliest.value
 
     def set_mode(self, joint, mode):
         m = prm.lookup("ctl.mode.j0").choices.index(mode) if isinstance(mode, str) else mode

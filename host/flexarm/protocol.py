@@ -11,11 +11,12 @@ from . import gen_protocol as gen
 
 STATUS_NAMES = {
     0: "ok", 1: "unknown id", 2: "out of range", 3: "read-only", 4: "busy",
-    5: "bad request", 6: "storage error", 7: "no saved record",
+    5: "bad request", 6: "storage error", 7: "no saved record", 8: "late (start tick passed)",
 }
 OP = {"get": 1, "set": 2, "save": 3, "load": 4, "defaults": 5, "get_saved": 6,
       "get_min": 7, "get_max": 8, "get_default": 9, "identify": 10}
-REQ = {"stop": 1, "move": 2, "mode": 3, "clear": 4, "trace": 5}
+REQ = {"stop": 1, "move": 2, "mode": 3, "clear": 4, "trace": 5, "move_at": 6}
+STATUS_LATE = 8   # node commands: start tick passed (firmware/app/params.h PAR_ELATE)
 TRACE_OP = {"arm": 1, "trigger": 2, "upload": 3, "abort": 4, "status": 5}
 TRIGGER = {"move": 1, "fault": 2, "request": 4}
 TRACE_STATES = {0: "idle", 1: "armed", 2: "triggered", 3: "done"}

@@ -162,7 +162,10 @@ class NodeRun:
                     st = node.set_mode(j, mode)
                     if st != 0:
                         raise RuntimeError(f"node refused mode {mode} for joint {j} (status {st})")
-            if k == sc.move_tick - 1:   # requested after step k: starts with step k + 1
+                # synchronised start at move_tick (MOVE_AT_REQ + staged moves), as `flexarm hil` does
+                st, _ = node.move_at(sum(1 << mv.joint for mv in sc.moves), sc.move_tick)
+                if st != 0:
+                    raise RuntimeError(f"node refused the start at tick {sc.move_tick} (status {st})")
                 for mv in sc.moves:
                     st = node.move(mv.joint, mv.target_rad, mv.duration_ticks)
                     if st != 0:

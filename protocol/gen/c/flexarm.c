@@ -1517,6 +1517,74 @@ bool flexarm_trace_req_arg_is_in_range(uint16_t value)
     return (true);
 }
 
+int flexarm_move_at_req_pack(
+    uint8_t *dst_p,
+    const struct flexarm_move_at_req_t *src_p,
+    size_t size)
+{
+    if (size < 6u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 6);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->joint_mask, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->seq, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u32(src_p->start_tick, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(src_p->start_tick, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(src_p->start_tick, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(src_p->start_tick, 24u, 0xffu);
+
+    return (6);
+}
+
+int flexarm_move_at_req_unpack(
+    struct flexarm_move_at_req_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 6u) {
+        return (-EINVAL);
+    }
+
+    dst_p->joint_mask = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->seq = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->start_tick = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    dst_p->start_tick |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    dst_p->start_tick |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    dst_p->start_tick |= unpack_left_shift_u32(src_p[5], 24u, 0xffu);
+
+    return (0);
+}
+
+int flexarm_move_at_req_init(struct flexarm_move_at_req_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct flexarm_move_at_req_t));
+
+    return 0;
+}
+
+bool flexarm_move_at_req_joint_mask_is_in_range(uint8_t value)
+{
+    return (value <= 7u);
+}
+
+bool flexarm_move_at_req_seq_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_move_at_req_start_tick_is_in_range(uint32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
 int flexarm_heartbeat_pack(
     uint8_t *dst_p,
     const struct flexarm_heartbeat_t *src_p,

@@ -62,6 +62,7 @@ extern "C" {
 #define FLEXARM_MODE_REQ_FRAME_ID (0x621u)
 #define FLEXARM_CLEAR_REQ_FRAME_ID (0x631u)
 #define FLEXARM_TRACE_REQ_FRAME_ID (0x641u)
+#define FLEXARM_MOVE_AT_REQ_FRAME_ID (0x651u)
 #define FLEXARM_HEARTBEAT_FRAME_ID (0x701u)
 
 /* Frame lengths in bytes. */
@@ -82,6 +83,7 @@ extern "C" {
 #define FLEXARM_MODE_REQ_LENGTH (3u)
 #define FLEXARM_CLEAR_REQ_LENGTH (3u)
 #define FLEXARM_TRACE_REQ_LENGTH (4u)
+#define FLEXARM_MOVE_AT_REQ_LENGTH (6u)
 #define FLEXARM_HEARTBEAT_LENGTH (8u)
 
 /* Extended or standard frame types. */
@@ -102,6 +104,7 @@ extern "C" {
 #define FLEXARM_MODE_REQ_IS_EXTENDED (0)
 #define FLEXARM_CLEAR_REQ_IS_EXTENDED (0)
 #define FLEXARM_TRACE_REQ_IS_EXTENDED (0)
+#define FLEXARM_MOVE_AT_REQ_IS_EXTENDED (0)
 #define FLEXARM_HEARTBEAT_IS_EXTENDED (0)
 
 /* Frame cycle times in milliseconds. */
@@ -140,6 +143,7 @@ extern "C" {
 #define FLEXARM_MODE_REQ_NAME "MODE_REQ"
 #define FLEXARM_CLEAR_REQ_NAME "CLEAR_REQ"
 #define FLEXARM_TRACE_REQ_NAME "TRACE_REQ"
+#define FLEXARM_MOVE_AT_REQ_NAME "MOVE_AT_REQ"
 #define FLEXARM_HEARTBEAT_NAME "HEARTBEAT"
 
 /* Signal Names. */
@@ -214,6 +218,9 @@ extern "C" {
 #define FLEXARM_TRACE_REQ_OP_NAME "Op"
 #define FLEXARM_TRACE_REQ_SEQ_NAME "Seq"
 #define FLEXARM_TRACE_REQ_ARG_NAME "Arg"
+#define FLEXARM_MOVE_AT_REQ_JOINT_MASK_NAME "JointMask"
+#define FLEXARM_MOVE_AT_REQ_SEQ_NAME "Seq"
+#define FLEXARM_MOVE_AT_REQ_START_TICK_NAME "StartTick"
 #define FLEXARM_HEARTBEAT_STATE_NAME "State"
 #define FLEXARM_HEARTBEAT_FAULTS_NAME "Faults"
 #define FLEXARM_HEARTBEAT_MODE_J0_NAME "ModeJ0"
@@ -599,7 +606,7 @@ struct flexarm_stop_req_t {
 /**
  * Signals in message PARAM_RSP.
  *
- * Answer to PARAM_REQ: Op and Seq echoed, Status 0 ok, 1 unknown id, 2 out of range, 3 read-only, 4 busy, 5 bad request, 6 storage error, 7 no saved record.
+ * Answer to PARAM_REQ: Op and Seq echoed, Status 0 ok, 1 unknown id, 2 out of range, 3 read-only, 4 busy, 5 bad request, 6 storage error, 7 no saved record, 8 late (start tick passed).
  *
  * All signal values are as on the CAN bus.
  */
@@ -643,7 +650,7 @@ struct flexarm_param_rsp_t {
 /**
  * Signals in message CMD_RSP.
  *
- * Answer to STOP/MOVE/MODE/CLEAR/TRACE requests: Req = 1 stop, 2 move, 3 mode, 4 clear, 5 trace; Status as in PARAM_RSP; Value request-specific.
+ * Answer to STOP/MOVE/MODE/CLEAR/TRACE requests: Req = 1 stop, 2 move, 3 mode, 4 clear, 5 trace, 6 move at tick; Status as in PARAM_RSP; Value request-specific.
  *
  * All signal values are as on the CAN bus.
  */
@@ -885,6 +892,36 @@ struct flexarm_trace_req_t {
      * Offset: 0
      */
     uint16_t arg;
+};
+
+/**
+ * Signals in message MOVE_AT_REQ.
+ *
+ * Synchronised move start: the next MOVE_REQ of each joint in JointMask (bit j = joint j) is staged and all of them start together with the node step of tick StartTick (as if requested right before it). All or nothing: if a joint of the mask has no staged move when StartTick comes, none starts. JointMask 0 cancels. CMD_RSP Req 6: Status 0 with Value = StartTick; 8 (late) when StartTick is before the tick of the node's next step, Value = the earliest acceptable tick; a MOVE_REQ to an armed joint after StartTick passed is answered 8 too.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct flexarm_move_at_req_t {
+    /**
+     * Range: 0..7 (0..7 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t joint_mask;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t seq;
+
+    /**
+     * Range: 0..4294967295 (0..4294967295 tick)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint32_t start_tick;
 };
 
 /**
@@ -2219,6 +2256,70 @@ bool flexarm_trace_req_seq_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_trace_req_arg_is_in_range(uint16_t value);
+
+/**
+ * Pack message MOVE_AT_REQ.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int flexarm_move_at_req_pack(
+    uint8_t *dst_p,
+    const struct flexarm_move_at_req_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message MOVE_AT_REQ.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int flexarm_move_at_req_unpack(
+    struct flexarm_move_at_req_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from MOVE_AT_REQ.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int flexarm_move_at_req_init(struct flexarm_move_at_req_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_move_at_req_joint_mask_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_move_at_req_seq_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_move_at_req_start_tick_is_in_range(uint32_t value);
 
 /**
  * Pack message HEARTBEAT.
