@@ -35,7 +35,7 @@ static int32_t diag(node_t *n, uint16_t id)
 static void test_init_sets_filters(void **state)
 {
     (void)state;
-    assert_int_equal(fake_hal_filter_count(), 7);
+    assert_int_equal(fake_hal_filter_count(), 8); /* sensors + 7 node requests (MOVE_AT_REQ too) */
     hal_can_frame_t f = tf_sensor(1, 0, 0, 0, 0);
     assert_true(fake_hal_rx_push(&f));
     f = tf_aux(2, 0, 0, 0);
