@@ -40,6 +40,7 @@ class PlantNode:
                       "commands_bad": 0, "commands_missing": 0, "commands_late": 0,
                       "safe_ticks": 0, "frames_sent": 0}
         self.command_log = []                   # (tick, dac codes applied, flags)
+        self.readings_log = {}                  # tick -> (SYNC counter, SensorReadings answered)
         self._ids = {protocol.can_id("SYNC"): "SYNC", protocol.can_id("COMMAND"): "COMMAND"}
         self._sync_len = protocol.database().get_message_by_name("SYNC").length
         self._cmd_len = protocol.database().get_message_by_name("COMMAND").length
@@ -52,6 +53,7 @@ class PlantNode:
 
     def _answer(self, counter):
         r = self.plant.sample()
+        self.readings_log[r.tick] = (counter, r)
         limit = 32767
         for j in range(self.joints):
             status = SENSOR_STATUS_ACCEL_OVER if abs(r.accel[j]) >= limit else 0
@@ -149,14 +151,26 @@ class PlantNode:
         return self.stats
 
     def write_trace(self, path):
-        """True-state trace (row k = state at t_k) with the DAC codes and COMMAND flags
-        the amplifiers held over [t_k, t_k+1) (the last row: the codes held at exit)."""
+        """Plant-side log of the run, one row per tick k: tick, the SYNC counter answered,
+        the true state at t_k (plant.TRACE_COLUMNS), the raw readings sent (encoder and
+        accelerometer counts) and the DAC codes and COMMAND flags the amplifiers held over
+        [t_k, t_k+1) (the last row: the codes held at exit). Header "name [unit]" (the
+        format of flexarm.tracefile; flexarm.hil_scenario turns it into the scenario trace)."""
         import csv
+
+        from .plant import column_unit
         held = {tick: (dacs, flags) for tick, dacs, flags in self.command_log}
         cols = list(self.plant.trace.columns)
+        n = self.joints
+        header = (["tick [tick]", "sync_counter [1]"] + [f"{c} [{column_unit(c)}]" for c in cols]
+                  + [f"encoder_j{j} [count]" for j in range(n)] + [f"accel_j{j} [count]" for j in range(n)]
+                  + [f"dac_j{j} [count]" for j in range(n)] + ["cmd_flags [1]"])
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["tick"] + cols + [f"dac_j{j}" for j in range(self.joints)] + ["cmd_flags"])
+            w.writerow(header)
             for k, row in enumerate(self.plant.trace.rows):
                 dacs, flags = held.get(k, (tuple(self.command), self.flags))
-                w.writerow([k] + [repr(float(v)) for v in row] + list(dacs) + [flags])
+                counter, r = self.readings_log.get(k, (-1, None))
+                enc = list(r.encoder) if r is not None else [0] * n
+                acc = list(r.accel) if r is not None else [0] * n
+                w.writerow([k, counter] + [repr(float(v)) for v in row] + enc + acc + list(dacs) + [flags])

@@ -134,6 +134,21 @@ class SensorReadings:
                 f"tacho={self.tacho}, strain={self.strain})")
 
 
+def column_unit(name):
+    """SI unit of a TRACE_COLUMNS entry (for CSV headers "name [unit]")."""
+    if name == "t":
+        return "s"
+    if name == "energy":
+        return "J"
+    if name in ("torque", "tau1", "tau2"):
+        return "N m"
+    if name.startswith("theta"):
+        return "rad/s" if name.endswith("_dot") else "rad"
+    if name.startswith("delta"):
+        return "m/s" if name.endswith("_dot") else "m"
+    return "m"   # positions: tip_x, tip_y, elbow_x, elbow_y, tip_deflection
+
+
 class Trace:
     """True state recorded once per tick (row k is the state at t_k)."""
 
@@ -154,10 +169,10 @@ class Trace:
         return {c: data[:, i] for i, c in enumerate(self.columns)}
 
     def to_csv(self, path):
-        """Write the trace as CSV with a header row (repr-exact floats)."""
+        """Write the trace as CSV with a header row "name [unit]" (repr-exact floats)."""
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(self.columns)
+            w.writerow([f"{c} [{column_unit(c)}]" for c in self.columns])
             for r in self.rows:
                 w.writerow([repr(float(v)) for v in r])
 

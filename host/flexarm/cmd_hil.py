@@ -62,7 +62,7 @@ def run(args):
                              + " (or use --exec CMD / --shell)")
         hil_scenario.parse_move(args.move)
         hil_scenario.split_sets(args.set)
-        if args.duration <= 0:
+        if args.duration is not None and args.duration <= 0:
             raise UsageError("--duration must be > 0")
     elif args.json:
         raise UsageError("--json applies to the scenario mode only")
@@ -78,8 +78,9 @@ def run(args):
         hil_kernel.cache_root().mkdir(parents=True, exist_ok=True)
         result_file = Path(tempfile.mkstemp(prefix="hil-result-", suffix=".json", dir=hil_kernel.cache_root())[1])
         inner = [python, "-m", "flexarm.hil_scenario", *quiet, "--plant", args.plant,
-                 "--controller", args.controller, "--move", args.move, "--duration", str(args.duration),
-                 "--move-time", str(args.move_time), "--result", str(result_file)]
+                 "--controller", args.controller, "--move", args.move, "--result", str(result_file)]
+        if args.duration is not None:
+            inner += ["--duration", str(args.duration)]
         for item in args.set:
             inner += ["--set", item]
         if args.trace:

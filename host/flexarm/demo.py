@@ -59,7 +59,7 @@ def _inside_hil(outdir, duration):
         hil_scenario.add_scenario_arguments(parser)   # the options flexarm hil takes, with their defaults
         parser.add_argument("--channel", default="vcan0")
         argv = ["--plant", plant, "--controller", ctrl, "--move", move, "--duration", str(duration),
-                "--trace", str(Path(outdir) / f"hy52_{label}_plant.csv")]
+                "--trace", str(Path(outdir) / f"hy52_{label}_hil.csv")]
         for k, v in sets.items():
             argv += ["--set", f"{k}={v}"]
         args = parser.parse_args(argv)
@@ -91,12 +91,12 @@ def run_demo_hil(outdir, duration=3.0, progress=None):
     traces, table = {}, {}
     for label, plant, ctrl, move, _, sets in experiments.EXPERIMENTS["hy52"]:
         sc = experiments.make((label, plant, ctrl, move, duration, sets))
-        tr = scenarios.trace_from_plant_csv(outdir / f"hy52_{label}_plant.csv", sc)
+        tr = scenarios.read_scenario_trace(outdir / f"hy52_{label}_hil.csv", sc)
         traces[label] = tr
         table[label] = dict(metrics.run_metrics(tr), sim_s_per_wall_s=results[label].get("sim_s_per_wall_s"))
     files = {"endpoint_png": str(plots.plot_endpoint(traces, outdir / "hy52_endpoint.png")),
              "joints_png": str(plots.plot_joints(traces, outdir / "hy52_joints.png")),
-             "traces": [str(outdir / f"hy52_{k}_plant.csv") for k in traces]}
+             "traces": [str(outdir / f"hy52_{k}_hil.csv") for k in traces]}
     return table, files, getattr(run, "path", None) or results[RUNS[0]].get("hil_path", "hil")
 
 

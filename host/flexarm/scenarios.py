@@ -2,22 +2,36 @@
 
 hil_plan(plant, controller, move_deg, duration_s, sets) -> HilPlan with
   plant_config    ["KEY=VALUE", ...] for `flexarm-plant run --config` (the scenario's plant)
-  configure(c)    the node's parameters by name over CAN (flexarm.client.Client.set), then
-                  the controller mode of every joint (the same values SIL applies)
-  start(c)        one move per joint to the scenario's target over its move time
+  configure(c)    the node's parameters by name over CAN (flexarm.client.Client.set), the
+                  controller mode of every joint (the same values SIL applies), and the
+                  node's trace recorder armed for the reference of every joint
+  start(c)        synchronised start of every joint's move at a future tick T (MOVE_AT_REQ,
+                  then the staged MOVE_REQs), retried further ahead when answered late;
+                  returns T. Row 0 of the scenario trace is node tick T - move_tick, as in
+                  SIL (flexarm.silrun.NodeRun, which starts the moves the same way)
   ticks           run length
-  metrics(path)   flexarm.metrics.run_metrics of the plant's true-state trace CSV
+  reference(c)    upload of the node's reference trace -> {tick: [rad per joint]}
+  trace(log, T, ref)  flexarm.tracefile.Trace from the plant node's log (sim_plant.node
+                  PlantNode.write_trace) and the reference: the columns, units and values
+                  of the SIL trace (flexarm.tracefile.TraceRecorder)
+  metrics(trace)  flexarm.metrics.run_metrics
 The scenario itself is flexarm.scenario.make_scenario, exactly as `flexarm sim` builds it.
+The reference columns come from the node's trace recorder (flexarm.protocol SIG reference),
+which holds at most TRACE_DEPTH samples: rows beyond it have NaN references.
 """
 import math
 
 import numpy as np
 
 from . import metrics as metrics_mod
+from . import protocol
 from . import scenario as scenario_mod
-from .tracefile import Trace
+from .tracefile import TraceRecorder, read_trace_csv
 
 DEG = 180.0 / math.pi
+TRACE_DEPTH = 2048          # firmware/app/trace.h TRC_DEPTH
+START_LEAD_TICKS = 100      # first try: start the moves this many ticks after the heartbeat's tick
+START_TRIES = 4             # each late answer multiplies the lead by 4
 
 
 class HilPlan:
@@ -25,6 +39,7 @@ class HilPlan:
         self.sc = sc
         self.plant_config = [f"{k}={v}" for k, v in sc.plant_config.items()]
         self.ticks = sc.ticks
+        self.joints = len(sc.modes)
 
     def configure(self, client):
         for j in range(len(self.sc.modes)):   # idle-only parameters need the joint off
@@ -35,16 +50,39 @@ class HilPlan:
             client.set(name, value)
         for j, mode in enumerate(self.sc.modes):
             client.mode(j, mode)
+        signals = [protocol.SIG_TICK] + [("reference", j) for j in range(self.joints)]
+        client.trace_arm(["move"], signals=signals, length=max(16, min(self.ticks, TRACE_DEPTH)),
+                         pretrigger=self.sc.move_tick, decimation=1)
 
     def start(self, client):
-        for mv in self.sc.moves:
-            client.move(mv.joint, mv.target_rad, duration_s=mv.duration_ticks / 1000.0)
+        from .client import MoveTooLate
+        from .hil_errors import HilSetupError
+        lead = START_LEAD_TICKS
+        for _ in range(START_TRIES):
+            tick = client.status(fresh=True)["tick"] + lead
+            try:
+                client.move_at([mv.joint for mv in self.sc.moves], tick)
+                for mv in self.sc.moves:
+                    client.move(mv.joint, mv.target_rad, duration_s=mv.duration_ticks / 1000.0)
+                return tick
+            except MoveTooLate:
+                lead *= 4
+        raise HilSetupError(f"the node answered every synchronised start late (last lead {lead // 4} ticks)")
 
-    def trace(self, plant_trace_csv):
-        return trace_from_plant_csv(plant_trace_csv, self.sc)
+    def reference(self, client, timeout=600.0):
+        client.trace_wait_done(timeout=timeout, poll=0.2)
+        up = client.trace_upload(timeout=timeout)
+        ticks = up["data"][0]
+        out = {}
+        for i, k in enumerate(ticks):
+            out[k & 0xFFFFFFFF] = [up["data"][1 + j][i] / (1 << 27) for j in range(self.joints)]
+        return out
 
-    def metrics(self, plant_trace_csv):
-        return metrics_mod.run_metrics(self.trace(plant_trace_csv))
+    def trace(self, plant_log_csv, start_tick, reference=None):
+        return trace_from_plant_log(plant_log_csv, self.sc, start_tick - self.sc.move_tick, reference)
+
+    def metrics(self, trace):
+        return metrics_mod.run_metrics(trace)
 
 
 def hil_plan(plant, controller, move_deg, duration_s, sets):
@@ -53,48 +91,46 @@ def hil_plan(plant, controller, move_deg, duration_s, sets):
     return HilPlan(scenario_mod.make_scenario(plant, controller, tuple(move_deg), duration_s, sets))
 
 
-def trace_from_plant_csv(path, sc):
-    """sim_plant Trace.to_csv output (SI, header without units) -> flexarm Trace for metrics.
+def scenario_meta(sc, engine="hil"):
+    """The trace meta of a scenario, as flexarm.silrun records it."""
+    from .silrun import _meta
+    return _meta(sc, sc.make_plant(), engine)
 
-    Over CAN the moves start whenever the requests arrive, so the run is aligned on the
-    data: the move starts at the first row where a joint leaves its initial angle (the arm
-    rests until then), and the trace is cut to the scenario's length with the move at the
-    same row as in SIL (scenario.move_tick)."""
-    data = np.genfromtxt(path, delimiter=",", names=True)
-    joints = ["theta"] if sc.plant == "one_link" else ["theta1", "theta2"]
-    n = len(np.atleast_1d(data["t"]))
-    moved = np.zeros(n, dtype=bool)
-    for jn in joints:
-        th = np.asarray(data[jn], dtype=float)
-        moved |= np.abs(th - th[0]) > 1e-9
-    first = int(np.argmax(moved)) if moved.any() else 0
-    lo = max(0, first - sc.move_tick)     # row `first` is the first state after command(move tick)
-    lo = max(0, lo - 1) if first > 0 else 0
-    hi = min(n, lo + sc.ticks)
-    col = lambda name: np.asarray(data[name], dtype=float)[lo:hi]  # noqa: E731
-    dt = float(data["t"][1] - data["t"][0]) if n > 1 else 0.001
-    cols, out = [("t", "s")], {"t": np.arange(hi - lo) * dt}
-    for jn in joints:
-        cols.append((jn, "deg"))
-        out[jn] = col(jn) * DEG
-    for c in ("tip_x", "tip_y"):
-        cols.append((c, "m"))
-        out[c] = col(c)
-    if sc.plant == "two_link":
-        cols.append(("endpoint", "deg"))
-        out["endpoint"] = np.degrees(np.arctan2(out["tip_y"], out["tip_x"]))
-    else:
-        cols.append(("y_eta", "deg"))
-        out["y_eta"] = out["theta"]
-        if sc.eta_m > 0:
-            import sim_plant
-            p = sim_plant.make_plant("one_link", **sc.plant_config)
-            phi = np.ravel(p.mode_set.phi(np.array([sc.eta_m / p.length])))
-            w = sum(col(f"delta{i + 1}") * phi[i] for i in range(len(phi)))
-            out["y_eta"] = (np.radians(out["theta"]) + w / sc.eta_m) * DEG
-    meta = sc.describe()
-    meta.update(sc.meta)
-    meta.update({"move_tick": sc.move_tick, "dt": dt, "move_ticks": [m.duration_ticks for m in sc.moves],
-                 "profile": [m.profile for m in sc.moves], "eta_m": sc.eta_m, "engine": "hil",
-                 "hil_first_motion_row": first})
-    return Trace(cols, out, meta)
+
+def trace_from_plant_log(path, sc, first_tick, reference=None):
+    """Plant node log (PlantNode.write_trace) -> the scenario Trace: rows of node ticks
+    first_tick .. first_tick + sc.ticks - 1, renumbered from 0 (row move_tick = the start
+    tick), built by the recorder SIL uses. reference: {node tick: [rad per joint]}."""
+    from .hil_errors import HilSetupError
+    log = read_trace_csv(path)
+    ticks = log["tick"].astype(np.int64)
+    rows = {int(k): i for i, k in enumerate(ticks)}
+    missing = [k for k in (first_tick, first_tick + sc.ticks - 1) if k not in rows]
+    if missing:
+        raise HilSetupError(f"plant log {path}: ticks {first_tick}..{first_tick + sc.ticks - 1} "
+                            f"not all recorded (it has {int(ticks[0])}..{int(ticks[-1])})")
+    plant = sc.make_plant()
+    n = plant.joint_count
+    counter = log["sync_counter"].astype(np.int64)
+    rec = TraceRecorder(plant, scenario_meta(sc))
+    for i in range(sc.ticks):
+        k = first_tick + i
+        r = rows[k]
+        if counter[r] != k % 15:   # plant tick == node tick (SYNC counter = tick mod 15)
+            raise HilSetupError(f"plant log {path}: tick {k} answered SYNC counter {counter[r]}, "
+                                f"not {k % 15}: the plant's ticks are not the node's")
+        state = [log[c][r] for c in plant.TRACE_COLUMNS]
+        rec.record_row(i, state, [log[f"encoder_j{j}"][r] for j in range(n)],
+                       [log[f"accel_j{j}"][r] for j in range(n)], [log[f"dac_j{j}"][r] for j in range(n)],
+                       (reference or {}).get(k))
+    tr = rec.trace()
+    tr.meta["engine"] = "hil"
+    tr.meta["hil_first_tick"] = int(first_tick)
+    return tr
+
+
+def read_scenario_trace(path, sc):
+    """A trace CSV written by `flexarm sim/hil --trace` with the scenario's meta (for metrics)."""
+    tr = read_trace_csv(path)
+    tr.meta.update(scenario_meta(sc))
+    return tr

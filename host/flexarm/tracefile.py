@@ -4,7 +4,8 @@ A `Trace` is columns (name, unit) + one numpy array per column + `meta` (the sce
 plant, controller, move, targets, eta, ...; what flexarm.metrics needs). Row k is tick k:
 the plant's true state at t_k, the raw readings sampled at t_k, and the DAC codes of
 command(k) applied over [t_k, t_k+1). `TraceRecorder` builds one from the plant side of
-a run, so SIL (flexarm.sil) and HIL (the plant node process) record identically.
+a run, so SIL (flexarm.silrun) and HIL (flexarm.scenarios.HilPlan, from the plant node's
+log and the node's reference trace) record identically: same columns, units and values.
 
 CSV: one header row "name [unit]" per column, then one row per tick; floats written
 repr-exact, integers (ticks, counts, codes) as integers. `read_trace_csv` reads it back.
@@ -85,8 +86,14 @@ class TraceRecorder:
 
     def record(self, readings, dac, reference=None):
         row = self.plant.trace.rows[-1]   # true state at t_k (row k)
+        self.record_row(readings.tick, row, readings.encoder, readings.accel, dac, reference)
+
+    def record_row(self, tick, state_row, encoder, accel, dac, reference=None):
+        """One row from its parts (e.g. read back from the plant node's log in HIL):
+        state_row in plant.TRACE_COLUMNS order, raw counts, DAC codes, reference (rad)."""
         ref = list(reference) if reference is not None else [math.nan] * self.n
-        self.rows.append((readings.tick, row, list(readings.encoder), list(readings.accel), list(dac), ref))
+        self.rows.append((tick, tuple(state_row), [int(v) for v in encoder], [int(v) for v in accel],
+                          [int(v) for v in dac], ref))
 
     def trace(self):
         n = self.n
@@ -141,3 +148,22 @@ class TraceRecorder:
             cols.append(("y_eta", "deg"))
             data["y_eta"] = y * DEG
         return Trace(cols, data, self.meta)
+
+
+def trace_differences(a, b):
+    """Where two traces differ, as a list of one-line reasons (empty: equal bit for bit):
+    the columns with their units, the row count, then every column's values (NaN equals
+    NaN, no tolerance)."""
+    if a.columns != b.columns:
+        return [f"columns differ: {a.columns} != {b.columns}"]
+    if len(a) != len(b):
+        return [f"row counts differ: {len(a)} != {len(b)}"]
+    out = []
+    for name in a.names:
+        x, y = np.asarray(a[name]), np.asarray(b[name])
+        same = (x == y) | (np.isnan(x) & np.isnan(y)) if x.dtype.kind == "f" or y.dtype.kind == "f" else x == y
+        if not np.all(same):
+            i = int(np.argmin(same))
+            out.append(f"{name}: {int(np.size(same) - np.count_nonzero(same))} rows differ, first row {i}: "
+                       f"{x[i]!r} != {y[i]!r}")
+    return out

@@ -105,8 +105,11 @@ def test_trace_csv(rig, tmp_path):
     node.write_trace(path)
     rows = list(csv.DictReader(open(path)))
     assert len(rows) == 5
-    assert [int(r["dac_j0"]) for r in rows[:4]] == [0, 100, 200, 300]
-    assert float(rows[4]["theta1"]) > 0
+    assert [int(r["dac_j0 [count]"]) for r in rows[:4]] == [0, 100, 200, 300]
+    assert float(rows[4]["theta1 [rad]"]) > 0
+    assert [int(r["sync_counter [1]"]) for r in rows] == [0, 1, 2, 3, 4]
+    assert all(int(r["encoder_j1 [count]"]) == plant.sample().encoder[1] for r in rows[:1])
+    assert all(h.endswith("]") and " [" in h for h in rows[0])   # every column named with its unit
 
 
 def test_realtime_backlog_advances_every_sync_answers_newest():

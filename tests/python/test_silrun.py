@@ -97,13 +97,17 @@ def test_cli_bad_input_one_line(args):
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
-def test_hil_plan_metrics_from_plant_trace_equal_sil(tmp_path):
-    """The plan flexarm hil uses computes the same metrics from the plant's own trace CSV."""
+def test_hil_plan_configures_by_name_and_retries_a_late_start():
+    """The plan flexarm hil uses: parameters by name, modes, the reference trace armed,
+    then a synchronised start, placed further ahead when the node answers late
+    (tests/python/test_hil_plan_rig.py runs it against the C node on a CAN bus)."""
     from flexarm import scenarios
+    from flexarm.client import MoveTooLate
 
     class FakeClient:
         def __init__(self):
             self.calls = []
+            self.tick = 1000
 
         def set(self, name, value):
             self.calls.append(("set", name, value))
@@ -111,28 +115,31 @@ def test_hil_plan_metrics_from_plant_trace_equal_sil(tmp_path):
         def mode(self, j, m):
             self.calls.append(("mode", j, m))
 
+        def trace_arm(self, triggers, signals, length, pretrigger, decimation):
+            self.calls.append(("trace_arm", tuple(triggers), tuple(signals), length, pretrigger))
+
+        def status(self, fresh=False):
+            self.tick += 50
+            return {"tick": self.tick}
+
+        def move_at(self, joints, tick):
+            self.calls.append(("move_at", tuple(joints), tick))
+            if tick < self.tick + 300:
+                raise MoveTooLate("move at", self.tick + 1)
+
         def move(self, j, target, duration_s=None):
             self.calls.append(("move", j, target, duration_s))
 
     plan = scenarios.hil_plan("two_link", "composite", (45, 90), 2.0, ["plant.seed=3"])
     c = FakeClient()
     plan.configure(c)
-    plan.start(c)
-    assert ("mode", 1, "composite") in c.calls and any(x[0] == "move" and x[1] == 1 for x in c.calls)
+    start = plan.start(c)
+    assert ("mode", 1, "composite") in c.calls and ("set", "ctl.kp.j0", plan.sc.node_params["ctl.kp.j0"]) in c.calls
+    assert ("trace_arm", ("move",), (0xF0, ("reference", 0), ("reference", 1)), 2000, 2) in c.calls
+    at = [x for x in c.calls if x[0] == "move_at"]
+    assert [x[2] for x in at] == [1050 + 100, 1100 + 400] and start == 1500
+    assert [x[:2] for x in c.calls[-2:]] == [("move", 0), ("move", 1)]
     assert "theta2_deg=-90.0" in plan.plant_config and plan.ticks == 2000
-    run = silrun.SilRun(plan.sc)
-    tr = run.run()
-    path = tmp_path / "plant.csv"
-    run.plant.trace.to_csv(path)
-    m_sil = metrics.run_metrics(tr)
-    m_hil = plan.metrics(path)
-    assert m_hil == pytest.approx(m_sil, abs=1e-12)
-    # the same run found in a plant trace that starts 137 rows earlier (CAN requests arrive late)
-    rows = path.read_text().splitlines()
-    late = tmp_path / "late.csv"
-    late.write_text("\n".join([rows[0]] + [rows[1]] * 137 + rows[1:]) + "\n")
-    back = plan.trace(late)
-    assert np.array_equal(back["theta2"], tr["theta2"]) and np.array_equal(back["endpoint"], tr["endpoint"])
 
 
 @pytest.mark.parametrize("plant,ctrl,move,sets", [

@@ -1,0 +1,45 @@
+"""The HIL scenario plan (flexarm.scenarios.HilPlan, what `flexarm hil` runs) over a CAN
+bus without SocketCAN: the C firmware node and the plant node on a python-can virtual
+bus (flexarm.sil_rig), the requests through flexarm.client. The synchronised start at a
+tick makes the scenario trace equal the SIL trace bit for bit, every column."""
+import time
+
+import numpy as np
+
+from flexarm import scenarios, silrun
+from flexarm.sil_rig import SilRig
+from flexarm.tracefile import read_trace_csv, trace_differences, write_trace_csv
+
+
+def run_plan_on_rig(plan, tmp_path):
+    cfg = dict(plan.sc.plant_config)
+    with SilRig(plan.sc.plant, plant_config=cfg, timeout=10.0) as rig:
+        with rig.client() as c:
+            plan.configure(c)
+            start = plan.start(c)
+            end = start - plan.sc.move_tick + plan.ticks
+            deadline = time.monotonic() + 120
+            while rig.plant.tick < end + 2:
+                assert time.monotonic() < deadline, "rig too slow"
+                time.sleep(0.05)
+            reference = plan.reference(c, timeout=60)
+    log = tmp_path / "plant_log.csv"
+    rig.plant_node.write_trace(log)
+    return plan.trace(log, start, reference), start, log
+
+
+def test_hil_plan_trace_equals_sil_bit_for_bit(tmp_path):
+    plan = scenarios.hil_plan("two_link", "composite", (45, 90), 0.4, [])
+    tr, start, log = run_plan_on_rig(plan, tmp_path)
+    assert start > plan.sc.move_tick + 50           # the node ran a while before the start
+    sil = silrun.run(plan.sc)
+    assert trace_differences(tr, sil) == []
+    assert np.all(np.isfinite(tr["theta1_ref"])) and tr["theta2_ref"][-1] != tr["theta2_ref"][0]
+    assert np.any(tr["dac2"] != 0)                  # it moved
+    # the plant's own log has a header with units
+    header = log.read_text().splitlines()[0].split(",")
+    assert header[:3] == ["tick [tick]", "sync_counter [1]", "t [s]"] and "theta1 [rad]" in header
+    # the CSV round trip keeps it exact
+    write_trace_csv(tmp_path / "hil.csv", tr)
+    back = read_trace_csv(tmp_path / "hil.csv")
+    assert trace_differences(back, sil) == []
