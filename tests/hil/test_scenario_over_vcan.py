@@ -1,43 +1,44 @@
 """`flexarm hil` scenario form, run where it runs inside the environment (flexarm.hil_scenario):
-the firmware binary and a fresh plant node in lockstep, trace and bus capture written."""
-import csv
+the firmware binary and a fresh plant node in lockstep, the moves started at a given node
+tick (MOVE_AT_REQ), trace and bus capture written. The HIL trace equals the SIL trace
+(`flexarm sim`, same arguments) bit for bit: every column, every row, the CSV bytes."""
 import json
-import math
 import subprocess
 import sys
 
 from flexarm.hil_capture import decode_log
+from flexarm.tracefile import read_trace_csv, trace_differences
+
+SCENARIO = ["--plant", "one_link", "--controller", "pd", "--move", "5", "--duration", "0.3"]
 
 
-def test_scenario_writes_metrics_trace_and_a_decodable_capture(can_channel, tmp_path):
-    result, trace, capture = tmp_path / "result.json", tmp_path / "trace.csv", tmp_path / "bus.log"
+def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_channel, tmp_path):
+    result, trace, capture = tmp_path / "result.json", tmp_path / "hil.csv", tmp_path / "bus.log"
     proc = subprocess.run(
-        [sys.executable, "-m", "flexarm.hil_scenario", "-q", "--channel", can_channel,
-         "--plant", "one_link", "--controller", "pd", "--move", "5", "--duration", "0.3",
-         "--move-time", "0.1", "--trace", str(trace), "--capture", str(capture), "--result", str(result)],
+        [sys.executable, "-m", "flexarm.hil_scenario", "-q", "--channel", can_channel, *SCENARIO,
+         "--trace", str(trace), "--capture", str(capture), "--result", str(result)],
         capture_output=True, text=True, timeout=900, check=False)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(result.read_text())
     assert out["plant"] == "one_link" and out["controller"] == "pd" and out["move_deg"] == [5.0]
     assert out["node_state"] == "operational" and out["faults"] == []
     assert out["sim_s_per_wall_s"] > 0
-    with open(trace, newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    assert len(rows) >= 300                           # one row per tick of the run
-    assert [int(r["tick"]) for r in rows] == list(range(len(rows)))
-    assert float(rows[0]["theta"]) == 0.0 and abs(float(rows[-1]["theta"])) > 0.0   # the arm moved
-    # The same scenario in SIL (flexarm sim, in-process C node) gives nearly the same metrics.
-    # Not bit for bit: over CAN the move request lands on whichever tick it arrives at, and
-    # the HIL trace is aligned on the first motion (bit-exact HIL == SIL at the node level is
-    # tests/hil/test_node_vcan.py).
-    sil = subprocess.run(
-        [sys.executable, "-m", "flexarm.cli", "sim", "--plant", "one_link", "--controller", "pd",
-         "--move", "5", "--duration", "0.3", "--json"],
-        capture_output=True, text=True, timeout=900, check=False)
+    assert out["start_tick"] > 100                   # the node ran (bring-up, configuration) before
+    sil_trace = tmp_path / "sil.csv"
+    sil = subprocess.run([sys.executable, "-m", "flexarm.cli", "sim", *SCENARIO, "--trace", str(sil_trace),
+                          "--json"], capture_output=True, text=True, timeout=900, check=False)
     assert sil.returncode == 0, sil.stderr
-    sil_metrics = json.loads(sil.stdout)["metrics"]
-    assert math.isclose(out["metrics"]["max_joint_error_deg"], sil_metrics["max_joint_error_deg"], rel_tol=0.05)
-    assert out["metrics"]["max_joint_error_deg"] > 0.0
+    hil_tr, sil_tr = read_trace_csv(trace), read_trace_csv(sil_trace)
+    assert len(hil_tr) == 300 and hil_tr.names == sil_tr.names
+    assert trace_differences(hil_tr, sil_tr) == []
+    assert trace.read_bytes() == sil_trace.read_bytes()
+    assert out["metrics"] == json.loads(sil.stdout)["metrics"]
+    assert max(abs(hil_tr["theta"])) > 0.05 and max(abs(hil_tr["dac1"])) > 0   # the arm moved (0.3 s of a 2 s move)
+    header = trace.read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t [s]", "tick [tick]", "theta [deg]", "theta_ref [deg]"]
     frames = decode_log(capture)                      # every frame of the run decodes with the DBC
     assert len(frames) == out["capture_frames"] and len(frames) >= 3 * 300
-    assert {"SYNC", "SENSOR_J0", "COMMAND", "MODE_REQ", "MOVE_REQ"} <= {n for n, _s in frames}
+    names = {n for n, _s in frames}
+    assert {"SYNC", "SENSOR_J0", "COMMAND", "MODE_REQ", "MOVE_AT_REQ", "MOVE_REQ", "TRACE_DATA"} <= names
+    starts = [s for n, s in frames if n == "MOVE_AT_REQ"]
+    assert starts[-1]["StartTick"] == out["start_tick"] and starts[-1]["JointMask"] == 1
