@@ -376,15 +376,29 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
     if plant.config["q0"]:
         start = plant.config["q0"][0]
     moves = _moves(params, [start], move_deg)
+    if inv is not None:
+        _inversion_table(params, inv)
     sc = Scenario("one_link", controller, move_deg, 0.0, {}, {}, params, CtlConfig([joint_config(params, 0)], inv),
                   [controller], moves)
-    sc.engine = "core" if inv is not None else "node"
+    # inversion_cl takes the modal state from the plant (section 5), which the CAN node has
+    # no source for (the observer is not in its parameter table): the core engine runs it
+    sc.engine = "core" if controller == "inversion_cl" else "node"
     sc.eta_m = eta
     sc.use_modal_state = controller == "inversion_cl"
     pm = nominal.paper_model()
     sc.meta = {"start_rad": [start], "target_rad": [moves[0].target_rad], "length": pm["length"], "eta_m": eta,
                "b11_0": b11, "gamma_zero_m": nominal.gamma_zero()}
     return sc
+
+
+def _inversion_table(params, inv):
+    """The inversion model, output point eta and its PD gains as the node's inv.* parameters
+    (protocol/params.toml; raw values as ctl_configure gets them in the core engine), then
+    inv.enable = 1 last: enabling makes the node check the model, Gamma(eta) included."""
+    from .node_params import inversion_params
+    for name, raw in inversion_params(inv).items():
+        params[name] = prm.lookup(name).from_raw(raw)
+    params["inv.enable"] = True
 
 
 def _check_ctl(sc):

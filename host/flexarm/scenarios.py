@@ -86,9 +86,18 @@ class HilPlan:
 
 
 def hil_plan(plant, controller, move_deg, duration_s, sets):
+    """The plan of a scenario; UsageError (one line) for bad input, a configuration the
+    firmware refuses, or one the node cannot be given over CAN (sc.engine "core")."""
     if isinstance(sets, (list, tuple)):
         sets = scenario_mod.parse_sets(sets)
-    return HilPlan(scenario_mod.make_scenario(plant, controller, tuple(move_deg), duration_s, sets))
+    sc = scenario_mod.make_scenario(plant, controller, tuple(move_deg), duration_s, sets)
+    if sc.engine != "node":
+        why = ("inversion_cl takes the modal state from the plant (the node's observer is not in its "
+               "parameter table)" if controller == "inversion_cl" else
+               "ctl.shaper_per_joint (per-joint shapers) is not in the node's parameter table")
+        raise scenario_mod.UsageError(f"{plant} / {controller}: cannot run over CAN: {why}; "
+                                      f"`flexarm sim` runs it in-process")
+    return HilPlan(sc)
 
 
 def scenario_meta(sc, engine="hil"):

@@ -6,6 +6,8 @@ import sys
 import numpy as np
 import pytest
 
+from flexarm.errors import UsageError
+
 from flexarm import metrics, scenario, silrun
 from flexarm.node_sil import SilNode
 from flexarm.tracefile import read_trace_csv, write_trace_csv
@@ -146,6 +148,8 @@ def test_hil_plan_configures_by_name_and_retries_a_late_start():
     ("two_link", "composite", "45,90", {}),
     ("two_link", "feedback", "20,-30", {"ctl.ka": "0.01"}),
     ("one_link", "pd_ff", "90", {"plant.encoder_cpr": "1048576"}),
+    ("one_link", "inversion_ol", "90", {"plant.encoder_cpr": "1048576"}),
+    ("one_link", "inversion_ol", "90", {"plant.encoder_cpr": "1048576", "ctl.eta": "0.27432"}),
 ])
 def test_node_engine_equals_core_engine_bit_for_bit(plant, ctrl, move, sets):
     """SIL through node_step (the firmware node library) gives exactly the DAC codes of
@@ -160,7 +164,38 @@ def test_node_engine_equals_core_engine_bit_for_bit(plant, ctrl, move, sets):
     assert a.meta["engine"] == "node" and b.meta["engine"] == "core"
 
 
+def test_inversion_model_and_eta_go_to_the_node_table():
+    """The inversion law's configuration (model, output point eta, gains, margin) is in the
+    node's parameter table (inv.*), so inversion_ol runs on the node (SIL and over CAN);
+    the node refuses an eta beyond the stability bound as the core does."""
+    from flexarm import node_sil, scenarios
+    sc = scenario.make_scenario("one_link", "inversion_ol", "90", 1.0, {"ctl.eta": "0.27432"})
+    p = sc.node_params
+    assert p["inv.enable"] is True and list(p)[-1] == "inv.enable"     # enabled last, model checked then
+    assert p["inv.eta"] == pytest.approx(0.27432, abs=1e-7) and p["inv.kp"] == 2500 and p["inv.kv"] == 100
+    assert p["inv.gamma_margin"] == pytest.approx(scenario.GAMMA_MARGIN, abs=1e-9)
+    assert scenarios.hil_plan("one_link", "inversion_ol", (90,), 1.0, ["ctl.eta=0.27432"]).sc.engine == "node"
+    with pytest.raises(UsageError, match="cannot run over CAN.*modal state"):
+        scenarios.hil_plan("one_link", "inversion_cl", (90,), 1.0, [])
+    node = node_sil.SilNode()
+    for name, value in p.items():
+        if not name.startswith("ctl.mode."):
+            assert node.set(name, value) == 0, name
+    assert node.set_mode(0, "inversion_ol") == 0 and node.set_mode(0, "hold") == 0
+    # eta = 2 ft: the host's design (eta and the mode shapes there) written, then enabling
+    # is refused (Gamma(eta) below the margin), and the law stays off
+    import sim_plant
+    from flexarm.node_params import inversion_params
+    far = inversion_params(scenario.inversion_model(sim_plant.make_plant("one_link", noise=False), 0.6096))
+    assert node.set("inv.enable", 0) == 0
+    for name, raw in far.items():
+        assert node.set_raw(name, raw) == 0, name
+    assert node.set("inv.enable", 1) == 2
+    assert node.get("inv.enable") is False and node.set_mode(0, "inversion_ol") == 2
+
+
 def test_engines_by_controller():
+    assert scenario.make_scenario("one_link", "inversion_ol", "90", 1.0, {}).engine == "node"
     assert scenario.make_scenario("one_link", "inversion_cl", "90", 1.0, {}).engine == "core"
     assert scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"ctl.shaper_per_joint": "1"}).engine == "core"
     assert scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {}).engine == "node"
