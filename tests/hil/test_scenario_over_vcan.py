@@ -42,3 +42,25 @@ def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_chann
     assert {"SYNC", "SENSOR_J0", "COMMAND", "MODE_REQ", "MOVE_AT_REQ", "MOVE_REQ", "TRACE_DATA"} <= names
     starts = [s for n, s in frames if n == "MOVE_AT_REQ"]
     assert starts[-1]["StartTick"] == out["start_tick"] and starts[-1]["JointMask"] == 1
+
+
+def test_one_link_inversion_at_a_link_point_equals_sil_bit_for_bit(can_channel, tmp_path):
+    """The inversion law's configuration (model, eta = 0.9 ft, gains) through the node's
+    parameter table over CAN: the HIL trace equals SIL's exactly. Short (0.2 s) for TCG."""
+    scenario = ["--plant", "one_link", "--controller", "inversion_ol", "--move", "90", "--duration", "0.2",
+                "--set", "plant.encoder_cpr=1048576", "--set", "ctl.eta=0.27432"]
+    result, trace, sil_trace = tmp_path / "result.json", tmp_path / "hil.csv", tmp_path / "sil.csv"
+    proc = subprocess.run([sys.executable, "-m", "flexarm.hil_scenario", "-q", "--channel", can_channel, *scenario,
+                           "--trace", str(trace), "--result", str(result)],
+                          capture_output=True, text=True, timeout=900, check=False)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(result.read_text())
+    assert out["node_state"] == "operational" and out["faults"] == []
+    sil = subprocess.run([sys.executable, "-m", "flexarm.cli", "sim", *scenario, "--trace", str(sil_trace), "--json"],
+                         capture_output=True, text=True, timeout=900, check=False)
+    assert sil.returncode == 0, sil.stderr
+    hil_tr = read_trace_csv(trace)
+    assert trace_differences(hil_tr, read_trace_csv(sil_trace)) == []
+    assert trace.read_bytes() == sil_trace.read_bytes()
+    assert out["metrics"] == json.loads(sil.stdout)["metrics"] and out["metrics"]["eta_m"] == 0.27432
+    assert max(abs(hil_tr["torque"])) > 0 and "y_eta" in hil_tr.names
