@@ -1,7 +1,8 @@
 """`make bench` part of the HIL environment: boot time and CAN round-trip latency.
 
-On the host: boots the environment BOOTS times (medians, since the machine is
-shared), the last boot runs the in-environment part, which measures a round trip
+On the host: boots the VM BOOTS times (medians, since the machine is shared), the last
+boot runs the in-environment part (and so does the native path where this kernel has
+vcan; where it has not, the reason is printed), which measures a round trip
 on vcan0 (frame out on one socket, echoed from a second socket, back on the first):
 with python-can (interface socketcan) and with raw AF_CAN sockets, median of N; then
 the lockstep speed of the firmware binary with the two_link plant node.
@@ -101,28 +102,51 @@ def inside(channel, count, window_s):
     }
 
 
+def _inside_run(mode, count, window_s, tmp, progress):
+    out = Path(tmp) / f"inside-{mode}.json"
+    command = [sys.executable, "-m", "flexarm.hil_bench", "--inside", "--count", str(count),
+               "--window", str(window_s), "--out", str(out)]
+    result = hil.run(command, mode=mode, timeout_s=600, progress=progress)
+    if result.status != 0:
+        raise RuntimeError(f"bench command failed in the HIL environment ({mode}, exit {result.status})")
+    return result, json.loads(out.read_text())
+
+
 def run_bench(boots, count, window_s, progress=None):
+    """VM path always (BOOTS boots, the last one measures), the native path too where this
+    kernel has vcan; else the reason it has not (report["native_unavailable"])."""
+    from . import hil_native
     boot_times = []
-    path = None
-    figures = {}
     hil_kernel.cache_root().mkdir(parents=True, exist_ok=True)
+    report = {"boots": boots}
     with tempfile.TemporaryDirectory(prefix="hil-bench-", dir=hil_kernel.cache_root()) as tmp:
-        out = Path(tmp) / "inside.json"
-        for n in range(boots):
-            last = n == boots - 1
-            command = [sys.executable, "-m", "flexarm.hil_bench", "--inside", "--count", str(count),
-                       "--window", str(window_s), "--out", str(out)] if last else ["true"]
-            result = hil.run(command, timeout_s=600, progress=progress)
+        vcan, reason = hil_native.bring_up(hil.CAN_CHANNEL)
+        if vcan is not None:
+            hil_native.tear_down(vcan)
+            _, native = _inside_run("native", count, window_s, tmp, progress)
+            report["native"] = {k: v for k, v in native.items() if k != "path"}
+        else:
+            report["native_unavailable"] = reason
+        for _ in range(boots - 1):
+            result = hil.run(["true"], mode="vm", timeout_s=600, progress=progress)
             if result.status != 0:
-                raise RuntimeError(f"bench command failed in the HIL environment (exit {result.status})")
-            path = result.path
+                raise RuntimeError(f"VM boot for the bench failed (exit {result.status})")
             boot_times.append(result.boot_s)
-        figures = json.loads(out.read_text())
-    report = {"path": path, "boots": boots, "boot_s": [round(b, 2) for b in boot_times]}
-    if path == "vm":
-        report["vm_boot_median_s"] = round(statistics.median(boot_times), 2)
+        result, figures = _inside_run("vm", count, window_s, tmp, progress)
+        boot_times.append(result.boot_s)
+    report.update({"path": "vm", "boot_s": [round(b, 2) for b in boot_times],
+                   "vm_boot_median_s": round(statistics.median(boot_times), 2)})
     report.update({k: v for k, v in figures.items() if k != "path"})
     return report
+
+
+def _lockstep_line(figures, where):
+    if "lockstep_sim_s_per_wall_s" in figures:
+        return (f"bench-hil: lockstep flexarm-fw + two_link plant node over vcan0 ({where}): "
+                f"{figures['lockstep_sim_s_per_wall_s']:.3f} simulated s per wall s "
+                f"({figures['lockstep_ticks_per_s']:.0f} ticks/s, {figures['lockstep_deadline_misses']} deadline "
+                f"misses, node up in {figures['node_bringup_s']:.1f} s)")
+    return f"bench-hil: lockstep speed ({where}) not measured: {figures.get('lockstep_missing', 'window 0')}"
 
 
 def main(argv=None):
@@ -144,22 +168,17 @@ def main(argv=None):
     if args.json:
         print(json.dumps(report, sort_keys=True))
         return 0
-    if report["path"] == "vm":
-        print(f"bench-hil: VM boot to vcan0 up (TCG): median {report['vm_boot_median_s']:.2f} s "
-              f"of {report['boots']} {report['boot_s']}")
-    else:
-        print("bench-hil: native vcan (no VM boot)")
-    print(f"bench-hil: python-can round trip on vcan0 ({report['path']}): median "
+    print(f"bench-hil: VM boot to vcan0 up (TCG): median {report['vm_boot_median_s']:.2f} s "
+          f"of {report['boots']} {report['boot_s']}")
+    print(f"bench-hil: python-can round trip on vcan0 (vm): median "
           f"{report['python_can_round_trip_median_ms']:.3f} ms of {report['round_trips']}")
-    print(f"bench-hil: raw AF_CAN socket round trip on vcan0 ({report['path']}): median "
+    print(f"bench-hil: raw AF_CAN socket round trip on vcan0 (vm): median "
           f"{report['raw_socket_round_trip_median_us']:.1f} us of {report['round_trips']}")
-    if "lockstep_sim_s_per_wall_s" in report:
-        print(f"bench-hil: lockstep flexarm-fw + two_link plant node over vcan0 ({report['path']}): "
-              f"{report['lockstep_sim_s_per_wall_s']:.3f} simulated s per wall s "
-              f"({report['lockstep_ticks_per_s']:.0f} ticks/s, {report['lockstep_deadline_misses']} deadline misses, "
-              f"node up in {report['node_bringup_s']:.1f} s)")
-    elif "lockstep_missing" in report:
-        print(f"bench-hil: lockstep speed not measured: {report['lockstep_missing']}")
+    print(_lockstep_line(report, "VM HIL"))
+    if "native" in report:
+        print(_lockstep_line(report["native"], "native HIL"))
+    else:
+        print(f"bench-hil: lockstep speed (native HIL): unavailable here: {report['native_unavailable']}")
     return 0
 
 
