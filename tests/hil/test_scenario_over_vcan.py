@@ -3,6 +3,7 @@ the firmware binary and a fresh plant node in lockstep, the moves started at a g
 tick (MOVE_AT_REQ), trace and bus capture written. The HIL trace equals the SIL trace
 (`flexarm sim`, same arguments) bit for bit: every column, every row, the CSV bytes."""
 import json
+import re
 import subprocess
 import sys
 
@@ -36,6 +37,10 @@ def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_chann
     assert max(abs(hil_tr["theta"])) > 0.05 and max(abs(hil_tr["dac1"])) > 0   # the arm moved (0.3 s of a 2 s move)
     header = trace.read_text().splitlines()[0].split(",")
     assert header[:4] == ["t [s]", "tick [tick]", "theta [deg]", "theta_ref [deg]"]
+    lines = capture.read_text().splitlines()          # candump -L: "(time) vcan0 ID#DATA" (+ python-can's R)
+    assert lines and all(re.fullmatch(r"\(\d+\.\d+\) \S+ [0-9A-F]{3}#[0-9A-F]*( [RT])?", ln) for ln in lines)
+    long = subprocess.run(["log2long"], input=capture.read_text(), capture_output=True, text=True, check=True)
+    assert len(long.stdout.splitlines()) == len(lines)   # can-utils reads every frame of it
     frames = decode_log(capture)                      # every frame of the run decodes with the DBC
     assert len(frames) == out["capture_frames"] and len(frames) >= 3 * 300
     names = {n for n, _s in frames}
