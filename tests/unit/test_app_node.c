@@ -447,6 +447,79 @@ static void test_move_drives_and_finishes(void **state)
     assert_int_equal(node_signal(&node_a, NODE_SIG_REFERENCE), 1 << 26);
 }
 
+static hal_can_frame_t move_at_req(const node_t *n, uint8_t mask, uint8_t seq, uint32_t start)
+{
+    struct flexarm_move_at_req_t m = {mask, seq, start};
+    hal_can_frame_t f;
+    f.id = node_can_id(n, FLEXARM_MOVE_AT_REQ_FRAME_ID);
+    f.len = FLEXARM_MOVE_AT_REQ_LENGTH;
+    for (unsigned i = 0; i < HAL_CAN_MAX_DLC; i++) {
+        f.data[i] = 0;
+    }
+    (void)flexarm_move_at_req_pack(f.data, &m, sizeof f.data);
+    return f;
+}
+
+static void test_move_at_tick_starts_staged_moves_together(void **state)
+{
+    (void)state;
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    tf_cmd_rsp_t r;
+    hal_can_frame_t f = move_at_req(&node_a, 3, 9, 10);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.req, NODE_REQ_MOVE_AT);
+    assert_int_equal(r.status, PAR_OK);
+    assert_int_equal(r.value, 10);
+    f = tf_move_req(&node_a, 0, 1, 1 << 26, 100);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_OK);
+    f = tf_move_req(&node_a, 1, 2, -(1 << 25), 50);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_OK);
+    for (uint32_t k = 1; k < 10; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+        assert_false(node_moving(&node_a)); /* staged, not started */
+    }
+    tf_tick(&node_a, 10, 3, enc0, acc0);
+    assert_true(nctl_moving(&node_a.ctl, 0) && nctl_moving(&node_a.ctl, 1)); /* both, at tick 10 */
+    /* a start tick already stepped is refused with the earliest acceptable tick */
+    f = move_at_req(&node_a, 1, 10, 10);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_ELATE);
+    assert_int_equal(r.value, 11);
+    /* joint 2 is not served */
+    f = move_at_req(&node_a, 4, 11, 100);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_EUNKNOWN);
+}
+
+static void test_move_at_all_or_nothing(void **state)
+{
+    (void)state;
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    hal_can_frame_t f = move_at_req(&node_a, 3, 1, 5);
+    tf_deliver(&node_a, &f);
+    f = tf_move_req(&node_a, 0, 2, 1 << 26, 100); /* joint 1 never staged */
+    tf_deliver(&node_a, &f);
+    for (uint32_t k = 1; k <= 8; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    assert_false(node_moving(&node_a));
+    assert_int_equal(node_a.at_dropped, 1);
+    /* armed again, but no move staged before its tick */
+    f = move_at_req(&node_a, 1, 3, 10);
+    tf_deliver(&node_a, &f);
+    for (uint32_t k = 9; k <= 11; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    assert_false(node_moving(&node_a)); /* armed joint without a move at tick 10: dropped */
+}
+
 static void test_conversions(void **state)
 {
     (void)state;
@@ -619,6 +692,8 @@ int main(void)
         cmocka_unit_test_setup(test_repeated_and_lost_some, setup),
         cmocka_unit_test_setup(test_move_refusals, setup),
         cmocka_unit_test_setup(test_move_drives_and_finishes, setup),
+        cmocka_unit_test_setup(test_move_at_tick_starts_staged_moves_together, setup),
+        cmocka_unit_test_setup(test_move_at_all_or_nothing, setup),
         cmocka_unit_test_setup(test_conversions, setup),
         cmocka_unit_test_setup(test_trace_move_trigger_and_upload, setup),
         cmocka_unit_test_setup(test_trace_fault_and_request_triggers, setup),
