@@ -97,7 +97,9 @@ def test_trace_export(tmp_path):
     path = tmp_path / "trace.csv"
     p.trace.to_csv(path)
     lines = path.read_text().splitlines()
-    assert lines[0].split(",") == list(p.trace.columns)
+    from sim_plant.plant import column_unit
+    assert lines[0].split(",") == [f"{c} [{column_unit(c)}]" for c in p.trace.columns]   # named, with units
+    assert lines[0].split(",")[:3] == ["t [s]", "theta1 [rad]", "theta2 [rad]"] and "tau1 [N m]" in lines[0]
     assert len(lines) == 12
     arr = p.trace.as_arrays()
     assert arr["t"][-1] == pytest.approx(0.01)
