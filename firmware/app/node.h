@@ -10,7 +10,7 @@
  *      node_tick_complete / node_tick_end, or node_run_tick() for the whole loop body.
  *
  * Frames and ids: protocol/flexarm.dbc. Node-relative frames (PARAM_*, *_REQ, CMD_RSP,
- * TRACE_DATA, HEARTBEAT) use the DBC id + (node_id - 1). Device units (fx_signals.h):
+ * TRACE_DATA, HEARTBEAT, CAN_STATUS) use the DBC id + (node_id - 1). Device units (fx_signals.h):
  * encoder counts int32 wrapping, accelerometer ADC int16 (+-32767 = +-5 g), DAC int16
  * (+-32767 = +-10 V). SI values inside: angle Q27 rad, tip acceleration Q24 m/s^2,
  * command Q24 rad/s (velocity amplifier) or Q20 N m (torque amplifier).
@@ -40,6 +40,12 @@
 #define NODE_STATE_PREOPERATIONAL 127u
 #define NODE_STATE_FAULT 128u
 
+/* CAN_STATUS (controller error state, hal_can_status): sent on ticks k with
+ * k % NODE_CAN_STATUS_PERIOD == NODE_CAN_STATUS_PHASE (1 s; not on a heartbeat tick
+ * for heartbeat periods of 100, 200, 500 or 1000 ms). Counts saturate at the signal maximum. */
+#define NODE_CAN_STATUS_PERIOD 1000u
+#define NODE_CAN_STATUS_PHASE 550u
+
 /* COMMAND.Flags */
 #define NODE_CMD_SAFE 0x1u             /* safe state commanded */
 #define NODE_CMD_DISABLE(j) (0x2u << (j)) /* amplifier of joint j disabled (zero torque) */
@@ -62,6 +68,7 @@
 #define NODE_REQ_MODE 3u
 #define NODE_REQ_CLEAR 4u
 #define NODE_REQ_TRACE 5u
+#define NODE_REQ_MOVE_AT 6u
 
 /* TRACE_REQ.Op */
 #define NODE_TRACE_ARM 1u
@@ -153,6 +160,14 @@ typedef struct {
     bool uploading;
     uint32_t up_sample;
     uint32_t up_channel;
+    /* synchronised start (node_move_at): joints armed, their staged moves, start tick */
+    uint32_t at_mask;          /* armed joints (bit j) */
+    uint32_t at_staged;        /* armed joints with a staged move */
+    uint32_t at_tick;          /* tick whose step starts them */
+    int32_t at_target[NODE_JOINTS];   /* staged move: target, rad Q27 */
+    uint32_t at_duration[NODE_JOINTS]; /* ticks (ctl.move_ms resolved at staging) */
+    uint8_t at_profile[NODE_JOINTS];  /* CTL_PROFILE_* (ctl.profile resolved at staging) */
+    uint32_t at_dropped;       /* synchronised starts dropped (incomplete or refused at start) */
 } node_t;
 
 /* sizeof(node_t), for hosts that allocate the node (ctypes). */
@@ -182,7 +197,7 @@ void node_on_frame(node_t *n, const hal_can_frame_t *f);
 bool node_tick_complete(const node_t *n);
 
 /* Tick k ends: deadline misses counted, node_step, COMMAND(k), heartbeat when due,
- * trace upload frames. */
+ * CAN_STATUS when due (hal_can_status), trace upload frames. */
 void node_tick_end(node_t *n);
 
 /* The whole loop body of hal.h: hal_tick_wait, begin, collect until complete or
@@ -202,6 +217,19 @@ int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *resul
  * (the open tick's, when called between node_tick_begin and node_tick_end; else the
  * following one); that step is the first sample after a move trigger of an armed trace. */
 int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms, uint8_t profile);
+
+/* Synchronised start at a given tick (MOVE_AT_REQ). Arms the joints of joint_mask (bit j):
+ * the next node_move of each of them is checked as usual, then staged instead of started
+ * (PAR_OK), or answered PAR_ELATE (and the arm dropped) when start_tick has passed by then.
+ * The node_step of tick start_tick (or the first one after it, if ticks were skipped)
+ * starts all staged moves together, exactly as node_move calls made right before that
+ * step would; all or nothing: if an armed joint has no staged move then, or the node is in
+ * the safe state, or the controller refuses one, none starts (counted in at_dropped).
+ * node_stop of an armed joint, and the safe state, cancel the arm. Returns PAR_OK;
+ * PAR_OK with joint_mask 0: cancel every arm; PAR_EUNKNOWN: a joint >= node.joints;
+ * PAR_EBUSY: safe state; PAR_ELATE: start_tick is before the next step's tick (the
+ * earliest start a request can still get), which *earliest receives (also on PAR_OK). */
+int node_move_at(node_t *n, uint8_t joint_mask, uint32_t start_tick, uint32_t *earliest);
 
 /* Set the mode of joint (or all) and ctl.mode: PAR_EUNKNOWN, PAR_ERANGE (no such mode or
  * not available with this configuration), PAR_EBUSY (moving, or safe state), PAR_OK. */

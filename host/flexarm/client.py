@@ -7,7 +7,9 @@
         c.get("ctl.kp.j0"), c.describe("ctl.kp.j0")
         c.save(); c.load(); c.defaults(); c.get_saved("ctl.kp.j0")
         c.mode(0, "composite"); c.move(0, 0.5, duration_s=2.0); c.stop(); c.clear()
+        c.move_at([0, 1], tick); c.move(0, ..); c.move(1, ..)   # both start at `tick`
         c.status()                               # state, faults, modes, moving, tick
+        c.can_status()                           # CAN controller TEC/REC/passive/bus-off (1 s)
         c.trace_arm(["move"], signals=[("angle", 0), ("tip_acc", 0)])
         ...; c.trace_wait_done(); data = c.trace_upload()
 
@@ -34,11 +36,21 @@ class NodeAbsent(Exception):
 class NodeError(Exception):
     """The node refused a request: .status (int), .status_name, .request."""
 
-    def __init__(self, request, status):
+    def __init__(self, request, status, value=None):
         self.request = request
         self.status = status
+        self.value = value          # the answer's Value field (request-specific), if any
         self.status_name = protocol.STATUS_NAMES.get(status, f"status {status}")
         super().__init__(f"{request}: {self.status_name} (status {status})")
+
+
+class MoveTooLate(NodeError):
+    """A synchronised start (Client.move_at) or a staged move came after its start tick:
+    .earliest = the earliest start tick the node still accepted when it answered."""
+
+    def __init__(self, request, earliest):
+        super().__init__(request, protocol.STATUS_LATE, earliest)
+        self.earliest = earliest
 
 
 @dataclass
@@ -55,7 +67,8 @@ class Client:
     def __init__(self, channel="vcan0", interface="socketcan", node_id=1, timeout=1.0, bus=None):
         self.node_id = node_id
         self.timeout = timeout
-        ids = {n: protocol.can_id(n, node_id) for n in ("PARAM_RSP", "CMD_RSP", "TRACE_DATA", "HEARTBEAT")}
+        ids = {n: protocol.can_id(n, node_id) for n in ("PARAM_RSP", "CMD_RSP", "TRACE_DATA", "HEARTBEAT",
+                                                         "CAN_STATUS")}
         self._ids = {v: k for k, v in ids.items()}
         filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids.values()]
         self._own_bus = bus is None
@@ -70,6 +83,9 @@ class Client:
         self.heartbeat = None        # decoded signals of the newest heartbeat
         self.heartbeat_time = None
         self._hb_event = threading.Event()
+        self.can_status_values = None  # decoded signals of the newest CAN_STATUS
+        self.can_status_time = None
+        self._cs_event = threading.Event()
         self._stop = threading.Event()
         self._reader = threading.Thread(target=self._read, name="flexarm-client", daemon=True)
         self._reader.start()
@@ -106,6 +122,10 @@ class Client:
                 self.heartbeat = values
                 self.heartbeat_time = time.monotonic()
                 self._hb_event.set()
+            elif kind == "CAN_STATUS":
+                self.can_status_values = values
+                self.can_status_time = time.monotonic()
+                self._cs_event.set()
             elif kind == "TRACE_DATA":
                 self._trace.put(values)
             else:
@@ -133,7 +153,9 @@ class Client:
                 continue
             if r["Seq"] == seq:
                 if r["Status"] != 0:
-                    raise NodeError(what, r["Status"])
+                    if r["Status"] == protocol.STATUS_LATE:
+                        raise MoveTooLate(what, r.get("Value") if name == "MOVE_AT_REQ" else None)
+                    raise NodeError(what, r["Status"], r.get("Value"))
                 return r
 
     def _param(self, op, pid=0, value=0, what=None, timeout=None):
@@ -177,6 +199,19 @@ class Client:
                           for j in range(3)],
                 "moving": [bool(hb["Moving"] >> j & 1) for j in range(3)],
                 "trace_done": bool(hb["TraceState"]), "tick": hb["Tick"]}
+
+    def can_status(self, timeout=None, fresh=False):
+        """Newest CAN_STATUS (sent every 1 s): the node's CAN controller error state as
+        protocol.can_status_fields gives it, plus age_s (seconds since it arrived).
+        NodeAbsent when none arrived within timeout (0 = only what is already here)."""
+        t = self.timeout if timeout is None else timeout
+        if fresh:
+            self._cs_event.clear()
+        if (fresh or self.can_status_values is None) and not self._cs_event.wait(t):
+            raise NodeAbsent(f"no CAN_STATUS from node {self.node_id} within {t} s (sent every 1 s)")
+        out = protocol.can_status_fields(self.can_status_values)
+        out["age_s"] = time.monotonic() - self.can_status_time
+        return out
 
     # ---- parameters ----
     @staticmethod
@@ -238,6 +273,16 @@ class Client:
             raise ValueError("move: target outside +-16 rad")
         self._cmd("MOVE_REQ", {"Joint": self._joint(joint), "DurationMs": ms, "Target": target},
                   f"move joint {joint}")
+
+    def move_at(self, joints, start_tick):
+        """Arm a synchronised start (MOVE_AT_REQ): the next move() of each joint in `joints`
+        is staged and all start with the node step of tick `start_tick`. Returns start_tick;
+        raises MoveTooLate (.earliest = the earliest tick the node still accepts) when the
+        tick has passed, NodeError otherwise. joints=() cancels."""
+        mask = sum(1 << int(j) for j in joints)
+        self._cmd("MOVE_AT_REQ", {"JointMask": mask, "StartTick": int(start_tick) & 0xFFFFFFFF},
+                  f"move at tick {start_tick}")
+        return start_tick
 
     def mode(self, joint, mode):
         choices = prm.lookup("ctl.mode.j0").choices

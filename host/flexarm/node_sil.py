@@ -42,6 +42,17 @@ class Frame(ctypes.Structure):
     _fields_ = [("id", ctypes.c_uint16), ("len", ctypes.c_uint8), ("data", ctypes.c_uint8 * 8)]
 
 
+class CanStatus(ctypes.Structure):
+    """hal.h hal_can_status_t: what the SIL HAL's hal_can_status reports."""
+    _fields_ = [("tx_errors", ctypes.c_uint8), ("rx_errors", ctypes.c_uint8),
+                ("state", ctypes.c_uint8), ("last_error", ctypes.c_uint8),
+                ("bus_off_count", ctypes.c_uint32), ("bus_off_recoveries", ctypes.c_uint32),
+                ("rx_overruns", ctypes.c_uint32)]
+
+
+CAN_ST_WARNING, CAN_ST_PASSIVE, CAN_ST_BUS_OFF = 0x1, 0x2, 0x4   # hal.h HAL_CAN_ST_*
+
+
 def lib():
     global _lib
     if _lib is None:
@@ -58,6 +69,7 @@ def lib():
                                           ctypes.POINTER(ctypes.c_int32)]),
             "node_move": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_int32, ctypes.c_uint16, ctypes.c_uint8]),
             "node_set_mode": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_uint8]),
+            "node_move_at": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_uint32, ctypes.POINTER(ctypes.c_uint32)]),
             "node_stop": (ctypes.c_int, [P, ctypes.c_uint8]),
             "node_clear": (ctypes.c_int, [P, ctypes.c_uint16]),
             "node_trace": (ctypes.c_int, [P, ctypes.c_uint8, ctypes.c_uint16, ctypes.POINTER(ctypes.c_int32)]),
@@ -74,6 +86,7 @@ def lib():
             "sil_tx_pop": (ctypes.c_int, [ctypes.POINTER(Frame)]),
             "sil_tx_clear": (None, []),
             "sil_storage_erase_all": (None, []),
+            "sil_can_status_set": (None, [ctypes.POINTER(CanStatus)]),
         }
         for name, (res, args) in sig.items():
             fn = getattr(L, name)
@@ -91,6 +104,7 @@ class SilNode:
         if erase_storage:
             L.sil_storage_erase_all()
         L.sil_tx_clear()
+        L.sil_can_status_set(ctypes.byref(CanStatus()))   # no error states, as vcan
         self._buf = ctypes.create_string_buffer(L.node_sizeof())
         self._p = ctypes.cast(self._buf, ctypes.c_void_p)
         self.node_id = node_id
@@ -138,6 +152,12 @@ class SilNode:
     def move(self, joint, target_rad, duration_ms=0, profile=0):
         """node_move; profile 0 = the joint's ctl.profile, else CTL_PROFILE_* + 1."""
         return lib().node_move(self._p, joint, round(target_rad * (1 << 27)), duration_ms, profile)
+
+    def move_at(self, joint_mask, start_tick):
+        """node_move_at: arm a synchronised start -> (status, earliest acceptable tick)."""
+        earliest = ctypes.c_uint32(0)
+        st = lib().node_move_at(self._p, joint_mask, start_tick & 0xFFFFFFFF, ctypes.byref(earliest))
+        return st, earliest.value
 
     def set_mode(self, joint, mode):
         m = prm.lookup("ctl.mode.j0").choices.index(mode) if isinstance(mode, str) else mode
@@ -192,6 +212,11 @@ class SilNode:
         for i, b in enumerate(data):
             f.data[i] = b
         lib().node_on_frame(self._p, ctypes.byref(f))
+
+    def set_can_status(self, **fields):
+        """What the node's hal_can_status reports from now on (CanStatus field names;
+        the SIL bus itself has no error states: all zero unless set here)."""
+        lib().sil_can_status_set(ctypes.byref(CanStatus(**fields)))
 
     def sent(self):
         """Frames the node sent since the last call: list of (id, bytes)."""

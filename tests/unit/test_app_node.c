@@ -35,7 +35,8 @@ static int32_t diag(node_t *n, uint16_t id)
 static void test_init_sets_filters(void **state)
 {
     (void)state;
-    assert_int_equal(fake_hal_filter_count(), 10); /* + SYNC, COMMAND, HEARTBEAT: id clash */
+    /* sensors + 7 node requests (MOVE_AT_REQ too) + SYNC, COMMAND, HEARTBEAT (id clash) */
+    assert_int_equal(fake_hal_filter_count(), 11);
     hal_can_frame_t f = tf_sensor(1, 0, 0, 0, 0);
     assert_true(fake_hal_rx_push(&f));
     f = tf_aux(2, 0, 0, 0);
@@ -447,6 +448,79 @@ static void test_move_drives_and_finishes(void **state)
     assert_int_equal(node_signal(&node_a, NODE_SIG_REFERENCE), 1 << 26);
 }
 
+static hal_can_frame_t move_at_req(const node_t *n, uint8_t mask, uint8_t seq, uint32_t start)
+{
+    struct flexarm_move_at_req_t m = {mask, seq, start};
+    hal_can_frame_t f;
+    f.id = node_can_id(n, FLEXARM_MOVE_AT_REQ_FRAME_ID);
+    f.len = FLEXARM_MOVE_AT_REQ_LENGTH;
+    for (unsigned i = 0; i < HAL_CAN_MAX_DLC; i++) {
+        f.data[i] = 0;
+    }
+    (void)flexarm_move_at_req_pack(f.data, &m, sizeof f.data);
+    return f;
+}
+
+static void test_move_at_tick_starts_staged_moves_together(void **state)
+{
+    (void)state;
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    tf_cmd_rsp_t r;
+    hal_can_frame_t f = move_at_req(&node_a, 3, 9, 10);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.req, NODE_REQ_MOVE_AT);
+    assert_int_equal(r.status, PAR_OK);
+    assert_int_equal(r.value, 10);
+    f = tf_move_req(&node_a, 0, 1, 1 << 26, 100);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_OK);
+    f = tf_move_req(&node_a, 1, 2, -(1 << 25), 50);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_OK);
+    for (uint32_t k = 1; k < 10; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+        assert_false(node_moving(&node_a)); /* staged, not started */
+    }
+    tf_tick(&node_a, 10, 3, enc0, acc0);
+    assert_true(nctl_moving(&node_a.ctl, 0) && nctl_moving(&node_a.ctl, 1)); /* both, at tick 10 */
+    /* a start tick already stepped is refused with the earliest acceptable tick */
+    f = move_at_req(&node_a, 1, 10, 10);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_ELATE);
+    assert_int_equal(r.value, 11);
+    /* joint 2 is not served */
+    f = move_at_req(&node_a, 4, 11, 100);
+    tf_deliver(&node_a, &f);
+    assert_true(tf_last_cmd_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_EUNKNOWN);
+}
+
+static void test_move_at_all_or_nothing(void **state)
+{
+    (void)state;
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    hal_can_frame_t f = move_at_req(&node_a, 3, 1, 5);
+    tf_deliver(&node_a, &f);
+    f = tf_move_req(&node_a, 0, 2, 1 << 26, 100); /* joint 1 never staged */
+    tf_deliver(&node_a, &f);
+    for (uint32_t k = 1; k <= 8; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    assert_false(node_moving(&node_a));
+    assert_int_equal(node_a.at_dropped, 1);
+    /* armed again, but no move staged before its tick */
+    f = move_at_req(&node_a, 1, 3, 10);
+    tf_deliver(&node_a, &f);
+    for (uint32_t k = 9; k <= 11; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    assert_false(node_moving(&node_a)); /* armed joint without a move at tick 10: dropped */
+}
+
 static void test_conversions(void **state)
 {
     (void)state;
@@ -611,6 +685,75 @@ static void test_tx_full_counted(void **state)
     assert_int_equal(diag(&node_a, PRM_ID_DIAG_TX_DROPPED), 2);
 }
 
+/* CAN_STATUS: the port's error state (fake HAL) encoded once per second at phase 500,
+ * node-relative, flags derived from the state bits, counts saturated to the signals. */
+static void test_can_status_frame(void **state)
+{
+    (void)state;
+    hal_can_status_t st = {0};
+    st.tx_errors = 130u;
+    st.rx_errors = 7u;
+    st.state = HAL_CAN_ST_WARNING | HAL_CAN_ST_PASSIVE;
+    st.last_error = HAL_CAN_LEC_ACK;
+    st.bus_off_count = 70000u;      /* > 16 bits: saturates */
+    st.bus_off_recoveries = 3u;
+    st.rx_overruns = 300u;          /* > 8 bits: saturates */
+    fake_hal_can_status_set(&st, HAL_OK);
+    tf_tick(&node_a, NODE_CAN_STATUS_PHASE - 1u, 3, enc0, acc0);
+    assert_null(fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID));
+    assert_int_equal(fake_hal_can_status_calls(), 0);
+    size_t hb_before = fake_hal_tx_count_id(FLEXARM_HEARTBEAT_FRAME_ID);
+    tf_tick(&node_a, NODE_CAN_STATUS_PHASE, 3, enc0, acc0);
+    assert_int_equal(fake_hal_tx_count_id(FLEXARM_HEARTBEAT_FRAME_ID), hb_before); /* not a heartbeat tick */
+    const hal_can_frame_t *f = fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID);
+    assert_non_null(f);
+    assert_int_equal(fake_hal_tx_count_id(FLEXARM_CAN_STATUS_FRAME_ID), 1);
+    assert_int_equal(f->len, FLEXARM_CAN_STATUS_LENGTH);
+    const uint8_t want[8] = {130u, 7u, 0x01u | 0x02u | (HAL_CAN_LEC_ACK << 4), 0xFFu, 0xFFu, 3u, 0u, 0xFFu};
+    assert_memory_equal(f->data, want, 8);
+    struct flexarm_can_status_t m;
+    assert_int_equal(flexarm_can_status_unpack(&m, f->data, f->len), 0);
+    assert_int_equal(m.tec, 130);
+    assert_int_equal(m.rec, 7);
+    assert_int_equal(m.error_warning, 1);
+    assert_int_equal(m.error_passive, 1);
+    assert_int_equal(m.bus_off, 0);
+    assert_int_equal(m.last_error, HAL_CAN_LEC_ACK);
+    assert_int_equal(m.bus_off_count, 65535);
+    assert_int_equal(m.bus_off_recoveries, 3);
+    assert_int_equal(m.rx_overruns, 255);
+    /* not again until a period later; a port reporting bus off alone is also passive */
+    st.state = HAL_CAN_ST_BUS_OFF;
+    st.tx_errors = 255u;
+    st.bus_off_count = 4u;
+    st.rx_overruns = 0u;
+    fake_hal_can_status_set(&st, HAL_OK);
+    tf_tick(&node_a, NODE_CAN_STATUS_PHASE + 1u, 3, enc0, acc0);
+    tf_tick(&node_a, NODE_CAN_STATUS_PHASE + NODE_CAN_STATUS_PERIOD - 1u, 3, enc0, acc0);
+    assert_int_equal(fake_hal_tx_count_id(FLEXARM_CAN_STATUS_FRAME_ID), 1);
+    tf_tick(&node_a, NODE_CAN_STATUS_PHASE + NODE_CAN_STATUS_PERIOD, 3, enc0, acc0);
+    assert_int_equal(fake_hal_tx_count_id(FLEXARM_CAN_STATUS_FRAME_ID), 2);
+    assert_int_equal(fake_hal_can_status_calls(), 2);
+    f = fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID);
+    assert_int_equal(flexarm_can_status_unpack(&m, f->data, f->len), 0);
+    assert_int_equal(m.tec, 255);
+    assert_int_equal(m.bus_off, 1);
+    assert_int_equal(m.error_passive, 1);
+    assert_int_equal(m.bus_off_count, 4);
+    assert_int_equal(m.rx_overruns, 0);
+    /* a port that cannot read its controller (HAL_EIO, zeros) still sends the frame */
+    fake_hal_reset();
+    node_init(&node_b, 3);
+    memset(&st, 0, sizeof st);
+    fake_hal_can_status_set(&st, HAL_EIO);
+    tf_tick(&node_b, NODE_CAN_STATUS_PHASE, 3, enc0, acc0);
+    assert_null(fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID));
+    f = fake_hal_tx_last(FLEXARM_CAN_STATUS_FRAME_ID + 2);
+    assert_non_null(f);
+    const uint8_t zeros[8] = {0};
+    assert_memory_equal(f->data, zeros, 8);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -627,11 +770,14 @@ int main(void)
         cmocka_unit_test_setup(test_repeated_and_lost_some, setup),
         cmocka_unit_test_setup(test_move_refusals, setup),
         cmocka_unit_test_setup(test_move_drives_and_finishes, setup),
+        cmocka_unit_test_setup(test_move_at_tick_starts_staged_moves_together, setup),
+        cmocka_unit_test_setup(test_move_at_all_or_nothing, setup),
         cmocka_unit_test_setup(test_conversions, setup),
         cmocka_unit_test_setup(test_trace_move_trigger_and_upload, setup),
         cmocka_unit_test_setup(test_trace_fault_and_request_triggers, setup),
         cmocka_unit_test_setup(test_controller_refusals_change_nothing, setup),
         cmocka_unit_test_setup(test_tx_full_counted, setup),
+        cmocka_unit_test_setup(test_can_status_frame, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
