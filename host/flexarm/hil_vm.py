@@ -181,6 +181,9 @@ def write_job_script(job_dir, command, cwd, env, shell_mode=False):
         if key in ENV_SKIP or not key.replace("_", "a").isalnum() or key[0].isdigit():
             continue
         lines.append(f"export {key}={shlex.quote(env[key])}")
+    # Scratch files (pytest's capture, tempfile) on the guest's tmpfs: 9p cannot truncate an
+    # open file that was already unlinked (ENOENT), which is how TemporaryFile works.
+    lines.append("export TMPDIR=/dev/shm")
     lines.append("export FLEXARM_HIL_PATH=vm")
     lines.append(f"export FLEXARM_HIL_CAN={CAN_CHANNEL}")
     if shell_mode:
