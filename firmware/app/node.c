@@ -685,7 +685,11 @@ static void node_refresh_live(node_t *n)
 /* Configure the controller from the RAM values; PAR_ERANGE (nothing changed) if refused. */
 static int node_reconfigure(node_t *n)
 {
-    return nctl_configure(&n->ctl, &n->par, n->tick);
+    int st = nctl_configure(&n->ctl, &n->par, n->tick);
+    if (st == PAR_OK && sup_safe_state(&n->sup)) {
+        nctl_idle_all(&n->ctl, n->tick);  /* still faulted: idle until node_clear holds */
+    }
+    return st;
 }
 
 /* Replace all RAM values by value[] if they are acceptable to the table and the

@@ -108,14 +108,18 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
             return PAR_ERANGE;
         }
     }
-    if (ctl_configure(&c->ctl, &cp) != CTL_OK) {
+    /* a running controller keeps holding the joints (ctl_reconfigure); the first one starts IDLE */
+    if (ctl_reconfigure(&c->ctl, &cp, tick) != CTL_OK) {
         return PAR_ERANGE;
     }
     c->cp = cp;
     c->joints = joints;
     c->configured = true;
     for (unsigned j = 0; j < joints; j++) {
-        (void)ctl_set_mode(&c->ctl, j, (ctl_mode_t)par_get(p, PRM_CTL_MODE_J0 + j), tick);
+        ctl_mode_t want = (ctl_mode_t)par_get(p, PRM_CTL_MODE_J0 + j);
+        if (ctl_mode(&c->ctl, j) != want) { /* the same mode again would re-arm a composite */
+            (void)ctl_set_mode(&c->ctl, j, want, tick);
+        }
     }
     return PAR_OK;
 }

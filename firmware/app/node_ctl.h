@@ -36,7 +36,10 @@ typedef struct {
 void nctl_init(nctl_t *c);
 
 /* Map the parameters onto the controller and configure it at `tick`; then every
- * joint enters its ctl.mode.jN. Returns PAR_OK, or PAR_ERANGE when the controller
+ * joint enters its ctl.mode.jN (unless already in it). The first call configures
+ * (joints IDLE, then their mode at the measured angle); later calls reconfigure the
+ * running controller, which holds every joint at its last commanded target with a
+ * bumpless command (ctl_reconfigure in ctl.h). Returns PAR_OK, or PAR_ERANGE when the controller
  * refuses the configuration or a joint's mode is not available with it (then the
  * controller is exactly as before). node.joints above NCTL_JOINTS is refused. */
 int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick);

@@ -74,15 +74,12 @@ static int ctl_check_joint(const ctl_joint_params_t *jp, unsigned j, const ctl_p
     return CTL_OK;
 }
 
-int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
+/* every check of ctl_configure; *inv gets the configured inversion when enabled */
+static int ctl_validate(const ctl_params_t *p, inversion_t *inv)
 {
-    if (ctl == NULL || p == NULL) {
-        return CTL_ERR_ARG;
-    }
     if (p->n_joints < 1u || p->n_joints > CTL_MAX_JOINTS) {
         return CTL_ERR_PARAM;
     }
-    /* validate everything before touching ctl */
     for (unsigned j = 0; j < p->n_joints; j++) {
         const ctl_joint_params_t *jp = &p->joint[j];
         int rc = ctl_check_joint(jp, j, p);
@@ -119,39 +116,169 @@ int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
             }
         }
     }
-    inversion_t inv;
     if (p->inv_enabled) {
-        int rc = inversion_configure(&inv, &p->inv);
-        if (rc != CTL_OK) {
-            return rc;
-        }
+        return inversion_configure(inv, &p->inv);
     }
-    /* commit */
+    return CTL_OK;
+}
+
+/* a joint's laws from its parameters (the joint's reference and command state untouched) */
+static void ctl_joint_laws(ctl_joint_t *cj, const ctl_joint_params_t *jp)
+{
+    cj->out_q = jp->amp == CTL_AMP_VELOCITY ? 24u : 20u;
+    (void)pd_configure(&cj->pd, &jp->pd, cj->out_q);
+    if (jp->fb_enabled) {
+        (void)accfb_configure(&cj->fb, &jp->fb, cj->out_q);
+    }
+    if (jp->slew_enabled) {
+        (void)slew_configure(&cj->slew, &jp->slew, 0);
+    }
+    if (jp->obs_enabled) {
+        (void)observer_configure(&cj->obs, &jp->obs, 0);
+    }
+    cj->bump_decay_q30 = ctl_decay_q30(jp->bumpless_ticks);
+    cj->vel_alpha_q30 = ctl_lowpass_q30(jp->vel_filter_hz_q16);
+}
+
+int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
+{
+    if (ctl == NULL || p == NULL) {
+        return CTL_ERR_ARG;
+    }
+    inversion_t inv;
+    int rc = ctl_validate(p, &inv); /* everything is checked before ctl is touched */
+    if (rc != CTL_OK) {
+        return rc;
+    }
     ctl_init(ctl);
     ctl->p = *p;
     if (p->inv_enabled) {
         ctl->inv = inv;
     }
     for (unsigned j = 0; j < p->n_joints; j++) {
-        const ctl_joint_params_t *jp = &p->joint[j];
         ctl_joint_t *cj = &ctl->j[j];
-        cj->out_q = jp->amp == CTL_AMP_VELOCITY ? 24u : 20u;
-        (void)pd_configure(&cj->pd, &jp->pd, cj->out_q);
-        if (jp->fb_enabled) {
-            (void)accfb_configure(&cj->fb, &jp->fb, cj->out_q);
-        }
-        if (jp->slew_enabled) {
-            (void)slew_configure(&cj->slew, &jp->slew, 0);
-        }
-        if (jp->obs_enabled) {
-            (void)observer_configure(&cj->obs, &jp->obs, 0);
-        }
-        cj->bump_decay_q30 = ctl_decay_q30(jp->bumpless_ticks);
-        cj->vel_alpha_q30 = ctl_lowpass_q30(jp->vel_filter_hz_q16);
+        ctl_joint_laws(cj, &p->joint[j]);
         cj->mode = CTL_MODE_IDLE;
         cj->leaving_idle = false;
+        cj->ref_unset = true;
     }
     ctl->configured = true;
+    return CTL_OK;
+}
+
+/* byte-wise equality; structs built differently (padding) compare unequal, which only
+ * costs a state reset */
+static bool ctl_same(const void *a, const void *b, size_t n)
+{
+    const unsigned char *x = (const unsigned char *)a;
+    const unsigned char *y = (const unsigned char *)b;
+    for (size_t i = 0; i < n; i++) {
+        if (x[i] != y[i]) {
+            return false;
+        }
+    }
+    return true;
+}
+
+static bool ctl_mode_available(const ctl_params_t *p, unsigned j, unsigned m)
+{
+    const ctl_joint_params_t *jp = &p->joint[j];
+    if ((ctl_mode_needs_fb(m) && !jp->fb_enabled) || (ctl_mode_needs_slew(m) && !jp->slew_enabled)) {
+        return false;
+    }
+    return !ctl_mode_is_inv(m) || (j == 0u && p->inv_enabled && jp->amp == CTL_AMP_TORQUE);
+}
+
+static int32_t ctl_ref_pos_at(ctl_joint_t *cj, uint32_t tick);
+
+/* one joint of ctl_reconfigure: new laws, same reference and command history */
+static void ctl_reconfigure_joint(ctl_t *ctl, unsigned j, const ctl_params_t *p, uint32_t tick)
+{
+    const ctl_joint_params_t *old = &ctl->p.joint[j];
+    const ctl_joint_params_t *jp = &p->joint[j];
+    ctl_joint_t *cj = &ctl->j[j];
+    int32_t ref_pos = ctl_ref_pos_at(cj, tick);
+    bool fb_kept = old->fb_enabled && jp->fb_enabled && old->amp == jp->amp &&
+                   old->fb.filter_order == jp->fb.filter_order &&
+                   old->fb.filter_cutoff_q16 == jp->fb.filter_cutoff_q16;
+    bool slew_kept = old->slew_enabled && jp->slew_enabled && ctl_same(&old->slew, &jp->slew, sizeof old->slew);
+    bool obs_kept = old->obs_enabled && jp->obs_enabled && old->amp == jp->amp &&
+                    ctl_same(&old->obs, &jp->obs, sizeof old->obs);
+    static butter_t filt; /* static: the Butterworth state is kept off the stack */
+    int32_t acc_f = old->fb_enabled ? cj->fb.acc_f : 0;
+    if (fb_kept) {
+        filt = cj->fb.filt;
+    }
+    cj->out_q = jp->amp == CTL_AMP_VELOCITY ? 24u : 20u;
+    (void)pd_configure(&cj->pd, &jp->pd, cj->out_q);
+    if (jp->fb_enabled) {
+        (void)accfb_configure(&cj->fb, &jp->fb, cj->out_q);
+        if (fb_kept) {
+            cj->fb.filt = filt; /* same filter: alpha continues */
+            cj->fb.acc_f = acc_f;
+        } else {
+            accfb_reset(&cj->fb, acc_f); /* a new filter starts at the last alpha */
+        }
+    }
+    if (jp->slew_enabled && !slew_kept) {
+        /* a new shaper starts at rest at the reference (a move in progress is shaped from here) */
+        (void)slew_configure(&cj->slew, &jp->slew, ref_pos);
+        if (cj->mode == CTL_MODE_COMPOSITE && !cj->comp_fb) {
+            uint32_t end = cj->ref_moving ? cj->traj.start_tick + cj->traj.duration_ticks : tick;
+            cj->comp_switch_tick = end + slew_duration_ticks(&cj->slew);
+        }
+    }
+    if (jp->obs_enabled && !obs_kept) {
+        (void)observer_configure(&cj->obs, &jp->obs, cj->have_prev ? cj->theta_prev : ref_pos);
+    }
+    cj->bump_decay_q30 = ctl_decay_q30(jp->bumpless_ticks);
+    cj->vel_alpha_q30 = ctl_lowpass_q30(jp->vel_filter_hz_q16);
+    if (old->amp != jp->amp) {
+        /* another amplifier: the last command means nothing to it; restart from 0 */
+        cj->cmd_prev = 0;
+        cj->active_prev = false;
+        cj->bump_off = 0;
+    }
+    if (!ctl_mode_available(p, j, cj->mode)) {
+        cj->ref_target = ref_pos;
+        cj->ref_moving = false;
+        cj->mode = CTL_MODE_HOLD;
+        cj->comp_fb = false;
+    }
+    if (cj->mode != CTL_MODE_IDLE) {
+        cj->need_bump = true; /* offset = last command - new law, decaying with the new tau */
+    }
+}
+
+int ctl_reconfigure(ctl_t *ctl, const ctl_params_t *p, uint32_t tick)
+{
+    if (ctl == NULL || p == NULL) {
+        return CTL_ERR_ARG;
+    }
+    if (!ctl->configured) {
+        return ctl_configure(ctl, p);
+    }
+    static inversion_t inv; /* static: ~2 kB not on the stack */
+    int rc = ctl_validate(p, &inv);
+    if (rc != CTL_OK) {
+        return rc;
+    }
+    unsigned kept = ctl->p.n_joints < p->n_joints ? ctl->p.n_joints : p->n_joints;
+    for (unsigned j = 0; j < kept; j++) {
+        ctl_reconfigure_joint(ctl, j, p, tick);
+    }
+    for (unsigned j = kept; j < CTL_MAX_JOINTS; j++) {
+        /* joints added or removed: fresh, IDLE, reference taken from the arm */
+        ctl_zero(&ctl->j[j], sizeof ctl->j[j]);
+        if (j < p->n_joints) {
+            ctl_joint_laws(&ctl->j[j], &p->joint[j]);
+            ctl->j[j].ref_unset = true;
+        }
+    }
+    if (p->inv_enabled && !(ctl->p.inv_enabled && ctl_same(&ctl->p.inv, &p->inv, sizeof p->inv))) {
+        ctl->inv = inv; /* a new model: reference deflection at rest */
+    }
+    ctl->p = *p;
     return CTL_OK;
 }
 
@@ -385,10 +512,11 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
         cj->have_prev = true;
         /* IDLE follows the arm; so does any mode entered before the very first step
          * (e.g. HOLD set at configuration): hold where the arm is, not at 0 */
-        if (cj->mode == CTL_MODE_IDLE || (!ctl->started && !cj->ref_moving)) {
+        if (cj->mode == CTL_MODE_IDLE || (cj->ref_unset && !cj->ref_moving)) {
             cj->ref_target = theta;
             cj->ref_moving = false;
         }
+        cj->ref_unset = false;
         if (jp->slew_enabled) {
             slew_reset(&cj->slew, ctl_ref_pos_at(cj, tick));
         }

@@ -46,7 +46,9 @@
  *   same mechanism.
  * Output limits: |cmd| <= out_limit (saturation) and |cmd(k) - cmd(k-1)| <=
  * rate_limit (0 = none; from 0 when leaving IDLE), applied in that order after
- * the law (IDLE excepted: exactly 0). ctl_configure resets every joint to IDLE.
+ * the law (IDLE excepted: exactly 0). ctl_configure resets every joint to IDLE;
+ * ctl_reconfigure changes the parameters of a running controller and holds every
+ * joint where it is (see there).
  *
  * Memory: ctl_t holds two shaper histories (shaper.h, 16 kB each): ~41 kB,
  * allocate it statically. Cost per tick: `make bench-ctl`.
@@ -198,6 +200,7 @@ typedef struct {
     bool active_prev;                   /* last step ran a law (not IDLE) */
     bool need_bump;                     /* bumpless switch pending for the next step */
     bool leaving_idle;                  /* reset shaper/observer references at the next step */
+    bool ref_unset;                     /* no reference yet: the first valid angle sets it */
     int64_t bump_off;                   /* switch offset, command Q + 16 */
     int32_t cmd_prev;
     int32_t theta_prev;                 /* for the rate estimate */
@@ -230,6 +233,30 @@ void ctl_init(ctl_t *ctl);
  * following the measured angle. On error nothing changes. Returns CTL_OK or a
  * CTL_ERR_* code (CTL_ERR_GAMMA: inversion output point refused). */
 int ctl_configure(ctl_t *ctl, const ctl_params_t *p);
+
+/* Change the parameters of a configured controller at `tick` without moving the arm
+ * (the node calls it for every parameter write, load, defaults). Same checks as
+ * ctl_configure; on error nothing changes. On success, per joint kept:
+ * - the reference generator is untouched: a joint at rest keeps holding its last
+ *   commanded target (ref_target), a move in progress continues. The target, not the
+ *   measured angle, is what is held: the measured angle carries the limit cycle, the
+ *   ring-down and any steady error of the moment, so re-taking it would shift the set
+ *   point at every write (a dump restore writes dozens) and a move requested in the same
+ *   tick would start from a stale reference. Only a joint without a reference (IDLE, or
+ *   no valid angle since configuration) takes the measured angle, at its next valid step;
+ * - the mode is kept (HOLD, reference frozen, when the new parameters no longer offer it);
+ * - the command is bumpless: the step from the last command to the new law's output is
+ *   taken up by the switch offset decaying with the new bumpless_ticks (0: hard switch);
+ *   the rate limit continues from the last command. A change of amplifier type restarts
+ *   the command from 0 (the old command is in another unit);
+ * - filter, shaper, observer and inversion states continue where their own parameters
+ *   are unchanged; a block whose parameters changed restarts: the Butterworth from the
+ *   last filtered value, the shaper at rest at the reference (a composite in its slew
+ *   phase re-times t = T), the observer at the last angle, the inversion's reference
+ *   deflection at rest.
+ * Joints added by n_joints start IDLE, as after ctl_configure. Unconfigured: same as
+ * ctl_configure. Returns CTL_OK or a CTL_ERR_* code. */
+int ctl_reconfigure(ctl_t *ctl, const ctl_params_t *p, uint32_t tick);
 
 /* Select a joint's mode at `tick` (effective at the next ctl_step). Returns
  * CTL_ERR_MODE when the mode needs a law that is not configured or another

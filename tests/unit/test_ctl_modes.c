@@ -647,6 +647,87 @@ static void test_observer_in_the_loop(void **state)
     assert_true(fabs(dq(out.j[0].est_theta, 27) - th) < 1e-3);
 }
 
+/* ctl_reconfigure at rest: reference held (the target, not the measured angle), mode
+ * kept, gain change bumpless, rate limit continuing, filter state kept; a move in the
+ * same tick starts at the held target; refusal changes nothing; added joints start IDLE */
+static void test_reconfigure_holds(void **state)
+{
+    (void)state;
+    velocity_params(&prm);
+    prm.joint[0].rate_limit = q(0.01, 24);
+    assert_int_equal(ctl_configure(&ctl, &prm), CTL_OK);
+    ctl_outputs_t out;
+    ctl_inputs_t in = inputs(0.2, 0.1);
+    in.tip_acc[0] = q(2.0, 24);
+    assert_int_equal(ctl_step(&ctl, 0, &in, &out), CTL_OK);
+    assert_int_equal(ctl_set_mode(&ctl, 0, CTL_MODE_PD, 1), CTL_OK);
+    assert_int_equal(ctl_set_mode(&ctl, 1, CTL_MODE_FEEDBACK, 1), CTL_OK);
+    assert_int_equal(ctl_move(&ctl, 0, q(0.25, 27), 0, CTL_PROFILE_STEP, 1), CTL_OK);
+    for (uint32_t k = 1; k < 3000; k++) {
+        assert_int_equal(ctl_step(&ctl, k, &in, &out), CTL_OK);
+    }
+    /* the arm sits 0.05 rad off the target: PD 5 * 0.05 = 0.25 rad/s */
+    int32_t before = out.j[0].cmd, acc_before = out.j[1].acc_filt;
+    int32_t ref1 = out.j[1].theta_ref;
+    assert_true(fabs(dq(before, 24) - 0.25) < 1e-5);
+    /* refused: nothing changes */
+    ctl_params_t bad = prm;
+    bad.joint[0].out_limit = 0;
+    assert_int_equal(ctl_reconfigure(&ctl, &bad, 3000), CTL_ERR_PARAM);
+    assert_int_equal(ctl.p.joint[0].pd.kp, prm.joint[0].pd.kp);
+    prm.joint[0].pd.kp = q(10.0, 16); /* twice the gain */
+    prm.joint[1].fb.kp = q(4.0, 16);  /* filter unchanged: its state continues */
+    assert_int_equal(ctl_reconfigure(&ctl, &prm, 3000), CTL_OK);
+    assert_int_equal(ctl_mode(&ctl, 0), CTL_MODE_PD);
+    assert_int_equal(ctl_mode(&ctl, 1), CTL_MODE_FEEDBACK);
+    assert_int_equal(ctl_step(&ctl, 3000, &in, &out), CTL_OK);
+    assert_int_equal(out.j[0].theta_ref, q(0.25, 27)); /* the target, not 0.2 measured */
+    assert_int_equal(out.j[1].theta_ref, ref1);
+    assert_true(abs(out.j[0].cmd - before) <= 1);       /* bumpless */
+    assert_true(fabs(dq(out.j[0].raw_cmd, 24) - 0.5) < 1e-5);
+    assert_true(abs(out.j[1].acc_filt - acc_before) <= 2);
+    for (uint32_t k = 3001; k < 3050; k++) {
+        assert_int_equal(ctl_step(&ctl, k, &in, &out), CTL_OK);
+    }
+    double frac = (dq(out.j[0].cmd, 24) - 0.5) / (0.25 - 0.5);
+    assert_true(fabs(frac - exp(-50.0 / 50.0)) < 0.02);
+    /* hard switch with bumpless_ticks 0, rate-limited from the last command (not from 0) */
+    prm.joint[0].bumpless_ticks = 0;
+    prm.joint[0].pd.kp = q(20.0, 16);
+    for (uint32_t k = 3050; k < 3400; k++) {
+        assert_int_equal(ctl_step(&ctl, k, &in, &out), CTL_OK);
+    }
+    int32_t c0 = out.j[0].cmd;
+    assert_int_equal(ctl_reconfigure(&ctl, &prm, 3400), CTL_OK);
+    assert_int_equal(ctl_step(&ctl, 3400, &in, &out), CTL_OK);
+    assert_int_equal(out.j[0].cmd, c0 + prm.joint[0].rate_limit);
+    assert_true((out.j[0].flags & CTL_OF_RATE) != 0u);
+    /* a move in the tick of a reconfiguration starts at the held target */
+    prm.joint[0].pd.kp = q(5.0, 16);
+    assert_int_equal(ctl_reconfigure(&ctl, &prm, 3401), CTL_OK);
+    assert_int_equal(ctl_move(&ctl, 0, q(0.3, 27), 100, CTL_PROFILE_QUINTIC, 3401), CTL_OK);
+    assert_int_equal(ctl_step(&ctl, 3401, &in, &out), CTL_OK);
+    assert_true(abs(out.j[0].theta_ref - q(0.25, 27)) < q(1e-6, 27));
+    /* a mode the new parameters do not offer: HOLD at the reference */
+    prm.joint[1].slew_enabled = false;
+    assert_int_equal(ctl_set_mode(&ctl, 1, CTL_MODE_SHAPED_FB, 3402), CTL_OK);
+    assert_int_equal(ctl_step(&ctl, 3402, &in, &out), CTL_OK);
+    assert_int_equal(ctl_reconfigure(&ctl, &prm, 3403), CTL_OK);
+    assert_int_equal(ctl_mode(&ctl, 1), CTL_MODE_HOLD);
+    assert_int_equal(ctl_step(&ctl, 3403, &in, &out), CTL_OK);
+    assert_int_equal(out.j[1].theta_ref, ref1);
+    /* one joint more: it starts IDLE and holds its measured angle once a mode is set */
+    ctl_params_t one = prm;
+    one.n_joints = 1;
+    assert_int_equal(ctl_reconfigure(&ctl, &one, 3404), CTL_OK);
+    assert_int_equal(ctl_step(&ctl, 3404, &in, &out), CTL_OK);
+    assert_int_equal(ctl_reconfigure(&ctl, &prm, 3405), CTL_OK);
+    assert_int_equal(ctl_mode(&ctl, 1), CTL_MODE_IDLE);
+    assert_int_equal(ctl_set_mode(&ctl, 1, CTL_MODE_HOLD, 3405), CTL_OK);
+    assert_int_equal(ctl_step(&ctl, 3405, &in, &out), CTL_OK);
+    assert_int_equal(out.j[1].theta_ref, q(0.1, 27));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -664,6 +745,7 @@ int main(void)
         cmocka_unit_test(test_rest_no_limit_cycle),
         cmocka_unit_test(test_every_mode_transition),
         cmocka_unit_test(test_observer_in_the_loop),
+        cmocka_unit_test(test_reconfigure_holds),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
