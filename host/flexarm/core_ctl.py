@@ -364,6 +364,17 @@ class Controller:
             self.config = config
         return rc
 
+    def reconfigure(self, config, tick, check=True):
+        """ctl_reconfigure: new parameters, the joints held where they are (ctl.h)."""
+        self.params = ctl_params(config)
+        rc = core.declare("ctl_reconfigure", c_int, [ctypes.c_void_p, ctypes.POINTER(CtlParams), c_u32])(
+            self.buf, ctypes.byref(self.params), tick)
+        if check:
+            _check("ctl_reconfigure", rc)
+        if rc == 0:
+            self.config = config
+        return rc
+
     def set_mode(self, joint, mode, tick, check=True):
         from .ctl_config import MODE_ID
         rc = core.declare("ctl_set_mode", c_int, [ctypes.c_void_p, c_uint, c_int, c_u32])(

@@ -24,6 +24,12 @@ TRAJ_KIND = {1: "cosine", 2: "pulse", 3: "quintic"}
 F_SAT, F_RATE, F_MOVING, F_SHAPING, F_FB, F_NO_ACC, F_FALLBACK, F_NO_THETA = (1, 2, 4, 8, 16, 32, 64, 128)
 
 
+def _same(a, b):
+    """Equal quantized configurations (dataclasses holding numpy arrays)."""
+    import pickle
+    return pickle.dumps(a) == pickle.dumps(b)
+
+
 class _Traj:
     def __init__(self, kind, k0, n, p0, dist):
         self.kind, self.k0, self.n, self.p0, self.dist = kind, k0, n, p0, dist
@@ -132,6 +138,63 @@ class RefController:
             cj.need_bump = True
         cj.comp_fb = False
         cj.comp_switch = end + (cj.slew.duration if cj.slew else 0)
+
+    def reconfigure(self, config, tick):
+        """Twin of ctl_reconfigure (ctl.h): new laws, every joint held where it is."""
+        new = config.quantized()
+        joints = []
+        for j, jc in enumerate(new.joints):
+            if j >= len(self.j):
+                nj = _Joint(jc)
+                nj.ref_unset = True
+                joints.append(nj)
+                continue
+            cj, oc = self.j[j], self.j[j].c
+            ref_pos = cj.ref_pos_at(tick)
+            same_amp = oc.amp == jc.amp
+            fb_kept = (oc.fb is not None and jc.fb is not None and same_amp and
+                       (oc.fb["filter_order"], oc.fb["cutoff_hz"]) == (jc.fb["filter_order"], jc.fb["cutoff_hz"]))
+            slew_kept = oc.slew is not None and jc.slew is not None and oc.slew == jc.slew
+            obs_kept = oc.obs is not None and jc.obs is not None and same_amp and _same(oc.obs, jc.obs)
+            acc_f = cj.fb.y if cj.fb is not None else 0.0
+            cj.c = jc
+            if jc.fb is None:
+                cj.fb = None
+            elif not fb_kept:
+                cj.fb = _Butter(jc.fb["filter_order"], jc.fb["cutoff_hz"])
+                cj.fb.reset(acc_f)
+            if jc.slew is None:
+                cj.slew = None
+            elif not slew_kept:
+                cj.slew = _Shaper(jc.slew)
+                cj.slew.reset(ref_pos)
+                if MODES[cj.mode] == "composite" and not cj.comp_fb:
+                    end = cj.traj.k0 + cj.traj.n if cj.moving else tick
+                    cj.comp_switch = end + cj.slew.duration
+            if jc.obs is None:
+                cj.obs = None
+            elif not obs_kept:
+                cj.obs = Observer(jc.obs)
+                cj.obs.reset(cj.theta_prev if cj.have_prev else ref_pos)
+            cj.decay = math.exp(-1.0 / jc.bumpless_ticks) if jc.bumpless_ticks > 0 else 0.0
+            cj.alpha = 1.0 - math.exp(-2.0 * math.pi * jc.vel_filter_hz / FS)
+            if not same_amp:
+                cj.cmd_prev, cj.active_prev, cj.bump_off = 0.0, False, 0.0
+            mode = MODES[cj.mode]
+            if ((mode in ("feedback", "composite", "shaped_fb") and cj.fb is None) or
+                    (mode in ("shaped", "composite", "shaped_fb") and cj.slew is None) or
+                    (mode.startswith("inversion") and (j != 0 or new.inversion is None or jc.amp != "torque"))):
+                cj.ref_target, cj.moving, cj.comp_fb = ref_pos, False, False
+                cj.mode = MODE_ID["hold"]
+            if MODES[cj.mode] != "idle":
+                cj.need_bump = True
+            joints.append(cj)
+        self.j = joints
+        if new.inversion is None:
+            self.inv = None
+        elif self.inv is None or self.cfg.inversion is None or not _same(self.cfg.inversion, new.inversion):
+            self.inv = InversionLaw(new.inversion)
+        self.cfg = new
 
     def set_mode(self, joint, mode, tick):
         m = MODE_ID[mode] if isinstance(mode, str) else int(mode)

@@ -74,6 +74,8 @@ def apply(ctl, actions, tick):
             ctl.move(a[1], a[2], a[3], a[4], tick)
         elif a[0] == "stop":
             ctl.stop(a[1], tick)
+        elif a[0] == "reconfigure":
+            ctl.reconfigure(a[1], tick)
         else:
             raise ValueError(f"unknown action {a[0]}")
 

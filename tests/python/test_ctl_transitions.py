@@ -98,3 +98,41 @@ def test_rest_no_limit_cycle_c_and_twin():
     raw = [o["cmd_raw"] for o in out]
     assert np.ptp(raw[5000:]) <= 1
     assert abs(out[-1]["est_theta"] - 0.2) < 1e-6
+
+
+def test_reconfiguration_at_rest_twin():
+    """ctl_reconfigure (gains, bumpless time, filter cutoff, shaper design) at rest and
+    mid-move: the C controller and its twin agree; the references are untouched and the
+    command has no step at the reconfigurations."""
+    import copy
+    plant = sim_plant.make_plant("two_link")
+    cfg = ctl_model.two_link_config(plant, out_limit=2.0)
+    gains = copy.deepcopy(cfg)
+    gains.joints[0].kp *= 2.0
+    gains.joints[1].fb = dict(gains.joints[1].fb, kp=gains.joints[1].fb["kp"] * 1.5)
+    gains.joints[0].bumpless_ticks = 80
+    cutoff = copy.deepcopy(gains)
+    cutoff.joints[1].fb = dict(cutoff.joints[1].fb, cutoff_hz=5.0)
+    shaper = copy.deepcopy(cutoff)
+    shaper.joints[0].slew = dict(shaper.joints[0].slew, modes=[(1.1, 0.1), (2.4, 0.07)])
+    schedule = {
+        1: [("mode", 0, "pd"), ("mode", 1, "feedback"), ("move", 0, math.pi / 4, 1000, "cycloid"),
+            ("move", 1, math.pi / 2, 800, "cycloid")],
+        2500: [("reconfigure", gains)],
+        2800: [("reconfigure", cutoff)],
+        3100: [("reconfigure", shaper), ("mode", 0, "shaped_fb")],
+        3400: [("move", 0, 0.5, 600, "quintic")],
+        3700: [("reconfigure", gains)],                      # mid-move: the move continues
+    }
+    c = core_ctl.Controller(cfg)
+    log = sil.run(plant, c, schedule, 5000)
+    twin = sil.replay(RefController(cfg), schedule, log)
+    assert _worst(log, twin) <= 1e-4 * 2.0
+    for j, target in ((0, math.pi / 4), (1, math.pi / 2)):
+        refs = np.array([o[j]["theta_ref"] for _, o, _ in log])
+        assert np.all(np.abs(refs[1100:3400] - target) < 1e-8)           # held through 2500/2800/3100
+        cmds = np.array([o[j]["cmd"] for _, o, _ in log])
+        for k in (2500, 2800, 3100):
+            assert abs(cmds[k] - cmds[k - 1]) <= 1e-3 + 2 * np.max(np.abs(np.diff(cmds[k - 50:k])))
+    refs0 = np.array([o[0]["theta_ref"] for _, o, _ in log])
+    assert abs(refs0[4100] - 0.5) < 1e-8 and np.all(np.diff(refs0[3400:4000]) <= 0)   # one monotone move
