@@ -1,4 +1,6 @@
-"""A pseudo-terminal session (pexpect-like, stdlib pty) for driving `flexarm console`."""
+"""A pseudo-terminal session (pexpect-like, stdlib pty) for driving `flexarm console`:
+shared by the python tier (--sil) and the HIL tier (live node on vcan), on sys.path through
+pyproject.toml [tool.pytest.ini_options] pythonpath."""
 import os
 import pty
 import re
