@@ -255,3 +255,24 @@ def test_identify_through_the_node_at_elbow_90(rig):
     assert len(r["modes"]) == 2
     for m, ft, zt in zip(r["modes"], f, z):
         assert abs(m["frequency_hz"] / ft - 1) < 0.01 and abs(m["damping_ratio"] / zt - 1) < 0.15
+
+
+def test_node_stops_answering_mid_session_is_one_line_and_changes_nothing(rig):
+    """The node goes silent after discovery (firmware loop stopped): each command that needs
+    it fails with one line naming the timeout; the node's RAM values are as before."""
+    c = rig.client()
+    c.discover()
+    c.timeout = 0.3
+    s = Session(c, out=lambda *_: None, bus_factory=rig._bus)
+    s.execute("get ctl.kp.j0")
+    rig.stop_event.set()                          # firmware loop ends; the node object stays
+    rig.threads[0].join(timeout=5)
+    node = rig.firmware.node
+    before = {n: node.get(n) for n in ("ctl.kp.j0", "ctl.mode.j1", "shaper.f1_hz")}
+    for line in ("set ctl.kp.j0 33", "mode 1 pd", "defaults", "status", "move 5 5"):
+        with pytest.raises(ConsoleError) as exc:
+            s.execute(line)
+        msg = str(exc.value)
+        assert "\n" not in msg and ("not answering" in msg or "absent" in msg), (line, msg)
+    assert {n: node.get(n) for n in before} == before
+    c.close()
