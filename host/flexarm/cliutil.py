@@ -35,6 +35,11 @@ def run_subcommands(prog, description, commands, argv=None):
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     modules = {}
+    words = sys.argv[1:] if argv is None else list(argv)
+    if words and words[0] in commands:
+        # only the chosen command's module is imported (start-up time: each one pulls in
+        # its own heavy dependencies); the top-level help and errors still list them all
+        commands = {words[0]: commands[words[0]]}
     for name, modname in commands.items():
         mod = importlib.import_module(modname)
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)

@@ -5,7 +5,6 @@ import time
 from pathlib import Path
 
 import can
-import numpy as np
 
 from . import tuning
 from .console_session import ConsoleError, command
@@ -67,7 +66,7 @@ def cmd_capture(s, a):
     run = capture_record(s, c, a.label, a.length)
     if a.csv:
         write_csv(run, a.csv)
-    peaks = {k: float(np.max(np.abs(v))) for k, v in run["signals"].items() if k.startswith("tip_acc")}
+    peaks = {k: float(max(abs(x) for x in v)) for k, v in run["signals"].items() if k.startswith("tip_acc")}
     s.out(f"{run['label']}: {len(run['t'])} samples over {run['t'][-1] - run['t'][0]:.3f} s "
           f"(every {run['decimation']} ms); peak tip acceleration " +
           ", ".join(f"{k} {v:.3f} m/s^2" for k, v in peaks.items()))
@@ -85,6 +84,8 @@ def _plot_setup(p):
 @command("plot", "plot the captured runs (angles and tip accelerations vs time) to a PNG",
          _plot_setup, needs_node=False)
 def cmd_plot(s, a):
+    import numpy as np
+
     from . import ident, plots
     runs = s.runs[-a.last:] if a.last else s.runs
     if not runs:

@@ -1,8 +1,6 @@
 """flexarm.console_tune: identify and shaper (design, apply, verify) console commands."""
 import math
 
-import numpy as np
-
 from . import core, tuning
 from .console_capture import capture_record, run_for_plot
 from .console_session import ConsoleError, command
@@ -137,6 +135,8 @@ def _design(s, a, modes):
 
 def _verify(s, a, c):
     """Unshaped then shaped run of the same relative move; residual at each mode."""
+    import numpy as np
+
     from . import plots
     try:
         disp = [math.radians(float(v)) for v in a.move.split(",")]

@@ -13,10 +13,6 @@ diag.* counters the fault and bus statistics.
 import math
 import time
 
-from rich.console import Group
-from rich.live import Live
-from rich.table import Table
-
 from . import tuning
 from .console_session import ConsoleError, command
 
@@ -50,6 +46,8 @@ def snapshot(c, n, decimation=5):
 
 
 def render(snap, n, bus_load):
+    from rich.console import Group     # rich only for the live view (CLI start-up time)
+    from rich.table import Table
     t = Table(title=f"flexarm node  state {snap['status']['state']}  tick {snap['status']['tick']}")
     t.add_column("joint")
     for col in ("angle deg", "reference deg", "command", "tip acc m/s^2", "mode", "moving"):
@@ -87,6 +85,7 @@ def cmd_monitor(s, a):
     refreshes, snap, load = 0, None, 0.0
     start = time.monotonic()
     saved = [(k, c.get(k)) for k in tuning._trace_names()]
+    from rich.live import Live
     try:
         with Live(console=getattr(s, "rich_console", None), refresh_per_second=a.rate,
                   transient=False) as live:

@@ -9,8 +9,6 @@ import logging
 
 import can
 
-import sim_plant
-
 from .client import Client, NodeAbsent
 from .errors import UsageError
 
@@ -56,6 +54,7 @@ def connect(args, discover=True):
         raise UsageError("give exactly one of --channel IFACE or --sil MODEL")
     rig = None
     if args.sil:
+        import sim_plant                 # the emulator only for --sil (start-up time)
         from .sil_rig import SilRig
         if args.sil not in sim_plant.MODELS:
             raise UsageError(f"unknown plant model {args.sil!r} (known: {', '.join(sim_plant.MODELS)})")

@@ -21,11 +21,11 @@ read_angles(client)                 joint angles now (a short request-triggered 
 """
 import math
 
-import numpy as np
-
 from . import params as prm
 from . import protocol
-from . import ref_signal
+
+# numpy and flexarm.ref_signal are imported by the functions that need them: the console
+# and `flexarm param|move` start without them (CLI start-up time, ~13 s per start under TCG)
 
 TRACE_LEN = 2048
 EXCITATION_MAX_S = 5.0      # = flexarm.ident.EXCITATION_MAX_S
@@ -57,6 +57,7 @@ def signal_name(sig_id):
 
 def record_to_si(client, record, decimation=1, pre=0):
     """Trace upload -> {"t": s (0 at the trigger), "signals": {name: SI array}, "units"}."""
+    import numpy as np
     n = record["samples"]
     t = (np.arange(n) - pre) * decimation / FS
     out, units = {}, {}
@@ -86,7 +87,7 @@ def read_angles(client, joints=None):
         rec = client.trace_upload()
     finally:
         _restore(client, saved)
-    return [float(np.mean(rec["data"][c])) / (1 << 27) for c in range(len(sigs))]
+    return [sum(rec["data"][c]) / len(rec["data"][c]) / (1 << 27) for c in range(len(sigs))]
 
 
 def _trace_names():
@@ -140,22 +141,20 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
     touched = [f"ctl.{k}.j{j}" for j in range(n) for k in ("mode", "kp", "ka")]
     saved = _snapshot(client, touched + _trace_names())
     try:
-        for j in range(n):                 # position gains first: then nothing pulls
-            client.set(f"ctl.kp.j{j}", 0.0)
+        # the node holds every joint where it is through these writes (ctl_reconfigure, ctl.h)
         for j in range(n):
+            client.set(f"ctl.kp.j{j}", 0.0)
             client.set(f"ctl.ka.j{j}", 0.0)
             client.set(f"ctl.mode.j{j}", "pd_ff")
-        # a parameter write reconfigures the node's controller, which can make the arm
-        # move (see the report of issue 8): excite only once it is at rest again
-        here = wait_at_rest(client, n)
         sigs = [("tip_acc", j) for j in range(min(n, 2))] + [("command", joint), ("angle", joint)]
         client.trace_arm(["move"], signals=sigs, length=TRACE_LEN, pretrigger=PRE, decimation=1)
-        client.move(joint, here[joint] + amplitude_rad, duration_s)
+        client.move(joint, start[joint] + amplitude_rad, duration_s)
         client.trace_wait_done(timeout=60.0)
         rec = client.trace_upload(timeout=120.0)
         pose = read_angles(client, n)      # the pose of the ring-down, before anything changes
     finally:
         _restore(client, saved)
+    import numpy as np
     si = record_to_si(client, rec, 1, PRE)
     acc = np.column_stack([si["signals"][f"tip_acc.j{j}"] for j in range(min(n, 2))])
     t0 = PRE / FS          # the move starts at sample PRE
@@ -253,12 +252,14 @@ def apply_shaper(client, values):
 
 def predicted_residuals(modes_shaper, modes_plant, impulses=2, shaper_type="nimpulse"):
     """Residual vibration V of the shaper designed for modes_shaper at each plant mode."""
+    from . import ref_signal
     times, amps = ref_signal.shaper(modes_shaper, impulses, shaper_type)
     return times, amps, [(f, ref_signal.residual_vibration(times, amps, f, z)) for f, z in modes_plant]
 
 
 def residual_rms(t, acc, t_end):
     """RMS tip acceleration per channel after t_end (the end of the shaped command)."""
+    import numpy as np
     sel = np.asarray(t) >= t_end
     a = np.atleast_2d(np.asarray(acc).T).T[sel]
     return [float(v) for v in np.sqrt(np.mean(a ** 2, axis=0))]
@@ -266,6 +267,7 @@ def residual_rms(t, acc, t_end):
 
 def band_amplitude(t, y, fs, f_hz, t_end):
     """Amplitude of the residual at f_hz (least squares sine/cosine fit after t_end)."""
+    import numpy as np
     sel = np.asarray(t) >= t_end
     tt, yy = np.asarray(t)[sel], np.asarray(y)[sel]
     if len(tt) < 10:
