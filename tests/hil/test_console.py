@@ -1,10 +1,17 @@
-"""The console scripted (-c, FILE, --json) and its non-interactive equivalents against the
-real firmware binary and the plant node on the HIL vcan interface."""
+"""The console against the real firmware binary and the plant node on the HIL vcan
+interface, all on one live node (one bring-up: each costs 20-40 s under TCG): scripted
+sessions (-c, FILE, --json) and the non-interactive equivalents, bad input, node absence,
+`flexarm identify` against `flexarm-plant modes`, and an interactive pseudo-terminal session.
+
+identify: each two-link mode within 1 % in frequency and 15 % in damping ratio of
+`flexarm-plant modes` (same pose, joints in their velocity loops during the ring-down),
+from one pulse of at most 5 s; then the shaper it tunes is applied."""
 import json
 
 import pytest
 
-from console_support import flexarm, ready
+from console_pty import PtySession
+from console_support import ROOT, flexarm, plant_modes, ready
 
 
 @pytest.fixture(scope="module")
@@ -53,11 +60,13 @@ def test_bad_input_one_line_and_nothing_changes(node, tmp_path):
     doc = json.loads((tmp_path / "before.json").read_text())
     doc["params"]["ctl.kp.j1"] = -7
     bad.write_text(json.dumps(doc))
+    (tmp_path / "notjson.json").write_text("{ not json")
     for args in (["console", "-c", "set ctl.kp.j0 30 ctl.kp.j1 -1"],
                  ["console", "-c", "frobnicate"],
                  ["console", "-c", "get ctl.nope"],
                  ["param", "set", "ctl.kp.j0", "99999999"],
                  ["param", "restore", str(bad)],
+                 ["param", "restore", str(tmp_path / "notjson.json")],
                  ["move", "500"]):
         r = flexarm(*args, "--channel", node.channel)
         assert r.returncode == 2, (args, r.stdout, r.stderr)
@@ -71,3 +80,45 @@ def test_node_absent_is_one_line(node):
     assert r.returncode == 2 and "node absent" in r.stderr and r.stderr.count("\n") == 1
     r = flexarm("console", "--channel", "vcan9", "-c", "status")
     assert r.returncode == 2 and r.stderr.count("\n") == 1
+
+
+def test_identify_matches_plant_modes_and_tunes_the_shaper(node, tmp_path):
+    r = flexarm("identify", "--channel", node.channel, "--joint", "0", "--json", "--apply",
+                "--png", str(tmp_path / "id.png"))
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    # the modes of the pose the arm rang down in (the node's start-up hold may have moved it)
+    truth = plant_modes(f"elbow_deg={180.0 - out['pose_deg'][1]}", "joints=servo")
+    values = out["shaper"]
+    res = out
+    assert res["excitation"]["duration_s"] <= 5.0
+    assert len(res["modes"]) == len(truth["frequencies_hz"]) == 2
+    for m, f, z in zip(res["modes"], truth["frequencies_hz"], truth["damping_ratios"]):
+        assert abs(m["frequency_hz"] / f - 1) < 0.01, (m, f)
+        assert abs(m["damping_ratio"] / z - 1) < 0.15, (m, z)
+        assert m["frequency_hz_std"] >= 0 and m["damping_ratio_std"] >= 0
+    assert abs(values["shaper.f1_hz"] - res["modes"][0]["frequency_hz"]) < 0.01
+    assert abs(values["shaper.f2_hz"] - res["modes"][1]["frequency_hz"]) < 0.01
+
+
+def test_interactive_console(node, tmp_path):
+    s = PtySession(["console", "--channel", node.channel, "--timeout", "5"],
+                   env={"FLEXARM_CONSOLE_HISTORY": str(tmp_path / "hist")}, cwd=ROOT)
+    try:
+        s.expect(r"state operational", timeout=120)
+        s.expect(r"flexarm>")
+        s.send("get ctl.mode.j\t")
+        s.send("0\r")
+        s.expect(r"ctl\.mode\.j0 = \w+", timeout=60)
+        s.send("set ctl.kp.j0 -1\r")
+        s.expect(r"error: set: ctl\.kp\.j0: -1 outside", timeout=60)
+        s.send("move 3 --time 0.3; wait\r")
+        s.expect(r"idle \(state operational\)", timeout=120)
+        s.send("status\r")
+        s.expect(r"bus ticks \d+", timeout=60)
+        s.expect(r"flexarm>")
+        s.send("\x04")
+        assert s.close(timeout=60) == 0
+    finally:
+        if s.proc.poll() is None:
+            s.proc.terminate()
