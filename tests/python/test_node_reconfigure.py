@@ -180,7 +180,10 @@ def test_reconfiguration_in_safe_state_keeps_the_joints_idle():
         k += 1
     assert node.faults != 0
     assert node.set("ctl.kp.j0", 30) == 0
-    for _ in range(100):                    # the arm drifts to 200 counts while faulted
+    for _ in range(50):                     # still where it was for a while
+        _step(node, k, (0, 0))
+        k += 1
+    for _ in range(100):                    # then the arm drifts to 200 counts while faulted
         _step(node, k, (200, 100))
         k += 1
     assert node.clear() == 0
