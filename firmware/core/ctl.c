@@ -510,8 +510,8 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
         cj->theta_prev = theta;
         cj->omega_f = 0;
         cj->have_prev = true;
-        /* IDLE follows the arm; so does any mode entered before the very first step
-         * (e.g. HOLD set at configuration): hold where the arm is, not at 0 */
+        /* IDLE follows the arm; so does a joint without a reference yet (configured, or
+         * added by ctl_reconfigure, e.g. HOLD set at configuration): hold where the arm is, not at 0 */
         if (cj->mode == CTL_MODE_IDLE || (cj->ref_unset && !cj->ref_moving)) {
             cj->ref_target = theta;
             cj->ref_moving = false;
