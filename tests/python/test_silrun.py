@@ -6,6 +6,8 @@ import sys
 import numpy as np
 import pytest
 
+from flexarm.errors import UsageError
+
 from flexarm import metrics, scenario, silrun
 from flexarm.node_sil import SilNode
 from flexarm.tracefile import read_trace_csv, write_trace_csv
@@ -97,13 +99,17 @@ def test_cli_bad_input_one_line(args):
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
-def test_hil_plan_metrics_from_plant_trace_equal_sil(tmp_path):
-    """The plan flexarm hil uses computes the same metrics from the plant's own trace CSV."""
+def test_hil_plan_configures_by_name_and_retries_a_late_start():
+    """The plan flexarm hil uses: parameters by name, modes, the reference trace armed,
+    then a synchronised start, placed further ahead when the node answers late
+    (tests/python/test_hil_plan_rig.py runs it against the C node on a CAN bus)."""
     from flexarm import scenarios
+    from flexarm.client import MoveTooLate
 
     class FakeClient:
         def __init__(self):
             self.calls = []
+            self.tick = 1000
 
         def set(self, name, value):
             self.calls.append(("set", name, value))
@@ -111,34 +117,39 @@ def test_hil_plan_metrics_from_plant_trace_equal_sil(tmp_path):
         def mode(self, j, m):
             self.calls.append(("mode", j, m))
 
+        def trace_arm(self, triggers, signals, length, pretrigger, decimation):
+            self.calls.append(("trace_arm", tuple(triggers), tuple(signals), length, pretrigger))
+
+        def status(self, fresh=False):
+            self.tick += 50
+            return {"tick": self.tick}
+
+        def move_at(self, joints, tick):
+            self.calls.append(("move_at", tuple(joints), tick))
+            if tick < self.tick + 300:
+                raise MoveTooLate("move at", self.tick + 1)
+
         def move(self, j, target, duration_s=None):
             self.calls.append(("move", j, target, duration_s))
 
     plan = scenarios.hil_plan("two_link", "composite", (45, 90), 2.0, ["plant.seed=3"])
     c = FakeClient()
     plan.configure(c)
-    plan.start(c)
-    assert ("mode", 1, "composite") in c.calls and any(x[0] == "move" and x[1] == 1 for x in c.calls)
+    start = plan.start(c)
+    assert ("mode", 1, "composite") in c.calls and ("set", "ctl.kp.j0", plan.sc.node_params["ctl.kp.j0"]) in c.calls
+    assert ("trace_arm", ("move",), (0xF0, ("reference", 0), ("reference", 1)), 2000, 2) in c.calls
+    at = [x for x in c.calls if x[0] == "move_at"]
+    assert [x[2] for x in at] == [1050 + 100, 1100 + 400] and start == 1500
+    assert [x[:2] for x in c.calls[-2:]] == [("move", 0), ("move", 1)]
     assert "theta2_deg=-90.0" in plan.plant_config and plan.ticks == 2000
-    run = silrun.SilRun(plan.sc)
-    tr = run.run()
-    path = tmp_path / "plant.csv"
-    run.plant.trace.to_csv(path)
-    m_sil = metrics.run_metrics(tr)
-    m_hil = plan.metrics(path)
-    assert m_hil == pytest.approx(m_sil, abs=1e-12)
-    # the same run found in a plant trace that starts 137 rows earlier (CAN requests arrive late)
-    rows = path.read_text().splitlines()
-    late = tmp_path / "late.csv"
-    late.write_text("\n".join([rows[0]] + [rows[1]] * 137 + rows[1:]) + "\n")
-    back = plan.trace(late)
-    assert np.array_equal(back["theta2"], tr["theta2"]) and np.array_equal(back["endpoint"], tr["endpoint"])
 
 
 @pytest.mark.parametrize("plant,ctrl,move,sets", [
     ("two_link", "composite", "45,90", {}),
     ("two_link", "feedback", "20,-30", {"ctl.ka": "0.01"}),
     ("one_link", "pd_ff", "90", {"plant.encoder_cpr": "1048576"}),
+    ("one_link", "inversion_ol", "90", {"plant.encoder_cpr": "1048576"}),
+    ("one_link", "inversion_ol", "90", {"plant.encoder_cpr": "1048576", "ctl.eta": "0.27432"}),
 ])
 def test_node_engine_equals_core_engine_bit_for_bit(plant, ctrl, move, sets):
     """SIL through node_step (the firmware node library) gives exactly the DAC codes of
@@ -153,7 +164,61 @@ def test_node_engine_equals_core_engine_bit_for_bit(plant, ctrl, move, sets):
     assert a.meta["engine"] == "node" and b.meta["engine"] == "core"
 
 
+def test_inversion_model_and_eta_go_to_the_node_table():
+    """The inversion law's configuration (model, output point eta, gains, margin) is in the
+    node's parameter table (inv.*), so inversion_ol runs on the node (SIL and over CAN);
+    the node refuses an eta beyond the stability bound as the core does."""
+    from flexarm import node_sil, scenarios
+    sc = scenario.make_scenario("one_link", "inversion_ol", "90", 1.0, {"ctl.eta": "0.27432"})
+    p = sc.node_params
+    assert p["inv.enable"] is True and list(p)[-1] == "inv.enable"     # enabled last, model checked then
+    assert p["inv.eta"] == pytest.approx(0.27432, abs=1e-7) and p["inv.kp"] == 2500 and p["inv.kv"] == 100
+    assert p["inv.gamma_margin"] == pytest.approx(scenario.GAMMA_MARGIN, abs=1e-9)
+    assert scenarios.hil_plan("one_link", "inversion_ol", (90,), 1.0, ["ctl.eta=0.27432"]).sc.engine == "node"
+    with pytest.raises(UsageError, match="cannot run over CAN.*modal state"):
+        scenarios.hil_plan("one_link", "inversion_cl", (90,), 1.0, [])
+    node = node_sil.SilNode()
+    for name, value in p.items():
+        if not name.startswith("ctl.mode."):
+            assert node.set(name, value) == 0, name
+    assert node.set_mode(0, "inversion_ol") == 0 and node.set_mode(0, "hold") == 0
+    # eta = 2 ft: the host's design (eta and the mode shapes there) written, then enabling
+    # is refused (Gamma(eta) below the margin), and the law stays off
+    import sim_plant
+    from flexarm.node_params import inversion_params
+    far = inversion_params(scenario.inversion_model(sim_plant.make_plant("one_link", noise=False), 0.6096))
+    assert node.set("inv.enable", 0) == 0
+    for name, raw in far.items():
+        assert node.set_raw(name, raw) == 0, name
+    assert node.set("inv.enable", 1) == 2
+    assert node.get("inv.enable") is False and node.set_mode(0, "inversion_ol") == 2
+
+
 def test_engines_by_controller():
+    assert scenario.make_scenario("one_link", "inversion_ol", "90", 1.0, {}).engine == "node"
     assert scenario.make_scenario("one_link", "inversion_cl", "90", 1.0, {}).engine == "core"
     assert scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"ctl.shaper_per_joint": "1"}).engine == "core"
     assert scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {}).engine == "node"
+
+
+def _endpoint_trace(endpoint_deg):
+    """A two-link trace whose forearm endpoint angle is the given series (target 45 deg)."""
+    from flexarm.tracefile import Trace
+    e = np.asarray(endpoint_deg, dtype=float)
+    t = np.arange(len(e)) * 0.001
+    meta = {"plant": "two_link", "move_tick": 0, "dt": 0.001, "target_rad": [np.radians(45.0), 0.0],
+            "lengths": [0.75, 0.5]}
+    return Trace([("t", "s"), ("endpoint", "deg")], {"t": t, "endpoint": e}, meta)
+
+
+def test_metrics_undershoot_is_the_swing_back():
+    ramp = np.linspace(0.0, 45.0, 2000)
+    # monotone approach from short of the target: no swing back (not the 1 deg band)
+    assert metrics.run_metrics(_endpoint_trace(np.r_[ramp[:-200], np.full(500, 44.5)]))["undershoot_deg"] == 0.0
+    # overshoot to 50, back to 41 (4 deg short), settle: the dip after the first passage
+    m = metrics.run_metrics(_endpoint_trace(np.r_[ramp, np.linspace(45, 50, 100), np.linspace(50, 41, 200),
+                                                  np.linspace(41, 45, 200), np.full(500, 45.0)]))
+    assert m["undershoot_deg"] == pytest.approx(4.0) and m["overshoot_deg"] == pytest.approx(5.0)
+    # arrives at 44.5 without reaching the target, falls back to 43: 1.5 deg of swing back
+    m = metrics.run_metrics(_endpoint_trace(np.r_[ramp[:-22], np.linspace(44.5, 43.0, 100), np.full(500, 44.9)]))
+    assert m["undershoot_deg"] == pytest.approx(1.5, abs=0.03)
