@@ -183,8 +183,8 @@ def test_reconfiguration_in_safe_state_keeps_the_joints_idle():
     for _ in range(50):                     # still where it was for a while
         _step(node, k, (0, 0))
         k += 1
-    for _ in range(100):                    # then the arm drifts to 200 counts while faulted
-        _step(node, k, (200, 100))
+    for i in range(1, 101):                 # then the arm drifts to 200 counts while faulted
+        _step(node, k, (2 * i, i))          # (gradually: a one-tick jump is an encoder fault)
         k += 1
     assert node.clear() == 0
     _step(node, k, (200, 100))
