@@ -79,6 +79,9 @@ class Encoder:
         return counts / self.counts_per_rad
 
 
+ACCEL_ADC_FULL_SCALE_V = 5.0   # the accelerometer ADC's input range: +-5 V over int16
+
+
 class Accelerometer:
     """Single-axis tip accelerometer (Kistler PiezoBEAM class, Hillsley-Yurkovich sec. 2).
 
@@ -92,7 +95,7 @@ class Accelerometer:
     counts() must be called once per sample instant (Plant.sample() does).
     """
 
-    def __init__(self, dt, range_g=5.0, sensitivity_v_per_g=1.0, adc_full_scale_v=5.0,
+    def __init__(self, dt, range_g=5.0, sensitivity_v_per_g=1.0, adc_full_scale_v=ACCEL_ADC_FULL_SCALE_V,
                  noise_density_g_rthz=50e-6, rng=None, mass_kg=0.0067, highpass_hz=0.0):
         if range_g <= 0 or sensitivity_v_per_g <= 0 or adc_full_scale_v <= 0:
             raise ValueError("accelerometer range, sensitivity and ADC full scale must be > 0")

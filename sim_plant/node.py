@@ -76,6 +76,16 @@ class PlantNode:
     def clear_faults(self):
         self.faults.clear()
 
+    def drop_logs(self):
+        """Forget the instrumentation of the ticks before the current one: the plant trace,
+        command_log, readings_log and the fault log (a long run, the soak, stays flat in
+        memory; write_trace then covers the ticks from here on)."""
+        now = self.plant.tick
+        self.plant.trace.drop_before(now)
+        self.command_log = [e for e in self.command_log if e[0] >= now]
+        self.readings_log = {k: v for k, v in self.readings_log.items() if k >= now}
+        del self.faults.log[:]
+
     # ---- frames ----
     def _send(self, name, signals, counter, joint=None):
         fid, data = protocol.encode(name, signals, counter=counter)
@@ -239,7 +249,7 @@ class PlantNode:
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)
-            for k, row in enumerate(self.plant.trace.rows):
+            for k, row in enumerate(self.plant.trace.rows, start=self.plant.trace.first_tick):
                 dacs, flags = held.get(k, (tuple(self.command), self.flags))
                 counter, r = self.readings_log.get(k, (-1, None))
                 enc = list(r.encoder) if r is not None else [0] * n

@@ -155,12 +155,20 @@ class Trace:
     def __init__(self, columns):
         self.columns = tuple(columns)
         self.rows = []
+        self.first_tick = 0       # tick of rows[0] (moves on with drop_before)
 
     def __len__(self):
         return len(self.rows)
 
     def clear(self):
         self.rows.clear()
+        self.first_tick = 0
+
+    def drop_before(self, tick):
+        """Forget the rows of ticks before `tick` (long runs keep memory flat)."""
+        n = max(0, min(len(self.rows), tick - self.first_tick))
+        del self.rows[:n]
+        self.first_tick += n
 
     def as_arrays(self):
         """dict column -> numpy array."""

@@ -8,7 +8,7 @@ the plant node (sim_plant.node.PlantNode with sim_plant.faults), frames passed i
 Checks, failing the run (exit 1) when broken:
   - no crash (the C node runs in this process; a crash ends the run without a summary);
   - memory flat: the resident set after the warm-up grows by less than --rss-slack-mb
-    (the plant's own instrumentation lists are trimmed as the run goes);
+    (PlantNode.drop_logs trims the plant's instrumentation as the run goes);
   - no undetected fault: every injected latching fault latches its expected bit within
     its bound (N = sup.miss_limit ticks, stuck accelerometer 100 + N, id clash 2);
   - no false alarm: nothing latches without an injected cause, and sub-threshold faults
@@ -149,9 +149,7 @@ def main(argv=None):
                 next_fault = k + rng.randint(1000, 5000)
         # ---- memory: trim the plant's instrumentation, watch RSS ----
         if k % 10000 == 0:
-            del pn.command_log[:]
-            del plant.trace.rows[:]
-            del pn.faults.log[:]
+            pn.drop_logs()
             r = rss_mb()
             rss_max = max(rss_max, r)
             if k == 60000 or (rss0 is None and k >= ticks // 10):

@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import sim_plant
+from sim_plant.devices import ACCEL_ADC_FULL_SCALE_V
 
 from . import params as prm
 from .ctl_config import CtlConfig, JointConfig
@@ -264,7 +265,7 @@ def _cpr(plant, j):
     return c["encoder_cpr"] if plant.name == "one_link" else (c["encoder_cpr"] or c[f"encoder_cpr_{j + 1}"])
 
 
-def _edge_params(plant, table):
+def edge_params(plant, table):
     """Node parameters of the device edge (conversions, amplifier), from the plant's devices."""
     c = plant.config
     out = {}
@@ -278,7 +279,9 @@ def _edge_params(plant, table):
             amp = plant.amplifier_modes[j]
             per_volt = c[f"torque_per_volt_{j + 1}"] if amp == "torque" else c[f"velocity_per_volt_{j + 1}"]
         vals = {"amp.type": amp, "conv.enc_rad_per_count": 2 * math.pi / cpr,
-                "conv.acc_per_count": c["accel_range_g"] * G / 32767.0,
+                # m/s^2 per ADC count: the ADC's full scale over the sensor's V/g (the
+                # sensor's range only clips the signal, it does not scale it)
+                "conv.acc_per_count": G * ACCEL_ADC_FULL_SCALE_V / (c["accel_sensitivity"] * 32767.0),
                 "amp.dac_per_unit": 3276.7 / per_volt}
         for name, v in vals.items():
             _put(out, table, f"{name}.j{j}", v)
@@ -356,7 +359,7 @@ def _moves(params, start, move_deg):
 
 def _two_link(plant, controller, move_deg, table, extra):
     kp_si, ka_si = hy_gains_si(plant)
-    params = _edge_params(plant, table)
+    params = edge_params(plant, table)
     _global_params(params, table, HY_MODES, 2, HY_FILTER)
     profile = {"feedback": "step"}.get(controller, "pulse")
     for j in range(2):
@@ -395,7 +398,7 @@ def inversion_model(nominal, eta_m, kp=DLS_KP, kv=DLS_KV, margin=None):
 
 
 def _one_link(plant, nominal, controller, move_deg, table, extra):
-    params = _edge_params(plant, table)
+    params = edge_params(plant, table)
     if plant.amplifier_modes[0] != "torque":
         raise UsageError("one_link scenarios need plant.amplifier=torque (section 5: torque input)")
     b11 = nominal.paper_model()["b11_0"]

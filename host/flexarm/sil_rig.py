@@ -31,6 +31,7 @@ class SilRig:
         cfg.update(plant_config or {})
         self.plant = sim_plant.make_plant(model, **cfg)
         self.plant_node = PlantNode(self.plant, self._bus(), lockstep=True)
+        self._wire_node_to_plant()
         self.threads = [
             threading.Thread(target=self.firmware.run, kwargs={"stop": self.stop_event.is_set},
                              name="sil-firmware", daemon=True),
@@ -39,6 +40,17 @@ class SilRig:
         for t in self.threads:
             t.start()
         self.timeout = timeout
+
+    def _wire_node_to_plant(self):
+        """The node's device edge as the plant is wired (joint count, encoder and accelerometer
+        conversions, amplifier types), as an installer would set them before the first run:
+        without node.joints a one-link plant leaves the node waiting for a second sensor frame
+        every tick."""
+        from .scenario import edge_params
+        for name, value in edge_params(self.plant, {}).items():
+            st = self.firmware.node.set(name, value)
+            if st:
+                raise RuntimeError(f"SIL rig: node refused {name} = {value} (status {st})")
 
     def _bus(self):
         b = can.Bus(interface="virtual", channel=self.channel)

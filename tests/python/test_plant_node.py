@@ -112,6 +112,32 @@ def test_trace_csv(rig, tmp_path):
     assert all(h.endswith("]") and " [" in h for h in rows[0])   # every column named with its unit
 
 
+def test_drop_logs_keeps_memory_flat_and_the_trace_aligned(rig, tmp_path):
+    """A long run (the soak) drops the instrumentation as it goes; what is written after
+    that starts at the tick of the drop, each row still paired with its own readings."""
+    host, node, plant = rig
+    for k in range(50):
+        sync(host, node, k)
+        command(host, node, k, [10 * k, 0])
+    full = tmp_path / "full.csv"
+    node.write_trace(full)
+    node.drop_logs()
+    assert len(plant.trace) == 1 and len(node.readings_log) == 1 and node.command_log == []
+    for k in range(50, 60):
+        sync(host, node, k)
+        command(host, node, k, [10 * k, 0])
+    assert len(plant.trace) == 11 and len(node.readings_log) == 11 and len(node.command_log) == 10
+    tail = tmp_path / "tail.csv"
+    node.write_trace(tail)
+    rows = list(csv.DictReader(open(tail)))
+    assert [int(r["tick [tick]"]) for r in rows] == list(range(49, 60))
+    assert int(rows[0]["dac_j0 [count]"]) == 490      # the code held over [t_49, t_50)
+    assert [int(r["sync_counter [1]"]) for r in rows] == [k % e2e.COUNTER_MOD for k in range(49, 60)]
+    before = list(csv.DictReader(open(full)))[-1]     # tick 49 as written before the drop
+    assert {c: before[c] for c in before if c != "dac_j0 [count]"} == \
+        {c: rows[0][c] for c in rows[0] if c != "dac_j0 [count]"}
+
+
 def test_realtime_backlog_advances_every_sync_answers_newest():
     name = f"plant-test-{next(_chan)}"
     host = can.Bus(interface="virtual", channel=name)
