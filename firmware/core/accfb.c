@@ -26,6 +26,19 @@ int accfb_configure(accfb_t *a, const accfb_params_t *p, unsigned out_q)
     return CTL_OK;
 }
 
+int accfb_set_gains(accfb_t *a, const accfb_params_t *p, unsigned out_q)
+{
+    if (a == NULL || p == NULL || (out_q != 20u && out_q != 24u)) {
+        return CTL_ERR_ARG;
+    }
+    if (p->kp < 0 || p->filter_order != a->p.filter_order || p->filter_cutoff_q16 != a->p.filter_cutoff_q16) {
+        return CTL_ERR_PARAM;
+    }
+    a->p = *p;
+    a->out_q = out_q;
+    return CTL_OK;
+}
+
 void accfb_reset(accfb_t *a, int32_t acc)
 {
     butter_reset(&a->filt, acc);

@@ -43,6 +43,13 @@ typedef struct {
  * CTL_ERR_PARAM (kp < 0) or CTL_ERR_DEPENDENCY (filter refused). */
 int accfb_configure(accfb_t *a, const accfb_params_t *p, unsigned out_q);
 
+/* New gains and output format for a configured law whose filter (order and cutoff)
+ * stays the same: no filter design, the filter and its state are kept (a parameter
+ * write re-tunes in a few instructions instead of a Butterworth design). CTL_OK,
+ * CTL_ERR_ARG, CTL_ERR_PARAM (kp < 0, or another filter: use accfb_configure);
+ * on error *a is unchanged. */
+int accfb_set_gains(accfb_t *a, const accfb_params_t *p, unsigned out_q);
+
 /* Reset the filter state to a constant input acc (m/s^2 Q24). */
 void accfb_reset(accfb_t *a, int32_t acc);
 

@@ -54,6 +54,20 @@ static int32_t ctl_lowpass_q30(uint32_t f_q16)
     return fx_w56_to_q(FX_W56_ONE - fx_w56_exp(-x), 30u);
 }
 
+/* byte-wise equality; structs built differently (padding) compare unequal, which only
+ * costs a state reset or a design */
+static bool ctl_same(const void *a, const void *b, size_t n)
+{
+    const unsigned char *x = (const unsigned char *)a;
+    const unsigned char *y = (const unsigned char *)b;
+    for (size_t i = 0; i < n; i++) {
+        if (x[i] != y[i]) {
+            return false;
+        }
+    }
+    return true;
+}
+
 static int ctl_check_joint(const ctl_joint_params_t *jp, unsigned j, const ctl_params_t *p)
 {
     if (jp->amp != CTL_AMP_VELOCITY && jp->amp != CTL_AMP_TORQUE) {
@@ -74,8 +88,11 @@ static int ctl_check_joint(const ctl_joint_params_t *jp, unsigned j, const ctl_p
     return CTL_OK;
 }
 
-/* every check of ctl_configure; *inv gets the configured inversion when enabled */
-static int ctl_validate(const ctl_params_t *p, inversion_t *inv)
+/* every check of ctl_configure; *inv gets the configured inversion when enabled and
+ * different from cur's. cur (NULL: none) is the running controller: a block whose
+ * parameters equal its running ones passed these checks already and is not designed
+ * again (a parameter write then costs no Butterworth, shaper or model design). */
+static int ctl_validate(const ctl_params_t *p, inversion_t *inv, const ctl_t *cur)
 {
     if (p->n_joints < 1u || p->n_joints > CTL_MAX_JOINTS) {
         return CTL_ERR_PARAM;
@@ -92,9 +109,18 @@ static int ctl_validate(const ctl_params_t *p, inversion_t *inv)
         if (rc != CTL_OK) {
             return rc;
         }
+        const ctl_joint_params_t *cj = cur != NULL && j < cur->p.n_joints ? &cur->p.joint[j] : NULL;
         if (jp->fb_enabled) {
             accfb_t fb;
-            rc = accfb_configure(&fb, &jp->fb, q);
+            if (cj != NULL && cj->fb_enabled) {
+                fb = cur->j[j].fb;
+                rc = accfb_set_gains(&fb, &jp->fb, q);
+                if (rc == CTL_ERR_PARAM && jp->fb.kp >= 0) {
+                    rc = accfb_configure(&fb, &jp->fb, q); /* another filter */
+                }
+            } else {
+                rc = accfb_configure(&fb, &jp->fb, q);
+            }
             if (rc != CTL_OK) {
                 return rc;
             }
@@ -103,12 +129,14 @@ static int ctl_validate(const ctl_params_t *p, inversion_t *inv)
             if (jp->slew.n_modes > SLEW_MAX_MODES) {
                 return CTL_ERR_PARAM;
             }
-            if (jp->slew.n_modes > 0u && shaper_check((shaper_type_t)jp->slew.type, jp->slew.modes,
+            bool known = cj != NULL && cj->slew_enabled && ctl_same(&cj->slew, &jp->slew, sizeof jp->slew);
+            if (!known && jp->slew.n_modes > 0u && shaper_check((shaper_type_t)jp->slew.type, jp->slew.modes,
                                                       jp->slew.n_modes, jp->slew.n_impulses, 1000u) != SHAPER_OK) {
                 return CTL_ERR_DEPENDENCY;
             }
         }
-        if (jp->obs_enabled) {
+        if (jp->obs_enabled && !(cj != NULL && cj->obs_enabled && cj->amp == jp->amp &&
+                                 ctl_same(&cj->obs, &jp->obs, sizeof jp->obs))) {
             observer_t o;
             rc = observer_configure(&o, &jp->obs, 0);
             if (rc != CTL_OK) {
@@ -116,7 +144,7 @@ static int ctl_validate(const ctl_params_t *p, inversion_t *inv)
             }
         }
     }
-    if (p->inv_enabled) {
+    if (p->inv_enabled && !(cur != NULL && cur->p.inv_enabled && ctl_same(&cur->p.inv, &p->inv, sizeof p->inv))) {
         return inversion_configure(inv, &p->inv);
     }
     return CTL_OK;
@@ -146,7 +174,7 @@ int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
         return CTL_ERR_ARG;
     }
     inversion_t inv;
-    int rc = ctl_validate(p, &inv); /* everything is checked before ctl is touched */
+    int rc = ctl_validate(p, &inv, NULL); /* everything is checked before ctl is touched */
     if (rc != CTL_OK) {
         return rc;
     }
@@ -164,20 +192,6 @@ int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
     }
     ctl->configured = true;
     return CTL_OK;
-}
-
-/* byte-wise equality; structs built differently (padding) compare unequal, which only
- * costs a state reset */
-static bool ctl_same(const void *a, const void *b, size_t n)
-{
-    const unsigned char *x = (const unsigned char *)a;
-    const unsigned char *y = (const unsigned char *)b;
-    for (size_t i = 0; i < n; i++) {
-        if (x[i] != y[i]) {
-            return false;
-        }
-    }
-    return true;
 }
 
 static bool ctl_mode_available(const ctl_params_t *p, unsigned j, unsigned m)
@@ -198,27 +212,26 @@ static void ctl_reconfigure_joint(ctl_t *ctl, unsigned j, const ctl_params_t *p,
     const ctl_joint_params_t *jp = &p->joint[j];
     ctl_joint_t *cj = &ctl->j[j];
     int32_t ref_pos = ctl_ref_pos_at(cj, tick);
-    bool fb_kept = old->fb_enabled && jp->fb_enabled && old->amp == jp->amp &&
-                   old->fb.filter_order == jp->fb.filter_order &&
-                   old->fb.filter_cutoff_q16 == jp->fb.filter_cutoff_q16;
+    bool filt_same = old->fb_enabled && jp->fb_enabled && old->fb.filter_order == jp->fb.filter_order &&
+                     old->fb.filter_cutoff_q16 == jp->fb.filter_cutoff_q16;
+    bool fb_kept = filt_same && old->amp == jp->amp;
     bool slew_kept = old->slew_enabled && jp->slew_enabled && ctl_same(&old->slew, &jp->slew, sizeof old->slew);
     bool obs_kept = old->obs_enabled && jp->obs_enabled && old->amp == jp->amp &&
                     ctl_same(&old->obs, &jp->obs, sizeof old->obs);
-    static butter_t filt; /* static: the Butterworth state is kept off the stack */
     int32_t acc_f = old->fb_enabled ? cj->fb.acc_f : 0;
-    if (fb_kept) {
-        filt = cj->fb.filt;
-    }
     cj->out_q = jp->amp == CTL_AMP_VELOCITY ? 24u : 20u;
     (void)pd_configure(&cj->pd, &jp->pd, cj->out_q);
     if (jp->fb_enabled) {
-        (void)accfb_configure(&cj->fb, &jp->fb, cj->out_q);
-        if (fb_kept) {
-            cj->fb.filt = filt; /* same filter: alpha continues */
-            cj->fb.acc_f = acc_f;
+        /* the same filter is not designed again (its coefficients would come out the same) */
+        if (filt_same) {
+            (void)accfb_set_gains(&cj->fb, &jp->fb, cj->out_q);
         } else {
-            accfb_reset(&cj->fb, acc_f); /* a new filter starts at the last alpha */
+            (void)accfb_configure(&cj->fb, &jp->fb, cj->out_q);
         }
+        if (!fb_kept) {
+            accfb_reset(&cj->fb, acc_f); /* a new filter or amplifier starts at the last alpha */
+        }
+        /* else: same filter and amplifier, alpha continues */
     }
     if (jp->slew_enabled && !slew_kept) {
         /* a new shaper starts at rest at the reference (a move in progress is shaped from here) */
@@ -259,7 +272,7 @@ int ctl_reconfigure(ctl_t *ctl, const ctl_params_t *p, uint32_t tick)
         return ctl_configure(ctl, p);
     }
     static inversion_t inv; /* static: ~2 kB not on the stack */
-    int rc = ctl_validate(p, &inv);
+    int rc = ctl_validate(p, &inv, ctl);
     if (rc != CTL_OK) {
         return rc;
     }

@@ -216,6 +216,16 @@ def test_cost_measured_every_tick(replays, name):
     assert ins.min() > 0 and np.all(ins % INSNS_PER_COUNT == 0)
 
 
+def test_parameter_writes_at_rest_fit_in_half_a_tick(replays):
+    """The one-link node's start-up writes (node.joints, amp.type.j0) reconfigure the
+    controller in the tick where they arrive. Blocks whose parameters did not change are
+    not designed again (no Butterworth, shaper or model design), so requests plus step
+    stay under half of a 180 MHz tick (before: 199,480 instructions, 1.1 ms, a late tick)."""
+    rp = replays["one_link_node"]
+    req, step = rp.request_instructions(), rp.instructions()
+    assert len(req) == len(step) and req[0] > 0          # the writes are measured, at tick 0
+    assert int((req + step).max()) <= 90_000, int(np.argmax(req + step))
+
 def test_cost_breakdown_separates_operations(replays):
     """core_costs: the same operation costs the same within a few counts every time it
     runs, and the operations differ (so make bench's breakdown is meaningful)."""
@@ -244,6 +254,7 @@ def test_flash_image_boots_and_ticks_on_stm32f4_model():
     0x20000000, SysTick; no RCC, bxCAN or IWDG model): reset, bounded clock start-up that
     falls back to HSI, SysTick ticking and the tick loop running in thread mode."""
     import re
+    import threading
     import time
     ticks_addr = _image_symbol("systick_ticks")
     state_addr = _image_symbol("hal_stm32_state")
@@ -251,11 +262,38 @@ def test_flash_image_boots_and_ticks_on_stm32f4_model():
            "-monitor", "stdio", "-kernel", str(IMAGE_ELF)]
     p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                          text=True)
+    chunks = []
+    reader = threading.Thread(target=lambda: chunks.extend(iter(lambda: p.stdout.read(1), "")), daemon=True)
+    reader.start()
+
+    def monitor(command, pattern):
+        """one monitor command; its answer (the output after it that matches pattern)"""
+        start = len(chunks)
+        p.stdin.write(command + "\n")
+        p.stdin.flush()
+        deadline = time.monotonic() + 60.0      # a hang guard, not a speed requirement
+        while time.monotonic() < deadline and p.poll() is None:
+            m = re.search(pattern, "".join(chunks[start:]))
+            if m:
+                return m
+            time.sleep(0.05)
+        raise AssertionError(f"no answer to {command!r} from the QEMU monitor: {''.join(chunks)[-500:]}")
     try:
-        time.sleep(2.0)
+        def word(addr):
+            return int(monitor(f"xp /1wx 0x{addr:08x}", rf"{addr:016x}: (0x[0-9a-f]{{8}})").group(1), 16)
+        # SysTick fires from systick_init on (PRIMASK is clear at reset), before the bounded
+        # bxCAN wait and the watchdog start: wait for both, however slow the host is
+        for _ in range(600):
+            if word(ticks_addr) > 100 and word(state_addr + 20) != 0:
+                break
+            time.sleep(0.1)
         script = (f"stop\nxp /1wx 0x{ticks_addr:08x}\nxp /6wx 0x{state_addr:08x}\n"
                   "info registers\nquit\n")
-        out, _ = p.communicate(script, timeout=30)
+        p.stdin.write(script)
+        p.stdin.flush()
+        p.wait(timeout=30)
+        reader.join(timeout=10)
+        out = "".join(chunks)
     finally:
         if p.poll() is None:
             p.kill()

@@ -116,6 +116,52 @@ static void test_accfb_law_eq24(void **state)
     assert_int_equal(accfb_configure(&a, &pf, 24u), CTL_ERR_PARAM);
 }
 
+/* field by field: accfb_params_t has padding after filter_order */
+static void assert_accfb_equal(const accfb_t *a, const accfb_t *b)
+{
+    assert_int_equal(a->p.kp, b->p.kp);
+    assert_int_equal(a->p.ka, b->p.ka);
+    assert_int_equal(a->p.filter_order, b->p.filter_order);
+    assert_int_equal(a->p.filter_cutoff_q16, b->p.filter_cutoff_q16);
+    assert_int_equal(a->out_q, b->out_q);
+    assert_memory_equal(&a->filt, &b->filt, sizeof a->filt); /* int32/uint32 only */
+    assert_int_equal(a->acc_f, b->acc_f);
+}
+
+/* a gain change on the same filter: no redesign, the same filter state, the new gains;
+ * bit-identical to configuring afresh and carrying the filter state over */
+static void test_accfb_set_gains_keeps_the_filter(void **state)
+{
+    (void)state;
+    accfb_params_t p = {q(3.4, 16), q(-0.005, ACCFB_KA_Q), 8u, 7u << 16};
+    accfb_t a, b;
+    assert_int_equal(accfb_configure(&a, &p, 24u), CTL_OK);
+    for (int k = 0; k < 200; k++) {
+        (void)accfb_filter(&a, q(sin(0.01 * k), 24));
+    }
+    accfb_params_t g = p;
+    g.kp = q(1.7, 16);
+    g.ka = q(-0.02, ACCFB_KA_Q);
+    assert_int_equal(accfb_configure(&b, &g, 20u), CTL_OK);
+    b.filt = a.filt;
+    b.acc_f = a.acc_f;
+    assert_int_equal(accfb_set_gains(&a, &g, 20u), CTL_OK);
+    assert_accfb_equal(&a, &b);
+    assert_int_equal(accfb_law(&a, q(0.3, 27), q(0.1, 27)), accfb_law(&b, q(0.3, 27), q(0.1, 27)));
+    /* refused, nothing changed: another filter, kp < 0, a bad output format */
+    accfb_params_t bad = g;
+    bad.filter_cutoff_q16 = 8u << 16;
+    assert_int_equal(accfb_set_gains(&a, &bad, 20u), CTL_ERR_PARAM);
+    bad = g;
+    bad.filter_order = 4u;
+    assert_int_equal(accfb_set_gains(&a, &bad, 20u), CTL_ERR_PARAM);
+    bad = g;
+    bad.kp = -1;
+    assert_int_equal(accfb_set_gains(&a, &bad, 20u), CTL_ERR_PARAM);
+    assert_int_equal(accfb_set_gains(&a, &g, 16u), CTL_ERR_ARG);
+    assert_accfb_equal(&a, &b);
+}
+
 static void test_slew_shaped_velocity_integrates(void **state)
 {
     (void)state;
@@ -159,6 +205,7 @@ int main(void)
         cmocka_unit_test(test_xn_arithmetic),
         cmocka_unit_test(test_pd_law),
         cmocka_unit_test(test_accfb_law_eq24),
+        cmocka_unit_test(test_accfb_set_gains_keeps_the_filter),
         cmocka_unit_test(test_slew_shaped_velocity_integrates),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
