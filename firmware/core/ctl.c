@@ -68,6 +68,29 @@ static bool ctl_same(const void *a, const void *b, size_t n)
     return true;
 }
 
+/* the blocks a new parameter set leaves as they are (old -> new): the validation does not
+ * design them again and ctl_reconfigure keeps them */
+static bool ctl_filter_same(const ctl_joint_params_t *a, const ctl_joint_params_t *b)
+{
+    return a->fb_enabled && b->fb_enabled && a->fb.filter_order == b->fb.filter_order &&
+           a->fb.filter_cutoff_q16 == b->fb.filter_cutoff_q16;
+}
+
+static bool ctl_slew_same(const ctl_joint_params_t *a, const ctl_joint_params_t *b)
+{
+    return a->slew_enabled && b->slew_enabled && ctl_same(&a->slew, &b->slew, sizeof a->slew);
+}
+
+static bool ctl_obs_same(const ctl_joint_params_t *a, const ctl_joint_params_t *b)
+{
+    return a->obs_enabled && b->obs_enabled && a->amp == b->amp && ctl_same(&a->obs, &b->obs, sizeof a->obs);
+}
+
+static bool ctl_inv_same(const ctl_params_t *a, const ctl_params_t *b)
+{
+    return a->inv_enabled && b->inv_enabled && ctl_same(&a->inv, &b->inv, sizeof a->inv);
+}
+
 static int ctl_check_joint(const ctl_joint_params_t *jp, unsigned j, const ctl_params_t *p)
 {
     if (jp->amp != CTL_AMP_VELOCITY && jp->amp != CTL_AMP_TORQUE) {
@@ -112,12 +135,9 @@ static int ctl_validate(const ctl_params_t *p, inversion_t *inv, const ctl_t *cu
         const ctl_joint_params_t *cj = cur != NULL && j < cur->p.n_joints ? &cur->p.joint[j] : NULL;
         if (jp->fb_enabled) {
             accfb_t fb;
-            if (cj != NULL && cj->fb_enabled) {
+            if (cj != NULL && ctl_filter_same(cj, jp)) {
                 fb = cur->j[j].fb;
                 rc = accfb_set_gains(&fb, &jp->fb, q);
-                if (rc == CTL_ERR_PARAM && jp->fb.kp >= 0) {
-                    rc = accfb_configure(&fb, &jp->fb, q); /* another filter */
-                }
             } else {
                 rc = accfb_configure(&fb, &jp->fb, q);
             }
@@ -129,14 +149,13 @@ static int ctl_validate(const ctl_params_t *p, inversion_t *inv, const ctl_t *cu
             if (jp->slew.n_modes > SLEW_MAX_MODES) {
                 return CTL_ERR_PARAM;
             }
-            bool known = cj != NULL && cj->slew_enabled && ctl_same(&cj->slew, &jp->slew, sizeof jp->slew);
+            bool known = cj != NULL && ctl_slew_same(cj, jp);
             if (!known && jp->slew.n_modes > 0u && shaper_check((shaper_type_t)jp->slew.type, jp->slew.modes,
                                                       jp->slew.n_modes, jp->slew.n_impulses, 1000u) != SHAPER_OK) {
                 return CTL_ERR_DEPENDENCY;
             }
         }
-        if (jp->obs_enabled && !(cj != NULL && cj->obs_enabled && cj->amp == jp->amp &&
-                                 ctl_same(&cj->obs, &jp->obs, sizeof jp->obs))) {
+        if (jp->obs_enabled && !(cj != NULL && ctl_obs_same(cj, jp))) {
             observer_t o;
             rc = observer_configure(&o, &jp->obs, 0);
             if (rc != CTL_OK) {
@@ -144,7 +163,7 @@ static int ctl_validate(const ctl_params_t *p, inversion_t *inv, const ctl_t *cu
             }
         }
     }
-    if (p->inv_enabled && !(cur != NULL && cur->p.inv_enabled && ctl_same(&cur->p.inv, &p->inv, sizeof p->inv))) {
+    if (p->inv_enabled && !(cur != NULL && ctl_inv_same(&cur->p, p))) {
         return inversion_configure(inv, &p->inv);
     }
     return CTL_OK;
@@ -212,12 +231,10 @@ static void ctl_reconfigure_joint(ctl_t *ctl, unsigned j, const ctl_params_t *p,
     const ctl_joint_params_t *jp = &p->joint[j];
     ctl_joint_t *cj = &ctl->j[j];
     int32_t ref_pos = ctl_ref_pos_at(cj, tick);
-    bool filt_same = old->fb_enabled && jp->fb_enabled && old->fb.filter_order == jp->fb.filter_order &&
-                     old->fb.filter_cutoff_q16 == jp->fb.filter_cutoff_q16;
+    bool filt_same = ctl_filter_same(old, jp);
     bool fb_kept = filt_same && old->amp == jp->amp;
-    bool slew_kept = old->slew_enabled && jp->slew_enabled && ctl_same(&old->slew, &jp->slew, sizeof old->slew);
-    bool obs_kept = old->obs_enabled && jp->obs_enabled && old->amp == jp->amp &&
-                    ctl_same(&old->obs, &jp->obs, sizeof old->obs);
+    bool slew_kept = ctl_slew_same(old, jp);
+    bool obs_kept = ctl_obs_same(old, jp);
     int32_t acc_f = old->fb_enabled ? cj->fb.acc_f : 0;
     cj->out_q = jp->amp == CTL_AMP_VELOCITY ? 24u : 20u;
     (void)pd_configure(&cj->pd, &jp->pd, cj->out_q);
@@ -288,7 +305,7 @@ int ctl_reconfigure(ctl_t *ctl, const ctl_params_t *p, uint32_t tick)
             ctl->j[j].ref_unset = true;
         }
     }
-    if (p->inv_enabled && !(ctl->p.inv_enabled && ctl_same(&ctl->p.inv, &p->inv, sizeof p->inv))) {
+    if (p->inv_enabled && !ctl_inv_same(&ctl->p, p)) {
         ctl->inv = inv; /* a new model: reference deflection at rest */
     }
     ctl->p = *p;

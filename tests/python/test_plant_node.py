@@ -44,6 +44,13 @@ def command(host, node, k, dacs, counter=None, mutate=None, flags=0):
     node.handle(node.bus.recv(timeout=1))
 
 
+def run_ticks(host, node, ticks, dac0_per_tick):
+    """SYNC and a COMMAND (joint 0 at dac0_per_tick * k, joint 1 at 0) for each tick k."""
+    for k in ticks:
+        sync(host, node, k)
+        command(host, node, k, [dac0_per_tick * k, 0])
+
+
 def test_answers_each_sync_with_samples_at_that_instant(rig):
     host, node, plant = rig
     rx = {j: e2e.E2EReceiver() for j in range(2)}
@@ -98,9 +105,7 @@ def test_safe_state_disable_bits_zero_the_drive(rig):
 
 def test_trace_csv(rig, tmp_path):
     host, node, plant = rig
-    for k in range(5):
-        sync(host, node, k)
-        command(host, node, k, [100 * k, 0])
+    run_ticks(host, node, range(5), 100)
     path = tmp_path / "t.csv"
     node.write_trace(path)
     rows = list(csv.DictReader(open(path)))
@@ -116,16 +121,12 @@ def test_drop_logs_keeps_memory_flat_and_the_trace_aligned(rig, tmp_path):
     """A long run (the soak) drops the instrumentation as it goes; what is written after
     that starts at the tick of the drop, each row still paired with its own readings."""
     host, node, plant = rig
-    for k in range(50):
-        sync(host, node, k)
-        command(host, node, k, [10 * k, 0])
+    run_ticks(host, node, range(50), 10)
     full = tmp_path / "full.csv"
     node.write_trace(full)
     node.drop_logs()
     assert len(plant.trace) == 1 and len(node.readings_log) == 1 and node.command_log == []
-    for k in range(50, 60):
-        sync(host, node, k)
-        command(host, node, k, [10 * k, 0])
+    run_ticks(host, node, range(50, 60), 10)
     assert len(plant.trace) == 11 and len(node.readings_log) == 11 and len(node.command_log) == 10
     tail = tmp_path / "tail.csv"
     node.write_trace(tail)

@@ -287,8 +287,14 @@ def test_flash_image_boots_and_ticks_on_stm32f4_model():
             if word(ticks_addr) > 100 and word(state_addr + 20) != 0:
                 break
             time.sleep(0.1)
-        script = (f"stop\nxp /1wx 0x{ticks_addr:08x}\nxp /6wx 0x{state_addr:08x}\n"
-                  "info registers\nquit\n")
+        # stopped at an arbitrary instant the core may be in the SysTick handler (XPSR says
+        # "handler"): sample until it is caught in thread mode, where the tick loop runs
+        for _ in range(50):
+            regs = monitor("stop\ninfo registers", r"R15=([0-9a-f]{8})\s+XPSR=[0-9a-f]+ \S+ \S+ ([\w-]+)")
+            if regs.group(2) == "priv-thread":
+                break
+            monitor("cont", r"\(qemu\) ")
+        script = f"xp /1wx 0x{ticks_addr:08x}\nxp /6wx 0x{state_addr:08x}\nquit\n"
         p.stdin.write(script)
         p.stdin.flush()
         p.wait(timeout=30)
@@ -309,8 +315,8 @@ def test_flash_image_boots_and_ticks_on_stm32f4_model():
     assert flags & 0xFF == 0                               # can_ok false: no bxCAN model (bounded wait)
     assert (flags >> 8) & 0xFF == 1                        # tick_ok
     assert state[5] == 50                                  # watchdog started, 50 ms nominal
-    pc = int(re.search(r"R15=([0-9a-f]{8})", out).group(1), 16)
-    assert 0x08000000 <= pc < 0x08040000 and "priv-thread" in out
+    pc = int(regs.group(1), 16)
+    assert 0x08000000 <= pc < 0x08040000 and "priv-thread" in regs.group(0)
 
 
 # ---- port arithmetic that runs on the host too ----------------------------------------------
