@@ -148,6 +148,7 @@ void node_init(node_t *n, uint8_t node_id)
     n->uploading = false;
     n->up_sample = 0;
     n->up_channel = 0;
+    n->up_end = 0;
     n->at_mask = 0;
     n->at_staged = 0;
     n->at_tick = 0;
@@ -769,7 +770,7 @@ static void node_send_can_status(node_t *n)
 
 static void node_upload(node_t *n)
 {
-    uint32_t count = trc_count(&n->trc);
+    uint32_t count = n->up_end;
     uint32_t budget = (uint32_t)par_get(&n->par, PRM_TRACE_UPLOAD_PER_TICK);
     static const unsigned sig_idx[TRC_CHANNELS] = {PRM_TRACE_SIG0, PRM_TRACE_SIG1,
                                                    PRM_TRACE_SIG2, PRM_TRACE_SIG3};
@@ -778,11 +779,17 @@ static void node_upload(node_t *n)
             n->uploading = false;
             break;
         }
+        if (n->up_sample < trc_first(&n->trc)) {
+            /* a stream overwrote what was not sent yet: stop rather than send other samples;
+             * the host misses the Last frame and the values */
+            n->uploading = false;
+            break;
+        }
         if (par_get(&n->par, sig_idx[n->up_channel]) == 0) {
             n->up_channel++;
         } else {
             struct flexarm_trace_data_t m;
-            m.sample = (uint16_t)n->up_sample;
+            m.sample = (uint16_t)n->up_sample;   /* record index mod 2^16 */
             m.channel = (uint8_t)n->up_channel;
             m.value = trc_get(&n->trc, n->up_sample, n->up_channel);
             n->up_channel++;
@@ -1218,6 +1225,8 @@ int node_trace(node_t *n, uint8_t op, uint16_t arg, int32_t *result)
                      (uint32_t)par_get(&n->par, PRM_TRACE_PRETRIGGER),
                      (uint32_t)par_get(&n->par, PRM_TRACE_DECIMATION))) {
             st = PAR_ERANGE;
+        } else {
+            (void)trc_set_stream(&n->trc, par_get(&n->par, PRM_TRACE_STREAM) != 0);
         }
         break;
     case NODE_TRACE_TRIGGER:
@@ -1225,17 +1234,22 @@ int node_trace(node_t *n, uint8_t op, uint16_t arg, int32_t *result)
             st = PAR_EBUSY;
         }
         break;
-    case NODE_TRACE_UPLOAD:
-        if (trc_state(&n->trc) != TRC_DONE) {
+    case NODE_TRACE_UPLOAD: {
+        trc_state_t ts = trc_state(&n->trc);
+        uint32_t count = trc_count(&n->trc);
+        uint32_t back = (uint16_t)(count - arg);   /* samples from the start to the count */
+        if (ts != TRC_DONE && !(ts == TRC_TRIGGERED && trc_is_stream(&n->trc))) {
             st = PAR_EBUSY;
-        } else if (arg >= trc_count(&n->trc)) {
-            st = PAR_ERANGE;
+        } else if (back == 0u || back > count - trc_first(&n->trc)) {
+            st = PAR_ERANGE;   /* nothing new from there, or no longer held */
         } else {
             n->uploading = true;
-            n->up_sample = arg;
+            n->up_sample = count - back;
+            n->up_end = count;
             n->up_channel = 0;
         }
         break;
+    }
     case NODE_TRACE_ABORT:
         trc_abort(&n->trc);
         n->uploading = false;

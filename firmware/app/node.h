@@ -158,8 +158,9 @@ typedef struct {
     uint32_t id_clash;        /* frames received with this node's own transmit ids */
     /* trace upload in progress */
     bool uploading;
-    uint32_t up_sample;
+    uint32_t up_sample;        /* next sample to send (record index) */
     uint32_t up_channel;
+    uint32_t up_end;           /* the upload ends before this sample (trc_count at the request) */
     /* synchronised start (node_move_at): joints armed, their staged moves, start tick */
     uint32_t at_mask;          /* armed joints (bit j) */
     uint32_t at_staged;        /* armed joints with a staged move */
@@ -243,8 +244,10 @@ int node_stop(node_t *n, uint8_t joint_mask);
  * j's encoder position: its next count is the new reference of the jump check. PAR_OK. */
 int node_clear(node_t *n, uint16_t mask);
 
-/* Trace control: op NODE_TRACE_*, arg (arm: trigger mask; upload: first sample).
- * *result: arm/status -> state | count << 8; upload -> samples to send. */
+/* Trace control: op NODE_TRACE_*, arg (arm: trigger mask; upload: first sample, its
+ * record index mod 2^16, which must still be held). An upload sends the samples from
+ * there to the current count; it may run while a streaming record (trace.stream) grows,
+ * otherwise it needs TRC_DONE. *result: trace state | trc_count << 8 (every op). */
 int node_trace(node_t *n, uint8_t op, uint16_t arg, int32_t *result);
 
 /* Recorded trace: samples available (0 unless triggered/done) and sample i (0 = oldest)

@@ -77,17 +77,20 @@ static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
         jp->fb.ka = par_get(p, PRM_CTL_KA_J0 + j);
         jp->fb.filter_order = (uint8_t)par_get(p, PRM_FILTER_ORDER);
         jp->fb.filter_cutoff_q16 = (uint32_t)par_get(p, PRM_FILTER_CUTOFF_HZ);
-        jp->slew_enabled = par_get(p, PRM_SHAPER_F1_HZ) > 0;
+        uint32_t mask = (uint32_t)par_get(p, PRM_SHAPER_MODES_J0 + j);
         jp->slew.type = (uint8_t)par_get(p, PRM_SHAPER_TYPE);
         jp->slew.n_impulses = (uint8_t)par_get(p, PRM_SHAPER_IMPULSES);
         jp->slew.n_modes = 0;
         for (unsigned m = 0; m < 3u && m < SLEW_MAX_MODES; m++) {
-            if (par_get(p, fidx[m]) > 0) {
+            if (par_get(p, fidx[m]) > 0 && ((mask >> m) & 1u) != 0u) {
                 jp->slew.modes[jp->slew.n_modes].freq_q16 = (uint32_t)par_get(p, fidx[m]);
                 jp->slew.modes[jp->slew.n_modes].zeta_q30 = par_get(p, zidx[m]);
                 jp->slew.n_modes++;
             }
         }
+        /* shaper.f1_hz = 0 switches shaping off for every joint; a mask without any of the
+         * configured modes leaves this joint unshaped (its shaped modes are then refused) */
+        jp->slew_enabled = par_get(p, PRM_SHAPER_F1_HZ) > 0 && jp->slew.n_modes > 0u;
         jp->obs_enabled = false;
     }
 }

@@ -9,6 +9,8 @@ void trc_init(trc_t *t)
     t->decimation = 1;
     t->head = 0;
     t->filled = 0;
+    t->total = 0;
+    t->stream = false;
     t->post_left = 0;
     t->phase = 0;
     t->trig_source = 0;
@@ -29,6 +31,15 @@ bool trc_arm(trc_t *t, uint32_t trig_mask, uint32_t length, uint32_t pre, uint32
     return true;
 }
 
+bool trc_set_stream(trc_t *t, bool on)
+{
+    if (t->state != TRC_ARMED) {
+        return false;
+    }
+    t->stream = on;
+    return true;
+}
+
 bool trc_trigger(trc_t *t, uint32_t source, uint32_t tick)
 {
     if (t->state != TRC_ARMED) {
@@ -44,6 +55,7 @@ bool trc_trigger(trc_t *t, uint32_t source, uint32_t tick)
     if (t->filled > t->pre) {
         t->filled = t->pre;  /* older pre-trigger samples drop out of the record */
     }
+    t->total = t->filled;
     t->phase = 0;
     return true;
 }
@@ -70,8 +82,17 @@ void trc_sample(trc_t *t, const int32_t v[TRC_CHANNELS])
         if (t->filled > t->pre) {
             t->filled = t->pre;
         }
+    } else if (t->stream) {
+        if (t->filled < t->length) {
+            t->filled++;
+        }
+        t->total++;
+        if (t->total == UINT32_MAX) {
+            t->state = TRC_DONE;  /* the next index would wrap */
+        }
     } else {
         t->filled++;
+        t->total++;
         t->post_left--;
         if (t->post_left == 0u) {
             t->state = TRC_DONE;
@@ -96,14 +117,26 @@ trc_state_t trc_state(const trc_t *t)
 
 uint32_t trc_count(const trc_t *t)
 {
-    return (t->state == TRC_DONE || t->state == TRC_TRIGGERED) ? t->filled : 0u;
+    return (t->state == TRC_DONE || t->state == TRC_TRIGGERED) ? t->total : 0u;
+}
+
+bool trc_is_stream(const trc_t *t)
+{
+    return t->stream;
+}
+
+uint32_t trc_first(const trc_t *t)
+{
+    return trc_count(t) - ((t->state == TRC_DONE || t->state == TRC_TRIGGERED) ? t->filled : 0u);
 }
 
 int32_t trc_get(const trc_t *t, uint32_t i, uint32_t ch)
 {
-    if (i >= t->filled || ch >= TRC_CHANNELS || t->length == 0u) {
+    if (i >= trc_count(t) || i < trc_first(t) || ch >= TRC_CHANNELS || t->length == 0u) {
         return 0;
     }
-    uint32_t pos = (t->head + t->length - t->filled + i) % t->length;
+    /* the newest sample sits just before head; sample i is total - i places back */
+    uint32_t back = t->total - i;
+    uint32_t pos = (t->head + t->length - back) % t->length;
     return t->buf[pos][ch];
 }

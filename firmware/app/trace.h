@@ -7,6 +7,12 @@
  * triggers) -> TRC_TRIGGERED (records length - pre more samples) -> TRC_DONE.
  * Samples are read back oldest first (index 0 = `pre` samples before the trigger, or
  * fewer if the trigger came early) with trc_get. Memory: TRC_DEPTH * TRC_CHANNELS * 4 B.
+ *
+ * Streaming (trc_set_stream): a triggered record does not end after `length` samples but
+ * keeps recording until trc_abort, the ring holding the newest `length` of them. Sample
+ * indices keep counting (index i = the i-th sample of the record), so a host that reads
+ * the record while it grows, faster than it is written, gets all of it, of any length;
+ * trc_first says which samples the ring still holds.
  */
 #ifndef TRACE_H
 #define TRACE_H
@@ -32,6 +38,8 @@ typedef struct {
     uint32_t decimation;  /* ticks per sample, >= 1 */
     uint32_t head;        /* next write position in buf */
     uint32_t filled;      /* valid samples in the ring (<= length) */
+    uint32_t total;       /* samples of the record so far (> filled once a stream wraps) */
+    bool stream;          /* keep recording past `length` (trc_set_stream) */
     uint32_t post_left;   /* samples still to record after the trigger */
     uint32_t phase;       /* ticks since the last sample */
     uint32_t trig_source; /* TRC_TRIG_* that fired */
@@ -43,6 +51,10 @@ void trc_init(trc_t *t);
 /* Start a new record. Returns false (nothing changed) for length 0 or > TRC_DEPTH,
  * pre >= length, or decimation 0. */
 bool trc_arm(trc_t *t, uint32_t trig_mask, uint32_t length, uint32_t pre, uint32_t decimation);
+
+/* Make the armed record a stream (on) or a record of `length` samples (off, as armed).
+ * Returns false (nothing changed) unless the record is TRC_ARMED. */
+bool trc_set_stream(trc_t *t, bool on);
 
 /* A trigger event of source TRC_TRIG_* at tick; effective only while TRC_ARMED and the
  * source is enabled (requests always are). Returns true if it triggered. */
@@ -58,10 +70,17 @@ void trc_abort(trc_t *t);
 
 trc_state_t trc_state(const trc_t *t);
 
-/* Samples available for upload (TRC_DONE or TRC_TRIGGERED so far), oldest first. */
+/* Samples recorded so far (TRC_DONE or TRC_TRIGGERED; else 0): the next sample's index.
+ * Without streaming every one of them is held. */
 uint32_t trc_count(const trc_t *t);
 
-/* Sample i (0 = oldest) of channel ch; 0 when out of range. */
+/* Whether the record is a stream (trc_set_stream). */
+bool trc_is_stream(const trc_t *t);
+
+/* Index of the oldest sample still held (0 unless a stream has wrapped). */
+uint32_t trc_first(const trc_t *t);
+
+/* Sample i (0 = the record's first) of channel ch; 0 unless trc_first <= i < trc_count. */
 int32_t trc_get(const trc_t *t, uint32_t i, uint32_t ch);
 
 #endif /* TRACE_H */

@@ -345,13 +345,17 @@ class Client:
             time.sleep(poll)
         raise NodeAbsent(f"trace not complete within {timeout} s")
 
-    def trace_upload(self, timeout=30.0):
-        """Upload a complete record: {'signals': [ids], 'samples': n, 'data': {channel: [...]}}."""
+    def trace_upload(self, timeout=30.0, start=0):
+        """Upload a record from its sample `start` to the node's count at the request:
+        {'signals': [ids], 'first': start, 'samples': n, 'data': {channel: [n values]}}.
+        A complete record (state done) from 0 by default; a streaming one (trace.stream)
+        also while it grows, chunk after chunk from first + samples, each start still held
+        by the node's ring (trace.length samples back), else NodeError (status range)."""
         while not self._trace.empty():
             self._trace.get_nowait()
         sig = [self.get(f"trace.sig{c}") for c in range(4)]
-        st = self._trace_op("upload", 0)
-        n = st["samples"]
+        st = self._trace_op("upload", start & 0xFFFF)   # the wire carries the index mod 2^16
+        n = st["samples"] - start
         data = {c: [None] * n for c in range(4) if sig[c]}
         end = time.monotonic() + timeout
         while True:
@@ -362,11 +366,12 @@ class Client:
                 f = self._trace.get(timeout=left)
             except queue.Empty:
                 continue
-            if f["Channel"] in data and f["Sample"] < n:
-                data[f["Channel"]][f["Sample"]] = f["Value"]
+            i = (f["Sample"] - start) & 0xFFFF
+            if f["Channel"] in data and i < n:
+                data[f["Channel"]][i] = f["Value"]
             if f["Last"]:
                 break
         missing = sum(v is None for col in data.values() for v in col)
         if missing:
             raise NodeError(f"trace upload: {missing} values lost", 5)
-        return {"signals": sig, "samples": n, "data": data}
+        return {"signals": sig, "first": start, "samples": n, "data": data}

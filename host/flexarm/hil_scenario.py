@@ -77,6 +77,7 @@ def run_scenario(args, progress=None):
                     if proc.poll() is not None:
                         raise HilSetupError(f"{name} exited with {proc.returncode} during the scenario")
                 last_tick = client.status(fresh=True, timeout=60.0)["tick"]
+                plan.drain(client)
                 if progress:
                     progress(f"hil: tick {max(0, last_tick - first)}/{plan.ticks}")
             wall = time.monotonic() - t_run

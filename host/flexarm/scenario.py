@@ -18,8 +18,9 @@ Overrides (`--set KEY=VALUE`):
   Controller keys the table does not (yet) hold, SIL/HIL scenario level:
     ctl.kff_a[.jN]      acceleration feed-forward gain (kg m^2 or s), pd_ff
     ctl.profile=NAME    move profile: step | cycloid | pulse | quintic
-    ctl.shaper_per_joint=1   joint j is shaped for mode j+1 only (section 4.2's
-                        independent two-impulse shapers) instead of all modes convolved
+    ctl.shaper_per_joint=1   shorthand for shaper.modes.jN = 1 << N: joint j is shaped
+                        for mode j+1 only (section 4.2's independent two-impulse shapers)
+                        instead of all modes convolved (shaper.modes = 7)
 
 Calibration of the emulated apparatus (documented choices; README "Scenarios"):
   * Velocity amplifiers: the +-10 V input spans the motor's no-load speed, so the
@@ -89,6 +90,7 @@ ENC_STEP_MARGIN = 4.0     # a link can back-drive its joint past the motor's no-
 
 DEFAULT_DURATION_S = {"one_link": 4.0, "two_link": 5.0}
 EXTRA_CTL_KEYS = ("ctl.eta", "ctl.gamma_margin", "ctl.shaper_per_joint")
+SHAPER_ALL_MODES = 7      # shaper.modes: every configured mode, convolved (section 5.2)
 # Plant keys that are "the real arm differs from the model": the controller's model
 # (inversion constants, PD inertia) stays nominal, as in the paper's robustness runs.
 UNMODELLED_PLANT_KEYS = ("load_scale", "passive_damping", "noise", "seed")
@@ -318,20 +320,32 @@ def _profile(extra, table, j, default):
     return p
 
 
-def _joint_params(params, table, j, controller, **vals):
+def _joint_params(params, table, j, controller, shaper_modes=SHAPER_ALL_MODES, **vals):
     """The per-joint controller parameters of the table (names as protocol/params.toml)."""
     for key, v in vals.items():
         _put(params, table, f"ctl.{key}.j{j}", v)
+    _put(params, table, f"shaper.modes.j{j}", shaper_modes)
     params[f"ctl.mode.j{j}"] = controller
+
+
+def _user_table_rest(params, table):
+    """The user's table values that no scenario default names (e.g. ctl.pos_max), so that
+    no --set is dropped; written after the scenario's own values."""
+    for name, value in table.items():
+        params.setdefault(name, value)
 
 
 def joint_config(params, j):
     """JointConfig of joint j from the node's parameters, as firmware/app/node_ctl.c maps
-    them onto ctl_params_t (nctl_build): accfb always on, slew on when shaper.f1_hz > 0."""
+    them onto ctl_params_t (nctl_build): accfb always on; the shaper convolves the modes
+    with shaper.fi_hz > 0 that shaper.modes.jN selects, and is on when shaper.f1_hz > 0
+    and it has a mode."""
     g = lambda name: params[f"{name}.j{j}"]  # noqa: E731
-    modes = [(params[f"shaper.f{i}_hz"], params[f"shaper.z{i}"]) for i in (1, 2, 3) if params[f"shaper.f{i}_hz"] > 0]
+    mask = int(g("shaper.modes"))
+    modes = [(params[f"shaper.f{i}_hz"], params[f"shaper.z{i}"]) for i in (1, 2, 3)
+             if params[f"shaper.f{i}_hz"] > 0 and (mask >> (i - 1)) & 1]
     slew = None
-    if params["shaper.f1_hz"] > 0:
+    if params["shaper.f1_hz"] > 0 and modes:
         slew = {"type": params["shaper.type"], "n_impulses": int(params["shaper.impulses"]), "modes": modes}
     return JointConfig(amp=g("amp.type"), out_limit=g("ctl.out_limit"), rate_limit=g("ctl.rate_limit"),
                        bumpless_ticks=int(g("ctl.bumpless_ms")), vel_filter_hz=g("ctl.vel_filter_hz"),
@@ -362,23 +376,22 @@ def _two_link(plant, controller, move_deg, table, extra):
     params = edge_params(plant, table)
     _global_params(params, table, HY_MODES, 2, HY_FILTER)
     profile = {"feedback": "step"}.get(controller, "pulse")
+    # section 4.2's independent shapers: joint j shaped for mode j+1 only
+    per_joint = _extra(extra, "ctl.shaper_per_joint", 0, 0, int) == 1
     for j in range(2):
-        _joint_params(params, table, j, controller, kp=kp_si[j], kv=0.0, kff_v=1.0, kff_a=0.0, fb_kp=kp_si[j],
+        _joint_params(params, table, j, controller, shaper_modes=(1 << j) if per_joint else SHAPER_ALL_MODES,
+                      kp=kp_si[j], kv=0.0, kff_v=1.0, kff_a=0.0, fb_kp=kp_si[j],
                       ka=ka_si[j], out_limit=plant.config[f"no_load_speed_{j + 1}"], rate_limit=0.0,
                       bumpless_ms=0, vel_filter_hz=50.0, move_ms=HY_SLEW_MS, profile=profile)
     params.update(plausibility_params(plant, params, table, move_deg))
+    _user_table_rest(params, table)
     joints = [joint_config(params, j) for j in range(2)]
-    per_joint = _extra(extra, "ctl.shaper_per_joint", 0, 0, int) == 1
-    if per_joint:   # section 4.2: joint j shaped for mode j+1 only (not expressible in the table)
-        for j, jc in enumerate(joints):
-            if jc.slew is not None:
-                jc.slew = dict(jc.slew, modes=jc.slew["modes"][j:j + 1])
     start = (math.radians(float(plant.config["theta1_deg"])), math.radians(float(plant.config["theta2_deg"])))
     if plant.config["q0"]:
         start = tuple(plant.config["q0"][:2])
     moves = _moves(params, start, move_deg)
     sc = Scenario("two_link", controller, move_deg, 0.0, {}, {}, params, CtlConfig(joints), [controller] * 2, moves)
-    sc.engine = "core" if per_joint else "node"
+    sc.engine = "node"
     sc.meta = {"start_rad": list(start), "target_rad": [m.target_rad for m in moves],
                "kp_si": kp_si, "ka_si": ka_si, "lengths": [plant.config["length_1"], plant.config["length_2"]]}
     return sc
@@ -420,6 +433,7 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
     if plant.config["q0"]:
         start = plant.config["q0"][0]
     moves = _moves(params, [start], move_deg)
+    _user_table_rest(params, table)
     if inv is not None:
         _inversion_table(params, inv)
     sc = Scenario("one_link", controller, move_deg, 0.0, {}, {}, params, CtlConfig([joint_config(params, 0)], inv),

@@ -4,20 +4,25 @@ hil_plan(plant, controller, move_deg, duration_s, sets) -> HilPlan with
   plant_config    ["KEY=VALUE", ...] for `flexarm-plant run --config` (the scenario's plant)
   configure(c)    the node's parameters by name over CAN (flexarm.client.Client.set), the
                   controller mode of every joint (the same values SIL applies), and the
-                  node's trace recorder armed for the reference of every joint
+                  node's trace recorder armed as a stream (trace.stream) of the tick and
+                  the reference of every joint
   start(c)        synchronised start of every joint's move at a future tick T (MOVE_AT_REQ,
                   then the staged MOVE_REQs), retried further ahead when answered late;
                   returns T. Row 0 of the scenario trace is node tick T - move_tick, as in
                   SIL (flexarm.silrun.NodeRun, which starts the moves the same way)
   ticks           run length
-  reference(c)    upload of the node's reference trace -> {tick: [rad per joint]}
+  drain(c)        during the run: upload the reference samples recorded since the last
+                  call once there are REF_CHUNK of them (the node's ring holds TRACE_DEPTH)
+  reference(c)    stop the record, upload the rest -> {tick: [rad per joint]}, every tick
   trace(log, T, ref)  flexarm.tracefile.Trace from the plant node's log (sim_plant.node
                   PlantNode.write_trace) and the reference: the columns, units and values
                   of the SIL trace (flexarm.tracefile.TraceRecorder)
   metrics(trace)  flexarm.metrics.run_metrics
 The scenario itself is flexarm.scenario.make_scenario, exactly as `flexarm sim` builds it.
 The reference columns come from the node's trace recorder (flexarm.protocol SIG reference),
-which holds at most TRACE_DEPTH samples: rows beyond it have NaN references.
+streamed: its ring holds TRACE_DEPTH samples, read in chunks while the run goes on, so a run
+of any length has every reference. A chunk whose start the ring no longer holds is an error
+(HilSetupError), never a silent gap.
 """
 import math
 
@@ -30,6 +35,8 @@ from .tracefile import TraceRecorder, read_trace_csv
 
 DEG = 180.0 / math.pi
 TRACE_DEPTH = 2048          # firmware/app/trace.h TRC_DEPTH
+REF_CHUNK = TRACE_DEPTH // 2   # drain once this many samples wait: half the ring is the margin
+TRACE_UPLOAD_PER_TICK = 4   # frames per tick: >= the channels, so an upload outruns the record
 START_LEAD_TICKS = 100      # first try: start the moves this many ticks after the heartbeat's tick
 START_TRIES = 4             # each late answer multiplies the lead by 4
 
@@ -37,6 +44,7 @@ START_TRIES = 4             # each late answer multiplies the lead by 4
 class HilPlan:
     def __init__(self, sc):
         self.sc = sc
+        self._reference, self._next = {}, 0
         self.plant_config = [f"{k}={v}" for k, v in sc.plant_config.items()]
         self.ticks = sc.ticks
         self.joints = len(sc.modes)
@@ -51,8 +59,10 @@ class HilPlan:
         for j, mode in enumerate(self.sc.modes):
             client.mode(j, mode)
         signals = [protocol.SIG_TICK] + [("reference", j) for j in range(self.joints)]
-        client.trace_arm(["move"], signals=signals, length=max(16, min(self.ticks, TRACE_DEPTH)),
-                         pretrigger=self.sc.move_tick, decimation=1)
+        client.set("trace.stream", True)
+        client.set("trace.upload_per_tick", TRACE_UPLOAD_PER_TICK)
+        client.trace_arm(["move"], signals=signals, length=TRACE_DEPTH, pretrigger=self.sc.move_tick, decimation=1)
+        self._reference, self._next = {}, 0
 
     def start(self, client):
         from .client import MoveTooLate
@@ -69,14 +79,28 @@ class HilPlan:
                 lead *= 4
         raise HilSetupError(f"the node answered every synchronised start late (last lead {lead // 4} ticks)")
 
+    def drain(self, client, timeout=600.0, least=REF_CHUNK):
+        """Upload the reference samples recorded since the last drain, if at least `least`."""
+        from .hil_errors import HilSetupError
+        count = client.trace_status()["samples"]
+        if count - self._next < max(1, least):
+            return
+        if count - self._next > TRACE_DEPTH:
+            raise HilSetupError(f"reference trace: samples {self._next}..{count - TRACE_DEPTH - 1} were "
+                                f"overwritten before they were read (drain at least every {REF_CHUNK} ticks)")
+        up = client.trace_upload(timeout=timeout, start=self._next)
+        for i, k in enumerate(up["data"][0]):
+            self._reference[k & 0xFFFFFFFF] = [up["data"][1 + j][i] / (1 << 27) for j in range(self.joints)]
+        self._next += up["samples"]
+
     def reference(self, client, timeout=600.0):
-        client.trace_wait_done(timeout=timeout, poll=0.2)
-        up = client.trace_upload(timeout=timeout)
-        ticks = up["data"][0]
-        out = {}
-        for i, k in enumerate(ticks):
-            out[k & 0xFFFFFFFF] = [up["data"][1 + j][i] / (1 << 27) for j in range(self.joints)]
-        return out
+        """Stop the streaming record and upload what was not drained yet."""
+        from .hil_errors import HilSetupError
+        st = client.trace_abort()
+        if st["state"] != "done":
+            raise HilSetupError(f"reference trace: the move never triggered it (state {st['state']})")
+        self.drain(client, timeout=timeout, least=1)
+        return dict(self._reference)
 
     def trace(self, plant_log_csv, start_tick, reference=None):
         return trace_from_plant_log(plant_log_csv, self.sc, start_tick - self.sc.move_tick, reference)
@@ -91,10 +115,8 @@ def hil_plan(plant, controller, move_deg, duration_s, sets):
     if isinstance(sets, (list, tuple)):
         sets = scenario_mod.parse_sets(sets)
     sc = scenario_mod.make_scenario(plant, controller, tuple(move_deg), duration_s, sets)
-    if sc.engine != "node":
-        why = ("inversion_cl takes the modal state from the plant (the node's observer is not in its "
-               "parameter table)" if controller == "inversion_cl" else
-               "ctl.shaper_per_joint (per-joint shapers) is not in the node's parameter table")
+    if sc.engine != "node":   # inversion_cl, the one scenario the node has no source for
+        why = "inversion_cl takes the modal state from the plant (the node's observer is not in its parameter table)"
         raise scenario_mod.UsageError(f"{plant} / {controller}: cannot run over CAN: {why}; "
                                       f"`flexarm sim` runs it in-process")
     return HilPlan(sc)

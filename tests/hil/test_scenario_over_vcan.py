@@ -7,10 +7,14 @@ import re
 import subprocess
 import sys
 
+import numpy as np
+
 from flexarm.hil_capture import decode_log
 from flexarm.tracefile import read_trace_csv, trace_differences
 
-SCENARIO = ["--plant", "one_link", "--controller", "pd", "--move", "5", "--duration", "0.3"]
+# 2.2 s: longer than the node's trace ring (2048 samples), so the reference columns come
+# from a record streamed and drained during the run (flexarm.scenarios.HilPlan.drain)
+SCENARIO = ["--plant", "one_link", "--controller", "pd", "--move", "5", "--duration", "2.2"]
 
 
 def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_channel, tmp_path):
@@ -30,11 +34,12 @@ def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_chann
                           "--json"], capture_output=True, text=True, timeout=900, check=False)
     assert sil.returncode == 0, sil.stderr
     hil_tr, sil_tr = read_trace_csv(trace), read_trace_csv(sil_trace)
-    assert len(hil_tr) == 300 and hil_tr.names == sil_tr.names
+    assert len(hil_tr) == 2200 and hil_tr.names == sil_tr.names
+    assert np.all(np.isfinite(hil_tr["theta_ref"])) and hil_tr["theta_ref"][-1] > hil_tr["theta_ref"][0]
     assert trace_differences(hil_tr, sil_tr) == []
     assert trace.read_bytes() == sil_trace.read_bytes()
     assert out["metrics"] == json.loads(sil.stdout)["metrics"]
-    assert max(abs(hil_tr["theta"])) > 0.05 and max(abs(hil_tr["dac1"])) > 0   # the arm moved (0.3 s of a 2 s move)
+    assert max(abs(hil_tr["theta"])) > 4.5 and max(abs(hil_tr["dac1"])) > 0   # the arm moved (a 2 s move of 5 deg)
     header = trace.read_text().splitlines()[0].split(",")
     assert header[:4] == ["t [s]", "tick [tick]", "theta [deg]", "theta_ref [deg]"]
     lines = capture.read_text().splitlines()          # candump -L: "(time) vcan0 ID#DATA" (+ python-can's R)
@@ -42,18 +47,16 @@ def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_chann
     long = subprocess.run(["log2long"], input=capture.read_text(), capture_output=True, text=True, check=True)
     assert len(long.stdout.splitlines()) == len(lines)   # can-utils reads every frame of it
     frames = decode_log(capture)                      # every frame of the run decodes with the DBC
-    assert len(frames) == out["capture_frames"] and len(frames) >= 3 * 300
+    assert len(frames) == out["capture_frames"] and len(frames) >= 3 * 2200
     names = {n for n, _s in frames}
     assert {"SYNC", "SENSOR_J0", "COMMAND", "MODE_REQ", "MOVE_AT_REQ", "MOVE_REQ", "TRACE_DATA"} <= names
     starts = [s for n, s in frames if n == "MOVE_AT_REQ"]
     assert starts[-1]["StartTick"] == out["start_tick"] and starts[-1]["JointMask"] == 1
 
 
-def test_one_link_inversion_at_a_link_point_equals_sil_bit_for_bit(can_channel, tmp_path):
-    """The inversion law's configuration (model, eta = 0.9 ft, gains) through the node's
-    parameter table over CAN: the HIL trace equals SIL's exactly. Short (0.2 s) for TCG."""
-    scenario = ["--plant", "one_link", "--controller", "inversion_ol", "--move", "90", "--duration", "0.2",
-                "--set", "plant.encoder_cpr=1048576", "--set", "ctl.eta=0.27432"]
+def _hil_equals_sil(can_channel, tmp_path, scenario):
+    """Run the scenario over vcan and in SIL: the traces are equal (columns, rows, CSV bytes)
+    and so are the metrics. Returns (HIL result JSON, HIL trace)."""
     result, trace, sil_trace = tmp_path / "result.json", tmp_path / "hil.csv", tmp_path / "sil.csv"
     proc = subprocess.run([sys.executable, "-m", "flexarm.hil_scenario", "-q", "--channel", can_channel, *scenario,
                            "--trace", str(trace), "--result", str(result)],
@@ -67,5 +70,24 @@ def test_one_link_inversion_at_a_link_point_equals_sil_bit_for_bit(can_channel, 
     hil_tr = read_trace_csv(trace)
     assert trace_differences(hil_tr, read_trace_csv(sil_trace)) == []
     assert trace.read_bytes() == sil_trace.read_bytes()
-    assert out["metrics"] == json.loads(sil.stdout)["metrics"] and out["metrics"]["eta_m"] == 0.27432
+    assert out["metrics"] == json.loads(sil.stdout)["metrics"]
+    return out, hil_tr
+
+
+def test_one_link_inversion_at_a_link_point_equals_sil_bit_for_bit(can_channel, tmp_path):
+    """The inversion law's configuration (model, eta = 0.9 ft, gains) through the node's
+    parameter table over CAN: the HIL trace equals SIL's exactly. Short (0.2 s) for TCG."""
+    scenario = ["--plant", "one_link", "--controller", "inversion_ol", "--move", "90", "--duration", "0.2",
+                "--set", "plant.encoder_cpr=1048576", "--set", "ctl.eta=0.27432"]
+    out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
+    assert out["metrics"]["eta_m"] == 0.27432
     assert max(abs(hil_tr["torque"])) > 0 and "y_eta" in hil_tr.names
+
+
+def test_two_link_per_link_shapers_equal_sil_bit_for_bit(can_channel, tmp_path):
+    """Section 4.2's independent two-impulse shapers (shaper.modes.jN over CAN): the HIL
+    trace equals SIL's exactly. Short (0.3 s) for TCG."""
+    scenario = ["--plant", "two_link", "--controller", "shaped", "--move", "20,20", "--duration", "0.3",
+                "--set", "plant.theta2_deg=-10", "--set", "ctl.shaper_per_joint=1"]
+    _out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
+    assert max(abs(hil_tr["dac1"])) > 0 and max(abs(hil_tr["dac2"])) > 0

@@ -18,9 +18,10 @@ def run_plan_on_rig(plan, tmp_path):
             plan.configure(c)
             start = plan.start(c)
             end = start - plan.sc.move_tick + plan.ticks
-            deadline = time.monotonic() + 120
+            deadline = time.monotonic() + 300
             while rig.plant.tick < end + 2:
                 assert time.monotonic() < deadline, "rig too slow"
+                plan.drain(c)
                 time.sleep(0.05)
             reference = plan.reference(c, timeout=60)
     log = tmp_path / "plant_log.csv"
@@ -43,3 +44,13 @@ def test_hil_plan_trace_equals_sil_bit_for_bit(tmp_path):
     write_trace_csv(tmp_path / "hil.csv", tr)
     back = read_trace_csv(tmp_path / "hil.csv")
     assert trace_differences(back, sil) == []
+
+
+def test_hil_plan_reference_beyond_the_trace_ring_is_complete(tmp_path):
+    """A run longer than the node's trace ring (TRACE_DEPTH samples): the reference,
+    streamed and drained while it runs, is there for every row and equals SIL's."""
+    ticks = scenarios.TRACE_DEPTH + scenarios.REF_CHUNK + 300
+    plan = scenarios.hil_plan("one_link", "pd", (5,), ticks / 1000.0, [])
+    tr, _start, _log = run_plan_on_rig(plan, tmp_path)
+    assert len(tr) == ticks and np.all(np.isfinite(tr["theta_ref"]))
+    assert trace_differences(tr, silrun.run(plan.sc)) == []

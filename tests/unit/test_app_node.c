@@ -618,6 +618,101 @@ static void test_trace_move_trigger_and_upload(void **state)
     (void)v;
 }
 
+/* TRACE_DATA frames sent since the last clear: count, and whether one had Last set;
+ * checks each against the record index it carries (value of channel 0 = tick = index + base). */
+static size_t tf_trace_frames(node_t *n, uint32_t first_index, int32_t base, size_t *lasts)
+{
+    uint16_t tid = node_can_id(n, FLEXARM_TRACE_DATA_FRAME_ID);
+    size_t count = 0;
+    uint32_t index = first_index;
+    *lasts = 0;
+    for (size_t i = 0; i < fake_hal_tx_count(); i++) {
+        const hal_can_frame_t *t = fake_hal_tx(i);
+        if (t->id != tid) {
+            continue;
+        }
+        struct flexarm_trace_data_t m;
+        assert_int_equal(flexarm_trace_data_unpack(&m, t->data, t->len), 0);
+        assert_int_equal(m.channel, 0);
+        assert_int_equal(m.sample, index & 0xFFFFu);     /* record index mod 2^16 on the wire */
+        assert_int_equal(m.value, (int32_t)index + base);
+        index++;
+        count++;
+        *lasts += m.last;
+    }
+    return count;
+}
+
+static void test_trace_stream_records_past_its_length_and_uploads_while_recording(void **state)
+{
+    (void)state;
+    int32_t res;
+    size_t lasts;
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_PRETRIGGER, 5, NULL), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_LENGTH, 16, NULL), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_SIG0, NODE_SIG_TICK, NULL), PAR_OK);
+    for (uint16_t c = 1; c < 4u; c++) {
+        assert_int_equal(tf_param(&node_a, NODE_OP_SET, (uint16_t)(PRM_ID_TRACE_SIG0 + c), 0, NULL), PAR_OK);
+    }
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_STREAM, 1, NULL), PAR_OK);
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_ARM, 0, &res), PAR_OK);
+    assert_true(trc_is_stream(&node_a.trc));
+    for (uint32_t k = 0; k < 10; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_TRIGGER, 0, &res), PAR_OK);  /* keeps ticks 5..9 */
+    for (uint32_t k = 10; k < 50; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    /* 45 samples, 16 held: index i is tick i + 5; still recording */
+    assert_int_equal(trc_state(&node_a.trc), TRC_TRIGGERED);
+    assert_int_equal(trc_count(&node_a.trc), 45);
+    assert_int_equal(trc_first(&node_a.trc), 29);
+    assert_int_equal(trc_get(&node_a.trc, 44, 0), 49);
+    assert_int_equal(trc_get(&node_a.trc, 29, 0), 34);
+    assert_int_equal(trc_get(&node_a.trc, 28, 0), 0);
+    /* an upload while it records: from a held sample to the count at the request */
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_UPLOAD, 28, &res), PAR_ERANGE);  /* overwritten */
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_UPLOAD, 45, &res), PAR_ERANGE);  /* nothing new */
+    fake_hal_tx_clear();
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_UPLOAD, 40, &res), PAR_OK);
+    assert_int_equal((uint32_t)res >> 8, 45);
+    for (uint32_t k = 50; k < 53; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    assert_int_equal(tf_trace_frames(&node_a, 40, 5, &lasts), 5);   /* 40..44, Last on 44 */
+    assert_int_equal(lasts, 1);
+    /* a sample overwritten before it was sent ends the upload: no other value, no Last */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_UPLOAD_PER_TICK, 1, NULL), PAR_OK);
+    fake_hal_tx_clear();
+    uint32_t oldest = trc_first(&node_a.trc);
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_UPLOAD, (uint16_t)oldest, &res), PAR_OK);
+    tf_tick(&node_a, 53, 3, enc0, acc0);
+    assert_int_equal(tf_trace_frames(&node_a, oldest, 5, &lasts), 0);
+    assert_int_equal(lasts, 0);
+    assert_false(node_a.uploading);
+    /* past 2^16 samples the wire index wraps and the request's start is taken mod 2^16 */
+    for (uint32_t k = 54; k < 70010; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+        if ((k & 1023u) == 0u) {
+            fake_hal_tx_clear();
+        }
+    }
+    assert_int_equal(trc_count(&node_a.trc), 70005);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_UPLOAD_PER_TICK, 4, NULL), PAR_OK);
+    /* stopped (abort): complete, and what it holds can still be uploaded */
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_ABORT, 0, &res), PAR_OK);
+    assert_int_equal(trc_state(&node_a.trc), TRC_DONE);
+    fake_hal_tx_clear();
+    assert_int_equal(node_trace(&node_a, NODE_TRACE_UPLOAD, (uint16_t)69995u, &res), PAR_OK);
+    for (uint32_t k = 70010; k < 70014; k++) {
+        tf_tick(&node_a, k, 3, enc0, acc0);
+    }
+    assert_int_equal(tf_trace_frames(&node_a, 69995, 5, &lasts), 10);
+    assert_int_equal(lasts, 1);
+    assert_int_equal(trc_count(&node_a.trc), 70005);
+}
+
 static void test_trace_fault_and_request_triggers(void **state)
 {
     (void)state;
@@ -775,6 +870,7 @@ int main(void)
         cmocka_unit_test_setup(test_conversions, setup),
         cmocka_unit_test_setup(test_trace_move_trigger_and_upload, setup),
         cmocka_unit_test_setup(test_trace_fault_and_request_triggers, setup),
+        cmocka_unit_test_setup(test_trace_stream_records_past_its_length_and_uploads_while_recording, setup),
         cmocka_unit_test_setup(test_controller_refusals_change_nothing, setup),
         cmocka_unit_test_setup(test_tx_full_counted, setup),
         cmocka_unit_test_setup(test_can_status_frame, setup),

@@ -717,7 +717,7 @@ struct flexarm_cmd_rsp_t {
 /**
  * Signals in message TRACE_DATA.
  *
- * One traced value: sample index, channel 0..3, Last = 1 on the final frame of an upload.
+ * One traced value: sample index in the record mod 2^16, channel 0..3, Last = 1 on the final frame of an upload.
  *
  * All signal values are as on the CAN bus.
  */
@@ -890,7 +890,7 @@ struct flexarm_clear_req_t {
 /**
  * Signals in message TRACE_REQ.
  *
- * Trace control: Op 1 arm (Arg = trigger mask: bit0 move start, bit1 fault, bit2 request), 2 trigger now, 3 upload from sample Arg, 4 abort, 5 status.
+ * Trace control: Op 1 arm (Arg = trigger mask: bit0 move start, bit1 fault, bit2 request), 2 trigger now, 3 upload from sample Arg (record index mod 2^16) to the count at the request (a trace.stream record also while it records), 4 abort, 5 status.
  *
  * All signal values are as on the CAN bus.
  */

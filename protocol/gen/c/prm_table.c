@@ -95,6 +95,9 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0505u, 0u, 4u, 30u, 0, 1052266988, 69793219}, /* shaper.z2 */
     {0x0506u, 0u, 4u, 16u, 0, 16384000, 0}, /* shaper.f3_hz */
     {0x0507u, 0u, 4u, 30u, 0, 1052266988, 21474836}, /* shaper.z3 */
+    {0x0508u, 1u, 4u, 0u, 0, 7, 7}, /* shaper.modes.j0 */
+    {0x0509u, 1u, 4u, 0u, 0, 7, 7}, /* shaper.modes.j1 */
+    {0x050Au, 1u, 4u, 0u, 0, 7, 7}, /* shaper.modes.j2 */
     {0x0600u, 1u, 4u, 0u, 0, 8, 8}, /* filter.order */
     {0x0601u, 0u, 4u, 16u, 32768, 16384000, 458752}, /* filter.cutoff_hz */
     {0x0701u, 1u, 0u, 0u, 0, 255, 1}, /* trace.sig0 */
@@ -105,6 +108,7 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0711u, 1u, 0u, 0u, 0, 2047, 100}, /* trace.pretrigger */
     {0x0712u, 1u, 0u, 0u, 1, 1000, 1}, /* trace.decimation */
     {0x0713u, 1u, 0u, 0u, 1, 16, 4}, /* trace.upload_per_tick */
+    {0x0714u, 2u, 0u, 0u, 0, 1, 0}, /* trace.stream */
     {0x0800u, 2u, 4u, 0u, 0, 1, 0}, /* inv.enable */
     {0x0801u, 1u, 4u, 0u, 1, 4, 1}, /* inv.n_modes */
     {0x0802u, 0u, 4u, 24u, 0, 2130706432, 16777216}, /* inv.b11_0 */
