@@ -171,6 +171,31 @@ class StrainGauge:
         return _sat16(moment_nm * self.counts_per_nm)
 
 
+class ModalSensor:
+    """The modal state of a link as a bench measurement (SENSOR_MODAL_M<i> frames): per
+    mode the amplitude delta_i in m Q27 and its rate in m/s Q24, each a 24-bit signed
+    integer (+-0.0625 m, +-0.5 m/s), nearest, saturated at the range. De Luca-Siciliano
+    section 5 assumes this state measured; the emulator gives its own, unfiltered."""
+
+    DELTA_Q, RATE_Q, BITS = 27, 24, 24
+
+    @classmethod
+    def _raw(cls, value, q):
+        hi = (1 << (cls.BITS - 1)) - 1
+        raw = int(round(float(value) * (1 << q)))
+        return max(-hi, min(hi, raw)), abs(raw) > hi
+
+    @classmethod
+    def counts(cls, deltas, rates):
+        """[(delta raw, rate raw, saturated)] per mode."""
+        out = []
+        for d, r in zip(deltas, rates):
+            dq, ds = cls._raw(d, cls.DELTA_Q)
+            rq, rs = cls._raw(r, cls.RATE_Q)
+            out.append((dq, rq, ds or rs))
+        return out
+
+
 class Amplifier:
     """Servo amplifier of one joint, in "torque" (current) or "velocity" mode.
 

@@ -3,7 +3,8 @@
 Per tick (DESIGN.md, "The tick"): SYNC(k) from the firmware -> the plant first applies
 the command it holds (COMMAND(k-1), zero-order hold) over [t_{k-1}, t_k), then answers
 with SENSOR_J<j> frames sampled at t_k (counter = the SYNC's counter), optionally
-SENSOR_AUX_J<j> (tachometer, strain). COMMAND(k) frames are checked (length, CRC,
+SENSOR_AUX_J<j> (tachometer, strain), and with the plant's modal_sensor the link's modal
+state as SENSOR_MODAL_M<i> (devices.ModalSensor). COMMAND(k) frames are checked (length, CRC,
 counter = the counter of the SYNC last answered, DAC range) before they reach the
 amplifiers; a bad one is counted and not applied (the previous command stays). The
 drives zero their output after DRIVE_WATCHDOG_TICKS ticks without a good COMMAND, and for
@@ -24,9 +25,11 @@ import can
 
 from flexarm import e2e, protocol
 
+from .devices import ModalSensor
 from .faults import FaultSet
 
 SENSOR_STATUS_ACCEL_OVER = 0x1
+MODAL_FRAMES = 4          # SENSOR_MODAL_M0..M3 (the firmware's CTL_MAX_MODES)
 
 
 class PlantNode:
@@ -123,6 +126,9 @@ class PlantNode:
         if self.aux:
             for j in range(self.joints):
                 self._send(f"SENSOR_AUX_J{j}", {"Tach": r.tacho[j], "Strain": r.strain[j]}, counter)
+        if self.plant.config.get("modal_sensor"):
+            for i, (dq, rq, sat) in enumerate(ModalSensor.counts(*self.plant.modal_state())[:MODAL_FRAMES]):
+                self._send(f"SENSOR_MODAL_M{i}", {"Status": 1 if sat else 0, "Delta": dq, "DeltaDot": rq}, counter)
 
     def on_sync(self, data, newest=True):
         cls = self.sync_rx.check(protocol.can_id("SYNC"), data, self._sync_len)

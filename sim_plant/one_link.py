@@ -199,6 +199,9 @@ PARAMS = (
     Param("tacho_v_per_rad_s", 0.5, "V/(rad/s)", "float", "tachometer gain (+-10 V ADC)", positive),
     Param("strain_full_scale", 20.0, "N m", "float", "root strain gauge full scale (bending moment)",
           positive),
+    Param("modal_sensor", False, "1", "bool",
+          "the bench measures the link's modal state: the plant node sends SENSOR_MODAL_M<i> "
+          "(devices.ModalSensor; section 5 assumes it measured)"),
 )
 
 
@@ -465,6 +468,12 @@ class OneLinkArm(Plant):
     def modes(self, joints=None):
         """(frequencies_hz ascending, damping_ratios) of the oscillatory modes."""
         return modal.oscillatory_modes(*self.linear_matrices(joints))
+
+    def modal_state(self):
+        """(delta_1..m [m], delta_dot_1..m [m/s]) from the state [theta, delta, theta_dot, delta_dot]."""
+        x = self.state_vector()
+        m = (len(x) - 2) // 2
+        return x[1:1 + m], x[m + 2:2 + 2 * m]
 
     def paper_model(self):
         """The section-2 model as numbers (SI; delta in m): the double-precision reference

@@ -328,3 +328,7 @@ class Plant:
     def state_vector(self):
         """Copy of the mechanical state [q..., qdot...] (SI)."""
         return [float(v) for v in self._x]
+
+    def modal_state(self):
+        """(amplitudes [m], rates [m/s]) of joint 0's link modes, for a modal-state sensor."""
+        raise ValueError(f"{self.name}: no modal-state sensor (one_link only)")

@@ -120,11 +120,15 @@ void node_init(node_t *n, uint8_t node_id)
         n->rx.accel[j] = 0;
         n->rx.tach[j] = 0;
         n->rx.strain[j] = 0;
-        n->in = n->rx;
         n->out.dac[j] = 0;
     }
+    for (unsigned i = 0; i < NODE_MODES; i++) {
+        e2e_rx_init(&n->rx_modal[i]);
+        n->rx.modal_delta[i] = 0;
+        n->rx.modal_rate[i] = 0;
+    }
     n->rx.valid = 0;
-    n->in.valid = 0;
+    n->in = n->rx;
     n->out.flags = 0;
     n->e2e = (e2e_counts_t){{0, 0, 0, 0}, 0, 0, 0, 0};
     n->tick = 0;
@@ -133,6 +137,9 @@ void node_init(node_t *n, uint8_t node_id)
     n->aux_tick = false;
     n->got = 0;
     n->got_aux = 0;
+    n->got_modal = 0;
+    n->modal_need = 0;
+    n->modal_sampled = false;
     n->got_bad = 0;
     n->sampled = 0;
     n->was_safe = false;
@@ -386,6 +393,13 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outpu
             n->in.strain[j] = in->strain[j];
         }
     }
+    if ((in->valid & NODE_IN_MODAL) != 0u) {
+        for (unsigned i = 0; i < NODE_MODES; i++) {
+            n->in.modal_delta[i] = in->modal_delta[i];
+            n->in.modal_rate[i] = in->modal_rate[i];
+        }
+        n->modal_sampled = true;
+    }
     n->in.valid = in->valid;
     uint16_t faults = sup_step_at(&n->sup, tick, in->valid, joints,
                                   (uint32_t)par_get(&n->par, PRM_SUP_MISS_LIMIT));
@@ -418,8 +432,11 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outpu
             rate_valid |= 1u << j;
         }
     }
+    /* the last modal state received, as the other inputs held through a lost tick */
+    bool modal = n->modal_sampled && par_get(&n->par, PRM_NODE_MODAL_ENABLE) != 0;
     nctl_step(&n->ctl, tick, n->angle_q27, n->tip_acc_q24, n->rate_q24, in->valid | held, held,
-              rate_valid, n->command, NODE_JOINTS);
+              rate_valid, modal ? n->in.modal_delta : NULL, modal ? n->in.modal_rate : NULL,
+              n->command, NODE_JOINTS);
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         if (j >= joints || safe) {
             /* safe state: zero command; zero_torque also disables the amplifier */
@@ -478,6 +495,13 @@ void node_tick_begin(node_t *n, uint32_t tick)
     n->aux_tick = par_get(&n->par, PRM_NODE_AUX_ENABLE) != 0;  /* a change applies from a tick start */
     n->got = 0;
     n->got_aux = 0;
+    n->got_modal = 0;
+    n->modal_need = 0;
+    if (par_get(&n->par, PRM_NODE_MODAL_ENABLE) != 0) {
+        int32_t modes = par_get(&n->par, PRM_INV_N_MODES);
+        modes = modes < 0 ? 0 : (modes > (int32_t)NODE_MODES ? (int32_t)NODE_MODES : modes);
+        n->modal_need = (1u << (uint32_t)modes) - 1u;
+    }
     n->got_bad = 0;
     n->rx.valid = 0;
     struct flexarm_sync_t m = {0, 0};
@@ -493,6 +517,9 @@ bool node_tick_complete(const node_t *n)
     /* a joint whose frame of this tick came but was refused (CRC, length, implausible
      * values) sends no other one: do not wait for it (issue 9) */
     if (!n->tick_open || ((n->got | n->got_bad) & need) != need) {
+        return false;
+    }
+    if ((n->got_modal & n->modal_need) != n->modal_need && (n->got_bad & 1u) == 0u) {
         return false;
     }
     return !n->aux_tick || (n->got_aux & need) == need;
@@ -574,6 +601,40 @@ static void node_aux_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
         n->rx.tach[j] = m.tach;
         n->rx.strain[j] = m.strain;
         n->got_aux |= 1u << j;
+    }
+}
+
+/* SENSOR_MODAL_M<i>: layout of M0 for every mode (DBC). A saturated value is refused
+ * as implausible: joint 0's sample of this tick is then bad (the supervisor counts it). */
+static void node_modal_frame(node_t *n, unsigned i, const hal_can_frame_t *f)
+{
+    e2e_cause_t cause;
+    uint8_t maxd = node_max_delta(n);
+    e2e_rx_t before = n->rx_modal[i];
+    e2e_class_t cls = e2e_check(&n->rx_modal[i], f->id, f->data, f->len,
+                                FLEXARM_SENSOR_MODAL_M0_LENGTH, maxd, &cause);
+    struct flexarm_sensor_modal_m0_t m;
+    if (cls == E2E_OK || cls == E2E_LOST_SOME) {
+        (void)flexarm_sensor_modal_m0_unpack(&m, f->data, f->len);
+        if (!n->tick_open || m.counter != n->tick % E2E_COUNTER_MOD || ((n->got_modal >> i) & 1u)) {
+            cls = E2E_WRONG;
+            cause = E2E_CAUSE_COUNTER;
+        } else if ((m.status & 0x1u) != 0u) {
+            cls = E2E_WRONG;
+            cause = E2E_CAUSE_VALUE;
+        }
+        if (cls == E2E_WRONG) {
+            n->rx_modal[i] = before;
+        }
+    }
+    e2e_count(&n->e2e, cls, cause);
+    if (cls == E2E_WRONG && cause != E2E_CAUSE_COUNTER && n->tick_open) {
+        n->got_bad |= 1u;
+    }
+    if (cls == E2E_OK || cls == E2E_LOST_SOME) {
+        n->rx.modal_delta[i] = m.delta;
+        n->rx.modal_rate[i] = m.delta_dot;
+        n->got_modal |= 1u << i;
     }
 }
 
@@ -659,6 +720,13 @@ void node_on_frame(node_t *n, const hal_can_frame_t *f)
             }
             return;
         }
+    }
+    if (id >= FLEXARM_SENSOR_MODAL_M0_FRAME_ID && id < FLEXARM_SENSOR_MODAL_M0_FRAME_ID + NODE_MODES) {
+        unsigned i = (unsigned)(id - FLEXARM_SENSOR_MODAL_M0_FRAME_ID);
+        if (((n->modal_need >> i) & 1u) != 0u) {
+            node_modal_frame(n, i, f);  /* modes the node does not read are ignored */
+        }
+        return;
     }
     if (id == node_can_id(n, FLEXARM_PARAM_REQ_FRAME_ID)) {
         if (!node_len_ok(n, f, FLEXARM_PARAM_REQ_LENGTH, 0u, 1u)) {
@@ -822,13 +890,17 @@ void node_tick_end(node_t *n)
     if (n->aux_tick) {
         good &= n->got_aux;
     }
+    bool modal_in = n->modal_need != 0u && (n->got_modal & n->modal_need) == n->modal_need;
+    if (n->modal_need != 0u && !modal_in) {
+        good &= ~1u;  /* joint 0's sample includes its link's modal state */
+    }
     for (unsigned j = 0; j < joints; j++) {
         if (((good >> j) & 1u) == 0u) {
             n->deadline_miss++;
         }
     }
     node_inputs_t in = n->rx;
-    in.valid = good;
+    in.valid = good | (modal_in && (good & 1u) != 0u ? NODE_IN_MODAL : 0u);
     node_outputs_t out;
     node_step(n, n->tick, &in, &out);
     n->tick_open = false;

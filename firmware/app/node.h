@@ -93,16 +93,24 @@
 #define NODE_SIG_TACH 13u     /* raw tachometer ADC */
 #define NODE_SIG_TICK 0xF0u
 
+#define NODE_MODES CTL_MAX_MODES   /* modal inputs of joint 0's link (SENSOR_MODAL_M*) */
+#define NODE_IN_MODAL (1u << 8)     /* node_inputs_t.valid: the modal state of this tick is in */
+
 /* Raw inputs of one tick (device units). valid bit j = joint j's sensor frame was good
  * for this tick; values of an invalid joint are ignored (the last good ones are held).
  * With node.aux_enable, tach/strain come from SENSOR_AUX (part of "good"); the
- * tachometer feeds the controller when conv.tach_per_count.jN != 0. */
+ * tachometer feeds the controller when conv.tach_per_count.jN != 0. With
+ * node.modal_enable, modal_* come from SENSOR_MODAL_M0 .. M(inv.n_modes - 1) (part of
+ * joint 0's "good"; NODE_IN_MODAL), held as the other inputs through a lost tick, and go
+ * to the controller as its modal inputs (CTL_IN_MODAL, used by INV_CL). */
 typedef struct {
     int32_t encoder[NODE_JOINTS];  /* counts, wrapping */
     int16_t accel[NODE_JOINTS];    /* ADC counts */
     int16_t tach[NODE_JOINTS];     /* ADC counts (optional aux frame) */
     int16_t strain[NODE_JOINTS];   /* ADC counts (optional aux frame) */
-    uint32_t valid;
+    int32_t modal_delta[NODE_MODES];  /* modal amplitude, m Q27, |.| < 2^23 (optional modal frames) */
+    int32_t modal_rate[NODE_MODES];   /* modal rate, m/s Q24, |.| < 2^23 */
+    uint32_t valid;                /* bit j: joint j; NODE_IN_MODAL */
 } node_inputs_t;
 
 /* Raw outputs of one tick. */
@@ -122,6 +130,7 @@ typedef struct {
     nctl_t ctl;        /* the controller of all joints (core ctl.h) */
     e2e_rx_t rx_sensor[NODE_JOINTS];
     e2e_rx_t rx_aux[NODE_JOINTS];
+    e2e_rx_t rx_modal[NODE_MODES];
     e2e_counts_t e2e;
     /* tick state */
     uint32_t tick;          /* current (or last) tick index */
@@ -129,9 +138,12 @@ typedef struct {
     bool tick_open;         /* between node_tick_begin and node_tick_end */
     uint32_t got;           /* joints whose sensor frame of this tick is in */
     uint32_t got_aux;
+    uint32_t got_modal;     /* modes whose SENSOR_MODAL frame of this tick is in */
     uint32_t got_bad;       /* joints whose frame of this tick was refused (not stale) */
     uint32_t sampled;       /* joints with a good sample so far (one can be held) */
     bool aux_tick;          /* node.aux_enable as of this tick's start */
+    uint32_t modal_need;    /* modal frames this tick needs (bit i = mode i): node.modal_enable, inv.n_modes */
+    bool modal_sampled;     /* a modal state has come in (since node.modal_enable was set) */
     node_inputs_t rx;       /* raw values received this tick */
     int32_t last_enc[NODE_JOINTS];   /* last plausible encoder count (jump check) */
     bool enc_seen[NODE_JOINTS];

@@ -129,7 +129,7 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
 
 void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t *tip_acc_q24,
                const int32_t *rate_q24, uint32_t valid, uint32_t held, uint32_t rate_valid,
-               int32_t *cmd, unsigned n_cmd)
+               const int32_t *delta_q27, const int32_t *delta_dot_q24, int32_t *cmd, unsigned n_cmd)
 {
     ctl_inputs_t in;
     for (unsigned j = 0; j < NCTL_JOINTS; j++) {
@@ -139,10 +139,10 @@ void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t
         in.strain[j] = 0;
     }
     for (unsigned m = 0; m < CTL_MAX_MODES; m++) {
-        in.delta[m] = 0;
-        in.delta_dot[m] = 0;
+        in.delta[m] = delta_q27 != NULL ? delta_q27[m] : 0;
+        in.delta_dot[m] = delta_dot_q24 != NULL ? delta_dot_q24[m] : 0;
     }
-    in.valid = 0;
+    in.valid = (delta_q27 != NULL && delta_dot_q24 != NULL) ? CTL_IN_MODAL : 0u;
     for (unsigned j = 0; j < NCTL_JOINTS && j < c->joints; j++) {
         if ((valid >> j) & 1u) {
             in.valid |= CTL_IN_THETA(j) | CTL_IN_ACC(j);

@@ -28,9 +28,14 @@ class NodeLibraryMissing(RuntimeError):
     """libflexarm_node.so has not been built (run `make node-lib`)."""
 
 
+MODES = 4            # node.h NODE_MODES
+IN_MODAL = 1 << 8    # node.h NODE_IN_MODAL
+
+
 class Inputs(ctypes.Structure):
     _fields_ = [("encoder", ctypes.c_int32 * JOINTS), ("accel", ctypes.c_int16 * JOINTS),
                 ("tach", ctypes.c_int16 * JOINTS), ("strain", ctypes.c_int16 * JOINTS),
+                ("modal_delta", ctypes.c_int32 * MODES), ("modal_rate", ctypes.c_int32 * MODES),
                 ("valid", ctypes.c_uint32)]
 
 
@@ -111,8 +116,10 @@ class SilNode:
         L.node_init(self._p, node_id)
 
     # ---- per tick ----
-    def step(self, tick, encoder, accel, valid=None, tach=(0, 0, 0), strain=(0, 0, 0)):
-        """node_step: raw sensors of tick k -> (dac codes [3], command flags)."""
+    def step(self, tick, encoder, accel, valid=None, tach=(0, 0, 0), strain=(0, 0, 0), modal=None):
+        """node_step: raw sensors of tick k -> (dac codes [3], command flags). modal: joint
+        0's modal state as the SENSOR_MODAL frames carry it, [(delta raw, rate raw), ...]
+        (sets NODE_IN_MODAL)."""
         inp = Inputs()
         for j in range(JOINTS):
             inp.encoder[j] = encoder[j] if j < len(encoder) else 0
@@ -120,6 +127,10 @@ class SilNode:
             inp.tach[j] = tach[j] if j < len(tach) else 0
             inp.strain[j] = strain[j] if j < len(strain) else 0
         inp.valid = (1 << JOINTS) - 1 if valid is None else valid
+        if modal is not None:
+            for i, (d, r) in enumerate(modal[:MODES]):
+                inp.modal_delta[i], inp.modal_rate[i] = d, r
+            inp.valid |= IN_MODAL
         out = Outputs()
         lib().node_step(self._p, tick, ctypes.byref(inp), ctypes.byref(out))
         return list(out.dac), out.flags

@@ -228,6 +228,8 @@ def make_scenario(plant, controller, move, duration_s=None, sets=None):
         raise UsageError(f"--controller {controller}: the inversion law is for the one_link plant")
     if controller in ("feedback", "shaped", "composite") and plant != "two_link":
         raise UsageError(f"--controller {controller}: the Hillsley-Yurkovich laws are set up for two_link")
+    if controller == "inversion_cl":   # section 5: the closed loop on the measured modal state
+        plant_cfg.setdefault("modal_sensor", "1")
     if plant == "two_link":
         probe = _plant_defaults(plant, plant_cfg).config
         for j in (1, 2):   # the amplifier's +-10 V input spans the motor's speed range
@@ -433,16 +435,17 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
     if plant.config["q0"]:
         start = plant.config["q0"][0]
     moves = _moves(params, [start], move_deg)
+    # the plant node's SENSOR_MODAL frames (plant.modal_sensor, set for inversion_cl) feed INV_CL
+    modal = bool(plant.config["modal_sensor"])
+    params["node.modal_enable"] = modal
     _user_table_rest(params, table)
     if inv is not None:
         _inversion_table(params, inv)
     sc = Scenario("one_link", controller, move_deg, 0.0, {}, {}, params, CtlConfig([joint_config(params, 0)], inv),
                   [controller], moves)
-    # inversion_cl takes the modal state from the plant (section 5), which the CAN node has
-    # no source for (the observer is not in its parameter table): the core engine runs it
-    sc.engine = "core" if controller == "inversion_cl" else "node"
+    sc.engine = "node"
     sc.eta_m = eta
-    sc.use_modal_state = controller == "inversion_cl"
+    sc.use_modal_state = modal
     pm = nominal.paper_model()
     sc.meta = {"start_rad": [start], "target_rad": [moves[0].target_rad], "length": pm["length"], "eta_m": eta,
                "b11_0": b11, "gamma_zero_m": nominal.gamma_zero()}

@@ -115,8 +115,8 @@ def hil_plan(plant, controller, move_deg, duration_s, sets):
     if isinstance(sets, (list, tuple)):
         sets = scenario_mod.parse_sets(sets)
     sc = scenario_mod.make_scenario(plant, controller, tuple(move_deg), duration_s, sets)
-    if sc.engine != "node":   # inversion_cl, the one scenario the node has no source for
-        why = "inversion_cl takes the modal state from the plant (the node's observer is not in its parameter table)"
+    if sc.engine != "node":
+        why = f"engine {sc.engine!r} is not the node's"
         raise scenario_mod.UsageError(f"{plant} / {controller}: cannot run over CAN: {why}; "
                                       f"`flexarm sim` runs it in-process")
     return HilPlan(sc)

@@ -14,11 +14,14 @@ Two engines, one result:
          parameters set by name through the parameter service -- the code path of the
          CAN node, so a lockstep HIL run of the scenario can equal SIL bit for bit.
   core   ctl_step directly with the edge functions below (integer transcriptions of
-         node.c, tested equal to node_step), for what the node's parameter table cannot
-         express yet: the inversion law (model constants, eta; modal state from the
-         plant) and per-joint shapers (section 4.2).
+         node.c, tested equal to node_step): the reference the node engine is checked
+         against.
+With the plant's modal_sensor (inversion_cl), both take joint 0's modal state as the
+plant node's SENSOR_MODAL frames carry it (sim_plant.devices.ModalSensor).
 tests/python/test_silrun.py checks that both engines give the same DAC codes.
 """
+from sim_plant.devices import ModalSensor
+
 from . import core_ctl
 from . import params as prm
 from .ctl_config import MODE_ID
@@ -81,11 +84,8 @@ class SilRun:
         self.recorder = TraceRecorder(self.plant, _meta(scenario, self.plant, "core"))
 
     def _modal(self, inp):
-        x = self.plant.state_vector()
-        m = (len(x) - 2) // 2
-        for i in range(m):
-            inp.delta[i] = core_ctl.q(x[1 + i], 27)
-            inp.delta_dot[i] = core_ctl.q(x[m + 2 + i], 24)
+        for i, (d, r, _sat) in enumerate(ModalSensor.counts(*self.plant.modal_state())):
+            inp.delta[i], inp.delta_dot[i] = d, r
         return core_ctl.IN_MODAL
 
     def run(self, progress=None):
@@ -153,7 +153,11 @@ class NodeRun:
         valid = (1 << n) - 1
         for k in range(sc.ticks):
             r = plant.sample()
-            dac, flags = node.step(k, list(r.encoder) + [0] * (3 - n), list(r.accel) + [0] * (3 - n), valid)
+            modal = None
+            if sc.use_modal_state:   # what the plant node's SENSOR_MODAL frames carry
+                modal = [(d, v) for d, v, _sat in ModalSensor.counts(*plant.modal_state())]
+            dac, flags = node.step(k, list(r.encoder) + [0] * (3 - n), list(r.accel) + [0] * (3 - n), valid,
+                                   modal=modal)
             codes = [0 if (flags >> (j + 1)) & 1 else dac[j] for j in range(n)]
             ref = [node.signal(16 * j + self.SIG_REFERENCE) / (1 << 27) for j in range(n)]
             self.recorder.record(r, codes, ref)

@@ -91,3 +91,13 @@ def test_two_link_per_link_shapers_equal_sil_bit_for_bit(can_channel, tmp_path):
                 "--set", "plant.theta2_deg=-10", "--set", "ctl.shaper_per_joint=1"]
     _out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
     assert max(abs(hil_tr["dac1"])) > 0 and max(abs(hil_tr["dac2"])) > 0
+
+
+def test_one_link_closed_loop_inversion_equals_sil_bit_for_bit(can_channel, tmp_path):
+    """inversion_cl over CAN: the plant node sends the link's modal state (SENSOR_MODAL_M0,
+    M1; plant.modal_sensor), the node feeds it to INV_CL (node.modal_enable): the HIL trace
+    equals SIL's exactly. Short (0.2 s) for TCG."""
+    scenario = ["--plant", "one_link", "--controller", "inversion_cl", "--move", "90", "--duration", "0.2",
+                "--set", "plant.encoder_cpr=1048576"]
+    out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
+    assert out["faults"] == [] and max(abs(hil_tr["torque"])) > 0

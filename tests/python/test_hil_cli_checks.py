@@ -1,6 +1,6 @@
 """`flexarm hil` checks the scenario as `flexarm sim` builds it before any VM boots: a
-configuration the firmware refuses (eta beyond the stability bound) or one the node cannot
-be given over CAN exits 2 with one line."""
+configuration the firmware refuses (eta beyond the stability bound) or a plant key the model
+does not have exits 2 with one line."""
 import subprocess
 import sys
 
@@ -16,7 +16,7 @@ def test_eta_beyond_the_bound_refused_before_boot():
     assert len(r.stderr.strip().splitlines()) == 1 and "stability bound" in r.stderr and "booting" not in r.stderr
 
 
-def test_inversion_cl_cannot_run_over_can_says_why():
-    r = hil("--plant", "one_link", "--controller", "inversion_cl", "--move", "90")
-    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
-    assert "cannot run over CAN" in r.stderr and "modal state" in r.stderr
+def test_a_plant_key_the_model_lacks_is_refused_before_boot():
+    r = hil("--plant", "two_link", "--controller", "shaped", "--move", "20,20", "--set", "plant.modal_sensor=1")
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and "modal_sensor" in r.stderr and "booting" not in r.stderr

@@ -54,3 +54,14 @@ def test_hil_plan_reference_beyond_the_trace_ring_is_complete(tmp_path):
     tr, _start, _log = run_plan_on_rig(plan, tmp_path)
     assert len(tr) == ticks and np.all(np.isfinite(tr["theta_ref"]))
     assert trace_differences(tr, silrun.run(plan.sc)) == []
+
+
+def test_hil_plan_closed_loop_inversion_on_the_plants_modal_frames(tmp_path):
+    """inversion_cl over CAN: the plant node sends its modal state (SENSOR_MODAL_M<i>,
+    plant.modal_sensor), the node feeds it to INV_CL (node.modal_enable); the trace equals
+    SIL's, which takes the same integers."""
+    plan = scenarios.hil_plan("one_link", "inversion_cl", (90,), 0.4, ["plant.encoder_cpr=1048576"])
+    assert "modal_sensor=1" in plan.plant_config and plan.sc.node_params["node.modal_enable"] is True
+    tr, _start, _log = run_plan_on_rig(plan, tmp_path)
+    assert trace_differences(tr, silrun.run(plan.sc)) == []
+    assert np.any(tr["torque"] != 0)

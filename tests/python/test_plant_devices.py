@@ -146,3 +146,23 @@ def test_joint_friction_damps_free_modes():
     for _ in range(2000):
         p.advance([0])
     assert abs(p.true_state()["theta_dot"][0]) < 0.2
+
+
+def test_modal_sensor_quantises_and_saturates_at_24_bits():
+    """SENSOR_MODAL_M<i> values: m Q27 and m/s Q24, nearest, saturated at +-(2^23 - 1) with
+    the saturation reported."""
+    c = devices.ModalSensor.counts([0.01, -1.0, 2 ** -28 * 1.2], [0.25, 0.0, -0.6])
+    assert c[0] == (round(0.01 * 2 ** 27), round(0.25 * 2 ** 24), False)
+    assert c[1] == (-(2 ** 23 - 1), 0, True)
+    assert c[2] == (1, -(2 ** 23 - 1), True)
+
+
+def test_modal_state_of_the_one_link_arm_and_none_for_two_links():
+    p = sim_plant.make_plant("one_link", noise=False, modal_sensor=True)
+    x = p.state_vector()
+    x[1], x[4] = 0.004, -0.03                 # [theta, d1, d2, theta_dot, d1_dot, d2_dot]
+    p.set_state(x)
+    deltas, rates = p.modal_state()
+    assert deltas == [0.004, 0.0] and rates == [-0.03, 0.0]
+    with pytest.raises(ValueError, match="no modal-state sensor"):
+        sim_plant.make_plant("two_link", noise=False).modal_state()

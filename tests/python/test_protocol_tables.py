@@ -109,8 +109,19 @@ def test_two_link_bus_load_under_half():
     assert load == pytest.approx(expected / 1e6)
     assert load < 0.5
     # the optional tachometer/strain frames are reported, not part of the budget
-    load_aux, _ = busload.bus_load(db, joints=2, aux=True)
-    assert load_aux > load
+    load_aux, aux_rows = busload.bus_load(db, joints=2, aux=True)
+    assert load_aux > load and not any(r["name"].startswith("SENSOR_MODAL") for r in aux_rows)
+
+
+def test_one_link_closed_loop_inversion_bus_load():
+    """inversion_cl: one joint and the modal state of its two modes (SENSOR_MODAL_M0, M1)."""
+    db = cantools.database.load_file(str(ROOT / "protocol" / "flexarm.dbc"))
+    base, _ = busload.bus_load(db, joints=1)
+    load, rows = busload.bus_load(db, joints=1, modal=2)
+    assert {r["name"] for r in rows} - {r["name"] for r in busload.bus_load(db, joints=1)[1]} == \
+        {"SENSOR_MODAL_M0", "SENSOR_MODAL_M1"}
+    # 61.6 %: the 50 % budget (DESIGN.md) is the two-link arm's; this bench carries one joint
+    assert load == pytest.approx(base + 2 * 135 * 1000 / 1e6) and load < 0.65
 
 
 def test_busload_cli_json():

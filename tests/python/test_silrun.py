@@ -158,6 +158,8 @@ def test_hil_plan_configures_by_name_and_retries_a_late_start():
     ("one_link", "inversion_ol", "90", {"plant.encoder_cpr": "1048576"}),
     ("one_link", "inversion_ol", "90", {"plant.encoder_cpr": "1048576", "ctl.eta": "0.27432"}),
     ("two_link", "shaped", "20,20", {"plant.theta2_deg": "-10", "ctl.shaper_per_joint": "1"}),
+    ("one_link", "inversion_cl", "90", {"plant.encoder_cpr": "1048576"}),
+    ("one_link", "inversion_cl", "90", {"plant.encoder_cpr": "1048576", "plant.load_scale": "2"}),
     ("two_link", "composite", "20,20", {"shaper.modes.j0": "3", "shaper.modes.j1": "2"}),
 ])
 def test_node_engine_equals_core_engine_bit_for_bit(plant, ctrl, move, sets):
@@ -184,8 +186,8 @@ def test_inversion_model_and_eta_go_to_the_node_table():
     assert p["inv.eta"] == pytest.approx(0.27432, abs=1e-7) and p["inv.kp"] == 2500 and p["inv.kv"] == 100
     assert p["inv.gamma_margin"] == pytest.approx(scenario.GAMMA_MARGIN, abs=1e-9)
     assert scenarios.hil_plan("one_link", "inversion_ol", (90,), 1.0, ["ctl.eta=0.27432"]).sc.engine == "node"
-    with pytest.raises(UsageError, match="cannot run over CAN.*modal state"):
-        scenarios.hil_plan("one_link", "inversion_cl", (90,), 1.0, [])
+    cl = scenarios.hil_plan("one_link", "inversion_cl", (90,), 1.0, [])   # modal frames from the plant node
+    assert cl.sc.engine == "node" and "modal_sensor=1" in cl.plant_config
     node = node_sil.SilNode()
     for name, value in p.items():
         if not name.startswith("ctl.mode."):
@@ -205,7 +207,7 @@ def test_inversion_model_and_eta_go_to_the_node_table():
 
 def test_engines_by_controller():
     assert scenario.make_scenario("one_link", "inversion_ol", "90", 1.0, {}).engine == "node"
-    assert scenario.make_scenario("one_link", "inversion_cl", "90", 1.0, {}).engine == "core"
+    assert scenario.make_scenario("one_link", "inversion_cl", "90", 1.0, {}).engine == "node"
     assert scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"ctl.shaper_per_joint": "1"}).engine == "node"
     assert scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {}).engine == "node"
 

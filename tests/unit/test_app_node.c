@@ -524,7 +524,7 @@ static void test_move_at_all_or_nothing(void **state)
 static void test_conversions(void **state)
 {
     (void)state;
-    node_inputs_t in = {{7200, -2000, 0}, {1000, -32766, 0}, {0, 0, 0}, {0, 0, 0}, 3};
+    node_inputs_t in = {{7200, -2000, 0}, {1000, -32766, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, 3};
     node_outputs_t out;
     node_step(&node_a, 0, &in, &out);
     /* 7200 counts of the 1800-line encoder = 2 pi rad; 2000 counts at 500 lines = 2 pi */
@@ -713,6 +713,63 @@ static void test_trace_stream_records_past_its_length_and_uploads_while_recordin
     assert_int_equal(trc_count(&node_a.trc), 70005);
 }
 
+/* One CAN-path tick with both joints' sensor frames and the given modal frames. */
+static void tf_tick_modal(node_t *n, uint32_t k, unsigned modes, uint8_t status, bool *complete)
+{
+    node_tick_begin(n, k);
+    for (unsigned j = 0; j < 2u; j++) {
+        hal_can_frame_t f = tf_sensor(j, k, enc0[j], acc0[j], 0);
+        tf_deliver(n, &f);
+    }
+    for (unsigned i = 0; i < modes; i++) {
+        hal_can_frame_t f = tf_modal(i, k, (int32_t)(1000 * (i + 1) + k), -(int32_t)(10 * (i + 1) + k), status);
+        tf_deliver(n, &f);
+    }
+    *complete = node_tick_complete(n);
+    node_tick_end(n);
+}
+
+static void test_modal_frames_feed_joint_0_and_count_as_its_sample(void **state)
+{
+    (void)state;
+    bool complete;
+    /* not enabled: modal frames are ignored and not waited for */
+    tf_tick_modal(&node_a, 0, 2, 0, &complete);
+    assert_true(complete);
+    assert_false(node_a.modal_sampled);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_INV_N_MODES, 2, NULL), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_NODE_MODAL_ENABLE, 1, NULL), PAR_OK);
+    /* modes 0 and 1 read (inv.n_modes = 2); a mode-2 frame is ignored */
+    tf_tick_modal(&node_a, 1, 3, 0, &complete);
+    assert_true(complete);
+    assert_true(node_a.modal_sampled);
+    assert_true((node_a.in.valid & NODE_IN_MODAL) != 0u);
+    assert_int_equal(node_a.in.modal_delta[0], 1001);
+    assert_int_equal(node_a.in.modal_rate[1], -21);
+    assert_int_equal(node_a.in.modal_delta[2], 0);
+    uint32_t miss = node_a.deadline_miss;
+    /* one mode missing: the tick waits for it; at the end joint 0's sample is bad and the
+     * last modal state is held */
+    tf_tick_modal(&node_a, 2, 1, 0, &complete);
+    assert_false(complete);
+    assert_int_equal(node_a.deadline_miss, miss + 1u);
+    assert_true((node_a.in.valid & 1u) == 0u && (node_a.in.valid & 2u) != 0u);
+    assert_int_equal(node_a.in.modal_delta[0], 1001);
+    assert_int_equal(node_a.sup.miss[0], 1);
+    /* a saturated value is refused as implausible: no wait, joint 0 bad, counted */
+    uint32_t wrong = node_a.e2e.bad_value;
+    tf_tick_modal(&node_a, 3, 2, 1, &complete);
+    assert_true(complete);
+    assert_true((node_a.in.valid & 1u) == 0u);
+    assert_int_equal(node_a.e2e.bad_value, wrong + 2u);
+    assert_int_equal(node_a.in.modal_delta[0], 1001);
+    /* back to good frames */
+    tf_tick_modal(&node_a, 4, 2, 0, &complete);
+    assert_true(complete && (node_a.in.valid & 1u) != 0u);
+    assert_int_equal(node_a.in.modal_delta[1], 2004);
+    assert_int_equal(node_a.sup.miss[0], 0);
+}
+
 static void test_trace_fault_and_request_triggers(void **state)
 {
     (void)state;
@@ -870,6 +927,7 @@ int main(void)
         cmocka_unit_test_setup(test_conversions, setup),
         cmocka_unit_test_setup(test_trace_move_trigger_and_upload, setup),
         cmocka_unit_test_setup(test_trace_fault_and_request_triggers, setup),
+        cmocka_unit_test_setup(test_modal_frames_feed_joint_0_and_count_as_its_sample, setup),
         cmocka_unit_test_setup(test_trace_stream_records_past_its_length_and_uploads_while_recording, setup),
         cmocka_unit_test_setup(test_controller_refusals_change_nothing, setup),
         cmocka_unit_test_setup(test_tx_full_counted, setup),

@@ -730,6 +730,414 @@ bool flexarm_sensor_aux_j2_strain_is_in_range(int16_t value)
     return (true);
 }
 
+int flexarm_sensor_modal_m0_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_modal_m0_t *src_p,
+    size_t size)
+{
+    uint32_t delta;
+    uint32_t delta_dot;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0x0fu);
+    dst_p[1] |= pack_left_shift_u8(src_p->status, 4u, 0xf0u);
+    delta = (uint32_t)src_p->delta;
+    dst_p[2] |= pack_left_shift_u32(delta, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(delta, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(delta, 16u, 0xffu);
+    delta_dot = (uint32_t)src_p->delta_dot;
+    dst_p[5] |= pack_left_shift_u32(delta_dot, 0u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(delta_dot, 8u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(delta_dot, 16u, 0xffu);
+
+    return (8);
+}
+
+int flexarm_sensor_modal_m0_unpack(
+    struct flexarm_sensor_modal_m0_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t delta;
+    uint32_t delta_dot;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->crc = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0x0fu);
+    dst_p->status = unpack_right_shift_u8(src_p[1], 4u, 0xf0u);
+    delta = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    delta |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    delta |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+
+    if ((delta & (1u << 23)) != 0u) {
+        delta |= 0xff000000u;
+    }
+
+    dst_p->delta = (int32_t)delta;
+    delta_dot = unpack_right_shift_u32(src_p[5], 0u, 0xffu);
+    delta_dot |= unpack_left_shift_u32(src_p[6], 8u, 0xffu);
+    delta_dot |= unpack_left_shift_u32(src_p[7], 16u, 0xffu);
+
+    if ((delta_dot & (1u << 23)) != 0u) {
+        delta_dot |= 0xff000000u;
+    }
+
+    dst_p->delta_dot = (int32_t)delta_dot;
+
+    return (0);
+}
+
+int flexarm_sensor_modal_m0_init(struct flexarm_sensor_modal_m0_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct flexarm_sensor_modal_m0_t));
+
+    return 0;
+}
+
+bool flexarm_sensor_modal_m0_crc_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_sensor_modal_m0_counter_is_in_range(uint8_t value)
+{
+    return (value <= 14u);
+}
+
+bool flexarm_sensor_modal_m0_status_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool flexarm_sensor_modal_m0_delta_is_in_range(int32_t value)
+{
+    return ((value >= -8388608) && (value <= 8388607));
+}
+
+bool flexarm_sensor_modal_m0_delta_dot_is_in_range(int32_t value)
+{
+    return ((value >= -8388608) && (value <= 8388607));
+}
+
+int flexarm_sensor_modal_m1_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_modal_m1_t *src_p,
+    size_t size)
+{
+    uint32_t delta;
+    uint32_t delta_dot;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0x0fu);
+    dst_p[1] |= pack_left_shift_u8(src_p->status, 4u, 0xf0u);
+    delta = (uint32_t)src_p->delta;
+    dst_p[2] |= pack_left_shift_u32(delta, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(delta, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(delta, 16u, 0xffu);
+    delta_dot = (uint32_t)src_p->delta_dot;
+    dst_p[5] |= pack_left_shift_u32(delta_dot, 0u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(delta_dot, 8u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(delta_dot, 16u, 0xffu);
+
+    return (8);
+}
+
+int flexarm_sensor_modal_m1_unpack(
+    struct flexarm_sensor_modal_m1_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t delta;
+    uint32_t delta_dot;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->crc = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0x0fu);
+    dst_p->status = unpack_right_shift_u8(src_p[1], 4u, 0xf0u);
+    delta = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    delta |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    delta |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+
+    if ((delta & (1u << 23)) != 0u) {
+        delta |= 0xff000000u;
+    }
+
+    dst_p->delta = (int32_t)delta;
+    delta_dot = unpack_right_shift_u32(src_p[5], 0u, 0xffu);
+    delta_dot |= unpack_left_shift_u32(src_p[6], 8u, 0xffu);
+    delta_dot |= unpack_left_shift_u32(src_p[7], 16u, 0xffu);
+
+    if ((delta_dot & (1u << 23)) != 0u) {
+        delta_dot |= 0xff000000u;
+    }
+
+    dst_p->delta_dot = (int32_t)delta_dot;
+
+    return (0);
+}
+
+int flexarm_sensor_modal_m1_init(struct flexarm_sensor_modal_m1_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct flexarm_sensor_modal_m1_t));
+
+    return 0;
+}
+
+bool flexarm_sensor_modal_m1_crc_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_sensor_modal_m1_counter_is_in_range(uint8_t value)
+{
+    return (value <= 14u);
+}
+
+bool flexarm_sensor_modal_m1_status_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool flexarm_sensor_modal_m1_delta_is_in_range(int32_t value)
+{
+    return ((value >= -8388608) && (value <= 8388607));
+}
+
+bool flexarm_sensor_modal_m1_delta_dot_is_in_range(int32_t value)
+{
+    return ((value >= -8388608) && (value <= 8388607));
+}
+
+int flexarm_sensor_modal_m2_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_modal_m2_t *src_p,
+    size_t size)
+{
+    uint32_t delta;
+    uint32_t delta_dot;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0x0fu);
+    dst_p[1] |= pack_left_shift_u8(src_p->status, 4u, 0xf0u);
+    delta = (uint32_t)src_p->delta;
+    dst_p[2] |= pack_left_shift_u32(delta, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(delta, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(delta, 16u, 0xffu);
+    delta_dot = (uint32_t)src_p->delta_dot;
+    dst_p[5] |= pack_left_shift_u32(delta_dot, 0u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(delta_dot, 8u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(delta_dot, 16u, 0xffu);
+
+    return (8);
+}
+
+int flexarm_sensor_modal_m2_unpack(
+    struct flexarm_sensor_modal_m2_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t delta;
+    uint32_t delta_dot;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->crc = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0x0fu);
+    dst_p->status = unpack_right_shift_u8(src_p[1], 4u, 0xf0u);
+    delta = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    delta |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    delta |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+
+    if ((delta & (1u << 23)) != 0u) {
+        delta |= 0xff000000u;
+    }
+
+    dst_p->delta = (int32_t)delta;
+    delta_dot = unpack_right_shift_u32(src_p[5], 0u, 0xffu);
+    delta_dot |= unpack_left_shift_u32(src_p[6], 8u, 0xffu);
+    delta_dot |= unpack_left_shift_u32(src_p[7], 16u, 0xffu);
+
+    if ((delta_dot & (1u << 23)) != 0u) {
+        delta_dot |= 0xff000000u;
+    }
+
+    dst_p->delta_dot = (int32_t)delta_dot;
+
+    return (0);
+}
+
+int flexarm_sensor_modal_m2_init(struct flexarm_sensor_modal_m2_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct flexarm_sensor_modal_m2_t));
+
+    return 0;
+}
+
+bool flexarm_sensor_modal_m2_crc_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_sensor_modal_m2_counter_is_in_range(uint8_t value)
+{
+    return (value <= 14u);
+}
+
+bool flexarm_sensor_modal_m2_status_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool flexarm_sensor_modal_m2_delta_is_in_range(int32_t value)
+{
+    return ((value >= -8388608) && (value <= 8388607));
+}
+
+bool flexarm_sensor_modal_m2_delta_dot_is_in_range(int32_t value)
+{
+    return ((value >= -8388608) && (value <= 8388607));
+}
+
+int flexarm_sensor_modal_m3_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_modal_m3_t *src_p,
+    size_t size)
+{
+    uint32_t delta;
+    uint32_t delta_dot;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0x0fu);
+    dst_p[1] |= pack_left_shift_u8(src_p->status, 4u, 0xf0u);
+    delta = (uint32_t)src_p->delta;
+    dst_p[2] |= pack_left_shift_u32(delta, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(delta, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(delta, 16u, 0xffu);
+    delta_dot = (uint32_t)src_p->delta_dot;
+    dst_p[5] |= pack_left_shift_u32(delta_dot, 0u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(delta_dot, 8u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(delta_dot, 16u, 0xffu);
+
+    return (8);
+}
+
+int flexarm_sensor_modal_m3_unpack(
+    struct flexarm_sensor_modal_m3_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t delta;
+    uint32_t delta_dot;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->crc = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0x0fu);
+    dst_p->status = unpack_right_shift_u8(src_p[1], 4u, 0xf0u);
+    delta = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    delta |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    delta |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+
+    if ((delta & (1u << 23)) != 0u) {
+        delta |= 0xff000000u;
+    }
+
+    dst_p->delta = (int32_t)delta;
+    delta_dot = unpack_right_shift_u32(src_p[5], 0u, 0xffu);
+    delta_dot |= unpack_left_shift_u32(src_p[6], 8u, 0xffu);
+    delta_dot |= unpack_left_shift_u32(src_p[7], 16u, 0xffu);
+
+    if ((delta_dot & (1u << 23)) != 0u) {
+        delta_dot |= 0xff000000u;
+    }
+
+    dst_p->delta_dot = (int32_t)delta_dot;
+
+    return (0);
+}
+
+int flexarm_sensor_modal_m3_init(struct flexarm_sensor_modal_m3_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct flexarm_sensor_modal_m3_t));
+
+    return 0;
+}
+
+bool flexarm_sensor_modal_m3_crc_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_sensor_modal_m3_counter_is_in_range(uint8_t value)
+{
+    return (value <= 14u);
+}
+
+bool flexarm_sensor_modal_m3_status_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool flexarm_sensor_modal_m3_delta_is_in_range(int32_t value)
+{
+    return ((value >= -8388608) && (value <= 8388607));
+}
+
+bool flexarm_sensor_modal_m3_delta_dot_is_in_range(int32_t value)
+{
+    return ((value >= -8388608) && (value <= 8388607));
+}
+
 int flexarm_command_pack(
     uint8_t *dst_p,
     const struct flexarm_command_t *src_p,

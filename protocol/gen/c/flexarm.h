@@ -52,6 +52,10 @@ extern "C" {
 #define FLEXARM_SENSOR_AUX_J0_FRAME_ID (0x191u)
 #define FLEXARM_SENSOR_AUX_J1_FRAME_ID (0x192u)
 #define FLEXARM_SENSOR_AUX_J2_FRAME_ID (0x193u)
+#define FLEXARM_SENSOR_MODAL_M0_FRAME_ID (0x199u)
+#define FLEXARM_SENSOR_MODAL_M1_FRAME_ID (0x19au)
+#define FLEXARM_SENSOR_MODAL_M2_FRAME_ID (0x19bu)
+#define FLEXARM_SENSOR_MODAL_M3_FRAME_ID (0x19cu)
 #define FLEXARM_COMMAND_FRAME_ID (0x201u)
 #define FLEXARM_STOP_REQ_FRAME_ID (0x11u)
 #define FLEXARM_PARAM_RSP_FRAME_ID (0x581u)
@@ -74,6 +78,10 @@ extern "C" {
 #define FLEXARM_SENSOR_AUX_J0_LENGTH (6u)
 #define FLEXARM_SENSOR_AUX_J1_LENGTH (6u)
 #define FLEXARM_SENSOR_AUX_J2_LENGTH (6u)
+#define FLEXARM_SENSOR_MODAL_M0_LENGTH (8u)
+#define FLEXARM_SENSOR_MODAL_M1_LENGTH (8u)
+#define FLEXARM_SENSOR_MODAL_M2_LENGTH (8u)
+#define FLEXARM_SENSOR_MODAL_M3_LENGTH (8u)
 #define FLEXARM_COMMAND_LENGTH (8u)
 #define FLEXARM_STOP_REQ_LENGTH (2u)
 #define FLEXARM_PARAM_RSP_LENGTH (8u)
@@ -96,6 +104,10 @@ extern "C" {
 #define FLEXARM_SENSOR_AUX_J0_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_AUX_J1_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_AUX_J2_IS_EXTENDED (0)
+#define FLEXARM_SENSOR_MODAL_M0_IS_EXTENDED (0)
+#define FLEXARM_SENSOR_MODAL_M1_IS_EXTENDED (0)
+#define FLEXARM_SENSOR_MODAL_M2_IS_EXTENDED (0)
+#define FLEXARM_SENSOR_MODAL_M3_IS_EXTENDED (0)
 #define FLEXARM_COMMAND_IS_EXTENDED (0)
 #define FLEXARM_STOP_REQ_IS_EXTENDED (0)
 #define FLEXARM_PARAM_RSP_IS_EXTENDED (0)
@@ -118,6 +130,10 @@ extern "C" {
 #define FLEXARM_SENSOR_AUX_J0_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_AUX_J1_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_AUX_J2_CYCLE_TIME_MS (1u)
+#define FLEXARM_SENSOR_MODAL_M0_CYCLE_TIME_MS (1u)
+#define FLEXARM_SENSOR_MODAL_M1_CYCLE_TIME_MS (1u)
+#define FLEXARM_SENSOR_MODAL_M2_CYCLE_TIME_MS (1u)
+#define FLEXARM_SENSOR_MODAL_M3_CYCLE_TIME_MS (1u)
 #define FLEXARM_COMMAND_CYCLE_TIME_MS (1u)
 #define FLEXARM_HEARTBEAT_CYCLE_TIME_MS (100u)
 #define FLEXARM_CAN_STATUS_CYCLE_TIME_MS (1000u)
@@ -146,6 +162,10 @@ extern "C" {
 #define FLEXARM_SENSOR_AUX_J0_NAME "SENSOR_AUX_J0"
 #define FLEXARM_SENSOR_AUX_J1_NAME "SENSOR_AUX_J1"
 #define FLEXARM_SENSOR_AUX_J2_NAME "SENSOR_AUX_J2"
+#define FLEXARM_SENSOR_MODAL_M0_NAME "SENSOR_MODAL_M0"
+#define FLEXARM_SENSOR_MODAL_M1_NAME "SENSOR_MODAL_M1"
+#define FLEXARM_SENSOR_MODAL_M2_NAME "SENSOR_MODAL_M2"
+#define FLEXARM_SENSOR_MODAL_M3_NAME "SENSOR_MODAL_M3"
 #define FLEXARM_COMMAND_NAME "COMMAND"
 #define FLEXARM_STOP_REQ_NAME "STOP_REQ"
 #define FLEXARM_PARAM_RSP_NAME "PARAM_RSP"
@@ -193,6 +213,26 @@ extern "C" {
 #define FLEXARM_SENSOR_AUX_J2_STATUS_NAME "Status"
 #define FLEXARM_SENSOR_AUX_J2_TACH_NAME "Tach"
 #define FLEXARM_SENSOR_AUX_J2_STRAIN_NAME "Strain"
+#define FLEXARM_SENSOR_MODAL_M0_CRC_NAME "Crc"
+#define FLEXARM_SENSOR_MODAL_M0_COUNTER_NAME "Counter"
+#define FLEXARM_SENSOR_MODAL_M0_STATUS_NAME "Status"
+#define FLEXARM_SENSOR_MODAL_M0_DELTA_NAME "Delta"
+#define FLEXARM_SENSOR_MODAL_M0_DELTA_DOT_NAME "DeltaDot"
+#define FLEXARM_SENSOR_MODAL_M1_CRC_NAME "Crc"
+#define FLEXARM_SENSOR_MODAL_M1_COUNTER_NAME "Counter"
+#define FLEXARM_SENSOR_MODAL_M1_STATUS_NAME "Status"
+#define FLEXARM_SENSOR_MODAL_M1_DELTA_NAME "Delta"
+#define FLEXARM_SENSOR_MODAL_M1_DELTA_DOT_NAME "DeltaDot"
+#define FLEXARM_SENSOR_MODAL_M2_CRC_NAME "Crc"
+#define FLEXARM_SENSOR_MODAL_M2_COUNTER_NAME "Counter"
+#define FLEXARM_SENSOR_MODAL_M2_STATUS_NAME "Status"
+#define FLEXARM_SENSOR_MODAL_M2_DELTA_NAME "Delta"
+#define FLEXARM_SENSOR_MODAL_M2_DELTA_DOT_NAME "DeltaDot"
+#define FLEXARM_SENSOR_MODAL_M3_CRC_NAME "Crc"
+#define FLEXARM_SENSOR_MODAL_M3_COUNTER_NAME "Counter"
+#define FLEXARM_SENSOR_MODAL_M3_STATUS_NAME "Status"
+#define FLEXARM_SENSOR_MODAL_M3_DELTA_NAME "Delta"
+#define FLEXARM_SENSOR_MODAL_M3_DELTA_DOT_NAME "DeltaDot"
 #define FLEXARM_COMMAND_CRC_NAME "Crc"
 #define FLEXARM_COMMAND_COUNTER_NAME "Counter"
 #define FLEXARM_COMMAND_FLAGS_NAME "Flags"
@@ -548,6 +588,188 @@ struct flexarm_sensor_aux_j2_t {
      * Offset: 0
      */
     int16_t strain;
+};
+
+/**
+ * Signals in message SENSOR_MODAL_M0.
+ *
+ * Optional modal state of joint 0's link, mode 0 (De Luca-Siciliano section 5 assumes it measured; the emulator sends its own), sampled at SYNC, only when the plant is asked for it; the node reads modes 0 .. inv.n_modes - 1 with node.modal_enable.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct flexarm_sensor_modal_m0_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
+
+    /**
+     * Range: 0..14 (0..14 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t counter;
+
+    /**
+     * bit0 a value saturated at its range.
+     *
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * Modal amplitude delta_i, m Q27 (24 bits: +-0.0625 m), saturated at the range (Status bit0).
+     *
+     * Range: -8388608..8388607 (-0.0625..0.0625 m)
+     * Scale: 7.450580596923828e-09
+     * Offset: 0
+     */
+    int32_t delta;
+
+    /**
+     * Modal rate, m/s Q24 (24 bits: +-0.5 m/s), saturated at the range (Status bit0).
+     *
+     * Range: -8388608..8388607 (-0.5..0.5 m/s)
+     * Scale: 5.960464477539063e-08
+     * Offset: 0
+     */
+    int32_t delta_dot;
+};
+
+/**
+ * Signals in message SENSOR_MODAL_M1.
+ *
+ * Optional modal state of joint 0's link, mode 1 (layout as SENSOR_MODAL_M0).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct flexarm_sensor_modal_m1_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
+
+    /**
+     * Range: 0..14 (0..14 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t counter;
+
+    /**
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * Range: -8388608..8388607 (-0.0625..0.0625 m)
+     * Scale: 7.450580596923828e-09
+     * Offset: 0
+     */
+    int32_t delta;
+
+    /**
+     * Range: -8388608..8388607 (-0.5..0.5 m/s)
+     * Scale: 5.960464477539063e-08
+     * Offset: 0
+     */
+    int32_t delta_dot;
+};
+
+/**
+ * Signals in message SENSOR_MODAL_M2.
+ *
+ * Optional modal state of joint 0's link, mode 2 (layout as SENSOR_MODAL_M0).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct flexarm_sensor_modal_m2_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
+
+    /**
+     * Range: 0..14 (0..14 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t counter;
+
+    /**
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * Range: -8388608..8388607 (-0.0625..0.0625 m)
+     * Scale: 7.450580596923828e-09
+     * Offset: 0
+     */
+    int32_t delta;
+
+    /**
+     * Range: -8388608..8388607 (-0.5..0.5 m/s)
+     * Scale: 5.960464477539063e-08
+     * Offset: 0
+     */
+    int32_t delta_dot;
+};
+
+/**
+ * Signals in message SENSOR_MODAL_M3.
+ *
+ * Optional modal state of joint 0's link, mode 3 (layout as SENSOR_MODAL_M0).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct flexarm_sensor_modal_m3_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
+
+    /**
+     * Range: 0..14 (0..14 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t counter;
+
+    /**
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * Range: -8388608..8388607 (-0.0625..0.0625 m)
+     * Scale: 7.450580596923828e-09
+     * Offset: 0
+     */
+    int32_t delta;
+
+    /**
+     * Range: -8388608..8388607 (-0.5..0.5 m/s)
+     * Scale: 5.960464477539063e-08
+     * Offset: 0
+     */
+    int32_t delta_dot;
 };
 
 /**
@@ -1648,6 +1870,334 @@ bool flexarm_sensor_aux_j2_tach_is_in_range(int16_t value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_aux_j2_strain_is_in_range(int16_t value);
+
+/**
+ * Pack message SENSOR_MODAL_M0.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int flexarm_sensor_modal_m0_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_modal_m0_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message SENSOR_MODAL_M0.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int flexarm_sensor_modal_m0_unpack(
+    struct flexarm_sensor_modal_m0_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from SENSOR_MODAL_M0.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int flexarm_sensor_modal_m0_init(struct flexarm_sensor_modal_m0_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m0_crc_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m0_counter_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m0_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m0_delta_is_in_range(int32_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m0_delta_dot_is_in_range(int32_t value);
+
+/**
+ * Pack message SENSOR_MODAL_M1.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int flexarm_sensor_modal_m1_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_modal_m1_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message SENSOR_MODAL_M1.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int flexarm_sensor_modal_m1_unpack(
+    struct flexarm_sensor_modal_m1_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from SENSOR_MODAL_M1.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int flexarm_sensor_modal_m1_init(struct flexarm_sensor_modal_m1_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m1_crc_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m1_counter_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m1_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m1_delta_is_in_range(int32_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m1_delta_dot_is_in_range(int32_t value);
+
+/**
+ * Pack message SENSOR_MODAL_M2.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int flexarm_sensor_modal_m2_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_modal_m2_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message SENSOR_MODAL_M2.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int flexarm_sensor_modal_m2_unpack(
+    struct flexarm_sensor_modal_m2_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from SENSOR_MODAL_M2.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int flexarm_sensor_modal_m2_init(struct flexarm_sensor_modal_m2_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m2_crc_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m2_counter_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m2_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m2_delta_is_in_range(int32_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m2_delta_dot_is_in_range(int32_t value);
+
+/**
+ * Pack message SENSOR_MODAL_M3.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int flexarm_sensor_modal_m3_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_modal_m3_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message SENSOR_MODAL_M3.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int flexarm_sensor_modal_m3_unpack(
+    struct flexarm_sensor_modal_m3_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from SENSOR_MODAL_M3.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int flexarm_sensor_modal_m3_init(struct flexarm_sensor_modal_m3_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m3_crc_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m3_counter_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m3_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m3_delta_is_in_range(int32_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m3_delta_dot_is_in_range(int32_t value);
 
 /**
  * Pack message COMMAND.

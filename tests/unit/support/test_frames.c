@@ -35,6 +35,16 @@ hal_can_frame_t tf_aux(unsigned joint, uint32_t counter, int16_t tach, int16_t s
     return tf_frame(id, d, 6);
 }
 
+hal_can_frame_t tf_modal(unsigned mode, uint32_t counter, int32_t delta, int32_t rate, uint8_t status)
+{
+    struct flexarm_sensor_modal_m0_t m = {0, 0, status, delta, rate};
+    uint8_t d[8];
+    (void)flexarm_sensor_modal_m0_pack(d, &m, sizeof d);
+    uint16_t id = (uint16_t)(FLEXARM_SENSOR_MODAL_M0_FRAME_ID + mode);
+    e2e_protect(id, d, 8, counter);
+    return tf_frame(id, d, 8);
+}
+
 hal_can_frame_t tf_param_req(const node_t *n, uint8_t op, uint8_t seq, uint16_t id, int32_t value)
 {
     struct flexarm_param_req_t m = {op, seq, id, value};
