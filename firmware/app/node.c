@@ -540,20 +540,35 @@ static uint8_t node_max_delta(const node_t *n)
     return (uint8_t)(d > 7 ? 7 : d);
 }
 
+/* The checks every cyclic sensor frame passes: e2e_check (length, CRC, counter window),
+ * then the counter of this tick's SYNC and the first good frame of its kind this tick
+ * (`already`). Usable frames come back E2E_OK or E2E_LOST_SOME with *before holding the
+ * receiver state, which the caller restores when it refuses the values: a refused frame
+ * does not advance the E2E state. */
+static e2e_class_t node_rx_fresh(node_t *n, e2e_rx_t *rx, const hal_can_frame_t *f, uint8_t len,
+                                 bool already, e2e_rx_t *before, e2e_cause_t *cause)
+{
+    *before = *rx;
+    e2e_class_t cls = e2e_check(rx, f->id, f->data, f->len, len, node_max_delta(n), cause);
+    if ((cls == E2E_OK || cls == E2E_LOST_SOME) &&
+        (!n->tick_open || e2e_counter(f->data) != n->tick % E2E_COUNTER_MOD || already)) {
+        *rx = *before;
+        *cause = E2E_CAUSE_COUNTER;
+        return E2E_WRONG;  /* late, stale or not for this tick */
+    }
+    return cls;
+}
+
 static void node_sensor_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
 {
     e2e_cause_t cause;
-    uint8_t maxd = node_max_delta(n);
-    e2e_rx_t before = n->rx_sensor[j];
-    e2e_class_t cls = e2e_check(&n->rx_sensor[j], f->id, f->data, f->len, FLEXARM_SENSOR_J0_LENGTH,
-                                maxd, &cause);
+    e2e_rx_t before;
+    e2e_class_t cls = node_rx_fresh(n, &n->rx_sensor[j], f, FLEXARM_SENSOR_J0_LENGTH, ((n->got >> j) & 1u) != 0u,
+                                    &before, &cause);
     struct flexarm_sensor_j0_t m;
     if (cls == E2E_OK || cls == E2E_LOST_SOME) {
         (void)flexarm_sensor_j0_unpack(&m, f->data, f->len);
-        if (!n->tick_open || m.counter != n->tick % E2E_COUNTER_MOD || ((n->got >> j) & 1u)) {
-            cls = E2E_WRONG;  /* late, stale or not for this tick */
-            cause = E2E_CAUSE_COUNTER;
-        } else if ((m.status & 0x2u) != 0u) {
+        if ((m.status & 0x2u) != 0u) {
             cls = E2E_WRONG;  /* the sensor node reports an encoder error */
             cause = E2E_CAUSE_VALUE;
         } else {
@@ -566,7 +581,7 @@ static void node_sensor_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
             }
         }
         if (cls == E2E_WRONG) {
-            n->rx_sensor[j] = before;  /* a refused frame does not advance the E2E state */
+            n->rx_sensor[j] = before;
         }
     }
     e2e_count(&n->e2e, cls, cause);
@@ -583,21 +598,13 @@ static void node_sensor_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
 static void node_aux_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
 {
     e2e_cause_t cause;
-    uint8_t maxd = node_max_delta(n);
-    e2e_rx_t before = n->rx_aux[j];
-    e2e_class_t cls = e2e_check(&n->rx_aux[j], f->id, f->data, f->len,
-                                FLEXARM_SENSOR_AUX_J0_LENGTH, maxd, &cause);
-    struct flexarm_sensor_aux_j0_t m;
-    if (cls == E2E_OK || cls == E2E_LOST_SOME) {
-        (void)flexarm_sensor_aux_j0_unpack(&m, f->data, f->len);
-        if (!n->tick_open || m.counter != n->tick % E2E_COUNTER_MOD || ((n->got_aux >> j) & 1u)) {
-            cls = E2E_WRONG;
-            cause = E2E_CAUSE_COUNTER;
-            n->rx_aux[j] = before;
-        }
-    }
+    e2e_rx_t before;
+    e2e_class_t cls = node_rx_fresh(n, &n->rx_aux[j], f, FLEXARM_SENSOR_AUX_J0_LENGTH,
+                                    ((n->got_aux >> j) & 1u) != 0u, &before, &cause);
     e2e_count(&n->e2e, cls, cause);
     if (cls == E2E_OK || cls == E2E_LOST_SOME) {
+        struct flexarm_sensor_aux_j0_t m;
+        (void)flexarm_sensor_aux_j0_unpack(&m, f->data, f->len);
         n->rx.tach[j] = m.tach;
         n->rx.strain[j] = m.strain;
         n->got_aux |= 1u << j;
@@ -609,21 +616,15 @@ static void node_aux_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
 static void node_modal_frame(node_t *n, unsigned i, const hal_can_frame_t *f)
 {
     e2e_cause_t cause;
-    uint8_t maxd = node_max_delta(n);
-    e2e_rx_t before = n->rx_modal[i];
-    e2e_class_t cls = e2e_check(&n->rx_modal[i], f->id, f->data, f->len,
-                                FLEXARM_SENSOR_MODAL_M0_LENGTH, maxd, &cause);
+    e2e_rx_t before;
+    e2e_class_t cls = node_rx_fresh(n, &n->rx_modal[i], f, FLEXARM_SENSOR_MODAL_M0_LENGTH,
+                                    ((n->got_modal >> i) & 1u) != 0u, &before, &cause);
     struct flexarm_sensor_modal_m0_t m;
     if (cls == E2E_OK || cls == E2E_LOST_SOME) {
         (void)flexarm_sensor_modal_m0_unpack(&m, f->data, f->len);
-        if (!n->tick_open || m.counter != n->tick % E2E_COUNTER_MOD || ((n->got_modal >> i) & 1u)) {
-            cls = E2E_WRONG;
-            cause = E2E_CAUSE_COUNTER;
-        } else if ((m.status & 0x1u) != 0u) {
+        if ((m.status & 0x1u) != 0u) {
             cls = E2E_WRONG;
             cause = E2E_CAUSE_VALUE;
-        }
-        if (cls == E2E_WRONG) {
             n->rx_modal[i] = before;
         }
     }

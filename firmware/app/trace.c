@@ -115,9 +115,15 @@ trc_state_t trc_state(const trc_t *t)
     return t->state;
 }
 
+/* what a record holds: TRC_TRIGGERED or TRC_DONE (an armed ring is not a record yet) */
+static bool trc_recorded(const trc_t *t)
+{
+    return t->state == TRC_DONE || t->state == TRC_TRIGGERED;
+}
+
 uint32_t trc_count(const trc_t *t)
 {
-    return (t->state == TRC_DONE || t->state == TRC_TRIGGERED) ? t->total : 0u;
+    return trc_recorded(t) ? t->total : 0u;
 }
 
 bool trc_is_stream(const trc_t *t)
@@ -127,16 +133,15 @@ bool trc_is_stream(const trc_t *t)
 
 uint32_t trc_first(const trc_t *t)
 {
-    return trc_count(t) - ((t->state == TRC_DONE || t->state == TRC_TRIGGERED) ? t->filled : 0u);
+    return trc_recorded(t) ? t->total - t->filled : 0u;
 }
 
 int32_t trc_get(const trc_t *t, uint32_t i, uint32_t ch)
 {
-    if (i >= trc_count(t) || i < trc_first(t) || ch >= TRC_CHANNELS || t->length == 0u) {
+    if (!trc_recorded(t) || i >= t->total || t->total - i > t->filled || ch >= TRC_CHANNELS) {
         return 0;
     }
     /* the newest sample sits just before head; sample i is total - i places back */
-    uint32_t back = t->total - i;
-    uint32_t pos = (t->head + t->length - back) % t->length;
+    uint32_t pos = (t->head + t->length - (t->total - i)) % t->length;
     return t->buf[pos][ch];
 }

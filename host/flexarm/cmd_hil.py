@@ -65,8 +65,7 @@ def run(args):
         if args.duration is not None and args.duration <= 0:
             raise UsageError("--duration must be > 0")
         # the scenario as `flexarm sim` builds it, checked here (one line, exit 2) before any boot:
-        # bad values, a configuration the firmware refuses (eta beyond the stability bound), or
-        # one the node cannot be given over CAN
+        # bad values, or a configuration the firmware refuses (eta beyond the stability bound)
         from . import scenarios
         scenarios.hil_plan(args.plant, args.controller, hil_scenario.parse_move(args.move), args.duration, args.set)
     elif args.json:

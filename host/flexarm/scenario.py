@@ -393,7 +393,6 @@ def _two_link(plant, controller, move_deg, table, extra):
         start = tuple(plant.config["q0"][:2])
     moves = _moves(params, start, move_deg)
     sc = Scenario("two_link", controller, move_deg, 0.0, {}, {}, params, CtlConfig(joints), [controller] * 2, moves)
-    sc.engine = "node"
     sc.meta = {"start_rad": list(start), "target_rad": [m.target_rad for m in moves],
                "kp_si": kp_si, "ka_si": ka_si, "lengths": [plant.config["length_1"], plant.config["length_2"]]}
     return sc
@@ -443,7 +442,6 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
         _inversion_table(params, inv)
     sc = Scenario("one_link", controller, move_deg, 0.0, {}, {}, params, CtlConfig([joint_config(params, 0)], inv),
                   [controller], moves)
-    sc.engine = "node"
     sc.eta_m = eta
     sc.use_modal_state = modal
     pm = nominal.paper_model()

@@ -110,16 +110,11 @@ class HilPlan:
 
 
 def hil_plan(plant, controller, move_deg, duration_s, sets):
-    """The plan of a scenario; UsageError (one line) for bad input, a configuration the
-    firmware refuses, or one the node cannot be given over CAN (sc.engine "core")."""
+    """The plan of a scenario; UsageError (one line) for bad input or a configuration the
+    firmware refuses. Every scenario runs on the node engine, so every one can run over CAN."""
     if isinstance(sets, (list, tuple)):
         sets = scenario_mod.parse_sets(sets)
-    sc = scenario_mod.make_scenario(plant, controller, tuple(move_deg), duration_s, sets)
-    if sc.engine != "node":
-        why = f"engine {sc.engine!r} is not the node's"
-        raise scenario_mod.UsageError(f"{plant} / {controller}: cannot run over CAN: {why}; "
-                                      f"`flexarm sim` runs it in-process")
-    return HilPlan(sc)
+    return HilPlan(scenario_mod.make_scenario(plant, controller, tuple(move_deg), duration_s, sets))
 
 
 def scenario_meta(sc, engine="hil"):
