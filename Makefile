@@ -29,6 +29,12 @@ UNIT_SRC     := $(wildcard tests/unit/test_*.c)
 UNIT_SUPPORT := $(wildcard tests/unit/support/*.c)
 UNIT_BINS    := $(patsubst tests/unit/%.c,$(UNIT_BUILD)/%,$(UNIT_SRC))
 
+# pytest-xdist: $(call pytest_workers,N) is the pytest options for N worker processes
+# (none for 1). The python tier uses every core (PY_WORKERS=1: one process).
+pytest_workers = $(if $(filter-out 1,$(1)),-n $(1) --dist worksteal)
+NPROC          := $(shell nproc 2>/dev/null || echo 1)
+PY_WORKERS     ?= $(NPROC)
+
 # Test tiers, in the order `make test` runs them; mk/*.mk append theirs.
 TEST_TIERS  := test-unit test-py
 BENCH_PARTS :=
@@ -70,7 +76,7 @@ test-unit: $(UNIT_BINS)
 
 # pytest exits 5 when it collects nothing, which fails this target as it should.
 test-py: lib | $(SETUP)
-	$(PY) -m pytest tests/python -q
+	$(PY) -m pytest tests/python -q $(call pytest_workers,$(PY_WORKERS))
 
 bench: $(BENCH_PARTS)
 

@@ -7,13 +7,17 @@ BENCH_PARTS += bench-hil
 
 WITH_VCAN        := tools/with-vcan
 HIL_TEST_TIMEOUT ?= 2400
+# pytest-xdist workers, each on its own vcan bus (tests/hil/conftest.py), in a VM of as many
+# vCPUs (TCG: a host thread each); 1 runs the tier in one process. The host's cores, at most 2.
+HIL_WORKERS      ?= $(if $(filter 1,$(NPROC)),1,2)
 # What the suite runs against (firmware binary, core library), built before the VM boots.
 HIL_DEPS         += $(HOST_BUILD)/flexarm-fw
 
 .PHONY: test-hil bench-hil hil-kernel
 
 test-hil: $(HIL_DEPS) | $(SETUP)
-	$(WITH_VCAN) --timeout $(HIL_TEST_TIMEOUT) $(PY) -m pytest tests/hil -q
+	$(WITH_VCAN) --cpus $(HIL_WORKERS) --timeout $(HIL_TEST_TIMEOUT) \
+	  $(PY) -m pytest tests/hil -q $(call pytest_workers,$(HIL_WORKERS))
 
 # Fetch (once) and show the VM kernel; `make test-hil` does this by itself when needed.
 hil-kernel: | $(SETUP)

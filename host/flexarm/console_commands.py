@@ -344,7 +344,8 @@ def _move_setup(p):
     p.add_argument("--relative", action="store_true", help="targets relative to the present angles")
     p.add_argument("--no-trace", action="store_true", help="do not arm the trace for `capture`")
     p.add_argument("--record-s", type=float, default=None,
-                   help="seconds the trace should cover (default: move + 2 s)")
+                   help="seconds the trace should cover at least (default: move + 2 s; the whole "
+                        "2048-sample ring at the finest decimation that covers them)")
 
 
 def parse_targets(tokens, rad, n):
@@ -365,6 +366,10 @@ def parse_targets(tokens, rad, n):
     return out
 
 
+# the longest record: the ring less the pre-trigger at the largest decimation (trace.decimation)
+MOVE_RECORD_MAX_S = (tuning.TRACE_LEN - tuning.PRE) * 1000 / tuning.FS
+
+
 def arm_move_trace(s, c, seconds):
     n = min(c.get("node.joints"), 2)
     dec = max(1, math.ceil(seconds * 1000 / (tuning.TRACE_LEN - tuning.PRE)))
@@ -378,6 +383,8 @@ def arm_move_trace(s, c, seconds):
 def cmd_move(s, a):
     if a.time is not None and not 0 < a.time <= 65.535:
         raise ConsoleError("move: --time must be in (0, 65.535] s")
+    if a.record_s is not None and not 0 < a.record_s <= MOVE_RECORD_MAX_S:
+        raise ConsoleError(f"move: --record-s must be in (0, {MOVE_RECORD_MAX_S:g}] s")
     parse_targets(a.targets, a.rad, 3)
     c = s.node()
     n = c.get("node.joints")
@@ -398,7 +405,7 @@ def cmd_move(s, a):
         raise ConsoleError(f"move: node is {st['state']} (faults: {', '.join(st['faults']) or 'none'}; clear?)")
     dur = a.time if a.time is not None else c.get("ctl.move_ms.j0") / 1000.0
     if not a.no_trace:
-        arm_move_trace(s, c, a.record_s or dur + 2.0)
+        arm_move_trace(s, c, a.record_s if a.record_s is not None else dur + 2.0)
     moved = {}
     for j, t in enumerate(targets):
         if t is not None:

@@ -135,6 +135,8 @@ def build_parser(prog="with-vcan"):
     p.add_argument("--accel", choices=("tcg", "kvm"), default=None,
                    help="VM accelerator: tcg (default); kvm is tried behind a boot timeout, then tcg")
     p.add_argument("--memory", type=int, default=1024, metavar="MB", help="VM memory (default 1024)")
+    p.add_argument("--cpus", type=int, default=None, metavar="N",
+                   help=f"VM vCPUs (default: the host's cores, at most 2; here {hil_vm.default_cpus()})")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("-c", dest="shell_command", metavar="SHELL",
                    help="run this shell command line (sh -c) instead of CMD")
@@ -154,7 +156,11 @@ def main(argv=None, prog="with-vcan"):
     if args.shell_command is None and not command:
         parser.error("no command given")
     target = args.shell_command if args.shell_command is not None else command
+    if args.cpus is not None and not 1 <= args.cpus <= 64:
+        parser.error(f"--cpus {args.cpus}: expected 1..64")
     opts = hil_vm.VmOptions(memory_mb=args.memory)
+    if args.cpus is not None:
+        opts.cpus = args.cpus
     try:
         with teardown_on_signals():
             result = run(target, mode=args.mode, timeout_s=args.timeout,

@@ -88,11 +88,19 @@ ENV_SKIP = {"PWD", "OLDPWD", "SHLVL", "_", "MAKEFLAGS", "MFLAGS", "MAKELEVEL", "
             "MAKE_TERMERR"}
 
 
+def default_cpus():
+    """vCPUs of the VM when not given: the host's cores, at most 2."""
+    return max(1, min(2, os.cpu_count() or 1))
+
+
 @dataclass
 class VmOptions:
     accel: str = "tcg"            # "tcg" or "kvm" (kvm falls back to tcg on boot timeout)
     memory_mb: int = 1024
-    cpus: int = 1
+    # vCPUs: TCG runs one host thread per vCPU (MTTCG), so the parallel HIL tier and the
+    # lockstep pair (firmware and plant node) get a host core each; more than the host has
+    # only slows every one of them.
+    cpus: int = field(default_factory=lambda: default_cpus())
     boot_timeout_s: float = 90.0
     kvm_boot_timeout_s: float = 20.0
     extra_append: str = ""

@@ -2,8 +2,13 @@
 
 Outside it the tests fail (never skip): the tier is only green when it really ran
 against a live SocketCAN interface.
+
+In parallel (pytest-xdist, `make test-hil HIL_WORKERS=N`) each worker has a bus of its
+own: worker gw0 the environment's interface, worker gwK a vcan interface it creates
+(<channel>w<K>) and deletes at the end, so that the nodes of two tests never share a bus.
 """
 import os
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -11,17 +16,43 @@ import pytest
 ARPHRD_CAN = 280   # /sys/class/net/<if>/type of a CAN interface (linux/if_arp.h)
 
 
+def _worker_index():
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    return int(worker[2:]) if worker.startswith("gw") and worker[2:].isdigit() else 0
+
+
+def _ip(*args):
+    r = subprocess.run(["ip", "link", *args], capture_output=True, text=True, check=False)
+    return r.returncode, (r.stderr or r.stdout).strip()
+
+
 @pytest.fixture(scope="session")
 def can_channel():
-    """Name of the live vcan interface provided by the HIL environment."""
+    """Name of the live vcan interface of this worker (the HIL environment's for gw0)."""
     channel = os.environ.get("FLEXARM_HIL_CAN")
     if not channel:
         pytest.fail("not inside the HIL environment (FLEXARM_HIL_CAN unset): "
                     "run `make test-hil` or `tools/with-vcan .venv/bin/python -m pytest tests/hil`")
-    net = Path("/sys/class/net") / channel
-    if not net.is_dir():
+    if not (Path("/sys/class/net") / channel).is_dir():
         pytest.fail(f"HIL environment names {channel}, but there is no such interface")
-    return channel
+    index = _worker_index()
+    if index == 0:
+        yield channel
+        return
+    own = f"{channel}w{index}"
+    if (Path("/sys/class/net") / own).is_dir():
+        _ip("del", "dev", own)          # left by a killed run
+    rc, err = _ip("add", "dev", own, "type", "vcan")
+    if rc == 0:
+        rc, err = _ip("set", "up", own)
+    if rc != 0:
+        _ip("del", "dev", own)
+        pytest.fail(f"worker {index}: cannot create its own bus {own} ({err}); "
+                    "run the tier in one process: make test-hil HIL_WORKERS=1")
+    try:
+        yield own
+    finally:
+        _ip("del", "dev", own)
 
 
 @pytest.fixture(scope="session")

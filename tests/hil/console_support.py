@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import flexarm_cli
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -19,6 +20,13 @@ def flexarm(*args, timeout=900):
         args = (*args, "--timeout", "5")
     return subprocess.run([*FLEXARM, *args], capture_output=True, text=True, timeout=timeout,
                           cwd=ROOT)
+
+
+def flexarm_in_process(*args):
+    """flexarm(*args) in this process (flexarm_cli.in_process): for tests of many short commands."""
+    if "--channel" in args and "--timeout" not in args:
+        args = (*args, "--timeout", "5")
+    return flexarm_cli.in_process(*args)
 
 
 def ready(live_node):

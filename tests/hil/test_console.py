@@ -2,6 +2,8 @@
 interface, all on one live node (one bring-up: each costs 20-40 s under TCG): scripted
 sessions (-c, FILE, --json) and the non-interactive equivalents, bad input, node absence,
 `flexarm identify` against `flexarm-plant modes`, and an interactive pseudo-terminal session.
+The bad-input commands and the parameter snapshots run flexarm.cli.main in this process
+(tests/support/flexarm_cli.py): nine Python start-ups fewer, about 90 s under TCG.
 
 identify: each two-link mode within 1 % in frequency and 15 % in damping ratio of
 `flexarm-plant modes` (same pose, joints in their velocity loops during the ring-down),
@@ -11,7 +13,7 @@ import json
 import pytest
 
 from console_pty import PtySession
-from console_support import ROOT, flexarm, plant_modes, ready
+from console_support import ROOT, flexarm, flexarm_in_process, plant_modes, ready
 
 
 @pytest.fixture(scope="module")
@@ -20,14 +22,14 @@ def node(live_node):
 
 
 def snapshot(node, tmp_path, name):
-    r = flexarm("param", "dump", str(tmp_path / name), "--channel", node.channel, "--json")
+    r = flexarm_in_process("param", "dump", str(tmp_path / name), "--channel", node.channel, "--json")
     assert r.returncode == 0, r.stderr
     return json.loads((tmp_path / name).read_text())["params"]
 
 
 def test_scripted_session(node, tmp_path):
     r = flexarm("console", "--channel", node.channel, "--json", "-c",
-                f"status; set ctl.kp.j0 25; get ctl.kp.j0; diff; move 5 10 --time 0.5; wait; "
+                f"status; set ctl.kp.j0 25; get ctl.kp.j0; diff; move 5 10 --time 0.5 --record-s 1.5; wait; "
                 f"capture --csv {tmp_path / 'c.csv'}; plot {tmp_path / 'p.png'}; defaults")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
@@ -68,7 +70,7 @@ def test_bad_input_one_line_and_nothing_changes(node, tmp_path):
                  ["param", "restore", str(bad)],
                  ["param", "restore", str(tmp_path / "notjson.json")],
                  ["move", "500"]):
-        r = flexarm(*args, "--channel", node.channel)
+        r = flexarm_in_process(*args, "--channel", node.channel)
         assert r.returncode == 2, (args, r.stdout, r.stderr)
         assert r.stderr.count("\n") == 1, r.stderr
     assert snapshot(node, tmp_path, "after.json") == before

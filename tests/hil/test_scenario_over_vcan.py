@@ -7,6 +7,7 @@ import re
 import subprocess
 import sys
 
+import flexarm_cli
 import numpy as np
 
 from flexarm.hil_capture import decode_log
@@ -30,8 +31,7 @@ def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_chann
     assert out["sim_s_per_wall_s"] > 0
     assert out["start_tick"] > 100                   # the node ran (bring-up, configuration) before
     sil_trace = tmp_path / "sil.csv"
-    sil = subprocess.run([sys.executable, "-m", "flexarm.cli", "sim", *SCENARIO, "--trace", str(sil_trace),
-                          "--json"], capture_output=True, text=True, timeout=900, check=False)
+    sil = flexarm_cli.in_process("sim", *SCENARIO, "--trace", sil_trace, "--json")
     assert sil.returncode == 0, sil.stderr
     hil_tr, sil_tr = read_trace_csv(trace), read_trace_csv(sil_trace)
     assert len(hil_tr) == 2200 and hil_tr.names == sil_tr.names
@@ -64,8 +64,7 @@ def _hil_equals_sil(can_channel, tmp_path, scenario):
     assert proc.returncode == 0, proc.stderr
     out = json.loads(result.read_text())
     assert out["node_state"] == "operational" and out["faults"] == []
-    sil = subprocess.run([sys.executable, "-m", "flexarm.cli", "sim", *scenario, "--trace", str(sil_trace), "--json"],
-                         capture_output=True, text=True, timeout=900, check=False)
+    sil = flexarm_cli.in_process("sim", *scenario, "--trace", sil_trace, "--json")
     assert sil.returncode == 0, sil.stderr
     hil_tr = read_trace_csv(trace)
     assert trace_differences(hil_tr, read_trace_csv(sil_trace)) == []

@@ -55,6 +55,8 @@ def run_bad(line):
     ("move 45 --time -1", "--time"),
     ("move 45 abc", "bad target"),
     ("move 1 2 3 4", "targets for"),
+    ("move 45 --record-s 0", "--record-s"),
+    ("move 45 --record-s 5000", "--record-s"),
     ("capture --length 3", "--length"),
     ("shaper design --mode 2.5", "F:ZETA"),
     ("shaper design --mode 2.5:1.5", "out of range"),

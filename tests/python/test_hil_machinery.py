@@ -111,6 +111,16 @@ def test_with_vcan_usage_errors():
     assert proc.returncode == 2 and "no command given" in proc.stderr
     proc = subprocess.run([str(ROOT / "tools" / "with-vcan"), "-c", "true", "false"], capture_output=True, text=True)
     assert proc.returncode == 2
+    proc = subprocess.run([str(ROOT / "tools" / "with-vcan"), "--cpus", "0", "true"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "--cpus 0: expected 1..64" in proc.stderr
+
+
+def test_vm_gets_the_hosts_cores_at_most_two_unless_told(tmp_path):
+    assert hil_vm.VmOptions().cpus == min(2, os.cpu_count()) >= 1
+    kernel = type("K", (), {"vmlinuz": tmp_path / "vmlinuz"})()
+    for cpus in (1, 3):
+        argv = hil_vm._qemu_argv(kernel, tmp_path / "initrd", tmp_path, "tcg", hil_vm.VmOptions(cpus=cpus), False)
+        assert argv[argv.index("-smp") + 1] == str(cpus)
 
 
 def flexarm(*args, env=None):
