@@ -8,8 +8,9 @@ forearm endpoint angle over time (like Fig. 10) and the joint angles.
 --mode hil (the default of `make demo`): one HIL environment (flexarm.hil: native vcan0, or
 the QEMU VM with Debian's stock kernel) in which each run is the firmware binary
 (flexarm-fw) and the plant node (flexarm-plant run) in lockstep over SocketCAN
-(flexarm.hil_scenario with the plan of flexarm.scenarios); metrics and plots from the
-plant's true-state traces. If no HIL path can be set up, the reason is printed and the
+(flexarm.hil_scenario with the plan of flexarm.scenarios), the three at once, each on a
+vcan bus of its own (run_on_buses; fewer buses: the runs take turns); metrics and plots
+from the plant's true-state traces. If no HIL path can be set up, the reason is printed and the
 demo runs SIL, saying so. --mode sil: in-process (flexarm.silrun, the node library).
 
 Run: python -m flexarm.demo [--mode hil|sil] [--outdir DIR] [--duration S] [--json]
@@ -19,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import experiments, metrics, plots, silrun
+from . import experiments, metrics, silrun
 from .cliutil import print_json
 from .tracefile import write_trace_csv
 
@@ -42,31 +43,98 @@ def run_demo(outdir, duration=3.0, progress=None):
         write_trace_csv(outdir / f"hy52_{label}.csv", tr)
         if progress:
             progress(label, table[label])
+    from . import plots     # matplotlib: not in the HIL environment's process (start-up under TCG)
     endpoint_png = plots.plot_endpoint(traces, outdir / "hy52_endpoint.png")
     joints_png = plots.plot_joints(traces, outdir / "hy52_joints.png")
     return table, {"endpoint_png": str(endpoint_png), "joints_png": str(joints_png),
                    "traces": [str(outdir / f"hy52_{k}.csv") for k in traces]}
 
 
+def _say(message):
+    print(message, file=sys.stderr, flush=True)
+
+
+def run_on_buses(jobs, buses, say=_say, poll_s=0.2):
+    """Run jobs [(label, argv)] as processes, at most one per bus at a time: each argv
+    gets "--channel BUS" appended. Each stderr line is passed on prefixed by the job's
+    label. Returns {label: (exit status, bus)}; on an error or interrupt, terminates
+    what still runs."""
+    import subprocess
+    import threading
+    pending, free, running, done = list(jobs), list(buses), {}, {}
+
+    def relay(label, stream):
+        for line in stream:
+            say(f"{label}: {line.rstrip()}")
+
+    try:
+        while pending or running:
+            while pending and free:
+                (label, argv), bus = pending.pop(0), free.pop(0)
+                proc = subprocess.Popen([*argv, "--channel", bus], stdin=subprocess.DEVNULL,
+                                        stderr=subprocess.PIPE, text=True)
+                reader = threading.Thread(target=relay, args=(label, proc.stderr), daemon=True)
+                reader.start()
+                running[label] = (proc, reader, bus)
+                say(f"{label}: started on {bus}")
+            time.sleep(poll_s)
+            for label, (proc, reader, bus) in list(running.items()):
+                if proc.poll() is not None:
+                    reader.join()
+                    del running[label]
+                    free.append(bus)
+                    done[label] = (proc.returncode, bus)
+    finally:
+        for proc, reader, _bus in running.values():
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    return done
+
+
 def _inside_hil(outdir, duration):
-    """Inside the HIL environment: each run over vcan0, results to outdir/hil_results.json."""
-    import argparse as ap
+    """Inside the HIL environment: the runs at once, over vcan0 and a vcan bus of their own
+    each (flexarm.hil_native.extra_channel; lockstep pairs mostly wait on each other, so
+    three runs on two cores take less than two after one); results to
+    outdir/hil_results.json. Exit status 0, or 1 when a run failed (its reason on stderr)."""
     import json
-    from . import hil_scenario
-    results = {}
+    from . import hil_native
+    from .hil import CAN_CHANNEL
+    outdir = Path(outdir)
+    jobs = []
     for label, plant, ctrl, move, _, sets in experiments.EXPERIMENTS["hy52"]:
-        parser = ap.ArgumentParser()
-        hil_scenario.add_scenario_arguments(parser)   # the options flexarm hil takes, with their defaults
-        parser.add_argument("--channel", default="vcan0")
-        argv = ["--plant", plant, "--controller", ctrl, "--move", move, "--duration", str(duration),
-                "--trace", str(Path(outdir) / f"hy52_{label}_hil.csv")]
+        argv = [sys.executable, "-m", "flexarm.hil_scenario", "--plant", plant, "--controller", ctrl,
+                "--move", move, "--duration", str(duration), "--trace", str(outdir / f"hy52_{label}_hil.csv"),
+                "--result", str(outdir / f"hy52_{label}_result.json")]
         for k, v in sets.items():
             argv += ["--set", f"{k}={v}"]
-        args = parser.parse_args(argv)
-        say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
-        say(f"demo: {label} over vcan0")
-        results[label] = hil_scenario.run_scenario(args, say)
-    (Path(outdir) / "hil_results.json").write_text(json.dumps(results))
+        (outdir / f"hy52_{label}_result.json").unlink(missing_ok=True)
+        jobs.append((label, argv))
+    extra = []
+    for k in range(1, len(jobs)):
+        vcan, why = hil_native.bring_up(hil_native.extra_channel(CAN_CHANNEL, k))
+        if vcan is None:
+            _say(f"demo: {len(extra) + 1} bus(es) only ({why}): the other runs wait for one")
+            break
+        extra.append(vcan)
+    try:
+        done = run_on_buses(jobs, [CAN_CHANNEL] + [v.channel for v in extra])
+    finally:
+        for vcan in extra:
+            hil_native.tear_down(vcan)
+    results, failed = {}, []
+    for label, _argv in jobs:
+        path = outdir / f"hy52_{label}_result.json"
+        results[label] = json.loads(path.read_text()) if path.exists() else {}
+        if done.get(label, (1, None))[0] != 0:
+            failed.append(label)
+    if failed:
+        _say(f"demo: HIL run(s) failed: {', '.join(failed)}")
+        return 1
+    (outdir / "hil_results.json").write_text(json.dumps(results))
     return 0
 
 
@@ -94,6 +162,7 @@ def run_demo_hil(outdir, duration=3.0, progress=None):
         tr = scenarios.read_scenario_trace(outdir / f"hy52_{label}_hil.csv", sc)
         traces[label] = tr
         table[label] = dict(metrics.run_metrics(tr), sim_s_per_wall_s=results[label].get("sim_s_per_wall_s"))
+    from . import plots
     files = {"endpoint_png": str(plots.plot_endpoint(traces, outdir / "hy52_endpoint.png")),
              "joints_png": str(plots.plot_joints(traces, outdir / "hy52_joints.png")),
              "traces": [str(outdir / f"hy52_{k}_hil.csv") for k in traces]}

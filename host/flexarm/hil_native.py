@@ -50,6 +50,12 @@ def bring_up(channel=CAN_CHANNEL):
     return NativeVcan(channel, created=True), None
 
 
+def extra_channel(channel, k):
+    """Name of the k-th (k >= 1) additional vcan bus beside channel: runs that go on in
+    parallel (HIL test workers, demo runs) each get one, so their nodes never share a bus."""
+    return f"{channel}w{k}"
+
+
 def tear_down(vcan):
     if vcan is not None and vcan.created:
         _ip("link", "delete", "dev", vcan.channel)

@@ -5,10 +5,10 @@ against a live SocketCAN interface.
 
 In parallel (pytest-xdist, `make test-hil HIL_WORKERS=N`) each worker has a bus of its
 own: worker gw0 the environment's interface, worker gwK a vcan interface it creates
-(<channel>w<K>) and deletes at the end, so that the nodes of two tests never share a bus.
+(flexarm.hil_native.extra_channel: <channel>w<K>) and deletes at the end, so that the
+nodes of two tests never share a bus.
 """
 import os
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -19,11 +19,6 @@ ARPHRD_CAN = 280   # /sys/class/net/<if>/type of a CAN interface (linux/if_arp.h
 def _worker_index():
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
     return int(worker[2:]) if worker.startswith("gw") and worker[2:].isdigit() else 0
-
-
-def _ip(*args):
-    r = subprocess.run(["ip", "link", *args], capture_output=True, text=True, check=False)
-    return r.returncode, (r.stderr or r.stdout).strip()
 
 
 @pytest.fixture(scope="session")
@@ -39,20 +34,15 @@ def can_channel():
     if index == 0:
         yield channel
         return
-    own = f"{channel}w{index}"
-    if (Path("/sys/class/net") / own).is_dir():
-        _ip("del", "dev", own)          # left by a killed run
-    rc, err = _ip("add", "dev", own, "type", "vcan")
-    if rc == 0:
-        rc, err = _ip("set", "up", own)
-    if rc != 0:
-        _ip("del", "dev", own)
-        pytest.fail(f"worker {index}: cannot create its own bus {own} ({err}); "
+    from flexarm import hil_native
+    own, why = hil_native.bring_up(hil_native.extra_channel(channel, index))
+    if own is None:
+        pytest.fail(f"worker {index}: no bus of its own ({why}); "
                     "run the tier in one process: make test-hil HIL_WORKERS=1")
     try:
-        yield own
+        yield own.channel
     finally:
-        _ip("del", "dev", own)
+        hil_native.tear_down(own)
 
 
 @pytest.fixture(scope="session")

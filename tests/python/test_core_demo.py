@@ -18,3 +18,31 @@ def test_demo_metrics_and_pngs(tmp_path, capsys):
     assert m["composite"]["settling_time_s"] < m["feedback"]["settling_time_s"]
     assert m["composite"]["undershoot_deg"] < m["feedback"]["undershoot_deg"]
     assert len(obj["traces"]) == 3
+
+
+JOB = r"""
+import json, sys, time
+bus = sys.argv[sys.argv.index("--channel") + 1]
+start = time.monotonic()
+print("working", file=sys.stderr, flush=True)
+time.sleep(0.4)
+json.dump({"bus": bus, "start": start, "end": time.monotonic()}, open(sys.argv[1], "w"))
+sys.exit(int(sys.argv[2]))
+"""
+
+
+def test_demo_runs_share_the_buses_one_run_per_bus_at_a_time(tmp_path):
+    import sys
+    lines = []
+    jobs = [(f"run{i}", [sys.executable, "-c", JOB, str(tmp_path / f"{i}.json"), str(int(i == 3))])
+            for i in range(4)]
+    done = demo.run_on_buses(jobs, ["busA", "busB"], say=lines.append, poll_s=0.02)
+    assert {k: v[0] for k, v in done.items()} == {"run0": 0, "run1": 0, "run2": 0, "run3": 1}
+    spans = [json.loads((tmp_path / f"{i}.json").read_text()) for i in range(4)]
+    assert all(s["bus"] == done[f"run{i}"][1] for i, s in enumerate(spans))
+    for bus in ("busA", "busB"):          # never two runs on one bus at once
+        mine = sorted((s["start"], s["end"]) for s in spans if s["bus"] == bus)
+        assert mine and all(a[1] <= b[0] for a, b in zip(mine, mine[1:]))
+    assert max(sum(s["start"] <= t < s["end"] for s in spans) for t in (x["start"] for x in spans)) == 2
+    for i in range(4):                    # every stderr line passed on with its run's label
+        assert f"run{i}: working" in lines and any(m.startswith(f"run{i}: started on bus") for m in lines)
