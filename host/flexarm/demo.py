@@ -54,11 +54,11 @@ def _say(message):
     print(message, file=sys.stderr, flush=True)
 
 
-def run_on_buses(jobs, buses, say=_say, poll_s=0.2):
+def run_on_buses(jobs, buses, say=_say, poll_s=0.2, quiet=False):
     """Run jobs [(label, argv)] as processes, at most one per bus at a time: each argv
     gets "--channel BUS" appended. Each stderr line is passed on prefixed by the job's
-    label. Returns {label: (exit status, bus)}; on an error or interrupt, terminates
-    what still runs."""
+    label, and (unless quiet) each start. Returns {label: (exit status, bus)}; on an
+    error or interrupt, terminates what still runs."""
     import subprocess
     import threading
     pending, free, running, done = list(jobs), list(buses), {}, {}
@@ -76,7 +76,8 @@ def run_on_buses(jobs, buses, say=_say, poll_s=0.2):
                 reader = threading.Thread(target=relay, args=(label, proc.stderr), daemon=True)
                 reader.start()
                 running[label] = (proc, reader, bus)
-                say(f"{label}: started on {bus}")
+                if not quiet:
+                    say(f"{label}: started on {bus}")
             time.sleep(poll_s)
             for label, (proc, reader, bus) in list(running.items()):
                 if proc.poll() is not None:
@@ -95,7 +96,7 @@ def run_on_buses(jobs, buses, say=_say, poll_s=0.2):
     return done
 
 
-def _inside_hil(outdir, duration):
+def _inside_hil(outdir, duration, quiet=False):
     """Inside the HIL environment: the runs at once, over vcan0 and a vcan bus of their own
     each (flexarm.hil_native.extra_channel; lockstep pairs mostly wait on each other, so
     three runs on two cores take less than two after one); results to
@@ -106,9 +107,9 @@ def _inside_hil(outdir, duration):
     outdir = Path(outdir)
     jobs = []
     for label, plant, ctrl, move, _, sets in experiments.EXPERIMENTS["hy52"]:
-        argv = [sys.executable, "-m", "flexarm.hil_scenario", "--plant", plant, "--controller", ctrl,
-                "--move", move, "--duration", str(duration), "--trace", str(outdir / f"hy52_{label}_hil.csv"),
-                "--result", str(outdir / f"hy52_{label}_result.json")]
+        argv = [sys.executable, "-m", "flexarm.hil_scenario", *(["-q"] if quiet else []),
+                "--plant", plant, "--controller", ctrl, "--move", move, "--duration", str(duration),
+                "--trace", str(outdir / f"hy52_{label}_hil.csv"), "--result", str(outdir / f"hy52_{label}_result.json")]
         for k, v in sets.items():
             argv += ["--set", f"{k}={v}"]
         (outdir / f"hy52_{label}_result.json").unlink(missing_ok=True)
@@ -121,7 +122,7 @@ def _inside_hil(outdir, duration):
             break
         extra.append(vcan)
     try:
-        done = run_on_buses(jobs, [CAN_CHANNEL] + [v.channel for v in extra])
+        done = run_on_buses(jobs, [CAN_CHANNEL] + [v.channel for v in extra], quiet=quiet)
     finally:
         for vcan in extra:
             hil_native.tear_down(vcan)
@@ -148,7 +149,8 @@ def run_demo_hil(outdir, duration=3.0, progress=None):
     if res_path.exists():
         res_path.unlink()
     say = progress or (lambda m: None)
-    cmd = [sys.executable, "-m", "flexarm.demo", "--inside-hil", "--outdir", str(outdir), "--duration", str(duration)]
+    cmd = [sys.executable, "-m", "flexarm.demo", "--inside-hil", "--outdir", str(outdir), "--duration", str(duration),
+           *([] if progress else ["--quiet"])]     # --json: errors only
     run = hil.run(cmd, cwd=str(Path(__file__).resolve().parents[2]), progress=say,
                   timeout_s=max(900.0, 400.0 * duration))
     status = getattr(run, "status", getattr(run, "returncode", 1))
@@ -181,9 +183,10 @@ def main(argv=None):
                    help="hil: firmware binary + plant node on vcan0 (default); sil: in-process")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--inside-hil", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--quiet", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.inside_hil:
-        return _inside_hil(a.outdir, a.duration)
+        return _inside_hil(a.outdir, a.duration, a.quiet)
     head = ("flexarm demo: two-link arm, upper arm 45 deg + forearm 90 deg, ending extended "
             "(Hillsley-Yurkovich 5.2)")
     mode, why = a.mode, None

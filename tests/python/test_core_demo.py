@@ -46,3 +46,11 @@ def test_demo_runs_share_the_buses_one_run_per_bus_at_a_time(tmp_path):
     assert max(sum(s["start"] <= t < s["end"] for s in spans) for t in (x["start"] for x in spans)) == 2
     for i in range(4):                    # every stderr line passed on with its run's label
         assert f"run{i}: working" in lines and any(m.startswith(f"run{i}: started on bus") for m in lines)
+
+
+def test_demo_runs_quiet_pass_on_only_what_the_runs_say(tmp_path):
+    import sys
+    lines = []
+    jobs = [("a", [sys.executable, "-c", JOB, str(tmp_path / "a.json"), "0"])]
+    assert demo.run_on_buses(jobs, ["busA"], say=lines.append, poll_s=0.02, quiet=True) == {"a": (0, "busA")}
+    assert lines == ["a: working"]
