@@ -367,7 +367,7 @@ def parse_targets(tokens, rad, n):
 
 
 # the longest record: the ring less the pre-trigger at the largest decimation (trace.decimation)
-MOVE_RECORD_MAX_S = (tuning.TRACE_LEN - tuning.PRE) * 1000 / tuning.FS
+MOVE_RECORD_MAX_S = (tuning.TRACE_LEN - tuning.PRE) * prm.lookup("trace.decimation").max / tuning.FS
 
 
 def arm_move_trace(s, c, seconds):

@@ -16,7 +16,9 @@ demo runs SIL, saying so. --mode sil: in-process (flexarm.silrun, the node libra
 Run: python -m flexarm.demo [--mode hil|sil] [--outdir DIR] [--duration S] [--json]
 """
 import argparse
+import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -59,8 +61,6 @@ def run_on_buses(jobs, buses, say=_say, poll_s=0.2, quiet=False):
     gets "--channel BUS" appended. Each stderr line is passed on prefixed by the job's
     label, and (unless quiet) each start. Returns {label: (exit status, bus)}; on an
     error or interrupt, terminates what still runs."""
-    import subprocess
-    import threading
     pending, free, running, done = list(jobs), list(buses), {}, {}
 
     def relay(label, stream):
@@ -86,7 +86,7 @@ def run_on_buses(jobs, buses, say=_say, poll_s=0.2, quiet=False):
                     free.append(bus)
                     done[label] = (proc.returncode, bus)
     finally:
-        for proc, reader, _bus in running.values():
+        for proc, _reader, _bus in running.values():
             proc.terminate()
             try:
                 proc.wait(timeout=10)

@@ -100,7 +100,7 @@ class VmOptions:
     # vCPUs: TCG runs one host thread per vCPU (MTTCG), so the parallel HIL tier and the
     # lockstep pair (firmware and plant node) get a host core each; more than the host has
     # only slows every one of them.
-    cpus: int = field(default_factory=lambda: default_cpus())
+    cpus: int = field(default_factory=default_cpus)
     boot_timeout_s: float = 90.0
     kvm_boot_timeout_s: float = 20.0
     extra_append: str = ""

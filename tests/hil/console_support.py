@@ -14,19 +14,20 @@ PLANT = ROOT / ".venv" / "bin" / "flexarm-plant"
 FLEXARM = [sys.executable, "-m", "flexarm.cli"]
 
 
-def flexarm(*args, timeout=900):
+def _answer_timeout(args):
     # under TCG a lockstep tick takes ~10 ms and heartbeats come ~1 s apart: answer timeout 5 s
-    if "--channel" in args and "--timeout" not in args:
-        args = (*args, "--timeout", "5")
+    return (*args, "--timeout", "5") if "--channel" in args and "--timeout" not in args else args
+
+
+def flexarm(*args, timeout=900):
+    args = _answer_timeout(args)
     return subprocess.run([*FLEXARM, *args], capture_output=True, text=True, timeout=timeout,
                           cwd=ROOT)
 
 
 def flexarm_in_process(*args):
     """flexarm(*args) in this process (flexarm_cli.in_process): for tests of many short commands."""
-    if "--channel" in args and "--timeout" not in args:
-        args = (*args, "--timeout", "5")
-    return flexarm_cli.in_process(*args)
+    return flexarm_cli.in_process(*_answer_timeout(args))
 
 
 def ready(live_node):
