@@ -81,16 +81,11 @@ def run(args):
     if scenario:
         hil_kernel.cache_root().mkdir(parents=True, exist_ok=True)
         result_file = Path(tempfile.mkstemp(prefix="hil-result-", suffix=".json", dir=hil_kernel.cache_root())[1])
-        inner = [python, "-m", "flexarm.hil_scenario", *quiet, "--plant", args.plant,
-                 "--controller", args.controller, "--move", args.move, "--result", str(result_file)]
-        if args.duration is not None:
-            inner += ["--duration", str(args.duration)]
-        for item in args.set:
-            inner += ["--set", item]
-        if args.trace:
-            inner += ["--trace", str(Path(args.trace).resolve())]
-        if args.capture:
-            inner += ["--capture", str(Path(args.capture).resolve())]
+        inner = hil_scenario.command(python, args.plant, args.controller, args.move, result_file,
+                                     duration=args.duration, sets=args.set,
+                                     trace=Path(args.trace).resolve() if args.trace else None,
+                                     capture=Path(args.capture).resolve() if args.capture else None,
+                                     quiet=not progress)
     else:
         inner = [python, "-m", "flexarm.hil_node", *quiet, "--plant", plant]
         for item in _plant_configs(args.set):

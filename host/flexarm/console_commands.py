@@ -372,7 +372,7 @@ MOVE_RECORD_MAX_S = (tuning.TRACE_LEN - tuning.PRE) * prm.lookup("trace.decimati
 
 def arm_move_trace(s, c, seconds):
     n = min(c.get("node.joints"), 2)
-    dec = max(1, math.ceil(seconds * 1000 / (tuning.TRACE_LEN - tuning.PRE)))
+    dec = max(1, math.ceil(seconds * tuning.FS / (tuning.TRACE_LEN - tuning.PRE)))
     sigs = [("angle", j) for j in range(n)] + [("tip_acc", j) for j in range(n)]
     c.trace_arm(["move"], signals=sigs, length=tuning.TRACE_LEN, pretrigger=tuning.PRE // dec,
                 decimation=dec)

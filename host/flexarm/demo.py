@@ -102,18 +102,16 @@ def _inside_hil(outdir, duration, quiet=False):
     three runs on two cores take less than two after one); results to
     outdir/hil_results.json. Exit status 0, or 1 when a run failed (its reason on stderr)."""
     import json
-    from . import hil_native
+    from . import hil_native, hil_scenario
     from .hil import CAN_CHANNEL
     outdir = Path(outdir)
-    jobs = []
+    jobs, result_files = [], {}
     for label, plant, ctrl, move, _, sets in experiments.EXPERIMENTS["hy52"]:
-        argv = [sys.executable, "-m", "flexarm.hil_scenario", *(["-q"] if quiet else []),
-                "--plant", plant, "--controller", ctrl, "--move", move, "--duration", str(duration),
-                "--trace", str(outdir / f"hy52_{label}_hil.csv"), "--result", str(outdir / f"hy52_{label}_result.json")]
-        for k, v in sets.items():
-            argv += ["--set", f"{k}={v}"]
-        (outdir / f"hy52_{label}_result.json").unlink(missing_ok=True)
-        jobs.append((label, argv))
+        result_files[label] = outdir / f"hy52_{label}_result.json"
+        result_files[label].unlink(missing_ok=True)
+        jobs.append((label, hil_scenario.command(sys.executable, plant, ctrl, move, result_files[label],
+                                                 duration=duration, sets=[f"{k}={v}" for k, v in sets.items()],
+                                                 trace=outdir / f"hy52_{label}_hil.csv", quiet=quiet)))
     extra = []
     for k in range(1, len(jobs)):
         vcan, why = hil_native.bring_up(hil_native.extra_channel(CAN_CHANNEL, k))
@@ -126,15 +124,11 @@ def _inside_hil(outdir, duration, quiet=False):
     finally:
         for vcan in extra:
             hil_native.tear_down(vcan)
-    results, failed = {}, []
-    for label, _argv in jobs:
-        path = outdir / f"hy52_{label}_result.json"
-        results[label] = json.loads(path.read_text()) if path.exists() else {}
-        if done.get(label, (1, None))[0] != 0:
-            failed.append(label)
+    failed = [label for label, _argv in jobs if done.get(label, (1, None))[0] != 0]
     if failed:
         _say(f"demo: HIL run(s) failed: {', '.join(failed)}")
         return 1
+    results = {label: json.loads(path.read_text()) if path.exists() else {} for label, path in result_files.items()}
     (outdir / "hil_results.json").write_text(json.dumps(results))
     return 0
 

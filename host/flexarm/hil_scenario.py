@@ -111,13 +111,36 @@ def add_scenario_arguments(p):
                    help="record every bus frame of the run here (candump -L format, via python-can)")
 
 
-def main(argv=None):
+def command(python, plant, controller, move, result, duration=None, sets=(), trace=None,
+            capture=None, quiet=False):
+    """The argv that runs one scenario with this module (main's options): python, the
+    scenario (move as given to --move, sets as KEY=VALUE strings), the result JSON path,
+    and optionally the trace CSV and bus capture paths; quiet: no progress lines."""
+    argv = [python, "-m", "flexarm.hil_scenario", *(["-q"] if quiet else []), "--plant", plant,
+            "--controller", controller, "--move", move, "--result", str(result)]
+    if duration is not None:
+        argv += ["--duration", str(duration)]
+    for item in sets:
+        argv += ["--set", item]
+    if trace is not None:
+        argv += ["--trace", str(trace)]
+    if capture is not None:
+        argv += ["--capture", str(capture)]
+    return argv
+
+
+def build_parser():
+    """main's options: the scenario's (add_scenario_arguments), --channel, --result, -q."""
     p = argparse.ArgumentParser(prog="python -m flexarm.hil_scenario", description=__doc__.splitlines()[0])
     add_scenario_arguments(p)
     p.add_argument("--channel", default="vcan0")
     p.add_argument("--result", required=True, help="write the result JSON here")
     p.add_argument("-q", "--quiet", action="store_true")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     say = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     try:
         result = run_scenario(args, say)

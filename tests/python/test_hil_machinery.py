@@ -128,6 +128,19 @@ def flexarm(*args, env=None):
                           env={**os.environ, **(env or {})})
 
 
+def test_scenario_command_parses_back_to_the_same_run(tmp_path):
+    from flexarm import hil_scenario
+    argv = hil_scenario.command("py", "two_link", "composite", "45,90", tmp_path / "r.json", duration=3.0,
+                                sets=["ctl.kp=1", "plant.noise=0"], trace=tmp_path / "t.csv", quiet=True)
+    assert argv[:3] == ["py", "-m", "flexarm.hil_scenario"]
+    a = hil_scenario.build_parser().parse_args(argv[3:])
+    assert (a.plant, a.controller, a.move, a.duration, a.set, a.trace, a.capture, a.result, a.quiet) == (
+        "two_link", "composite", "45,90", 3.0, ["ctl.kp=1", "plant.noise=0"], str(tmp_path / "t.csv"), None,
+        str(tmp_path / "r.json"), True)
+    a = hil_scenario.build_parser().parse_args(hil_scenario.command("py", "one_link", "pd", "90", "r")[3:])
+    assert (a.duration, a.set, a.trace, a.quiet) == (None, [], None, False)
+
+
 def test_cli_scenario_needs_its_options():
     proc = flexarm("--controller", "pd")
     assert proc.returncode == 2
