@@ -56,7 +56,7 @@ $(SETUP): tools/setup.sh requirements.lock pyproject.toml
 
 build: lib $(UNIT_BINS)
 
-# The same C sources the firmware runs, as a shared library for flexarm.core (ctypes).
+# The same C sources the firmware runs, as a shared library for flexarm.binding.core (ctypes).
 lib: $(HOST_BUILD)/libflexarm_core.so
 $(HOST_BUILD)/libflexarm_core.so: $(CORE_SRC) $(CORE_HDR) | $(SETUP)
 	@mkdir -p $(@D)
@@ -81,7 +81,7 @@ test-py: lib | $(SETUP)
 bench: $(BENCH_PARTS)
 
 demo: lib | $(SETUP)
-	$(PY) -m flexarm.demo
+	$(PY) -m flexarm.experiments.demo
 
 clean:
 	rm -rf $(BUILD)

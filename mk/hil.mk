@@ -1,4 +1,4 @@
-# HIL tier: the test suite against a live SocketCAN vcan0 (tools/with-vcan, flexarm.hil).
+# HIL tier: the test suite against a live SocketCAN vcan0 (tools/with-vcan, flexarm.hil.env).
 # Native where this kernel has vcan, else ONE QEMU VM boot (Debian stock kernel, fetched
 # and cached under build/hil/ on first use) for the whole pytest session.
 # Fails, never skips, when no vcan environment can be set up (exit 125 with the reason).
@@ -25,4 +25,4 @@ hil-kernel: | $(SETUP)
 
 # VM boot time (median of 3), python-can and raw-socket round trips on vcan0 (medians).
 bench-hil: $(HIL_DEPS) | $(SETUP)
-	$(PY) -m flexarm.hil_bench
+	$(PY) -m flexarm.hil.bench

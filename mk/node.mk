@@ -1,5 +1,5 @@
 # issue5: protocol generation, the node library for SIL (ctypes) and the Linux firmware.
-#   make gen            regenerate protocol/gen/c/*, host/flexarm/gen_protocol.py
+#   make gen            regenerate protocol/gen/c/*, protocol/flexarm_protocol/generated.py
 #   make node-lib       build/host/libflexarm_node.so (core + app + codec + SIL HAL)
 #   make fw             build/host/flexarm-fw (core + app + codec + SocketCAN port)
 #   make busload        worst-case bus load of the cyclic set, from the DBC

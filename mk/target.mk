@@ -82,7 +82,7 @@ $(TGT_HBUILD)/boot.elf: tests/target/boot/boot.c $(TGT_HARNESS)/mps2.ld | $(SETU
 
 target-harness: $(TGT_HBUILD)/replay.elf $(TGT_HBUILD)/replay-host $(TGT_HBUILD)/libreplay.so $(TGT_HBUILD)/boot.elf
 
-# node scenarios record their inputs with the host node library (flexarm.node_sil)
+# node scenarios record their inputs with the host node library (flexarm.binding.node)
 test-target: target target-harness $(NODE_LIB) | $(SETUP)
 	TGT_QEMU="$(TGT_QEMU)" $(PY) -m pytest tests/target -q
 

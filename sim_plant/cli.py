@@ -2,7 +2,7 @@
 import importlib.util
 import sys
 
-from flexarm.cliutil import run_subcommands
+from flexarm_protocol.cli import run_subcommands
 
 COMMANDS = {
     "modes": "sim_plant.cmd_modes",

@@ -1,5 +1,5 @@
 """`flexarm-plant gamma`: Gamma(eta) of the one-link arm (De Luca-Siciliano section 4)."""
-from flexarm.cliutil import print_json
+from flexarm_protocol.cli import print_json
 
 import sim_plant
 

@@ -1,5 +1,5 @@
 """`flexarm-plant modes`: natural frequencies and damping ratios of an emulated arm."""
-from flexarm.cliutil import print_json
+from flexarm_protocol.cli import print_json
 
 import sim_plant
 from sim_plant import modal

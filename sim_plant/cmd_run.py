@@ -3,8 +3,8 @@ take COMMAND), until SIGINT/SIGTERM, --ticks or --idle-timeout."""
 import signal
 
 import sim_plant
-from flexarm.cliutil import print_json
-from flexarm.errors import UsageError
+from flexarm_protocol.cli import print_json
+from flexarm_protocol.cli import UsageError
 
 HELP = "run the emulated arm as CAN sensor and amplifier nodes (answers SYNC, applies COMMAND)"
 

@@ -47,7 +47,7 @@ on the bus:
 import random
 from dataclasses import dataclass, field
 
-from flexarm import protocol
+from flexarm_protocol import codec as protocol
 
 SENSOR_KINDS = ("drop", "delay", "duplicate", "reorder", "corrupt", "silent")
 VALUE_KINDS = ("accel_stuck", "accel_sat", "accel_noise", "enc_jump", "enc_wrap")

@@ -23,7 +23,7 @@ import time
 
 import can
 
-from flexarm import e2e, protocol
+from flexarm_protocol import e2e, codec as protocol
 
 from .devices import ModalSensor
 from .faults import FaultSet
@@ -242,7 +242,7 @@ class PlantNode:
         the true state at t_k (plant.TRACE_COLUMNS), the raw readings sent (encoder and
         accelerometer counts) and the DAC codes and COMMAND flags the amplifiers held over
         [t_k, t_k+1) (the last row: the codes held at exit). Header "name [unit]" (the
-        format of flexarm.tracefile; flexarm.hil_scenario turns it into the scenario trace)."""
+        format of the host's trace files, which turn it into the scenario trace)."""
         import csv
 
         from .plant import column_unit

@@ -1,7 +1,7 @@
 """The rows of the README fault table as test bodies, shared by the SIL run
 (tests/python/test_faults_sil.py, python-can virtual bus, in-process firmware) and the HIL
 run (tests/hil/test_faults_*.py, the flexarm-fw binary on vcan0). Each takes a started
-flexarm.fault_rig.Rig and returns the measured figures (ticks).
+flexarm.sil.fault_rig.Rig and returns the measured figures (ticks).
 
 Latching rows check: detection tick (the firmware's own trace) and reaction tick (the
 first COMMAND with the SAFE flag the drives received) both within sup.miss_limit ticks
@@ -9,7 +9,7 @@ of the first faulty tick (other limits where the table says so); the safe state 
 while the cause lasts and after it (latched); a clear while the cause is present does
 not stick; a clear after the cause is gone does.
 """
-from flexarm import params, protocol
+from flexarm_protocol import params, codec as protocol
 
 MISS_LIMIT = 3
 SENSOR = {0: 0x0001, 1: 0x0002}

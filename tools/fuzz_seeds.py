@@ -24,10 +24,10 @@ from pathlib import Path
 import can
 
 import sim_plant
-from flexarm import params as prm
-from flexarm import protocol
-from flexarm.client import Client, NodeError
-from flexarm.sil_bus import SilBusFirmware
+from flexarm_protocol import params as prm
+from flexarm_protocol import codec as protocol
+from flexarm.client.node import Client, NodeError
+from flexarm.sil.bus_node import SilBusFirmware
 from sim_plant.node import PlantNode
 
 PST_MAGIC = 0x31505846

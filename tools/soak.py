@@ -25,8 +25,8 @@ import sys
 import time
 
 import sim_plant
-from flexarm import protocol
-from flexarm.node_sil import SilNode
+from flexarm_protocol import codec as protocol
+from flexarm.binding.node import SilNode
 from sim_plant.node import PlantNode
 
 N = 3

@@ -4,7 +4,7 @@
 component and white noise, peak 0.2 and 1e-3 of int32 full scale. Reference: float64
 filtering (scipy.signal.sosfilt) with the same quantised Q30 coefficients. Compared
 structures on the same coefficients:
-  core    : the firmware (flexarm.core.Butter): DF-I, int64, rounding, 2nd-order error feedback
+  core    : the firmware (flexarm.binding.core.Butter): DF-I, int64, rounding, 2nd-order error feedback
   q31trunc: the common embedded kernel (CMSIS-style arm_biquad_cascade_df1_q31 with
             postShift 1): DF-I, int64 accumulation, truncating shift, no error feedback
   q31round: the same with round-to-nearest, no error feedback
@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import scipy.signal as ss
 
-from flexarm import core
+from flexarm.binding import core
 
 FS, ORDER, FC, SECONDS = 1000, 8, 7.0, 30
 

@@ -5,7 +5,7 @@ against a live SocketCAN interface.
 
 In parallel (pytest-xdist, `make test-hil HIL_WORKERS=N`) each worker has a bus of its
 own: worker gw0 the environment's interface, worker gwK a vcan interface it creates
-(flexarm.hil_native.extra_channel: <channel>w<K>) and deletes at the end, so that the
+(flexarm.hil.native.extra_channel: <channel>w<K>) and deletes at the end, so that the
 nodes of two tests never share a bus.
 """
 import os
@@ -34,7 +34,7 @@ def can_channel():
     if index == 0:
         yield channel
         return
-    from flexarm import hil_native
+    from flexarm.hil import native as hil_native
     own, why = hil_native.bring_up(hil_native.extra_channel(channel, index))
     if own is None:
         pytest.fail(f"worker {index}: no bus of its own ({why}); "
@@ -58,8 +58,8 @@ def live_node(can_channel):
 
     Fails (never skips) when the firmware binary or the plant node is missing.
     """
-    from flexarm.hil_errors import HilSetupError
-    from flexarm.hil_node import LiveNode, check_pieces
+    from flexarm.hil.errors import HilSetupError
+    from flexarm.hil.node import LiveNode, check_pieces
     missing = check_pieces()
     if missing:
         pytest.fail("live node pieces missing: " + "; ".join(missing))

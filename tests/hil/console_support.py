@@ -1,5 +1,5 @@
 """Helpers of the console HIL tests: the flexarm CLI against the conftest's live node
-(flexarm.hil_node: build/host/flexarm-fw + `flexarm-plant run`, lockstep, on the HIL
+(flexarm.hil.node: build/host/flexarm-fw + `flexarm-plant run`, lockstep, on the HIL
 interface), and the emulator's reference modes."""
 import json
 import subprocess

@@ -1,6 +1,6 @@
 """HIL: the bus rows of the fault table (README, "Faults and reactions") against the real
 flexarm-fw binary on vcan0 in lockstep, the plant node in this process injecting the fault
-(flexarm.fault_rig, transport "hil"). Test bodies: tests/fault_cases.py (shared with the
+(flexarm.sil.fault_rig, transport "hil"). Test bodies: tests/fault_cases.py (shared with the
 SIL run tests/python/test_faults_sil.py). Each is a short lockstep run; a missing frame
 costs the firmware its lockstep timeout (LOCKSTEP_TIMEOUT_S), so bursts are short."""
 import sys
@@ -11,7 +11,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import fault_cases as fc  # noqa: E402
 
-from flexarm.fault_rig import Rig  # noqa: E402
+from flexarm.sil.fault_rig import Rig  # noqa: E402
 
 LOCKSTEP_TIMEOUT_S = 0.6
 fc.BURST = 7   # short bursts: each missing frame costs LOCKSTEP_TIMEOUT_S

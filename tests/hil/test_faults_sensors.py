@@ -8,7 +8,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import fault_cases as fc  # noqa: E402
 
-from flexarm.fault_rig import Rig  # noqa: E402
+from flexarm.sil.fault_rig import Rig  # noqa: E402
 
 LOCKSTEP_TIMEOUT_S = 0.6
 fc.BURST = 7   # short bursts: each missing frame costs LOCKSTEP_TIMEOUT_S

@@ -12,9 +12,9 @@ from pathlib import Path
 import cantools
 import pytest
 
-from flexarm import e2e, protocol
-from flexarm.client import Client
-from flexarm.node_sil import sil_move_trace
+from flexarm_protocol import e2e, codec as protocol
+from flexarm.client.node import Client
+from flexarm.binding.node import sil_move_trace
 
 ROOT = Path(__file__).resolve().parents[2]
 FW = ROOT / "build" / "host" / "flexarm-fw"

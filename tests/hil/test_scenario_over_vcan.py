@@ -1,4 +1,4 @@
-"""`flexarm hil` scenario form, run where it runs inside the environment (flexarm.hil_scenario):
+"""`flexarm hil` scenario form, run where it runs inside the environment (flexarm.hil.scenario):
 the firmware binary and a fresh plant node in lockstep, the moves started at a given node
 tick (MOVE_AT_REQ), trace and bus capture written. The HIL trace equals the SIL trace
 (`flexarm sim`, same arguments) bit for bit: every column, every row, the CSV bytes."""
@@ -10,18 +10,18 @@ import sys
 import flexarm_cli
 import numpy as np
 
-from flexarm.hil_capture import decode_log
-from flexarm.tracefile import read_trace_csv, trace_differences
+from flexarm.hil.capture import decode_log
+from flexarm.experiments.tracefile import read_trace_csv, trace_differences
 
 # 2.2 s: longer than the node's trace ring (2048 samples), so the reference columns come
-# from a record streamed and drained during the run (flexarm.scenarios.HilPlan.drain)
+# from a record streamed and drained during the run (flexarm.hil.plan.HilPlan.drain)
 SCENARIO = ["--plant", "one_link", "--controller", "pd", "--move", "5", "--duration", "2.2"]
 
 
 def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_channel, tmp_path):
     result, trace, capture = tmp_path / "result.json", tmp_path / "hil.csv", tmp_path / "bus.log"
     proc = subprocess.run(
-        [sys.executable, "-m", "flexarm.hil_scenario", "-q", "--channel", can_channel, *SCENARIO,
+        [sys.executable, "-m", "flexarm.hil.scenario", "-q", "--channel", can_channel, *SCENARIO,
          "--trace", str(trace), "--capture", str(capture), "--result", str(result)],
         capture_output=True, text=True, timeout=900, check=False)
     assert proc.returncode == 0, proc.stderr
@@ -58,7 +58,7 @@ def _hil_equals_sil(can_channel, tmp_path, scenario):
     """Run the scenario over vcan and in SIL: the traces are equal (columns, rows, CSV bytes)
     and so are the metrics. Returns (HIL result JSON, HIL trace)."""
     result, trace, sil_trace = tmp_path / "result.json", tmp_path / "hil.csv", tmp_path / "sil.csv"
-    proc = subprocess.run([sys.executable, "-m", "flexarm.hil_scenario", "-q", "--channel", can_channel, *scenario,
+    proc = subprocess.run([sys.executable, "-m", "flexarm.hil.scenario", "-q", "--channel", can_channel, *scenario,
                            "--trace", str(trace), "--result", str(result)],
                           capture_output=True, text=True, timeout=900, check=False)
     assert proc.returncode == 0, proc.stderr

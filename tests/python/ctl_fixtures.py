@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from flexarm.ref_inversion import InversionModel
+from flexarm.twins.inversion import InversionModel
 
 FT = 0.3048
 
@@ -13,7 +13,7 @@ FT = 0.3048
 def paper_like_model(**kw):
     """A two-mode one-link model in the spirit of De Luca-Siciliano section 5
     (4 ft link, ~2 and ~14 Hz clamped modes). Test data only: the plant's own
-    constants come from sim_plant (flexarm.ctl_model)."""
+    constants come from sim_plant (flexarm.design.ctl_model)."""
     L = 4 * FT
     m_b, m_l = 0.3472, 0.01892
     base = dict(b11_0=m_b * L * L / 3 + m_l * L * L + 0.1356, m_link=m_b, m_load=m_l, j_load=0.0, length=L,

@@ -5,11 +5,11 @@ from pathlib import Path
 
 import cantools
 
-from flexarm import console_commands, console_view  # noqa: F401 - registers the commands
-from flexarm import protocol
-from flexarm.console_session import Session
-from flexarm.node_sil import CAN_ST_BUS_OFF, CAN_ST_PASSIVE, CAN_ST_WARNING, SilNode
-from flexarm.sil_rig import SilRig
+from flexarm.console import commands as console_commands, view as console_view  # noqa: F401 - registers the commands
+from flexarm_protocol import codec as protocol
+from flexarm.console.session import Session
+from flexarm.binding.node import CAN_ST_BUS_OFF, CAN_ST_PASSIVE, CAN_ST_WARNING, SilNode
+from flexarm.sil.rig import SilRig
 
 ROOT = Path(__file__).resolve().parents[2]
 DBC = cantools.database.load_file(str(ROOT / "protocol" / "flexarm.dbc"))

@@ -5,7 +5,7 @@ import threading
 import can
 
 from flexarm import cli
-from flexarm.sil_bus import SilBusFirmware
+from flexarm.sil.bus_node import SilBusFirmware
 
 
 def run_cli(argv, capsys):

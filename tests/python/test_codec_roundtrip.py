@@ -7,7 +7,8 @@ import re
 
 import pytest
 
-from flexarm import node_sil, protocol
+from flexarm.binding import node as node_sil
+from flexarm_protocol import codec as protocol
 
 
 def c_type(sig):

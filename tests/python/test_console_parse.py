@@ -3,9 +3,9 @@ argument validation (nothing is sent when the input is bad)."""
 import pytest
 from prompt_toolkit.document import Document
 
-from flexarm import console_capture, console_commands, console_tune, console_view  # noqa: F401
-from flexarm.console_complete import ConsoleCompleter, candidates
-from flexarm.console_session import COMMANDS, ConsoleError, Session, split_script
+from flexarm.console import capture as console_capture, commands as console_commands, tune as console_tune, view as console_view  # noqa: F401
+from flexarm.console.complete import ConsoleCompleter, candidates
+from flexarm.console.session import COMMANDS, ConsoleError, Session, split_script
 
 REQUIRED = {"get", "set", "save", "load", "defaults", "diff", "dump", "restore", "mode", "move",
             "wait", "stop", "clear", "capture", "plot", "record", "identify", "shaper", "help",
@@ -118,7 +118,7 @@ def test_completion(text, expect, absent):
 
 def test_prompt_toolkit_completer_replaces_the_word():
     comp = list(ConsoleCompleter().get_completions(Document("get shaper.z"), None))
-    from flexarm import params as prm
+    from flexarm_protocol import params as prm
     assert {c.text for c in comp} == {p.name for p in prm.PARAMS if p.name.startswith("shaper.z")}
     assert {"shaper.z1", "shaper.z2"} <= {c.text for c in comp}
     assert all(c.start_position == -len("shaper.z") for c in comp)

@@ -1,5 +1,5 @@
 """The console against the real C firmware node and the plant node on a python-can virtual
-bus (flexarm.sil_rig), through flexarm.client: scripted sessions, dump/restore, bad input
+bus (flexarm.sil.rig), through flexarm.client: scripted sessions, dump/restore, bad input
 that changes nothing, motion and capture, bus recording, identify, shaper apply/verify."""
 import json
 import math
@@ -10,11 +10,11 @@ import can
 import numpy as np
 import pytest
 
-from flexarm import console_capture, console_commands, console_tune, console_view  # noqa: F401
-from flexarm import params as prm
-from flexarm import protocol
-from flexarm.console_session import ConsoleError, Session
-from flexarm.sil_rig import SilRig
+from flexarm.console import capture as console_capture, commands as console_commands, tune as console_tune, view as console_view  # noqa: F401
+from flexarm_protocol import params as prm
+from flexarm_protocol import codec as protocol
+from flexarm.console.session import ConsoleError, Session
+from flexarm.sil.rig import SilRig
 
 _m = prm.lookup("ctl.mode.j0")
 DEFAULT_MODE = _m.from_raw(_m.raw_default)
@@ -239,7 +239,7 @@ def test_cli_move_and_capture(tmp_path):
 
 
 def test_identify_through_the_node_at_elbow_90(rig):
-    from flexarm import tuning
+    from flexarm.tuning import live as tuning
     c = rig.client()
     try:
         c.discover()

@@ -4,7 +4,7 @@ import pytest
 import scipy.signal as ss
 from hypothesis import given, settings, strategies as st
 
-from flexarm import core
+from flexarm.binding import core
 
 FS = 1000
 CUTOFFS = [1.0, 2.5, 7.0, 33.3, 120.0, 250.0]

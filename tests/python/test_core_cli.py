@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 import scipy.signal as ss
 
-from flexarm import cli, core, ref_signal as ref
+from flexarm import cli
+from flexarm.binding import core
+from flexarm.twins import signal as ref
 
 
 def run_cli(capsys, *argv):

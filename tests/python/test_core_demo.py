@@ -1,7 +1,7 @@
 """make demo: the three controllers of Hillsley-Yurkovich 5.2, metrics table, two PNGs."""
 import json
 
-from flexarm import demo
+from flexarm.experiments import demo
 
 
 def test_demo_metrics_and_pngs(tmp_path, capsys):

@@ -1,10 +1,10 @@
-"""The C fixed-point primitives (via flexarm.core) against Python's double math."""
+"""The C fixed-point primitives (via flexarm.binding.core) against Python's double math."""
 import math
 
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from flexarm import core
+from flexarm.binding import core
 
 
 @given(st.floats(min_value=-40.0, max_value=0.69))

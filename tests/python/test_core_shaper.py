@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from flexarm import core, ref_signal as ref
+from flexarm.binding import core
+from flexarm.twins import signal as ref
 
 FS = 1000
 

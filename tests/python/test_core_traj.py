@@ -4,7 +4,8 @@ import math
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from flexarm import core, ref_signal as ref
+from flexarm.binding import core
+from flexarm.twins import signal as ref
 
 
 @given(st.sampled_from(["cosine", "quintic", "pulse"]), st.integers(1, 5000),

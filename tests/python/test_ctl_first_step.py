@@ -8,8 +8,8 @@ import math
 
 import pytest
 
-from flexarm.core_ctl import Controller
-from flexarm.ctl_config import CtlConfig, JointConfig
+from flexarm.binding.ctl import Controller
+from flexarm.design.ctl_config import CtlConfig, JointConfig
 
 
 @pytest.mark.parametrize("mode", ["hold", "pd", "feedback"])

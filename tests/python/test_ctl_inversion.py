@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from flexarm import core_ctl
-from flexarm.ref_inversion import InversionLaw
+from flexarm.binding import ctl as core_ctl
+from flexarm.twins.inversion import InversionLaw
 from ctl_fixtures import cycloid, paper_like_model, simulate
 
 FULL_SCALE = 20.0  # N m: the plant's torque amplifier limit (sim_plant one_link)

@@ -4,9 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from flexarm import core_ctl, observer_design as od
-from flexarm.ref_inversion import InversionLaw
-from flexarm.ref_observer import Observer
+from flexarm.binding import ctl as core_ctl
+from flexarm.design import observer as od
+from flexarm.twins.inversion import InversionLaw
+from flexarm.twins.observer import Observer
 from ctl_fixtures import arm_derivative, cycloid, paper_like_model, simulate
 
 

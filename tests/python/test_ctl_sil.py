@@ -1,5 +1,5 @@
-"""The C controller (ctl.h through flexarm.core_ctl) against its double twin
-(flexarm.ref_ctl) on identical inputs: the inputs recorded while the C
+"""The C controller (ctl.h through flexarm.binding.ctl) against its double twin
+(flexarm.twins.ctl) on identical inputs: the inputs recorded while the C
 controller drives the plant emulator (SIL) over the paper trajectories are
 replayed into the twin. Commands must agree to 1e-4 of full scale (the
 amplifier's range: torque limit, or the velocity command limit)."""
@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 import sim_plant
 
-from flexarm import core_ctl, ctl_model, observer_design, sil
-from flexarm.ref_ctl import RefController
+from flexarm.binding import ctl as core_ctl
+from flexarm.design import ctl_model, observer as observer_design
+from flexarm.sil import core_loop as sil
+from flexarm.twins.ctl import RefController
 
 FT = 0.3048
 TICKS = 4000
@@ -152,7 +154,7 @@ def test_observer_with_root_strain_gauge():
 
 def test_observer_behind_a_velocity_loop_amplifier():
     """The observer model with a velocity-loop amplifier input (rad/s command)."""
-    from flexarm.ctl_config import CtlConfig, JointConfig
+    from flexarm.design.ctl_config import CtlConfig, JointConfig
     plant = sim_plant.make_plant("one_link", amplifier="velocity")
     obs = observer_design.design(ctl_model.inversion_model(plant),
                                  velocity_loop_gain=plant.config["velocity_loop_gain"])

@@ -5,8 +5,10 @@ import math
 import numpy as np
 import sim_plant
 
-from flexarm import core_ctl, ctl_model, sil
-from flexarm.ref_ctl import RefController
+from flexarm.binding import ctl as core_ctl
+from flexarm.design import ctl_model
+from flexarm.sil import core_loop as sil
+from flexarm.twins.ctl import RefController
 
 
 def _worst(log, twin):
@@ -87,7 +89,7 @@ def test_rest_no_limit_cycle_c_and_twin():
     assert np.all(np.ptp(tail, axis=0) <= 1)
 
     plant1 = sim_plant.make_plant("one_link")
-    from flexarm import observer_design
+    from flexarm.design import observer as observer_design
     cfg1 = ctl_model.one_link_config(plant1, observer=observer_design.design(ctl_model.inversion_model(plant1)))
     c1 = core_ctl.Controller(cfg1)
     c1.set_mode(0, "inversion_cl", 0)

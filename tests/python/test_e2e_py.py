@@ -1,7 +1,7 @@
 """CRC-8 SAE J1850 vectors and E2E classification on the Python side (twin of e2e.c)."""
 import crccheck.crc
 
-from flexarm import e2e
+from flexarm_protocol import e2e
 
 VECTORS = [
     (bytes([0, 0, 0, 0]), 0x59), (bytes([0xF2, 0x01, 0x83]), 0x37),

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from flexarm import hil, hil_kernel, hil_native, hil_vm
-from flexarm.hil_errors import EXIT_SETUP_FAILED, HilSetupError
+from flexarm.hil import env as hil, kernel as hil_kernel, native as hil_native, vm as hil_vm
+from flexarm.hil.errors import EXIT_SETUP_FAILED, HilSetupError
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -129,10 +129,10 @@ def flexarm(*args, env=None):
 
 
 def test_scenario_command_parses_back_to_the_same_run(tmp_path):
-    from flexarm import hil_scenario
+    from flexarm.hil import scenario as hil_scenario
     argv = hil_scenario.command("py", "two_link", "composite", "45,90", tmp_path / "r.json", duration=3.0,
                                 sets=["ctl.kp=1", "plant.noise=0"], trace=tmp_path / "t.csv", quiet=True)
-    assert argv[:3] == ["py", "-m", "flexarm.hil_scenario"]
+    assert argv[:3] == ["py", "-m", "flexarm.hil.scenario"]
     a = hil_scenario.build_parser().parse_args(argv[3:])
     assert (a.plant, a.controller, a.move, a.duration, a.set, a.trace, a.capture, a.result, a.quiet) == (
         "two_link", "composite", "45,90", 3.0, ["ctl.kp=1", "plant.noise=0"], str(tmp_path / "t.csv"), None,

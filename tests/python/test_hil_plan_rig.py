@@ -1,14 +1,15 @@
-"""The HIL scenario plan (flexarm.scenarios.HilPlan, what `flexarm hil` runs) over a CAN
+"""The HIL scenario plan (flexarm.hil.plan.HilPlan, what `flexarm hil` runs) over a CAN
 bus without SocketCAN: the C firmware node and the plant node on a python-can virtual
-bus (flexarm.sil_rig), the requests through flexarm.client. The synchronised start at a
+bus (flexarm.sil.rig), the requests through flexarm.client. The synchronised start at a
 tick makes the scenario trace equal the SIL trace bit for bit, every column."""
 import time
 
 import numpy as np
 
-from flexarm import scenarios, silrun
-from flexarm.sil_rig import SilRig
-from flexarm.tracefile import read_trace_csv, trace_differences, write_trace_csv
+from flexarm.hil import plan as scenarios
+from flexarm.sil import runner as silrun
+from flexarm.sil.rig import SilRig
+from flexarm.experiments.tracefile import read_trace_csv, trace_differences, write_trace_csv
 
 
 def run_plan_on_rig(plan, tmp_path):

@@ -1,4 +1,4 @@
-"""Modal identification (flexarm.ident) against the two-link emulator, in-process.
+"""Modal identification (flexarm.tuning.ident) against the two-link emulator, in-process.
 
 The experiment is the one `flexarm identify` runs on the node: every joint's position
 gain zero, one joint gets the firmware's smoothstep velocity pulse, then zero velocity
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import sim_plant
-from flexarm import ident
+from flexarm.tuning import ident
 
 ACC_PER_COUNT = 0.0014964217047639     # m/s^2 per ADC count (conv.acc_per_count default)
 DAC_PER_RAD_S = 3276.7                 # amp.dac_per_unit default, count/(rad/s)

@@ -6,8 +6,8 @@ import random
 
 import pytest
 
-from flexarm import params, protocol
-from flexarm.node_sil import SilNode
+from flexarm_protocol import params, codec as protocol
+from flexarm.binding.node import SilNode
 
 G0 = 9.80665
 ANGLE_LSB = 2.0 ** -27

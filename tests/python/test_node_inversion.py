@@ -1,8 +1,8 @@
 """The node serving the one-link arm with the inversion law (De Luca-Siciliano), model
 parameters computed on the host and written through the parameter service."""
 import sim_plant
-from flexarm import ctl_model, node_params
-from flexarm.node_sil import SilNode, run_with_plant
+from flexarm.design import ctl_model, node_params
+from flexarm.binding.node import SilNode, run_with_plant
 
 
 def configured_node(plant, eta=0.0):

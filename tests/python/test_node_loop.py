@@ -7,9 +7,9 @@ import can
 import pytest
 
 import sim_plant
-from flexarm import params, protocol
-from flexarm.client import Client, NodeAbsent, NodeError
-from flexarm.sil_bus import SilBusFirmware
+from flexarm_protocol import params, codec as protocol
+from flexarm.client.node import Client, NodeAbsent, NodeError
+from flexarm.sil.bus_node import SilBusFirmware
 from sim_plant.node import PlantNode
 
 _chan = itertools.count()

@@ -3,8 +3,8 @@ start with the step of the requested tick exactly as moves requested right befor
 a past tick is refused with status 8 (late) and the earliest acceptable tick; all or
 nothing for the joints of the mask."""
 import sim_plant
-from flexarm import protocol
-from flexarm.node_sil import SilNode, run_with_plant
+from flexarm_protocol import codec as protocol
+from flexarm.binding.node import SilNode, run_with_plant
 
 LATE = protocol.STATUS_LATE
 

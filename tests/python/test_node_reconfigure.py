@@ -4,8 +4,8 @@ target (ctl.h, ctl_reconfigure), the measured angles stay within an encoder coun
 gain change mid-hold is bumpless (the command is continuous, then moves to the new law).
 
 The C node (libflexarm_node.so) and the two-link plant in lockstep, in this process
-(flexarm.node_sil.run_with_plant), plus one console session over the python-can virtual
-bus (flexarm.sil_rig). Regression for the report of issue 8: `set ctl.kp.j0 ...` after a
+(flexarm.binding.node.run_with_plant), plus one console session over the python-can virtual
+bus (flexarm.sil.rig). Regression for the report of issue 8: `set ctl.kp.j0 ...` after a
 move drove the elbow back to its start-up reference."""
 import json
 import math
@@ -13,9 +13,9 @@ import math
 import pytest
 
 import sim_plant
-from flexarm import params as prm
-from flexarm import protocol
-from flexarm.node_sil import SilNode, run_with_plant
+from flexarm_protocol import params as prm
+from flexarm_protocol import codec as protocol
+from flexarm.binding.node import SilNode, run_with_plant
 
 REF = [protocol.sig_id("reference", j) for j in (0, 1)]
 ANG = [protocol.sig_id("angle", j) for j in (0, 1)]
@@ -200,9 +200,9 @@ def test_console_session_reconfigures_without_moving_the_arm(tmp_path):
     """`move 45 90; wait` then set / save / load / restore / mode / defaults through the
     console (client over the virtual bus): a request-triggered trace of the references and
     angles over the whole sequence shows no motion."""
-    from flexarm import console_commands  # noqa: F401 - registers the commands
-    from flexarm.console_session import Session
-    from flexarm.sil_rig import SilRig
+    from flexarm.console import commands as console_commands  # noqa: F401 - registers the commands
+    from flexarm.console.session import Session
+    from flexarm.sil.rig import SilRig
     rig = SilRig("two_link", {"noise": False})
     try:
         c = rig.client()

@@ -6,7 +6,7 @@ import can
 import pytest
 
 import sim_plant
-from flexarm import e2e, protocol
+from flexarm_protocol import e2e, codec as protocol
 from sim_plant.node import PlantNode
 
 _chan = itertools.count()

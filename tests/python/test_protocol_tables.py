@@ -7,7 +7,7 @@ from pathlib import Path
 import cantools
 import pytest
 
-from flexarm import gen_protocol, params, protocol
+from flexarm_protocol import generated as gen_protocol, params, codec as protocol
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -84,8 +84,8 @@ def test_param_si_raw_conversion():
         kp.to_raw(-1)
     mode = params.lookup("ctl.mode.j0")
     assert mode.to_raw("composite") == 6 and mode.from_raw(6) == "composite"
-    # the enum is ctl.h's ctl_mode_t (as flexarm.ctl_config names it)
-    from flexarm import ctl_config
+    # the enum is ctl.h's ctl_mode_t (as flexarm.design.ctl_config names it)
+    from flexarm.design import ctl_config
     assert mode.choices == ctl_config.MODES
     assert params.lookup("ctl.profile.j0").choices == tuple(ctl_config.PROFILES)
     assert params.lookup("shaper.type").choices == tuple(ctl_config.SHAPER_TYPES)

@@ -5,7 +5,7 @@ import pytest
 
 import sim_plant
 from sim_plant.devices import Accelerometer
-from flexarm import scenario
+from flexarm.experiments import scenario
 
 Q24 = 2.0 ** 24
 

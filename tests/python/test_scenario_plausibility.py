@@ -1,4 +1,4 @@
-"""Supervisor plausibility limits of a scenario (flexarm.scenario.plausibility_params) from
+"""Supervisor plausibility limits of a scenario (flexarm.experiments.scenario.plausibility_params) from
 the plant's devices: the node defaults (protocol/params.toml) are the derivation for the
 default two-link apparatus, other devices get their own values, and a step move widens
 the following-error limit by the step (its reference has no path to follow)."""
@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from flexarm import params, scenario
+from flexarm_protocol import params
+from flexarm.experiments import scenario
 
 
 def sup(sc):

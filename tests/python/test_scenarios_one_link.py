@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-from flexarm import experiments
+from flexarm.experiments import papers as experiments
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 """Hillsley-Yurkovich sections 5.2 and 4.2 as SIL scenarios, held to the paper."""
 import pytest
 
-from flexarm import experiments, hy_gain_study
+from flexarm.experiments import papers as experiments, hy_gain_study
 
 PAPER_FACTOR = 1.5
 
@@ -70,7 +70,7 @@ def test_coupled_shaper_leaves_less_residual_vibration(hy42):
     assert hy42["coupled"]["overshoot_deg"] < hy42["per_link"]["overshoot_deg"]
 
 
-# Section 5.1's tuning procedure repeated on the emulated arm (flexarm.hy_gain_study): the paper's
+# Section 5.1's tuning procedure repeated on the emulated arm (flexarm.experiments.hy_gain_study): the paper's
 # Ka_i are the gains that minimised vibration, so with a faithful arm and unit mapping the
 # procedure's optimum sits near the mapped paper gain (1x).
 @pytest.fixture(scope="module")

@@ -5,7 +5,10 @@ residual vibration of the paper's 45/90 deg move with the hand-set shaper of sec
 import numpy as np
 import pytest
 
-from flexarm import ident, plots, ref_signal, shaper_sil, tuning
+from flexarm.tuning import ident, live as tuning
+from flexarm.experiments import plots
+from flexarm.twins import signal as ref_signal
+from flexarm.sil import shaper_check as shaper_sil
 
 
 @pytest.fixture(scope="module")

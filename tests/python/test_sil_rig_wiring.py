@@ -1,12 +1,12 @@
-"""flexarm.sil_rig wires the node's device edge to the plant it runs (as an installer sets
+"""flexarm.sil.rig wires the node's device edge to the plant it runs (as an installer sets
 node.joints, conversions and amplifier types before the first run): a one-link rig must
 not leave the node waiting for, and then faulting on, a second joint's sensor frames."""
 import time
 
 import pytest
 
-from flexarm.scenario import edge_params
-from flexarm.sil_rig import SilRig
+from flexarm.experiments.scenario import edge_params
+from flexarm.sil.rig import SilRig
 
 
 @pytest.mark.parametrize("model", ["one_link", "two_link"])

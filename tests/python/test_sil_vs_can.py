@@ -1,6 +1,6 @@
 """The transport-independent node_step (SIL, in-process) and the CAN path (frames on a
 python-can virtual bus, plant node, client) give the same trace, bit for bit."""
-from flexarm.node_sil import sil_move_trace
+from flexarm.binding.node import sil_move_trace
 
 from test_node_loop import Rig
 

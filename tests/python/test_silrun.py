@@ -6,11 +6,12 @@ import sys
 import numpy as np
 import pytest
 
-from flexarm.errors import UsageError
+from flexarm_protocol.cli import UsageError
 
-from flexarm import metrics, scenario, silrun
-from flexarm.node_sil import SilNode
-from flexarm.tracefile import read_trace_csv, write_trace_csv
+from flexarm.experiments import metrics, scenario
+from flexarm.sil import runner as silrun
+from flexarm.binding.node import SilNode
+from flexarm.experiments.tracefile import read_trace_csv, write_trace_csv
 
 SIG_ANGLE, SIG_TIP_ACC, SIG_COMMAND, SIG_DAC = 4, 5, 6, 3
 
@@ -109,8 +110,8 @@ def test_hil_plan_configures_by_name_and_retries_a_late_start():
     """The plan flexarm hil uses: parameters by name, modes, the reference trace armed,
     then a synchronised start, placed further ahead when the node answers late
     (tests/python/test_hil_plan_rig.py runs it against the C node on a CAN bus)."""
-    from flexarm import scenarios
-    from flexarm.client import MoveTooLate
+    from flexarm.hil import plan as scenarios
+    from flexarm.client.node import MoveTooLate
 
     class FakeClient:
         def __init__(self):
@@ -179,7 +180,8 @@ def test_inversion_model_and_eta_go_to_the_node_table():
     """The inversion law's configuration (model, output point eta, gains, margin) is in the
     node's parameter table (inv.*), so inversion_ol runs on the node (SIL and over CAN);
     the node refuses an eta beyond the stability bound as the core does."""
-    from flexarm import node_sil, scenarios
+    from flexarm.binding import node as node_sil
+    from flexarm.hil import plan as scenarios
     sc = scenario.make_scenario("one_link", "inversion_ol", "90", 1.0, {"ctl.eta": "0.27432"})
     p = sc.node_params
     assert p["inv.enable"] is True and list(p)[-1] == "inv.enable"     # enabled last, model checked then
@@ -196,7 +198,7 @@ def test_inversion_model_and_eta_go_to_the_node_table():
     # eta = 2 ft: the host's design (eta and the mode shapes there) written, then enabling
     # is refused (Gamma(eta) below the margin), and the law stays off
     import sim_plant
-    from flexarm.node_params import inversion_params
+    from flexarm.design.node_params import inversion_params
     far = inversion_params(scenario.inversion_model(sim_plant.make_plant("one_link", noise=False), 0.6096))
     assert node.set("inv.enable", 0) == 0
     for name, raw in far.items():
@@ -216,7 +218,7 @@ def test_per_joint_shapers_are_node_parameters():
     """Section 4.2's independent shapers as shaper.modes.jN (bit i-1 = mode i): the node
     maps them onto each joint's shaper; hil_plan accepts them; a joint left without a mode
     cannot be shaped, refused in one line."""
-    from flexarm import scenarios
+    from flexarm.hil import plan as scenarios
     sc = scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"ctl.shaper_per_joint": "1"})
     assert sc.node_params["shaper.modes.j0"] == 1 and sc.node_params["shaper.modes.j1"] == 2
     assert [len(j.slew["modes"]) for j in sc.ctl_config.joints] == [1, 1]
@@ -239,7 +241,7 @@ def test_table_values_the_scenario_does_not_name_are_kept():
 
 def _endpoint_trace(endpoint_deg):
     """A two-link trace whose forearm endpoint angle is the given series (target 45 deg)."""
-    from flexarm.tracefile import Trace
+    from flexarm.experiments.tracefile import Trace
     e = np.asarray(endpoint_deg, dtype=float)
     t = np.arange(len(e)) * 0.001
     meta = {"plant": "two_link", "move_tick": 0, "dt": 0.001, "target_rad": [np.radians(45.0), 0.0],

@@ -67,11 +67,11 @@ G = 9.80665
 
 def two_link_signal_inputs(ticks=3000, shaper_type=0, n_impulses=3):
     """Tip accelerations of the two-link plant (sim_plant, noise on) during the shaped
-    slew of both joints: the velocity pulses shaped in double precision (flexarm.ref_signal)
+    slew of both joints: the velocity pulses shaped in double precision (flexarm.twins.signal)
     drive the velocity-loop amplifiers; the accelerometer ADC counts are converted to
     m/s^2 Q24 as the node's edge conversion does (+-32767 counts = +-5 g)."""
     import sim_plant
-    from flexarm import ref_signal
+    from flexarm.twins import signal as ref_signal
 
     plant = sim_plant.make_plant("two_link")
     times, amps = ref_signal.shaper(TWO_LINK_MODES, n_impulses)
@@ -105,7 +105,7 @@ def one_link_inversion_inputs(ticks=2500, scenario=3):
         from ctl_fixtures import cycloid, paper_like_model, simulate
     finally:
         sys.path.pop(0)
-    from flexarm.ref_inversion import InversionLaw
+    from flexarm.twins.inversion import InversionLaw
 
     model = paper_like_model().quantized()
     law = InversionLaw(model)
@@ -134,12 +134,12 @@ def one_link_inversion_inputs(ticks=2500, scenario=3):
 
 # -- scenarios 5 and 6: the whole node on raw sensor values ------------------------------
 def _node_run(scenario, plant_name, settings, requests, ticks):
-    """Closed loop: the host build of the node (flexarm.node_sil, ctypes) against the plant
+    """Closed loop: the host build of the node (flexarm.binding.node, ctypes) against the plant
     (sim_plant); records the raw sensor values the node saw each tick and the requests, as
     words. settings: (name, SI value) applied at tick 0; requests: (tick, kind, a, b, c)."""
     import sim_plant
-    from flexarm import params as prm
-    from flexarm.node_sil import SilNode
+    from flexarm_protocol import params as prm
+    from flexarm.binding.node import SilNode
 
     plant = sim_plant.make_plant(plant_name, noise=True)
     node = SilNode(node_id=1)
@@ -158,7 +158,7 @@ def _node_run(scenario, plant_name, settings, requests, ticks):
             if kind == 1:
                 node.param_op("set", a, b)
             elif kind == 2:
-                from flexarm.node_sil import lib
+                from flexarm.binding.node import lib
                 lib().node_move(node._p, a, b, c & 0xFFFF, c >> 16)
             elif kind == 3:
                 node.set_mode(a, b)
@@ -180,7 +180,7 @@ def _node_run(scenario, plant_name, settings, requests, ticks):
 
 def two_link_node_inputs(ticks=2500):
     """Two-link arm, velocity amplifiers: composite moves of both joints."""
-    from flexarm import params as prm
+    from flexarm_protocol import params as prm
     composite = prm.lookup("ctl.mode.j0").choices.index("composite")
     return _node_run(5, "two_link", [("node.joints", 2)],
                      [(0, 3, NODE_ALL, composite, 0),
@@ -190,7 +190,7 @@ def two_link_node_inputs(ticks=2500):
 
 def one_link_node_inputs(ticks=2500):
     """One-link arm, torque amplifier: the section-5 move under the inversion law."""
-    from flexarm import params as prm
+    from flexarm_protocol import params as prm
     inv = prm.lookup("ctl.mode.j0").choices.index("inversion_cl")
     return _node_run(6, "one_link", [("node.joints", 1), ("amp.type.j0", "torque")],
                      [(0, 3, 0, inv, 0), (100, 2, 0, q(math.pi / 2, 27), 2000)], ticks)
@@ -309,7 +309,7 @@ def one_link_inversion_ctl_inputs(ticks=2500):
         from ctl_fixtures import paper_like_model, simulate
     finally:
         sys.path.pop(0)
-    from flexarm.ref_inversion import InversionLaw
+    from flexarm.twins.inversion import InversionLaw
 
     model = paper_like_model().quantized()
     law = InversionLaw(model)

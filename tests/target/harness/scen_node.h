@@ -2,7 +2,7 @@
  * Scenarios 5 and 6, "two_link_node" and "one_link_node": the whole firmware node
  * (firmware/app/node.h, node_step: supervisor, raw -> SI at the edge, the controller,
  * SI -> DAC codes, trace) on raw sensor values recorded from a closed-loop run of the
- * plant with the host build of the same node (flexarm.node_sil).
+ * plant with the host build of the same node (flexarm.binding.node).
  * Config: node id, request count R, then R requests of 5 words (tick, kind, a, b, c),
  *   applied in order before node_step of their tick: kind 1 parameter SET (a = id,
  *   b = raw value), 2 move (a = joint, b = target rad Q27, c = duration ms | profile << 16,

@@ -1,0 +1,34 @@
+"""`flexarm identify --joint J`: excite one joint, identify the arm's modes (frequency,
+damping ratio, uncertainties) from the tip accelerations; table or JSON, spectrum PNG."""
+from flexarm.cli.oneshot import run_commands
+from flexarm.client.connect import add_connection_arguments
+
+HELP = "identify the modes (frequency, damping, uncertainty) from one short joint pulse"
+
+
+def add_arguments(parser):
+    parser.add_argument("--joint", type=int, default=0, help="joint to excite (default 0)")
+    parser.add_argument("--amplitude", type=float, default=None, help="pulse amplitude (rad)")
+    parser.add_argument("--duration", type=float, default=None, help="pulse duration (s, <= 5)")
+    parser.add_argument("--png", default="flexarm-identify.png", help="spectrum with the identified peaks")
+    parser.add_argument("--apply", action="store_true", help="then write the shaper parameters (shaper apply)")
+    parser.add_argument("--impulses", type=int, default=2, help="with --apply: impulses per mode")
+    add_connection_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args):
+    tok = ["identify", "--joint", str(args.joint), "--png", args.png]
+    if args.amplitude is not None:
+        tok += ["--amplitude", str(args.amplitude)]
+    if args.duration is not None:
+        tok += ["--duration", str(args.duration)]
+    cmds = [tok]
+    if args.apply:
+        cmds.append(["shaper", "apply", "--impulses", str(args.impulses)])
+    def combine(results):
+        out = dict(results[0])
+        if len(results) > 1:
+            out["shaper"] = results[1]["values"]
+        return out
+    return run_commands(args, cmds, combine=combine)

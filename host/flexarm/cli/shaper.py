@@ -1,0 +1,77 @@
+"""`flexarm shaper`: the impulse sequence the firmware core designs (C core via flexarm.binding.core)."""
+import math
+
+from flexarm.binding import core
+from flexarm_protocol.cli import print_json
+from flexarm_protocol.cli import UsageError
+
+HELP = "design an input shaper in the firmware core and print its impulses"
+
+
+def add_arguments(p):
+    p.add_argument("--mode", action="append", required=True, metavar="F:ZETA",
+                   help="undamped natural frequency in Hz and damping ratio; repeat for several modes (convolved)")
+    p.add_argument("--impulses", required=True, metavar="N",
+                   help="impulses per mode: N-impulse 2 (ZV), 3 (ZVD), ...; mzv and ei use 3")
+    p.add_argument("--type", default="nimpulse", choices=sorted(core.SHAPER_TYPES), help="shaper type (default nimpulse)")
+    p.add_argument("--dt", default="0.001", metavar="S", help="sample period in seconds (default 0.001)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _number(text, what):
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(f"{what} must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise UsageError(f"{what} must be finite, got {text!r}")
+    return value
+
+
+def parse_mode(text):
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise UsageError(f"--mode expects F:ZETA (e.g. 2.5:0.065), got {text!r}")
+    return _number(parts[0], "mode frequency"), _number(parts[1], "mode damping ratio")
+
+
+def parse_dt(text):
+    dt = _number(text, "--dt")
+    if dt <= 0:
+        raise UsageError(f"--dt must be positive, got {text!r}")
+    fs = round(1.0 / dt)
+    if fs < 1 or abs(fs * dt - 1.0) > 1e-9:
+        raise UsageError(f"--dt must be 1/n s for an integer rate n in Hz, got {text!r}")
+    return fs
+
+
+def run(args):
+    modes = [parse_mode(m) for m in args.mode]
+    try:
+        n = int(args.impulses)
+    except ValueError:
+        raise UsageError(f"--impulses must be an integer, got {args.impulses!r}") from None
+    fs = parse_dt(args.dt)
+    for f, z in modes:
+        if f <= 0 or f > fs / 4:
+            raise UsageError(f"mode frequency {f:g} Hz out of range (0, fs/4 = {fs / 4:g}]")
+        if not 0 <= z < 0.99:
+            raise UsageError(f"damping ratio {z:g} out of range [0, 0.99)")
+    try:
+        seq = core.shaper_design(modes, n, args.type, fs)
+    except core.ShaperError as exc:
+        raise UsageError(f"shaper refused (code {exc.code}): {exc}") from None
+    out = {
+        "type": args.type, "impulses_per_mode": n, "dt_s": 1.0 / fs,
+        "modes": [{"frequency_hz": f, "damping_ratio": z} for f, z in modes],
+        **seq,
+    }
+    if args.json:
+        print_json(out)
+        return 0
+    print(f"{args.type} shaper, {n} impulses per mode, dt = {1.0 / fs:g} s, "
+          f"{len(seq['ticks'])} impulses, duration {seq['duration_s']:.3f} s, centroid lag {seq['centroid_s']:.4f} s")
+    print(f"{'tick':>6} {'time_s':>9} {'amplitude':>12} {'amplitude_q30':>14}")
+    for t, ts, a, aq in zip(seq["ticks"], seq["times_s"], seq["amplitudes"], seq["amplitudes_q30"]):
+        print(f"{t:>6} {ts:>9.3f} {a:>12.9f} {aq:>14}")
+    return 0

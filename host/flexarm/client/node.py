@@ -1,0 +1,377 @@
+"""flexarm.client.node: the one host-side client of a flexarm firmware node on CAN.
+
+    from flexarm.client.node import Client
+    with Client(channel="vcan0") as c:          # interface="socketcan" (or "virtual")
+        info = c.discover()                      # NodeAbsent if no heartbeat / no answer
+        c.set("ctl.kp.j0", 25.0)                 # by name, SI units, range checked
+        c.get("ctl.kp.j0"), c.describe("ctl.kp.j0")
+        c.save(); c.load(); c.defaults(); c.get_saved("ctl.kp.j0")
+        c.mode(0, "composite"); c.move(0, 0.5, duration_s=2.0); c.stop(); c.clear()
+        c.move_at([0, 1], tick); c.move(0, ..); c.move(1, ..)   # both start at `tick`
+        c.status()                               # state, faults, modes, moving, tick
+        c.can_status()                           # CAN controller TEC/REC/passive/bus-off (1 s)
+        c.trace_arm(["move"], signals=[("angle", 0), ("tip_acc", 0)])
+        ...; c.trace_wait_done(); data = c.trace_upload()
+
+Every call blocks until the node answers or `timeout` (s) passes. Errors: NodeAbsent
+(nothing answered), NodeError (the node answered with a non-zero status; .status,
+.status_name), ValueError (bad name/value before anything is sent).
+python-can is the only CAN I/O; frames come from the DBC (flexarm_protocol.codec).
+"""
+import queue
+import threading
+import time
+from dataclasses import dataclass
+
+import can
+
+from flexarm_protocol import params as prm
+from flexarm_protocol import codec as protocol
+
+
+class NodeAbsent(Exception):
+    """No answer from the node within the timeout."""
+
+
+class NodeError(Exception):
+    """The node refused a request: .status (int), .status_name, .request."""
+
+    def __init__(self, request, status, value=None):
+        self.request = request
+        self.status = status
+        self.value = value          # the answer's Value field (request-specific), if any
+        self.status_name = protocol.STATUS_NAMES.get(status, f"status {status}")
+        super().__init__(f"{request}: {self.status_name} (status {status})")
+
+
+class MoveTooLate(NodeError):
+    """A synchronised start (Client.move_at) or a staged move came after its start tick:
+    .earliest = the earliest start tick the node still accepted when it answered."""
+
+    def __init__(self, request, earliest):
+        super().__init__(request, protocol.STATUS_LATE, earliest)
+        self.earliest = earliest
+
+
+@dataclass
+class NodeInfo:
+    node_id: int
+    state: str
+    faults: list
+    schema_crc: int
+    param_count: int
+    protocol_version: int
+
+
+class Client:
+    def __init__(self, channel="vcan0", interface="socketcan", node_id=1, timeout=1.0, bus=None):
+        self.node_id = node_id
+        self.timeout = timeout
+        ids = {n: protocol.can_id(n, node_id) for n in ("PARAM_RSP", "CMD_RSP", "TRACE_DATA", "HEARTBEAT",
+                                                         "CAN_STATUS")}
+        self._ids = {v: k for k, v in ids.items()}
+        filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids.values()]
+        self._own_bus = bus is None
+        try:
+            self.bus = bus or can.Bus(interface=interface, channel=channel, can_filters=filters)
+        except (OSError, can.CanError, ValueError) as exc:
+            raise NodeAbsent(f"cannot open CAN channel {channel} ({interface}): {exc}") from None
+        self._seq = 0
+        self._lock = threading.Lock()
+        self._answers = {"PARAM_RSP": queue.Queue(), "CMD_RSP": queue.Queue()}
+        self._trace = queue.Queue()
+        self.heartbeat = None        # decoded signals of the newest heartbeat
+        self.heartbeat_time = None
+        self._hb_event = threading.Event()
+        self.can_status_values = None  # decoded signals of the newest CAN_STATUS
+        self.can_status_time = None
+        self._cs_event = threading.Event()
+        self._stop = threading.Event()
+        self._reader = threading.Thread(target=self._read, name="flexarm-client", daemon=True)
+        self._reader.start()
+
+    # ---- plumbing ----
+    def close(self):
+        self._stop.set()
+        self._reader.join(timeout=1.0)
+        if self._own_bus:
+            self.bus.shutdown()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _read(self):
+        while not self._stop.is_set():
+            try:
+                msg = self.bus.recv(timeout=0.05)
+            except (can.CanError, OSError, ValueError):
+                return
+            if msg is None or msg.is_extended_id:
+                continue
+            kind = self._ids.get(msg.arbitration_id)
+            if kind is None:
+                continue
+            try:
+                values = protocol.decode(kind, bytes(msg.data))
+            except Exception:  # noqa: BLE001 - a malformed frame is not ours to crash on
+                continue
+            if kind == "HEARTBEAT":
+                self.heartbeat = values
+                self.heartbeat_time = time.monotonic()
+                self._hb_event.set()
+            elif kind == "CAN_STATUS":
+                self.can_status_values = values
+                self.can_status_time = time.monotonic()
+                self._cs_event.set()
+            elif kind == "TRACE_DATA":
+                self._trace.put(values)
+            else:
+                self._answers[kind].put(values)
+
+    def _next_seq(self):
+        with self._lock:
+            self._seq = (self._seq + 1) & 0xFF
+            return self._seq
+
+    def _request(self, name, signals, answer, what, timeout=None):
+        seq = self._next_seq()
+        fid, data = protocol.encode(name, {**signals, "Seq": seq}, node_id=self.node_id)
+        q = self._answers[answer]
+        self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+        end = time.monotonic() + (self.timeout if timeout is None else timeout)
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                raise NodeAbsent(f"{what}: no answer from node {self.node_id} within "
+                                 f"{self.timeout if timeout is None else timeout} s")
+            try:
+                r = q.get(timeout=left)
+            except queue.Empty:
+                continue
+            if r["Seq"] == seq:
+                if r["Status"] != 0:
+                    if r["Status"] == protocol.STATUS_LATE:
+                        raise MoveTooLate(what, r.get("Value") if name == "MOVE_AT_REQ" else None)
+                    raise NodeError(what, r["Status"], r.get("Value"))
+                return r
+
+    def _param(self, op, pid=0, value=0, what=None, timeout=None):
+        r = self._request("PARAM_REQ", {"Op": protocol.OP[op], "ParamId": pid, "Value": value},
+                          "PARAM_RSP", what or op, timeout)
+        return r["Value"]
+
+    def _cmd(self, name, signals, what, timeout=None):
+        return self._request(name, signals, "CMD_RSP", what, timeout)
+
+    # ---- discovery and status ----
+    def discover(self, timeout=None):
+        """Identify the node: schema CRC must match this host's parameter table."""
+        t = self.timeout if timeout is None else timeout
+        end = time.monotonic() + t
+        while True:  # the node may still be starting: ask again until the timeout
+            try:
+                crc = self._param("identify", what="identify", timeout=min(0.5, t)) & 0xFFFFFFFF
+                break
+            except NodeAbsent:
+                if time.monotonic() >= end:
+                    raise NodeAbsent(f"discover: no node {self.node_id} answered within {t} s") from None
+        if crc != prm.SCHEMA_CRC:
+            raise NodeError(f"identify: node schema 0x{crc:08X} != host 0x{prm.SCHEMA_CRC:08X}", 1)
+        version = self.get("node.protocol_version")
+        st = self.status(timeout=max(t, 0.3))
+        return NodeInfo(self.node_id, st["state"], st["faults"], crc, len(prm.PARAMS), version)
+
+    def status(self, timeout=None, fresh=False):
+        """Newest heartbeat: state, faults (names and bits), modes, moving joints, tick."""
+        t = self.timeout if timeout is None else timeout
+        if fresh:
+            self._hb_event.clear()
+        if (fresh or self.heartbeat is None) and not self._hb_event.wait(t):
+            raise NodeAbsent(f"no heartbeat from node {self.node_id} within {t} s")
+        hb = self.heartbeat
+        modes = prm.lookup("ctl.mode.j0").choices
+        return {"state": protocol.NODE_STATES.get(hb["State"], hb["State"]),
+                "fault_bits": hb["Faults"], "faults": protocol.fault_names(hb["Faults"]),
+                "modes": [modes[hb[f"ModeJ{j}"]] if hb[f"ModeJ{j}"] < len(modes) else hb[f"ModeJ{j}"]
+                          for j in range(3)],
+                "moving": [bool(hb["Moving"] >> j & 1) for j in range(3)],
+                "trace_done": bool(hb["TraceState"]), "tick": hb["Tick"]}
+
+    def can_status(self, timeout=None, fresh=False):
+        """Newest CAN_STATUS (sent every 1 s): the node's CAN controller error state as
+        protocol.can_status_fields gives it, plus age_s (seconds since it arrived).
+        NodeAbsent when none arrived within timeout (0 = only what is already here)."""
+        t = self.timeout if timeout is None else timeout
+        if fresh:
+            self._cs_event.clear()
+        if (fresh or self.can_status_values is None) and not self._cs_event.wait(t):
+            raise NodeAbsent(f"no CAN_STATUS from node {self.node_id} within {t} s (sent every 1 s)")
+        out = protocol.can_status_fields(self.can_status_values)
+        out["age_s"] = time.monotonic() - self.can_status_time
+        return out
+
+    # ---- parameters ----
+    @staticmethod
+    def parameters():
+        """The parameter table (flexarm_protocol.params.Param): names, units, ranges, help."""
+        return prm.PARAMS
+
+    def get(self, name):
+        p = prm.lookup(name)
+        return p.from_raw(self._param("get", p.id, what=f"get {name}"))
+
+    def set(self, name, value):
+        """Write name = value (SI; enum by choice name); returns the value now in RAM."""
+        p = prm.lookup(name)
+        raw = p.to_raw(value)
+        return p.from_raw(self._param("set", p.id, p.wire(raw), what=f"set {name}"))
+
+    def set_raw(self, name, raw):
+        """Write a raw value (Q format of the table) as it goes on the wire; returns raw now in RAM."""
+        p = prm.lookup(name)
+        if not p.raw_min <= raw <= p.raw_max:
+            raise ValueError(f"{name}: raw {raw} outside [{p.raw_min}, {p.raw_max}]")
+        return self._param("set", p.id, p.wire(raw), what=f"set {name}")
+
+    def get_saved(self, name):
+        p = prm.lookup(name)
+        return p.from_raw(self._param("get_saved", p.id, what=f"get saved {name}"))
+
+    def describe(self, name):
+        """Unit, range and default of a parameter as the node reports them."""
+        p = prm.lookup(name)
+        return {"name": name, "unit": p.unit, "help": p.help, "read_only": p.ro,
+                "min": p.from_raw(self._param("get_min", p.id, what=f"min {name}")),
+                "max": p.from_raw(self._param("get_max", p.id, what=f"max {name}")),
+                "default": p.from_raw(self._param("get_default", p.id, what=f"default {name}")),
+                "value": self.get(name)}
+
+    def save(self):
+        """Save RAM values (returns the record sequence number)."""
+        return self._param("save", what="save")
+
+    def load(self):
+        return self._param("load", what="load")
+
+    def defaults(self):
+        return self._param("defaults", what="defaults")
+
+    # ---- motion ----
+    @staticmethod
+    def _joint(joint):
+        return protocol.ALL_JOINTS if joint in (None, "all") else int(joint)
+
+    def move(self, joint, target_rad, duration_s=None):
+        ms = 0 if duration_s is None else round(duration_s * 1000)
+        if not 0 <= ms <= 65535:
+            raise ValueError("move: duration must be 0..65.535 s")
+        target = round(target_rad * (1 << 27))
+        if not -(1 << 31) <= target < (1 << 31):
+            raise ValueError("move: target outside +-16 rad")
+        self._cmd("MOVE_REQ", {"Joint": self._joint(joint), "DurationMs": ms, "Target": target},
+                  f"move joint {joint}")
+
+    def move_at(self, joints, start_tick):
+        """Arm a synchronised start (MOVE_AT_REQ): the next move() of each joint in `joints`
+        is staged and all start with the node step of tick `start_tick`. Returns start_tick;
+        raises MoveTooLate (.earliest = the earliest tick the node still accepts) when the
+        tick has passed, NodeError otherwise. joints=() cancels."""
+        mask = sum(1 << int(j) for j in joints)
+        self._cmd("MOVE_AT_REQ", {"JointMask": mask, "StartTick": int(start_tick) & 0xFFFFFFFF},
+                  f"move at tick {start_tick}")
+        return start_tick
+
+    def mode(self, joint, mode):
+        choices = prm.lookup("ctl.mode.j0").choices
+        m = choices.index(mode) if isinstance(mode, str) and mode in choices else mode
+        if not isinstance(m, int):
+            raise ValueError(f"mode {mode!r}: one of {', '.join(choices)}")
+        self._cmd("MODE_REQ", {"Joint": self._joint(joint), "Mode": m}, f"mode joint {joint}")
+
+    def stop(self, joints=None):
+        mask = 0x7 if joints is None else sum(1 << j for j in joints)
+        self._cmd("STOP_REQ", {"JointMask": mask}, "stop")
+
+    def clear(self, mask=0xFFFF):
+        """Clear latched faults; returns the faults still latched."""
+        return self._cmd("CLEAR_REQ", {"FaultMask": mask}, "clear")["Value"]
+
+    # ---- trace ----
+    def trace_arm(self, triggers=("move",), signals=None, length=None, pretrigger=None, decimation=None):
+        """Configure and arm the recorder. signals: up to 4 (kind, joint) or raw ids."""
+        if signals is not None:
+            if len(signals) > 4:
+                raise ValueError("trace: at most 4 signals")
+            ids = [s if isinstance(s, int) else protocol.sig_id(*s) if isinstance(s, tuple)
+                   else protocol.sig_id(s) for s in signals]
+            ids += [0] * (4 - len(ids))
+            for c, sid in enumerate(ids):
+                self.set(f"trace.sig{c}", sid)
+        if pretrigger is not None and length is not None and pretrigger >= self.get("trace.length"):
+            self.set("trace.length", length)
+            length = None
+        if pretrigger is not None:
+            self.set("trace.pretrigger", pretrigger)
+        if length is not None:
+            self.set("trace.length", length)
+        if decimation is not None:
+            self.set("trace.decimation", decimation)
+        mask = sum(protocol.TRIGGER[t] for t in triggers)
+        return self._trace_op("arm", mask)
+
+    def _trace_op(self, op, arg=0, timeout=None):
+        r = self._cmd("TRACE_REQ", {"Op": protocol.TRACE_OP[op], "Arg": arg}, f"trace {op}", timeout)
+        return {"state": protocol.TRACE_STATES.get(r["Value"] & 0xFF, r["Value"] & 0xFF),
+                "samples": r["Value"] >> 8}
+
+    def trace_trigger(self):
+        return self._trace_op("trigger")
+
+    def trace_status(self):
+        return self._trace_op("status")
+
+    def trace_abort(self):
+        return self._trace_op("abort")
+
+    def trace_wait_done(self, timeout=10.0, poll=0.05):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            st = self.trace_status()
+            if st["state"] == "done":
+                return st
+            time.sleep(poll)
+        raise NodeAbsent(f"trace not complete within {timeout} s")
+
+    def trace_upload(self, timeout=30.0, start=0):
+        """Upload a record from its sample `start` to the node's count at the request:
+        {'signals': [ids], 'first': start, 'samples': n, 'data': {channel: [n values]}}.
+        A complete record (state done) from 0 by default; a streaming one (trace.stream)
+        also while it grows, chunk after chunk from first + samples, each start still held
+        by the node's ring (trace.length samples back), else NodeError (status range)."""
+        while not self._trace.empty():
+            self._trace.get_nowait()
+        sig = [self.get(f"trace.sig{c}") for c in range(4)]
+        st = self._trace_op("upload", start & 0xFFFF)   # the wire carries the index mod 2^16
+        n = st["samples"] - start
+        data = {c: [None] * n for c in range(4) if sig[c]}
+        end = time.monotonic() + timeout
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                raise NodeAbsent(f"trace upload incomplete after {timeout} s")
+            try:
+                f = self._trace.get(timeout=left)
+            except queue.Empty:
+                continue
+            i = (f["Sample"] - start) & 0xFFFF
+            if f["Channel"] in data and i < n:
+                data[f["Channel"]][i] = f["Value"]
+            if f["Last"]:
+                break
+        missing = sum(v is None for col in data.values() for v in col)
+        if missing:
+            raise NodeError(f"trace upload: {missing} values lost", 5)
+        return {"signals": sig, "first": start, "samples": n, "data": data}

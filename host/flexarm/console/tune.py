@@ -1,0 +1,200 @@
+"""flexarm.console.tune: identify and shaper (design, apply, verify) console commands."""
+import math
+
+from flexarm.binding import core
+from flexarm.tuning import live as tuning
+from flexarm.console.capture import capture_record, run_for_plot
+from flexarm.console.session import ConsoleError, command
+from flexarm_protocol import params as prm
+
+SHAPER_PARAMS = [p.name for p in prm.PARAMS if p.name.startswith("shaper.")]
+
+
+def _identify_setup(p):
+    p.add_argument("--joint", type=int, default=0, help="joint to excite (default 0)")
+    p.add_argument("--amplitude", type=float, default=None,
+                   help="pulse amplitude (rad; default 0.02 for joint 0, 0.1 otherwise)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="pulse duration (s, <= 5; default 0.15 for joint 0, 0.25 otherwise)")
+    p.add_argument("--png", default="flexarm-identify.png", help="spectrum with the peaks (PNG)")
+    p.add_argument("--stay", action="store_true", help="do not move the joint back afterwards")
+
+
+def mode_rows(modes):
+    return [{k: m.get(k) for k in ("frequency_hz", "frequency_hz_std", "damping_ratio",
+                                    "damping_ratio_std", "damped_frequency_hz", "amplitude",
+                                    "coherence", "log_decrement_damping", "fits")} for m in modes]
+
+
+def run_identify(s, c, joint, amplitude, duration, png, stay=False):
+    from flexarm.experiments import plots
+    res = tuning.identify_node(c, joint, amplitude, duration, return_to_start=not stay)
+    s.identification = res
+    f, mag = res["spectrum"]
+    names = [f"tip_acc.j{j}" for j in range(mag.shape[1])]
+    path = plots.spectrum(f, mag, res["modes"], png, names,
+                          title=f"identification: joint {joint} pulse "
+                                f"{res['amplitude_rad']:.3f} rad / {res['duration_s']:.2f} s")
+    return {"joint": joint, "modes": mode_rows(res["modes"]), "png": path,
+            "pose_deg": [math.degrees(v) for v in res["pose_rad"]],
+            "excitation": {"amplitude_rad": res["amplitude_rad"], "duration_s": res["duration_s"],
+                           "record_s": tuning.TRACE_LEN / tuning.FS, "sample_rate_hz": tuning.FS},
+            "joint_state": "servo", "fit_r2": res["fit_r2"], "fits": res["fits"]}
+
+
+@command("identify", "excite a joint (<= 5 s pulse), identify the modes from the tip accelerations",
+         _identify_setup)
+def cmd_identify(s, a):
+    out = run_identify(s, s.node(), a.joint, a.amplitude, a.duration, a.png, a.stay)
+    from flexarm.tuning import ident
+    s.out(ident.format_table(s.identification["modes"]))
+    s.out(f"pose during the ring-down: " + ", ".join(f"{v:.2f}" for v in out["pose_deg"]) +
+          f" deg; spectrum in {out['png']}")
+    return out
+
+
+def parse_mode(text):
+    try:
+        f, z = text.split(":")
+        f, z = float(f), float(z)
+    except ValueError:
+        raise ConsoleError(f"shaper: mode {text!r} must be F:ZETA (Hz:ratio)") from None
+    if not (0 < f <= 500 and 0 <= z < 1):
+        raise ConsoleError(f"shaper: mode {text!r} out of range (0 < F <= 500 Hz, 0 <= ZETA < 1)")
+    return f, z
+
+
+def _shaper_setup(p):
+    p.add_argument("action", choices=["design", "apply", "verify", "show"],
+                   help="design (print), apply (write to the node), verify (shaped vs unshaped move), show")
+    p.add_argument("--mode", action="append", default=[], metavar="F:ZETA",
+                   help="mode (default: the last identification)")
+    p.add_argument("--impulses", type=int, default=2, help="impulses per mode (default 2, as the paper)")
+    p.add_argument("--type", default="nimpulse", choices=["nimpulse", "mzv", "ei"])
+    p.add_argument("--move", default="45,90", help="verify: joint displacements (deg, relative)")
+    p.add_argument("--time", type=float, default=1.0, help="verify: move duration (s)")
+    p.add_argument("--png", default="flexarm-shaper.png", help="V(f) / verify plot (PNG)")
+
+
+def _modes_from(s, a):
+    if a.mode:
+        return [parse_mode(m) for m in a.mode][:3]
+    if s.identification and s.identification["modes"]:
+        v = tuning.shaper_params(s.identification["modes"], a.impulses, a.type)
+        return tuning.shaper_modes(v)
+    raise ConsoleError("shaper: no modes (give --mode F:ZETA or run identify first)")
+
+
+@command("shaper", "input shaper: design | apply | verify | show", _shaper_setup, needs_node=False)
+def cmd_shaper(s, a):
+    if not 2 <= a.impulses <= 8:
+        raise ConsoleError("shaper: --impulses must be 2..8")
+    if a.action == "design":
+        return _design(s, a, _modes_from(s, a))
+    c = s.node()
+    if a.action == "show":
+        vals = {n: c.get(n) for n in SHAPER_PARAMS}
+        for n, v in vals.items():
+            s.out(f"{n} = {v}")
+        return {"values": vals}
+    if a.action == "apply":
+        modes = _modes_from(s, a)
+        values = tuning.shaper_params([{"frequency_hz": f, "damping_ratio": z} for f, z in modes],
+                                      a.impulses, a.type)
+        try:
+            core.shaper_design(modes, a.impulses, a.type)     # the firmware's own design check
+        except core.ShaperError as exc:
+            raise ConsoleError(f"shaper apply: the firmware would refuse: {exc}") from None
+        if any(c.status()["moving"]):
+            raise ConsoleError("shaper apply: a joint is moving")
+        held = tuning.apply_shaper(c, values)
+        for n, v in held.items():
+            s.out(f"{n} = {v}")
+        return {"values": held}
+    return _verify(s, a, c)
+
+
+def _design(s, a, modes):
+    from flexarm.experiments import plots
+    try:
+        seq = core.shaper_design(modes, a.impulses, a.type)
+    except core.ShaperError as exc:
+        raise ConsoleError(f"shaper design: {exc}") from None
+    for t, amp in zip(seq["times_s"], seq["amplitudes"]):
+        s.out(f"  t = {t:7.3f} s  A = {amp:.6f}")
+    plant = [(m["frequency_hz"], m["damping_ratio"]) for m in s.identification["modes"]] \
+        if s.identification else modes
+    from flexarm.twins import signal as ref_signal
+    pred = [(f, ref_signal.residual_vibration(seq["times_s"], seq["amplitudes"], f, z)) for f, z in plant]
+    for f, v in pred:
+        s.out(f"  predicted residual vibration at {f:.3f} Hz: {100 * v:.2f} %")
+    path = plots.sensitivity(seq["times_s"], seq["amplitudes"], plant, a.png)
+    s.out(f"duration {seq['duration_s']:.3f} s; V(f) in {path}")
+    return {"modes": modes, "times_s": seq["times_s"], "amplitudes": seq["amplitudes"],
+            "duration_s": seq["duration_s"], "predicted": pred, "png": path}
+
+
+def _verify(s, a, c):
+    """Unshaped then shaped run of the same relative move; residual at each mode."""
+    import numpy as np
+
+    from flexarm.experiments import plots
+    try:
+        disp = [math.radians(float(v)) for v in a.move.split(",")]
+    except ValueError:
+        raise ConsoleError(f"shaper verify: bad --move {a.move!r} (deg,deg)") from None
+    n = c.get("node.joints")
+    if len(disp) > n:
+        raise ConsoleError(f"shaper verify: {len(disp)} displacements for {n} joints")
+    vals = {k: c.get(k) for k in SHAPER_PARAMS}
+    modes = tuning.shaper_modes(vals)
+    seq = core.shaper_design(modes, vals["shaper.impulses"], vals["shaper.type"])
+    plant = [(m["frequency_hz"], m["damping_ratio"]) for m in s.identification["modes"]] \
+        if s.identification else modes
+    start = tuning.read_angles(c, n)
+    saved_modes = [c.get(f"ctl.mode.j{j}") for j in range(n)]
+    from flexarm.console.commands import arm_move_trace
+    runs = {}
+    try:
+        for label, mode in (("unshaped", "pd_ff"), ("shaped", "shaped")):
+            for j in range(len(disp)):
+                tuning.set_mode(c, j, mode)
+            arm_move_trace(s, c, a.time + seq["duration_s"] + 2.5)
+            for j, d in enumerate(disp):
+                c.move(j, start[j] + d, a.time)
+            tuning.wait_idle(c, 60.0)
+            runs[label] = capture_record(s, c, f"verify {label}")
+            for j in range(len(disp)):
+                tuning.set_mode(c, j, saved_modes[j])
+            for j in range(len(disp)):
+                c.move(j, start[j], a.time)
+            tuning.wait_idle(c, 60.0)
+    finally:
+        for j in range(n):
+            if c.get(f"ctl.mode.j{j}") != saved_modes[j]:
+                tuning.set_mode(c, j, saved_modes[j])
+    t_end = {"unshaped": a.time, "shaped": a.time + seq["duration_s"]}
+    measured, rms = [], {}
+    for label, run in runs.items():
+        acc = [v for k, v in run["signals"].items() if k.startswith("tip_acc")]
+        rms[label] = tuning.residual_rms(run["t"], np.column_stack(acc), t_end[label])
+    fs = 1000.0 / runs["shaped"]["decimation"]
+    for f, _z in plant:
+        amp = {}
+        for label, run in runs.items():
+            acc = [v for k, v in run["signals"].items() if k.startswith("tip_acc")]
+            amp[label] = sum(tuning.band_amplitude(run["t"], y, fs, f * math.sqrt(1 - _z * _z),
+                                                   t_end[label]) for y in acc)
+        measured.append((f, amp["shaped"] / amp["unshaped"] if amp["unshaped"] > 0 else math.nan))
+    from flexarm.twins import signal as ref_signal
+    predicted = [(f, ref_signal.residual_vibration(seq["times_s"], seq["amplitudes"], f, z)) for f, z in plant]
+    path = plots.verify(seq["times_s"], seq["amplitudes"], plant, measured, predicted, a.png)
+    runs_png = str(a.png).replace(".png", "-runs.png")
+    plots.runs([run_for_plot(r) for r in runs.values()], runs_png, "shaper verify runs")
+    for (f, m), (_, p) in zip(measured, predicted):
+        s.out(f"  {f:.3f} Hz: measured {100 * m:.1f} % of unshaped, predicted {100 * p:.1f} %")
+    s.out(f"residual RMS tip acceleration: unshaped {rms['unshaped']}, shaped {rms['shaped']} m/s^2; "
+          f"plots {path}, {runs_png}")
+    return {"measured": measured, "predicted": predicted, "residual_rms": rms, "png": path,
+            "runs_png": runs_png, "shaper": vals}
+

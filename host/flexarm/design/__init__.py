@@ -1,0 +1,9 @@
+"""Design-time math on the host, in double: what the firmware is configured with.
+
+`ctl_config` turns a controller stated in SI (gains, modes, filter) into the raw
+parameters of ctl.h; `ctl_model` derives controller parameters from a plant description
+and the papers (the De Luca-Siciliano inversion model, Hillsley-Yurkovich gains);
+`observer` is the observer design of Lee et al. (Bass-Gura pole placement, discretisation);
+`node_params` gives parameter sets for the node by name, ready for the parameter service.
+May import: flexarm_protocol, flexarm.twins, numpy, scipy. No CAN, no ctypes.
+"""

@@ -1,0 +1,45 @@
+"""Parameter sets for the node computed on the host (design-time math in double):
+the one-link inversion model (flexarm.design.ctl_model) and the plant's device scales, as
+{parameter name: raw value} ready for Client.set_raw / SilNode.set_raw."""
+import math
+
+from flexarm.design import ctl_model
+from flexarm_protocol.params import lookup
+
+DAC_FS = 32767
+DAC_V = 10.0
+
+
+def inversion_params(model):
+    """flexarm.twins.inversion.InversionModel -> {inv.* name: raw} (enable not included)."""
+    r = model.raw()
+    out = {f"inv.{k}": r[k] for k in ("n_modes", "b11_0", "m_link", "m_load", "j_load", "length",
+                                      "eta", "gamma_margin", "kp", "kv")}
+    out["inv.use_damping"] = int(r["use_damping"])
+    for name in ("phi_e", "dphi_e", "sigma", "k", "f", "phi_eta"):
+        for m, v in enumerate(r[name]):
+            out[f"inv.{name}.m{m}"] = v
+    return out
+
+
+def device_params(plant):
+    """The node's edge conversions for a sim_plant plant: encoder scale, amplifier type
+    and DAC counts per SI unit, per joint -> {name: raw}."""
+    cfg = plant.config
+    out = {"node.joints": plant.joint_count}
+    for j in range(plant.joint_count):
+        cpr = cfg.get("encoder_cpr") or cfg.get(f"encoder_cpr_{j + 1}")
+        out[f"conv.enc_rad_per_count.j{j}"] = lookup(f"conv.enc_rad_per_count.j{j}").to_raw(2 * math.pi / cpr)
+        amp = plant.amplifier_modes[j]
+        out[f"amp.type.j{j}"] = 0 if amp == "velocity" else 1
+        key = "velocity_per_volt" if amp == "velocity" else "torque_per_volt"
+        per_volt = cfg.get(f"{key}_{j + 1}", cfg.get(key))
+        out[f"amp.dac_per_unit.j{j}"] = lookup(f"amp.dac_per_unit.j{j}").to_raw(DAC_FS / DAC_V / per_volt)
+    return out
+
+
+def one_link_inversion(plant, eta=0.0, **kw):
+    """Device and inversion parameters for the one-link arm (joint output eta = 0)."""
+    out = device_params(plant)
+    out.update(inversion_params(ctl_model.inversion_model(plant, eta=eta, **kw)))
+    return out

@@ -1,0 +1,10 @@
+"""Scenarios and the papers' experiments: what a run is, how it went, and its figures.
+
+`scenario` defines one run (plant, controller, move, duration, overrides) for SIL and HIL
+alike; `papers` holds the papers' experiments as named scenario sets with the papers'
+figures (`python -m flexarm.experiments NAME`); `metrics` measures a run from its trace,
+`tracefile` is the per-tick trace and its CSV, `plots` draws PNGs, `demo` is `make demo`,
+`hy_gain_study` repeats Hillsley-Yurkovich's gain-tuning procedure.
+May import: flexarm.sil (in-process runs), flexarm.hil (runs over vcan), flexarm.design,
+flexarm.binding, flexarm.twins, flexarm_protocol, sim_plant. Never the console or CLI.
+"""

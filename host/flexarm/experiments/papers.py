@@ -1,0 +1,124 @@
+"""flexarm.experiments.papers: the papers' experiments as named scenario sets, with the papers' figures.
+
+Each run is (label, plant, controller, move, duration_s, sets). `run_experiment(name)`
+runs them in SIL and returns {label: (trace, metrics)}; `python -m flexarm.experiments
+[NAME ...] [--json]` prints the measured metrics next to the paper's.
+
+hy52   Hillsley-Yurkovich 5.2 / Fig. 10: upper arm 45 deg, forearm 90 deg, ending extended;
+       feedback only (paper gains), shaping only (two-impulse 1.07 Hz/0.11 * 2.33 Hz/0.065),
+       composite. 3 s runs (the span of Fig. 10), so residual_pp_deg is over 2-3 s.
+hy42   section 4.2: about 20 deg per link from (0, -10) deg, same direction; independent
+       two-impulse shapers (1.2 Hz/0.11 upper arm, 2.5 Hz/0.065 forearm) versus the coupled
+       four-impulse shaper (both modes convolved) on both joints.
+dls5   De Luca-Siciliano section 5: 0 -> 90 deg in T = 2 s (cycloid), 4 s run, kp 2500,
+       kv 100, torque amplifier, encoder 2^20 counts/rev.
+"""
+import argparse
+import sys
+
+from flexarm.experiments import metrics, scenario
+from flexarm import sil
+
+HI_RES = {"plant.encoder_cpr": "1048576"}
+ETA_09FT = "0.27432"
+ETA_20FT = "0.6096"
+
+EXPERIMENTS = {
+    "hy52": [
+        ("feedback", "two_link", "feedback", "45,90", 3.0, {}),
+        ("shaped", "two_link", "shaped", "45,90", 3.0, {}),
+        ("composite", "two_link", "composite", "45,90", 3.0, {}),
+    ],
+    "hy42": [
+        ("per_link", "two_link", "shaped", "20,20", 4.0,
+         {"plant.theta2_deg": "-10", "ctl.shaper.f1_hz": "1.2", "ctl.shaper.z1": "0.11",
+          "ctl.shaper.f2_hz": "2.5", "ctl.shaper.z2": "0.065", "ctl.shaper_per_joint": "1"}),
+        ("coupled", "two_link", "shaped", "20,20", 4.0,
+         {"plant.theta2_deg": "-10", "ctl.shaper.f1_hz": "1.2", "ctl.shaper.z1": "0.11",
+          "ctl.shaper.f2_hz": "2.5", "ctl.shaper.z2": "0.065"}),
+    ],
+    "dls5": [
+        ("pd", "one_link", "pd", "90", 4.0, HI_RES),
+        ("pd_ff", "one_link", "pd_ff", "90", 4.0, HI_RES),
+        ("inversion_cl", "one_link", "inversion_cl", "90", 4.0, HI_RES),
+        ("inversion_ol", "one_link", "inversion_ol", "90", 4.0, HI_RES),
+        ("cl_double_load", "one_link", "inversion_cl", "90", 4.0, {**HI_RES, "plant.load_scale": "2"}),
+        ("cl_double_load_damped", "one_link", "inversion_cl", "90", 4.0,
+         {**HI_RES, "plant.load_scale": "2", "plant.passive_damping": "1"}),
+        ("ol_eta_0.9ft", "one_link", "inversion_ol", "90", 4.0, {**HI_RES, "ctl.eta": ETA_09FT}),
+    ],
+}
+# Refused configurations: (label, plant, controller, move, sets) -> must exit non-zero.
+REFUSED = {"dls5": [("eta_2.0ft", "one_link", "inversion_cl", "90", {**HI_RES, "ctl.eta": ETA_20FT})]}
+
+# The papers' figures (None: stated qualitatively only).
+PAPER = {
+    "hy52": {"feedback": {"settling_time_s": 2.5, "undershoot_deg": 16.0},
+             "shaped": {"undershoot_deg": "very little", "residual_pp_deg": "residual vibration"},
+             "composite": {"settling_time_s": 1.5, "undershoot_deg": 5.0}},
+    "hy42": {"per_link": {"residual_pp_deg": "2.5 Hz vibration remains (Fig. 5)"},
+             "coupled": {"residual_pp_deg": "vibrationless (Fig. 6)"}},
+    "dls5": {"pd": {"max_joint_error_deg": "~1e-2 scale (Fig. 3)"},
+             "pd_ff": {"max_joint_error_deg": "an order of magnitude below PD (Fig. 5)"},
+             "inversion_cl": {"max_joint_error_deg": 0.006},
+             "inversion_ol": {"max_joint_error_deg": "about 2x closed loop (Fig. 10)"},
+             "ol_eta_0.9ft": {"max_tip_error_m": "half of joint-based (Figs 15-16)"},
+             "eta_2.0ft": "beyond eta* = 0.934 ft: unstable, refused"},
+}
+
+
+def make(run):
+    label, plant, ctrl, move, dur, sets = run
+    return scenario.make_scenario(plant, ctrl, move, dur, dict(sets))
+
+
+def run_experiment(name, progress=None):
+    out = {}
+    for run in EXPERIMENTS[name]:
+        sc = make(run)
+        trace = sil.run(sc)
+        out[run[0]] = (trace, metrics.run_metrics(trace))
+        if progress:
+            progress(name, run[0], out[run[0]][1])
+    return out
+
+
+def refusal(name, label):
+    """The one-line reason the refused configuration gives (UsageError text)."""
+    from flexarm_protocol.cli import UsageError
+    for lab, plant, ctrl, move, sets in REFUSED[name]:
+        if lab == label:
+            try:
+                scenario.make_scenario(plant, ctrl, move, None, dict(sets))
+            except UsageError as e:
+                return str(e)
+            return None
+    raise KeyError(label)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m flexarm.experiments", description=__doc__.splitlines()[0])
+    ap.add_argument("names", nargs="*", default=list(EXPERIMENTS))
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    result = {}
+    for name in a.names:
+        res = run_experiment(name)
+        result[name] = {label: m for label, (_, m) in res.items()}
+        for lab, *_ in REFUSED.get(name, []):
+            result[name][lab] = {"refused": refusal(name, lab)}
+    if a.json:
+        import json
+        print(json.dumps({"measured": result, "paper": PAPER}, sort_keys=True))
+        return 0
+    for name, runs in result.items():
+        print(f"== {name}")
+        for label, m in runs.items():
+            vals = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in m.items())
+            print(f"  {label:24s} {vals}")
+            print(f"  {'':24s} paper: {PAPER.get(name, {}).get(label)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
