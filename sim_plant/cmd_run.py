@@ -24,7 +24,7 @@ def add_arguments(p):
                    help="stop when no SYNC came for S seconds after the first (0 = never)")
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
                    help="inject a fault (repeatable), e.g. drop:joint=0,start=100,ticks=5 or "
-                        "corrupt:where=crc,rate=0.01 (grammar: sim_plant/faults.py, README)")
+                        "corrupt:where=crc,rate=0.01 (grammar: sim_plant/faults.py, docs/faults.md)")
     p.add_argument("--fault-control", metavar="PATH",
                    help="file of fault SPECs, one per line ('#' comments), re-read whenever it "
                         "changes while running: the active faults become exactly its lines")

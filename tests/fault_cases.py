@@ -1,4 +1,4 @@
-"""The rows of the README fault table as test bodies, shared by the SIL run
+"""The rows of the fault table (docs/faults.md) as test bodies, shared by the SIL run
 (tests/python/test_faults_sil.py, python-can virtual bus, in-process firmware) and the HIL
 run (tests/hil/test_faults_*.py, the flexarm-fw binary on vcan0). Each takes a started
 flexarm.sil.fault_rig.Rig and returns the measured figures (ticks).

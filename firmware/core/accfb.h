@@ -7,7 +7,7 @@
  * alpha_i is the link-tip acceleration passed through a Butterworth low-pass
  * (the paper: 8th order, 7 Hz cutoff; butter.h of the signal core).
  *
- * SI gains (the paper's are in V/count and V/V, see README "Feedback gains"):
+ * SI gains (the paper's are in V/count and V/V, see docs/control-laws.md "Feedback gains"):
  * | gain | format | velocity amplifier (u: rad/s Q24) | torque amplifier (u: N m Q20) |
  * |------|--------|-----------------------------------|-------------------------------|
  * | kp   | Q16    | (rad/s)/rad                       | N m/rad                       |

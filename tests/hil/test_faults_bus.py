@@ -1,4 +1,4 @@
-"""HIL: the bus rows of the fault table (README, "Faults and reactions") against the real
+"""HIL: the bus rows of the fault table (docs/faults.md, "Faults and reactions") against the real
 flexarm-fw binary on vcan0 in lockstep, the plant node in this process injecting the fault
 (flexarm.sil.fault_rig, transport "hil"). Test bodies: tests/fault_cases.py (shared with the
 SIL run tests/python/test_faults_sil.py). Each is a short lockstep run; a missing frame

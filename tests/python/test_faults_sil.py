@@ -1,4 +1,4 @@
-"""The fault table (README, "Faults and reactions") row by row against the C firmware
+"""The fault table (docs/faults.md, "Faults and reactions") row by row against the C firmware
 in-process on a python-can virtual bus (flexarm.sil.fault_rig, transport "sil"): the same
 test bodies (tests/fault_cases.py) run against the flexarm-fw binary on vcan in
 tests/hil/test_faults_*.py."""

@@ -5,7 +5,7 @@
   parameters the firmware's inversion law takes (nothing is hard-coded in C).
 - `paper_feedback_gains(plant)`: the Hillsley-Yurkovich gains Kp = 0.0025,
   0.01 V/count and Ka = -0.04, -0.1 V/V mapped to SI for the emulated
-  apparatus (README "Feedback gains"):
+  apparatus (docs/control-laws.md, "Feedback gains"):
       kp [(rad/s)/rad]     = Kp [V/count] * counts/rad * G_amp [rad/s/V]
       ka [(rad/s)/(m/s^2)] = Ka [V/V] * S [V/g] / g0 [m/s^2/g] * G_amp
 - `two_link_config()` / `one_link_config()`: ready controller configurations

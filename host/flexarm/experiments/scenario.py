@@ -22,7 +22,7 @@ Overrides (`--set KEY=VALUE`):
                         for mode j+1 only (section 4.2's independent two-impulse shapers)
                         instead of all modes convolved (shaper.modes = 7)
 
-Calibration of the emulated apparatus (documented choices; README "Scenarios"):
+Calibration of the emulated apparatus (documented choices; docs/experiments.md, "Calibration of the emulated apparatus"):
   * Velocity amplifiers: the +-10 V input spans the motor's no-load speed, so the
     scenario sets plant.velocity_per_volt_j = no_load_speed_j / 10 V (shoulder 1.2,
     elbow 2.618 rad/s per V) unless given.
@@ -44,7 +44,7 @@ Calibration of the emulated apparatus (documented choices; README "Scenarios"):
     the first tick, so the whole move is following error at once, closed as fast as the
     torque-limited joint and the flexible link allow (hy52 elbow: 90 deg, still > 0.5 rad
     after 365 ms). There sup.follow_max = max_j |move_j| + the default 0.5 rad: the check
-    catches a drive that runs away or the wrong way, not a slow one (README, Faults).
+    catches a drive that runs away or the wrong way, not a slow one (docs/faults.md).
 """
 import math
 from dataclasses import dataclass, field
@@ -68,7 +68,7 @@ HY_KA_V_PER_V = (-0.04, -0.1)
 HY_CPR = (7200, 2000)
 HY_MODES = ((1.07, 0.11), (2.33, 0.065))     # section 5.2 shaper design
 HY_FILTER = (8, 7.0)                         # 8th-order Butterworth, 7 Hz
-HY_SLEW_MS = 500                             # duration of the velocity pulse (see README)
+HY_SLEW_MS = 500                             # duration of the velocity pulse (see docs/experiments.md, "Calibration")
 
 # sim_plant's accelerometers read + along +theta (tip accelerating with the joint); the
 # paper's negative Ka damp the mode with its sensors, so their axis is the opposite one:
