@@ -40,9 +40,9 @@ def load_params(path=PARAMS):
         per_joint = p.get("joints", False)
         per_mode = p.get("modes", False)
         if per_joint:
-            names = [f"{p['name']}.j{j}" for j in range(JOINTS)]
+            names = [f"{p['name']}.j{j + 1}" for j in range(JOINTS)]
         elif per_mode:
-            names = [f"{p['name']}.m{m}" for m in range(MODES)]
+            names = [f"{p['name']}.m{m + 1}" for m in range(MODES)]
         else:
             names = [p["name"]]
         defaults = p["default"] if isinstance(p["default"], list) else [p["default"]] * len(names)

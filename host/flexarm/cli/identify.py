@@ -1,4 +1,4 @@
-"""`flexarm identify --joint J`: excite one joint, identify the arm's modes (frequency,
+"""`flexarm identify --joint J`: excite joint J (1 = shoulder, 2 = elbow), identify the arm's modes (frequency,
 damping ratio, uncertainties) from the tip accelerations; table or JSON, spectrum PNG."""
 from flexarm.cli.oneshot import run_commands
 from flexarm.client.connect import add_connection_arguments
@@ -7,7 +7,7 @@ HELP = "identify the modes (frequency, damping, uncertainty) from one short join
 
 
 def add_arguments(parser):
-    parser.add_argument("--joint", type=int, default=0, help="joint to excite (default 0)")
+    parser.add_argument("--joint", type=int, default=1, help="joint to excite: 1 (shoulder, default) or 2 (elbow)")
     parser.add_argument("--amplitude", type=float, default=None, help="pulse amplitude (rad)")
     parser.add_argument("--duration", type=float, default=None, help="pulse duration (s, <= 5)")
     parser.add_argument("--png", default="flexarm-identify.png", help="spectrum with the identified peaks")

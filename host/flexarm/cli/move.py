@@ -6,7 +6,7 @@ HELP = "move joints to absolute targets (deg; --rad), optionally wait until they
 
 
 def add_arguments(parser):
-    parser.add_argument("targets", nargs="+", help="target of joint 0, 1, ... ('-' keeps a joint)")
+    parser.add_argument("targets", nargs="+", help="target of joint 1, 2, ... ('-' keeps a joint)")
     parser.add_argument("--time", type=float, default=None, help="duration (s)")
     parser.add_argument("--rad", action="store_true", help="targets in rad")
     parser.add_argument("--relative", action="store_true", help="relative to the present angles")

@@ -307,25 +307,32 @@ def cmd_restore(s, a):
 
 # ---------------------------------------------------------------- motion
 def parse_joint(text, n_joints=3, allow_all=True):
+    """A joint as the user names it, 1..n_joints (the papers' numbering: 1 = shoulder), or
+    "all"; returns the 0-based index the client takes (or "all")."""
     if allow_all and text == "all":
         return "all"
     try:
-        j = int(text)
+        number = int(text)
     except ValueError:
-        raise ConsoleError(f"bad joint {text!r} (0..{n_joints - 1}{' or all' if allow_all else ''})") from None
-    if not 0 <= j < n_joints:
-        raise ConsoleError(f"joint {j} not served (0..{n_joints - 1})")
-    return j
+        raise ConsoleError(f"bad joint {text!r} (1..{n_joints}{' or all' if allow_all else ''})") from None
+    if not 1 <= number <= n_joints:
+        raise ConsoleError(f"joint {number} not served (1..{n_joints})")
+    return number - 1
+
+
+def joint_label(j):
+    """The number the user sees for 0-based joint index j (parse_joint's inverse)."""
+    return "all" if j == "all" else j + 1
 
 
 def _mode_setup(p):
     p.add_argument("joint", help="joint number or all")
-    p.add_argument("mode", help="|".join(prm.lookup("ctl.mode.j0").choices))
+    p.add_argument("mode", help="|".join(prm.lookup("ctl.mode.j1").choices))
 
 
 @command("mode", "set a joint's control mode", _mode_setup)
 def cmd_mode(s, a):
-    choices = prm.lookup("ctl.mode.j0").choices
+    choices = prm.lookup("ctl.mode.j1").choices
     if a.mode not in choices:
         raise ConsoleError(f"mode: {a.mode!r} is not one of {', '.join(choices)}")
     c = s.node()
@@ -333,12 +340,12 @@ def cmd_mode(s, a):
     if any(c.status(fresh=True)["moving"]):
         raise ConsoleError("mode: a joint is moving (wait first)")
     c.mode(j, a.mode)
-    s.out(f"joint {j}: mode {a.mode}")
-    return {"joint": j, "mode": a.mode}
+    s.out(f"joint {joint_label(j)}: mode {a.mode}")
+    return {"joint": joint_label(j), "mode": a.mode}
 
 
 def _move_setup(p):
-    p.add_argument("targets", nargs="+", help="absolute target of joint 0, 1, ... (deg; '-' keeps a joint)")
+    p.add_argument("targets", nargs="+", help="absolute target of joint 1, 2, ... (deg; '-' keeps a joint)")
     p.add_argument("--time", type=float, default=None, help="move duration (s; default ctl.move_ms)")
     p.add_argument("--rad", action="store_true", help="targets in rad")
     p.add_argument("--relative", action="store_true", help="targets relative to the present angles")
@@ -396,14 +403,14 @@ def cmd_move(s, a):
     for j, t in enumerate(targets):
         if t is None:
             continue
-        lo, hi = c.get(f"ctl.pos_min.j{j}"), c.get(f"ctl.pos_max.j{j}")
+        lo, hi = c.get(f"ctl.pos_min.j{j + 1}"), c.get(f"ctl.pos_max.j{j + 1}")
         if not lo <= t <= hi:
-            raise ConsoleError(f"move: joint {j} target {math.degrees(t):.2f} deg outside "
+            raise ConsoleError(f"move: joint {joint_label(j)} target {math.degrees(t):.2f} deg outside "
                                f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg (ctl.pos_min/max)")
     st = c.status()
     if st["state"] != "operational":
         raise ConsoleError(f"move: node is {st['state']} (faults: {', '.join(st['faults']) or 'none'}; clear?)")
-    dur = a.time if a.time is not None else c.get("ctl.move_ms.j0") / 1000.0
+    dur = a.time if a.time is not None else c.get("ctl.move_ms.j1") / 1000.0
     if not a.no_trace:
         arm_move_trace(s, c, a.record_s if a.record_s is not None else dur + 2.0)
     moved = {}

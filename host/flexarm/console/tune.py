@@ -4,6 +4,7 @@ import math
 from flexarm.binding import core
 from flexarm.tuning import live as tuning
 from flexarm.console.capture import capture_record, run_for_plot
+from flexarm.console.commands import joint_label, parse_joint
 from flexarm.console.session import ConsoleError, command
 from flexarm_protocol import params as prm
 
@@ -11,11 +12,11 @@ SHAPER_PARAMS = [p.name for p in prm.PARAMS if p.name.startswith("shaper.")]
 
 
 def _identify_setup(p):
-    p.add_argument("--joint", type=int, default=0, help="joint to excite (default 0)")
+    p.add_argument("--joint", default="1", help="joint to excite, 1 (shoulder) or 2 (elbow); default 1")
     p.add_argument("--amplitude", type=float, default=None,
-                   help="pulse amplitude (rad; default 0.02 for joint 0, 0.1 otherwise)")
+                   help="pulse amplitude (rad; default 0.02 for joint 1, 0.1 otherwise)")
     p.add_argument("--duration", type=float, default=None,
-                   help="pulse duration (s, <= 5; default 0.15 for joint 0, 0.25 otherwise)")
+                   help="pulse duration (s, <= 5; default 0.15 for joint 1, 0.25 otherwise)")
     p.add_argument("--png", default="flexarm-identify.png", help="spectrum with the peaks (PNG)")
     p.add_argument("--stay", action="store_true", help="do not move the joint back afterwards")
 
@@ -31,11 +32,11 @@ def run_identify(s, c, joint, amplitude, duration, png, stay=False):
     res = tuning.identify_node(c, joint, amplitude, duration, return_to_start=not stay)
     s.identification = res
     f, mag = res["spectrum"]
-    names = [f"tip_acc.j{j}" for j in range(mag.shape[1])]
+    names = [f"tip_acc.j{j + 1}" for j in range(mag.shape[1])]
     path = plots.spectrum(f, mag, res["modes"], png, names,
-                          title=f"identification: joint {joint} pulse "
+                          title=f"identification: joint {joint_label(joint)} pulse "
                                 f"{res['amplitude_rad']:.3f} rad / {res['duration_s']:.2f} s")
-    return {"joint": joint, "modes": mode_rows(res["modes"]), "png": path,
+    return {"joint": joint_label(joint), "modes": mode_rows(res["modes"]), "png": path,
             "pose_deg": [math.degrees(v) for v in res["pose_rad"]],
             "excitation": {"amplitude_rad": res["amplitude_rad"], "duration_s": res["duration_s"],
                            "record_s": tuning.TRACE_LEN / tuning.FS, "sample_rate_hz": tuning.FS},
@@ -45,7 +46,9 @@ def run_identify(s, c, joint, amplitude, duration, png, stay=False):
 @command("identify", "excite a joint (<= 5 s pulse), identify the modes from the tip accelerations",
          _identify_setup)
 def cmd_identify(s, a):
-    out = run_identify(s, s.node(), a.joint, a.amplitude, a.duration, a.png, a.stay)
+    c = s.node()
+    joint = parse_joint(a.joint, c.get("node.joints"), allow_all=False)
+    out = run_identify(s, c, joint, a.amplitude, a.duration, a.png, a.stay)
     from flexarm.tuning import ident
     s.out(ident.format_table(s.identification["modes"]))
     s.out(f"pose during the ring-down: " + ", ".join(f"{v:.2f}" for v in out["pose_deg"]) +
@@ -152,7 +155,7 @@ def _verify(s, a, c):
     plant = [(m["frequency_hz"], m["damping_ratio"]) for m in s.identification["modes"]] \
         if s.identification else modes
     start = tuning.read_angles(c, n)
-    saved_modes = [c.get(f"ctl.mode.j{j}") for j in range(n)]
+    saved_modes = [c.get(f"ctl.mode.j{j + 1}") for j in range(n)]
     from flexarm.console.commands import arm_move_trace
     runs = {}
     try:
@@ -171,7 +174,7 @@ def _verify(s, a, c):
             tuning.wait_idle(c, 60.0)
     finally:
         for j in range(n):
-            if c.get(f"ctl.mode.j{j}") != saved_modes[j]:
+            if c.get(f"ctl.mode.j{j + 1}") != saved_modes[j]:
                 tuning.set_mode(c, j, saved_modes[j])
     t_end = {"unshaped": a.time, "shaped": a.time + seq["duration_s"]}
     measured, rms = [], {}

@@ -11,9 +11,9 @@ module runs the same procedure in SIL with the scenario's mapping of the paper's
 (flexarm.experiments.scenario.hy_gains_si: Ka in V/V at 1 V/g) and reports, per multiple of the mapped Ka, how
 much the link vibrates; if the mapping (and the arm) matched the paper, the minimum would sit near 1x.
 
-  joint 1 (forearm): upper arm held at 0 deg by its own eq. 24 loop with Ka1 = 0, forearm
+  joint 2 (forearm): upper arm held at 0 deg by its own eq. 24 loop with Ka1 = 0, forearm
                      20 deg step under eq. 25 from -20 deg
-  joint 0 (upper arm): forearm locked at 90 deg (plant.elbow_locked, the bracket of section 3),
+  joint 1 (upper arm): forearm locked at 90 deg (plant.elbow_locked, the bracket of section 3),
                      upper arm 20 deg step under eq. 24
 
 Vibration measure: rms of the link's tip deflection (its first assumed mode, m) after the move
@@ -23,7 +23,7 @@ Vibration measure: rms of the link's tip deflection (its first assumed mode, m) 
 Kp_i: settling time of the link's tip angle (upper arm: elbow seen from the shoulder; forearm: its
 tip seen from the elbow) to +-1 deg of the 20 deg step's target, over a 6 s run (None: not settled).
 
-    python -m flexarm.experiments.hy_gain_study [--joint 0|1] [--kp] [--json]
+    python -m flexarm.experiments.hy_gain_study [--joint 1|2] [--kp] [--json]
 """
 import argparse
 import json
@@ -45,8 +45,8 @@ SETTLED_FROM_S = {0: 0.6, 1: 0.5}
 
 def _sets(joint, ka_si):
     if joint == 0:
-        return "20,0", {"plant.elbow_locked": "1", "plant.theta2_deg": "-90", "ctl.ka.j0": repr(ka_si)}
-    return "0,20", {"plant.theta2_deg": "-20", "ctl.ka.j0": "0", "ctl.ka.j1": repr(ka_si)}
+        return "20,0", {"plant.elbow_locked": "1", "plant.theta2_deg": "-90", "ctl.ka.j1": repr(ka_si)}
+    return "0,20", {"plant.theta2_deg": "-20", "ctl.ka.j1": "0", "ctl.ka.j2": repr(ka_si)}
 
 
 def sweep(joint, multiples=None, duration_s=RUN_S):
@@ -74,9 +74,9 @@ def kp_sweep(joint, multiples=KP_MULTIPLES, duration_s=KP_RUN_S):
     out = []
     for mult in multiples:
         move, sets = _sets(joint, 0.0)
-        sets = {**sets, "ctl.ka": "0", f"ctl.fb_kp.j{joint}": repr(mult * mapped)}
-        sets.pop(f"ctl.ka.j{joint}", None)
-        sets.pop("ctl.ka.j0", None)
+        sets = {**sets, "ctl.ka": "0", f"ctl.fb_kp.j{joint + 1}": repr(mult * mapped)}
+        sets.pop(f"ctl.ka.j{joint + 1}", None)
+        sets.pop("ctl.ka.j1", None)
         tr = sil.run(scenario.make_scenario("two_link", "feedback", move, duration_s, sets))
         err = _tip_angle_deg(tr, joint) - (20.0 if joint == 0 else 0.0)
         outside = np.nonzero(np.abs(err) > SETTLE_BAND_DEG)[0]
@@ -99,15 +99,15 @@ def best_multiple(rows):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m flexarm.experiments.hy_gain_study", description=__doc__.splitlines()[0])
-    ap.add_argument("--joint", type=int, choices=(0, 1), action="append")
+    ap.add_argument("--joint", type=int, choices=(1, 2), action="append", help="1 (upper arm) or 2 (forearm); default both")
     ap.add_argument("--kp", action="store_true", help="sweep Kp (Ka = 0) instead of Ka")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     result = {}
     if a.kp:
-        for j in a.joint or (1, 0):
+        for j in [n - 1 for n in a.joint or (2, 1)]:
             rows = kp_sweep(j)
-            result[f"j{j}"] = {"fastest_multiple": fastest_kp_multiple(rows),
+            result[f"j{j + 1}"] = {"fastest_multiple": fastest_kp_multiple(rows),
                                "rows": [dict(zip(("multiple", "kp_per_s", "settling_time_s"), r)) for r in rows]}
         if a.json:
             print(json.dumps(result, sort_keys=True))
@@ -118,9 +118,9 @@ def main(argv=None):
                 st = "not settled" if r["settling_time_s"] is None else f"{r['settling_time_s']:.3f} s"
                 print(f"  {r['multiple']:5g}x  kp {r['kp_per_s']:7.3f} 1/s  settling {st}")
         return 0
-    for j in a.joint or (1, 0):
+    for j in [n - 1 for n in a.joint or (2, 1)]:
         rows = sweep(j)
-        result[f"j{j}"] = {"paper_ka_v_per_v": PAPER_KA_V_PER_V[j], "best_multiple": best_multiple(rows),
+        result[f"j{j + 1}"] = {"paper_ka_v_per_v": PAPER_KA_V_PER_V[j], "best_multiple": best_multiple(rows),
                            "rows": [dict(zip(("multiple", "ka_v_per_v", "ka_s_per_m", "rms_deflection_m"), r))
                                     for r in rows]}
     if a.json:

@@ -49,7 +49,7 @@ class EdgeConverter:
         raw = {}
         for name in ("conv.enc_rad_per_count", "conv.enc_offset", "conv.acc_per_count", "conv.acc_offset",
                      "amp.dac_per_unit", "amp.dac_limit", "amp.type"):
-            full = f"{name}.j{joint}"
+            full = f"{name}.j{joint + 1}"
             p = prm.lookup(full)
             v = node_params.get(full, p.default)
             raw[name] = p.to_raw(v)
@@ -136,7 +136,7 @@ class NodeRun:
         self.node = node = SilNode()
         n = self.plant.joint_count
         for j in range(n):
-            self._set(f"ctl.mode.j{j}", "idle")
+            self._set(f"ctl.mode.j{j + 1}", "idle")
         for name, value in scenario.node_params.items():
             if not name.startswith("ctl.mode."):
                 self._set(name, value)
