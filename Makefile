@@ -36,13 +36,13 @@ NPROC          := $(shell nproc 2>/dev/null || echo 1)
 PY_WORKERS     ?= $(NPROC)
 
 # Test tiers, in the order `make test` runs them; mk/*.mk append theirs.
-TEST_TIERS  := test-unit test-py
+TEST_TIERS  := check-layout test-unit test-py
 BENCH_PARTS :=
 
 # Area fragments (protocol, hil, target, fuzz, ...) append tiers, bench parts and rules.
 -include $(sort $(wildcard mk/*.mk))
 
-.PHONY: help setup build lib test test-unit test-py bench demo clean
+.PHONY: help setup build lib test check-layout test-unit test-py bench demo clean
 
 help:
 	@echo "make demo    the main job (see README)"
@@ -67,6 +67,11 @@ $(UNIT_BUILD)/%: tests/unit/%.c $(UNIT_SUPPORT) $(CORE_SRC) $(APP_SRC) $(CORE_HD
 	$(CC) $(HOST_CFLAGS) -Itests/unit/support -o $@ $< $(UNIT_SUPPORT) $(CORE_SRC) $(APP_SRC) -lcmocka -lm
 
 test: $(TEST_TIERS)
+
+# The layout's dependency rules (tools/check_layout.py): sim_plant never imports flexarm, the core
+# includes only its own and freestanding headers, the app no port header.
+check-layout: | $(SETUP)
+	$(PY) tools/check_layout.py
 
 # Fails when a binary fails or when there is none: an empty tier is not green.
 test-unit: $(UNIT_BINS)

@@ -1,5 +1,4 @@
 """`flexarm-plant` command line: one module per sub-command."""
-import importlib.util
 import sys
 
 from flexarm_protocol.cli import run_subcommands
@@ -12,8 +11,7 @@ COMMANDS = {
 
 
 def main(argv=None):
-    available = {n: m for n, m in COMMANDS.items() if importlib.util.find_spec(m) is not None}
-    return run_subcommands("flexarm-plant", "flexible-arm plant emulator", available, argv)
+    return run_subcommands("flexarm-plant", "flexible-arm plant emulator", COMMANDS, argv)
 
 
 if __name__ == "__main__":

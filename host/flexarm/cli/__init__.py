@@ -1,10 +1,7 @@
 """`flexarm` command line: one module per sub-command (see DESIGN.md, command-line contract)."""
-import importlib.util
-import sys
-
 from flexarm_protocol.cli import run_subcommands
 
-# name -> module; a module that does not exist yet is simply not offered.
+# name -> module defining HELP, add_arguments(parser) and run(args); a missing module is an error.
 COMMANDS = {
     "shaper": "flexarm.cli.shaper",
     "filter": "flexarm.cli.filter",
@@ -19,6 +16,5 @@ COMMANDS = {
 
 
 def main(argv=None):
-    available = {n: m for n, m in COMMANDS.items() if importlib.util.find_spec(m) is not None}
-    return run_subcommands("flexarm", "flexarm host tools", available, argv)
+    return run_subcommands("flexarm", "flexarm host tools", COMMANDS, argv)
 
