@@ -12,11 +12,11 @@ not stick; a clear after the cause is gone does.
 from flexarm_protocol import params, codec as protocol
 
 MISS_LIMIT = 3
-SENSOR = {0: 0x0001, 1: 0x0002}
-ENC_JUMP = {0: 0x0008, 1: 0x0010}
-FOLLOW = 0x0040
-ACCEL = {0: 0x0800, 1: 0x1000}
-ID_CLASH = 0x4000
+SENSOR = {j: protocol.FAULTS[f"sensor_j{j}"] for j in (0, 1)}
+ENC_JUMP = {j: protocol.FAULTS[f"enc_jump_j{j}"] for j in (0, 1)}
+FOLLOW = protocol.FAULTS["following"]
+ACCEL = {j: protocol.FAULTS[f"accel_j{j}"] for j in (0, 1)}
+ID_CLASH = protocol.FAULTS["id_clash"]
 STUCK_TICKS = int(params.lookup("sup.acc_stuck_ticks").default)   # node defaults (params.toml)
 FOLLOW_TICKS = int(params.lookup("sup.follow_ticks").default)
 

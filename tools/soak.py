@@ -30,9 +30,11 @@ from flexarm.binding.node import SilNode
 from sim_plant.node import PlantNode
 
 N = 3
-BITS = {"drop": lambda j: 1 << j, "silent": lambda j: 0x3, "corrupt": lambda j: 1 << j,
-        "delay": lambda j: 1 << j, "enc_jump": lambda j: 0x8 << j, "accel_sat": lambda j: 0x800 << j,
-        "impostor": lambda j: 0x4000}
+F = protocol.FAULTS
+BITS = {"drop": lambda j: F[f"sensor_j{j}"], "silent": lambda j: F["sensor_j0"] | F["sensor_j1"],
+        "corrupt": lambda j: F[f"sensor_j{j}"], "delay": lambda j: F[f"sensor_j{j}"],
+        "enc_jump": lambda j: F[f"enc_jump_j{j}"], "accel_sat": lambda j: F[f"accel_j{j}"],
+        "impostor": lambda j: F["id_clash"]}
 LIMIT = {"impostor": 2}
 # (spec template, latching?, burst range)
 TABLE = [("drop:joint={j}", True, (N, 12)), ("silent", True, (N, 8)),

@@ -23,6 +23,8 @@
 #include <stdint.h>
 
 #include "e2e.h"
+#include "flexarm.h"
+#include "flexarm_consts.h"
 #include "hal.h"
 #include "node_ctl.h"
 #include "params.h"
@@ -31,14 +33,14 @@
 #include "trace.h"
 
 #define NODE_JOINTS 3u
-#define NODE_ALL_JOINTS 15u  /* joint field value meaning "every joint" */
+#define NODE_ALL_JOINTS FLEXARM_MOVE_REQ_JOINT_ALL_CHOICE  /* joint field value meaning "every joint" */
 
-/* HEARTBEAT.State */
-#define NODE_STATE_BOOT 0u
-#define NODE_STATE_STOPPED 4u
-#define NODE_STATE_OPERATIONAL 5u
-#define NODE_STATE_PREOPERATIONAL 127u
-#define NODE_STATE_FAULT 128u
+/* HEARTBEAT.State (the DBC's value table, cantools' *_CHOICE in flexarm.h) */
+#define NODE_STATE_BOOT FLEXARM_HEARTBEAT_STATE_BOOT_CHOICE
+#define NODE_STATE_STOPPED FLEXARM_HEARTBEAT_STATE_STOPPED_CHOICE
+#define NODE_STATE_OPERATIONAL FLEXARM_HEARTBEAT_STATE_OPERATIONAL_CHOICE
+#define NODE_STATE_PREOPERATIONAL FLEXARM_HEARTBEAT_STATE_PREOPERATIONAL_CHOICE
+#define NODE_STATE_FAULT FLEXARM_HEARTBEAT_STATE_FAULT_CHOICE
 
 /* CAN_STATUS (controller error state, hal_can_status): sent on ticks k with
  * k % NODE_CAN_STATUS_PERIOD == NODE_CAN_STATUS_PHASE (1 s; not on a heartbeat tick
@@ -46,52 +48,36 @@
 #define NODE_CAN_STATUS_PERIOD 1000u
 #define NODE_CAN_STATUS_PHASE 550u
 
-/* COMMAND.Flags */
-#define NODE_CMD_SAFE 0x1u             /* safe state commanded */
-#define NODE_CMD_DISABLE(j) (0x2u << (j)) /* amplifier of joint j disabled (zero torque) */
+/* COMMAND.Flags: NODE_CMD_SAFE, NODE_CMD_DISABLE(j); trace signal ids (trace.sigN, 16 *
+ * joint + kind): NODE_SIG_*; both declared in protocol/params.toml [const.*]
+ * (flexarm_consts.h). */
 
 /* PARAM_REQ.Op */
-#define NODE_OP_GET 1u
-#define NODE_OP_SET 2u
-#define NODE_OP_SAVE 3u
-#define NODE_OP_LOAD 4u
-#define NODE_OP_DEFAULTS 5u
-#define NODE_OP_GET_SAVED 6u
-#define NODE_OP_GET_MIN 7u
-#define NODE_OP_GET_MAX 8u
-#define NODE_OP_GET_DEFAULT 9u
-#define NODE_OP_IDENTIFY 10u
+#define NODE_OP_GET FLEXARM_PARAM_REQ_OP_GET_CHOICE
+#define NODE_OP_SET FLEXARM_PARAM_REQ_OP_SET_CHOICE
+#define NODE_OP_SAVE FLEXARM_PARAM_REQ_OP_SAVE_CHOICE
+#define NODE_OP_LOAD FLEXARM_PARAM_REQ_OP_LOAD_CHOICE
+#define NODE_OP_DEFAULTS FLEXARM_PARAM_REQ_OP_DEFAULTS_CHOICE
+#define NODE_OP_GET_SAVED FLEXARM_PARAM_REQ_OP_GET_SAVED_CHOICE
+#define NODE_OP_GET_MIN FLEXARM_PARAM_REQ_OP_GET_MIN_CHOICE
+#define NODE_OP_GET_MAX FLEXARM_PARAM_REQ_OP_GET_MAX_CHOICE
+#define NODE_OP_GET_DEFAULT FLEXARM_PARAM_REQ_OP_GET_DEFAULT_CHOICE
+#define NODE_OP_IDENTIFY FLEXARM_PARAM_REQ_OP_IDENTIFY_CHOICE
 
 /* CMD_RSP.Req */
-#define NODE_REQ_STOP 1u
-#define NODE_REQ_MOVE 2u
-#define NODE_REQ_MODE 3u
-#define NODE_REQ_CLEAR 4u
-#define NODE_REQ_TRACE 5u
-#define NODE_REQ_MOVE_AT 6u
+#define NODE_REQ_STOP FLEXARM_CMD_RSP_REQ_STOP_CHOICE
+#define NODE_REQ_MOVE FLEXARM_CMD_RSP_REQ_MOVE_CHOICE
+#define NODE_REQ_MODE FLEXARM_CMD_RSP_REQ_MODE_CHOICE
+#define NODE_REQ_CLEAR FLEXARM_CMD_RSP_REQ_CLEAR_CHOICE
+#define NODE_REQ_TRACE FLEXARM_CMD_RSP_REQ_TRACE_CHOICE
+#define NODE_REQ_MOVE_AT FLEXARM_CMD_RSP_REQ_MOVE_AT_CHOICE
 
 /* TRACE_REQ.Op */
-#define NODE_TRACE_ARM 1u
-#define NODE_TRACE_TRIGGER 2u
-#define NODE_TRACE_UPLOAD 3u
-#define NODE_TRACE_ABORT 4u
-#define NODE_TRACE_STATUS 5u
-
-/* Trace signal ids (trace.sigN): 16 * joint + kind; NODE_SIG_TICK is the tick index. */
-#define NODE_SIG_ENCODER 1u   /* raw encoder count */
-#define NODE_SIG_ACCEL 2u     /* raw accelerometer ADC */
-#define NODE_SIG_DAC 3u       /* DAC code sent */
-#define NODE_SIG_ANGLE 4u     /* angle, Q27 rad */
-#define NODE_SIG_TIP_ACC 5u   /* tip acceleration, Q24 m/s^2 */
-#define NODE_SIG_COMMAND 6u   /* controller command, Q24 rad/s or Q20 N m */
-#define NODE_SIG_FAULTS 7u    /* latched fault bits (any joint) */
-#define NODE_SIG_REFERENCE 8u /* controller reference angle, Q27 rad */
-#define NODE_SIG_SHAPED_REF 9u /* shaped reference angle, Q27 rad */
-#define NODE_SIG_ACC_FILT 10u /* filtered tip acceleration, Q24 m/s^2 */
-#define NODE_SIG_RATE 11u     /* joint rate used by the laws, Q24 rad/s */
-#define NODE_SIG_CTL_FLAGS 12u /* controller output flags (ctl.h CTL_OF_*) */
-#define NODE_SIG_TACH 13u     /* raw tachometer ADC */
-#define NODE_SIG_TICK 0xF0u
+#define NODE_TRACE_ARM FLEXARM_TRACE_REQ_OP_ARM_CHOICE
+#define NODE_TRACE_TRIGGER FLEXARM_TRACE_REQ_OP_TRIGGER_CHOICE
+#define NODE_TRACE_UPLOAD FLEXARM_TRACE_REQ_OP_UPLOAD_CHOICE
+#define NODE_TRACE_ABORT FLEXARM_TRACE_REQ_OP_ABORT_CHOICE
+#define NODE_TRACE_STATUS FLEXARM_TRACE_REQ_OP_STATUS_CHOICE
 
 #define NODE_MODES CTL_MAX_MODES   /* modal inputs of joint 0's link (SENSOR_MODAL_M*) */
 #define NODE_IN_MODAL (1u << 8)     /* node_inputs_t.valid: the modal state of this tick is in */

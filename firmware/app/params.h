@@ -13,19 +13,20 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "flexarm.h"
 #include "prm_table.h"
 
 /* Status codes of the parameter service and of node commands (PARAM_RSP.Status,
- * CMD_RSP.Status). */
-#define PAR_OK        0
-#define PAR_EUNKNOWN  1  /* no parameter with this id / no such joint */
-#define PAR_ERANGE    2  /* value outside [min, max] or inconsistent with other values */
-#define PAR_ERO       3  /* parameter is read-only */
-#define PAR_EBUSY     4  /* not now: a joint moves, or the node is in the safe state */
-#define PAR_EBADREQ   5  /* malformed request: length, op code */
-#define PAR_ESTORAGE  6  /* storage read/write failed */
-#define PAR_ENOSAVED  7  /* no valid saved record */
-#define PAR_ELATE     8  /* node commands: the requested start tick has passed */
+ * CMD_RSP.Status: the DBC's value table, cantools' *_CHOICE in flexarm.h). */
+#define PAR_OK        ((int)FLEXARM_PARAM_RSP_STATUS_OK_CHOICE)
+#define PAR_EUNKNOWN  ((int)FLEXARM_PARAM_RSP_STATUS_UNKNOWN_ID_CHOICE)  /* no parameter with this id / no such joint */
+#define PAR_ERANGE    ((int)FLEXARM_PARAM_RSP_STATUS_OUT_OF_RANGE_CHOICE)  /* value outside [min, max] or inconsistent with other values */
+#define PAR_ERO       ((int)FLEXARM_PARAM_RSP_STATUS_READ_ONLY_CHOICE)  /* parameter is read-only */
+#define PAR_EBUSY     ((int)FLEXARM_PARAM_RSP_STATUS_BUSY_CHOICE)  /* not now: a joint moves, or the node is in the safe state */
+#define PAR_EBADREQ   ((int)FLEXARM_PARAM_RSP_STATUS_BAD_REQUEST_CHOICE)  /* malformed request: length, op code */
+#define PAR_ESTORAGE  ((int)FLEXARM_PARAM_RSP_STATUS_STORAGE_ERROR_CHOICE)  /* storage read/write failed */
+#define PAR_ENOSAVED  ((int)FLEXARM_PARAM_RSP_STATUS_NO_SAVED_RECORD_CHOICE)  /* no valid saved record */
+#define PAR_ELATE     ((int)FLEXARM_PARAM_RSP_STATUS_LATE_CHOICE)  /* node commands: the requested start tick has passed */
 
 typedef struct {
     int32_t value[PRM_COUNT];  /* raw, index = prm_table index */

@@ -31,18 +31,10 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "flexarm_consts.h"
+
 #define SUP_JOINTS 3u
-#define SUP_F_SENSOR(j) ((uint16_t)(1u << (j)))
-#define SUP_F_SENSOR_ALL 0x0007u
-#define SUP_F_STORAGE    0x0100u  /* storage failed at boot or during a save */
-#define SUP_F_OVERRUN    0x0200u  /* real-time tick overrun (ticks skipped; reported only) */
-#define SUP_F_PARAM_LOAD 0x0400u  /* saved record refused at load (defaults used) */
-#define SUP_F_ENC_JUMP(j) ((uint16_t)(0x0008u << (j)))  /* bits 3..5 */
-#define SUP_F_ENC_JUMP_ALL 0x0038u
-#define SUP_F_FOLLOW     0x0040u  /* following error (amplifier ignores / saturates) */
-#define SUP_F_ACCEL(j)   ((uint16_t)(0x0800u << (j)))   /* bits 11..13 */
-#define SUP_F_ACCEL_ALL  0x3800u
-#define SUP_F_ID_CLASH   0x4000u  /* another node sends with this node's ids */
+/* The fault bits SUP_F_* are declared in protocol/params.toml [const.fault] (flexarm_consts.h). */
 /* Faults that force the safe state (the others are reported only: a skipped tick is
  * already caught by the sensor-loss check when it lasts; issue5). */
 #define SUP_F_SAFE_MASK  (SUP_F_SENSOR_ALL | SUP_F_ENC_JUMP_ALL | SUP_F_FOLLOW | SUP_F_ACCEL_ALL | \

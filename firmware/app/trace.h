@@ -20,14 +20,14 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "flexarm_consts.h"
+
 #define TRC_CHANNELS 4u
 #define TRC_DEPTH 2048u
 
-#define TRC_TRIG_MOVE    1u
-#define TRC_TRIG_FAULT   2u
-#define TRC_TRIG_REQUEST 4u
-
-typedef enum { TRC_IDLE = 0, TRC_ARMED = 1, TRC_TRIGGERED = 2, TRC_DONE = 3 } trc_state_t;
+/* Trigger bits TRC_TRIG_* and states TRC_STATE_*: protocol/params.toml [const.*]. */
+typedef enum { TRC_IDLE = TRC_STATE_IDLE, TRC_ARMED = TRC_STATE_ARMED, TRC_TRIGGERED = TRC_STATE_TRIGGERED,
+               TRC_DONE = TRC_STATE_DONE } trc_state_t;
 
 typedef struct {
     int32_t buf[TRC_DEPTH][TRC_CHANNELS];

@@ -9,29 +9,26 @@ import cantools
 from flexarm_protocol import e2e
 from flexarm_protocol import generated as gen
 
-STATUS_NAMES = {
-    0: "ok", 1: "unknown id", 2: "out of range", 3: "read-only", 4: "busy",
-    5: "bad request", 6: "storage error", 7: "no saved record", 8: "late (start tick passed)",
-}
-OP = {"get": 1, "set": 2, "save": 3, "load": 4, "defaults": 5, "get_saved": 6,
-      "get_min": 7, "get_max": 8, "get_default": 9, "identify": 10}
-REQ = {"stop": 1, "move": 2, "mode": 3, "clear": 4, "trace": 5, "move_at": 6}
-STATUS_LATE = 8   # node commands: start tick passed (firmware/app/params.h PAR_ELATE)
-TRACE_OP = {"arm": 1, "trigger": 2, "upload": 3, "abort": 4, "status": 5}
-TRIGGER = {"move": 1, "fault": 2, "request": 4}
-TRACE_STATES = {0: "idle", 1: "armed", 2: "triggered", 3: "done"}
-NODE_STATES = {0: "boot", 4: "stopped", 5: "operational", 127: "preoperational", 128: "fault"}
-FAULT_BITS = {0: "sensor_j0", 1: "sensor_j1", 2: "sensor_j2", 8: "storage", 9: "overrun",
-              10: "param_load",
-              # issue 9 (superv.h): plausibility, following error, id clash
-              3: "enc_jump_j0", 4: "enc_jump_j1", 5: "enc_jump_j2", 6: "following",
-              11: "accel_j0", 12: "accel_j1", 13: "accel_j2", 14: "id_clash"}
-ALL_JOINTS = 15
-CMD_SAFE = 0x1
-SIG_KINDS = {"encoder": 1, "accel": 2, "dac": 3, "angle": 4, "tip_acc": 5, "command": 6,
-             "faults": 7, "reference": 8, "shaped_reference": 9, "acc_filtered": 10, "rate": 11,
-             "ctl_flags": 12, "tach": 13}
-SIG_TICK = 0xF0
+def _by_name(table):
+    return {name: value for value, name in table.items()}
+
+
+# The DBC's value tables (generated from protocol/flexarm.dbc) and the bits and codes
+# params.toml declares in [const.*]: nothing here is typed out again.
+STATUS_NAMES = dict(gen.CHOICES["PARAM_RSP.Status"])          # PARAM_RSP / CMD_RSP Status
+OP = _by_name(gen.CHOICES["PARAM_REQ.Op"])
+REQ = _by_name(gen.CHOICES["CMD_RSP.Req"])
+STATUS_LATE = _by_name(STATUS_NAMES)["late"]   # node commands: start tick passed
+TRACE_OP = _by_name(gen.CHOICES["TRACE_REQ.Op"])
+TRIGGER = {name: 1 << bit for name, bit in gen.FLAGS["trigger"].items()}
+TRACE_STATES = _by_name(gen.CODES["trace_state"])
+NODE_STATES = dict(gen.CHOICES["HEARTBEAT.State"])
+FAULT_BITS = _by_name(gen.FLAGS["fault"])                     # bit -> name
+FAULTS = {name: 1 << bit for name, bit in gen.FLAGS["fault"].items()}   # name -> mask
+ALL_JOINTS = _by_name(gen.CHOICES["MOVE_REQ.Joint"])["all"]
+CMD_SAFE = 1 << gen.FLAGS["command"]["safe"]
+SIG_KINDS = {name: v for name, v in gen.CODES["signal"].items() if name != "tick"}
+SIG_TICK = gen.CODES["signal"]["tick"]
 
 
 @functools.lru_cache(maxsize=1)

@@ -88,17 +88,18 @@ def test_lockstep_exchange_on_the_wire(can_channel, tmp_path):
         _ts, _chan, frame = line.split()
         fid, data = frame.split("#")
         frames.append((int(fid, 16), bytes.fromhex(data)))
-    seq = [f for f in frames if f[0] in (0x080, 0x181, 0x182, 0x201)]
+    sync, s0, s1, cmd = (protocol.can_id(n) for n in ("SYNC", "SENSOR_J0", "SENSOR_J1", "COMMAND"))
+    seq = [f for f in frames if f[0] in (sync, s0, s1, cmd)]
     assert len(seq) >= 4 * ticks - 1
     for k in range(ticks - 1):
         ids = [f[0] for f in seq[4 * k: 4 * k + 4]]
-        assert ids[0] == 0x080 and ids[3] == 0x201 and sorted(ids[1:3]) == [0x181, 0x182], (k, ids)
+        assert ids[0] == sync and ids[3] == cmd and sorted(ids[1:3]) == [s0, s1], (k, ids)
         for fid, data in seq[4 * k: 4 * k + 4]:
             msg = db.get_message_by_frame_id(fid)
             v = msg.decode(data, scaling=False)
             assert v["Counter"] == k % 15
             assert data[0] == e2e.frame_crc(fid, data)
-    assert sum(1 for f in frames if f[0] == 0x701) == (ticks + 99) // 100
+    assert sum(1 for f in frames if f[0] == protocol.can_id("HEARTBEAT")) == (ticks + 99) // 100
     rows = (tmp_path / "t.csv").read_text().splitlines()
     assert len(rows) == 1 + ticks
 

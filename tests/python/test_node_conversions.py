@@ -12,11 +12,11 @@ from flexarm.binding.node import SilNode
 G0 = 9.80665
 ANGLE_LSB = 2.0 ** -27
 ACC_LSB = 2.0 ** -24
-ENC_JUMP_BITS = 0x0038   # superv.h SUP_F_ENC_JUMP_ALL
+ENC_JUMP_BITS = sum(protocol.FAULTS[f"enc_jump_j{j}"] for j in range(3))   # SUP_F_ENC_JUMP_ALL
 
 
 def protocol_bit(name):
-    return 1 << {v: k for k, v in protocol.FAULT_BITS.items()}[name]
+    return protocol.FAULTS[name]
 
 
 def p_si(name):

@@ -108,7 +108,7 @@ RECONFIGURATIONS = {
 
 
 def protocol_all():
-    return 15  # NODE_ALL_JOINTS
+    return protocol.ALL_JOINTS
 
 
 @pytest.mark.parametrize("case", sorted(RECONFIGURATIONS))

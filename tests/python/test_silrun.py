@@ -6,6 +6,7 @@ import sys
 import numpy as np
 import pytest
 
+from flexarm_protocol import codec as protocol
 from flexarm_protocol.cli import UsageError
 
 from flexarm.experiments import metrics, scenario
@@ -33,7 +34,7 @@ def test_edge_conversions_equal_the_node(plant, ctrl, move, sets):
         # random full-range counts tick after tick are encoder jumps to the node's
         # plausibility check: re-reference every tick (CLEAR of the jump bits), so every
         # value is converted; ADC codes below the rail (at the rail a reading is refused)
-        assert node.clear(0x0038) == 0
+        assert node.clear(sum(protocol.FAULTS[f"enc_jump_j{j}"] for j in range(3))) == 0
         enc = [int(v) for v in rng.integers(-2**31, 2**31 - 1, 3)]
         acc = [int(v) for v in rng.integers(-rail + 1, rail, 3)]
         node.step(k, enc, acc)
@@ -144,7 +145,7 @@ def test_hil_plan_configures_by_name_and_retries_a_late_start():
     plan.configure(c)
     start = plan.start(c)
     assert ("mode", 1, "composite") in c.calls and ("set", "ctl.kp.j1", plan.sc.node_params["ctl.kp.j1"]) in c.calls
-    assert ("trace_arm", ("move",), (0xF0, ("reference", 0), ("reference", 1)), scenarios.TRACE_DEPTH, 2) in c.calls
+    assert ("trace_arm", ("move",), (protocol.SIG_TICK, ("reference", 0), ("reference", 1)), scenarios.TRACE_DEPTH, 2) in c.calls
     assert ("set", "trace.stream", True) in c.calls            # drained while it runs
     at = [x for x in c.calls if x[0] == "move_at"]
     assert [x[2] for x in at] == [1050 + 100, 1100 + 400] and start == 1500
