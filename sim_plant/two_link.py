@@ -89,6 +89,8 @@ import math
 
 import numpy as np
 
+from flexarm_protocol.generated import TICK_S
+
 from . import beam, devices, modal
 from .plant import Param, Plant, in_range, non_negative, positive
 
@@ -160,7 +162,7 @@ def _floats_positive(v):
 
 
 PARAMS = (
-    Param("dt", 0.001, "s", "float", "tick period (one advance())", positive),
+    Param("dt", TICK_S, "s", "float", "tick period (one advance())", positive),
     Param("substeps", 0, "1", "int", "RK4 steps per tick (0 = auto: fastest pole * h <= 0.05)",
           in_range(0, 1000)),
     Param("modes_per_link", 1, "1", "int", "assumed modes per link", in_range(1, 4)),

@@ -26,10 +26,12 @@ import time
 
 import sim_plant
 from flexarm_protocol import codec as protocol
+from flexarm_protocol.generated import TICK_HZ
 from flexarm.binding.node import SilNode
 from sim_plant.node import PlantNode
 
 N = 3
+TICKS_PER_MIN = 60 * TICK_HZ
 F = protocol.FAULTS
 BITS = {"drop": lambda j: F[f"sensor_j{j}"], "silent": lambda j: F["sensor_j0"] | F["sensor_j1"],
         "corrupt": lambda j: F[f"sensor_j{j}"], "delay": lambda j: F[f"sensor_j{j}"],
@@ -77,7 +79,7 @@ def main(argv=None):
     ap.add_argument("--log", help="write the fault log (tick, event, kind, bits) here")
     ap.add_argument("--rss-slack-mb", type=float, default=16.0)
     a = ap.parse_args(argv)
-    ticks = int(a.minutes * 60000)
+    ticks = int(a.minutes * TICKS_PER_MIN)
     rng = random.Random(a.seed)
     fw = SilNode()
     fw_in, plant_in = [], []
@@ -154,10 +156,10 @@ def main(argv=None):
             pn.drop_logs()
             r = rss_mb()
             rss_max = max(rss_max, r)
-            if k == 60000 or (rss0 is None and k >= ticks // 10):
+            if k == TICKS_PER_MIN or (rss0 is None and k >= ticks // 10):
                 rss0 = r
             if k % 300000 == 0:
-                print(f"soak: tick {k} ({k / 60000:.1f} min simulated), rss {r:.1f} MB, "
+                print(f"soak: tick {k} ({k / TICKS_PER_MIN:.1f} min simulated), rss {r:.1f} MB, "
                       f"faults injected {sum(injected.values())}, {time.monotonic() - t_wall:.0f} s", flush=True)
     rss_end = rss_mb()
     wall = time.monotonic() - t_wall
@@ -167,7 +169,7 @@ def main(argv=None):
             w.writerow(["tick", "event", "what", "bits"])
             w.writerows(log)
     latched = [e for e in log if e[1] == "latched"]
-    print(f"soak: {ticks} ticks = {ticks / 60000:.1f} simulated min in {wall:.0f} s wall "
+    print(f"soak: {ticks} ticks = {ticks / TICKS_PER_MIN:.1f} simulated min in {wall:.0f} s wall "
           f"({ticks / max(wall, 1e-9):.0f} ticks/s)")
     print(f"soak: faults injected per kind {dict(sorted(injected.items()))}")
     print(f"soak: latching faults detected in bound {dict(sorted(detected.items()))}; "

@@ -15,8 +15,9 @@ import numpy as np
 import scipy.signal as ss
 
 from flexarm.binding import core
+from flexarm_protocol.generated import TICK_HZ
 
-FS, ORDER, FC, SECONDS = 1000, 8, 7.0, 30
+FS, ORDER, FC, SECONDS = TICK_HZ, 8, 7.0, 30
 
 
 def composite(n, level, seed=7):

@@ -6,6 +6,7 @@ import math
 import numpy as np
 
 from flexarm.twins.inversion import InversionModel
+from flexarm_protocol.generated import TICK_S
 
 FT = 0.3048
 
@@ -54,7 +55,7 @@ def arm_derivative(law, u, x):
     return np.concatenate([x[m + 1:], acc])
 
 
-def simulate(law, controller, ticks, dt=0.001, substeps=4):
+def simulate(law, controller, ticks, dt=TICK_S, substeps=4):
     """RK4 of the arm under controller(k, x) -> torque (held over the tick)."""
     m = law.md.m
     x = np.zeros(2 * (m + 1))

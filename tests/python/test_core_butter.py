@@ -5,8 +5,9 @@ import scipy.signal as ss
 from hypothesis import given, settings, strategies as st
 
 from flexarm.binding import core
+from flexarm_protocol.generated import TICK_HZ
 
-FS = 1000
+FS = TICK_HZ
 CUTOFFS = [1.0, 2.5, 7.0, 33.3, 120.0, 250.0]
 
 

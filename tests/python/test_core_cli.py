@@ -9,6 +9,7 @@ import scipy.signal as ss
 
 from flexarm import cli
 from flexarm.binding import core
+from flexarm_protocol.generated import TICK_S
 from flexarm.twins import signal as ref
 
 
@@ -25,7 +26,7 @@ def test_shaper_json_contract(capsys):
     assert out.count("\n") == 1
     assert len(obj["ticks"]) == len(obj["times_s"]) == len(obj["amplitudes"]) == 4
     assert sum(obj["amplitudes_q30"]) == 2**30
-    assert obj["times_s"] == pytest.approx([t * 0.001 for t in obj["ticks"]], abs=1e-12)
+    assert obj["times_s"] == pytest.approx([t * TICK_S for t in obj["ticks"]], abs=1e-12)
     assert obj["amplitudes"] == [a / 2**30 for a in obj["amplitudes_q30"]]
     times, amps = ref.shaper([(70124 / 65536, round(0.11 * 2**30) / 2**30),
                               (round(2.33 * 65536) / 65536, round(0.065 * 2**30) / 2**30)], 2)

@@ -6,9 +6,10 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from flexarm.binding import core
+from flexarm_protocol.generated import TICK_HZ
 from flexarm.twins import signal as ref
 
-FS = 1000
+FS = TICK_HZ
 
 
 def quantised(modes):

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from flexarm.binding import core
+from flexarm_protocol.generated import TICK_HZ
 from flexarm.twins import signal as ref
 
 
@@ -13,7 +14,7 @@ from flexarm.twins import signal as ref
        st.integers(0, 2**32 - 1))
 @settings(max_examples=60, deadline=None)
 def test_property_profiles(kind, n, p0, dist, k0):
-    fs = 1000
+    fs = TICK_HZ
     p0r, dr = core.to_q(p0, 27), core.to_q(dist, 27)
     tr = core.Traj(kind, k0, n, fs, p0r, dr)
     d = dr / 2**27
@@ -31,7 +32,7 @@ def test_property_profiles(kind, n, p0, dist, k0):
 
 def test_de_luca_siciliano_section5_move():
     """0 -> 90 deg, T = 2 s, velocity (90/T)(1 - cos(360 t/T)) deg/s; integrating v gives p."""
-    fs, n = 1000, 2000
+    fs, n = TICK_HZ, 2000
     tr = core.Traj("cosine", 0, n, fs, 0, core.to_q(math.pi / 2, 27))
     pts = [tr.eval(k) for k in range(n + 1)]
     assert pts[0] == (0, 0, 0)

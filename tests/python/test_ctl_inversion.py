@@ -6,6 +6,7 @@ import pytest
 
 from flexarm.binding import ctl as core_ctl
 from flexarm.twins.inversion import InversionLaw
+from flexarm_protocol.generated import TICK_S
 from ctl_fixtures import cycloid, paper_like_model, simulate
 
 FULL_SCALE = 20.0  # N m: the plant's torque amplifier limit (sim_plant one_link)
@@ -64,7 +65,7 @@ def _closed_loop_compare(model, kind):
     errs = []
 
     def ctl(k, x):
-        t = k * 0.001
+        t = k * TICK_S
         yd, yd_d, yd_dd = cycloid(t)
         m = model.m
         th, dl, thd, dd = x[0], x[1:m + 1], x[m + 1], x[m + 2:]
@@ -97,7 +98,7 @@ def test_ol_reference_deflection_matches_twin(model):
     worst = 0.0
     peak = 0.0
     for k in range(4000):
-        yd, yd_d, yd_dd = cycloid(k * 0.001)
+        yd, yd_d, yd_dd = cycloid(k * TICK_S)
         c.advance(yd, yd_d, yd_dd)
         d.advance(yd, yd_d, yd_dd)
         _, _, dc, _ = c.ref_state(yd, yd_d)

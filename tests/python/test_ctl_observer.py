@@ -8,6 +8,7 @@ from flexarm.binding import ctl as core_ctl
 from flexarm.design import observer as od
 from flexarm.twins.inversion import InversionLaw
 from flexarm.twins.observer import Observer
+from flexarm_protocol.generated import TICK_S
 from ctl_fixtures import arm_derivative, cycloid, paper_like_model, simulate
 
 
@@ -59,7 +60,7 @@ def _run_uncached(model, m_obs, ticks, offset):
         y = {od.Y_THETA: x[0] + offset, od.Y_TIP_ACC: tip}
         for o in (cobs, dobs):
             o.correct(y if o is cobs else [y[0], y[1]], state["u_prev"])
-        yd, yd_d, yd_dd = cycloid(k * 0.001)
+        yd, yd_d, yd_dd = cycloid(k * TICK_S)
         u = law.cl(yd, yd_d, yd_dd, x[0], x[m + 1], x[1:m + 1], x[m + 2:])
         true.append(x.copy())
         est_c.append(cobs.state())

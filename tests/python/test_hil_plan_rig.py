@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from flexarm.hil import plan as scenarios
+from flexarm_protocol.generated import TICK_HZ
 from flexarm.sil import runner as silrun
 from flexarm.sil.rig import SilRig
 from flexarm.experiments.tracefile import read_trace_csv, trace_differences, write_trace_csv
@@ -51,7 +52,7 @@ def test_hil_plan_reference_beyond_the_trace_ring_is_complete(tmp_path):
     """A run longer than the node's trace ring (TRACE_DEPTH samples): the reference,
     streamed and drained while it runs, is there for every row and equals SIL's."""
     ticks = scenarios.TRACE_DEPTH + scenarios.REF_CHUNK + 300
-    plan = scenarios.hil_plan("one_link", "pd", (5,), ticks / 1000.0, [])
+    plan = scenarios.hil_plan("one_link", "pd", (5,), ticks / TICK_HZ, [])
     tr, _start, _log = run_plan_on_rig(plan, tmp_path)
     assert len(tr) == ticks and np.all(np.isfinite(tr["theta_ref"]))
     assert trace_differences(tr, silrun.run(plan.sc)) == []

@@ -12,14 +12,16 @@ import pytest
 
 import sim_plant
 from flexarm.tuning import ident
+from flexarm_protocol.generated import TICK_HZ
 
+FS = float(TICK_HZ)
 ACC_PER_COUNT = 0.0014964217047639     # m/s^2 per ADC count (conv.acc_per_count default)
 DAC_PER_RAD_S = 3276.7                 # amp.dac_per_unit default, count/(rad/s)
 
 
 def ring_down_record(joint, amplitude, duration, elbow_deg=180.0, seed=1, n=2048, pre=100):
     plant = sim_plant.make_plant("two_link", elbow_deg=elbow_deg, seed=seed, noise=True)
-    t = (np.arange(n) - pre) / 1000.0
+    t = (np.arange(n) - pre) / FS
     v = ident.smoothstep_velocity(t, amplitude, duration)
     acc = np.empty((n, 2))
     r = plant.sample()
@@ -29,7 +31,7 @@ def ring_down_record(joint, amplitude, duration, elbow_deg=180.0, seed=1, n=2048
         cmd[joint] = int(round(v[k] * DAC_PER_RAD_S))
         r = plant.advance(cmd)
     true_f, true_z = plant.modes(joints="servo")
-    return acc * ACC_PER_COUNT, v, (pre / 1000.0 + duration + 0.05), true_f, true_z
+    return acc * ACC_PER_COUNT, v, (pre / FS + duration + 0.05), true_f, true_z
 
 
 def match(modes, true_f, true_z):
@@ -43,7 +45,7 @@ def match(modes, true_f, true_z):
 @pytest.mark.parametrize("elbow_deg", [180.0, 135.0, 90.0, 45.0])
 def test_shoulder_pulse_finds_both_modes(elbow_deg):
     acc, v, ring, tf, tz = ring_down_record(0, 0.02, 0.15, elbow_deg, seed=int(elbow_deg))
-    res = ident.identify(acc, 1000.0, ring, excitation_v=v)
+    res = ident.identify(acc, FS, ring, excitation_v=v)
     assert len(tf) == 2 and tf[0] < 10 and tf[1] < 10      # both modes below 10 Hz
     for ferr, zerr, m in match(res["modes"], tf, tz):
         assert ferr < 0.01, (m, tf, tz)
@@ -55,13 +57,13 @@ def test_shoulder_pulse_finds_both_modes(elbow_deg):
 
 def test_elbow_pulse_finds_the_forearm_mode():
     acc, v, ring, tf, tz = ring_down_record(1, 0.1, 0.25, 135.0, seed=3)
-    res = ident.identify(acc, 1000.0, ring)
+    res = ident.identify(acc, FS, ring)
     ferr, zerr, _ = match(res["modes"], tf[1:], tz[1:])[0]
     assert ferr < 0.01 and zerr < 0.15
 
 
 def test_single_damped_sinusoid_exact():
-    fs, f, z = 1000.0, 3.2, 0.04
+    fs, f, z = FS, 3.2, 0.04
     t = np.arange(3000) / fs
     wn = 2 * math.pi * f
     y = np.exp(-z * wn * t) * np.sin(wn * math.sqrt(1 - z * z) * t + 0.3)
@@ -73,16 +75,16 @@ def test_single_damped_sinusoid_exact():
 
 def test_noise_only_finds_no_confident_mode():
     rng = np.random.default_rng(5)
-    res = ident.identify(rng.normal(size=(2048, 2)), 1000.0, 0.3)
+    res = ident.identify(rng.normal(size=(2048, 2)), FS, 0.3)
     assert len(res["modes"]) <= 1 or all(m["fits"] < res["fits"] for m in res["modes"])
 
 
 def test_bad_records_refused():
     with pytest.raises(ValueError, match="too short"):
-        ident.identify(np.zeros(200), 1000.0, 0.1)
+        ident.identify(np.zeros(200), FS, 0.1)
     y = np.zeros(2000)
     y[5] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
-        ident.identify(y, 1000.0, 0.0)
+        ident.identify(y, FS, 0.0)
     with pytest.raises(ValueError, match="pulse duration"):
         ident.excitation(0.1, 6.0)

@@ -6,6 +6,7 @@ import pytest
 
 import sim_plant
 from sim_plant import devices
+from flexarm_protocol.generated import TICK_S
 
 
 def test_encoder_quantisation_and_wrap():
@@ -27,7 +28,7 @@ def test_encoder_quantisation_and_wrap():
 
 
 def test_accelerometer_adc_and_saturation():
-    a = devices.Accelerometer(0.001, noise_density_g_rthz=0.0)
+    a = devices.Accelerometer(TICK_S, noise_density_g_rthz=0.0)
     g = devices.G0
     assert a.counts(0.0) == 0
     assert a.counts(1.0 * g) == round(32767 / 5)
@@ -41,7 +42,7 @@ def test_accelerometer_adc_and_saturation():
 
 def test_accelerometer_noise_density():
     rng = devices.make_rng(7)
-    a = devices.Accelerometer(0.001, noise_density_g_rthz=1e-3, rng=rng)
+    a = devices.Accelerometer(TICK_S, noise_density_g_rthz=1e-3, rng=rng)
     c = np.array([a.counts(0.0) for _ in range(20000)])
     rms_g = c.std() * 5 / 32767
     assert rms_g == pytest.approx(1e-3 * math.sqrt(500), rel=0.05)
@@ -121,14 +122,14 @@ def test_config_coercion_and_description():
 
 
 def test_accelerometer_highpass_option():
-    a = devices.Accelerometer(0.001, noise_density_g_rthz=0.0, highpass_hz=0.5)
+    a = devices.Accelerometer(TICK_S, noise_density_g_rthz=0.0, highpass_hz=0.5)
     g = devices.G0
     assert a.counts(0.0) == 0
     first = a.counts(1.0 * g)
     tau = 1 / (2 * math.pi * 0.5)
-    alpha = tau / (tau + 0.001)
+    alpha = tau / (tau + TICK_S)
     assert first == math.floor(alpha * 32767 / 5 + 0.5)
-    for _ in range(int(3 * tau / 0.001)):
+    for _ in range(int(3 * tau / TICK_S)):
         last = a.counts(1.0 * g)
     assert abs(last) < 0.06 * first  # DC is not passed: decays like exp(-t/tau)
     a.reset()

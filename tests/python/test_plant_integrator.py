@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import sim_plant
+from flexarm_protocol.generated import TICK_S
 
 
 def _run(name, substeps, ticks=800, **cfg):
@@ -34,10 +35,10 @@ def test_velocity_mode_default_converged():
 
 def test_stage_values_exact_moments():
     from sim_plant.devices import Amplifier
-    a = Amplifier("torque", 0.001, 1.0, 10.0, 1000.0, 1.0, 1.0, 50.0, 10.0)
+    a = Amplifier("torque", TICK_S, 1.0, 10.0, 1000.0, 1.0, 1.0, 50.0, 10.0)
     a.state = 0.3
     a.command(int(32767 * 0.25))  # 2.5 V -> 2.5 N m
-    h = 0.001 / 3
+    h = TICK_S / 3
     T = a.lag()
     for j, (g1, gm, g4) in enumerate(a.stage_values(3, h)):
         s0 = j * h

@@ -5,6 +5,7 @@ import pytest
 
 import sim_plant
 from sim_plant.devices import Accelerometer
+from flexarm_protocol.generated import TICK_S
 from flexarm.experiments import scenario
 
 Q24 = 2.0 ** 24
@@ -16,7 +17,7 @@ def test_acc_per_count_inverts_the_plant_adc(sensitivity, range_g):
                                  accel_range_g=range_g)
     params = scenario.edge_params(plant, {})
     per_count = params["conv.acc_per_count.j1"]
-    sensor = Accelerometer(1e-3, range_g=range_g, sensitivity_v_per_g=sensitivity,
+    sensor = Accelerometer(TICK_S, range_g=range_g, sensitivity_v_per_g=sensitivity,
                            noise_density_g_rthz=0.0)
     accel = 0.8 * range_g * 9.80665          # inside the range: no clipping
     measured = sensor.counts(accel) * per_count

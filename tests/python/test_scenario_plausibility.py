@@ -7,6 +7,7 @@ import math
 import pytest
 
 from flexarm_protocol import params
+from flexarm_protocol.generated import TICK_S
 from flexarm.experiments import scenario
 
 
@@ -19,7 +20,7 @@ def test_two_link_profile_move_uses_the_table_defaults():
     for name in ("sup.enc_step_max", "sup.acc_rail", "sup.follow_max"):
         assert s[name] == params.lookup(name).default, name
     # the derivation written in params.toml: 4 x the shoulder's no-load speed in counts/tick
-    assert s["sup.enc_step_max"] == math.ceil(4 * 12.0 * 1e-3 * 7200 / (2 * math.pi))
+    assert s["sup.enc_step_max"] == math.ceil(4 * 12.0 * TICK_S * 7200 / (2 * math.pi))
 
 
 def test_step_move_widens_the_following_limit_by_the_step():
@@ -29,7 +30,7 @@ def test_step_move_widens_the_following_limit_by_the_step():
 
 def test_encoder_limit_follows_the_counts_per_rev():
     s = sup(scenario.make_scenario("one_link", "pd", "90", 1.0, {"plant.encoder_cpr": "1048576"}))
-    assert s["sup.enc_step_max"] == math.ceil(4 * 30.0 * 1e-3 * 1048576 / (2 * math.pi))
+    assert s["sup.enc_step_max"] == math.ceil(4 * 30.0 * TICK_S * 1048576 / (2 * math.pi))
 
 
 def test_accelerometer_rail_follows_the_sensor_range():

@@ -9,13 +9,14 @@ from flexarm.tuning import ident, live as tuning
 from flexarm.experiments import plots
 from flexarm.twins import signal as ref_signal
 from flexarm.sil import shaper_check as shaper_sil
+from flexarm_protocol.generated import TICK_HZ
 
 
 @pytest.fixture(scope="module")
 def identified():
     # the final pose of the move: shoulder at 45 deg, forearm extended
     rd = shaper_sil.ring_down(0, theta1_deg=45.0, theta2_deg=0.0, seed=11)
-    res = ident.identify(rd["acc"], 1000.0, rd["ring_start_s"], excitation_v=rd["excitation"])
+    res = ident.identify(rd["acc"], float(TICK_HZ), rd["ring_start_s"], excitation_v=rd["excitation"])
     return res
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from flexarm_protocol import codec as protocol
 from flexarm_protocol.cli import UsageError
+from flexarm_protocol.generated import TICK_S
 
 from flexarm.experiments import metrics, scenario
 from flexarm.sil import runner as silrun
@@ -244,8 +245,8 @@ def _endpoint_trace(endpoint_deg):
     """A two-link trace whose forearm endpoint angle is the given series (target 45 deg)."""
     from flexarm.experiments.tracefile import Trace
     e = np.asarray(endpoint_deg, dtype=float)
-    t = np.arange(len(e)) * 0.001
-    meta = {"plant": "two_link", "move_tick": 0, "dt": 0.001, "target_rad": [np.radians(45.0), 0.0],
+    t = np.arange(len(e)) * TICK_S
+    meta = {"plant": "two_link", "move_tick": 0, "dt": TICK_S, "target_rad": [np.radians(45.0), 0.0],
             "lengths": [0.75, 0.5]}
     return Trace([("t", "s"), ("endpoint", "deg")], {"t": t, "endpoint": e}, meta)
 

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flexarm_protocol.generated import TICK_HZ, TICK_S
+
 REPO = Path(__file__).resolve().parents[2]
 IN_MAGIC = 0x49525846
 OUT_MAGIC = 0x4F525846
@@ -75,10 +77,10 @@ def two_link_signal_inputs(ticks=3000, shaper_type=0, n_impulses=3):
 
     plant = sim_plant.make_plant("two_link")
     times, amps = ref_signal.shaper(TWO_LINK_MODES, n_impulses)
-    delays = [int(round(t * 1000)) for t in times]
+    delays = [int(round(t * TICK_HZ)) for t in times]
     vel = np.zeros((2, ticks))
     for j, (k0, n, dist) in enumerate(TWO_LINK_MOVES):
-        vel[j, k0:k0 + n] = dist / (n * 1e-3)
+        vel[j, k0:k0 + n] = dist / (n * TICK_S)
     shaped = np.array([ref_signal.shaped_reference(delays, amps, v) for v in vel])
     v_per_volt = [plant.config["velocity_per_volt_1"], plant.config["velocity_per_volt_2"]]
     full_scale_g = plant.config["accel_range_g"]
@@ -112,7 +114,7 @@ def one_link_inversion_inputs(ticks=2500, scenario=3):
     m = model.m
 
     def controller(k, x):
-        yd, yd_d, yd_dd = cycloid(k * 1e-3)
+        yd, yd_d, yd_dd = cycloid(k * TICK_S)
         return law.cl(yd, yd_d, yd_dd, x[0], x[m + 1], x[1:m + 1], x[m + 2:])
 
     xs, _ = simulate(law, controller, ticks)
@@ -124,7 +126,7 @@ def one_link_inversion_inputs(ticks=2500, scenario=3):
     cfg += [raw["gamma_margin"], raw["kp"], raw["kv"]]
     rows = []
     for k, x in enumerate(xs):
-        yd, yd_d, yd_dd = cycloid(k * 1e-3)
+        yd, yd_d, yd_dd = cycloid(k * TICK_S)
         delta = list(x[1:m + 1]) + [0.0] * (4 - m)
         delta_dot = list(x[m + 2:]) + [0.0] * (4 - m)
         rows.append([q(yd, 27), q(yd_d, 24), q(yd_dd, 20), q(x[0], 27), q(x[m + 1], 24)]

@@ -24,6 +24,7 @@ import os
 from pathlib import Path
 
 from flexarm_protocol.cli import UsageError
+from flexarm_protocol.generated import TICK_HZ
 from flexarm import REPO_ROOT
 
 LIB_ENV = "FLEXARM_CORE_LIB"
@@ -213,7 +214,7 @@ def _seq_dict(seq, fs_hz):
     }
 
 
-def shaper_design(modes, n, shaper_type="nimpulse", fs_hz=1000):
+def shaper_design(modes, n, shaper_type="nimpulse", fs_hz=TICK_HZ):
     """Design through the C core. modes: [(f_hz, zeta), ...]. Returns a dict
     (ticks, times_s as applied, design_times_s unrounded, amplitudes, amplitudes_q30,
     duration, centroid). Raises ShaperError with the firmware's status code."""
@@ -237,7 +238,7 @@ class Shaper:
         self._s = ShaperState()
         declare("shaper_init", None, [ctypes.POINTER(ShaperState), ctypes.c_int32])(ctypes.byref(self._s), initial)
 
-    def configure(self, modes, n, shaper_type="nimpulse", fs_hz=1000):
+    def configure(self, modes, n, shaper_type="nimpulse", fs_hz=TICK_HZ):
         """Design and activate; on refusal raise ShaperError (previous shaper stays)."""
         if shaper_type not in SHAPER_TYPES:
             raise ShaperError(7)
@@ -281,7 +282,7 @@ class Shaper:
     def centroid_ticks(self):
         return self._s.seq.centroid_q16 / 65536
 
-    def sequence(self, fs_hz=1000):
+    def sequence(self, fs_hz=TICK_HZ):
         return _seq_dict(self._s.seq, fs_hz)
 
 

@@ -4,6 +4,7 @@ import math
 from flexarm.binding import core
 from flexarm_protocol.cli import print_json
 from flexarm_protocol.cli import UsageError
+from flexarm_protocol.generated import TICK_S
 
 HELP = "design an input shaper in the firmware core and print its impulses"
 
@@ -14,7 +15,7 @@ def add_arguments(p):
     p.add_argument("--impulses", required=True, metavar="N",
                    help="impulses per mode: N-impulse 2 (ZV), 3 (ZVD), ...; mzv and ei use 3")
     p.add_argument("--type", default="nimpulse", choices=sorted(core.SHAPER_TYPES), help="shaper type (default nimpulse)")
-    p.add_argument("--dt", default="0.001", metavar="S", help="sample period in seconds (default 0.001)")
+    p.add_argument("--dt", default=repr(TICK_S), metavar="S", help=f"sample period in seconds (default {TICK_S:g}, the tick)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 

@@ -10,6 +10,7 @@ import sys
 from flexarm.experiments import metrics, scenario
 from flexarm import sil
 from flexarm_protocol.cli import print_json
+from flexarm_protocol.generated import TICK_HZ
 from flexarm.experiments.tracefile import write_trace_csv
 
 HELP = "run a scenario in-process (SIL): C controller core against the emulated arm"
@@ -57,7 +58,7 @@ def report(sc, trace, m, args, extra=None):
 def run(args):
     sc = scenario_from_args(args)
     tty = sys.stderr.isatty() and not args.json
-    progress = (lambda k, n: sys.stderr.write(f"\r  sim {k / 1000:.1f}/{n / 1000:.1f} s")) if tty else None
+    progress = (lambda k, n: sys.stderr.write(f"\r  sim {k / TICK_HZ:.1f}/{n / TICK_HZ:.1f} s")) if tty else None
     trace = sil.run(sc, progress)
     if tty:
         sys.stderr.write("\r" + " " * 30 + "\r")

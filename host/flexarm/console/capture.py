@@ -8,6 +8,7 @@ import can
 
 from flexarm.tuning import live as tuning
 from flexarm.console.session import ConsoleError, command
+from flexarm_protocol.generated import TICK_HZ
 
 
 def capture_record(s, c, label=None, length=None, timeout=120.0):
@@ -101,7 +102,7 @@ def cmd_plot(s, a):
                     cols.append(np.asarray(v[:n]))
         if not cols:
             raise ConsoleError("plot: the runs have no tip accelerations")
-        fs = 1000.0 / runs[0]["decimation"]
+        fs = TICK_HZ / runs[0]["decimation"]
         f, mag = ident.spectrum(np.column_stack(cols), fs)
         modes = s.identification["modes"] if s.identification else []
         path = plots.spectrum(f, mag, modes, a.file, names)

@@ -7,6 +7,7 @@ from flexarm.console.capture import capture_record, run_for_plot
 from flexarm.console.commands import joint_label, parse_joint
 from flexarm.console.session import ConsoleError, command
 from flexarm_protocol import params as prm
+from flexarm_protocol.generated import TICK_HZ
 
 SHAPER_PARAMS = [p.name for p in prm.PARAMS if p.name.startswith("shaper.")]
 
@@ -181,7 +182,7 @@ def _verify(s, a, c):
     for label, run in runs.items():
         acc = [v for k, v in run["signals"].items() if k.startswith("tip_acc")]
         rms[label] = tuning.residual_rms(run["t"], np.column_stack(acc), t_end[label])
-    fs = 1000.0 / runs["shaped"]["decimation"]
+    fs = TICK_HZ / runs["shaped"]["decimation"]
     for f, _z in plant:
         amp = {}
         for label, run in runs.items():

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
+from flexarm_protocol.generated import TICK_S
+
 MAX_MODES = 4
 MAX_STATES = 2 * (MAX_MODES + 1)
 MAX_OUTPUTS = 3
@@ -200,7 +202,7 @@ class ObserverDesign:
         return np.linalg.eigvals(self.Phi - self.Phi @ self.M @ self.C)
 
 
-def design(model, m_obs=None, gamma0=26.25, zeta=4.0, dt=0.001, weights=(1.0, 1e-3), strain_row=None,
+def design(model, m_obs=None, gamma0=26.25, zeta=4.0, dt=TICK_S, weights=(1.0, 1e-3), strain_row=None,
            velocity_loop_gain=None):
     """Observer for the link of `model` with m_obs modes; paper defaults
     gamma0 = 26.25 /s, zeta = 4 (Numerical results (h)). weights: the output

@@ -56,6 +56,7 @@ from sim_plant.devices import ACCEL_ADC_FULL_SCALE_V
 from flexarm_protocol import params as prm
 from flexarm.design.ctl_config import CtlConfig, JointConfig
 from flexarm_protocol.cli import UsageError
+from flexarm_protocol.generated import TICK_HZ
 
 G = 9.80665
 PLANTS = ("one_link", "two_link")
@@ -136,7 +137,7 @@ class Scenario:
 
     @property
     def ticks(self):
-        return int(round(self.duration_s * 1000))
+        return int(round(self.duration_s * TICK_HZ))
 
     def make_plant(self):
         return sim_plant.make_plant(self.plant, **self.plant_config)

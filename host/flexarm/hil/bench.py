@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from flexarm.hil import env as hil, kernel as hil_kernel
+from flexarm_protocol.generated import TICK_HZ
 
 CAN_FRAME = struct.Struct("=IB3x8s")   # struct can_frame: id, dlc, pad, data
 
@@ -85,7 +86,7 @@ def lockstep_speed(channel, window_s):
         wall = time.perf_counter() - t0
         misses = client.get("diag.deadline_miss")
         bringup = sum(node.bringup_s.values())
-    return {"lockstep_sim_s_per_wall_s": round((last - first) / 1000.0 / wall, 4),
+    return {"lockstep_sim_s_per_wall_s": round((last - first) / TICK_HZ / wall, 4),
             "lockstep_ticks_per_s": round((last - first) / wall, 1),
             "lockstep_deadline_misses": misses, "node_bringup_s": round(bringup, 2)}
 

@@ -30,6 +30,7 @@ import numpy as np
 
 from flexarm.experiments import metrics as metrics_mod
 from flexarm_protocol import codec as protocol
+from flexarm_protocol.generated import TICK_HZ
 from flexarm.experiments import scenario as scenario_mod
 from flexarm.experiments.tracefile import TraceRecorder, read_trace_csv
 
@@ -73,7 +74,7 @@ class HilPlan:
             try:
                 client.move_at([mv.joint for mv in self.sc.moves], tick)
                 for mv in self.sc.moves:
-                    client.move(mv.joint, mv.target_rad, duration_s=mv.duration_ticks / 1000.0)
+                    client.move(mv.joint, mv.target_rad, duration_s=mv.duration_ticks / TICK_HZ)
                 return tick
             except MoveTooLate:
                 lead *= 4

@@ -21,6 +21,7 @@ from pathlib import Path
 from flexarm.hil.errors import EXIT_SETUP_FAILED, HilSetupError
 from flexarm.hil.node import LiveNode
 from flexarm.experiments.tracefile import write_trace_csv
+from flexarm_protocol.generated import TICK_HZ
 
 JOINT_COLUMNS = {"one_link": ("theta",), "two_link": ("theta1", "theta2")}
 
@@ -87,7 +88,7 @@ def run_scenario(args, progress=None):
     if args.trace:
         write_trace_csv(args.trace, trace)
     metrics = plan.metrics(trace)
-    simulated = (last_tick - run_from) / 1000.0
+    simulated = (last_tick - run_from) / TICK_HZ
     return {"plant": args.plant, "controller": args.controller, "move_deg": parse_move(args.move),
             "duration_s": plan.sc.duration_s, "metrics": metrics, "trace": str(args.trace) if args.trace else None,
             "capture": args.capture, "capture_frames": capture.frames if args.capture else None,

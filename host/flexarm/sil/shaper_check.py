@@ -20,6 +20,7 @@ import sim_plant
 
 from flexarm.binding import core
 from flexarm.tuning import ident
+from flexarm_protocol.generated import TICK_HZ
 
 ACC_PER_COUNT = 0.0014964217047639     # conv.acc_per_count default, m/s^2 per count
 DAC_PER_RAD_S = 3276.7                 # amp.dac_per_unit default, count/(rad/s)
@@ -32,7 +33,7 @@ def ring_down(joint=0, amplitude=0.02, duration=0.15, n=2048, pre=100, **plant_c
     cfg = {"noise": True}
     cfg.update(plant_config)
     plant = sim_plant.make_plant("two_link", **cfg)
-    t = (np.arange(n) - pre) / 1000.0
+    t = (np.arange(n) - pre) / TICK_HZ
     v = ident.smoothstep_velocity(t, amplitude, duration)
     acc = np.empty((n, 2))
     r = plant.sample()
@@ -41,7 +42,7 @@ def ring_down(joint=0, amplitude=0.02, duration=0.15, n=2048, pre=100, **plant_c
         cmd = [0, 0]
         cmd[joint] = int(round(v[k] * DAC_PER_RAD_S))
         r = plant.advance(cmd)
-    return {"acc": acc * ACC_PER_COUNT, "excitation": v, "ring_start_s": pre / 1000 + duration + 0.05,
+    return {"acc": acc * ACC_PER_COUNT, "excitation": v, "ring_start_s": pre / TICK_HZ + duration + 0.05,
             "plant": plant}
 
 
@@ -57,9 +58,9 @@ def shaped_move(modes, impulses=2, shaper_type="nimpulse", move_s=1.0, after_s=4
             s.configure(modes, impulses, shaper_type)
         shapers.append(s)
     dur = shapers[0].duration_ticks if modes else 0
-    n_move = int(round(move_s * 1000))
-    n = n_move + dur + int(round(after_s * 1000))
-    t = np.arange(n) / 1000.0
+    n_move = int(round(move_s * TICK_HZ))
+    n = n_move + dur + int(round(after_s * TICK_HZ))
+    t = np.arange(n) / TICK_HZ
     vel = [ident.smoothstep_velocity(t, math.radians(d), move_s) for d in move_deg]
     acc = np.empty((n, 2))
     r = plant.sample()
@@ -75,7 +76,7 @@ def shaped_move(modes, impulses=2, shaper_type="nimpulse", move_s=1.0, after_s=4
     res = acc[k0:] * ACC_PER_COUNT
     return {"residual_tip_acc_rms": [float(x) for x in np.sqrt(np.mean(res ** 2, axis=0))],
             "residual_deflection_rms_m": float(np.sqrt(np.mean(tr["delta2_1"][k0:] ** 2))),
-            "shaper_duration_s": dur / 1000.0, "end_s": k0 / 1000.0,
+            "shaper_duration_s": dur / TICK_HZ, "end_s": k0 / TICK_HZ,
             "final_deg": [math.degrees(tr["theta1"][-1]), math.degrees(tr["theta2"][-1])],
             "elbow_deg": plant.true_state()["elbow_deg"], "t": t,
             "tip_acc": acc * ACC_PER_COUNT,

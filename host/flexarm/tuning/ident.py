@@ -40,6 +40,8 @@ import math
 import numpy as np
 from scipy import signal
 
+from flexarm_protocol.generated import TICK_HZ
+
 EXCITATION_MAX_S = 5.0
 
 
@@ -52,7 +54,7 @@ def smoothstep_velocity(t, amplitude, duration):
     return np.where((t >= 0) & (t < duration), v, 0.0)
 
 
-def excitation(amplitude_rad, duration_s, fs=1000.0, pre_s=0.1, total_s=2.048):
+def excitation(amplitude_rad, duration_s, fs=float(TICK_HZ), pre_s=0.1, total_s=2.048):
     """The known excitation as sampled velocity (rad/s) at fs: zero for pre_s, the
     pulse, zero to total_s. Returns (t, v)."""
     if not 0 < duration_s <= EXCITATION_MAX_S:

@@ -23,6 +23,7 @@ import math
 
 from flexarm_protocol import params as prm
 from flexarm_protocol import codec as protocol
+from flexarm_protocol.generated import TICK_HZ
 
 # numpy and flexarm.twins.signal are imported by the functions that need them: the console
 # and `flexarm param|move` start without them (CLI start-up time, ~13 s per start under TCG)
@@ -30,7 +31,7 @@ from flexarm_protocol import codec as protocol
 TRACE_LEN = 2048
 EXCITATION_MAX_S = 5.0      # = flexarm.tuning.ident.EXCITATION_MAX_S
 PRE = 100
-FS = 1000.0
+FS = float(TICK_HZ)
 Q = {"angle": 27, "reference": 27, "tip_acc": 24}
 
 

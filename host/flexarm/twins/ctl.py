@@ -14,13 +14,14 @@ from collections import deque
 import numpy as np
 from scipy import signal
 
+from flexarm_protocol.generated import TICK_HZ
 from flexarm.binding import core
 from flexarm.twins import signal as ref_signal
 from flexarm.design.ctl_config import MODE_ID, MODES, PROFILES
 from flexarm.twins.inversion import InversionLaw
 from flexarm.twins.observer import Observer
 
-FS = 1000.0
+FS = float(TICK_HZ)
 TRAJ_KIND = {1: "cosine", 2: "pulse", 3: "quintic"}
 F_SAT, F_RATE, F_MOVING, F_SHAPING, F_FB, F_NO_ACC, F_FALLBACK, F_NO_THETA = (1, 2, 4, 8, 16, 32, 64, 128)
 

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from flexarm_protocol.generated import TICK_S
+
 MAX_MODES = 4
 
 # raw Q formats of inversion_params_t (inversion.h)
@@ -82,7 +84,7 @@ class InversionModel:
 class InversionLaw:
     """The law on float64; same interface as the C module (SI floats)."""
 
-    DT = 0.001
+    DT = TICK_S
 
     def __init__(self, model: InversionModel):
         md = model
