@@ -5,7 +5,7 @@ Every device turns an SI quantity into the raw integer its hardware produces
 range, saturation and, where the hardware has it, noise. All numbers are
 documented in the constructors; the arm models pick defaults from the papers.
 
-Conventions (DESIGN.md / TEAM.md numeric policy, device edge):
+Conventions (DESIGN.md, Numbers: conversions happen once, at the device edge):
 - amplifier command: DAC code, int16, +-32767 = +-10 V (code * 10/32767 V).
 - encoder: quadrature counter of `bits` bits (default 32) counting
   `cpr` counts per revolution (lines x 4), two's complement, sign-extended

@@ -10,7 +10,7 @@ amplifiers; a bad one is counted and not applied (the previous command stays). T
 drives zero their output after DRIVE_WATCHDOG_TICKS ticks without a good COMMAND, and for
 a tick that got two good COMMANDs (a second node uses the firmware's id).
 
-Fault injection (issue 9): sim_plant.faults; `faults=` SPEC strings, add_fault(SPEC) and
+Fault injection (the fault table of docs/faults.md): sim_plant.faults; `faults=` SPEC strings, add_fault(SPEC) and
 clear_faults() while running. The hooks: sensor values before framing, sensor frames
 before sending (drop/delay/duplicate/reorder/corrupt, silent node), COMMAND as received,
 DAC codes as applied, impostor frames after the answer.

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Soak (issue 9): a long lockstep run of back-and-forth moves with random faults from the
+"""Soak: a long lockstep run of back-and-forth moves with random faults from the
 fault table (docs/faults.md) injected, on the CAN path of the C firmware (libflexarm_node.so:
 node_tick_begin / node_on_frame / node_tick_end, exactly the Linux port's tick loop) and
 the plant node (sim_plant.node.PlantNode with sim_plant.faults), frames passed in memory

@@ -173,7 +173,7 @@ def test_observer_behind_a_velocity_loop_amplifier():
 @pytest.mark.parametrize("mode,kw", [("pd", {}), ("inversion_cl", {"observer_modes": 2})],
                          ids=["pd", "inversion_cl-observer"])
 def test_held_samples_twin(mode, kw):
-    """ctl.h CTL_IN_HELD (a lost frame's sample held by the node, issue 9): every 7th tick
+    """ctl.h CTL_IN_HELD (a lost frame's sample held by the node, superv.h): every 7th tick
     joint 0's inputs are the previous tick's; the rate estimate (angle difference, no
     tachometer) and the observer skip them. C and twin agree, and the move still ends
     at the target."""

@@ -5,8 +5,8 @@ gain change mid-hold is bumpless (the command is continuous, then moves to the n
 
 The C node (libflexarm_node.so) and the two-link plant in lockstep, in this process
 (flexarm.binding.node.run_with_plant), plus one console session over the python-can virtual
-bus (flexarm.sil.rig). Regression for the report of issue 8: `set ctl.kp.j1 ...` after a
-move drove the elbow back to its start-up reference."""
+bus (flexarm.sil.rig). Regression: `set ctl.kp.j1 ...` after a move once drove the elbow back
+to its start-up reference (the reconfiguration reset the reference)."""
 import json
 import math
 

@@ -36,7 +36,7 @@ Calibration of the emulated apparatus (documented choices; docs/experiments.md, 
   * De Luca-Siciliano PD gains kp = 2500 1/s^2, kv = 100 1/s act on the acceleration;
     for the torque amplifier they are multiplied by the joint inertia b11(0) of the
     nominal model; pd_ff adds kff_a = b11(0) (acceleration feed-forward).
-  * Supervisor plausibility limits (protocol/params.toml, issue 9) from the same devices
+  * Supervisor plausibility limits (protocol/params.toml, sup.*) from the same devices
     (plausibility_params): sup.enc_step_max = ceil(ENC_STEP_MARGIN * max_j(no-load
     speed_j * 1 ms * cpr_j / 2 pi)) (two_link paper encoders: 56 counts; one_link at
     2^20 counts/rev: 20027), sup.acc_rail = the accelerometer's clipped ADC code. A step

@@ -1,5 +1,5 @@
 """flexarm.sil.fault_rig: the firmware, the plant node and the client on one bus, in lockstep,
-for fault-injection tests and the soak (issue 9).
+for the fault-table tests (tests/fault_cases.py) and the soak (tools/soak.py).
 
 Two transports, one interface:
   - "sil": the C firmware in-process (libflexarm_node.so, flexarm.sil.bus_node, the tick loop
