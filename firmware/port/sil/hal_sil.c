@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "hal.h"
+#include "node.h"
 
 #define SIL_TX_MAX 4096u
 #define SIL_RECORD_BYTES 1024u
@@ -132,4 +133,18 @@ int hal_storage_erase(uint32_t record)
     }
     memset(sil_store[record], 0xFF, SIL_RECORD_BYTES);
     return HAL_OK;
+}
+
+/* Sizes of the structs the host mirrors in ctypes (flexarm.binding.node.check_abi), in
+ * this order: node_inputs_t, node_outputs_t, hal_can_frame_t, hal_can_status_t. Writes at
+ * most n of them to out; returns how many it knows. */
+unsigned sil_abi_sizes(uint32_t *out, unsigned n)
+{
+    const uint32_t sizes[] = {(uint32_t)sizeof(node_inputs_t), (uint32_t)sizeof(node_outputs_t),
+                              (uint32_t)sizeof(hal_can_frame_t), (uint32_t)sizeof(hal_can_status_t)};
+    unsigned count = (unsigned)(sizeof sizes / sizeof sizes[0]);
+    for (unsigned i = 0; i < count && i < n; i++) {
+        out[i] = sizes[i];
+    }
+    return count;
 }

@@ -92,13 +92,31 @@ def lib():
             "sil_tx_clear": (None, []),
             "sil_storage_erase_all": (None, []),
             "sil_can_status_set": (None, [ctypes.POINTER(CanStatus)]),
+            "sil_abi_sizes": (ctypes.c_uint, [ctypes.POINTER(ctypes.c_uint32), ctypes.c_uint]),
         }
         for name, (res, args) in sig.items():
             fn = getattr(L, name)
             fn.restype = res
             fn.argtypes = args
+        check_abi(L)
         _lib = L
     return _lib
+
+
+ABI_STRUCTS = (Inputs, Outputs, Frame, CanStatus)   # the order of sil_abi_sizes
+
+
+def check_abi(L):
+    """The ctypes mirrors have the sizes the C library reports (sil_abi_sizes); a struct
+    changed on one side only fails here, before any call passes a wrong layout."""
+    sizes = (ctypes.c_uint32 * len(ABI_STRUCTS))()
+    n = L.sil_abi_sizes(sizes, len(ABI_STRUCTS))
+    if n != len(ABI_STRUCTS):
+        raise RuntimeError(f"ABI mismatch: the node library reports {n} struct sizes, "
+                           f"flexarm.binding.node mirrors {len(ABI_STRUCTS)}")
+    for cls, c_size in zip(ABI_STRUCTS, sizes):
+        if ctypes.sizeof(cls) != c_size:
+            raise RuntimeError(f"ABI mismatch for {cls.__name__}: python {ctypes.sizeof(cls)}, C {c_size}")
 
 
 class SilNode:
