@@ -92,7 +92,7 @@ Functions
 CLI: flexarm-plant modes --model NAME [--config KEY=VALUE ...] --json;
      flexarm-plant gamma --model one_link --json.
 """
-from .plant import Plant, SensorReadings, Trace
+from .plant import ConfigError, Plant, SensorReadings, Trace
 
 __all__ = ["MODELS", "Plant", "SensorReadings", "Trace", "make_plant", "parameters",
            "parse_config", "gamma_samples"]
@@ -107,7 +107,7 @@ def _model_class(name):
     if name == "two_link":
         from .two_link import TwoLinkArm
         return TwoLinkArm
-    raise ValueError(f"unknown plant model {name!r} (known: {', '.join(MODELS)})")
+    raise ConfigError(f"unknown plant model {name!r} (known: {', '.join(MODELS)})")
 
 
 def make_plant(name, **config):
@@ -127,13 +127,13 @@ def parse_config(items):
     out = {}
     for item in items or ():
         if "=" not in item:
-            raise ValueError(f"config {item!r}: expected KEY=VALUE")
+            raise ConfigError(f"config {item!r}: expected KEY=VALUE")
         k, v = item.split("=", 1)
         k = k.strip()
         if not k:
-            raise ValueError(f"config {item!r}: empty key")
+            raise ConfigError(f"config {item!r}: empty key")
         if k in out:
-            raise ValueError(f"config {k}: given twice")
+            raise ConfigError(f"config {k}: given twice")
         out[k] = v.strip()
     return out
 
@@ -148,7 +148,7 @@ def gamma_samples(count=401, **config):
 
     from .one_link import FT
     if count < 2:
-        raise ValueError("gamma: need at least 2 samples")
+        raise ConfigError("gamma: need at least 2 samples")
     p = make_plant("one_link", **config)
     eta = np.linspace(0.0, p.length, int(count))
     g = p.gamma(eta)

@@ -1,5 +1,5 @@
 """`flexarm-plant gamma`: Gamma(eta) of the one-link arm (De Luca-Siciliano section 4)."""
-from flexarm_protocol.cli import print_json
+from flexarm_protocol.cli import UsageError, print_json
 
 import sim_plant
 
@@ -16,9 +16,9 @@ def add_arguments(parser):
 
 def run(args):
     if args.model != "one_link":
-        raise ValueError(f"gamma is defined for model one_link, not {args.model!r}")
+        raise UsageError(f"gamma is defined for model one_link, not {args.model!r}")
     if args.samples < 2:
-        raise ValueError("--samples must be >= 2")
+        raise UsageError("--samples must be >= 2")
     cfg = sim_plant.parse_config(args.config)
     cfg.setdefault("noise", "0")
     out = sim_plant.gamma_samples(count=args.samples, **cfg)

@@ -1,5 +1,5 @@
 """`flexarm-plant modes`: natural frequencies and damping ratios of an emulated arm."""
-from flexarm_protocol.cli import print_json
+from flexarm_protocol.cli import UsageError, print_json
 
 import sim_plant
 from sim_plant import modal
@@ -17,7 +17,7 @@ def add_arguments(parser):
 
 def run(args):
     if args.model not in sim_plant.MODELS:
-        raise ValueError(f"unknown model {args.model!r} (known: {', '.join(sim_plant.MODELS)})")
+        raise UsageError(f"unknown model {args.model!r} (known: {', '.join(sim_plant.MODELS)})")
     cfg = sim_plant.parse_config(args.config)
     cfg.setdefault("noise", "0")
     plant = sim_plant.make_plant(args.model, **cfg)

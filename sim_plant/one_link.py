@@ -61,7 +61,7 @@ import numpy as np
 from flexarm_protocol.generated import TICK_S
 
 from . import beam, devices, modal
-from .plant import Param, Plant, in_range, non_negative, positive
+from .plant import ConfigError, Param, Plant, in_range, non_negative, positive
 
 FT = 0.3048
 LBF = 4.4482216152605
@@ -279,9 +279,9 @@ class OneLinkArm(Plant):
         self.accels = [devices.Accelerometer(self.dt, rng=None, **self._accel_args)]
         q0 = c["q0"]
         if q0 and "theta1_deg" in self._given:
-            raise ValueError("config: give theta1_deg or q0, not both")
+            raise ConfigError("config: give theta1_deg or q0, not both")
         if q0 and len(q0) != 1:
-            raise ValueError("config q0: one_link has one joint angle")
+            raise ConfigError("config q0: one_link has one joint angle")
         self.theta0 = q0[0] if q0 else math.radians(c["theta1_deg"])
         cols = ["t", "theta", "theta_dot"]
         cols += [f"delta{i+1}" for i in range(m)] + [f"delta{i+1}_dot" for i in range(m)]

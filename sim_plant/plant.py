@@ -21,7 +21,14 @@ bit-identical readings and traces (noise comes from a seeded PCG64).
 import csv
 import math
 
+from flexarm_protocol.cli import UsageError
+
 from . import devices
+
+
+class ConfigError(UsageError, ValueError):
+    """A configuration the plant refuses (a key, a value, a combination): bad input, so one
+    line and exit 2 on a command line (UsageError); a ValueError to API callers."""
 
 _TRUE = ("1", "true", "yes", "on")
 _FALSE = ("0", "false", "no", "off")
@@ -82,13 +89,13 @@ class Param:
             else:  # pragma: no cover - table error
                 raise AssertionError(self.kind)
         except (TypeError, ValueError):
-            raise ValueError(f"config {k}={value!r}: expected {self.kind}") from None
+            raise ConfigError(f"config {k}={value!r}: expected {self.kind}") from None
         if self.choices is not None and v not in self.choices:
-            raise ValueError(f"config {k}={value!r}: must be one of {'|'.join(self.choices)}")
+            raise ConfigError(f"config {k}={value!r}: must be one of {'|'.join(self.choices)}")
         if self.check is not None:
             why = self.check(v)
             if why:
-                raise ValueError(f"config {k}={value!r}: {why}")
+                raise ConfigError(f"config {k}={value!r}: {why}")
         return v
 
 
@@ -197,7 +204,7 @@ class Plant:
         table = {p.key: p for p in self.PARAMS}
         unknown = sorted(set(config) - set(table))
         if unknown:
-            raise ValueError(f"unknown config key for {self.name}: {', '.join(unknown)} "
+            raise ConfigError(f"unknown config key for {self.name}: {', '.join(unknown)} "
                              f"(known: {', '.join(sorted(table))})")
         self._given = set(config)
         cfg = {}

@@ -92,7 +92,7 @@ import numpy as np
 from flexarm_protocol.generated import TICK_S
 
 from . import beam, devices, modal
-from .plant import Param, Plant, in_range, non_negative, positive
+from .plant import ConfigError, Param, Plant, in_range, non_negative, positive
 
 RHO_AL = 2700.0      # kg/m^3, aluminium
 E_AL = 69.0e9        # Pa, aluminium 6061
@@ -380,12 +380,12 @@ class TwoLinkArm(Plant):
         # initial configuration
         given = self._given
         if "elbow_deg" in given and "theta2_deg" in given:
-            raise ValueError("config: give elbow_deg or theta2_deg, not both")
+            raise ConfigError("config: give elbow_deg or theta2_deg, not both")
         q0 = c["q0"]
         if q0 and (given & {"elbow_deg", "theta2_deg", "theta1_deg"}):
-            raise ValueError("config: give q0 or theta1_deg/theta2_deg/elbow_deg, not both")
+            raise ConfigError("config: give q0 or theta1_deg/theta2_deg/elbow_deg, not both")
         if q0 and len(q0) != 2:
-            raise ValueError("config q0: two_link has two joint angles")
+            raise ConfigError("config q0: two_link has two joint angles")
         if q0:
             self.q0 = (q0[0], q0[1])
         else:

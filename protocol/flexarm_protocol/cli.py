@@ -8,6 +8,7 @@ too and shares nothing else with the host side.
 import argparse
 import json
 import sys
+import traceback
 
 
 
@@ -31,8 +32,9 @@ def run_subcommands(prog, description, commands, argv=None):
     """Build a parser with one sub-command per module and dispatch.
 
     commands maps a name to a module that defines HELP (one line),
-    add_arguments(parser) and run(args) -> int. A UsageError or ValueError
-    raised by run() becomes a one-line message and exit status 2.
+    add_arguments(parser) and run(args) -> int. A UsageError raised by run() (bad
+    input, raised where the input is read) becomes a one-line message and exit
+    status 2; any other exception is an internal error: its traceback, exit 1.
     """
     import importlib
 
@@ -53,9 +55,13 @@ def run_subcommands(prog, description, commands, argv=None):
     args = parser.parse_args(argv)
     try:
         return int(modules[args.command].run(args) or 0)
-    except (UsageError, ValueError) as exc:
+    except UsageError as exc:
         sys.stderr.write(f"{prog} {args.command}: error: {exc}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write(f"{prog} {args.command}: interrupted\n")
         return 130
+    except Exception:  # noqa: BLE001 - not the user's input: show where it broke
+        traceback.print_exc()
+        sys.stderr.write(f"{prog} {args.command}: internal error (traceback above)\n")
+        return 1

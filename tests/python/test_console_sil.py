@@ -245,7 +245,7 @@ def test_identify_through_the_node_at_elbow_90(rig):
         c.discover()
         c.mode(1, "pd")
         c.move(1, math.radians(90), 2.0)
-        tuning.wait_idle(c, 60)
+        c.wait_idle(60)
         r = tuning.identify_node(c, 0)
     finally:
         c.close()

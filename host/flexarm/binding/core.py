@@ -26,6 +26,7 @@ from pathlib import Path
 from flexarm_protocol.cli import UsageError
 from flexarm_protocol.generated import TICK_HZ
 from flexarm import REPO_ROOT
+from flexarm.errors import FlexarmError
 
 LIB_ENV = "FLEXARM_CORE_LIB"
 DEFAULT_LIB = REPO_ROOT / "build" / "host" / "libflexarm_core.so"
@@ -175,7 +176,7 @@ class ShaperState(ctypes.Structure):
     ]
 
 
-class ShaperError(ValueError):
+class ShaperError(FlexarmError, ValueError):
     """The firmware refused a shaper design; .code is the shaper_status_t value."""
 
     def __init__(self, code):
@@ -316,7 +317,7 @@ class ButterState(ctypes.Structure):
     ]
 
 
-class ButterError(ValueError):
+class ButterError(FlexarmError, ValueError):
     """The firmware refused a filter design; .code is the butter_status_t value."""
 
     def __init__(self, code):
@@ -421,7 +422,7 @@ class TrajPoint(ctypes.Structure):
     _fields_ = [("pos_q27", ctypes.c_int32), ("vel_q24", ctypes.c_int32), ("acc_q20", ctypes.c_int32)]
 
 
-class TrajError(ValueError):
+class TrajError(FlexarmError, ValueError):
     def __init__(self, code):
         super().__init__(TRAJ_STATUS.get(code, f"trajectory error {code}"))
         self.code = code

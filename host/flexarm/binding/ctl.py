@@ -11,6 +11,7 @@ import ctypes
 import numpy as np
 
 from flexarm.binding import core
+from flexarm.errors import FlexarmError
 
 c_i32, c_u32, c_u8, c_bool, c_i64, c_int, c_uint = (ctypes.c_int32, ctypes.c_uint32, ctypes.c_uint8,
                                                     ctypes.c_bool, ctypes.c_int64, ctypes.c_int, ctypes.c_uint)
@@ -26,7 +27,7 @@ STATUS = {0: "ok", -1: "arg", -2: "param", -3: "gamma", -4: "mode", -5: "state",
           -7: "singular", -8: "dependency", -9: "unstable"}
 
 
-class CtlError(RuntimeError):
+class CtlError(FlexarmError, RuntimeError):
     def __init__(self, fn, rc):
         super().__init__(f"{fn} returned {rc} ({STATUS.get(rc, '?')})")
         self.rc = rc

@@ -16,6 +16,7 @@ from pathlib import Path
 from flexarm_protocol import params as prm
 from flexarm_protocol import codec as protocol
 from flexarm import REPO_ROOT
+from flexarm.errors import FlexarmError
 
 LIB_ENV = "FLEXARM_NODE_LIB"
 DEFAULT_LIB = REPO_ROOT / "build" / "host" / "libflexarm_node.so"
@@ -24,7 +25,7 @@ JOINTS = 3
 _lib = None
 
 
-class NodeLibraryMissing(RuntimeError):
+class NodeLibraryMissing(FlexarmError, RuntimeError):
     """libflexarm_node.so has not been built (run `make node-lib`)."""
 
 

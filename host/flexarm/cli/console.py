@@ -10,8 +10,8 @@ import sys
 from pathlib import Path
 
 from flexarm.console import capture as console_capture, commands as console_commands, tune as console_tune, view as console_view  # noqa: F401 - register
-from flexarm.client.node import NodeAbsent, NodeError
-from flexarm_protocol.cli import print_json
+from flexarm.errors import NodeAbsent, NodeError, NodeTimeout
+from flexarm_protocol.cli import UsageError, print_json
 from flexarm.console.session import ConsoleError, Session
 from flexarm.client.connect import add_connection_arguments, connect
 
@@ -76,18 +76,18 @@ def interactive(session):
 def run(args):
     text = None
     if args.commands is not None and args.script:
-        raise ValueError("give -c COMMANDS or a script FILE, not both")
+        raise UsageError("give -c COMMANDS or a script FILE, not both")
     if args.script:
         try:
             text = Path(args.script).read_text()
         except OSError as exc:
-            raise ValueError(f"cannot read {args.script}: {exc.strerror}") from None
+            raise UsageError(f"cannot read {args.script}: {exc.strerror}") from None
     elif args.commands is not None:
         text = args.commands
     try:
         conn = connect(args)
-    except (NodeAbsent, NodeError) as exc:
-        raise ValueError(f"node absent: {exc}") from None
+    except (NodeAbsent, NodeTimeout, NodeError) as exc:
+        raise UsageError(f"node absent: {exc}") from None
     with conn:
         quiet = args.json and text is not None
         session = Session(conn.client, out=(lambda *_: None) if quiet else print,

@@ -8,6 +8,7 @@ bus, or the in-process SIL rig with --sil).
 May import: flexarm_protocol, python-can; `connect` imports flexarm.sil and sim_plant only
 for --sil. Never the console, CLI or experiments.
 """
-from flexarm.client.node import Client, MoveTooLate, NodeAbsent, NodeError, NodeInfo
+from flexarm.client.node import Client, NodeInfo
+from flexarm.errors import FlexarmError, MoveTooLate, NodeAbsent, NodeError, NodeTimeout
 
-__all__ = ["Client", "MoveTooLate", "NodeAbsent", "NodeError", "NodeInfo"]
+__all__ = ["Client", "FlexarmError", "MoveTooLate", "NodeAbsent", "NodeError", "NodeInfo", "NodeTimeout"]

@@ -13,10 +13,16 @@
         c.trace_arm(["move"], signals=[("angle", 0), ("tip_acc", 0)])
         ...; c.trace_wait_done(); data = c.trace_upload()
 
-Every call blocks until the node answers or `timeout` (s) passes. Errors: NodeAbsent
-(nothing answered), NodeError (the node answered with a non-zero status; .status,
-.status_name), ValueError (bad name/value before anything is sent).
-python-can is the only CAN I/O; frames come from the DBC (flexarm_protocol.codec).
+        c.wait_idle(); c.set_mode(0, "pd")       # at rest: waits until no joint moves
+
+Every call blocks until the node answers or `timeout` (s) passes. Errors (flexarm.errors):
+NodeAbsent (the channel cannot be opened, no node answers discover), NodeTimeout (an
+answer or a state did not come in time), NodeError (the node answered with a non-zero status; .status, .status_name),
+ValueError (bad name/value before anything is sent).
+python-can is the only CAN I/O: a can.Notifier feeds the client's listener; frames come
+from the DBC (flexarm_protocol.codec). A frame with one of the node's ids that does not
+decode is counted (Client.undecodable_frames), a receive error of the bus is kept
+(Client.bus_error) and ends every wait at once with NodeAbsent.
 """
 import queue
 import threading
@@ -25,32 +31,30 @@ from dataclasses import dataclass
 
 import can
 
+from flexarm.errors import MoveTooLate, NodeAbsent, NodeError, NodeTimeout
 from flexarm_protocol import params as prm
 from flexarm_protocol import codec as protocol
 
-
-class NodeAbsent(Exception):
-    """No answer from the node within the timeout."""
+__all__ = ["Client", "MoveTooLate", "NodeAbsent", "NodeError", "NodeInfo", "NodeTimeout"]
 
 
-class NodeError(Exception):
-    """The node refused a request: .status (int), .status_name, .request."""
-
-    def __init__(self, request, status, value=None):
-        self.request = request
-        self.status = status
-        self.value = value          # the answer's Value field (request-specific), if any
-        self.status_name = protocol.STATUS_NAMES.get(status, f"status {status}")
-        super().__init__(f"{request}: {self.status_name} (status {status})")
+WAIT_SLICE_S = 0.1   # waits look at the bus error this often
 
 
-class MoveTooLate(NodeError):
-    """A synchronised start (Client.move_at) or a staged move came after its start tick:
-    .earliest = the earliest start tick the node still accepted when it answered."""
+class _Listener(can.Listener):
+    """The client's receive side, called from the can.Notifier's thread."""
 
-    def __init__(self, request, earliest):
-        super().__init__(request, protocol.STATUS_LATE, earliest)
-        self.earliest = earliest
+    def __init__(self, client):
+        self.client = client
+
+    def on_message_received(self, msg):
+        self.client._on_frame(msg)
+
+    def on_error(self, exc):
+        # kept, so every wait ends with it; the notifier goes on receiving (a frame that
+        # arrives clears it), after a pause: a broken bus raises on every recv
+        self.client.bus_error = exc
+        time.sleep(WAIT_SLICE_S)
 
 
 @dataclass
@@ -86,14 +90,14 @@ class Client:
         self.can_status_values = None  # decoded signals of the newest CAN_STATUS
         self.can_status_time = None
         self._cs_event = threading.Event()
-        self._stop = threading.Event()
-        self._reader = threading.Thread(target=self._read, name="flexarm-client", daemon=True)
-        self._reader.start()
+        self.undecodable_frames = 0    # frames with one of the node's ids that did not decode
+        self.bus_error = None          # the receive error that stopped the bus, if one did
+        self._listener = _Listener(self)
+        self._notifier = can.Notifier(self.bus, [self._listener], timeout=0.05)
 
     # ---- plumbing ----
     def close(self):
-        self._stop.set()
-        self._reader.join(timeout=1.0)
+        self._notifier.stop(timeout=1.0)
         if self._own_bus:
             self.bus.shutdown()
 
@@ -103,33 +107,54 @@ class Client:
     def __exit__(self, *exc):
         self.close()
 
-    def _read(self):
-        while not self._stop.is_set():
-            try:
-                msg = self.bus.recv(timeout=0.05)
-            except (can.CanError, OSError, ValueError):
-                return
-            if msg is None or msg.is_extended_id:
-                continue
-            kind = self._ids.get(msg.arbitration_id)
-            if kind is None:
-                continue
-            try:
-                values = protocol.decode(kind, bytes(msg.data))
-            except Exception:  # noqa: BLE001 - a malformed frame is not ours to crash on
-                continue
-            if kind == "HEARTBEAT":
-                self.heartbeat = values
-                self.heartbeat_time = time.monotonic()
-                self._hb_event.set()
-            elif kind == "CAN_STATUS":
-                self.can_status_values = values
-                self.can_status_time = time.monotonic()
-                self._cs_event.set()
-            elif kind == "TRACE_DATA":
-                self._trace.put(values)
-            else:
-                self._answers[kind].put(values)
+    def _on_frame(self, msg):
+        """One received frame (the notifier's thread): answers, heartbeat, trace data."""
+        if msg.is_extended_id or msg.is_error_frame:
+            return
+        kind = self._ids.get(msg.arbitration_id)
+        if kind is None:
+            return
+        try:
+            values = protocol.decode(kind, bytes(msg.data))
+        except Exception:  # noqa: BLE001 - a malformed frame is counted, not ours to crash on
+            self.undecodable_frames += 1
+            return
+        self.bus_error = None
+        if kind == "HEARTBEAT":
+            self.heartbeat = values
+            self.heartbeat_time = time.monotonic()
+            self._hb_event.set()
+        elif kind == "CAN_STATUS":
+            self.can_status_values = values
+            self.can_status_time = time.monotonic()
+            self._cs_event.set()
+        elif kind == "TRACE_DATA":
+            self._trace.put(values)
+        else:
+            self._answers[kind].put(values)
+
+    def _check_bus(self):
+        if self.bus_error is not None:
+            raise NodeAbsent(f"CAN bus error on receive: {self.bus_error}")
+
+    def _wait(self, event, timeout):
+        """event.wait(timeout) that ends with NodeAbsent at a bus error."""
+        end = time.monotonic() + timeout
+        while True:
+            self._check_bus()
+            left = end - time.monotonic()
+            if event.wait(max(0.0, min(left, WAIT_SLICE_S))):
+                return True
+            if left <= WAIT_SLICE_S:
+                return False
+
+    def _get(self, q, left):
+        """q.get for up to `left` s (at most one slice, so a bus error is seen); None if empty."""
+        self._check_bus()
+        try:
+            return q.get(timeout=max(0.0, min(left, WAIT_SLICE_S)))
+        except queue.Empty:
+            return None
 
     def _next_seq(self):
         with self._lock:
@@ -145,13 +170,10 @@ class Client:
         while True:
             left = end - time.monotonic()
             if left <= 0:
-                raise NodeAbsent(f"{what}: no answer from node {self.node_id} within "
-                                 f"{self.timeout if timeout is None else timeout} s")
-            try:
-                r = q.get(timeout=left)
-            except queue.Empty:
-                continue
-            if r["Seq"] == seq:
+                raise NodeTimeout(f"{what}: node {self.node_id} not answering (no answer within "
+                                  f"{self.timeout if timeout is None else timeout} s)")
+            r = self._get(q, left)
+            if r is not None and r["Seq"] == seq:
                 if r["Status"] != 0:
                     if r["Status"] == protocol.STATUS_LATE:
                         raise MoveTooLate(what, r.get("Value") if name == "MOVE_AT_REQ" else None)
@@ -175,7 +197,7 @@ class Client:
             try:
                 crc = self._param("identify", what="identify", timeout=min(0.5, t)) & 0xFFFFFFFF
                 break
-            except NodeAbsent:
+            except NodeTimeout:
                 if time.monotonic() >= end:
                     raise NodeAbsent(f"discover: no node {self.node_id} answered within {t} s") from None
         if crc != prm.SCHEMA_CRC:
@@ -189,8 +211,8 @@ class Client:
         t = self.timeout if timeout is None else timeout
         if fresh:
             self._hb_event.clear()
-        if (fresh or self.heartbeat is None) and not self._hb_event.wait(t):
-            raise NodeAbsent(f"no heartbeat from node {self.node_id} within {t} s")
+        if (fresh or self.heartbeat is None) and not self._wait(self._hb_event, t):
+            raise NodeTimeout(f"node {self.node_id} not answering: no heartbeat within {t} s")
         hb = self.heartbeat
         modes = prm.lookup("ctl.mode.j1").choices
         return {"state": protocol.NODE_STATES.get(hb["State"], hb["State"]),
@@ -203,12 +225,12 @@ class Client:
     def can_status(self, timeout=None, fresh=False):
         """Newest CAN_STATUS (sent every 1 s): the node's CAN controller error state as
         protocol.can_status_fields gives it, plus age_s (seconds since it arrived).
-        NodeAbsent when none arrived within timeout (0 = only what is already here)."""
+        NodeTimeout when none arrived within timeout (0 = only what is already here)."""
         t = self.timeout if timeout is None else timeout
         if fresh:
             self._cs_event.clear()
-        if (fresh or self.can_status_values is None) and not self._cs_event.wait(t):
-            raise NodeAbsent(f"no CAN_STATUS from node {self.node_id} within {t} s (sent every 1 s)")
+        if (fresh or self.can_status_values is None) and not self._wait(self._cs_event, t):
+            raise NodeTimeout(f"node {self.node_id} not answering: no CAN_STATUS within {t} s (sent every 1 s)")
         out = protocol.can_status_fields(self.can_status_values)
         out["age_s"] = time.monotonic() - self.can_status_time
         return out
@@ -291,6 +313,25 @@ class Client:
             raise ValueError(f"mode {mode!r}: one of {', '.join(choices)}")
         self._cmd("MODE_REQ", {"Joint": self._joint(joint), "Mode": m}, f"mode joint {joint}")
 
+    def wait_idle(self, timeout=30.0, poll=0.05):
+        """Block until no joint is moving (fresh heartbeats); returns that status.
+        NodeTimeout when joints still move after `timeout` s."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            # a heartbeat sent after this call: an older one may predate a move just requested
+            st = self.status(fresh=True, timeout=max(1.0, self.timeout))
+            if not any(st["moving"]):
+                return st
+            time.sleep(poll)
+        raise NodeTimeout(f"wait: joints still moving after {timeout} s")
+
+    def set_mode(self, joint, mode, timeout=30.0):
+        """Change a joint's mode at rest: the node refuses mode changes while any joint moves
+        (a shaped mode may also settle its reference after the change: wait for that too)."""
+        self.wait_idle(timeout)
+        self.mode(joint, mode)
+        self.wait_idle(timeout)
+
     def stop(self, joints=None):
         mask = 0x7 if joints is None else sum(1 << j for j in joints)
         self._cmd("STOP_REQ", {"JointMask": mask}, "stop")
@@ -343,7 +384,7 @@ class Client:
             if st["state"] == "done":
                 return st
             time.sleep(poll)
-        raise NodeAbsent(f"trace not complete within {timeout} s")
+        raise NodeTimeout(f"trace not complete within {timeout} s")
 
     def trace_upload(self, timeout=30.0, start=0):
         """Upload a record from its sample `start` to the node's count at the request:
@@ -361,10 +402,9 @@ class Client:
         while True:
             left = end - time.monotonic()
             if left <= 0:
-                raise NodeAbsent(f"trace upload incomplete after {timeout} s")
-            try:
-                f = self._trace.get(timeout=left)
-            except queue.Empty:
+                raise NodeTimeout(f"trace upload incomplete after {timeout} s")
+            f = self._get(self._trace, left)
+            if f is None:
                 continue
             i = (f["Sample"] - start) & 0xFFFF
             if f["Channel"] in data and i < n:

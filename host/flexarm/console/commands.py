@@ -10,7 +10,7 @@ from pathlib import Path
 
 from flexarm_protocol import params as prm
 from flexarm.tuning import live as tuning
-from flexarm.client.node import NodeAbsent, NodeError
+from flexarm.errors import NodeAbsent, NodeError, NodeTimeout
 from flexarm.console.session import COMMANDS, ConsoleError, command
 
 DUMP_FORMAT = "flexarm-params"
@@ -78,7 +78,7 @@ def can_controller(c):
     """The newest CAN_STATUS already received (sent every 1 s), None before the first."""
     try:
         return c.can_status(timeout=0)
-    except NodeAbsent:
+    except (NodeAbsent, NodeTimeout):
         return None
 
 
@@ -429,7 +429,7 @@ def _wait_setup(p):
 
 @command("wait", "wait until no joint is moving", _wait_setup)
 def cmd_wait(s, a):
-    st = tuning.wait_idle(s.node(), a.timeout)
+    st = s.node().wait_idle(a.timeout)
     s.out(f"idle (state {st['state']})")
     return {"state": st["state"]}
 

@@ -10,10 +10,11 @@ import io
 import shlex
 from contextlib import redirect_stdout
 
-from flexarm.client.node import NodeAbsent, NodeError
+from flexarm.errors import FlexarmError, NodeAbsent, NodeError, NodeTimeout
+from flexarm_protocol.cli import UsageError
 
 
-class ConsoleError(Exception):
+class ConsoleError(FlexarmError):
     """A one-line error of a console command (nothing was changed on the node)."""
 
 
@@ -114,11 +115,13 @@ class Session:
             self.node()
         try:
             result = cmd.fn(self, args) or {}
+        except NodeTimeout as exc:       # the message says what did not come in time
+            raise ConsoleError(f"{name}: {exc}") from None
         except (NodeAbsent, TimeoutError) as exc:
             raise ConsoleError(f"{name}: node absent or not answering: {exc}") from None
         except NodeError as exc:
             raise ConsoleError(f"{name}: node refused: {exc}") from None
-        except (ValueError, OSError, KeyError) as exc:
+        except (UsageError, ValueError, OSError, KeyError) as exc:
             raise ConsoleError(f"{name}: {exc}") from None
         self.results.append({"command": name, **result})
         return result

@@ -16,6 +16,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from flexarm import REPO_ROOT
+from flexarm.errors import FlexarmError
 
 METAPACKAGE = "linux-image-amd64"
 
@@ -29,7 +30,7 @@ VM_MODULES = (
 STAMP = "complete"
 
 
-class KernelFetchError(RuntimeError):
+class KernelFetchError(FlexarmError, RuntimeError):
     """The VM kernel could not be resolved, fetched or unpacked (message says why)."""
 
 

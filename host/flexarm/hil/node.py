@@ -127,7 +127,8 @@ class LiveNode:
         self.bringup_s["plant"] = round(time.monotonic() - t0, 3)
         self.say(f"hil: plant node up in {self.bringup_s['plant']:.1f} s; starting {firmware_path().name}")
         fw = self._spawn("fw", [str(firmware_path()), "--can", self.channel, "--lockstep", *self.fw_args])
-        from flexarm.client.node import Client, NodeAbsent, NodeError
+        from flexarm.client.node import Client
+        from flexarm.errors import NodeAbsent, NodeError, NodeTimeout
         t1 = time.monotonic()
         with Client(channel=self.channel, timeout=2.0) as client:
             while True:
@@ -138,7 +139,7 @@ class LiveNode:
                 try:
                     self.info = client.discover()
                     break
-                except NodeAbsent:
+                except (NodeAbsent, NodeTimeout):
                     if time.monotonic() > deadline:
                         self._fail(f"firmware did not answer identify within {self.ready_timeout_s:.0f} s")
                 except NodeError as exc:
@@ -152,7 +153,7 @@ class LiveNode:
                     if client.status(fresh=True)["faults"]:
                         client.clear()
                     self.info = client.discover()
-            except (NodeAbsent, NodeError) as exc:
+            except (NodeAbsent, NodeTimeout, NodeError) as exc:
                 self._fail(f"configuring node.joints={joints} for {self.plant} failed: {exc}")
             if self.info.faults:
                 self._fail(f"node reports faults after bring-up: {self.info.faults}")

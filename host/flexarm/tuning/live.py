@@ -21,6 +21,7 @@ read_angles(client)                 joint angles now (a short request-triggered 
 """
 import math
 
+from flexarm.errors import NodeTimeout
 from flexarm_protocol import params as prm
 from flexarm_protocol import codec as protocol
 from flexarm_protocol.generated import TICK_HZ
@@ -107,7 +108,7 @@ def _restore(client, saved):
         try:
             if client.get(name) != value:
                 if prm.lookup(name).idle:
-                    wait_idle(client, 30.0)
+                    client.wait_idle(30.0)
                 client.set(name, value)
         except Exception as exc:  # noqa: BLE001 - keep restoring the rest
             errors.append(f"{name}: {exc}")
@@ -164,7 +165,7 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
     res = ident.identify(acc, FS, t0 + duration_s + settle_s, excitation_v=excitation)
     if return_to_start:
         client.move(joint, start[joint], max(0.5, duration_s))
-        wait_idle(client, 10.0)
+        client.wait_idle(10.0)
     res.update({"record": si, "joint": joint, "amplitude_rad": amplitude_rad,
                 "duration_s": duration_s, "pose_rad": pose, "start_rad": start,
                 "excitation_s": duration_s})
@@ -186,29 +187,8 @@ def wait_at_rest(client, n, tol_rad=1e-3, window_ticks=200, timeout_s=60.0):
         if max(abs(a - b) for a, b in zip(now, prev)) <= tol_rad:
             return now
         prev, prev_tick = now, tick
-    raise ValueError(f"identify: the arm is not at rest (angles still change by more than "
-                     f"{tol_rad} rad per {window_ticks} ticks)")
-
-
-def wait_idle(client, timeout=30.0, poll=0.05):
-    """Block until no joint is moving (fresh heartbeats)."""
-    import time
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        # a heartbeat sent after this call: an older one may predate a move just requested
-        st = client.status(fresh=True, timeout=max(1.0, client.timeout))
-        if not any(st["moving"]):
-            return st
-        time.sleep(poll)
-    raise TimeoutError(f"wait: joints still moving after {timeout} s")
-
-
-def set_mode(client, joint, mode, timeout=30.0):
-    """Change a joint's mode at rest: the node refuses mode changes while any joint moves
-    (a shaped mode may also settle its reference after the change: wait for that too)."""
-    wait_idle(client, timeout)
-    client.mode(joint, mode)
-    wait_idle(client, timeout)
+    raise NodeTimeout(f"identify: the arm is not at rest after {timeout_s} s (angles still change "
+                      f"by more than {tol_rad} rad per {window_ticks} ticks)")
 
 
 def shaper_params(modes, impulses=2, shaper_type="nimpulse"):
