@@ -16,6 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from flexarm.experiments import scenario as scenario_mod
 from flexarm.hil import env as hil, kernel as hil_kernel, node as hil_node, scenario as hil_scenario
 from flexarm_protocol.cli import print_json
 from flexarm_protocol.cli import UsageError
@@ -44,10 +45,6 @@ def _progress(args):
     return lambda m: (sys.stderr.write(m + "\n"), sys.stderr.flush())
 
 
-def _plant_configs(sets):
-    return [item for item in sets if item.startswith("plant.")]
-
-
 def _fail(message, status=EXIT_SETUP_FAILED):
     sys.stderr.write(f"flexarm hil: error: {message}\n")
     return status
@@ -60,14 +57,13 @@ def run(args):
         if missing:
             raise UsageError("scenario mode needs " + ", ".join(f"--{m}" for m in missing)
                              + " (or use --exec CMD / --shell)")
-        hil_scenario.parse_move(args.move)
-        hil_scenario.split_sets(args.set)
+        scenario_mod.split_sets(args.set)
         if args.duration is not None and args.duration <= 0:
             raise UsageError("--duration must be > 0")
         # the scenario as `flexarm sim` builds it, checked here (one line, exit 2) before any boot:
         # bad values, or a configuration the firmware refuses (eta beyond the stability bound)
         from flexarm.hil import plan as scenarios
-        scenarios.hil_plan(args.plant, args.controller, hil_scenario.parse_move(args.move), args.duration, args.set)
+        scenarios.hil_plan(args.plant, args.controller, args.move, args.duration, args.set)
     elif args.json:
         raise UsageError("--json applies to the scenario mode only")
     plant = args.plant or "two_link"
@@ -88,8 +84,8 @@ def run(args):
                                      quiet=not progress)
     else:
         inner = [python, "-m", "flexarm.hil.node", *quiet, "--plant", plant]
-        for item in _plant_configs(args.set):
-            inner += ["--config", item[len("plant."):]]
+        for item in scenario_mod.split_sets(args.set)[0]:
+            inner += ["--config", item]
         inner += ["--shell"] if args.shell else ["--exec", args.exec_command]
     try:
         with hil.teardown_on_signals():
@@ -112,7 +108,7 @@ def run(args):
         return outcome.status
     if result is None:
         return _fail(f"scenario produced no result (exit {outcome.status})", outcome.status or 1)
-    if "error" in result:
+    if "error" in result:            # an internal error's traceback came on stderr already
         return _fail(result["error"].splitlines()[0], outcome.status or 1)
     result["hil_path"] = outcome.path
     if outcome.path == "vm":

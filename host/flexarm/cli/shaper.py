@@ -1,7 +1,6 @@
 """`flexarm shaper`: the impulse sequence the firmware core designs (C core via flexarm.binding.core)."""
-import math
-
 from flexarm.binding import core
+from flexarm.design.shaper_input import number, parse_mode
 from flexarm_protocol.cli import print_json
 from flexarm_protocol.cli import UsageError
 from flexarm_protocol.generated import TICK_S
@@ -19,25 +18,8 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _number(text, what):
-    try:
-        value = float(text)
-    except ValueError:
-        raise UsageError(f"{what} must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise UsageError(f"{what} must be finite, got {text!r}")
-    return value
-
-
-def parse_mode(text):
-    parts = text.split(":")
-    if len(parts) != 2:
-        raise UsageError(f"--mode expects F:ZETA (e.g. 2.5:0.065), got {text!r}")
-    return _number(parts[0], "mode frequency"), _number(parts[1], "mode damping ratio")
-
-
 def parse_dt(text):
-    dt = _number(text, "--dt")
+    dt = number(text, "--dt")
     if dt <= 0:
         raise UsageError(f"--dt must be positive, got {text!r}")
     fs = round(1.0 / dt)
@@ -47,17 +29,12 @@ def parse_dt(text):
 
 
 def run(args):
-    modes = [parse_mode(m) for m in args.mode]
     try:
         n = int(args.impulses)
     except ValueError:
         raise UsageError(f"--impulses must be an integer, got {args.impulses!r}") from None
     fs = parse_dt(args.dt)
-    for f, z in modes:
-        if f <= 0 or f > fs / 4:
-            raise UsageError(f"mode frequency {f:g} Hz out of range (0, fs/4 = {fs / 4:g}]")
-        if not 0 <= z < 0.99:
-            raise UsageError(f"damping ratio {z:g} out of range [0, 0.99)")
+    modes = [parse_mode(m, fs) for m in args.mode]
     try:
         seq = core.shaper_design(modes, n, args.type, fs)
     except core.ShaperError as exc:

@@ -5,5 +5,6 @@ parameters, motion, status; `tune`: identify and shaper design/apply/verify; `ca
 trace upload, plot, bus record; `view`: the live monitor and banner) each register their
 commands; `complete` is tab completion.
 May import: flexarm.client, flexarm.tuning, flexarm.binding (the shaper the core designs),
-flexarm.experiments (traces and plots), flexarm_protocol. Never flexarm.cli.
+flexarm.experiments (traces, plots, the --move parser), flexarm.design (the shaper modes
+parser), flexarm_protocol. Never flexarm.cli.
 """

@@ -2,6 +2,8 @@
 import math
 
 from flexarm.binding import core
+from flexarm.design.shaper_input import SHAPER_TYPES, parse_mode
+from flexarm.experiments.scenario import parse_move
 from flexarm.tuning import live as tuning
 from flexarm.console.capture import capture_record, run_for_plot
 from flexarm.console.commands import joint_label, parse_joint
@@ -57,24 +59,13 @@ def cmd_identify(s, a):
     return out
 
 
-def parse_mode(text):
-    try:
-        f, z = text.split(":")
-        f, z = float(f), float(z)
-    except ValueError:
-        raise ConsoleError(f"shaper: mode {text!r} must be F:ZETA (Hz:ratio)") from None
-    if not (0 < f <= 500 and 0 <= z < 1):
-        raise ConsoleError(f"shaper: mode {text!r} out of range (0 < F <= 500 Hz, 0 <= ZETA < 1)")
-    return f, z
-
-
 def _shaper_setup(p):
     p.add_argument("action", choices=["design", "apply", "verify", "show"],
                    help="design (print), apply (write to the node), verify (shaped vs unshaped move), show")
     p.add_argument("--mode", action="append", default=[], metavar="F:ZETA",
                    help="mode (default: the last identification)")
     p.add_argument("--impulses", type=int, default=2, help="impulses per mode (default 2, as the paper)")
-    p.add_argument("--type", default="nimpulse", choices=["nimpulse", "mzv", "ei"])
+    p.add_argument("--type", default="nimpulse", choices=SHAPER_TYPES)
     p.add_argument("--move", default="45,90", help="verify: joint displacements (deg, relative)")
     p.add_argument("--time", type=float, default=1.0, help="verify: move duration (s)")
     p.add_argument("--png", default="flexarm-shaper.png", help="V(f) / verify plot (PNG)")
@@ -143,13 +134,8 @@ def _verify(s, a, c):
     import numpy as np
 
     from flexarm.experiments import plots
-    try:
-        disp = [math.radians(float(v)) for v in a.move.split(",")]
-    except ValueError:
-        raise ConsoleError(f"shaper verify: bad --move {a.move!r} (deg,deg)") from None
     n = c.get("node.joints")
-    if len(disp) > n:
-        raise ConsoleError(f"shaper verify: {len(disp)} displacements for {n} joints")
+    disp = [math.radians(v) for v in parse_move(a.move, n)]
     vals = {k: c.get(k) for k in SHAPER_PARAMS}
     modes = tuning.shaper_modes(vals)
     seq = core.shaper_design(modes, vals["shaper.impulses"], vals["shaper.type"])
@@ -162,21 +148,21 @@ def _verify(s, a, c):
     try:
         for label, mode in (("unshaped", "pd_ff"), ("shaped", "shaped")):
             for j in range(len(disp)):
-                tuning.set_mode(c, j, mode)
+                c.set_mode(j, mode)
             arm_move_trace(s, c, a.time + seq["duration_s"] + 2.5)
             for j, d in enumerate(disp):
                 c.move(j, start[j] + d, a.time)
-            tuning.wait_idle(c, 60.0)
+            c.wait_idle(60.0)
             runs[label] = capture_record(s, c, f"verify {label}")
             for j in range(len(disp)):
-                tuning.set_mode(c, j, saved_modes[j])
+                c.set_mode(j, saved_modes[j])
             for j in range(len(disp)):
                 c.move(j, start[j], a.time)
-            tuning.wait_idle(c, 60.0)
+            c.wait_idle(60.0)
     finally:
         for j in range(n):
             if c.get(f"ctl.mode.j{j + 1}") != saved_modes[j]:
-                tuning.set_mode(c, j, saved_modes[j])
+                c.set_mode(j, saved_modes[j])
     t_end = {"unshaped": a.time, "shaped": a.time + seq["duration_s"]}
     measured, rms = [], {}
     for label, run in runs.items():

@@ -4,6 +4,7 @@
 parameters of ctl.h; `ctl_model` derives controller parameters from a plant description
 and the papers (the De Luca-Siciliano inversion model, Hillsley-Yurkovich gains);
 `observer` is the observer design of Lee et al. (Bass-Gura pole placement, discretisation);
-`node_params` gives parameter sets for the node by name, ready for the parameter service.
+`node_params` gives parameter sets for the node by name, ready for the parameter service;
+`shaper_input` reads the user's shaper modes (F:ZETA) with the core's limits.
 May import: flexarm_protocol, flexarm.twins, numpy, scipy. No CAN, no ctypes.
 """

@@ -161,6 +161,20 @@ def parse_sets(items):
     return out
 
 
+def split_sets(items):
+    """["k=v", ...] (parse_sets) -> (plant config items ["NAME=VALUE"] of the plant.NAME
+    keys, {key: value} of the node's ctl.* / group.name keys); UsageError otherwise."""
+    plant, ctl = [], {}
+    for key, value in parse_sets(items).items():
+        if key.startswith("plant."):
+            plant.append(f"{key[len('plant.'):]}={value}")
+        elif key.startswith("ctl.") or "." in key:
+            ctl[key] = value
+        else:
+            raise UsageError(f"--set {key}={value}: KEY must start with plant. or ctl.")
+    return plant, ctl
+
+
 def parse_move(text, joints):
     try:
         vals = tuple(float(v) for v in str(text).split(","))

@@ -112,10 +112,12 @@ class HilPlan:
 
 def hil_plan(plant, controller, move_deg, duration_s, sets):
     """The plan of a scenario; UsageError (one line) for bad input or a configuration the
-    firmware refuses. Every scenario runs on the node engine, so every one can run over CAN."""
+    firmware refuses. Every scenario runs on the node engine, so every one can run over CAN.
+    move_deg: degrees per joint, or the --move text (flexarm.experiments.scenario.parse_move)."""
     if isinstance(sets, (list, tuple)):
         sets = scenario_mod.parse_sets(sets)
-    return HilPlan(scenario_mod.make_scenario(plant, controller, tuple(move_deg), duration_s, sets))
+    move = move_deg if isinstance(move_deg, str) else tuple(move_deg)
+    return HilPlan(scenario_mod.make_scenario(plant, controller, move, duration_s, sets))
 
 
 def scenario_meta(sc, engine="hil"):

@@ -16,9 +16,11 @@ import json
 import sys
 import tempfile
 import time
+import traceback
 from pathlib import Path
 
 from flexarm.hil.errors import EXIT_SETUP_FAILED, HilSetupError
+from flexarm_protocol.cli import UsageError
 from flexarm.hil.node import LiveNode
 from flexarm.experiments.tracefile import write_trace_csv
 from flexarm_protocol.generated import TICK_HZ
@@ -26,31 +28,10 @@ from flexarm_protocol.generated import TICK_HZ
 JOINT_COLUMNS = {"one_link": ("theta",), "two_link": ("theta1", "theta2")}
 
 
-def parse_move(text):
-    try:
-        return [float(v) for v in text.split(",")]
-    except ValueError:
-        raise ValueError(f"--move {text!r}: expected DEG[,DEG]") from None
-
-
-def split_sets(items):
-    plant, ctl = [], {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
-        if key.startswith("plant."):
-            plant.append(f"{key[len('plant.'):]}={value}")
-        elif key.startswith("ctl.") or "." in key:
-            ctl[key] = value
-        else:
-            raise ValueError(f"--set {item!r}: KEY must start with plant. or ctl.")
-    return plant, ctl
-
-
 def make_plan(args):
+    """The scenario's plan; --move and --set are read by flexarm.experiments.scenario."""
     from flexarm.hil import plan as scenarios
-    return scenarios.hil_plan(args.plant, args.controller, parse_move(args.move), args.duration, args.set)
+    return scenarios.hil_plan(args.plant, args.controller, args.move, args.duration, args.set)
 
 
 def run_scenario(args, progress=None):
@@ -89,7 +70,7 @@ def run_scenario(args, progress=None):
         write_trace_csv(args.trace, trace)
     metrics = plan.metrics(trace)
     simulated = (last_tick - run_from) / TICK_HZ
-    return {"plant": args.plant, "controller": args.controller, "move_deg": parse_move(args.move),
+    return {"plant": args.plant, "controller": args.controller, "move_deg": list(plan.sc.move_deg),
             "duration_s": plan.sc.duration_s, "metrics": metrics, "trace": str(args.trace) if args.trace else None,
             "capture": args.capture, "capture_frames": capture.frames if args.capture else None,
             "node_state": final["state"], "faults": final["faults"], "start_tick": start_tick,
@@ -149,9 +130,16 @@ def main(argv=None):
         Path(args.result).write_text(json.dumps({"error": str(exc)}))
         print(f"flexarm hil: error: {exc}", file=sys.stderr)
         return EXIT_SETUP_FAILED
-    except Exception as exc:  # noqa: BLE001 - the reason must reach the host as one line
-        Path(args.result).write_text(json.dumps({"error": f"{type(exc).__name__}: {exc}"}))
-        print(f"flexarm hil: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+    except UsageError as exc:
+        Path(args.result).write_text(json.dumps({"error": str(exc)}))
+        print(f"flexarm hil: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 - an internal error: where it broke must reach the host
+        # the traceback on stderr (relayed from the VM like all of its stderr) and in the result
+        tb = traceback.format_exc()
+        Path(args.result).write_text(json.dumps({"error": f"{type(exc).__name__}: {exc}", "traceback": tb}))
+        sys.stderr.write(tb)
+        print(f"flexarm hil: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
     Path(args.result).write_text(json.dumps(result))
     return 0
