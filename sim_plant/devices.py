@@ -24,6 +24,8 @@ import numpy as np
 
 DAC_FULL_SCALE_CODE = 32767
 DAC_FULL_SCALE_V = 10.0
+ADC_FULL_SCALE_CODE = 32767     # every sensor ADC: int16 +-32767 at +- its full-scale voltage
+TACHO_ADC_FULL_SCALE_V = 10.0   # the tachometer ADC's input range: +-10 V over int16
 G0 = 9.80665  # m/s^2 per g
 
 
@@ -148,7 +150,7 @@ class Accelerometer:
 class Tachometer:
     """Colocated velocity sensor: volts = v_per_rad_s * joint rate, 16-bit ADC over +-10 V."""
 
-    def __init__(self, v_per_rad_s, adc_full_scale_v=10.0):
+    def __init__(self, v_per_rad_s, adc_full_scale_v=TACHO_ADC_FULL_SCALE_V):
         if v_per_rad_s <= 0:
             raise ValueError("tachometer gain must be > 0")
         self.v_per_rad_s = float(v_per_rad_s)

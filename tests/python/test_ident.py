@@ -12,11 +12,12 @@ import pytest
 
 import sim_plant
 from flexarm.tuning import ident
+from flexarm_protocol import params as prm
 from flexarm_protocol.generated import TICK_HZ
 
 FS = float(TICK_HZ)
-ACC_PER_COUNT = 0.0014964217047639     # m/s^2 per ADC count (conv.acc_per_count default)
-DAC_PER_RAD_S = 3276.7                 # amp.dac_per_unit default, count/(rad/s)
+ACC_PER_COUNT = prm.lookup("conv.acc_per_count.j1").default   # m/s^2 per ADC count
+DAC_PER_RAD_S = prm.lookup("amp.dac_per_unit.j1").default    # count/(rad/s)
 
 
 def ring_down_record(joint, amplitude, duration, elbow_deg=180.0, seed=1, n=2048, pre=100):

@@ -8,8 +8,8 @@ import pytest
 
 from flexarm_protocol import params, codec as protocol
 from flexarm.binding.node import SilNode
+from sim_plant.devices import G0
 
-G0 = 9.80665
 ANGLE_LSB = 2.0 ** -27
 ACC_LSB = 2.0 ** -24
 ENC_JUMP_BITS = sum(protocol.FAULTS[f"enc_jump_j{j}"] for j in range(3))   # SUP_F_ENC_JUMP_ALL

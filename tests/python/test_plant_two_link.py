@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import sim_plant
-from sim_plant import two_link
+from sim_plant import devices, two_link
 from sim_plant.two_link import TwoLinkArm
 
 UPPER = dict(zip(two_link.TABLE1_ELBOW_DEG, two_link.TABLE1_UPPER_HZ))
@@ -168,7 +168,7 @@ def test_accelerometer_sees_tangential_and_centripetal():
     for _ in range(3):
         r = q.advance([10000, 0])
     s = q.true_state()
-    expect = [round(a / 9.80665 * 32767 / 5) for a in s["tip_accel_sensor"]]
+    expect = [round(a / devices.G0 * 32767 / 5) for a in s["tip_accel_sensor"]]
     assert list(r.accel) == expect and r.accel[0] != 0
 
 

@@ -4,7 +4,7 @@ sensitivity and range (the range only clips, it does not scale)."""
 import pytest
 
 import sim_plant
-from sim_plant.devices import Accelerometer
+from sim_plant.devices import G0, Accelerometer
 from flexarm_protocol.generated import TICK_S
 from flexarm.experiments import scenario
 
@@ -19,6 +19,6 @@ def test_acc_per_count_inverts_the_plant_adc(sensitivity, range_g):
     per_count = params["conv.acc_per_count.j1"]
     sensor = Accelerometer(TICK_S, range_g=range_g, sensitivity_v_per_g=sensitivity,
                            noise_density_g_rthz=0.0)
-    accel = 0.8 * range_g * 9.80665          # inside the range: no clipping
+    accel = 0.8 * range_g * G0               # inside the range: no clipping
     measured = sensor.counts(accel) * per_count
     assert measured == pytest.approx(accel, rel=2e-3, abs=2 * per_count)

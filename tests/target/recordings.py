@@ -13,7 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from flexarm.design import edge
 from flexarm_protocol.generated import TICK_HZ, TICK_S
+from sim_plant.devices import G0 as G
 
 REPO = Path(__file__).resolve().parents[2]
 IN_MAGIC = 0x49525846
@@ -64,7 +66,6 @@ def fx_inputs(ticks=2000, seed=7):
 # -- scenario 2: signal core of the two-link composite move (Hillsley-Yurkovich) ----------
 TWO_LINK_MODES = ((1.07, 0.11), (2.33, 0.065))     # sec. 5.2, Table 1 configuration
 TWO_LINK_MOVES = ((100, 1000, math.radians(45)), (300, 800, -math.radians(30)))  # start, ticks, D
-G = 9.80665
 
 
 def two_link_signal_inputs(ticks=3000, shaper_type=0, n_impulses=3):
@@ -83,13 +84,12 @@ def two_link_signal_inputs(ticks=3000, shaper_type=0, n_impulses=3):
         vel[j, k0:k0 + n] = dist / (n * TICK_S)
     shaped = np.array([ref_signal.shaped_reference(delays, amps, v) for v in vel])
     v_per_volt = [plant.config["velocity_per_volt_1"], plant.config["velocity_per_volt_2"]]
-    full_scale_g = plant.config["accel_range_g"]
+    acc_per_count = edge.mps2_per_count(plant.config["accel_sensitivity"])
     rows = []
     readings = plant.sample()
     for k in range(ticks):
-        rows.append([q(c / 32767 * full_scale_g * G, 24) for c in readings.accel])
-        codes = [int(np.clip(round(shaped[j, k] / v_per_volt[j] / 10.0 * 32767), -32767, 32767))
-                 for j in range(2)]
+        rows.append([q(c * acc_per_count, 24) for c in readings.accel])
+        codes = [edge.dac_code(shaped[j, k], v_per_volt[j]) for j in range(2)]
         readings = plant.advance(codes)
     cfg = [shaper_type, n_impulses, len(TWO_LINK_MODES)]
     for f, z in TWO_LINK_MODES:
@@ -269,8 +269,7 @@ def two_link_composite_inputs(ticks=3500):
     c = plant.config
     cpr = [c["encoder_cpr_1"], c["encoder_cpr_2"]]
     vpv = [c["velocity_per_volt_1"], c["velocity_per_volt_2"]]
-    g_per_count = c["accel_range_g"] / 32767
-    tacho = c["tacho_v_per_rad_s"]
+    scales = edge.DeviceScales(plant)
     gains = ((0.0025, -0.04), (0.01, -0.1))
     joints = []
     for j, (kp_v, ka_v) in enumerate(gains):
@@ -289,15 +288,15 @@ def two_link_composite_inputs(ticks=3500):
     rows = []
     r = plant.sample()
     for k in range(ticks):
-        theta = [q(r.encoder[j] * 2 * math.pi / cpr[j], 27) for j in range(2)]
-        omega = [q(r.tacho[j] / 32767 * 10.0 / tacho, 24) for j in range(2)]
-        acc = [q(r.accel[j] * g_per_count * G, 24) for j in range(2)]
+        si = scales.inputs(r)
+        theta = [q(v, 27) for v in si["theta"]]
+        omega = [q(v, 24) for v in si["omega"]]
+        acc = [q(v, 24) for v in si["tip_acc"]]
         valid = 0x77                          # theta, omega, acc of joints 0 and 1
         words = theta + omega + acc + [0] * 8 + [valid]
         rows.append(words)
         out = lib.step(7, k, words, 16)
-        codes = [int(np.clip(round(out[8 * j] / (1 << 24) / vpv[j] / 10.0 * 32767), -32767, 32767))
-                 for j in range(2)]
+        codes = scales.codes([out[8 * j] / (1 << 24) for j in range(2)])
         r = plant.advance(codes)
     return 7, cfg, rows
 

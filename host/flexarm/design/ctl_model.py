@@ -14,11 +14,11 @@
 import math
 
 import numpy as np
+from sim_plant.devices import G0
 
 from flexarm.design.ctl_config import CtlConfig, JointConfig
 from flexarm.twins.inversion import InversionModel
 
-G0 = 9.80665
 PAPER_KP = (0.0025, 0.01)   # V/count (sec. 5.1-5.2)
 PAPER_KA = (-0.04, -0.1)    # V/V
 PAPER_SHAPER_MODES = ((1.07, 0.11), (2.33, 0.065))  # sec. 5.2, two-impulse each

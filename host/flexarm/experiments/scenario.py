@@ -51,14 +51,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import sim_plant
-from sim_plant.devices import ACCEL_ADC_FULL_SCALE_V
+from sim_plant.devices import ADC_FULL_SCALE_CODE, G0 as G
 
 from flexarm_protocol import params as prm
+from flexarm.design import edge
 from flexarm.design.ctl_config import CtlConfig, JointConfig
 from flexarm_protocol.cli import UsageError
 from flexarm_protocol.generated import TICK_HZ
 
-G = 9.80665
 PLANTS = ("one_link", "two_link")
 CONTROLLERS = ("pd", "pd_ff", "feedback", "shaped", "composite", "inversion_ol", "inversion_cl")
 PROFILES = ("step", "cycloid", "pulse", "quintic")
@@ -279,31 +279,12 @@ def _put(params, table, name, value):
     params[name] = table[name] if name in table else _quantised(name, value)
 
 
-def _cpr(plant, j):
-    c = plant.config
-    return c["encoder_cpr"] if plant.name == "one_link" else (c["encoder_cpr"] or c[f"encoder_cpr_{j + 1}"])
-
-
 def edge_params(plant, table):
-    """Node parameters of the device edge (conversions, amplifier), from the plant's devices."""
-    c = plant.config
+    """Node parameters of the device edge (conversions, amplifier), from the plant's devices
+    (flexarm.design.edge)."""
     out = {}
-    _put(out, table, "node.joints", plant.joint_count)
-    for j in range(plant.joint_count):
-        cpr = _cpr(plant, j)
-        if plant.name == "one_link":
-            amp = c["amplifier"]
-            per_volt = c["torque_per_volt"] if amp == "torque" else c["velocity_per_volt"]
-        else:
-            amp = plant.amplifier_modes[j]
-            per_volt = c[f"torque_per_volt_{j + 1}"] if amp == "torque" else c[f"velocity_per_volt_{j + 1}"]
-        vals = {"amp.type": amp, "conv.enc_rad_per_count": 2 * math.pi / cpr,
-                # m/s^2 per ADC count: the ADC's full scale over the sensor's V/g (the
-                # sensor's range only clips the signal, it does not scale it)
-                "conv.acc_per_count": G * ACCEL_ADC_FULL_SCALE_V / (c["accel_sensitivity"] * 32767.0),
-                "amp.dac_per_unit": 3276.7 / per_volt}
-        for name, v in vals.items():
-            _put(out, table, f"{name}.j{j + 1}", v)
+    for name, v in edge.node_values(plant).items():
+        _put(out, table, name, v)
     return out
 
 
@@ -316,10 +297,10 @@ def plausibility_params(plant, params, table, move_deg):
     """sup.* plausibility limits consistent with the plant's devices and the scenario's
     calibration (module docstring), as node parameters by name."""
     out = {}
-    steps = [_no_load_speed(plant, j) * plant.dt * _cpr(plant, j) / (2 * math.pi)
+    steps = [_no_load_speed(plant, j) * plant.dt * edge.encoder_cpr(plant, j) / (2 * math.pi)
              for j in range(plant.joint_count)]
     _put(out, table, "sup.enc_step_max", int(math.ceil(ENC_STEP_MARGIN * max(steps))))
-    rails = [min(32767, int(round(a.v_limit * a.counts_per_v))) for a in plant.accels]
+    rails = [min(ADC_FULL_SCALE_CODE, int(round(a.v_limit * a.counts_per_v))) for a in plant.accels]
     _put(out, table, "sup.acc_rail", min(rails))
     default_max = prm.lookup("sup.follow_max").default
     follow_max = default_max

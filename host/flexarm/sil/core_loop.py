@@ -1,11 +1,10 @@
 """Software in the loop: the C controller (flexarm.binding.ctl) or its double twin
 (flexarm.twins.ctl) stepped against the plant emulator (sim_plant) in-process.
 
-The device <-> SI conversions here are the ones the firmware app performs at
-its edge (DESIGN.md, numeric policy): encoder counts -> rad, accelerometer ADC
-counts (+-32767 = +-5 V, 1 V/g) -> m/s^2, tachometer ADC counts -> rad/s;
-SI command -> volts through the amplifier gain (rad/s per V or N m per V) ->
-DAC code (+-32767 = +-10 V).
+The device <-> SI conversions are the ones the firmware app performs at its
+edge (DESIGN.md, Numbers), flexarm.design.edge.DeviceScales: encoder counts ->
+rad, accelerometer ADC counts -> m/s^2, tachometer ADC counts -> rad/s; SI
+command -> DAC code through the amplifier gain.
 
 A scenario is a schedule of commands {tick: [("mode", joint, name),
 ("move", joint, target_rad, duration_ticks, profile), ("stop", joint)]}.
@@ -13,57 +12,7 @@ A scenario is a schedule of commands {tick: [("mode", joint, name),
 so the same inputs can be replayed into another controller (`replay()`),
 which is how the C controller is compared with its twin.
 """
-import math
-
-G0 = 9.80665
-DAC_FS = 32767
-DAC_V = 10.0
-ACC_FS_V = 5.0
-TACHO_FS_V = 10.0
-
-
-def _per_joint(cfg, key, j, n):
-    if n > 1 and f"{key}_{j + 1}" in cfg:
-        return cfg[f"{key}_{j + 1}"]
-    return cfg[key]
-
-
-class DeviceScales:
-    """SI <-> device conversions for a sim_plant.Plant, per joint."""
-
-    def __init__(self, plant):
-        cfg = plant.config
-        n = plant.joint_count
-        self.n = n
-        self.amp = list(plant.amplifier_modes)
-        cpr = []
-        for j in range(n):
-            c = cfg.get("encoder_cpr", 0)
-            if n > 1 and not c:
-                c = cfg[f"encoder_cpr_{j + 1}"]
-            cpr.append(c)
-        self.rad_per_count = [2 * math.pi / c for c in cpr]
-        sens = cfg["accel_sensitivity"]
-        self.mps2_per_count = ACC_FS_V / DAC_FS / sens * G0
-        self.rad_s_per_count = TACHO_FS_V / DAC_FS / cfg["tacho_v_per_rad_s"]
-        self.nm_per_strain_count = cfg["strain_full_scale"] / DAC_FS
-        self.si_per_volt = []
-        for j in range(n):
-            key = "velocity_per_volt" if self.amp[j] == "velocity" else "torque_per_volt"
-            self.si_per_volt.append(_per_joint(cfg, key, j, n))
-
-    def inputs(self, r):
-        return {"theta": [r.encoder[j] * self.rad_per_count[j] for j in range(self.n)],
-                "omega": [r.tacho[j] * self.rad_s_per_count for j in range(self.n)],
-                "tip_acc": [r.accel[j] * self.mps2_per_count for j in range(self.n)],
-                "strain": [r.strain[j] * self.nm_per_strain_count for j in range(len(r.strain))]}
-
-    def codes(self, cmds):
-        out = []
-        for j, c in enumerate(cmds):
-            v = c / self.si_per_volt[j]
-            out.append(int(max(-DAC_FS, min(DAC_FS, round(v / DAC_V * DAC_FS)))))
-        return out
+from flexarm.design.edge import DeviceScales
 
 
 def apply(ctl, actions, tick):

@@ -17,13 +17,16 @@ import math
 import numpy as np
 
 import sim_plant
+from sim_plant.devices import DAC_FULL_SCALE_CODE
 
 from flexarm.binding import core
 from flexarm.tuning import ident
+from flexarm_protocol import params as prm
 from flexarm_protocol.generated import TICK_HZ
 
-ACC_PER_COUNT = 0.0014964217047639     # conv.acc_per_count default, m/s^2 per count
-DAC_PER_RAD_S = 3276.7                 # amp.dac_per_unit default, count/(rad/s)
+# the node's default calibration (the two-link arm's devices): m/s^2 per count, count/(rad/s)
+ACC_PER_COUNT = prm.lookup("conv.acc_per_count.j1").default
+DAC_PER_RAD_S = prm.lookup("amp.dac_per_unit.j1").default
 PAPER_SHAPER = [(1.07, 0.11), (2.33, 0.065)]   # section 5.2, two impulses per mode
 START = {"theta1_deg": 0.0, "theta2_deg": -90.0}
 MOVE_DEG = (45.0, 90.0)
@@ -69,7 +72,7 @@ def shaped_move(modes, impulses=2, shaper_type="nimpulse", move_s=1.0, after_s=4
         cmd = []
         for j in range(2):
             vs = shapers[j].step(int(round(vel[j][k] * (1 << 24)))) / (1 << 24)   # Q24 rad/s
-            cmd.append(int(max(-32767, min(32767, round(vs * DAC_PER_RAD_S)))))
+            cmd.append(int(max(-DAC_FULL_SCALE_CODE, min(DAC_FULL_SCALE_CODE, round(vs * DAC_PER_RAD_S)))))
         r = plant.advance(cmd)
     tr = plant.trace.as_arrays()
     k0 = n_move + dur
