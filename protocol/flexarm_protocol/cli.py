@@ -7,6 +7,7 @@ too and shares nothing else with the host side.
 """
 import argparse
 import json
+import math
 import sys
 import traceback
 
@@ -21,6 +22,17 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def number(text, what):
+    """float(text), finite; a UsageError naming `what` otherwise (a numeric option or field)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(f"{what} must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise UsageError(f"{what} must be finite, got {text!r}")
+    return value
 
 
 def print_json(obj):

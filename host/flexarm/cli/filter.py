@@ -5,7 +5,7 @@ import sys
 import numpy as np
 
 from flexarm.binding import core
-from flexarm_protocol.cli import print_json
+from flexarm_protocol.cli import number, print_json
 from flexarm_protocol.cli import UsageError
 
 HELP = "filter one column of samples (physical units) with the firmware's fixed-point Butterworth"
@@ -31,16 +31,6 @@ def _int(text, what):
         raise UsageError(f"{what} must be an integer, got {text!r}") from None
 
 
-def _float(text, what):
-    try:
-        v = float(text)
-    except ValueError:
-        raise UsageError(f"{what} must be a number, got {text!r}") from None
-    if not math.isfinite(v):
-        raise UsageError(f"{what} must be finite, got {text!r}")
-    return v
-
-
 def read_column(stream, name):
     values = []
     for lineno, line in enumerate(stream, 1):
@@ -49,7 +39,7 @@ def read_column(stream, name):
             continue
         if "," in text or ";" in text or "\t" in text:
             raise UsageError(f"{name}:{lineno}: expected one column, got {text!r}")
-        values.append(_float(text, f"{name}:{lineno}: sample"))
+        values.append(number(text, f"{name}:{lineno}: sample"))
     if not values:
         raise UsageError(f"{name}: no samples (empty input)")
     return np.array(values)
@@ -65,7 +55,7 @@ def choose_q(peak):
 
 def run(args):
     order = _int(args.order, "--order")
-    cutoff = _float(args.cutoff, "--cutoff")
+    cutoff = number(args.cutoff, "--cutoff")
     fs = _int(args.fs, "--fs")
     if not 1 <= order <= 8:
         raise UsageError(f"--order {order} out of range 1..8")

@@ -1,7 +1,7 @@
 """`flexarm shaper`: the impulse sequence the firmware core designs (C core via flexarm.binding.core)."""
 from flexarm.binding import core
-from flexarm.design.shaper_input import number, parse_mode
-from flexarm_protocol.cli import print_json
+from flexarm.design.shaper_input import parse_mode
+from flexarm_protocol.cli import number, print_json
 from flexarm_protocol.cli import UsageError
 from flexarm_protocol.generated import TICK_S
 

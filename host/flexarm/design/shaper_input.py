@@ -2,25 +2,12 @@
 console's `shaper` command): F:ZETA text -> (f_hz, zeta), with the limits the firmware
 core's shaper design enforces (firmware/core/shaper.h: 0 < f <= fs/4, 0 <= zeta < 0.99),
 and the shaper types, the choices of the node's shaper.type parameter."""
-import math
-
 from flexarm_protocol import params as prm
-from flexarm_protocol.cli import UsageError
+from flexarm_protocol.cli import UsageError, number
 from flexarm_protocol.generated import TICK_HZ
 
 ZETA_MAX = 0.99          # shaper.h: damping ratio in [0, 0.99)
 SHAPER_TYPES = tuple(prm.lookup("shaper.type").choices)
-
-
-def number(text, what):
-    """float(text), finite; UsageError naming `what` otherwise."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise UsageError(f"{what} must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise UsageError(f"{what} must be finite, got {text!r}")
-    return value
 
 
 def parse_mode(text, fs_hz=TICK_HZ):
