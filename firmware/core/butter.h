@@ -34,7 +34,7 @@
  * Precision (8th order, 7 Hz, 1 kHz, versus float64 filtering with the same Q30
  * coefficients; measured by `make bench`): SNR >= 125 dB at 0.2 full scale and
  * >= 110 dB at 1e-3 full scale, |DC bias| < 1e-8 full scale; -3 dB point within
- * 0.01 % of fc for fs/1000 <= fc <= fs/4 (tests/python/test_core_butter.py).
+ * 0.01 % of fc for fs/1000 <= fc <= fs/4 (tests/python/binding/test_core_butter.py).
  *
  * Retuning (butter_configure) keeps the previous filter on error; on success all
  * states are set to the last input, so a steady input passes without transient

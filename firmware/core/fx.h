@@ -26,7 +26,7 @@
  *
  * Signal formats (which Q each physical quantity uses) are in fx_signals.h.
  * The reference twin (64-bit IEEE) of the design-time functions is Python's math
- * module; tests/python/test_core_fx.py compares them.
+ * module; tests/python/binding/test_core_fx.py compares them.
  */
 #ifndef FLEXARM_FX_H
 #define FLEXARM_FX_H

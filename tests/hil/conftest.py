@@ -72,3 +72,22 @@ def live_node(can_channel):
     yield node
     status = node.stop()
     assert status["fw"] == 0, f"flexarm-fw did not exit cleanly on SIGTERM: {status}"
+
+
+# A lost frame costs the firmware this long in lockstep before it goes on with the tick (the HIL
+# fault rows' bursts are short for it: fault_cases.BURST).
+FAULT_LOCKSTEP_TIMEOUT_S = 0.6
+
+
+def make_fault_rig(channel):
+    """The fault-injection rig over vcan: the flexarm-fw binary, the plant node in this process."""
+    from flexarm.sil.fault_rig import Rig
+    return Rig("hil", channel=channel, lockstep_timeout=FAULT_LOCKSTEP_TIMEOUT_S)
+
+
+@pytest.fixture
+def rig(can_channel):
+    """A fault-injection rig per test (the rows of tests/support/fault_cases.py)."""
+    r = make_fault_rig(can_channel)
+    yield r
+    r.close()

@@ -1,27 +1,11 @@
 """HIL: the bus rows of the fault table (docs/faults.md, "Faults and reactions") against the real
 flexarm-fw binary on vcan0 in lockstep, the plant node in this process injecting the fault
-(flexarm.sil.fault_rig, transport "hil"). Test bodies: tests/fault_cases.py (shared with the
-SIL run tests/python/test_faults_sil.py). Each is a short lockstep run; a missing frame
-costs the firmware its lockstep timeout (LOCKSTEP_TIMEOUT_S), so bursts are short."""
-import sys
-from pathlib import Path
-
-import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import fault_cases as fc  # noqa: E402
-
-from flexarm.sil.fault_rig import Rig  # noqa: E402
-
-LOCKSTEP_TIMEOUT_S = 0.6
-fc.BURST = 7   # short bursts: each missing frame costs LOCKSTEP_TIMEOUT_S
+(flexarm.sil.fault_rig, transport "hil"). Test bodies: tests/support/fault_cases.py (shared with the
+SIL run tests/python/sil/test_faults_sil.py). Each is a short lockstep run; a missing frame
+costs the firmware its lockstep timeout (conftest.FAULT_LOCKSTEP_TIMEOUT_S), so bursts are short."""
 
 
-@pytest.fixture
-def rig(can_channel):
-    r = Rig("hil", channel=can_channel, lockstep_timeout=LOCKSTEP_TIMEOUT_S)
-    yield r
-    r.close()
+import fault_cases as fc
 
 
 def _report(name, out):

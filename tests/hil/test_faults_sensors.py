@@ -1,24 +1,8 @@
 """HIL: the sensor plausibility rows of the fault table against flexarm-fw on vcan0
 (see test_faults_bus.py for the set-up)."""
-import sys
-from pathlib import Path
-
-import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import fault_cases as fc  # noqa: E402
-
-from flexarm.sil.fault_rig import Rig  # noqa: E402
-
-LOCKSTEP_TIMEOUT_S = 0.6
-fc.BURST = 7   # short bursts: each missing frame costs LOCKSTEP_TIMEOUT_S
 
 
-@pytest.fixture
-def rig(can_channel):
-    r = Rig("hil", channel=can_channel, lockstep_timeout=LOCKSTEP_TIMEOUT_S)
-    yield r
-    r.close()
+import fault_cases as fc
 
 
 def test_encoder_jump(rig):

@@ -1,6 +1,6 @@
 /*
  * pstore_harness.c - the node's parameter save path on the Linux port's storage file,
- * without CAN, for the reset-during-save test (tests/python/test_reset_during_save.py).
+ * without CAN, for the reset-during-save test (tests/python/sil/test_reset_during_save.py).
  *
  * Links the real app (node_init, node_param SET/SAVE: pstore.c two-record scheme) with
  * the real Linux HAL storage backend (hal_linux.c: records in a file replaced by write

@@ -48,11 +48,7 @@ def _patched(tmp_path, offset_in_vectors, value):
     """copy of the image with one vector-table word replaced"""
     elf = (tmp_path / "broken.elf")
     shutil.copy(IMAGE_ELF, elf)
-    sys.path.insert(0, str(REPO / "tools" / "target"))
-    try:
-        import elfcheck as ec
-    finally:
-        sys.path.pop(0)
+    import elfcheck as ec
     img = ec.Elf(str(elf))
     vt = img.section(".isr_vector")
     data = bytearray(elf.read_bytes())
@@ -62,9 +58,7 @@ def _patched(tmp_path, offset_in_vectors, value):
 
 
 def test_image_check_rejects_reset_without_thumb_bit(tmp_path):
-    sys.path.insert(0, str(REPO / "tools" / "target"))
     import elfcheck as ec
-    sys.path.pop(0)
     reset = ec.Elf(str(IMAGE_ELF)).symbols["Reset_Handler"][0]
     r = elfcheck("image", _patched(tmp_path, 4, reset & ~1))
     assert r.returncode == 1 and "Thumb bit" in r.stderr
@@ -107,11 +101,7 @@ def test_worst_stack_fits_the_reserved_stack():
                  "--su-dir", REPO / "build" / "target" / "obj", "--limit", 1 << 20, "--json")
     assert r.returncode == 0, r.stderr
     worst = json.loads(r.stdout)["worst_bytes"]
-    sys.path.insert(0, str(REPO / "tools" / "target"))
-    try:
-        import elfcheck as ec
-    finally:
-        sys.path.pop(0)
+    import elfcheck as ec
     reserve = ec.Elf(str(IMAGE_ELF)).section(".stack_reserve")["size"]
     print(f"worst-case stack {worst} bytes, reserved {reserve}")
     assert worst < reserve
@@ -241,11 +231,7 @@ def test_cost_breakdown_separates_operations(replays):
 
 # ---- the flash image itself on QEMU's STM32F405 model (netduinoplus2) ----------------------
 def _image_symbol(name):
-    sys.path.insert(0, str(REPO / "tools" / "target"))
-    try:
-        import elfcheck as ec
-    finally:
-        sys.path.pop(0)
+    import elfcheck as ec
     return ec.Elf(str(IMAGE_ELF)).symbols[name][0]
 
 

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests" / "target"))
 import recordings  # noqa: E402
 from qemu_run import INSNS_PER_COUNT, Replay  # noqa: E402
 

@@ -18,7 +18,7 @@ Two engines, one result:
          against.
 With the plant's modal_sensor (inversion_cl), both take joint 0's modal state as the
 plant node's SENSOR_MODAL frames carry it (sim_plant.devices.ModalSensor).
-tests/python/test_silrun.py checks that both engines give the same DAC codes.
+tests/python/sil/test_silrun.py checks that both engines give the same DAC codes.
 """
 from sim_plant.devices import ModalSensor
 

@@ -1,5 +1,5 @@
 """The rows of the fault table (docs/faults.md) as test bodies, shared by the SIL run
-(tests/python/test_faults_sil.py, python-can virtual bus, in-process firmware) and the HIL
+(tests/python/sil/test_faults_sil.py, python-can virtual bus, in-process firmware) and the HIL
 run (tests/hil/test_faults_*.py, the flexarm-fw binary on vcan0). Each takes a started
 flexarm.sil.fault_rig.Rig and returns the measured figures (ticks).
 
@@ -26,13 +26,19 @@ def _prepare(r):
     r.arm_fault_trace()
 
 
-BURST = 10   # ticks of a latching burst (the HIL tests use fewer: each may cost a timeout)
+# Ticks of a latching burst, by the rig's transport: over vcan every missing frame costs the
+# firmware its lockstep timeout, so the HIL bursts are shorter.
+BURST = {"sil": 10, "hil": 7}
+
+
+def burst_of(r):
+    return BURST[r.transport]
 
 
 def latching_row(r, spec, bits, burst=None, limit=MISS_LIMIT, lead=20, clear_during=True):
     """Inject spec for `burst` ticks from k0; returns (detection, reaction) in ticks
     counted from k0 (1 = in the first faulty tick)."""
-    burst = BURST if burst is None else burst
+    burst = burst_of(r) if burst is None else burst
     _prepare(r)
     k0 = r.tick + lead
     r.plant_node.add_fault(f"{spec},ticks={burst}" if ":" in spec else f"{spec}:ticks={burst}", start=k0)
@@ -75,14 +81,14 @@ def row_node_silent(r):
 def row_crc_error(r):
     before = r.client.get("diag.bad_crc")
     out = latching_row(r, "corrupt:joint=0,where=crc", SENSOR[0])
-    assert r.client.get("diag.bad_crc") - before >= BURST
+    assert r.client.get("diag.bad_crc") - before >= burst_of(r)
     return out
 
 
 def row_payload_corrupt(r):
     before = r.client.get("diag.e2e_wrong")
     out = latching_row(r, "corrupt:joint=0,where=payload,bits=2,seed=3", SENSOR[0])
-    assert r.client.get("diag.e2e_wrong") - before >= BURST
+    assert r.client.get("diag.e2e_wrong") - before >= burst_of(r)
     return out
 
 

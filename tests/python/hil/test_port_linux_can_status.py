@@ -3,7 +3,7 @@ the hal.h error state, built for the host (vcan itself never produces error fram
 import subprocess
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 ERR = 0x20000000                     # CAN_ERR_FLAG
 CRTL, PROT, ACK, BUSOFF, RESTARTED, CNT = 0x4, 0x8, 0x20, 0x40, 0x100, 0x200
 

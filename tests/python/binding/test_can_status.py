@@ -11,7 +11,7 @@ from flexarm.console.session import Session
 from flexarm.binding.node import CAN_ST_BUS_OFF, CAN_ST_PASSIVE, CAN_ST_WARNING, SilNode
 from flexarm.sil.rig import SilRig
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 DBC = cantools.database.load_file(str(ROOT / "protocol" / "flexarm.dbc"))
 MSG = DBC.get_message_by_name("CAN_STATUS")
 

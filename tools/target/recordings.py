@@ -8,7 +8,6 @@ is not involved in producing them), quantised to the firmware's Q formats.
 import math
 import random
 import struct
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -100,11 +99,7 @@ def two_link_signal_inputs(ticks=3000, shaper_type=0, n_impulses=3):
 
 # -- scenario 3: one-link inversion on a closed-loop run (De Luca-Siciliano sec. 5) --------
 def one_link_inversion_inputs(ticks=2500, scenario=3):
-    sys.path.insert(0, str(REPO / "tests" / "python"))
-    try:
-        from ctl_fixtures import cycloid, paper_like_model, simulate
-    finally:
-        sys.path.pop(0)
+    from ctl_fixtures import cycloid, paper_like_model, simulate
     from flexarm.twins.inversion import InversionLaw
 
     model = paper_like_model().quantized()
@@ -262,7 +257,6 @@ def two_link_composite_inputs(ticks=3500):
     Ka2 -0.1 V/V) converted to SI for the emulated encoders, accelerometers and velocity
     amplifiers. The controller (host build) runs against sim_plant; inputs are recorded."""
     import sim_plant
-    sys.path.insert(0, str(REPO / "tests" / "python"))
     plant = sim_plant.make_plant("two_link")
     c = plant.config
     cpr = [c["encoder_cpr_1"], c["encoder_cpr_2"]]
@@ -302,13 +296,9 @@ def two_link_composite_inputs(ticks=3500):
 
 def one_link_inversion_ctl_inputs(ticks=2500):
     """u_CL,PD of the controller (joint output, eta = 0) with the modal state as input,
-    on the assumed-modes one-link arm (RK4 of the same model, tests/python/ctl_fixtures):
+    on the assumed-modes one-link arm (RK4 of the same model, tools/target/ctl_fixtures.py):
     the section-5 cycloid of 90 deg in 2 s."""
-    sys.path.insert(0, str(REPO / "tests" / "python"))
-    try:
-        from ctl_fixtures import paper_like_model, simulate
-    finally:
-        sys.path.pop(0)
+    from ctl_fixtures import paper_like_model, simulate
     from flexarm.twins.inversion import InversionLaw
 
     model = paper_like_model().quantized()

@@ -2,11 +2,9 @@
 seconds of back-and-forth moves with random faults from the table on the firmware's CAN
 path; no undetected fault, no false alarm, memory flat, every latch logged with its tick."""
 import csv
-import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))
+ROOT = Path(__file__).resolve().parents[3]
 import soak  # noqa: E402
 
 

@@ -1,16 +1,13 @@
 """The fault table (docs/faults.md, "Faults and reactions") row by row against the C firmware
 in-process on a python-can virtual bus (flexarm.sil.fault_rig, transport "sil"): the same
-test bodies (tests/fault_cases.py) run against the flexarm-fw binary on vcan in
+test bodies (tests/support/fault_cases.py) run against the flexarm-fw binary on vcan in
 tests/hil/test_faults_*.py."""
-import sys
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import fault_cases as fc  # noqa: E402
+import fault_cases as fc
 
-from flexarm.sil.fault_rig import Rig  # noqa: E402
+from flexarm.sil.fault_rig import Rig
 
 
 @pytest.fixture

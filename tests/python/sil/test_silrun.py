@@ -109,7 +109,7 @@ def test_cli_bad_input_one_line(args):
 def test_hil_plan_configures_by_name_and_retries_a_late_start():
     """The plan flexarm hil uses: parameters by name, modes, the reference trace armed,
     then a synchronised start, placed further ahead when the node answers late
-    (tests/python/test_hil_plan_rig.py runs it against the C node on a CAN bus)."""
+    (tests/python/hil/test_hil_plan_rig.py runs it against the C node on a CAN bus)."""
     from flexarm.hil import plan as scenarios
     from flexarm.client.node import MoveTooLate
 

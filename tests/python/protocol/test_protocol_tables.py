@@ -9,8 +9,7 @@ import pytest
 
 from flexarm_protocol import generated as gen_protocol, params, codec as protocol
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))
+ROOT = Path(__file__).resolve().parents[3]
 import busload  # noqa: E402
 import gen_protocol as gen_tool  # noqa: E402
 

@@ -48,14 +48,14 @@ def test_shaping_little_undershoot(hy52):
 
 @pytest.mark.xfail(strict=True, reason="known gap: the emulated composite run swings back only 0.77 deg "
                    "after its first passage (its open-loop slew ends 1.2 deg past the target with little "
-                   "vibration), not the paper's 5 deg (docs/experiments.md, "The two HY 5.2 gaps")")
+                   "vibration), not the paper's 5 deg (docs/experiments.md, 'The two HY 5.2 gaps')")
 def test_composite_undershoot_like_paper(hy52):
     assert within(hy52["composite"]["undershoot_deg"], 5.0), hy52["composite"]
 
 
 @pytest.mark.xfail(strict=True, reason="known gap: the feedback phase's position correction of the "
                    "slew's joint errors (elbow ~2 deg past) re-excites the ~1 Hz upper-arm mode, which the "
-                   "paper's Ka barely damps on the emulated arm (docs/experiments.md, "The two HY 5.2 gaps")")
+                   "paper's Ka barely damps on the emulated arm (docs/experiments.md, 'The two HY 5.2 gaps')")
 def test_shaping_alone_leaves_more_residual_than_composite(hy52):
     assert hy52["shaped"]["residual_pp_deg"] > hy52["composite"]["residual_pp_deg"]
 
@@ -96,7 +96,7 @@ def test_forearm_ka_tuning_procedure_gives_the_papers_gain(ka_forearm):
 
 @pytest.mark.xfail(strict=True, reason="known gap: on the emulated arm the section 5.1 procedure's "
                    "vibration minimum for the upper arm is at ~30x the mapped Ka1 = -0.04 V/V "
-                   "(docs/experiments.md, "The two HY 5.2 gaps")")
+                   "(docs/experiments.md, 'The two HY 5.2 gaps')")
 def test_upper_arm_ka_tuning_procedure_gives_the_papers_gain(ka_upper_arm):
     assert 0.5 <= hy_gain_study.best_multiple(ka_upper_arm) <= 2.0, ka_upper_arm
 

@@ -10,7 +10,7 @@ import pytest
 from flexarm.hil import env as hil, kernel as hil_kernel, native as hil_native, vm as hil_vm
 from flexarm.hil.errors import EXIT_SETUP_FAILED, HilSetupError
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def parse_newc(blob):
