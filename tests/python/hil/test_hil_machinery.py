@@ -43,7 +43,7 @@ def test_newc_records_round_trip():
 
 
 def test_init_loads_the_modules_in_dependency_order():
-    init = hil_vm.INIT_TEMPLATE
+    init = hil_vm.INIT_TEMPLATE.read_text()
     assert "@MODULES@" in init
     order = list(hil_kernel.VM_MODULES)
     assert order.index("virtio_ring") < order.index("virtio_pci") < order.index("9pnet_virtio")
