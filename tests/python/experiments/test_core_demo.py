@@ -22,6 +22,9 @@ def test_demo_metrics_and_pngs(tmp_path, capsys):
 
 JOB = r"""
 import json, sys, time
+import pytest
+
+pytestmark = pytest.mark.slow   # whole-scenario runs: `pytest -m 'not slow'` leaves them out
 bus = sys.argv[sys.argv.index("--channel") + 1]
 start = time.monotonic()
 print("working", file=sys.stderr, flush=True)

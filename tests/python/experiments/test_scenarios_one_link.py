@@ -6,6 +6,8 @@ import pytest
 
 from flexarm.experiments import papers as experiments
 
+pytestmark = pytest.mark.slow   # whole-scenario runs: `pytest -m 'not slow'` leaves them out
+
 
 @pytest.fixture(scope="module")
 def dls5():

@@ -3,6 +3,8 @@ import pytest
 
 from flexarm.experiments import papers as experiments, hy_gain_study
 
+pytestmark = pytest.mark.slow   # whole-scenario runs: `pytest -m 'not slow'` leaves them out
+
 PAPER_FACTOR = 1.5
 
 

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow   # whole-scenario runs: `pytest -m 'not slow'` leaves them out
+
 ROOT = Path(__file__).resolve().parents[3]
 HARNESS = ROOT / "build" / "host" / "flexarm-pstore-harness"
 ROUNDS = 200

@@ -4,8 +4,12 @@ path; no undetected fault, no false alarm, memory flat, every latch logged with 
 import csv
 from pathlib import Path
 
+import pytest
+import soak
+
 ROOT = Path(__file__).resolve().parents[3]
-import soak  # noqa: E402
+
+pytestmark = pytest.mark.slow   # whole-scenario runs: `pytest -m 'not slow'` leaves them out
 
 
 def test_short_soak(tmp_path, capsys):

@@ -10,6 +10,8 @@ from flexarm.experiments import plots
 from flexarm.twins import signal as ref_signal
 from flexarm.sil import shaper_check as shaper_sil
 
+pytestmark = pytest.mark.slow   # whole-scenario runs: `pytest -m 'not slow'` leaves them out
+
 
 @pytest.fixture(scope="module")
 def identified():
