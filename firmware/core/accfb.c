@@ -3,6 +3,7 @@
 
 #include "ctl_status.h"
 #include "fx.h"
+#include "fx_signals.h"
 
 #include <stddef.h>
 
@@ -16,7 +17,7 @@ int accfb_configure(accfb_t *a, const accfb_params_t *p, unsigned out_q)
     }
     butter_t f;
     butter_init(&f, 0);
-    if (p->filter_order > 0u && butter_configure(&f, p->filter_order, p->filter_cutoff_q16, 1000u) != BUTTER_OK) {
+    if (p->filter_order > 0u && butter_configure(&f, p->filter_order, p->filter_cutoff_q16, FXS_TICK_HZ) != BUTTER_OK) {
         return CTL_ERR_DEPENDENCY;
     }
     a->p = *p;

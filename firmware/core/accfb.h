@@ -39,7 +39,7 @@ typedef struct {
     int32_t acc_f;            /* last filtered acceleration, m/s^2 Q24 */
 } accfb_t;
 
-/* Check the gains, design the filter for fs = 1 kHz. CTL_OK, CTL_ERR_ARG,
+/* Check the gains, design the filter for fs = FXS_TICK_HZ. CTL_OK, CTL_ERR_ARG,
  * CTL_ERR_PARAM (kp < 0) or CTL_ERR_DEPENDENCY (filter refused). */
 int accfb_configure(accfb_t *a, const accfb_params_t *p, unsigned out_q);
 

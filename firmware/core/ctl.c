@@ -2,12 +2,16 @@
 #include "ctl.h"
 
 #include "fx.h"
+#include "fx_signals.h"
 
 #include <stddef.h>
 
 #define CTL_MAX_TARGET_Q27 1686629713 /* 4 pi rad in Q27 */
-#define CTL_MAX_DURATION 600000u
-#define CTL_VEL_FILTER_MAX_Q16 (500u << 16)
+#define CTL_MAX_DURATION (600u * FXS_TICK_HZ)            /* ticks: ten minutes */
+#define CTL_VEL_FILTER_MAX_Q16 ((FXS_TICK_HZ / 2u) << 16)  /* Hz Q16: the Nyquist frequency */
+/* Bound of the held-sample gap counter, ticks: the angle difference after a gap is divided
+ * by at most this many ticks (the supervisor faults a sensor loss long before). */
+#define CTL_HELD_GAP_MAX 1000u
 
 static void ctl_zero(void *p, size_t n)
 {
@@ -46,10 +50,10 @@ static int32_t ctl_decay_q30(uint32_t tau)
     return fx_w56_to_q(fx_w56_exp(x), 30u);
 }
 
-/* 1 - exp(-2 pi f dt): first-order low-pass coefficient at 1 kHz, Q30 */
+/* 1 - exp(-2 pi f dt): first-order low-pass coefficient at the tick rate, Q30 */
 static int32_t ctl_lowpass_q30(uint32_t f_q16)
 {
-    fx_w56_t r = fx_w56_ratio((int64_t)f_q16, (int64_t)1000 << 16); /* f dt <= 0.5 */
+    fx_w56_t r = fx_w56_ratio((int64_t)f_q16, (int64_t)FXS_TICK_HZ << 16); /* f dt <= 0.5 */
     fx_w56_t x = fx_w56_mul(r, 2 * FX_W56_PI);
     return fx_w56_to_q(FX_W56_ONE - fx_w56_exp(-x), 30u);
 }
@@ -151,7 +155,7 @@ static int ctl_validate(const ctl_params_t *p, inversion_t *inv, const ctl_t *cu
             }
             bool known = cj != NULL && ctl_slew_same(cj, jp);
             if (!known && jp->slew.n_modes > 0u && shaper_check((shaper_type_t)jp->slew.type, jp->slew.modes,
-                                                      jp->slew.n_modes, jp->slew.n_impulses, 1000u) != SHAPER_OK) {
+                                                      jp->slew.n_modes, jp->slew.n_impulses, FXS_TICK_HZ) != SHAPER_OK) {
                 return CTL_ERR_DEPENDENCY;
             }
         }
@@ -426,10 +430,10 @@ int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_
                          : (profile == CTL_PROFILE_VPULSE ? TRAJ_PULSE : TRAJ_QUINTIC);
         traj_t t;
         /* a distance beyond int32 (start saturated at one end, target at the other) is
-         * refused: target - start overflowed here (found by fuzz_cmds, issue 9) */
+         * refused: target - start would overflow int32 */
         int64_t dist = (int64_t)target - start;
         if (dist > INT32_MAX || dist < INT32_MIN ||
-            traj_init(&t, type, tick, duration, 1000u, start, (int32_t)dist) != TRAJ_OK) {
+            traj_init(&t, type, tick, duration, FXS_TICK_HZ, start, (int32_t)dist) != TRAJ_OK) {
             return CTL_ERR_MOVE;
         }
         cj->traj = t;
@@ -564,11 +568,11 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
      * estimate keeps its value and the next fresh difference spans the gap */
     bool held = (in->valid & CTL_IN_HELD(j)) != 0u;
     if (held) {
-        if (cj->prev_gap < 1000u) {
+        if (cj->prev_gap < CTL_HELD_GAP_MAX) {
             cj->prev_gap = cj->prev_gap < 1u ? 2u : cj->prev_gap + 1u;
         }
     } else {
-        int64_t d = ((int64_t)theta - cj->theta_prev) * 125; /* Q27 per ms -> Q24 rad/s */
+        int64_t d = ((int64_t)theta - cj->theta_prev) * FXS_ANGLE_DIFF_TO_ANG_VEL; /* Q27 per tick -> Q24 rad/s */
         if (cj->prev_gap > 1u) {
             int64_t g = (int64_t)cj->prev_gap; /* round to nearest, ties away from zero */
             d = d >= 0 ? (d + g / 2) / g : -((-d + g / 2) / g);
@@ -736,7 +740,7 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
         break;
     }
     if (inv_here) {
-        inversion_advance(&ctl->inv, &ir); /* reference deflection along the desired trajectory, 1 kHz */
+        inversion_advance(&ctl->inv, &ir); /* reference deflection along the desired trajectory, one tick */
     }
 
     int32_t cmd = 0;

@@ -1,5 +1,6 @@
 /*
- * ctl.h - the per-joint controller of the flexarm core: one step per 1 ms tick.
+ * ctl.h - the per-joint controller of the flexarm core: one step per tick (FXS_TICK_HZ,
+ * fx_signals.h: 1 kHz).
  *
  * The firmware app converts sensor device units to SI formats (fx_signals.h),
  * calls ctl_step(ctl, tick, inputs, outputs) once per tick and converts the
@@ -117,7 +118,7 @@ typedef enum {
 #define CTL_IN_STRAIN(j) (1u << (3 + 4 * (j)))
 #define CTL_IN_MODAL (1u << 16)
 /* The (valid) theta/omega/tip_acc/strain of joint j are a sample held from an earlier
- * tick (a lost sensor frame, issue 9): the laws run on them, but the angle-difference
+ * tick (the app holds the last sample over a lost sensor frame): the laws run on them, but the angle-difference
  * rate estimate and the observer's measurement update skip them; the next fresh
  * angle's difference is divided by the ticks since the last fresh one. */
 #define CTL_IN_HELD(j) (1u << (20 + (j)))
@@ -172,7 +173,8 @@ typedef struct {
     int32_t out_limit;                  /* > 0, in the command format */
     int32_t rate_limit;                 /* >= 0 per tick, command format; 0 = none */
     uint32_t bumpless_ticks;            /* decay time constant of the switch offset; 0 = hard */
-    uint32_t vel_filter_hz_q16;         /* cutoff of the angle-difference rate filter, Hz Q16, (0, 500] */
+    uint32_t vel_filter_hz_q16;         /* cutoff of the angle-difference rate filter, Hz Q16,
+                                           (0, FXS_TICK_HZ / 2] = (0, 500] */
     pd_params_t pd;
     bool fb_enabled;                    /* accfb configured (FEEDBACK, COMPOSITE, SHAPED_FB) */
     accfb_params_t fb;
@@ -272,7 +274,7 @@ int ctl_reconfigure(ctl_t *ctl, const ctl_params_t *p, uint32_t tick);
 int ctl_set_mode(ctl_t *ctl, unsigned joint, ctl_mode_t mode, uint32_t tick);
 
 /* Start a move of `joint` at `tick` to target (rad Q27, |target| <= 4 pi)
- * over duration ticks (1..600000; ignored by STEP) with a profile, in any
+ * over duration ticks (1..600 FXS_TICK_HZ, ten minutes; ignored by STEP) with a profile, in any
  * active mode; in IDLE (where the reference follows the arm) it is refused with
  * CTL_ERR_MODE: select the mode first. A move while moving starts from the
  * current reference (see top). Returns CTL_ERR_MOVE for an out-of-range target,

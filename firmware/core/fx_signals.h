@@ -25,7 +25,7 @@
  * | sample rate                       | Hz       | uint32        | [1, 100000]    | 1 Hz      |
  * | shaper centroid lag               | ticks    | Q16 (uint32)  | [0, 4095]      | 1.5e-5    |
  * | trajectory pos / vel / acc        | rad, rad/s, rad/s^2 | Q27 / Q24 / Q20 | as above | as above |
- * | time                              | ticks    | uint32 index  | 1 tick = 1 ms  | 1 tick    |
+ * | time                              | ticks    | uint32 index  | 1/FXS_TICK_HZ  | 1 tick    |
  * | trajectory duration               | ticks    | uint32        | [1, 2^31)      | 1 tick    |
  * | design-time wide intermediate     | 1        | W56 (int64)   | +-128          | 1.4e-17   |
  *
@@ -53,8 +53,25 @@
 /* Conversion factors between formats of the table (shift counts). */
 #define FXS_ANGLE_TO_ANG_VEL_SHIFT (FXS_ANGLE_Q - FXS_ANG_VEL_Q) /* 3 */
 
-/* One tick of the control loop, in microseconds (1 kHz). */
-#define FXS_TICK_US 1000u
+/* The tick rate of the control loop, Hz: the one constant every tick-rate dependence of
+ * the core derives from (the rate-estimate and shaped-velocity factors below, the Nyquist
+ * bound of the rate filter, the sample rate the shapers, the Butterworth and the moves are
+ * designed at, the inversion's integration step). The core's step functions take time as a
+ * tick index only; a study at another rate changes this value (the checks below say where
+ * a factor is exact only for some rates). */
 #define FXS_TICK_HZ 1000u
+/* One tick in microseconds. */
+#define FXS_TICK_US (1000000u / FXS_TICK_HZ)
+#if FXS_TICK_HZ == 0 || 1000000u % FXS_TICK_HZ != 0
+#error "FXS_TICK_HZ: a tick must be a whole number of microseconds"
+#endif
+
+/* A difference of two angles one tick apart (rad Q27 per tick) as a rate (rad/s Q24):
+ * times FXS_TICK_HZ and FXS_ANGLE_TO_ANG_VEL_SHIFT bits down, one whole factor
+ * (125 at 1 kHz), so the conversion is exact, without rounding. */
+#define FXS_ANGLE_DIFF_TO_ANG_VEL (FXS_TICK_HZ >> FXS_ANGLE_TO_ANG_VEL_SHIFT)
+#if FXS_TICK_HZ % (1u << FXS_ANGLE_TO_ANG_VEL_SHIFT) != 0
+#error "FXS_ANGLE_DIFF_TO_ANG_VEL is exact only for a tick rate that is a multiple of 8 Hz"
+#endif
 
 #endif /* FLEXARM_FX_SIGNALS_H */

@@ -3,6 +3,7 @@
 
 #include "ctl_status.h"
 #include "fx.h"
+#include "fx_signals.h"
 
 #include <stddef.h>
 
@@ -119,7 +120,7 @@ static int inv_build(inversion_t *o, const inversion_params_t *p)
     o->ml2 = xn_add(ml, ml);
     o->gamma = gamma;
     o->inv_gamma = xn_sign(gamma) > 0 ? xn_div(xn_one(), gamma) : xn_zero();
-    o->dt = xn_ratio(1, 1000);
+    o->dt = xn_ratio(1, (int64_t)FXS_TICK_HZ); /* one tick, s */
     for (unsigned i = 0; i < INV_MAX_MODES; i++) {
         bool on = i < m;
         o->phie[i] = on ? phie[i] : xn_zero();

@@ -1,7 +1,7 @@
 /*
  * observer.h - discrete linear observer of the flexible dynamics (Lee, Haynes,
  * Wang, Tsai, NBS: eq. 65 "alpha_hat' = A alpha_hat + B u + L (delta - H alpha_hat)",
- * here in discrete "current estimator" form at 1 kHz):
+ * here in discrete "current estimator" form at the tick rate, FXS_TICK_HZ):
  *
  *   correct:  x(k|k)   = x(k|k-1) + M (y(k) - C x(k|k-1) - D u(k-1))
  *   predict:  x(k+1|k) = Phi x(k|k) + Gam u(k)

@@ -39,7 +39,7 @@ typedef struct {
     int32_t s_next;                     /* theta_s(k+1) */
 } slew_t;
 
-/* Design the shaper (fs = 1 kHz) and reset to rest at theta (rad Q27).
+/* Design the shaper (fs = FXS_TICK_HZ) and reset to rest at theta (rad Q27).
  * CTL_OK, CTL_ERR_ARG or CTL_ERR_DEPENDENCY (shaper refused the design). */
 int slew_configure(slew_t *s, const slew_params_t *p, int32_t theta);
 
