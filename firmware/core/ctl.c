@@ -469,12 +469,83 @@ ctl_mode_t ctl_mode(const ctl_t *ctl, unsigned joint)
     return (ctl_mode_t)ctl->j[joint].mode;
 }
 
-static void ctl_out_zero(ctl_joint_out_t *o)
+/* ---------------------------------------------------------------- one tick of one joint
+ * ctl_step_joint runs the blocks below in this order; each is named for what it does
+ * (the double twin, flexarm's ref_ctl.py, has the same blocks under the same names
+ * without the ctl_ prefix). */
+
+/* What the blocks of one joint's tick hand on to each other. */
+typedef struct {
+    int32_t theta;              /* measured angle, rad Q27 */
+    bool held;                  /* the inputs are a sample held from an earlier tick */
+    int32_t acc_in;             /* tip acceleration fed to the filter (0 when invalid), Q24 */
+    int32_t omega;              /* joint rate the laws use, rad/s Q24 */
+    int32_t ths, ws;            /* shaped reference (the unshaped one without a shaper) */
+    inversion_ref_t ir;         /* the move reference as the inversion's desired output */
+    inversion_state_t st;       /* the state the inversion law used (have_state) */
+    bool have_state;
+    int32_t raw;                /* law output, before the switch offset and the limits */
+    int32_t bump_from;          /* bumpless reference: the last command, or the old law now */
+    bool bump_from_law;         /* bump_from is the old law's output (composite switch) */
+    uint8_t flags;              /* CTL_OF_* */
+} ctl_tick_t;
+
+/* no angle, no law: command 0, the laws restart from the next valid sample */
+static void ctl_no_angle(ctl_joint_t *cj, ctl_joint_out_t *o)
 {
-    ctl_zero(o, sizeof *o);
+    o->flags = CTL_OF_NO_THETA;
+    cj->cmd_prev = 0;
+    cj->active_prev = false;
+    cj->have_prev = false;
+    cj->bump_off = 0;
 }
 
-/* the reference at `tick`; ends the move when its last point is reached */
+/* the first valid angle (after configuration or a loss): the rate estimate, the shaper and
+ * the observer restart there; IDLE follows the arm, and so does a joint without a reference
+ * yet (configured, or added by ctl_reconfigure, e.g. HOLD set at configuration): it holds
+ * where the arm is, not at 0 */
+static void ctl_first_angle(ctl_joint_t *cj, const ctl_joint_params_t *jp, int32_t theta, uint32_t tick)
+{
+    cj->theta_prev = theta;
+    cj->omega_f = 0;
+    cj->have_prev = true;
+    cj->prev_gap = 1u;
+    if (cj->mode == CTL_MODE_IDLE || (cj->ref_unset && !cj->ref_moving)) {
+        cj->ref_target = theta;
+        cj->ref_moving = false;
+    }
+    cj->ref_unset = false;
+    if (jp->slew_enabled) {
+        slew_reset(&cj->slew, ctl_ref_pos_at(cj, tick));
+    }
+    if (jp->obs_enabled) {
+        observer_reset(&cj->obs, theta);
+    }
+}
+
+/* joint rate: first-order low-pass of the angle difference (always run, so it is warm).
+ * A held sample adds no difference (it would read as 0 rad/s, then twice the rate): the
+ * estimate keeps its value and the next fresh difference spans the gap. */
+static void ctl_rate_estimate(ctl_joint_t *cj, int32_t theta, bool held)
+{
+    if (held) {
+        if (cj->prev_gap < CTL_HELD_GAP_MAX) {
+            cj->prev_gap = cj->prev_gap < 1u ? 2u : cj->prev_gap + 1u;
+        }
+        return;
+    }
+    int64_t d = ((int64_t)theta - cj->theta_prev) * FXS_ANGLE_DIFF_TO_ANG_VEL; /* Q27 per tick -> Q24 rad/s */
+    if (cj->prev_gap > 1u) {
+        int64_t g = (int64_t)cj->prev_gap; /* round to nearest, ties away from zero */
+        d = d >= 0 ? (d + g / 2) / g : -((-d + g / 2) / g);
+    }
+    int32_t w_raw = fx_sat32(d);
+    cj->omega_f = fx_add_sat(cj->omega_f, fx_mul_q(cj->vel_alpha_q30, fx_sub_sat(w_raw, cj->omega_f), 30u));
+    cj->theta_prev = theta;
+    cj->prev_gap = 1u;
+}
+
+/* the move reference at `tick`; ends the move when its last point is reached */
 static void ctl_reference(ctl_joint_t *cj, uint32_t tick)
 {
     if (cj->ref_moving) {
@@ -494,6 +565,197 @@ static void ctl_reference(ctl_joint_t *cj, uint32_t tick)
     }
 }
 
+/* the references of this tick: in IDLE the reference follows the arm; the first active
+ * tick after IDLE restarts the shaper and the inversion's reference deflection there;
+ * the shaper is fed theta_r(k+1) (slew.h) */
+static void ctl_reference_step(ctl_t *ctl, unsigned j, uint32_t tick, int32_t theta)
+{
+    const ctl_joint_params_t *jp = &ctl->p.joint[j];
+    ctl_joint_t *cj = &ctl->j[j];
+    if (cj->mode == CTL_MODE_IDLE) {
+        cj->ref_moving = false;
+        cj->ref_target = theta;
+    }
+    if (cj->leaving_idle) {
+        cj->leaving_idle = false;
+        if (jp->slew_enabled) {
+            slew_reset(&cj->slew, ctl_ref_pos_at(cj, tick));
+        }
+        if (j == 0u && ctl->p.inv_enabled) {
+            inversion_reset(&ctl->inv);
+        }
+    }
+    ctl_reference(cj, tick);
+    if (jp->slew_enabled) {
+        slew_step(&cj->slew, ctl_ref_pos_at(cj, tick + 1u));
+    }
+}
+
+/* tip acceleration into the Butterworth (always run, so it is warm); an invalid one is
+ * fed as 0 (CTL_OF_NO_ACC) */
+static void ctl_filter_acc(ctl_joint_t *cj, const ctl_joint_params_t *jp, const ctl_inputs_t *in, unsigned j,
+                           ctl_tick_t *t)
+{
+    t->acc_in = 0;
+    if ((in->valid & CTL_IN_ACC(j)) != 0u) {
+        t->acc_in = in->tip_acc[j];
+    } else {
+        t->flags |= CTL_OF_NO_ACC;
+    }
+    if (jp->fb_enabled) {
+        (void)accfb_filter(&cj->fb, t->acc_in);
+    }
+}
+
+/* observer measurement update with the command applied over the last tick; skipped when
+ * one of its measurements is invalid or the sample is held (no new measurement) */
+static void ctl_observer_correct(ctl_joint_t *cj, const ctl_joint_params_t *jp, const ctl_inputs_t *in, unsigned j,
+                                 const ctl_tick_t *t)
+{
+    int32_t y[OBS_MAX_OUTPUTS] = {0, 0, 0};
+    y[OBS_Y_THETA] = t->theta;
+    y[OBS_Y_TIP_ACC] = in->tip_acc[j];
+    y[OBS_Y_STRAIN] = in->strain[j];
+    bool ok = !t->held;
+    for (unsigned k = 0; k < jp->obs.n_outputs; k++) {
+        uint8_t kind = jp->obs.out_kind[k];
+        uint32_t bit = kind == OBS_Y_THETA ? CTL_IN_THETA(j) : (kind == OBS_Y_TIP_ACC ? CTL_IN_ACC(j) : CTL_IN_STRAIN(j));
+        ok = ok && (in->valid & bit) != 0u;
+    }
+    if (ok) {
+        observer_correct(&cj->obs, y, cj->cmd_prev);
+    }
+}
+
+/* the joint rate the laws use: the tachometer, else the observer's estimate, else the
+ * filtered angle difference */
+static int32_t ctl_joint_rate(const ctl_joint_t *cj, const ctl_joint_params_t *jp, const ctl_inputs_t *in, unsigned j)
+{
+    if ((in->valid & CTL_IN_OMEGA(j)) != 0u) {
+        return in->omega[j];
+    }
+    if (jp->obs_enabled) {
+        return observer_theta_dot(&cj->obs);
+    }
+    return cj->omega_f;
+}
+
+/* the shaped reference theta_s(k), w_s(k) (slew.h); the move reference without a shaper */
+static void ctl_shaped_reference(const ctl_joint_t *cj, const ctl_joint_params_t *jp, ctl_tick_t *t)
+{
+    t->ths = cj->theta_r;
+    t->ws = cj->omega_r;
+    if (jp->slew_enabled) {
+        t->ths = slew_pos(&cj->slew);
+        t->ws = slew_vel(&cj->slew);
+    }
+}
+
+/* the shaped slew (sec. 4): velocity amplifier: the shaped velocity w_s open loop;
+ * torque amplifier: PD on the shaped position theta_s */
+static int32_t ctl_slew_law(ctl_joint_t *cj, const ctl_joint_params_t *jp, const ctl_tick_t *t)
+{
+    if (jp->amp == CTL_AMP_VELOCITY) {
+        return t->ws;
+    }
+    return pd_step(&cj->pd, t->ths, t->theta, t->ws, t->omega, 0, false);
+}
+
+/* composite control (sec. 5.2): the shaped slew until t = T (the end of the shaped
+ * profile), then eqs. 24-25 on the target, bumpless against the slew law at T */
+static void ctl_law_composite(ctl_joint_t *cj, const ctl_joint_params_t *jp, uint32_t tick, ctl_tick_t *t)
+{
+    int32_t slew_cmd = ctl_slew_law(cj, jp, t);
+    if (!cj->comp_fb && (int32_t)(tick - cj->comp_switch_tick) >= 0) {
+        cj->comp_fb = true;
+        cj->need_bump = true;
+        t->bump_from = slew_cmd;
+        t->bump_from_law = true;
+    }
+    if (cj->comp_fb) {
+        t->raw = accfb_law(&cj->fb, cj->ref_target, t->theta);
+        t->flags |= CTL_OF_FB_PHASE;
+    } else {
+        t->raw = slew_cmd;
+    }
+}
+
+/* the modal state of u_CL,PD: the modal inputs when valid, else the observer's estimate,
+ * else the reference deflection (CTL_OF_STATE_FALLBACK) */
+static void ctl_inv_cl_state(ctl_t *ctl, unsigned j, const ctl_inputs_t *in, ctl_tick_t *t)
+{
+    const ctl_joint_t *cj = &ctl->j[j];
+    inversion_state_t *st = &t->st;
+    st->theta = t->theta;
+    st->theta_dot = t->omega;
+    if ((in->valid & CTL_IN_MODAL) != 0u) {
+        for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+            st->delta[i] = in->delta[i];
+            st->delta_dot[i] = in->delta_dot[i];
+        }
+    } else if (ctl->p.joint[j].obs_enabled) {
+        for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+            st->delta[i] = observer_delta(&cj->obs, i);
+            st->delta_dot[i] = observer_delta_dot(&cj->obs, i);
+        }
+    } else {
+        inversion_state_t d;
+        inversion_ref_state(&ctl->inv, &t->ir, &d);
+        for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+            st->delta[i] = d.delta[i];
+            st->delta_dot[i] = d.delta_dot[i];
+        }
+        t->flags |= CTL_OF_STATE_FALLBACK;
+    }
+}
+
+/* the law of the joint's mode (ctl.h mode table): t->raw */
+static void ctl_law(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inputs_t *in, ctl_tick_t *t)
+{
+    const ctl_joint_params_t *jp = &ctl->p.joint[j];
+    ctl_joint_t *cj = &ctl->j[j];
+    switch (cj->mode) {
+    case CTL_MODE_HOLD:
+    case CTL_MODE_PD:
+        t->raw = pd_step(&cj->pd, cj->theta_r, t->theta, cj->omega_r, t->omega, cj->acc_r, false);
+        break;
+    case CTL_MODE_PD_FF:
+        t->raw = pd_step(&cj->pd, cj->theta_r, t->theta, cj->omega_r, t->omega, cj->acc_r, true);
+        break;
+    case CTL_MODE_FEEDBACK:
+        t->raw = accfb_law(&cj->fb, cj->theta_r, t->theta); /* eqs. 24-25 */
+        break;
+    case CTL_MODE_COMPOSITE:
+        ctl_law_composite(cj, jp, tick, t);
+        break;
+    case CTL_MODE_SHAPED:
+        t->raw = ctl_slew_law(cj, jp, t);
+        break;
+    case CTL_MODE_SHAPED_FB:
+        /* velocity amplifier: w_s + eq. 24 on theta_s; torque: PD(theta_s) - Ka alpha */
+        if (jp->amp == CTL_AMP_VELOCITY) {
+            t->raw = fx_add_sat(t->ws, accfb_law(&cj->fb, t->ths, t->theta));
+        } else {
+            t->raw = fx_add_sat(pd_step(&cj->pd, t->ths, t->theta, t->ws, t->omega, 0, false),
+                                accfb_law(&cj->fb, t->theta, t->theta));
+        }
+        break;
+    case CTL_MODE_INV_OL:
+        t->raw = inversion_ol(&ctl->inv, &t->ir, t->theta, t->omega);
+        inversion_ref_state(&ctl->inv, &t->ir, &t->st);
+        t->have_state = true;
+        break;
+    case CTL_MODE_INV_CL:
+        ctl_inv_cl_state(ctl, j, in, t);
+        t->raw = inversion_cl(&ctl->inv, &t->ir, &t->st);
+        t->have_state = true;
+        break;
+    default:
+        t->raw = 0;
+        break;
+    }
+}
+
 /* x * f / 2^30 for |x| < 2^62 and f in [0, 2^30], without overflow */
 static int64_t ctl_scale_q30(int64_t x, int32_t f)
 {
@@ -502,6 +764,22 @@ static int64_t ctl_scale_q30(int64_t x, int32_t f)
     return hi * f + fx_rshift_round64(lo * f, 30u);
 }
 
+/* the law plus the switch offset: a pending switch takes up the step from bump_from to
+ * the new law (when a law ran before, or the old law is given); the offset decays by
+ * exp(-1/bumpless_ticks) per tick */
+static int32_t ctl_bumpless(ctl_joint_t *cj, const ctl_tick_t *t)
+{
+    if (cj->need_bump) {
+        cj->need_bump = false;
+        cj->bump_off = ((cj->active_prev || t->bump_from_law) && cj->bump_decay_q30 > 0)
+                           ? ((int64_t)t->bump_from - t->raw) * 65536 : 0;
+    }
+    int64_t c = (int64_t)t->raw + fx_rshift_round64(cj->bump_off, 16u);
+    cj->bump_off = ctl_scale_q30(cj->bump_off, cj->bump_decay_q30);
+    return fx_sat32(c);
+}
+
+/* |cmd| <= out_limit, then |cmd - cmd_prev| <= rate_limit */
 static int32_t ctl_limit(const ctl_joint_params_t *jp, ctl_joint_t *cj, int32_t cmd, uint8_t *flags)
 {
     if (cmd > jp->out_limit) {
@@ -524,267 +802,92 @@ static int32_t ctl_limit(const ctl_joint_params_t *jp, ctl_joint_t *cj, int32_t 
     return cmd;
 }
 
-static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inputs_t *in, ctl_joint_out_t *o)
+/* the amplifier command: the law with the switch offset, limited; IDLE: exactly 0 */
+static int32_t ctl_command(ctl_joint_t *cj, const ctl_joint_params_t *jp, ctl_tick_t *t)
 {
-    const ctl_joint_params_t *jp = &ctl->p.joint[j];
-    ctl_joint_t *cj = &ctl->j[j];
-    bool inv_here = (j == 0u) && ctl->p.inv_enabled;
-    uint8_t flags = 0;
-    ctl_out_zero(o);
-    o->cmd_kind = jp->amp;
-    o->mode = cj->mode;
-
-    if ((in->valid & CTL_IN_THETA(j)) == 0u) {
-        /* no angle, no law: command 0, laws restart from the next valid sample */
-        o->flags = CTL_OF_NO_THETA;
-        cj->cmd_prev = 0;
-        cj->active_prev = false;
-        cj->have_prev = false;
-        cj->bump_off = 0;
-        return;
-    }
-    int32_t theta = in->theta[j];
-    if (!cj->have_prev) {
-        cj->theta_prev = theta;
-        cj->omega_f = 0;
-        cj->have_prev = true;
-        cj->prev_gap = 1u;
-        /* IDLE follows the arm; so does a joint without a reference yet (configured, or
-         * added by ctl_reconfigure, e.g. HOLD set at configuration): hold where the arm is, not at 0 */
-        if (cj->mode == CTL_MODE_IDLE || (cj->ref_unset && !cj->ref_moving)) {
-            cj->ref_target = theta;
-            cj->ref_moving = false;
-        }
-        cj->ref_unset = false;
-        if (jp->slew_enabled) {
-            slew_reset(&cj->slew, ctl_ref_pos_at(cj, tick));
-        }
-        if (jp->obs_enabled) {
-            observer_reset(&cj->obs, theta);
-        }
-    }
-    /* joint rate: filtered difference of the angle (always run, so it is warm); a held
-     * sample adds no difference (it would read as 0 rad/s, then twice the rate): the
-     * estimate keeps its value and the next fresh difference spans the gap */
-    bool held = (in->valid & CTL_IN_HELD(j)) != 0u;
-    if (held) {
-        if (cj->prev_gap < CTL_HELD_GAP_MAX) {
-            cj->prev_gap = cj->prev_gap < 1u ? 2u : cj->prev_gap + 1u;
-        }
-    } else {
-        int64_t d = ((int64_t)theta - cj->theta_prev) * FXS_ANGLE_DIFF_TO_ANG_VEL; /* Q27 per tick -> Q24 rad/s */
-        if (cj->prev_gap > 1u) {
-            int64_t g = (int64_t)cj->prev_gap; /* round to nearest, ties away from zero */
-            d = d >= 0 ? (d + g / 2) / g : -((-d + g / 2) / g);
-        }
-        int32_t w_raw = fx_sat32(d);
-        cj->omega_f = fx_add_sat(cj->omega_f, fx_mul_q(cj->vel_alpha_q30, fx_sub_sat(w_raw, cj->omega_f), 30u));
-        cj->theta_prev = theta;
-        cj->prev_gap = 1u;
-    }
-
-    /* reference generator; IDLE: the reference follows the arm */
     if (cj->mode == CTL_MODE_IDLE) {
-        cj->ref_moving = false;
-        cj->ref_target = theta;
-    }
-    if (cj->leaving_idle) {
-        cj->leaving_idle = false;
-        if (jp->slew_enabled) {
-            slew_reset(&cj->slew, ctl_ref_pos_at(cj, tick));
-        }
-        if (inv_here) {
-            inversion_reset(&ctl->inv);
-        }
-    }
-    ctl_reference(cj, tick);
-    if (jp->slew_enabled) {
-        slew_step(&cj->slew, ctl_ref_pos_at(cj, tick + 1u));
-    }
-
-    /* tip acceleration filter (always run) */
-    int32_t acc_in = 0;
-    if ((in->valid & CTL_IN_ACC(j)) != 0u) {
-        acc_in = in->tip_acc[j];
-    } else {
-        flags |= CTL_OF_NO_ACC;
-    }
-    if (jp->fb_enabled) {
-        (void)accfb_filter(&cj->fb, acc_in);
-    }
-
-    /* observer measurement update with the command applied over the last tick */
-    if (jp->obs_enabled) {
-        int32_t y[OBS_MAX_OUTPUTS] = {0, 0, 0};
-        y[OBS_Y_THETA] = theta;
-        y[OBS_Y_TIP_ACC] = in->tip_acc[j];
-        y[OBS_Y_STRAIN] = in->strain[j];
-        bool ok = !held; /* a held sample is no new measurement */
-        for (unsigned k = 0; k < jp->obs.n_outputs; k++) {
-            uint8_t kind = jp->obs.out_kind[k];
-            uint32_t bit = kind == OBS_Y_THETA ? CTL_IN_THETA(j) : (kind == OBS_Y_TIP_ACC ? CTL_IN_ACC(j) : CTL_IN_STRAIN(j));
-            ok = ok && (in->valid & bit) != 0u;
-        }
-        if (ok) {
-            observer_correct(&cj->obs, y, cj->cmd_prev);
-        }
-    }
-    /* the estimate this tick's law uses (after the measurement update) is the one traced */
-    int32_t est_th = theta, est_w = 0;
-    int32_t est_d[CTL_MAX_MODES] = {0, 0, 0, 0};
-    if (jp->obs_enabled) {
-        est_th = observer_theta(&cj->obs);
-        est_w = observer_theta_dot(&cj->obs);
-        for (unsigned i = 0; i < CTL_MAX_MODES; i++) {
-            est_d[i] = observer_delta(&cj->obs, i);
-        }
-    }
-    int32_t omega;
-    if ((in->valid & CTL_IN_OMEGA(j)) != 0u) {
-        omega = in->omega[j];
-    } else if (jp->obs_enabled) {
-        omega = observer_theta_dot(&cj->obs);
-    } else {
-        omega = cj->omega_f;
-    }
-
-    /* shaped reference */
-    int32_t ths = cj->theta_r, ws = cj->omega_r;
-    if (jp->slew_enabled) {
-        ths = slew_pos(&cj->slew);
-        ws = slew_vel(&cj->slew);
-    }
-
-    inversion_ref_t ir;
-    inversion_state_t st;
-    ir.y = cj->theta_r;
-    ir.y_d = cj->omega_r;
-    ir.y_dd = cj->acc_r;
-    ctl_zero(&st, sizeof st);
-    bool have_state = false;
-
-    int32_t raw = 0;
-    int32_t bump_from = cj->cmd_prev; /* bumpless reference: the last command, or the old law now */
-    bool bump_from_law = false;
-    bool vel_amp = jp->amp == CTL_AMP_VELOCITY;
-    switch (cj->mode) {
-    case CTL_MODE_HOLD:
-    case CTL_MODE_PD:
-        raw = pd_step(&cj->pd, cj->theta_r, theta, cj->omega_r, omega, cj->acc_r, false);
-        break;
-    case CTL_MODE_PD_FF:
-        raw = pd_step(&cj->pd, cj->theta_r, theta, cj->omega_r, omega, cj->acc_r, true);
-        break;
-    case CTL_MODE_FEEDBACK:
-        raw = accfb_law(&cj->fb, cj->theta_r, theta); /* eqs. 24-25 */
-        break;
-    case CTL_MODE_COMPOSITE: {
-        int32_t slew_cmd = vel_amp ? ws : pd_step(&cj->pd, ths, theta, ws, omega, 0, false);
-        if (!cj->comp_fb && (int32_t)(tick - cj->comp_switch_tick) >= 0) {
-            /* t = T: the shaped profile has ended (sec. 5.2); bumpless against the slew law at T */
-            cj->comp_fb = true;
-            cj->need_bump = true;
-            bump_from = slew_cmd;
-            bump_from_law = true;
-        }
-        if (cj->comp_fb) {
-            raw = accfb_law(&cj->fb, cj->ref_target, theta);
-            flags |= CTL_OF_FB_PHASE;
-            break;
-        }
-        raw = slew_cmd;
-        break;
-    }
-    case CTL_MODE_SHAPED:
-        raw = vel_amp ? ws : pd_step(&cj->pd, ths, theta, ws, omega, 0, false);
-        break;
-    case CTL_MODE_SHAPED_FB:
-        if (vel_amp) {
-            raw = fx_add_sat(ws, accfb_law(&cj->fb, ths, theta));
-        } else {
-            raw = fx_add_sat(pd_step(&cj->pd, ths, theta, ws, omega, 0, false), accfb_law(&cj->fb, theta, theta));
-        }
-        break;
-    case CTL_MODE_INV_OL:
-        raw = inversion_ol(&ctl->inv, &ir, theta, omega);
-        inversion_ref_state(&ctl->inv, &ir, &st);
-        have_state = true;
-        break;
-    case CTL_MODE_INV_CL:
-        st.theta = theta;
-        st.theta_dot = omega;
-        if ((in->valid & CTL_IN_MODAL) != 0u) {
-            for (unsigned i = 0; i < INV_MAX_MODES; i++) {
-                st.delta[i] = in->delta[i];
-                st.delta_dot[i] = in->delta_dot[i];
-            }
-        } else if (jp->obs_enabled) {
-            for (unsigned i = 0; i < INV_MAX_MODES; i++) {
-                st.delta[i] = observer_delta(&cj->obs, i);
-                st.delta_dot[i] = observer_delta_dot(&cj->obs, i);
-            }
-        } else {
-            inversion_state_t d;
-            inversion_ref_state(&ctl->inv, &ir, &d);
-            for (unsigned i = 0; i < INV_MAX_MODES; i++) {
-                st.delta[i] = d.delta[i];
-                st.delta_dot[i] = d.delta_dot[i];
-            }
-            flags |= CTL_OF_STATE_FALLBACK;
-        }
-        raw = inversion_cl(&ctl->inv, &ir, &st);
-        have_state = true;
-        break;
-    default:
-        raw = 0;
-        break;
-    }
-    if (inv_here) {
-        inversion_advance(&ctl->inv, &ir); /* reference deflection along the desired trajectory, one tick */
-    }
-
-    int32_t cmd = 0;
-    if (cj->mode != CTL_MODE_IDLE) {
-        if (cj->need_bump) {
-            cj->need_bump = false;
-            cj->bump_off = ((cj->active_prev || bump_from_law) && cj->bump_decay_q30 > 0)
-                               ? ((int64_t)bump_from - raw) * 65536 : 0;
-        }
-        int64_t c = (int64_t)raw + fx_rshift_round64(cj->bump_off, 16u);
-        cj->bump_off = ctl_scale_q30(cj->bump_off, cj->bump_decay_q30);
-        cmd = ctl_limit(jp, cj, fx_sat32(c), &flags);
-        cj->active_prev = true;
-    } else {
         cj->need_bump = false;
         cj->bump_off = 0;
         cj->active_prev = false;
+        return 0;
     }
-    if (jp->obs_enabled) {
-        observer_predict(&cj->obs, cmd);
-    }
+    int32_t cmd = ctl_limit(jp, cj, ctl_bumpless(cj, t), &t->flags);
+    cj->active_prev = true;
+    return cmd;
+}
 
+/* the traced signals of the tick; the estimate is the one this tick's law used (after the
+ * measurement update, before the time update) */
+static void ctl_trace(const ctl_t *ctl, unsigned j, const ctl_tick_t *t, int32_t cmd, ctl_joint_out_t *o)
+{
+    const ctl_joint_params_t *jp = &ctl->p.joint[j];
+    const ctl_joint_t *cj = &ctl->j[j];
+    uint8_t flags = t->flags;
     if (cj->ref_moving) {
         flags |= CTL_OF_MOVING;
     }
-    if (jp->slew_enabled && (ths != cj->theta_r || ws != 0)) {
+    if (jp->slew_enabled && (t->ths != cj->theta_r || t->ws != 0)) {
         flags |= CTL_OF_SHAPING;
     }
     o->cmd = cmd;
-    o->raw_cmd = raw;
+    o->raw_cmd = t->raw;
     o->flags = flags;
     o->theta_ref = cj->theta_r;
     o->omega_ref = cj->omega_r;
     o->acc_ref = cj->acc_r;
-    o->theta_sref = ths;
-    o->omega_sref = ws;
-    o->acc_filt = jp->fb_enabled ? cj->fb.acc_f : acc_in;
-    o->omega_used = omega;
-    o->est_theta = est_th;
-    o->est_omega = jp->obs_enabled ? est_w : omega;
+    o->theta_sref = t->ths;
+    o->omega_sref = t->ws;
+    o->acc_filt = jp->fb_enabled ? cj->fb.acc_f : t->acc_in;
+    o->omega_used = t->omega;
+    o->est_theta = jp->obs_enabled ? observer_theta(&cj->obs) : t->theta;
+    o->est_omega = jp->obs_enabled ? observer_theta_dot(&cj->obs) : t->omega;
     for (unsigned i = 0; i < CTL_MAX_MODES; i++) {
-        o->est_delta[i] = have_state ? st.delta[i] : est_d[i];
+        o->est_delta[i] = t->have_state ? t->st.delta[i] : (jp->obs_enabled ? observer_delta(&cj->obs, i) : 0);
     }
-    o->y_out = (inv_here && have_state) ? inversion_output(&ctl->inv, &st) : theta;
+    o->y_out = (j == 0u && ctl->p.inv_enabled && t->have_state) ? inversion_output(&ctl->inv, &t->st) : t->theta;
+}
+
+static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inputs_t *in, ctl_joint_out_t *o)
+{
+    const ctl_joint_params_t *jp = &ctl->p.joint[j];
+    ctl_joint_t *cj = &ctl->j[j];
+    o->cmd_kind = jp->amp; /* *o is zero (ctl_step) */
+    o->mode = cj->mode;
+    if ((in->valid & CTL_IN_THETA(j)) == 0u) {
+        ctl_no_angle(cj, o);
+        return;
+    }
+    ctl_tick_t t; /* every field is set before it is read (st: by the inversion laws, have_state) */
+    t.theta = in->theta[j];
+    t.held = (in->valid & CTL_IN_HELD(j)) != 0u;
+    t.flags = 0;
+    t.have_state = false;
+    t.raw = 0;
+    t.bump_from = cj->cmd_prev;
+    t.bump_from_law = false;
+    if (!cj->have_prev) {
+        ctl_first_angle(cj, jp, t.theta, tick);
+    }
+    ctl_rate_estimate(cj, t.theta, t.held);
+    ctl_reference_step(ctl, j, tick, t.theta);
+    ctl_filter_acc(cj, jp, in, j, &t);
+    if (jp->obs_enabled) {
+        ctl_observer_correct(cj, jp, in, j, &t);
+    }
+    t.omega = ctl_joint_rate(cj, jp, in, j);
+    ctl_shaped_reference(cj, jp, &t);
+    t.ir.y = cj->theta_r;
+    t.ir.y_d = cj->omega_r;
+    t.ir.y_dd = cj->acc_r;
+    ctl_law(ctl, j, tick, in, &t);
+    if (j == 0u && ctl->p.inv_enabled) {
+        inversion_advance(&ctl->inv, &t.ir); /* reference deflection along the desired trajectory, one tick */
+    }
+    int32_t cmd = ctl_command(cj, jp, &t);
+    ctl_trace(ctl, j, &t, cmd, o);
+    if (jp->obs_enabled) {
+        observer_predict(&cj->obs, cmd);
+    }
     cj->cmd_prev = cmd;
 }
 

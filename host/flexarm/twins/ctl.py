@@ -20,15 +20,36 @@ from flexarm.design.ctl_config import MODE_ID, MODES, PROFILES
 from flexarm.twins.inversion import InversionLaw
 from flexarm.twins.observer import Observer
 
-FS = 1000.0
+FS = 1000.0   # tick rate, Hz (fx_signals.h FXS_TICK_HZ): every rate dependence of the twin derives from it
 TRAJ_KIND = {1: "cosine", 2: "pulse", 3: "quintic"}
 F_SAT, F_RATE, F_MOVING, F_SHAPING, F_FB, F_NO_ACC, F_FALLBACK, F_NO_THETA = (1, 2, 4, 8, 16, 32, 64, 128)
+HELD_GAP_MAX = 1000   # ticks: bound of the held-sample gap counter (ctl.c CTL_HELD_GAP_MAX)
 
 
 def _same(a, b):
     """Equal quantized configurations (dataclasses holding numpy arrays)."""
     import pickle
     return pickle.dumps(a) == pickle.dumps(b)
+
+
+def _valid(values, j):
+    """values[j] when it is given (its CTL_IN_* bit set), else None."""
+    return values[j] if values is not None and j < len(values) and values[j] is not None else None
+
+
+class _Tick:
+    """What the blocks of one joint's tick hand on to each other (ctl.c ctl_tick_t)."""
+    __slots__ = ("theta", "held", "acc_in", "alpha", "omega", "ths", "ws", "state", "raw", "bump_from",
+                 "bump_from_law", "flags")
+
+    def __init__(self, theta, held, cmd_prev):
+        self.theta, self.held = theta, held
+        self.acc_in = self.alpha = self.omega = self.ths = self.ws = 0.0
+        self.state = None       # (theta, theta_dot, delta, delta_dot) the inversion law used
+        self.raw = 0.0          # law output, before the switch offset and the limits
+        self.bump_from = cmd_prev
+        self.bump_from_law = False
+        self.flags = 0
 
 
 class _Traj:
@@ -254,142 +275,234 @@ class RefController:
     def _accfb(c, alpha, th_d, th):
         return c.fb["kp"] * (th_d - th) - c.fb["ka"] * alpha   # eqs. 24-25
 
-    def _step_joint(self, j, tick, theta, omega, tip_acc, strain, delta, delta_dot, held=False):
-        cj, c = self.j[j], self.j[j].c
-        mode = MODES[cj.mode]
-        inv_here = j == 0 and self.inv is not None
-        flags = 0
-        out = {"mode": cj.mode}
-        th = theta[j] if j < len(theta) else None
-        if th is None:
-            cj.cmd_prev = 0.0
-            cj.active_prev = False
-            cj.have_prev = False
-            cj.bump_off = 0.0
-            out.update(cmd=0.0, flags=F_NO_THETA)
-            return out
-        if not cj.have_prev:
-            cj.theta_prev, cj.omega_f, cj.have_prev, cj.prev_gap = th, 0.0, True, 1
-            if mode == "idle":
-                cj.ref_target, cj.moving = th, False
-            if cj.slew:
-                cj.slew.reset(cj.ref_pos_at(tick))
-            if cj.obs:
-                cj.obs.reset(th)
-        if held:   # a held sample adds no angle difference; the next fresh one spans the gap
-            cj.prev_gap = min(cj.prev_gap + 1, 1000)
-        else:
-            w_raw = (th - cj.theta_prev) * FS / cj.prev_gap
-            cj.omega_f += cj.alpha * (w_raw - cj.omega_f)
-            cj.theta_prev, cj.prev_gap = th, 1
-        if mode == "idle":
-            cj.moving, cj.ref_target = False, th
-        if cj.leaving_idle:
-            cj.leaving_idle = False
-            if cj.slew:
-                cj.slew.reset(cj.ref_pos_at(tick))
-            if inv_here:
-                self.inv.reset()
+    # One tick of one joint: the blocks of ctl.c's ctl_step_joint, in the same order and under
+    # the same names (ctl.c's static ctl_X is _X here).
+
+    @staticmethod
+    def _no_angle(cj, out):
+        """No angle, no law: command 0, the laws restart from the next valid sample."""
+        cj.cmd_prev = 0.0
+        cj.active_prev = False
+        cj.have_prev = False
+        cj.bump_off = 0.0
+        out.update(cmd=0.0, flags=F_NO_THETA)
+
+    @staticmethod
+    def _first_angle(cj, th, tick):
+        """The first valid angle: the rate estimate, the shaper and the observer restart there;
+        IDLE takes the reference from the arm."""
+        cj.theta_prev, cj.omega_f, cj.have_prev, cj.prev_gap = th, 0.0, True, 1
+        if MODES[cj.mode] == "idle":
+            cj.ref_target, cj.moving = th, False
+        if cj.slew:
+            cj.slew.reset(cj.ref_pos_at(tick))
+        if cj.obs:
+            cj.obs.reset(th)
+
+    @staticmethod
+    def _rate_estimate(cj, th, held):
+        """Joint rate: first-order low-pass of the angle difference. A held sample adds no
+        difference; the next fresh one spans the gap."""
+        if held:
+            cj.prev_gap = min(cj.prev_gap + 1, HELD_GAP_MAX)
+            return
+        w_raw = (th - cj.theta_prev) * FS / cj.prev_gap
+        cj.omega_f += cj.alpha * (w_raw - cj.omega_f)
+        cj.theta_prev, cj.prev_gap = th, 1
+
+    @staticmethod
+    def _reference(cj, tick):
+        """The move reference at `tick`; ends the move when its last point is reached."""
         if cj.moving:
             cj.theta_r, cj.omega_r, cj.acc_r = cj.traj.eval(tick)
             if cj.traj.done(tick):
                 cj.moving, cj.ref_target = False, cj.theta_r
         else:
             cj.theta_r, cj.omega_r, cj.acc_r = cj.ref_target, 0.0, 0.0
+
+    def _reference_step(self, j, tick, th):
+        """The references of this tick: IDLE follows the arm; the first active tick after IDLE
+        restarts the shaper and the inversion's reference deflection; the shaper is fed
+        theta_r(k+1)."""
+        cj = self.j[j]
+        if MODES[cj.mode] == "idle":
+            cj.moving, cj.ref_target = False, th
+        if cj.leaving_idle:
+            cj.leaving_idle = False
+            if cj.slew:
+                cj.slew.reset(cj.ref_pos_at(tick))
+            if j == 0 and self.inv is not None:
+                self.inv.reset()
+        self._reference(cj, tick)
         if cj.slew:
             cj.slew.step(cj.ref_pos_at(tick + 1))
-        acc_ok = tip_acc is not None and j < len(tip_acc) and tip_acc[j] is not None
-        acc_in = tip_acc[j] if acc_ok else 0.0
-        if not acc_ok:
-            flags |= F_NO_ACC
-        alpha = cj.fb.step(acc_in) if cj.fb else acc_in
+
+    @staticmethod
+    def _filter_acc(cj, tip_acc, j, t):
+        """Tip acceleration into the Butterworth; an invalid one is fed as 0 (F_NO_ACC)."""
+        acc = _valid(tip_acc, j)
+        t.acc_in = acc if acc is not None else 0.0
+        if acc is None:
+            t.flags |= F_NO_ACC
+        t.alpha = cj.fb.step(t.acc_in) if cj.fb else t.acc_in
+
+    @staticmethod
+    def _observer_correct(cj, tip_acc, strain, j, t):
+        """Observer measurement update with the command of the last tick; skipped when one of
+        its measurements is missing or the sample is held."""
+        ys = {0: t.theta, 1: _valid(tip_acc, j), 2: _valid(strain, j)}
+        kinds = cj.c.obs.out_kind
+        if not t.held and all(ys[k] is not None for k in kinds):
+            cj.obs.correct([ys[k] for k in kinds], cj.cmd_prev)
+
+    @staticmethod
+    def _joint_rate(cj, omega, j):
+        """The joint rate the laws use: tachometer, else observer, else the filtered difference."""
+        w = _valid(omega, j)
+        if w is not None:
+            return w
         if cj.obs:
-            ys = {0: th, 1: tip_acc[j] if acc_ok else None,
-                  2: strain[j] if strain is not None and strain[j] is not None else None}
-            kinds = c.obs.out_kind
-            if not held and all(ys[k] is not None for k in kinds):
-                cj.obs.correct([ys[k] for k in kinds], cj.cmd_prev)
-        est = cj.obs.x.copy() if cj.obs else None
-        if omega is not None and j < len(omega) and omega[j] is not None:
-            w = omega[j]
+            return cj.obs.x[cj.c.obs.m_obs + 1]
+        return cj.omega_f
+
+    @staticmethod
+    def _shaped_reference(cj, t):
+        """theta_s(k), w_s(k); the move reference without a shaper."""
+        t.ths, t.ws = (cj.slew.s_now, cj.slew.vel) if cj.slew else (cj.theta_r, cj.omega_r)
+
+    def _slew_law(self, cj, t):
+        """The shaped slew: velocity amplifier w_s open loop; torque amplifier PD on theta_s."""
+        if cj.c.amp == "velocity":
+            return t.ws
+        return self._pd(cj.c, t.ths, t.theta, t.ws, t.omega, 0.0, False)
+
+    def _law_composite(self, cj, tick, t):
+        """Composite control: the shaped slew until t = T, then eqs. 24-25 on the target,
+        bumpless against the slew law at T."""
+        slew_cmd = self._slew_law(cj, t)
+        if not cj.comp_fb and tick - cj.comp_switch >= 0:
+            cj.comp_fb, cj.need_bump = True, True
+            t.bump_from, t.bump_from_law = slew_cmd, True
+        if cj.comp_fb:
+            t.raw = self._accfb(cj.c, t.alpha, cj.ref_target, t.theta)
+            t.flags |= F_FB
+        else:
+            t.raw = slew_cmd
+
+    def _inv_cl_state(self, cj, delta, delta_dot, t):
+        """The modal state of u_CL,PD: modal inputs, else the observer, else the reference
+        deflection (F_FALLBACK)."""
+        m = self.inv.md.m
+        if delta is not None:
+            dl, dd = np.asarray(delta[:m], float), np.asarray(delta_dot[:m], float)
         elif cj.obs:
-            w = cj.obs.x[c.obs.m_obs + 1]
+            mo = cj.c.obs.m_obs
+            dl = np.zeros(m)
+            dd = np.zeros(m)
+            dl[:mo] = cj.obs.x[1:mo + 1][:m]
+            dd[:mo] = cj.obs.x[mo + 2:][:m]
         else:
-            w = cj.omega_f
-        ths, ws = (cj.slew.s_now, cj.slew.vel) if cj.slew else (cj.theta_r, cj.omega_r)
-        vel_amp = c.amp == "velocity"
-        raw, bump_from, bump_from_law = 0.0, cj.cmd_prev, False
-        state = None
+            _, _, dl, dd = self.inv.ref_state(cj.theta_r, cj.omega_r)
+            t.flags |= F_FALLBACK
+        t.state = (t.theta, t.omega, dl, dd)
+
+    def _law(self, j, tick, delta, delta_dot, t):
+        """The law of the joint's mode: t.raw."""
+        cj = self.j[j]
+        c, mode = cj.c, MODES[cj.mode]
         if mode in ("hold", "pd"):
-            raw = self._pd(c, cj.theta_r, th, cj.omega_r, w, cj.acc_r, False)
+            t.raw = self._pd(c, cj.theta_r, t.theta, cj.omega_r, t.omega, cj.acc_r, False)
         elif mode == "pd_ff":
-            raw = self._pd(c, cj.theta_r, th, cj.omega_r, w, cj.acc_r, True)
+            t.raw = self._pd(c, cj.theta_r, t.theta, cj.omega_r, t.omega, cj.acc_r, True)
         elif mode == "feedback":
-            raw = self._accfb(c, alpha, cj.theta_r, th)
-        elif mode in ("composite", "shaped"):
-            slew_cmd = ws if vel_amp else self._pd(c, ths, th, ws, w, 0.0, False)
-            raw = slew_cmd
-            if mode == "composite":
-                if not cj.comp_fb and tick - cj.comp_switch >= 0:
-                    cj.comp_fb, cj.need_bump = True, True
-                    bump_from, bump_from_law = slew_cmd, True
-                if cj.comp_fb:
-                    raw = self._accfb(c, alpha, cj.ref_target, th)
-                    flags |= F_FB
+            t.raw = self._accfb(c, t.alpha, cj.theta_r, t.theta)
+        elif mode == "composite":
+            self._law_composite(cj, tick, t)
+        elif mode == "shaped":
+            t.raw = self._slew_law(cj, t)
         elif mode == "shaped_fb":
-            if vel_amp:
-                raw = ws + self._accfb(c, alpha, ths, th)
+            if c.amp == "velocity":
+                t.raw = t.ws + self._accfb(c, t.alpha, t.ths, t.theta)
             else:
-                raw = self._pd(c, ths, th, ws, w, 0.0, False) + self._accfb(c, alpha, th, th)
+                t.raw = self._pd(c, t.ths, t.theta, t.ws, t.omega, 0.0, False) + self._accfb(c, t.alpha, t.theta,
+                                                                                           t.theta)
         elif mode == "inversion_ol":
-            raw = self.inv.ol(cj.theta_r, cj.omega_r, cj.acc_r, th, w)
-            state = self.inv.ref_state(cj.theta_r, cj.omega_r)
+            t.raw = self.inv.ol(cj.theta_r, cj.omega_r, cj.acc_r, t.theta, t.omega)
+            t.state = self.inv.ref_state(cj.theta_r, cj.omega_r)
         elif mode == "inversion_cl":
-            m = self.inv.md.m
-            if delta is not None:
-                dl, dd = np.asarray(delta[:m], float), np.asarray(delta_dot[:m], float)
-            elif cj.obs:
-                mo = c.obs.m_obs
-                dl = np.zeros(m)
-                dd = np.zeros(m)
-                dl[:mo] = cj.obs.x[1:mo + 1][:m]
-                dd[:mo] = cj.obs.x[mo + 2:][:m]
-            else:
-                _, _, dl, dd = self.inv.ref_state(cj.theta_r, cj.omega_r)
-                flags |= F_FALLBACK
-            raw = self.inv.cl(cj.theta_r, cj.omega_r, cj.acc_r, th, w, dl, dd)
-            state = (th, w, dl, dd)
-        if inv_here:
-            self.inv.advance(cj.theta_r, cj.omega_r, cj.acc_r)
-        cmd = 0.0
-        if mode != "idle":
-            if cj.need_bump:
-                cj.need_bump = False
-                cj.bump_off = (bump_from - raw) if ((cj.active_prev or bump_from_law) and cj.decay > 0) else 0.0
-            cmd = raw + cj.bump_off
-            cj.bump_off *= cj.decay
-            if cmd > c.out_limit:
-                cmd, flags = c.out_limit, flags | F_SAT
-            elif cmd < -c.out_limit:
-                cmd, flags = -c.out_limit, flags | F_SAT
-            if c.rate_limit > 0:
-                lo, hi = cj.cmd_prev - c.rate_limit, cj.cmd_prev + c.rate_limit
-                if cmd > hi:
-                    cmd, flags = hi, flags | F_RATE
-                elif cmd < lo:
-                    cmd, flags = lo, flags | F_RATE
-            cj.active_prev = True
-        else:
+            self._inv_cl_state(cj, delta, delta_dot, t)
+            _, _, dl, dd = t.state
+            t.raw = self.inv.cl(cj.theta_r, cj.omega_r, cj.acc_r, t.theta, t.omega, dl, dd)
+
+    @staticmethod
+    def _bumpless(cj, t):
+        """The law plus the switch offset, which decays by exp(-1/bumpless_ticks) per tick."""
+        if cj.need_bump:
+            cj.need_bump = False
+            cj.bump_off = (t.bump_from - t.raw) if ((cj.active_prev or t.bump_from_law) and cj.decay > 0) else 0.0
+        cmd = t.raw + cj.bump_off
+        cj.bump_off *= cj.decay
+        return cmd
+
+    @staticmethod
+    def _limit(c, cj, cmd, t):
+        """|cmd| <= out_limit, then |cmd - cmd_prev| <= rate_limit."""
+        if cmd > c.out_limit:
+            cmd, t.flags = c.out_limit, t.flags | F_SAT
+        elif cmd < -c.out_limit:
+            cmd, t.flags = -c.out_limit, t.flags | F_SAT
+        if c.rate_limit > 0:
+            lo, hi = cj.cmd_prev - c.rate_limit, cj.cmd_prev + c.rate_limit
+            if cmd > hi:
+                cmd, t.flags = hi, t.flags | F_RATE
+            elif cmd < lo:
+                cmd, t.flags = lo, t.flags | F_RATE
+        return cmd
+
+    def _command(self, cj, t):
+        """The amplifier command: the law with the switch offset, limited; IDLE: exactly 0."""
+        if MODES[cj.mode] == "idle":
             cj.need_bump, cj.bump_off, cj.active_prev = False, 0.0, False
+            return 0.0
+        cmd = self._limit(cj.c, cj, self._bumpless(cj, t), t)
+        cj.active_prev = True
+        return cmd
+
+    @staticmethod
+    def _trace(cj, t, cmd, out):
+        """The traced signals; the estimate is the one this tick's law used (before the time update)."""
+        flags = t.flags | (F_MOVING if cj.moving else 0)
+        out.update(cmd=cmd, raw_cmd=t.raw, flags=flags, theta_ref=cj.theta_r, omega_ref=cj.omega_r,
+                   acc_ref=cj.acc_r, theta_sref=t.ths, omega_sref=t.ws, acc_filt=t.alpha, omega_used=t.omega)
+        if cj.obs:
+            out["est"] = cj.obs.x.copy()
+        if t.state is not None:
+            out["est_delta"] = list(t.state[2])
+
+    def _step_joint(self, j, tick, theta, omega, tip_acc, strain, delta, delta_dot, held=False):
+        """Twin of ctl_step_joint."""
+        cj = self.j[j]
+        out = {"mode": cj.mode}
+        th = theta[j] if j < len(theta) else None
+        if th is None:
+            self._no_angle(cj, out)
+            return out
+        t = _Tick(th, held, cj.cmd_prev)
+        if not cj.have_prev:
+            self._first_angle(cj, th, tick)
+        self._rate_estimate(cj, th, held)
+        self._reference_step(j, tick, th)
+        self._filter_acc(cj, tip_acc, j, t)
+        if cj.obs:
+            self._observer_correct(cj, tip_acc, strain, j, t)
+        t.omega = self._joint_rate(cj, omega, j)
+        self._shaped_reference(cj, t)
+        self._law(j, tick, delta, delta_dot, t)
+        if j == 0 and self.inv is not None:
+            self.inv.advance(cj.theta_r, cj.omega_r, cj.acc_r)
+        cmd = self._command(cj, t)
+        self._trace(cj, t, cmd, out)
         if cj.obs:
             cj.obs.predict(cmd)
-        if cj.moving:
-            flags |= F_MOVING
-        out.update(cmd=cmd, raw_cmd=raw, flags=flags, theta_ref=cj.theta_r, omega_ref=cj.omega_r,
-                   acc_ref=cj.acc_r, theta_sref=ths, omega_sref=ws, acc_filt=alpha, omega_used=w)
-        if est is not None:
-            out["est"] = est
-        if state is not None:
-            out["est_delta"] = list(state[2])
         cj.cmd_prev = cmd
         return out
