@@ -25,5 +25,5 @@ bench-core: $(BENCH_DRIVER) lib
 	@$(call callgrind_per_sample,butter,8th-order 7 Hz / 1 kHz Butterworth)
 	@$(call callgrind_per_sample,q31trunc,same coefficients in the truncating Q31 DF-I kernel)
 	@$(call callgrind_per_sample,shaper,ZVD x ZVD two-link shaper / 9 impulses)
-	@$(call callgrind_per_sample,traj,cosine trajectory evaluation in W56)
+	@$(call callgrind_per_sample,traj,cycloid trajectory evaluation in W56)
 	@$(PY) tests/bench/bench_filter_snr.py

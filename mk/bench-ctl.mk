@@ -21,7 +21,7 @@ endef
 .PHONY: bench-ctl
 bench-ctl: $(BENCH_CTL_DRIVER)
 	@echo "== bench-ctl: controller step"
-	@$(call callgrind_per_tick,pd,one joint PD on a cosine move)
+	@$(call callgrind_per_tick,pd,one joint PD on a cycloid move)
 	@$(call callgrind_per_tick,composite,two joints composite: shaper + Butterworth + traj)
 	@$(call callgrind_per_tick,shaped_fb,two joints shaped reference + feedback)
 	@$(call callgrind_per_tick,inv_ol,one-link inversion u_OL + internal dynamics)

@@ -322,7 +322,7 @@ static bool ctl_joint_ok(const ctl_t *ctl, unsigned joint)
 }
 
 /* the move's point at a tick; the point of tick + 1 evaluated for the shaper is
- * kept for the next step (traj_eval of the cosine profile costs a sin/cos) */
+ * kept for the next step (traj_eval of the cycloid costs a sin/cos) */
 static void ctl_traj_at(ctl_joint_t *cj, uint32_t tick, traj_point_t *pt)
 {
     if (cj->next_valid && cj->next_tick == tick) {
@@ -426,7 +426,7 @@ int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_
         cj->ref_moving = false;
         cj->ref_target = target;
     } else {
-        traj_type_t type = profile == CTL_PROFILE_CYCLOID ? TRAJ_COSINE
+        traj_type_t type = profile == CTL_PROFILE_CYCLOID ? TRAJ_CYCLOID
                          : (profile == CTL_PROFILE_VPULSE ? TRAJ_PULSE : TRAJ_QUINTIC);
         traj_t t;
         /* a distance beyond int32 (start saturated at one end, target at the other) is

@@ -105,7 +105,7 @@ typedef enum {
 
 typedef enum {
     CTL_PROFILE_STEP = 0,    /* reference jumps to the target (duration ignored) */
-    CTL_PROFILE_CYCLOID = 1, /* w = (D/T)(1 - cos(2 pi t/T)): De Luca-Siciliano sec. 5 */
+    CTL_PROFILE_CYCLOID = 1, /* cycloid, w = (D/T)(1 - cos(2 pi t/T)): De Luca-Siciliano sec. 5 (traj.h) */
     CTL_PROFILE_VPULSE = 2,  /* w = D/T for 0 <= t < T: the velocity pulse of Hillsley-Yurkovich */
     CTL_PROFILE_QUINTIC = 3, /* minimum jerk (traj.h TRAJ_QUINTIC) */
     CTL_PROFILE_COUNT = 4

@@ -51,7 +51,7 @@ traj_status_t traj_init(traj_t *t, traj_type_t type, uint32_t start_tick, uint32
 {
     int64_t end = (int64_t)p0_q27 + dist_q27;
 
-    if (type != TRAJ_COSINE && type != TRAJ_QUINTIC && type != TRAJ_PULSE) {
+    if (type != TRAJ_CYCLOID && type != TRAJ_QUINTIC && type != TRAJ_PULSE) {
         return TRAJ_E_TYPE;
     }
     if (duration_ticks == 0u || duration_ticks >= 0x80000000u) {
@@ -164,7 +164,7 @@ void traj_eval(const traj_t *t, uint32_t tick, traj_point_t *out)
     /* s = el / N from the reciprocal: error < 2 LSB of W56 for el < 2^31 */
     s = (int64_t)((uint64_t)el * t->inv_n_w56 + (((uint64_t)el * t->inv_n_frac) >> 32));
     switch (t->type) {
-    case TRAJ_COSINE: {
+    case TRAJ_CYCLOID: {
         int64_t sn;
         int64_t cs;
         traj_sincos_turn(s, &sn, &cs);

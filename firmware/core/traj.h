@@ -4,8 +4,10 @@
  * A move of distance D from p0, starting at tick k0, lasting N ticks (T = N / fs):
  * with s = (k - k0) / N in [0, 1] and theta = 2 pi s,
  *
- * - TRAJ_COSINE: De Luca & Siciliano, section 5 (velocity (D/T)(1 - cos(2 pi t/T));
- *   their study uses D = 90 deg, T = 2 s):
+ * - TRAJ_CYCLOID: cycloidal motion, the desired output of De Luca & Siciliano, section 5:
+ *   velocity y_d'(t) = (D/T) [1 - cos(2 pi t/T)] (their study: D = 90 deg, T = 2 s,
+ *   written (90/T)[1 - cos(360 t/T)] deg/s); its integral, the position below, traces
+ *   a cycloid (the path of a point on a rolling circle):
  *       p = p0 + D (s - sin(theta) / (2 pi))
  *       v = (D / T) (1 - cos(theta))
  *       a = (D / T^2) 2 pi sin(theta)
@@ -19,7 +21,7 @@
  *           -(D/T) fs at k = k0 + N, 0 elsewhere (the discrete derivative).
  *
  * Before k0 the point is (p0, 0, 0); from k0 + N on it is exactly (p0 + D, 0, 0).
- * The cosine and quintic profiles are exact at both ends: s = 0 and s = 1 give
+ * The cycloid and quintic profiles are exact at both ends: s = 0 and s = 1 give
  * p0 / p0 + D, zero velocity and zero acceleration without rounding residue.
  *
  * Formats (fx_signals.h): position Q27 rad, velocity Q24 rad/s, acceleration Q20
@@ -30,7 +32,7 @@
  * constants (2^56 / N as integer part + Q32 fraction, so s = el / N is within 2 LSB of
  * W56; D fs / (8 N) with 14 extra fraction bits for the velocity; D fs^2 / (2^7 N^2)
  * with 15 extra bits for the acceleration, or a flag to take the per-tick division path
- * when that scale does not fit int64). TRAJ_COSINE evaluates sin/cos of 2 pi s by an
+ * when that scale does not fit int64). TRAJ_CYCLOID evaluates sin/cos of 2 pi s by an
  * exact quarter-turn reduction of s and a Horner polynomial on |r| <= pi/4 (truncation
  * below 2^-44). Cost on the Cortex-M4: see `make bench-target` (traj_eval rows).
  */
@@ -44,7 +46,7 @@
 
 #define TRAJ_FS_MAX 100000u
 
-typedef enum { TRAJ_COSINE = 0, TRAJ_QUINTIC = 1, TRAJ_PULSE = 2 } traj_type_t;
+typedef enum { TRAJ_CYCLOID = 0, TRAJ_QUINTIC = 1, TRAJ_PULSE = 2 } traj_type_t;
 
 typedef enum {
     TRAJ_OK = 0,

@@ -1,7 +1,7 @@
 /* Driver for `make bench` (callgrind): runs one core kernel over N samples.
  *   bench_core_driver butter N   8th-order 7 Hz / 1 kHz Butterworth (two-link design)
  *   bench_core_driver shaper N   ZVD x ZVD shaper of the two-link modes (9 impulses)
- *   bench_core_driver traj N     De Luca-Siciliano cosine profile (90 deg in 2 s), one eval per tick
+ *   bench_core_driver traj N     De Luca-Siciliano cycloid profile (90 deg in 2 s), one eval per tick
  *   bench_core_driver q31trunc N the same Butterworth coefficients in the common
  *                                truncating DF-I kernel (no error feedback), for comparison
  * The instruction count per sample is the difference of two runs divided by the
@@ -68,7 +68,7 @@ int main(int argc, char **argv)
     } else if (strcmp(argv[1], "traj") == 0) {
         traj_t t;
         traj_point_t pt;
-        if (traj_init(&t, TRAJ_COSINE, 0u, 0x7FFFFFFFu, 1000u, 0, 210828714) != TRAJ_OK) {
+        if (traj_init(&t, TRAJ_CYCLOID, 0u, 0x7FFFFFFFu, 1000u, 0, 210828714) != TRAJ_OK) {
             return 1;
         }
         for (k = 0; k < n; k++) {

@@ -226,7 +226,7 @@ def test_cost_breakdown_separates_operations(replays):
     assert np.ptp(shaper_step) <= 4 * INSNS_PER_COUNT and np.ptp(butter_step) <= 4 * INSNS_PER_COUNT
     # shaper_reset is O(1) (fill value + count of valid samples), not a 4096-sample fill
     assert np.median(per_op[4]) <= np.median(shaper_step) + 2 * INSNS_PER_COUNT
-    assert np.median(per_op[0]) > 4 * np.median(per_op[1])              # cosine (sin/cos) vs pulse
+    assert np.median(per_op[0]) > 4 * np.median(per_op[1])              # cycloid (sin/cos) vs pulse
 
 
 # ---- the flash image itself on QEMU's STM32F405 model (netduinoplus2) ----------------------

@@ -418,7 +418,7 @@ static void test_inversion_modes(void **state)
     assert_int_equal(ctl_set_mode(&ctl, 0, CTL_MODE_INV_OL, 1), CTL_OK);
     assert_int_equal(ctl_move(&ctl, 0, q(TEST_PI / 2, 27), 2000, CTL_PROFILE_CYCLOID, 1), CTL_OK);
     traj_t t;
-    assert_int_equal(traj_init(&t, TRAJ_COSINE, 1, 2000, 1000, 0, q(TEST_PI / 2, 27)), TRAJ_OK);
+    assert_int_equal(traj_init(&t, TRAJ_CYCLOID, 1, 2000, 1000, 0, q(TEST_PI / 2, 27)), TRAJ_OK);
     inversion_reset(&ref);
     for (uint32_t k = 1; k < 300; k++) {
         traj_point_t pt;

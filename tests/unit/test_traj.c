@@ -16,7 +16,7 @@
 
 static void ref_point(traj_type_t type, double s, double d, double tt, double *p, double *v, double *a)
 {
-    if (type == TRAJ_COSINE) {
+    if (type == TRAJ_CYCLOID) {
         *p = d * (s - sin(2 * TEST_PI * s) / (2 * TEST_PI));
         *v = d / tt * (1 - cos(2 * TEST_PI * s));
         *a = d / (tt * tt) * 2 * TEST_PI * sin(2 * TEST_PI * s);
@@ -81,8 +81,8 @@ static void test_de_luca_siciliano_profile(void **state)
     traj_point_t pt;
     int32_t d = (int32_t)lround(TEST_PI / 2 * Q27);
     (void)state;
-    check_profile(TRAJ_COSINE, 0, d, 2000, 1000, 0);
-    assert_int_equal(traj_init(&t, TRAJ_COSINE, 100, 2000, 1000, 0, d), TRAJ_OK);
+    check_profile(TRAJ_CYCLOID, 0, d, 2000, 1000, 0);
+    assert_int_equal(traj_init(&t, TRAJ_CYCLOID, 100, 2000, 1000, 0, d), TRAJ_OK);
     traj_eval(&t, 1100, &pt); /* t = T/2: v = 2D/T = 90 deg/s, p = D/2, a = 0 */
     assert_true(fabs(pt.vel_q24 / Q24 - TEST_PI / 2) < 1e-7);
     assert_true(abs(pt.pos_q27 - d / 2) <= 1);
@@ -92,11 +92,11 @@ static void test_de_luca_siciliano_profile(void **state)
 static void test_profiles_vs_double(void **state)
 {
     (void)state;
-    check_profile(TRAJ_COSINE, -100000000, 300000000, 777, 1000, 4000000000u); /* tick wrap */
+    check_profile(TRAJ_CYCLOID, -100000000, 300000000, 777, 1000, 4000000000u); /* tick wrap */
     check_profile(TRAJ_QUINTIC, 5000, -400000000, 1500, 1000, 7);
     check_profile(TRAJ_QUINTIC, 0, INT32_MAX, 3000, 1000, 0);
     check_profile(TRAJ_PULSE, 1000, 200000000, 500, 1000, 3);
-    check_profile(TRAJ_COSINE, 0, 13, 10, 1000, 0); /* tiny move */
+    check_profile(TRAJ_CYCLOID, 0, 13, 10, 1000, 0); /* tiny move */
 }
 
 static void test_pulse_edges(void **state)
@@ -123,18 +123,18 @@ static void test_refusals_and_saturation(void **state)
     traj_t before;
     traj_point_t pt;
     (void)state;
-    assert_int_equal(traj_init(&t, TRAJ_COSINE, 0, 1000, 1000, 0, 1000), TRAJ_OK);
+    assert_int_equal(traj_init(&t, TRAJ_CYCLOID, 0, 1000, 1000, 0, 1000), TRAJ_OK);
     before = t;
     assert_int_equal(traj_init(&t, (traj_type_t)7, 0, 1000, 1000, 0, 1), TRAJ_E_TYPE);
-    assert_int_equal(traj_init(&t, TRAJ_COSINE, 0, 0, 1000, 0, 1), TRAJ_E_DURATION);
-    assert_int_equal(traj_init(&t, TRAJ_COSINE, 0, 0x80000000u, 1000, 0, 1), TRAJ_E_DURATION);
-    assert_int_equal(traj_init(&t, TRAJ_COSINE, 0, 10, 0, 0, 1), TRAJ_E_FS);
-    assert_int_equal(traj_init(&t, TRAJ_COSINE, 0, 10, TRAJ_FS_MAX + 1u, 0, 1), TRAJ_E_FS);
-    assert_int_equal(traj_init(&t, TRAJ_COSINE, 0, 10, 1000, INT32_MAX, 1), TRAJ_E_RANGE);
-    assert_int_equal(traj_init(&t, TRAJ_COSINE, 0, 10, 1000, INT32_MIN, -1), TRAJ_E_RANGE);
+    assert_int_equal(traj_init(&t, TRAJ_CYCLOID, 0, 0, 1000, 0, 1), TRAJ_E_DURATION);
+    assert_int_equal(traj_init(&t, TRAJ_CYCLOID, 0, 0x80000000u, 1000, 0, 1), TRAJ_E_DURATION);
+    assert_int_equal(traj_init(&t, TRAJ_CYCLOID, 0, 10, 0, 0, 1), TRAJ_E_FS);
+    assert_int_equal(traj_init(&t, TRAJ_CYCLOID, 0, 10, TRAJ_FS_MAX + 1u, 0, 1), TRAJ_E_FS);
+    assert_int_equal(traj_init(&t, TRAJ_CYCLOID, 0, 10, 1000, INT32_MAX, 1), TRAJ_E_RANGE);
+    assert_int_equal(traj_init(&t, TRAJ_CYCLOID, 0, 10, 1000, INT32_MIN, -1), TRAJ_E_RANGE);
     assert_memory_equal(&t, &before, sizeof t);
     /* 2 rad in 4 ticks: velocity and acceleration beyond their formats saturate */
-    assert_int_equal(traj_init(&t, TRAJ_COSINE, 0, 4, 1000, 0, 2 * (1 << 27)), TRAJ_OK);
+    assert_int_equal(traj_init(&t, TRAJ_CYCLOID, 0, 4, 1000, 0, 2 * (1 << 27)), TRAJ_OK);
     traj_eval(&t, 2, &pt);
     assert_int_equal(pt.vel_q24, INT32_MAX);
     traj_eval(&t, 1, &pt);

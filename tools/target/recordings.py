@@ -327,7 +327,7 @@ def one_link_inversion_ctl_inputs(ticks=2500):
 
 
 # -- scenario 9: one core operation per tick (cost breakdown for make bench) -------------
-COST_OPS = ("traj_eval cosine", "traj_eval pulse", "shaper_step 2 modes ZV", "butter_step order 8",
+COST_OPS = ("traj_eval cycloid", "traj_eval pulse", "shaper_step 2 modes ZV", "butter_step order 8",
             "shaper_reset (4096 history)", "accfb_filter + law")
 
 

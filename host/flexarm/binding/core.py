@@ -404,7 +404,7 @@ class Butter:
 
 # ---------------------------------------------------------------- traj
 
-TRAJ_TYPES = {"cosine": 0, "quintic": 1, "pulse": 2}
+TRAJ_TYPES = {"cycloid": 0, "quintic": 1, "pulse": 2}
 TRAJ_STATUS = {0: "ok", 1: "unknown trajectory type", 2: "duration must be 1 .. 2^31-1 ticks",
                3: "sample rate outside [1, 100000] Hz", 4: "end position outside the angle range (+-16 rad)"}
 

@@ -21,7 +21,7 @@ from flexarm.twins.inversion import InversionLaw
 from flexarm.twins.observer import Observer
 
 FS = 1000.0   # tick rate, Hz (fx_signals.h FXS_TICK_HZ): every rate dependence of the twin derives from it
-TRAJ_KIND = {1: "cosine", 2: "pulse", 3: "quintic"}
+TRAJ_KIND = {1: "cycloid", 2: "pulse", 3: "quintic"}
 F_SAT, F_RATE, F_MOVING, F_SHAPING, F_FB, F_NO_ACC, F_FALLBACK, F_NO_THETA = (1, 2, 4, 8, 16, 32, 64, 128)
 HELD_GAP_MAX = 1000   # ticks: bound of the held-sample gap counter (ctl.c CTL_HELD_GAP_MAX)
 

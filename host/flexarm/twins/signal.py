@@ -83,11 +83,12 @@ def shaped_reference(times_ticks, amps, reference):
 
 def trajectory(kind, s, dist, duration_s):
     """(p - p0, v, a) of a rest-to-rest move at normalised time s in [0, 1) (floats).
-    cosine: De Luca-Siciliano section 5, v = (D/T)(1 - cos(2 pi t/T)); quintic: minimum
+    cycloid: De Luca-Siciliano section 5, v = (D/T)(1 - cos(2 pi t/T)),
+    p = D (s - sin(2 pi s) / (2 pi)); quintic: minimum
     jerk; pulse: constant velocity D/T."""
     d, tt = dist, duration_s
     th = 2 * math.pi * s
-    if kind == "cosine":
+    if kind == "cycloid":
         return d * (s - math.sin(th) / (2 * math.pi)), d / tt * (1 - math.cos(th)), d / tt**2 * 2 * math.pi * math.sin(th)
     if kind == "quintic":
         return (d * (10 * s**3 - 15 * s**4 + 6 * s**5), d / tt * (30 * s**2 - 60 * s**3 + 30 * s**4),

@@ -8,7 +8,7 @@ from flexarm.binding import core
 from flexarm.twins import signal as ref
 
 
-@given(st.sampled_from(["cosine", "quintic", "pulse"]), st.integers(1, 5000),
+@given(st.sampled_from(["cycloid", "quintic", "pulse"]), st.integers(1, 5000),
        st.floats(min_value=-3.0, max_value=3.0), st.floats(min_value=-3.0, max_value=3.0),
        st.integers(0, 2**32 - 1))
 @settings(max_examples=60, deadline=None)
@@ -32,7 +32,7 @@ def test_property_profiles(kind, n, p0, dist, k0):
 def test_de_luca_siciliano_section5_move():
     """0 -> 90 deg, T = 2 s, velocity (90/T)(1 - cos(360 t/T)) deg/s; integrating v gives p."""
     fs, n = 1000, 2000
-    tr = core.Traj("cosine", 0, n, fs, 0, core.to_q(math.pi / 2, 27))
+    tr = core.Traj("cycloid", 0, n, fs, 0, core.to_q(math.pi / 2, 27))
     pts = [tr.eval(k) for k in range(n + 1)]
     assert pts[0] == (0, 0, 0)
     assert pts[-1] == (core.to_q(math.pi / 2, 27), 0, 0)
@@ -46,8 +46,8 @@ def test_de_luca_siciliano_section5_move():
 
 
 @pytest.mark.parametrize("args,code", [
-    (("spline", 0, 10, 1000, 0, 1), 1), (("cosine", 0, 0, 1000, 0, 1), 2),
-    (("cosine", 0, 10, 0, 0, 1), 3), (("cosine", 0, 10, 1000, 2**31 - 1, 5), 4)])
+    (("spline", 0, 10, 1000, 0, 1), 1), (("cycloid", 0, 0, 1000, 0, 1), 2),
+    (("cycloid", 0, 10, 0, 0, 1), 3), (("cycloid", 0, 10, 1000, 2**31 - 1, 5), 4)])
 def test_refusals(args, code):
     with pytest.raises(core.TrajError) as info:
         core.Traj(*args)

@@ -5,7 +5,7 @@
 #include "shaper.h"
 #include "traj.h"
 
-static traj_t scen_costs_cos;
+static traj_t scen_costs_cycloid;
 static traj_t scen_costs_pulse;
 static shaper_t scen_costs_sh;
 static butter_t scen_costs_bf;
@@ -22,7 +22,7 @@ static int scen_costs_init(const int32_t *cfg, uint32_t n_cfg)
     }
     shaper_init(&scen_costs_sh, 0);
     butter_init(&scen_costs_bf, 0);
-    if (traj_init(&scen_costs_cos, TRAJ_COSINE, 0u, 2000u, 1000u, 0, 210828714) != TRAJ_OK
+    if (traj_init(&scen_costs_cycloid, TRAJ_CYCLOID, 0u, 2000u, 1000u, 0, 210828714) != TRAJ_OK
         || traj_init(&scen_costs_pulse, TRAJ_PULSE, 0u, 2000u, 1000u, 0, 210828714) != TRAJ_OK
         || shaper_configure(&scen_costs_sh, SHAPER_NIMPULSE, modes, 2u, 2u, 1000u) != SHAPER_OK
         || butter_configure(&scen_costs_bf, 8u, 458752u, 1000u) != BUTTER_OK
@@ -39,7 +39,7 @@ static void scen_costs_step(uint32_t tick, const int32_t *in, int32_t *out)
     out[0] = out[1] = out[2] = 0;
     switch (tick % SCEN_COSTS_OPS) {
     case 0:
-        traj_eval(&scen_costs_cos, k, &p);
+        traj_eval(&scen_costs_cycloid, k, &p);
         out[0] = p.pos_q27;
         out[1] = p.vel_q24;
         out[2] = p.acc_q20;

@@ -3,7 +3,7 @@
  * per-tick cost measured under QEMU is the cost of that operation (make bench reports
  * it per operation; the outputs are compared bit for bit like every scenario).
  * Operation of tick k = k % SCEN_COSTS_OPS:
- *   0 traj_eval TRAJ_COSINE, 1 traj_eval TRAJ_PULSE, 2 shaper_step (two modes, ZV x ZV),
+ *   0 traj_eval TRAJ_CYCLOID, 1 traj_eval TRAJ_PULSE, 2 shaper_step (two modes, ZV x ZV),
  *   3 butter_step (8th order, 7 Hz), 4 shaper_reset (history fill), 5 accfb_filter + law.
  * Config: none. Inputs per tick (1): a sample (any Q). Outputs per tick (3).
  */
