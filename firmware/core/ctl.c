@@ -470,9 +470,9 @@ ctl_mode_t ctl_mode(const ctl_t *ctl, unsigned joint)
 }
 
 /* ---------------------------------------------------------------- one tick of one joint
- * ctl_step_joint runs the blocks below in this order; each is named for what it does
- * (the double twin, flexarm's ref_ctl.py, has the same blocks under the same names
- * without the ctl_ prefix). */
+ * ctl_step_joint runs the blocks below in this order; each is named for what it does.
+ * The double twin, host/flexarm/twins/ctl.py, has the same blocks under the same names
+ * without the ctl_ prefix. */
 
 /* What the blocks of one joint's tick hand on to each other. */
 typedef struct {
