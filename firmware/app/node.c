@@ -50,15 +50,6 @@ static void node_send(node_t *n, uint16_t dbc_id, const uint8_t *data, uint8_t l
     }
 }
 
-/* Parameters that change the controller's configuration (reconfiguring resets it). */
-static bool node_is_ctl_param(unsigned idx)
-{
-    uint16_t id = prm_table[idx].id;
-    return idx == PRM_NODE_JOINTS || (idx >= PRM_AMP_TYPE_J0 && idx <= PRM_AMP_TYPE_J2) ||
-           (id >= 0x0400u && id < 0x04B0u) || (id >= 0x0500u && id < 0x0700u) ||
-           (id >= 0x0800u && id < 0x0900u);
-}
-
 /* Check a full value set before it replaces the RAM values. */
 static bool node_values_ok(const int32_t value[PRM_COUNT])
 {
@@ -1064,7 +1055,7 @@ int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *resul
             old = n->par.value[i];
         }
         int st = par_write(&n->par, id, value, busy, &idx);
-        if (st == PAR_OK && node_is_ctl_param(idx) && old != value) {
+        if (st == PAR_OK && (prm_table[idx].flags & PRM_F_RECONFIGURE) != 0u && old != value) {
             st = node_reconfigure(n);
             if (st != PAR_OK) {
                 n->par.value[idx] = old;  /* refused by the controller, which is unchanged */

@@ -8,6 +8,7 @@
 
 #include "crc.h"
 #include "fake_hal.h"
+#include "node_ctl.h"
 #include "params.h"
 #include "pstore.h"
 
@@ -173,6 +174,60 @@ static void test_sequence_wrap_compare(void **state)
     assert_int_equal(ps.newest, 1);
 }
 
+/* A write of a parameter without PRM_F_RECONFIGURE does not reconfigure the controller
+ * (node_param), so nothing the controller is configured from may lack the flag: a value
+ * change of every writable, unflagged entry leaves the configuration built from the
+ * table (ctl_params_t, joints, modes) exactly as it is with the defaults. */
+static void test_reconfigure_flag_covers_controller_inputs(void **state)
+{
+    (void)state;
+    static nctl_t base;
+    static nctl_t changed;
+    static par_t p;
+    par_defaults(&p);
+    nctl_init(&base);
+    assert_int_equal(nctl_configure(&base, &p, 0), PAR_OK);
+    unsigned unflagged = 0;
+    for (unsigned i = 0; i < PRM_COUNT; i++) {
+        const prm_desc_t *d = &prm_table[i];
+        if ((d->flags & (PRM_F_RECONFIGURE | PRM_F_RO | PRM_F_LIVE)) != 0u) {
+            continue;
+        }
+        par_defaults(&p);
+        p.value[i] = d->def != d->max ? d->max : d->min;
+        if (!par_consistent(p.value)) {
+            p.value[i] = d->def != d->min ? d->min : d->max;
+        }
+        assert_int_not_equal(p.value[i], d->def);
+        assert_true(par_consistent(p.value));
+        nctl_init(&changed);
+        if (nctl_configure(&changed, &p, 0) != PAR_OK ||
+            memcmp(&changed.cp, &base.cp, sizeof base.cp) != 0 || changed.joints != base.joints) {
+            fail_msg("parameter 0x%04x changes the controller configuration but has no "
+                     "PRM_F_RECONFIGURE", (unsigned)d->id);
+        }
+        for (unsigned j = 0; j < NCTL_JOINTS; j++) {
+            assert_int_equal(nctl_mode(&changed, j), nctl_mode(&base, j));
+        }
+        unflagged++;
+    }
+    assert_true(unflagged > 0u);
+    /* the controller's own settings carry the flag (a sample of each group) */
+    static const unsigned flagged[] = {PRM_NODE_JOINTS, PRM_AMP_TYPE_J2, PRM_CTL_MODE_J0, PRM_CTL_KP_J1,
+                                       PRM_CTL_VEL_FILTER_HZ_J2, PRM_SHAPER_F1_HZ, PRM_SHAPER_MODES_J2,
+                                       PRM_FILTER_CUTOFF_HZ, PRM_INV_ENABLE, PRM_INV_PHI_ETA_M3};
+    for (unsigned k = 0; k < sizeof flagged / sizeof flagged[0]; k++) {
+        assert_true((prm_table[flagged[k]].flags & PRM_F_RECONFIGURE) != 0u);
+    }
+    /* and values the node applies itself do not (a write must not restart the laws) */
+    static const unsigned node_side[] = {PRM_NODE_HB_PERIOD_MS, PRM_AMP_DAC_PER_UNIT_J0,
+                                         PRM_CONV_ENC_OFFSET_J1, PRM_CTL_PROFILE_J0, PRM_CTL_MOVE_MS_J1,
+                                         PRM_CTL_POS_MAX_J2, PRM_TRACE_LENGTH, PRM_SUP_MISS_LIMIT};
+    for (unsigned k = 0; k < sizeof node_side / sizeof node_side[0]; k++) {
+        assert_true((prm_table[node_side[k]].flags & PRM_F_RECONFIGURE) == 0u);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -182,6 +237,7 @@ int main(void)
         cmocka_unit_test_setup(test_save_alternates_and_load_newest, setup),
         cmocka_unit_test_setup(test_reset_during_save_keeps_previous, setup),
         cmocka_unit_test_setup(test_sequence_wrap_compare, setup),
+        cmocka_unit_test_setup(test_reconfigure_flag_covers_controller_inputs, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -18,6 +18,7 @@
 #define PRM_F_RO   1u  /* read-only */
 #define PRM_F_LIVE 2u  /* maintained by the node, never stored */
 #define PRM_F_IDLE 4u  /* writable only while no joint moves */
+#define PRM_F_RECONFIGURE 8u  /* a new value reconfigures the controller (nctl_configure) */
 
 typedef struct {
     uint16_t id;    /* wire id (PARAM_REQ ParamId) */
