@@ -1,4 +1,4 @@
-# Signal core benchmarks (issue 2): callgrind instructions per sample and filter SNR.
+# Signal core benchmarks: callgrind instructions per sample and filter SNR.
 BENCH_PARTS += bench-core
 
 BENCH_BUILD := $(BUILD)/bench

@@ -1,4 +1,4 @@
-# Controller benchmark (issue 3): callgrind instructions per ctl_step tick.
+# Controller benchmark: callgrind instructions per ctl_step tick.
 BENCH_PARTS += bench-ctl
 
 BENCH_CTL_DRIVER := $(BUILD)/bench/bench_ctl_driver

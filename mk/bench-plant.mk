@@ -1,4 +1,4 @@
-# Plant emulator benchmark (issue 4): host CPU per 1 ms advance() for both arms.
+# Plant emulator benchmark: host CPU per 1 ms advance() for both arms.
 .PHONY: bench-plant
 BENCH_PARTS += bench-plant
 

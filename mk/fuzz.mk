@@ -1,4 +1,4 @@
-# issue9: libFuzzer targets (Debian clang, -fsanitize=fuzzer,address,undefined).
+# libFuzzer targets (Debian clang, -fsanitize=fuzzer,address,undefined).
 #   make fuzz            each tests/fuzz/fuzz_*.c for FUZZ_SECONDS (default 60) from its
 #                        seed corpus; prints executions, crashes and coverage per target
 #   make test-fuzz       the smoke run in `make test`: FUZZ_SMOKE_SECONDS (default 5) each

@@ -1,4 +1,4 @@
-# issue5: protocol generation, the node library for SIL (ctypes) and the Linux firmware.
+# Protocol generation, the node library for SIL (ctypes) and the Linux firmware.
 #   make gen            regenerate protocol/gen/c/*, protocol/flexarm_protocol/generated.py
 #   make node-lib       build/host/libflexarm_node.so (core + app + codec + SIL HAL)
 #   make fw             build/host/flexarm-fw (core + app + codec + SocketCAN port)

@@ -1,4 +1,4 @@
-# issue9: reliability tools that need no CAN.
+# Reliability tools that need no CAN.
 #   build/host/flexarm-pstore-harness  the app's save path on the Linux port's storage
 #                                      file (tests/python/sil/test_reset_during_save.py)
 PSTORE_HARNESS := $(HOST_BUILD)/flexarm-pstore-harness

@@ -1,4 +1,4 @@
-# issue9: every cmocka unit test also built and run under AddressSanitizer and
+# Every cmocka unit test also built and run under AddressSanitizer and
 # UndefinedBehaviorSanitizer (any finding aborts the test: -fno-sanitize-recover=all).
 #   make test-unit-asan   build/unit-asan/test_* (clang, same sources and strict flags)
 TEST_TIERS += test-unit-asan

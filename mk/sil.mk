@@ -1,4 +1,4 @@
-# issue6 (SIL half): `make bench` part for the in-process scenario runner (flexarm.sil.runner).
+# `make bench` part for the in-process scenario runner (flexarm.sil.runner).
 .PHONY: bench-sil
 BENCH_PARTS += bench-sil
 

@@ -256,7 +256,7 @@ int32_t node_signal(const node_t *n, uint32_t sig)
     }
 }
 
-/* Sensor plausibility (issue 9): a frame that passed E2E but whose values cannot be
+/* Sensor plausibility: a frame that passed E2E but whose values cannot be
  * physical is not used (the last good sample is held) and names its cause to the
  * supervisor: encoder step (wrapping difference) above sup.enc_step_max in one tick,
  * accelerometer at its rail (|code| >= sup.acc_rail), or the same accelerometer code for
@@ -314,7 +314,7 @@ static uint32_t node_plausible(node_t *n, const node_inputs_t *in, uint32_t join
     return valid;
 }
 
-/* Following error (issue 9): reference and measured angle apart by more than
+/* Following error: reference and measured angle apart by more than
  * sup.follow_max for sup.follow_ticks ticks (amplifier ignores or saturates). */
 static void node_follow_check(node_t *n, unsigned j)
 {
@@ -357,7 +357,7 @@ static void node_start_staged(node_t *n, uint32_t tick, bool safe)
     if (ok) {
         for (unsigned j = 0; j < NODE_JOINTS; j++) {
             if (((n->at_mask >> j) & 1u) != 0u) {
-                n->follow_active[j] = true;  /* a commanded move: following check (issue 9) */
+                n->follow_active[j] = true;  /* a commanded move: the following check applies */
             }
         }
         (void)trc_trigger(&n->trc, TRC_TRIG_MOVE, tick);
@@ -395,7 +395,7 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outpu
     uint16_t faults = sup_step_at(&n->sup, tick, in->valid, joints,
                                   (uint32_t)par_get(&n->par, PRM_SUP_MISS_LIMIT));
     /* a bad tick below the latch limit holds the last good sample, for exactly that
-     * sample: the law runs on it as a held sample (issue 9, README fault table) */
+     * sample: the law runs on it as a held sample (README, "Faults and reactions") */
     uint32_t held = 0;
     for (unsigned j = 0; j < NODE_JOINTS && j < joints; j++) {
         if ((in->valid >> j) & 1u) {
@@ -506,7 +506,7 @@ bool node_tick_complete(const node_t *n)
 {
     uint32_t need = (1u << node_joints(n)) - 1u;
     /* a joint whose frame of this tick came but was refused (CRC, length, implausible
-     * values) sends no other one: do not wait for it (issue 9) */
+     * values) sends no other one: do not wait for it */
     if (!n->tick_open || ((n->got | n->got_bad) & need) != need) {
         return false;
     }
@@ -519,7 +519,7 @@ bool node_tick_complete(const node_t *n)
 /* E2E counter window of sensor frames: sup.max_delta_counter, but at least
  * sup.miss_limit (at most 7, e2e.h): a loss of fewer ticks than the latch limit must not
  * turn the next good frame into a counter error, which would make it one bad tick more
- * and latch a loss below the limit (found by the soak, issue 9). Freshness is checked
+ * and latch a loss below the limit (found by the soak run). Freshness is checked
  * anyway: the counter must be the one of this tick's SYNC. */
 static uint8_t node_max_delta(const node_t *n)
 {

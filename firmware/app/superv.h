@@ -7,9 +7,9 @@
  * raised directly (sup_raise). Any latched bit puts the node in the safe state (the
  * node commands each joint's safe state, sup.safe.jN) until sup_clear() removes it.
  * Fault bits (HEARTBEAT.Faults): bit j sensor loss of joint j, SUP_F_STORAGE,
- * SUP_F_OVERRUN, SUP_F_PARAM_LOAD, and (issue 9) the plausibility and bus faults below.
+ * SUP_F_OVERRUN, SUP_F_PARAM_LOAD, and the plausibility and bus faults below.
  *
- * Why a tick was not good (issue 9): the node may name the cause with sup_note() before
+ * Why a tick was not good: the node may name the cause with sup_note() before
  * sup_step(); when a joint's count of consecutive bad ticks reaches miss_limit the bit
  * latched is the one of the cause last named during that run of bad ticks (a refused
  * frame does not advance the E2E counter, so later frames of the run may only show as
@@ -44,13 +44,13 @@
 #define SUP_F_ACCEL_ALL  0x3800u
 #define SUP_F_ID_CLASH   0x4000u  /* another node sends with this node's ids */
 /* Faults that force the safe state (the others are reported only: a skipped tick is
- * already caught by the sensor-loss check when it lasts; issue5). */
+ * already caught by the sensor-loss check when it lasts). */
 #define SUP_F_SAFE_MASK  (SUP_F_SENSOR_ALL | SUP_F_ENC_JUMP_ALL | SUP_F_FOLLOW | SUP_F_ACCEL_ALL | \
                           SUP_F_ID_CLASH)
 
 /* Plausibility limits are parameters (protocol/params.toml, defaults derived there):
  * sup.enc_step_max, sup.acc_rail, sup.acc_stuck_ticks, sup.follow_max, sup.follow_ticks;
- * the node (node.c) applies them and names the cause with sup_note / sup_raise. */
+ * the node (node_step.c, node_rx.c) applies them and names the cause with sup_note / sup_raise. */
 
 /* Cause of a bad tick of one joint (sup_note). */
 typedef enum { SUP_BAD_MISSING = 0, SUP_BAD_ENC_JUMP = 1, SUP_BAD_ACCEL = 2 } sup_bad_t;

@@ -426,7 +426,7 @@ int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_
                          : (profile == CTL_PROFILE_VPULSE ? TRAJ_PULSE : TRAJ_QUINTIC);
         traj_t t;
         /* a distance beyond int32 (start saturated at one end, target at the other) is
-         * refused: target - start overflowed here (found by fuzz_cmds, issue 9) */
+         * refused: target - start overflowed here (found by fuzz_cmds) */
         int64_t dist = (int64_t)target - start;
         if (dist > INT32_MAX || dist < INT32_MIN ||
             traj_init(&t, type, tick, duration, 1000u, start, (int32_t)dist) != TRAJ_OK) {

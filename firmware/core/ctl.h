@@ -117,7 +117,7 @@ typedef enum {
 #define CTL_IN_STRAIN(j) (1u << (3 + 4 * (j)))
 #define CTL_IN_MODAL (1u << 16)
 /* The (valid) theta/omega/tip_acc/strain of joint j are a sample held from an earlier
- * tick (a lost sensor frame, issue 9): the laws run on them, but the angle-difference
+ * tick (a lost sensor frame): the laws run on them, but the angle-difference
  * rate estimate and the observer's measurement update skip them; the next fresh
  * angle's difference is divided by the ticks since the last fresh one. */
 #define CTL_IN_HELD(j) (1u << (20 + (j)))

@@ -16,7 +16,8 @@
  * PD alone uses kp, kv, kff_v; PD + acceleration feed-forward adds kff_a.
  * De Luca-Siciliano section 5 PD gains kp = 2500 1/s^2, kv = 100 1/s act on
  * the acceleration, so in torque units they are multiplied by the joint
- * inertia b11(0) (host side, flexarm.ctl_gains).
+ * inertia b11(0); that scaling is done where the gains are designed (on the
+ * host), the firmware takes the torque-unit gains as parameters (ctl.kp, ctl.kv).
  */
 #ifndef FLEXARM_PD_H
 #define FLEXARM_PD_H

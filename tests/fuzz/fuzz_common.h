@@ -3,7 +3,7 @@
  *
  * Each target drives the real app (firmware/app) on the in-memory fake HAL of the unit
  * tests and aborts (a libFuzzer "crash") when an invariant of the node breaks, on top
- * of what ASan/UBSan catch. The invariants are the "defined answer" of issue 9:
+ * of what ASan/UBSan catch. The invariants are the node's defined answer to any input:
  *   - every stored (non-live) RAM parameter stays inside its [min, max] and the whole
  *     set stays consistent (par_consistent), whatever was sent;
  *   - every COMMAND frame has a good E2E CRC, DAC codes within +-amp.dac_limit, and

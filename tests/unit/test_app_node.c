@@ -537,7 +537,7 @@ static void test_conversions(void **state)
     int32_t a = node_a.tip_acc_q24[0];
     assert_true(a > 25104800 && a < 25106800); /* exact: 25105791 */
     /* encoder wrap: crossing INT32_MAX -> INT32_MIN is a small step, for the conversion
-     * and for the jump check (wrapping difference, issue 9). The counter is re-based near
+     * and for the jump check (wrapping difference). The counter is re-based near
      * the wrap as a homing would do: CLEAR of the jump bit takes the next count as the
      * new reference. */
     par_put(&node_a.par, PRM_CONV_ENC_OFFSET_J0, INT32_MAX);

@@ -1,5 +1,5 @@
 /*
- * test_app_superv_faults.c - the specified reactions of issue 9 in the node's supervisor:
+ * test_app_superv_faults.c - the specified fault reactions of the node's supervisor:
  * causes of bad ticks get their own fault bits (encoder jump, accelerometer rail/stuck),
  * a fault latches after exactly sup.miss_limit consecutive bad ticks and that tick's
  * command is already the safe state, single bad ticks hold the last sample and latch
