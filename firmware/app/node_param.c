@@ -97,6 +97,115 @@ static int node_replace_values(node_t *n, const int32_t value[PRM_COUNT])
     return st;
 }
 
+/* GET and the meta reads (saved value, min, max, default) of table entry i (< 0: the id
+ * is unknown). A GET refreshes the live values first. */
+static int node_param_get(node_t *n, uint8_t op, int i, int32_t *result)
+{
+    if (i < 0) {
+        return PAR_EUNKNOWN;
+    }
+    if (op == NODE_OP_GET) {
+        node_refresh_live(n);
+        *result = n->par.value[i];
+    } else if (op == NODE_OP_GET_SAVED) {
+        if (!n->saved_valid) {
+            return PAR_ENOSAVED;
+        }
+        *result = n->saved[i];
+    } else if (op == NODE_OP_GET_MIN) {
+        *result = prm_table[i].min;
+    } else if (op == NODE_OP_GET_MAX) {
+        *result = prm_table[i].max;
+    } else {
+        *result = prm_table[i].def;
+    }
+    return PAR_OK;
+}
+
+/* SET of id (table entry i, < 0 when unknown) as par_write checks it; a changed value
+ * of a PRM_F_RECONFIGURE entry reconfigures the controller, and is taken back when the
+ * controller refuses it. *result: the value in effect. */
+static int node_param_set(node_t *n, uint16_t id, int i, int32_t value, bool busy, int32_t *result)
+{
+    unsigned idx = 0;
+    int32_t old = 0;
+    if (i >= 0) {
+        old = n->par.value[i];
+    }
+    int st = par_write(&n->par, id, value, busy, &idx);
+    if (st == PAR_OK && (prm_table[idx].flags & PRM_F_RECONFIGURE) != 0u && old != value) {
+        st = node_reconfigure(n);
+        if (st != PAR_OK) {
+            n->par.value[idx] = old;  /* refused by the controller, which is unchanged */
+        }
+    }
+    if (i >= 0) {
+        *result = n->par.value[i];
+    }
+    return st;
+}
+
+/* SAVE: the RAM values into a new record (live values stored as their defaults), which
+ * then are the saved values. *result: the record's sequence number. */
+static int node_param_save(node_t *n, bool busy, int32_t *result)
+{
+    if (busy) {
+        return PAR_EBUSY;
+    }
+    if (pst_save(&n->pst, n->par.value) != PST_OK) {
+        sup_raise(&n->sup, SUP_F_STORAGE);
+        return PAR_ESTORAGE;
+    }
+    for (unsigned k = 0; k < PRM_COUNT; k++) {
+        n->saved[k] = (prm_table[k].flags & PRM_F_LIVE) ? prm_table[k].def : n->par.value[k];
+    }
+    n->saved_valid = true;
+    *result = (int32_t)n->pst.seq;
+    return PAR_OK;
+}
+
+/* LOAD: the newest saved record replaces the RAM values when the table and the
+ * controller accept it (node_replace_values). *result: its sequence number. */
+static int node_param_load(node_t *n, bool busy, int32_t *result)
+{
+    static int32_t loaded[PRM_COUNT];
+    if (busy) {
+        return PAR_EBUSY;
+    }
+    for (unsigned k = 0; k < PRM_COUNT; k++) {
+        loaded[k] = n->par.value[k];
+    }
+    int r = pst_load(&n->pst, loaded);
+    if (r == PST_ENONE) {
+        return PAR_ENOSAVED;
+    }
+    if (r != PST_OK) {
+        return PAR_ESTORAGE;
+    }
+    int st = node_replace_values(n, loaded);
+    if (st == PAR_OK) {
+        for (unsigned k = 0; k < PRM_COUNT; k++) {
+            n->saved[k] = loaded[k];
+        }
+        n->saved_valid = true;
+        *result = (int32_t)n->pst.seq;
+    }
+    return st;
+}
+
+/* DEFAULTS: every RAM value back to its default (node_replace_values). */
+static int node_param_defaults(node_t *n, bool busy)
+{
+    static int32_t def[PRM_COUNT];
+    if (busy) {
+        return PAR_EBUSY;
+    }
+    for (unsigned k = 0; k < PRM_COUNT; k++) {
+        def[k] = prm_table[k].def;
+    }
+    return node_replace_values(n, def);
+}
+
 int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *result)
 {
     int i = prm_find(id);
@@ -108,92 +217,15 @@ int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *resul
     case NODE_OP_GET_MIN:
     case NODE_OP_GET_MAX:
     case NODE_OP_GET_DEFAULT:
-        if (i < 0) {
-            return PAR_EUNKNOWN;
-        }
-        if (op == NODE_OP_GET) {
-            node_refresh_live(n);
-            *result = n->par.value[i];
-        } else if (op == NODE_OP_GET_SAVED) {
-            if (!n->saved_valid) {
-                return PAR_ENOSAVED;
-            }
-            *result = n->saved[i];
-        } else if (op == NODE_OP_GET_MIN) {
-            *result = prm_table[i].min;
-        } else if (op == NODE_OP_GET_MAX) {
-            *result = prm_table[i].max;
-        } else {
-            *result = prm_table[i].def;
-        }
-        return PAR_OK;
-    case NODE_OP_SET: {
-        unsigned idx = 0;
-        int32_t old = 0;
-        if (i >= 0) {
-            old = n->par.value[i];
-        }
-        int st = par_write(&n->par, id, value, busy, &idx);
-        if (st == PAR_OK && (prm_table[idx].flags & PRM_F_RECONFIGURE) != 0u && old != value) {
-            st = node_reconfigure(n);
-            if (st != PAR_OK) {
-                n->par.value[idx] = old;  /* refused by the controller, which is unchanged */
-            }
-        }
-        if (i >= 0) {
-            *result = n->par.value[i];
-        }
-        return st;
-    }
+        return node_param_get(n, op, i, result);
+    case NODE_OP_SET:
+        return node_param_set(n, id, i, value, busy, result);
     case NODE_OP_SAVE:
-        if (busy) {
-            return PAR_EBUSY;
-        }
-        if (pst_save(&n->pst, n->par.value) != PST_OK) {
-            sup_raise(&n->sup, SUP_F_STORAGE);
-            return PAR_ESTORAGE;
-        }
-        for (unsigned k = 0; k < PRM_COUNT; k++) {
-            n->saved[k] = (prm_table[k].flags & PRM_F_LIVE) ? prm_table[k].def : n->par.value[k];
-        }
-        n->saved_valid = true;
-        *result = (int32_t)n->pst.seq;
-        return PAR_OK;
-    case NODE_OP_LOAD: {
-        static int32_t loaded[PRM_COUNT];
-        if (busy) {
-            return PAR_EBUSY;
-        }
-        for (unsigned k = 0; k < PRM_COUNT; k++) {
-            loaded[k] = n->par.value[k];
-        }
-        int r = pst_load(&n->pst, loaded);
-        if (r == PST_ENONE) {
-            return PAR_ENOSAVED;
-        }
-        if (r != PST_OK) {
-            return PAR_ESTORAGE;
-        }
-        int st = node_replace_values(n, loaded);
-        if (st == PAR_OK) {
-            for (unsigned k = 0; k < PRM_COUNT; k++) {
-                n->saved[k] = loaded[k];
-            }
-            n->saved_valid = true;
-            *result = (int32_t)n->pst.seq;
-        }
-        return st;
-    }
-    case NODE_OP_DEFAULTS: {
-        static int32_t def[PRM_COUNT];
-        if (busy) {
-            return PAR_EBUSY;
-        }
-        for (unsigned k = 0; k < PRM_COUNT; k++) {
-            def[k] = prm_table[k].def;
-        }
-        return node_replace_values(n, def);
-    }
+        return node_param_save(n, busy, result);
+    case NODE_OP_LOAD:
+        return node_param_load(n, busy, result);
+    case NODE_OP_DEFAULTS:
+        return node_param_defaults(n, busy);
     case NODE_OP_IDENTIFY:
         *result = (int32_t)PRM_SCHEMA_CRC;
         return PAR_OK;

@@ -174,16 +174,11 @@ static bool node_len_ok(node_t *n, const hal_can_frame_t *f, uint8_t want, uint8
     return false;
 }
 
-void node_on_frame(node_t *n, const hal_can_frame_t *f)
+/* A cyclic sensor frame (SENSOR_J*, SENSOR_AUX_J*, SENSOR_MODAL_M*) to the tick's
+ * inputs; false when the id is none of them. */
+static bool node_on_sensor_frame(node_t *n, const hal_can_frame_t *f)
 {
     uint16_t id = f->id;
-    if (id == FLEXARM_SYNC_FRAME_ID || id == FLEXARM_COMMAND_FRAME_ID ||
-        id == node_can_id(n, FLEXARM_HEARTBEAT_FRAME_ID)) {
-        /* a port never receives its own frames: another node transmits with our ids */
-        n->id_clash++;
-        sup_raise(&n->sup, SUP_F_ID_CLASH);
-        return;
-    }
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         if (id == FLEXARM_SENSOR_J0_FRAME_ID + j) {
             if (j < node_joints(n)) {
@@ -191,18 +186,18 @@ void node_on_frame(node_t *n, const hal_can_frame_t *f)
             } else {
                 n->unknown_id++;
             }
-            return;
+            return true;
         }
         if (id == FLEXARM_SENSOR_AUX_J0_FRAME_ID + j) {
             if (!n->aux_tick) {
-                return;  /* auxiliary sensors not used: their frames are ignored */
+                return true;  /* auxiliary sensors not used: their frames are ignored */
             }
             if (j < node_joints(n)) {
                 node_aux_frame(n, j, f);
             } else {
                 n->unknown_id++;
             }
-            return;
+            return true;
         }
     }
     if (id >= FLEXARM_SENSOR_MODAL_M0_FRAME_ID && id < FLEXARM_SENSOR_MODAL_M0_FRAME_ID + NODE_MODES) {
@@ -210,8 +205,16 @@ void node_on_frame(node_t *n, const hal_can_frame_t *f)
         if (((n->modal_need >> i) & 1u) != 0u) {
             node_modal_frame(n, i, f);  /* modes the node does not read are ignored */
         }
-        return;
+        return true;
     }
+    return false;
+}
+
+/* A request frame for this node, decoded, served and answered; other ids are counted
+ * unknown. */
+static void node_on_request(node_t *n, const hal_can_frame_t *f)
+{
+    uint16_t id = f->id;
     if (id == node_can_id(n, FLEXARM_PARAM_REQ_FRAME_ID)) {
         if (!node_len_ok(n, f, FLEXARM_PARAM_REQ_LENGTH, 0u, 1u)) {
             return;
@@ -272,5 +275,20 @@ void node_on_frame(node_t *n, const hal_can_frame_t *f)
         node_cmd_rsp(n, NODE_REQ_TRACE, st, m.seq, m.op, result);
     } else {
         n->unknown_id++;
+    }
+}
+
+void node_on_frame(node_t *n, const hal_can_frame_t *f)
+{
+    uint16_t id = f->id;
+    if (id == FLEXARM_SYNC_FRAME_ID || id == FLEXARM_COMMAND_FRAME_ID ||
+        id == node_can_id(n, FLEXARM_HEARTBEAT_FRAME_ID)) {
+        /* a port never receives its own frames: another node transmits with our ids */
+        n->id_clash++;
+        sup_raise(&n->sup, SUP_F_ID_CLASH);
+        return;
+    }
+    if (!node_on_sensor_frame(n, f)) {
+        node_on_request(n, f);
     }
 }

@@ -161,14 +161,10 @@ static void node_follow_check(node_t *n, unsigned j)
     }
 }
 
-void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outputs_t *out)
+/* Keep this tick's inputs of the joints whose sample is valid, and the modal state when
+ * it came in; the others hold their last good values. */
+static void node_hold_inputs(node_t *n, const node_inputs_t *in)
 {
-    uint32_t joints = node_joints(n);
-    n->tick = tick;
-    n->ticks++;
-    node_inputs_t in_checked = *in_raw;
-    in_checked.valid = node_plausible(n, in_raw, joints);
-    const node_inputs_t *in = &in_checked;
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         if ((in->valid >> j) & 1u) {
             n->in.encoder[j] = in->encoder[j];
@@ -185,26 +181,30 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outpu
         n->modal_sampled = true;
     }
     n->in.valid = in->valid;
-    uint16_t faults = sup_step_at(&n->sup, tick, in->valid, joints,
-                                  (uint32_t)par_get(&n->par, PRM_SUP_MISS_LIMIT));
-    /* a bad tick below the latch limit holds the last good sample, for exactly that
-     * sample: the law runs on it as a held sample (README, "Faults and reactions") */
+}
+
+/* The served joints whose sample this tick is a held one (bit j): not valid now, but a
+ * good one came in before. A bad tick below the latch limit holds the last good sample
+ * for exactly that sample: the law runs on it as a held sample (README, "Faults and
+ * reactions"). */
+static uint32_t node_held_joints(node_t *n, uint32_t valid, uint32_t joints)
+{
     uint32_t held = 0;
     for (unsigned j = 0; j < NODE_JOINTS && j < joints; j++) {
-        if ((in->valid >> j) & 1u) {
+        if ((valid >> j) & 1u) {
             n->sampled |= 1u << j;
         } else if ((n->sampled >> j) & 1u) {
             held |= 1u << j;
         }
     }
-    bool safe = sup_safe_state(&n->sup);
-    uint8_t flags = safe ? (uint8_t)NODE_CMD_SAFE : 0u;
-    if (safe && !n->was_safe) {
-        nctl_idle_all(&n->ctl, tick);  /* command 0, references follow the arm */
-    }
-    if (n->at_mask != 0u && (safe || (int32_t)(tick - n->at_tick) >= 0)) {
-        node_start_staged(n, tick, safe);  /* before the step: as a move requested just before it */
-    }
+    return held;
+}
+
+/* The held raw inputs -> SI (angle Q27, tip acceleration Q24, tachometer rate Q24, 0 when
+ * the auxiliary frame is off). Returns the joints whose tachometer rate the controller
+ * may use (node.aux_enable and conv.tach_per_count.jN != 0). */
+static uint32_t node_convert_inputs(node_t *n)
+{
     bool aux = par_get(&n->par, PRM_NODE_AUX_ENABLE) != 0;
     uint32_t rate_valid = 0;
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
@@ -216,36 +216,103 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outpu
             rate_valid |= 1u << j;
         }
     }
-    /* the last modal state received, as the other inputs held through a lost tick */
+    return rate_valid;
+}
+
+/* The controller's step on the SI inputs (valid or held joints; held ones flagged), with
+ * the last modal state received when node.modal_enable is on, held through a lost tick
+ * as the other inputs are. Writes n->command. */
+static void node_step_controller(node_t *n, uint32_t tick, uint32_t valid, uint32_t held,
+                                 uint32_t rate_valid)
+{
     bool modal = n->modal_sampled && par_get(&n->par, PRM_NODE_MODAL_ENABLE) != 0;
-    nctl_step(&n->ctl, tick, n->angle_q27, n->tip_acc_q24, n->rate_q24, in->valid | held, held,
+    nctl_step(&n->ctl, tick, n->angle_q27, n->tip_acc_q24, n->rate_q24, valid | held, held,
               rate_valid, modal ? n->in.modal_delta : NULL, modal ? n->in.modal_rate : NULL,
               n->command, NODE_JOINTS);
+}
+
+/* COMMAND.Flags in the safe state: NODE_CMD_SAFE, and the amplifier disabled of each
+ * served joint whose safe state (sup.safe.jN) is zero_torque. */
+static uint8_t node_safe_flags(const node_t *n, uint32_t joints)
+{
+    uint8_t flags = (uint8_t)NODE_CMD_SAFE;
+    for (unsigned j = 0; j < NODE_JOINTS && j < joints; j++) {
+        if (par_get(&n->par, PRM_SUP_SAFE_J0 + j) == 1) {
+            flags = (uint8_t)(flags | NODE_CMD_DISABLE(j));
+        }
+    }
+    return flags;
+}
+
+/* The safe state's outputs: zero command and zero DAC code on every joint. */
+static void node_zero_outputs(node_t *n, node_outputs_t *out)
+{
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
-        if (j >= joints || safe) {
-            /* safe state: zero command; zero_torque also disables the amplifier */
+        n->command[j] = 0;
+        out->dac[j] = 0;
+    }
+}
+
+/* Outside the safe state: the commands of the served joints as DAC codes, each joint
+ * checked for a following error (which may latch); 0 for the joints not served. */
+static void node_command_outputs(node_t *n, uint32_t joints, node_outputs_t *out)
+{
+    for (unsigned j = 0; j < NODE_JOINTS; j++) {
+        if (j >= joints) {
             n->command[j] = 0;
             out->dac[j] = 0;
-            if (safe && j < joints && par_get(&n->par, PRM_SUP_SAFE_J0 + j) == 1) {
-                flags = (uint8_t)(flags | NODE_CMD_DISABLE(j));
-            }
         } else {
             out->dac[j] = node_dac(n, j, n->command[j]);
             node_follow_check(n, j);
         }
     }
-    if (!safe && sup_safe_state(&n->sup)) {
-        /* latched during this step (following error): this tick's command is already safe */
-        faults = n->sup.faults;
-        safe = true;
-        flags = (uint8_t)NODE_CMD_SAFE;
-        nctl_idle_all(&n->ctl, tick);
-        for (unsigned j = 0; j < NODE_JOINTS; j++) {
-            n->command[j] = 0;
-            out->dac[j] = 0;
-            if (j < joints && par_get(&n->par, PRM_SUP_SAFE_J0 + j) == 1) {
-                flags = (uint8_t)(flags | NODE_CMD_DISABLE(j));
-            }
+}
+
+/* One trace sample: the signal of each channel (trace.sigN, NODE_SIG_*). */
+static void node_trace_sample(node_t *n)
+{
+    int32_t v[TRC_CHANNELS];
+    static const unsigned sig_idx[TRC_CHANNELS] = {PRM_TRACE_SIG0, PRM_TRACE_SIG1,
+                                                   PRM_TRACE_SIG2, PRM_TRACE_SIG3};
+    for (unsigned c = 0; c < TRC_CHANNELS; c++) {
+        v[c] = node_signal(n, (uint32_t)par_get(&n->par, sig_idx[c]));
+    }
+    trc_sample(&n->trc, v);
+}
+
+void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outputs_t *out)
+{
+    uint32_t joints = node_joints(n);
+    n->tick = tick;
+    n->ticks++;
+    node_inputs_t in = *in_raw;
+    in.valid = node_plausible(n, in_raw, joints);
+    node_hold_inputs(n, &in);
+    uint16_t faults = sup_step_at(&n->sup, tick, in.valid, joints,
+                                  (uint32_t)par_get(&n->par, PRM_SUP_MISS_LIMIT));
+    uint32_t held = node_held_joints(n, in.valid, joints);
+    bool safe = sup_safe_state(&n->sup);
+    if (safe && !n->was_safe) {
+        nctl_idle_all(&n->ctl, tick);  /* command 0, references follow the arm */
+    }
+    if (n->at_mask != 0u && (safe || (int32_t)(tick - n->at_tick) >= 0)) {
+        node_start_staged(n, tick, safe);  /* before the step: as a move requested just before it */
+    }
+    uint32_t rate_valid = node_convert_inputs(n);
+    node_step_controller(n, tick, in.valid, held, rate_valid);
+    uint8_t flags = 0u;
+    if (safe) {
+        node_zero_outputs(n, out);  /* zero command; zero_torque also disables the amplifier */
+        flags = node_safe_flags(n, joints);
+    } else {
+        node_command_outputs(n, joints, out);
+        if (sup_safe_state(&n->sup)) {
+            /* latched during this step (following error): this tick's command is already safe */
+            faults = n->sup.faults;
+            safe = true;
+            nctl_idle_all(&n->ctl, tick);
+            node_zero_outputs(n, out);
+            flags = node_safe_flags(n, joints);
         }
     }
     out->flags = flags;
@@ -255,11 +322,5 @@ void node_step(node_t *n, uint32_t tick, const node_inputs_t *in_raw, node_outpu
     }
     n->prev_faults = faults;
     n->was_safe = safe;
-    int32_t v[TRC_CHANNELS];
-    static const unsigned sig_idx[TRC_CHANNELS] = {PRM_TRACE_SIG0, PRM_TRACE_SIG1,
-                                                   PRM_TRACE_SIG2, PRM_TRACE_SIG3};
-    for (unsigned c = 0; c < TRC_CHANNELS; c++) {
-        v[c] = node_signal(n, (uint32_t)par_get(&n->par, sig_idx[c]));
-    }
-    trc_sample(&n->trc, v);
+    node_trace_sample(n);
 }
