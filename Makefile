@@ -24,10 +24,14 @@ APP_SRC  := $(wildcard firmware/app/*.c) $(wildcard protocol/gen/c/*.c)
 APP_HDR  := $(wildcard firmware/app/*.h) $(wildcard firmware/hal/*.h) $(wildcard protocol/gen/c/*.h)
 
 # Unit tier: every tests/unit/test_*.c is one cmocka binary linked with the core,
-# the app and the shared test support (fake HAL, double references).
+# the app, the generated codec and the shared test support (fake HAL, double
+# references). Those are compiled once, into $(UNIT_OBJ_DIR), for every binary.
 UNIT_SRC     := $(wildcard tests/unit/test_*.c)
 UNIT_SUPPORT := $(wildcard tests/unit/support/*.c)
+UNIT_SUPPORT_HDR := $(wildcard tests/unit/support/*.h)
 UNIT_BINS    := $(patsubst tests/unit/%.c,$(UNIT_BUILD)/%,$(UNIT_SRC))
+UNIT_OBJ_DIR := $(UNIT_BUILD)/obj
+UNIT_OBJS    := $(patsubst %.c,$(UNIT_OBJ_DIR)/%.o,$(CORE_SRC) $(APP_SRC) $(UNIT_SUPPORT))
 
 # pytest-xdist: $(call pytest_workers,N) is the pytest options for N worker processes
 # (none for 1). The python tier uses every core (PY_WORKERS=1: one process).
@@ -62,9 +66,14 @@ $(HOST_BUILD)/libflexarm_core.so: $(CORE_SRC) $(CORE_HDR) | $(SETUP)
 	@mkdir -p $(@D)
 	$(CC) $(HOST_CFLAGS) -fPIC -shared -o $@ $(CORE_SRC)
 
-$(UNIT_BUILD)/%: tests/unit/%.c $(UNIT_SUPPORT) $(CORE_SRC) $(APP_SRC) $(CORE_HDR) $(APP_HDR) $(wildcard tests/unit/support/*.h) | $(SETUP)
+# any header may reach any source: a header change recompiles every object
+$(UNIT_OBJ_DIR)/%.o: %.c $(CORE_HDR) $(APP_HDR) $(UNIT_SUPPORT_HDR) | $(SETUP)
 	@mkdir -p $(@D)
-	$(CC) $(HOST_CFLAGS) -Itests/unit/support -o $@ $< $(UNIT_SUPPORT) $(CORE_SRC) $(APP_SRC) -lcmocka -lm
+	$(CC) $(HOST_CFLAGS) -Itests/unit/support -c -o $@ $<
+
+$(UNIT_BINS): $(UNIT_BUILD)/%: tests/unit/%.c $(UNIT_OBJS) $(CORE_HDR) $(APP_HDR) $(UNIT_SUPPORT_HDR) | $(SETUP)
+	@mkdir -p $(@D)
+	$(CC) $(HOST_CFLAGS) -Itests/unit/support -o $@ $< $(UNIT_OBJS) -lcmocka -lm
 
 test: $(TEST_TIERS)
 

@@ -31,14 +31,14 @@ $(TGT_BUILD)/obj/%.o: %.c $(TGT_IMAGE_HDR) mk/target.mk | $(SETUP)
 $(TGT_ELF): $(TGT_IMAGE_OBJ) $(TGT_PORT)/stm32f446.ld tools/target/elfcheck.py
 	$(TGT_CC) $(TGT_LDFLAGS) -T $(TGT_PORT)/stm32f446.ld -Wl,-Map=$(TGT_BUILD)/flexarm.map \
 	  -o $@ $(TGT_IMAGE_OBJ) $(TGT_LIBS)
-	@python3 tools/target/elfcheck.py float $@ || { rm -f $@; exit 1; }
+	@$(PY) tools/target/elfcheck.py float $@ || { rm -f $@; exit 1; }
 
 $(TGT_BUILD)/flexarm.bin: $(TGT_ELF)
 	$(TGT_OBJCOPY) -O binary $< $@
 $(TGT_BUILD)/flexarm.hex: $(TGT_ELF)
 	$(TGT_OBJCOPY) -O ihex $< $@
-$(TGT_BUILD)/size.txt: $(TGT_ELF) tools/target/elfcheck.py
-	python3 tools/target/elfcheck.py size $< | tee $@
+$(TGT_BUILD)/size.txt: $(TGT_ELF) tools/target/elfcheck.py | $(SETUP)
+	$(PY) tools/target/elfcheck.py size $< | tee $@
 
 target: $(TGT_ELF) $(TGT_BUILD)/flexarm.bin $(TGT_BUILD)/flexarm.hex $(TGT_BUILD)/size.txt
 
@@ -63,7 +63,7 @@ $(TGT_HBUILD)/obj/%.o: %.c $(TGT_IMAGE_HDR) $(TGT_H_HDR) mk/target.mk | $(SETUP)
 $(TGT_HBUILD)/replay.elf: $(TGT_H_OBJ) $(TGT_HARNESS)/mps2.ld tools/target/elfcheck.py
 	$(TGT_CC) $(TGT_LDFLAGS) -T $(TGT_HARNESS)/mps2.ld -Wl,-Map=$(TGT_HBUILD)/replay.map \
 	  -o $@ $(TGT_H_OBJ) $(TGT_LIBS)
-	@python3 tools/target/elfcheck.py float $@ || { rm -f $@; exit 1; }
+	@$(PY) tools/target/elfcheck.py float $@ || { rm -f $@; exit 1; }
 
 # The same replay code built for the host: it computes the expected outputs.
 $(TGT_HBUILD)/replay-host: $(TGT_H_COMMON) $(TGT_HARNESS)/main_host.c $(CORE_SRC) $(APP_SRC) $(TGT_IMAGE_HDR) $(TGT_H_HDR) | $(SETUP)
