@@ -8,11 +8,39 @@
 
 #include "fx.h"
 #include "fx_signals.h"
+#include "prm_table.h"
 
 #define TEST_PI 3.14159265358979323846
 
 static double w56_to_d(int64_t w) { return (double)w / 72057594037927936.0; }
 static int64_t d_to_w56(double d) { return (int64_t)llround(d * 72057594037927936.0); }
+
+/* Checks that print what they compared: the expression and both values, signed decimal
+ * (cmocka's assert_int_equal prints unsigned hex, assert_true nothing). */
+#define assert_i64_equal(got, want) assert_i64_near_at((got), (want), 0, #got, __FILE__, __LINE__)
+#define assert_i64_near(got, want, tol) assert_i64_near_at((got), (want), (tol), #got, __FILE__, __LINE__)
+#define assert_double_near(got, want, tol) assert_double_near_at((got), (want), (tol), #got, __FILE__, __LINE__)
+
+static void assert_i64_near_at(int64_t got, int64_t want, int64_t tol, const char *expr, const char *file,
+                               int line)
+{
+    /* |got - want| without overflow: both are int64, the difference may not be */
+    uint64_t diff = got >= want ? (uint64_t)got - (uint64_t)want : (uint64_t)want - (uint64_t)got;
+    if (diff > (uint64_t)tol) {
+        print_error("%s = %lld, expected %lld (+-%lld)\n", expr, (long long)got, (long long)want,
+                    (long long)tol);
+        _fail(file, line);
+    }
+}
+
+static void assert_double_near_at(double got, double want, double tol, const char *expr, const char *file,
+                                  int line)
+{
+    if (!(fabs(got - want) <= tol)) {
+        print_error("%s = %.17g, expected %.17g (+-%g)\n", expr, got, want, tol);
+        _fail(file, line);
+    }
+}
 
 static void test_saturation(void **state)
 {
@@ -165,35 +193,61 @@ static void test_trig(void **state)
 static void test_wide(void **state)
 {
     (void)state;
-    assert_true(fx_w56_mul(FX_W56_ONE * 100, FX_W56_ONE * 100) == INT64_MAX);
-    assert_true(fx_w56_mul(-FX_W56_ONE * 100, FX_W56_ONE * 100) == -INT64_MAX);
-    assert_true(fx_w56_mul(FX_W56_ONE / 2, -FX_W56_ONE * 3) == -(FX_W56_ONE * 3) / 2);
-    assert_true(fx_w56_div(FX_W56_ONE, 3 * FX_W56_ONE) == (FX_W56_ONE + 1) / 3);
-    assert_true(fx_w56_div(FX_W56_ONE * 100, FX_W56_ONE / 100) == INT64_MAX);
-    assert_true(fx_w56_div(5, 0) == INT64_MAX);
-    assert_true(fx_w56_ratio(7, 1000) == d_to_w56(0.007) || fx_w56_ratio(7, 1000) == d_to_w56(0.007) + 1 ||
-                fx_w56_ratio(7, 1000) == d_to_w56(0.007) - 1);
-    assert_true(fx_w56_from_q(1 << 20, 0) == INT64_MAX);
-    assert_true(fx_w56_from_q(-(1 << 20), 0) == INT64_MIN);
-    assert_true(fx_w56_from_q(FX_ONE(16), 16) == FX_W56_ONE);
-    assert_int_equal(fx_w56_to_q(FX_W56_PI, 27), (int32_t)lround(TEST_PI * 134217728.0));
-    assert_int_equal(fx_w56_to_q(FX_W56_ONE * 100, 30), INT32_MAX);
-    assert_true(fabs(w56_to_d(FX_W56_LN2) - log(2.0)) < 1e-16);
+    assert_i64_equal(fx_w56_mul(FX_W56_ONE * 100, FX_W56_ONE * 100), INT64_MAX);
+    assert_i64_equal(fx_w56_mul(-FX_W56_ONE * 100, FX_W56_ONE * 100), -INT64_MAX);
+    assert_i64_equal(fx_w56_mul(FX_W56_ONE / 2, -FX_W56_ONE * 3), -(FX_W56_ONE * 3) / 2);
+    assert_i64_equal(fx_w56_div(FX_W56_ONE, 3 * FX_W56_ONE), (FX_W56_ONE + 1) / 3);
+    assert_i64_equal(fx_w56_div(FX_W56_ONE * 100, FX_W56_ONE / 100), INT64_MAX);
+    assert_i64_equal(fx_w56_div(5, 0), INT64_MAX);
+    assert_i64_near(fx_w56_ratio(7, 1000), d_to_w56(0.007), 1);
+    assert_i64_equal(fx_w56_from_q(1 << 20, 0), INT64_MAX);
+    assert_i64_equal(fx_w56_from_q(-(1 << 20), 0), INT64_MIN);
+    assert_i64_equal(fx_w56_from_q(FX_ONE(16), 16), FX_W56_ONE);
+    assert_i64_equal(fx_w56_to_q(FX_W56_PI, 27), lround(TEST_PI * 134217728.0));
+    assert_i64_equal(fx_w56_to_q(FX_W56_ONE * 100, 30), INT32_MAX);
+    assert_double_near(w56_to_d(FX_W56_LN2), log(2.0), 1e-16);
 }
+
+/* Largest magnitude an int32 in Q q holds: 2^(31 - q). */
+static double q_range(int q) { return ldexp(1.0, 31 - q); }
 
 static void test_signal_table(void **state)
 {
     (void)state;
-    /* the numeric policy of TEAM.md, as fx_signals.h states it */
-    assert_int_equal(FXS_ANGLE_Q, 27);
-    assert_int_equal(FXS_ANG_VEL_Q, 24);
-    assert_int_equal(FXS_ANG_ACC_Q, 20);
-    assert_int_equal(FXS_LIN_ACC_Q, 24);
-    assert_int_equal(FXS_TORQUE_Q, 20);
-    assert_int_equal(FXS_GAIN_Q, 16);
-    assert_int_equal(FXS_SHAPER_AMP_Q, 30);
-    assert_int_equal(FXS_FILTER_COEF_Q, 30);
+    /* each format holds the range its row of fx_signals.h documents (and the LSB) */
+    assert_double_near(q_range(FXS_ANGLE_Q), 16.0, 0.0);
+    assert_double_near(q_range(FXS_ANG_VEL_Q), 128.0, 0.0);
+    assert_double_near(q_range(FXS_ANG_ACC_Q), 2048.0, 0.0);
+    assert_double_near(q_range(FXS_LIN_ACC_Q), 128.0, 0.0);
+    assert_double_near(q_range(FXS_TORQUE_Q), 2048.0, 0.0);
+    assert_double_near(q_range(FXS_GAIN_Q), 32768.0, 0.0);
+    assert_double_near(ldexp(1.0, -FXS_ANGLE_Q), 7.5e-9, 0.05e-9);
+    assert_double_near(ldexp(1.0, -FXS_ANG_VEL_Q), 6.0e-8, 0.05e-8);
+    /* and those ranges hold what goes through them: a full turn either way of a joint
+     * angle, the accelerometers' +-5 g full scale as tip acceleration, an impulse
+     * amplitude of 1 (one shaper's amplitudes sum to 2^30), SOS coefficients |a1| < 2 */
+    assert_true(q_range(FXS_ANGLE_Q) > 2.0 * TEST_PI);
+    assert_true(q_range(FXS_LIN_ACC_Q) > 5.0 * 9.80665);
+    assert_true(ldexp(1.0, FXS_SHAPER_AMP_Q) <= (double)INT32_MAX);
+    assert_true(ldexp(2.0, FXS_FILTER_COEF_Q) - 1.0 <= (double)INT32_MAX);
+    assert_int_equal(FXS_ANGLE_TO_ANG_VEL_SHIFT, FXS_ANGLE_Q - FXS_ANG_VEL_Q);
+    assert_true(FXS_ANGLE_TO_ANG_VEL_SHIFT > 0);
     assert_int_equal(FXS_TICK_HZ * FXS_TICK_US, 1000000u);
+    /* the parameters the node hands to the core or compares with its signals unconverted
+     * are declared (protocol/params.toml) in the signal's format */
+    static const struct {
+        unsigned idx;
+        int q;
+    } same[] = {
+        {PRM_CTL_POS_MIN_J0, FXS_ANGLE_Q},         {PRM_CTL_POS_MAX_J2, FXS_ANGLE_Q},
+        {PRM_SUP_FOLLOW_MAX, FXS_ANGLE_Q},         {PRM_CONV_ACC_PER_COUNT_J0, FXS_LIN_ACC_Q},
+        {PRM_CONV_TACH_PER_COUNT_J1, FXS_ANG_VEL_Q}, {PRM_CTL_KP_J0, FXS_GAIN_Q},
+        {PRM_CTL_KV_J1, FXS_GAIN_Q},               {PRM_SHAPER_F1_HZ, FXS_SHAPER_FREQ_Q},
+        {PRM_SHAPER_Z1, FXS_SHAPER_ZETA_Q},        {PRM_FILTER_CUTOFF_HZ, FXS_FILTER_FREQ_Q},
+    };
+    for (unsigned k = 0; k < sizeof same / sizeof same[0]; k++) {
+        assert_int_equal(prm_table[same[k].idx].q, same[k].q);
+    }
 }
 
 int main(void)
