@@ -14,14 +14,15 @@ SAN_ENV      := ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:halt_on_error=1 \
 
 .PHONY: test-unit-asan
 
-# the shared sources are compiled once (objects), each test binary only links them
+# the shared sources are compiled once (objects), each test binary only links them; the
+# static pattern rule names the objects, so make keeps them (not intermediate files)
 ASAN_OBJS := $(patsubst %.c,$(ASAN_BUILD)/obj/%.o,$(UNIT_SUPPORT) $(CORE_SRC) $(APP_SRC))
 
 $(ASAN_BUILD)/obj/%.o: %.c $(CORE_HDR) $(APP_HDR) $(wildcard tests/unit/support/*.h) | $(SETUP)
 	@mkdir -p $(@D)
 	$(ASAN_CC) $(ASAN_CFLAGS) -Itests/unit/support -c -o $@ $<
 
-$(ASAN_BUILD)/%: tests/unit/%.c $(ASAN_OBJS) $(CORE_HDR) $(APP_HDR) $(wildcard tests/unit/support/*.h) | $(SETUP)
+$(ASAN_BINS): $(ASAN_BUILD)/%: tests/unit/%.c $(ASAN_OBJS) $(CORE_HDR) $(APP_HDR) $(wildcard tests/unit/support/*.h) | $(SETUP)
 	@mkdir -p $(@D)
 	$(ASAN_CC) $(ASAN_CFLAGS) -Itests/unit/support -o $@ $< $(ASAN_OBJS) -lcmocka -lm
 
