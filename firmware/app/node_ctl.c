@@ -52,32 +52,32 @@ static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
     iv->kp = par_get(p, PRM_INV_KP);
     iv->kv = par_get(p, PRM_INV_KV);
     for (unsigned m = 0; m < INV_MAX_MODES; m++) {
-        iv->phi_e[m] = par_get(p, PRM_INV_PHI_E_M0 + m);
-        iv->dphi_e[m] = par_get(p, PRM_INV_DPHI_E_M0 + m);
-        iv->sigma[m] = par_get(p, PRM_INV_SIGMA_M0 + m);
-        iv->k[m] = par_get(p, PRM_INV_K_M0 + m);
-        iv->f[m] = par_get(p, PRM_INV_F_M0 + m);
-        iv->phi_eta[m] = par_get(p, PRM_INV_PHI_ETA_M0 + m);
+        iv->phi_e[m] = par_get(p, PRM_INV_PHI_E_M1 + m);
+        iv->dphi_e[m] = par_get(p, PRM_INV_DPHI_E_M1 + m);
+        iv->sigma[m] = par_get(p, PRM_INV_SIGMA_M1 + m);
+        iv->k[m] = par_get(p, PRM_INV_K_M1 + m);
+        iv->f[m] = par_get(p, PRM_INV_F_M1 + m);
+        iv->phi_eta[m] = par_get(p, PRM_INV_PHI_ETA_M1 + m);
     }
     for (unsigned j = 0; j < NCTL_JOINTS; j++) {
         ctl_joint_params_t *jp = &cp->joint[j];
-        unsigned amp = par_get(p, PRM_AMP_TYPE_J0 + j) == 0 ? CTL_AMP_VELOCITY : CTL_AMP_TORQUE;
+        unsigned amp = par_get(p, PRM_AMP_TYPE_J1 + j) == 0 ? CTL_AMP_VELOCITY : CTL_AMP_TORQUE;
         unsigned q = amp == CTL_AMP_VELOCITY ? FXS_ANG_VEL_Q : FXS_TORQUE_Q;
         jp->amp = (uint8_t)amp;
-        jp->out_limit = nctl_cmd_units(par_get(p, PRM_CTL_OUT_LIMIT_J0 + j), q);
-        jp->rate_limit = nctl_cmd_units(par_get(p, PRM_CTL_RATE_LIMIT_J0 + j), q);
-        jp->bumpless_ticks = (uint32_t)par_get(p, PRM_CTL_BUMPLESS_MS_J0 + j);
-        jp->vel_filter_hz_q16 = (uint32_t)par_get(p, PRM_CTL_VEL_FILTER_HZ_J0 + j);
-        jp->pd.kp = par_get(p, PRM_CTL_KP_J0 + j);
-        jp->pd.kv = par_get(p, PRM_CTL_KV_J0 + j);
-        jp->pd.kff_v = par_get(p, PRM_CTL_KFF_V_J0 + j);
-        jp->pd.kff_a = par_get(p, PRM_CTL_KFF_A_J0 + j);
+        jp->out_limit = nctl_cmd_units(par_get(p, PRM_CTL_OUT_LIMIT_J1 + j), q);
+        jp->rate_limit = nctl_cmd_units(par_get(p, PRM_CTL_RATE_LIMIT_J1 + j), q);
+        jp->bumpless_ticks = (uint32_t)par_get(p, PRM_CTL_BUMPLESS_MS_J1 + j);
+        jp->vel_filter_hz_q16 = (uint32_t)par_get(p, PRM_CTL_VEL_FILTER_HZ_J1 + j);
+        jp->pd.kp = par_get(p, PRM_CTL_KP_J1 + j);
+        jp->pd.kv = par_get(p, PRM_CTL_KV_J1 + j);
+        jp->pd.kff_v = par_get(p, PRM_CTL_KFF_V_J1 + j);
+        jp->pd.kff_a = par_get(p, PRM_CTL_KFF_A_J1 + j);
         jp->fb_enabled = true;
-        jp->fb.kp = par_get(p, PRM_CTL_FB_KP_J0 + j);
-        jp->fb.ka = par_get(p, PRM_CTL_KA_J0 + j);
+        jp->fb.kp = par_get(p, PRM_CTL_FB_KP_J1 + j);
+        jp->fb.ka = par_get(p, PRM_CTL_KA_J1 + j);
         jp->fb.filter_order = (uint8_t)par_get(p, PRM_FILTER_ORDER);
         jp->fb.filter_cutoff_q16 = (uint32_t)par_get(p, PRM_FILTER_CUTOFF_HZ);
-        uint32_t mask = (uint32_t)par_get(p, PRM_SHAPER_MODES_J0 + j);
+        uint32_t mask = (uint32_t)par_get(p, PRM_SHAPER_MODES_J1 + j);
         jp->slew.type = (uint8_t)par_get(p, PRM_SHAPER_TYPE);
         jp->slew.n_impulses = (uint8_t)par_get(p, PRM_SHAPER_IMPULSES);
         jp->slew.n_modes = 0;
@@ -105,7 +105,7 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
     nctl_build(p, &cp, joints);  /* unmapped fields (observer) stay zero: disabled */
     for (unsigned j = 0; j < joints; j++) {
         bool fb, slew, inv;
-        if (!nctl_mode_needs((unsigned)par_get(p, PRM_CTL_MODE_J0 + j), &fb, &slew, &inv) ||
+        if (!nctl_mode_needs((unsigned)par_get(p, PRM_CTL_MODE_J1 + j), &fb, &slew, &inv) ||
             (slew && !cp.joint[j].slew_enabled) ||
             (inv && (!cp.inv_enabled || j != 0u || cp.joint[j].amp != CTL_AMP_TORQUE))) {
             return PAR_ERANGE;
@@ -119,7 +119,7 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
     c->joints = joints;
     c->configured = true;
     for (unsigned j = 0; j < joints; j++) {
-        ctl_mode_t want = (ctl_mode_t)par_get(p, PRM_CTL_MODE_J0 + j);
+        ctl_mode_t want = (ctl_mode_t)par_get(p, PRM_CTL_MODE_J1 + j);
         if (ctl_mode(&c->ctl, j) != want) { /* the same mode again would re-arm a composite */
             (void)ctl_set_mode(&c->ctl, j, want, tick);
         }

@@ -53,8 +53,8 @@ int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms
         return PAR_EUNKNOWN;
     }
     for (unsigned j = first; j <= last; j++) {
-        if (target_q27 < par_get(&n->par, PRM_CTL_POS_MIN_J0 + j) ||
-            target_q27 > par_get(&n->par, PRM_CTL_POS_MAX_J0 + j)) {
+        if (target_q27 < par_get(&n->par, PRM_CTL_POS_MIN_J1 + j) ||
+            target_q27 > par_get(&n->par, PRM_CTL_POS_MAX_J1 + j)) {
             return PAR_ERANGE;
         }
         if (nctl_mode(&n->ctl, j) == CTL_MODE_IDLE) {
@@ -81,8 +81,8 @@ int node_move(node_t *n, uint8_t joint, int32_t target_q27, uint16_t duration_ms
     }
     bool started = false;
     for (unsigned j = first; j <= last; j++) {
-        uint32_t dur = duration_ms != 0u ? duration_ms : (uint32_t)par_get(&n->par, PRM_CTL_MOVE_MS_J0 + j);
-        unsigned prof = profile != 0u ? profile - 1u : (unsigned)par_get(&n->par, PRM_CTL_PROFILE_J0 + j);
+        uint32_t dur = duration_ms != 0u ? duration_ms : (uint32_t)par_get(&n->par, PRM_CTL_MOVE_MS_J1 + j);
+        unsigned prof = profile != 0u ? profile - 1u : (unsigned)par_get(&n->par, PRM_CTL_PROFILE_J1 + j);
         if (((armed >> j) & 1u) != 0u) {
             if (prof != CTL_PROFILE_STEP && dur == 0u) {
                 return PAR_ERANGE;
@@ -137,7 +137,7 @@ int node_set_mode(node_t *n, uint8_t joint, uint8_t mode)
     }
     unsigned first = joint == NODE_ALL_JOINTS ? 0u : joint;
     unsigned last = joint == NODE_ALL_JOINTS ? joints - 1u : joint;
-    if (!par_in_range(PRM_CTL_MODE_J0, mode)) {
+    if (!par_in_range(PRM_CTL_MODE_J1, mode)) {
         return PAR_ERANGE;
     }
     if (node_moving(n) || sup_safe_state(&n->sup)) {
@@ -148,7 +148,7 @@ int node_set_mode(node_t *n, uint8_t joint, uint8_t mode)
         if (st != PAR_OK) {
             return st;
         }
-        n->par.value[PRM_CTL_MODE_J0 + j] = mode;
+        n->par.value[PRM_CTL_MODE_J1 + j] = mode;
     }
     return PAR_OK;
 }
@@ -162,7 +162,7 @@ int node_stop(node_t *n, uint8_t joint_mask)
     for (unsigned j = 0; j < node_joints(n); j++) {
         if ((joint_mask >> j) & 1u) {
             nctl_stop(&n->ctl, j, n->tick);
-            n->par.value[PRM_CTL_MODE_J0 + j] = CTL_MODE_HOLD;
+            n->par.value[PRM_CTL_MODE_J1 + j] = CTL_MODE_HOLD;
         }
     }
     return PAR_OK;
@@ -184,7 +184,7 @@ int node_clear(node_t *n, uint16_t mask)
     if (was && !sup_safe_state(&n->sup)) {
         for (unsigned j = 0; j < node_joints(n); j++) {
             (void)nctl_set_mode(&n->ctl, j, CTL_MODE_HOLD, n->tick);
-            n->par.value[PRM_CTL_MODE_J0 + j] = CTL_MODE_HOLD;
+            n->par.value[PRM_CTL_MODE_J1 + j] = CTL_MODE_HOLD;
         }
         n->was_safe = false;
     }

@@ -11,23 +11,23 @@
 
 static int32_t node_angle_q27(const node_t *n, unsigned j, int32_t enc)
 {
-    int32_t d = (int32_t)((uint32_t)enc - (uint32_t)par_get(&n->par, PRM_CONV_ENC_OFFSET_J0 + j));
-    int64_t v = (int64_t)d * par_get(&n->par, PRM_CONV_ENC_RAD_PER_COUNT_J0 + j); /* Q32 */
+    int32_t d = (int32_t)((uint32_t)enc - (uint32_t)par_get(&n->par, PRM_CONV_ENC_OFFSET_J1 + j));
+    int64_t v = (int64_t)d * par_get(&n->par, PRM_CONV_ENC_RAD_PER_COUNT_J1 + j); /* Q32 */
     return fx_rshift_round_sat(v, 32 - FXS_ANGLE_Q);
 }
 
 static int32_t node_tip_acc_q24(const node_t *n, unsigned j, int16_t adc)
 {
-    int32_t d = (int32_t)adc - par_get(&n->par, PRM_CONV_ACC_OFFSET_J0 + j);
-    return fx_sat32((int64_t)d * par_get(&n->par, PRM_CONV_ACC_PER_COUNT_J0 + j));
+    int32_t d = (int32_t)adc - par_get(&n->par, PRM_CONV_ACC_OFFSET_J1 + j);
+    return fx_sat32((int64_t)d * par_get(&n->par, PRM_CONV_ACC_PER_COUNT_J1 + j));
 }
 
 static int16_t node_dac(const node_t *n, unsigned j, int32_t cmd)
 {
-    unsigned q = par_get(&n->par, PRM_AMP_TYPE_J0 + j) == 0 ? FXS_ANG_VEL_Q : FXS_TORQUE_Q;
-    int64_t v = (int64_t)cmd * par_get(&n->par, PRM_AMP_DAC_PER_UNIT_J0 + j); /* Q(q+16) */
+    unsigned q = par_get(&n->par, PRM_AMP_TYPE_J1 + j) == 0 ? FXS_ANG_VEL_Q : FXS_TORQUE_Q;
+    int64_t v = (int64_t)cmd * par_get(&n->par, PRM_AMP_DAC_PER_UNIT_J1 + j); /* Q(q+16) */
     int32_t d = fx_rshift_round_sat(v, q + 16u);
-    int32_t lim = par_get(&n->par, PRM_AMP_DAC_LIMIT_J0 + j);
+    int32_t lim = par_get(&n->par, PRM_AMP_DAC_LIMIT_J1 + j);
     if (d > lim) {
         d = lim;
     } else if (d < -lim) {
@@ -185,8 +185,8 @@ static void node_hold_inputs(node_t *n, const node_inputs_t *in)
 
 /* The served joints whose sample this tick is a held one (bit j): not valid now, but a
  * good one came in before. A bad tick below the latch limit holds the last good sample
- * for exactly that sample: the law runs on it as a held sample (README, "Faults and
- * reactions"). */
+ * for exactly that sample: the law runs on it as a held sample (docs/faults.md,
+ * "Faults and reactions"). */
 static uint32_t node_held_joints(node_t *n, uint32_t valid, uint32_t joints)
 {
     uint32_t held = 0;
@@ -210,7 +210,7 @@ static uint32_t node_convert_inputs(node_t *n)
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         n->angle_q27[j] = node_angle_q27(n, j, n->in.encoder[j]);
         n->tip_acc_q24[j] = node_tip_acc_q24(n, j, n->in.accel[j]);
-        int32_t k = par_get(&n->par, PRM_CONV_TACH_PER_COUNT_J0 + j);
+        int32_t k = par_get(&n->par, PRM_CONV_TACH_PER_COUNT_J1 + j);
         n->rate_q24[j] = aux ? fx_sat32((int64_t)n->in.tach[j] * k) : 0;
         if (aux && k != 0) {
             rate_valid |= 1u << j;
@@ -237,7 +237,7 @@ static uint8_t node_safe_flags(const node_t *n, uint32_t joints)
 {
     uint8_t flags = (uint8_t)NODE_CMD_SAFE;
     for (unsigned j = 0; j < NODE_JOINTS && j < joints; j++) {
-        if (par_get(&n->par, PRM_SUP_SAFE_J0 + j) == 1) {
+        if (par_get(&n->par, PRM_SUP_SAFE_J1 + j) == 1) {
             flags = (uint8_t)(flags | NODE_CMD_DISABLE(j));
         }
     }

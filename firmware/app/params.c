@@ -25,7 +25,7 @@ bool par_consistent(const int32_t value[PRM_COUNT])
         return false;
     }
     for (unsigned j = 0; j < PRM_JOINTS; j++) {
-        if (value[PRM_CTL_POS_MIN_J0 + j] >= value[PRM_CTL_POS_MAX_J0 + j]) {
+        if (value[PRM_CTL_POS_MIN_J1 + j] >= value[PRM_CTL_POS_MAX_J1 + j]) {
             return false;
         }
     }

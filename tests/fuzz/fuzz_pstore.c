@@ -91,10 +91,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     int32_t result = 0;
     if (node_param(&fz_node, NODE_OP_SAVE, 0, 0, &result) == PAR_OK) {
         FZ_REQUIRE(want < 0 || fz_node.pst.newest != want, "save overwrote the newest record");
-        int32_t expect = fz_node.par.value[PRM_CTL_MOVE_MS_J0];
+        int32_t expect = fz_node.par.value[PRM_CTL_MOVE_MS_J1];
         node_init(&fz_node, 1);
         FZ_REQUIRE(fz_node.saved_valid, "saved record not loaded");
-        FZ_REQUIRE(fz_node.par.value[PRM_CTL_MOVE_MS_J0] == expect, "reboot after save");
+        FZ_REQUIRE(fz_node.par.value[PRM_CTL_MOVE_MS_J1] == expect, "reboot after save");
     }
     return 0;
 }

@@ -26,8 +26,8 @@
 static node_t h_node;
 
 static const unsigned h_set[] = {PRM_NODE_HB_PERIOD_MS, PRM_NODE_DEADLINE_US, PRM_SUP_MISS_LIMIT,
-                                 PRM_SUP_ENC_STEP_MAX,  PRM_CTL_MOVE_MS_J0,   PRM_CTL_MOVE_MS_J1,
-                                 PRM_CTL_MOVE_MS_J2,    PRM_TRACE_UPLOAD_PER_TICK};
+                                 PRM_SUP_ENC_STEP_MAX,  PRM_CTL_MOVE_MS_J1,   PRM_CTL_MOVE_MS_J2,
+                                 PRM_CTL_MOVE_MS_J3,    PRM_TRACE_UPLOAD_PER_TICK};
 #define H_N (sizeof h_set / sizeof h_set[0])
 
 /* Value of entry k of the set in generation g >= 1: distinct between neighbouring

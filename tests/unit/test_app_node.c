@@ -170,7 +170,7 @@ static void test_deadline_miss_and_fault_latch(void **state)
 static void test_safe_state_kind_per_joint(void **state)
 {
     (void)state;
-    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SUP_SAFE_J1, 1, NULL), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SUP_SAFE_J2, 1, NULL), PAR_OK);
     assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SUP_MISS_LIMIT, 1, NULL), PAR_OK);
     tf_tick(&node_a, 0, 1, enc0, acc0); /* joint 1 missing once = fault at limit 1 */
     tf_command_t c;
@@ -207,10 +207,10 @@ static void test_param_status_codes(void **state)
     hal_can_frame_t mv = tf_move_req(&node_a, 0, 1, 1 << 26, 500);
     tf_deliver(&node_a, &mv);
     assert_true(node_moving(&node_a));
-    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_AMP_TYPE_J0, 1, &v), PAR_EBUSY);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_AMP_TYPE_J1, 1, &v), PAR_EBUSY);
     assert_int_equal(tf_param(&node_a, NODE_OP_SAVE, 0, 0, &v), PAR_EBUSY);
     assert_int_equal(tf_param(&node_a, NODE_OP_DEFAULTS, 0, 0, &v), PAR_EBUSY);
-    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J0, 655360, &v), PAR_EBUSY);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J1, 655360, &v), PAR_EBUSY);
     assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SUP_MISS_LIMIT, 5, &v), PAR_OK);
     hal_can_frame_t md = tf_mode_req(&node_a, 0, 2, 0);
     tf_deliver(&node_a, &md);
@@ -232,39 +232,39 @@ static void test_ram_vs_saved_and_refused_write(void **state)
 {
     (void)state;
     int32_t v = 0;
-    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J1, 5 << 16, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J2, 5 << 16, &v), PAR_OK);
     assert_int_equal(v, 5 << 16);
     assert_int_equal(tf_param(&node_a, NODE_OP_SAVE, 0, 0, &v), PAR_OK);
     assert_int_equal(v, 1); /* record sequence */
-    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J1, 9 << 16, &v), PAR_OK);
-    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J2, 9 << 16, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J2, 0, &v), PAR_OK);
     assert_int_equal(v, 9 << 16);
-    assert_int_equal(tf_param(&node_a, NODE_OP_GET_SAVED, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET_SAVED, PRM_ID_CTL_KP_J2, 0, &v), PAR_OK);
     assert_int_equal(v, 5 << 16);
     /* a refused write changes neither RAM nor storage */
     static uint8_t rec0[FAKE_HAL_RECORD_BYTES], rec1[FAKE_HAL_RECORD_BYTES];
     memcpy(rec0, fake_hal_record(0), sizeof rec0);
     memcpy(rec1, fake_hal_record(1), sizeof rec1);
     unsigned writes = fake_hal_storage_writes();
-    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J1, -1, &v), PAR_ERANGE);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J2, -1, &v), PAR_ERANGE);
     assert_int_equal(v, 9 << 16);
-    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J2, 0, &v), PAR_OK);
     assert_int_equal(v, 9 << 16);
-    assert_int_equal(tf_param(&node_a, NODE_OP_GET_SAVED, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET_SAVED, PRM_ID_CTL_KP_J2, 0, &v), PAR_OK);
     assert_int_equal(v, 5 << 16);
     assert_memory_equal(rec0, fake_hal_record(0), sizeof rec0);
     assert_memory_equal(rec1, fake_hal_record(1), sizeof rec1);
     assert_int_equal(writes, fake_hal_storage_writes());
     /* load brings RAM back to the saved value; defaults to the table's */
     assert_int_equal(tf_param(&node_a, NODE_OP_LOAD, 0, 0, &v), PAR_OK);
-    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J2, 0, &v), PAR_OK);
     assert_int_equal(v, 5 << 16);
     assert_int_equal(tf_param(&node_a, NODE_OP_DEFAULTS, 0, 0, &v), PAR_OK);
-    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J1, 0, &v), PAR_OK);
-    assert_int_equal(v, prm_table[PRM_CTL_KP_J1].def);
+    assert_int_equal(tf_param(&node_a, NODE_OP_GET, PRM_ID_CTL_KP_J2, 0, &v), PAR_OK);
+    assert_int_equal(v, prm_table[PRM_CTL_KP_J2].def);
     /* a reboot starts from the saved record */
     node_init(&node_b, 1);
-    assert_int_equal(par_get(&node_b.par, PRM_CTL_KP_J1), 5 << 16);
+    assert_int_equal(par_get(&node_b.par, PRM_CTL_KP_J2), 5 << 16);
     assert_int_equal(node_faults(&node_b), 0);
 }
 
@@ -328,7 +328,7 @@ static void test_bad_frames_counted_and_harmless(void **state)
             tf_deliver(&node_a, &bad);
         }
         if (k == 9) {
-            bad = tf_param_req(&node_a, NODE_OP_SET, 4, PRM_ID_CTL_KP_J0, 1);
+            bad = tf_param_req(&node_a, NODE_OP_SET, 4, PRM_ID_CTL_KP_J1, 1);
             bad.len = 5; /* malformed request: answered bad request */
             tf_deliver(&node_a, &bad);
             tf_param_rsp_t pr;
@@ -360,7 +360,7 @@ static void test_bad_frames_counted_and_harmless(void **state)
     assert_int_equal(diag(&node_a, PRM_ID_DIAG_E2E_OK), 60);
     assert_int_equal(diag(&node_a, PRM_ID_DIAG_DEADLINE_MISS), 0);
     assert_int_equal(node_faults(&node_a), 0);
-    assert_int_equal(par_get(&node_a.par, PRM_CTL_KP_J0), prm_table[PRM_CTL_KP_J0].def);
+    assert_int_equal(par_get(&node_a.par, PRM_CTL_KP_J1), prm_table[PRM_CTL_KP_J1].def);
 }
 
 static void test_repeated_and_lost_some(void **state)
@@ -540,7 +540,7 @@ static void test_conversions(void **state)
      * and for the jump check (wrapping difference). The counter is re-based near
      * the wrap as a homing would do: CLEAR of the jump bit takes the next count as the
      * new reference. */
-    par_put(&node_a.par, PRM_CONV_ENC_OFFSET_J0, INT32_MAX);
+    par_put(&node_a.par, PRM_CONV_ENC_OFFSET_J1, INT32_MAX);
     assert_int_equal(node_clear(&node_a, SUP_F_ENC_JUMP(0)), PAR_OK);
     in.encoder[0] = INT32_MAX - 3;
     node_step(&node_a, 1, &in, &out);
@@ -807,7 +807,7 @@ static void test_controller_refusals_change_nothing(void **state)
     (void)state;
     int32_t v;
     tf_tick(&node_a, 0, 3, enc0, acc0);
-    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_MODE_J0, CTL_MODE_COMPOSITE, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_MODE_J1, CTL_MODE_COMPOSITE, &v), PAR_OK);
     assert_int_equal(nctl_mode(&node_a.ctl, 0), CTL_MODE_COMPOSITE);
     int32_t f1 = par_get(&node_a.par, PRM_SHAPER_F1_HZ);
     /* composite needs the shaper: switching it off is refused */

@@ -68,7 +68,7 @@ static void test_record_roundtrip_and_corruption(void **state)
     (void)state;
     par_t p;
     par_defaults(&p);
-    p.value[PRM_CTL_KP_J1] = 12345;
+    p.value[PRM_CTL_KP_J2] = 12345;
     p.value[PRM_DIAG_TICKS] = 999; /* live: not stored */
     static uint8_t buf[PST_RECORD_BYTES];
     pst_encode(buf, 7, p.value);
@@ -77,7 +77,7 @@ static void test_record_roundtrip_and_corruption(void **state)
     uint32_t seq = 0;
     assert_int_equal(pst_decode(buf, &seq, v), PST_OK);
     assert_int_equal(seq, 7);
-    assert_int_equal(v[PRM_CTL_KP_J1], 12345);
+    assert_int_equal(v[PRM_CTL_KP_J2], 12345);
     assert_int_equal(v[PRM_DIAG_TICKS], 0); /* untouched */
     for (size_t i = 0; i < PST_RECORD_BYTES; i += 37) {
         buf[i] ^= 0x10;
@@ -110,21 +110,21 @@ static void test_save_alternates_and_load_newest(void **state)
     par_defaults(&p);
     assert_int_equal(pst_load(&ps, v), PST_ENONE); /* erased storage */
     assert_int_equal(ps.seq, 0);
-    p.value[PRM_CTL_KP_J0] = 111;
+    p.value[PRM_CTL_KP_J1] = 111;
     assert_int_equal(pst_save(&ps, p.value), PST_OK);
     assert_int_equal(ps.seq, 1);
     assert_int_equal(ps.newest, 0);
-    p.value[PRM_CTL_KP_J0] = 222;
+    p.value[PRM_CTL_KP_J1] = 222;
     assert_int_equal(pst_save(&ps, p.value), PST_OK);
     assert_int_equal(ps.newest, 1);
-    p.value[PRM_CTL_KP_J0] = 333;
+    p.value[PRM_CTL_KP_J1] = 333;
     assert_int_equal(pst_save(&ps, p.value), PST_OK);
     assert_int_equal(ps.newest, 0);
     assert_int_equal(ps.seq, 3);
     pst_t ps2;
     assert_int_equal(pst_load(&ps2, v), PST_OK);
     assert_int_equal(ps2.seq, 3);
-    assert_int_equal(v[PRM_CTL_KP_J0], 333);
+    assert_int_equal(v[PRM_CTL_KP_J1], 333);
 }
 
 static void test_reset_during_save_keeps_previous(void **state)
@@ -135,23 +135,23 @@ static void test_reset_during_save_keeps_previous(void **state)
     par_t p;
     par_defaults(&p);
     (void)pst_load(&ps, v);
-    p.value[PRM_CTL_KP_J0] = 111;
+    p.value[PRM_CTL_KP_J1] = 111;
     assert_int_equal(pst_save(&ps, p.value), PST_OK);
-    p.value[PRM_CTL_KP_J0] = 222;
+    p.value[PRM_CTL_KP_J1] = 222;
     assert_int_equal(pst_save(&ps, p.value), PST_OK);
     /* third save dies halfway through programming record 0 */
-    p.value[PRM_CTL_KP_J0] = 333;
+    p.value[PRM_CTL_KP_J1] = 333;
     fake_hal_storage_fail_write(1);
     assert_int_equal(pst_save(&ps, p.value), PST_EIO);
     assert_int_equal(ps.seq, 2);
     pst_t after_reset;
     assert_int_equal(pst_load(&after_reset, v), PST_OK);
     assert_int_equal(after_reset.seq, 2);
-    assert_int_equal(v[PRM_CTL_KP_J0], 222);
+    assert_int_equal(v[PRM_CTL_KP_J1], 222);
     /* the next save goes to the damaged record again and wins */
     assert_int_equal(pst_save(&after_reset, p.value), PST_OK);
     assert_int_equal(pst_load(&ps, v), PST_OK);
-    assert_int_equal(v[PRM_CTL_KP_J0], 333);
+    assert_int_equal(v[PRM_CTL_KP_J1], 333);
     assert_int_equal(ps.seq, 3);
 }
 
@@ -161,16 +161,16 @@ static void test_sequence_wrap_compare(void **state)
     par_t p;
     par_defaults(&p);
     static uint8_t buf[PST_RECORD_BYTES];
-    p.value[PRM_CTL_KP_J0] = 1;
+    p.value[PRM_CTL_KP_J1] = 1;
     pst_encode(buf, 0xFFFFFFFFu, p.value);
     memcpy(fake_hal_record(0), buf, PST_RECORD_BYTES);
-    p.value[PRM_CTL_KP_J0] = 2;
+    p.value[PRM_CTL_KP_J1] = 2;
     pst_encode(buf, 1u, p.value); /* newer: 1 follows 0xFFFFFFFF (0 is skipped) */
     memcpy(fake_hal_record(1), buf, PST_RECORD_BYTES);
     pst_t ps;
     int32_t v[PRM_COUNT];
     assert_int_equal(pst_load(&ps, v), PST_OK);
-    assert_int_equal(v[PRM_CTL_KP_J0], 2);
+    assert_int_equal(v[PRM_CTL_KP_J1], 2);
     assert_int_equal(ps.newest, 1);
 }
 
@@ -213,16 +213,16 @@ static void test_reconfigure_flag_covers_controller_inputs(void **state)
     }
     assert_true(unflagged > 0u);
     /* the controller's own settings carry the flag (a sample of each group) */
-    static const unsigned flagged[] = {PRM_NODE_JOINTS, PRM_AMP_TYPE_J2, PRM_CTL_MODE_J0, PRM_CTL_KP_J1,
-                                       PRM_CTL_VEL_FILTER_HZ_J2, PRM_SHAPER_F1_HZ, PRM_SHAPER_MODES_J2,
-                                       PRM_FILTER_CUTOFF_HZ, PRM_INV_ENABLE, PRM_INV_PHI_ETA_M3};
+    static const unsigned flagged[] = {PRM_NODE_JOINTS, PRM_AMP_TYPE_J3, PRM_CTL_MODE_J1, PRM_CTL_KP_J2,
+                                       PRM_CTL_VEL_FILTER_HZ_J3, PRM_SHAPER_F1_HZ, PRM_SHAPER_MODES_J3,
+                                       PRM_FILTER_CUTOFF_HZ, PRM_INV_ENABLE, PRM_INV_PHI_ETA_M4};
     for (unsigned k = 0; k < sizeof flagged / sizeof flagged[0]; k++) {
         assert_true((prm_table[flagged[k]].flags & PRM_F_RECONFIGURE) != 0u);
     }
     /* and values the node applies itself do not (a write must not restart the laws) */
-    static const unsigned node_side[] = {PRM_NODE_HB_PERIOD_MS, PRM_AMP_DAC_PER_UNIT_J0,
-                                         PRM_CONV_ENC_OFFSET_J1, PRM_CTL_PROFILE_J0, PRM_CTL_MOVE_MS_J1,
-                                         PRM_CTL_POS_MAX_J2, PRM_TRACE_LENGTH, PRM_SUP_MISS_LIMIT};
+    static const unsigned node_side[] = {PRM_NODE_HB_PERIOD_MS, PRM_AMP_DAC_PER_UNIT_J1,
+                                         PRM_CONV_ENC_OFFSET_J2, PRM_CTL_PROFILE_J1, PRM_CTL_MOVE_MS_J2,
+                                         PRM_CTL_POS_MAX_J3, PRM_TRACE_LENGTH, PRM_SUP_MISS_LIMIT};
     for (unsigned k = 0; k < sizeof node_side / sizeof node_side[0]; k++) {
         assert_true((prm_table[node_side[k]].flags & PRM_F_RECONFIGURE) == 0u);
     }

@@ -18,15 +18,15 @@
 static node_t node_t1;
 static int32_t vals[3][PRM_COUNT];
 
-/* generation g: ctl.move_ms.j1..2 and sup.miss_limit changed from the defaults */
+/* generation g: ctl.move_ms.j1..j3 and sup.miss_limit changed from the defaults */
 static void make_set(int32_t *v, int32_t g)
 {
     for (unsigned i = 0; i < PRM_COUNT; i++) {
         v[i] = prm_table[i].def;
     }
-    v[PRM_CTL_MOVE_MS_J0] = 100 + g;
-    v[PRM_CTL_MOVE_MS_J1] = 200 + g;
-    v[PRM_CTL_MOVE_MS_J2] = 300 + g;
+    v[PRM_CTL_MOVE_MS_J1] = 100 + g;
+    v[PRM_CTL_MOVE_MS_J2] = 200 + g;
+    v[PRM_CTL_MOVE_MS_J3] = 300 + g;
     v[PRM_SUP_MISS_LIMIT] = 4 + g;
 }
 

@@ -197,7 +197,7 @@ static void test_following_error_latches(void **state)
     (void)state;
     node_outputs_t out;
     step(0, 0, 0, 3, &out);
-    assert_int_equal(par_get(&nd.par, PRM_CTL_POS_MAX_J0) >= (1 << 27), 1);
+    assert_int_equal(par_get(&nd.par, PRM_CTL_POS_MAX_J1) >= (1 << 27), 1);
     assert_int_equal(node_move(&nd, 0, 1 << 27, 50, 0), PAR_OK); /* 1 rad in 50 ms */
     uint32_t k = 1;
     while (node_faults(&nd) == 0 && k < 1000) {
@@ -215,7 +215,7 @@ static void test_encoder_wrap_is_not_a_jump(void **state)
     (void)state;
     node_outputs_t out;
     int32_t enc = INT32_MAX - 200;
-    par_put(&nd.par, PRM_CONV_ENC_OFFSET_J0, INT32_MAX); /* angle 0 at the wrap */
+    par_put(&nd.par, PRM_CONV_ENC_OFFSET_J1, INT32_MAX); /* angle 0 at the wrap */
     for (uint32_t k = 0; k < 100; k++) {
         step(k, enc, 0, 3, &out);
         enc = (int32_t)((uint32_t)enc + 5u); /* the counter wraps int32 on the way */

@@ -239,10 +239,10 @@ static void test_signal_table(void **state)
         unsigned idx;
         int q;
     } same[] = {
-        {PRM_CTL_POS_MIN_J0, FXS_ANGLE_Q},         {PRM_CTL_POS_MAX_J2, FXS_ANGLE_Q},
-        {PRM_SUP_FOLLOW_MAX, FXS_ANGLE_Q},         {PRM_CONV_ACC_PER_COUNT_J0, FXS_LIN_ACC_Q},
-        {PRM_CONV_TACH_PER_COUNT_J1, FXS_ANG_VEL_Q}, {PRM_CTL_KP_J0, FXS_GAIN_Q},
-        {PRM_CTL_KV_J1, FXS_GAIN_Q},               {PRM_SHAPER_F1_HZ, FXS_SHAPER_FREQ_Q},
+        {PRM_CTL_POS_MIN_J1, FXS_ANGLE_Q},         {PRM_CTL_POS_MAX_J3, FXS_ANGLE_Q},
+        {PRM_SUP_FOLLOW_MAX, FXS_ANGLE_Q},         {PRM_CONV_ACC_PER_COUNT_J1, FXS_LIN_ACC_Q},
+        {PRM_CONV_TACH_PER_COUNT_J2, FXS_ANG_VEL_Q}, {PRM_CTL_KP_J1, FXS_GAIN_Q},
+        {PRM_CTL_KV_J2, FXS_GAIN_Q},               {PRM_SHAPER_F1_HZ, FXS_SHAPER_FREQ_Q},
         {PRM_SHAPER_Z1, FXS_SHAPER_ZETA_Q},        {PRM_FILTER_CUTOFF_HZ, FXS_FILTER_FREQ_Q},
     };
     for (unsigned k = 0; k < sizeof same / sizeof same[0]; k++) {
