@@ -3,7 +3,7 @@
  *
  * Each target drives the real app (firmware/app) on the in-memory fake HAL of the unit
  * tests and aborts (a libFuzzer "crash") when an invariant of the node breaks, on top
- * of what ASan/UBSan catch. The invariants are the "defined answer" of issue 9:
+ * of what ASan/UBSan catch. The invariants are the node's defined answer to any input:
  *   - every stored (non-live) RAM parameter stays inside its [min, max] and the whole
  *     set stays consistent (par_consistent), whatever was sent;
  *   - every COMMAND frame has a good E2E CRC, DAC codes within +-amp.dac_limit, and
@@ -80,7 +80,7 @@ static inline void fz_check_command(const node_t *n)
     FZ_REQUIRE(flexarm_command_unpack(&m, f->data, f->len) == 0, "COMMAND unpack");
     int16_t dac[3] = {m.dac0, m.dac1, m.dac2};
     for (unsigned j = 0; j < 3u; j++) {
-        int32_t lim = par_get(&n->par, PRM_AMP_DAC_LIMIT_J0 + j);
+        int32_t lim = par_get(&n->par, PRM_AMP_DAC_LIMIT_J1 + j);
         FZ_REQUIRE(dac[j] <= lim && dac[j] >= -lim, "DAC code beyond amp.dac_limit");
         if (sup_safe_state(&n->sup)) {
             FZ_REQUIRE(dac[j] == 0, "non-zero DAC code in the safe state");
