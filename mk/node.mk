@@ -2,7 +2,8 @@
 #   make gen            regenerate protocol/gen/c/*, protocol/flexarm_protocol/generated.py
 #   make node-lib       build/host/libflexarm_node.so (core + app + codec + SIL HAL)
 #   make fw             build/host/flexarm-fw (core + app + codec + SocketCAN port)
-#   make busload        worst-case bus load of the cyclic set, from the DBC
+#   make busload        worst-case bus load of the cyclic set, from the DBC (two-link set, then
+#                       the NBS link's: two joints + SENSOR_TRACKER)
 # `make test` builds both (test-py needs them).
 .PHONY: gen gen-check node-lib fw busload
 
@@ -30,6 +31,7 @@ $(FW_BIN): $(CORE_SRC) $(CORE_HDR) $(APP_SRC) $(APP_HDR) $(LINUX_SRC) $(LINUX_HD
 
 busload: | $(SETUP)
 	$(PY) tools/busload.py
+	$(PY) tools/busload.py --tracker
 
 test-py: $(NODE_LIB) $(FW_BIN)
 build: $(NODE_LIB) $(FW_BIN)

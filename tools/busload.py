@@ -8,7 +8,9 @@ space). A frame with cycle time T ms adds (55 + 10 n) / T bits per ms.
 Sets: `joints` sensor frames SENSOR_J0.. (of the n joints), the other cyclic frames
 (SYNC, COMMAND, HEARTBEAT), optional frames (FxOptional) only when asked: tachometer/strain
 with --aux, the modal state SENSOR_MODAL_M0.. of --modal N modes (node.modal_enable,
-inv.n_modes). Prints a table and the load at --bitrate; --json prints one object.
+inv.n_modes), the NBS link's end-point tracker SENSOR_TRACKER with --tracker (the NBS
+set: --joints 2 --tracker). Prints a table and the load at --bitrate; --json prints one
+object.
 """
 import argparse
 import json
@@ -25,9 +27,9 @@ def frame_bits(length):
     return 55 + 10 * length
 
 
-def cyclic_set(db, joints=2, aux=False, modal=0):
+def cyclic_set(db, joints=2, aux=False, modal=0, tracker=False):
     """The cyclic messages of a node serving `joints` joints (and `modal` modal-state
-    frames), as (message, cycle_ms)."""
+    frames, the tracker frame), as (message, cycle_ms)."""
     out = []
     for m in db.messages:
         cycle = m.cycle_time or 0
@@ -35,6 +37,10 @@ def cyclic_set(db, joints=2, aux=False, modal=0):
             continue
         per_joint = re.search(r"_J(\d)$", m.name)
         if per_joint and int(per_joint.group(1)) >= joints:
+            continue
+        if m.name == "SENSOR_TRACKER":
+            if tracker:
+                out.append((m, cycle))
             continue
         per_mode = re.search(r"^SENSOR_MODAL_M(\d)$", m.name)
         if per_mode:
@@ -49,11 +55,11 @@ def cyclic_set(db, joints=2, aux=False, modal=0):
     return out
 
 
-def bus_load(db, joints=2, aux=False, bitrate=1_000_000, modal=0):
+def bus_load(db, joints=2, aux=False, bitrate=1_000_000, modal=0, tracker=False):
     """Fraction of `bitrate` used by the cyclic set, and the per-frame rows."""
     rows = []
     bits_per_s = 0.0
-    for m, cycle in cyclic_set(db, joints, aux, modal):
+    for m, cycle in cyclic_set(db, joints, aux, modal, tracker):
         b = frame_bits(m.length)
         rate = 1000.0 / cycle
         bits_per_s += b * rate
@@ -69,22 +75,26 @@ def main(argv=None):
     ap.add_argument("--aux", action="store_true", help="include the optional tachometer/strain frames")
     ap.add_argument("--modal", type=int, default=0, metavar="N",
                     help="include the modal-state frames of N modes (0..4)")
+    ap.add_argument("--tracker", action="store_true",
+                    help="include the NBS link's end-point tracker frame (SENSOR_TRACKER)")
     ap.add_argument("--bitrate", type=int, default=1_000_000)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     db = cantools.database.load_file(str(DBC))
     if not 0 <= args.modal <= 4:
         ap.error(f"--modal {args.modal}: must be 0..4 (SENSOR_MODAL_M0..M3)")
-    load, rows = bus_load(db, args.joints, args.aux, args.bitrate, args.modal)
+    load, rows = bus_load(db, args.joints, args.aux, args.bitrate, args.modal, args.tracker)
     if args.json:
-        print(json.dumps({"joints": args.joints, "aux": args.aux, "modal": args.modal, "bitrate": args.bitrate,
+        print(json.dumps({"joints": args.joints, "aux": args.aux, "modal": args.modal,
+                          "tracker": args.tracker, "bitrate": args.bitrate,
                           "load": load, "frames": rows}, sort_keys=True))
         return 0
     for r in rows:
         print(f"{r['name']:<16} 0x{r['id']:03X} {r['length']} B {r['cycle_ms']:>4} ms "
               f"{r['bits']:>4} bit {r['bits_per_s']:>9.0f} bit/s")
     print(f"bus load, {args.joints} joints{' + aux' if args.aux else ''}"
-          f"{f' + {args.modal} modal' if args.modal else ''}: "
+          f"{f' + {args.modal} modal' if args.modal else ''}"
+          f"{' + tracker' if args.tracker else ''}: "
           f"{100 * load:.1f} % of {args.bitrate} bit/s")
     return 0
 

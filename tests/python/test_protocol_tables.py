@@ -35,9 +35,10 @@ def test_ids_by_priority_and_e2e_layout():
     db = protocol.database()
     by = {m.name: m for m in db.messages}
     assert all(m.frame_id <= 0x7FF and not m.is_extended_frame for m in db.messages)
-    # SYNC and cyclic control frames before parameters, telemetry and heartbeat
-    cyclic = [m for m in db.messages if (m.cycle_time or 0) == 1]
-    others = [m for m in db.messages if (m.cycle_time or 0) != 1 and m.name != "STOP_REQ"]
+    # SYNC and the SYNC-paced frames (every tick; the NBS tracker every 10th) before
+    # parameters, telemetry and heartbeat
+    cyclic = [m for m in db.messages if 0 < (m.cycle_time or 0) <= 10]
+    others = [m for m in db.messages if m not in cyclic and m.name != "STOP_REQ"]
     assert by["SYNC"].frame_id == min(m.frame_id for m in cyclic)
     assert max(m.frame_id for m in cyclic) < min(m.frame_id for m in others)
     assert by["HEARTBEAT"].frame_id == max(m.frame_id for m in db.messages)
@@ -122,6 +123,19 @@ def test_one_link_closed_loop_inversion_bus_load():
         {"SENSOR_MODAL_M0", "SENSOR_MODAL_M1"}
     # 61.6 %: the 50 % budget (DESIGN.md) is the two-link arm's; this bench carries one joint
     assert load == pytest.approx(base + 2 * 135 * 1000 / 1e6) and load < 0.65
+
+
+def test_nbs_link_bus_load_with_tracker_under_half():
+    """The NBS link: two joints and the end-point tracker frame every 10 ms."""
+    db = cantools.database.load_file(str(ROOT / "protocol" / "flexarm.dbc"))
+    base, _ = busload.bus_load(db, joints=2)
+    load, rows = busload.bus_load(db, joints=2, tracker=True)
+    by = {r["name"]: r for r in rows}
+    assert set(by) - {r["name"] for r in busload.bus_load(db, joints=2)[1]} == {"SENSOR_TRACKER"}
+    assert by["SENSOR_TRACKER"]["cycle_ms"] == 10 and by["SENSOR_TRACKER"]["length"] == 8
+    assert load == pytest.approx(base + 135 * 100 / 1e6) and load < 0.5
+    # the tachometer/strain set does not carry it
+    assert "SENSOR_TRACKER" not in {r["name"] for r in busload.bus_load(db, joints=2, aux=True)[1]}
 
 
 def test_busload_cli_json():

@@ -1138,6 +1138,107 @@ bool flexarm_sensor_modal_m3_delta_dot_is_in_range(int32_t value)
     return ((value >= -8388608) && (value <= 8388607));
 }
 
+int flexarm_sensor_tracker_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_tracker_t *src_p,
+    size_t size)
+{
+    uint16_t x;
+    uint16_t y;
+    uint16_t z;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0x0fu);
+    dst_p[1] |= pack_left_shift_u8(src_p->status, 4u, 0xf0u);
+    x = (uint16_t)src_p->x;
+    dst_p[2] |= pack_left_shift_u16(x, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u16(x, 8u, 0xffu);
+    y = (uint16_t)src_p->y;
+    dst_p[4] |= pack_left_shift_u16(y, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(y, 8u, 0xffu);
+    z = (uint16_t)src_p->z;
+    dst_p[6] |= pack_left_shift_u16(z, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(z, 8u, 0xffu);
+
+    return (8);
+}
+
+int flexarm_sensor_tracker_unpack(
+    struct flexarm_sensor_tracker_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint16_t x;
+    uint16_t y;
+    uint16_t z;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->crc = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0x0fu);
+    dst_p->status = unpack_right_shift_u8(src_p[1], 4u, 0xf0u);
+    x = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
+    x |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
+    dst_p->x = (int16_t)x;
+    y = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
+    y |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+    dst_p->y = (int16_t)y;
+    z = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    z |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+    dst_p->z = (int16_t)z;
+
+    return (0);
+}
+
+int flexarm_sensor_tracker_init(struct flexarm_sensor_tracker_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct flexarm_sensor_tracker_t));
+
+    return 0;
+}
+
+bool flexarm_sensor_tracker_crc_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_sensor_tracker_counter_is_in_range(uint8_t value)
+{
+    return (value <= 14u);
+}
+
+bool flexarm_sensor_tracker_status_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool flexarm_sensor_tracker_x_is_in_range(int16_t value)
+{
+    return (value >= -32767);
+}
+
+bool flexarm_sensor_tracker_y_is_in_range(int16_t value)
+{
+    return (value >= -32767);
+}
+
+bool flexarm_sensor_tracker_z_is_in_range(int16_t value)
+{
+    return (value >= -32767);
+}
+
 int flexarm_command_pack(
     uint8_t *dst_p,
     const struct flexarm_command_t *src_p,

@@ -56,6 +56,7 @@ extern "C" {
 #define FLEXARM_SENSOR_MODAL_M1_FRAME_ID (0x19au)
 #define FLEXARM_SENSOR_MODAL_M2_FRAME_ID (0x19bu)
 #define FLEXARM_SENSOR_MODAL_M3_FRAME_ID (0x19cu)
+#define FLEXARM_SENSOR_TRACKER_FRAME_ID (0x1a0u)
 #define FLEXARM_COMMAND_FRAME_ID (0x201u)
 #define FLEXARM_STOP_REQ_FRAME_ID (0x11u)
 #define FLEXARM_PARAM_RSP_FRAME_ID (0x581u)
@@ -82,6 +83,7 @@ extern "C" {
 #define FLEXARM_SENSOR_MODAL_M1_LENGTH (8u)
 #define FLEXARM_SENSOR_MODAL_M2_LENGTH (8u)
 #define FLEXARM_SENSOR_MODAL_M3_LENGTH (8u)
+#define FLEXARM_SENSOR_TRACKER_LENGTH (8u)
 #define FLEXARM_COMMAND_LENGTH (8u)
 #define FLEXARM_STOP_REQ_LENGTH (2u)
 #define FLEXARM_PARAM_RSP_LENGTH (8u)
@@ -108,6 +110,7 @@ extern "C" {
 #define FLEXARM_SENSOR_MODAL_M1_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_MODAL_M2_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_MODAL_M3_IS_EXTENDED (0)
+#define FLEXARM_SENSOR_TRACKER_IS_EXTENDED (0)
 #define FLEXARM_COMMAND_IS_EXTENDED (0)
 #define FLEXARM_STOP_REQ_IS_EXTENDED (0)
 #define FLEXARM_PARAM_RSP_IS_EXTENDED (0)
@@ -134,6 +137,7 @@ extern "C" {
 #define FLEXARM_SENSOR_MODAL_M1_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_MODAL_M2_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_MODAL_M3_CYCLE_TIME_MS (1u)
+#define FLEXARM_SENSOR_TRACKER_CYCLE_TIME_MS (10u)
 #define FLEXARM_COMMAND_CYCLE_TIME_MS (1u)
 #define FLEXARM_HEARTBEAT_CYCLE_TIME_MS (100u)
 #define FLEXARM_CAN_STATUS_CYCLE_TIME_MS (1000u)
@@ -166,6 +170,7 @@ extern "C" {
 #define FLEXARM_SENSOR_MODAL_M1_NAME "SENSOR_MODAL_M1"
 #define FLEXARM_SENSOR_MODAL_M2_NAME "SENSOR_MODAL_M2"
 #define FLEXARM_SENSOR_MODAL_M3_NAME "SENSOR_MODAL_M3"
+#define FLEXARM_SENSOR_TRACKER_NAME "SENSOR_TRACKER"
 #define FLEXARM_COMMAND_NAME "COMMAND"
 #define FLEXARM_STOP_REQ_NAME "STOP_REQ"
 #define FLEXARM_PARAM_RSP_NAME "PARAM_RSP"
@@ -233,6 +238,12 @@ extern "C" {
 #define FLEXARM_SENSOR_MODAL_M3_STATUS_NAME "Status"
 #define FLEXARM_SENSOR_MODAL_M3_DELTA_NAME "Delta"
 #define FLEXARM_SENSOR_MODAL_M3_DELTA_DOT_NAME "DeltaDot"
+#define FLEXARM_SENSOR_TRACKER_CRC_NAME "Crc"
+#define FLEXARM_SENSOR_TRACKER_COUNTER_NAME "Counter"
+#define FLEXARM_SENSOR_TRACKER_STATUS_NAME "Status"
+#define FLEXARM_SENSOR_TRACKER_X_NAME "X"
+#define FLEXARM_SENSOR_TRACKER_Y_NAME "Y"
+#define FLEXARM_SENSOR_TRACKER_Z_NAME "Z"
 #define FLEXARM_COMMAND_CRC_NAME "Crc"
 #define FLEXARM_COMMAND_COUNTER_NAME "Counter"
 #define FLEXARM_COMMAND_FLAGS_NAME "Flags"
@@ -770,6 +781,61 @@ struct flexarm_sensor_modal_m3_t {
      * Offset: 0
      */
     int32_t delta_dot;
+};
+
+/**
+ * Signals in message SENSOR_TRACKER.
+ *
+ * Optional end-effector position of the NBS link (Lee et al. eq. 55) from a 3-D tracker at the pivot, world axes x, y, z (z up): one measurement every 10 ticks (100 Hz), taken one tick before the SYNC it answers; sent in the answer to SYNC(k) for k mod 10 = 0 only. Counter echoes the SYNC counter.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct flexarm_sensor_tracker_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
+
+    /**
+     * Range: 0..14 (0..14 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t counter;
+
+    /**
+     * bit0 a coordinate saturated at the range.
+     *
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * End point x, int16 counts of 2^-11 m (0.488 mm), +-32767 = +-15.9995 m, saturated (Status bit0); Y and Z alike.
+     *
+     * Range: -32767..32767 (-15.99951..15.99951 m)
+     * Scale: 0.00048828125
+     * Offset: 0
+     */
+    int16_t x;
+
+    /**
+     * Range: -32767..32767 (-15.99951..15.99951 m)
+     * Scale: 0.00048828125
+     * Offset: 0
+     */
+    int16_t y;
+
+    /**
+     * Range: -32767..32767 (-15.99951..15.99951 m)
+     * Scale: 0.00048828125
+     * Offset: 0
+     */
+    int16_t z;
 };
 
 /**
@@ -2198,6 +2264,97 @@ bool flexarm_sensor_modal_m3_delta_is_in_range(int32_t value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_sensor_modal_m3_delta_dot_is_in_range(int32_t value);
+
+/**
+ * Pack message SENSOR_TRACKER.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int flexarm_sensor_tracker_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_tracker_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message SENSOR_TRACKER.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int flexarm_sensor_tracker_unpack(
+    struct flexarm_sensor_tracker_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from SENSOR_TRACKER.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int flexarm_sensor_tracker_init(struct flexarm_sensor_tracker_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_tracker_crc_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_tracker_counter_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_tracker_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_tracker_x_is_in_range(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_tracker_y_is_in_range(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_tracker_z_is_in_range(int16_t value);
 
 /**
  * Pack message COMMAND.
