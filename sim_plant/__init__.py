@@ -8,9 +8,11 @@ Stable public API (other areas depend on it; numpy/scipy only, no firmware):
     r1 = plant.advance([code1, code2])  # apply command(0) over [t_0, t_1), readings at t_1
 
 make_plant(name, **config) -> Plant
-    name: "one_link" (De Luca-Siciliano section-5 arm) or "two_link"
-    (Hillsley-Yurkovich apparatus). Unknown name or key, wrong type or a
-    non-physical value raises ValueError with a one-line reason. Values may be
+    name: "one_link" (De Luca-Siciliano section-5 arm), "two_link"
+    (Hillsley-Yurkovich apparatus) or "nbs_link" (Lee et al., NBS: the single
+    flexible link in 3-D, finite elements; sim_plant.nbs_link's docstring is its
+    interface, sim_plant.nbs_cases the paper's cases). Unknown name or key, wrong type
+    or a non-physical value raises ValueError with a one-line reason. Values may be
     given as strings ("2", "true", "0.1,0.2"): they are coerced by the key's
     declared type, so `--config KEY=VALUE` / `--set plant.KEY=VALUE` pass straight in.
     sim_plant.parse_config(["k=v", ...]) -> dict does the KEY=VALUE splitting.
@@ -26,6 +28,12 @@ Config keys most scenarios use (all keys: sim_plant.parameters(name) or describe
                encoder_cpr_2 (2000), encoder_cpr (both), modes_per_link (1),
                amplifier_1 / amplifier_2, joint_friction_1/_2, elbow_locked (simulate the
                Table 1 bracket); default amplifier velocity
+    nbs_link   SI: length_m, r_outer_m, r_inner_m, youngs_pa, density_kg_m3, payload_n,
+               payload_node, elements, target_theta_deg, target_phi_deg, target_r_m,
+               gravity, damping (eq. 92 beta), slide_min_m/slide_max_m, theta0_deg,
+               phi0_deg, drive_bandwidth_hz (200), velocity_per_volt, encoder_cpr (2^20),
+               tracker_*; joints = [theta, phi], velocity-loop drives only; defaults: the
+               paper's common parameters with the Fig. 7 arm
 
 Plant
     advance(commands) -> SensorReadings
@@ -62,6 +70,8 @@ Plant
     energy(): kinetic + elastic energy (J).
 
 SensorReadings (raw device integers, the sensor frames' payload)
+    (nbs_link: NbsReadings, plus tracker = (x, y, z) int16 counts of 2^-11 m of the end
+    point or None on ticks without a measurement, and tracker_status)
     tick; encoder: int32 counter per joint (wraps at `encoder_bits`, default 32,
     homed at angle 0); accel: int16 ADC counts per link tip (+-32767 = +-5 V =
     +-5 g at 1 V/g, saturating); tacho: int16 counts per joint (+-10 V ADC,
@@ -90,14 +100,15 @@ Functions
       double-precision references for the firmware's inversion law.
 
 CLI: flexarm-plant modes --model NAME [--config KEY=VALUE ...] --json;
-     flexarm-plant gamma --model one_link --json.
+     flexarm-plant gamma --model one_link --json;
+     flexarm-plant static --model nbs_link [--case figN] [--config KEY=VALUE ...] --json.
 """
 from .plant import Plant, SensorReadings, Trace
 
 __all__ = ["MODELS", "Plant", "SensorReadings", "Trace", "make_plant", "parameters",
            "parse_config", "gamma_samples"]
 
-MODELS = ("one_link", "two_link")
+MODELS = ("one_link", "two_link", "nbs_link")
 
 
 def _model_class(name):
@@ -107,6 +118,9 @@ def _model_class(name):
     if name == "two_link":
         from .two_link import TwoLinkArm
         return TwoLinkArm
+    if name == "nbs_link":
+        from .nbs_link import NbsLink
+        return NbsLink
     raise ValueError(f"unknown plant model {name!r} (known: {', '.join(MODELS)})")
 
 

@@ -17,6 +17,7 @@ CASES = (
     ("two_link", {}),
     ("two_link", {"amplifier": "torque"}),
     ("two_link", {"modes_per_link": 2}),
+    ("nbs_link", {}),
 )
 
 
@@ -43,7 +44,7 @@ def main():
         out.append({"case": label, "us_per_step": round(med, 1), "substeps": sub,
                     "realtime_factor": round(1000.0 / med, 1)})
         print(f"bench-plant: {label:32s} {med:7.1f} us/step (median of 7 x 2000 ticks, "
-              f"{sub} RK4 substeps, {1000.0 / med:5.1f}x real time)")
+              f"{sub} substeps, {1000.0 / med:5.1f}x real time)")
     two = next(o for o in out if o["case"] == "two_link")
     verdict = "ok" if two["us_per_step"] <= 100.0 else "OVER BUDGET"
     print(f"bench-plant: two_link default {two['us_per_step']} us/step vs budget 100 us: {verdict}")

@@ -319,6 +319,79 @@ class Amplifier:
         return t
 
 
+
+TRACKER_LSB_M = 2.0 ** -11          # m per count of SENSOR_TRACKER X/Y/Z (0.48828125 mm)
+TRACKER_FULL_SCALE_COUNTS = 32767   # int16, +-15.9995 m
+TRACKER_STATUS_OVER_RANGE = 0x1
+
+
+class Tracker3D:
+    """End-effector position tracker (the measurement Lee et al. eq. 55 assumes).
+
+    A laser-tracker / optical-CMM class instrument at the arm's pivot, axes those of the
+    paper's Fig. 1 (z up), reporting the end point (x*, y*, z*) as one int16 per axis in
+    counts of TRACKER_LSB_M = 2^-11 m (0.488 mm), range +-32767 counts = +-15.9995 m
+    (saturating; status bit0 when a coordinate was clipped), white Gaussian noise of
+    `noise_m` rms per axis (rng: numpy Generator or None = noise off), a new measurement
+    every `period_ticks` ticks (on ticks k with k % period_ticks == 0), taken
+    `latency_ticks` ticks before the SYNC it answers (1: the frame of SYNC(k) carries the
+    position at t_(k-1)). record(position) must be called once per tick instant, in
+    order, from tick 0 (the arm was at rest at its tick-0 position before t_0).
+    """
+
+    def __init__(self, noise_m=1e-4, period_ticks=10, latency_ticks=1, rng=None):
+        if noise_m < 0:
+            raise ValueError("tracker noise must be >= 0")
+        if int(period_ticks) != period_ticks or period_ticks < 1:
+            raise ValueError("tracker period must be an integer number of ticks >= 1")
+        if int(latency_ticks) != latency_ticks or latency_ticks < 0:
+            raise ValueError("tracker latency must be an integer number of ticks >= 0")
+        self.noise_m = float(noise_m)
+        self.period = int(period_ticks)
+        self.latency = int(latency_ticks)
+        self.rng = rng if self.noise_m > 0 else None
+        self.reset()
+
+    def reset(self):
+        import collections
+        self._hist = collections.deque(maxlen=self.latency + 1)
+
+    def record(self, position):
+        """Store the true end-point position (m, 3 values) of the next tick instant."""
+        p = tuple(float(v) for v in position)
+        if not self._hist:
+            self._hist.extend([p] * (self.latency + 1))
+        else:
+            self._hist.append(p)
+
+    @staticmethod
+    def quantise(position):
+        """((x, y, z) counts, status) of a position in m: nearest count, saturated."""
+        out, status = [], 0
+        for v in position:
+            r = math.floor(v / TRACKER_LSB_M + 0.5) if v == v else 0
+            if r > TRACKER_FULL_SCALE_COUNTS or r < -TRACKER_FULL_SCALE_COUNTS:
+                status |= TRACKER_STATUS_OVER_RANGE
+                r = max(-TRACKER_FULL_SCALE_COUNTS, min(TRACKER_FULL_SCALE_COUNTS, r))
+            out.append(int(r))
+        return tuple(out), status
+
+    def reading(self, tick):
+        """(counts, status) for the answer to SYNC(tick), or (None, 0) on ticks without a
+        measurement. Call once per tick (the noise is drawn here)."""
+        if tick % self.period != 0 or not self._hist:
+            return None, 0
+        p = self._hist[0]
+        if self.rng is not None:
+            p = tuple(v + self.noise_m * self.rng.standard_normal() for v in p)
+        return self.quantise(p)
+
+    @staticmethod
+    def metres(counts):
+        """Position (m) of raw counts."""
+        return tuple(c * TRACKER_LSB_M for c in counts)
+
+
 def make_rng(seed):
     """Deterministic noise source (PCG64) for a seed."""
     return np.random.Generator(np.random.PCG64(int(seed)))
