@@ -3,12 +3,14 @@
 Per tick (DESIGN.md, "The tick"): SYNC(k) from the firmware -> the plant first applies
 the command it holds (COMMAND(k-1), zero-order hold) over [t_{k-1}, t_k), then answers
 with SENSOR_J<j> frames sampled at t_k (counter = the SYNC's counter), optionally
-SENSOR_AUX_J<j> (tachometer, strain), and with the plant's modal_sensor the link's modal
-state as SENSOR_MODAL_M<i> (devices.ModalSensor). COMMAND(k) frames are checked (length, CRC,
-counter = the counter of the SYNC last answered, DAC range) before they reach the
-amplifiers; a bad one is counted and not applied (the previous command stays). The
-drives zero their output after DRIVE_WATCHDOG_TICKS ticks without a good COMMAND, and for
-a tick that got two good COMMANDs (a second node uses the firmware's id).
+SENSOR_AUX_J<j> (tachometer, strain), with the plant's modal_sensor the link's modal
+state as SENSOR_MODAL_M<i> (devices.ModalSensor), and on the ticks the NBS link's tracker
+measures, its end-point position as SENSOR_TRACKER (devices.Tracker3D). COMMAND(k)
+frames are checked (length, CRC, counter = the counter of the SYNC last answered, DAC
+range) before they reach the amplifiers; a bad one is counted and not applied (the
+previous command stays). The drives zero their output after DRIVE_WATCHDOG_TICKS ticks
+without a good COMMAND, and for a tick that got two good COMMANDs (a second node uses the
+firmware's id).
 
 Fault injection (issue 9): sim_plant.faults; `faults=` SPEC strings, add_fault(SPEC) and
 clear_faults() while running. The hooks: sensor values before framing, sensor frames
@@ -126,6 +128,10 @@ class PlantNode:
         if self.aux:
             for j in range(self.joints):
                 self._send(f"SENSOR_AUX_J{j}", {"Tach": r.tacho[j], "Strain": r.strain[j]}, counter)
+        tracker = getattr(r, "tracker", None)
+        if tracker is not None:   # the NBS link's end-point tracker (its own period)
+            self._send("SENSOR_TRACKER", {"Status": r.tracker_status, "X": tracker[0],
+                                          "Y": tracker[1], "Z": tracker[2]}, counter)
         if self.plant.config.get("modal_sensor"):
             for i, (dq, rq, sat) in enumerate(ModalSensor.counts(*self.plant.modal_state())[:MODAL_FRAMES]):
                 self._send(f"SENSOR_MODAL_M{i}", {"Status": 1 if sat else 0, "Delta": dq, "DeltaDot": rq}, counter)
