@@ -8,6 +8,7 @@ COMMANDS = {
     "modes": "sim_plant.cmd_modes",
     "gamma": "sim_plant.cmd_gamma",
     "run": "sim_plant.cmd_run",
+    "static": "sim_plant.cmd_static",
 }
 
 

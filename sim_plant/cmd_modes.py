@@ -8,7 +8,7 @@ HELP = "natural frequencies (Hz) and damping ratios of the emulated arm, ascendi
 
 
 def add_arguments(parser):
-    parser.add_argument("--model", required=True, help="one_link | two_link")
+    parser.add_argument("--model", required=True, help="one_link | two_link | nbs_link")
     parser.add_argument("--config", action="append", default=[], metavar="KEY=VALUE",
                         help="plant configuration override (repeatable), e.g. elbow_deg=90, "
                              "joints=locked|free|servo")
