@@ -11,8 +11,14 @@ Parts:
           Fig. 7 final pose, (a) ideal: theta_dd = u exactly, in continuous time
           (set_joint_motion with the law's closed-form solution), (b) as the firmware will
           run it: every 1 ms tick u from the encoder counts and the rate command,
-          w_ref += u dt, DAC code, the velocity-loop drive (default 200 Hz), (c) (b) with a
-          5 kHz drive (isolates the 1 kHz sampling); deviations of (b), (c) from (a)
+          w_ref += u dt, DAC code, the velocity-loop drive at 50, 200 (the default), 1000
+          and 5000 Hz (the last isolates the 1 kHz sampling of the law); deviations of (b)
+          from (a)
+  steps   the integrator's step error: the Fig. 7 arm under a ramping command for 0.4 s
+          with 1..24 ETDRK4 substeps per tick against 96 (max nodal displacement error)
+  energy  conservation without damping and drive input: (a) joints held, beam released
+          straight at phi = 45 deg, 2 s: energy drift; (b) a steady spin about z at
+          0.98 rad/s, phi = 60 deg, 1.5 s: drift of the Jacobi integral
   cost    host CPU per advance() (median of 5 x 1000 ticks), default config
 """
 import argparse
@@ -77,7 +83,8 @@ def _coarse_ideal(theta0, thetaf, c, d):
     return f
 
 
-def drive_fidelity(case="fig7", c=40.0, d=40.0, duration=4.0, bandwidths=(200.0, 5000.0)):
+def drive_fidelity(case="fig7", c=40.0, d=40.0, duration=4.0,
+                   bandwidths=(50.0, 200.0, 1000.0, 5000.0)):
     cfg = nbs_cases.case_config(case, noise=False)
     ticks = int(round(duration / 0.001))
     ref = sim_plant.make_plant("nbs_link", substeps=4, **cfg)
@@ -120,6 +127,61 @@ def drive_fidelity(case="fig7", c=40.0, d=40.0, duration=4.0, bandwidths=(200.0,
     return out
 
 
+def step_error(substeps=(1, 2, 3, 6, 12, 24), reference=96, ticks=400):
+    def run(sub):
+        p = sim_plant.make_plant("nbs_link", noise=False, substeps=sub)
+        for k in range(ticks):
+            p.advance([min(40 * k, 8000), -min(30 * k, 6000)])
+        return np.array(p.state_vector()), p.n
+    ref, n = run(reference)
+    rows = []
+    for sub in substeps:
+        v, _ = run(sub)
+        rows.append({"substeps": sub, "max_displacement_error_m": float(np.max(np.abs(v[2:2 + 2 * n]
+                                                                                      - ref[2:2 + 2 * n])))})
+    return {"reference_substeps": reference, "default_substeps": sim_plant.make_plant("nbs_link").substeps,
+            "rows": rows}
+
+
+def energy_drift():
+    from sim_plant import devices
+    p = sim_plant.make_plant("nbs_link", noise=False, initial_deflection="none", phi0_deg=45.0)
+    e0 = p.energy()
+    for _ in range(2000):
+        p.advance([0, 0])
+    e = p.trace.as_arrays()["energy"]
+    out = {"free_energy_j": e0, "free_max_drift_j": float(np.max(np.abs(e - e0))),
+           "free_tip_swing_m": float(np.ptp(p.trace.as_arrays()["tip_uz"]))}
+    p = sim_plant.make_plant("nbs_link", noise=False, initial_deflection="none", phi0_deg=60.0)
+    code = 16000
+    w = p.config["velocity_per_volt"] * devices.dac_volts(code)
+    sv = p.state_vector()
+    sv[2 + 2 * p.n] = w
+    p.set_state(sv)
+
+    def jacobi():
+        s = p.nodal_state()
+        sp, cp = math.sin(s["phi"]), math.cos(s["phi"])
+        w1, w3 = cp * s["theta_dot"], sp * s["theta_dot"]
+        uy, uz = np.r_[0, s["uy"]], np.r_[0, s["uz"]]
+        uyd, uzd = np.r_[0, s["uy_dot"]], np.r_[0, s["uz_dot"]]
+        xd, m = p.xd_all, p.mass_all
+        t0 = 0.5 * np.sum(m * ((w3 * uy) ** 2 + (w3 * xd - w1 * uz) ** 2 + (w1 * uy) ** 2))
+        t2 = 0.5 * np.sum(m * (uyd ** 2 + uzd ** 2))
+        el = 0.5 * (s["uy"] @ p.beam.K @ s["uy"] + s["uz"] @ p.beam.K @ s["uz"])
+        return float(t2 - t0 + el + p.g * np.sum(m * (cp * xd + sp * uz)))
+
+    j0 = jacobi()
+    js = []
+    for _ in range(1500):
+        p.advance([code, 0])
+        js.append(jacobi())
+    out.update({"spin_rad_s": w, "spin_jacobi_j": j0,
+                "spin_max_drift_j": float(np.max(np.abs(np.array(js) - j0))),
+                "spin_energy_range_j": float(np.ptp(p.trace.as_arrays()["energy"]))})
+    return out
+
+
 def cost(ticks=1000, repeats=5):
     p = sim_plant.make_plant("nbs_link")
     cmds = [[int(8000 * math.sin(0.01 * k)), int(-6000 * math.sin(0.013 * k))] for k in range(ticks)]
@@ -134,7 +196,8 @@ def cost(ticks=1000, repeats=5):
     return {"us_per_step": per[len(per) // 2], "substeps": p.substeps}
 
 
-PARTS = {"static": static_table, "modes": modes_table, "drive": drive_fidelity, "cost": cost}
+PARTS = {"static": static_table, "modes": modes_table, "drive": drive_fidelity, "steps": step_error,
+         "energy": energy_drift, "cost": cost}
 
 
 def main(argv=None):
@@ -167,6 +230,17 @@ def main(argv=None):
                   f"{r['max_theta_dev_deg']:.4f} deg,"
                   f" phi {r['max_phi_dev_deg']:.4f} deg, tip {r['max_tip_dev_mm']:.2f} mm;"
                   f" residual {r['residual_pp_mm']:.2f} mm p-p")
+    if "steps" in out:
+        st = out["steps"]
+        print(f"steps (against {st['reference_substeps']}; default {st['default_substeps']}): "
+              + ", ".join(f"{r['substeps']}: {r['max_displacement_error_m']:.2e} m" for r in st["rows"]))
+    if "energy" in out:
+        en = out["energy"]
+        print(f"energy: joints held, free swing {en['free_tip_swing_m']:.3f} m: drift "
+              f"{en['free_max_drift_j']:.1e} J of {en['free_energy_j']:.1f} J over 2 s; steady spin "
+              f"{en['spin_rad_s']:.3f} rad/s: Jacobi integral drift {en['spin_max_drift_j']:.1e} J of "
+              f"{en['spin_jacobi_j']:.1f} J over 1.5 s (energy itself varies by "
+              f"{en['spin_energy_range_j']:.1f} J)")
     if "cost" in out:
         print(f"cost: {out['cost']['us_per_step']:.0f} us per advance() "
               f"({out['cost']['substeps']} ETDRK4 substeps)")
