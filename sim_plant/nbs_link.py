@@ -395,6 +395,36 @@ def etd_coefficients(omega, beta, h):
     return out
 
 
+def etd_matrices(coeffs, n):
+    """etd_coefficients() as matrices on the flat modal state u = [q_y, q_z, v_y, v_z] (4n)
+    and forcing N = [N_y, N_z] (2n): ME, ME2 (4n x 4n), MQ (4n x 2n), MF = [F1, 2 F2, F3]
+    (4n x 6n), both bending planes alike."""
+    eye = np.eye(n)
+
+    def on_state(m11, m12, m21, m22):
+        blk = ((np.diag(m11), np.diag(m12)), (np.diag(m21), np.diag(m22)))
+        out = np.zeros((4 * n, 4 * n))
+        for i in range(2):
+            for j in range(2):
+                for pl in range(2):
+                    out[(2 * i + pl) * n:(2 * i + pl + 1) * n, (2 * j + pl) * n:(2 * j + pl + 1) * n] = blk[i][j]
+        return out
+
+    def on_forcing(c1, c2):
+        out = np.zeros((4 * n, 2 * n))
+        for pl in range(2):
+            out[pl * n:(pl + 1) * n, pl * n:(pl + 1) * n] = c1 * eye
+            out[(2 + pl) * n:(3 + pl) * n, pl * n:(pl + 1) * n] = c2 * eye
+        return out
+
+    out = dict(coeffs)
+    out["ME"], out["ME2"] = on_state(*coeffs["E"]), on_state(*coeffs["E2"])
+    out["MQ"] = on_forcing(*coeffs["Q"])
+    out["MF"] = np.hstack((on_forcing(*coeffs["F1"]), 2.0 * on_forcing(*coeffs["F2"]),
+                           on_forcing(*coeffs["F3"])))
+    return out
+
+
 class NbsReadings(SensorReadings):
     """SensorReadings plus the end-point tracker: tracker = (x, y, z) int16 counts of
     2^-11 m or None (no measurement this tick), tracker_status (bit0 over range)."""
@@ -477,31 +507,7 @@ class NbsLink(Plant):
                            for _ in range(2)]
         self.w_c = self.amplifiers[0].w_c
         self._substeps = c["substeps"] or max(1, int(math.ceil(self.w_c * self.dt / 0.25 - 1e-9)))
-        e = etd_coefficients(self.omega, self.beta, self.dt / self._substeps)
-        # as matrices on the flat state u = [q_y, q_z, v_y, v_z] (4n) and N = [N_y, N_z] (2n)
-        eye = np.eye(n)
-
-        def on_state(m11, m12, m21, m22):
-            blk = [[np.diag(v) for v in row] for row in ((m11, m12), (m21, m22))]
-            out = np.zeros((4 * n, 4 * n))
-            for i in range(2):
-                for j in range(2):
-                    for pl in range(2):
-                        out[(2 * i + pl) * n:(2 * i + pl + 1) * n,
-                            (2 * j + pl) * n:(2 * j + pl + 1) * n] = blk[i][j]
-            return out
-
-        def on_forcing(c1, c2):
-            out = np.zeros((4 * n, 2 * n))
-            for pl in range(2):
-                out[pl * n:(pl + 1) * n, pl * n:(pl + 1) * n] = c1 * eye
-                out[(2 + pl) * n:(3 + pl) * n, pl * n:(pl + 1) * n] = c2 * eye
-            return out
-
-        e["ME"], e["ME2"] = on_state(*e["E"]), on_state(*e["E2"])
-        e["MQ"] = on_forcing(*e["Q"])
-        e["MF"] = np.hstack((on_forcing(*e["F1"]), 2.0 * on_forcing(*e["F2"]), on_forcing(*e["F3"])))
-        self._etd = e
+        self._etd = etd_matrices(etd_coefficients(self.omega, self.beta, self.dt / self._substeps), n)
         self.mdiag = mdiag
         self.first_moment = float(beam.node_mass @ self.xd_all)   # sum m_i (X_i + d)
         self.wsq2 = np.concatenate((self.wsq, self.wsq))

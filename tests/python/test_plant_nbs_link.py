@@ -74,6 +74,26 @@ def test_modes_are_mass_orthonormal_and_damping_is_modal():
     assert all(v == pytest.approx(0.02, abs=1e-9) for v in zeta)
 
 
+def test_etd_coefficients_against_the_matrix_exponential():
+    """E, E2, Q and the constant-forcing sum F1 + 4 F2 + F3 = L^-1 (e^(Lh) - I) against
+    scipy's expm, for slow modes (the series branch) and fast ones, damped or not."""
+    import scipy.linalg
+    h = 1e-3 / 6
+    omega = np.array([1.5, 40.0, 900.0, 36000.0])
+    for beta in (0.0, 0.05):
+        c = nbs_link.etd_coefficients(omega, beta, h)
+        for i, w in enumerate(omega):
+            L = np.array([[0.0, 1.0], [-w * w, -2 * beta * w]])
+            E, E2 = scipy.linalg.expm(L * h), scipy.linalg.expm(L * h / 2)
+            assert np.allclose([c["E"][k][i] for k in range(4)], E.ravel(), rtol=1e-10, atol=1e-14)
+            assert np.allclose([c["E2"][k][i] for k in range(4)], E2.ravel(), rtol=1e-10, atol=1e-14)
+            q = np.linalg.solve(L, E2 - np.eye(2))[:, 1]
+            assert np.allclose([c["Q"][0][i], c["Q"][1][i]], q, rtol=1e-8, atol=1e-16)
+            phi1 = np.linalg.solve(L, E - np.eye(2))[:, 1]
+            tot = [c["F1"][k][i] + 4 * c["F2"][k][i] + c["F3"][k][i] for k in range(2)]
+            assert np.allclose(tot, phi1, rtol=1e-8, atol=1e-16)
+
+
 # --- the static pose against the paper (Figs. 6-10) --------------------------------------
 def hand_check_phi_f(case):
     """Small-deflection cantilever, tip payload + own weight, normal gravity at phi^f,
