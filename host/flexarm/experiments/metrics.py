@@ -103,6 +103,23 @@ def one_link_metrics(trace):
             "final_tip_error_m": float(tip_err[-1]), "eta_m": float(m.get("eta_m", 0.0))}
 
 
+# The metrics of each plant, in the order run_metrics gives them (a study's table columns).
+METRIC_NAMES = {
+    "two_link": ("settling_time_s", "undershoot_deg", "overshoot_deg", "residual_pp_deg", "final_error_deg",
+                 "target_deg"),
+    "one_link": ("max_joint_error_deg", "max_output_error_deg", "max_tip_error_m", "final_joint_error_deg",
+                 "final_tip_error_m", "eta_m"),
+}
+
+
+def metric_names(plant):
+    """Names of run_metrics' values for a plant, in order."""
+    try:
+        return METRIC_NAMES[plant]
+    except KeyError:
+        raise ValueError(f"no metrics for plant {plant!r}") from None
+
+
 def run_metrics(trace):
     """Metrics dict of a run (see module doc); floats, None where undefined."""
     plant = trace.meta.get("plant")

@@ -146,16 +146,16 @@ class Scenario:
                 "duration_s": self.duration_s, "set": dict(self.overrides)}
 
 
-def parse_sets(items):
-    """["k=v", ...] -> dict (one-line UsageError on a bad item)."""
+def parse_sets(items, option="--set"):
+    """["k=v", ...] -> dict (one-line UsageError on a bad item, naming `option`)."""
     out = {}
     for item in items or ():
         if "=" not in item:
-            raise UsageError(f"--set {item!r}: expected KEY=VALUE")
+            raise UsageError(f"{option} {item!r}: expected KEY=VALUE")
         k, v = item.split("=", 1)
         k, v = k.strip(), v.strip()
         if not k or not v:
-            raise UsageError(f"--set {item!r}: expected KEY=VALUE")
+            raise UsageError(f"{option} {item!r}: expected KEY=VALUE")
         out[k] = v
     return out
 
