@@ -11,6 +11,9 @@ runs(...)        joint angles (and endpoint angle when a run has it) against tim
 spectrum(...)    amplitude spectrum of tip accelerations with the identified peaks marked
 sensitivity(...) predicted residual vibration V(f) of an impulse sequence, with the modes
 verify(...)      measured against predicted residual vibration, over V(f)
+Studies (flexarm.experiments.study):
+study_metric(...) one metric over one or two swept keys: lines, a heat map of a grid, or
+                 sampled points coloured by the metric
 Each returns the path written (str).
 """
 import math
@@ -158,4 +161,96 @@ def plot_joints(runs, path, title="Joint angles"):
     axes[0, 0].set_title(title + " (dotted: controller reference)")
     axes[-1, 0].set_xlabel("time [s]")
     axes[0, 0].legend(loc="lower right")
+    return _save(fig, path)
+
+
+def _axis_values(texts):
+    """Positions for an axis of swept values: the numbers when every value is one, else
+    0, 1, ... in order of first appearance (with the texts as tick labels)."""
+    try:
+        return [float(t) for t in texts], None
+    except ValueError:
+        order = list(dict.fromkeys(texts))
+        return [float(order.index(t)) for t in texts], order
+
+
+def study_metric(runs, keys, metric, path, labels=None, heatmap=False, title=None):
+    """A study's metric over one or two swept keys. runs: [{"values": {key: text}, "metric":
+    float or None, "error": text}]; labels: {key or metric: axis label with unit}.
+    One key: the metric against it, one line per combination of the other swept keys (failed
+    runs marked x on the axis). Two keys: a heat map of the grid (each cell annotated; failed
+    runs "error", undefined metrics "n/a") or, for sampled keys, points coloured by the metric."""
+    labels = labels or {}
+    if not runs:
+        raise ValueError("plot: no finished runs")
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    mlabel = labels.get(metric, metric)
+    if len(keys) == 1:
+        k = keys[0]
+        xs, cats = _axis_values([r["values"][k] for r in runs])
+        others = [o for o in runs[0]["values"] if o != k]
+        groups = {}
+        for x, r in zip(xs, runs):
+            groups.setdefault(tuple(r["values"][o] for o in others), []).append((x, r))
+        for g, pts in groups.items():
+            pts.sort(key=lambda p: p[0])
+            y = [np.nan if p[1]["metric"] is None else p[1]["metric"] for p in pts]
+            label = ", ".join(f"{o}={v}" for o, v in zip(others, g)) or None
+            ax.plot([p[0] for p in pts], y, "o-", label=label)
+            bad = [p[0] for p in pts if p[1]["error"]]
+            if bad:
+                ax.plot(bad, [0] * len(bad), "x", color="red", markersize=9, clip_on=False,
+                        transform=ax.get_xaxis_transform())
+        if cats:
+            ax.set_xticks(range(len(cats)), cats)
+        ax.set_xlabel(labels.get(k, k))
+        ax.set_ylabel(mlabel)
+        ax.grid(True, alpha=0.3)
+        if any(g for g in groups) and len(groups) <= 12:
+            ax.legend(fontsize=7, loc="best")
+    elif heatmap:
+        kx, ky = keys
+        xt = list(dict.fromkeys(r["values"][kx] for r in runs))
+        yt = list(dict.fromkeys(r["values"][ky] for r in runs))
+        z = np.full((len(yt), len(xt)), np.nan)
+        note = {}
+        for r in runs:
+            i, j = yt.index(r["values"][ky]), xt.index(r["values"][kx])
+            if r["metric"] is not None:
+                z[i, j] = r["metric"]
+            note[(i, j)] = "error" if r["error"] else ("n/a" if r["metric"] is None else f"{r['metric']:.4g}")
+        im = ax.imshow(np.ma.masked_invalid(z), origin="lower", aspect="auto", cmap="viridis")
+        ax.set_facecolor("0.85")
+        fig.colorbar(im, ax=ax, label=mlabel)
+        finite = z[np.isfinite(z)]
+        mid = (finite.min() + finite.max()) / 2 if finite.size else 0.0
+        for (i, j), text in note.items():
+            dark = np.isfinite(z[i, j]) and z[i, j] < mid
+            ax.text(j, i, text, ha="center", va="center", fontsize=9, color="white" if dark else "black")
+        ax.set_xticks(range(len(xt)), xt)
+        ax.set_yticks(range(len(yt)), yt)
+        ax.set_xlabel(labels.get(kx, kx))
+        ax.set_ylabel(labels.get(ky, ky))
+    else:
+        kx, ky = keys
+        xs, xc = _axis_values([r["values"][kx] for r in runs])
+        ys, yc = _axis_values([r["values"][ky] for r in runs])
+        ok = [i for i, r in enumerate(runs) if r["metric"] is not None]
+        bad = [i for i, r in enumerate(runs) if r["metric"] is None]
+        if ok:
+            sc = ax.scatter([xs[i] for i in ok], [ys[i] for i in ok], c=[runs[i]["metric"] for i in ok],
+                            cmap="viridis", s=40)
+            fig.colorbar(sc, ax=ax, label=mlabel)
+        if bad:
+            ax.scatter([xs[i] for i in bad], [ys[i] for i in bad], facecolors="none", edgecolors="red", s=40,
+                       label="failed or undefined")
+            ax.legend(fontsize=7, loc="best")
+        if xc:
+            ax.set_xticks(range(len(xc)), xc)
+        if yc:
+            ax.set_yticks(range(len(yc)), yc)
+        ax.set_xlabel(labels.get(kx, kx))
+        ax.set_ylabel(labels.get(ky, ky))
+        ax.grid(True, alpha=0.3)
+    ax.set_title(title or metric, fontsize=10)
     return _save(fig, path)
