@@ -12,6 +12,7 @@ COMMANDS = {
     "move": "flexarm.cli.move",
     "capture": "flexarm.cli.capture",
     "identify": "flexarm.cli.identify",
+    "sweep": "flexarm.cli.sweep",
 }
 
 
