@@ -1,0 +1,117 @@
+"""`flexarm sweep` on a local two-worker Dask cluster gives the same table as on local processes.
+
+The cluster is the one docs/studies.md shows: `dask scheduler` and two `dask worker`s on
+127.0.0.1 only, started here as subprocesses (own sessions), each bounded in time (the
+scheduler exits after 5 idle minutes, a worker a minute after losing its scheduler) and
+stopped at the end. The study is the Hillsley-Yurkovich 5.2 composite move (45, 90 deg, 3 s)
+over a 3 x 3 grid of the tip accelerometer mass and the shoulder feedback gain.
+"""
+import contextlib
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from flexarm_cli import in_process
+
+DASK = Path(sys.executable).with_name("dask")
+START_TIMEOUT_S = 90
+HY52 = ["--plant", "two_link", "--controller", "composite", "--move", "45,90", "--duration", "3"]
+GRID = ["--grid", "plant.accel_mass=0.0067,0.0134,0.0201", "--grid", "ctl.fb_kp.j0=2,3,4"]
+
+
+def _stop(procs):
+    for p in reversed(procs):
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGTERM)
+    for p in reversed(procs):
+        try:
+            p.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+
+
+@contextlib.contextmanager
+def local_cluster(tmp, workers=2):
+    """A Dask scheduler and `workers` single-threaded workers on 127.0.0.1 -> its address."""
+    procs = []
+    logs = []
+
+    def start(name, *args):
+        log = open(tmp / f"{name}.log", "w")
+        logs.append(log)
+        procs.append(subprocess.Popen([str(DASK), *map(str, args)], stdout=log, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL, cwd=tmp, start_new_session=True))
+
+    def logs_text():
+        return "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in sorted(tmp.glob("*.log")))
+
+    sched_file = tmp / "scheduler.json"
+    try:
+        start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+              "--scheduler-file", sched_file, "--idle-timeout", "300")
+        deadline = time.monotonic() + START_TIMEOUT_S
+        address = None
+        while address is None:
+            assert procs[0].poll() is None, "dask scheduler exited\n" + logs_text()
+            assert time.monotonic() < deadline, "dask scheduler did not start\n" + logs_text()
+            try:
+                address = json.loads(sched_file.read_text())["address"]
+            except (OSError, ValueError, KeyError):
+                time.sleep(0.2)
+        assert address.startswith("tcp://127.0.0.1:"), address
+        for n in range(workers):
+            start(f"worker{n}", "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                  "--host", "127.0.0.1", "--name", f"w{n}", "--local-directory", tmp / f"w{n}",
+                  "--death-timeout", "60")
+        from distributed import Client
+        with Client(address, timeout=START_TIMEOUT_S, set_as_default=False) as c:
+            try:
+                c.wait_for_workers(workers, timeout=START_TIMEOUT_S)
+            except Exception:
+                pytest.fail(f"{workers} dask workers did not connect\n" + logs_text())
+        yield address
+    finally:
+        _stop(procs)
+        for log in logs:
+            log.close()
+
+
+def table(path):
+    with open(path, newline="") as f:
+        return list(csv.reader(f))
+
+
+@pytest.mark.slow
+def test_hy52_grid_on_a_local_dask_cluster_gives_the_table_of_local_processes(tmp_path):
+    local = tmp_path / "local.csv"
+    r = in_process("sweep", *HY52, *GRID, "--output", local, "--json")
+    assert r.returncode == 0, r.stderr
+    rep_local = json.loads(r.stdout)
+    assert rep_local["where"]["kind"] == "local"
+
+    cluster = tmp_path / "cluster"
+    cluster.mkdir()
+    on_dask = tmp_path / "dask.csv"
+    with local_cluster(cluster) as address:
+        r = in_process("sweep", *HY52, *GRID, "--scheduler", address, "--output", on_dask, "--json",
+                       "--plot", "settling_time_s", "--png", tmp_path / "settling.png")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["where"]["kind"] == "dask" and rep["where"]["workers"] == 2
+    assert rep["finished"] == 9 and rep["failed"] == 0
+
+    assert on_dask.read_bytes() == local.read_bytes()
+    rows = table(on_dask)
+    assert rows[0][:3] == ["plant.accel_mass", "ctl.fb_kp.j0", "settling_time_s"] and rows[0][-1] == "error"
+    assert len(rows) == 10 and all(r[-1] == "" for r in rows[1:])
+    assert len({tuple(r[2:-1]) for r in rows[1:]}) == 9          # every point a different run
+    assert all(r[2] != "" for r in rows[1:])                     # every run settles within 3 s
+    assert (tmp_path / "settling.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
