@@ -26,62 +26,76 @@ HY52 = ["--plant", "two_link", "--controller", "composite", "--move", "45,90", "
 GRID = ["--grid", "plant.accel_mass=0.0067,0.0134,0.0201", "--grid", "ctl.fb_kp.j0=2,3,4"]
 
 
-def _stop(procs):
-    for p in reversed(procs):
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGTERM)
-    for p in reversed(procs):
-        try:
-            p.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
+class Cluster:
+    """Processes of a local Dask cluster on 127.0.0.1, each in its own session."""
+
+    def __init__(self, tmp):
+        self.tmp, self.procs, self.logs, self.address = tmp, [], [], None
+
+    def start(self, name, *args, env=None):
+        log = open(self.tmp / f"{name}.log", "w")
+        self.logs.append(log)
+        self.procs.append(subprocess.Popen([str(DASK), *map(str, args)], stdout=log, stderr=subprocess.STDOUT,
+                                           stdin=subprocess.DEVNULL, cwd=self.tmp, start_new_session=True,
+                                           env={**os.environ, **(env or {})}))
+
+    def logs_text(self):
+        return "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in sorted(self.tmp.glob("*.log")))
+
+    def start_scheduler(self):
+        sched_file = self.tmp / "scheduler.json"
+        self.start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                   "--scheduler-file", sched_file, "--idle-timeout", "300")
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while self.address is None:
+            assert self.procs[0].poll() is None, "dask scheduler exited\n" + self.logs_text()
+            assert time.monotonic() < deadline, "dask scheduler did not start\n" + self.logs_text()
+            try:
+                self.address = json.loads(sched_file.read_text())["address"]
+            except (OSError, ValueError, KeyError):
+                time.sleep(0.2)
+        assert self.address.startswith("tcp://127.0.0.1:"), self.address
+
+    def start_worker(self, name, env=None):
+        """One single-threaded worker (it exits a minute after losing its scheduler)."""
+        self.start(name, "worker", self.address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                   "--host", "127.0.0.1", "--name", name, "--local-directory", self.tmp / name,
+                   "--death-timeout", "60", env=env)
+
+    def wait_for_workers(self, n):
+        from distributed import Client
+        with Client(self.address, timeout=START_TIMEOUT_S, set_as_default=False) as c:
+            try:
+                c.wait_for_workers(n, timeout=START_TIMEOUT_S)
+            except Exception:
+                pytest.fail(f"{n} dask workers did not connect\n" + self.logs_text())
+
+    def stop(self):
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in reversed(self.procs):
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        for log in self.logs:
+            log.close()
 
 
 @contextlib.contextmanager
 def local_cluster(tmp, workers=2):
-    """A Dask scheduler and `workers` single-threaded workers on 127.0.0.1 -> its address."""
-    procs = []
-    logs = []
-
-    def start(name, *args):
-        log = open(tmp / f"{name}.log", "w")
-        logs.append(log)
-        procs.append(subprocess.Popen([str(DASK), *map(str, args)], stdout=log, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, cwd=tmp, start_new_session=True))
-
-    def logs_text():
-        return "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in sorted(tmp.glob("*.log")))
-
-    sched_file = tmp / "scheduler.json"
+    """A Dask scheduler and `workers` single-threaded workers on 127.0.0.1, stopped on exit."""
+    cluster = Cluster(tmp)
     try:
-        start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-              "--scheduler-file", sched_file, "--idle-timeout", "300")
-        deadline = time.monotonic() + START_TIMEOUT_S
-        address = None
-        while address is None:
-            assert procs[0].poll() is None, "dask scheduler exited\n" + logs_text()
-            assert time.monotonic() < deadline, "dask scheduler did not start\n" + logs_text()
-            try:
-                address = json.loads(sched_file.read_text())["address"]
-            except (OSError, ValueError, KeyError):
-                time.sleep(0.2)
-        assert address.startswith("tcp://127.0.0.1:"), address
+        cluster.start_scheduler()
         for n in range(workers):
-            start(f"worker{n}", "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
-                  "--host", "127.0.0.1", "--name", f"w{n}", "--local-directory", tmp / f"w{n}",
-                  "--death-timeout", "60")
-        from distributed import Client
-        with Client(address, timeout=START_TIMEOUT_S, set_as_default=False) as c:
-            try:
-                c.wait_for_workers(workers, timeout=START_TIMEOUT_S)
-            except Exception:
-                pytest.fail(f"{workers} dask workers did not connect\n" + logs_text())
-        yield address
+            cluster.start_worker(f"w{n}")
+        cluster.wait_for_workers(workers)
+        yield cluster
     finally:
-        _stop(procs)
-        for log in logs:
-            log.close()
+        cluster.stop()
 
 
 def table(path):
@@ -100,9 +114,17 @@ def test_hy52_grid_on_a_local_dask_cluster_gives_the_table_of_local_processes(tm
     cluster = tmp_path / "cluster"
     cluster.mkdir()
     on_dask = tmp_path / "dask.csv"
-    with local_cluster(cluster) as address:
-        r = in_process("sweep", *HY52, *GRID, "--scheduler", address, "--output", on_dask, "--json",
+    with local_cluster(cluster) as c:
+        r = in_process("sweep", *HY52, *GRID, "--scheduler", c.address, "--output", on_dask, "--json",
                        "--plot", "settling_time_s", "--png", tmp_path / "settling.png")
+        # a worker that cannot run the scenario (here: no firmware node library) is refused
+        # with one line before anything runs
+        c.start_worker("broken", env={"FLEXARM_NODE_LIB": str(tmp_path / "missing.so")})
+        c.wait_for_workers(3)
+        refused = in_process("sweep", *HY52, *GRID, "--scheduler", c.address, "--output", tmp_path / "no.csv")
+    assert refused.returncode == 2 and refused.stderr.count("\n") == 1, refused.stderr
+    assert "worker" in refused.stderr and "cannot run the scenario" in refused.stderr, refused.stderr
+    assert "missing.so not found" in refused.stderr and not (tmp_path / "no.csv").exists()
     assert r.returncode == 0, r.stderr
     rep = json.loads(r.stdout)
     assert rep["where"]["kind"] == "dask" and rep["where"]["workers"] == 2

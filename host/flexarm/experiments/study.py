@@ -295,6 +295,15 @@ def run_point(base, overrides):
     return out
 
 
+def warm_up(base):
+    """A worker's first run pays for imports, the C libraries and the plant's caches; run a
+    10 ms scenario first so the runs' own times (and the estimate of the time left) are the
+    runs'. Raises what the run raises (a Dask worker that cannot run flexarm is refused)."""
+    from flexarm import sil
+    with _RUN_LOCK:
+        sil.run(scenario.make_scenario(base["plant"], base["controller"], tuple(base["move"]), 0.01, base["sets"]))
+
+
 # ---------------------------------------------------------------------------------------------
 # Where the runs go
 
@@ -329,6 +338,10 @@ def _worker_start_env():
 def _worker_main(conn, fn, base):
     """A local worker: (index, overrides) in, (index, result) out, until None or EOF."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        warm_up(base)
+    except Exception:   # noqa: BLE001 -- the runs will report it, each in its row
+        pass
     while True:
         try:
             msg = conn.recv()
@@ -455,6 +468,9 @@ class LocalPool:
                 w["proc"].join()
                 w["conn"].close()
 
+    def prepare(self, base):
+        """Nothing to check before the study: each worker warms up as it starts."""
+
     def close(self):
         pass
 
@@ -513,6 +529,26 @@ class DaskPool:
             self.close()
             raise UsageError(f"--scheduler {address}: no worker connected within {timeout:g} s") from None
         self._check_versions()
+        self._warmed = False
+
+    def prepare(self, base):
+        """Every worker runs a 10 ms scenario (warm_up) before the study: a worker that cannot
+        import flexarm or load its libraries is refused here, with one line."""
+        if self._warmed:
+            return
+        futs = {w: self.client.submit(warm_up, base, workers=[w], allow_other_workers=False, pure=False)
+                for w in sorted(self.workers())}
+        try:
+            for w, f in futs.items():
+                try:
+                    f.result()
+                except Exception as e:   # noqa: BLE001 -- whatever stops the worker from running flexarm
+                    raise UsageError(f"--scheduler {self.address}: worker {w} cannot run the scenario: "
+                                     f"{error_text(e)}") from None
+        finally:
+            for f in futs.values():
+                f.release()
+        self._warmed = True
 
     def _check_versions(self):
         versions = self.client.get_versions(packages=["numpy", "scipy"])
@@ -544,6 +580,7 @@ class DaskPool:
 
     def run(self, base, tasks, on_result):
         from distributed import as_completed
+        self.prepare(base)
         futures = {}
         try:
             for i, overrides in tasks:
@@ -762,12 +799,14 @@ def run_study(study, output, pool, resume=False, retry_errors=False, progress=No
             rows[i] = r
     elif output.exists() and not resume:
         raise UsageError(f"--output {output} exists: --resume continues it; remove it to start again")
+    todo = [(i, points[i]) for i in range(len(points)) if rows[i] is None]
+    if todo:
+        pool.prepare(study.base())   # may refuse the pool (UsageError): before the table is touched
     res = StudyResult(study, points, rows, resumed=sum(r is not None for r in rows),
                       where={**pool.describe(), "label": pool.label()})
     output.parent.mkdir(parents=True, exist_ok=True)
     side.write_text(json.dumps(study.describe(), indent=1, sort_keys=True) + "\n")
     _write_rows(output, study.columns, res.finished_rows())   # the journal: header and what is done
-    todo = [(i, points[i]) for i in range(len(points)) if rows[i] is None]
     parallel = pool.parallelism
     t0 = time.perf_counter()
 
