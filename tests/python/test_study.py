@@ -258,6 +258,17 @@ def test_resume_refuses_another_study(tmp_path, uninterrupted):
     assert out.read_bytes() == uninterrupted.read_bytes()
 
 
+def test_resume_drops_a_row_cut_short_and_runs_it_again(tmp_path, uninterrupted):
+    out = tmp_path / "t.csv"
+    whole = uninterrupted.read_bytes()
+    out.write_bytes(whole[:len(whole) - 9])        # killed while writing the last row
+    st.study_path(out).write_bytes(st.study_path(uninterrupted).read_bytes())
+    r = sweep(*INTERRUPT_GRID, "--workers", "1", "--output", out, "--resume", "--json")
+    rep = json.loads(r.stdout)
+    assert rep["resumed"] == 11 and rep["ran"] == 1
+    assert out.read_bytes() == whole
+
+
 def test_resume_retry_errors_runs_the_failed_ones_again(failing_grid, tmp_path):
     ref, _, _ = failing_grid
     out = tmp_path / "t.csv"

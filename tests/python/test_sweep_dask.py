@@ -4,9 +4,10 @@ The cluster is the one docs/studies.md shows: `dask scheduler` and two `dask wor
 127.0.0.1 only, started here as subprocesses (own sessions), each bounded in time (the
 scheduler exits after 5 idle minutes, a worker a minute after losing its scheduler) and
 stopped at the end. The study is the Hillsley-Yurkovich 5.2 composite move (45, 90 deg, 3 s)
-over a 3 x 3 grid of the tip accelerometer mass and the shoulder feedback gain.
+over a 3 x 3 grid of the tip accelerometer mass and the shoulder feedback gain. The same
+cluster also shows what is refused before anything runs (a scheduler without workers, a worker
+that cannot run the scenario) and that a run whose worker dies is a row.
 """
-import contextlib
 import csv
 import json
 import os
@@ -18,8 +19,10 @@ from pathlib import Path
 
 import pytest
 
+from flexarm.experiments import study as st
 from flexarm_cli import in_process
 
+HERE = Path(__file__).resolve().parent
 DASK = Path(sys.executable).with_name("dask")
 START_TIMEOUT_S = 90
 HY52 = ["--plant", "two_link", "--controller", "composite", "--move", "45,90", "--duration", "3"]
@@ -42,10 +45,11 @@ class Cluster:
     def logs_text(self):
         return "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in sorted(self.tmp.glob("*.log")))
 
-    def start_scheduler(self):
+    def start_scheduler(self, env=None):
+        """The scheduler (it exits after 5 idle minutes)."""
         sched_file = self.tmp / "scheduler.json"
         self.start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                   "--scheduler-file", sched_file, "--idle-timeout", "300")
+                   "--scheduler-file", sched_file, "--idle-timeout", "300", env=env)
         deadline = time.monotonic() + START_TIMEOUT_S
         while self.address is None:
             assert self.procs[0].poll() is None, "dask scheduler exited\n" + self.logs_text()
@@ -84,18 +88,11 @@ class Cluster:
             log.close()
 
 
-@contextlib.contextmanager
-def local_cluster(tmp, workers=2):
-    """A Dask scheduler and `workers` single-threaded workers on 127.0.0.1, stopped on exit."""
-    cluster = Cluster(tmp)
-    try:
-        cluster.start_scheduler()
-        for n in range(workers):
-            cluster.start_worker(f"w{n}")
-        cluster.wait_for_workers(workers)
-        yield cluster
-    finally:
-        cluster.stop()
+def die_at_fb_kp_3(base, overrides):
+    """A run function whose process dies on one point (a crash in the C core would)."""
+    if overrides.get("ctl.fb_kp.j0") == "3":
+        os._exit(7)
+    return st.run_point(base, overrides)
 
 
 def table(path):
@@ -114,14 +111,37 @@ def test_hy52_grid_on_a_local_dask_cluster_gives_the_table_of_local_processes(tm
     cluster = tmp_path / "cluster"
     cluster.mkdir()
     on_dask = tmp_path / "dask.csv"
-    with local_cluster(cluster) as c:
+    # scheduler and workers can import this module (die_at_fb_kp_3, below): the scheduler
+    # unpickles the task graph too
+    path = {"PYTHONPATH": os.pathsep.join(str(HERE / d) for d in (".", "../support"))}
+    c = Cluster(cluster)
+    try:
+        c.start_scheduler(env=path)
+        # a scheduler without workers is refused with one line before anything runs
+        alone = in_process("sweep", *HY52, *GRID, "--scheduler", c.address, "--connect-timeout", "2",
+                           "--output", tmp_path / "alone.csv")
+        for n in range(2):
+            c.start_worker(f"w{n}", env=path)
+        c.wait_for_workers(2)
         r = in_process("sweep", *HY52, *GRID, "--scheduler", c.address, "--output", on_dask, "--json",
                        "--plot", "settling_time_s", "--png", tmp_path / "settling.png")
+        # a run whose worker process dies, however often the scheduler retries it, is a row
+        s = st.make_study("two_link", "composite", "45,90", 0.1, {}, grid=["ctl.fb_kp.j0=2,3,4,5"])
+        pool = st.DaskPool(c.address, fn=die_at_fb_kp_3)
+        try:
+            st.run_study(s, tmp_path / "killed.csv", pool)
+        finally:
+            pool.close()
+        c.wait_for_workers(2)     # their nannies restart them
         # a worker that cannot run the scenario (here: no firmware node library) is refused
         # with one line before anything runs
         c.start_worker("broken", env={"FLEXARM_NODE_LIB": str(tmp_path / "missing.so")})
         c.wait_for_workers(3)
         refused = in_process("sweep", *HY52, *GRID, "--scheduler", c.address, "--output", tmp_path / "no.csv")
+    finally:
+        c.stop()
+    assert alone.returncode == 2 and alone.stderr.count("\n") == 1, alone.stderr
+    assert "no worker connected within 2 s" in alone.stderr and not (tmp_path / "alone.csv").exists()
     assert refused.returncode == 2 and refused.stderr.count("\n") == 1, refused.stderr
     assert "worker" in refused.stderr and "cannot run the scenario" in refused.stderr, refused.stderr
     assert "missing.so not found" in refused.stderr and not (tmp_path / "no.csv").exists()
@@ -129,6 +149,11 @@ def test_hy52_grid_on_a_local_dask_cluster_gives_the_table_of_local_processes(tm
     rep = json.loads(r.stdout)
     assert rep["where"]["kind"] == "dask" and rep["where"]["workers"] == 2
     assert rep["finished"] == 9 and rep["failed"] == 0
+
+    killed = table(tmp_path / "killed.csv")[1:]
+    assert [r[0] for r in killed] == ["2", "3", "4", "5"]
+    assert killed[1][-1].startswith("KilledWorker: every worker that ran it died")
+    assert [r[-1] for i, r in enumerate(killed) if i != 1] == ["", "", ""]
 
     assert on_dask.read_bytes() == local.read_bytes()
     rows = table(on_dask)

@@ -112,9 +112,10 @@ def report_text(study, res, summary, args, png):
     shape = " x ".join(parts)
     out.write(f"{study.plant} / {study.controller} / move {','.join(f'{v:g}' for v in study.move_deg)} deg, "
               f"{study.duration_s:g} s: {n} runs ({shape}) on {res.where['label']}\n")
-    speed = f" ({res.run_s / res.wall_s:.2f} runs in parallel on average)" if res.ran and res.wall_s > 0 else ""
+    speed = (f" ({res.run_s / res.wall_s:.2f} runs at a time on average, start-up included)"
+             if res.ran and res.wall_s > 0 else "")
     out.write(f"  {res.finished - res.failed} ok, {res.failed} failed, {res.resumed} from the table, "
-              f"{n - res.finished} not run; {res.wall_s:.1f} s wall, {res.run_s:.1f} s of runs{speed}\n")
+              f"{n - res.finished} not run; {res.wall_s:.1f} s wall, {res.run_s:.1f} s in runs{speed}\n")
     out.write(f"  {'metric':20s} {'min':>11s} {'median':>11s} {'max':>11s} {'runs':>5s}\n")
     for name, s in summary.items():
         out.write(f"  {name:20s} {_fmt(s.get('min')):>11s} {_fmt(s.get('median')):>11s} "

@@ -505,7 +505,8 @@ class DaskPool:
             from distributed import Client
         except ImportError:
             raise UsageError("--scheduler needs dask.distributed (run `make setup`)") from None
-        logging.getLogger("distributed").setLevel(logging.ERROR)
+        for name in ["distributed", *[n for n in logging.root.manager.loggerDict if n.startswith("distributed.")]]:
+            logging.getLogger(name).setLevel(logging.ERROR)   # its own warnings would break the one-line contract
         self.address, self.fn = address, fn
         _probe_tcp(address, timeout)
         try:
@@ -587,10 +588,14 @@ class DaskPool:
                 futures[self.client.submit(self.fn, base, overrides, pure=False)] = i
             for fut in as_completed(list(futures), loop=self.client.loop):
                 i = futures[fut]
-                if fut.status == "finished":
+                try:
+                    # a result lost with its worker before it arrived is computed again: wait for it
                     result = fut.result()
-                else:
-                    result = {"metrics": None, "error": error_text(fut.exception()), "seconds": 0.0}
+                except Exception as exc:   # noqa: BLE001 -- the run's error (run_point itself never raises)
+                    # KilledWorker names the task key and worker address: the row says what happened, alone
+                    err = ("KilledWorker: every worker that ran it died (distributed.scheduler.allowed-failures + 1)"
+                           if type(exc).__name__ == "KilledWorker" else error_text(exc))
+                    result = {"metrics": None, "error": err, "seconds": 0.0}
                 on_result(i, result)
                 fut.release()
         except BaseException:
@@ -654,15 +659,16 @@ def _write_rows(path, columns, rows):
 
 
 def read_rows(path):
-    """(header, rows) of a table CSV; a last line cut short (the study was killed while
-    writing it) is dropped."""
+    """(header, rows) of a table CSV; a last line without its newline (the study was killed
+    while writing it) is dropped."""
     with open(path, newline="") as f:
-        data = list(csv.reader(f))
+        text = f.read()
+    if not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]
+    data = list(csv.reader(text.splitlines(keepends=True)))
     if not data:
         return [], []
     header, rows = data[0], data[1:]
-    if rows and len(rows[-1]) != len(header):
-        rows = rows[:-1]
     for r in rows:
         if len(r) != len(header):
             raise UsageError(f"--resume: {path}: a row has {len(r)} cells, the header {len(header)}")
