@@ -43,8 +43,8 @@ def one_line_refusal(r, *words):
 
 def test_grid_is_the_product_in_order_last_key_fastest():
     s = st.make_study("two_link", "composite", "45,90", 0.1, {},
-                      grid=["plant.accel_mass=0.0067,0.0134", "ctl.fb_kp.j0=2,3,4"])
-    assert s.keys == ["plant.accel_mass", "ctl.fb_kp.j0"] and s.size == 6
+                      grid=["plant.accel_mass=0.0067,0.0134", "ctl.fb_kp.j1=2,3,4"])
+    assert s.keys == ["plant.accel_mass", "ctl.fb_kp.j1"] and s.size == 6
     assert [tuple(p.values()) for p in s.points()] == [
         ("0.0067", "2"), ("0.0067", "3"), ("0.0067", "4"), ("0.0134", "2"), ("0.0134", "3"), ("0.0134", "4")]
     assert s.columns == s.keys + list(metrics.metric_names("two_link")) + ["error"]
@@ -53,24 +53,24 @@ def test_grid_is_the_product_in_order_last_key_fastest():
 def test_sample_is_seeded_in_range_and_a_prefix_of_a_larger_one():
     def study(n, seed=5):
         return st.make_study("two_link", "composite", "45,90", 0.1, {}, sample=n, seed=seed,
-                             ranges=["plant.accel_mass=0.005:0.02", "ctl.fb_kp.j0=1:4"])
+                             ranges=["plant.accel_mass=0.005:0.02", "ctl.fb_kp.j1=1:4"])
     a, b = study(20).points(), study(20).points()
     assert a == b
     assert study(7).points() == a[:7]
     assert study(20, seed=6).points() != a
     for p in a:
         assert 0.005 <= float(p["plant.accel_mass"]) <= 0.02
-        assert p["ctl.fb_kp.j0"] in {"1", "2", "3", "4"}      # integers, both ends included
-    assert {p["ctl.fb_kp.j0"] for p in a} == {"1", "2", "3", "4"}
+        assert p["ctl.fb_kp.j1"] in {"1", "2", "3", "4"}      # integers, both ends included
+    assert {p["ctl.fb_kp.j1"] for p in a} == {"1", "2", "3", "4"}
 
 
 def test_grid_with_sample_is_every_grid_point_with_every_sample_point():
-    s = st.make_study("two_link", "composite", "45,90", 0.1, {}, grid=["ctl.fb_kp.j0=2,3"], sample=3,
+    s = st.make_study("two_link", "composite", "45,90", 0.1, {}, grid=["ctl.fb_kp.j1=2,3"], sample=3,
                       ranges=["plant.accel_mass=0.005:0.02"], seed=1)
     pts = s.points()
     assert s.size == len(pts) == 6
     masses = [p["plant.accel_mass"] for p in pts]
-    assert masses[:3] == masses[3:] and [p["ctl.fb_kp.j0"] for p in pts] == ["2"] * 3 + ["3"] * 3
+    assert masses[:3] == masses[3:] and [p["ctl.fb_kp.j1"] for p in pts] == ["2"] * 3 + ["3"] * 3
 
 
 # ---- refused with one line, before anything runs ---------------------------------------------
@@ -79,23 +79,23 @@ def test_grid_with_sample_is_every_grid_point_with_every_sample_point():
     (["--grid", "plant.no_such_key=1,2"], ["unknown config key", "no_such_key"]),
     (["--grid", "ctl.no_such=1,2"], ["--grid ctl.no_such", "unknown parameter"]),
     (["--grid", "nokey=1,2"], ["keys start with plant. or ctl."]),
-    (["--grid", "ctl.fb_kp.j0=2,abc"], ["--grid ctl.fb_kp.j0=abc"]),
-    (["--grid", "ctl.fb_kp.j0=2,1e9"], ["--grid ctl.fb_kp.j0=1e9", "outside"]),
-    (["--grid", "ctl.fb_kp.j0="], ["--grid", "expected KEY=VALUE"]),
-    (["--grid", "ctl.fb_kp.j0=2,,3"], ["empty value"]),
-    (["--grid", "ctl.fb_kp.j0=2,2"], ["given twice"]),
-    (["--grid", "ctl.fb_kp.j0=2", "--grid", "ctl.fb_kp.j0=3"], ["key given twice"]),
-    (["--grid", "ctl.fb_kp.j0=2,3", "--set", "ctl.fb_kp.j0=1"], ["both swept and given with --set"]),
+    (["--grid", "ctl.fb_kp.j1=2,abc"], ["--grid ctl.fb_kp.j1=abc"]),
+    (["--grid", "ctl.fb_kp.j1=2,1e9"], ["--grid ctl.fb_kp.j1=1e9", "outside"]),
+    (["--grid", "ctl.fb_kp.j1="], ["--grid", "expected KEY=VALUE"]),
+    (["--grid", "ctl.fb_kp.j1=2,,3"], ["empty value"]),
+    (["--grid", "ctl.fb_kp.j1=2,2"], ["given twice"]),
+    (["--grid", "ctl.fb_kp.j1=2", "--grid", "ctl.fb_kp.j1=3"], ["key given twice"]),
+    (["--grid", "ctl.fb_kp.j1=2,3", "--set", "ctl.fb_kp.j1=1"], ["both swept and given with --set"]),
     ([], ["nothing to sweep"]),
     (["--sample", "4"], ["--range"]),
     (["--range", "plant.accel_mass=0.01:0.02"], ["--sample"]),
     (["--sample", "4", "--range", "plant.accel_mass=0.02:0.01"], ["HI < LO"]),
     (["--sample", "4", "--range", "plant.accel_mass=a:b"], ["expected KEY=LO:HI"]),
     (["--sample", "4", "--range", "plant.accel_mass=-1:0.01"], ["--range", "must be >= 0"]),
-    (["--grid", "ctl.fb_kp.j0=2,3", "--workers", "0"], ["--workers 0"]),
-    (["--grid", "ctl.fb_kp.j0=2,3", "--plot", "no_metric", "--png", "x.png"], ["--plot no_metric"]),
-    (["--grid", "ctl.fb_kp.j0=2,3", "--plot", "settling_time_s"], ["--png"]),
-    (["--grid", "ctl.fb_kp.j0=2,3", "--plot", "settling_time_s", "--png", "x.png", "--plot-over", "plant.x"],
+    (["--grid", "ctl.fb_kp.j1=2,3", "--workers", "0"], ["--workers 0"]),
+    (["--grid", "ctl.fb_kp.j1=2,3", "--plot", "no_metric", "--png", "x.png"], ["--plot no_metric"]),
+    (["--grid", "ctl.fb_kp.j1=2,3", "--plot", "settling_time_s"], ["--png"]),
+    (["--grid", "ctl.fb_kp.j1=2,3", "--plot", "settling_time_s", "--png", "x.png", "--plot-over", "plant.x"],
      ["not a swept key"]),
 ])
 def test_bad_input_is_refused_with_one_line_before_anything_runs(tmp_path, args, words):
@@ -113,18 +113,18 @@ def free_port():
 
 def test_unreachable_scheduler_is_refused_with_one_line(tmp_path):
     out = tmp_path / "t.csv"
-    r = sweep("--duration", "0.1", "--grid", "ctl.fb_kp.j0=2,3", "--scheduler", f"tcp://127.0.0.1:{free_port()}",
+    r = sweep("--duration", "0.1", "--grid", "ctl.fb_kp.j1=2,3", "--scheduler", f"tcp://127.0.0.1:{free_port()}",
               "--connect-timeout", "3", "--output", out)
     one_line_refusal(r, "--scheduler tcp://127.0.0.1:", "no scheduler reachable")
     assert not out.exists()
-    r = sweep("--duration", "0.1", "--grid", "ctl.fb_kp.j0=2,3", "--scheduler", "tcp://127.0.0.1", "--output", out)
+    r = sweep("--duration", "0.1", "--grid", "ctl.fb_kp.j1=2,3", "--scheduler", "tcp://127.0.0.1", "--output", out)
     one_line_refusal(r, "expected tcp://HOST:PORT")
 
 
 def test_an_existing_table_is_not_overwritten(tmp_path):
     out = tmp_path / "t.csv"
     out.write_text("precious\n")
-    r = sweep("--duration", "0.1", "--grid", "ctl.fb_kp.j0=2,3", "--output", out)
+    r = sweep("--duration", "0.1", "--grid", "ctl.fb_kp.j1=2,3", "--output", out)
     one_line_refusal(r, "exists", "--resume")
     assert out.read_text() == "precious\n"
 
@@ -180,13 +180,13 @@ def test_metric_names_are_run_metrics_keys():
 
 def die_at_fb_kp_3(base, overrides):
     """A run function whose process dies on one point (a crash in the C core would)."""
-    if overrides.get("ctl.fb_kp.j0") == "3":
+    if overrides.get("ctl.fb_kp.j1") == "3":
         os._exit(7)
     return st.run_point(base, overrides)
 
 
 def test_a_worker_that_dies_is_a_row_and_the_study_goes_on(tmp_path):
-    s = st.make_study("two_link", "composite", "45,90", 0.1, {}, grid=["ctl.fb_kp.j0=2,3,4,5"])
+    s = st.make_study("two_link", "composite", "45,90", 0.1, {}, grid=["ctl.fb_kp.j1=2,3,4,5"])
     res = st.run_study(s, tmp_path / "t.csv", st.LocalPool(2, fn=die_at_fb_kp_3))
     rows = table(tmp_path / "t.csv")[1:]
     assert [r[0] for r in rows] == ["2", "3", "4", "5"]
@@ -197,7 +197,7 @@ def test_a_worker_that_dies_is_a_row_and_the_study_goes_on(tmp_path):
 
 # ---- interrupt and resume ------------------------------------------------------------------
 
-INTERRUPT_GRID = ["--duration", "0.4", "--grid", "ctl.fb_kp.j0=1,2,3", "--grid", "ctl.ka.j0=0,0.001,0.002,0.003"]
+INTERRUPT_GRID = ["--duration", "0.4", "--grid", "ctl.fb_kp.j1=1,2,3", "--grid", "ctl.ka.j1=0,0.001,0.002,0.003"]
 
 
 @pytest.fixture(scope="module")
@@ -215,6 +215,7 @@ def rows_in(path):
         return 0
 
 
+@pytest.mark.slow   # a study in a subprocess, twice
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interrupted_study_keeps_its_runs_and_resume_completes_it(tmp_path, uninterrupted, sig, code):
     out = tmp_path / "t.csv"
@@ -286,14 +287,14 @@ def test_resume_retry_errors_runs_the_failed_ones_again(failing_grid, tmp_path):
 def test_parquet_and_plots(tmp_path):
     pq = pytest.importorskip("pyarrow.parquet")
     out = tmp_path / "t.csv"
-    r = sweep("--duration", "0.2", "--grid", "ctl.fb_kp.j0=2,3", "--grid", "plant.accel_mass=0.0067,0.0134",
+    r = sweep("--duration", "0.2", "--grid", "ctl.fb_kp.j1=2,3", "--grid", "plant.accel_mass=0.0067,0.0134",
               "--output", out, "--parquet", tmp_path / "t.parquet", "--plot", "residual_pp_deg",
               "--png", tmp_path / "t.png")
     assert r.returncode == 0, r.stderr
     rows = table(out)
     t = pq.read_table(tmp_path / "t.parquet")
     assert t.column_names == rows[0]
-    assert str(t.schema.field("ctl.fb_kp.j0").type) == "int64"
+    assert str(t.schema.field("ctl.fb_kp.j1").type) == "int64"
     assert str(t.schema.field("plant.accel_mass").type) == "double"
     got = t.to_pylist()
     for row, rec in zip(rows[1:], got):
@@ -303,13 +304,13 @@ def test_parquet_and_plots(tmp_path):
     assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the same rows over one key (one line per value of the other)
     s = st.Study("two_link", "composite", (45.0, 90.0), 0.2, {},
-                 grid=[("ctl.fb_kp.j0", ["2", "3"]), ("plant.accel_mass", ["0.0067", "0.0134"])])
+                 grid=[("ctl.fb_kp.j1", ["2", "3"]), ("plant.accel_mass", ["0.0067", "0.0134"])])
     png = st.plot(s, rows[1:], "residual_pp_deg", tmp_path / "one.png", over=["plant.accel_mass"])
     assert open(png, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
     three = st.Study("two_link", "composite", (45.0, 90.0), 0.2, {},
-                     grid=[("ctl.fb_kp.j0", ["2", "3"]), ("plant.accel_mass", ["0.0067"]), ("ctl.ka.j0", ["0"])])
+                     grid=[("ctl.fb_kp.j1", ["2", "3"]), ("plant.accel_mass", ["0.0067"]), ("ctl.ka.j1", ["0"])])
     with pytest.raises(UsageError, match="one or two"):
         st.plot_keys(three, "residual_pp_deg")
     with pytest.raises(UsageError, match="several runs"):
-        st.plot_keys(three, "residual_pp_deg", over=["ctl.fb_kp.j0", "ctl.ka.j0"])
-    assert st.plot_keys(three, "residual_pp_deg", over=["ctl.ka.j0"]) == ["ctl.ka.j0"]
+        st.plot_keys(three, "residual_pp_deg", over=["ctl.fb_kp.j1", "ctl.ka.j1"])
+    assert st.plot_keys(three, "residual_pp_deg", over=["ctl.ka.j1"]) == ["ctl.ka.j1"]

@@ -20,13 +20,14 @@ from pathlib import Path
 import pytest
 
 from flexarm.experiments import study as st
+import flexarm_cli
 from flexarm_cli import in_process
 
 HERE = Path(__file__).resolve().parent
 DASK = Path(sys.executable).with_name("dask")
 START_TIMEOUT_S = 90
 HY52 = ["--plant", "two_link", "--controller", "composite", "--move", "45,90", "--duration", "3"]
-GRID = ["--grid", "plant.accel_mass=0.0067,0.0134,0.0201", "--grid", "ctl.fb_kp.j0=2,3,4"]
+GRID = ["--grid", "plant.accel_mass=0.0067,0.0134,0.0201", "--grid", "ctl.fb_kp.j1=2,3,4"]
 
 
 class Cluster:
@@ -90,7 +91,7 @@ class Cluster:
 
 def die_at_fb_kp_3(base, overrides):
     """A run function whose process dies on one point (a crash in the C core would)."""
-    if overrides.get("ctl.fb_kp.j0") == "3":
+    if overrides.get("ctl.fb_kp.j1") == "3":
         os._exit(7)
     return st.run_point(base, overrides)
 
@@ -113,7 +114,7 @@ def test_hy52_grid_on_a_local_dask_cluster_gives_the_table_of_local_processes(tm
     on_dask = tmp_path / "dask.csv"
     # scheduler and workers can import this module (die_at_fb_kp_3, below): the scheduler
     # unpickles the task graph too
-    path = {"PYTHONPATH": os.pathsep.join(str(HERE / d) for d in (".", "../support"))}
+    path = {"PYTHONPATH": os.pathsep.join([str(HERE), str(Path(flexarm_cli.__file__).parent)])}
     c = Cluster(cluster)
     try:
         c.start_scheduler(env=path)
@@ -126,7 +127,7 @@ def test_hy52_grid_on_a_local_dask_cluster_gives_the_table_of_local_processes(tm
         r = in_process("sweep", *HY52, *GRID, "--scheduler", c.address, "--output", on_dask, "--json",
                        "--plot", "settling_time_s", "--png", tmp_path / "settling.png")
         # a run whose worker process dies, however often the scheduler retries it, is a row
-        s = st.make_study("two_link", "composite", "45,90", 0.1, {}, grid=["ctl.fb_kp.j0=2,3,4,5"])
+        s = st.make_study("two_link", "composite", "45,90", 0.1, {}, grid=["ctl.fb_kp.j1=2,3,4,5"])
         pool = st.DaskPool(c.address, fn=die_at_fb_kp_3)
         try:
             st.run_study(s, tmp_path / "killed.csv", pool)
@@ -157,7 +158,7 @@ def test_hy52_grid_on_a_local_dask_cluster_gives_the_table_of_local_processes(tm
 
     assert on_dask.read_bytes() == local.read_bytes()
     rows = table(on_dask)
-    assert rows[0][:3] == ["plant.accel_mass", "ctl.fb_kp.j0", "settling_time_s"] and rows[0][-1] == "error"
+    assert rows[0][:3] == ["plant.accel_mass", "ctl.fb_kp.j1", "settling_time_s"] and rows[0][-1] == "error"
     assert len(rows) == 10 and all(r[-1] == "" for r in rows[1:])
     assert len({tuple(r[2:-1]) for r in rows[1:]}) == 9          # every point a different run
     assert all(r[2] != "" for r in rows[1:])                     # every run settles within 3 s
