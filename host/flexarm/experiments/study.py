@@ -61,6 +61,7 @@ from flexarm_protocol.cli import UsageError
 MAX_RUNS = 1_000_000
 SAMPLE_DIGITS = 6
 CONNECT_TIMEOUT_S = 10.0
+PREPARE_TIMEOUT_S = 300.0    # a worker's warm-up run (imports and first run on a loaded machine)
 ERROR_COLUMN = "error"
 # What Dask's nanny sets for its workers (distributed.nanny.pre-spawn-environ): one BLAS
 # thread per process. Local workers get the same, so both run the same numeric code paths.
@@ -491,6 +492,25 @@ def _probe_tcp(address, timeout):
         raise UsageError(f"--scheduler {address}: no scheduler reachable ({e.strerror or e})") from None
 
 
+def _identify(address, timeout):
+    """Ask ADDRESS who it is, bounded in time (a Client would wait on a port that accepts the
+    connection and never answers): UsageError unless a Dask scheduler answers."""
+    import asyncio
+    from distributed.core import rpc
+
+    async def ask():
+        async with rpc(address, timeout=timeout) as r:
+            return await asyncio.wait_for(r.identity(), timeout)
+
+    try:
+        ident = asyncio.run(ask())
+    except Exception as e:   # noqa: BLE001 -- whatever answered, it is no scheduler
+        why = f"no answer within {timeout:g} s" if isinstance(e, TimeoutError) else error_text(e)
+        raise UsageError(f"--scheduler {address}: no Dask scheduler answers ({why})") from None
+    if not isinstance(ident, dict) or ident.get("type") != "Scheduler":
+        raise UsageError(f"--scheduler {address}: that is not a Dask scheduler")
+
+
 class DaskPool:
     """The workers of the dask.distributed scheduler at `address`; connects (and checks there
     is a worker, with the same numpy and scipy as here) on construction: UsageError if not."""
@@ -498,6 +518,7 @@ class DaskPool:
     kind = "dask"
 
     def __init__(self, address, timeout=CONNECT_TIMEOUT_S, fn=run_point):
+        import gc
         import io
         import logging
         from contextlib import redirect_stderr
@@ -509,21 +530,16 @@ class DaskPool:
             logging.getLogger(name).setLevel(logging.ERROR)   # its own warnings would break the one-line contract
         self.address, self.fn = address, fn
         _probe_tcp(address, timeout)
-        try:
-            # a Client that fails to connect reports its own clean-up on stderr: keep it quiet
-            with redirect_stderr(io.StringIO()):
-                try:
-                    self.client = Client(address, timeout=timeout, set_as_default=False)
-                except Exception as e:   # noqa: BLE001 -- any failure to connect is a usage error
-                    import gc
-                    err = e
-                    gc.collect()
-                else:
-                    err = None
-        except Exception as e:   # noqa: BLE001
-            err = e
+        _identify(address, timeout)
+        err = None
+        with redirect_stderr(io.StringIO()):   # a Client that fails to connect reports its clean-up there
+            try:
+                self.client = Client(address, timeout=timeout, set_as_default=False)
+            except Exception as e:   # noqa: BLE001 -- any failure to connect is a usage error
+                err = error_text(e)
+            gc.collect()             # that clean-up happens now, quietly
         if err is not None:
-            raise UsageError(f"--scheduler {address}: {error_text(err)}")
+            raise UsageError(f"--scheduler {address}: {err}")
         try:
             self.client.wait_for_workers(1, timeout=timeout)
         except Exception:   # noqa: BLE001
@@ -542,10 +558,11 @@ class DaskPool:
         try:
             for w, f in futs.items():
                 try:
-                    f.result()
+                    f.result(timeout=PREPARE_TIMEOUT_S)
                 except Exception as e:   # noqa: BLE001 -- whatever stops the worker from running flexarm
-                    raise UsageError(f"--scheduler {self.address}: worker {w} cannot run the scenario: "
-                                     f"{error_text(e)}") from None
+                    why = (f"no answer within {PREPARE_TIMEOUT_S:g} s" if type(e).__name__ == "TimeoutError"
+                           else error_text(e))
+                    raise UsageError(f"--scheduler {self.address}: worker {w} cannot run the scenario: {why}") from None
         finally:
             for f in futs.values():
                 f.release()

@@ -119,6 +119,13 @@ def test_unreachable_scheduler_is_refused_with_one_line(tmp_path):
     assert not out.exists()
     r = sweep("--duration", "0.1", "--grid", "ctl.fb_kp.j1=2,3", "--scheduler", "tcp://127.0.0.1", "--output", out)
     one_line_refusal(r, "expected tcp://HOST:PORT")
+    with socket.socket() as silent:       # accepts connections (the kernel does), never answers
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(4)
+        r = sweep("--duration", "0.1", "--grid", "ctl.fb_kp.j1=2,3", "--connect-timeout", "2",
+                  "--scheduler", f"tcp://127.0.0.1:{silent.getsockname()[1]}", "--output", out)
+    one_line_refusal(r, "no Dask scheduler answers (no answer within 2 s)")
+    assert not out.exists()
 
 
 def test_an_existing_table_is_not_overwritten(tmp_path):
