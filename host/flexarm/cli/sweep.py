@@ -115,7 +115,8 @@ def report_text(study, res, summary, args, png):
     speed = (f" ({res.run_s / res.wall_s:.2f} runs at a time on average, start-up included)"
              if res.ran and res.wall_s > 0 else "")
     out.write(f"  {res.finished - res.failed} ok, {res.failed} failed, {res.resumed} from the table, "
-              f"{n - res.finished} not run; {res.wall_s:.1f} s wall, {res.run_s:.1f} s in runs{speed}\n")
+              f"{n - res.finished} not run; {res.wall_s:.1f} s wall, {res.run_s:.1f} s in runs "
+              f"({res.run_cpu_s:.1f} s CPU){speed}\n")
     out.write(f"  {'metric':20s} {'min':>11s} {'median':>11s} {'max':>11s} {'runs':>5s}\n")
     for name, s in summary.items():
         out.write(f"  {name:20s} {_fmt(s.get('min')):>11s} {_fmt(s.get('median')):>11s} "
@@ -184,7 +185,8 @@ def run(args):
                     "duration_s": study.duration_s, "set": dict(study.sets)},
                     "keys": study.keys, "runs": study.size, "finished": res.finished, "failed": res.failed,
                     "resumed": res.resumed, "ran": res.ran, "interrupted": res.interrupted or None,
-                    "where": res.where, "wall_s": res.wall_s, "run_s": res.run_s, "metrics": summary,
+                    "where": res.where, "wall_s": res.wall_s, "run_s": res.run_s, "run_cpu_s": res.run_cpu_s,
+                    "metrics": summary,
                     "errors": [{"values": dict(zip(study.keys, r)), "error": r[-1]}
                                for r in res.rows if r is not None and r[-1]][:20],
                     "parquet": args.parquet if args.parquet and not res.interrupted else None, "png": png})

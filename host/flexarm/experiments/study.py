@@ -281,10 +281,12 @@ def error_text(exc):
 
 def run_point(base, overrides):
     """Run the base scenario with `overrides` -> {"metrics": dict | None, "error": str,
-    "seconds": wall time of the run}. Never raises for a failed run (its error is the result)."""
+    "seconds": wall time of the run, "cpu_seconds": its CPU time}. Never raises for a failed
+    run (its error is the result)."""
     from flexarm import sil
     t0 = time.perf_counter()
     with _RUN_LOCK:
+        c0 = time.thread_time()
         try:
             sc = scenario.make_scenario(base["plant"], base["controller"], tuple(base["move"]), base["duration_s"],
                                         {**base["sets"], **overrides})
@@ -292,6 +294,7 @@ def run_point(base, overrides):
             out = {"metrics": m, "error": ""}
         except Exception as exc:    # noqa: BLE001 -- a failed run is a row with its error
             out = {"metrics": None, "error": error_text(exc)}
+        out["cpu_seconds"] = time.thread_time() - c0
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -773,6 +776,7 @@ class StudyResult:
     ran: int = 0               # runs finished in this call
     wall_s: float = 0.0
     run_s: float = 0.0         # sum of the runs' own wall times (this call)
+    run_cpu_s: float = 0.0     # sum of the runs' CPU times (this call)
     interrupted: str = ""      # "", "SIGINT" or "SIGTERM"
     where: dict = field(default_factory=dict)
 
@@ -848,6 +852,7 @@ def run_study(study, output, pool, resume=False, retry_errors=False, progress=No
         journal.flush()
         res.ran += 1
         res.run_s += float(result.get("seconds", 0.0))
+        res.run_cpu_s += float(result.get("cpu_seconds", 0.0))
         report()
 
     try:
