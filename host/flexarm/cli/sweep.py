@@ -112,7 +112,7 @@ def report_text(study, res, summary, args, png):
     shape = " x ".join(parts)
     out.write(f"{study.plant} / {study.controller} / move {','.join(f'{v:g}' for v in study.move_deg)} deg, "
               f"{study.duration_s:g} s: {n} runs ({shape}) on {res.where['label']}\n")
-    speed = (f" ({res.run_s / res.wall_s:.2f} runs at a time on average, start-up included)"
+    speed = (f" ({res.run_s / res.wall_s:.2f} runs at a time on average)"
              if res.ran and res.wall_s > 0 else "")
     out.write(f"  {res.finished - res.failed} ok, {res.failed} failed, {res.resumed} from the table, "
               f"{n - res.finished} not run; {res.wall_s:.1f} s wall, {res.run_s:.1f} s in runs "
