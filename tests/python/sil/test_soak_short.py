@@ -2,12 +2,14 @@
 seconds of back-and-forth moves with random faults from the table on the firmware's CAN
 path; no undetected fault, no false alarm, memory flat, every latch logged with its tick."""
 import csv
-import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))
-import soak  # noqa: E402
+import pytest
+import soak
+
+ROOT = Path(__file__).resolve().parents[3]
+
+pytestmark = pytest.mark.slow   # whole-scenario runs: `pytest -m 'not slow'` leaves them out
 
 
 def test_short_soak(tmp_path, capsys):

@@ -11,6 +11,8 @@ from flexarm.twins import signal as ref_signal
 from flexarm.sil import shaper_check as shaper_sil
 from flexarm_protocol.generated import TICK_HZ
 
+pytestmark = pytest.mark.slow   # whole-scenario runs: `pytest -m 'not slow'` leaves them out
+
 
 @pytest.fixture(scope="module")
 def identified():

@@ -10,7 +10,7 @@ import pytest
 from flexarm.hil import env as hil, kernel as hil_kernel, native as hil_native, vm as hil_vm
 from flexarm.hil.errors import EXIT_SETUP_FAILED, HilSetupError
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def parse_newc(blob):
@@ -43,7 +43,7 @@ def test_newc_records_round_trip():
 
 
 def test_init_loads_the_modules_in_dependency_order():
-    init = hil_vm.INIT_TEMPLATE
+    init = hil_vm.INIT_TEMPLATE.read_text()
     assert "@MODULES@" in init
     order = list(hil_kernel.VM_MODULES)
     assert order.index("virtio_ring") < order.index("virtio_pci") < order.index("9pnet_virtio")

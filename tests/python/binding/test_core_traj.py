@@ -9,7 +9,7 @@ from flexarm_protocol.generated import TICK_HZ
 from flexarm.twins import signal as ref
 
 
-@given(st.sampled_from(["cosine", "quintic", "pulse"]), st.integers(1, 5000),
+@given(st.sampled_from(["cycloid", "quintic", "pulse"]), st.integers(1, 5000),
        st.floats(min_value=-3.0, max_value=3.0), st.floats(min_value=-3.0, max_value=3.0),
        st.integers(0, 2**32 - 1))
 @settings(max_examples=60, deadline=None)
@@ -47,8 +47,8 @@ def test_de_luca_siciliano_section5_move():
 
 
 @pytest.mark.parametrize("args,code", [
-    (("spline", 0, 10, 1000, 0, 1), 1), (("cosine", 0, 0, 1000, 0, 1), 2),
-    (("cosine", 0, 10, 0, 0, 1), 3), (("cosine", 0, 10, 1000, 2**31 - 1, 5), 4)])
+    (("spline", 0, 10, 1000, 0, 1), 1), (("cycloid", 0, 0, 1000, 0, 1), 2),
+    (("cycloid", 0, 10, 0, 0, 1), 3), (("cycloid", 0, 10, 1000, 2**31 - 1, 5), 4)])
 def test_refusals(args, code):
     with pytest.raises(core.TrajError) as info:
         core.Traj(*args)
