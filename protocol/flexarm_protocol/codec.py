@@ -16,9 +16,10 @@ def _by_name(table):
 # The DBC's value tables (generated from protocol/flexarm.dbc) and the bits and codes
 # params.toml declares in [const.*]: nothing here is typed out again.
 STATUS_NAMES = dict(gen.CHOICES["PARAM_RSP.Status"])          # PARAM_RSP / CMD_RSP Status
+STATUS = _by_name(STATUS_NAMES)                               # name -> code
 OP = _by_name(gen.CHOICES["PARAM_REQ.Op"])
 REQ = _by_name(gen.CHOICES["CMD_RSP.Req"])
-STATUS_LATE = _by_name(STATUS_NAMES)["late"]   # node commands: start tick passed
+STATUS_LATE = STATUS["late"]   # node commands: start tick passed
 TRACE_OP = _by_name(gen.CHOICES["TRACE_REQ.Op"])
 TRIGGER = {name: 1 << bit for name, bit in gen.FLAGS["trigger"].items()}
 TRACE_STATES = _by_name(gen.CODES["trace_state"])

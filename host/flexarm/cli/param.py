@@ -42,7 +42,7 @@ def _list(args):
 
 
 def _read_only_refusal(args):
-    """set of a read-only name: refused as the node would (status 3), nothing sent."""
+    """set of a read-only name: refused as the node would (status read-only), nothing sent."""
     for item in args.items:
         name = item.split("=", 1)[0].strip()
         try:
@@ -51,9 +51,10 @@ def _read_only_refusal(args):
             continue
         for n in targets:
             if params.lookup(n).ro or params.lookup(n).live:
-                msg = f"set {n}: read-only (status 3)"
+                st = protocol.STATUS["read-only"]
+                msg = f"set {n}: {protocol.STATUS_NAMES[st]} (status {st})"
                 if args.json:
-                    print_json({"error": msg, "status": 3, "status_name": protocol.STATUS_NAMES[3]})
+                    print_json({"error": msg, "status": st, "status_name": protocol.STATUS_NAMES[st]})
                 else:
                     import sys
                     sys.stderr.write(f"flexarm param: {msg}\n")
