@@ -118,6 +118,9 @@ def _model_class(name):
     if name == "two_link":
         from .two_link import TwoLinkArm
         return TwoLinkArm
+    if name == "nbs_link":
+        from .nbs_link import NbsLink
+        return NbsLink
     raise ConfigError(f"unknown plant model {name!r} (known: {', '.join(MODELS)})")
 
 

@@ -33,7 +33,7 @@ def test_property_profiles(kind, n, p0, dist, k0):
 def test_de_luca_siciliano_section5_move():
     """0 -> 90 deg, T = 2 s, velocity (90/T)(1 - cos(360 t/T)) deg/s; integrating v gives p."""
     fs, n = TICK_HZ, 2000
-    tr = core.Traj("cosine", 0, n, fs, 0, core.to_q(math.pi / 2, 27))
+    tr = core.Traj("cycloid", 0, n, fs, 0, core.to_q(math.pi / 2, 27))
     pts = [tr.eval(k) for k in range(n + 1)]
     assert pts[0] == (0, 0, 0)
     assert pts[-1] == (core.to_q(math.pi / 2, 27), 0, 0)
