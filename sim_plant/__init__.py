@@ -12,7 +12,8 @@ make_plant(name, **config) -> Plant
     (Hillsley-Yurkovich apparatus) or "nbs_link" (Lee et al., NBS: the single
     flexible link in 3-D, finite elements; sim_plant.nbs_link's docstring is its
     interface, sim_plant.nbs_cases the paper's cases). Unknown name or key, wrong type
-    or a non-physical value raises ValueError with a one-line reason. Values may be
+    or a non-physical value raises ConfigError (a ValueError, and the command line's
+    usage error) with a one-line reason. Values may be
     given as strings ("2", "true", "0.1,0.2"): they are coerced by the key's
     declared type, so `--config KEY=VALUE` / `--set plant.KEY=VALUE` pass straight in.
     sim_plant.parse_config(["k=v", ...]) -> dict does the KEY=VALUE splitting.

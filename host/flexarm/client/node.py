@@ -17,8 +17,8 @@
 
 Every call blocks until the node answers or `timeout` (s) passes. Errors (flexarm.errors):
 NodeAbsent (the channel cannot be opened, no node answers discover), NodeTimeout (an
-answer or a state did not come in time), NodeError (the node answered with a non-zero status; .status, .status_name),
-ValueError (bad name/value before anything is sent).
+answer or a state did not come in time), NodeError (the node answered with a non-zero
+status; .status, .status_name), ValueError (bad name/value before anything is sent).
 python-can is the only CAN I/O: a can.Notifier feeds the client's listener; frames come
 from the DBC (flexarm_protocol.codec). A frame with one of the node's ids that does not
 decode is counted (Client.undecodable_frames), a receive error of the bus is kept
@@ -91,7 +91,7 @@ class Client:
         self.can_status_time = None
         self._cs_event = threading.Event()
         self.undecodable_frames = 0    # frames with one of the node's ids that did not decode
-        self.bus_error = None          # the receive error that stopped the bus, if one did
+        self.bus_error = None          # the newest receive error of the bus (a good frame clears it)
         self._listener = _Listener(self)
         self._notifier = can.Notifier(self.bus, [self._listener], timeout=0.05)
 
