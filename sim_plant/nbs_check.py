@@ -33,6 +33,22 @@ import sim_plant
 from sim_plant import nbs_cases
 
 
+
+def jacobi_integral(p):
+    """T2 - T0 + V of an nbs_link plant in the frame turning about the vertical (conserved
+    in a steady spin about z with phi fixed and no acceleration input: it exercises the
+    Coriolis and centrifugal terms of eqs. 21-22)."""
+    s = p.nodal_state()
+    sp, cp = math.sin(s["phi"]), math.cos(s["phi"])
+    w1, w3 = cp * s["theta_dot"], sp * s["theta_dot"]
+    uy, uz = np.r_[0, s["uy"]], np.r_[0, s["uz"]]
+    uyd, uzd = np.r_[0, s["uy_dot"]], np.r_[0, s["uz_dot"]]
+    xd, m = p.xd_all, p.mass_all
+    t0 = 0.5 * np.sum(m * ((w3 * uy) ** 2 + (w3 * xd - w1 * uz) ** 2 + (w1 * uy) ** 2))
+    t2 = 0.5 * np.sum(m * (uyd ** 2 + uzd ** 2))
+    el = 0.5 * (s["uy"] @ p.beam.K @ s["uy"] + s["uz"] @ p.beam.K @ s["uz"])
+    return float(t2 - t0 + el + p.g * np.sum(m * (cp * xd + sp * uz)))
+
 def hand_check_phi_f(cfg):
     ro, ri, L = cfg["r_outer_m"], cfg["r_inner_m"], cfg["length_m"]
     ei = cfg["youngs_pa"] * math.pi / 4.0 * (ro ** 4 - ri ** 4)
@@ -160,16 +176,7 @@ def energy_drift():
     p.set_state(sv)
 
     def jacobi():
-        s = p.nodal_state()
-        sp, cp = math.sin(s["phi"]), math.cos(s["phi"])
-        w1, w3 = cp * s["theta_dot"], sp * s["theta_dot"]
-        uy, uz = np.r_[0, s["uy"]], np.r_[0, s["uz"]]
-        uyd, uzd = np.r_[0, s["uy_dot"]], np.r_[0, s["uz_dot"]]
-        xd, m = p.xd_all, p.mass_all
-        t0 = 0.5 * np.sum(m * ((w3 * uy) ** 2 + (w3 * xd - w1 * uz) ** 2 + (w1 * uy) ** 2))
-        t2 = 0.5 * np.sum(m * (uyd ** 2 + uzd ** 2))
-        el = 0.5 * (s["uy"] @ p.beam.K @ s["uy"] + s["uz"] @ p.beam.K @ s["uz"])
-        return float(t2 - t0 + el + p.g * np.sum(m * (cp * xd + sp * uz)))
+        return jacobi_integral(p)
 
     j0 = jacobi()
     js = []

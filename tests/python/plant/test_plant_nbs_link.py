@@ -10,7 +10,7 @@ import pytest
 
 import sim_plant
 from sim_plant import beam as cbeam
-from sim_plant import devices, nbs_cases, nbs_link
+from sim_plant import devices, nbs_cases, nbs_check, nbs_link
 from sim_plant.fem_beam import FemBeam, element_stiffness
 
 PY = sys.executable
@@ -202,16 +202,7 @@ def test_jacobi_integral_conserved_in_a_steady_spin():
     p.set_state(sv)
 
     def jacobi():
-        s = p.nodal_state()
-        sp, cp = math.sin(s["phi"]), math.cos(s["phi"])
-        w1, w3 = cp * s["theta_dot"], sp * s["theta_dot"]
-        uy, uz = np.r_[0, s["uy"]], np.r_[0, s["uz"]]
-        uyd, uzd = np.r_[0, s["uy_dot"]], np.r_[0, s["uz_dot"]]
-        xd, m = p.xd_all, p.mass_all
-        t0 = 0.5 * np.sum(m * ((w3 * uy) ** 2 + (w3 * xd - w1 * uz) ** 2 + (w1 * uy) ** 2))
-        t2 = 0.5 * np.sum(m * (uyd ** 2 + uzd ** 2))
-        el = 0.5 * (s["uy"] @ p.beam.K @ s["uy"] + s["uz"] @ p.beam.K @ s["uz"])
-        return t2 - t0 + el + 9.81 * np.sum(m * (cp * xd + sp * uz))
+        return nbs_check.jacobi_integral(p)
 
     j0 = jacobi()
     js = []
