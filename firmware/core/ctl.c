@@ -728,7 +728,7 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
             }
             flags |= CTL_OF_STATE_FALLBACK;
         }
-        raw = inversion_cl(&ctl->inv, &ir, &st);
+        raw = inversion_cl_step(&ctl->inv, &ir, &st); /* the configured form (inversion.h) */
         have_state = true;
         break;
     default:

@@ -56,12 +56,46 @@ static bool inv_params_ok(const inversion_params_t *p)
     if (p->gamma_margin < 0 || p->gamma_margin >= (1 << 30) || p->kp < 0 || p->kv < 0) {
         return false;
     }
+    if (p->form != INV_FORM_PAPER && p->form != INV_FORM_SAMPLED) {
+        return false;
+    }
+    if (p->form == INV_FORM_SAMPLED && (p->amp_pole < 0 || p->amp_pole >= (1 << 30))) {
+        return false;
+    }
     for (unsigned i = 0; i < p->n_modes; i++) {
         if (p->k[i] <= 0 || p->f[i] < 0) {
             return false;
         }
     }
     return true;
+}
+
+/* The sampled form's constants: Kx, the law linearised at rest (inversion.h),
+ * Kd = Kx + dK, and the current loop's pole c and 1 - c. Zero for INV_FORM_PAPER. */
+static void inv_build_sampled(inversion_t *o, const inversion_params_t *p)
+{
+    bool on = p->form == INV_FORM_SAMPLED;
+    o->form = on ? (uint8_t)INV_FORM_SAMPLED : (uint8_t)INV_FORM_PAPER;
+    xn_t b = xn_mul(o->beta0, o->inv_gamma); /* beta0 / Gamma */
+    xn_t kp = xn_from_q(p->kp, 16u), kv = xn_from_q(p->kv, 16u);
+    o->dk_th = on ? xn_from_q(p->dk_theta, 8u) : xn_zero();
+    o->dk_thd = on ? xn_from_q(p->dk_theta_dot, 12u) : xn_zero();
+    o->kd_th = on ? xn_add(xn_neg(xn_mul(b, kp)), o->dk_th) : xn_zero();
+    o->kd_thd = on ? xn_add(xn_neg(xn_mul(b, kv)), o->dk_thd) : xn_zero();
+    for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+        bool mode = on && i < o->m;
+        o->dk_d[i] = mode ? xn_from_q(p->dk_delta[i], 8u) : xn_zero();
+        o->dk_dd[i] = mode ? xn_from_q(p->dk_delta_dot[i], 12u) : xn_zero();
+        /* b (-kp p + K h) - K g and b (-kv p + F h) - F g (F zero when dropped) */
+        xn_t kx_d = xn_sub(xn_mul(b, xn_sub(xn_mul(o->k[i], o->h[i]), xn_mul(kp, o->p[i]))), xn_mul(o->k[i], o->g[i]));
+        xn_t kx_dd = xn_sub(xn_mul(b, xn_sub(xn_mul(o->f[i], o->h[i]), xn_mul(kv, o->p[i]))), xn_mul(o->f[i], o->g[i]));
+        o->kd_d[i] = mode ? xn_add(kx_d, o->dk_d[i]) : xn_zero();
+        o->kd_dd[i] = mode ? xn_add(kx_dd, o->dk_dd[i]) : xn_zero();
+    }
+    o->dk_tau = on ? xn_from_q(p->dk_tau, 24u) : xn_zero();
+    o->amp_c = on ? xn_from_q(p->amp_pole, 30u) : xn_zero();
+    o->amp_1c = on ? xn_sub(xn_one(), o->amp_c) : xn_zero();
+    o->e_tau = 0;
 }
 
 /* Everything of inversion_configure except the margin check and the state. */
@@ -131,6 +165,7 @@ static int inv_build(inversion_t *o, const inversion_params_t *p)
         o->h[i] = on ? h[i] : xn_zero();
         o->gdt_gamma[i] = on ? xn_mul(xn_mul(g[i], o->dt), o->inv_gamma) : xn_zero();
     }
+    inv_build_sampled(o, p);
     /* B22^-1 dt, column by column */
     for (unsigned c = 0; c < INV_MAX_MODES; c++) {
         xn_t e[INV_MAX_MODES], col[INV_MAX_MODES];
@@ -188,6 +223,7 @@ void inversion_reset(inversion_t *inv)
         inv->dref[i] = 0;
         inv->dref_dot[i] = 0;
     }
+    inv->e_tau = 0;
 }
 
 int32_t inversion_output(const inversion_t *inv, const inversion_state_t *s)
@@ -266,6 +302,29 @@ int32_t inversion_cl(const inversion_t *inv, const inversion_ref_t *r, const inv
     return inversion_ustar(inv, fx_sat32(a), s);
 }
 
+int32_t inversion_cl_step(inversion_t *inv, const inversion_ref_t *r, const inversion_state_t *s)
+{
+    int32_t u = inversion_cl(inv, r, s); /* u_CL,PD (sections 3.2, 4) */
+    if (inv->form != INV_FORM_SAMPLED) {
+        return u;
+    }
+    /* sampled-data correction (inversion.h): dK^T (x - x_d) + dk_tau e, and
+     * e+ = c e + (1 - c) (Kd^T (x - x_d) + dk_tau e); torques N m Q20 */
+    inversion_state_t d;
+    inversion_ref_state(inv, r, &d);
+    int32_t e_th = fx_sub_sat(s->theta, d.theta), e_thd = fx_sub_sat(s->theta_dot, d.theta_dot);
+    int64_t te = xn_apply64(inv->dk_tau, inv->e_tau, 20u, 20u);
+    int64_t corr = te + xn_apply64(inv->dk_th, e_th, 27u, 20u) + xn_apply64(inv->dk_thd, e_thd, 24u, 20u);
+    int64_t lin = te + xn_apply64(inv->kd_th, e_th, 27u, 20u) + xn_apply64(inv->kd_thd, e_thd, 24u, 20u);
+    for (unsigned i = 0; i < inv->m; i++) {
+        int32_t e_d = fx_sub_sat(s->delta[i], d.delta[i]), e_dd = fx_sub_sat(s->delta_dot[i], d.delta_dot[i]);
+        corr += xn_apply64(inv->dk_d[i], e_d, 27u, 20u) + xn_apply64(inv->dk_dd[i], e_dd, 24u, 20u);
+        lin += xn_apply64(inv->kd_d[i], e_d, 27u, 20u) + xn_apply64(inv->kd_dd[i], e_dd, 24u, 20u);
+    }
+    inv->e_tau = fx_sat32(xn_apply64(inv->amp_c, inv->e_tau, 20u, 20u) + xn_apply64(inv->amp_1c, fx_sat32(lin), 20u, 20u));
+    return fx_sat32((int64_t)u + fx_sat32(corr));
+}
+
 void inversion_ref_state(const inversion_t *inv, const inversion_ref_t *r, inversion_state_t *out)
 {
     int64_t th = r->y, thd = r->y_d;
@@ -292,18 +351,45 @@ int32_t inversion_ol(const inversion_t *inv, const inversion_ref_t *r, int32_t t
     return inversion_ustar(inv, fx_sat32(a), &d);
 }
 
+/* N = n2 + K delta + F delta_dot (N, Q20) of the reference deflection, taken from its
+ * Q40 state at delta Q30 and delta_dot Q27: finer than the law's state formats (Q27,
+ * Q24), because the integration's own rounding is what makes delta_d drift from its
+ * double twin, and near eta* the sink amplifies it by ~1/Gamma. theta_d_dot (Q24) =
+ * y_d' - p^T delta_d_dot. */
+static void inv_ref_forces(const inversion_t *inv, const inversion_ref_t *r, int32_t n[INV_MAX_MODES])
+{
+    int32_t d30[INV_MAX_MODES], v27[INV_MAX_MODES];
+    int64_t s = 0, thd = r->y_d;
+    for (unsigned i = 0; i < inv->m; i++) {
+        d30[i] = fx_rshift_round_sat(inv->dref[i], INV_Q40 - 30u);
+        v27[i] = fx_rshift_round_sat(inv->dref_dot[i], INV_Q40 - 27u);
+        s += xn_apply64(inv->phie[i], d30[i], 30u, 30u);
+        thd -= xn_apply64(inv->p[i], v27[i], 27u, 24u);
+    }
+    int32_t thd32 = fx_sat32(thd);
+    int32_t w2 = fx_mul_q(thd32, thd32, 24u);          /* rad^2/s^2, Q24 */
+    int32_t w2s = fx_mul_q(w2, fx_sat32(s), 30u);       /* theta_d_dot^2 Phi_e^T delta_d, Q24 */
+    for (unsigned i = 0; i < inv->m; i++) {
+        int64_t v = -xn_apply64(inv->ml_phie[i], w2s, 24u, 20u); /* n2 (section 2) */
+        v += xn_apply64(inv->k[i], d30[i], 30u, 20u);
+        if (inv->use_damping) {
+            v += xn_apply64(inv->f[i], v27[i], 27u, 20u);
+        }
+        n[i] = fx_sat32(v);
+    }
+}
+
 void inversion_advance(inversion_t *inv, const inversion_ref_t *r)
 {
-    inversion_state_t d;
-    int32_t n[INV_MAX_MODES], s, sd;
-    inversion_ref_state(inv, r, &d);
-    inv_forces(inv, &d, n, &s, &sd);
+    int32_t n[INV_MAX_MODES];
+    inv_ref_forces(inv, r, n);
     int64_t hn = r->y_dd; /* yd'' + h^T N, Q20 */
     for (unsigned i = 0; i < inv->m; i++) {
         hn += xn_apply64(inv->h[i], n[i], 20u, 20u);
     }
     int32_t hn32 = fx_sat32(hn);
-    /* delta'' = -B22^-1 N - g (yd'' + h^T N) / Gamma; semi-implicit Euler */
+    /* delta'' = -B22^-1 N - g (yd'' + h^T N) / Gamma (section 3.1 for eta = 0, the sink of
+     * section 4 for eta > 0); semi-implicit Euler */
     for (unsigned i = 0; i < inv->m; i++) {
         int64_t dv = -xn_apply64(inv->gdt_gamma[i], hn32, 20u, INV_Q40);
         for (unsigned j = 0; j < inv->m; j++) {

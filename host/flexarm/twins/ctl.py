@@ -357,7 +357,7 @@ class RefController:
             else:
                 _, _, dl, dd = self.inv.ref_state(cj.theta_r, cj.omega_r)
                 flags |= F_FALLBACK
-            raw = self.inv.cl(cj.theta_r, cj.omega_r, cj.acc_r, th, w, dl, dd)
+            raw = self.inv.cl_step(cj.theta_r, cj.omega_r, cj.acc_r, th, w, dl, dd)  # the configured form
             state = (th, w, dl, dd)
         if inv_here:
             self.inv.advance(cj.theta_r, cj.omega_r, cj.acc_r)
