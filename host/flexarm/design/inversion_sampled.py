@@ -283,8 +283,9 @@ def sampled_loop(model, T, form="paper", rate="exact", vel_filter_hz=200.0, dela
                  f_plant=None, theta_dot0=0.0, correction=None):
     """The discrete closed loop (matrix) of the law as the firmware computes it on the
     ZOH-sampled arm. State: [arm (2n, + tau), theta_k-1, omega_k-1 (rate "filtered"),
-    tau_hat (form "sampled"), u_k-1 .. u_k-delay]. form "sampled" uses `correction`
-    (default: design(model, T, ...) for this arm)."""
+    tau_hat (form "sampled"), u_k-1 .. u_k-delay]. f_plant: the arm's damping (default
+    the model's); form "sampled" uses `correction` (default: design(model, T,
+    amp_bandwidth_hz), i.e. for the model's own arm, as the scenarios design it)."""
     arm = linear_arm(model, f_plant, amp_bandwidth_hz, theta_dot0)
     Phi, Gam = zoh(arm.A, arm.B, T)
     na = Phi.shape[0]
@@ -316,7 +317,7 @@ def sampled_loop(model, T, form="paper", rate="exact", vel_filter_hz=200.0, dela
         om[idx["om"]] += 1.0 - alpha
     kx = law_gains(model, theta_dot0)
     if form == "sampled":
-        corr = correction if correction is not None else design(model, T, amp_bandwidth_hz, f_plant, theta_dot0)
+        corr = correction if correction is not None else design(model, T, amp_bandwidth_hz, None, theta_dot0)
         kx = kx + corr.dk
     u = np.zeros(size)
     for i in range(N):
@@ -374,3 +375,59 @@ def sampled_model(model, T, amp_bandwidth_hz=None, f_plant=None):
                                  f"(Q{Q[name]}, |v| < {2.0 ** (31 - Q[name]):g}) at eta = {model.eta:.4f} m, "
                                  f"{1.0 / T:g} Hz")
     return replace(model, form="sampled", **vals)
+
+
+# --- where it fails: the largest stable eta against the sample rate ---------------------
+SIGMA_TOL = float(np.log(1.1) / 10.0)   # 1/s: an eigenvalue grows by <= 10 % over a 10 s run
+
+# the loops of the map: (label, form, rate); "paper/estimate" is the law as the scenarios run
+# it today (firmware rate estimate), "paper/tacho" with the rate measured, "sampled/tacho"
+# the sampled-data form (which assumes the rate measured)
+LOOPS = (("paper_estimate", "paper", "filtered"), ("paper_tacho", "paper", "exact"),
+         ("sampled_tacho", "sampled", "exact"))
+
+
+def loop_growth(model, fs, form, rate, amp_bandwidth_hz, vel_filter_hz=200.0, f_plant=None, delay=0):
+    """sigma (1/s) of the least stable eigenvalue of the sampled loop; for the sampled form
+    also of the reference-deflection integrator it relies on (x_d). inf when the design
+    fails (a gain out of any range)."""
+    T = 1.0 / fs
+    try:
+        Acl = sampled_loop(model, T, form, rate, vel_filter_hz, delay, amp_bandwidth_hz, f_plant)
+    except (ValueError, np.linalg.LinAlgError):
+        return float("inf")
+    sigma, _ = growth_rate(Acl, T)
+    if form == "sampled":
+        z = np.abs(internal_integration(model, T)).max()
+        sigma = max(sigma, float(np.log(z) / T))
+    return sigma
+
+
+def largest_stable_eta(model_at, eta_star, fs, form, rate, amp_bandwidth_hz, vel_filter_hz=200.0, f_plant=None,
+                       tol=SIGMA_TOL, grid=60, iters=18):
+    """The largest eta in [0, eta*) up to which the sampled loop is stable (sigma <= tol at
+    every eta of a grid below it), refined by bisection at the first grid point that is
+    not. model_at(eta) -> InversionModel. Returns (eta_max, limited): limited is False
+    when the loop is stable at every grid point up to eta* (1 - 1e-4) (eta_max = eta*)."""
+    def ok(eta):
+        return loop_growth(model_at(eta), fs, form, rate, amp_bandwidth_hz, vel_filter_hz, f_plant) <= tol
+    # a linear grid to 0.9 eta*, then points closing in on eta* geometrically (Gamma -> 0:
+    # the fast zero dynamics and the internal integration's limit live there)
+    etas = np.concatenate([np.linspace(0.0, 0.9 * eta_star, grid + 1)[:-1],
+                           eta_star * (1.0 - np.geomspace(0.1, 1e-4, max(4, grid // 3)))])
+    lo = None
+    for i, e in enumerate(etas):
+        if not ok(e):
+            if i == 0:
+                return 0.0, True
+            lo, hi = etas[i - 1], e
+            break
+    else:
+        return float(eta_star), False
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return float(lo), True

@@ -86,6 +86,7 @@ AMP_FULL_SCALE_V = 10.0   # velocity amplifier: +-10 V input = +-no-load speed
 # De Luca-Siciliano section 5.
 DLS_KP, DLS_KV = 2500.0, 100.0
 DLS_T_MS = 2000
+DLS_VEL_FILTER_HZ = 200.0   # the joint-rate estimate of the one-link scenarios (ctl.vel_filter_hz)
 
 # Refuse link points with Gamma(eta) <= 0.01 (Gamma(0) = 1): close enough to eta* that a
 # 1 % model error could put the zero dynamics on the unstable side. Gamma(0.9 ft) = 0.019
@@ -449,7 +450,7 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
     _global_params(params, table, [], 2, HY_FILTER)
     _joint_params(params, table, 0, controller, kp=DLS_KP * b11, kv=DLS_KV * b11, kff_v=0.0,
                   kff_a=b11 if controller == "pd_ff" else 0.0, fb_kp=0.0, ka=0.0,
-                  out_limit=min(plant.config["torque_limit"], 127.0), rate_limit=0.0, bumpless_ms=0, vel_filter_hz=200.0,
+                  out_limit=min(plant.config["torque_limit"], 127.0), rate_limit=0.0, bumpless_ms=0, vel_filter_hz=DLS_VEL_FILTER_HZ,
                   move_ms=DLS_T_MS, profile="cycloid")
     params.update(plausibility_params(plant, params, table, move_deg))
     eta = _extra(extra, "ctl.eta", 0, 0.0)
