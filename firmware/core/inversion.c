@@ -94,7 +94,6 @@ static void inv_build_sampled(inversion_t *o, const inversion_params_t *p)
     }
     o->dk_tau = on ? xn_from_q(p->dk_tau, 24u) : xn_zero();
     o->amp_c = on ? xn_from_q(p->amp_pole, 30u) : xn_zero();
-    o->amp_1c = on ? xn_sub(xn_one(), o->amp_c) : xn_zero();
     o->e_tau = 0;
 }
 
@@ -166,7 +165,9 @@ static int inv_build(inversion_t *o, const inversion_params_t *p)
         o->gdt_gamma[i] = on ? xn_mul(xn_mul(g[i], o->dt), o->inv_gamma) : xn_zero();
     }
     inv_build_sampled(o, p);
-    /* B22^-1 dt, column by column */
+    /* dt Zm = dt (B22^-1 + g h^T / Gamma), column by column; then dt Zm K, dt Zm F and
+     * dt Zm ML Phi_e for the internal dynamics (inversion_advance) */
+    xn_t zm[INV_MAX_MODES][INV_MAX_MODES];
     for (unsigned c = 0; c < INV_MAX_MODES; c++) {
         xn_t e[INV_MAX_MODES], col[INV_MAX_MODES];
         for (unsigned i = 0; i < INV_MAX_MODES; i++) {
@@ -177,7 +178,62 @@ static int inv_build(inversion_t *o, const inversion_params_t *p)
             return CTL_ERR_SINGULAR;
         }
         for (unsigned r = 0; r < INV_MAX_MODES; r++) {
-            o->binv_dt[r][c] = (r < m && c < m) ? xn_mul(col[r], o->dt) : xn_zero();
+            zm[r][c] = (r < m && c < m) ? xn_add(xn_mul(col[r], o->dt), xn_mul(o->gdt_gamma[r], o->h[c])) : xn_zero();
+        }
+    }
+    for (unsigned r = 0; r < INV_MAX_MODES; r++) {
+        xn_t zp = xn_zero();
+        for (unsigned c = 0; c < INV_MAX_MODES; c++) {
+            o->zk_dt[r][c] = xn_mul(zm[r][c], o->k[c]);
+            o->zf_dt[r][c] = xn_mul(zm[r][c], o->f[c]);
+            zp = xn_add(zp, xn_mul(zm[r][c], o->ml_phie[c]));
+        }
+        o->zphi_dt[r] = zp;
+    }
+    o->beta0_q20 = xn_apply64(o->beta0, 1 << 20, 20u, 20u);
+    /* the sampled form integrates the sink implicitly (backward Euler, inversion.h):
+     * v+ = Mi (v - dt^2 Zm K d + dt w), Mi = (I + dt^2 Zm K + dt Zm F)^-1, d+ = d + dt v+;
+     * as increments: dv = (Mi - I) v - Mi (dt Zm K) d + Mi (dt w) */
+    for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+        o->bi_zphi[i] = xn_zero();
+        o->bi_gdt[i] = xn_zero();
+        for (unsigned j = 0; j < INV_MAX_MODES; j++) {
+            o->bi_a1[i][j] = xn_zero();
+            o->bi_zk[i][j] = xn_zero();
+        }
+    }
+    if (p->form == INV_FORM_SAMPLED) {
+        xn_t a[INV_MAX_MODES][INV_MAX_MODES], mi[INV_MAX_MODES][INV_MAX_MODES];
+        for (unsigned i = 0; i < m; i++) {
+            for (unsigned j = 0; j < m; j++) {
+                xn_t v = xn_add(xn_mul(o->dt, o->zk_dt[i][j]), o->zf_dt[i][j]);
+                a[i][j] = (i == j) ? xn_add(xn_one(), v) : v;
+            }
+        }
+        for (unsigned c = 0; c < m; c++) {
+            xn_t e[INV_MAX_MODES], col[INV_MAX_MODES];
+            for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+                e[i] = (i == c) ? xn_one() : xn_zero();
+                col[i] = xn_zero();
+            }
+            if (!inv_solve(m, a, e, col)) {
+                return CTL_ERR_SINGULAR;
+            }
+            for (unsigned r = 0; r < m; r++) {
+                mi[r][c] = col[r];
+            }
+        }
+        for (unsigned i = 0; i < m; i++) {
+            for (unsigned j = 0; j < m; j++) {
+                xn_t zk = xn_zero();
+                for (unsigned l = 0; l < m; l++) {
+                    zk = xn_add(zk, xn_mul(mi[i][l], o->zk_dt[l][j]));
+                }
+                o->bi_zk[i][j] = zk;
+                o->bi_a1[i][j] = (i == j) ? xn_sub(mi[i][j], xn_one()) : mi[i][j];
+                o->bi_zphi[i] = xn_add(o->bi_zphi[i], xn_mul(mi[i][j], o->zphi_dt[j]));
+                o->bi_gdt[i] = xn_add(o->bi_gdt[i], xn_mul(mi[i][j], o->gdt_gamma[j]));
+            }
         }
     }
     return CTL_OK;
@@ -278,7 +334,7 @@ int32_t inversion_ustar(const inversion_t *inv, int32_t a, const inversion_state
     int64_t u = xn_apply64(inv->ml2, t2, 24u, 20u);
     /* beta(delta) = 1/d11(delta) = beta0 + ML (Phi_e^T delta)^2, kg m^2 Q20 */
     int32_t s2 = fx_mul_q(s, s, 27u);
-    int32_t beta = fx_sat32(xn_apply64(inv->beta0, 1 << 20, 20u, 20u) + xn_apply64(inv->ml, s2, 27u, 20u));
+    int32_t beta = fx_sat32(inv->beta0_q20 + xn_apply64(inv->ml, s2, 27u, 20u));
     int32_t beta_g = xn_apply(inv->inv_gamma, beta, 20u, 20u);
     int64_t acc = a; /* a + h^T N, rad/s^2 Q20 */
     int64_t gn = 0;  /* g^T N, N m Q20 */
@@ -321,7 +377,8 @@ int32_t inversion_cl_step(inversion_t *inv, const inversion_ref_t *r, const inve
         corr += xn_apply64(inv->dk_d[i], e_d, 27u, 20u) + xn_apply64(inv->dk_dd[i], e_dd, 24u, 20u);
         lin += xn_apply64(inv->kd_d[i], e_d, 27u, 20u) + xn_apply64(inv->kd_dd[i], e_dd, 24u, 20u);
     }
-    inv->e_tau = fx_sat32(xn_apply64(inv->amp_c, inv->e_tau, 20u, 20u) + xn_apply64(inv->amp_1c, fx_sat32(lin), 20u, 20u));
+    int32_t lin32 = fx_sat32(lin); /* e+ = c e + (1 - c) lin = lin + c (e - lin) */
+    inv->e_tau = fx_sat32((int64_t)lin32 + xn_apply64(inv->amp_c, fx_sub_sat(inv->e_tau, lin32), 20u, 20u));
     return fx_sat32((int64_t)u + fx_sat32(corr));
 }
 
@@ -351,53 +408,55 @@ int32_t inversion_ol(const inversion_t *inv, const inversion_ref_t *r, int32_t t
     return inversion_ustar(inv, fx_sat32(a), &d);
 }
 
-/* N = n2 + K delta + F delta_dot (N, Q20) of the reference deflection, taken from its
- * Q40 state at delta Q30 and delta_dot Q27: finer than the law's state formats (Q27,
- * Q24), because the integration's own rounding is what makes delta_d drift from its
- * double twin, and near eta* the sink amplifies it by ~1/Gamma. theta_d_dot (Q24) =
- * y_d' - p^T delta_d_dot. */
-static void inv_ref_forces(const inversion_t *inv, const inversion_ref_t *r, int32_t n[INV_MAX_MODES])
+void inversion_advance(inversion_t *inv, const inversion_ref_t *r)
 {
+    /* delta'' = -B22^-1 N - g (yd'' + h^T N) / Gamma = -Zm N - g yd'' / Gamma,
+     * Zm = B22^-1 + g h^T / Gamma, N = n2 + K delta + F delta_dot (section 3.1
+     * "delta_dd = -B22^-1 [B12 theta_d_dd + n2 + K delta + F delta_d]" for eta = 0, the
+     * sink of section 4 for eta > 0); semi-implicit Euler (the sampled form: backward
+     * Euler, inversion_configure) with dt Zm K, dt Zm F,
+     * dt Zm ML Phi_e (n2 = -ML theta_d_dot^2 Phi_e Phi_e^T delta) and dt g / Gamma
+     * precomputed. The reference deflection enters at delta Q30, delta_dot Q27 from its
+     * Q40 state: finer than the law's state formats, because the integration's own
+     * rounding is what makes delta_d drift from its double twin (near eta* the sink
+     * amplifies it by ~1/Gamma). theta_d_dot (Q24) = y_d' - p^T delta_d_dot. */
     int32_t d30[INV_MAX_MODES], v27[INV_MAX_MODES];
     int64_t s = 0, thd = r->y_d;
-    for (unsigned i = 0; i < inv->m; i++) {
+    unsigned m = inv->m;
+    for (unsigned i = 0; i < m; i++) {
         d30[i] = fx_rshift_round_sat(inv->dref[i], INV_Q40 - 30u);
         v27[i] = fx_rshift_round_sat(inv->dref_dot[i], INV_Q40 - 27u);
         s += xn_apply64(inv->phie[i], d30[i], 30u, 30u);
         thd -= xn_apply64(inv->p[i], v27[i], 27u, 24u);
     }
     int32_t thd32 = fx_sat32(thd);
-    int32_t w2 = fx_mul_q(thd32, thd32, 24u);          /* rad^2/s^2, Q24 */
-    int32_t w2s = fx_mul_q(w2, fx_sat32(s), 30u);       /* theta_d_dot^2 Phi_e^T delta_d, Q24 */
-    for (unsigned i = 0; i < inv->m; i++) {
-        int64_t v = -xn_apply64(inv->ml_phie[i], w2s, 24u, 20u); /* n2 (section 2) */
-        v += xn_apply64(inv->k[i], d30[i], 30u, 20u);
-        if (inv->use_damping) {
-            v += xn_apply64(inv->f[i], v27[i], 27u, 20u);
+    int32_t w2 = fx_mul_q(thd32, thd32, 24u);     /* rad^2/s^2, Q24 */
+    int32_t w2s = fx_mul_q(w2, fx_sat32(s), 30u);  /* theta_d_dot^2 Phi_e^T delta_d, m/s^2, Q24 */
+    int64_t dv[INV_MAX_MODES];
+    if (inv->form == INV_FORM_SAMPLED) { /* backward Euler (see inversion_configure) */
+        for (unsigned i = 0; i < m; i++) {
+            dv[i] = xn_apply64(inv->bi_zphi[i], w2s, 24u, INV_Q40) - xn_apply64(inv->bi_gdt[i], r->y_dd, 20u, INV_Q40);
+            for (unsigned j = 0; j < m; j++) {
+                dv[i] += xn_apply64(inv->bi_a1[i][j], v27[j], 27u, INV_Q40) - xn_apply64(inv->bi_zk[i][j], d30[j], 30u, INV_Q40);
+            }
         }
-        n[i] = fx_sat32(v);
-    }
-}
-
-void inversion_advance(inversion_t *inv, const inversion_ref_t *r)
-{
-    int32_t n[INV_MAX_MODES];
-    inv_ref_forces(inv, r, n);
-    int64_t hn = r->y_dd; /* yd'' + h^T N, Q20 */
-    for (unsigned i = 0; i < inv->m; i++) {
-        hn += xn_apply64(inv->h[i], n[i], 20u, 20u);
-    }
-    int32_t hn32 = fx_sat32(hn);
-    /* delta'' = -B22^-1 N - g (yd'' + h^T N) / Gamma (section 3.1 for eta = 0, the sink of
-     * section 4 for eta > 0); semi-implicit Euler */
-    for (unsigned i = 0; i < inv->m; i++) {
-        int64_t dv = -xn_apply64(inv->gdt_gamma[i], hn32, 20u, INV_Q40);
-        for (unsigned j = 0; j < inv->m; j++) {
-            dv -= xn_apply64(inv->binv_dt[i][j], n[j], 20u, INV_Q40);
+    } else {
+        for (unsigned i = 0; i < m; i++) {
+            dv[i] = xn_apply64(inv->zphi_dt[i], w2s, 24u, INV_Q40) - xn_apply64(inv->gdt_gamma[i], r->y_dd, 20u, INV_Q40);
+            for (unsigned j = 0; j < m; j++) {
+                dv[i] -= xn_apply64(inv->zk_dt[i][j], d30[j], 30u, INV_Q40);
+            }
+            if (inv->use_damping) {
+                for (unsigned j = 0; j < m; j++) {
+                    dv[i] -= xn_apply64(inv->zf_dt[i][j], v27[j], 27u, INV_Q40);
+                }
+            }
         }
-        inv->dref_dot[i] = fx_add_sat64(inv->dref_dot[i], dv);
     }
-    for (unsigned i = 0; i < inv->m; i++) {
+    for (unsigned i = 0; i < m; i++) {
+        inv->dref_dot[i] = fx_add_sat64(inv->dref_dot[i], dv[i]);
+    }
+    for (unsigned i = 0; i < m; i++) {
         int32_t v28 = fx_rshift_round_sat(inv->dref_dot[i], INV_Q40 - 28u);
         inv->dref[i] = fx_add_sat64(inv->dref[i], xn_apply64(inv->dt, v28, 28u, INV_Q40));
     }

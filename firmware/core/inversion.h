@@ -56,7 +56,13 @@
  *     The host designs dK, dk_tau so that the ZOH-sampled arm + amplifier under the law
  *     has the poles exp(lambda T) of the paper's continuous loop (the output PD's double
  *     pole and the zero dynamics of section 4). On the desired trajectory the correction
- *     is zero: the law is the paper's there.
+ *     is zero: the law is the paper's there. The sampled form integrates the internal
+ *     dynamics implicitly (backward Euler, for INV_OL too):
+ *       v+ = (I + dt^2 Zm K + dt Zm F)^-1 (v - dt^2 Zm K d + dt w),  d+ = d + dt v+,
+ *       Zm = B22^-1 + g h^T / Gamma,  w = -Zm n2 - g yd'' / Gamma,
+ *     which damps the reference's fast ringing (|z| = 1/sqrt(1 + (w T)^2) per tick): with
+ *     F = 0 the loop's zero dynamics sit on |z| = 1, and a reference ringing at their
+ *     frequency (the semi-implicit scheme's |z| = 1) keeps forcing them.
  *
  * Formats: theta rad Q27, theta_dot rad/s Q24, delta m Q27, delta_dot m/s Q24,
  * yd Q27, yd_d Q24, yd_dd rad/s^2 Q20, torque N m Q20.
@@ -134,7 +140,13 @@ typedef struct {
     xn_t p[INV_MAX_MODES];                  /* Phi(eta/L)/eta, 1/m */
     xn_t h[INV_MAX_MODES];                  /* B22^-1 p, 1/(kg m) */
     xn_t gdt_gamma[INV_MAX_MODES];          /* g dt / Gamma, m s */
-    xn_t binv_dt[INV_MAX_MODES][INV_MAX_MODES]; /* B22^-1 dt, s/kg */
+    xn_t zk_dt[INV_MAX_MODES][INV_MAX_MODES]; /* dt Zm K, Zm = B22^-1 + g h^T / Gamma, 1/s */
+    xn_t zf_dt[INV_MAX_MODES][INV_MAX_MODES]; /* dt Zm F (zero when F is dropped), 1 */
+    xn_t zphi_dt[INV_MAX_MODES];            /* dt Zm ML Phi_e, s */
+    int64_t beta0_q20;                      /* beta0, kg m^2, Q20 */
+    /* the sampled form's implicit integration of the sink: Mi - I, Mi dt Zm K, Mi dt Zm ML Phi_e, Mi dt g/Gamma */
+    xn_t bi_a1[INV_MAX_MODES][INV_MAX_MODES], bi_zk[INV_MAX_MODES][INV_MAX_MODES];
+    xn_t bi_zphi[INV_MAX_MODES], bi_gdt[INV_MAX_MODES];
     xn_t dt;                                /* 1 tick in s */
     /* reference deflection (internal dynamics), m and m/s in Q40 */
     int64_t dref[INV_MAX_MODES];
@@ -143,7 +155,7 @@ typedef struct {
     uint8_t form;
     xn_t dk_th, dk_thd, dk_d[INV_MAX_MODES], dk_dd[INV_MAX_MODES];
     xn_t kd_th, kd_thd, kd_d[INV_MAX_MODES], kd_dd[INV_MAX_MODES];
-    xn_t dk_tau, amp_c, amp_1c;             /* dk_tau, c, 1 - c */
+    xn_t dk_tau, amp_c;                     /* dk_tau, c */
     int32_t e_tau;                          /* amplifier torque deviation e_k, N m, Q20 */
     bool configured;
 } inversion_t;

@@ -132,7 +132,9 @@ def runs():
     out = {}
     for name, sets, dur in (("joint", {}, 4.0), ("paper_09", {"ctl.eta": "0.27432"}, 1.0),
                             ("sampled_09", {"ctl.eta": "0.27432", "ctl.inv_form": "sampled"}, 4.0),
-                            ("sampled_09_10s", {"ctl.eta": "0.27432", "ctl.inv_form": "sampled"}, 10.0)):
+                            ("sampled_09_10s", {"ctl.eta": "0.27432", "ctl.inv_form": "sampled"}, 10.0),
+                            ("sampled_09_10s_zeta", {"ctl.eta": "0.27432", "ctl.inv_form": "sampled",
+                                                     "ctl.inv_zeta": "0.005"}, 10.0)):
         sc = scenario.make_scenario("one_link", "inversion_cl", "90", dur, {**HI_RES, **sets})
         tr = sil.run(sc)
         out[name] = (tr, metrics.run_metrics(tr))
@@ -153,19 +155,30 @@ def test_sampled_form_reproduces_the_continuous_loop(runs):
     assert runs["paper_09"][1]["max_tip_error_m"] > 0.3       # the paper's law diverges at 1 kHz
 
 
+def _peaks(tr):
+    """Peak |torque| (N m) in each second of a run."""
+    t, u = tr["t"], np.abs(tr["torque"])
+    return [float(u[(t >= k) & (t < k + 1)].max()) for k in range(int(round(t[-1])))]
+
+
 def test_sampled_form_bounded_over_10s(runs):
-    """10 s at eta = 0.9 ft: the output holds the target; the undamped fast zero dynamics
-    (F = 0, |z| = 1 by design as in the paper's loop) keep ringing at ~79 Hz with a torque
-    of a few N m that beats but does not grow (docs/control-laws-dls-eta.md)."""
+    """10 s at eta = 0.9 ft: the output holds the target; the fast zero dynamics (F = 0:
+    |z| = 1 by design, as in the paper's loop) ring at ~79 Hz and, driven by the
+    tachometer's quantisation (0.61 mrad/s per count), their torque ripple random-walks
+    up (1.8 N m in the first second, 7.5 N m in the tenth as measured) but stays under
+    half the torque limit; with inv_zeta = 0.005 it stays at ~2 N m
+    (docs/control-laws-dls-eta.md)."""
     tr, m = runs["sampled_09_10s"]
     assert m["max_tip_error_m"] == pytest.approx(runs["sampled_09"][1]["max_tip_error_m"], rel=1e-9)
-    t = tr["t"]
-    last, third = t >= t[-1] - 1.0, (t >= 2.0) & (t < 3.0)
+    last = tr["t"] >= tr["t"][-1] - 1.0
     yd = metrics.desired(tr)
     assert np.degrees(np.abs(np.radians(tr["y_eta"][last]) - yd[last])).max() < 1e-3
-    u_last, u_third = np.abs(tr["torque"][last]).max(), np.abs(tr["torque"][third]).max()
-    assert u_last < 10.0 and u_last < 1.5 * u_third
+    assert max(_peaks(tr)) < 10.0
     assert m["final_tip_error_m"] < 0.005
+    trz, mz = runs["sampled_09_10s_zeta"]
+    assert max(_peaks(trz)[5:]) < 3.0
+    assert mz["max_output_error_deg"] < 2e-3
+    assert abs(mz["max_tip_error_m"] / m["max_tip_error_m"] - 1.0) < 0.01
 
 
 def test_form_and_rate_keys_refused_where_they_do_not_apply():

@@ -174,10 +174,14 @@ def zoh(A, B, T):
     return E[:s, :s], E[:s, s:]
 
 
-def internal_integration(model, T, theta_dot0=0.0):
+def internal_integration(model, T, theta_dot0=0.0, scheme=None):
     """Eigenvalues of the reference-deflection integrator the firmware runs each tick
-    (inversion_advance: semi-implicit Euler on the sink of section 4 along the reference):
-    v+ = v - T (Z d + Zf v), d+ = d + T v+."""
+    (inversion_advance, on the sink of section 4 along the reference). scheme
+    "semi_implicit" (the paper's form): v+ = v - T (Z d + Zf v), d+ = d + T v+;
+    "implicit" (the sampled form): v+ = (I + T^2 Z + T Zf)^-1 (v - T Z d), d+ = d + T v+.
+    Default: the model's form."""
+    if scheme is None:
+        scheme = "implicit" if getattr(model, "form", "paper") == "sampled" else "semi_implicit"
     m = model.m
     eig, Z = zero_dynamics(model, theta_dot0)
     _, _, b22 = _inertia(model)
@@ -185,7 +189,13 @@ def internal_integration(model, T, theta_dot0=0.0):
     F = np.diag(np.asarray(model.f[:m], float)) if model.use_damping else np.zeros((m, m))
     Zf = (np.linalg.inv(b22) + np.outer(g, h) / gamma) @ F
     I = np.eye(m)
-    Mv = np.hstack([-T * Z, I - T * Zf])
+    if scheme == "implicit":
+        Mi = np.linalg.inv(I + T * T * Z + T * Zf)
+        Mv = np.hstack([-T * Mi @ Z, Mi])
+    elif scheme == "semi_implicit":
+        Mv = np.hstack([-T * Z, I - T * Zf])
+    else:
+        raise ValueError("scheme must be semi_implicit or implicit")
     Md = np.hstack([I, np.zeros((m, m))]) + T * Mv
     return np.linalg.eigvals(np.vstack([Md, Mv]))
 
@@ -260,11 +270,17 @@ def _place(Phi, Gam, poles):
     return k
 
 
-def design(model, T, amp_bandwidth_hz=None, f_plant=None, theta_dot0=0.0):
+def design(model, T, amp_bandwidth_hz=None, f_plant=None, theta_dot0=0.0, zeta_zd=0.0):
     """The sampled-data correction for tick T (s): see the module doc. The arm's damping
-    f_plant (default the model's) enters the continuous loop whose poles are mapped."""
+    f_plant (default the model's) enters the continuous loop whose poles are mapped.
+    zeta_zd > 0 gives the loop's undamped pairs (the zero dynamics with F = 0) that damping
+    ratio before they are mapped (0: the paper's loop exactly)."""
     arm = linear_arm(model, f_plant, amp_bandwidth_hz, theta_dot0)
     lam = continuous_loop(arm, model, theta_dot0)
+    if zeta_zd > 0:
+        und = np.abs(lam.real) <= 1e-9 * np.abs(lam)
+        w = np.abs(lam[und])
+        lam[und] = -zeta_zd * w + 1j * np.sign(lam[und].imag) * w * np.sqrt(1.0 - zeta_zd ** 2)
     Phi, Gam = zoh(arm.A, arm.B, T)
     kx = law_gains(model, theta_dot0)
     poles = list(np.exp(lam * T))
@@ -350,7 +366,7 @@ def growth_rate(Acl, T):
     return float(s.real), float(abs(s.imag) / (2 * np.pi))
 
 
-def sampled_model(model, T, amp_bandwidth_hz=None, f_plant=None):
+def sampled_model(model, T, amp_bandwidth_hz=None, f_plant=None, zeta_zd=0.0):
     """`model` (flexarm.twins.inversion.InversionModel) with the sampled form for tick T:
     form "sampled" and the correction of `design` for the constants the firmware holds
     (model.quantized()). ValueError (one line) when a gain does not fit its Q format
@@ -361,7 +377,7 @@ def sampled_model(model, T, amp_bandwidth_hz=None, f_plant=None):
 
     base = replace(model, form="paper").quantized()
     try:
-        corr = design(base, T, amp_bandwidth_hz, f_plant)
+        corr = design(base, T, amp_bandwidth_hz, f_plant, zeta_zd=zeta_zd)
     except (ValueError, np.linalg.LinAlgError) as e:
         raise ValueError(f"sampled-form design at {1.0 / T:g} Hz failed: {e}") from None
     m = model.m
@@ -398,7 +414,7 @@ def loop_growth(model, fs, form, rate, amp_bandwidth_hz, vel_filter_hz=200.0, f_
         return float("inf")
     sigma, _ = growth_rate(Acl, T)
     if form == "sampled":
-        z = np.abs(internal_integration(model, T)).max()
+        z = np.abs(internal_integration(model, T, scheme="implicit")).max()
         sigma = max(sigma, float(np.log(z) / T))
     return sigma
 

@@ -9,6 +9,7 @@ linearised about the move: flexarm.design.inversion_sampled) and reports
 
   diagnosis   the eigenvalues at eta = 0.9 ft and 1 kHz: the paper's continuous loop,
               its zero dynamics, the law's own integration of the internal dynamics,
+              (semi-implicit Euler for the paper's form, backward Euler for the sampled one),
               the ZOH-sampled loop with the state measured, + the current loop of the
               amplifier, + the firmware's joint-rate estimate (the scenarios' default),
               + a one-tick delay, and the sampled-data form (inv.form = sampled);
@@ -18,7 +19,7 @@ linearised about the move: flexarm.design.inversion_sampled) and reports
               faster than SIGMA_TOL, 10 % over a 10 s run) against the sample rate,
               250 Hz - 10 kHz, for the paper's law with the firmware's rate estimate,
               the paper's law with the rate measured (tachometer), and the sampled form
-              (tachometer; it also needs its internal integration stable); for the
+              (tachometer; its implicit internal integration is stable at any rate); for the
               nominal arm (F = 0, the paper's Figs. 15-16 case) and the damped one
   png         the map, eta* (emulated 0.927 ft, paper 0.934 ft) and eta = 0.9 ft marked
 """
@@ -86,7 +87,8 @@ def diagnosis(eta_ft=ETA_PAPER_FT, fs=FS_TICK):
     out = {"eta_m": eta, "eta_ft": eta_ft, "fs_hz": fs, "gamma": float(gamma),
            "continuous_loop": [[float(v.real), float(v.imag / (2 * np.pi))] for v in sorted(cont, key=abs)],
            "zero_dynamics_hz": sorted({round(float(abs(v.imag) / (2 * np.pi)), 6) for v in zd}),
-           "internal_integration": _eig(S.internal_integration(md, T), T)}
+           "internal_integration": _eig(S.internal_integration(md, T, scheme="semi_implicit"), T),
+           "internal_integration_implicit": _eig(S.internal_integration(md, T, scheme="implicit"), T)}
     rows = {
         "zoh": dict(rate="exact"),
         "zoh_amp": dict(rate="exact", amp_bandwidth_hz=arm.bw),
@@ -235,7 +237,9 @@ def report(result):
              "  continuous loop (paper, ideal torque, state measured): " +
              ", ".join(f"{re:+.2f}{'+-' if im else ''}{f'j2pi {abs(im):.2f} Hz' if im else ''}"
                        for re, im in d["continuous_loop"] if im >= 0),
-             f"  internal integration (semi-implicit Euler): {_fmt(d['internal_integration'])}"]
+             f"  internal integration, paper's form (semi-implicit Euler): {_fmt(d['internal_integration'])}",
+             f"  internal integration, sampled form (backward Euler):     "
+             f"{_fmt(d['internal_integration_implicit'])}"]
     for k, e in d["sampled_loops"].items():
         lines.append(f"  {k:<24} {_fmt(e)}")
     for k in ("paper_tacho", "sampled_tacho"):

@@ -25,6 +25,10 @@ Overrides (`--set KEY=VALUE`):
                         sampled-data form (flexarm.design.inversion_sampled, designed here
                         for the node's tick from the nominal plant and its amplifier; it
                         takes the joint rate from the tachometer)
+    ctl.inv_zeta=Z      the sampled form's damping ratio for the loop's undamped pairs (the
+                        zero dynamics with F = 0) before they are mapped; 0 (default) = the
+                        paper's continuous loop exactly (marginal: sensor quantisation then
+                        random-walks the fast pair's ripple, docs/control-laws-dls-eta.md)
     ctl.rate=estimate|tacho  the joint rate the law uses: the firmware's filtered angle
                         difference (ctl.vel_filter_hz; default of the paper's form) or the
                         plant's tachometer (SENSOR_AUX; default of the sampled form)
@@ -97,7 +101,7 @@ GAMMA_MARGIN = 0.01
 ENC_STEP_MARGIN = 4.0     # a link can back-drive its joint past the motor's no-load speed
 
 DEFAULT_DURATION_S = {"one_link": 4.0, "two_link": 5.0}
-EXTRA_CTL_KEYS = ("ctl.eta", "ctl.gamma_margin", "ctl.shaper_per_joint", "ctl.inv_form", "ctl.rate")
+EXTRA_CTL_KEYS = ("ctl.eta", "ctl.gamma_margin", "ctl.shaper_per_joint", "ctl.inv_form", "ctl.inv_zeta", "ctl.rate")
 INV_FORMS = ("paper", "sampled")
 RATES = ("estimate", "tacho")
 SHAPER_ALL_MODES = 7      # shaper.modes: every configured mode, convolved (section 5.2)
@@ -462,8 +466,11 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
         inv = inversion_model(nominal, eta, margin=_extra(extra, "ctl.gamma_margin", 0, GAMMA_MARGIN))
         if form == "sampled":
             from flexarm.design.inversion_sampled import sampled_model
+            zeta = _extra(extra, "ctl.inv_zeta", 0, 0.0)
+            if not 0.0 <= zeta < 1.0:
+                raise UsageError(f"--set ctl.inv_zeta={zeta}: must be in [0, 1)")
             try:   # for the node's tick, the nominal arm and its current loop
-                inv = sampled_model(inv, nominal.dt, nominal.config["torque_bandwidth_hz"])
+                inv = sampled_model(inv, nominal.dt, nominal.config["torque_bandwidth_hz"], zeta_zd=zeta)
             except ValueError as e:
                 raise UsageError(f"--set ctl.inv_form=sampled: {e}") from None
     elif eta != 0:

@@ -17,6 +17,9 @@ flexarm.design.inversion_sampled):
     u_k = u_CL,PD(x_k) + dK^T (x_k - x_d,k) + dk_tau e_k
     e_k+1 = c e_k + (1 - c) (Kd^T (x_k - x_d,k) + dk_tau e_k),  Kd = Kx + dK
     Kx = [-b kp, b (-kp p + K h) - K g, -b kv, b (-kv p + F h) - F g],  b = beta0 / Gamma
+and its internal dynamics integrated by backward Euler (n2 explicit):
+    v+ = (I + T^2 Zm K + T Zm F)^-1 (v - T^2 Zm K d + T w),  d+ = d + T v+,
+    Zm = B22^-1 + g h^T / Gamma,  w = -Zm n2 - g yd_dd / Gamma
 """
 from dataclasses import dataclass, field, replace
 
@@ -184,11 +187,23 @@ class InversionLaw:
         return self.ustar(a, thd_d, d, dd)
 
     def advance(self, yd, yd_d, yd_dd):
+        """One tick of the internal dynamics along the reference: semi-implicit Euler, or
+        for the sampled form backward Euler (n2 explicit), as inversion_advance."""
         _, thd_d, d, dd = self.ref_state(yd, yd_d)
+        T = self.DT
+        if self.md.form == "sampled":
+            zm = self.binv + np.outer(self.g, self.h) / self.gamma
+            z, zf = zm * self.K[None, :], zm * self.F[None, :]
+            n2 = -self.md.m_load * thd_d ** 2 * self.pe * (self.pe @ d)
+            w = -zm @ n2 - self.g * yd_dd / self.gamma
+            v = np.linalg.solve(np.eye(self.md.m) + T * T * z + T * zf, dd - T * z @ d + T * w)
+            self.dref_dot = v
+            self.dref = self.dref + T * v
+            return
         n, _, _ = self.forces(thd_d, d, dd)
         acc = -self.binv @ n - self.g * (yd_dd + self.h @ n) / self.gamma
-        self.dref_dot = self.dref_dot + self.DT * acc
-        self.dref = self.dref + self.DT * self.dref_dot
+        self.dref_dot = self.dref_dot + T * acc
+        self.dref = self.dref + T * self.dref_dot
 
 
 def gamma_of(model: InversionModel):
