@@ -192,7 +192,7 @@ int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
     if (ctl == NULL || p == NULL) {
         return CTL_ERR_ARG;
     }
-    inversion_t inv;
+    static inversion_t inv; /* static: ~1.3 kB off the stack (configuration is not reentrant) */
     int rc = ctl_validate(p, &inv, NULL); /* everything is checked before ctl is touched */
     if (rc != CTL_OK) {
         return rc;

@@ -203,7 +203,9 @@ static int inv_build(inversion_t *o, const inversion_params_t *p)
         }
     }
     if (p->form == INV_FORM_SAMPLED) {
-        xn_t a[INV_MAX_MODES][INV_MAX_MODES], mi[INV_MAX_MODES][INV_MAX_MODES];
+        /* zm and b22 are no longer needed: their storage holds I + dt^2 Zm K + dt Zm F and
+         * its inverse Mi (the configure path's stack is bounded, tests/target) */
+        xn_t (*a)[INV_MAX_MODES] = zm, (*mi)[INV_MAX_MODES] = b22;
         for (unsigned i = 0; i < m; i++) {
             for (unsigned j = 0; j < m; j++) {
                 xn_t v = xn_add(xn_mul(o->dt, o->zk_dt[i][j]), o->zf_dt[i][j]);
@@ -244,7 +246,7 @@ int inversion_gamma_of(const inversion_params_t *p, int32_t *gamma_q30)
     if (p == NULL || gamma_q30 == NULL) {
         return CTL_ERR_ARG;
     }
-    inversion_t tmp;
+    static inversion_t tmp; /* static: ~1.3 kB off the stack (not reentrant) */
     int rc = inv_build(&tmp, p);
     if (rc == CTL_OK) {
         *gamma_q30 = xn_to_q(tmp.gamma, 30u, NULL);
@@ -257,7 +259,7 @@ int inversion_configure(inversion_t *inv, const inversion_params_t *p)
     if (inv == NULL || p == NULL) {
         return CTL_ERR_ARG;
     }
-    inversion_t tmp;
+    static inversion_t tmp; /* static: ~1.3 kB off the stack (configuration is not reentrant) */
     int rc = inv_build(&tmp, p);
     if (rc != CTL_OK) {
         return rc;
