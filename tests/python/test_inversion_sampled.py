@@ -24,7 +24,7 @@ HI_RES = {"plant.encoder_cpr": "1048576"}
 # The map's key points at the firmware's 1 kHz tick (largest stable eta, ft; sigma <=
 # S.SIGMA_TOL), measured with `python -m flexarm.experiments dls_eta` (docs/control-laws-dls-eta.md);
 # held to MAP_TOL_FT (the bisection resolves far finer: this is the tolerance the docs state).
-MAP_1KHZ_FT = {"nominal": {"paper_estimate": 0.690, "paper_tacho": 0.146, "sampled_tacho": 0.925},
+MAP_1KHZ_FT = {"nominal": {"paper_estimate": 0.690, "paper_tacho": 0.146, "sampled_tacho": 0.927},
                "damped": {"paper_estimate": 0.731, "paper_tacho": 0.870, "sampled_tacho": 0.894}}
 MAP_TOL_FT = 0.005
 

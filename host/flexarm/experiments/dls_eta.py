@@ -220,7 +220,7 @@ def plot(result, path):
                               .get("eta_max_m", [])) if e == 0.0]
     if zero:
         axes[0].annotate(f"<= {max(zero):.0f} Hz: even the joint output (eta = 0)\ngrows faster than the tolerance "
-                         "(undamped modes)", (fs[0], 0.02), fontsize=7, va="bottom")
+                         "(undamped modes)", (fs[0], 0.3), fontsize=7, va="bottom")
     fig.suptitle(f"closed-loop inversion at a link point: stable = no eigenvalue of the sampled loop growing "
                  f"faster than {result['sigma_tol_per_s']:.4f} /s", fontsize=10)
     return _save(fig, path)
