@@ -55,13 +55,13 @@ def capture(channel="fuzz-seeds"):
     c = Client(bus=buses[2], timeout=2.0)
     try:
         c.discover()
-        c.set("ctl.kp.j0", 12.5)
+        c.set("ctl.kp.j1", 12.5)
         c.set("sup.miss_limit", 4)
         c.save()
-        c.set("ctl.kp.j1", 15)
+        c.set("ctl.kp.j2", 15)
         c.save()
         for bad in (lambda: c.set("diag.ticks", 3), lambda: c._param("set", 0x7777, 1),
-                    lambda: c.get_saved("ctl.kp.j2")):
+                    lambda: c.get_saved("ctl.kp.j3")):
             try:
                 bad()
             except (NodeError, ValueError):
@@ -140,7 +140,7 @@ def main(argv):
     # pstore: records of the values the captured SETs produced (defaults + the sets)
     values = [p.raw_default for p in prm.PARAMS]
     r1 = pst_record(1, values)
-    kp = prm.lookup("ctl.kp.j0")
+    kp = prm.lookup("ctl.kp.j1")
     values2 = list(values)
     values2[list(prm.PARAMS).index(kp)] = kp.to_raw(12.5)
     r2 = pst_record(2, values2)

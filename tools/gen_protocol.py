@@ -40,7 +40,7 @@ def load_params(path=PARAMS):
         per_joint = p.get("joints", False)
         per_mode = p.get("modes", False)
         if per_joint:
-            names = [f"{p['name']}.j{j}" for j in range(JOINTS)]
+            names = [f"{p['name']}.j{j + 1}" for j in range(JOINTS)]
         elif per_mode:
             names = [f"{p['name']}.m{m}" for m in range(MODES)]
         else:

@@ -78,7 +78,7 @@ def lookup(name):
 
 
 def expand(name):
-    """Names a user key stands for: 'ctl.kp' -> ctl.kp.j0..j2 (all joints), 'inv.k' ->
+    """Names a user key stands for: 'ctl.kp' -> ctl.kp.j1..j2 (all joints), 'inv.k' ->
     inv.k.m0..m3 (all modes), exact otherwise."""
     if name in BY_NAME:
         return [name]

@@ -29,7 +29,7 @@ def snapshot(node, tmp_path, name):
 
 def test_scripted_session(node, tmp_path):
     r = flexarm("console", "--channel", node.channel, "--json", "-c",
-                f"status; set ctl.kp.j0 25; get ctl.kp.j0; diff; move 5 10 --time 0.5 --record-s 1.5; wait; "
+                f"status; set ctl.kp.j1 25; get ctl.kp.j1; diff; move 5 10 --time 0.5 --record-s 1.5; wait; "
                 f"capture --csv {tmp_path / 'c.csv'}; plot {tmp_path / 'p.png'}; defaults")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
@@ -37,10 +37,10 @@ def test_scripted_session(node, tmp_path):
     assert cmds == ["status", "set", "get", "diff", "move", "wait", "capture", "plot", "defaults"]
     status = out["results"][0]
     assert status["state"] == "operational" and status["faults"] == []
-    assert out["results"][2]["values"]["ctl.kp.j0"] == 25
-    assert "ctl.kp.j0" in out["results"][3]["differences"]
+    assert out["results"][2]["values"]["ctl.kp.j1"] == 25
+    assert "ctl.kp.j1" in out["results"][3]["differences"]
     cap = out["results"][6]
-    assert abs(cap["final_angles_deg"]["angle.j0"] - 5) < 0.3
+    assert abs(cap["final_angles_deg"]["angle.j1"] - 5) < 0.3
     assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -60,13 +60,13 @@ def test_bad_input_one_line_and_nothing_changes(node, tmp_path):
     before = snapshot(node, tmp_path, "before.json")
     bad = tmp_path / "bad.json"
     doc = json.loads((tmp_path / "before.json").read_text())
-    doc["params"]["ctl.kp.j1"] = -7
+    doc["params"]["ctl.kp.j2"] = -7
     bad.write_text(json.dumps(doc))
     (tmp_path / "notjson.json").write_text("{ not json")
-    for args in (["console", "-c", "set ctl.kp.j0 30 ctl.kp.j1 -1"],
+    for args in (["console", "-c", "set ctl.kp.j1 30 ctl.kp.j2 -1"],
                  ["console", "-c", "frobnicate"],
                  ["console", "-c", "get ctl.nope"],
-                 ["param", "set", "ctl.kp.j0", "99999999"],
+                 ["param", "set", "ctl.kp.j1", "99999999"],
                  ["param", "restore", str(bad)],
                  ["param", "restore", str(tmp_path / "notjson.json")],
                  ["move", "500"]):
@@ -77,7 +77,7 @@ def test_bad_input_one_line_and_nothing_changes(node, tmp_path):
 
 
 def test_node_absent_is_one_line(node):
-    r = flexarm("param", "get", "ctl.kp.j0", "--channel", node.channel, "--node-id", "7",
+    r = flexarm("param", "get", "ctl.kp.j1", "--channel", node.channel, "--node-id", "7",
                 "--timeout", "0.5")
     assert r.returncode == 2 and "node absent" in r.stderr and r.stderr.count("\n") == 1
     r = flexarm("console", "--channel", "vcan9", "-c", "status")
@@ -111,9 +111,9 @@ def test_interactive_console(node, tmp_path):
         s.expect(r"flexarm>")
         s.send("get ctl.mode.j\t")
         s.send("0\r")
-        s.expect(r"ctl\.mode\.j0 = \w+", timeout=60)
-        s.send("set ctl.kp.j0 -1\r")
-        s.expect(r"error: set: ctl\.kp\.j0: -1 outside", timeout=60)
+        s.expect(r"ctl\.mode\.j1 = \w+", timeout=60)
+        s.send("set ctl.kp.j1 -1\r")
+        s.expect(r"error: set: ctl\.kp\.j1: -1 outside", timeout=60)
         s.send("move 3 --time 0.3; wait\r")
         s.expect(r"idle \(state operational\)", timeout=120)
         s.send("status\r")

@@ -130,7 +130,7 @@ def test_client_move_trace_equals_sil_and_storage_persists(can_channel, tmp_path
             got = c.trace_upload(timeout=240)["data"]
             assert got == expected
             assert c.get("diag.deadline_miss") == 0
-            c.set("ctl.kp.j1", 17.25)
+            c.set("ctl.kp.j2", 17.25)
             assert c.save() >= 1
         rc, _, err = stop(fw)
         assert rc == 0, err
@@ -138,8 +138,8 @@ def test_client_move_trace_equals_sil_and_storage_persists(can_channel, tmp_path
         fw = start_fw(can_channel, "--storage", str(storage))
         with Client(channel=can_channel, timeout=20.0) as c:
             c.discover()
-            assert c.get("ctl.kp.j1") == 17.25
-            assert c.get_saved("ctl.kp.j1") == 17.25
+            assert c.get("ctl.kp.j2") == 17.25
+            assert c.get_saved("ctl.kp.j2") == 17.25
     finally:
         rc, _, err = stop(fw)
         stop(plant)

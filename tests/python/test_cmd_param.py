@@ -23,17 +23,17 @@ def test_param_cli_get_set_save(capsys):
     t.start()
     base = ["param", "--interface", "virtual", "--channel", chan, "--timeout", "2", "--json"]
     try:
-        rc, out, _ = run_cli(base + ["set", "ctl.kp=12.5", "ctl.mode.j1=pd"], capsys)
+        rc, out, _ = run_cli(base + ["set", "ctl.kp=12.5", "ctl.mode.j2=pd"], capsys)
         assert rc == 0
         got = json.loads(out)
-        assert got == {"ctl.kp.j0": 12.5, "ctl.kp.j1": 12.5, "ctl.kp.j2": 12.5, "ctl.mode.j1": "pd"}
-        rc, out, _ = run_cli(base + ["get", "ctl.kp.j1", "sup.miss_limit"], capsys)
-        assert rc == 0 and json.loads(out) == {"ctl.kp.j1": 12.5, "sup.miss_limit": 3}
+        assert got == {"ctl.kp.j1": 12.5, "ctl.kp.j2": 12.5, "ctl.kp.j3": 12.5, "ctl.mode.j2": "pd"}
+        rc, out, _ = run_cli(base + ["get", "ctl.kp.j2", "sup.miss_limit"], capsys)
+        assert rc == 0 and json.loads(out) == {"ctl.kp.j2": 12.5, "sup.miss_limit": 3}
         rc, out, _ = run_cli(base + ["save"], capsys)
         assert rc == 0 and json.loads(out) == {"record": 1}
         rc, out, _ = run_cli(base + ["set", "diag.ticks=4"], capsys)
         assert rc == 1 and json.loads(out)["status_name"] == "read-only"
-        rc, _, err = run_cli(base[:-1] + ["set", "ctl.kp.j0=-3"], capsys)
+        rc, _, err = run_cli(base[:-1] + ["set", "ctl.kp.j1=-3"], capsys)
         assert rc == 2 and err.count("\n") == 1 and "outside" in err
         rc, out, _ = run_cli(["param", "--json", "list", "sup."], capsys)
         names = [p["name"] for p in json.loads(out)["parameters"]]
@@ -43,5 +43,5 @@ def test_param_cli_get_set_save(capsys):
         t.join(timeout=5)
         bus.shutdown()
     rc, _, err = run_cli(["param", "--interface", "virtual", "--channel", "nobody", "--timeout", "0.2", "get",
-                          "ctl.kp.j0"], capsys)
+                          "ctl.kp.j1"], capsys)
     assert rc == 2 and "no node 1 answered" in err

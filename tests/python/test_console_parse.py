@@ -45,12 +45,12 @@ def run_bad(line):
 @pytest.mark.parametrize("line, needle", [
     ("frobnicate", "unknown command"),
     ("get no.such.param", "unknown parameter"),
-    ("set ctl.kp.j0 -5", "outside"),
-    ("set ctl.kp.j0 abc", "could not convert"),
-    ("set ctl.kp.j0", "missing value"),
+    ("set ctl.kp.j1 -5", "outside"),
+    ("set ctl.kp.j1 abc", "could not convert"),
+    ("set ctl.kp.j1", "missing value"),
     ("set node.schema_crc 5", "read-only"),
-    ("set ctl.kp.j0 1 ctl.kp.j1 99999999", "outside"),
-    ("set ctl.mode.j0 turbo", "not one of"),
+    ("set ctl.kp.j1 1 ctl.kp.j2 99999999", "outside"),
+    ("set ctl.mode.j1 turbo", "not one of"),
     ("mode 0 turbo", "not one of"),
     ("move 45 --time -1", "--time"),
     ("move 45 abc", "bad target"),
@@ -77,7 +77,7 @@ def test_bad_input_is_one_line_and_sends_nothing(line, needle):
 def test_script_stops_at_first_error():
     s = Session(Tripwire(), out=lambda *_: None)
     with pytest.raises(ConsoleError, match="unknown command"):
-        s.execute("help; nope; set ctl.kp.j0 1")
+        s.execute("help; nope; set ctl.kp.j1 1")
     assert [r["command"] for r in s.results] == ["help"]
 
 
@@ -92,16 +92,16 @@ def test_shaper_design_offline_matches_the_c_core():
 def test_not_connected_is_one_line():
     s = Session(None, out=lambda *_: None)
     with pytest.raises(ConsoleError, match="not connected"):
-        s.execute("get ctl.kp.j0")
+        s.execute("get ctl.kp.j1")
 
 
 @pytest.mark.parametrize("text, expect, absent", [
     ("", ["get", "shaper", "identify"], []),
     ("sh", ["shaper"], ["get"]),
-    ("get ctl.k", ["ctl.kp.j0", "ctl.kp", "ctl.ka.j1"], ["shaper.f1_hz"]),
+    ("get ctl.k", ["ctl.kp.j1", "ctl.kp", "ctl.ka.j2"], ["shaper.f1_hz"]),
     ("set shaper.f", ["shaper.f1_hz", "shaper.f2_hz"], []),
     ("set node.", ["node.joints"], ["node.schema_crc"]),
-    ("set ctl.kp.j0 ", [], ["ctl.kp.j0"]),
+    ("set ctl.kp.j1 ", [], ["ctl.kp.j1"]),
     ("shaper ", ["design", "apply", "verify"], []),
     ("mode 0 comp", ["composite"], []),
     ("move 1 2 --t", ["--time"], []),

@@ -16,7 +16,7 @@ from flexarm_protocol import codec as protocol
 from flexarm.console.session import ConsoleError, Session
 from flexarm.sil.rig import SilRig
 
-_m = prm.lookup("ctl.mode.j0")
+_m = prm.lookup("ctl.mode.j1")
 DEFAULT_MODE = _m.from_raw(_m.raw_default)
 
 
@@ -46,25 +46,25 @@ def snapshot(c):
 
 def test_set_diff_save_load_defaults(session):
     s, c = session, session.client
-    s.execute("set ctl.kp.j0 25 ctl.ka=-0.5; diff")
-    assert c.get("ctl.kp.j0") == 25 and c.get("ctl.ka.j2") == -0.5
+    s.execute("set ctl.kp.j1 25 ctl.ka=-0.5; diff")
+    assert c.get("ctl.kp.j1") == 25 and c.get("ctl.ka.j3") == -0.5
     diff = s.results[-1]["differences"]
-    assert set(diff) == {"ctl.kp.j0", "ctl.ka.j0", "ctl.ka.j1", "ctl.ka.j2"}
+    assert set(diff) == {"ctl.kp.j1", "ctl.ka.j1", "ctl.ka.j2", "ctl.ka.j3"}
     s.execute("save; diff")
     assert s.results[-1]["differences"] == {} and s.results[-1]["against"] == "saved"
-    s.execute("set ctl.kp.j1 7; load")
-    assert c.get("ctl.kp.j1") == 20
+    s.execute("set ctl.kp.j2 7; load")
+    assert c.get("ctl.kp.j2") == 20
     s.execute("defaults; diff ctl.kp")
-    assert set(s.results[-1]["differences"]) == {"ctl.kp.j0"}
-    assert c.get("ctl.kp.j0") == 20
+    assert set(s.results[-1]["differences"]) == {"ctl.kp.j1"}
+    assert c.get("ctl.kp.j1") == 20
 
 
 def test_dump_restore_and_malformed_dumps_change_nothing(session, tmp_path):
     s, c = session, session.client
-    s.execute(f"set ctl.kp.j0 31 shaper.f1_hz 1.5; dump {tmp_path / 'a.json'}")
+    s.execute(f"set ctl.kp.j1 31 shaper.f1_hz 1.5; dump {tmp_path / 'a.json'}")
     s.execute("defaults")
     s.execute(f"restore {tmp_path / 'a.json'}")
-    assert c.get("ctl.kp.j0") == 31 and c.get("shaper.f1_hz") == 1.5
+    assert c.get("ctl.kp.j1") == 31 and c.get("shaper.f1_hz") == 1.5
     good = json.loads((tmp_path / "a.json").read_text())
     before = snapshot(c)
     bad_docs = {
@@ -72,9 +72,9 @@ def test_dump_restore_and_malformed_dumps_change_nothing(session, tmp_path):
         "wrongfmt.json": json.dumps({"format": "x", "params": {}}),
         "schema.json": json.dumps({**good, "schema_crc": "0x00000000"}),
         "unknown.json": json.dumps({**good, "params": {**good["params"], "ctl.nope": 1}}),
-        "range.json": json.dumps({**good, "params": {**good["params"], "ctl.kp.j0": 1, "ctl.kp.j1": -3}}),
+        "range.json": json.dumps({**good, "params": {**good["params"], "ctl.kp.j1": 1, "ctl.kp.j2": -3}}),
         "ro.json": json.dumps({**good, "params": {**good["params"], "node.schema_crc": 1}}),
-        "type.json": json.dumps({**good, "params": {**good["params"], "ctl.mode.j0": "turbo"}}),
+        "type.json": json.dumps({**good, "params": {**good["params"], "ctl.mode.j1": "turbo"}}),
     }
     for name, text in bad_docs.items():
         (tmp_path / name).write_text(text)
@@ -89,7 +89,7 @@ def test_dump_restore_and_malformed_dumps_change_nothing(session, tmp_path):
 def test_bad_values_change_nothing_on_the_node(session):
     s, c = session, session.client
     before = snapshot(c)
-    for line in ("set ctl.kp.j0 30 ctl.kp.j1 -1", "set ctl.kp.j0 30 nope 1", "mode 5 pd",
+    for line in ("set ctl.kp.j1 30 ctl.kp.j2 -1", "set ctl.kp.j1 30 nope 1", "mode 5 pd",
                  "move 400 0", "set shaper.z1 2"):
         with pytest.raises(ConsoleError):
             s.execute(line)
@@ -103,13 +103,13 @@ def test_move_wait_capture_plot_record(session, tmp_path):
     s.execute(f"record {log}; move 10 -20 --time 0.8; wait; capture --label a --csv {tmp_path / 'a.csv'}")
     s.execute(f"move 0 0 --time 0.8; wait; capture --label b; record stop; plot {tmp_path / 'r.png'}")
     cap = [r for r in s.results if r["command"] == "capture"]
-    assert abs(cap[0]["final_angles_deg"]["angle.j0"] - 10) < 0.3
-    assert abs(cap[0]["final_angles_deg"]["angle.j1"] + 20) < 0.6
-    assert abs(cap[1]["final_angles_deg"]["angle.j0"]) < 0.3
-    assert cap[0]["peak_tip_acc"]["tip_acc.j1"] > 0.1
+    assert abs(cap[0]["final_angles_deg"]["angle.j1"] - 10) < 0.3
+    assert abs(cap[0]["final_angles_deg"]["angle.j2"] + 20) < 0.6
+    assert abs(cap[1]["final_angles_deg"]["angle.j1"]) < 0.3
+    assert cap[0]["peak_tip_acc"]["tip_acc.j2"] > 0.1
     assert (tmp_path / "r.png").read_bytes()[:4] == b"\x89PNG"
     rows = (tmp_path / "a.csv").read_text().splitlines()
-    assert rows[0].startswith("t_s,angle.j0 (rad)") and len(rows) == 2049
+    assert rows[0].startswith("t_s,angle.j1 (rad)") and len(rows) == 2049
     rec = [r for r in s.results if r["command"] == "record"][-1]
     frames = list(can.LogReader(str(log)))
     assert len(frames) == rec["frames"] > 1000
@@ -137,7 +137,7 @@ def test_monitor_runs_within_bus_budget(session):
     assert r["refreshes"] >= 2
     assert 0 < r["bus_load_fraction"] < 0.05
     assert "angle deg" in buf.getvalue() and "operational" in buf.getvalue()
-    assert set(r["last"]["values"]) >= {"angle.j0", "tip_acc.j1", "command.j0", "reference.j1"}
+    assert set(r["last"]["values"]) >= {"angle.j1", "tip_acc.j2", "command.j1", "reference.j2"}
 
 
 def test_identify_then_shaper_apply_and_verify(session, tmp_path):
@@ -149,7 +149,7 @@ def test_identify_then_shaper_apply_and_verify(session, tmp_path):
     for m, f, z in zip(modes, true_f, true_z):
         assert abs(m["frequency_hz"] / f - 1) < 0.01 and abs(m["damping_ratio"] / z - 1) < 0.15
     assert (tmp_path / "id.png").read_bytes()[:4] == b"\x89PNG"
-    assert c.get("ctl.kp.j0") == 20 and c.get("ctl.mode.j0") == DEFAULT_MODE      # restored
+    assert c.get("ctl.kp.j1") == 20 and c.get("ctl.mode.j1") == DEFAULT_MODE      # restored
     s.execute(f"shaper apply; shaper design --png {tmp_path / 'v.png'}")
     assert abs(c.get("shaper.f1_hz") - modes[0]["frequency_hz"]) < 1e-3
     assert abs(c.get("shaper.z2") - modes[1]["damping_ratio"]) < 1e-3
@@ -158,7 +158,7 @@ def test_identify_then_shaper_apply_and_verify(session, tmp_path):
     r = s.results[-1]
     assert len(r["measured"]) == 2 and all(np.isfinite(m) for _, m in r["measured"])
     assert (tmp_path / "verify.png").read_bytes()[:4] == b"\x89PNG"
-    assert c.get("ctl.mode.j0") == DEFAULT_MODE
+    assert c.get("ctl.mode.j1") == DEFAULT_MODE
 
 
 def session_plant_modes(s):
@@ -181,16 +181,16 @@ def cli(*args, timeout=120):
 
 def test_cli_scripted_console_and_file(tmp_path):
     script = tmp_path / "s.txt"
-    script.write_text("# a session\nset ctl.kp.j0 22\nget ctl.kp.j0; move 5 --time 0.5\nwait\ncapture\n")
+    script.write_text("# a session\nset ctl.kp.j1 22\nget ctl.kp.j1; move 5 --time 0.5\nwait\ncapture\n")
     p = cli("console", "--sil", "two_link", str(script), "--json")
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
     assert out["ok"] and [r["command"] for r in out["results"]] == ["set", "get", "move", "wait", "capture"]
-    assert out["results"][1]["values"]["ctl.kp.j0"] == 22
-    p = cli("console", "--sil", "two_link", "-c", "get ctl.kp.j0; get ctl.nope; get ctl.kp.j1")
+    assert out["results"][1]["values"]["ctl.kp.j1"] == 22
+    p = cli("console", "--sil", "two_link", "-c", "get ctl.kp.j1; get ctl.nope; get ctl.kp.j2")
     assert p.returncode == 2
     assert p.stderr.strip().count("\n") == 0 and "unknown parameter 'ctl.nope'" in p.stderr
-    assert "ctl.kp.j0 = 20" in p.stdout and "ctl.kp.j1" not in p.stdout
+    assert "ctl.kp.j1 = 20" in p.stdout and "ctl.kp.j2" not in p.stdout
 
 
 def test_cli_identify_json_matches_plant_modes():
@@ -214,12 +214,12 @@ def test_cli_identify_json_matches_plant_modes():
 
 
 def test_cli_param_and_node_absent():
-    p = cli("param", "get", "ctl.kp.j0", "ctl.mode.j1", "--sil", "two_link", "--json")
+    p = cli("param", "get", "ctl.kp.j1", "ctl.mode.j2", "--sil", "two_link", "--json")
     assert p.returncode == 0, p.stderr
-    assert json.loads(p.stdout) == {"ctl.kp.j0": 20.0, "ctl.mode.j1": DEFAULT_MODE}
-    p = cli("param", "set", "ctl.kp.j0", "-4", "--sil", "two_link")
+    assert json.loads(p.stdout) == {"ctl.kp.j1": 20.0, "ctl.mode.j2": DEFAULT_MODE}
+    p = cli("param", "set", "ctl.kp.j1", "-4", "--sil", "two_link")
     assert p.returncode == 2 and "outside" in p.stderr and p.stderr.count("\n") == 1
-    p = cli("param", "get", "ctl.kp.j0", "--channel", "nobody-here", "--interface", "virtual",
+    p = cli("param", "get", "ctl.kp.j1", "--channel", "nobody-here", "--interface", "virtual",
             "--timeout", "0.3")
     assert p.returncode == 2 and "node absent" in p.stderr and p.stderr.count("\n") == 1
     p = cli("move", "10", "--channel", "nobody-here", "--interface", "virtual", "--timeout", "0.3")
@@ -231,7 +231,7 @@ def test_cli_move_and_capture(tmp_path):
             str(tmp_path / "c.csv"), "--png", str(tmp_path / "c.png"), "--json")
     assert p.returncode == 0, p.stderr
     res = json.loads(p.stdout)["results"]
-    assert abs(res[2]["final_angles_deg"]["angle.j0"] - 8) < 0.3
+    assert abs(res[2]["final_angles_deg"]["angle.j1"] - 8) < 0.3
     assert (tmp_path / "c.png").exists() and (tmp_path / "c.csv").exists()
     p = cli("move", "3", "-", "--time", "0.4", "--wait", "--sil", "two_link", "--json")
     assert p.returncode == 0, p.stderr
@@ -264,12 +264,12 @@ def test_node_stops_answering_mid_session_is_one_line_and_changes_nothing(rig):
     c.discover()
     c.timeout = 0.3
     s = Session(c, out=lambda *_: None, bus_factory=rig._bus)
-    s.execute("get ctl.kp.j0")
+    s.execute("get ctl.kp.j1")
     rig.stop_event.set()                          # firmware loop ends; the node object stays
     rig.threads[0].join(timeout=5)
     node = rig.firmware.node
-    before = {n: node.get(n) for n in ("ctl.kp.j0", "ctl.mode.j1", "shaper.f1_hz")}
-    for line in ("set ctl.kp.j0 33", "mode 1 pd", "defaults", "status", "move 5 5"):
+    before = {n: node.get(n) for n in ("ctl.kp.j1", "ctl.mode.j2", "shaper.f1_hz")}
+    for line in ("set ctl.kp.j1 33", "mode 1 pd", "defaults", "status", "move 5 5"):
         with pytest.raises(ConsoleError) as exc:
             s.execute(line)
         msg = str(exc.value)

@@ -34,7 +34,7 @@ def node():
 def test_encoder_to_angle_matches_double(node):
     rng = random.Random(1)
     for j, cpr in ((0, 7200), (1, 2000)):
-        k_q = params.lookup(f"conv.enc_rad_per_count.j{j}")
+        k_q = params.lookup(f"conv.enc_rad_per_count.j{j + 1}")
         k = k_q.raw_default / 2 ** 32  # the quantised scale the firmware holds
         assert abs(k - 2 * math.pi / cpr) < 2 ** -33
         for counts in [0, 1, -1, cpr, -cpr, 123456, -98765] + [rng.randint(-2_000_000, 2_000_000) for _ in range(50)]:
@@ -60,9 +60,9 @@ def test_encoder_wraps_like_the_counter(node):
     """A counter crossing INT32_MAX -> INT32_MIN: the angle continues (offset subtraction
     wraps) and the jump check sees the wrapped difference (a small step, no fault)."""
     for j in range(2):
-        assert node.set(f"conv.enc_offset.j{j}", 2**31 - 10) == 0
-    k0 = params.lookup("conv.enc_rad_per_count.j0").raw_default / 2 ** 32
-    k1 = params.lookup("conv.enc_rad_per_count.j1").raw_default / 2 ** 32
+        assert node.set(f"conv.enc_offset.j{j + 1}", 2**31 - 10) == 0
+    k0 = params.lookup("conv.enc_rad_per_count.j1").raw_default / 2 ** 32
+    k1 = params.lookup("conv.enc_rad_per_count.j2").raw_default / 2 ** 32
     step = params.lookup("sup.enc_step_max").raw_default
     assert node.clear() == 0
     c0, c1 = 2**31 - 10 - 5 * step, 2**31 - 10 + 3 * step   # joint 1 starts past the wrap
@@ -76,7 +76,7 @@ def test_encoder_wraps_like_the_counter(node):
         assert abs(a1 - (3 - k) * step * k1) < 2 * ANGLE_LSB, k
     assert _wrap32(c0 + 11 * step) < 0 and _wrap32(c1 - 11 * step) > 0   # both crossed
     for j in range(2):
-        assert node.set(f"conv.enc_offset.j{j}", 0) == 0
+        assert node.set(f"conv.enc_offset.j{j + 1}", 0) == 0
 
 
 def test_encoder_jump_is_refused(node):
@@ -99,7 +99,7 @@ def test_accel_adc_to_si_matches_double(node):
     """In-range codes convert exactly; codes at the rail (|code| >= sup.acc_rail, the ADC
     full scale: a clipped reading) are refused by the plausibility check, the last good
     value held."""
-    k = params.lookup("conv.acc_per_count.j0").raw_default / 2 ** 24
+    k = params.lookup("conv.acc_per_count.j1").raw_default / 2 ** 24
     assert abs(k - 5 * G0 / 32767) < 2 ** -25
     rail = params.lookup("sup.acc_rail").raw_default
     assert rail == 32767
@@ -121,10 +121,10 @@ def test_accel_adc_to_si_matches_double(node):
 def test_command_to_dac_matches_double():
     """hold mode at an angle error: DAC = round(cmd * dac_per_unit), clamped to the limit."""
     node = SilNode()
-    assert node.set("ctl.out_limit.j0", 100) == 0
-    assert node.set("ctl.kff_v.j0", 0) == 0
+    assert node.set("ctl.out_limit.j1", 100) == 0
+    assert node.set("ctl.kff_v.j1", 0) == 0
     node.step(0, [0, 0], [0, 0])           # hold at angle 0
-    dpu = params.lookup("amp.dac_per_unit.j0").raw_default / 2 ** 16
+    dpu = params.lookup("amp.dac_per_unit.j1").raw_default / 2 ** 16
     for counts in (5, 17, -40, 111, 400):
         assert node.clear(ENC_JUMP_BITS) == 0   # re-reference: the angle error is set, not a jump
         for k in range(1, 4):
@@ -135,6 +135,6 @@ def test_command_to_dac_matches_double():
         ref = max(-32767, min(32767, math.floor(cmd * dpu + 0.5)))
         assert dac[0] == ref, (counts, cmd)
         assert node.signal(protocol.sig_id("dac", 0)) == dac[0]
-    assert node.set("amp.dac_limit.j0", 1000) == 0
+    assert node.set("amp.dac_limit.j1", 1000) == 0
     dac, _ = node.step(10, [400, 0], [0, 0])
     assert dac[0] == -1000

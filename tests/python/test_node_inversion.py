@@ -11,7 +11,7 @@ def configured_node(plant, eta=0.0):
     # node.joints first (the table must stay consistent at every write)
     for name in ["node.joints"] + [n for n in values if n != "node.joints"]:
         assert node.set_raw(name, values[name]) == 0, name
-    assert node.set("ctl.out_limit.j0", 20) == 0
+    assert node.set("ctl.out_limit.j1", 20) == 0
     return node
 
 
@@ -22,8 +22,8 @@ def test_inversion_modes_need_enable_torque_and_model():
     assert node.set("inv.enable", 1) == 0
     assert node.set_mode(0, "inversion_ol") == 0
     # a velocity amplifier cannot run it: refused, and nothing changed
-    assert node.set("amp.type.j0", "velocity") == 2
-    assert node.get("amp.type.j0") == "torque"
+    assert node.set("amp.type.j1", "velocity") == 2
+    assert node.get("amp.type.j1") == "torque"
     # eta beyond the zero of Gamma(eta) is refused by the core (CTL_ERR_GAMMA)
     star = sim_plant.gamma_samples()["eta_star_m"]
     far = node_params.inversion_params(ctl_model.inversion_model(plant, eta=min(star * 1.05, plant.length * 0.99)))
@@ -40,7 +40,7 @@ def test_inversion_ol_move_tracks():
     node = configured_node(plant)
     assert node.set("inv.enable", 1) == 0
     assert node.set_mode(0, "inversion_ol") == 0
-    assert node.set("ctl.profile.j0", "cycloid") == 0
+    assert node.set("ctl.profile.j1", "cycloid") == 0
 
     def mover(k, n):
         if k == 10:

@@ -77,12 +77,12 @@ def test_lockstep_exchange_and_discovery(rig):
 
 def test_parameters_by_name_and_errors(rig):
     c = rig.client
-    assert c.set("ctl.kp.j0", 12.5) == 12.5
-    assert c.get("ctl.kp.j0") == 12.5
+    assert c.set("ctl.kp.j1", 12.5) == 12.5
+    assert c.get("ctl.kp.j1") == 12.5
     d = c.describe("sup.miss_limit")
     assert (d["min"], d["max"], d["default"], d["unit"]) == (1, 100, 3, "tick")
     with pytest.raises(ValueError):
-        c.set("ctl.kp.j0", -5)        # refused by the host table before sending
+        c.set("ctl.kp.j1", -5)        # refused by the host table before sending
     with pytest.raises(NodeError) as e:
         c._param("set", 0x7777, 1)    # unknown id
     assert e.value.status == 1 and e.value.status_name == "unknown id"
@@ -90,15 +90,15 @@ def test_parameters_by_name_and_errors(rig):
         c.set("diag.ticks", 3)
     assert e.value.status_name == "read-only"
     with pytest.raises(NodeError) as e:
-        c.get_saved("ctl.kp.j0")
+        c.get_saved("ctl.kp.j1")
     assert e.value.status_name == "no saved record"
     assert c.save() == 1
-    c.set("ctl.kp.j0", 30)
-    assert c.get_saved("ctl.kp.j0") == 12.5
+    c.set("ctl.kp.j1", 30)
+    assert c.get_saved("ctl.kp.j1") == 12.5
     c.load()
-    assert c.get("ctl.kp.j0") == 12.5
+    assert c.get("ctl.kp.j1") == 12.5
     c.defaults()
-    assert c.get("ctl.kp.j0") == 20
+    assert c.get("ctl.kp.j1") == 20
 
 
 def test_move_reaches_target_and_trace_upload(rig):
@@ -108,7 +108,7 @@ def test_move_reaches_target_and_trace_upload(rig):
                 length=400, pretrigger=50)
     c.move(0, 0.3, duration_s=0.3)
     with pytest.raises(NodeError) as e:
-        c.set("amp.type.j0", "torque")  # idle-only while moving
+        c.set("amp.type.j1", "torque")  # idle-only while moving
     assert e.value.status_name == "busy"
     st = c.trace_wait_done(timeout=30)
     assert st["samples"] == 400
@@ -158,7 +158,7 @@ def test_tachometer_frames_feed_the_controller():
         c.move(0, 0.3, duration_s=0.2)
         c.trace_wait_done(timeout=30)
         up = c.trace_upload()["data"]
-        k = c.set_raw("conv.tach_per_count.j0", params.lookup("conv.tach_per_count.j0").raw_default)
+        k = c.set_raw("conv.tach_per_count.j1", params.lookup("conv.tach_per_count.j1").raw_default)
         assert max(abs(v) for v in up[0]) > 100          # the shaft turned
         # the controller used the tachometer: rate = tach * k (Q24), not a differentiated angle
         assert up[1] == [v * k for v in up[0]]
@@ -178,7 +178,7 @@ def test_stop_and_request_triggered_capture(rig):
     c.stop([0])
     st = c.status(fresh=True)
     assert st["moving"][0] is False and st["modes"][0] == "hold"
-    assert c.get("ctl.mode.j0") == "hold"
+    assert c.get("ctl.mode.j1") == "hold"
     c.trace_trigger()
     c.trace_wait_done(timeout=30)
     up = c.trace_upload()

@@ -5,7 +5,7 @@ gain change mid-hold is bumpless (the command is continuous, then moves to the n
 
 The C node (libflexarm_node.so) and the two-link plant in lockstep, in this process
 (flexarm.binding.node.run_with_plant), plus one console session over the python-can virtual
-bus (flexarm.sil.rig). Regression for the report of issue 8: `set ctl.kp.j0 ...` after a
+bus (flexarm.sil.rig). Regression for the report of issue 8: `set ctl.kp.j1 ...` after a
 move drove the elbow back to its start-up reference."""
 import json
 import math
@@ -21,7 +21,7 @@ REF = [protocol.sig_id("reference", j) for j in (0, 1)]
 ANG = [protocol.sig_id("angle", j) for j in (0, 1)]
 TARGET = (math.radians(45.0), math.radians(90.0))
 Q27 = 1 << 27
-COUNT_RAD = [prm.lookup(f"conv.enc_rad_per_count.j{j}").from_raw(prm.lookup(f"conv.enc_rad_per_count.j{j}").raw_default)
+COUNT_RAD = [prm.lookup(f"conv.enc_rad_per_count.j{j + 1}").from_raw(prm.lookup(f"conv.enc_rad_per_count.j{j + 1}").raw_default)
              for j in (0, 1)]
 MOVE_TICK, ACT_TICK, END_TICK = 10, 3000, 6000
 
@@ -80,30 +80,30 @@ def assert_held(log, since=ACT_TICK, what=""):
 
 
 def _save_with_kp22(n):
-    _set(n, "ctl.kp.j0", 22)
+    _set(n, "ctl.kp.j1", 22)
     assert n.param_op("save")[0] == 0
 
 
 RECONFIGURATIONS = {
-    "set_kp": ({ACT_TICK: lambda n: _set(n, "ctl.kp.j0", 25)}, None),
-    "set_elbow_gains": ({ACT_TICK: lambda n: _set(n, "ctl.kp.j1", 5),
-                         ACT_TICK + 1: lambda n: _set(n, "ctl.fb_kp.j1", 12),
-                         ACT_TICK + 500: lambda n: _set(n, "ctl.kp.j1", 20)}, None),
-    "load": ({ACT_TICK: lambda n: _set(n, "ctl.kp.j0", 30),
+    "set_kp": ({ACT_TICK: lambda n: _set(n, "ctl.kp.j1", 25)}, None),
+    "set_elbow_gains": ({ACT_TICK: lambda n: _set(n, "ctl.kp.j2", 5),
+                         ACT_TICK + 1: lambda n: _set(n, "ctl.fb_kp.j2", 12),
+                         ACT_TICK + 500: lambda n: _set(n, "ctl.kp.j2", 20)}, None),
+    "load": ({ACT_TICK: lambda n: _set(n, "ctl.kp.j1", 30),
               ACT_TICK + 200: lambda n: n.param_op("load")}, _save_with_kp22),
     "defaults": ({ACT_TICK: lambda n: n.param_op("defaults")}, _save_with_kp22),
     # a restore writes each changed parameter in turn (console `restore`)
     "restore": ({ACT_TICK + i: (lambda name, v: lambda n: _set(n, name, v))(name, v) for i, (name, v) in
-                 enumerate([("ctl.kp.j0", 18), ("ctl.kv.j0", 0.01), ("ctl.kp.j1", 15), ("ctl.bumpless_ms.j0", 80),
-                            ("ctl.vel_filter_hz.j1", 40), ("filter.cutoff_hz", 6), ("ctl.ka.j0", -0.002)])},
+                 enumerate([("ctl.kp.j1", 18), ("ctl.kv.j1", 0.01), ("ctl.kp.j2", 15), ("ctl.bumpless_ms.j1", 80),
+                            ("ctl.vel_filter_hz.j2", 40), ("filter.cutoff_hz", 6), ("ctl.ka.j1", -0.002)])},
                 None),
     "mode_request": ({ACT_TICK: lambda n: n.set_mode(protocol_all(), "pd"),
                       ACT_TICK + 300: lambda n: n.set_mode(1, "feedback")}, None),
-    "mode_parameter": ({ACT_TICK: lambda n: _set(n, "ctl.mode.j0", "pd_ff"),
-                        ACT_TICK + 300: lambda n: _set(n, "ctl.mode.j1", "hold")}, None),
+    "mode_parameter": ({ACT_TICK: lambda n: _set(n, "ctl.mode.j1", "pd_ff"),
+                        ACT_TICK + 300: lambda n: _set(n, "ctl.mode.j2", "hold")}, None),
     "shaper_on": ({ACT_TICK: lambda n: _set(n, "shaper.f1_hz", 1.07),
                    ACT_TICK + 1: lambda n: n.set_mode(protocol_all(), "shaped_fb"),
-                   ACT_TICK + 2: lambda n: _set(n, "ctl.kp.j0", 24)}, None),
+                   ACT_TICK + 2: lambda n: _set(n, "ctl.kp.j1", 24)}, None),
 }
 
 
@@ -125,8 +125,8 @@ def test_move_in_the_tick_of_a_reconfiguration_starts_at_the_held_target():
     later = (math.radians(50.0), math.radians(80.0))
 
     def set_and_move(n):
-        _set(n, "ctl.kp.j0", 25)
         _set(n, "ctl.kp.j1", 25)
+        _set(n, "ctl.kp.j2", 25)
         assert n.move(0, later[0], 500) == 0 and n.move(1, later[1], 500) == 0
     log, _ = run_scenario({ACT_TICK: set_and_move})
     for j in (0, 1):
@@ -148,15 +148,15 @@ def test_gain_change_mid_hold_is_bumpless():
     """Hold with a steady error (the arm held off its reference): a kp change makes no step
     in the command; the command moves to the new law's value with ctl.bumpless_ms."""
     node = SilNode()
-    assert node.set("ctl.rate_limit.j0", 0.5) == 0
-    tau = node.get("ctl.bumpless_ms.j0")
+    assert node.set("ctl.rate_limit.j1", 0.5) == 0
+    tau = node.get("ctl.bumpless_ms.j1")
     for k in range(50):                     # holds at 0 (the angle it starts at)
         _step(node, k, (0, 0))
     err = (40, 0)                           # 40 counts off the reference, steady
     for k in range(50, 600):
         before = _step(node, k, err)[0]
     assert before != 0
-    assert node.set("ctl.kp.j0", 40) == 0   # twice the gain
+    assert node.set("ctl.kp.j1", 40) == 0   # twice the gain
     after = [_step(node, k, err)[0] for k in range(600, 600 + 10 * int(tau))]
     assert abs(after[0] - before) <= 0.03 * abs(before) + 2, f"command step {before} -> {after[0]}"
     assert abs(after[-1] - 2 * before) <= 0.01 * abs(before) + 2
@@ -179,7 +179,7 @@ def test_reconfiguration_in_safe_state_keeps_the_joints_idle():
         node.step(k, [0, 0, 0], [0, 0, 0], valid=0)
         k += 1
     assert node.faults != 0
-    assert node.set("ctl.kp.j0", 30) == 0
+    assert node.set("ctl.kp.j1", 30) == 0
     for _ in range(50):                     # still where it was for a while
         _step(node, k, (0, 0))
         k += 1
@@ -212,14 +212,14 @@ def test_console_session_reconfigures_without_moving_the_arm(tmp_path):
         # the trace configuration is part of the saved record and the dump (load/restore keep it)
         c.trace_arm(["request"], signals=REF + ANG, length=2048, pretrigger=0, decimation=4)
         dump = tmp_path / "p.json"
-        s.execute(f"set ctl.kp.j0 22; save; dump {dump}")
+        s.execute(f"set ctl.kp.j1 22; save; dump {dump}")
         doc = json.loads(dump.read_text())
-        doc["params"]["ctl.kp.j1"] = 15.0
-        doc["params"]["ctl.ka.j0"] = -0.002
+        doc["params"]["ctl.kp.j2"] = 15.0
+        doc["params"]["ctl.ka.j1"] = -0.002
         dump.write_text(json.dumps(doc))
         c.trace_trigger()
-        s.execute(f"set ctl.kp.j0 25; set ctl.kv.j1 0.01; load; restore {dump}; mode all pd; "
-                  "mode 1 feedback; set ctl.mode.j0 hold")
+        s.execute(f"set ctl.kp.j1 25; set ctl.kv.j2 0.01; load; restore {dump}; mode all pd; "
+                  "mode 1 feedback; set ctl.mode.j1 hold")
         c.trace_wait_done(timeout=120)
         rec = c.trace_upload(timeout=120)
         s.execute("defaults")

@@ -66,10 +66,10 @@ def test_param_table_invariants():
         assert p.raw_min <= p.raw_default <= p.raw_max, p.name
         assert p.help
     # the names the SIL/CLI --set will use
-    for name in ("ctl.kp.j0", "ctl.ka.j1", "shaper.f1_hz", "filter.cutoff_hz", "sup.miss_limit",
-                 "amp.dac_per_unit.j0", "conv.enc_rad_per_count.j1", "trace.length"):
+    for name in ("ctl.kp.j1", "ctl.ka.j2", "shaper.f1_hz", "filter.cutoff_hz", "sup.miss_limit",
+                 "amp.dac_per_unit.j1", "conv.enc_rad_per_count.j2", "trace.length"):
         assert name in params.BY_NAME
-    assert params.expand("ctl.kp") == ["ctl.kp.j0", "ctl.kp.j1", "ctl.kp.j2"]
+    assert params.expand("ctl.kp") == ["ctl.kp.j1", "ctl.kp.j2", "ctl.kp.j3"]
     with pytest.raises(ValueError):
         params.lookup("ctl.kp")
     with pytest.raises(ValueError):
@@ -77,21 +77,21 @@ def test_param_table_invariants():
 
 
 def test_param_si_raw_conversion():
-    kp = params.lookup("ctl.kp.j0")
+    kp = params.lookup("ctl.kp.j1")
     assert kp.to_raw(20) == 20 << 16
     assert kp.from_raw(20 << 16) == 20
     with pytest.raises(ValueError):
         kp.to_raw(-1)
-    mode = params.lookup("ctl.mode.j0")
+    mode = params.lookup("ctl.mode.j1")
     assert mode.to_raw("composite") == 6 and mode.from_raw(6) == "composite"
     # the enum is ctl.h's ctl_mode_t (as flexarm.design.ctl_config names it)
     from flexarm.design import ctl_config
     assert mode.choices == ctl_config.MODES
-    assert params.lookup("ctl.profile.j0").choices == tuple(ctl_config.PROFILES)
+    assert params.lookup("ctl.profile.j1").choices == tuple(ctl_config.PROFILES)
     assert params.lookup("shaper.type").choices == tuple(ctl_config.SHAPER_TYPES)
     crc = params.lookup("node.schema_crc")
     assert crc.wire(0xFFFFFFFF) == -1 and crc.from_raw(-1) == 0xFFFFFFFF
-    enc = params.lookup("conv.enc_rad_per_count.j0")
+    enc = params.lookup("conv.enc_rad_per_count.j1")
     assert abs(enc.from_raw(enc.raw_default) * 7200 - 2 * 3.141592653589793) < 1e-6
 
 

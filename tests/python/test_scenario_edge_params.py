@@ -15,7 +15,7 @@ def test_acc_per_count_inverts_the_plant_adc(sensitivity, range_g):
     plant = sim_plant.make_plant("two_link", noise=False, accel_sensitivity=sensitivity,
                                  accel_range_g=range_g)
     params = scenario.edge_params(plant, {})
-    per_count = params["conv.acc_per_count.j0"]
+    per_count = params["conv.acc_per_count.j1"]
     sensor = Accelerometer(1e-3, range_g=range_g, sensitivity_v_per_g=sensitivity,
                            noise_density_g_rthz=0.0)
     accel = 0.8 * range_g * 9.80665          # inside the range: no clipping

@@ -143,7 +143,7 @@ def test_hil_plan_configures_by_name_and_retries_a_late_start():
     c = FakeClient()
     plan.configure(c)
     start = plan.start(c)
-    assert ("mode", 1, "composite") in c.calls and ("set", "ctl.kp.j0", plan.sc.node_params["ctl.kp.j0"]) in c.calls
+    assert ("mode", 1, "composite") in c.calls and ("set", "ctl.kp.j1", plan.sc.node_params["ctl.kp.j1"]) in c.calls
     assert ("trace_arm", ("move",), (0xF0, ("reference", 0), ("reference", 1)), scenarios.TRACE_DEPTH, 2) in c.calls
     assert ("set", "trace.stream", True) in c.calls            # drained while it runs
     at = [x for x in c.calls if x[0] == "move_at"]
@@ -161,7 +161,7 @@ def test_hil_plan_configures_by_name_and_retries_a_late_start():
     ("two_link", "shaped", "20,20", {"plant.theta2_deg": "-10", "ctl.shaper_per_joint": "1"}),
     ("one_link", "inversion_cl", "90", {"plant.encoder_cpr": "1048576"}),
     ("one_link", "inversion_cl", "90", {"plant.encoder_cpr": "1048576", "plant.load_scale": "2"}),
-    ("two_link", "composite", "20,20", {"shaper.modes.j0": "3", "shaper.modes.j1": "2"}),
+    ("two_link", "composite", "20,20", {"shaper.modes.j1": "3", "shaper.modes.j2": "2"}),
 ])
 def test_node_engine_equals_core_engine_bit_for_bit(plant, ctrl, move, sets):
     """SIL through node_step (the firmware node library) gives exactly the DAC codes of
@@ -220,23 +220,23 @@ def test_per_joint_shapers_are_node_parameters():
     cannot be shaped, refused in one line."""
     from flexarm.hil import plan as scenarios
     sc = scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"ctl.shaper_per_joint": "1"})
-    assert sc.node_params["shaper.modes.j0"] == 1 and sc.node_params["shaper.modes.j1"] == 2
+    assert sc.node_params["shaper.modes.j1"] == 1 and sc.node_params["shaper.modes.j2"] == 2
     assert [len(j.slew["modes"]) for j in sc.ctl_config.joints] == [1, 1]
     assert [j.slew["modes"][0][0] for j in sc.ctl_config.joints] == pytest.approx([1.07, 2.33], abs=1e-4)
     assert scenarios.hil_plan("two_link", "shaped", (20, 20), 1.0, ["ctl.shaper_per_joint=1"]).sc is not None
     whole = scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {})
-    assert whole.node_params["shaper.modes.j0"] == 7 and len(whole.ctl_config.joints[0].slew["modes"]) == 2
+    assert whole.node_params["shaper.modes.j1"] == 7 and len(whole.ctl_config.joints[0].slew["modes"]) == 2
     node = SilNode()
-    assert node.set("shaper.modes.j1", 4) == 0           # mode 3 only, and shaper.f3_hz = 0
+    assert node.set("shaper.modes.j2", 4) == 0           # mode 3 only, and shaper.f3_hz = 0
     assert node.set_mode(1, "shaped") == 2 and node.set_mode(0, "shaped") == 0
-    assert node.set_raw("shaper.modes.j1", 8) != 0       # out of range: the node checks too
+    assert node.set_raw("shaper.modes.j2", 8) != 0       # out of range: the node checks too
     with pytest.raises(UsageError, match="refused for joint 1"):
-        scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"shaper.modes.j1": "4"})
+        scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"shaper.modes.j2": "4"})
 
 
 def test_table_values_the_scenario_does_not_name_are_kept():
-    sc = scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"ctl.pos_max.j0": "1.5"})
-    assert sc.node_params["ctl.pos_max.j0"] == pytest.approx(1.5, abs=1e-8)
+    sc = scenario.make_scenario("two_link", "shaped", "20,20", 1.0, {"ctl.pos_max.j1": "1.5"})
+    assert sc.node_params["ctl.pos_max.j1"] == pytest.approx(1.5, abs=1e-8)
 
 
 def _endpoint_trace(endpoint_deg):

@@ -181,7 +181,7 @@ def _node_run(scenario, plant_name, settings, requests, ticks):
 def two_link_node_inputs(ticks=2500):
     """Two-link arm, velocity amplifiers: composite moves of both joints."""
     from flexarm_protocol import params as prm
-    composite = prm.lookup("ctl.mode.j0").choices.index("composite")
+    composite = prm.lookup("ctl.mode.j1").choices.index("composite")
     return _node_run(5, "two_link", [("node.joints", 2)],
                      [(0, 3, NODE_ALL, composite, 0),
                       (100, 2, 0, q(math.radians(45), 27), 1200),
@@ -191,8 +191,8 @@ def two_link_node_inputs(ticks=2500):
 def one_link_node_inputs(ticks=2500):
     """One-link arm, torque amplifier: the section-5 move under the inversion law."""
     from flexarm_protocol import params as prm
-    inv = prm.lookup("ctl.mode.j0").choices.index("inversion_cl")
-    return _node_run(6, "one_link", [("node.joints", 1), ("amp.type.j0", "torque")],
+    inv = prm.lookup("ctl.mode.j1").choices.index("inversion_cl")
+    return _node_run(6, "one_link", [("node.joints", 1), ("amp.type.j1", "torque")],
                      [(0, 3, 0, inv, 0), (100, 2, 0, q(math.pi / 2, 27), 2000)], ticks)
 
 

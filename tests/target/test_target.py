@@ -217,7 +217,7 @@ def test_cost_measured_every_tick(replays, name):
 
 
 def test_parameter_writes_at_rest_fit_in_half_a_tick(replays):
-    """The one-link node's start-up writes (node.joints, amp.type.j0) reconfigure the
+    """The one-link node's start-up writes (node.joints, amp.type.j1) reconfigure the
     controller in the tick where they arrive. Blocks whose parameters did not change are
     not designed again (no Butterworth, shaper or model design), so requests plus step
     stay under half of a 180 MHz tick (before: 199,480 instructions, 1.1 ms, a late tick)."""

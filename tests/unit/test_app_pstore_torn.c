@@ -18,7 +18,7 @@
 static node_t node_t1;
 static int32_t vals[3][PRM_COUNT];
 
-/* generation g: ctl.move_ms.j0..2 and sup.miss_limit changed from the defaults */
+/* generation g: ctl.move_ms.j1..2 and sup.miss_limit changed from the defaults */
 static void make_set(int32_t *v, int32_t g)
 {
     for (unsigned i = 0; i < PRM_COUNT; i++) {

@@ -171,7 +171,7 @@ class SilNode:
         return st, earliest.value
 
     def set_mode(self, joint, mode):
-        m = prm.lookup("ctl.mode.j0").choices.index(mode) if isinstance(mode, str) else mode
+        m = prm.lookup("ctl.mode.j1").choices.index(mode) if isinstance(mode, str) else mode
         return lib().node_set_mode(self._p, joint, m)
 
     def stop(self, mask=0x7):

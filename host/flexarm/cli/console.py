@@ -1,7 +1,7 @@
 """`flexarm console`: the interactive and scriptable tuning console (see `help` inside).
 
     flexarm console --channel vcan0                  interactive (history, tab completion)
-    flexarm console --channel vcan0 -c "set ctl.kp.j0 25; move 45 90; wait; capture; plot"
+    flexarm console --channel vcan0 -c "set ctl.kp.j1 25; move 45 90; wait; capture; plot"
     flexarm console --channel vcan0 session.txt      one command per line (or ;-separated)
 A script stops at the first error: one line on stderr, exit status 2.
 """

@@ -3,9 +3,9 @@
     from flexarm.client.node import Client
     with Client(channel="vcan0") as c:          # interface="socketcan" (or "virtual")
         info = c.discover()                      # NodeAbsent if no heartbeat / no answer
-        c.set("ctl.kp.j0", 25.0)                 # by name, SI units, range checked
-        c.get("ctl.kp.j0"), c.describe("ctl.kp.j0")
-        c.save(); c.load(); c.defaults(); c.get_saved("ctl.kp.j0")
+        c.set("ctl.kp.j1", 25.0)                 # by name, SI units, range checked
+        c.get("ctl.kp.j1"), c.describe("ctl.kp.j1")
+        c.save(); c.load(); c.defaults(); c.get_saved("ctl.kp.j1")
         c.mode(0, "composite"); c.move(0, 0.5, duration_s=2.0); c.stop(); c.clear()
         c.move_at([0, 1], tick); c.move(0, ..); c.move(1, ..)   # both start at `tick`
         c.status()                               # state, faults, modes, moving, tick
@@ -192,7 +192,7 @@ class Client:
         if (fresh or self.heartbeat is None) and not self._hb_event.wait(t):
             raise NodeAbsent(f"no heartbeat from node {self.node_id} within {t} s")
         hb = self.heartbeat
-        modes = prm.lookup("ctl.mode.j0").choices
+        modes = prm.lookup("ctl.mode.j1").choices
         return {"state": protocol.NODE_STATES.get(hb["State"], hb["State"]),
                 "fault_bits": hb["Faults"], "faults": protocol.fault_names(hb["Faults"]),
                 "modes": [modes[hb[f"ModeJ{j}"]] if hb[f"ModeJ{j}"] < len(modes) else hb[f"ModeJ{j}"]
@@ -285,7 +285,7 @@ class Client:
         return start_tick
 
     def mode(self, joint, mode):
-        choices = prm.lookup("ctl.mode.j0").choices
+        choices = prm.lookup("ctl.mode.j1").choices
         m = choices.index(mode) if isinstance(mode, str) and mode in choices else mode
         if not isinstance(m, int):
             raise ValueError(f"mode {mode!r}: one of {', '.join(choices)}")

@@ -320,12 +320,12 @@ def parse_joint(text, n_joints=3, allow_all=True):
 
 def _mode_setup(p):
     p.add_argument("joint", help="joint number or all")
-    p.add_argument("mode", help="|".join(prm.lookup("ctl.mode.j0").choices))
+    p.add_argument("mode", help="|".join(prm.lookup("ctl.mode.j1").choices))
 
 
 @command("mode", "set a joint's control mode", _mode_setup)
 def cmd_mode(s, a):
-    choices = prm.lookup("ctl.mode.j0").choices
+    choices = prm.lookup("ctl.mode.j1").choices
     if a.mode not in choices:
         raise ConsoleError(f"mode: {a.mode!r} is not one of {', '.join(choices)}")
     c = s.node()
@@ -396,14 +396,14 @@ def cmd_move(s, a):
     for j, t in enumerate(targets):
         if t is None:
             continue
-        lo, hi = c.get(f"ctl.pos_min.j{j}"), c.get(f"ctl.pos_max.j{j}")
+        lo, hi = c.get(f"ctl.pos_min.j{j + 1}"), c.get(f"ctl.pos_max.j{j + 1}")
         if not lo <= t <= hi:
             raise ConsoleError(f"move: joint {j} target {math.degrees(t):.2f} deg outside "
                                f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg (ctl.pos_min/max)")
     st = c.status()
     if st["state"] != "operational":
         raise ConsoleError(f"move: node is {st['state']} (faults: {', '.join(st['faults']) or 'none'}; clear?)")
-    dur = a.time if a.time is not None else c.get("ctl.move_ms.j0") / 1000.0
+    dur = a.time if a.time is not None else c.get("ctl.move_ms.j1") / 1000.0
     if not a.no_trace:
         arm_move_trace(s, c, a.record_s if a.record_s is not None else dur + 2.0)
     moved = {}

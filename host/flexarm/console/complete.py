@@ -47,7 +47,7 @@ def candidates(text):
     elif cmd == "mode" and pos == 1:
         pool = ["0", "1", "2", "all"]
     elif cmd == "mode" and pos == 2:
-        pool = list(prm.lookup("ctl.mode.j0").choices)
+        pool = list(prm.lookup("ctl.mode.j1").choices)
     elif cmd == "record" and pos == 1:
         pool = ["stop", "flexarm.log", "flexarm.blf"]
     else:

@@ -31,7 +31,7 @@ def run_identify(s, c, joint, amplitude, duration, png, stay=False):
     res = tuning.identify_node(c, joint, amplitude, duration, return_to_start=not stay)
     s.identification = res
     f, mag = res["spectrum"]
-    names = [f"tip_acc.j{j}" for j in range(mag.shape[1])]
+    names = [f"tip_acc.j{j + 1}" for j in range(mag.shape[1])]
     path = plots.spectrum(f, mag, res["modes"], png, names,
                           title=f"identification: joint {joint} pulse "
                                 f"{res['amplitude_rad']:.3f} rad / {res['duration_s']:.2f} s")
@@ -152,7 +152,7 @@ def _verify(s, a, c):
     plant = [(m["frequency_hz"], m["damping_ratio"]) for m in s.identification["modes"]] \
         if s.identification else modes
     start = tuning.read_angles(c, n)
-    saved_modes = [c.get(f"ctl.mode.j{j}") for j in range(n)]
+    saved_modes = [c.get(f"ctl.mode.j{j + 1}") for j in range(n)]
     from flexarm.console.commands import arm_move_trace
     runs = {}
     try:
@@ -171,7 +171,7 @@ def _verify(s, a, c):
             tuning.wait_idle(c, 60.0)
     finally:
         for j in range(n):
-            if c.get(f"ctl.mode.j{j}") != saved_modes[j]:
+            if c.get(f"ctl.mode.j{j + 1}") != saved_modes[j]:
                 tuning.set_mode(c, j, saved_modes[j])
     t_end = {"unshaped": a.time, "shaped": a.time + seq["duration_s"]}
     measured, rms = [], {}

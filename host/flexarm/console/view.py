@@ -57,7 +57,7 @@ def render(snap, n, bus_load):
     v = snap["values"]
     for j in range(n):
         def g(k, scale=1.0, fmt="{:.3f}"):
-            x = v.get(f"{k}.j{j}")
+            x = v.get(f"{k}.j{j + 1}")
             return "-" if x is None else fmt.format(x * scale)
         t.add_row(str(j), g("angle", 180 / math.pi), g("reference", 180 / math.pi), g("command"),
                   g("tip_acc"), str(snap["status"]["modes"][j]), str(snap["status"]["moving"][j]))

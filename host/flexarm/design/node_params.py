@@ -32,12 +32,12 @@ def device_params(plant):
     out = {"node.joints": plant.joint_count}
     for j in range(plant.joint_count):
         cpr = cfg.get("encoder_cpr") or cfg.get(f"encoder_cpr_{j + 1}")
-        out[f"conv.enc_rad_per_count.j{j}"] = lookup(f"conv.enc_rad_per_count.j{j}").to_raw(2 * math.pi / cpr)
+        out[f"conv.enc_rad_per_count.j{j + 1}"] = lookup(f"conv.enc_rad_per_count.j{j + 1}").to_raw(2 * math.pi / cpr)
         amp = plant.amplifier_modes[j]
-        out[f"amp.type.j{j}"] = 0 if amp == "velocity" else 1
+        out[f"amp.type.j{j + 1}"] = 0 if amp == "velocity" else 1
         key = "velocity_per_volt" if amp == "velocity" else "torque_per_volt"
         per_volt = cfg.get(f"{key}_{j + 1}", cfg.get(key))
-        out[f"amp.dac_per_unit.j{j}"] = lookup(f"amp.dac_per_unit.j{j}").to_raw(DAC_FS / DAC_V / per_volt)
+        out[f"amp.dac_per_unit.j{j + 1}"] = lookup(f"amp.dac_per_unit.j{j + 1}").to_raw(DAC_FS / DAC_V / per_volt)
     return out
 
 

@@ -45,8 +45,8 @@ SETTLED_FROM_S = {0: 0.6, 1: 0.5}
 
 def _sets(joint, ka_si):
     if joint == 0:
-        return "20,0", {"plant.elbow_locked": "1", "plant.theta2_deg": "-90", "ctl.ka.j0": repr(ka_si)}
-    return "0,20", {"plant.theta2_deg": "-20", "ctl.ka.j0": "0", "ctl.ka.j1": repr(ka_si)}
+        return "20,0", {"plant.elbow_locked": "1", "plant.theta2_deg": "-90", "ctl.ka.j1": repr(ka_si)}
+    return "0,20", {"plant.theta2_deg": "-20", "ctl.ka.j1": "0", "ctl.ka.j2": repr(ka_si)}
 
 
 def sweep(joint, multiples=None, duration_s=RUN_S):
@@ -74,9 +74,9 @@ def kp_sweep(joint, multiples=KP_MULTIPLES, duration_s=KP_RUN_S):
     out = []
     for mult in multiples:
         move, sets = _sets(joint, 0.0)
-        sets = {**sets, "ctl.ka": "0", f"ctl.fb_kp.j{joint}": repr(mult * mapped)}
-        sets.pop(f"ctl.ka.j{joint}", None)
-        sets.pop("ctl.ka.j0", None)
+        sets = {**sets, "ctl.ka": "0", f"ctl.fb_kp.j{joint + 1}": repr(mult * mapped)}
+        sets.pop(f"ctl.ka.j{joint + 1}", None)
+        sets.pop("ctl.ka.j1", None)
         tr = sil.run(scenario.make_scenario("two_link", "feedback", move, duration_s, sets))
         err = _tip_angle_deg(tr, joint) - (20.0 if joint == 0 else 0.0)
         outside = np.nonzero(np.abs(err) > SETTLE_BAND_DEG)[0]

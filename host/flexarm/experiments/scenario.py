@@ -13,7 +13,7 @@ Overrides (`--set KEY=VALUE`):
   ctl.NAME=VALUE     the node's parameter table (protocol/params.toml): ctl.kp, ctl.kv,
                      ctl.ka, ctl.eta, ctl.move_ms, shaper.*, filter.* (also without the
                      `ctl.` prefix for shaper.*/filter.*); `ctl.kp=V` sets every joint,
-                     `ctl.kp.j1=V` one joint. Values go through the table's range check
+                     `ctl.kp.j2=V` one joint. Values go through the table's range check
                      and Q format (what a PARAM_SET over CAN would store).
   Controller keys the table does not (yet) hold, SIL/HIL scenario level:
     ctl.kff_a[.jN]      acceleration feed-forward gain (kg m^2 or s), pd_ff
@@ -188,7 +188,7 @@ def parse_move(text, joints):
 
 
 def _table_key(key):
-    """User key -> parameter table name(s) (ctl.kp -> ctl.kp.j0..; shaper.* as is)."""
+    """User key -> parameter table name(s) (ctl.kp -> ctl.kp.j1..; shaper.* as is)."""
     name = key[4:] if key.startswith("ctl.") and key[4:].split(".")[0] in ("shaper", "filter") else key
     try:
         return prm.expand(name)
@@ -285,7 +285,7 @@ def _rate_choice(controller, extra):
 
 
 def _extra(extra, name, j, default, conv=float):
-    for key in (f"{name}.j{j}", name):
+    for key in (f"{name}.j{j + 1}", name):
         if key in extra:
             try:
                 return conv(extra[key])
@@ -323,7 +323,7 @@ def edge_params(plant, table):
                 "conv.acc_per_count": G * ACCEL_ADC_FULL_SCALE_V / (c["accel_sensitivity"] * 32767.0),
                 "amp.dac_per_unit": 3276.7 / per_volt}
         for name, v in vals.items():
-            _put(out, table, f"{name}.j{j}", v)
+            _put(out, table, f"{name}.j{j + 1}", v)
     return out
 
 
@@ -344,14 +344,14 @@ def plausibility_params(plant, params, table, move_deg):
     default_max = prm.lookup("sup.follow_max").default
     follow_max = default_max
     for j in range(plant.joint_count):
-        if params[f"ctl.profile.j{j}"] == "step":   # the whole move is following error at once
+        if params[f"ctl.profile.j{j + 1}"] == "step":   # the whole move is following error at once
             follow_max = max(follow_max, abs(math.radians(move_deg[j])) + default_max)
     _put(out, table, "sup.follow_max", min(follow_max, prm.lookup("sup.follow_max").max))
     return out
 
 
 def _profile(extra, table, j, default):
-    p = table.get(f"ctl.profile.j{j}", default)
+    p = table.get(f"ctl.profile.j{j + 1}", default)
     if p not in PROFILES:
         raise UsageError(f"--set ctl.profile={p}: must be one of {', '.join(PROFILES)}")
     return p
@@ -360,9 +360,9 @@ def _profile(extra, table, j, default):
 def _joint_params(params, table, j, controller, shaper_modes=SHAPER_ALL_MODES, **vals):
     """The per-joint controller parameters of the table (names as protocol/params.toml)."""
     for key, v in vals.items():
-        _put(params, table, f"ctl.{key}.j{j}", v)
-    _put(params, table, f"shaper.modes.j{j}", shaper_modes)
-    params[f"ctl.mode.j{j}"] = controller
+        _put(params, table, f"ctl.{key}.j{j + 1}", v)
+    _put(params, table, f"shaper.modes.j{j + 1}", shaper_modes)
+    params[f"ctl.mode.j{j + 1}"] = controller
 
 
 def _user_table_rest(params, table):
@@ -377,7 +377,7 @@ def joint_config(params, j):
     them onto ctl_params_t (nctl_build): accfb always on; the shaper convolves the modes
     with shaper.fi_hz > 0 that shaper.modes.jN selects, and is on when shaper.f1_hz > 0
     and it has a mode."""
-    g = lambda name: params[f"{name}.j{j}"]  # noqa: E731
+    g = lambda name: params[f"{name}.j{j + 1}"]  # noqa: E731
     mask = int(g("shaper.modes"))
     modes = [(params[f"shaper.f{i}_hz"], params[f"shaper.z{i}"]) for i in (1, 2, 3)
              if params[f"shaper.f{i}_hz"] > 0 and (mask >> (i - 1)) & 1]
@@ -404,8 +404,8 @@ def _global_params(params, table, shaper_modes, impulses, filt):
 
 
 def _moves(params, start, move_deg):
-    return [Move(j, start[j], start[j] + math.radians(move_deg[j]), int(params[f"ctl.move_ms.j{j}"]),
-                 params[f"ctl.profile.j{j}"]) for j in range(len(start))]
+    return [Move(j, start[j], start[j] + math.radians(move_deg[j]), int(params[f"ctl.move_ms.j{j + 1}"]),
+                 params[f"ctl.profile.j{j + 1}"]) for j in range(len(start))]
 
 
 def _two_link(plant, controller, move_deg, table, extra):
@@ -485,7 +485,7 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
     tacho = _rate_choice(controller, extra) == "tacho"
     if tacho:   # the joint rate from the tachometer: volts per rad/s into the +-10 V ADC
         _put(params, table, "node.aux_enable", True)
-        _put(params, table, "conv.tach_per_count.j0", 10.0 / 32767.0 / plant.config["tacho_v_per_rad_s"])
+        _put(params, table, "conv.tach_per_count.j1", 10.0 / 32767.0 / plant.config["tacho_v_per_rad_s"])
     _user_table_rest(params, table)
     if inv is not None:
         _inversion_table(params, inv)

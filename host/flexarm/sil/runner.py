@@ -51,7 +51,7 @@ class EdgeConverter:
         raw = {}
         for name in ("conv.enc_rad_per_count", "conv.enc_offset", "conv.acc_per_count", "conv.acc_offset",
                      "amp.dac_per_unit", "amp.dac_limit", "amp.type"):
-            full = f"{name}.j{joint}"
+            full = f"{name}.j{joint + 1}"
             p = prm.lookup(full)
             v = node_params.get(full, p.default)
             raw[name] = p.to_raw(v)
@@ -84,8 +84,8 @@ class SilRun:
         self.ctl = core_ctl.Controller(scenario.ctl_config)
         self.edges = [EdgeConverter(scenario.node_params, j) for j in range(self.plant.joint_count)]
         self.recorder = TraceRecorder(self.plant, _meta(scenario, self.plant, "core"))
-        self.tach_per_count = [prm.lookup(f"conv.tach_per_count.j{j}").to_raw(
-            scenario.node_params.get(f"conv.tach_per_count.j{j}", prm.lookup(f"conv.tach_per_count.j{j}").default))
+        self.tach_per_count = [prm.lookup(f"conv.tach_per_count.j{j + 1}").to_raw(
+            scenario.node_params.get(f"conv.tach_per_count.j{j + 1}", prm.lookup(f"conv.tach_per_count.j{j + 1}").default))
             for j in range(self.plant.joint_count)]
 
     def _modal(self, inp):
@@ -146,7 +146,7 @@ class NodeRun:
         self.node = node = SilNode()
         n = self.plant.joint_count
         for j in range(n):
-            self._set(f"ctl.mode.j{j}", "idle")
+            self._set(f"ctl.mode.j{j + 1}", "idle")
         for name, value in scenario.node_params.items():
             if not name.startswith("ctl.mode."):
                 self._set(name, value)

@@ -52,7 +52,7 @@ def signal_name(sig_id):
         return "tick"
     kinds = {v: k for k, v in protocol.SIG_KINDS.items()}
     kind = kinds.get(sig_id & 0xF)
-    return f"{kind}.j{sig_id >> 4}" if kind else f"sig{sig_id}"
+    return f"{kind}.j{(sig_id >> 4) + 1}" if kind else f"sig{sig_id}"
 
 
 def record_to_si(client, record, decimation=1, pre=0):
@@ -67,7 +67,7 @@ def record_to_si(client, record, decimation=1, pre=0):
         name = signal_name(sid)
         kind = name.split(".")[0]
         j = sid >> 4
-        amp = client.get(f"amp.type.j{j}") if kind == "command" and j < 3 else "velocity"
+        amp = client.get(f"amp.type.j{j + 1}") if kind == "command" and j < 3 else "velocity"
         raw = np.asarray(record["data"][c], dtype=float)
         out[name] = raw * signal_scale(kind, amp)
         units[name] = {"angle": "rad", "reference": "rad", "tip_acc": "m/s^2",
@@ -138,14 +138,14 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
     if any(st["moving"]):
         raise ValueError("identify: a joint is moving")
     start = wait_at_rest(client, n)
-    touched = [f"ctl.{k}.j{j}" for j in range(n) for k in ("mode", "kp", "ka")]
+    touched = [f"ctl.{k}.j{j + 1}" for j in range(n) for k in ("mode", "kp", "ka")]
     saved = _snapshot(client, touched + _trace_names())
     try:
         # the node holds every joint where it is through these writes (ctl_reconfigure, ctl.h)
         for j in range(n):
-            client.set(f"ctl.kp.j{j}", 0.0)
-            client.set(f"ctl.ka.j{j}", 0.0)
-            client.set(f"ctl.mode.j{j}", "pd_ff")
+            client.set(f"ctl.kp.j{j + 1}", 0.0)
+            client.set(f"ctl.ka.j{j + 1}", 0.0)
+            client.set(f"ctl.mode.j{j + 1}", "pd_ff")
         sigs = [("tip_acc", j) for j in range(min(n, 2))] + [("command", joint), ("angle", joint)]
         client.trace_arm(["move"], signals=sigs, length=TRACE_LEN, pretrigger=PRE, decimation=1)
         client.move(joint, start[joint] + amplitude_rad, duration_s)
@@ -156,9 +156,9 @@ def identify_node(client, joint, amplitude_rad=None, duration_s=None, max_veloci
         _restore(client, saved)
     import numpy as np
     si = record_to_si(client, rec, 1, PRE)
-    acc = np.column_stack([si["signals"][f"tip_acc.j{j}"] for j in range(min(n, 2))])
+    acc = np.column_stack([si["signals"][f"tip_acc.j{j + 1}"] for j in range(min(n, 2))])
     t0 = PRE / FS          # the move starts at sample PRE
-    excitation = si["signals"].get(f"command.j{joint}")
+    excitation = si["signals"].get(f"command.j{joint + 1}")
     from flexarm.tuning import ident  # scipy: imported when needed (CLI start-up time)
     res = ident.identify(acc, FS, t0 + duration_s + settle_s, excitation_v=excitation)
     if return_to_start:
