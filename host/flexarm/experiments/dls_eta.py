@@ -201,7 +201,10 @@ def plot(result, path):
               "sampled_tacho": ("tab:blue", "^-")}
     titles = {"nominal": "section-5 arm, no passive damping (F = 0)",
               "damped": "arm with the paper's passive damping f = 0.2 sqrt(k)\n(not in the law's model)"}
-    for ax, (arm, data) in zip(axes, result["map"].items()):
+    order = [a for a in ("nominal", "damped") if a in result["map"]] + \
+        [a for a in result["map"] if a not in ("nominal", "damped")]
+    for ax, arm in zip(axes, order):
+        data = result["map"][arm]
         for label, d in data["loops"].items():
             color, st = styles[label]
             ax.semilogx(fs, np.asarray(d["eta_max_m"]) / FT, st, color=color, ms=4, label=result["labels"][label])
@@ -215,10 +218,10 @@ def plot(result, path):
         ax.grid(True, which="both", alpha=0.3)
         ax.set_ylim(0, 1.0)
     axes[0].set_ylabel("largest stable eta (ft)")
-    axes[-1].legend(fontsize=7, loc="lower right")
+    axes[-1].legend(fontsize=7, loc="lower right")   # the damped panel: nothing below 0.5 ft there
     zero = [f for f, e in zip(fs, result["map"].get("nominal", {}).get("loops", {}).get("paper_estimate", {})
                               .get("eta_max_m", [])) if e == 0.0]
-    if zero:
+    if zero and order and order[0] == "nominal":
         axes[0].annotate(f"<= {max(zero):.0f} Hz: even the joint output (eta = 0)\ngrows faster than the tolerance "
                          "(undamped modes)", (fs[0], 0.3), fontsize=7, va="bottom")
     fig.suptitle(f"closed-loop inversion at a link point: stable = no eigenvalue of the sampled loop growing "
