@@ -134,6 +134,17 @@ def gen_prm_c(params, crc):
         h.append(f"#define PRM_{c_ident(e['name'])} {i}u")
     for e in params:
         h.append(f"#define PRM_ID_{c_ident(e['name'])} 0x{e['id']:04X}u")
+    h += ["", "/* Choices of the enum parameters (raw value = index): PRM_CHOICE_<NAME>_<CHOICE>,"
+          " NAME without .jN; PRM_CHOICES_<NAME> how many. */"]
+    seen = set()
+    for e in params:
+        base = e["name"].rsplit(".", 1)[0] if e["joint"] is not None or e["mode"] is not None else e["name"]
+        if e["type"] != "enum" or base in seen:
+            continue
+        seen.add(base)
+        h.append(f"#define PRM_CHOICES_{c_ident(base)} {len(e['choices'])}u")
+        for i, choice in enumerate(e["choices"]):
+            h.append(f"#define PRM_CHOICE_{c_ident(base)}_{c_ident(choice)} {i}u")
     h += ["", "#endif /* PRM_TABLE_H */", ""]
     c = [f"/* prm_table.c - {HEADER_NOTE.replace('flexarm.dbc', 'params.toml')} */",
          '#include "prm_table.h"', "",

@@ -2,6 +2,18 @@
 
 #include "fx_signals.h"
 
+/* shaper.type (the parameter table's choices, the one list of shaper types) is passed to the
+ * core as the shaper_type_t value: the two must name the same types in the same order */
+#define NCTL_SAME(a, b) ((unsigned)(a) == (unsigned)(b))
+typedef char nctl_shaper_types_match[NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_NIMPULSE, SHAPER_NIMPULSE) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_MZV, SHAPER_MZV) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_EI, SHAPER_EI) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_ZV, SHAPER_ZV) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_ZVD, SHAPER_ZVD) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_2HUMP_EI, SHAPER_EI2) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_3HUMP_EI, SHAPER_EI3) &&
+                                     NCTL_SAME(PRM_CHOICES_SHAPER_TYPE, SHAPER_TYPE_COUNT) ? 1 : -1];
+
 void nctl_init(nctl_t *c)
 {
     ctl_init(&c->ctl);

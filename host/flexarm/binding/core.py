@@ -12,6 +12,7 @@ Stable API (other modules build on it):
   lib(), declare(name, restype, argtypes), lib_path(), CoreLibraryMissing
   to_q(value, q, bits=32), from_q(raw, q), to_w56(value), from_w56(raw)
   fx_exp_q, fx_sqrt_q, fx_div_q, fx_mul_q, fx_sin_q30, fx_cos_q30, fx_atan2_q27, fx_w56(name, *raw)
+  shaper_type_info(type) -> (impulses or None, zeta limit); SHAPER_TYPES (the table's choices)
   shaper_design(modes, n, type, fs_hz) -> dict; Shaper(initial).configure/install/step/run/reset/sequence,
       .duration_ticks, .centroid_ticks; ShaperError(.code), ShaperMode, ShaperSeq, ShaperState
   butter_design(order, cutoff_hz, fs_hz) -> [(b0, b1, b2, a1, a2) raw Q30]; sos_to_float(sections);
@@ -24,6 +25,7 @@ import os
 from pathlib import Path
 
 from flexarm_protocol.cli import UsageError
+from flexarm_protocol import params as prm
 from flexarm import REPO_ROOT
 
 LIB_ENV = "FLEXARM_CORE_LIB"
@@ -134,12 +136,14 @@ def fx_w56(name, *args):
 SHAPER_HISTORY = 4096
 SHAPER_MAX_IMPULSES = 128
 SHAPER_MAX_MODES = 4
-SHAPER_TYPES = {"nimpulse": 0, "mzv": 1, "ei": 2}
+# shaper_type_t values are the indices of the parameter table's shaper.type choices
+# (protocol/params.toml, the one list of shaper types)
+SHAPER_TYPES = {name: i for i, name in enumerate(prm.lookup("shaper.type").choices)}
 SHAPER_STATUS = {
     0: "ok",
-    1: "damping ratio outside [0, 0.99)",
+    1: "damping ratio outside the type's range",
     2: "frequency not positive or above fs/4",
-    3: "impulse count invalid for this shaper type",
+    3: "impulse count outside 2..16 (nimpulse)",
     4: f"total duration longer than the history buffer ({SHAPER_HISTORY - 1} ticks)",
     5: f"more than {SHAPER_MAX_IMPULSES} impulses after convolution",
     6: f"need 1 to {SHAPER_MAX_MODES} modes",
@@ -211,6 +215,20 @@ def _seq_dict(seq, fs_hz):
         "centroid_ticks": seq.centroid_q16 / 65536,
         "centroid_s": seq.centroid_q16 / 65536 / fs_hz,
     }
+
+
+def shaper_type_info(shaper_type):
+    """(impulses per mode or None for the N-impulse type, first refused damping ratio as the
+    core's Q30 limit / 2^30) of a type, from the C core (shaper_type_info)."""
+    if shaper_type not in SHAPER_TYPES:
+        raise ShaperError(7)
+    n = ctypes.c_uint32()
+    lim = ctypes.c_int32()
+    fn = declare("shaper_type_info", ctypes.c_bool,
+                 [ctypes.c_int, ctypes.POINTER(ctypes.c_uint32), ctypes.POINTER(ctypes.c_int32)])
+    if not fn(SHAPER_TYPES[shaper_type], ctypes.byref(n), ctypes.byref(lim)):
+        raise ShaperError(7)
+    return (int(n.value) or None), lim.value / 2**30
 
 
 def shaper_design(modes, n, shaper_type="nimpulse", fs_hz=1000):

@@ -69,8 +69,11 @@ def _shaper_setup(p):
                    help="design (print), apply (write to the node), verify (shaped vs unshaped move), show")
     p.add_argument("--mode", action="append", default=[], metavar="F:ZETA",
                    help="mode (default: the last identification)")
-    p.add_argument("--impulses", type=int, default=2, help="impulses per mode (default 2, as the paper)")
-    p.add_argument("--type", default="nimpulse", choices=["nimpulse", "mzv", "ei"])
+    p.add_argument("--impulses", type=int, default=2,
+                   help="impulses per mode of the nimpulse type (default 2, as the paper); the other types "
+                        "have their own count")
+    p.add_argument("--type", default="nimpulse", choices=list(core.SHAPER_TYPES),
+                   help="shaper type (the parameter table's shaper.type choices; default nimpulse)")
     p.add_argument("--move", default="45,90", help="verify: joint displacements (deg, relative)")
     p.add_argument("--time", type=float, default=1.0, help="verify: move duration (s)")
     p.add_argument("--png", default="flexarm-shaper.png", help="V(f) / verify plot (PNG)")

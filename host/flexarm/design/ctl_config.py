@@ -8,12 +8,15 @@ same configuration rounded to what the firmware holds, for the double twin
 """
 from dataclasses import dataclass, field, replace
 
+from flexarm_protocol import params as prm
+
 MODES = ("idle", "hold", "pd", "pd_ff", "feedback", "shaped", "composite", "shaped_fb", "inversion_ol",
          "inversion_cl")
 MODE_ID = {name: i for i, name in enumerate(MODES)}
 PROFILES = {"step": 0, "cycloid": 1, "pulse": 2, "quintic": 3}
 AMPS = {"velocity": 0, "torque": 1}
-SHAPER_TYPES = {"nimpulse": 0, "mzv": 1, "ei": 2}
+# the parameter table's shaper.type choices are the one list of shaper types (shaper.h values)
+SHAPER_TYPES = {name: i for i, name in enumerate(prm.lookup("shaper.type").choices)}
 CMD_Q = {"velocity": 24, "torque": 20}
 KA_Q = 20
 

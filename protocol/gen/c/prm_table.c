@@ -88,7 +88,7 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x04E0u, 0u, 0u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j0 */
     {0x04E1u, 0u, 0u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j1 */
     {0x04E2u, 0u, 0u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j2 */
-    {0x0500u, 3u, 4u, 0u, 0, 2, 0}, /* shaper.type */
+    {0x0500u, 3u, 4u, 0u, 0, 6, 0}, /* shaper.type */
     {0x0501u, 1u, 4u, 0u, 2, 16, 2}, /* shaper.impulses */
     {0x0502u, 0u, 4u, 16u, 0, 16384000, 70124}, /* shaper.f1_hz */
     {0x0503u, 0u, 4u, 30u, 0, 1052266988, 118111601}, /* shaper.z1 */
