@@ -49,11 +49,12 @@
  * longer than the history buffer (SHAPER_HISTORY - 1 ticks), too many impulses
  * after convolution, fs outside [1, SHAPER_FS_MAX].
  *
- * Sizes: sizeof(shaper_t) is about 18 KB (history 4096 x int32 + one sequence).
+ * Sizes: sizeof(shaper_t) is about 19 KB (history 4096 x int32, one sequence, the parts of
+ * shaper_switch); shaper_job_t about 5.3 KB.
  *
  * Memory and reentrancy: the design-time workspace of shaper_design, shaper_configure,
- * shaper_check and shaper_install (about 4.4 KB: convolution amplitudes, rounding
- * remainders, one candidate sequence) is ONE module-static scratch area, not stack, so
+ * shaper_check and shaper_install (about 7.4 KB: one design job, one candidate sequence)
+ * is ONE module-static scratch area, not stack, so
  * that a parameter write stays within the firmware's 4 KB tick-path stack. These four
  * functions are therefore not reentrant: call them from one context at a time (the
  * firmware designs only from its parameter service, never from an interrupt).
@@ -82,6 +83,8 @@
 #define SHAPER_MAX_N 16u          /* impulses per mode, N-impulse type */
 #define SHAPER_MAX_IMPULSES 128u  /* after convolution of all modes */
 #define SHAPER_FS_MAX 100000u     /* Hz */
+#define SHAPER_MAX_PARTS 4u       /* earlier sequences still shaping after shaper_switch */
+#define SHAPER_PART_MAX_IMPULSES 32u /* impulses of a sequence that goes on as a part */
 #define SHAPER_ZETA_MAX_Q30 1063004406 /* first Q30 value >= 0.99 (refused) */
 /* first refused damping ratio (Q30) of the fitted EI types: round(limit 2^30) + 1 */
 #define SHAPER_EI_ZETA_LIMIT_Q30 429496731  /* EI: zeta <= 0.4 */
@@ -111,7 +114,9 @@ typedef enum {
     SHAPER_E_MODES = 6,     /* no mode, or more than SHAPER_MAX_MODES */
     SHAPER_E_TYPE = 7,      /* unknown shaper type */
     SHAPER_E_FS = 8,        /* sample rate 0 or above SHAPER_FS_MAX */
-    SHAPER_E_SEQUENCE = 9   /* a given sequence is malformed (shaper_install) */
+    SHAPER_E_SEQUENCE = 9,  /* a given sequence is malformed (shaper_install, shaper_switch) */
+    SHAPER_E_BUSY = 10,     /* shaper_switch: SHAPER_MAX_PARTS earlier sequences still shaping */
+    SHAPER_BUSY = 11        /* shaper_job_run: the design is not finished yet (not an error) */
 } shaper_status_t;
 
 typedef struct {
@@ -129,13 +134,54 @@ typedef struct {
     uint32_t centroid_q16;                  /* sum(amp * tick) / 2^30: lag, ticks, Q16 */
 } shaper_seq_t;
 
+/* An earlier sequence that still shapes the increments pushed while it was the active one
+ * (shaper_switch): segment [from, hi] of the sample indices, reference base subtracted. */
+typedef struct {
+    uint32_t count;
+    uint32_t tick[SHAPER_PART_MAX_IMPULSES];
+    int32_t amp_q30[SHAPER_PART_MAX_IMPULSES];
+    uint32_t duration_ticks;
+    bool bounded;                    /* false: no lower end (the first sequence since the reset) */
+    uint32_t from;                   /* first sample index of its segment (bounded) */
+    uint32_t hi;                     /* last sample index of its segment */
+    int32_t base;                    /* reference before its segment (0 unbounded) */
+    int32_t top;                     /* reference at hi minus base: its contribution once past hi */
+} shaper_part_t;
+
 typedef struct {
     shaper_seq_t seq;                /* active sequence */
     int32_t hist[SHAPER_HISTORY];    /* unshaped reference, ring buffer (any Q) */
     uint32_t head;                   /* index of the next sample to write */
     int32_t fill;                    /* value of every entry not written since the reset */
     uint32_t valid;                  /* samples written since the reset, 0..SHAPER_HISTORY */
+    /* switched sequences (shaper_switch); none since the reset: the plain convolution */
+    uint32_t pushed;                 /* samples pushed since the reset (sample index of the next) */
+    int32_t last;                    /* newest sample (fill after the reset) */
+    uint32_t still;                  /* pushes equal to the one before, up to SHAPER_HISTORY */
+    int64_t offset;                  /* contributions of retired sequences (constant) */
+    bool cur_bounded;                /* the active sequence shapes from cur_from on */
+    uint32_t cur_from;
+    int32_t cur_base;
+    uint32_t n_parts;
+    shaper_part_t part[SHAPER_MAX_PARTS];
 } shaper_t;
+
+/* The design as a resumable job (shaper_job_*): every field is internal. */
+typedef struct {
+    uint8_t type, n, n_modes, phase;
+    uint32_t fs_hz;
+    shaper_mode_t modes[SHAPER_MAX_MODES];
+    int32_t status;
+    uint32_t steps, m, i, count, qn;
+    int32_t e_k;
+    uint32_t e_n;
+    int64_t zeta, x, y, inv_d, half_q24, t1_q24, k, e_r, e_sum, e_term, binom, total, sum_w, diff;
+    int64_t qt[SHAPER_MAX_N];        /* one mode's sequence: times ticks Q24, amplitudes W56 */
+    int64_t qa[SHAPER_MAX_N];
+    int64_t amp[SHAPER_MAX_IMPULSES]; /* W56, convolution workspace */
+    int64_t rem[SHAPER_MAX_IMPULSES]; /* rounding remainders */
+    shaper_seq_t out;
+} shaper_job_t;
 
 /* Impulses per mode of a type (0: the n given to the design, SHAPER_NIMPULSE) and the
  * first refused damping ratio in Q30 (the type takes [0, limit)); false for an unknown type
@@ -178,5 +224,33 @@ int32_t shaper_step(shaper_t *s, int32_t r);
 /* Active shaper: total duration in ticks and centroid lag in ticks, Q16. */
 uint32_t shaper_duration_ticks(const shaper_t *s);
 uint32_t shaper_centroid_q16(const shaper_t *s);
+
+/* Switch to another sequence without a jump: the samples pushed from now on have their
+ * increments shaped by seq, those pushed before keep the sequence that was active when they
+ * came (y = sum over segments of that segment's sequence convolved with the segment's part
+ * of the reference). A constant reference therefore still comes out exactly, the shaped
+ * output is continuous, and it ends exactly at the reference once every sequence has seen
+ * it constant. The previous sequence goes on as a part (at most SHAPER_MAX_PARTS, with at
+ * most SHAPER_PART_MAX_IMPULSES impulses) unless it has seen a constant over its whole span
+ * (at rest), when it is folded into a constant. seq is checked as shaper_install does.
+ * Returns SHAPER_OK, SHAPER_E_SEQUENCE/SHAPER_E_DURATION or SHAPER_E_BUSY (no room for the
+ * previous sequence); on error nothing changes. shaper_reset drops every part. O(count). */
+shaper_status_t shaper_switch(shaper_t *s, const shaper_seq_t *seq);
+
+/* Pushes of a constant after which the output is that constant (0: at rest now). */
+uint32_t shaper_rest_in(const shaper_t *s);
+
+/* Resumable design: shaper_design split into steps of at most one W56 division (or as many
+ * multiplies and compares), so that a design can be spread over control ticks. start takes
+ * the same arguments as shaper_design (copied); run executes up to `steps` steps and returns
+ * SHAPER_BUSY while unfinished, then the design's status (SHAPER_OK or the shaper_design error)
+ * on every later call. shaper_job_seq: the sequence once SHAPER_OK (NULL before / on error);
+ * shaper_job_steps: steps executed. The result equals shaper_design's bit for bit (shaper_design
+ * runs this job to completion). Reentrant per job. */
+void shaper_job_start(shaper_job_t *job, shaper_type_t type, const shaper_mode_t *modes, uint32_t n_modes,
+                      uint32_t n, uint32_t fs_hz);
+shaper_status_t shaper_job_run(shaper_job_t *job, uint32_t steps);
+const shaper_seq_t *shaper_job_seq(const shaper_job_t *job);
+uint32_t shaper_job_steps(const shaper_job_t *job);
 
 #endif /* FLEXARM_SHAPER_H */

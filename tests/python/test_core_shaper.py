@@ -273,3 +273,91 @@ def test_install_host_designed_sequence():
             s.install(bad_ticks, bad_amps)
         assert info.value.code == code
     assert s.duration_ticks == ticks[-1]
+
+
+@pytest.mark.parametrize("typ,n,modes", [("nimpulse", 2, [(1.07, 0.11), (2.33, 0.065)]), ("zvd", 0, [(3.1, 0.3)]),
+                                         ("mzv", 0, [(0.9, 0.6)]), ("ei", 0, [(1.07, 0.11), (2.6, 0.07)]),
+                                         ("2hump_ei", 0, [(5.0, 0.25)]), ("3hump_ei", 0, [(2.0, 0.1), (7.0, 0.2)]),
+                                         ("nimpulse", 9, [(4.0, 0.05)])])
+@pytest.mark.parametrize("steps", [1, 2, 5])
+def test_design_job_equals_design(typ, n, modes, steps):
+    """The resumable design (shaper_job_*), run a few steps at a time, gives shaper_design's
+    sequence bit for bit, and reports BUSY until it has."""
+    want = core.shaper_design(modes, n, typ)
+    job = core.ShaperJob(modes, n, typ)
+    runs = 0
+    while job.run(steps) == "busy":
+        runs += 1
+        assert runs < 2000
+    got = job.sequence()
+    assert got["ticks"] == want["ticks"] and got["amplitudes_q30"] == want["amplitudes_q30"]
+    assert got["design_times_s"] == want["design_times_s"]
+    assert job.steps <= (runs + 1) * steps and job.steps > runs * steps - steps
+    assert job.run(3) == "ok"
+
+
+def test_design_job_refusals():
+    job = core.ShaperJob([(5.0, 0.45)], 0, "ei")
+    while job.run(1) == "busy":
+        pass
+    assert job.status == 1 and job.sequence() is None
+    job = core.ShaperJob([(0.1, 0.0)], 2, "nimpulse")
+    assert job.run(100) == "error" and job.status == 4
+
+
+def _seq(modes, n=2, typ="nimpulse"):
+    d = core.shaper_design(modes, n, typ)
+    return d["ticks"], d["amplitudes_q30"]
+
+
+def test_switch_matches_twin_and_ends_exactly():
+    """shaper_switch: each segment of the reference shaped by its own sequence (the twin
+    flexarm.twins.signal.switched_reference); continuous output; exact final value; earlier
+    sequences retire once past their span."""
+    a, b, c = _seq([(1.1, 0.11), (2.4, 0.07)]), _seq([(1.05, 0.1), (2.6, 0.07)]), _seq([(1.0, 0.12)], 3)
+    k = np.arange(4000)
+    r = np.round(np.clip(k - 200, 0, 500) / 500 * 2e8).astype(np.int64)   # a ramp (Q27 ~ 1.5 rad)
+    s = core.Shaper(0)
+    s.install(*a)
+    switches = [(320, *b), (450, *c)]
+    got = []
+    for i, x in enumerate(r):
+        for bnd, t, amp in switches:
+            if i == bnd:
+                s.switch(t, amp)
+        got.append(s.step(int(x)))
+    got = np.array(got)
+    want = ref.switched_reference((a[0], [v / 2**30 for v in a[1]]),
+                                  [(bnd, t, [v / 2**30 for v in amp]) for bnd, t, amp in switches], r)
+    assert np.max(np.abs(got - want)) <= 2.0      # one rounding per active sequence
+    assert got[-1] == r[-1]
+    assert np.max(np.abs(np.diff(got))) < 2e8 / 500 * 1.01     # no jump at a switch
+    assert s.parts == 0 and s.rest_in() == 0
+
+
+def test_switch_at_rest_folds_and_busy_refuses():
+    a = _seq([(2.0, 0.1)])
+    s = core.Shaper(1000)
+    s.install(*a)
+    for _ in range(300):
+        s.step(1000)
+    s.switch(*_seq([(2.5, 0.1)]))      # at rest: no part kept
+    assert s.parts == 0
+    out = [s.step(1000 + 10 * i) for i in range(50)]
+    assert out[0] == round(1000 + 0 * 10) and out[-1] < 1000 + 10 * 49
+    for i in range(4):                  # moving: each switch keeps the previous as a part
+        s.switch(*_seq([(2.0 + 0.1 * i, 0.1)]))
+        s.step(1500 + i)
+    assert s.parts == 4
+    with pytest.raises(core.ShaperError) as info:
+        s.switch(*_seq([(3.0, 0.1)]))
+    assert info.value.code == 10
+    for _ in range(2000):
+        last = s.step(2000)
+    assert last == 2000 and s.parts == 0
+    # a previous sequence longer than a part holds is refused while it still shapes
+    s.install(*_seq([(1.0, 0.1), (1.5, 0.1), (2.0, 0.1), (2.5, 0.1)], 3))   # 81 impulses
+    s.step(2100)
+    with pytest.raises(core.ShaperError) as info:
+        s.switch(*_seq([(3.0, 0.1)]))
+    assert info.value.code == 10

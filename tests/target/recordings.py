@@ -338,10 +338,11 @@ def one_link_inversion_ctl_inputs(ticks=2500):
 
 # -- scenario 9: one core operation per tick (cost breakdown for make bench) -------------
 COST_OPS = ("traj_eval cosine", "traj_eval pulse", "shaper_step 2 modes ZV", "butter_step order 8",
-            "shaper_reset (4096 history)", "accfb_filter + law")
+            "shaper_reset (4096 history)", "accfb_filter + law", "shaper_job_run 1 step",
+            "shaper_step switched, ZVD parts")
 
 
-def core_costs_inputs(ticks=600, seed=11):
+def core_costs_inputs(ticks=9600, seed=11):
     rng = random.Random(seed)
     return 9, [], [[rng.randrange(-(1 << 27), 1 << 27)] for _ in range(ticks)]
 

@@ -136,6 +136,8 @@ def fx_w56(name, *args):
 SHAPER_HISTORY = 4096
 SHAPER_MAX_IMPULSES = 128
 SHAPER_MAX_MODES = 4
+SHAPER_MAX_PARTS = 4
+SHAPER_PART_MAX_IMPULSES = 32
 # shaper_type_t values are the indices of the parameter table's shaper.type choices
 # (protocol/params.toml, the one list of shaper types)
 SHAPER_TYPES = {name: i for i, name in enumerate(prm.lookup("shaper.type").choices)}
@@ -150,6 +152,8 @@ SHAPER_STATUS = {
     7: "unknown shaper type",
     8: "sample rate outside [1, 100000] Hz",
     9: "malformed impulse sequence",
+    10: f"earlier sequences still shaping, no room for another (switch refused)",
+    11: "design not finished",
 }
 
 
@@ -168,6 +172,20 @@ class ShaperSeq(ctypes.Structure):
     ]
 
 
+class ShaperPart(ctypes.Structure):
+    _fields_ = [
+        ("count", ctypes.c_uint32),
+        ("tick", ctypes.c_uint32 * SHAPER_PART_MAX_IMPULSES),
+        ("amp_q30", ctypes.c_int32 * SHAPER_PART_MAX_IMPULSES),
+        ("duration_ticks", ctypes.c_uint32),
+        ("bounded", ctypes.c_bool),
+        ("from_", ctypes.c_uint32),
+        ("hi", ctypes.c_uint32),
+        ("base", ctypes.c_int32),
+        ("top", ctypes.c_int32),
+    ]
+
+
 class ShaperState(ctypes.Structure):
     _fields_ = [
         ("seq", ShaperSeq),
@@ -175,6 +193,15 @@ class ShaperState(ctypes.Structure):
         ("head", ctypes.c_uint32),
         ("fill", ctypes.c_int32),
         ("valid", ctypes.c_uint32),
+        ("pushed", ctypes.c_uint32),
+        ("last", ctypes.c_int32),
+        ("still", ctypes.c_uint32),
+        ("offset", ctypes.c_int64),
+        ("cur_bounded", ctypes.c_bool),
+        ("cur_from", ctypes.c_uint32),
+        ("cur_base", ctypes.c_int32),
+        ("n_parts", ctypes.c_uint32),
+        ("part", ShaperPart * SHAPER_MAX_PARTS),
     ]
 
 
@@ -248,6 +275,33 @@ def shaper_design(modes, n, shaper_type="nimpulse", fs_hz=1000):
     return _seq_dict(seq, fs_hz)
 
 
+class ShaperJob:
+    """The resumable design (shaper_job_t): run(steps) -> "busy" | "ok" | "error"; .status
+    (shaper_status_t), .steps, sequence() (dict as shaper_design's, None unless ok)."""
+
+    def __init__(self, modes, n, shaper_type="nimpulse", fs_hz=1000):
+        if shaper_type not in SHAPER_TYPES:
+            raise ShaperError(7)
+        self._buf = ctypes.create_string_buffer(16384)
+        self.fs_hz = fs_hz
+        declare("shaper_job_start", None, [ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ShaperMode),
+                                           ctypes.c_uint32, ctypes.c_uint32, ctypes.c_uint32])(
+            self._buf, SHAPER_TYPES[shaper_type], _modes_array(modes), len(modes), int(n), int(fs_hz))
+        self.status = 11
+
+    def run(self, steps):
+        self.status = declare("shaper_job_run", ctypes.c_int, [ctypes.c_void_p, ctypes.c_uint32])(self._buf, steps)
+        return {0: "ok", 11: "busy"}.get(self.status, "error")
+
+    @property
+    def steps(self):
+        return int(declare("shaper_job_steps", ctypes.c_uint32, [ctypes.c_void_p])(self._buf))
+
+    def sequence(self):
+        p = declare("shaper_job_seq", ctypes.POINTER(ShaperSeq), [ctypes.c_void_p])(self._buf)
+        return _seq_dict(p.contents, self.fs_hz) if p else None
+
+
 class Shaper:
     """A real-time shaper instance (shaper_t) in the C core."""
 
@@ -279,6 +333,27 @@ class Shaper:
         st = fn(ctypes.byref(self._s), ctypes.byref(seq))
         if st != 0:
             raise ShaperError(st)
+
+    def switch(self, ticks, amplitudes_q30):
+        """shaper_switch: from the next step on, increments are shaped by this sequence, the
+        earlier ones keep theirs (ShaperError on refusal, nothing changes)."""
+        if not 1 <= len(ticks) <= SHAPER_MAX_IMPULSES or len(ticks) != len(amplitudes_q30):
+            raise ShaperError(9)
+        seq = ShaperSeq()
+        seq.count = len(ticks)
+        for i, (t, a) in enumerate(zip(ticks, amplitudes_q30)):
+            seq.tick[i], seq.amp_q30[i] = int(t), int(a)
+        fn = declare("shaper_switch", ctypes.c_int, [ctypes.POINTER(ShaperState), ctypes.POINTER(ShaperSeq)])
+        st = fn(ctypes.byref(self._s), ctypes.byref(seq))
+        if st != 0:
+            raise ShaperError(st)
+
+    @property
+    def parts(self):
+        return int(self._s.n_parts)
+
+    def rest_in(self):
+        return declare("shaper_rest_in", ctypes.c_uint32, [ctypes.POINTER(ShaperState)])(ctypes.byref(self._s))
 
     def reset(self, value):
         declare("shaper_reset", None, [ctypes.POINTER(ShaperState), ctypes.c_int32])(ctypes.byref(self._s), value)

@@ -138,6 +138,38 @@ def shaped_reference(times_ticks, amps, reference):
     return y
 
 
+def switched_reference(first, switches, reference):
+    """The shaper with switched sequences (shaper.h shaper_switch): `first` = (ticks, amps) from
+    sample 0, `switches` = [(b, ticks, amps)] with b the index of the first sample whose
+    increment the new sequence shapes (ascending). Each segment's part of the reference,
+    r_s(m) = r(clamp(m, b_s - 1, b_{s+1} - 1)) - r(b_s - 1) (the first from r itself, unbounded
+    below), is convolved with its sequence; y is their sum. r is r[0] before sample 0."""
+    r = np.asarray(reference, dtype=float)
+    n = len(r)
+    idx = np.arange(n)
+    bounds = [b for b, _, _ in switches]
+    seqs = [first] + [(t, a) for _, t, a in switches]
+    y = np.zeros(n)
+    for s, (ticks, amps) in enumerate(seqs):
+        hi = bounds[s] - 1 if s < len(bounds) else n - 1
+        if s == 0:
+            part = r[np.minimum(idx, hi)]
+        else:
+            lo = bounds[s - 1] - 1
+            part = r[np.clip(idx, lo, hi)] - r[lo]
+        y += shaped_reference(ticks, amps, part) if s == 0 else _shift_sum(ticks, amps, part)
+    return y
+
+
+def _shift_sum(ticks, amps, part):
+    """sum A_i part(k - t_i) with part 0 before sample 0 (a later segment's part is 0 there)"""
+    n = len(part)
+    y = np.zeros(n)
+    for t, a in zip(ticks, amps):
+        y[t:] += a * part[: n - t] if t < n else 0.0
+    return y
+
+
 def trajectory(kind, s, dist, duration_s):
     """(p - p0, v, a) of a rest-to-rest move at normalised time s in [0, 1) (floats).
     cosine: De Luca-Siciliano section 5, v = (D/T)(1 - cos(2 pi t/T)); quintic: minimum
