@@ -255,7 +255,7 @@ def _inversion_words(model):
     return w + [raw["gamma_margin"], raw["kp"], raw["kv"]]
 
 
-def two_link_composite_inputs(ticks=3500):
+def two_link_composite_inputs(ticks=3500, scheduled=False):
     """Composite control of the two-link arm (Hillsley-Yurkovich 5.2): upper arm 45 deg,
     forearm 90 deg, two-impulse shaper for 1.07 Hz / 0.11 and 2.33 Hz / 0.065, then
     eqs. 24-25 with the paper's gains (Kp1 0.0025 V/count, Ka1 -0.04 V/V, Kp2 0.01 V/count,
@@ -282,8 +282,19 @@ def two_link_composite_inputs(ticks=3500):
     cfg = [2, 0] + joints + [0] * 35 + [len(moves)]
     for m in moves:
         cfg += list(m)
+    scenario = 7
+    if scheduled:   # the mode table of the emulated arm's modes at 45..180 deg (design.schedule)
+        from flexarm.design import schedule
+        rows = schedule.plant_table("two_link")
+        cfg += [len(rows), 3, 3, 3]
+        for k in range(8):
+            e, ms = rows[min(k, len(rows) - 1)]
+            cfg += [q(math.radians(e), 27)]
+            for f, z in list(ms) + [(0.0, 0.02)] * (3 - len(ms)):
+                cfg += [q(f, 16), q(z, 30)]
+        scenario = 10
     lib = ReplayLib()
-    lib.init(7, cfg)
+    lib.init(scenario, cfg)
     rows = []
     r = plant.sample()
     for k in range(ticks):
@@ -293,11 +304,11 @@ def two_link_composite_inputs(ticks=3500):
         valid = 0x77                          # theta, omega, acc of joints 0 and 1
         words = theta + omega + acc + [0] * 8 + [valid]
         rows.append(words)
-        out = lib.step(7, k, words, 16)
+        out = lib.step(scenario, k, words, 16)
         codes = [int(np.clip(round(out[8 * j] / (1 << 24) / vpv[j] / 10.0 * 32767), -32767, 32767))
                  for j in range(2)]
         r = plant.advance(codes)
-    return 7, cfg, rows
+    return scenario, cfg, rows
 
 
 def one_link_inversion_ctl_inputs(ticks=2500):
@@ -355,11 +366,14 @@ SCENARIOS = {
     "two_link_node": two_link_node_inputs,
     "one_link_node": one_link_node_inputs,
     "two_link_composite": two_link_composite_inputs,
+    "two_link_scheduled": lambda: two_link_composite_inputs(scheduled=True),
     "one_link_inversion": one_link_inversion_ctl_inputs,
     "core_costs": core_costs_inputs,
 }
 # the whole node_step per tick (supervisor, conversions, controller, trace): reported
 NODES = ("two_link_node", "one_link_node")
-CONTROLLERS = ("two_link_composite", "one_link_inversion")   # the budget applies to these
+# the budget applies to these (two_link_scheduled: the shaper scheduled on the elbow angle,
+# design steps in the ticks before the moves start and during them)
+CONTROLLERS = ("two_link_composite", "two_link_scheduled", "one_link_inversion")
 # reported beside them: the signal core, the inversion law alone, the whole node_step
 COMPONENTS = ("two_link_signal", "one_link_inversion_cl", "one_link_inversion_ol")

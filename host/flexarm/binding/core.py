@@ -378,6 +378,50 @@ class Shaper:
         return _seq_dict(self._s.seq, fs_hz)
 
 
+# ---------------------------------------------------------------- schedule (sched.h)
+
+SCHED_MAX_POINTS = 8
+SCHED_MODES = 3
+
+
+class SchedTable(ctypes.Structure):
+    _fields_ = [("points", ctypes.c_uint8), ("parts", ctypes.c_uint8),
+                ("elbow_q27", ctypes.c_int32 * SCHED_MAX_POINTS),
+                ("mode", (ShaperMode * SCHED_MODES) * SCHED_MAX_POINTS)]
+
+
+def sched_table(elbows_rad, modes, parts=3):
+    """SchedTable from elbow angles (rad) and per-breakpoint [(f, zeta)] per slot (raw as
+    the node's parameters hold them: Q27, Q16, Q30)."""
+    t = SchedTable()
+    t.points, t.parts = len(elbows_rad), parts
+    for k, (e, ms) in enumerate(zip(elbows_rad, modes)):
+        t.elbow_q27[k] = int(round(e * 2**27))
+        for s, (f, z) in enumerate(ms):
+            t.mode[k][s].freq_q16 = int(round(f * 65536))
+            t.mode[k][s].zeta_q30 = int(round(z * 2**30))
+    return t
+
+
+def sched_check(table):
+    """sched_check status (0 ok, 1 points/parts, 2 order, 3 slots)."""
+    return declare("sched_check", ctypes.c_int, [ctypes.POINTER(SchedTable)])(ctypes.byref(table))
+
+
+def sched_modes_at(table, elbow_rad, mask=7):
+    """The core's interpolated modes [(f Hz, zeta)] (as Q16 / Q30 values) at elbow_rad."""
+    out = (ShaperMode * SCHED_MODES)()
+    n = declare("sched_modes_at", ctypes.c_uint32, [ctypes.POINTER(SchedTable), ctypes.c_int32, ctypes.c_uint32,
+                                                    ctypes.POINTER(ShaperMode)])(
+        ctypes.byref(table), int(round(elbow_rad * 2**27)), mask, out)
+    return [(out[i].freq_q16 / 65536, out[i].zeta_q30 / 2**30) for i in range(n)]
+
+
+def sched_elbow(theta1_rad):
+    raw = declare("sched_elbow", ctypes.c_int32, [ctypes.c_int32])(int(round(theta1_rad * 2**27)))
+    return raw / 2**27
+
+
 # ---------------------------------------------------------------- butter
 
 BUTTER_MAX_SECTIONS = 4

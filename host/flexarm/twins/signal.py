@@ -99,6 +99,35 @@ def shaper_mode(f_hz, zeta, n=None, shaper_type="nimpulse"):
     return times, [x / s for x in w]
 
 
+def elbow_angle(theta1_rad):
+    """sched.h: the configuration of the mode table, pi - |theta_1| clamped to [0, pi] (rad)."""
+    return min(math.pi, max(0.0, math.pi - abs(theta1_rad)))
+
+
+def schedule_modes(elbows, modes, elbow, mask=7):
+    """Double twin of sched_modes_at: the modes of the slots in mask at elbow angle `elbow`
+    (rad) of the table (elbows[k] rad ascending, modes[k] = [(f, zeta)] per slot, f = 0 an
+    unused slot): linear between breakpoints, held outside."""
+    k = 0
+    w = 0.0
+    if elbow >= elbows[-1]:
+        k = len(elbows) - 1
+    elif elbow > elbows[0]:
+        while elbow >= elbows[k + 1]:
+            k += 1
+        w = (elbow - elbows[k]) / (elbows[k + 1] - elbows[k])
+    out = []
+    for s, (f, z) in enumerate(modes[k]):
+        if not (mask >> s) & 1 or f <= 0:
+            continue
+        if w == 0.0:
+            out.append((f, z))
+        else:
+            f2, z2 = modes[k + 1][s]
+            out.append((f + w * (f2 - f), z + w * (z2 - z)))
+    return out
+
+
 def convolve(seq_a, seq_b):
     """eq. 23: convolution of two impulse sequences, sorted by time (stable)."""
     ta, aa = seq_a

@@ -7,11 +7,14 @@
  *      feedback, Hillsley-Yurkovich 5.2) on the two-link plant (sim_plant).
  *   8: one joint, torque amplifier, CTL_MODE_INV_CL (De Luca-Siciliano 3.2) with the
  *      modal state as input, on the assumed-modes model of the one-link arm.
+ *   10: as 7 with the shaper scheduled on the elbow angle (ctl.h, Scheduled shaping): the
+ *      first part designed across ticks before the moves start, the others during them.
  * Config: n_joints, inv_enabled, 2 x 24 joint words (amp, out_limit, rate_limit,
  *   bumpless_ticks, vel_filter_hz_q16, pd kp kv kff_v kff_a, fb_enabled, fb kp ka
  *   filter_order cutoff_q16, slew_enabled, slew type n_impulses n_modes, (freq_q16,
  *   zeta_q30) x 2, mode, 0), 35 inversion words (as scenario 3), n_moves, then moves
- *   (tick, joint, target rad Q27, duration ticks, profile).
+ *   (tick, joint, target rad Q27, duration ticks, profile); optionally (10) the mode table:
+ *   points, parts, mask j0, mask j1, then 8 x (elbow Q27, (freq Q16, zeta Q30) x 3).
  * Inputs per tick (15): theta[2] Q27, omega[2] Q24, tip_acc[2] Q24, delta[4] Q27,
  *   delta_dot[4] Q24, valid (CTL_IN_* bits).
  * Outputs per tick, per joint (8): cmd, flags | mode << 8 | cmd_kind << 16, theta_ref,
@@ -24,8 +27,10 @@
 
 #define SCEN_CTL_JOINT_WORDS 24u
 #define SCEN_CTL_INV_WORDS 35u
+#define SCEN_CTL_SCHED_WORDS (4u + 8u * 7u)
 
 extern const replay_scenario_t scen_ctl_two_link;
 extern const replay_scenario_t scen_ctl_one_link;
+extern const replay_scenario_t scen_ctl_two_link_sched;
 
 #endif
