@@ -15,6 +15,7 @@ COMMANDS = {
     "move": "flexarm.cli.move",
     "capture": "flexarm.cli.capture",
     "identify": "flexarm.cli.identify",
+    "autotune": "flexarm.cli.autotune",
 }
 
 
