@@ -8,13 +8,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from flexarm import sil
 from flexarm.binding import core
 from flexarm.binding.node import SilNode
 from flexarm.design import schedule
-from flexarm.experiments import metrics, scenario
+from flexarm.experiments import scenario
 from flexarm.twins import signal as ref
-from flexarm_protocol import params as prm
 
 PAR_OK, PAR_ERANGE = 0, 2
 
@@ -121,7 +119,7 @@ def test_node_refuses_bad_tables_and_keeps_the_previous(rows):
     assert n.set("shaper.type", "ei") == PAR_OK
     assert n.set("shaper.schedule.z2.k1", 0.45) == PAR_ERANGE                      # EI's fit holds to 0.4
     assert n.set("shaper.type", "nimpulse") == PAR_OK
-    assert n.set("shaper.impulses", 7) == PAR_ERANGE                               # 49 impulses > 32 per part
+    assert n.set("shaper.impulses", 6) == PAR_ERANGE                               # 36 impulses > 32 per part
     assert _table_raw(n) == before
     assert n.get("shaper.type") == "nimpulse" and n.get("shaper.impulses") == 2
     # an empty table is the fixed shaper again
@@ -136,44 +134,46 @@ def test_node_refuses_a_table_on_one_joint(rows):
     assert n.set("shaper.schedule.points", 4) == PAR_ERANGE        # the elbow is joint 1
 
 
-def _run(controller, sets, duration=3.0, move="45,90"):
-    sc = scenario.make_scenario("two_link", controller, move, duration, sets)
-    tr = sil.run(sc)
-    return sc, tr, metrics.run_metrics(tr)
-
-
 @pytest.fixture(scope="module")
-def hy52():
-    out = {}
-    for ctrl in ("shaped", "composite"):
-        for label, sets in (("fixed", {}), ("scheduled", {"ctl.shaper_schedule": "auto"})):
-            out[(ctrl, label)] = _run(ctrl, sets)
-    return out
+def hysched():
+    """python -m flexarm.experiments hysched: the papers' moves, fixed and scheduled"""
+    from flexarm.experiments import papers
+    return papers.run_experiment("hysched")
 
 
-def test_hy52_scheduled_shaping_leaves_a_third_of_the_fixed_shapers_vibration(hy52):
+def test_hy52_scheduled_shaping_leaves_a_third_of_the_fixed_shapers_vibration(hysched):
     """Section 5.2's 45/90 deg move ends fully extended, where the forearm mode is 11 % above
     the paper's 2.33 Hz: shaped only, the scheduled shaper leaves at most a third of the fixed
     shaper's residual vibration (endpoint angle, peak to peak over the last second)."""
-    fixed = hy52[("shaped", "fixed")][2]
-    sched = hy52[("shaped", "scheduled")][2]
+    fixed = hysched["hy52_shaped_fixed"][1]
+    sched = hysched["hy52_shaped_scheduled"][1]
     assert sched["residual_pp_deg"] <= fixed["residual_pp_deg"] / 3
     assert fixed["residual_pp_deg"] > 0.5           # the fixed shaper's vibration is real
 
 
-def test_hy52_composite_settles_no_later(hy52):
-    fixed = hy52[("composite", "fixed")][2]
-    sched = hy52[("composite", "scheduled")][2]
+def test_hy52_composite_settles_no_later(hysched):
+    fixed = hysched["hy52_composite_fixed"][1]
+    sched = hysched["hy52_composite_scheduled"][1]
     assert sched["settling_time_s"] is not None and fixed["settling_time_s"] is not None
     assert sched["settling_time_s"] <= fixed["settling_time_s"]
     assert abs(sched["final_error_deg"]) < 1.0
 
 
-def test_scheduled_move_starts_after_its_design_both_joints_together(hy52):
+def test_hy42_small_moves_scheduled_no_worse(hysched):
+    """Section 4.2's small moves near the extended arm: the scheduled shaper leaves less
+    residual vibration than the paper's coupled 1.2 / 2.5 Hz shaper, shaped only and composite."""
+    for ctrl in ("coupled", "composite"):
+        fixed = hysched[f"hy42_{ctrl}_fixed"][1]
+        sched = hysched[f"hy42_{ctrl}_scheduled"][1]
+        assert sched["residual_pp_deg"] < fixed["residual_pp_deg"]
+        assert sched["settling_time_s"] <= fixed["settling_time_s"]
+
+
+def test_scheduled_move_starts_after_its_design_both_joints_together(hysched):
     """The first part is designed across ticks (CTL_SCHED_STEPS per tick) before the move
     starts; both joints' moves start in the same tick and end exactly at their targets."""
-    sc, tr, _ = hy52[("shaped", "scheduled")]
-    _, trf, _ = hy52[("shaped", "fixed")]
+    tr = hysched["hy52_shaped_scheduled"][0]
+    trf = hysched["hy52_shaped_fixed"][0]
     starts = []
     for j in (1, 2):
         r = tr[f"theta{j}_ref"]

@@ -230,6 +230,10 @@ def _verify(s, a, c):
     from flexarm.console.commands import arm_move_trace
     runs = {}
     try:
+        # each run from rest: the joints shaped first (each then held by its velocity loop
+        # alone, so the arm rings down; a position loop can keep it ringing)
+        for j in range(len(disp)):
+            tuning.set_mode(c, j, "shaped")
         for label, mode in (("unshaped", "pd_ff"), ("shaped", "shaped")):
             _at_rest(s, c, a, label)
             for j in range(len(disp)):

@@ -66,17 +66,21 @@ def tip_vibration(client, joints=2, samples=REST_WINDOW):
 
 def wait_still(client, threshold=REST_ACC, timeout_s=REST_TIMEOUT_S, what="the arm"):
     """Wait until every tip acceleration's standard deviation is below threshold (m/s^2);
-    TuneError saying by how much it is not after timeout_s. Returns the last figures."""
+    TuneError saying by how much it is not after timeout_s seconds of the node's time (its
+    ticks: a node slower than real time, SIL under load or HIL under TCG, gets the same
+    arm time). Returns the last figures."""
     import time
-    end = time.monotonic() + timeout_s
     joints = live.joints_served(client)
+    t0 = client.status(fresh=True)["tick"]
+    wall_end = time.monotonic() + max(600.0, 30.0 * timeout_s)
     while True:
         v = tip_vibration(client, joints)
         if max(v) < threshold:
             return v
-        if time.monotonic() > end:
+        waited = ((client.status(fresh=True)["tick"] - t0) % (1 << 32)) / live.FS
+        if waited >= timeout_s or time.monotonic() > wall_end:
             raise TuneError(f"{what} is not at rest: tip vibration {max(v):.3g} m/s^2 (std over "
-                            f"{REST_WINDOW} ms), above {threshold:g} m/s^2 after {timeout_s:g} s")
+                            f"{REST_WINDOW} ms), above {threshold:g} m/s^2 after {waited:.0f} s")
         time.sleep(0.2)
 
 
@@ -202,7 +206,9 @@ def tune(client, elbows_deg=DEFAULT_ELBOWS_DEG, joint=0, modes=2, shaper_type="n
                 live.wait_at_rest(client, n)
                 wait_still(client, what=f"at elbow {e:g} deg the arm")
                 progress(f"[{i + 1}/{len(elbows)}] elbow {e:g} deg: exciting joint {joint} and identifying")
-                res = live.identify_node(client, joint, amplitude, duration)
+                here = live.read_angles(client, n)
+                res = live.identify_node(client, joint, amplitude, duration, return_to_start=False)
+                _move(client, joint, here[joint], max(1.0, verify_time_s))   # the excitation undone
             except (ValueError, RuntimeError, TimeoutError) as exc:
                 raise TuneError(f"shaper tune: identification failed at elbow {e:g} deg: {exc}; "
                                 f"the table is unchanged") from None
