@@ -18,18 +18,74 @@ holds): integral_0^1 phi_i(xi)^2 dxi = 1, sign such that phi_i(1) > 0.
 Derivatives returned by `ModeSet` are with respect to xi (dimensionless); divide
 by L (L^2) for slopes (curvatures) in physical units.
 
-Pure functions, numpy only; used by both arm models and by `gamma` (eq. for
-Gamma(eta), section 4), which the firmware's double-precision twin may reuse.
+Pure functions; used by both arm models and by `gamma` (eq. for Gamma(eta), section
+4), which the firmware's double-precision twin may reuse.
+
+The same bits on every CPU (the arms' matrices come from here): the trigonometric and
+hyperbolic functions are sim_plant.detmath's, sums are math.fsum (correctly rounded,
+so independent of order and of BLAS), powers are products; numpy only holds the arrays
+and does elementwise +, -, *, / (IEEE, per element). See sim_plant.detmath.
 """
 import math
 
 import numpy as np
 
+from . import detmath
+
+
+def _gauss_legendre(n):
+    """Gauss-Legendre nodes and weights on [-1, 1]: Newton on the three-term recurrence
+    from x = cos(pi (i + 3/4) / (n + 1/2)), to convergence, then weights 2 / ((1 - x^2) P'^2)."""
+    xs, ws = [], []
+    for i in range(n // 2):
+        x = detmath.cos(math.pi * (i + 0.75) / (n + 0.5))
+        for _ in range(100):
+            p0, p1 = 1.0, x
+            for k in range(2, n + 1):
+                p0, p1 = p1, ((2 * k - 1) * x * p1 - (k - 1) * p0) / k
+            dp = n * (x * p1 - p0) / (x * x - 1.0)
+            dx = p1 / dp
+            x -= dx
+            if abs(dx) <= 1e-16 * abs(x):
+                break
+        p0, p1 = 1.0, x
+        for k in range(2, n + 1):
+            p0, p1 = p1, ((2 * k - 1) * x * p1 - (k - 1) * p0) / k
+        dp = n * (x * p1 - p0) / (x * x - 1.0)
+        xs.append(x)
+        ws.append(2.0 / ((1.0 - x * x) * dp * dp))
+    if n % 2:
+        raise ValueError("Gauss-Legendre: even order only")
+    x = [-v for v in xs] + xs[::-1]
+    w = ws + ws[::-1]
+    return np.array(x), np.array(w)
+
+
 # Gauss-Legendre nodes on [0, 1] for the modal integrals (exact for the
 # polynomial-times-trig integrands far beyond what 2-4 modes need).
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(96)
+_GL_X, _GL_W = _gauss_legendre(96)
 _GL_X = 0.5 * (_GL_X + 1.0)
 _GL_W = 0.5 * _GL_W
+
+
+def _map(fn, a):
+    """fn applied to every element of array a (a numpy array of the results, same shape)."""
+    a = np.asarray(a, dtype=float)
+    return np.array([fn(v) for v in a.ravel().tolist()], dtype=float).reshape(a.shape)
+
+
+def _dot(a, b):
+    """Correctly rounded inner product of two vectors (math.fsum of the exact products'
+    roundings; the same on every CPU, unlike a BLAS ddot)."""
+    return math.fsum([u * v for u, v in zip(np.ravel(a).tolist(), np.ravel(b).tolist())])
+
+
+def _gram(a, w, b):
+    """Matrix sum_k a[i, k] w[k] b[j, k] with fsum (rows of a and b: functions on the nodes)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    aw = a * w
+    return np.array([[_dot(ra, rb) for rb in b] for ra in aw])
 
 
 def frequency_equation(beta, mass_ratio, inertia_ratio):
@@ -38,10 +94,11 @@ def frequency_equation(beta, mass_ratio, inertia_ratio):
     mass_ratio = M_L/(rho A L), inertia_ratio = J_L/(rho A L^3); zero at each beta_i.
     """
     b = np.asarray(beta, dtype=float)
-    s, c, sh, ch = np.sin(b), np.cos(b), np.sinh(b), np.cosh(b)
+    s, c, sh, ch = (_map(f, b) for f in (detmath.sin, detmath.cos, detmath.sinh, detmath.cosh))
     m, j = mass_ratio, inertia_ratio
+    b3 = b * b * b
     return ((1.0 + c * ch) - m * b * (s * ch - c * sh)
-            - j * b ** 3 * (s * ch + c * sh) + m * j * b ** 4 * (1.0 - c * ch))
+            - j * b3 * (s * ch + c * sh) + m * j * (b3 * b) * (1.0 - c * ch))
 
 
 def clamped_mass_betas(mass_ratio, inertia_ratio, count):
@@ -87,18 +144,21 @@ class ModeSet:
         self.betas = clamped_mass_betas(mass_ratio, inertia_ratio, count)
         coef = []
         for b in self.betas:
-            s, c, sh, ch = math.sin(b), math.cos(b), math.sinh(b), math.cosh(b)
+            b = float(b)
+            s, c = detmath.sincos(b)
+            sh, ch = detmath.sinh(b), detmath.cosh(b)
             j = self.inertia_ratio
+            b3 = b * b * b
             # first row of Q(beta) (moment condition); the null vector is orthogonal to it
-            a0 = (-s - sh) - j * b ** 3 * (c - ch)
-            a1 = (-c - ch) - j * b ** 3 * (-s - sh)
+            a0 = (-s - sh) - j * b3 * (c - ch)
+            a1 = (-c - ch) - j * b3 * (-s - sh)
             if abs(a0) + abs(a1) < 1e-300:
                 m = self.mass_ratio
                 a0 = (-c - ch) + m * b * (s - sh)
                 a1 = (s - sh) + m * b * (c - ch)
             c1, c2 = a1, -a0
             raw = self._eval(b, c1, c2, _GL_X, 0)
-            norm = math.sqrt(float(np.dot(_GL_W, raw * raw)))
+            norm = math.sqrt(_dot(_GL_W, raw * raw))
             tip = float(self._eval(b, c1, c2, np.array([1.0]), 0)[0])
             sign = 1.0 if tip >= 0.0 else -1.0
             coef.append((sign * c1 / norm, sign * c2 / norm))
@@ -107,7 +167,7 @@ class ModeSet:
     @staticmethod
     def _eval(b, c1, c2, xi, order):
         x = b * np.asarray(xi, dtype=float)
-        s, c, sh, ch = np.sin(x), np.cos(x), np.sinh(x), np.cosh(x)
+        s, c, sh, ch = (_map(f, x) for f in (detmath.sin, detmath.cos, detmath.sinh, detmath.cosh))
         if order == 0:
             return c1 * (s - sh) + c2 * (c - ch)
         if order == 1:
@@ -115,7 +175,7 @@ class ModeSet:
         if order == 2:
             return b * b * (c1 * (-s - sh) + c2 * (-c - ch))
         if order == 3:
-            return b ** 3 * (c1 * (-c - ch) + c2 * (s - sh))
+            return (b * b * b) * (c1 * (-c - ch) + c2 * (s - sh))
         raise ValueError("derivative order must be 0..3")
 
     @property
@@ -134,12 +194,12 @@ class ModeSet:
 
     def integral(self, fn):
         """Integral over xi in [0, 1] of fn(xi) (vectorised callable), Gauss-Legendre."""
-        return float(np.dot(_GL_W, fn(_GL_X)))
+        return _dot(_GL_W, fn(_GL_X))
 
     def slope_integral(self, weight):
         """int_0^1 weight(xi) phi'_i(xi) phi'_j(xi) dxi (slopes in d/dxi), matrix (m, m)."""
         d = self.phi(_GL_X, 1)
-        return (d * (_GL_W * weight(_GL_X))) @ d.T
+        return _gram(d, _GL_W * weight(_GL_X), d)
 
     def moments(self):
         """Modal integrals over xi in [0,1]: dict with
@@ -148,10 +208,10 @@ class ModeSet:
         pp = self.phi(_GL_X, 2)
         w = _GL_W
         return {
-            "int_phi": p @ w,
-            "int_xi_phi": p @ (w * _GL_X),
-            "int_phi_phi": (p * w) @ p.T,
-            "int_ddphi_ddphi": (pp * w) @ pp.T,
+            "int_phi": np.array([_dot(r, w) for r in p]),
+            "int_xi_phi": np.array([_dot(r, w * _GL_X) for r in p]),
+            "int_phi_phi": _gram(p, w, p),
+            "int_ddphi_ddphi": _gram(pp, w, pp),
         }
 
 

@@ -22,9 +22,11 @@ import math
 
 import numpy as np
 
+from . import detmath, dynamics
+
 DAC_FULL_SCALE_CODE = 32767
 DAC_FULL_SCALE_V = 10.0
-G0 = 9.80665  # m/s^2 per g
+G0 = dynamics.G0  # m/s^2 per g
 
 
 def check_dac_code(code):
@@ -43,14 +45,7 @@ def dac_volts(code):
 
 def _sat16(x):
     """Round to nearest and saturate to the int16 range used on the bus (+-32767)."""
-    if x != x:  # NaN guard: a broken model must not crash the bus codec
-        return 0
-    r = math.floor(x + 0.5)
-    if r > 32767:
-        return 32767
-    if r < -32767:
-        return -32767
-    return int(r)
+    return int(dynamics.sat16(x))
 
 
 class Encoder:
@@ -70,9 +65,12 @@ class Encoder:
 
     def counts(self, angle_rad):
         """Counter value (int32) for a joint angle: floor(angle * cpr / 2pi) + offset, wrapped."""
-        n = math.floor(angle_rad * self.counts_per_rad) + self.offset_counts
-        n = (n + self._half) % self._mod - self._half
-        return int(n)
+        return int(dynamics.encoder_counts(angle_rad, self.counts_per_rad, self.offset_counts,
+                                           self._half, self._mod))
+
+    def kernel_constants(self):
+        """counts/rad, offset, half range, modulus (dynamics.encoder_counts)."""
+        return [self.counts_per_rad, self.offset_counts, self._half, self._mod]
 
     def angle(self, counts):
         """Nominal angle of a count (lower edge of its cell) without unwrapping."""
@@ -124,7 +122,7 @@ class Accelerometer:
 
     def counts(self, accel_mps2):
         """ADC counts (int16) for the acceleration along the sensitive axis."""
-        g = accel_mps2 / G0
+        g = accel_mps2 / dynamics.G0
         if self.hp_alpha is not None:
             if self._hp_x is None:
                 self._hp_x = g  # switched on in a steady state
@@ -133,12 +131,16 @@ class Accelerometer:
             g = self._hp_y
         if self.rng is not None:
             g += self.noise_rms_g * self.rng.standard_normal()
-        v = g * self.sensitivity
-        if v > self.v_limit:
-            v = self.v_limit
-        elif v < -self.v_limit:
-            v = -self.v_limit
-        return _sat16(v * self.counts_per_v)
+        return int(dynamics.accel_counts(g, self.sensitivity, self.v_limit, self.counts_per_v))
+
+    @property
+    def ideal(self):
+        """No noise and no high-pass: counts() is dynamics.accel_counts(a / G0, ...)."""
+        return self.rng is None and self.hp_alpha is None
+
+    def kernel_constants(self):
+        """sensitivity, analog limit (V), counts per volt (dynamics.accel_counts)."""
+        return [self.sensitivity, self.v_limit, self.counts_per_v]
 
     def mps2(self, counts):
         """Acceleration (m/s^2) of an ADC count (inverse of the noiseless conversion)."""
@@ -157,6 +159,9 @@ class Tachometer:
     def counts(self, rate_rad_s):
         return _sat16(rate_rad_s * self.counts_per_rad_s)
 
+    def kernel_constants(self):
+        return [self.counts_per_rad_s]
+
 
 class StrainGauge:
     """Root bending-moment bridge: int16 counts over +-full_scale_nm N m."""
@@ -169,6 +174,9 @@ class StrainGauge:
 
     def counts(self, moment_nm):
         return _sat16(moment_nm * self.counts_per_nm)
+
+    def kernel_constants(self):
+        return [self.counts_per_nm]
 
 
 class ModalSensor:
@@ -240,7 +248,21 @@ class Amplifier:
         self.loop_gain = float(velocity_loop_gain)
         self.tau_v = 1.0 / (2.0 * math.pi * velocity_input_bandwidth_hz)
         self.no_load_speed = float(no_load_speed)
+        self._exp = {}   # exp(-s / tau) for the few (s, tau) a plant uses (detmath: CPU-independent)
         self.reset()
+
+    def _decay(self, s, tau):
+        key = (s, tau)
+        v = self._exp.get(key)
+        if v is None:
+            v = self._exp[key] = detmath.exp(-s / tau)
+        return v
+
+    def kernel_parameters(self):
+        """[mode (0 torque, 1 velocity), loop gain, velocity per volt, torque limit, no-load
+        speed]: what sim_plant.dynamics.amp_torque takes."""
+        return [0.0 if self.mode == "torque" else 1.0, self.loop_gain, self.velocity_per_volt,
+                self.torque_limit, self.no_load_speed]
 
     def reset(self):
         self.state = 0.0     # torque mode: joint torque (N m); velocity mode: filtered volts
@@ -261,7 +283,7 @@ class Amplifier:
 
     def state_at(self, s, tau):
         """State s seconds into the tick (exact first-order response)."""
-        return self.target + (self.state - self.target) * math.exp(-s / tau)
+        return self.target + (self.state - self.target) * self._decay(s, tau)
 
     def end_tick(self, h):
         self.state = self.state_at(h, self.lag())
@@ -278,45 +300,33 @@ class Amplifier:
         velocity (int tau) and the position (int (h - t) tau) increment, with the end
         value the true one. For constant or linear tau they are the samples.
         """
-        T = self.lag()
+        mode = 0.0 if self.mode == "torque" else 1.0
         c = self.target
         d0 = self.state - c
+        return [dynamics.amp_stage(mode, self.lag(), h, c, d0, *f)
+                for f in self.stage_factors(substeps, h)]
+
+    def stage_factors(self, substeps, h):
+        """The exponentials amp_stage takes, per sub-step: velocity mode exp(-s/T) at the
+        sub-step's start, middle and end; torque mode exp(-s0/T), exp(-h/T), 0."""
+        T = self.lag()
         out = []
-        if self.mode != "torque":
-            for j in range(substeps):
-                s0 = j * h
-                out.append((c + d0 * math.exp(-s0 / T), c + d0 * math.exp(-(s0 + 0.5 * h) / T),
-                            c + d0 * math.exp(-(s0 + h) / T)))
-            return out
-        E = math.exp(-h / T)
         for j in range(substeps):
-            d = d0 * math.exp(-j * h / T)
-            i0 = c * h + d * T * (1.0 - E)
-            i1 = 0.5 * c * h * h + d * (h * T - T * T * (1.0 - E))
-            g4 = c + d * E
-            gm = 0.5 * (6.0 * i0 / h - 6.0 * i1 / (h * h) - g4)
-            g1 = 6.0 * i1 / (h * h) - 2.0 * gm
-            out.append((g1, gm, g4))
+            s0 = j * h
+            if self.mode == "torque":
+                out.append((self._decay(s0, T), self._decay(h, T), 0.0))
+            else:
+                out.append((self._decay(s0, T), self._decay(s0 + 0.5 * h, T), self._decay(s0 + h, T)))
         return out
+
+    def kernel_constants(self, substeps, h):
+        """[mode (0 torque, 1 velocity), lag T, exp(-dt/T)] and the stage_factors, flat."""
+        return ([0.0 if self.mode == "torque" else 1.0, self.lag(), self._decay(self.dt, self.lag())],
+                [f for st in self.stage_factors(substeps, h) for f in st])
 
     def torque(self, x, rate):
         """Joint torque for amplifier state x (see state_at) and joint rate (rad/s)."""
-        if self.mode == "torque":
-            return x
-        t = self.loop_gain * (self.velocity_per_volt * x - rate)
-        lim = self.torque_limit
-        w = rate / self.no_load_speed
-        hi = lim * (1.0 - w)   # motor line: back-EMF eats the supply voltage
-        lo = -lim * (1.0 + w)
-        if hi > lim:
-            hi = lim
-        if lo < -lim:
-            lo = -lim
-        if t > hi:
-            t = hi
-        elif t < lo:
-            t = lo
-        return t
+        return dynamics.amp_torque(*self.kernel_parameters(), x, rate)
 
 
 def make_rng(seed):

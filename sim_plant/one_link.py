@@ -58,8 +58,8 @@ import math
 
 import numpy as np
 
-from . import beam, devices, modal
-from .plant import Param, Plant, in_range, non_negative, positive
+from . import beam, detlinalg, detmath, devices, dynamics, modal
+from .plant import INTEGRATOR_PARAM, Param, Plant, in_range, non_negative, positive
 
 FT = 0.3048
 LBF = 4.4482216152605
@@ -151,6 +151,7 @@ PARAMS = (
     Param("substeps", 0, "1", "int", "RK4 steps per tick (0 = auto: fastest pole * h <= 0.05)",
           in_range(0, 1000)),
     Param("modes", 2, "1", "int", "number of assumed clamped-mass modes m", in_range(1, 6)),
+    INTEGRATOR_PARAM,
     Param("length", PAPER_LENGTH_FT * FT, "m", "float", "link length L (4 ft)", positive),
     Param("link_mass", FIT_LINK_MASS_SLUG * SLUG, "kg", "float",
           "link mass m_b (fit, module doc)", positive),
@@ -233,41 +234,32 @@ class OneLinkArm(Plant):
         self.b22 = mb * np.eye(m) + ml * np.outer(pe, pe) + jl * np.outer(dpe, dpe)
         i2 = np.diag(mom["int_ddphi_ddphi"])
         given = list(c["stiffness"])[:m]
+        L3 = L * L * L   # powers as products: no libm pow
         k = np.empty(m)
         k[:len(given)] = given
         if len(given) < m:  # further modes: the EI implied by the last given spring
-            ei_last = given[-1] * L ** 3 / i2[len(given) - 1]
-            k[len(given):] = ei_last * i2[len(given):] / L ** 3
+            ei_last = given[-1] * L3 / i2[len(given) - 1]
+            k[len(given):] = ei_last * i2[len(given):] / L3
         self.k = k
-        self.ei = float(np.mean(k * L ** 3 / i2))
+        self.ei = math.fsum((k * L3 / i2).tolist()) / m
         k_paper = k / LBF_PER_FT
         self.f = c["passive_damping"] * 0.2 * np.sqrt(k_paper) * LBF_PER_FT
         self.phi_e = pe
         self.dphi_e = dpe
         self.ddphi_0 = self.mode_set.phi(0.0, 2)[:, 0] / (L * L)
-        # closed-form partition of B (section 2)
-        self.b22_inv = np.linalg.inv(self.b22)
-        self.g = self.b22_inv @ self.b12
-        self.s = float(self.b12 @ self.g)
-        # pure-Python copies for the per-step code
+        # closed-form partition of B (section 2); detlinalg: the same bits on every CPU
+        self.b22_inv = np.array(detlinalg.spd_inverse(self.b22.tolist()))
+        self.g = np.array([detlinalg.dot(row, self.b12) for row in self.b22_inv])
+        self.s = detlinalg.dot(self.b12, self.g)
         self._m = m
-        self._pe = [float(v) for v in pe]
-        self._dpe = [float(v) for v in dpe]
-        self._k = [float(v) for v in k]
-        self._f = [float(v) for v in self.f]
-        self._g = [float(v) for v in self.g]
-        self._binv = [[float(v) for v in row] for row in self.b22_inv]
         self._ml = float(ml)
         self._b11s = float(self.b11_0 - self.s)
         self._bj = float(c["joint_friction"])
-        self._b22l = [[float(v) for v in row] for row in self.b22]
-        self._b12l = [float(v) for v in self.b12]
         amp = devices.Amplifier(
             c["amplifier"], self.dt, c["torque_per_volt"], c["torque_limit"],
             c["torque_bandwidth_hz"], c["velocity_per_volt"], c["velocity_loop_gain"],
             c["velocity_input_bandwidth_hz"], c["no_load_speed"])
         self.amplifiers = [amp]
-        self._amp = amp
         self.encoders = [devices.Encoder(c["encoder_cpr"], c["encoder_bits"])]
         self.tachos = [devices.Tachometer(c["tacho_v_per_rad_s"])]
         self.strains = [devices.StrainGauge(c["strain_full_scale"])]
@@ -285,6 +277,16 @@ class OneLinkArm(Plant):
         cols += [f"delta{i+1}" for i in range(m)] + [f"delta{i+1}_dot" for i in range(m)]
         cols += ["torque", "tip_x", "tip_y", "tip_deflection", "energy"]
         self.TRACE_COLUMNS = tuple(cols)
+        head = [m, L, self._ml, self._b11s, self._bj, self.b11_0, self.ei] + amp.kernel_parameters()
+        assert len(head) == dynamics.OL_HDR
+        par = [float(v) for v in head]
+        for v in (pe, dpe, k, self.f, self.g, self.b12, self.ddphi_0, self.b22_inv, self.b22):
+            par += [float(e) for e in np.ravel(v)]
+        assert len(par) == dynamics.ol_layout(m)[-1]
+        self._par_list = par
+        self._setup_kernels(c["integrator"], lambda ns: dynamics.ol_wk_size(m, ns),
+                           dynamics.ol_out_size(m))
+        self._row = (dynamics.OL_ROW, dynamics.OL_ROW + len(self.TRACE_COLUMNS) - 1)
 
     def _rng_reset(self):
         c = self.config
@@ -294,112 +296,57 @@ class OneLinkArm(Plant):
             a.reset()
 
     def _initial_state(self):
-        return [self.theta0] + [0.0] * self._m + [0.0] * (self._m + 1)
+        return self._kern.vector([self.theta0] + [0.0] * self._m + [0.0] * (self._m + 1))
 
-    # --- dynamics ----------------------------------------------------------------
+    # --- dynamics (sim_plant.dynamics: ol_*) ---------------------------------------
+    def _tick_kernel(self):
+        return self._kern.ol_tick
+
+    def _outputs_at(self, x, u):
+        """dynamics.ol_outputs at state x with amplifier state u[0], as a list."""
+        m = self._m
+        from . import kernels
+        out = [0.0] * dynamics.ol_out_size(m)
+        wk = [0.0] * dynamics.ol_wk_size(m)
+        if kernels.get("python").ol_outputs(self._par_list, [float(v) for v in x], float(u[0]),
+                                            wk, out):
+            self._angle_error()
+        return out
+
     def _accel(self, x, tau):
         """(thetadd, deltadd list) for state x and joint torque tau (closed-form B^-1)."""
+        from . import kernels
         m = self._m
-        pe = self._pe
-        thd = x[m + 1]
-        w = 0.0
-        wd = 0.0
-        for i in range(m):
-            w += pe[i] * x[1 + i]
-            wd += pe[i] * x[m + 2 + i]
-        ml = self._ml
-        c2 = ml * thd * thd * w  # -n2 = c2 * Phi_e
-        k, f, g = self._k, self._f, self._g
-        r2 = [c2 * pe[i] - k[i] * x[1 + i] - f[i] * x[m + 2 + i] for i in range(m)]
-        gr = 0.0
-        for i in range(m):
-            gr += g[i] * r2[i]
-        # b11(delta) - B12^T B22^-1 B12, n1 = 2 M_L thetad w wd
-        thdd = ((tau - self._bj * thd - 2.0 * ml * thd * w * wd - gr)
-                / (self._b11s + ml * w * w))
-        dd = []
-        for i in range(m):
-            row = self._binv[i]
-            acc = -g[i] * thdd
-            for j in range(m):
-                acc += row[j] * r2[j]
-            dd.append(acc)
-        return thdd, dd
+        acc = [0.0] * (m + 1)
+        kernels.get("python").ol_accel(self._par_list, [float(v) for v in x], 0, float(tau),
+                                       [0.0] * m, acc, 0)
+        return acc[0], acc[1:]
 
     def _torque(self, x):
         """Joint torque at the tick instant (amplifier state at t_k)."""
-        a = self.amplifiers[0]
-        return a.torque(a.state, x[self._m + 1])
-
-    def _deriv(self, x, u):
-        m = self._m
-        thdd, dd = self._accel(x, self._amp.torque(u[0], x[m + 1]))
-        return x[m + 1:] + [thdd] + dd
+        return self._outputs(x)[0]
 
     # --- outputs -----------------------------------------------------------------
-    def _kinematics(self, x, tau):
-        m = self._m
-        L = self.length
-        th = x[0]
-        thd = x[m + 1]
-        d = x[1:m + 1]
-        dd_ = x[m + 2:]
-        thdd, ddd = self._accel(x, tau)
-        w = sum(p * v for p, v in zip(self._pe, d))
-        wd = sum(p * v for p, v in zip(self._pe, dd_))
-        wdd = sum(p * v for p, v in zip(self._pe, ddd))
-        slope = sum(p * v for p, v in zip(self._dpe, d))
-        # tip acceleration in the link frame (x along the undeformed link)
-        ax = -thdd * w - thd * thd * L - 2.0 * thd * wd
-        ay = wdd + thdd * L - thd * thd * w
-        # sensitive axis: normal to the deformed link at the tip
-        a_sensor = -math.sin(slope) * ax + math.cos(slope) * ay
-        c, s_ = math.cos(th), math.sin(th)
-        tip = (L * c - w * s_, L * s_ + w * c)
-        return {"thdd": thdd, "deltadd": ddd, "w": w, "slope": slope, "ax": ax, "ay": ay,
-                "a_sensor": a_sensor, "tip": tip}
-
     def _sensors(self, x):
-        tau = self._torque(x)
-        kin = self._kinematics(x, tau)
+        o = self._outputs(x)
+        ks = self._kernel_sensors() if x is self._x else None
+        if ks is not None:   # computed by the tick (dynamics._sensors)
+            a = self.accels[0]
+            return (ks[0],), (ks[1] if a.ideal else a.counts(o[6]),), (ks[2],), (ks[3],)
+        xs = self._xlist(x)
         m = self._m
-        enc = (self.encoders[0].counts(x[0]),)
-        acc = (self.accels[0].counts(kin["a_sensor"]),)
-        tac = (self.tachos[0].counts(x[m + 1]),)
-        moment = self.ei * sum(c * v for c, v in zip(self.ddphi_0, x[1:m + 1]))
-        stn = (self.strains[0].counts(moment),)
+        enc = (self.encoders[0].counts(xs[0]),)
+        acc = (self.accels[0].counts(o[6]),)
+        tac = (self.tachos[0].counts(xs[m + 1]),)
+        stn = (self.strains[0].counts(o[10]),)
         return enc, acc, tac, stn
 
     def energy(self, x=None):
         """Kinetic + elastic energy (J) of the paper's model at state x (default: current)."""
-        x = self._x if x is None else x
-        m = self._m
-        d = x[1:m + 1]
-        v = x[m + 2:]
-        thd = x[m + 1]
-        w = 0.0
-        for i in range(m):
-            w += self._pe[i] * d[i]
-        t = (self.b11_0 + self._ml * w * w) * thd * thd
-        b12, b22 = self._b12l, self._b22l
-        for i in range(m):
-            t += 2.0 * b12[i] * thd * v[i]
-            row = b22[i]
-            for j in range(m):
-                t += row[j] * v[i] * v[j]
-            t += self._k[i] * d[i] * d[i]
-        return 0.5 * t
+        if x is None:
+            return self._outputs(self._x)[9]
+        return self._outputs_at(x, [self.amplifiers[0].state])[9]
 
-    def _trace_row(self, x):
-        m = self._m
-        tau = self._torque(x)
-        L = self.length
-        th = x[0]
-        w = sum(p * v for p, v in zip(self._pe, x[1:m + 1]))
-        c, s_ = math.cos(th), math.sin(th)
-        return tuple([self.tick * self.dt] + list(x[:1]) + [x[m + 1]] + list(x[1:m + 1])
-                     + list(x[m + 2:]) + [tau, L * c - w * s_, L * s_ + w * c, w,
-                                          self.energy(x)])
 
     def link_point_angles(self, eta, x=None):
         """y(eta) = theta + w(eta)/eta (section 4) for link points eta (m, > 0)."""
@@ -408,40 +355,42 @@ class OneLinkArm(Plant):
         eta = np.atleast_1d(np.asarray(eta, dtype=float))
         if np.any(eta <= 0) or np.any(eta > self.length * (1 + 1e-12)):
             raise ValueError("link points must be in (0, L]")
-        w = np.asarray(x[1:m + 1]) @ self.mode_set.phi(eta / self.length)
-        return x[0] + w / eta
+        d = [float(v) for v in x[1:m + 1]]
+        phi = self.mode_set.phi(eta / self.length)
+        w = np.array([detlinalg.dot(d, phi[:, i]) for i in range(len(eta))])
+        return float(x[0]) + w / eta
 
     def true_state(self):
         """Physical state at t_k (SI): see sim_plant docstring."""
-        x = self._x
+        x = self._xlist(self._x)
         m = self._m
-        tau = self._torque(x)
-        kin = self._kinematics(x, tau)
+        o = self._outputs(self._x)
         th = x[0]
         L = self.length
         etas = np.linspace(L / 8, L, 8)
         return {
             "tick": self.tick, "t": self.time,
-            "theta": [x[0]], "theta_dot": [x[m + 1]], "theta_ddot": [kin["thdd"]],
-            "delta": list(x[1:m + 1]), "delta_dot": list(x[m + 2:]),
-            "joint_torque": [tau],
-            "tip_position": list(kin["tip"]),
-            "tip_deflection": kin["w"],
-            "tip_slope": kin["slope"],
+            "theta": [th], "theta_dot": [x[m + 1]], "theta_ddot": [o[1]],
+            "delta": x[1:m + 1], "delta_dot": x[m + 2:],
+            "joint_torque": [o[0]],
+            "tip_position": [o[7], o[8]],
+            "tip_deflection": o[2],
+            "tip_slope": o[3],
             # x-component of the end-point error w.r.t. the rigid arm at the joint angle
-            "endpoint_x_error": kin["tip"][0] - L * math.cos(th),
-            "tip_accel_link_frame": [kin["ax"], kin["ay"]],
-            "tip_accel_sensor": kin["a_sensor"],
+            "endpoint_x_error": o[7] - L * detmath.cos(th),
+            "tip_accel_link_frame": [o[4], o[5]],
+            "tip_accel_sensor": o[6],
             "link_points": list(etas),
             "link_point_angles": list(self.link_point_angles(etas)),
-            "energy": self.energy(x),
+            "energy": o[9],
         }
 
     def endpoint_error(self, theta_ref_rad):
         """End-point error (x, y) in m w.r.t. the rigid arm at theta_ref (Figs 4, 9: x part)."""
         tip = self.true_state()["tip_position"]
         L = self.length
-        return (tip[0] - L * math.cos(theta_ref_rad), tip[1] - L * math.sin(theta_ref_rad))
+        s, c = detmath.sincos(theta_ref_rad)
+        return (tip[0] - L * c, tip[1] - L * s)
 
     # --- linear analysis ---------------------------------------------------------
     def linear_matrices(self, joints=None):

@@ -2,9 +2,11 @@
 
 A model subclasses `Plant` and provides
   PARAMS            table of `Param` (key, default, unit, kind, doc, check)
-  _build()          derive matrices from self.config (called once)
-  _initial_state()  list/array x0 = [q..., qdot...]
-  _deriv(x, u)      time derivative of the state, u = amplifier states (one per joint)
+  _build()          derive matrices from self.config (called once); ends with
+                    _setup_kernels(kind, scratch size, output size)
+  _initial_state()  x0 = [q..., qdot...] as self._kern.vector(...)
+  _tick_kernel()    the per-tick function of sim_plant.dynamics (x, outputs in place)
+  _outputs_at(x, u) the outputs of that function at any state (a list)
   _sensors(x)       (encoder counts, accel counts, tacho counts, strain counts)
   _trace_row(x)     tuple of floats matching TRACE_COLUMNS
   true_state(), modes()
@@ -16,12 +18,15 @@ integrates [t_k, t_k+1) with `substeps` fixed RK4 steps (amplifier lags are
 exact exponentials inside the tick, see Amplifier.stage_values) and returns the
 readings at t_k+1.
 Everything is deterministic: the same configuration and commands give
-bit-identical readings and traces (noise comes from a seeded PCG64).
+bit-identical readings and traces (noise comes from a seeded PCG64), whichever
+`integrator` runs the tick (sim_plant.kernels: python or compiled) and on every CPU
+(no libm, BLAS or SIMD-dispatched numpy function in the arithmetic: sim_plant.detmath).
 """
 import csv
 import math
 
-from . import devices
+from . import detmath, devices, dynamics, kernels
+
 
 _TRUE = ("1", "true", "yes", "on")
 _FALSE = ("0", "false", "no", "off")
@@ -90,6 +95,13 @@ class Param:
             if why:
                 raise ValueError(f"config {k}={value!r}: {why}")
         return v
+
+
+INTEGRATOR_PARAM = Param(
+    "integrator", "auto", "1", "str",
+    "how the tick's arithmetic runs: compiled (numba, about 10x faster) | python | auto "
+    "(compiled when numba loads); the same bits either way (sim_plant.kernels)",
+    choices=kernels.KINDS)
 
 
 def positive(v):
@@ -211,6 +223,7 @@ class Plant:
         self._x = self._initial_state()
         self.substeps = cfg["substeps"] or self.auto_substeps()
         self._h = self.dt / self.substeps
+        self._setup_devices()
         self.trace = Trace(self.TRACE_COLUMNS)
         self.reset()
 
@@ -252,6 +265,7 @@ class Plant:
         """Back to the initial state at tick 0 (noise generator re-seeded, trace cleared)."""
         self.tick = 0
         self._x = self._initial_state()
+        self._out_tick = self._sens_tick = -1
         for a in self.amplifiers:
             a.reset()
         self._rng_reset()
@@ -281,49 +295,105 @@ class Plant:
                              f"got {len(commands)}")
         if self._last is None or self._last.tick != self.tick:
             self.sample()  # the noise sequence does not depend on whether sample() was called
-        for a, c in zip(self.amplifiers, commands):
+        amps = self.amplifiers
+        for a, c in zip(amps, commands):
             a.command(devices.check_dac_code(c))
-        x = self._x
-        h = self._h
-        deriv = self._deriv
-        add = self._axpy
-        stages = [a.stage_values(self.substeps, h) for a in self.amplifiers]
-        for j in range(self.substeps):
-            u1 = [st[j][0] for st in stages]
-            um = [st[j][1] for st in stages]
-            u4 = [st[j][2] for st in stages]
-            k1 = deriv(x, u1)
-            k2 = deriv(add(x, 0.5 * h, k1), um)
-            k3 = deriv(add(x, 0.5 * h, k2), um)
-            k4 = deriv(add(x, h, k3), u4)
-            x = self._rk4_combine(x, h, k1, k2, k3, k4)
-        for a in self.amplifiers:
-            a.end_tick(self.dt)
-        self._x = x
+        a0 = amps[0]
+        a1 = amps[1] if len(amps) > 1 else a0
+        out = self._out
+        sens = self._sens
+        rc, a0.state, e1 = self._tick_fn(self._par, self._dev, self._x, a0.target, a0.state,
+                                         a1.target, a1.state, self._h, self._wk, out, sens)
+        if rc:
+            self._angle_error()
+        if a1 is not a0:
+            a1.state = e1
+        if self._compiled:
+            self._out_list = out.tolist()
+            self._sens_list = sens.tolist()
+        else:
+            self._out_list = list(out)
+            self._sens_list = list(sens)
         self.tick += 1
-        self.trace.rows.append(self._trace_row(x))
+        self._out_tick = self._sens_tick = self.tick
+        self.trace.rows.append(self._trace_row(self._x))
         return self.sample()
 
-    # list-based state by default; numpy models override these two
-    @staticmethod
-    def _axpy(x, a, y):
-        return [xi + a * yi for xi, yi in zip(x, y)]
+    # --- the tick's arithmetic (sim_plant.dynamics via sim_plant.kernels) -------------
+    def _setup_kernels(self, kind, wk_size, out_size):
+        """Kernels of `kind` and their buffers; self._par_list must hold the parameters.
+        wk_size(ns) -> the scratch size for ns sub-steps."""
+        k = kernels.get(kind)
+        self._kern = k
+        self._compiled = k.kind == "compiled"
+        self.integrator = k.kind
+        self._par = k.vector(self._par_list)
+        self._wk_size = wk_size
+        self._out = k.vector([0.0] * out_size)
+        self._tick_fn = self._tick_kernel()
+        self._out_tick = self._sens_tick = -1
+        self._out_list = None
+        self._sens_list = None
+
+    def _setup_devices(self):
+        """The devices' constants (dynamics.DEV_*) for the tick, once `substeps` is known."""
+        ns, h = self.substeps, self._h
+        nj = self.joint_count
+        head, fac = [float(ns), float(nj)], []
+        for j in range(nj):
+            amp, f = self.amplifiers[j].kernel_constants(ns, h)
+            row = (amp + self.encoders[j].kernel_constants() + self.accels[j].kernel_constants()
+                   + self.tachos[j].kernel_constants() + self.strains[j].kernel_constants() + [0.0])
+            assert len(row) == dynamics.DEV_J
+            head += row
+            fac += f
+        k = self._kern
+        self._dev = k.vector(head + fac)
+        self._wk = k.vector([0.0] * self._wk_size(ns))
+        if self._compiled:
+            import numpy as np
+            self._sens = np.zeros(4 * nj, dtype=np.int64)
+        else:
+            self._sens = [0] * (4 * nj)
+
+    def _outputs(self, x):
+        """The kernel outputs at state x (a list): cached for the current state."""
+        if x is self._x:
+            if self._out_tick != self.tick:
+                self._out_list = self._outputs_at(x, [a.state for a in self.amplifiers])
+                self._out_tick = self.tick
+            return self._out_list
+        return self._outputs_at(x, [a.state for a in self.amplifiers])
 
     @staticmethod
-    def _rk4_combine(x, h, k1, k2, k3, k4):
-        c = h / 6.0
-        return [xi + c * (a + 2.0 * b + 2.0 * cc + d)
-                for xi, a, b, cc, d in zip(x, k1, k2, k3, k4)]
+    def _xlist(x):
+        return x.tolist() if hasattr(x, "tolist") else list(x)
 
+    def _trace_row(self, x):
+        """Row of TRACE_COLUMNS at state x: t, then the kernel's trace-row outputs."""
+        a, b = self._row
+        return (self.tick * self.dt,) + tuple(self._outputs(x)[a:b])
+
+    def _kernel_sensors(self):
+        """The tick kernel's raw sensor values for the current tick, or None (tick 0, set_state)."""
+        return self._sens_list if self._sens_tick == self.tick else None
+
+    def _state_changed(self):
+        self._out_tick = self._sens_tick = -1
+        self._last = None
+        self.trace.rows[-1] = self._trace_row(self._x)
+
+    def _angle_error(self):
+        raise ValueError(f"{self.name}: a joint angle left +-{detmath.TRIG_LIMIT:g} rad "
+                         f"(the range of the plant's deterministic trigonometry)")
 
     def set_state(self, x):
         """Overwrite the full mechanical state [q..., qdot...] (tests, scenario setup)."""
-        x = list(float(v) for v in x)
+        x = [float(v) for v in x]
         if len(x) != len(self._x):
             raise ValueError(f"{self.name}: state has {len(self._x)} entries, got {len(x)}")
-        self._x = type(self._x)(x) if not isinstance(self._x, list) else x
-        self._last = None
-        self.trace.rows[-1] = self._trace_row(self._x)
+        self._x = self._kern.vector(x)
+        self._state_changed()
 
     def state_vector(self):
         """Copy of the mechanical state [q..., qdot...] (SI)."""

@@ -83,14 +83,21 @@ fits the 2.25-2.5 s settling of Figs 8 and 10.
 One mode per link is the default because the paper finds a single dominant mode
 per link ("neither link exhibits significant spectrum amplitudes corresponding to
 higher frequency modes"); modes_per_link=2 adds the second bending modes
-(~12 and ~17 Hz) at a higher cost per step (generic pure-float path, _ListDynamics).
+(~12 and ~17 Hz) at a higher cost per step (a larger system, more sub-steps).
+
+Code: the equations above in matrix form are transcribed in
+tests/python/two_link_reference.py (numpy); the plant runs them written out entry by
+entry (P2 has nonzeros only in the theta1 and delta columns of its V rows) in
+sim_plant.dynamics (tl_mass, tl_accel, tl_outputs), one source for any modes_per_link,
+interpreted or compiled (sim_plant.kernels), tested against the matrix form. The
+constant matrices are built with CPU-independent arithmetic (beam, detlinalg).
 """
 import math
 
 import numpy as np
 
-from . import beam, devices, modal
-from .plant import Param, Plant, in_range, non_negative, positive
+from . import beam, detlinalg, detmath, devices, dynamics, kernels, modal
+from .plant import INTEGRATOR_PARAM, Param, Plant, in_range, non_negative, positive
 
 RHO_AL = 2700.0      # kg/m^3, aluminium
 E_AL = 69.0e9        # Pa, aluminium 6061
@@ -164,6 +171,7 @@ PARAMS = (
     Param("substeps", 0, "1", "int", "RK4 steps per tick (0 = auto: fastest pole * h <= 0.05)",
           in_range(0, 1000)),
     Param("modes_per_link", 1, "1", "int", "assumed modes per link", in_range(1, 4)),
+    INTEGRATOR_PARAM,
     # geometry and material (section 2)
     Param("length_1", 0.75, "m", "float", "upper-arm length", positive),
     Param("height_1", 0.127, "m", "float", "upper-arm height", positive),
@@ -301,7 +309,7 @@ class _Link:
         self.dphi_e = self.modes.tip(1) / L
         self.ddphi_0 = self.modes.phi(0.0, 2)[:, 0] / (L * L)
         self.ei = ei
-        self.K = ei / L ** 3 * mom["int_ddphi_ddphi"]
+        self.K = ei / (L * L * L) * mom["int_ddphi_ddphi"]
         # centrifugal (geometric) stiffness: axial force n(x) = Omega^2 int_x^L rho x' dx'
         # from the foreshortening u = -1/2 int_0^x w'^2 (module doc); tip loads at L
         tip_pull = sum(pm * x for x, pm, _ in points if x >= L) + extra_tip_pull
@@ -328,7 +336,6 @@ class TwoLinkArm(Plant):
     name = "two_link"
     joint_count = 2
     PARAMS = PARAMS
-    _force_numpy = False  # tests set it to compare the generic path with the scalar one
 
     def _build(self):
         c = self.config
@@ -338,8 +345,9 @@ class TwoLinkArm(Plant):
         L1, L2 = c["length_1"], c["length_2"]
         rho_a1 = c["density"] * c["height_1"] * c["thickness_1"]
         rho_a2 = c["density"] * c["height_2"] * c["thickness_2"]
-        ei1 = c["stiffness_factor_1"] * E * c["height_1"] * c["thickness_1"] ** 3 / 12.0
-        ei2 = c["stiffness_factor_2"] * E * c["height_2"] * c["thickness_2"] ** 3 / 12.0
+        t1, t2 = c["thickness_1"], c["thickness_2"]   # powers as products: no libm pow
+        ei1 = c["stiffness_factor_1"] * E * c["height_1"] * (t1 * t1 * t1) / 12.0
+        ei2 = c["stiffness_factor_2"] * E * c["height_2"] * (t2 * t2 * t2) / 12.0
         ma = c["accel_mass"]
         mh2, jh2 = c["forearm_hub_mass"], c["forearm_hub_inertia"]
         # link 2: hub at the root, accelerometer at the tip
@@ -389,10 +397,6 @@ class TwoLinkArm(Plant):
         else:
             th2 = 180.0 - c["elbow_deg"] if "elbow_deg" in given else c["theta2_deg"]
             self.q0 = (math.radians(c["theta1_deg"]), math.radians(th2))
-        self.d_full = np.zeros((nd, nd))
-        self.d_full = self._structural_damping(math.radians(180.0 - c["damping_reference_elbow_deg"]))
-        self.d_full[0, 0] += c["joint_friction_1"]
-        self.d_full[1, 1] += c["joint_friction_2"]
         # devices
         modes = []
         for j in (1, 2):
@@ -421,14 +425,16 @@ class TwoLinkArm(Plant):
         cols += [f"delta1_{i+1}_dot" for i in range(n)] + [f"delta2_{i+1}_dot" for i in range(n)]
         cols += ["tau1", "tau2", "elbow_x", "elbow_y", "tip_x", "tip_y", "energy"]
         self.TRACE_COLUMNS = tuple(cols)
-        self._setup_fast()
-        if self._force_numpy:
-            self._scalar = None
-        elif n == 1:
-            self._scalar = _ScalarDynamics(self)
-        else:
-            self._scalar = _ListDynamics(self)
-        self._unlocked = np.array([i for i in range(nd) if i != 1])
+        # damping: eq. 92 from the mass matrix at rest (which does not involve D)
+        self.d_full = np.zeros((nd, nd))
+        self._par_list = self._parameters()
+        self.d_full = self._structural_damping(math.radians(180.0 - c["damping_reference_elbow_deg"]))
+        self.d_full[0, 0] += c["joint_friction_1"]
+        self.d_full[1, 1] += c["joint_friction_2"]
+        self._par_list = self._parameters()
+        self._setup_kernels(c["integrator"], lambda ns: dynamics.tl_wk_size(n, ns),
+                           dynamics.tl_out_size(n))
+        self._row = (dynamics.TL_ROW, dynamics.TL_ROW + len(self.TRACE_COLUMNS) - 1)
 
     def _rng_reset(self):
         c = self.config
@@ -440,130 +446,80 @@ class TwoLinkArm(Plant):
     def _initial_state(self):
         x = [0.0] * (2 * self.ndof)
         x[0], x[1] = self.q0
-        return x if self._scalar is not None else np.array(x)
+        return self._kern.vector(x)
 
-    # --- dynamics ----------------------------------------------------------------
-    def _setup_fast(self):
+    # --- dynamics (sim_plant.dynamics: tl_*) ---------------------------------------
+    def _parameters(self):
+        """The flat parameter vector of dynamics.tl_* (layout: dynamics.tl_layout)."""
         l1, l2 = self.links
         n = self.n1
         nd = self.ndof
-        self._pe1, self._dpe1 = l1.phi_e, l1.dphi_e
-        # Mphi in the Omega terms (not in the deltad block): minus the geometric stiffness
-        gs = 1.0 if self.config["geometric_stiffening"] else 0.0
-        self._mphi1, self._mphi2 = l1.mphi - gs * l1.G, l2.mphi - gs * l2.G
-        self._s2, self._S2 = l2.s, l2.S
-        self._L1 = l1.length
-        # body-2 map P2 (3 + n rows): rows 0,1 filled per call; row 2, rows 3.. constant
-        self._p2 = np.zeros((3 + n, nd))
-        self._p2[2, 0] = 1.0
-        self._p2[2, 1] = 1.0
-        self._p2[2, 2:2 + n] = l1.dphi_e
-        self._p2[3:, 2 + n:] = np.eye(n)
-        self._pa = np.zeros((2, nd))
-        self._pa[1, 0] = l1.length
-        self._pa[1, 2:2 + n] = l1.phi_e
-        self._t = {"pe1": tuple(float(v) for v in l1.phi_e), "dpe1": tuple(float(v) for v in l1.dphi_e),
-                   "pe2": tuple(float(v) for v in l2.phi_e), "dpe2": tuple(float(v) for v in l2.dphi_e),
-                   "dd01": tuple(float(v) for v in l1.ddphi_0), "dd02": tuple(float(v) for v in l2.ddphi_0)}
+        c = self.config
+        gs = 1.0 if c["geometric_stiffening"] else 0.0
+        i1 = np.arange(2, 2 + n)
+        i2 = np.arange(2 + n, nd)
+        # constant part of M: m_const + the body-2 terms that do not depend on q
+        # (elementwise numpy only: the same bits on every CPU)
+        mc = np.array(self.m_const, dtype=float)
+        mc[0, 0] += l2.mass * (l1.length * l1.length)
+        mc[0, i1] += l2.mass * l1.length * l1.phi_e
+        mc[i1, 0] += l2.mass * l1.length * l1.phi_e
+        mc[np.ix_(i1, i1)] += l2.mass * np.outer(l1.phi_e, l1.phi_e)
+        mc[np.ix_(i2, i2)] += l2.mphi                       # deltad block: Mphi
+        mc[1, i2] += l2.sigma
+        mc[i2, 1] += l2.sigma
+        head = [n, l1.length, l2.length, l2.mass, l2.S, l2.I,
+                1.0 if c["elbow_locked"] else 0.0, l1.ei, l2.ei]
+        for a in self.amplifiers:
+            head += a.kernel_parameters()
+        head += [self.d_full[0, 0], self.d_full[1, 1]]   # the joints' viscous friction
+        assert len(head) == dynamics.TL_HDR
+        # D and K act on the flexible coordinates only (plus the joint friction above)
+        joint_part = self.d_full[:2, :] - np.diag(np.diag(self.d_full))[:2, :]
+        assert not np.any(joint_part) and not np.any(self.d_full[2:, :2])
+        assert not np.any(self.k_full[:2, :]) and not np.any(self.k_full[:, :2])
+        vecs = [l1.phi_e, l1.dphi_e, l2.s, l2.sigma, l2.phi_e, l2.dphi_e, l1.ddphi_0, l2.ddphi_0,
+                l1.mphi - gs * l1.G, l2.mphi - gs * l2.G, mc, self.k_full[2:, 2:], self.d_full[2:, 2:]]
+        par = [float(v) for v in head]
+        for v in vecs:
+            par += [float(e) for e in np.ravel(v)]
+        assert len(par) == dynamics.tl_layout(n)[-1]
+        return par
 
-    def _mass_bias(self, x):
-        """M(q) and h(q, qd) (module doc)."""
+    def _mass_at(self, x):
+        """M(q) (numpy array) at state x, by the same code as the integrator."""
         nd = self.ndof
-        n = self.n1
-        q = x[:nd]
-        qd = x[nd:]
-        d1 = q[2:2 + n]
-        d2 = q[2 + n:]
-        d1d = qd[2:2 + n]
-        d2d = qd[2 + n:]
-        th1d = qd[0]
-        pe1 = self._pe1
-        w1e = float(pe1 @ d1)
-        w1ed = float(pe1 @ d1d)
-        psi = q[1] + float(self._dpe1 @ d1)
-        cp, sp = math.cos(psi), math.sin(psi)
-        om1 = th1d
-        om2 = th1d + qd[1] + float(self._dpe1 @ d1d)
-        mphi1_d1 = self._mphi1 @ d1
-        mphi2_d2 = self._mphi2 @ d2
-        sd2 = float(self._s2 @ d2)
-        # body 2
-        mb2 = self.mb2_0.copy()
-        mb2[0, 2] = mb2[2, 0] = -sd2
-        mb2[2, 2] += float(d2 @ mphi2_d2)
-        pa = self._pa
-        pa[0, 0] = -w1e
-        p2 = self._p2
-        p2[0] = cp * pa[0] + sp * pa[1]
-        p2[1] = -sp * pa[0] + cp * pa[1]
-        ca0 = -th1d * th1d * self._L1 - 2.0 * th1d * w1ed
-        ca1 = -th1d * th1d * w1e
-        c2 = np.zeros(3 + n)
-        c2[0] = cp * ca0 + sp * ca1
-        c2[1] = -sp * ca0 + cp * ca1
-        v2 = np.empty(3 + n)
-        v2[0] = -om2 * om2 * self._S2 - 2.0 * om2 * float(self._s2 @ d2d)
-        v2[1] = -om2 * om2 * sd2
-        v2[2] = 2.0 * om2 * float(mphi2_d2 @ d2d)
-        v2[3:] = -om2 * om2 * mphi2_d2
-        p2t = p2.T
-        mass = self.m_const + p2t @ mb2 @ p2
-        mass[0, 0] += float(d1 @ mphi1_d1)
-        h = p2t @ (mb2 @ c2 + v2)
-        # body 1 bias in (Omega, delta1)
-        h[0] += 2.0 * om1 * float(mphi1_d1 @ d1d)
-        h[2:2 + n] -= om1 * om1 * mphi1_d1
-        return mass, h
-
-    def _torques(self, x):
-        """Joint torques at the tick instant (amplifier states at t_k)."""
-        nd = self.ndof
-        a1, a2 = self.amplifiers
-        return (a1.torque(a1.state, float(x[nd])), a2.torque(a2.state, float(x[nd + 1])))
+        wk = [0.0] * dynamics.tl_wk_size(self.n1)
+        kernels.get("python").tl_mass(self._par_list, [float(v) for v in x], 0, wk)
+        return np.array(wk[:nd * nd]).reshape(nd, nd)
 
     def _qdd(self, x, taus):
         """Joint and modal accelerations (list of floats) for state x and joint torques."""
-        if self._scalar is not None:
-            return list(self._scalar.qdd(x, taus[0], taus[1]))
-        return [float(v) for v in self._qdd_numpy(np.asarray(x, dtype=float), taus)]
-
-    def _qdd_numpy(self, x, taus):
         nd = self.ndof
-        mass, h = self._mass_bias(x)
-        rhs = -h - self.k_full @ x[:nd] - self.d_full @ x[nd:]
-        rhs[0] += taus[0]
-        rhs[1] += taus[1]
-        if self.config["elbow_locked"]:
-            keep = self._unlocked
-            out = np.zeros(nd)
-            out[keep] = np.linalg.solve(mass[np.ix_(keep, keep)], rhs[keep])
-            return out
-        return np.linalg.solve(mass, rhs)
+        acc = [0.0] * nd
+        wk = [0.0] * dynamics.tl_wk_size(self.n1)
+        kernels.get("python").tl_accel(self._par_list, [float(v) for v in x], 0,
+                                       float(taus[0]), float(taus[1]), wk, acc, 0, False)
+        return acc
 
-    def _deriv(self, x, u):
-        a1, a2 = self.amplifiers
-        nd = self.ndof
-        if self._scalar is not None:
-            t1 = a1.torque(u[0], x[nd])
-            t2 = a2.torque(u[1], x[nd + 1])
-            return x[nd:] + list(self._scalar.qdd(x, t1, t2))
-        out = np.empty(2 * nd)
-        out[:nd] = x[nd:]
-        out[nd:] = self._qdd_numpy(x, (a1.torque(u[0], float(x[nd])),
-                                       a2.torque(u[1], float(x[nd + 1]))))
+    def _outputs_at(self, x, u):
+        """dynamics.tl_outputs at state x with amplifier states u, as a list."""
+        n = self.n1
+        out = [0.0] * dynamics.tl_out_size(n)
+        wk = [0.0] * dynamics.tl_wk_size(n)
+        rc = kernels.get("python").tl_outputs(self._par_list, [float(v) for v in x],
+                                              float(u[0]), float(u[1]), wk, out)
+        if rc:
+            self._angle_error()
         return out
 
-    def _axpy(self, x, a, y):
-        if self._scalar is not None:
-            return [xi + a * yi for xi, yi in zip(x, y)]
-        return x + a * y
+    def _tick_kernel(self):
+        return self._kern.tl_tick
 
-    def _rk4_combine(self, x, h, k1, k2, k3, k4):
-        if self._scalar is not None:
-            c = h / 6.0
-            return [xi + c * (a + 2.0 * b + 2.0 * cc + d)
-                    for xi, a, b, cc, d in zip(x, k1, k2, k3, k4)]
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    def _torques(self, x):
+        """Joint torques at the tick instant (amplifier states at t_k)."""
+        o = self._outputs(x)
+        return o[0], o[1]
 
     def set_state(self, x):
         x = [float(v) for v in x]
@@ -571,162 +527,97 @@ class TwoLinkArm(Plant):
             raise ValueError(f"{self.name}: state has {2 * self.ndof} entries, got {len(x)}")
         if self.config["elbow_locked"] and x[self.ndof + 1] != 0.0:
             raise ValueError(f"{self.name}: elbow_locked: the elbow rate must be 0")
-        self._x = x if self._scalar is not None else np.array(x)
-        self._last = None
-        self.trace.rows[-1] = self._trace_row(self._x)
+        self._x = self._kern.vector(x)
+        self._state_changed()
 
     # --- damping (Lee eq. 92) ----------------------------------------------------
     def _structural_damping(self, theta2_ref):
+        """D = Mff [sum_i 2 zeta_i omega_i Z_i Z_i^T] Mff of the joint-locked flexible modes
+        (z^T Mff z = I) at elbow theta2_ref. With Mff = L L^T and L^-1 Kff L^-T = V W V^T:
+        Z = L^-T V, so D = L V diag(2 zeta_i omega_i) V^T L^T (detlinalg: the same bits on
+        every CPU)."""
         nd = self.ndof
-        x = np.zeros(2 * nd)
+        x = [0.0] * (2 * nd)
         x[1] = theta2_ref
-        mass, _ = self._mass_bias_at_rest(x)
-        idx = np.concatenate((self.i_d1, self.i_d2))
-        mff = mass[np.ix_(idx, idx)]
-        kff = self.k_full[np.ix_(idx, idx)]
-        import scipy.linalg
-        w2, z = scipy.linalg.eigh(kff, mff)  # z^T mff z = I
+        mass = self._mass_at(x)
+        idx = list(range(2, nd))
+        mff = [[float(mass[i, j]) for j in idx] for i in idx]
+        kff = [[float(self.k_full[i, j]) for j in idx] for i in idx]
+        L = detlinalg.cholesky(mff)
+        m = len(idx)
+        # A = L^-1 K L^-T: columns L^-1 (K L^-T)
+        lk = [detlinalg.solve_lower(L, [kff[i][j] for i in range(m)]) for j in range(m)]  # L^-1 K, by columns
+        lkt = [[lk[j][i] for j in range(m)] for i in range(m)]                              # rows of L^-1 K
+        a = [detlinalg.solve_lower(L, row) for row in lkt]                                # (L^-1 (L^-1 K)^T)
+        a = [[0.5 * (a[i][j] + a[j][i]) for j in range(m)] for i in range(m)]
+        w2, v = detlinalg.sym_eig(a)
         zetas = list(self.config["damping_ratios"])
-        while len(zetas) < len(w2):
+        while len(zetas) < m:
             zetas.append(zetas[-1])
-        inner = sum(2.0 * zetas[i] * math.sqrt(max(w2[i], 0.0)) * np.outer(z[:, i], z[:, i])
-                    for i in range(len(w2)))
-        dff = mff @ inner @ mff
+        lv = detlinalg.matmul(L, v)
+        g = [2.0 * zetas[i] * math.sqrt(max(w2[i], 0.0)) for i in range(m)]
+        dff = [[detlinalg.dot([lv[i][k] * g[k] for k in range(m)], [lv[j][k] for k in range(m)])
+                for j in range(m)] for i in range(m)]
         d = np.zeros((nd, nd))
-        d[np.ix_(idx, idx)] = dff
+        for i in range(m):
+            for j in range(m):
+                d[2 + i, 2 + j] = 0.5 * (dff[i][j] + dff[j][i])
         return d
 
-    def _mass_bias_at_rest(self, x):
-        if not hasattr(self, "_p2"):
-            self._setup_fast()
-        return self._mass_bias(x)
-
     # --- outputs -----------------------------------------------------------------
-    @staticmethod
-    def _dot(a, b):
-        acc = 0.0
-        for u, v in zip(a, b):
-            acc += u * v
-        return acc
-
-    def _kinematics(self, x, taus):
-        x = [float(v) for v in x]
-        nd = self.ndof
-        n = self.n1
-        t = self._t
-        dot = self._dot
-        l1, l2 = self.links
-        qd = x[nd:]
-        qdd = self._qdd(x, taus)
-        d1, d2 = x[2:2 + n], x[2 + n:nd]
-        d1d, d2d = qd[2:2 + n], qd[2 + n:]
-        d1dd, d2dd = qdd[2:2 + n], qdd[2 + n:]
-        th2 = x[1]
-        th1d, th1dd = qd[0], qdd[0]
-        L1, L2 = l1.length, l2.length
-        w1, w1d, w1dd = (dot(t["pe1"], v) for v in (d1, d1d, d1dd))
-        sl1, sl1d, sl1dd = (dot(t["dpe1"], v) for v in (d1, d1d, d1dd))
-        w2, w2d, w2dd = (dot(t["pe2"], v) for v in (d2, d2d, d2dd))
-        sl2 = dot(t["dpe2"], d2)
-        # link-1 tip acceleration, frame 1
-        a1x = -th1dd * w1 - th1d * th1d * L1 - 2.0 * th1d * w1d
-        a1y = w1dd + th1dd * L1 - th1d * th1d * w1
-        psi = th2 + sl1
-        cp, sp = math.cos(psi), math.sin(psi)
-        om2 = th1d + qd[1] + sl1d
-        om2d = th1dd + qdd[1] + sl1dd
-        # link-2 tip acceleration, frame 2
-        Ax, Ay = cp * a1x + sp * a1y, -sp * a1x + cp * a1y
-        a2x = Ax - om2d * w2 - om2 * om2 * L2 - 2.0 * om2 * w2d
-        a2y = Ay + w2dd + om2d * L2 - om2 * om2 * w2
-        # sensitive axes: normal to the deformed link at each tip
-        s1 = -math.sin(sl1) * a1x + math.cos(sl1) * a1y
-        s2 = -math.sin(sl2) * a2x + math.cos(sl2) * a2y
-        elbow, tip = self._positions(x)
-        return {"qdd": qdd, "accel_sensor": (s1, s2), "accel_frame": ((a1x, a1y), (a2x, a2y)),
-                "elbow": elbow, "tip": tip, "w": (w1, w2), "slope": (sl1, sl2)}
-
     def _sensors(self, x):
+        o = self._outputs(x)
+        ac = self.accels
+        ks = self._kernel_sensors() if x is self._x else None
+        if ks is not None:   # computed by the tick (dynamics._sensors)
+            acc = ((ks[1], ks[5]) if ac[0].ideal and ac[1].ideal
+                   else (ac[0].counts(o[2]), ac[1].counts(o[3])))
+            return (ks[0], ks[4]), acc, (ks[2], ks[6]), (ks[3], ks[7])
         nd = self.ndof
-        n = self.n1
-        kin = self._kinematics(x, self._torques(x))
-        l1, l2 = self.links
-        t = self._t
-        enc = (self.encoders[0].counts(float(x[0])), self.encoders[1].counts(float(x[1])))
-        acc = (self.accels[0].counts(kin["accel_sensor"][0]),
-               self.accels[1].counts(kin["accel_sensor"][1]))
-        tac = (self.tachos[0].counts(float(x[nd])), self.tachos[1].counts(float(x[nd + 1])))
-        m1 = l1.ei * self._dot(t["dd01"], x[2:2 + n])
-        m2 = l2.ei * self._dot(t["dd02"], x[2 + n:nd])
-        stn = (self.strains[0].counts(m1), self.strains[1].counts(m2))
+        xs = self._xlist(x)
+        enc = (self.encoders[0].counts(xs[0]), self.encoders[1].counts(xs[1]))
+        acc = (ac[0].counts(o[2]), ac[1].counts(o[3]))
+        tac = (self.tachos[0].counts(xs[nd]), self.tachos[1].counts(xs[nd + 1]))
+        stn = (self.strains[0].counts(o[17]), self.strains[1].counts(o[18]))
         return enc, acc, tac, stn
 
     def energy(self, x=None):
         """Kinetic + elastic energy (J) at state x (default: current)."""
-        x = self._x if x is None else x
-        if self._scalar is not None:
-            return self._scalar.energy([float(v) for v in x])
-        x = np.asarray(x, dtype=float)
-        nd = self.ndof
-        mass, _ = self._mass_bias(x)
-        qd = x[nd:]
-        q = x[:nd]
-        return float(0.5 * qd @ mass @ qd + 0.5 * q @ self.k_full @ q)
+        if x is None:
+            return self._outputs(self._x)[16]
+        return self._outputs_at(x, [a.state for a in self.amplifiers])[16]
 
-    def _positions(self, x):
-        nd = self.ndof
-        n = self.n1
-        t = self._t
-        l1, l2 = self.links
-        th1 = float(x[0])
-        w1 = self._dot(t["pe1"], x[2:2 + n])
-        sl1 = self._dot(t["dpe1"], x[2:2 + n])
-        w2 = self._dot(t["pe2"], x[2 + n:nd])
-        c1, s1 = math.cos(th1), math.sin(th1)
-        elbow = (l1.length * c1 - w1 * s1, l1.length * s1 + w1 * c1)
-        a2 = th1 + float(x[1]) + sl1
-        c2, s2 = math.cos(a2), math.sin(a2)
-        tip = (elbow[0] + l2.length * c2 - w2 * s2, elbow[1] + l2.length * s2 + w2 * c2)
-        return elbow, tip
-
-    def _trace_row(self, x):
-        taus = self._torques(x)
-        elbow, tip = self._positions(x)
-        nd = self.ndof
-        return tuple([self.tick * self.dt, float(x[0]), float(x[1]), float(x[nd]),
-                      float(x[nd + 1])] + [float(v) for v in x[2:nd]]
-                     + [float(v) for v in x[nd + 2:]]
-                     + [taus[0], taus[1], elbow[0], elbow[1], tip[0], tip[1], self.energy(x)])
 
     def true_state(self):
         """Physical state at t_k (SI): see sim_plant docstring."""
-        x = self._x
+        x = self._xlist(self._x)
         nd = self.ndof
         n = self.n1
-        taus = self._torques(x)
-        kin = self._kinematics(x, taus)
-        th1, th2 = float(x[0]), float(x[1])
+        o = self._outputs(self._x)
+        qdd = o[self._row[1]:]
+        th1, th2 = x[0], x[1]
         L1, L2 = self.links[0].length, self.links[1].length
-        rig = (L1 * math.cos(th1) + L2 * math.cos(th1 + th2),
-               L1 * math.sin(th1) + L2 * math.sin(th1 + th2))
+        s1, c1 = detmath.sincos(th1)
+        s12, c12 = detmath.sincos(th1 + th2)
+        rig = (L1 * c1 + L2 * c12, L1 * s1 + L2 * s12)
+        tip = [o[10], o[11]]
         return {
             "tick": self.tick, "t": self.time,
-            "theta": [th1, th2], "theta_dot": [float(x[nd]), float(x[nd + 1])],
-            "theta_ddot": [float(kin["qdd"][0]), float(kin["qdd"][1])],
+            "theta": [th1, th2], "theta_dot": [x[nd], x[nd + 1]],
+            "theta_ddot": [qdd[0], qdd[1]],
             "elbow_deg": 180.0 - math.degrees(th2),
-            "delta": [[float(v) for v in x[2:2 + n]], [float(v) for v in x[2 + n:nd]]],
-            "delta_dot": [[float(v) for v in x[nd + 2:nd + 2 + n]],
-                          [float(v) for v in x[nd + 2 + n:]]],
-            "joint_torque": list(taus),
-            "elbow_position": list(kin["elbow"]),
-            "tip_position": list(kin["tip"]),
-            "tip_deflection": list(kin["w"]),
-            "tip_slope": list(kin["slope"]),
-            "endpoint_x_error": kin["tip"][0] - rig[0],
-            "endpoint_error": [kin["tip"][0] - rig[0], kin["tip"][1] - rig[1]],
-            "tip_accel_link_frame": [list(v) for v in kin["accel_frame"]],
-            "tip_accel_sensor": list(kin["accel_sensor"]),
-            "energy": self.energy(x),
+            "delta": [x[2:2 + n], x[2 + n:nd]],
+            "delta_dot": [x[nd + 2:nd + 2 + n], x[nd + 2 + n:]],
+            "joint_torque": [o[0], o[1]],
+            "elbow_position": [o[8], o[9]],
+            "tip_position": tip,
+            "tip_deflection": [o[12], o[13]],
+            "tip_slope": [o[14], o[15]],
+            "endpoint_x_error": tip[0] - rig[0],
+            "endpoint_error": [tip[0] - rig[0], tip[1] - rig[1]],
+            "tip_accel_link_frame": [[o[4], o[5]], [o[6], o[7]]],
+            "tip_accel_sensor": [o[2], o[3]],
+            "energy": o[16],
         }
 
     # --- linear analysis ---------------------------------------------------------
@@ -737,7 +628,7 @@ class TwoLinkArm(Plant):
         x = np.zeros(2 * nd)
         x[0] = float(self._x[0])
         x[1] = float(self._x[1]) if elbow_deg is None else math.radians(180.0 - elbow_deg)
-        mass, _ = self._mass_bias(x)
+        mass = self._mass_at(x)
         damp = self.d_full.copy()
         stiff = self.k_full.copy()
         c = self.config
@@ -756,353 +647,3 @@ class TwoLinkArm(Plant):
     def modes(self, joints=None, elbow_deg=None):
         """(frequencies_hz ascending, damping_ratios) of the oscillatory modes."""
         return modal.oscillatory_modes(*self.linear_matrices(joints, elbow_deg))
-
-
-class _ScalarDynamics:
-    """Pure-float M(q), h(q, qd) and qdd for one mode per link (the default).
-
-    The same equations as TwoLinkArm._mass_bias, written out entry by entry
-    (P2 has nonzeros only in the theta1 and delta1 columns of its V rows), because
-    small numpy calls cost more than the arithmetic; tests compare both paths.
-    """
-
-    def __init__(self, arm):
-        l1, l2 = arm.links
-        self.L1 = l1.length
-        self.p = float(l1.phi_e[0])
-        self.e = float(l1.dphi_e[0])
-        gs = 1.0 if arm.config["geometric_stiffening"] else 0.0
-        self.mp1 = float(l1.mphi[0, 0] - gs * l1.G[0, 0])  # Omega terms: Mphi - G
-        mb1 = l1.body_matrix()
-        self.A11 = float(mb1[2, 2])
-        self.A12 = float(mb1[2, 3])
-        self.A22 = float(mb1[3, 3])
-        self.m2 = float(l2.mass)
-        self.S2 = float(l2.S)
-        self.I2 = float(l2.I)
-        self.s2 = float(l2.s[0])
-        self.sig2 = float(l2.sigma[0])
-        self.mp2 = float(l2.mphi[0, 0])                     # deltad block: Mphi
-        self.mq2 = float(l2.mphi[0, 0] - gs * l2.G[0, 0])  # Omega terms: Mphi - G
-        self.k1 = float(l1.K[0, 0])
-        self.k2 = float(l2.K[0, 0])
-        d = arm.d_full
-        self.c11, self.c12, self.c22 = float(d[2, 2]), float(d[2, 3]), float(d[3, 3])
-        self.b1, self.b2 = float(d[0, 0]), float(d[1, 1])  # joint viscous friction
-        jr, N = arm.rotor, arm.gear
-        jh = float(arm.config["shoulder_hub_inertia"])
-        e, p, L1, m2 = self.e, self.p, self.L1, self.m2
-        # constant parts of M (hub, rotor, body 1 without d1^2, m2 terms without w^2)
-        self.M00c = jh + jr + self.A11 + m2 * L1 * L1
-        self.M01c = jr * N
-        self.M02c = jr * e + self.A12 + m2 * L1 * p
-        self.M11c = jr * N * N
-        self.M12c = jr * N * e
-        self.M22c = jr * e * e + self.A22 + m2 * p * p
-        self.locked = bool(arm.config["elbow_locked"])
-
-    def mass(self, q0, q1, q2, q3):
-        """Upper triangle of M as a tuple (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33)."""
-        p, e = self.p, self.e
-        w = p * q2
-        psi = q1 + e * q2
-        c, s = math.cos(psi), math.sin(psi)
-        return self._mass(w, c, s, q2, q3)
-
-    def _mass(self, w, c, s, q2, q3):
-        p, e, L1 = self.p, self.e, self.L1
-        a0 = -c * w + s * L1
-        a1 = s * w + c * L1
-        sd = self.s2 * q3
-        I2 = self.I2 + self.mq2 * q3 * q3
-        S2 = self.S2
-        sp, cp = s * p, c * p
-        m00 = self.M00c + self.m2 * w * w + self.mp1 * q2 * q2 + I2 - 2.0 * sd * a0 + 2.0 * S2 * a1
-        m01 = self.M01c + I2 - sd * a0 + S2 * a1
-        m02 = self.M02c + I2 * e - sd * (a0 * e + sp) + S2 * (a1 * e + cp)
-        m03 = self.s2 * a1 + self.sig2
-        m11 = self.M11c + I2
-        m12 = self.M12c + I2 * e - sd * sp + S2 * cp
-        m13 = self.sig2
-        m22 = self.M22c + I2 * e * e - 2.0 * sd * sp * e + 2.0 * S2 * cp * e
-        m23 = self.s2 * cp + self.sig2 * e
-        m33 = self.mp2
-        return (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33), a0, a1, sd, c, s
-
-    def qdd(self, x, tau1, tau2):
-        q0, q1, q2, q3, v0, v1, v2, v3 = x
-        p, e, L1 = self.p, self.e, self.L1
-        w = p * q2
-        wd = p * v2
-        psi = q1 + e * q2
-        c, s = math.cos(psi), math.sin(psi)
-        (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33), a0, a1, sd, c, s = \
-            self._mass(w, c, s, q2, q3)
-        om1 = v0
-        om2 = v0 + v1 + e * v2
-        ca0 = -v0 * v0 * L1 - 2.0 * v0 * wd
-        ca1 = -v0 * v0 * w
-        C0 = c * ca0 + s * ca1
-        C1 = -s * ca0 + c * ca1
-        om22 = om2 * om2
-        mp2d = self.mq2 * q3
-        g0 = self.m2 * C0 - om22 * self.S2 - 2.0 * om2 * self.s2 * v3
-        g1 = self.m2 * C1 - om22 * sd
-        g2 = -sd * C0 + self.S2 * C1 + 2.0 * om2 * mp2d * v3
-        g3 = self.s2 * C1 - om22 * mp2d
-        mp1d = self.mp1 * q2
-        h0 = a0 * g0 + a1 * g1 + g2 + 2.0 * om1 * mp1d * v2
-        h1 = g2
-        h2 = s * p * g0 + c * p * g1 + e * g2 - om1 * om1 * mp1d
-        h3 = g3
-        r0 = tau1 - h0 - self.b1 * v0
-        r1 = tau2 - h1 - self.b2 * v1
-        r2 = -h2 - self.k1 * q2 - self.c11 * v2 - self.c12 * v3
-        r3 = -h3 - self.k2 * q3 - self.c12 * v2 - self.c22 * v3
-        if self.locked:  # theta2dd = 0: the rows and columns of theta1, delta1, delta2
-            l20 = m02 / m00
-            l30 = m03 / m00
-            b22 = m22 - l20 * m02
-            b23 = m23 - l20 * m03
-            b33 = m33 - l30 * m03
-            r2 -= l20 * r0
-            r3 -= l30 * r0
-            l32 = b23 / b22
-            d33 = b33 - l32 * b23
-            r3 -= l32 * r2
-            a3 = r3 / d33
-            a2 = (r2 - b23 * a3) / b22
-            a0_ = (r0 - m02 * a2 - m03 * a3) / m00
-            return a0_, 0.0, a2, a3
-        # LDL^T-free symmetric Gaussian elimination (M is SPD)
-        l10 = m01 / m00
-        l20 = m02 / m00
-        l30 = m03 / m00
-        b11 = m11 - l10 * m01
-        b12 = m12 - l10 * m02
-        b13 = m13 - l10 * m03
-        b22 = m22 - l20 * m02
-        b23 = m23 - l20 * m03
-        b33 = m33 - l30 * m03
-        r1 -= l10 * r0
-        r2 -= l20 * r0
-        r3 -= l30 * r0
-        l21 = b12 / b11
-        l31 = b13 / b11
-        c22 = b22 - l21 * b12
-        c23 = b23 - l21 * b13
-        c33 = b33 - l31 * b13
-        r2 -= l21 * r1
-        r3 -= l31 * r1
-        l32 = c23 / c22
-        d33 = c33 - l32 * c23
-        r3 -= l32 * r2
-        a3 = r3 / d33
-        a2 = (r2 - c23 * a3) / c22
-        a1_ = (r1 - b12 * a2 - b13 * a3) / b11
-        a0_ = (r0 - m01 * a1_ - m02 * a2 - m03 * a3) / m00
-        return a0_, a1_, a2, a3
-
-    def energy(self, x):
-        q0, q1, q2, q3, v0, v1, v2, v3 = x
-        (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33) = self.mass(q0, q1, q2, q3)[0]
-        t = (m00 * v0 * v0 + m11 * v1 * v1 + m22 * v2 * v2 + m33 * v3 * v3
-             + 2.0 * (m01 * v0 * v1 + m02 * v0 * v2 + m03 * v0 * v3
-                      + m12 * v1 * v2 + m13 * v1 * v3 + m23 * v2 * v3))
-        return 0.5 * t + 0.5 * (self.k1 * q2 * q2 + self.k2 * q3 * q3)
-
-
-class _ListDynamics:
-    """Pure-float M(q), h(q, qd) and qdd for any number of modes per link.
-
-    The entries of TwoLinkArm._mass_bias written out (see _ScalarDynamics for the
-    structure of P2); a dense symmetric solve by Gaussian elimination. Used for
-    modes_per_link >= 2; tests compare it with the numpy path.
-    """
-
-    def __init__(self, arm):
-        l1, l2 = arm.links
-        n = arm.n1
-        self.n = n
-        self.nd = nd = 2 + 2 * n
-        self.L1 = l1.length
-        self.p = [float(v) for v in l1.phi_e]
-        self.e = [float(v) for v in l1.dphi_e]
-        gs = 1.0 if arm.config["geometric_stiffening"] else 0.0
-        # Omega terms use Mphi - G (geometric stiffness); the deltad block (mconst) Mphi
-        self.mphi1 = [[float(v) for v in r] for r in (l1.mphi - gs * l1.G)]
-        self.mphi2 = [[float(v) for v in r] for r in (l2.mphi - gs * l2.G)]
-        self.m2, self.S2, self.I2 = float(l2.mass), float(l2.S), float(l2.I)
-        self.s2 = [float(v) for v in l2.s]
-        self.sig2 = [float(v) for v in l2.sigma]
-        # constant part of M: everything but the configuration-dependent terms below
-        mc = np.array(arm.m_const, dtype=float)
-        i1 = np.arange(2, 2 + n)
-        i2 = np.arange(2 + n, nd)
-        mc[0, 0] += l2.mass * l1.length ** 2
-        mc[0, i1] += l2.mass * l1.length * l1.phi_e
-        mc[i1, 0] += l2.mass * l1.length * l1.phi_e
-        mc[np.ix_(i1, i1)] += l2.mass * np.outer(l1.phi_e, l1.phi_e)
-        mc[np.ix_(i2, i2)] += l2.mphi
-        mc[1, i2] += l2.sigma
-        mc[i2, 1] += l2.sigma
-        self.mconst = [[float(v) for v in r] for r in mc]
-        self.K = [[float(v) for v in r] for r in arm.k_full]
-        self.D = [[float(v) for v in r] for r in arm.d_full]
-        self.locked = bool(arm.config["elbow_locked"])
-        self.active = [i for i in range(nd) if not (self.locked and i == 1)]
-
-    def mass(self, q):
-        n, nd = self.n, self.nd
-        p, e, L1 = self.p, self.e, self.L1
-        d1 = q[2:2 + n]
-        d2 = q[2 + n:nd]
-        w = 0.0
-        sl = 0.0
-        for i in range(n):
-            w += p[i] * d1[i]
-            sl += e[i] * d1[i]
-        psi = q[1] + sl
-        c, s = math.cos(psi), math.sin(psi)
-        a0 = -c * w + s * L1
-        a1 = s * w + c * L1
-        sd = 0.0
-        dmd2 = 0.0
-        dmd1 = 0.0
-        m2d = [0.0] * n
-        m1d = [0.0] * n
-        for i in range(n):
-            sd += self.s2[i] * d2[i]
-            acc2 = 0.0
-            acc1 = 0.0
-            for j in range(n):
-                acc2 += self.mphi2[i][j] * d2[j]
-                acc1 += self.mphi1[i][j] * d1[j]
-            m2d[i] = acc2
-            m1d[i] = acc1
-            dmd2 += d2[i] * acc2
-            dmd1 += d1[i] * acc1
-        I2 = self.I2 + dmd2
-        S2 = self.S2
-        M = [row[:] for row in self.mconst]
-        M[0][0] += self.m2 * w * w + dmd1 + I2 - 2.0 * sd * a0 + 2.0 * S2 * a1
-        t01 = I2 - sd * a0 + S2 * a1
-        M[0][1] += t01
-        M[1][0] += t01
-        M[1][1] += I2
-        for i in range(n):
-            ii = 2 + i
-            t0 = I2 * e[i] - sd * (a0 * e[i] + s * p[i]) + S2 * (a1 * e[i] + c * p[i])
-            t1 = I2 * e[i] - sd * s * p[i] + S2 * c * p[i]
-            M[0][ii] += t0
-            M[ii][0] += t0
-            M[1][ii] += t1
-            M[ii][1] += t1
-            for j in range(n):
-                jj = 2 + j
-                pe = p[i] * e[j] + e[i] * p[j]
-                M[ii][jj] += I2 * e[i] * e[j] - sd * s * pe + S2 * c * pe
-            for k in range(n):
-                kk = 2 + n + k
-                t = self.s2[k] * c * p[i] + self.sig2[k] * e[i]
-                M[ii][kk] += t
-                M[kk][ii] += t
-        for k in range(n):
-            kk = 2 + n + k
-            t = self.s2[k] * a1 + self.sig2[k]
-            M[0][kk] += t
-            M[kk][0] += t
-        return M, (w, c, s, a0, a1, sd, m1d, m2d)
-
-    def qdd(self, x, tau1, tau2):
-        n, nd = self.n, self.nd
-        q, v = x[:nd], x[nd:]
-        M, (w, c, s, a0, a1, sd, m1d, m2d) = self.mass(q)
-        p, e, L1 = self.p, self.e, self.L1
-        d1d = v[2:2 + n]
-        d2d = v[2 + n:]
-        wd = 0.0
-        sld = 0.0
-        s2d = 0.0
-        m2dd = 0.0
-        m1dd = 0.0
-        for i in range(n):
-            wd += p[i] * d1d[i]
-            sld += e[i] * d1d[i]
-            s2d += self.s2[i] * d2d[i]
-            m2dd += m2d[i] * d2d[i]
-            m1dd += m1d[i] * d1d[i]
-        v0 = v[0]
-        om1 = v0
-        om2 = v0 + v[1] + sld
-        ca0 = -v0 * v0 * L1 - 2.0 * v0 * wd
-        ca1 = -v0 * v0 * w
-        C0 = c * ca0 + s * ca1
-        C1 = -s * ca0 + c * ca1
-        om22 = om2 * om2
-        g0 = self.m2 * C0 - om22 * self.S2 - 2.0 * om2 * s2d
-        g1 = self.m2 * C1 - om22 * sd
-        g2 = -sd * C0 + self.S2 * C1 + 2.0 * om2 * m2dd
-        h = [0.0] * nd
-        h[0] = a0 * g0 + a1 * g1 + g2 + 2.0 * om1 * m1dd
-        h[1] = g2
-        for i in range(n):
-            h[2 + i] = s * p[i] * g0 + c * p[i] * g1 + e[i] * g2 - om1 * om1 * m1d[i]
-            h[2 + n + i] = self.s2[i] * C1 - om22 * m2d[i]
-        r = [-h[i] for i in range(nd)]
-        r[0] += tau1
-        r[1] += tau2
-        K, D = self.K, self.D
-        for i in range(nd):
-            Ki, Di = K[i], D[i]
-            acc = 0.0
-            for j in range(2, nd):
-                acc += Ki[j] * q[j]
-            for j in range(nd):
-                acc += Di[j] * v[j]
-            r[i] -= acc
-        # Gaussian elimination on the active rows (M is SPD, no pivoting needed)
-        act = self.active
-        na = len(act)
-        A = [[M[i][j] for j in act] for i in act]
-        b = [r[i] for i in act]
-        for k in range(na):
-            Ak = A[k]
-            inv = 1.0 / Ak[k]
-            for i in range(k + 1, na):
-                Ai = A[i]
-                f = Ai[k] * inv
-                if f != 0.0:
-                    for j in range(k + 1, na):
-                        Ai[j] -= f * Ak[j]
-                    b[i] -= f * b[k]
-        sol = [0.0] * na
-        for k in range(na - 1, -1, -1):
-            Ak = A[k]
-            acc = b[k]
-            for j in range(k + 1, na):
-                acc -= Ak[j] * sol[j]
-            sol[k] = acc / Ak[k]
-        out = [0.0] * nd
-        for idx, i in enumerate(act):
-            out[i] = sol[idx]
-        return out
-
-    def energy(self, x):
-        nd = self.nd
-        q, v = x[:nd], x[nd:]
-        M, _ = self.mass(q)
-        t = 0.0
-        for i in range(nd):
-            Mi = M[i]
-            acc = 0.0
-            for j in range(nd):
-                acc += Mi[j] * v[j]
-            t += v[i] * acc
-        u = 0.0
-        for i in range(2, nd):
-            acc = 0.0
-            for j in range(2, nd):
-                acc += self.K[i][j] * q[j]
-            u += q[i] * acc
-        return 0.5 * (t + u)

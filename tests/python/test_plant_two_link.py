@@ -1,4 +1,4 @@
-"""Two-link arm (Hillsley-Yurkovich): Table 1, damping, coupling, energy, both code paths."""
+"""Two-link arm (Hillsley-Yurkovich): Table 1, damping, coupling, energy, the matrix form."""
 import json
 import math
 import subprocess
@@ -9,7 +9,7 @@ import pytest
 
 import sim_plant
 from sim_plant import two_link
-from sim_plant.two_link import TwoLinkArm
+from two_link_reference import Reference, replay
 
 UPPER = dict(zip(two_link.TABLE1_ELBOW_DEG, two_link.TABLE1_UPPER_HZ))
 FORE = dict(zip(two_link.TABLE1_ELBOW_DEG, two_link.TABLE1_FOREARM_HZ))
@@ -59,32 +59,28 @@ def test_boundary_conditions_change_modes():
 
 
 @pytest.mark.parametrize("modes_per_link", [1, 2, 3])
-def test_scalar_and_generic_paths_agree(modes_per_link):
-    """The pure-float paths (one mode: _ScalarDynamics, more: _ListDynamics) against the
-    numpy formulation of the module doc."""
+def test_expanded_and_matrix_forms_agree(modes_per_link):
+    """The per-tick code (sim_plant.dynamics, entries written out) against the matrix form
+    of the module doc (two_link_reference, numpy): accelerations, energy, and a replay."""
     cfg = dict(noise=False, amplifier="torque", modes_per_link=modes_per_link,
                joint_friction_2=0.01)
-    fast = sim_plant.make_plant("two_link", **cfg)
-
-    class Generic(TwoLinkArm):
-        _force_numpy = True
-
-    slow = Generic(**cfg)
-    assert fast._scalar is not None and slow._scalar is None
-    nd = fast.ndof
+    p = sim_plant.make_plant("two_link", **cfg)
+    ref = Reference(p)
+    nd = p.ndof
     scale = np.array([1, 1] + [0.05] * (nd - 2) + [2, 2] + [0.3] * (nd - 2))
     rng = np.random.default_rng(5)
     for _ in range(5):
         x = rng.normal(size=2 * nd) * scale
-        a = np.array(fast._qdd(list(map(float, x)), (0.4, -0.05)))
-        b = np.array(slow._qdd(x, (0.4, -0.05)))
+        a = np.array(p._qdd(x, (0.4, -0.05)))
+        b = ref.qdd(x, (0.4, -0.05))
         assert np.allclose(a, b, rtol=1e-11, atol=1e-12)
-        assert fast.energy(list(map(float, x))) == pytest.approx(slow.energy(x), rel=1e-12)
-    for k in range(50):
-        cmd = [int(8000 * math.sin(k / 7)), int(-5000 * math.cos(k / 5))]
-        ra, rb = fast.advance(cmd), slow.advance(cmd)
-        assert ra.encoder == rb.encoder
-    assert np.allclose(fast.state_vector(), slow.state_vector(), rtol=1e-9, atol=1e-12)
+        assert p.energy(x) == pytest.approx(ref.energy(x), rel=1e-12)
+        assert np.allclose(p._mass_at(x), ref.mass_bias(x)[0], rtol=1e-13, atol=1e-15)
+    codes = [[int(8000 * math.sin(k / 7)), int(-5000 * math.cos(k / 5))] for k in range(50)]
+    states = replay(p, codes)
+    for c in codes:
+        p.advance(c)
+    assert np.allclose(p.state_vector(), states[-1], rtol=1e-9, atol=1e-12)
 
 
 def _free_spin(p):
@@ -277,15 +273,13 @@ def test_table1_experiment_in_time_domain(elbow):
     assert peak(a2, 1.9, 3.5) == pytest.approx(FORE[elbow], rel=0.05)
 
 
-def test_elbow_locked_both_paths():
-    class Generic(TwoLinkArm):
-        _force_numpy = True
+def test_elbow_locked_against_the_matrix_form():
     a = sim_plant.make_plant("two_link", noise=False, elbow_deg=90, elbow_locked=True)
-    b = Generic(noise=False, elbow_deg=90, elbow_locked=True)
-    for _ in range(200):
-        a.advance([20000, 20000])
-        b.advance([20000, 20000])
-    assert np.allclose(a.state_vector(), b.state_vector(), rtol=1e-9, atol=1e-12)
+    codes = [[20000, 20000]] * 200
+    states = replay(a, codes)
+    for c in codes:
+        a.advance(c)
+    assert np.allclose(a.state_vector(), states[-1], rtol=1e-9, atol=1e-12)
     assert a.state_vector()[1] == pytest.approx(math.pi / 2)
     with pytest.raises(ValueError):
         x = a.state_vector()
