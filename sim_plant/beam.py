@@ -26,6 +26,7 @@ hyperbolic functions are sim_plant.detmath's, sums are math.fsum (correctly roun
 so independent of order and of BLAS), powers are products; numpy only holds the arrays
 and does elementwise +, -, *, / (IEEE, per element). See sim_plant.detmath.
 """
+import functools
 import math
 
 import numpy as np
@@ -101,6 +102,15 @@ def frequency_equation(beta, mass_ratio, inertia_ratio):
             - j * b3 * (s * ch + c * sh) + m * j * (b3 * b) * (1.0 - c * ch))
 
 
+def _frequency_equation_scalar(b, m, j):
+    """frequency_equation for one float (the root finder's inner loop; the same operations)."""
+    s, c = detmath.sincos(b)
+    sh, ch = detmath.sinh(b), detmath.cosh(b)
+    b3 = b * b * b
+    return ((1.0 + c * ch) - m * b * (s * ch - c * sh)
+            - j * b3 * (s * ch + c * sh) + m * j * (b3 * b) * (1.0 - c * ch))
+
+
 def clamped_mass_betas(mass_ratio, inertia_ratio, count):
     """The first `count` positive roots beta_i of the frequency equation, ascending."""
     if count < 1:
@@ -110,17 +120,17 @@ def clamped_mass_betas(mass_ratio, inertia_ratio, count):
     roots = []
     step = 0.01
     b0 = 1e-3
-    f0 = float(frequency_equation(b0, mass_ratio, inertia_ratio))
+    f0 = _frequency_equation_scalar(float(b0), mass_ratio, inertia_ratio)
     while len(roots) < count:
         b1 = b0 + step
-        f1 = float(frequency_equation(b1, mass_ratio, inertia_ratio))
+        f1 = _frequency_equation_scalar(float(b1), mass_ratio, inertia_ratio)
         if f0 == 0.0:
             roots.append(b0)
         elif f0 * f1 < 0.0:
             lo, hi, flo = b0, b1, f0
             for _ in range(200):  # bisection: deterministic, to full precision
                 mid = 0.5 * (lo + hi)
-                fm = float(frequency_equation(mid, mass_ratio, inertia_ratio))
+                fm = _frequency_equation_scalar(float(mid), mass_ratio, inertia_ratio)
                 if fm == 0.0 or hi - lo < 1e-15 * hi:
                     lo = hi = mid
                     break
@@ -188,6 +198,13 @@ class ModeSet:
         return np.array([self._eval(b, c1, c2, xi, order)
                          for b, (c1, c2) in zip(self.betas, self.coef)])
 
+    def _phi_gl(self, order):
+        """phi(_GL_X, order), computed once per mode set (the integrals use it)."""
+        cache = self.__dict__.setdefault("_gl", {})
+        if order not in cache:
+            cache[order] = self.phi(_GL_X, order)
+        return cache[order].copy()
+
     def tip(self, order=0):
         """Vector of d^order phi_i/dxi^order at xi = 1."""
         return self.phi(1.0, order)[:, 0]
@@ -198,14 +215,14 @@ class ModeSet:
 
     def slope_integral(self, weight):
         """int_0^1 weight(xi) phi'_i(xi) phi'_j(xi) dxi (slopes in d/dxi), matrix (m, m)."""
-        d = self.phi(_GL_X, 1)
+        d = self._phi_gl(1)
         return _gram(d, _GL_W * weight(_GL_X), d)
 
     def moments(self):
         """Modal integrals over xi in [0,1]: dict with
         int_phi (m,), int_xi_phi (m,), int_phi_phi (m,m), int_ddphi_ddphi (m,m)."""
-        p = self.phi(_GL_X, 0)
-        pp = self.phi(_GL_X, 2)
+        p = self._phi_gl(0)
+        pp = self._phi_gl(2)
         w = _GL_W
         return {
             "int_phi": np.array([_dot(r, w) for r in p]),
@@ -213,6 +230,14 @@ class ModeSet:
             "int_phi_phi": _gram(p, w, p),
             "int_ddphi_ddphi": _gram(pp, w, pp),
         }
+
+
+@functools.lru_cache(maxsize=64)
+def mode_set(mass_ratio, inertia_ratio, count):
+    """ModeSet(mass_ratio, inertia_ratio, count), built once per process for each argument
+    triple (the arms' builds use it: a study builds the same links many times). Treat the
+    result as read-only."""
+    return ModeSet(mass_ratio, inertia_ratio, count)
 
 
 def gamma(eta, length, phi_fn, b12, b22):

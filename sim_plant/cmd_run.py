@@ -80,7 +80,11 @@ def run(args):
             raise UsageError(str(exc)) from None
     if args.ticks < 0:
         raise UsageError("--ticks must be >= 0")
-    plant = sim_plant.make_plant(args.model, **sim_plant.parse_config(args.config))
+    cfg = sim_plant.parse_config(args.config)
+    # the CAN node interprets its tick unless told otherwise: no numba to load or compile at
+    # start-up (in the HIL VM that is emulated, and slow); the same bits as compiled
+    cfg.setdefault("integrator", "python")
+    plant = sim_plant.make_plant(args.model, **cfg)
     bus = open_bus(args.interface, args.channel)
     import sys
     sys.stderr.write(f"flexarm-plant: {args.model} ready on {args.channel}"

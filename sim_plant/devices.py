@@ -195,12 +195,18 @@ class ModalSensor:
 
     @classmethod
     def counts(cls, deltas, rates):
-        """[(delta raw, rate raw, saturated)] per mode."""
+        """[(delta raw, rate raw, saturated)] per mode (as _raw, written out: once per tick)."""
+        hi = (1 << (cls.BITS - 1)) - 1
+        sd, sr = float(1 << cls.DELTA_Q), float(1 << cls.RATE_Q)
         out = []
         for d, r in zip(deltas, rates):
-            dq, ds = cls._raw(d, cls.DELTA_Q)
-            rq, rs = cls._raw(r, cls.RATE_Q)
-            out.append((dq, rq, ds or rs))
+            dq = round(float(d) * sd)
+            rq = round(float(r) * sr)
+            sat = dq > hi or dq < -hi or rq > hi or rq < -hi
+            if sat:
+                dq = max(-hi, min(hi, dq))
+                rq = max(-hi, min(hi, rq))
+            out.append((dq, rq, sat))
         return out
 
 

@@ -10,11 +10,10 @@ are sim_plant.detmath's (no libm), so the two give the same bits, on every CPU.
 Conventions: `par` is a flat parameter vector of the arm built once by the model
 (layouts below, *_layout functions give the offsets); `dev` the devices' constants
 (dev_layout: sub-steps, amplifier lags and their exponentials, sensor scales); `x` the
-state [q..., qd...]; `io` per joint (amplifier target, amplifier state): the state is
-advanced to the end of the tick in place; `wk` a scratch vector (*_wk_size); `out` the
-outputs at the new state (*_ROW, *_out_size); `sens` the raw sensor values at the new
-state (per joint: encoder, accelerometer (no noise, no high-pass), tacho, strain).
-Tick functions return 0, or 1 when an angle left detmath.TRIG_LIMIT.
+state [q..., qd...], advanced in place; the amplifiers' targets and states at the tick's
+start as numbers; `wk` a scratch vector (*_wk_size); `out` the outputs at the new state
+(*_ROW, *_out_size). Tick functions return a tuple (0, or 1 when an angle left
+detmath.TRIG_LIMIT; the amplifier states at the tick's end; the raw sensor values).
 """
 import math
 
@@ -95,12 +94,12 @@ def _stages(dev, i, c, state, h, wk, o_s):
     return c + (state - c) * dev[b + 2]
 
 
-def _sensors(dev, i, angle, rate, acc_axis, moment, sens):
+def _sensors(dev, i, angle, rate, acc_axis, moment):
+    """Joint i's (encoder, accelerometer without noise and high-pass, tacho, strain)."""
     b = DEV_HDR + i * DEV_J
-    sens[4 * i] = encoder_counts(angle, dev[b + 3], int(dev[b + 4]), int(dev[b + 5]), int(dev[b + 6]))
-    sens[4 * i + 1] = accel_counts(acc_axis / G0, dev[b + 7], dev[b + 8], dev[b + 9])
-    sens[4 * i + 2] = sat16(rate * dev[b + 10])
-    sens[4 * i + 3] = sat16(moment * dev[b + 11])
+    return (encoder_counts(angle, dev[b + 3], int(dev[b + 4]), int(dev[b + 5]), int(dev[b + 6])),
+            accel_counts(acc_axis / G0, dev[b + 7], dev[b + 8], dev[b + 9]),
+            sat16(rate * dev[b + 10]), sat16(moment * dev[b + 11]))
 
 # --- amplifier (devices.Amplifier.torque) -----------------------------------------------
 
@@ -499,25 +498,26 @@ def rk4_tick(model, par, x, ns, h, joints, wk, o_k, o_s):
             x[i] = x[i] + c * (wk[o1 + i] + 2.0 * wk[o2 + i] + 2.0 * wk[o3 + i] + wk[o4 + i])
 
 
-def tl_tick(par, dev, x, c0, s0, c1, s1, h, wk, out, sens):
+def tl_tick(par, dev, x, c0, s0, c1, s1, h, wk, out):
     """One tick of the two-link arm: the amplifiers' stage values (targets c, states s at
     the tick's start), ns RK4 steps on x, tl_outputs and the sensors at the new state.
-    Returns (0 or 1, the amplifiers' states at the tick's end)."""
+    Returns (0 or 1, the amplifiers' states at the tick's end, then the raw sensors:
+    encoders, accelerometers (no noise, no high-pass), tachos, strains; joint 0 first)."""
     n = int(par[0])
     nd = 2 + 2 * n
     ns = int(dev[0])
     if not (-TRIG_LIMIT < x[0] < TRIG_LIMIT and -TRIG_LIMIT < x[1] < TRIG_LIMIT):
-        return 1, s0, s1
+        return 1, s0, s1, 0, 0, 0, 0, 0, 0, 0, 0
     o_k = nd * nd + 2 * n + 2
     o_s = o_k + 5 * (2 * nd)
     e0 = _stages(dev, 0, c0, s0, h, wk, o_s)
     e1 = _stages(dev, 1, c1, s1, h, wk, o_s)
     rk4_tick(0, par, x, ns, h, 2, wk, o_k, o_s)
-    rc = tl_outputs(par, x, e0, e1, wk, out)
-    if rc == 0:
-        _sensors(dev, 0, x[0], x[nd], out[2], out[17], sens)
-        _sensors(dev, 1, x[1], x[nd + 1], out[3], out[18], sens)
-    return rc, e0, e1
+    if tl_outputs(par, x, e0, e1, wk, out):
+        return 1, e0, e1, 0, 0, 0, 0, 0, 0, 0, 0
+    a = _sensors(dev, 0, x[0], x[nd], out[2], out[17])
+    b = _sensors(dev, 1, x[1], x[nd + 1], out[3], out[18])
+    return 0, e0, e1, a[0], b[0], a[1], b[1], a[2], b[2], a[3], b[3]
 
 
 # --- one-link arm (one_link.py module doc) ----------------------------------------------
@@ -650,16 +650,16 @@ def ol_outputs(par, x, u0, wk, out):
     return 0
 
 
-def ol_tick(par, dev, x, c0, s0, c1, s1, h, wk, out, sens):
+def ol_tick(par, dev, x, c0, s0, c1, s1, h, wk, out):
     """One tick of the one-link arm (see tl_tick; c1, s1 unused)."""
     m = int(par[0])
     ns = int(dev[0])
     if not (-TRIG_LIMIT < x[0] < TRIG_LIMIT):
-        return 1, s0, s1
+        return 1, s0, s1, 0, 0, 0, 0
     o_s = m + 5 * (2 * m + 2)
     e0 = _stages(dev, 0, c0, s0, h, wk, o_s)
     rk4_tick(1, par, x, ns, h, 1, wk, m, o_s)
-    rc = ol_outputs(par, x, e0, wk, out)
-    if rc == 0:
-        _sensors(dev, 0, x[0], x[m + 1], out[6], out[10], sens)
-    return rc, e0, s1
+    if ol_outputs(par, x, e0, wk, out):
+        return 1, e0, s1, 0, 0, 0, 0
+    a = _sensors(dev, 0, x[0], x[m + 1], out[6], out[10])
+    return 0, e0, s1, a[0], a[1], a[2], a[3]

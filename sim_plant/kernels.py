@@ -105,3 +105,21 @@ def get(kind="auto"):
             k.reason = f"numba unavailable ({type(exc).__name__}: {exc})"
     _cache[kind] = k
     return k
+
+
+def main():
+    """Compile the plants' tick functions into numba's
+    on-disk cache (make runs it before the test tiers, so no test process and no HIL VM
+    compiles them), and say what was done."""
+    import time
+
+    import sim_plant
+    t0 = time.perf_counter()
+    k = get("compiled")
+    for name in ("two_link", "one_link"):
+        p = sim_plant.make_plant(name, noise=False, integrator="compiled")
+        p.advance([0] * p.joint_count)
+    print(f"sim_plant.kernels: {k.kind} tick functions ready in {time.perf_counter() - t0:.1f} s "
+          f"(numba cache beside sim_plant/dynamics.py)")
+    return 0
+

@@ -221,7 +221,7 @@ class OneLinkArm(Plant):
         self.length = L
         ml0, jl0 = c["payload_mass"], c["payload_inertia"]
         # assumed shapes: clamped-mass modes of the nominal arm
-        self.mode_set = beam.ModeSet(ml0 / mb, jl0 / (mb * L * L), m)
+        self.mode_set = beam.mode_set(ml0 / mb, jl0 / (mb * L * L), m)
         scale = c["load_scale"]
         ml, jl = ml0 * scale, jl0 * scale
         self.payload = (ml, jl)
@@ -287,6 +287,7 @@ class OneLinkArm(Plant):
         self._setup_kernels(c["integrator"], lambda ns: dynamics.ol_wk_size(m, ns),
                            dynamics.ol_out_size(m))
         self._row = (dynamics.OL_ROW, dynamics.OL_ROW + len(self.TRACE_COLUMNS) - 1)
+        self._acc_axis = (6,)       # out: the accelerometer's axis acceleration
 
     def _rng_reset(self):
         c = self.config
@@ -329,10 +330,6 @@ class OneLinkArm(Plant):
     # --- outputs -----------------------------------------------------------------
     def _sensors(self, x):
         o = self._outputs(x)
-        ks = self._kernel_sensors() if x is self._x else None
-        if ks is not None:   # computed by the tick (dynamics._sensors)
-            a = self.accels[0]
-            return (ks[0],), (ks[1] if a.ideal else a.counts(o[6]),), (ks[2],), (ks[3],)
         xs = self._xlist(x)
         m = self._m
         enc = (self.encoders[0].counts(xs[0]),)
@@ -420,8 +417,8 @@ class OneLinkArm(Plant):
 
     def modal_state(self):
         """(delta_1..m [m], delta_dot_1..m [m/s]) from the state [theta, delta, theta_dot, delta_dot]."""
-        x = self.state_vector()
-        m = (len(x) - 2) // 2
+        x = self._xlist(self._x)
+        m = self._m
         return x[1:1 + m], x[m + 2:2 + 2 * m]
 
     def paper_model(self):

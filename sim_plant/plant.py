@@ -265,7 +265,7 @@ class Plant:
         """Back to the initial state at tick 0 (noise generator re-seeded, trace cleared)."""
         self.tick = 0
         self._x = self._initial_state()
-        self._out_tick = self._sens_tick = -1
+        self._out_tick = -1
         for a in self.amplifiers:
             a.reset()
         self._rng_reset()
@@ -290,34 +290,43 @@ class Plant:
 
     def advance(self, commands):
         """Apply command(k) (int16 DAC codes, one per joint) over one tick; readings at t_k+1."""
-        if len(commands) != self.joint_count:
-            raise ValueError(f"{self.name}: expected {self.joint_count} command codes, "
-                             f"got {len(commands)}")
-        if self._last is None or self._last.tick != self.tick:
+        nj = self.joint_count
+        if len(commands) != nj:
+            raise ValueError(f"{self.name}: expected {nj} command codes, got {len(commands)}")
+        last = self._last
+        if last is None or last.tick != self.tick:
             self.sample()  # the noise sequence does not depend on whether sample() was called
         amps = self.amplifiers
         for a, c in zip(amps, commands):
-            a.command(devices.check_dac_code(c))
+            if type(c) is not int or not -32768 <= c <= 32767:
+                c = devices.check_dac_code(c)
+            a.command(c)
         a0 = amps[0]
-        a1 = amps[1] if len(amps) > 1 else a0
+        a1 = amps[1] if nj > 1 else a0
         out = self._out
-        sens = self._sens
-        rc, a0.state, e1 = self._tick_fn(self._par, self._dev, self._x, a0.target, a0.state,
-                                         a1.target, a1.state, self._h, self._wk, out, sens)
-        if rc:
+        r = self._tick_fn(self._par, self._dev, self._x, a0.target, a0.state, a1.target,
+                          a1.state, self._h, self._wk, out)
+        if r[0]:
             self._angle_error()
-        if a1 is not a0:
-            a1.state = e1
-        if self._compiled:
-            self._out_list = out.tolist()
-            self._sens_list = sens.tolist()
-        else:
-            self._out_list = list(out)
-            self._sens_list = list(sens)
-        self.tick += 1
-        self._out_tick = self._sens_tick = self.tick
-        self.trace.rows.append(self._trace_row(self._x))
-        return self.sample()
+        a0.state = r[1]
+        if nj > 1:
+            a1.state = r[2]
+        self.tick = tick = self.tick + 1
+        self._out_tick = tick
+        self._out_list = None      # out.tolist() when asked for (_outputs)
+        i, j = self._row
+        row = out[i:j]
+        self.trace.rows.append((tick * self.dt, *(row.tolist() if self._compiled else row)))
+        # the readings at t_k+1: the tick's sensor values (accelerometers with noise or a
+        # high-pass: the device's counts() of the kernel's axis acceleration, in joint order)
+        acc = r[3 + nj:3 + 2 * nj]
+        for a in self.accels:
+            if not a.ideal:
+                acc = tuple(a.counts(float(out[k])) for a, k in zip(self.accels, self._acc_axis))
+                break
+        self._last = SensorReadings(tick, r[3:3 + nj], acc, r[3 + 2 * nj:3 + 3 * nj],
+                                    r[3 + 3 * nj:3 + 4 * nj])
+        return self._last
 
     # --- the tick's arithmetic (sim_plant.dynamics via sim_plant.kernels) -------------
     def _setup_kernels(self, kind, wk_size, out_size):
@@ -331,9 +340,8 @@ class Plant:
         self._wk_size = wk_size
         self._out = k.vector([0.0] * out_size)
         self._tick_fn = self._tick_kernel()
-        self._out_tick = self._sens_tick = -1
+        self._out_tick = -1
         self._out_list = None
-        self._sens_list = None
 
     def _setup_devices(self):
         """The devices' constants (dynamics.DEV_*) for the tick, once `substeps` is known."""
@@ -350,11 +358,6 @@ class Plant:
         k = self._kern
         self._dev = k.vector(head + fac)
         self._wk = k.vector([0.0] * self._wk_size(ns))
-        if self._compiled:
-            import numpy as np
-            self._sens = np.zeros(4 * nj, dtype=np.int64)
-        else:
-            self._sens = [0] * (4 * nj)
 
     def _outputs(self, x):
         """The kernel outputs at state x (a list): cached for the current state."""
@@ -362,6 +365,8 @@ class Plant:
             if self._out_tick != self.tick:
                 self._out_list = self._outputs_at(x, [a.state for a in self.amplifiers])
                 self._out_tick = self.tick
+            elif self._out_list is None:   # computed by the last tick
+                self._out_list = self._out.tolist() if self._compiled else list(self._out)
             return self._out_list
         return self._outputs_at(x, [a.state for a in self.amplifiers])
 
@@ -374,12 +379,8 @@ class Plant:
         a, b = self._row
         return (self.tick * self.dt,) + tuple(self._outputs(x)[a:b])
 
-    def _kernel_sensors(self):
-        """The tick kernel's raw sensor values for the current tick, or None (tick 0, set_state)."""
-        return self._sens_list if self._sens_tick == self.tick else None
-
     def _state_changed(self):
-        self._out_tick = self._sens_tick = -1
+        self._out_tick = -1
         self._last = None
         self.trace.rows[-1] = self._trace_row(self._x)
 

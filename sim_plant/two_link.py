@@ -285,7 +285,7 @@ class _Link:
         self.length = L = length
         self.rho_a = rho_a
         mb = rho_a * L
-        self.modes = beam.ModeSet(tip_load_mass / mb, tip_load_inertia / (mb * L * L), n)
+        self.modes = beam.mode_set(tip_load_mass / mb, tip_load_inertia / (mb * L * L), n)
         mom = self.modes.moments()
         self.n = n
         m = mb
@@ -435,6 +435,7 @@ class TwoLinkArm(Plant):
         self._setup_kernels(c["integrator"], lambda ns: dynamics.tl_wk_size(n, ns),
                            dynamics.tl_out_size(n))
         self._row = (dynamics.TL_ROW, dynamics.TL_ROW + len(self.TRACE_COLUMNS) - 1)
+        self._acc_axis = (2, 3)     # out: the accelerometers' axis accelerations
 
     def _rng_reset(self):
         c = self.config
@@ -568,11 +569,6 @@ class TwoLinkArm(Plant):
     def _sensors(self, x):
         o = self._outputs(x)
         ac = self.accels
-        ks = self._kernel_sensors() if x is self._x else None
-        if ks is not None:   # computed by the tick (dynamics._sensors)
-            acc = ((ks[1], ks[5]) if ac[0].ideal and ac[1].ideal
-                   else (ac[0].counts(o[2]), ac[1].counts(o[3])))
-            return (ks[0], ks[4]), acc, (ks[2], ks[6]), (ks[3], ks[7])
         nd = self.ndof
         xs = self._xlist(x)
         enc = (self.encoders[0].counts(xs[0]), self.encoders[1].counts(xs[1]))

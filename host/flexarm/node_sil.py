@@ -11,6 +11,7 @@ SIL HAL's storage and transmit ring are process-global).
 """
 import ctypes
 import os
+import struct
 from pathlib import Path
 
 from . import params as prm
@@ -41,6 +42,15 @@ class Inputs(ctypes.Structure):
 
 class Outputs(ctypes.Structure):
     _fields_ = [("dac", ctypes.c_int16 * JOINTS), ("flags", ctypes.c_uint8)]
+
+
+# The per-tick fields packed in one call (node_step runs at every tick of a SIL run).
+_IN_RAW = struct.Struct(f"<{JOINTS}i{JOINTS}h{JOINTS}h{JOINTS}h")   # encoder accel tach strain
+_IN_VALID = struct.Struct("<I")
+_OUT_RAW = struct.Struct(f"<{JOINTS}hB")                            # dac, flags
+assert (Inputs.encoder.offset, Inputs.accel.offset, Inputs.tach.offset, Inputs.strain.offset) \
+    == (0, 4 * JOINTS, 6 * JOINTS, 8 * JOINTS)
+assert (Outputs.dac.offset, Outputs.flags.offset) == (0, 2 * JOINTS)
 
 
 class Frame(ctypes.Structure):
@@ -101,6 +111,11 @@ def lib():
     return _lib
 
 
+def _joints(values):
+    """A per-joint sequence as exactly JOINTS values (missing joints 0)."""
+    return values if len(values) == JOINTS else (list(values) + [0] * JOINTS)[:JOINTS]
+
+
 class SilNode:
     """One firmware node in this process. Raw values in and out; parameters by name."""
 
@@ -114,26 +129,35 @@ class SilNode:
         self._p = ctypes.cast(self._buf, ctypes.c_void_p)
         self.node_id = node_id
         L.node_init(self._p, node_id)
+        # per-tick call: one input and one output structure, reused (node_step writes every
+        # output field and reads the modal arrays only when NODE_IN_MODAL is set)
+        self._in, self._out = Inputs(), Outputs()
+        self._step_args = (self._p, ctypes.byref(self._in), ctypes.byref(self._out))
+        self._node_step = L.node_step
+        self._node_signal = L.node_signal
 
     # ---- per tick ----
     def step(self, tick, encoder, accel, valid=None, tach=(0, 0, 0), strain=(0, 0, 0), modal=None):
         """node_step: raw sensors of tick k -> (dac codes [3], command flags). modal: joint
         0's modal state as the SENSOR_MODAL frames carry it, [(delta raw, rate raw), ...]
         (sets NODE_IN_MODAL)."""
-        inp = Inputs()
-        for j in range(JOINTS):
-            inp.encoder[j] = encoder[j] if j < len(encoder) else 0
-            inp.accel[j] = accel[j] if j < len(accel) else 0
-            inp.tach[j] = tach[j] if j < len(tach) else 0
-            inp.strain[j] = strain[j] if j < len(strain) else 0
-        inp.valid = (1 << JOINTS) - 1 if valid is None else valid
+        inp = self._in
+        try:
+            _IN_RAW.pack_into(inp, 0, *_joints(encoder), *_joints(accel), *_joints(tach),
+                              *_joints(strain))
+        except struct.error:   # out of the C types' range: wrap as ctypes does
+            inp.encoder[:], inp.accel[:] = _joints(encoder), _joints(accel)
+            inp.tach[:], inp.strain[:] = _joints(tach), _joints(strain)
+        valid = (1 << JOINTS) - 1 if valid is None else valid
         if modal is not None:
             for i, (d, r) in enumerate(modal[:MODES]):
                 inp.modal_delta[i], inp.modal_rate[i] = d, r
-            inp.valid |= IN_MODAL
-        out = Outputs()
-        lib().node_step(self._p, tick, ctypes.byref(inp), ctypes.byref(out))
-        return list(out.dac), out.flags
+            valid |= IN_MODAL
+        _IN_VALID.pack_into(inp, Inputs.valid.offset, valid)
+        p, pin, pout = self._step_args
+        self._node_step(p, tick, pin, pout)
+        *dac, flags = _OUT_RAW.unpack_from(self._out)
+        return dac, flags
 
     # ---- services (same functions the CAN requests call) ----
     def param_op(self, op, pid=0, value=0):
@@ -204,7 +228,7 @@ class SilNode:
         return {c: [lib().node_trace_value(self._p, i, c) for i in range(n)] for c in range(4) if sig[c]}
 
     def signal(self, sig):
-        return lib().node_signal(self._p, sig)
+        return self._node_signal(self._p, sig)
 
     # ---- frame level (CAN path without a bus) ----
     def tick_begin(self, tick):

@@ -156,8 +156,7 @@ class NodeRun:
             modal = None
             if sc.use_modal_state:   # what the plant node's SENSOR_MODAL frames carry
                 modal = [(d, v) for d, v, _sat in ModalSensor.counts(*plant.modal_state())]
-            dac, flags = node.step(k, list(r.encoder) + [0] * (3 - n), list(r.accel) + [0] * (3 - n), valid,
-                                   modal=modal)
+            dac, flags = node.step(k, r.encoder, r.accel, valid, modal=modal)   # step pads the joints
             codes = [0 if (flags >> (j + 1)) & 1 else dac[j] for j in range(n)]
             ref = [node.signal(16 * j + self.SIG_REFERENCE) / (1 << 27) for j in range(n)]
             self.recorder.record(r, codes, ref)

@@ -85,8 +85,11 @@ class TraceRecorder:
         self.state_cols = [c for c in plant.TRACE_COLUMNS if c != "t"]
 
     def record(self, readings, dac, reference=None):
-        row = self.plant.trace.rows[-1]   # true state at t_k (row k)
-        self.record_row(readings.tick, row, readings.encoder, readings.accel, dac, reference)
+        row = self.plant.trace.rows[-1]   # true state at t_k (row k): a tuple of floats
+        # the plant's readings are tuples of ints already (the per-tick path of SIL runs)
+        ref = list(reference) if reference is not None else [math.nan] * self.n
+        self.rows.append((readings.tick, row, readings.encoder, readings.accel,
+                          [int(v) for v in dac], ref))
 
     def record_row(self, tick, state_row, encoder, accel, dac, reference=None):
         """One row from its parts (e.g. read back from the plant node's log in HIL):
