@@ -37,10 +37,13 @@ def check_dac_code(code):
     return c
 
 
+_VOLTS_PER_CODE = DAC_FULL_SCALE_V / DAC_FULL_SCALE_CODE
+
+
 def dac_volts(code):
     """Volts out of the command DAC for an int16 code (-32768 clips to -10 V)."""
     c = max(-DAC_FULL_SCALE_CODE, min(DAC_FULL_SCALE_CODE, code))
-    return c * (DAC_FULL_SCALE_V / DAC_FULL_SCALE_CODE)
+    return c * _VOLTS_PER_CODE
 
 
 def _sat16(x):
@@ -246,6 +249,7 @@ class Amplifier:
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"amplifier {name} must be a positive number, got {v!r}")
         self.mode = mode
+        self._torque = mode == "torque"
         self.dt = dt
         self.torque_per_volt = float(torque_per_volt)
         self.torque_limit = float(torque_limit)
@@ -276,13 +280,17 @@ class Amplifier:
         self.volts = 0.0
 
     def command(self, code):
-        """Latch a DAC code for the coming tick."""
-        self.volts = dac_volts(code)
-        if self.mode == "torque":
-            t = self.torque_per_volt * self.volts
-            self.target = max(-self.torque_limit, min(self.torque_limit, t))
+        """Latch a DAC code for the coming tick (dac_volts, then the torque limit; written
+        out: once per joint and tick)."""
+        fs = DAC_FULL_SCALE_CODE
+        c = fs if code > fs else (-fs if code < -fs else code)
+        self.volts = v = c * _VOLTS_PER_CODE
+        if self._torque:
+            t = self.torque_per_volt * v
+            lim = self.torque_limit
+            self.target = lim if t > lim else (-lim if t < -lim else t)
         else:
-            self.target = self.volts
+            self.target = v
 
     def lag(self):
         return self.tau_c if self.mode == "torque" else self.tau_v

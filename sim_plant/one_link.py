@@ -285,8 +285,7 @@ class OneLinkArm(Plant):
         assert len(par) == dynamics.ol_layout(m)[-1]
         self._par_list = par
         self._setup_kernels(c["integrator"], lambda ns: dynamics.ol_wk_size(m, ns),
-                           dynamics.ol_out_size(m))
-        self._row = (dynamics.OL_ROW, dynamics.OL_ROW + len(self.TRACE_COLUMNS) - 1)
+                           dynamics.ol_out_size(m), dynamics.OL_ROW)
         self._acc_axis = (6,)       # out: the accelerometer's axis acceleration
 
     def _rng_reset(self):

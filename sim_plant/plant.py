@@ -314,9 +314,8 @@ class Plant:
         self.tick = tick = self.tick + 1
         self._out_tick = tick
         self._out_list = None      # out.tolist() when asked for (_outputs)
-        i, j = self._row
-        row = out[i:j]
-        self.trace.rows.append((tick * self.dt, *(row.tolist() if self._compiled else row)))
+        row = self._row_out
+        self.trace.rows.append((tick * self.dt, *(row.tolist() if self._compiled else row[self._row[0]:self._row[1]])))
         # the readings at t_k+1: the tick's sensor values (accelerometers with noise or a
         # high-pass: the device's counts() of the kernel's axis acceleration, in joint order)
         acc = r[3 + nj:3 + 2 * nj]
@@ -329,9 +328,11 @@ class Plant:
         return self._last
 
     # --- the tick's arithmetic (sim_plant.dynamics via sim_plant.kernels) -------------
-    def _setup_kernels(self, kind, wk_size, out_size):
+    def _setup_kernels(self, kind, wk_size, out_size, row):
         """Kernels of `kind` and their buffers; self._par_list must hold the parameters.
-        wk_size(ns) -> the scratch size for ns sub-steps."""
+        wk_size(ns) -> the scratch size for ns sub-steps; row: where the trace row (the
+        TRACE_COLUMNS after t) starts in the outputs."""
+        self._row = (row, row + len(self.TRACE_COLUMNS) - 1)
         k = kernels.get(kind)
         self._kern = k
         self._compiled = k.kind == "compiled"
@@ -340,6 +341,8 @@ class Plant:
         self._wk_size = wk_size
         self._out = k.vector([0.0] * out_size)
         self._tick_fn = self._tick_kernel()
+        # the trace row's part of `out`: a view that stays valid (compiled), else the list
+        self._row_out = self._out[self._row[0]:self._row[1]] if self._compiled else self._out
         self._out_tick = -1
         self._out_list = None
 

@@ -86,7 +86,7 @@ higher frequency modes"); modes_per_link=2 adds the second bending modes
 (~12 and ~17 Hz) at a higher cost per step (a larger system, more sub-steps).
 
 Code: the equations above in matrix form are transcribed in
-tests/python/two_link_reference.py (numpy); the plant runs them written out entry by
+tests/python/plant_reference.py (numpy); the plant runs them written out entry by
 entry (P2 has nonzeros only in the theta1 and delta columns of its V rows) in
 sim_plant.dynamics (tl_mass, tl_accel, tl_outputs), one source for any modes_per_link,
 interpreted or compiled (sim_plant.kernels), tested against the matrix form. The
@@ -433,8 +433,7 @@ class TwoLinkArm(Plant):
         self.d_full[1, 1] += c["joint_friction_2"]
         self._par_list = self._parameters()
         self._setup_kernels(c["integrator"], lambda ns: dynamics.tl_wk_size(n, ns),
-                           dynamics.tl_out_size(n))
-        self._row = (dynamics.TL_ROW, dynamics.TL_ROW + len(self.TRACE_COLUMNS) - 1)
+                           dynamics.tl_out_size(n), dynamics.TL_ROW)
         self._acc_axis = (2, 3)     # out: the accelerometers' axis accelerations
 
     def _rng_reset(self):

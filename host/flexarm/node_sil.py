@@ -133,8 +133,13 @@ class SilNode:
         # output field and reads the modal arrays only when NODE_IN_MODAL is set)
         self._in, self._out = Inputs(), Outputs()
         self._step_args = (self._p, ctypes.byref(self._in), ctypes.byref(self._out))
-        self._node_step = L.node_step
-        self._node_signal = L.node_signal
+        # the two per-tick calls without argtypes (half the ctypes overhead): every argument
+        # is a ctypes object or an int below 2^31 (step and signal fall back above)
+        raw = ctypes.CDLL(L._name)
+        self._node_step = raw.node_step
+        self._node_step.restype = None
+        self._node_signal = raw.node_signal
+        self._node_signal.restype = ctypes.c_int32
 
     # ---- per tick ----
     def step(self, tick, encoder, accel, valid=None, tach=(0, 0, 0), strain=(0, 0, 0), modal=None):
@@ -155,7 +160,10 @@ class SilNode:
             valid |= IN_MODAL
         _IN_VALID.pack_into(inp, Inputs.valid.offset, valid)
         p, pin, pout = self._step_args
-        self._node_step(p, tick, pin, pout)
+        if 0 <= tick <= 0x7FFFFFFF:
+            self._node_step(p, tick, pin, pout)
+        else:
+            lib().node_step(p, tick, pin, pout)
         *dac, flags = _OUT_RAW.unpack_from(self._out)
         return dac, flags
 
@@ -228,7 +236,9 @@ class SilNode:
         return {c: [lib().node_trace_value(self._p, i, c) for i in range(n)] for c in range(4) if sig[c]}
 
     def signal(self, sig):
-        return self._node_signal(self._p, sig)
+        if 0 <= sig <= 0x7FFFFFFF:
+            return self._node_signal(self._p, sig)
+        return lib().node_signal(self._p, sig)
 
     # ---- frame level (CAN path without a bus) ----
     def tick_begin(self, tick):

@@ -9,7 +9,7 @@ import pytest
 
 import sim_plant
 from sim_plant import two_link
-from two_link_reference import Reference, replay
+from plant_reference import Reference, replay
 
 UPPER = dict(zip(two_link.TABLE1_ELBOW_DEG, two_link.TABLE1_UPPER_HZ))
 FORE = dict(zip(two_link.TABLE1_ELBOW_DEG, two_link.TABLE1_FOREARM_HZ))
@@ -61,7 +61,7 @@ def test_boundary_conditions_change_modes():
 @pytest.mark.parametrize("modes_per_link", [1, 2, 3])
 def test_expanded_and_matrix_forms_agree(modes_per_link):
     """The per-tick code (sim_plant.dynamics, entries written out) against the matrix form
-    of the module doc (two_link_reference, numpy): accelerations, energy, and a replay."""
+    of the module doc (plant_reference, numpy): accelerations, energy, and a replay."""
     cfg = dict(noise=False, amplifier="torque", modes_per_link=modes_per_link,
                joint_friction_2=0.01)
     p = sim_plant.make_plant("two_link", **cfg)

@@ -1,4 +1,4 @@
-"""The two-link equations of motion in the matrix form of sim_plant.two_link's module doc
+"""References for the plants' per-tick code. The two-link equations of motion in the matrix form of sim_plant.two_link's module doc
 (M = m_const + P2^T Mb2 P2 + ..., h = P2^T (Mb2 c2 + v2) + body-1 terms), with numpy and
 math.sin/cos: an independent transcription that the expanded per-tick code
 (sim_plant.dynamics) is checked against, and a reference integrator (the plant's RK4,
@@ -96,22 +96,49 @@ class Reference:
         return float(0.5 * qd @ mass @ qd + 0.5 * q @ self.arm.k_full @ q)
 
 
-def replay(arm, codes):
-    """Integrate `arm`'s initial state under the DAC codes (one pair per tick) with the
-    reference right-hand side and the plant's RK4 and amplifier rules: the state after
-    each tick, as an array (ticks, 2 nd). `arm` is reset before and after (its amplifiers
-    are used)."""
+class OneLinkReference:
+    """De Luca-Siciliano section 2 as the paper writes it: B(delta) [thetadd; deltadd] +
+    [n1; n2] + [b_j thetad; K delta + F deltad] = [u; 0], B assembled and solved with numpy
+    (the plant inverts B by its closed-form partition)."""
+
+    def __init__(self, arm):
+        self.arm = arm
+
+    def qdd(self, x, taus):
+        a = self.arm
+        m = a._m
+        x = np.asarray(x, dtype=float)
+        d, thd, dd = x[1:m + 1], x[m + 1], x[m + 2:]
+        w = float(a.phi_e @ d)
+        wd = float(a.phi_e @ dd)
+        ml = a.payload[0]
+        B = np.zeros((m + 1, m + 1))
+        B[0, 0] = a.b11_0 + ml * w * w
+        B[0, 1:] = B[1:, 0] = a.b12
+        B[1:, 1:] = a.b22
+        rhs = np.empty(m + 1)
+        rhs[0] = taus[0] - 2.0 * ml * thd * w * wd - a.config["joint_friction"] * thd
+        rhs[1:] = ml * thd * thd * w * a.phi_e - a.k * d - a.f * dd
+        return np.linalg.solve(B, rhs)
+
+
+def replay(arm, codes, ref=None):
+    """Integrate `arm`'s initial state under the DAC codes (one list per tick) with a
+    reference right-hand side (default: Reference(arm); any object with qdd(x, taus)) and
+    the plant's RK4 and amplifier rules: the state after each tick, as an array (ticks,
+    len(x)). `arm` is reset before and after (its amplifiers are used)."""
     arm.reset()
-    ref = Reference(arm)
-    nd = arm.ndof
+    ref = ref or Reference(arm)
     x = np.array(arm.state_vector())
+    nq = len(x) // 2
     ns, h = arm.substeps, arm.dt / arm.substeps
     amps = arm.amplifiers
+    rate = [nq + j for j in range(len(amps))] if len(amps) > 1 else [nq]
     out = []
 
     def deriv(x, u):
-        t = [a.torque(uj, float(x[nd + j])) for j, (a, uj) in enumerate(zip(amps, u))]
-        return np.concatenate([x[nd:], ref.qdd(x, t)])
+        t = [a.torque(uj, float(x[i])) for a, uj, i in zip(amps, u, rate)]
+        return np.concatenate([x[nq:], ref.qdd(x, t)])
 
     for c in codes:
         for a, v in zip(amps, c):
