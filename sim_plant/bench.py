@@ -1,8 +1,10 @@
 """`make bench` part for the plant: host CPU time per 1 ms advance() (median over repeats).
 
 Drives each arm as the lockstep node will: one advance() per tick with a varying
-command, noise and trace on (the defaults). Prints one line per case and, last,
-one JSON object; the two-link target is <= 100 us/step (reported, not asserted).
+command, noise and trace on (the defaults), with the tick compiled (numba, the default
+in process) and interpreted (integrator=python, the CAN node's default): the same bits.
+Prints one line per case and, last, one JSON object; the two-link target is <= 100
+us/step interpreted (reported, not asserted).
 """
 import json
 import math
@@ -22,6 +24,7 @@ CASES = (
 
 def measure(name, cfg, ticks=2000, repeats=7):
     p = sim_plant.make_plant(name, **cfg)
+    p.advance([0] * p.joint_count)   # compiled: load the kernel before timing
     n = p.joint_count
     cmds = [[int(12000 * math.sin(0.01 * k + j)) for j in range(n)] for k in range(ticks)]
     per_step = []
@@ -37,14 +40,16 @@ def measure(name, cfg, ticks=2000, repeats=7):
 
 def main():
     out = []
-    for name, cfg in CASES:
-        med, sub = measure(name, cfg)
-        label = name + "".join(f" {k}={v}" for k, v in cfg.items())
-        out.append({"case": label, "us_per_step": round(med, 1), "substeps": sub,
-                    "realtime_factor": round(1000.0 / med, 1)})
-        print(f"bench-plant: {label:32s} {med:7.1f} us/step (median of 7 x 2000 ticks, "
-              f"{sub} RK4 substeps, {1000.0 / med:5.1f}x real time)")
-    two = next(o for o in out if o["case"] == "two_link")
+    for name, base in CASES:
+        for kind in ("compiled", "python"):
+            cfg = dict(base, integrator=kind)
+            med, sub = measure(name, cfg)
+            label = name + "".join(f" {k}={v}" for k, v in cfg.items())
+            out.append({"case": label, "us_per_step": round(med, 1), "substeps": sub,
+                        "realtime_factor": round(1000.0 / med, 1)})
+            print(f"bench-plant: {label:52s} {med:7.1f} us/step (median of 7 x 2000 ticks, "
+                  f"{sub} RK4 substeps, {1000.0 / med:6.1f}x real time)")
+    two = next(o for o in out if o["case"] == "two_link integrator=python")
     verdict = "ok" if two["us_per_step"] <= 100.0 else "OVER BUDGET"
     print(f"bench-plant: two_link default {two['us_per_step']} us/step vs budget 100 us: {verdict}")
     print(json.dumps({"bench": "plant", "cases": out, "two_link_budget_us": 100.0}))

@@ -7,6 +7,11 @@ One source, two ways to run it (sim_plant.kernels):
 Both evaluate the same IEEE operations in the same order, and the elementary functions
 are sim_plant.detmath's (no libm), so the two give the same bits, on every CPU.
 
+The two-link right-hand side exists twice: tl_mass/tl_accel for any number of modes per
+link, and _tl_accel1, the same equations written out for one mode per link (the default
+arm), because interpreted it is twice as fast, and the CAN plant node (HIL) interprets;
+tests check both against the matrix form of the equations (tests/python/plant_reference.py).
+
 Conventions: `par` is a flat parameter vector of the arm built once by the model
 (layouts below, *_layout functions give the offsets); `dev` the devices' constants
 (dev_layout: sub-steps, amplifier lags and their exponentials, sensor scales); `x` the
@@ -201,8 +206,7 @@ def tl_mass(par, q, qo, wk):
         wk[o_md + n + i] = acc2      # Mphi2 d2
         dmd2 += q[q2 + i] * acc2
         dmd1 += q[q1 + i] * acc1
-    for k in range(nd * nd):
-        wk[k] = par[o_mc + k]
+    wk[0:nd * nd] = par[o_mc:o_mc + nd * nd]
     I2 = par[5] + dmd2
     wk[0] += par[3] * w * w + dmd1 + I2 - 2.0 * sd * a0 + 2.0 * S2 * a1
     t01 = I2 - sd * a0 + S2 * a1
@@ -235,10 +239,131 @@ def tl_mass(par, q, qo, wk):
     return w, c, s, a0, a1, sd
 
 
+def _tl_accel1(par, x, xo, tau1, tau2, wk, acc, ao, want_t):
+    """tl_accel for one mode per link (the default arm), written out entry by entry: the
+    same equations (tl_mass, then tau - h - K q - D qd and a symmetric elimination), about
+    twice as fast interpreted (the CAN plant node's path). Also leaves in wk what tl_mass
+    does (Mphi d, sin and cos of the elbow frame angle)."""
+    q0 = x[xo]
+    q1 = x[xo + 1]
+    q2 = x[xo + 2]
+    q3 = x[xo + 3]
+    v0 = x[xo + 4]
+    v1 = x[xo + 5]
+    v2 = x[xo + 6]
+    v3 = x[xo + 7]
+    L1 = par[1]
+    m2 = par[3]
+    S2 = par[4]
+    p = par[TL_HDR]
+    e = par[TL_HDR + 1]
+    s2 = par[TL_HDR + 2]
+    sig = par[TL_HDR + 3]
+    mp1 = par[TL_HDR + 8]      # Mphi1 - G1
+    mp2 = par[TL_HDR + 9]      # Mphi2 - G2
+    o = TL_HDR + 10            # mconst (4 x 4), then Kff, Dff (2 x 2)
+    # M(q) (tl_mass with n = 1)
+    w = p * q2
+    s, c = sincos(q1 + e * q2)
+    wk[18] = s
+    wk[19] = c
+    a0 = -c * w + s * L1
+    a1 = s * w + c * L1
+    sd = s2 * q3
+    acc1 = mp1 * q2
+    acc2 = mp2 * q3
+    wk[16] = acc1
+    wk[17] = acc2
+    I2 = par[5] + q3 * acc2
+    m00 = par[o] + (m2 * w * w + q2 * acc1 + I2 - 2.0 * sd * a0 + 2.0 * S2 * a1)
+    m01 = par[o + 1] + (I2 - sd * a0 + S2 * a1)
+    m02 = par[o + 2] + (I2 * e - sd * (a0 * e + s * p) + S2 * (a1 * e + c * p))
+    m03 = par[o + 3] + (s2 * a1 + sig)
+    m11 = par[o + 5] + I2
+    m12 = par[o + 6] + (I2 * e - sd * s * p + S2 * c * p)
+    m13 = par[o + 7]
+    pe = p * e + e * p
+    m22 = par[o + 10] + (I2 * e * e - sd * s * pe + S2 * c * pe)
+    m23 = par[o + 11] + (s2 * c * p + sig * e)
+    m33 = par[o + 15]
+    t = 0.0
+    if want_t:
+        t = (m00 * v0 * v0 + m11 * v1 * v1 + m22 * v2 * v2 + m33 * v3 * v3
+             + 2.0 * (m01 * v0 * v1 + m02 * v0 * v2 + m03 * v0 * v3
+                      + m12 * v1 * v2 + m13 * v1 * v3 + m23 * v2 * v3))
+    # h(q, qd) and r = tau - h - K q - D qd
+    om2 = v0 + v1 + e * v2
+    ca0 = -v0 * v0 * L1 - 2.0 * v0 * (p * v2)
+    ca1 = -v0 * v0 * w
+    C0 = c * ca0 + s * ca1
+    C1 = -s * ca0 + c * ca1
+    om22 = om2 * om2
+    g0 = m2 * C0 - om22 * S2 - 2.0 * om2 * (s2 * v3)
+    g1 = m2 * C1 - om22 * sd
+    g2 = -sd * C0 + S2 * C1 + 2.0 * om2 * (acc2 * v3)
+    ok = o + 16
+    od = ok + 4
+    r0 = tau1 - (a0 * g0 + a1 * g1 + g2 + 2.0 * v0 * (acc1 * v2)) - par[19] * v0
+    r1 = tau2 - g2 - par[20] * v1
+    r2 = -(s * p * g0 + c * p * g1 + e * g2 - v0 * v0 * acc1) \
+        - (par[ok] * q2 + par[od] * v2 + par[ok + 1] * q3 + par[od + 1] * v3)
+    r3 = -(s2 * C1 - om22 * acc2) \
+        - (par[ok + 2] * q2 + par[od + 2] * v2 + par[ok + 3] * q3 + par[od + 3] * v3)
+    # symmetric Gaussian elimination (M is SPD)
+    l20 = m02 / m00
+    l30 = m03 / m00
+    if par[6] != 0.0:   # elbow locked: theta2dd = 0, the rows of theta1, delta1, delta2
+        b22 = m22 - l20 * m02
+        b23 = m23 - l20 * m03
+        b33 = m33 - l30 * m03
+        r2 -= l20 * r0
+        r3 -= l30 * r0
+        l32 = b23 / b22
+        d33 = b33 - l32 * b23
+        r3 -= l32 * r2
+        a3 = r3 / d33
+        a2 = (r2 - b23 * a3) / b22
+        acc[ao] = (r0 - m02 * a2 - m03 * a3) / m00
+        acc[ao + 1] = 0.0
+        acc[ao + 2] = a2
+        acc[ao + 3] = a3
+        return 0.5 * t
+    l10 = m01 / m00
+    b11 = m11 - l10 * m01
+    b12 = m12 - l10 * m02
+    b13 = m13 - l10 * m03
+    b22 = m22 - l20 * m02
+    b23 = m23 - l20 * m03
+    b33 = m33 - l30 * m03
+    r1 -= l10 * r0
+    r2 -= l20 * r0
+    r3 -= l30 * r0
+    l21 = b12 / b11
+    l31 = b13 / b11
+    c22 = b22 - l21 * b12
+    c23 = b23 - l21 * b13
+    c33 = b33 - l31 * b13
+    r2 -= l21 * r1
+    r3 -= l31 * r1
+    l32 = c23 / c22
+    d33 = c33 - l32 * c23
+    r3 -= l32 * r2
+    a3 = r3 / d33
+    a2 = (r2 - c23 * a3) / c22
+    a1_ = (r1 - b12 * a2 - b13 * a3) / b11
+    acc[ao] = (r0 - m01 * a1_ - m02 * a2 - m03 * a3) / m00
+    acc[ao + 1] = a1_
+    acc[ao + 2] = a2
+    acc[ao + 3] = a3
+    return 0.5 * t
+
+
 def tl_accel(par, x, xo, tau1, tau2, wk, acc, ao, want_t):
     """Accelerations qdd of state x[xo:xo+2nd] for joint torques into acc[ao:ao+nd];
     returns the kinetic energy 1/2 qd^T M qd if want_t (else 0; M is factored in place)."""
     n = int(par[0])
+    if par[0] == 1.0:
+        return _tl_accel1(par, x, xo, tau1, tau2, wk, acc, ao, want_t)
     nd = 2 + 2 * n
     nf = 2 * n
     L1 = par[1]
@@ -292,11 +417,11 @@ def tl_accel(par, x, xo, tau1, tau2, wk, acc, ao, want_t):
                 - v0 * v0 * wk[o_md + i]
         else:
             hi = par[o_s2 + i - n] * C1 - om22 * wk[o_md + i]
-        a = 0.0
+        a = 0.0   # (K q + D qd)_i
+        kb = o_k + i * nf
+        db = o_d + i * nf
         for j in range(nf):
-            a += par[o_k + i * nf + j] * x[xo + 2 + j]
-        for j in range(nf):
-            a += par[o_d + i * nf + j] * x[vo + 2 + j]
+            a += par[kb + j] * x[xo + 2 + j] + par[db + j] * x[vo + 2 + j]
         acc[ao + 2 + i] = -hi - a
     # Gaussian elimination on the active rows (M is SPD: no pivoting); elbow locked:
     # row and column 1 left out (theta2dd = 0)

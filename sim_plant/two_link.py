@@ -88,9 +88,11 @@ higher frequency modes"); modes_per_link=2 adds the second bending modes
 Code: the equations above in matrix form are transcribed in
 tests/python/plant_reference.py (numpy); the plant runs them written out entry by
 entry (P2 has nonzeros only in the theta1 and delta columns of its V rows) in
-sim_plant.dynamics (tl_mass, tl_accel, tl_outputs), one source for any modes_per_link,
-interpreted or compiled (sim_plant.kernels), tested against the matrix form. The
-constant matrices are built with CPU-independent arithmetic (beam, detlinalg).
+sim_plant.dynamics (tl_mass, tl_accel, tl_outputs) for any modes_per_link, and once more
+fully written out for one mode per link (dynamics._tl_accel1: twice as fast interpreted,
+the CAN node's path); each runs interpreted or compiled with the same bits
+(sim_plant.kernels), tested against the matrix form. The constant matrices are built with
+CPU-independent arithmetic (beam, detlinalg).
 """
 import math
 
