@@ -17,7 +17,10 @@ make_plant(name, **config) -> Plant
     sim_plant.parameters(name) -> {key: {"default", "unit", "kind", "doc"}} lists every key.
 
 Config keys most scenarios use (all keys: sim_plant.parameters(name) or describe()):
-    common     dt (s, 0.001), substeps (0 = auto), amplifier (torque|velocity), joints
+    common     dt (s, 0.001), substeps (0 = auto), integrator (auto|compiled|python: the
+               tick compiled by numba or interpreted, the same bits; auto = compiled when
+               numba loads, SIM_PLANT_INTEGRATOR overrides; plant.integrator says which ran),
+               amplifier (torque|velocity), joints
                (locked|free|servo, for modes()), noise (bool), seed, q0 (rad list),
                theta1_deg, accel_noise_density, accel_highpass_hz, encoder_bits
     one_link   encoder_cpr (7200), load_scale (2 = double M_L and J_L), passive_damping
@@ -34,7 +37,9 @@ Plant
         exactly one tick `dt` (default 1 ms), integrated with `substeps` fixed RK4
         steps (amplifier lags are exact exponentials inside the tick). Returns the
         readings sampled at t_{k+1}. Deterministic: the same config and commands
-        give bit-identical readings and traces. Cost: see `make bench`.
+        give bit-identical readings and traces, interpreted or compiled, on every CPU
+        (no libm, BLAS or SIMD-dispatched numpy in the plant's arithmetic: sim_plant.detmath,
+        detlinalg). Cost: see `make bench`.
     sample() -> SensorReadings at the current tick t_k (noise drawn once per tick).
     reset()   back to tick 0 and the initial state; noise re-seeded; trace cleared.
     tick, time (s), dt, joint_count, amplifier_modes ("velocity"/"torque" per joint)

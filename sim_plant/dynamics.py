@@ -165,9 +165,10 @@ def tl_wk_size(n, ns=0):
 
 
 def tl_mass(par, q, qo, wk):
-    """M(q), q = x[qo:qo+nd], into wk[0:nd*nd] (row-major), Mphi1 d1, Mphi2 d2 into
-    wk[nd*nd:nd*nd+2n], sin and cos of the elbow frame angle after them; returns (w, c, s, a0, a1, sd): tip deflection of link 1, cos/sin of the
-    elbow frame angle, link-1 tip position in frame 2 (a0, a1), s2 . d2."""
+    """M(q), q = x[qo:qo+nd], into wk[0:nd*nd] (row-major), Mphi1 d1 and Mphi2 d2 into
+    wk[nd*nd:nd*nd+2n], sin and cos of the elbow frame angle after them. Returns
+    (w, c, s, a0, a1, sd): tip deflection of link 1, cos/sin of the elbow frame angle,
+    link-1 tip position in frame 2 (a0, a1), s2 . d2."""
     n = int(par[0])
     nd = 2 + 2 * n
     L1 = par[1]

@@ -314,8 +314,8 @@ class Plant:
         self.tick = tick = self.tick + 1
         self._out_tick = tick
         self._out_list = None      # out.tolist() when asked for (_outputs)
-        row = self._row_out
-        self.trace.rows.append((tick * self.dt, *(row.tolist() if self._compiled else row[self._row[0]:self._row[1]])))
+        row = self._row_out.tolist() if self._compiled else out[self._row[0]:self._row[1]]
+        self.trace.rows.append((tick * self.dt, *row))
         # the readings at t_k+1: the tick's sensor values (accelerometers with noise or a
         # high-pass: the device's counts() of the kernel's axis acceleration, in joint order)
         acc = r[3 + nj:3 + 2 * nj]

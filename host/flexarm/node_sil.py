@@ -47,10 +47,12 @@ class Outputs(ctypes.Structure):
 # The per-tick fields packed in one call (node_step runs at every tick of a SIL run).
 _IN_RAW = struct.Struct(f"<{JOINTS}i{JOINTS}h{JOINTS}h{JOINTS}h")   # encoder accel tach strain
 _IN_VALID = struct.Struct("<I")
+_IN_MODAL2 = struct.Struct(f"<{MODES}i{MODES}i")                    # modal_delta, modal_rate
 _OUT_RAW = struct.Struct(f"<{JOINTS}hB")                            # dac, flags
 assert (Inputs.encoder.offset, Inputs.accel.offset, Inputs.tach.offset, Inputs.strain.offset) \
     == (0, 4 * JOINTS, 6 * JOINTS, 8 * JOINTS)
 assert (Outputs.dac.offset, Outputs.flags.offset) == (0, 2 * JOINTS)
+assert Inputs.modal_rate.offset == Inputs.modal_delta.offset + 4 * MODES
 
 
 class Frame(ctypes.Structure):
@@ -155,8 +157,12 @@ class SilNode:
             inp.tach[:], inp.strain[:] = _joints(tach), _joints(strain)
         valid = (1 << JOINTS) - 1 if valid is None else valid
         if modal is not None:
-            for i, (d, r) in enumerate(modal[:MODES]):
-                inp.modal_delta[i], inp.modal_rate[i] = d, r
+            if len(modal) == MODES - 2:   # the one-link arm's two modes: one packed call
+                (d0, r0), (d1, r1) = modal
+                _IN_MODAL2.pack_into(inp, Inputs.modal_delta.offset, d0, d1, 0, 0, r0, r1, 0, 0)
+            else:
+                for i, (d, r) in enumerate(modal[:MODES]):
+                    inp.modal_delta[i], inp.modal_rate[i] = d, r
             valid |= IN_MODAL
         _IN_VALID.pack_into(inp, Inputs.valid.offset, valid)
         p, pin, pout = self._step_args

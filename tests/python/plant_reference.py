@@ -1,4 +1,6 @@
-"""References for the plants' per-tick code. The two-link equations of motion in the matrix form of sim_plant.two_link's module doc
+"""References for the plants' per-tick code (sim_plant.dynamics).
+
+The two-link equations of motion in the matrix form of sim_plant.two_link's module doc
 (M = m_const + P2^T Mb2 P2 + ..., h = P2^T (Mb2 c2 + v2) + body-1 terms), with numpy and
 math.sin/cos: an independent transcription that the expanded per-tick code
 (sim_plant.dynamics) is checked against, and a reference integrator (the plant's RK4,
