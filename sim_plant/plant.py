@@ -361,6 +361,9 @@ class Plant:
         k = self._kern
         self._dev = k.vector(head + fac)
         self._wk = k.vector([0.0] * self._wk_size(ns))
+        if self._compiled:   # load (or compile) the machine code now, not in the first tick
+            self._tick_fn(self._par, self._dev, self._kern.vector(self._x), 0.0, 0.0, 0.0, 0.0,
+                          self._h, self._wk, self._out)
 
     def _outputs(self, x):
         """The kernel outputs at state x (a list): cached for the current state."""
