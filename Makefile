@@ -24,10 +24,14 @@ APP_SRC  := $(wildcard firmware/app/*.c) $(wildcard protocol/gen/c/*.c)
 APP_HDR  := $(wildcard firmware/app/*.h) $(wildcard firmware/hal/*.h) $(wildcard protocol/gen/c/*.h)
 
 # Unit tier: every tests/unit/test_*.c is one cmocka binary linked with the core,
-# the app and the shared test support (fake HAL, double references).
+# the app, the generated codec and the shared test support (fake HAL, double
+# references). Those are compiled once, into $(UNIT_OBJ_DIR), for every binary.
 UNIT_SRC     := $(wildcard tests/unit/test_*.c)
 UNIT_SUPPORT := $(wildcard tests/unit/support/*.c)
+UNIT_SUPPORT_HDR := $(wildcard tests/unit/support/*.h)
 UNIT_BINS    := $(patsubst tests/unit/%.c,$(UNIT_BUILD)/%,$(UNIT_SRC))
+UNIT_OBJ_DIR := $(UNIT_BUILD)/obj
+UNIT_OBJS    := $(patsubst %.c,$(UNIT_OBJ_DIR)/%.o,$(CORE_SRC) $(APP_SRC) $(UNIT_SUPPORT))
 
 # pytest-xdist: $(call pytest_workers,N) is the pytest options for N worker processes
 # (none for 1). The python tier uses every core (PY_WORKERS=1: one process).
@@ -36,13 +40,13 @@ NPROC          := $(shell nproc 2>/dev/null || echo 1)
 PY_WORKERS     ?= $(NPROC)
 
 # Test tiers, in the order `make test` runs them; mk/*.mk append theirs.
-TEST_TIERS  := test-unit test-py
+TEST_TIERS  := check-layout test-unit test-py
 BENCH_PARTS :=
 
 # Area fragments (protocol, hil, target, fuzz, ...) append tiers, bench parts and rules.
 -include $(sort $(wildcard mk/*.mk))
 
-.PHONY: help setup build lib test test-unit test-py bench demo clean
+.PHONY: help setup build lib test check-layout test-unit test-py bench demo clean
 
 help:
 	@echo "make demo    the main job (see README)"
@@ -56,17 +60,27 @@ $(SETUP): tools/setup.sh requirements.lock pyproject.toml
 
 build: lib $(UNIT_BINS)
 
-# The same C sources the firmware runs, as a shared library for flexarm.core (ctypes).
+# The same C sources the firmware runs, as a shared library for flexarm.binding.core (ctypes).
 lib: $(HOST_BUILD)/libflexarm_core.so
 $(HOST_BUILD)/libflexarm_core.so: $(CORE_SRC) $(CORE_HDR) | $(SETUP)
 	@mkdir -p $(@D)
 	$(CC) $(HOST_CFLAGS) -fPIC -shared -o $@ $(CORE_SRC)
 
-$(UNIT_BUILD)/%: tests/unit/%.c $(UNIT_SUPPORT) $(CORE_SRC) $(APP_SRC) $(CORE_HDR) $(APP_HDR) $(wildcard tests/unit/support/*.h) | $(SETUP)
+# any header may reach any source: a header change recompiles every object
+$(UNIT_OBJ_DIR)/%.o: %.c $(CORE_HDR) $(APP_HDR) $(UNIT_SUPPORT_HDR) | $(SETUP)
 	@mkdir -p $(@D)
-	$(CC) $(HOST_CFLAGS) -Itests/unit/support -o $@ $< $(UNIT_SUPPORT) $(CORE_SRC) $(APP_SRC) -lcmocka -lm
+	$(CC) $(HOST_CFLAGS) -Itests/unit/support -c -o $@ $<
+
+$(UNIT_BINS): $(UNIT_BUILD)/%: tests/unit/%.c $(UNIT_OBJS) $(CORE_HDR) $(APP_HDR) $(UNIT_SUPPORT_HDR) | $(SETUP)
+	@mkdir -p $(@D)
+	$(CC) $(HOST_CFLAGS) -Itests/unit/support -o $@ $< $(UNIT_OBJS) -lcmocka -lm
 
 test: $(TEST_TIERS)
+
+# The layout's dependency rules (tools/check_layout.py): sim_plant never imports flexarm, the core
+# includes only its own and freestanding headers, the app no port header.
+check-layout: | $(SETUP)
+	$(PY) tools/check_layout.py
 
 # Fails when a binary fails or when there is none: an empty tier is not green.
 test-unit: $(UNIT_BINS)
@@ -81,7 +95,7 @@ test-py: lib | $(SETUP)
 bench: $(BENCH_PARTS)
 
 demo: lib | $(SETUP)
-	$(PY) -m flexarm.demo
+	$(PY) -m flexarm.experiments.demo
 
 clean:
 	rm -rf $(BUILD)

@@ -19,6 +19,7 @@ CASES = (
     ("two_link", {}),
     ("two_link", {"amplifier": "torque"}),
     ("two_link", {"modes_per_link": 2}),
+    ("nbs_link", {}),
 )
 
 
@@ -41,14 +42,15 @@ def measure(name, cfg, ticks=2000, repeats=7):
 def main():
     out = []
     for name, base in CASES:
-        for kind in ("compiled", "python"):
-            cfg = dict(base, integrator=kind)
+        kinds = ("compiled", "python") if "integrator" in sim_plant.parameters(name) else (None,)
+        for kind in kinds:
+            cfg = dict(base, integrator=kind) if kind else dict(base)
             med, sub = measure(name, cfg)
             label = name + "".join(f" {k}={v}" for k, v in cfg.items())
             out.append({"case": label, "us_per_step": round(med, 1), "substeps": sub,
                         "realtime_factor": round(1000.0 / med, 1)})
             print(f"bench-plant: {label:52s} {med:7.1f} us/step (median of 7 x 2000 ticks, "
-                  f"{sub} RK4 substeps, {1000.0 / med:6.1f}x real time)")
+                  f"{sub} substeps, {1000.0 / med:6.1f}x real time)")
     two = next(o for o in out if o["case"] == "two_link integrator=python")
     verdict = "ok" if two["us_per_step"] <= 100.0 else "OVER BUDGET"
     print(f"bench-plant: two_link default {two['us_per_step']} us/step vs budget 100 us: {verdict}")

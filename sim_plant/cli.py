@@ -1,19 +1,18 @@
 """`flexarm-plant` command line: one module per sub-command."""
-import importlib.util
 import sys
 
-from flexarm.cliutil import run_subcommands
+from flexarm_protocol.cli import run_subcommands
 
 COMMANDS = {
     "modes": "sim_plant.cmd_modes",
     "gamma": "sim_plant.cmd_gamma",
     "run": "sim_plant.cmd_run",
+    "static": "sim_plant.cmd_static",
 }
 
 
 def main(argv=None):
-    available = {n: m for n, m in COMMANDS.items() if importlib.util.find_spec(m) is not None}
-    return run_subcommands("flexarm-plant", "flexible-arm plant emulator", available, argv)
+    return run_subcommands("flexarm-plant", "flexible-arm plant emulator", COMMANDS, argv)
 
 
 if __name__ == "__main__":

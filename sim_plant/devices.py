@@ -5,7 +5,7 @@ Every device turns an SI quantity into the raw integer its hardware produces
 range, saturation and, where the hardware has it, noise. All numbers are
 documented in the constructors; the arm models pick defaults from the papers.
 
-Conventions (DESIGN.md / TEAM.md numeric policy, device edge):
+Conventions (DESIGN.md, Numbers: conversions happen once, at the device edge):
 - amplifier command: DAC code, int16, +-32767 = +-10 V (code * 10/32767 V).
 - encoder: quadrature counter of `bits` bits (default 32) counting
   `cpr` counts per revolution (lines x 4), two's complement, sign-extended
@@ -26,6 +26,8 @@ from . import detmath, dynamics
 
 DAC_FULL_SCALE_CODE = 32767
 DAC_FULL_SCALE_V = 10.0
+ADC_FULL_SCALE_CODE = 32767     # every sensor ADC: int16 +-32767 at +- its full-scale voltage
+TACHO_ADC_FULL_SCALE_V = 10.0   # the tachometer ADC's input range: +-10 V over int16
 G0 = dynamics.G0  # m/s^2 per g
 
 
@@ -153,7 +155,7 @@ class Accelerometer:
 class Tachometer:
     """Colocated velocity sensor: volts = v_per_rad_s * joint rate, 16-bit ADC over +-10 V."""
 
-    def __init__(self, v_per_rad_s, adc_full_scale_v=10.0):
+    def __init__(self, v_per_rad_s, adc_full_scale_v=TACHO_ADC_FULL_SCALE_V):
         if v_per_rad_s <= 0:
             raise ValueError("tachometer gain must be > 0")
         self.v_per_rad_s = float(v_per_rad_s)
@@ -341,6 +343,79 @@ class Amplifier:
     def torque(self, x, rate):
         """Joint torque for amplifier state x (see state_at) and joint rate (rad/s)."""
         return dynamics.amp_torque(*self.kernel_parameters(), x, rate)
+
+
+
+TRACKER_LSB_M = 2.0 ** -11          # m per count of SENSOR_TRACKER X/Y/Z (0.48828125 mm)
+TRACKER_FULL_SCALE_COUNTS = 32767   # int16, +-15.9995 m
+TRACKER_STATUS_OVER_RANGE = 0x1
+
+
+class Tracker3D:
+    """End-effector position tracker (the measurement Lee et al. eq. 55 assumes).
+
+    A laser-tracker / optical-CMM class instrument at the arm's pivot, axes those of the
+    paper's Fig. 1 (z up), reporting the end point (x*, y*, z*) as one int16 per axis in
+    counts of TRACKER_LSB_M = 2^-11 m (0.488 mm), range +-32767 counts = +-15.9995 m
+    (saturating; status bit0 when a coordinate was clipped), white Gaussian noise of
+    `noise_m` rms per axis (rng: numpy Generator or None = noise off), a new measurement
+    every `period_ticks` ticks (on ticks k with k % period_ticks == 0), taken
+    `latency_ticks` ticks before the SYNC it answers (1: the frame of SYNC(k) carries the
+    position at t_(k-1)). record(position) must be called once per tick instant, in
+    order, from tick 0 (the arm was at rest at its tick-0 position before t_0).
+    """
+
+    def __init__(self, noise_m=1e-4, period_ticks=10, latency_ticks=1, rng=None):
+        if noise_m < 0:
+            raise ValueError("tracker noise must be >= 0")
+        if int(period_ticks) != period_ticks or period_ticks < 1:
+            raise ValueError("tracker period must be an integer number of ticks >= 1")
+        if int(latency_ticks) != latency_ticks or latency_ticks < 0:
+            raise ValueError("tracker latency must be an integer number of ticks >= 0")
+        self.noise_m = float(noise_m)
+        self.period = int(period_ticks)
+        self.latency = int(latency_ticks)
+        self.rng = rng if self.noise_m > 0 else None
+        self.reset()
+
+    def reset(self):
+        import collections
+        self._hist = collections.deque(maxlen=self.latency + 1)
+
+    def record(self, position):
+        """Store the true end-point position (m, 3 values) of the next tick instant."""
+        p = tuple(float(v) for v in position)
+        if not self._hist:
+            self._hist.extend([p] * (self.latency + 1))
+        else:
+            self._hist.append(p)
+
+    @staticmethod
+    def quantise(position):
+        """((x, y, z) counts, status) of a position in m: nearest count, saturated."""
+        out, status = [], 0
+        for v in position:
+            r = math.floor(v / TRACKER_LSB_M + 0.5) if v == v else 0
+            if r > TRACKER_FULL_SCALE_COUNTS or r < -TRACKER_FULL_SCALE_COUNTS:
+                status |= TRACKER_STATUS_OVER_RANGE
+                r = max(-TRACKER_FULL_SCALE_COUNTS, min(TRACKER_FULL_SCALE_COUNTS, r))
+            out.append(int(r))
+        return tuple(out), status
+
+    def reading(self, tick):
+        """(counts, status) for the answer to SYNC(tick), or (None, 0) on ticks without a
+        measurement. Call once per tick (the noise is drawn here)."""
+        if tick % self.period != 0 or not self._hist:
+            return None, 0
+        p = self._hist[0]
+        if self.rng is not None:
+            p = tuple(v + self.noise_m * self.rng.standard_normal() for v in p)
+        return self.quantise(p)
+
+    @staticmethod
+    def metres(counts):
+        """Position (m) of raw counts."""
+        return tuple(c * TRACKER_LSB_M for c in counts)
 
 
 def make_rng(seed):

@@ -3,14 +3,16 @@
 Per tick (DESIGN.md, "The tick"): SYNC(k) from the firmware -> the plant first applies
 the command it holds (COMMAND(k-1), zero-order hold) over [t_{k-1}, t_k), then answers
 with SENSOR_J<j> frames sampled at t_k (counter = the SYNC's counter), optionally
-SENSOR_AUX_J<j> (tachometer, strain), and with the plant's modal_sensor the link's modal
-state as SENSOR_MODAL_M<i> (devices.ModalSensor). COMMAND(k) frames are checked (length, CRC,
-counter = the counter of the SYNC last answered, DAC range) before they reach the
-amplifiers; a bad one is counted and not applied (the previous command stays). The
-drives zero their output after DRIVE_WATCHDOG_TICKS ticks without a good COMMAND, and for
-a tick that got two good COMMANDs (a second node uses the firmware's id).
+SENSOR_AUX_J<j> (tachometer, strain), with the plant's modal_sensor the link's modal
+state as SENSOR_MODAL_M<i> (devices.ModalSensor), and on the ticks the NBS link's tracker
+measures, its end-point position as SENSOR_TRACKER (devices.Tracker3D). COMMAND(k)
+frames are checked (length, CRC, counter = the counter of the SYNC last answered, DAC
+range) before they reach the amplifiers; a bad one is counted and not applied (the
+previous command stays). The drives zero their output after DRIVE_WATCHDOG_TICKS ticks
+without a good COMMAND, and for a tick that got two good COMMANDs (a second node uses the
+firmware's id).
 
-Fault injection (issue 9): sim_plant.faults; `faults=` SPEC strings, add_fault(SPEC) and
+Fault injection (the fault table of docs/faults.md): sim_plant.faults; `faults=` SPEC strings, add_fault(SPEC) and
 clear_faults() while running. The hooks: sensor values before framing, sensor frames
 before sending (drop/delay/duplicate/reorder/corrupt, silent node), COMMAND as received,
 DAC codes as applied, impostor frames after the answer.
@@ -23,7 +25,7 @@ import time
 
 import can
 
-from flexarm import e2e, protocol
+from flexarm_protocol import e2e, codec as protocol
 
 from .devices import ModalSensor
 from .faults import FaultSet
@@ -126,6 +128,10 @@ class PlantNode:
         if self.aux:
             for j in range(self.joints):
                 self._send(f"SENSOR_AUX_J{j}", {"Tach": r.tacho[j], "Strain": r.strain[j]}, counter)
+        tracker = getattr(r, "tracker", None)
+        if tracker is not None:   # the NBS link's end-point tracker (its own period)
+            self._send("SENSOR_TRACKER", {"Status": r.tracker_status, "X": tracker[0],
+                                          "Y": tracker[1], "Z": tracker[2]}, counter)
         if self.plant.config.get("modal_sensor"):
             for i, (dq, rq, sat) in enumerate(ModalSensor.counts(*self.plant.modal_state())[:MODAL_FRAMES]):
                 self._send(f"SENSOR_MODAL_M{i}", {"Status": 1 if sat else 0, "Delta": dq, "DeltaDot": rq}, counter)
@@ -242,7 +248,7 @@ class PlantNode:
         the true state at t_k (plant.TRACE_COLUMNS), the raw readings sent (encoder and
         accelerometer counts) and the DAC codes and COMMAND flags the amplifiers held over
         [t_k, t_k+1) (the last row: the codes held at exit). Header "name [unit]" (the
-        format of flexarm.tracefile; flexarm.hil_scenario turns it into the scenario trace)."""
+        format of the host's trace files, which turn it into the scenario trace)."""
         import csv
 
         from .plant import column_unit

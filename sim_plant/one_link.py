@@ -58,8 +58,10 @@ import math
 
 import numpy as np
 
+from flexarm_protocol.generated import TICK_S
+
 from . import beam, detlinalg, detmath, devices, dynamics, modal
-from .plant import INTEGRATOR_PARAM, Param, Plant, in_range, non_negative, positive
+from .plant import INTEGRATOR_PARAM, ConfigError, Param, Plant, in_range, non_negative, positive
 
 FT = 0.3048
 LBF = 4.4482216152605
@@ -147,7 +149,7 @@ def fit_section5():
 
 
 PARAMS = (
-    Param("dt", 0.001, "s", "float", "tick period (one advance())", positive),
+    Param("dt", TICK_S, "s", "float", "tick period (one advance())", positive),
     Param("substeps", 0, "1", "int", "RK4 steps per tick (0 = auto: fastest pole * h <= 0.05)",
           in_range(0, 1000)),
     Param("modes", 2, "1", "int", "number of assumed clamped-mass modes m", in_range(1, 6)),
@@ -269,9 +271,9 @@ class OneLinkArm(Plant):
         self.accels = [devices.Accelerometer(self.dt, rng=None, **self._accel_args)]
         q0 = c["q0"]
         if q0 and "theta1_deg" in self._given:
-            raise ValueError("config: give theta1_deg or q0, not both")
+            raise ConfigError("config: give theta1_deg or q0, not both")
         if q0 and len(q0) != 1:
-            raise ValueError("config q0: one_link has one joint angle")
+            raise ConfigError("config q0: one_link has one joint angle")
         self.theta0 = q0[0] if q0 else math.radians(c["theta1_deg"])
         cols = ["t", "theta", "theta_dot"]
         cols += [f"delta{i+1}" for i in range(m)] + [f"delta{i+1}_dot" for i in range(m)]

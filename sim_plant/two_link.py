@@ -98,8 +98,10 @@ import math
 
 import numpy as np
 
+from flexarm_protocol.generated import TICK_S
+
 from . import beam, detlinalg, detmath, devices, dynamics, kernels, modal
-from .plant import INTEGRATOR_PARAM, Param, Plant, in_range, non_negative, positive
+from .plant import INTEGRATOR_PARAM, ConfigError, Param, Plant, in_range, non_negative, positive
 
 RHO_AL = 2700.0      # kg/m^3, aluminium
 E_AL = 69.0e9        # Pa, aluminium 6061
@@ -169,7 +171,7 @@ def _floats_positive(v):
 
 
 PARAMS = (
-    Param("dt", 0.001, "s", "float", "tick period (one advance())", positive),
+    Param("dt", TICK_S, "s", "float", "tick period (one advance())", positive),
     Param("substeps", 0, "1", "int", "RK4 steps per tick (0 = auto: fastest pole * h <= 0.05)",
           in_range(0, 1000)),
     Param("modes_per_link", 1, "1", "int", "assumed modes per link", in_range(1, 4)),
@@ -388,12 +390,12 @@ class TwoLinkArm(Plant):
         # initial configuration
         given = self._given
         if "elbow_deg" in given and "theta2_deg" in given:
-            raise ValueError("config: give elbow_deg or theta2_deg, not both")
+            raise ConfigError("config: give elbow_deg or theta2_deg, not both")
         q0 = c["q0"]
         if q0 and (given & {"elbow_deg", "theta2_deg", "theta1_deg"}):
-            raise ValueError("config: give q0 or theta1_deg/theta2_deg/elbow_deg, not both")
+            raise ConfigError("config: give q0 or theta1_deg/theta2_deg/elbow_deg, not both")
         if q0 and len(q0) != 2:
-            raise ValueError("config q0: two_link has two joint angles")
+            raise ConfigError("config q0: two_link has two joint angles")
         if q0:
             self.q0 = (q0[0], q0[1])
         else:

@@ -7,7 +7,7 @@
  * alpha_i is the link-tip acceleration passed through a Butterworth low-pass
  * (the paper: 8th order, 7 Hz cutoff; butter.h of the signal core).
  *
- * SI gains (the paper's are in V/count and V/V, see README "Feedback gains"):
+ * SI gains (the paper's are in V/count and V/V, see docs/control-laws.md "Feedback gains"):
  * | gain | format | velocity amplifier (u: rad/s Q24) | torque amplifier (u: N m Q20) |
  * |------|--------|-----------------------------------|-------------------------------|
  * | kp   | Q16    | (rad/s)/rad                       | N m/rad                       |
@@ -39,7 +39,7 @@ typedef struct {
     int32_t acc_f;            /* last filtered acceleration, m/s^2 Q24 */
 } accfb_t;
 
-/* Check the gains, design the filter for fs = 1 kHz. CTL_OK, CTL_ERR_ARG,
+/* Check the gains, design the filter for fs = FXS_TICK_HZ. CTL_OK, CTL_ERR_ARG,
  * CTL_ERR_PARAM (kp < 0) or CTL_ERR_DEPENDENCY (filter refused). */
 int accfb_configure(accfb_t *a, const accfb_params_t *p, unsigned out_q);
 

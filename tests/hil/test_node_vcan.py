@@ -12,9 +12,9 @@ from pathlib import Path
 import cantools
 import pytest
 
-from flexarm import e2e, protocol
-from flexarm.client import Client
-from flexarm.node_sil import sil_move_trace
+from flexarm_protocol import e2e, codec as protocol
+from flexarm.client.node import Client
+from flexarm.binding.node import sil_move_trace
 
 ROOT = Path(__file__).resolve().parents[2]
 FW = ROOT / "build" / "host" / "flexarm-fw"
@@ -88,17 +88,18 @@ def test_lockstep_exchange_on_the_wire(can_channel, tmp_path):
         _ts, _chan, frame = line.split()
         fid, data = frame.split("#")
         frames.append((int(fid, 16), bytes.fromhex(data)))
-    seq = [f for f in frames if f[0] in (0x080, 0x181, 0x182, 0x201)]
+    sync, s0, s1, cmd = (protocol.can_id(n) for n in ("SYNC", "SENSOR_J0", "SENSOR_J1", "COMMAND"))
+    seq = [f for f in frames if f[0] in (sync, s0, s1, cmd)]
     assert len(seq) >= 4 * ticks - 1
     for k in range(ticks - 1):
         ids = [f[0] for f in seq[4 * k: 4 * k + 4]]
-        assert ids[0] == 0x080 and ids[3] == 0x201 and sorted(ids[1:3]) == [0x181, 0x182], (k, ids)
+        assert ids[0] == sync and ids[3] == cmd and sorted(ids[1:3]) == [s0, s1], (k, ids)
         for fid, data in seq[4 * k: 4 * k + 4]:
             msg = db.get_message_by_frame_id(fid)
             v = msg.decode(data, scaling=False)
             assert v["Counter"] == k % 15
             assert data[0] == e2e.frame_crc(fid, data)
-    assert sum(1 for f in frames if f[0] == 0x701) == (ticks + 99) // 100
+    assert sum(1 for f in frames if f[0] == protocol.can_id("HEARTBEAT")) == (ticks + 99) // 100
     rows = (tmp_path / "t.csv").read_text().splitlines()
     assert len(rows) == 1 + ticks
 
@@ -130,7 +131,7 @@ def test_client_move_trace_equals_sil_and_storage_persists(can_channel, tmp_path
             got = c.trace_upload(timeout=240)["data"]
             assert got == expected
             assert c.get("diag.deadline_miss") == 0
-            c.set("ctl.kp.j1", 17.25)
+            c.set("ctl.kp.j2", 17.25)
             assert c.save() >= 1
         rc, _, err = stop(fw)
         assert rc == 0, err
@@ -138,8 +139,8 @@ def test_client_move_trace_equals_sil_and_storage_persists(can_channel, tmp_path
         fw = start_fw(can_channel, "--storage", str(storage))
         with Client(channel=can_channel, timeout=20.0) as c:
             c.discover()
-            assert c.get("ctl.kp.j1") == 17.25
-            assert c.get_saved("ctl.kp.j1") == 17.25
+            assert c.get("ctl.kp.j2") == 17.25
+            assert c.get_saved("ctl.kp.j2") == 17.25
     finally:
         rc, _, err = stop(fw)
         stop(plant)
