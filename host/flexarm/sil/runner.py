@@ -92,6 +92,8 @@ class SilRun:
         sc, plant, ctl = self.sc, self.plant, self.ctl
         n = plant.joint_count
         inp, out = ctl.inputs, ctl.outputs
+        cf = sc.ctl_config.cf is not None
+        cf_log = []
         step = ctl.step_raw
         valid_base = 0
         for j in range(n):
@@ -111,6 +113,11 @@ class SilRun:
             valid = valid_base
             if sc.use_modal_state:
                 valid |= self._modal(inp)
+            trk = getattr(r, "tracker", None)
+            if trk is not None:   # the node's edge: counts of 2^-11 m -> m Q24 (exact)
+                for i in range(3):
+                    inp.tracker[i] = int(trk[i]) << (core_ctl.TRACKER_Q - TRACKER_LSB_BITS)
+                valid |= core_ctl.IN_TRACKER
             inp.valid = valid
             rc = step(k)
             if rc != 0:
@@ -118,10 +125,36 @@ class SilRun:
             dac = [self.edges[j].dac(out.j[j].cmd) for j in range(n)]
             ref = [out.j[j].theta_ref / (1 << 27) for j in range(n)]
             self.recorder.record(r, dac, ref)
+            if cf:
+                o = out.cf
+                cf_log.append((o.phase, o.update, o.u[0], o.u[1], out.j[0].est_theta, out.j[1].est_theta,
+                               out.j[0].cmd, out.j[1].cmd))
             plant.advance(dac)
             if progress is not None and k % 500 == 0:
                 progress(k, sc.ticks)
-        return self.recorder.trace()
+        trace = self.recorder.trace()
+        if cf:
+            add_cf_columns(trace, cf_log)
+        return trace
+
+
+TRACKER_LSB_BITS = 11   # SENSOR_TRACKER: counts of 2^-11 m (protocol/flexarm.dbc)
+CF_COLUMNS = (("cf_phase", "1", 1.0), ("cf_update", "1", 1.0), ("u1", "rad/s^2", 2.0 ** -20),
+              ("u2", "rad/s^2", 2.0 ** -20), ("est_theta1", "deg", 2.0 ** -27 * 180 / 3.141592653589793),
+              ("est_theta2", "deg", 2.0 ** -27 * 180 / 3.141592653589793), ("cmd1", "rad/s", 2.0 ** -24),
+              ("cmd2", "rad/s", 2.0 ** -24))
+
+
+def add_cf_columns(trace, rows):
+    """The coarse/fine block's per-tick outputs as trace columns: phase (0 off, 1 coarse, 2
+    fine), update ticks, the held accelerations u, the estimated joint angles, the rate commands."""
+    import numpy as np
+    arr = np.array(rows, dtype=float).reshape(len(rows), len(CF_COLUMNS))
+    for i, (name, unit, scale) in enumerate(CF_COLUMNS):
+        trace.columns.append((name, unit))
+        trace.data[name] = arr[:, i] * scale
+    fine = np.nonzero(arr[:, 0] == 2)[0]
+    trace.meta["switch_tick"] = int(trace["tick"][fine[0]]) if len(fine) else None
 
 
 class NodeRun:
