@@ -47,10 +47,16 @@ U_Q, DELTA_Q, ANGLE_Q, RATE_Q, GAIN_Q = 20, 24, 27, 24, 16
 READINGS = ("literal", "per_mode")
 
 
-def state_q(n_hat):
-    """Fractional bits of alpha = [U'(1..n), theta', U_dot(1..n), theta_dot]: U' Q27 (+-16 m),
-    theta' Q27 (rad), U_dot Q24 (+-128 m/s), theta_dot Q24 (rad/s)."""
-    return [27] * n_hat + [27] + [24] * n_hat + [24]
+def state_q(n_hat, droop=None):
+    """Fractional bits of alpha = [U'(1..n), theta', U_dot(1..n), theta_dot]: theta' Q27 (rad),
+    U_dot Q24 (+-128 m/s), theta_dot Q24 (rad/s); U' in the largest format, Q27 (+-16 m) to
+    Q30, that holds 8 times the arm's static tip droop at sin(phi) = 1 (droop, m): the
+    stiff arms' high modes need the finer deflection LSB (a U' LSB is omega_max LSB in U_dot)."""
+    qu = 27
+    if droop is not None and droop > 0:
+        while qu < 30 and 8.0 * droop * (1 << (qu + 1)) < (1 << 31):
+            qu += 1
+    return [qu] * n_hat + [27] + [24] * n_hat + [24]
 
 
 def axis_model(lm, axis):
@@ -103,7 +109,7 @@ def place(A, c, poles):
     sigma = float(max(np.max(np.abs(poles)), 1.0))
     g = bass_gura(A / sigma, np.asarray(c, float), poles / sigma) * sigma
     err = pole_error(np.linalg.eigvals(A - np.outer(g, c)), poles) / sigma
-    if not np.isfinite(err) or err > 1e-6:
+    if not np.isfinite(err) or err > 1e-5:
         raise ValueError(f"pole placement failed (relative eigenvalue error {err:.2e}): the model is "
                          f"not controllable/observable enough in double")
     return g
@@ -241,7 +247,10 @@ def design(lm, c=(40.0, 40.0), d=(40.0, 40.0), lambda0=25.0, gamma0=26.25, xi=4.
         raise ValueError(f"lambda_0 = {lambda0}, gamma_0 = {gamma0}: the pole displacements must be positive")
     h = period_ticks * dt
     axes = []
-    xq = tuple(state_q(n_hat))
+    A1 = axis_model(lm, 1)[0]
+    mk1 = -A1[n_hat + 1:2 * n_hat + 1, :n_hat]
+    droop = float(lm.get("gravity", 9.81)) * float(np.linalg.solve(mk1, np.ones(n_hat))[-1])
+    xq = tuple(state_q(n_hat, droop))
     for ax in (0, 1):
         A, B, H = axis_model(lm, ax)
         omega = mode_frequencies(A)

@@ -176,7 +176,7 @@ def nbs_link_metrics(trace):
                                     for x, g in zip(tips + joints, list(tgt_tip) + tgt_j)))
     sw = m.get("switch_tick")
     xyz = m["target_xyz_m"]
-    err = math.sqrt(sum((float(trace[c][-1]) - v) ** 2 for c, v in zip(("tip_x", "tip_y", "tip_z"), xyz)))
+    err = float(np.linalg.norm([float(trace[c][-1]) - v for c, v in zip(("tip_x", "tip_y", "tip_z"), xyz)]))
     growth = None
     if sw is not None and "delta_z" in trace:
         dmax = np.maximum(np.abs(trace["delta_y"]), np.abs(trace["delta_z"]))

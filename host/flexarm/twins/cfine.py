@@ -63,8 +63,11 @@ class CoarseFine:
         nh = self.d.n_hat
         return self.have_tracker and all(abs(self.x[a][nh]) <= self.d.axes[a].sw for a in (0, 1))
 
-    def step(self, tick, tracker=None):
-        """tracker: (x*, y*, z*) m or None. Returns the rate commands [w_theta, w_phi] rad/s."""
+    def step(self, tick, tracker=None, applied=None):
+        """tracker: (x*, y*, z*) m or None. Returns the rate commands [w_theta, w_phi] rad/s.
+        applied: the accelerations another controller applied at this update (a replay of the
+        firmware's run): the estimate is propagated with them, the law's own u is still
+        computed (self.u) and integrated into the returned rates."""
         if self.phase == PHASE_OFF:
             return None
         if tracker is not None:
@@ -84,10 +87,13 @@ class CoarseFine:
                 self.x_used[a] = x.copy()
                 if self.phase == PHASE_FINE:
                     u = -float(ax.C @ x)
-                    self.x[a] = ax.Phi_f @ x + ax.Gam_fu * u + ax.Gam_fd * dl
                 else:
                     u = -ax.c_pd * x[nh] - ax.d_pd * x[2 * nh + 1]
-                    self.x[a] = ax.Phi_c @ x + ax.Gam_c * u
+                ua = u if applied is None else float(applied[a])
+                if self.phase == PHASE_FINE:
+                    self.x[a] = ax.Phi_f @ x + ax.Gam_fu * ua + ax.Gam_fd * dl
+                else:
+                    self.x[a] = ax.Phi_c @ x + ax.Gam_c * ua
                 self.u[a] = u
         for a in (0, 1):
             self.w[a] += self.u[a] * self.d.dt
