@@ -272,3 +272,28 @@ def design(lm, c=(40.0, 40.0), d=(40.0, 40.0), lambda0=25.0, gamma0=26.25, xi=4.
                                float(d[ax]), math.radians(switch_deg[ax]), xq, pc, pl))
     return CfDesign(n_hat, period_ticks, dt, float(lm["theta_f"]), float(lm["phi_f"]), float(lm["l_plus_d"]),
                     float(np.asarray(lm["uz_f"])[-1]), tuple(axes), reading)
+
+
+def closed_loop_growth(lm_plant, cf, periods=(1,)):
+    """The linear evidence for a design: the largest real part (1/s) of the closed loop of the
+    linearised plant `lm_plant` (linear_model() of the plant's own n elements, eqs. 61-62)
+    with the observer-based fine control of `cf` (designed for n-hat elements):
+        unified (continuous, eqs. 82-83):  [A, -B C; L H, A-hat - B-hat C - L H-hat]
+        sampled at Delta t (eqs. 84-87):   plant ZOH in u over Delta t, observer as the firmware
+                                           runs it; growth = ln max|z| / Delta t.
+    Returns {"unified": g, "sampled": {period_ticks: g}} (max over both axes). The plant's
+    modes the observer does not model have no damping, so the unified value is >= 0."""
+    out = {"unified": -math.inf, "sampled": {}}
+    for ax_i, ax in enumerate(cf.axes):
+        A, B, H = axis_model(lm_plant, ax_i)
+        acl = np.block([[A, -np.outer(B, ax.C)], [np.outer(ax.L, H), ax.A - np.outer(ax.B, ax.C) - np.outer(ax.L, ax.H)]])
+        out["unified"] = max(out["unified"], float(np.max(np.linalg.eigvals(acl).real)))
+        for per in periods:
+            h = per * cf.dt
+            Pa, Ga = zoh(A, B[:, None], h)
+            F = ax.A - np.outer(ax.L, ax.H)
+            Pf, G = zoh(F, np.column_stack([ax.B, ax.L]), h)
+            m = np.block([[Pa, -Ga @ ax.C[None, :]], [np.outer(G[:, 1], H), Pf - np.outer(G[:, 0], ax.C)]])
+            g = float(np.log(np.max(np.abs(np.linalg.eigvals(m)))) / h)
+            out["sampled"][per] = max(out["sampled"].get(per, -math.inf), g)
+    return out

@@ -40,9 +40,11 @@ atan2(y*_n, x*_n), phi_tip = acos(z*_n / |x*_n|), in the trace as theta1_tip, th
   theta_f_deg, phi_f_deg, theta_tip_f_deg, phi_tip_f_deg   final values (last-1 s means)
   static_phi_f_deg  phi^f of the static pose (eqs. 24-29) for comparison
   residual_pp_deg   largest peak-to-peak of the tip angles over the last 1 s
-  growth_rate_1_s   slope of log(max |delta| per 1 s) over the last half of the fine phase
+  growth_rate_1_s   slope of log(max |delta| per 0.25 s) over the last half of the fine phase
                     (> 0: the residual vibration grows; the evidence for a diverging run)
   max_rate_cmd_rad_s, max_u_rad_s2   the largest rate command and acceleration law
+  diverged_at_s     when the run was stopped because the tip deflection passed 2 beam
+                    lengths (null: ran to the end)
 """
 import math
 
@@ -138,13 +140,13 @@ def _settle_from(t, x, final, band, window):
     return float(t[outside[-1] + 1])
 
 
-def _growth_rate(t, d, t0):
-    """Slope of log(max |d| per second) over the last half of [t0, end] (1/s), or None."""
+def _growth_rate(t, d, t0, window=0.25):
+    """Slope of log(max |d| per window) over the last half of [t0, end] (1/s), or None."""
     sel = t >= t0
-    if sel.sum() < 4000:
+    if sel.sum() < 4 * window / (t[1] - t[0]):
         return None
     tt, dd = t[sel], np.abs(d[sel])
-    edges = np.arange(tt[0], tt[-1] + 1e-9, 1.0)
+    edges = np.arange(tt[0], tt[-1] + 1e-9, window)
     peaks, mids = [], []
     for a, b in zip(edges[:-1], edges[1:]):
         w = dd[(tt >= a) & (tt < b)]
@@ -172,7 +174,7 @@ def nbs_link_metrics(trace):
         settle = None if None in s else max(s)
     tgt_tip = m["target_tip_deg"]
     tgt_j = [m["theta_f_deg"], m["phi_f_deg"]]
-    converged = bool(finite and all(np.max(np.abs(x[last] - g)) <= NBS_CONVERGED_BAND_DEG
+    converged = bool(finite and m.get("diverged_at_s") is None and all(np.max(np.abs(x[last] - g)) <= NBS_CONVERGED_BAND_DEG
                                     for x, g in zip(tips + joints, list(tgt_tip) + tgt_j)))
     sw = m.get("switch_tick")
     xyz = m["target_xyz_m"]
@@ -186,7 +188,8 @@ def nbs_link_metrics(trace):
            "final_tip_error_m": err if math.isfinite(err) else None,
            "theta_f_deg": fin_j[0], "phi_f_deg": fin_j[1], "theta_tip_f_deg": fin_tip[0],
            "phi_tip_f_deg": fin_tip[1], "static_phi_f_deg": m["phi_f_deg"],
-           "residual_pp_deg": float(max(np.ptp(x[last]) for x in tips)), "growth_rate_1_s": growth}
+           "residual_pp_deg": float(max(np.ptp(x[last]) for x in tips)), "growth_rate_1_s": growth,
+           "diverged_at_s": m.get("diverged_at_s")}
     if "cmd1" in trace:
         out["max_rate_cmd_rad_s"] = float(max(np.max(np.abs(trace["cmd1"])), np.max(np.abs(trace["cmd2"]))))
         out["max_u_rad_s2"] = float(max(np.max(np.abs(trace["u1"])), np.max(np.abs(trace["u2"]))))

@@ -21,6 +21,8 @@ Calibration of the emulated bench (documented choices, not in the paper):
     reading (the bench's 100 Hz tracker matches Delta t = 10 ms; faster ones are over the CAN
     budget, docs/plant-nbs.md); its one-tick latency and 0.1 mm noise are the plant's.
   * Noise off by default (plant.noise=1 turns the plant's sensor noise on).
+  * A run stops once the tip deflection passes 2 beam lengths (meta diverged_at_s): the
+    linear beam means nothing there and the integration would overflow.
 """
 import math
 
@@ -32,6 +34,7 @@ from flexarm.experiments import scenario as base
 from flexarm_protocol.cli import UsageError
 
 DRIVE_RAD_S_PER_V = 2.0
+DIVERGE_LENGTHS = 2.0     # a run stops when the tip deflection passes twice the beam length (diverged)
 EXTRA_KEYS = ("ctl.cf_reading",)
 RUNTIME_PLANT_KEYS = ("noise", "seed", "tracker_noise_m", "tracker_period_ticks", "tracker_latency_ticks",
                       "velocity_per_volt", "drive_bandwidth_hz", "substeps", "accel_noise_density")
@@ -126,7 +129,8 @@ def make_nbs_scenario(move, duration_s, sets):
                "target_tip_deg": [c["target_theta_deg"], c["target_phi_deg"]],
                "target_xyz_m": pose["target_xyz_m"], "theta_f_deg": pose["theta_f_deg"],
                "phi_f_deg": pose["phi_f_deg"], "period_ticks": period, "n_hat": n_hat, "elements": real.n,
-               "reading": reading, "paper": dict(nbs_cases.CASES[case]["paper"]) if case else {}}
+               "reading": reading, "paper": dict(nbs_cases.CASES[case]["paper"]) if case else {},
+               "diverge_m": DIVERGE_LENGTHS * c["length_m"]}
     _check(sc)
     return sc
 

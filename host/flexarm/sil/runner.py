@@ -94,6 +94,7 @@ class SilRun:
         inp, out = ctl.inputs, ctl.outputs
         cf = sc.ctl_config.cf is not None
         cf_log = []
+        diverge = sc.meta.get("diverge_m")   # stop a run whose tip deflection passes this (m)
         step = ctl.step_raw
         valid_base = 0
         for j in range(n):
@@ -125,6 +126,13 @@ class SilRun:
             dac = [self.edges[j].dac(out.j[j].cmd) for j in range(n)]
             ref = [out.j[j].theta_ref / (1 << 27) for j in range(n)]
             self.recorder.record(r, dac, ref)
+            if diverge is not None and k % 100 == 0 and _diverged(plant, diverge):
+                self.recorder.meta["diverged_at_s"] = k * plant.dt
+                if cf:
+                    o = out.cf
+                    cf_log.append((o.phase, o.update, o.u[0], o.u[1], out.j[0].est_theta, out.j[1].est_theta,
+                                   out.j[0].cmd, out.j[1].cmd))
+                break
             if cf:
                 o = out.cf
                 cf_log.append((o.phase, o.update, o.u[0], o.u[1], out.j[0].est_theta, out.j[1].est_theta,
@@ -136,6 +144,13 @@ class SilRun:
         if cf:
             add_cf_columns(trace, cf_log)
         return trace
+
+
+def _diverged(plant, limit):
+    row = plant.trace.rows[-1]
+    cols = plant.TRACE_COLUMNS
+    vals = [row[cols.index(c)] for c in ("tip_uy", "tip_uz") if c in cols]
+    return any(not (abs(v) < limit) for v in vals)
 
 
 TRACKER_LSB_BITS = 11   # SENSOR_TRACKER: counts of 2^-11 m (protocol/flexarm.dbc)
