@@ -41,16 +41,43 @@ static bool cf_axis_ok(const cfine_axis_params_t *a, unsigned n)
     return a->c_pd >= 0 && a->c_pd < CF_ENTRY_MAX && a->d_pd >= 0 && a->d_pd < CF_ENTRY_MAX && a->sw >= 0;
 }
 
-/* y = (M x) >> q per row, int64 sums (entries < 2^28: no overflow), saturated */
-static void cf_matvec(const int32_t m[CF_MAX_STATES][CF_MAX_STATES], unsigned q, const int32_t *x, unsigned n,
-                      int64_t *y)
+/* round(x / 2^s), ties toward +inf, as fx_rshift_round64 (s in 1..30, |x| < 2^62 here:
+ * the sums below cannot come near the int64 limit), in one 64-bit shift */
+static inline int64_t cf_round(int64_t x, unsigned s)
 {
-    for (unsigned i = 0; i < n; i++) {
-        int64_t acc = 0;
-        for (unsigned j = 0; j < n; j++) {
-            acc += (int64_t)m[i][j] * x[j];
+    return s == 0u ? x : (x + ((int64_t)1 << (s - 1u))) >> s;
+}
+
+/* m . x over all CF_MAX_STATES entries (the unused ones are zero, cfine_configure),
+ * straight-line: the tick's inner product (entries < 2^28: each product < 2^59) */
+static inline int64_t cf_dot(const int32_t *m, const int32_t *x)
+{
+    return (int64_t)m[0] * x[0] + (int64_t)m[1] * x[1] + (int64_t)m[2] * x[2] + (int64_t)m[3] * x[3] +
+           (int64_t)m[4] * x[4] + (int64_t)m[5] * x[5] + (int64_t)m[6] * x[6] + (int64_t)m[7] * x[7] +
+           (int64_t)m[8] * x[8] + (int64_t)m[9] * x[9];
+}
+
+/* y = (M x) >> q per row, rounded */
+static void cf_matvec(const int32_t m[CF_MAX_STATES][CF_MAX_STATES], unsigned q, const int32_t *x, int64_t *y)
+{
+    for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+        y[i] = cf_round(cf_dot(m[i], x), q);
+    }
+}
+
+static void cf_axis_pad(cfine_axis_params_t *a, unsigned n)
+{
+    for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+        for (unsigned j = 0; j < CF_MAX_STATES; j++) {
+            if (i >= n || j >= n) {
+                a->phic[i][j] = 0;
+                a->phif[i][j] = 0;
+            }
         }
-        y[i] = fx_rshift_round64(acc, q);
+        if (i >= n) {
+            a->gamc[i] = a->gamfu[i] = a->gamfd[i] = a->k[i] = a->rest[i] = 0;
+            a->x_q[i] = 0;
+        }
     }
 }
 
@@ -60,14 +87,14 @@ static bool cf_error_decays(const cfine_axis_params_t *a, unsigned n, unsigned p
     const int32_t start = 1 << 20, limit = 1 << 30;
     const uint32_t steps = CF_CHECK_TICKS / period;
     const uint32_t half = steps / 2u, win = steps / 8u;
-    int32_t e[CF_MAX_STATES];
+    int32_t e[CF_MAX_STATES] = {0};
     int64_t t[CF_MAX_STATES];
     int32_t peak1 = 0, peak2 = 0;
     for (unsigned i = 0; i < n; i++) {
         e[i] = start;
     }
     for (uint32_t k = 0; k < steps; k++) {
-        cf_matvec(a->phif, a->phif_q, e, n, t);
+        cf_matvec(a->phif, a->phif_q, e, t);
         for (unsigned i = 0; i < n; i++) {
             e[i] = fx_sat32(t[i]);
             int32_t m = fx_abs_sat(e[i]);
@@ -99,12 +126,15 @@ int cfine_configure(cfine_t *c, const cfine_params_t *p)
             return CTL_ERR_PARAM;
         }
     }
+    static cfine_params_t pz; /* static: ~2 kB not on the stack */
+    pz = *p;
     for (unsigned a = 0; a < CF_AXES; a++) {
-        if (!cf_error_decays(&p->ax[a], n, p->period_ticks)) {
+        cf_axis_pad(&pz.ax[a], n); /* entries beyond the n states: zero (cf_dot runs over all) */
+        if (!cf_error_decays(&pz.ax[a], n, p->period_ticks)) {
             return CTL_ERR_UNSTABLE;
         }
     }
-    c->p = *p;
+    c->p = pz;
     c->n = (uint8_t)n;
     /* (Q^f)^T of eq. 2 at (theta^f, phi^f): rows = columns of Q^f */
     int32_t st = fx_sin_q30(p->theta_f), ct = fx_cos_q30(p->theta_f);
@@ -146,22 +176,25 @@ void cfine_start(cfine_t *c, uint32_t tick, const int32_t theta[CF_AXES], const 
     if (c == NULL || !c->configured) {
         return;
     }
-    cfine_stop(c);
     const int32_t fin[CF_AXES] = {c->p.theta_f, c->p.phi_f};
-    unsigned nh = c->p.n_hat, n = c->n;
+    unsigned nh = c->p.n_hat;
     for (unsigned a = 0; a < CF_AXES; a++) {
         const cfine_axis_params_t *ap = &c->p.ax[a];
         int32_t off = fx_sub_sat(theta[a], fin[a]); /* theta'_0 of eq. 39, Q27 */
-        for (unsigned i = 0; i < n; i++) {
-            c->x[a][i] = fx_rshift_round_sat((int64_t)ap->rest[i] * off, ap->rest_q);
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            c->x[a][i] = fx_sat32(cf_round((int64_t)ap->rest[i] * off, ap->rest_q));
+            c->x_used[a][i] = 0; /* the first update (this tick) sets it */
         }
         c->x[a][2u * nh + 1u] = fx_q_convert(w0[a], FXS_ANG_VEL_Q, ap->x_q[2u * nh + 1u]);
         /* w = w_acc * 16 / FXS_TICK_HZ: w_acc = w0 * FXS_TICK_HZ / 16 */
         c->w_acc[a] = ((int64_t)w0[a] * FXS_TICK_HZ + 8) >> 4;
-        for (unsigned i = 0; i < n; i++) {
-            c->x_used[a][i] = c->x[a][i];
-        }
+        c->u[a] = 0;
     }
+    for (unsigned i = 0; i < 3u; i++) {
+        c->tracker[i] = 0;
+        c->delta[i] = 0;
+    }
+    c->have_tracker = false;
     c->start_tick = tick;
     c->phase = CF_PHASE_COARSE;
 }
@@ -193,44 +226,38 @@ static bool cf_switch_ready(const cfine_t *c)
 }
 
 /* one axis at an update tick: the law of the phase (u held to the next update) and the
- * observer's step over Delta t */
+ * observer's step over Delta t; the estimate used stays in x_used (double buffer) */
 static void cf_axis_update(cfine_t *c, unsigned a, int32_t delta)
 {
     const cfine_axis_params_t *ap = &c->p.ax[a];
-    unsigned nh = c->p.n_hat, n = c->n;
+    unsigned nh = c->p.n_hat;
     int32_t *x = c->x[a];
+    int32_t *xu = c->x_used[a];
     int64_t y[CF_MAX_STATES];
     int32_t u;
-    if (c->phase == CF_PHASE_FINE) {
-        int64_t acc = 0; /* eq. 66: u = -C alpha_hat */
-        for (unsigned i = 0; i < n; i++) {
-            acc += (int64_t)ap->k[i] * x[i];
-        }
-        u = fx_sat32(-fx_rshift_round64(acc, ap->k_q));
-    } else {
-        /* eqs. 68-69: u = c (theta^f - theta_hat) - d theta_hat_dot, c, d Q16 */
-        int32_t th = fx_q_convert(x[nh], ap->x_q[nh], FXS_ANGLE_Q);
-        int32_t thd = fx_q_convert(x[2u * nh + 1u], ap->x_q[2u * nh + 1u], FXS_ANG_VEL_Q);
-        int64_t s = (int64_t)ap->c_pd * th + (int64_t)ap->d_pd * thd * 8; /* Q43 */
-        u = fx_sat32(-fx_rshift_round64(s, 23u));
-    }
-    c->u[a] = u;
-    for (unsigned i = 0; i < n; i++) {
-        c->x_used[a][i] = x[i];
+    for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+        xu[i] = x[i];
     }
     if (c->phase == CF_PHASE_FINE) {
-        cf_matvec(ap->phif, ap->phif_q, x, n, y); /* eq. 85 over Delta t, u and delta held (86-87) */
-        for (unsigned i = 0; i < n; i++) {
-            int64_t v = y[i] + fx_rshift_round64((int64_t)ap->gamfu[i] * u, ap->gamfu_q) +
-                        fx_rshift_round64((int64_t)ap->gamfd[i] * delta, ap->gamfd_q);
+        u = fx_sat32(-cf_round(cf_dot(ap->k, xu), ap->k_q)); /* eq. 66: u = -C alpha_hat */
+        cf_matvec(ap->phif, ap->phif_q, xu, y);                /* eq. 85 over Delta t, u and delta held (86-87) */
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            int64_t v = y[i] + cf_round((int64_t)ap->gamfu[i] * u, ap->gamfu_q) +
+                        cf_round((int64_t)ap->gamfd[i] * delta, ap->gamfd_q);
             x[i] = fx_sat32(v);
         }
     } else {
-        cf_matvec(ap->phic, ap->phic_q, x, n, y); /* eq. 67 without N-hat over Delta t */
-        for (unsigned i = 0; i < n; i++) {
-            x[i] = fx_sat32(y[i] + fx_rshift_round64((int64_t)ap->gamc[i] * u, ap->gamc_q));
+        /* eqs. 68-69: u = c (theta^f - theta_hat) - d theta_hat_dot, c, d Q16 */
+        int32_t th = fx_q_convert(xu[nh], ap->x_q[nh], FXS_ANGLE_Q);
+        int32_t thd = fx_q_convert(xu[2u * nh + 1u], ap->x_q[2u * nh + 1u], FXS_ANG_VEL_Q);
+        int64_t s = (int64_t)ap->c_pd * th + (int64_t)ap->d_pd * thd * 8; /* Q43 */
+        u = fx_sat32(-fx_rshift_round64(s, 23u));
+        cf_matvec(ap->phic, ap->phic_q, xu, y);                /* eq. 67 without N-hat over Delta t */
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            x[i] = fx_sat32(y[i] + cf_round((int64_t)ap->gamc[i] * u, ap->gamc_q));
         }
     }
+    c->u[a] = u;
 }
 
 int cfine_step(cfine_t *c, uint32_t tick, const int32_t tracker[3], bool tracker_valid, int32_t w_out[CF_AXES])

@@ -887,11 +887,9 @@ static void ctl_trace(const ctl_t *ctl, unsigned j, const ctl_tick_t *t, int32_t
         o->est_delta[i] = t->have_state ? t->st.delta[i] : (jp->obs_enabled ? observer_delta(&cj->obs, i) : 0);
     }
     if (cj->mode == CTL_MODE_COARSE_FINE && ctl->cf.phase != CF_PHASE_OFF) {
+        /* the joint's estimate; the whole estimate (deflections too) is in out->cf.x */
         o->est_theta = cfine_est_angle(&ctl->cf, j);
         o->est_omega = cfine_est_rate(&ctl->cf, j);
-        for (unsigned i = 0; i < CTL_MAX_MODES; i++) {
-            o->est_delta[i] = cfine_est_deflection(&ctl->cf, j, i);
-        }
     }
     o->y_out = (j == 0u && ctl->p.inv_enabled && t->have_state) ? inversion_output(&ctl->inv, &t->st) : t->theta;
 }

@@ -165,7 +165,8 @@ typedef struct {
     int32_t est_theta;                  /* observer estimate used this tick (after the
                                            measurement update), rad Q27 (theta if none) */
     int32_t est_omega;                  /* rad/s Q24 */
-    int32_t est_delta[CTL_MAX_MODES];   /* observer (or reference, INV_OL) deflection, m Q27 */
+    int32_t est_delta[CTL_MAX_MODES];   /* observer (or reference, INV_OL) deflection, m Q27
+                                           (COARSE_FINE: 0, its estimate is ctl_cf_out_t.x) */
     int32_t raw_cmd;                    /* law output before offset and limits */
 } ctl_joint_out_t;
 

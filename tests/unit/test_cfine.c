@@ -117,8 +117,9 @@ static void test_rate_is_the_sum_of_u(void **state)
             assert_true(fabs(dq(w[a], 24) - expect) < 2e-7);
         }
     }
-    /* the estimate's joint rate started at the command in effect */
+    /* the estimate's joint rate started at the command in effect (the first update uses it) */
     cfine_start(&c, 100u, th0, w0);
+    (void)cfine_step(&c, 100u, NULL, false, w);
     assert_true(fabs(dq(cfine_est_rate(&c, 0), 24) - 0.25) < 1e-6);
     assert_true(fabs(dq(cfine_est_rate(&c, 1), 24) + 0.5) < 1e-6);
 }

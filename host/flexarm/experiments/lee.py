@@ -126,6 +126,11 @@ def oracle_run(case, period=1, duration=None):
     return metrics.run_metrics(tr)
 
 
+def _oracle(args):
+    label, case, period = args
+    return label, oracle_run(case, period)
+
+
 def _one(args):
     label, case, period = args
     from flexarm import sil
@@ -153,9 +158,14 @@ def run_study(jobs=2, out_dir=None, plots=True, selection=None, oracle=True, pro
     for case in sorted({c for _, c, _ in todo}):
         result["linear"][case] = linear_evidence(case)
     if oracle:
-        for label, r in result["runs"].items():
-            if r["period_ms"] == 1 and not r["measured"]["converged"]:
-                result["oracle"][label] = oracle_run(r["case"], 1)
+        todo_o = [(label, r["case"], r["period_ms"]) for label, r in result["runs"].items()
+                  if not r["measured"]["converged"]]
+        pool = ProcessPoolExecutor(max_workers=jobs) if jobs > 1 and len(todo_o) > 1 else None
+        it = pool.map(_oracle, todo_o) if pool else map(_oracle, todo_o)
+        for label, m in it:
+            result["oracle"][label] = m
+        if pool:
+            pool.shutdown()
     if plots:
         out = Path(out_dir or "build/experiments/lee")
         for label, trace in traces.items():
@@ -205,16 +215,17 @@ def _fmt(v, nd=3):
 
 def table(result):
     """The study as text lines: measured next to the paper."""
-    lines = [f"{'run':8s} {'arm':6s} {'dt ms':>5s} {'converged':>9s} {'paper':>9s} {'t_s s':>7s} {'paper':>6s} "
-             f"{'switch s':>8s} {'phi_f':>7s} {'growth 1/s':>10s} {'lin. 1/s':>8s}"]
-    for label, r in result["runs"].items():
+    lines = [f"{'run':9s} {'arm':6s} {'dt ms':>5s} {'converged':>9s} {'paper':>6s} {'t_s s':>6s} {'paper':>6s} "
+             f"{'switch s':>8s} {'diverged s':>10s} {'phi_f':>6s} {'lin. 1/s':>8s} {'true-estimate diag.':>19s}"]
+    order = sorted(result["runs"].items(), key=lambda kv: (CASES.index(kv[1]["case"]), kv[1]["period_ms"]))
+    for label, r in order:
         m, p = r["measured"], r["paper"]
         lin = result["linear"].get(r["case"], {}).get("sampled_1_s", {}).get(str(r["period_ms"]))
-        lines.append(f"{label:8s} {r['case']:6s} {r['period_ms']:5d} {_fmt(m['converged']):>9s} "
-                     f"{_fmt(p.get('converged')):>9s} {_fmt(m['settling_time_s']):>7s} "
+        o = result.get("oracle", {}).get(label)
+        diag = "-" if o is None else (f"t_s {_fmt(o['settling_time_s'])} s" if o["converged"]
+                                      else "not converged")
+        lines.append(f"{label:9s} {r['case']:6s} {r['period_ms']:5d} {_fmt(m['converged']):>9s} "
+                     f"{_fmt(p.get('converged')):>6s} {_fmt(m['settling_time_s']):>6s} "
                      f"{_fmt(p.get('settling_time_s')):>6s} {_fmt(m['switch_time_s']):>8s} "
-                     f"{_fmt(m['phi_f_deg'], 4):>7s} {_fmt(m['growth_rate_1_s']):>10s} {_fmt(lin):>8s}")
-    for label, m in result.get("oracle", {}).items():
-        lines.append(f"  diagnostic {label}: estimate set to the true state at the switch -> converged "
-                     f"{_fmt(m['converged'])}, t_s {_fmt(m['settling_time_s'])} s")
+                     f"{_fmt(m.get('diverged_at_s')):>10s} {_fmt(m['phi_f_deg'], 4):>6s} {_fmt(lin):>8s} {diag:>19s}")
     return lines
