@@ -112,11 +112,9 @@ static bool cf_error_decays(const cfine_axis_params_t *a, unsigned n, unsigned p
     return peak2 <= (start >> 10) || peak2 < peak1 / 2;
 }
 
-int cfine_configure(cfine_t *c, const cfine_params_t *p)
+/* every check of cfine_configure; on success the padded copy is in *pz */
+static int cf_check(const cfine_params_t *p, cfine_params_t *pz)
 {
-    if (c == NULL || p == NULL) {
-        return CTL_ERR_ARG;
-    }
     if (p->n_hat < 1u || p->n_hat > CF_MAX_ELEMS || p->period_ticks < 1u || p->period_ticks > CF_MAX_PERIOD) {
         return CTL_ERR_PARAM;
     }
@@ -126,15 +124,36 @@ int cfine_configure(cfine_t *c, const cfine_params_t *p)
             return CTL_ERR_PARAM;
         }
     }
-    static cfine_params_t pz; /* static: ~2 kB not on the stack */
-    pz = *p;
+    *pz = *p;
     for (unsigned a = 0; a < CF_AXES; a++) {
-        cf_axis_pad(&pz.ax[a], n); /* entries beyond the n states: zero (cf_dot runs over all) */
-        if (!cf_error_decays(&pz.ax[a], n, p->period_ticks)) {
+        cf_axis_pad(&pz->ax[a], n); /* entries beyond the n states: zero (cf_dot runs over all) */
+        if (!cf_error_decays(&pz->ax[a], n, p->period_ticks)) {
             return CTL_ERR_UNSTABLE;
         }
     }
-    c->p = pz;
+    return CTL_OK;
+}
+
+/* the padded copy a check builds: module static (~2 kB not on the stack; the checks are
+ * not reentrant, as the shaper's design workspace) */
+static cfine_params_t cf_scratch;
+
+int cfine_check(const cfine_params_t *p)
+{
+    return p == NULL ? CTL_ERR_ARG : cf_check(p, &cf_scratch);
+}
+
+int cfine_configure(cfine_t *c, const cfine_params_t *p)
+{
+    if (c == NULL || p == NULL) {
+        return CTL_ERR_ARG;
+    }
+    int rc = cf_check(p, &cf_scratch);
+    if (rc != CTL_OK) {
+        return rc;
+    }
+    unsigned n = 2u * ((unsigned)p->n_hat + 1u);
+    c->p = cf_scratch;
     c->n = (uint8_t)n;
     /* (Q^f)^T of eq. 2 at (theta^f, phi^f): rows = columns of Q^f */
     int32_t st = fx_sin_q30(p->theta_f), ct = fx_cos_q30(p->theta_f);

@@ -115,6 +115,10 @@ typedef struct {
  * unchanged. */
 int cfine_configure(cfine_t *c, const cfine_params_t *p);
 
+/* The checks of cfine_configure without configuring anything (CTL_OK, CTL_ERR_ARG,
+ * CTL_ERR_PARAM or CTL_ERR_UNSTABLE). */
+int cfine_check(const cfine_params_t *p);
+
 /* Start coarse control at `tick` from the measured joint angles theta[axis] (rad Q27)
  * and the rate commands in effect w0[axis] (rad/s Q24, the integrators start there: the
  * command is continuous). The estimate starts at rest in the linear model at the

@@ -141,8 +141,7 @@ static int ctl_validate(const ctl_params_t *p, inversion_t *inv, const ctl_t *cu
             return CTL_ERR_MODE;
         }
         if (!(cur != NULL && ctl_cf_same(&cur->p, p))) {
-            static cfine_t cf; /* static: ~2.5 kB not on the stack */
-            int rc = cfine_configure(&cf, &p->cf);
+            int rc = cfine_check(&p->cf);
             if (rc != CTL_OK) {
                 return rc;
             }
