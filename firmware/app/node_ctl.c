@@ -93,6 +93,10 @@ static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
         jp->slew_enabled = par_get(p, PRM_SHAPER_F1_HZ) > 0 && jp->slew.n_modes > 0u;
         jp->obs_enabled = false;
     }
+    /* the coarse/fine design (cfine.h, ~2 kB of matrices) is not in the parameter table:
+     * 545 words would not fit the 1024-byte saved record (hal.h); the node runs it only
+     * when a design is loaded by other means (not yet: see docs/experiments-nbs.md) */
+    cp->cf_enabled = false;
 }
 
 int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
@@ -105,9 +109,11 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
     nctl_build(p, &cp, joints);  /* unmapped fields (observer) stay zero: disabled */
     for (unsigned j = 0; j < joints; j++) {
         bool fb, slew, inv;
-        if (!nctl_mode_needs((unsigned)par_get(p, PRM_CTL_MODE_J1 + j), &fb, &slew, &inv) ||
+        unsigned mode = (unsigned)par_get(p, PRM_CTL_MODE_J1 + j);
+        if (!nctl_mode_needs(mode, &fb, &slew, &inv) ||
             (slew && !cp.joint[j].slew_enabled) ||
-            (inv && (!cp.inv_enabled || j != 0u || cp.joint[j].amp != CTL_AMP_TORQUE))) {
+            (inv && (!cp.inv_enabled || j != 0u || cp.joint[j].amp != CTL_AMP_TORQUE)) ||
+            (mode == CTL_MODE_COARSE_FINE && !cp.cf_enabled)) {
             return PAR_ERANGE;
         }
     }
@@ -129,7 +135,8 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
 
 void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t *tip_acc_q24,
                const int32_t *rate_q24, uint32_t valid, uint32_t held, uint32_t rate_valid,
-               const int32_t *delta_q27, const int32_t *delta_dot_q24, int32_t *cmd, unsigned n_cmd)
+               const int32_t *delta_q27, const int32_t *delta_dot_q24, const int32_t *tracker_q24, int32_t *cmd,
+               unsigned n_cmd)
 {
     ctl_inputs_t in;
     for (unsigned j = 0; j < NCTL_JOINTS; j++) {
@@ -143,6 +150,12 @@ void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t
         in.delta_dot[m] = delta_dot_q24 != NULL ? delta_dot_q24[m] : 0;
     }
     in.valid = (delta_q27 != NULL && delta_dot_q24 != NULL) ? CTL_IN_MODAL : 0u;
+    for (unsigned i = 0; i < 3u; i++) {
+        in.tracker[i] = tracker_q24 != NULL ? tracker_q24[i] : 0;
+    }
+    if (tracker_q24 != NULL) {
+        in.valid |= CTL_IN_TRACKER;
+    }
     for (unsigned j = 0; j < NCTL_JOINTS && j < c->joints; j++) {
         if ((valid >> j) & 1u) {
             in.valid |= CTL_IN_THETA(j) | CTL_IN_ACC(j);

@@ -50,10 +50,13 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick);
  * laws run on it, the rate estimate skips it), rate_valid bit j = its tachometer value
  * usable (else the controller differentiates the angle); delta_q27[i] / delta_dot_q24[i]
  * (i < CTL_MAX_MODES, m Q27 and m/s Q24) joint 0's modal state, or both NULL when there
- * is none (ctl.h CTL_IN_MODAL); writes cmd[j] (Q24 rad/s or Q20 N m; 0 for j >= joints). */
+ * is none (ctl.h CTL_IN_MODAL); tracker_q24 the end-point tracker's reading of this tick
+ * (x*, y*, z*, m Q24) or NULL (ctl.h CTL_IN_TRACKER); writes cmd[j] (Q24 rad/s or Q20 N m; 0
+ * for j >= joints). */
 void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t *tip_acc_q24,
                const int32_t *rate_q24, uint32_t valid, uint32_t held, uint32_t rate_valid,
-               const int32_t *delta_q27, const int32_t *delta_dot_q24, int32_t *cmd, unsigned n_cmd);
+               const int32_t *delta_q27, const int32_t *delta_dot_q24, const int32_t *tracker_q24, int32_t *cmd,
+               unsigned n_cmd);
 
 /* Move joint to target (Q27 rad) over duration ticks with profile (CTL_PROFILE_*),
  * starting at tick. PAR_OK or PAR_ERANGE (controller refused). */

@@ -290,7 +290,7 @@ int cfine_step(cfine_t *c, uint32_t tick, const int32_t tracker[3], bool tracker
         }
         c->have_tracker = true;
     }
-    if ((tick - c->start_tick) % c->p.period_ticks == 0u) {
+    if (tick % c->p.period_ticks == 0u) { /* the update ticks: multiples of Delta t (the tracker's schedule) */
         if (c->have_tracker) {
             cf_delta(c);
         }

@@ -15,7 +15,8 @@
  *   fine    (eqs. 65-66) alpha_hat' = (A - L H) alpha_hat + B u + L delta,  u = -C alpha_hat
  *
  * Transmission time (eqs. 84-87): u and delta are computed once every period_ticks ticks
- * (Delta t) and held in between; the observer is the exact solution of its equation over
+ * (Delta t), on the ticks that are multiples of period_ticks (the schedule the tracker
+ * measures on; from a start between two, u = 0 until the first), and held in between; the observer is the exact solution of its equation over
  * Delta t with u and delta constant, i.e. the host's zero-order-hold discretisation at
  * Delta t of the continuous observer:
  *     coarse  x(k + N) = Phi_c x(k) + Gam_c u(k)
@@ -129,7 +130,7 @@ void cfine_start(cfine_t *c, uint32_t tick, const int32_t theta[CF_AXES], const 
 void cfine_stop(cfine_t *c);
 
 /* One tick: `tracker` (m Q24, x*, y*, z*) when tracker_valid is true. On update ticks
- * ((tick - start) % period_ticks == 0) computes delta, checks eq. 70, the law and the
+ * (tick % period_ticks == 0) computes delta, checks eq. 70, the law and the
  * observer's step to the next update; every tick integrates u into the rate commands
  * w_out[axis] (rad/s Q24). Returns the phase (CF_PHASE_OFF: w_out untouched). */
 int cfine_step(cfine_t *c, uint32_t tick, const int32_t tracker[3], bool tracker_valid, int32_t w_out[CF_AXES]);

@@ -960,7 +960,7 @@ static void ctl_coarse_fine(ctl_t *ctl, uint32_t tick, const ctl_inputs_t *in, c
     }
     bool trk = (in->valid & CTL_IN_TRACKER) != 0u;
     o->phase = (uint8_t)cfine_step(&ctl->cf, tick, in->tracker, trk, ctl->cf_w);
-    o->update = (uint8_t)((tick - ctl->cf.start_tick) % ctl->cf.p.period_ticks == 0u);
+    o->update = (uint8_t)(tick % ctl->cf.p.period_ticks == 0u);
     o->switch_tick = ctl->cf.switch_tick;
     for (unsigned a = 0; a < CF_AXES; a++) {
         o->u[a] = ctl->cf.u[a];

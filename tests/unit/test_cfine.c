@@ -80,7 +80,7 @@ static void test_coarse_tracks_double(void **state)
         double maxerr = 0.0, used[2] = {0.0, 0.0};
         for (uint32_t k = 7; k < 7 + 3000; k++) {
             assert_int_equal(cfine_step(&c, k, NULL, false, w), CF_PHASE_COARSE); /* no tracker: no switch */
-            if ((k - 7u) % period == 0u) {
+            if (k % period == 0u) {
                 for (int a = 0; a < 2; a++) {
                     used[a] = x[a];
                     u[a] = -40.0 * x[a] - 40.0 * xd[a];

@@ -101,7 +101,7 @@ def oracle_run(case, period=1, duration=None):
         trk = None if r.tracker is None else [v * 2.0 ** -11 for v in r.tracker]
         if k == sc.move_tick - 1:
             tw.start(k, theta, (0.0, 0.0))
-        if tw.phase == 1 and (k - tw.start_tick) % d.period_ticks == 0 and trk is not None:
+        if tw.phase == 1 and k % d.period_ticks == 0 and trk is not None:
             tw.tracker, tw.have_tracker = np.asarray(trk), True
             if tw._switch_ready():
                 x = plant.state_vector()

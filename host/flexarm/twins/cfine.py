@@ -10,7 +10,8 @@ theta_dot]; once every period_ticks ticks (Delta t):
             alpha_hat <- Phi_c alpha_hat + Gam_c u                          (eq. 67, N-hat omitted)
     fine:   u = -C alpha_hat                                              (eq. 66)
             alpha_hat <- Phi_f alpha_hat + Gam_fu u + Gam_fd delta          (eqs. 85-87)
-and every tick w <- w + u dt (the velocity-loop drive's rate command).
+(the update ticks are the multiples of period_ticks; u = 0 before the first) and every
+tick w <- w + u dt (the velocity-loop drive's rate command).
 """
 import math
 
@@ -73,7 +74,7 @@ class CoarseFine:
         if tracker is not None:
             self.tracker = np.asarray(tracker, float)
             self.have_tracker = True
-        if (tick - self.start_tick) % self.d.period_ticks == 0:
+        if tick % self.d.period_ticks == 0:          # multiples of Delta t (the tracker's schedule)
             if self.have_tracker:
                 v = self.qft @ self.tracker
                 self.delta = np.array([v[0] - self.d.l_plus_d, v[1], v[2] - self.d.uz_f_tip])

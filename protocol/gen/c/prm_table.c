@@ -9,6 +9,7 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0005u, 1u, 3u, 0u, 0, -1, 0}, /* node.schema_crc */
     {0x0006u, 1u, 3u, 0u, 0, 65535, 1}, /* node.protocol_version */
     {0x0007u, 2u, 4u, 0u, 0, 1, 0}, /* node.modal_enable */
+    {0x0008u, 2u, 4u, 0u, 0, 1, 0}, /* node.tracker_enable */
     {0x0100u, 1u, 0u, 0u, 1, 100, 3}, /* sup.miss_limit */
     {0x0101u, 1u, 0u, 0u, 1, 7, 2}, /* sup.max_delta_counter */
     {0x0102u, 1u, 0u, 0u, 1, 1000000, 56}, /* sup.enc_step_max */
