@@ -42,6 +42,7 @@ from flexarm.design.observer import bass_gura
 MAX_ELEMS = 4
 MAX_STATES = 2 * (MAX_ELEMS + 1)
 MAX_PERIOD = 20
+WORDS_BASE_ID = 0x0900   # the node's design block (node_ctl.h NCTL_CF_BASE_ID)
 ENTRY_BITS = 28
 U_Q, DELTA_Q, ANGLE_Q, RATE_Q, GAIN_Q = 20, 24, 27, 24, 16
 READINGS = ("literal", "per_mode")
@@ -218,6 +219,24 @@ class CfDesign:
         return {"n_hat": self.n_hat, "period_ticks": self.period_ticks, "theta_f": _r(self.theta_f, ANGLE_Q),
                 "phi_f": _r(self.phi_f, ANGLE_Q), "l_plus_d": _r(self.l_plus_d, DELTA_Q),
                 "uz_f_tip": _r(self.uz_f_tip, DELTA_Q), "ax": [a.raw() for a in self.axes]}
+
+    def words(self):
+        """The design block of the node (firmware/app/node_ctl.h NCTL_CF_*): 545 raw words,
+        written with PARAM_REQ set at ids 0x0900.. before cf.enable."""
+        r = self.raw()
+        w = [self.period_ticks | (self.n_hat << 8), r["theta_f"], r["phi_f"], r["l_plus_d"], r["uz_f_tip"]]
+        for ax in r["ax"]:
+            w += list(ax["x_q"]) + [ax[k] for k in ("phic_q", "gamc_q", "phif_q", "gamfu_q", "gamfd_q", "k_q",
+                                                     "rest_q")]
+            for row in ax["phic"]:
+                w += list(row)
+            w += list(ax["gamc"])
+            for row in ax["phif"]:
+                w += list(row)
+            for k in ("gamfu", "gamfd", "k", "rest"):
+                w += list(ax[k])
+            w += [ax["c_pd"], ax["d_pd"], ax["sw"]]
+        return [int(v) for v in w]
 
     def quantized(self):
         r = self.raw()

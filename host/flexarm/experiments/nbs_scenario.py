@@ -21,6 +21,9 @@ Calibration of the emulated bench (documented choices, not in the paper):
     reading (the bench's 100 Hz tracker matches Delta t = 10 ms; faster ones are over the CAN
     budget, docs/plant-nbs.md); its one-tick latency and 0.1 mm noise are the plant's.
   * Noise off by default (plant.noise=1 turns the plant's sensor noise on).
+  * Tip accelerometers off (plant.accelerometers=0): the paper's controller uses the joint
+    angles and the tracker only, and the +-5 g sensors clip in the fine stage's first
+    corrections, which the node's supervisor would latch as an accelerometer fault.
   * A run stops once the tip deflection passes 2 beam lengths (meta diverged_at_s): the
     linear beam means nothing there and the integration would overflow.
 """
@@ -76,7 +79,7 @@ def make_nbs_scenario(move, duration_s, sets):
     case = sets.get("plant.case")
     if case is not None and case not in nbs_cases.CASES:
         raise UsageError(f"--set plant.case={case}: must be one of {', '.join(nbs_cases.CASES)}")
-    plant_cfg = {"noise": False, "velocity_per_volt": DRIVE_RAD_S_PER_V}
+    plant_cfg = {"noise": False, "velocity_per_volt": DRIVE_RAD_S_PER_V, "accelerometers": False}
     if case:
         plant_cfg.update(nbs_cases.case_config(case))
     table, extra = {}, {}
@@ -115,7 +118,13 @@ def make_nbs_scenario(move, duration_s, sets):
     except ValueError as e:
         raise UsageError(str(e).splitlines()[0]) from None
     params.update(edge_params(real, table))
+    # encoder plausibility: 4x the drives' full-scale rate per tick (2^20 counts/rev at 20 rad/s: 13351)
+    base._put(params, table, "sup.enc_step_max",
+              int(math.ceil(4 * 10.0 * real.config["velocity_per_volt"] * real.dt * real.config["encoder_cpr"]
+                            / (2 * math.pi))))
+    params["node.tracker_enable"] = True
     base._user_table_rest(params, table)
+    params["cf.enable"] = True            # after the design block (Scenario.cf_words) and ctl.period_ticks
     for j in (1, 2):
         params[f"ctl.mode.j{j}"] = "coarse_fine"
     out_limit = 10.0 * real.config["velocity_per_volt"]
@@ -123,6 +132,7 @@ def make_nbs_scenario(move, duration_s, sets):
     pose = real.static_pose()
     sc = base.Scenario("nbs_link", "coarse_fine", (), float(duration_s), sets, plant_cfg, params,
                        CtlConfig(joints, cf=cf), ["coarse_fine", "coarse_fine"], [], engine="core")
+    sc.cf_words = cf.words()              # the node's design block (ids 0x0900..)
     c = real.config
     sc.meta = {"case": case, "start_rad": [math.radians(c["theta0_deg"]), math.radians(c["phi0_deg"])],
                "target_rad": [pose["theta_f_deg"] * math.pi / 180, pose["phi_f_deg"] * math.pi / 180],

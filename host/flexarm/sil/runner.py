@@ -185,6 +185,13 @@ class NodeRun:
         n = self.plant.joint_count
         for j in range(n):
             self._set(f"ctl.mode.j{j + 1}", "idle")
+        words = getattr(scenario, "cf_words", None)
+        if words:   # the coarse/fine design block (node_ctl.h), before cf.enable
+            from flexarm.design.nbs import WORDS_BASE_ID
+            for i, w in enumerate(words):
+                st, _ = node.param_op("set", WORDS_BASE_ID + i, w)
+                if st != 0:
+                    raise RuntimeError(f"node refused design word {i} (status {st})")
         for name, value in scenario.node_params.items():
             if not name.startswith("ctl.mode."):
                 self._set(name, value)
@@ -205,7 +212,7 @@ class NodeRun:
             if sc.use_modal_state:   # what the plant node's SENSOR_MODAL frames carry
                 modal = [(d, v) for d, v, _sat in ModalSensor.counts(*plant.modal_state())]
             dac, flags = node.step(k, list(r.encoder) + [0] * (3 - n), list(r.accel) + [0] * (3 - n), valid,
-                                   modal=modal)
+                                   modal=modal, tracker=getattr(r, "tracker", None))
             codes = [0 if (flags >> (j + 1)) & 1 else dac[j] for j in range(n)]
             ref = [node.signal(16 * j + self.SIG_REFERENCE) / (1 << 27) for j in range(n)]
             self.recorder.record(r, codes, ref)
@@ -215,7 +222,9 @@ class NodeRun:
                     if st != 0:
                         raise RuntimeError(f"node refused mode {mode} for joint {j} (status {st})")
                 # synchronised start at move_tick (MOVE_AT_REQ + staged moves), as `flexarm hil` does
-                st, _ = node.move_at(sum(1 << mv.joint for mv in sc.moves), sc.move_tick)
+                st = 0
+                if sc.moves:
+                    st, _ = node.move_at(sum(1 << mv.joint for mv in sc.moves), sc.move_tick)
                 if st != 0:
                     raise RuntimeError(f"node refused the start at tick {sc.move_tick} (status {st})")
                 for mv in sc.moves:

@@ -104,6 +104,7 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x04FCu, 0u, 12u, 16u, 0, 5898240, 327680}, /* ctl.cf_switch_deg.j1 */
     {0x04FDu, 0u, 12u, 16u, 0, 5898240, 327680}, /* ctl.cf_switch_deg.j2 */
     {0x04FEu, 0u, 12u, 16u, 0, 5898240, 327680}, /* ctl.cf_switch_deg.j3 */
+    {0x04FFu, 2u, 14u, 0u, 0, 1, 0}, /* cf.enable */
     {0x0500u, 3u, 12u, 0u, 0, 2, 0}, /* shaper.type */
     {0x0501u, 1u, 12u, 0u, 2, 16, 2}, /* shaper.impulses */
     {0x0502u, 0u, 12u, 16u, 0, 16384000, 70124}, /* shaper.f1_hz */
