@@ -21,7 +21,7 @@ test-hil: $(HIL_DEPS) | $(SETUP)
 
 # Fetch (once) and show the VM kernel; `make test-hil` does this by itself when needed.
 hil-kernel: | $(SETUP)
-	$(PY) -c 'from flexarm import hil_kernel as k; v = k.ensure_kernel(print); print(v.package, v.version, v.vmlinuz)'
+	$(PY) -c 'from flexarm.hil import kernel as k; v = k.ensure_kernel(print); print(v.package, v.version, v.vmlinuz)'
 
 # VM boot time (median of 3), python-can and raw-socket round trips on vcan0 (medians).
 bench-hil: $(HIL_DEPS) | $(SETUP)
