@@ -52,12 +52,90 @@ def message_for_id(frame_id, node_id=1):
     return None
 
 
+class _Layout:
+    """One DBC message's signals packed and unpacked with integer arithmetic: the per-tick
+    path of the plant node and the client (cantools' encode costs about 20 us a frame, its
+    range checks most of it; under the HIL VM's emulation some 50 times that).
+
+    Built from the cantools message, so the layout is the DBC's: every signal little
+    endian, integer, not multiplexed (else the message has no layout and cantools does
+    all the work). pack() gives exactly cantools' encode(scaling=False, strict=True)
+    bytes, or None when cantools must decide (a value out of the DBC range, of another
+    type, an unknown signal name: cantools then raises its own error);
+    unpack() gives cantools' decode(scaling=False, decode_choices=False), or None for a
+    payload of another length. tests/python/protocol/test_codec_fast.py compares both with
+    cantools over every message."""
+
+    __slots__ = ("length", "fields", "names")
+
+    def __init__(self, msg):
+        self.length = msg.length
+        fields = []
+        for sig in msg.signals:
+            conv = sig.conversion
+            identity = conv.scale == 1 and conv.offset == 0
+            # cantools' strict check: the scaled value within [minimum, maximum] widened by
+            # |scale| * 1e-6, unless the raw value is one of the signal's choices
+            lo = None if sig.minimum is None else sig.minimum - abs(conv.scale) * 1e-6
+            hi = None if sig.maximum is None else sig.maximum + abs(conv.scale) * 1e-6
+            fields.append((sig.name, sig.start, sig.length, (1 << sig.length) - 1, sig.is_signed,
+                           lo, hi, None if identity else conv, frozenset(conv.choices or ())))
+        self.fields = tuple(fields)
+        self.names = frozenset(f[0] for f in fields)
+
+    @staticmethod
+    def of(msg):
+        for sig in msg.signals:
+            if (sig.byte_order != "little_endian" or sig.is_float or sig.is_multiplexer
+                    or sig.multiplexer_ids):
+                return None
+        return _Layout(msg)
+
+    def pack(self, signals):
+        for key in signals:
+            if key not in self.names:
+                return None
+        word = 0
+        for name, start, length, mask, signed, lo, hi, conv, choices in self.fields:
+            v = signals.get(name, 0)
+            if type(v) is not int:            # bool, float, numpy: cantools' own conversions
+                return None
+            if v not in choices:
+                scaled = v if conv is None else conv.raw_to_scaled(v, decode_choices=False)
+                if (lo is not None and scaled < lo) or (hi is not None and scaled > hi):
+                    return None
+            if (not -(1 << (length - 1)) <= v < (1 << (length - 1))) if signed else not 0 <= v <= mask:
+                return None                   # does not fit the bits: cantools decides
+            word |= (v & mask) << start
+        return word.to_bytes(self.length, "little")
+
+    def unpack(self, data):
+        if len(data) != self.length:
+            return None
+        word = int.from_bytes(data, "little")
+        out = {}
+        for name, start, length, mask, signed, *_ in self.fields:
+            v = (word >> start) & mask
+            if signed and v >> (length - 1):
+                v -= 1 << length
+            out[name] = v
+        return out
+
+
+@functools.lru_cache(maxsize=None)
+def _layout(name):
+    return _Layout.of(database().get_message_by_name(name))
+
+
 def encode(name, signals, node_id=1, counter=None):
     """(id, payload) of message `name`; E2E frames need counter (CRC/counter written)."""
-    msg = database().get_message_by_name(name)
-    values = {s.name: 0 for s in msg.signals}
-    values.update(signals)
-    data = msg.encode(values, scaling=False, strict=True)
+    layout = _layout(name)
+    data = layout.pack(signals) if layout is not None else None
+    if data is None:
+        msg = database().get_message_by_name(name)
+        values = {s.name: 0 for s in msg.signals}
+        values.update(signals)
+        data = msg.encode(values, scaling=False, strict=True)
     fid = can_id(name, node_id)
     if name in gen.E2E_FRAMES:
         if counter is None:
@@ -68,6 +146,10 @@ def encode(name, signals, node_id=1, counter=None):
 
 def decode(name, data):
     """Raw signal values of message `name` (no scaling: raw integers as on the wire)."""
+    layout = _layout(name)
+    values = layout.unpack(data) if layout is not None else None
+    if values is not None:
+        return values
     return database().get_message_by_name(name).decode(bytes(data), scaling=False,
                                                         decode_choices=False)
 

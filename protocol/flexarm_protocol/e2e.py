@@ -8,18 +8,37 @@ from enum import IntEnum
 COUNTER_MOD = 15
 
 
-def crc8_j1850(data, state=0xFF, final=True):
-    crc = state
-    for b in data:
-        crc ^= b
+def _crc8_table():
+    """CRC of each byte value through the 8 shifts of the bitwise algorithm (poly 0x1D)."""
+    table = []
+    for crc in range(256):
         for _ in range(8):
             crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+        table.append(crc)
+    return bytes(table)
+
+
+_CRC8_TABLE = _crc8_table()
+
+
+def crc8_j1850(data, state=0xFF, final=True):
+    """CRC-8 SAE J1850 of data, a byte at a time through the table (a few times faster than
+    bit by bit, which matters on the plant node's per-tick path)."""
+    crc = state
+    table = _CRC8_TABLE
+    for b in data:
+        crc = table[crc ^ b]
     return crc ^ 0xFF if final else crc
 
 
 def frame_crc(can_id, data):
     """CRC byte of a frame with this id and payload (len >= 2)."""
-    return crc8_j1850(bytes([can_id & 0xFF, (can_id >> 8) & 0xFF]) + bytes(data[1:]))
+    table = _CRC8_TABLE
+    crc = table[0xFF ^ (can_id & 0xFF)]
+    crc = table[crc ^ ((can_id >> 8) & 0xFF)]
+    for b in data[1:]:
+        crc = table[crc ^ b]
+    return crc ^ 0xFF
 
 
 def protect(can_id, data, counter):
