@@ -19,20 +19,19 @@ DAC codes as applied, impostor frames after the answer.
 
 Lockstep: exactly one physics tick per SYNC, every SYNC answered. Real time: the same
 stepping, but when SYNCs queued up (the plant fell behind) only the newest is answered.
-python-can only: works on 'virtual' (unit tests) and 'socketcan' (vcan0, can0).
+python-can only: works on 'virtual' (unit tests) and 'socketcan' (vcan0, can0); on
+socketcan the frames go through the bus's own socket (flexarm_protocol.frames).
 """
 import time
 
-import can
-
 from flexarm_protocol import e2e, codec as protocol
+from flexarm_protocol.frames import SKIP, Frames
 
 from .devices import ModalSensor
 from .faults import FaultSet
 
 SENSOR_STATUS_ACCEL_OVER = 0x1
 MODAL_FRAMES = 4          # SENSOR_MODAL_M0..M3 (the firmware's CTL_MAX_MODES)
-
 
 class PlantNode:
     """Serve `plant` (sim_plant.Plant) on `bus` (a python-can Bus)."""
@@ -43,9 +42,11 @@ class PlantNode:
     def __init__(self, plant, bus, lockstep=True, aux=False, faults=(), second_bus=None):
         self.plant = plant
         self.bus = bus
+        self.frames = Frames(bus)
         # fault injection (sim_plant.faults); second_bus: where the impostor sends from
         self.faults = FaultSet()
         self.second_bus = second_bus
+        self._second_frames = None
         self.cmd_missing_run = 0                # ticks in a row without a good COMMAND
         self.cmd_conflict = False               # two commands for one tick (a second node)
         self.lockstep = lockstep
@@ -101,7 +102,12 @@ class PlantNode:
             self._send_raw(fid, data)
 
     def _send_raw(self, fid, data, bus=None):
-        (bus or self.bus).send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+        if bus is None or bus is self.bus:
+            self.frames.send(fid, data)
+        else:
+            if self._second_frames is None or self._second_frames.bus is not bus:
+                self._second_frames = Frames(bus)
+            self._second_frames.send(fid, data)
         self.stats["frames_sent"] += 1
 
     def _answer(self, counter):
@@ -202,42 +208,50 @@ class PlantNode:
         self.stats["commands_applied"] += 1
 
     def handle(self, msg, newest=True):
+        """Serve one python-can Message (as received on the bus)."""
         if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
             return
-        kind = self._ids.get(msg.arbitration_id)
+        self.handle_frame(msg.arbitration_id, bytes(msg.data), newest)
+
+    def handle_frame(self, fid, data, newest=True):
+        """Serve one standard data frame (id, payload)."""
+        kind = self._ids.get(fid)
         if kind == "SYNC":
-            self.on_sync(bytes(msg.data), newest)
+            self.on_sync(data, newest)
         elif kind == "COMMAND":
-            self.on_command(bytes(msg.data))
+            self.on_command(data)
 
     # ---- loop ----
     def run(self, max_ticks=0, idle_timeout=0.0, stop=lambda: False, poll=0.05):
         """Serve until `max_ticks` SYNCs were answered, no SYNC came for `idle_timeout`
         seconds after the first one (0 = wait forever), or stop() is true."""
         last = time.monotonic()
+        sync_id = protocol.can_id("SYNC")
+        recv = self.frames.recv
         while not stop():
-            msg = self.bus.recv(timeout=poll)
-            if msg is None:
+            frame = recv(poll)
+            if frame is None:
                 if idle_timeout and self.started and time.monotonic() - last > idle_timeout:
                     break
                 continue
-            newest = True
-            if not self.lockstep and msg.arbitration_id == protocol.can_id("SYNC"):
+            if frame is SKIP:
+                continue
+            fid, data = frame
+            if not self.lockstep and fid == sync_id:
                 # real time: look ahead for newer SYNCs queued behind this one
                 pending = []
-                nxt = self.bus.recv(timeout=0)
+                nxt = recv(0)
                 while nxt is not None:
-                    pending.append(nxt)
-                    nxt = self.bus.recv(timeout=0)
-                if any(p.arbitration_id == msg.arbitration_id for p in pending):
-                    newest = False
-                self.handle(msg, newest)
-                for i, p in enumerate(pending):
-                    later = any(q.arbitration_id == p.arbitration_id for q in pending[i + 1:])
-                    self.handle(p, not later)
+                    if nxt is not SKIP:
+                        pending.append(nxt)
+                    nxt = recv(0)
+                self.handle_frame(fid, data, not any(p[0] == fid for p in pending))
+                for i, (pid, pdata) in enumerate(pending):
+                    later = any(q[0] == pid for q in pending[i + 1:])
+                    self.handle_frame(pid, pdata, not later)
             else:
-                self.handle(msg, newest)
-            if msg.arbitration_id == protocol.can_id("SYNC"):
+                self.handle_frame(fid, data)
+            if fid == sync_id:
                 last = time.monotonic()
             if max_ticks and self.stats["syncs"] >= max_ticks:
                 break
