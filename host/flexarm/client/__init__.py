@@ -8,6 +8,6 @@ bus, or the in-process SIL rig with --sil).
 May import: flexarm_protocol, python-can; `connect` imports flexarm.sil and sim_plant only
 for --sil. Never the console, CLI or experiments.
 """
-from flexarm.client.node import Client, MoveTooLate, NodeAbsent, NodeError, NodeInfo
+from flexarm.client.node import AdapterError, Client, MoveTooLate, NodeAbsent, NodeError, NodeInfo
 
-__all__ = ["Client", "MoveTooLate", "NodeAbsent", "NodeError", "NodeInfo"]
+__all__ = ["AdapterError", "Client", "MoveTooLate", "NodeAbsent", "NodeError", "NodeInfo"]
