@@ -16,6 +16,7 @@ STATUS_NAMES = {
 OP = {"get": 1, "set": 2, "save": 3, "load": 4, "defaults": 5, "get_saved": 6,
       "get_min": 7, "get_max": 8, "get_default": 9, "identify": 10}
 REQ = {"stop": 1, "move": 2, "mode": 3, "clear": 4, "trace": 5, "move_at": 6}
+STATUS_BUSY = 4   # not now: a joint moves, or the safe state (firmware/app/params.h PAR_EBUSY)
 STATUS_LATE = 8   # node commands: start tick passed (firmware/app/params.h PAR_ELATE)
 TRACE_OP = {"arm": 1, "trigger": 2, "upload": 3, "abort": 4, "status": 5}
 TRIGGER = {"move": 1, "fault": 2, "request": 4}

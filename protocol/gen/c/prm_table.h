@@ -6,8 +6,8 @@
 
 /* Parameter descriptors, sorted by id. Values are int32 raw: SI = raw / 2^q.
  * For PRM_T_U32 the int32 holds the uint32 bit pattern (compare as uint32). */
-#define PRM_COUNT 157u
-#define PRM_SCHEMA_CRC 0x17541497u
+#define PRM_COUNT 158u
+#define PRM_SCHEMA_CRC 0x2B26AF6Bu
 #define PRM_JOINTS 3u
 
 #define PRM_T_I32  0u
@@ -194,6 +194,7 @@ int prm_find(uint16_t id);
 #define PRM_DIAG_BAD_REQUEST 154u
 #define PRM_DIAG_SAVES 155u
 #define PRM_DIAG_TX_DROPPED 156u
+#define PRM_DIAG_PARAM_BUSY 157u
 #define PRM_ID_NODE_JOINTS 0x0001u
 #define PRM_ID_NODE_HB_PERIOD_MS 0x0002u
 #define PRM_ID_NODE_DEADLINE_US 0x0003u
@@ -351,5 +352,6 @@ int prm_find(uint16_t id);
 #define PRM_ID_DIAG_BAD_REQUEST 0x0F0Au
 #define PRM_ID_DIAG_SAVES 0x0F0Bu
 #define PRM_ID_DIAG_TX_DROPPED 0x0F0Cu
+#define PRM_ID_DIAG_PARAM_BUSY 0x0F0Du
 
 #endif /* PRM_TABLE_H */
