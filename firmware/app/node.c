@@ -127,6 +127,12 @@ void node_init(node_t *n, uint8_t node_id)
     n->overruns = 0;
     n->bad_request = 0;
     n->param_busy = 0;
+    n->rt_state = 0;
+    n->late_max_us = 0;
+    n->busy_max_us = 0;
+    for (unsigned b = 0; b < NODE_LATE_BINS; b++) {
+        n->late_hist[b] = 0;
+    }
     n->tx_dropped = 0;
     n->id_clash = 0;
     n->uploading = false;

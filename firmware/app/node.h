@@ -103,6 +103,16 @@
  * node.modal_enable, modal_* come from SENSOR_MODAL_M0 .. M(inv.n_modes - 1) (part of
  * joint 0's "good"; NODE_IN_MODAL), held as the other inputs through a lost tick, and go
  * to the controller as its modal inputs (CTL_IN_MODAL, used by INV_CL). */
+/* Real-time mode as the port reports it (node_set_rt_state; diag.rt_state). */
+#define NODE_RT_TIMER  1u  /* ticks from an absolute-deadline timer (not lockstep) */
+#define NODE_RT_FIFO   2u  /* the tick thread runs SCHED_FIFO */
+#define NODE_RT_LOCKED 4u  /* the process memory is locked (no page faults in a tick) */
+
+/* Tick lateness histogram (diag.late_*): bin i counts ticks late by less than
+ * NODE_LATE_EDGES_US[i] us (and at least the previous edge); the last bin the rest. */
+#define NODE_LATE_BINS 6u
+#define NODE_LATE_EDGES_US {50u, 100u, 200u, 500u, 1000u}
+
 typedef struct {
     int32_t encoder[NODE_JOINTS];  /* counts, wrapping */
     int16_t accel[NODE_JOINTS];    /* ADC counts */
@@ -167,6 +177,11 @@ typedef struct {
     uint32_t overruns;
     uint32_t bad_request;
     uint32_t param_busy;      /* parameter requests refused (PAR_EBUSY) because a joint moves */
+    /* real-time tick timing as the port measures it (node_tick_timing, node_set_rt_state) */
+    uint32_t rt_state;        /* NODE_RT_* bits */
+    uint32_t late_max_us;     /* largest lateness of a tick start */
+    uint32_t busy_max_us;     /* longest tick (start time to COMMAND out, requests served) */
+    uint32_t late_hist[NODE_LATE_BINS];  /* ticks by lateness, bins of node_late_bin */
     uint32_t tx_dropped;
     uint32_t id_clash;        /* frames received with this node's own transmit ids */
     /* trace upload in progress */
@@ -217,6 +232,19 @@ void node_tick_end(node_t *n);
 /* The whole loop body of hal.h: hal_tick_wait, begin, collect until complete or
  * deadline, end, drain. Returns false when hal_tick_wait asks to stop. */
 bool node_run_tick(node_t *n);
+
+/* Real-time timing of the tick just run, as the port measured it (the node reads no
+ * clock): late_us = how long after its absolute start time the tick started (1000 us or
+ * more also skipped ticks, which node_tick_begin counts as overruns), busy_us = from that
+ * start time to the end of node_run_tick. Counted into late_hist (bins NODE_LATE_EDGES_US),
+ * late_max_us, busy_max_us (diag.late_*, diag.busy_max_us). A port in lockstep does not call it. */
+void node_tick_timing(node_t *n, uint32_t late_us, uint32_t busy_us);
+
+/* Which real-time means the port got (NODE_RT_* bits; diag.rt_state). */
+void node_set_rt_state(node_t *n, uint32_t bits);
+
+/* Histogram bin of a tick lateness in us (0 .. NODE_LATE_BINS - 1). */
+unsigned node_late_bin(uint32_t late_us);
 
 /* ---- services (the CAN requests call these; SIL may call them directly) ---- */
 

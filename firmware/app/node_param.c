@@ -8,6 +8,9 @@
 
 #define NODE_PROTOCOL_VERSION 1
 
+/* node_refresh_live writes the lateness histogram by index: its entries must be contiguous */
+typedef char node_late_entries_contiguous[(PRM_DIAG_LATE_1000US_UP - PRM_DIAG_LATE_0_50US + 1u == NODE_LATE_BINS) ? 1 : -1];
+
 /* Check a full value set before it replaces the RAM values. */
 static bool node_values_ok(const int32_t value[PRM_COUNT])
 {
@@ -63,6 +66,12 @@ static void node_refresh_live(node_t *n)
     par_put(&n->par, PRM_DIAG_SAVES, (int32_t)n->pst.seq);
     par_put(&n->par, PRM_DIAG_TX_DROPPED, (int32_t)n->tx_dropped);
     par_put(&n->par, PRM_DIAG_PARAM_BUSY, (int32_t)n->param_busy);
+    par_put(&n->par, PRM_DIAG_RT_STATE, (int32_t)n->rt_state);
+    par_put(&n->par, PRM_DIAG_LATE_MAX_US, (int32_t)n->late_max_us);
+    par_put(&n->par, PRM_DIAG_BUSY_MAX_US, (int32_t)n->busy_max_us);
+    for (unsigned b = 0; b < NODE_LATE_BINS; b++) {
+        par_put(&n->par, PRM_DIAG_LATE_0_50US + b, (int32_t)n->late_hist[b]);
+    }
 }
 
 /* Configure the controller from the RAM values; PAR_ERANGE (nothing changed) if refused. */

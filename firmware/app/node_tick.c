@@ -120,3 +120,32 @@ bool node_run_tick(node_t *n)
     }
     return true;
 }
+
+unsigned node_late_bin(uint32_t late_us)
+{
+    static const uint32_t edges[NODE_LATE_BINS - 1u] = NODE_LATE_EDGES_US;
+    unsigned b = 0;
+    while (b < NODE_LATE_BINS - 1u && late_us >= edges[b]) {
+        b++;
+    }
+    return b;
+}
+
+void node_tick_timing(node_t *n, uint32_t late_us, uint32_t busy_us)
+{
+    unsigned b = node_late_bin(late_us);
+    if (n->late_hist[b] != UINT32_MAX) {
+        n->late_hist[b]++;
+    }
+    if (late_us > n->late_max_us) {
+        n->late_max_us = late_us;
+    }
+    if (busy_us > n->busy_max_us) {
+        n->busy_max_us = busy_us;
+    }
+}
+
+void node_set_rt_state(node_t *n, uint32_t bits)
+{
+    n->rt_state = bits & (NODE_RT_TIMER | NODE_RT_FIFO | NODE_RT_LOCKED);
+}

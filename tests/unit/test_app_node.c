@@ -973,6 +973,43 @@ static void test_idle_parameters_refused_while_moving_and_counted(void **state)
     assert_int_equal(diag(&node_a, PRM_ID_DIAG_PARAM_BUSY), (int32_t)(n_guarded + 4u));
 }
 
+/* Real-time tick timing as the port reports it: bins at 50, 100, 200, 500, 1000 us (each
+ * edge in the upper bin), the largest lateness and tick length, the real-time bits; all
+ * read back as diag.* parameters. */
+static void test_tick_timing_histogram(void **state)
+{
+    (void)state;
+    assert_int_equal(node_late_bin(0), 0);
+    assert_int_equal(node_late_bin(49), 0);
+    assert_int_equal(node_late_bin(50), 1);
+    assert_int_equal(node_late_bin(99), 1);
+    assert_int_equal(node_late_bin(100), 2);
+    assert_int_equal(node_late_bin(200), 3);
+    assert_int_equal(node_late_bin(499), 3);
+    assert_int_equal(node_late_bin(500), 4);
+    assert_int_equal(node_late_bin(999), 4);
+    assert_int_equal(node_late_bin(1000), 5);
+    assert_int_equal(node_late_bin(UINT32_MAX), 5);
+    static const uint32_t late[] = {3, 12, 49, 50, 180, 200, 700, 999, 1000, 4500};
+    static const int32_t want[NODE_LATE_BINS] = {3, 1, 1, 1, 2, 2};
+    for (unsigned i = 0; i < sizeof late / sizeof late[0]; i++) {
+        node_tick_timing(&node_a, late[i], 100u + 10u * i);
+    }
+    static const uint16_t ids[NODE_LATE_BINS] = {PRM_ID_DIAG_LATE_0_50US, PRM_ID_DIAG_LATE_50_100US,
+                                                 PRM_ID_DIAG_LATE_100_200US, PRM_ID_DIAG_LATE_200_500US,
+                                                 PRM_ID_DIAG_LATE_500_1000US, PRM_ID_DIAG_LATE_1000US_UP};
+    for (unsigned b = 0; b < NODE_LATE_BINS; b++) {
+        assert_int_equal(diag(&node_a, ids[b]), want[b]);
+    }
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_LATE_MAX_US), 4500);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_BUSY_MAX_US), 190);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_RT_STATE), 0);
+    node_set_rt_state(&node_a, NODE_RT_TIMER | NODE_RT_LOCKED | 0x80u);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_RT_STATE), NODE_RT_TIMER | NODE_RT_LOCKED);
+    int32_t v = 0;
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_DIAG_LATE_MAX_US, 0, &v), PAR_ERO);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -980,6 +1017,7 @@ int main(void)
         cmocka_unit_test_setup(test_tick_sequence_lockstep, setup),
         cmocka_unit_test_setup(test_heartbeat_content, setup),
         cmocka_unit_test_setup(test_overrun_counted, setup),
+        cmocka_unit_test_setup(test_tick_timing_histogram, setup),
         cmocka_unit_test_setup(test_deadline_miss_and_fault_latch, setup),
         cmocka_unit_test_setup(test_safe_state_kind_per_joint, setup),
         cmocka_unit_test_setup(test_param_status_codes, setup),

@@ -11,15 +11,20 @@
 #include <signal.h>
 #include <stdio.h>
 #include <string.h>
+#include <sched.h>
 #include <sys/ioctl.h>
+#include <sys/mman.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/timerfd.h>
 #include <time.h>
 #include <unistd.h>
 
 #include "hal.h"
+#include "node.h"
 
 #define LX_RECORD_BYTES 1024u
+#define LX_STACK_PREFAULT 65536u  /* stack touched once after mlockall */
 
 static int lx_sock = -1;
 static int lx_timer = -1;
@@ -31,6 +36,7 @@ static uint32_t lx_ticks_started;
 static struct timespec lx_t0;          /* real-time: time of tick 0 */
 static struct timespec lx_tick_start;  /* start of the current tick */
 static bool lx_deadline_passed;
+static int64_t lx_late_ns;             /* real-time: start of this tick after its due time */
 static uint8_t lx_store[HAL_STORAGE_RECORDS][LX_RECORD_BYTES];
 static hal_can_status_t lx_can_st;     /* folded from error frames; zeros on vcan */
 
@@ -194,6 +200,82 @@ int hal_linux_storage_open(const char *storage_path)
     lx_cfg.storage_path = storage_path;
     return lx_store_load();
 }
+
+static void lx_prefault_stack(void)
+{
+    volatile uint8_t reserve[LX_STACK_PREFAULT];
+    for (size_t i = 0; i < sizeof reserve; i += 4096u) {
+        reserve[i] = 0;
+    }
+}
+
+uint32_t hal_linux_realtime(int prio, char *why, unsigned long why_len)
+{
+    uint32_t got = 0;
+    char fifo_why[160] = "";
+    char lock_why[160] = "";
+    struct sched_param sp;
+    memset(&sp, 0, sizeof sp);
+    sp.sched_priority = prio;
+    if (sched_setscheduler(0, SCHED_FIFO, &sp) == 0) {
+        got |= NODE_RT_FIFO;
+    } else {
+        int e = errno;
+        struct rlimit rl;
+        char lim[48] = "";
+        if (getrlimit(RLIMIT_RTPRIO, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY) {
+            snprintf(lim, sizeof lim, ", RLIMIT_RTPRIO %lu", (unsigned long)rl.rlim_cur);
+        }
+        snprintf(fifo_why, sizeof fifo_why, "SCHED_FIFO priority %d (%s%s: needs CAP_SYS_NICE or "
+                 "LimitRTPRIO=%d)", prio, strerror(e), lim, prio);
+    }
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
+        got |= NODE_RT_LOCKED;
+        lx_prefault_stack();
+    } else {
+        int e = errno;
+        struct rlimit rl;
+        char lim[48] = "";
+        if (getrlimit(RLIMIT_MEMLOCK, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY) {
+            snprintf(lim, sizeof lim, ", RLIMIT_MEMLOCK %lu KiB", (unsigned long)(rl.rlim_cur / 1024u));
+        }
+        snprintf(lock_why, sizeof lock_why, "memory lock (mlockall: %s%s: needs CAP_IPC_LOCK or "
+                 "LimitMEMLOCK=infinity)", strerror(e), lim);
+    }
+    why[0] = '\0';
+    if (got != (NODE_RT_FIFO | NODE_RT_LOCKED)) {
+        const char *meaning;
+        if ((got & (NODE_RT_FIFO | NODE_RT_LOCKED)) == 0u) {
+            meaning = "ticks run at normal priority and may wait for page faults: expect late ticks, "
+                      "overruns and sensor deadline misses under load";
+        } else if ((got & NODE_RT_FIFO) == 0u) {
+            meaning = "ticks run at normal priority, other processes delay them: expect late ticks, "
+                      "overruns and sensor deadline misses under load";
+        } else {
+            meaning = "a tick may wait for a page fault: expect late ticks and overruns under memory "
+                      "pressure";
+        }
+        snprintf(why, why_len, "real-time: not granted: %s%s%s; %s (counted in diag.late_*, "
+                 "diag.overruns, diag.deadline_miss)", fifo_why, fifo_why[0] && lock_why[0] ? ", " : "",
+                 lock_why, meaning);
+    }
+    return got;
+}
+
+void hal_linux_tick_timing(uint32_t *late_us, uint32_t *busy_us)
+{
+    if (lx_cfg.lockstep) {
+        *late_us = 0;
+        *busy_us = 0;
+        return;
+    }
+    int64_t late = lx_late_ns / 1000;
+    int64_t busy = (lx_now_ns() - lx_ns(&lx_tick_start)) / 1000;
+    *late_us = late < 0 ? 0u : (late > (int64_t)UINT32_MAX ? UINT32_MAX : (uint32_t)late);
+    *busy_us = busy < 0 ? 0u : (busy > (int64_t)UINT32_MAX ? UINT32_MAX : (uint32_t)busy);
+}
+
+uint32_t hal_linux_last_tick(void) { return lx_tick; }
 
 void hal_linux_set_deadline_us(uint32_t us) { lx_deadline_us = us; }
 void hal_linux_request_stop(void) { lx_stop = 1; }
@@ -398,6 +480,7 @@ bool hal_tick_wait(uint32_t *tick)
         if (lx_ticks_started == 0u) {
             clock_gettime(CLOCK_MONOTONIC, &lx_t0);
             lx_tick = 0;
+            lx_late_ns = 0;
         } else {
             struct itimerspec its;
             memset(&its, 0, sizeof its);
@@ -409,8 +492,11 @@ bool hal_tick_wait(uint32_t *tick)
                     return false;
                 }
             }
-            /* the tick now current (skips ticks after an overrun) */
-            int64_t k = (lx_now_ns() - lx_ns(&lx_t0)) / 1000000;
+            /* the tick now current (skips ticks after an overrun); lateness against the
+             * tick that was due */
+            int64_t now = lx_now_ns();
+            lx_late_ns = now - (lx_ns(&lx_t0) + (int64_t)(lx_tick + 1u) * 1000000);
+            int64_t k = (now - lx_ns(&lx_t0)) / 1000000;
             lx_tick = (uint32_t)k;
         }
         lx_tick_start = lx_from_ns(lx_ns(&lx_t0) + (int64_t)lx_tick * 1000000);

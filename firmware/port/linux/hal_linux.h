@@ -27,6 +27,22 @@ int hal_linux_open(const hal_linux_config_t *cfg, char *why, unsigned long why_l
  * path of this port without SocketCAN (tests/reset). 0, or -1 with errno set. */
 int hal_linux_storage_open(const char *storage_path);
 
+/* Real-time means of the process: SCHED_FIFO at priority prio for the calling thread
+ * (the tick loop) and memory locked (mlockall of current and future pages, a stack
+ * reserve prefaulted), each where the system grants it. Returns the NODE_RT_FIFO and
+ * NODE_RT_LOCKED bits obtained (node.h); when something was not obtained, why[] holds one
+ * line saying what and what it means for the ticks, else it is empty. */
+uint32_t hal_linux_realtime(int prio, char *why, unsigned long why_len);
+
+/* Timing of the tick hal_tick_wait last started, real-time mode (zeros in lockstep):
+ * *late_us = how long after its absolute start time it started (measured against the
+ * tick that was due, so 1000 us or more means ticks were skipped), *busy_us = from that
+ * start time to now. Saturates at UINT32_MAX. */
+void hal_linux_tick_timing(uint32_t *late_us, uint32_t *busy_us);
+
+/* Index of the tick hal_tick_wait last started. */
+uint32_t hal_linux_last_tick(void);
+
 /* Real-time sensor deadline after the tick start, in microseconds. */
 void hal_linux_set_deadline_us(uint32_t us);
 

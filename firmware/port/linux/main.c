@@ -18,13 +18,17 @@ static void fw_on_signal(int sig)
 static void fw_usage(FILE *f)
 {
     fprintf(f,
-            "usage: flexarm-fw --can IFACE [--lockstep] [--storage PATH] [--node-id N]\n"
-            "                  [--ticks N] [--lockstep-timeout-ms MS]\n"
+            "usage: flexarm-fw --can IFACE [--lockstep | --realtime [--rt-priority P]]\n"
+            "                  [--storage PATH] [--node-id N] [--ticks N] [--lockstep-timeout-ms MS]\n"
             "The flexarm firmware node on a SocketCAN interface: SYNC producer (1 ms), sensor\n"
             "collection, controller step, COMMAND, heartbeat, parameter service, trace.\n"
             "  --can IFACE              SocketCAN interface (vcan0, can0)\n"
             "  --lockstep               SYNC(k+1) as soon as COMMAND(k) is out (deterministic)\n"
             "                           instead of a 1 ms absolute-deadline timer\n"
+            "  --realtime               1 ms timer ticks as a real-time service: SCHED_FIFO and\n"
+            "                           memory locked where granted (one line says what was not);\n"
+            "                           tick lateness, overruns, deadline misses in diag.*\n"
+            "  --rt-priority P          SCHED_FIFO priority 1..99 with --realtime (default 80)\n"
             "  --storage PATH           parameter records file (replaced atomically); default RAM\n"
             "  --node-id N              node id 1..15 (default 1)\n"
             "  --ticks N                stop after N ticks (default: run until SIGINT/SIGTERM)\n"
@@ -46,6 +50,8 @@ int main(int argc, char **argv)
 {
     hal_linux_config_t cfg = {NULL, false, 1000, NULL, 0};
     unsigned long node_id = 1;
+    bool realtime = false;
+    unsigned long rt_priority = 80;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -55,6 +61,14 @@ int main(int argc, char **argv)
             return 0;
         } else if (strcmp(a, "--lockstep") == 0) {
             cfg.lockstep = true;
+        } else if (strcmp(a, "--realtime") == 0) {
+            realtime = true;
+        } else if (strcmp(a, "--rt-priority") == 0 && v) {
+            if (fw_uint(v, 1, 99, &rt_priority) != 0) {
+                fprintf(stderr, "flexarm-fw: error: --rt-priority must be 1..99, got '%s'\n", v);
+                return 2;
+            }
+            i++;
         } else if (strcmp(a, "--can") == 0 && v) {
             cfg.iface = v;
             i++;
@@ -90,10 +104,21 @@ int main(int argc, char **argv)
         fprintf(stderr, "flexarm-fw: error: --can IFACE is required (see --help)\n");
         return 2;
     }
+    if (realtime && cfg.lockstep) {
+        fprintf(stderr, "flexarm-fw: error: --realtime and --lockstep exclude each other\n");
+        return 2;
+    }
     char why[512];
     if (hal_linux_open(&cfg, why, sizeof why) != 0) {
         fprintf(stderr, "flexarm-fw: %s\n", why);
         return 1;
+    }
+    uint32_t rt = cfg.lockstep ? 0u : NODE_RT_TIMER;
+    if (realtime) {
+        rt |= hal_linux_realtime((int)rt_priority, why, sizeof why);
+        if (why[0] != '\0') {
+            fprintf(stderr, "flexarm-fw: %s\n", why);
+        }
     }
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
@@ -101,21 +126,42 @@ int main(int argc, char **argv)
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
     node_init(&fw_node, (uint8_t)node_id);
-    fprintf(stderr, "flexarm-fw: node %lu on %s, %s tick, storage %s\n", node_id, cfg.iface,
-            cfg.lockstep ? "lockstep" : "real-time 1 ms", cfg.storage_path ? cfg.storage_path : "RAM");
+    node_set_rt_state(&fw_node, rt);
+    char mode[96];
+    if (cfg.lockstep) {
+        snprintf(mode, sizeof mode, "lockstep");
+    } else if (realtime) {
+        snprintf(mode, sizeof mode, "real-time 1 ms (%s, %s)",
+                 (rt & NODE_RT_FIFO) ? "SCHED_FIFO" : "normal priority",
+                 (rt & NODE_RT_LOCKED) ? "memory locked" : "memory not locked");
+    } else {
+        snprintf(mode, sizeof mode, "real-time 1 ms");
+    }
+    fprintf(stderr, "flexarm-fw: node %lu on %s, %s tick, storage %s\n", node_id, cfg.iface, mode,
+            cfg.storage_path ? cfg.storage_path : "RAM");
     for (;;) {
         hal_linux_set_deadline_us((uint32_t)par_get(&fw_node.par, PRM_NODE_DEADLINE_US));
         if (!node_run_tick(&fw_node)) {
             break;
         }
+        if (!cfg.lockstep) {
+            uint32_t late_us, busy_us;
+            hal_linux_tick_timing(&late_us, &busy_us);
+            node_tick_timing(&fw_node, late_us, busy_us);
+        }
     }
+    const uint32_t *h = fw_node.late_hist;
     fprintf(stderr,
-            "flexarm-fw: stopped after %u ticks: faults 0x%04x, e2e ok %u repeated %u lost-some %u "
-            "wrong %u, deadline misses %u, overruns %u\n",
-            (unsigned)fw_node.ticks, (unsigned)node_faults(&fw_node), (unsigned)fw_node.e2e.n[E2E_OK],
-            (unsigned)fw_node.e2e.n[E2E_REPEATED], (unsigned)fw_node.e2e.n[E2E_LOST_SOME],
-            (unsigned)fw_node.e2e.n[E2E_WRONG], (unsigned)fw_node.deadline_miss,
-            (unsigned)fw_node.overruns);
+            "flexarm-fw: stopped after %u ticks: faults 0x%04x, e2e ok %u repeated %u "
+            "lost-some %u wrong %u, deadline misses %u, overruns %u, last tick %u, late max %u us, busy max %u us, "
+            "late <50us %u 50-100us %u 100-200us %u 200-500us %u 500-1000us %u >=1000us %u\n",
+            (unsigned)fw_node.ticks, (unsigned)node_faults(&fw_node),
+            (unsigned)fw_node.e2e.n[E2E_OK], (unsigned)fw_node.e2e.n[E2E_REPEATED],
+            (unsigned)fw_node.e2e.n[E2E_LOST_SOME], (unsigned)fw_node.e2e.n[E2E_WRONG],
+            (unsigned)fw_node.deadline_miss, (unsigned)fw_node.overruns, (unsigned)hal_linux_last_tick(),
+            (unsigned)fw_node.late_max_us,
+            (unsigned)fw_node.busy_max_us, (unsigned)h[0], (unsigned)h[1], (unsigned)h[2], (unsigned)h[3],
+            (unsigned)h[4], (unsigned)h[5]);
     hal_linux_close();
     return 0;
 }

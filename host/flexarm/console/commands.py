@@ -20,6 +20,33 @@ BUS_COUNTERS = ("diag.ticks", "diag.e2e_ok", "diag.e2e_repeated", "diag.e2e_lost
                 "diag.deadline_miss", "diag.overruns", "diag.tx_dropped")
 # requests the node refused: all of them, and those refused because a joint moved
 REFUSAL_COUNTERS = ("diag.bad_request", "diag.param_busy")
+# real-time tick timing (diag.rt_state bits, lateness histogram by its bins' upper edges)
+RT_BITS = {1: "timer", 2: "SCHED_FIFO", 4: "memory locked"}
+LATE_BINS = (("<50us", "diag.late_0_50us"), ("50-100us", "diag.late_50_100us"),
+             ("100-200us", "diag.late_100_200us"), ("200-500us", "diag.late_200_500us"),
+             ("500-1000us", "diag.late_500_1000us"), (">=1000us", "diag.late_1000us_up"))
+
+
+def tick_timing(c):
+    """The node's tick mode and timing counters (diag.rt_state, diag.late_*, overruns)."""
+    rt = c.get("diag.rt_state")
+    return {"rt_state": rt, "rt": [name for bit, name in RT_BITS.items() if rt & bit],
+            "late_max_us": c.get("diag.late_max_us"), "busy_max_us": c.get("diag.busy_max_us"),
+            "late_hist": {label: c.get(name) for label, name in LATE_BINS},
+            "overruns": c.get("diag.overruns"), "deadline_miss": c.get("diag.deadline_miss")}
+
+
+def fmt_tick_timing(t):
+    if not t["rt_state"] & 1:
+        return "tick lockstep (or timing not reported by the port)"
+    means = ", ".join(n for n in t["rt"] if n != "timer") or "normal priority, memory not locked"
+    if "SCHED_FIFO" in t["rt"] and "memory locked" not in t["rt"]:
+        means += ", memory not locked"
+    elif "SCHED_FIFO" not in t["rt"] and "memory locked" in t["rt"]:
+        means = "normal priority, " + means
+    hist = " ".join(f"{k} {v}" for k, v in t["late_hist"].items())
+    return (f"tick real-time 1 ms ({means})  late max {t['late_max_us']} us  busy max {t['busy_max_us']} us  "
+            f"overruns {t['overruns']}  deadline misses {t['deadline_miss']}  late {hist}")
 
 
 def fmt_value(p, v):
@@ -75,7 +102,8 @@ def node_status(c):
             "protocol_version": c.get("node.protocol_version"), "joints": c.get("node.joints"),
             "state": st["state"], "faults": st["faults"], "modes": st["modes"],
             "moving": st["moving"], "tick": st["tick"], "bus": bus,
-            "refused": {n.split(".", 1)[1]: c.get(n) for n in REFUSAL_COUNTERS}, "can": can_controller(c)}
+            "refused": {n.split(".", 1)[1]: c.get(n) for n in REFUSAL_COUNTERS}, "timing": tick_timing(c),
+            "can": can_controller(c)}
 
 
 def can_controller(c):
@@ -105,6 +133,7 @@ def cmd_status(s, a):
     s.out("bus " + "  ".join(f"{k} {v}" for k, v in info["bus"].items()))
     s.out(f"refused requests {info['refused']['bad_request']}  "
           f"of them while a joint moved {info['refused']['param_busy']}")
+    s.out(fmt_tick_timing(info["timing"]))
     s.out(fmt_can_controller(info["can"]))
     return info
 
@@ -262,15 +291,17 @@ def _dump_setup(p):
     p.add_argument("file", help="JSON file to write")
 
 
-@command("dump", "write every writable parameter (RAM) to a JSON file", _dump_setup)
+@command("dump", "write every writable parameter (RAM) and the diag.* counters to a JSON file", _dump_setup)
 def cmd_dump(s, a):
     c = s.node()
     values = {p.name: c.get(p.name) for p in prm.PARAMS if writable(p)}
+    # the node's counters (tick timing, refusals, bus) as they were: for the record, not restored
+    diagnostics = {p.name: c.get(p.name) for p in prm.PARAMS if p.name.startswith("diag.")}
     doc = {"format": DUMP_FORMAT, "schema_crc": f"0x{prm.SCHEMA_CRC:08X}", "node_id": c.node_id,
-           "params": values}
+           "params": values, "diagnostics": diagnostics}
     Path(a.file).write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
-    s.out(f"{len(values)} parameters written to {a.file}")
-    return {"file": a.file, "count": len(values)}
+    s.out(f"{len(values)} parameters and {len(diagnostics)} diag counters written to {a.file}")
+    return {"file": a.file, "count": len(values), "diagnostics": diagnostics}
 
 
 def load_dump(path):

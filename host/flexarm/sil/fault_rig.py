@@ -38,7 +38,9 @@ _names = itertools.count()
 
 class Rig:
     def __init__(self, transport="sil", channel=None, model="two_link", noise=False,
-                 lockstep_timeout=0.05, plant_config=None, storage=None):
+                 lockstep_timeout=0.05, plant_config=None, storage=None, drive_watchdog_s=None):
+        """drive_watchdog_s: the plant's drives also zero after this long (wall time)
+        without a good COMMAND (sim_plant PlantNode), e.g. for a firmware that dies."""
         self.transport = transport
         self.stop_event = threading.Event()
         self.buses = []
@@ -60,7 +62,8 @@ class Rig:
         else:
             raise ValueError(f"transport {transport!r}: sil or hil")
         self.plant = sim_plant.make_plant(model, noise=noise, **(plant_config or {}))
-        self.plant_node = PlantNode(self.plant, self._bus(), lockstep=True, second_bus=self._bus())
+        self.plant_node = PlantNode(self.plant, self._bus(), lockstep=True, second_bus=self._bus(),
+                                    drive_watchdog_s=drive_watchdog_s)
         self.threads.append(threading.Thread(target=self.plant_node.run,
                                              kwargs={"stop": self.stop_event.is_set, "poll": 0.01},
                                              daemon=True))
@@ -68,12 +71,17 @@ class Rig:
         for t in self.threads:
             t.start()
         if transport == "hil":
-            cmd = [str(FW), "--can", channel, "--lockstep",
-                   "--lockstep-timeout-ms", str(int(lockstep_timeout * 1000))]
+            self._fw_cmd = [str(FW), "--can", channel, "--lockstep",
+                            "--lockstep-timeout-ms", str(int(lockstep_timeout * 1000))]
             if storage:
-                cmd += ["--storage", str(storage)]
-            self.fw_proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                self._fw_cmd += ["--storage", str(storage)]
+            self.start_fw()
         self.client.discover()
+
+    def start_fw(self):
+        """(hil) Start the flexarm-fw process (again, after it was killed: same options)."""
+        self.fw_proc = subprocess.Popen(self._fw_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        return self.fw_proc
 
     def _bus(self):
         b = can.Bus(interface=self.interface, channel=self.channel)

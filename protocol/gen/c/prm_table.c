@@ -160,6 +160,15 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0F0Bu, 1u, 3u, 0u, 0, -1, 0}, /* diag.saves */
     {0x0F0Cu, 1u, 3u, 0u, 0, -1, 0}, /* diag.tx_dropped */
     {0x0F0Du, 1u, 3u, 0u, 0, -1, 0}, /* diag.param_busy */
+    {0x0F0Eu, 1u, 3u, 0u, 0, 7, 0}, /* diag.rt_state */
+    {0x0F0Fu, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_max_us */
+    {0x0F10u, 1u, 3u, 0u, 0, -1, 0}, /* diag.busy_max_us */
+    {0x0F11u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_0_50us */
+    {0x0F12u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_50_100us */
+    {0x0F13u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_100_200us */
+    {0x0F14u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_200_500us */
+    {0x0F15u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_500_1000us */
+    {0x0F16u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_1000us_up */
 };
 
 int prm_find(uint16_t id)

@@ -6,8 +6,8 @@
 
 /* Parameter descriptors, sorted by id. Values are int32 raw: SI = raw / 2^q.
  * For PRM_T_U32 the int32 holds the uint32 bit pattern (compare as uint32). */
-#define PRM_COUNT 158u
-#define PRM_SCHEMA_CRC 0x2B26AF6Bu
+#define PRM_COUNT 167u
+#define PRM_SCHEMA_CRC 0x7B3C72E0u
 #define PRM_JOINTS 3u
 
 #define PRM_T_I32  0u
@@ -195,6 +195,15 @@ int prm_find(uint16_t id);
 #define PRM_DIAG_SAVES 155u
 #define PRM_DIAG_TX_DROPPED 156u
 #define PRM_DIAG_PARAM_BUSY 157u
+#define PRM_DIAG_RT_STATE 158u
+#define PRM_DIAG_LATE_MAX_US 159u
+#define PRM_DIAG_BUSY_MAX_US 160u
+#define PRM_DIAG_LATE_0_50US 161u
+#define PRM_DIAG_LATE_50_100US 162u
+#define PRM_DIAG_LATE_100_200US 163u
+#define PRM_DIAG_LATE_200_500US 164u
+#define PRM_DIAG_LATE_500_1000US 165u
+#define PRM_DIAG_LATE_1000US_UP 166u
 #define PRM_ID_NODE_JOINTS 0x0001u
 #define PRM_ID_NODE_HB_PERIOD_MS 0x0002u
 #define PRM_ID_NODE_DEADLINE_US 0x0003u
@@ -353,5 +362,14 @@ int prm_find(uint16_t id);
 #define PRM_ID_DIAG_SAVES 0x0F0Bu
 #define PRM_ID_DIAG_TX_DROPPED 0x0F0Cu
 #define PRM_ID_DIAG_PARAM_BUSY 0x0F0Du
+#define PRM_ID_DIAG_RT_STATE 0x0F0Eu
+#define PRM_ID_DIAG_LATE_MAX_US 0x0F0Fu
+#define PRM_ID_DIAG_BUSY_MAX_US 0x0F10u
+#define PRM_ID_DIAG_LATE_0_50US 0x0F11u
+#define PRM_ID_DIAG_LATE_50_100US 0x0F12u
+#define PRM_ID_DIAG_LATE_100_200US 0x0F13u
+#define PRM_ID_DIAG_LATE_200_500US 0x0F14u
+#define PRM_ID_DIAG_LATE_500_1000US 0x0F15u
+#define PRM_ID_DIAG_LATE_1000US_UP 0x0F16u
 
 #endif /* PRM_TABLE_H */
