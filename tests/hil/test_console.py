@@ -110,7 +110,7 @@ def test_interactive_console(node, tmp_path):
         s.expect(r"state operational", timeout=120)
         s.expect(r"flexarm>")
         s.send("get ctl.mode.j\t")
-        s.send("0\r")
+        s.send("1\r")
         s.expect(r"ctl\.mode\.j1 = \w+", timeout=60)
         s.send("set ctl.kp.j1 -1\r")
         s.expect(r"error: set: ctl\.kp\.j1: -1 outside", timeout=60)
