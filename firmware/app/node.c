@@ -52,9 +52,11 @@ static void node_apply_filters(node_t *n)
                                    FLEXARM_MOVE_REQ_FRAME_ID, FLEXARM_MODE_REQ_FRAME_ID,
                                    FLEXARM_CLEAR_REQ_FRAME_ID, FLEXARM_TRACE_REQ_FRAME_ID,
                                    FLEXARM_MOVE_AT_REQ_FRAME_ID};
-    hal_can_filter_t flt[1u + sizeof req / sizeof req[0] + 3u];
+    hal_can_filter_t flt[1u + sizeof req / sizeof req[0] + 3u + 1u];
     flt[0].id = 0x180u; /* SENSOR_J* 0x181..0x183 and SENSOR_AUX_J* 0x191..0x193 */
     flt[0].mask = 0x7E0u;
+    flt[1u + sizeof req / sizeof req[0] + 3u].id = FLEXARM_SENSOR_TRACKER_FRAME_ID; /* the NBS tracker, 0x1A0 */
+    flt[1u + sizeof req / sizeof req[0] + 3u].mask = 0x7FFu;
     for (size_t i = 0; i < sizeof req / sizeof req[0]; i++) {
         flt[i + 1u].id = node_can_id(n, req[i]);
         flt[i + 1u].mask = 0x7FFu;
@@ -103,6 +105,13 @@ void node_init(node_t *n, uint8_t node_id)
         n->rx.modal_delta[i] = 0;
         n->rx.modal_rate[i] = 0;
     }
+    e2e_rx_init(&n->rx_tracker);
+    for (unsigned i = 0; i < 3u; i++) {
+        n->rx.tracker[i] = 0;
+    }
+    n->got_tracker = false;
+    n->tracker_need = false;
+    n->tracker_bad = false;
     n->rx.valid = 0;
     n->in = n->rx;
     n->out.flags = 0;

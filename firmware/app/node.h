@@ -81,6 +81,8 @@
 
 #define NODE_MODES CTL_MAX_MODES   /* modal inputs of joint 0's link (SENSOR_MODAL_M*) */
 #define NODE_IN_MODAL (1u << 8)     /* node_inputs_t.valid: the modal state of this tick is in */
+#define NODE_IN_TRACKER (1u << 9)   /* node_inputs_t.valid: an end-point tracker reading of this tick */
+#define NODE_TRACKER_LSB_BITS 11    /* SENSOR_TRACKER X, Y, Z: counts of 2^-11 m */
 
 /* Raw inputs of one tick (device units). valid bit j = joint j's sensor frame was good
  * for this tick; values of an invalid joint are ignored (the last good ones are held).
@@ -88,7 +90,11 @@
  * tachometer feeds the controller when conv.tach_per_count.jN != 0. With
  * node.modal_enable, modal_* come from SENSOR_MODAL_M0 .. M(inv.n_modes - 1) (part of
  * joint 0's "good"; NODE_IN_MODAL), held as the other inputs through a lost tick, and go
- * to the controller as its modal inputs (CTL_IN_MODAL, used by INV_CL). */
+ * to the controller as its modal inputs (CTL_IN_MODAL, used by INV_CL). With node.tracker_enable, the
+ * end-point tracker's SENSOR_TRACKER (E2E, the counter of this tick's SYNC; a clipped
+ * reading, Status bit0, is refused) is expected on the ticks that are multiples of
+ * ctl.period_ticks and goes to the controller (CTL_IN_TRACKER, m Q24 = counts << 13); it
+ * is not held: the coarse/fine law holds its last reading itself. */
 typedef struct {
     int32_t encoder[NODE_JOINTS];  /* counts, wrapping */
     int16_t accel[NODE_JOINTS];    /* ADC counts */
@@ -96,7 +102,8 @@ typedef struct {
     int16_t strain[NODE_JOINTS];   /* ADC counts (optional aux frame) */
     int32_t modal_delta[NODE_MODES];  /* modal amplitude, m Q27, |.| < 2^23 (optional modal frames) */
     int32_t modal_rate[NODE_MODES];   /* modal rate, m/s Q24, |.| < 2^23 */
-    uint32_t valid;                /* bit j: joint j; NODE_IN_MODAL */
+    int16_t tracker[3];            /* end-point (x*, y*, z*), counts of 2^-11 m (SENSOR_TRACKER, node.tracker_enable) */
+    uint32_t valid;                /* bit j: joint j; NODE_IN_MODAL; NODE_IN_TRACKER */
 } node_inputs_t;
 
 /* Raw outputs of one tick. */
@@ -117,6 +124,7 @@ typedef struct {
     e2e_rx_t rx_sensor[NODE_JOINTS];
     e2e_rx_t rx_aux[NODE_JOINTS];
     e2e_rx_t rx_modal[NODE_MODES];
+    e2e_rx_t rx_tracker;
     e2e_counts_t e2e;
     /* tick state */
     uint32_t tick;          /* current (or last) tick index */
@@ -125,6 +133,9 @@ typedef struct {
     uint32_t got;           /* joints whose sensor frame of this tick is in */
     uint32_t got_aux;
     uint32_t got_modal;     /* modes whose SENSOR_MODAL frame of this tick is in */
+    bool got_tracker;       /* the SENSOR_TRACKER frame of this tick is in */
+    bool tracker_need;      /* this tick expects one (node.tracker_enable, tick % ctl.period_ticks == 0) */
+    bool tracker_bad;       /* this tick's tracker frame was refused */
     uint32_t got_bad;       /* joints whose frame of this tick was refused (not stale) */
     uint32_t sampled;       /* joints with a good sample so far (one can be held) */
     bool aux_tick;          /* node.aux_enable as of this tick's start */

@@ -5,6 +5,9 @@
 void nctl_init(nctl_t *c)
 {
     ctl_init(&c->ctl);
+    for (unsigned i = 0; i < NCTL_CF_WORDS; i++) {
+        c->cf_words[i] = 0;
+    }
     c->joints = 0;
     c->configured = false;
     for (unsigned j = 0; j < NCTL_JOINTS; j++) {
@@ -31,6 +34,78 @@ static bool nctl_mode_needs(unsigned mode, bool *fb, bool *slew, bool *inv)
     *slew = mode == CTL_MODE_SHAPED || mode == CTL_MODE_COMPOSITE || mode == CTL_MODE_SHAPED_FB;
     *inv = mode == CTL_MODE_INV_OL || mode == CTL_MODE_INV_CL;
     return mode < CTL_MODE_COUNT;
+}
+
+bool nctl_cf_word_set(nctl_t *c, unsigned index, int32_t value)
+{
+    if (index >= NCTL_CF_WORDS) {
+        return false;
+    }
+    c->cf_words[index] = value;
+    return true;
+}
+
+bool nctl_cf_word_get(const nctl_t *c, unsigned index, int32_t *value)
+{
+    if (index >= NCTL_CF_WORDS) {
+        return false;
+    }
+    *value = c->cf_words[index];
+    return true;
+}
+
+static void nctl_cf_take(const int32_t *w, unsigned *k, int32_t *dst, unsigned n)
+{
+    for (unsigned i = 0; i < n; i++) {
+        dst[i] = w[(*k)++];
+    }
+}
+
+static bool nctl_cf_byte(const int32_t *w, unsigned *k, uint8_t *dst)
+{
+    int32_t v = w[(*k)++];
+    *dst = (uint8_t)v;
+    return v >= 0 && v <= 255;
+}
+
+/* the design block -> cfine_params_t, n_hat and period from ctl.n_hat, ctl.period_ticks;
+ * false when the block was designed for another n_hat or period or a format word is not a
+ * byte (cfine_check checks the rest) */
+static bool nctl_cf_words(const par_t *p, const int32_t *w, cfine_params_t *cf)
+{
+    cf->n_hat = (uint8_t)par_get(p, PRM_CTL_N_HAT);
+    cf->period_ticks = (uint8_t)par_get(p, PRM_CTL_PERIOD_TICKS);
+    unsigned k = 0;
+    bool ok = w[k++] == (int32_t)((uint32_t)cf->period_ticks | ((uint32_t)cf->n_hat << 8));
+    cf->theta_f = w[k++];
+    cf->phi_f = w[k++];
+    cf->l_plus_d = w[k++];
+    cf->uz_f_tip = w[k++];
+    for (unsigned a = 0; a < CF_AXES; a++) {
+        cfine_axis_params_t *ax = &cf->ax[a];
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            ok = nctl_cf_byte(w, &k, &ax->x_q[i]) && ok;
+        }
+        uint8_t *qs[7] = {&ax->phic_q, &ax->gamc_q, &ax->phif_q, &ax->gamfu_q, &ax->gamfd_q, &ax->k_q, &ax->rest_q};
+        for (unsigned i = 0; i < 7u; i++) {
+            ok = nctl_cf_byte(w, &k, qs[i]) && ok;
+        }
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            nctl_cf_take(w, &k, ax->phic[i], CF_MAX_STATES);
+        }
+        nctl_cf_take(w, &k, ax->gamc, CF_MAX_STATES);
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            nctl_cf_take(w, &k, ax->phif[i], CF_MAX_STATES);
+        }
+        nctl_cf_take(w, &k, ax->gamfu, CF_MAX_STATES);
+        nctl_cf_take(w, &k, ax->gamfd, CF_MAX_STATES);
+        nctl_cf_take(w, &k, ax->k, CF_MAX_STATES);
+        nctl_cf_take(w, &k, ax->rest, CF_MAX_STATES);
+        ax->c_pd = w[k++];
+        ax->d_pd = w[k++];
+        ax->sw = w[k++];
+    }
+    return ok && k == NCTL_CF_WORDS;
 }
 
 static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
@@ -93,6 +168,8 @@ static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
         jp->slew_enabled = par_get(p, PRM_SHAPER_F1_HZ) > 0 && jp->slew.n_modes > 0u;
         jp->obs_enabled = false;
     }
+    /* the coarse/fine design comes from the design block (nctl_configure) */
+    cp->cf_enabled = par_get(p, PRM_CF_ENABLE) != 0;
 }
 
 int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
@@ -103,11 +180,16 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
         return PAR_ERANGE;
     }
     nctl_build(p, &cp, joints);  /* unmapped fields (observer) stay zero: disabled */
+    if (cp.cf_enabled && !nctl_cf_words(p, c->cf_words, &cp.cf)) {
+        return PAR_ERANGE;  /* a design block for another ctl.period_ticks / ctl.n_hat */
+    }
     for (unsigned j = 0; j < joints; j++) {
         bool fb, slew, inv;
-        if (!nctl_mode_needs((unsigned)par_get(p, PRM_CTL_MODE_J1 + j), &fb, &slew, &inv) ||
+        unsigned mode = (unsigned)par_get(p, PRM_CTL_MODE_J1 + j);
+        if (!nctl_mode_needs(mode, &fb, &slew, &inv) ||
             (slew && !cp.joint[j].slew_enabled) ||
-            (inv && (!cp.inv_enabled || j != 0u || cp.joint[j].amp != CTL_AMP_TORQUE))) {
+            (inv && (!cp.inv_enabled || j != 0u || cp.joint[j].amp != CTL_AMP_TORQUE)) ||
+            (mode == CTL_MODE_COARSE_FINE && !cp.cf_enabled)) {
             return PAR_ERANGE;
         }
     }
@@ -129,7 +211,8 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick)
 
 void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t *tip_acc_q24,
                const int32_t *rate_q24, uint32_t valid, uint32_t held, uint32_t rate_valid,
-               const int32_t *delta_q27, const int32_t *delta_dot_q24, int32_t *cmd, unsigned n_cmd)
+               const int32_t *delta_q27, const int32_t *delta_dot_q24, const int32_t *tracker_q24, int32_t *cmd,
+               unsigned n_cmd)
 {
     ctl_inputs_t in;
     for (unsigned j = 0; j < NCTL_JOINTS; j++) {
@@ -143,6 +226,12 @@ void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t
         in.delta_dot[m] = delta_dot_q24 != NULL ? delta_dot_q24[m] : 0;
     }
     in.valid = (delta_q27 != NULL && delta_dot_q24 != NULL) ? CTL_IN_MODAL : 0u;
+    for (unsigned i = 0; i < 3u; i++) {
+        in.tracker[i] = tracker_q24 != NULL ? tracker_q24[i] : 0;
+    }
+    if (tracker_q24 != NULL) {
+        in.valid |= CTL_IN_TRACKER;
+    }
     for (unsigned j = 0; j < NCTL_JOINTS && j < c->joints; j++) {
         if ((valid >> j) & 1u) {
             in.valid |= CTL_IN_THETA(j) | CTL_IN_ACC(j);

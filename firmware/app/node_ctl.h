@@ -23,14 +23,29 @@
 #include "params.h"
 
 #define NCTL_JOINTS CTL_MAX_JOINTS
+/* The coarse/fine design block (cfine.h): NCTL_CF_WORDS raw words written with PARAM_REQ set
+ * at ids NCTL_CF_BASE_ID.. (outside the parameter table: 545 words would not fit the saved
+ * record; RAM only, read by nctl_configure when cf.enable is set). Layout (flexarm.design.nbs,
+ * CfDesign.words): [0] period_ticks | n_hat << 8 the design is for (must equal ctl.period_ticks,
+ * ctl.n_hat), theta_f, phi_f (rad Q27), l_plus_d, uz_f_tip (m Q24), then per axis x_q[10],
+ * phic_q, gamc_q, phif_q, gamfu_q, gamfd_q, k_q, rest_q, phic[10][10], gamc[10], phif[10][10],
+ * gamfu[10], gamfd[10], k[10], rest[10], c_pd, d_pd, sw. */
+#define NCTL_CF_BASE_ID 0x0900u
+#define NCTL_CF_WORDS (5u + CF_AXES * (CF_MAX_STATES + 7u + 2u * CF_MAX_STATES * CF_MAX_STATES + 5u * CF_MAX_STATES + 3u))
 
 typedef struct {
     ctl_t ctl;
     ctl_params_t cp;     /* the configuration in effect */
+    int32_t cf_words[NCTL_CF_WORDS]; /* the coarse/fine design block (RAM only) */
     ctl_outputs_t out;   /* outputs of the last step */
     uint32_t joints;     /* joints configured */
     bool configured;
 } nctl_t;
+
+/* Design block word `index` (< NCTL_CF_WORDS): set or read. false for a bad index. It takes
+ * effect at the next nctl_configure (cf.enable). */
+bool nctl_cf_word_set(nctl_t *c, unsigned index, int32_t value);
+bool nctl_cf_word_get(const nctl_t *c, unsigned index, int32_t *value);
 
 /* Unconfigured controller: nctl_step commands 0. */
 void nctl_init(nctl_t *c);
@@ -50,10 +65,13 @@ int nctl_configure(nctl_t *c, const par_t *p, uint32_t tick);
  * laws run on it, the rate estimate skips it), rate_valid bit j = its tachometer value
  * usable (else the controller differentiates the angle); delta_q27[i] / delta_dot_q24[i]
  * (i < CTL_MAX_MODES, m Q27 and m/s Q24) joint 0's modal state, or both NULL when there
- * is none (ctl.h CTL_IN_MODAL); writes cmd[j] (Q24 rad/s or Q20 N m; 0 for j >= joints). */
+ * is none (ctl.h CTL_IN_MODAL); tracker_q24 the end-point tracker's reading of this tick
+ * (x*, y*, z*, m Q24) or NULL (ctl.h CTL_IN_TRACKER); writes cmd[j] (Q24 rad/s or Q20 N m; 0
+ * for j >= joints). */
 void nctl_step(nctl_t *c, uint32_t tick, const int32_t *angle_q27, const int32_t *tip_acc_q24,
                const int32_t *rate_q24, uint32_t valid, uint32_t held, uint32_t rate_valid,
-               const int32_t *delta_q27, const int32_t *delta_dot_q24, int32_t *cmd, unsigned n_cmd);
+               const int32_t *delta_q27, const int32_t *delta_dot_q24, const int32_t *tracker_q24, int32_t *cmd,
+               unsigned n_cmd);
 
 /* Move joint to target (Q27 rad) over duration ticks with profile (CTL_PROFILE_*),
  * starting at tick. PAR_OK or PAR_ERANGE (controller refused). */

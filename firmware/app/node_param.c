@@ -206,11 +206,33 @@ static int node_param_defaults(node_t *n, bool busy)
     return node_replace_values(n, def);
 }
 
+/* The coarse/fine design block (node_ctl.h NCTL_CF_BASE_ID..): RAM-only words outside the
+ * table; set (not while a joint moves, as the idle parameters) and get. */
+static int node_param_cf_word(node_t *n, uint8_t op, unsigned index, int32_t value, bool busy, int32_t *result)
+{
+    if (op == NODE_OP_SET) {
+        if (busy) {
+            return PAR_EBUSY;
+        }
+        (void)nctl_cf_word_set(&n->ctl, index, value);
+        *result = value;
+        return PAR_OK;
+    }
+    if (op == NODE_OP_GET) {
+        (void)nctl_cf_word_get(&n->ctl, index, result);
+        return PAR_OK;
+    }
+    return PAR_EBADREQ;
+}
+
 int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *result)
 {
     int i = prm_find(id);
     bool busy = node_moving(n);
     *result = 0;
+    if (i < 0 && id >= NCTL_CF_BASE_ID && id < NCTL_CF_BASE_ID + NCTL_CF_WORDS) {
+        return node_param_cf_word(n, op, id - NCTL_CF_BASE_ID, value, busy, result);
+    }
     switch (op) {
     case NODE_OP_GET:
     case NODE_OP_GET_SAVED:

@@ -122,6 +122,35 @@ static void node_modal_frame(node_t *n, unsigned i, const hal_can_frame_t *f)
     }
 }
 
+/* SENSOR_TRACKER (node.tracker_enable): the end-point position of this tick; a clipped reading
+ * (Status bit0) is refused as a value error. */
+static void node_tracker_frame(node_t *n, const hal_can_frame_t *f)
+{
+    e2e_cause_t cause;
+    e2e_rx_t before;
+    e2e_class_t cls = node_rx_fresh(n, &n->rx_tracker, f, FLEXARM_SENSOR_TRACKER_LENGTH, n->got_tracker, &before,
+                                    &cause);
+    struct flexarm_sensor_tracker_t m;
+    if (cls == E2E_OK || cls == E2E_LOST_SOME) {
+        (void)flexarm_sensor_tracker_unpack(&m, f->data, f->len);
+        if ((m.status & 0x1u) != 0u) {
+            cls = E2E_WRONG;
+            cause = E2E_CAUSE_VALUE;
+            n->rx_tracker = before;
+        }
+    }
+    e2e_count(&n->e2e, cls, cause);
+    if (cls == E2E_WRONG && cause != E2E_CAUSE_COUNTER && n->tick_open) {
+        n->tracker_bad = true;
+    }
+    if (cls == E2E_OK || cls == E2E_LOST_SOME) {
+        n->rx.tracker[0] = m.x;
+        n->rx.tracker[1] = m.y;
+        n->rx.tracker[2] = m.z;
+        n->got_tracker = true;
+    }
+}
+
 static void node_param_rsp(node_t *n, uint8_t op, uint8_t status, uint8_t seq, uint16_t id,
                            int32_t value)
 {
@@ -174,7 +203,7 @@ static bool node_len_ok(node_t *n, const hal_can_frame_t *f, uint8_t want, uint8
     return false;
 }
 
-/* A cyclic sensor frame (SENSOR_J*, SENSOR_AUX_J*, SENSOR_MODAL_M*) to the tick's
+/* A cyclic sensor frame (SENSOR_J*, SENSOR_AUX_J*, SENSOR_MODAL_M*, SENSOR_TRACKER) to the tick's
  * inputs; false when the id is none of them. */
 static bool node_on_sensor_frame(node_t *n, const hal_can_frame_t *f)
 {
@@ -199,6 +228,14 @@ static bool node_on_sensor_frame(node_t *n, const hal_can_frame_t *f)
             }
             return true;
         }
+    }
+    if (id == FLEXARM_SENSOR_TRACKER_FRAME_ID) {
+        if (par_get(&n->par, PRM_NODE_TRACKER_ENABLE) != 0) {
+            node_tracker_frame(n, f);
+        } else {
+            n->unknown_id++;  /* not read without node.tracker_enable */
+        }
+        return true;
     }
     if (id >= FLEXARM_SENSOR_MODAL_M0_FRAME_ID && id < FLEXARM_SENSOR_MODAL_M0_FRAME_ID + NODE_MODES) {
         unsigned i = (unsigned)(id - FLEXARM_SENSOR_MODAL_M0_FRAME_ID);

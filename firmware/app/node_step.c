@@ -180,6 +180,9 @@ static void node_hold_inputs(node_t *n, const node_inputs_t *in)
         }
         n->modal_sampled = true;
     }
+    for (unsigned i = 0; i < 3u; i++) {
+        n->in.tracker[i] = in->tracker[i];  /* this tick's reading only (NODE_IN_TRACKER) */
+    }
     n->in.valid = in->valid;
 }
 
@@ -226,9 +229,15 @@ static void node_step_controller(node_t *n, uint32_t tick, uint32_t valid, uint3
                                  uint32_t rate_valid)
 {
     bool modal = n->modal_sampled && par_get(&n->par, PRM_NODE_MODAL_ENABLE) != 0;
+    int32_t trk[3];
+    bool tracker = (n->in.valid & NODE_IN_TRACKER) != 0u && par_get(&n->par, PRM_NODE_TRACKER_ENABLE) != 0;
+    for (unsigned i = 0; i < 3u; i++) {
+        /* counts of 2^-11 m -> m Q24: exact */
+        trk[i] = (int32_t)n->in.tracker[i] * (1 << (CF_LEN_Q - NODE_TRACKER_LSB_BITS));
+    }
     nctl_step(&n->ctl, tick, n->angle_q27, n->tip_acc_q24, n->rate_q24, valid | held, held,
               rate_valid, modal ? n->in.modal_delta : NULL, modal ? n->in.modal_rate : NULL,
-              n->command, NODE_JOINTS);
+              tracker ? trk : NULL, n->command, NODE_JOINTS);
 }
 
 /* COMMAND.Flags in the safe state: NODE_CMD_SAFE, and the amplifier disabled of each

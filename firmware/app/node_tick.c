@@ -29,6 +29,12 @@ void node_tick_begin(node_t *n, uint32_t tick)
         n->modal_need = (1u << (uint32_t)modes) - 1u;
     }
     n->got_bad = 0;
+    n->got_tracker = false;
+    n->tracker_bad = false;
+    {
+        int32_t per = par_get(&n->par, PRM_CTL_PERIOD_TICKS);
+        n->tracker_need = par_get(&n->par, PRM_NODE_TRACKER_ENABLE) != 0 && per > 0 && tick % (uint32_t)per == 0u;
+    }
     n->rx.valid = 0;
     struct flexarm_sync_t m = {0, 0};
     uint8_t d[FLEXARM_SYNC_LENGTH];
@@ -46,6 +52,9 @@ bool node_tick_complete(const node_t *n)
         return false;
     }
     if ((n->got_modal & n->modal_need) != n->modal_need && (n->got_bad & 1u) == 0u) {
+        return false;
+    }
+    if (n->tracker_need && !n->got_tracker && !n->tracker_bad) {
         return false;
     }
     return !n->aux_tick || (n->got_aux & need) == need;
@@ -72,7 +81,7 @@ void node_tick_end(node_t *n)
         }
     }
     node_inputs_t in = n->rx;
-    in.valid = good | (modal_in && (good & 1u) != 0u ? NODE_IN_MODAL : 0u);
+    in.valid = good | (modal_in && (good & 1u) != 0u ? NODE_IN_MODAL : 0u) | (n->got_tracker ? NODE_IN_TRACKER : 0u);
     node_outputs_t out;
     node_step(n, n->tick, &in, &out);
     n->tick_open = false;

@@ -40,6 +40,13 @@ static bool ctl_mode_needs_slew(unsigned m)
 
 static bool ctl_mode_is_inv(unsigned m) { return m == CTL_MODE_INV_OL || m == CTL_MODE_INV_CL; }
 
+/* the coarse/fine law runs on two joints with velocity amplifiers (it integrates its
+ * acceleration law into their rate commands, cfine.h) */
+static bool ctl_cf_possible(const ctl_params_t *p)
+{
+    return p->n_joints == 2u && p->joint[0].amp == CTL_AMP_VELOCITY && p->joint[1].amp == CTL_AMP_VELOCITY;
+}
+
 /* exp(-1/tau) in Q30 (bumpless offset decay per tick) */
 static int32_t ctl_decay_q30(uint32_t tau)
 {
@@ -95,6 +102,11 @@ static bool ctl_inv_same(const ctl_params_t *a, const ctl_params_t *b)
     return a->inv_enabled && b->inv_enabled && ctl_same(&a->inv, &b->inv, sizeof a->inv);
 }
 
+static bool ctl_cf_same(const ctl_params_t *a, const ctl_params_t *b)
+{
+    return a->cf_enabled && b->cf_enabled && ctl_same(&a->cf, &b->cf, sizeof a->cf);
+}
+
 static int ctl_check_joint(const ctl_joint_params_t *jp, unsigned j, const ctl_params_t *p)
 {
     if (jp->amp != CTL_AMP_VELOCITY && jp->amp != CTL_AMP_TORQUE) {
@@ -123,6 +135,17 @@ static int ctl_validate(const ctl_params_t *p, inversion_t *inv, const ctl_t *cu
 {
     if (p->n_joints < 1u || p->n_joints > CTL_MAX_JOINTS) {
         return CTL_ERR_PARAM;
+    }
+    if (p->cf_enabled) {
+        if (!ctl_cf_possible(p)) {
+            return CTL_ERR_MODE;
+        }
+        if (!(cur != NULL && ctl_cf_same(&cur->p, p))) {
+            int rc = cfine_check(&p->cf);
+            if (rc != CTL_OK) {
+                return rc;
+            }
+        }
     }
     for (unsigned j = 0; j < p->n_joints; j++) {
         const ctl_joint_params_t *jp = &p->joint[j];
@@ -206,6 +229,9 @@ int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
     if (p->inv_enabled) {
         ctl->inv = inv;
     }
+    if (p->cf_enabled) {
+        (void)cfine_configure(&ctl->cf, &p->cf);
+    }
     for (unsigned j = 0; j < p->n_joints; j++) {
         ctl_joint_t *cj = &ctl->j[j];
         ctl_joint_laws(cj, &p->joint[j]);
@@ -222,6 +248,9 @@ static bool ctl_mode_available(const ctl_params_t *p, unsigned j, unsigned m)
     const ctl_joint_params_t *jp = &p->joint[j];
     if ((ctl_mode_needs_fb(m) && !jp->fb_enabled) || (ctl_mode_needs_slew(m) && !jp->slew_enabled)) {
         return false;
+    }
+    if (m == CTL_MODE_COARSE_FINE) {
+        return p->cf_enabled && ctl_cf_possible(p);
     }
     return !ctl_mode_is_inv(m) || (j == 0u && p->inv_enabled && jp->amp == CTL_AMP_TORQUE);
 }
@@ -312,6 +341,12 @@ int ctl_reconfigure(ctl_t *ctl, const ctl_params_t *p, uint32_t tick)
     if (p->inv_enabled && !ctl_inv_same(&ctl->p, p)) {
         ctl->inv = inv; /* a new model: reference deflection at rest */
     }
+    if (p->cf_enabled && !ctl_cf_same(&ctl->p, p)) {
+        /* a new design: coarse control restarts from the measured angles at the next step */
+        (void)cfine_configure(&ctl->cf, &p->cf);
+    } else if (!p->cf_enabled) {
+        cfine_stop(&ctl->cf);
+    }
     ctl->p = *p;
     return CTL_OK;
 }
@@ -379,6 +414,9 @@ int ctl_set_mode(ctl_t *ctl, unsigned joint, ctl_mode_t mode, uint32_t tick)
         return CTL_ERR_MODE;
     }
     if (ctl_mode_is_inv(mode) && (joint != 0u || !ctl->p.inv_enabled || jp->amp != CTL_AMP_TORQUE)) {
+        return CTL_ERR_MODE;
+    }
+    if (mode == CTL_MODE_COARSE_FINE && !ctl_mode_available(&ctl->p, joint, mode)) {
         return CTL_ERR_MODE;
     }
     if (mode == cj->mode && mode != CTL_MODE_COMPOSITE) {
@@ -750,6 +788,9 @@ static void ctl_law(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inputs_t *i
         t->raw = inversion_cl(&ctl->inv, &t->ir, &t->st);
         t->have_state = true;
         break;
+    case CTL_MODE_COARSE_FINE:
+        t->raw = ctl->cf_w[j]; /* cfine.h: computed for both joints in ctl_coarse_fine */
+        break;
     default:
         t->raw = 0;
         break;
@@ -844,6 +885,11 @@ static void ctl_trace(const ctl_t *ctl, unsigned j, const ctl_tick_t *t, int32_t
     for (unsigned i = 0; i < CTL_MAX_MODES; i++) {
         o->est_delta[i] = t->have_state ? t->st.delta[i] : (jp->obs_enabled ? observer_delta(&cj->obs, i) : 0);
     }
+    if (cj->mode == CTL_MODE_COARSE_FINE && ctl->cf.phase != CF_PHASE_OFF) {
+        /* the joint's estimate; the whole estimate (deflections too) is in out->cf.x */
+        o->est_theta = cfine_est_angle(&ctl->cf, j);
+        o->est_omega = cfine_est_rate(&ctl->cf, j);
+    }
     o->y_out = (j == 0u && ctl->p.inv_enabled && t->have_state) ? inversion_output(&ctl->inv, &t->st) : t->theta;
 }
 
@@ -891,6 +937,42 @@ static void ctl_step_joint(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inpu
     cj->cmd_prev = cmd;
 }
 
+/* the coarse/fine law of the two joints (cfine.h), before the joints' steps: starts when a
+ * joint enters COARSE_FINE (from the measured angles and the last commands: bumpless),
+ * stops when none is in it or an angle is invalid (the joints then command 0) */
+static void ctl_coarse_fine(ctl_t *ctl, uint32_t tick, const ctl_inputs_t *in, ctl_cf_out_t *o)
+{
+    bool any = false;
+    for (unsigned j = 0; j < ctl->p.n_joints; j++) {
+        any = any || ctl->j[j].mode == CTL_MODE_COARSE_FINE;
+    }
+    bool angles = (in->valid & CTL_IN_THETA(0)) != 0u && (in->valid & CTL_IN_THETA(1)) != 0u;
+    if (!ctl->p.cf_enabled || !any || !angles) {
+        if (ctl->p.cf_enabled) {
+            cfine_stop(&ctl->cf);
+        }
+        return;
+    }
+    if (ctl->cf.phase == CF_PHASE_OFF) {
+        int32_t w0[CF_AXES] = {ctl->j[0].active_prev ? ctl->j[0].cmd_prev : 0,
+                               ctl->j[1].active_prev ? ctl->j[1].cmd_prev : 0};
+        cfine_start(&ctl->cf, tick, in->theta, w0);
+    }
+    bool trk = (in->valid & CTL_IN_TRACKER) != 0u;
+    o->phase = (uint8_t)cfine_step(&ctl->cf, tick, in->tracker, trk, ctl->cf_w);
+    o->update = (uint8_t)(tick % ctl->cf.p.period_ticks == 0u);
+    o->switch_tick = ctl->cf.switch_tick;
+    for (unsigned a = 0; a < CF_AXES; a++) {
+        o->u[a] = ctl->cf.u[a];
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            o->x[a][i] = ctl->cf.x_used[a][i];
+        }
+    }
+    for (unsigned i = 0; i < 3u; i++) {
+        o->delta[i] = ctl->cf.delta[i];
+    }
+}
+
 int ctl_step(ctl_t *ctl, uint32_t tick, const ctl_inputs_t *in, ctl_outputs_t *out)
 {
     if (ctl == NULL || in == NULL || out == NULL) {
@@ -900,6 +982,9 @@ int ctl_step(ctl_t *ctl, uint32_t tick, const ctl_inputs_t *in, ctl_outputs_t *o
     out->tick = tick;
     if (!ctl->configured) {
         return CTL_ERR_STATE;
+    }
+    if (ctl->p.cf_enabled) {
+        ctl_coarse_fine(ctl, tick, in, &out->cf);
     }
     for (unsigned j = 0; j < ctl->p.n_joints; j++) {
         ctl_step_joint(ctl, j, tick, in, &out->j[j]);
@@ -916,7 +1001,8 @@ unsigned ctl_abi_sizes(uint32_t *out, unsigned n)
                               (uint32_t)sizeof(ctl_outputs_t), (uint32_t)sizeof(inversion_params_t),
                               (uint32_t)sizeof(observer_params_t), (uint32_t)sizeof(slew_params_t),
                               (uint32_t)sizeof(accfb_params_t), (uint32_t)sizeof(inversion_t),
-                              (uint32_t)sizeof(observer_t)};
+                              (uint32_t)sizeof(observer_t), (uint32_t)sizeof(cfine_params_t),
+                              (uint32_t)sizeof(cfine_t)};
     unsigned count = (unsigned)(sizeof sizes / sizeof sizes[0]);
     unsigned i = 0;
     for (; out != NULL && i < n && i < count; i++) {

@@ -29,6 +29,8 @@
  * |                   | torque amp: PD(theta_s) - Ka alpha (accfb kp unused)          |            |
  * | CTL_MODE_INV_OL   | u_OL,PD (inversion.h), joint 0 only                           | torque     |
  * | CTL_MODE_INV_CL   | u_CL,PD from the modal state (inputs or observer), joint 0    | torque     |
+ * | CTL_MODE_COARSE_FINE | the NBS link's coarse/fine control (cfine.h): joint 0 =    | velocity   |
+ * |                   | theta, joint 1 = phi, one two-axis law from the tracker input |            |
  * Velocity amplifier commands are rad/s Q24; torque amplifier commands N m Q20.
  *
  * Reference generator (per joint): a move goes from the current reference
@@ -80,6 +82,7 @@
 #include "inversion.h"
 #include "observer.h"
 #include "traj.h"
+#include "cfine.h"
 
 #define CTL_MAX_JOINTS 2
 #define CTL_MAX_MODES INV_MAX_MODES /* modal inputs (joint 0) */
@@ -95,7 +98,8 @@ typedef enum {
     CTL_MODE_SHAPED_FB = 7,
     CTL_MODE_INV_OL = 8,
     CTL_MODE_INV_CL = 9,
-    CTL_MODE_COUNT = 10
+    CTL_MODE_COARSE_FINE = 10,
+    CTL_MODE_COUNT = 11
 } ctl_mode_t;
 
 typedef enum {
@@ -117,6 +121,7 @@ typedef enum {
 #define CTL_IN_ACC(j) (1u << (2 + 4 * (j)))
 #define CTL_IN_STRAIN(j) (1u << (3 + 4 * (j)))
 #define CTL_IN_MODAL (1u << 16)
+#define CTL_IN_TRACKER (1u << 17) /* a fresh end-point tracker reading this tick */
 /* The (valid) theta/omega/tip_acc/strain of joint j are a sample held from an earlier
  * tick (the app holds the last sample over a lost sensor frame): the laws run on them, but the angle-difference
  * rate estimate and the observer's measurement update skip them; the next fresh
@@ -131,6 +136,7 @@ typedef struct {
     int32_t delta[CTL_MAX_MODES];           /* joint 0 modal amplitudes, m Q27 (simulation/estimator) */
     int32_t delta_dot[CTL_MAX_MODES];       /* m/s Q24 */
     uint32_t valid;                         /* CTL_IN_* bits */
+    int32_t tracker[3];                     /* end-point position (x*, y*, z*), m Q24 (cfine.h) */
 } ctl_inputs_t;
 
 /* Output flags (ctl_joint_out_t.flags). */
@@ -159,13 +165,25 @@ typedef struct {
     int32_t est_theta;                  /* observer estimate used this tick (after the
                                            measurement update), rad Q27 (theta if none) */
     int32_t est_omega;                  /* rad/s Q24 */
-    int32_t est_delta[CTL_MAX_MODES];   /* observer (or reference, INV_OL) deflection, m Q27 */
+    int32_t est_delta[CTL_MAX_MODES];   /* observer (or reference, INV_OL) deflection, m Q27
+                                           (COARSE_FINE: 0, its estimate is ctl_cf_out_t.x) */
     int32_t raw_cmd;                    /* law output before offset and limits */
 } ctl_joint_out_t;
+
+/* What the coarse/fine law did this tick (zero unless a joint is in COARSE_FINE). */
+typedef struct {
+    uint8_t phase;                      /* CF_PHASE_* */
+    uint8_t update;                     /* 1 on the ticks u and delta were computed */
+    uint32_t switch_tick;               /* coarse -> fine (valid when phase is fine) */
+    int32_t u[CF_AXES];                 /* held acceleration law, rad/s^2 Q20 */
+    int32_t delta[3];                   /* eq. 58 of the last update, m Q24 */
+    int32_t x[CF_AXES][CF_MAX_STATES];  /* estimate the last update used, raw (Q x_q) */
+} ctl_cf_out_t;
 
 typedef struct {
     ctl_joint_out_t j[CTL_MAX_JOINTS];
     uint32_t tick;                      /* the tick this output belongs to */
+    ctl_cf_out_t cf;
 } ctl_outputs_t;
 
 typedef struct {
@@ -189,6 +207,8 @@ typedef struct {
     ctl_joint_params_t joint[CTL_MAX_JOINTS];
     bool inv_enabled;                   /* inversion law on joint 0 (torque amplifier) */
     inversion_params_t inv;
+    bool cf_enabled;                    /* coarse/fine law (two joints, velocity amplifiers) */
+    cfine_params_t cf;
 } ctl_params_t;
 
 typedef struct {
@@ -231,6 +251,8 @@ typedef struct {
     bool configured;
     bool started;                       /* first step done */
     uint32_t tick;
+    cfine_t cf;
+    int32_t cf_w[CTL_MAX_JOINTS];       /* this tick's coarse/fine rate commands, Q24 */
 } ctl_t;
 
 /* Zero everything; the controller is IDLE and unconfigured (ctl_step gives 0). */
@@ -294,7 +316,8 @@ ctl_mode_t ctl_mode(const ctl_t *ctl, unsigned joint);
 
 /* sizeof of the public structs, for bindings that mirror them:
  * [ctl_t, ctl_params_t, ctl_inputs_t, ctl_outputs_t, inversion_params_t,
- *  observer_params_t, slew_params_t, accfb_params_t]. Returns the count written. */
+ *  observer_params_t, slew_params_t, accfb_params_t, inversion_t, observer_t, cfine_params_t,
+ *  cfine_t]. Returns the count written. */
 unsigned ctl_abi_sizes(uint32_t *out, unsigned n);
 
 #endif /* FLEXARM_CTL_H */

@@ -177,6 +177,9 @@ def test_replays_exercise_the_core(replays):
     assert (inv_ctl[:, 1] >> 8 & 0xFF).max() == 9 and np.ptp(inv_ctl[:, 0]) > (1 << 20)  # INV_CL torque
     fx = replays["fx"].expected[3]
     assert len(np.unique(fx[:, 4])) > 1000                                  # sin of random angles
+    cf = replays["nbs_coarse_fine"].expected[3]
+    assert set(np.unique(cf[:, 2] & 0xFF)) == {1, 2}                        # coarse, then fine (eq. 70)
+    assert np.ptp(cf[:, 0]) > (1 << 24) and np.ptp(cf[:, 3]) > (100 << 20)  # > 1 rad/s, u > 100 rad/s^2
 
 
 @pytest.mark.parametrize("name", recordings.NODES)

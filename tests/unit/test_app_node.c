@@ -35,11 +35,14 @@ static int32_t diag(node_t *n, uint16_t id)
 static void test_init_sets_filters(void **state)
 {
     (void)state;
-    /* sensors + 7 node requests (MOVE_AT_REQ too) + SYNC, COMMAND, HEARTBEAT (id clash) */
-    assert_int_equal(fake_hal_filter_count(), 11);
+    /* sensors + 7 node requests (MOVE_AT_REQ too) + SYNC, COMMAND, HEARTBEAT (id clash)
+     * + the NBS tracker */
+    assert_int_equal(fake_hal_filter_count(), 12);
     hal_can_frame_t f = tf_sensor(1, 0, 0, 0, 0);
     assert_true(fake_hal_rx_push(&f));
     f = tf_aux(2, 0, 0, 0);
+    assert_true(fake_hal_rx_push(&f));
+    f = tf_tracker(0, 0, 0, 0, 0);
     assert_true(fake_hal_rx_push(&f));
     f.id = 0x700; /* heartbeat of another node: filtered out */
     assert_false(fake_hal_rx_push(&f));
@@ -524,7 +527,7 @@ static void test_move_at_all_or_nothing(void **state)
 static void test_conversions(void **state)
 {
     (void)state;
-    node_inputs_t in = {{7200, -2000, 0}, {1000, -32766, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, 3};
+    node_inputs_t in = {{7200, -2000, 0}, {1000, -32766, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0}, 3};
     node_outputs_t out;
     node_step(&node_a, 0, &in, &out);
     /* 7200 counts of the 1800-line encoder = 2 pi rad; 2000 counts at 500 lines = 2 pi */
@@ -770,6 +773,57 @@ static void test_modal_frames_feed_joint_0_and_count_as_its_sample(void **state)
     assert_int_equal(node_a.sup.miss[0], 0);
 }
 
+/* One CAN-path tick with both joints' sensor frames and, when `with`, a tracker frame. */
+static void tf_tick_tracker(node_t *n, uint32_t k, bool with, uint8_t status, bool *complete)
+{
+    node_tick_begin(n, k);
+    for (unsigned j = 0; j < 2u; j++) {
+        hal_can_frame_t f = tf_sensor(j, k, enc0[j], acc0[j], 0);
+        tf_deliver(n, &f);
+    }
+    *complete = node_tick_complete(n);
+    if (with) {
+        hal_can_frame_t f = tf_tracker(k, (int16_t)(100 + k), -200, 3000, status);
+        tf_deliver(n, &f);
+        *complete = node_tick_complete(n);
+    }
+    node_tick_end(n);
+}
+
+static void test_tracker_frame_to_the_controller_input(void **state)
+{
+    (void)state;
+    bool complete;
+    uint32_t unknown = node_a.unknown_id;
+    /* not enabled: not read (counted unknown) and not waited for */
+    tf_tick_tracker(&node_a, 0, true, 0, &complete);
+    assert_true(complete);
+    assert_int_equal(node_a.unknown_id, unknown + 1u);
+    assert_true((node_a.in.valid & NODE_IN_TRACKER) == 0u);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_NODE_TRACKER_ENABLE, 1, NULL), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_PERIOD_TICKS, 2, NULL), PAR_OK);
+    /* tick 2 (a multiple of ctl.period_ticks): the tick waits for the tracker, then has it */
+    tf_tick_tracker(&node_a, 2, true, 0, &complete);
+    assert_true(complete);
+    assert_true((node_a.in.valid & NODE_IN_TRACKER) != 0u);
+    assert_int_equal(node_a.in.tracker[0], 102);
+    assert_int_equal(node_a.in.tracker[1], -200);
+    assert_int_equal(node_a.in.tracker[2], 3000);
+    /* tick 3: not expected, none sent: complete without it */
+    tf_tick_tracker(&node_a, 3, false, 0, &complete);
+    assert_true(complete);
+    assert_true((node_a.in.valid & NODE_IN_TRACKER) == 0u);
+    /* tick 4: a clipped reading is refused (value error), not waited for */
+    uint32_t bad = node_a.e2e.bad_value;
+    tf_tick_tracker(&node_a, 4, true, 1, &complete);
+    assert_true(complete);
+    assert_true((node_a.in.valid & NODE_IN_TRACKER) == 0u);
+    assert_int_equal(node_a.e2e.bad_value, bad + 1u);
+    /* tick 6 without the frame: the tick is not complete (it waits for it) */
+    tf_tick_tracker(&node_a, 6, false, 0, &complete);
+    assert_false(complete);
+}
+
 static void test_trace_fault_and_request_triggers(void **state)
 {
     (void)state;
@@ -927,6 +981,7 @@ int main(void)
         cmocka_unit_test_setup(test_conversions, setup),
         cmocka_unit_test_setup(test_trace_move_trigger_and_upload, setup),
         cmocka_unit_test_setup(test_trace_fault_and_request_triggers, setup),
+        cmocka_unit_test_setup(test_tracker_frame_to_the_controller_input, setup),
         cmocka_unit_test_setup(test_modal_frames_feed_joint_0_and_count_as_its_sample, setup),
         cmocka_unit_test_setup(test_trace_stream_records_past_its_length_and_uploads_while_recording, setup),
         cmocka_unit_test_setup(test_controller_refusals_change_nothing, setup),

@@ -512,7 +512,8 @@ static void test_every_mode_transition(void **state)
 {
     (void)state;
     for (int amp = 0; amp < 2; amp++) {
-        unsigned nmodes = amp == 1 ? CTL_MODE_COUNT : CTL_MODE_INV_OL;
+        /* the one-joint modes (COARSE_FINE is a two-joint law: test_cfine.c) */
+        unsigned nmodes = amp == 1 ? CTL_MODE_INV_CL + 1u : CTL_MODE_INV_OL;
         for (unsigned from = 1; from < nmodes; from++) {
             for (unsigned to = 0; to < nmodes; to++) {
                 if (to == from) {

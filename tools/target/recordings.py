@@ -327,6 +327,53 @@ def one_link_inversion_ctl_inputs(ticks=2500):
     return 8, cfg, rows
 
 
+# -- scenario 10: coarse/fine control of the NBS link (Lee et al.) ----------------------
+def cfine_words(design_raw):
+    """cfine_params_t of flexarm.design.nbs.CfDesign.raw() as the words of scen_cfine.h."""
+    w = [design_raw[k] for k in ("n_hat", "period_ticks", "theta_f", "phi_f", "l_plus_d", "uz_f_tip")]
+    for ax in design_raw["ax"]:
+        w += list(ax["x_q"]) + [ax[k] for k in ("phic_q", "gamc_q", "phif_q", "gamfu_q", "gamfd_q", "k_q", "rest_q")]
+        for row in ax["phic"]:
+            w += list(row)
+        w += list(ax["gamc"])
+        for row in ax["phif"]:
+            w += list(row)
+        for k in ("gamfu", "gamfd", "k", "rest"):
+            w += list(ax[k])
+        w += [ax["c_pd"], ax["d_pd"], ax["sw"]]
+    return w
+
+
+def nbs_coarse_fine_inputs(ticks=3000, case="fig6"):
+    """The paper's Fig. 6 arm under coarse/fine control at Delta t = 1 ms (the scenario of
+    `flexarm sim --plant nbs_link --controller coarse_fine --set plant.case=fig6`): the
+    controller (host build) closes the loop on sim_plant's nbs_link, the encoder angles and
+    tracker readings are recorded; the switch to fine control falls at ~0.67 s."""
+    from flexarm.experiments import scenario
+    sc = scenario.make_scenario("nbs_link", "coarse_fine", None, ticks / 1000.0, {"plant.case": case})
+    plant = sc.make_plant()
+    cpr = plant.config["encoder_cpr"]
+    vpv = plant.config["velocity_per_volt"]
+    cfg = [q(10.0 * vpv, 24)] + cfine_words(sc.ctl_config.cf.raw())
+    lib = ReplayLib()
+    lib.init(10, cfg)
+    rows = []
+    r = plant.sample()
+    for k in range(ticks):
+        theta = [q(r.encoder[j] * 2 * math.pi / cpr, 27) for j in range(2)]
+        valid = 0x11
+        trk = [0, 0, 0]
+        if r.tracker is not None:
+            trk = [int(v) << 13 for v in r.tracker]            # counts of 2^-11 m -> m Q24
+            valid |= 1 << 17                                    # CTL_IN_TRACKER
+        words = theta + trk + [valid]
+        rows.append(words)
+        out = lib.step(10, k, words, 11)
+        codes = [int(np.clip(round(out[j] / (1 << 24) / vpv / 10.0 * 32767), -32767, 32767)) for j in range(2)]
+        r = plant.advance(codes)
+    return 10, cfg, rows
+
+
 # -- scenario 9: one core operation per tick (cost breakdown for make bench) -------------
 COST_OPS = ("traj_eval cycloid", "traj_eval pulse", "shaper_step 2 modes ZV", "butter_step order 8",
             "shaper_reset (4096 history)", "accfb_filter + law")
@@ -347,9 +394,10 @@ SCENARIOS = {
     "two_link_composite": two_link_composite_inputs,
     "one_link_inversion": one_link_inversion_ctl_inputs,
     "core_costs": core_costs_inputs,
+    "nbs_coarse_fine": nbs_coarse_fine_inputs,
 }
 # the whole node_step per tick (supervisor, conversions, controller, trace): reported
 NODES = ("two_link_node", "one_link_node")
-CONTROLLERS = ("two_link_composite", "one_link_inversion")   # the budget applies to these
+CONTROLLERS = ("two_link_composite", "one_link_inversion", "nbs_coarse_fine")   # the budget applies to these
 # reported beside them: the signal core, the inversion law alone, the whole node_step
 COMPONENTS = ("two_link_signal", "one_link_inversion_cl", "one_link_inversion_ol")

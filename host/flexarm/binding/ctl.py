@@ -22,6 +22,9 @@ OBS_MAX_STATES = 2 * (OBS_MAX_MODES + 1)
 OBS_MAX_OUTPUTS = 3
 CTL_MAX_JOINTS = 2
 SLEW_MAX_MODES = 3
+CF_MAX_ELEMS = 4
+CF_MAX_STATES = 2 * (CF_MAX_ELEMS + 1)
+CF_AXES = 2
 
 STATUS = {0: "ok", -1: "arg", -2: "param", -3: "gamma", -4: "mode", -5: "state", -6: "move",
           -7: "singular", -8: "dependency", -9: "unstable"}
@@ -253,15 +256,45 @@ class JointParams(ctypes.Structure):
                 ("slew_enabled", c_bool), ("slew", SlewParams), ("obs_enabled", c_bool), ("obs", ObserverParams)]
 
 
+_CF_MAT = (c_i32 * CF_MAX_STATES) * CF_MAX_STATES
+_CF_VEC = c_i32 * CF_MAX_STATES
+
+
+class CfAxisParams(ctypes.Structure):
+    """cfine_axis_params_t (cfine.h)."""
+    _fields_ = [("x_q", c_u8 * CF_MAX_STATES), ("phic_q", c_u8), ("gamc_q", c_u8), ("phif_q", c_u8),
+                ("gamfu_q", c_u8), ("gamfd_q", c_u8), ("k_q", c_u8), ("rest_q", c_u8),
+                ("phic", _CF_MAT), ("gamc", _CF_VEC), ("phif", _CF_MAT), ("gamfu", _CF_VEC), ("gamfd", _CF_VEC),
+                ("k", _CF_VEC), ("rest", _CF_VEC), ("c_pd", c_i32), ("d_pd", c_i32), ("sw", c_i32)]
+
+
+class CfParams(ctypes.Structure):
+    """cfine_params_t (cfine.h)."""
+    _fields_ = [("n_hat", c_u8), ("period_ticks", c_u8), ("theta_f", c_i32), ("phi_f", c_i32),
+                ("l_plus_d", c_i32), ("uz_f_tip", c_i32), ("ax", CfAxisParams * CF_AXES)]
+
+
+def cf_params(design_raw, st=None):
+    """CfParams from flexarm.design.nbs.CfDesign.raw()."""
+    st = CfParams() if st is None else st
+    r = dict(design_raw)
+    axes = r.pop("ax")
+    fill_struct(st, r)
+    for a, ar in enumerate(axes):
+        fill_struct(st.ax[a], ar)
+    return st
+
+
 class CtlParams(ctypes.Structure):
     _fields_ = [("n_joints", c_u8), ("joint", JointParams * CTL_MAX_JOINTS), ("inv_enabled", c_bool),
-                ("inv", InversionParams)]
+                ("inv", InversionParams), ("cf_enabled", c_bool), ("cf", CfParams)]
 
 
 class CtlInputs(ctypes.Structure):
     _fields_ = [("theta", c_i32 * CTL_MAX_JOINTS), ("omega", c_i32 * CTL_MAX_JOINTS),
                 ("tip_acc", c_i32 * CTL_MAX_JOINTS), ("strain", c_i32 * CTL_MAX_JOINTS),
-                ("delta", c_i32 * INV_MAX_MODES), ("delta_dot", c_i32 * INV_MAX_MODES), ("valid", c_u32)]
+                ("delta", c_i32 * INV_MAX_MODES), ("delta_dot", c_i32 * INV_MAX_MODES), ("valid", c_u32),
+                ("tracker", c_i32 * 3)]
 
 
 class JointOut(ctypes.Structure):
@@ -271,8 +304,14 @@ class JointOut(ctypes.Structure):
                 ("est_omega", c_i32), ("est_delta", c_i32 * INV_MAX_MODES), ("raw_cmd", c_i32)]
 
 
+class CfOut(ctypes.Structure):
+    """ctl_cf_out_t (ctl.h)."""
+    _fields_ = [("phase", c_u8), ("update", c_u8), ("switch_tick", c_u32), ("u", c_i32 * CF_AXES),
+                ("delta", c_i32 * 3), ("x", (c_i32 * CF_MAX_STATES) * CF_AXES)]
+
+
 class CtlOutputs(ctypes.Structure):
-    _fields_ = [("j", JointOut * CTL_MAX_JOINTS), ("tick", c_u32)]
+    _fields_ = [("j", JointOut * CTL_MAX_JOINTS), ("tick", c_u32), ("cf", CfOut)]
 
 
 def in_theta(j):
@@ -292,6 +331,8 @@ def in_strain(j):
 
 
 IN_MODAL = 1 << 16
+IN_TRACKER = 1 << 17
+TRACKER_Q = 24   # m Q24 (cfine.h CF_LEN_Q)
 
 
 def in_held(j):
@@ -311,11 +352,11 @@ def check_abi():
     s = abi_sizes()
     mine = [None, ctypes.sizeof(CtlParams), ctypes.sizeof(CtlInputs), ctypes.sizeof(CtlOutputs),
             ctypes.sizeof(InversionParams), ctypes.sizeof(ObserverParams), ctypes.sizeof(SlewParams),
-            ctypes.sizeof(AccfbParams)]
+            ctypes.sizeof(AccfbParams), None, None, ctypes.sizeof(CfParams)]
     for i, m in enumerate(mine):
         if m is not None and m != s[i]:
             raise RuntimeError(f"ABI mismatch for struct #{i}: python {m}, C {s[i]}")
-    if max(s[0], s[8], s[9]) > _OPAQUE:
+    if max(s[0], s[8], s[9], s[11]) > _OPAQUE:
         raise RuntimeError("opaque buffer too small")
     return s
 
@@ -328,6 +369,9 @@ def ctl_params(config):
     p.inv_enabled = raw["inv_enabled"]
     if raw["inv_enabled"]:
         fill_struct(p.inv, raw["inv"])
+    p.cf_enabled = raw.get("cf_enabled", False)
+    if p.cf_enabled:
+        cf_params(raw["cf"], p.cf)
     for j, jr in enumerate(raw["joint"]):
         jp = p.joint[j]
         for key in ("amp", "out_limit", "rate_limit", "bumpless_ticks", "vel_filter_hz_q16", "fb_enabled",
@@ -403,7 +447,7 @@ class Controller:
             self.buf, tick, ctypes.byref(self.inputs), ctypes.byref(self.outputs))
 
     def set_inputs(self, theta=(), omega=None, tip_acc=None, strain=None, delta=None, delta_dot=None,
-                   held=()):
+                   held=(), tracker=None):
         """SI values; None = not valid. Lists per joint. held: joints whose values are a
         sample held from an earlier tick (CTL_IN_HELD, a lost frame)."""
         inp = self.inputs
@@ -428,6 +472,10 @@ class Controller:
             for i, v in enumerate(delta_dot):
                 inp.delta_dot[i] = q(v, 24)
             valid |= IN_MODAL
+        if tracker is not None:
+            for i, v in enumerate(tracker):
+                inp.tracker[i] = q(v, TRACKER_Q)
+            valid |= IN_TRACKER
         inp.valid = valid
 
     def step(self, tick, **inputs):
@@ -437,6 +485,18 @@ class Controller:
         if rc != 0:
             raise CtlError("ctl_step", rc)
         return self.decode()
+
+    def cf(self):
+        """The coarse/fine block's outputs of the last step (ctl_cf_out_t) in SI: phase (0 off,
+        1 coarse, 2 fine), update, switch_tick, u (rad/s^2), delta (m), x (per axis, SI with
+        the design's state formats)."""
+        o = self.outputs.cf
+        xq = [list(self.params.cf.ax[a].x_q) for a in range(CF_AXES)]
+        n = 2 * (self.params.cf.n_hat + 1)
+        return {"phase": o.phase, "update": o.update, "switch_tick": o.switch_tick,
+                "u": [core.from_q(o.u[a], 20) for a in range(CF_AXES)],
+                "delta": [core.from_q(o.delta[i], TRACKER_Q) for i in range(3)],
+                "x": [[o.x[a][i] / (1 << xq[a][i]) for i in range(n)] for a in range(CF_AXES)]}
 
     def decode(self):
         out = []

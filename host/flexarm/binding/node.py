@@ -31,12 +31,14 @@ class NodeLibraryMissing(FlexarmError, RuntimeError):
 
 MODES = 4            # node.h NODE_MODES
 IN_MODAL = 1 << 8    # node.h NODE_IN_MODAL
+IN_TRACKER = 1 << 9  # node.h NODE_IN_TRACKER
 
 
 class Inputs(ctypes.Structure):
     _fields_ = [("encoder", ctypes.c_int32 * JOINTS), ("accel", ctypes.c_int16 * JOINTS),
                 ("tach", ctypes.c_int16 * JOINTS), ("strain", ctypes.c_int16 * JOINTS),
                 ("modal_delta", ctypes.c_int32 * MODES), ("modal_rate", ctypes.c_int32 * MODES),
+                ("tracker", ctypes.c_int16 * 3),
                 ("valid", ctypes.c_uint32)]
 
 
@@ -135,10 +137,11 @@ class SilNode:
         L.node_init(self._p, node_id)
 
     # ---- per tick ----
-    def step(self, tick, encoder, accel, valid=None, tach=(0, 0, 0), strain=(0, 0, 0), modal=None):
+    def step(self, tick, encoder, accel, valid=None, tach=(0, 0, 0), strain=(0, 0, 0), modal=None, tracker=None):
         """node_step: raw sensors of tick k -> (dac codes [3], command flags). modal: joint
         0's modal state as the SENSOR_MODAL frames carry it, [(delta raw, rate raw), ...]
-        (sets NODE_IN_MODAL)."""
+        (sets NODE_IN_MODAL); tracker: the SENSOR_TRACKER counts (x, y, z) of this tick
+        (sets NODE_IN_TRACKER)."""
         inp = Inputs()
         for j in range(JOINTS):
             inp.encoder[j] = encoder[j] if j < len(encoder) else 0
@@ -150,6 +153,10 @@ class SilNode:
             for i, (d, r) in enumerate(modal[:MODES]):
                 inp.modal_delta[i], inp.modal_rate[i] = d, r
             inp.valid |= IN_MODAL
+        if tracker is not None:
+            for i in range(3):
+                inp.tracker[i] = int(tracker[i])
+            inp.valid |= IN_TRACKER
         out = Outputs()
         lib().node_step(self._p, tick, ctypes.byref(inp), ctypes.byref(out))
         return list(out.dac), out.flags

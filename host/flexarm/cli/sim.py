@@ -20,10 +20,11 @@ def add_scenario_arguments(p):
     """The scenario options, shared with `flexarm hil`."""
     p.add_argument("--plant", required=True, help=f"arm: {' | '.join(scenario.PLANTS)}")
     p.add_argument("--controller", required=True, help=f"controller: {' | '.join(scenario.CONTROLLERS)}")
-    p.add_argument("--move", required=True, metavar="DEG[,DEG]",
-                   help="slew per joint in degrees (two_link starts at theta2 = -forearm slew, ending extended)")
+    p.add_argument("--move", default=None, metavar="DEG[,DEG]",
+                   help="slew per joint in degrees (two_link starts at theta2 = -forearm slew, ending extended); "
+                        "required except for nbs_link, whose target is plant.target_*")
     p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="simulated seconds (default one_link 4, two_link 5)")
+                   help="simulated seconds (default one_link 4, two_link 5, nbs_link 8)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override plant.NAME (sim_plant config) or ctl.NAME (parameter table); repeatable")
     p.add_argument("--trace", metavar="CSV", help="write the per-tick trace (header: name [unit])")
@@ -47,8 +48,8 @@ def report(sc, trace, m, args, extra=None):
     if args.json:
         print_json(out)
     else:
-        print(f"{sc.plant} / {sc.controller} / move {','.join(f'{v:g}' for v in sc.move_deg)} deg, "
-              f"{sc.duration_s:g} s")
+        move = f"move {','.join(f'{v:g}' for v in sc.move_deg)} deg" if sc.move_deg else "to the plant's target"
+        print(f"{sc.plant} / {sc.controller} / {move}, {sc.duration_s:g} s")
         for k, v in m.items():
             print(f"  {k:24s} {'-' if v is None else (f'{v:.6g}' if isinstance(v, float) else v)}")
         if args.trace:

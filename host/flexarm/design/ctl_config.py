@@ -9,7 +9,7 @@ same configuration rounded to what the firmware holds, for the double twin
 from dataclasses import dataclass, field, replace
 
 MODES = ("idle", "hold", "pd", "pd_ff", "feedback", "shaped", "composite", "shaped_fb", "inversion_ol",
-         "inversion_cl")
+         "inversion_cl", "coarse_fine")
 MODE_ID = {name: i for i, name in enumerate(MODES)}
 PROFILES = {"step": 0, "cycloid": 1, "pulse": 2, "quintic": 3}
 AMPS = {"velocity": 0, "torque": 1}
@@ -88,12 +88,15 @@ class JointConfig:
 class CtlConfig:
     joints: list = field(default_factory=list)
     inversion: object = None         # flexarm.twins.inversion.InversionModel (joint 0)
+    cf: object = None                # flexarm.design.nbs.CfDesign (coarse/fine, two joints)
 
     def raw(self):
         return {"n_joints": len(self.joints), "joint": [j.raw() for j in self.joints],
                 "inv_enabled": self.inversion is not None,
-                "inv": self.inversion.raw() if self.inversion is not None else {}}
+                "inv": self.inversion.raw() if self.inversion is not None else {},
+                "cf_enabled": self.cf is not None, "cf": self.cf.raw() if self.cf is not None else {}}
 
     def quantized(self):
         return CtlConfig([j.quantized() for j in self.joints],
-                         self.inversion.quantized() if self.inversion is not None else None)
+                         self.inversion.quantized() if self.inversion is not None else None,
+                         self.cf.quantized() if self.cf is not None else None)

@@ -12,6 +12,9 @@ hy42   section 4.2: about 20 deg per link from (0, -10) deg, same direction; ind
        four-impulse shaper (both modes convolved) on both joints.
 dls5   De Luca-Siciliano section 5: 0 -> 90 deg in T = 2 s (cycloid), 4 s run, kp 2500,
        kv 100, torque amplifier, encoder 2^20 counts/rev.
+lee    Lee et al. (NBS), Figs. 6-12: coarse/fine control of the 3-D link, Figs. 6-10 at
+       Delta t = 1 ms and the sampling study (flexarm.experiments.lee; not in the default set:
+       about 10 minutes on two cores). `--out DIR` for its PNGs, `--jobs N`, `--only LABEL`.
 """
 import argparse
 import sys
@@ -96,11 +99,39 @@ def refusal(name, label):
     raise KeyError(label)
 
 
+def _lee(a):
+    from flexarm.experiments import lee
+    prog = None if a.json else (lambda label, m: print(f"  {label}: converged {m['converged']}, "
+                                                      f"t_s {m['settling_time_s']}", file=sys.stderr))
+    res = lee.run_study(jobs=a.jobs, out_dir=a.out, selection=a.only or None, progress=prog)
+    return res
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m flexarm.experiments", description=__doc__.splitlines()[0])
     ap.add_argument("names", nargs="*", default=list(EXPERIMENTS))
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--out", default=None, help="lee: directory for the PNGs (default build/experiments/lee)")
+    ap.add_argument("--jobs", type=int, default=2, help="lee: runs in parallel")
+    ap.add_argument("--only", action="append", default=[], metavar="LABEL", help="lee: only this run (repeatable)")
     a = ap.parse_args(argv)
+    unknown = [n for n in a.names if n not in EXPERIMENTS and n != "lee"]
+    if unknown:
+        print(f"unknown experiment {unknown[0]!r} (known: {', '.join(list(EXPERIMENTS) + ['lee'])})", file=sys.stderr)
+        return 2
+    if "lee" in a.names:
+        from flexarm.experiments import lee
+        res = _lee(a)
+        if a.json:
+            import json
+            print(json.dumps({"measured": {"lee": res}}, sort_keys=True, default=str))
+        else:
+            print("== lee")
+            for line in lee.table(res):
+                print("  " + line)
+        a.names = [n for n in a.names if n != "lee"]
+        if not a.names:
+            return 0
     result = {}
     for name in a.names:
         res = run_experiment(name)

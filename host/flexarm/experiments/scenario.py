@@ -59,8 +59,8 @@ from flexarm.design.ctl_config import CtlConfig, JointConfig
 from flexarm_protocol.cli import UsageError
 from flexarm_protocol.generated import TICK_HZ
 
-PLANTS = ("one_link", "two_link")
-CONTROLLERS = ("pd", "pd_ff", "feedback", "shaped", "composite", "inversion_ol", "inversion_cl")
+PLANTS = ("one_link", "two_link", "nbs_link")
+CONTROLLERS = ("pd", "pd_ff", "feedback", "shaped", "composite", "inversion_ol", "inversion_cl", "coarse_fine")
 PROFILES = ("step", "cycloid", "pulse", "quintic")
 
 # Hillsley-Yurkovich section 5.1/5.2: gains in the paper's units and its encoders.
@@ -89,7 +89,7 @@ GAMMA_MARGIN = 0.01
 # Plausibility limits (plausibility_params): margins over the physical bound.
 ENC_STEP_MARGIN = 4.0     # a link can back-drive its joint past the motor's no-load speed
 
-DEFAULT_DURATION_S = {"one_link": 4.0, "two_link": 5.0}
+DEFAULT_DURATION_S = {"one_link": 4.0, "two_link": 5.0, "nbs_link": 8.0}
 EXTRA_CTL_KEYS = ("ctl.eta", "ctl.gamma_margin", "ctl.shaper_per_joint")
 SHAPER_ALL_MODES = 7      # shaper.modes: every configured mode, convolved (section 5.2)
 # Plant keys that are "the real arm differs from the model": the controller's model
@@ -219,6 +219,13 @@ def make_scenario(plant, controller, move, duration_s=None, sets=None):
         raise UsageError(f"--plant {plant!r}: must be one of {', '.join(PLANTS)}")
     if controller not in CONTROLLERS:
         raise UsageError(f"--controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
+    if (plant == "nbs_link") != (controller == "coarse_fine"):
+        raise UsageError(f"--controller {controller}: the NBS link runs coarse_fine, and coarse_fine is for nbs_link")
+    if plant == "nbs_link":
+        from flexarm.experiments.nbs_scenario import make_nbs_scenario
+        return make_nbs_scenario(move, duration_s, sets)
+    if move is None:
+        raise UsageError(f"--move DEG[,DEG] is required for the {plant} plant")
     joints = 1 if plant == "one_link" else 2
     move_deg = parse_move(move, joints) if not isinstance(move, (tuple, list)) else tuple(float(v) for v in move)
     if len(move_deg) != joints:

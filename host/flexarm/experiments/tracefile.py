@@ -114,7 +114,17 @@ class TraceRecorder:
                 name = f"{key}{j + 1}"
                 cols.append((name, unit))
                 data[name] = np.array([r[idx][j] for r in self.rows], dtype=np.int64)
-        if self.plant.name == "two_link":
+        if self.plant.name == "nbs_link":
+            for c in ("tip_x", "tip_y", "tip_z", "tip_uy", "tip_uz", "delta_y", "delta_z"):
+                cols.append((c, "m"))
+                data[c] = by[c]
+            for c in ("theta1_tip", "theta2_tip"):   # eqs. 94-95
+                cols.append((c, "deg"))
+                data[c] = by[c] * DEG
+            for c in ("tau1", "tau2"):
+                cols.append((c, "N m"))
+                data[c] = by[c]
+        elif self.plant.name == "two_link":
             for c in ("elbow_x", "elbow_y", "tip_x", "tip_y"):
                 cols.append((c, "m"))
                 data[c] = by[c]

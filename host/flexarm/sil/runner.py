@@ -92,6 +92,9 @@ class SilRun:
         sc, plant, ctl = self.sc, self.plant, self.ctl
         n = plant.joint_count
         inp, out = ctl.inputs, ctl.outputs
+        cf = sc.ctl_config.cf is not None
+        cf_log = []
+        diverge = sc.meta.get("diverge_m")   # stop a run whose tip deflection passes this (m)
         step = ctl.step_raw
         valid_base = 0
         for j in range(n):
@@ -111,6 +114,11 @@ class SilRun:
             valid = valid_base
             if sc.use_modal_state:
                 valid |= self._modal(inp)
+            trk = getattr(r, "tracker", None)
+            if trk is not None:   # the node's edge: counts of 2^-11 m -> m Q24 (exact)
+                for i in range(3):
+                    inp.tracker[i] = int(trk[i]) << (core_ctl.TRACKER_Q - TRACKER_LSB_BITS)
+                valid |= core_ctl.IN_TRACKER
             inp.valid = valid
             rc = step(k)
             if rc != 0:
@@ -118,10 +126,50 @@ class SilRun:
             dac = [self.edges[j].dac(out.j[j].cmd) for j in range(n)]
             ref = [out.j[j].theta_ref / (1 << 27) for j in range(n)]
             self.recorder.record(r, dac, ref)
+            if diverge is not None and k % 100 == 0 and _diverged(plant, diverge):
+                self.recorder.meta["diverged_at_s"] = k * plant.dt
+                if cf:
+                    o = out.cf
+                    cf_log.append((o.phase, o.update, o.u[0], o.u[1], out.j[0].est_theta, out.j[1].est_theta,
+                                   out.j[0].cmd, out.j[1].cmd))
+                break
+            if cf:
+                o = out.cf
+                cf_log.append((o.phase, o.update, o.u[0], o.u[1], out.j[0].est_theta, out.j[1].est_theta,
+                               out.j[0].cmd, out.j[1].cmd))
             plant.advance(dac)
             if progress is not None and k % 500 == 0:
                 progress(k, sc.ticks)
-        return self.recorder.trace()
+        trace = self.recorder.trace()
+        if cf:
+            add_cf_columns(trace, cf_log)
+        return trace
+
+
+def _diverged(plant, limit):
+    row = plant.trace.rows[-1]
+    cols = plant.TRACE_COLUMNS
+    vals = [row[cols.index(c)] for c in ("tip_uy", "tip_uz") if c in cols]
+    return any(not (abs(v) < limit) for v in vals)
+
+
+TRACKER_LSB_BITS = 11   # SENSOR_TRACKER: counts of 2^-11 m (protocol/flexarm.dbc)
+CF_COLUMNS = (("cf_phase", "1", 1.0), ("cf_update", "1", 1.0), ("u1", "rad/s^2", 2.0 ** -20),
+              ("u2", "rad/s^2", 2.0 ** -20), ("est_theta1", "deg", 2.0 ** -27 * 180 / 3.141592653589793),
+              ("est_theta2", "deg", 2.0 ** -27 * 180 / 3.141592653589793), ("cmd1", "rad/s", 2.0 ** -24),
+              ("cmd2", "rad/s", 2.0 ** -24))
+
+
+def add_cf_columns(trace, rows):
+    """The coarse/fine block's per-tick outputs as trace columns: phase (0 off, 1 coarse, 2
+    fine), update ticks, the held accelerations u, the estimated joint angles, the rate commands."""
+    import numpy as np
+    arr = np.array(rows, dtype=float).reshape(len(rows), len(CF_COLUMNS))
+    for i, (name, unit, scale) in enumerate(CF_COLUMNS):
+        trace.columns.append((name, unit))
+        trace.data[name] = arr[:, i] * scale
+    fine = np.nonzero(arr[:, 0] == 2)[0]
+    trace.meta["switch_tick"] = int(trace["tick"][fine[0]]) if len(fine) else None
 
 
 class NodeRun:
@@ -137,6 +185,13 @@ class NodeRun:
         n = self.plant.joint_count
         for j in range(n):
             self._set(f"ctl.mode.j{j + 1}", "idle")
+        words = getattr(scenario, "cf_words", None)
+        if words:   # the coarse/fine design block (node_ctl.h), before cf.enable
+            from flexarm.design.nbs import WORDS_BASE_ID
+            for i, w in enumerate(words):
+                st, _ = node.param_op("set", WORDS_BASE_ID + i, w)
+                if st != 0:
+                    raise RuntimeError(f"node refused design word {i} (status {st})")
         for name, value in scenario.node_params.items():
             if not name.startswith("ctl.mode."):
                 self._set(name, value)
@@ -157,7 +212,7 @@ class NodeRun:
             if sc.use_modal_state:   # what the plant node's SENSOR_MODAL frames carry
                 modal = [(d, v) for d, v, _sat in ModalSensor.counts(*plant.modal_state())]
             dac, flags = node.step(k, list(r.encoder) + [0] * (3 - n), list(r.accel) + [0] * (3 - n), valid,
-                                   modal=modal)
+                                   modal=modal, tracker=getattr(r, "tracker", None))
             codes = [0 if (flags >> (j + 1)) & 1 else dac[j] for j in range(n)]
             ref = [node.signal(16 * j + self.SIG_REFERENCE) / (1 << 27) for j in range(n)]
             self.recorder.record(r, codes, ref)
@@ -167,7 +222,9 @@ class NodeRun:
                     if st != 0:
                         raise RuntimeError(f"node refused mode {mode} for joint {j} (status {st})")
                 # synchronised start at move_tick (MOVE_AT_REQ + staged moves), as `flexarm hil` does
-                st, _ = node.move_at(sum(1 << mv.joint for mv in sc.moves), sc.move_tick)
+                st = 0
+                if sc.moves:
+                    st, _ = node.move_at(sum(1 << mv.joint for mv in sc.moves), sc.move_tick)
                 if st != 0:
                     raise RuntimeError(f"node refused the start at tick {sc.move_tick} (status {st})")
                 for mv in sc.moves:

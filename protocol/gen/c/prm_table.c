@@ -9,6 +9,7 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0005u, 1u, 3u, 0u, 0, -1, 0}, /* node.schema_crc */
     {0x0006u, 1u, 3u, 0u, 0, 65535, 1}, /* node.protocol_version */
     {0x0007u, 2u, 4u, 0u, 0, 1, 0}, /* node.modal_enable */
+    {0x0008u, 2u, 4u, 0u, 0, 1, 0}, /* node.tracker_enable */
     {0x0100u, 1u, 0u, 0u, 1, 100, 3}, /* sup.miss_limit */
     {0x0101u, 1u, 0u, 0u, 1, 7, 2}, /* sup.max_delta_counter */
     {0x0102u, 1u, 0u, 0u, 1, 1000000, 56}, /* sup.enc_step_max */
@@ -43,9 +44,9 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0340u, 0u, 0u, 24u, -1677722, 1677722, 5120}, /* conv.tach_per_count.j1 */
     {0x0341u, 0u, 0u, 24u, -1677722, 1677722, 5120}, /* conv.tach_per_count.j2 */
     {0x0342u, 0u, 0u, 24u, -1677722, 1677722, 5120}, /* conv.tach_per_count.j3 */
-    {0x0400u, 3u, 12u, 0u, 0, 9, 1}, /* ctl.mode.j1 */
-    {0x0401u, 3u, 12u, 0u, 0, 9, 1}, /* ctl.mode.j2 */
-    {0x0402u, 3u, 12u, 0u, 0, 9, 1}, /* ctl.mode.j3 */
+    {0x0400u, 3u, 12u, 0u, 0, 10, 1}, /* ctl.mode.j1 */
+    {0x0401u, 3u, 12u, 0u, 0, 10, 1}, /* ctl.mode.j2 */
+    {0x0402u, 3u, 12u, 0u, 0, 10, 1}, /* ctl.mode.j3 */
     {0x0410u, 0u, 12u, 16u, 0, 1966080000, 1310720}, /* ctl.kp.j1 */
     {0x0411u, 0u, 12u, 16u, 0, 1966080000, 1310720}, /* ctl.kp.j2 */
     {0x0412u, 0u, 12u, 16u, 0, 1966080000, 1310720}, /* ctl.kp.j3 */
@@ -88,6 +89,22 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x04E0u, 0u, 0u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j1 */
     {0x04E1u, 0u, 0u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j2 */
     {0x04E2u, 0u, 0u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j3 */
+    {0x04F0u, 1u, 12u, 0u, 1, 20, 1}, /* ctl.period_ticks */
+    {0x04F1u, 1u, 12u, 0u, 1, 4, 4}, /* ctl.n_hat */
+    {0x04F2u, 0u, 12u, 16u, 655, 65536000, 1638400}, /* ctl.cf_lambda0 */
+    {0x04F3u, 0u, 12u, 16u, 655, 65536000, 1720320}, /* ctl.cf_gamma0 */
+    {0x04F4u, 0u, 12u, 16u, 0, 6553600, 262144}, /* ctl.cf_xi */
+    {0x04F5u, 0u, 12u, 16u, 0, 6553600, 262144}, /* ctl.cf_zeta */
+    {0x04F6u, 0u, 12u, 16u, 66, 262144000, 2621440}, /* ctl.cf_c.j1 */
+    {0x04F7u, 0u, 12u, 16u, 66, 262144000, 2621440}, /* ctl.cf_c.j2 */
+    {0x04F8u, 0u, 12u, 16u, 66, 262144000, 2621440}, /* ctl.cf_c.j3 */
+    {0x04F9u, 0u, 12u, 16u, 66, 262144000, 2621440}, /* ctl.cf_d.j1 */
+    {0x04FAu, 0u, 12u, 16u, 66, 262144000, 2621440}, /* ctl.cf_d.j2 */
+    {0x04FBu, 0u, 12u, 16u, 66, 262144000, 2621440}, /* ctl.cf_d.j3 */
+    {0x04FCu, 0u, 12u, 16u, 0, 5898240, 327680}, /* ctl.cf_switch_deg.j1 */
+    {0x04FDu, 0u, 12u, 16u, 0, 5898240, 327680}, /* ctl.cf_switch_deg.j2 */
+    {0x04FEu, 0u, 12u, 16u, 0, 5898240, 327680}, /* ctl.cf_switch_deg.j3 */
+    {0x04FFu, 2u, 14u, 0u, 0, 1, 0}, /* cf.enable */
     {0x0500u, 3u, 12u, 0u, 0, 2, 0}, /* shaper.type */
     {0x0501u, 1u, 12u, 0u, 2, 16, 2}, /* shaper.impulses */
     {0x0502u, 0u, 12u, 16u, 0, 16384000, 70124}, /* shaper.f1_hz */

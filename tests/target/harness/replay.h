@@ -21,7 +21,7 @@
 #define REPLAY_OUT_MAGIC 0x4F525846u
 #define REPLAY_VERSION   1u
 #define REPLAY_MAX_WORDS 64u     /* per tick, in and out */
-#define REPLAY_MAX_CFG   256u
+#define REPLAY_MAX_CFG   1024u
 
 typedef struct {
     uint32_t id;

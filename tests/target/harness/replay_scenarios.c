@@ -1,4 +1,5 @@
 #include "replay.h"
+#include "scen_cfine.h"
 #include "scen_costs.h"
 #include "scen_ctl.h"
 #include "scen_fx.h"
@@ -16,6 +17,7 @@ static const replay_scenario_t *const replay_table[] = {
     &scen_ctl_two_link,
     &scen_ctl_one_link,
     &scen_costs,
+    &scen_cfine,
 };
 
 const replay_scenario_t *replay_find(uint32_t id)

@@ -45,6 +45,19 @@ hal_can_frame_t tf_modal(unsigned mode, uint32_t counter, int32_t delta, int32_t
     return tf_frame(id, d, 8);
 }
 
+hal_can_frame_t tf_tracker(uint32_t counter, int16_t x, int16_t y, int16_t z, uint8_t status)
+{
+    struct flexarm_sensor_tracker_t m = {0};
+    m.status = status;
+    m.x = x;
+    m.y = y;
+    m.z = z;
+    uint8_t d[8];
+    (void)flexarm_sensor_tracker_pack(d, &m, sizeof d);
+    e2e_protect(FLEXARM_SENSOR_TRACKER_FRAME_ID, d, 8, counter);
+    return tf_frame(FLEXARM_SENSOR_TRACKER_FRAME_ID, d, 8);
+}
+
 hal_can_frame_t tf_param_req(const node_t *n, uint8_t op, uint8_t seq, uint16_t id, int32_t value)
 {
     struct flexarm_param_req_t m = {op, seq, id, value};

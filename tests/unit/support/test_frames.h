@@ -14,6 +14,8 @@ hal_can_frame_t tf_sensor(unsigned joint, uint32_t counter, int32_t enc, int16_t
 hal_can_frame_t tf_aux(unsigned joint, uint32_t counter, int16_t tach, int16_t strain);
 /* SENSOR_MODAL_M<mode>: delta m Q27, rate m/s Q24 (24-bit fields), status bit0 saturated. */
 hal_can_frame_t tf_modal(unsigned mode, uint32_t counter, int32_t delta, int32_t rate, uint8_t status);
+/* SENSOR_TRACKER of SYNC counter `counter`: X, Y, Z counts of 2^-11 m, Status (bit0 clipped). */
+hal_can_frame_t tf_tracker(uint32_t counter, int16_t x, int16_t y, int16_t z, uint8_t status);
 hal_can_frame_t tf_param_req(const node_t *n, uint8_t op, uint8_t seq, uint16_t id, int32_t value);
 hal_can_frame_t tf_move_req(const node_t *n, uint8_t joint, uint8_t seq, int32_t target_q27, uint16_t ms);
 hal_can_frame_t tf_mode_req(const node_t *n, uint8_t joint, uint8_t seq, uint8_t mode);

@@ -1,0 +1,338 @@
+/* cfine.c - coarse/fine control of the NBS link (Lee et al. eqs. 58, 65-70, 84-87); contract in cfine.h. */
+#include "cfine.h"
+
+#include "ctl_status.h"
+#include "fx.h"
+#include "fx_signals.h"
+
+#include <stddef.h>
+
+#define CF_ENTRY_MAX ((int32_t)1 << CF_ENTRY_BITS)
+/* w (rad/s Q24) = w_acc (Q20 rad/s^2 summed per tick) * 16 / FXS_TICK_HZ
+ *               = w_acc * CF_W_MUL / 2^30, CF_W_MUL = round(2^34 / FXS_TICK_HZ) */
+#define CF_W_MUL ((int64_t)((((int64_t)1 << 35) / FXS_TICK_HZ + 1) / 2))
+#define CF_WACC_MAX ((int64_t)INT32_MAX * FXS_TICK_HZ / 16)
+
+static bool cf_entries_ok(const int32_t *v, unsigned n)
+{
+    for (unsigned i = 0; i < n; i++) {
+        if (v[i] >= CF_ENTRY_MAX || v[i] <= -CF_ENTRY_MAX) {
+            return false;
+        }
+    }
+    return true;
+}
+
+static bool cf_axis_ok(const cfine_axis_params_t *a, unsigned n)
+{
+    if (a->phic_q > 30u || a->gamc_q > 30u || a->phif_q > 30u || a->gamfu_q > 30u || a->gamfd_q > 30u ||
+        a->k_q > 30u || a->rest_q > 30u) {
+        return false;
+    }
+    for (unsigned i = 0; i < n; i++) {
+        if (a->x_q[i] > 30u || !cf_entries_ok(a->phic[i], n) || !cf_entries_ok(a->phif[i], n)) {
+            return false;
+        }
+    }
+    if (!cf_entries_ok(a->gamc, n) || !cf_entries_ok(a->gamfu, n) || !cf_entries_ok(a->gamfd, n) ||
+        !cf_entries_ok(a->k, n) || !cf_entries_ok(a->rest, n)) {
+        return false;
+    }
+    return a->c_pd >= 0 && a->c_pd < CF_ENTRY_MAX && a->d_pd >= 0 && a->d_pd < CF_ENTRY_MAX && a->sw >= 0;
+}
+
+/* round(x / 2^s), ties toward +inf, as fx_rshift_round64 (s in 1..30, |x| < 2^62 here:
+ * the sums below cannot come near the int64 limit), in one 64-bit shift */
+static inline int64_t cf_round(int64_t x, unsigned s)
+{
+    return s == 0u ? x : (x + ((int64_t)1 << (s - 1u))) >> s;
+}
+
+/* m . x over all CF_MAX_STATES entries (the unused ones are zero, cfine_configure),
+ * straight-line: the tick's inner product (entries < 2^28: each product < 2^59) */
+static inline int64_t cf_dot(const int32_t *m, const int32_t *x)
+{
+    return (int64_t)m[0] * x[0] + (int64_t)m[1] * x[1] + (int64_t)m[2] * x[2] + (int64_t)m[3] * x[3] +
+           (int64_t)m[4] * x[4] + (int64_t)m[5] * x[5] + (int64_t)m[6] * x[6] + (int64_t)m[7] * x[7] +
+           (int64_t)m[8] * x[8] + (int64_t)m[9] * x[9];
+}
+
+/* y = (M x) >> q per row, rounded */
+static void cf_matvec(const int32_t m[CF_MAX_STATES][CF_MAX_STATES], unsigned q, const int32_t *x, int64_t *y)
+{
+    for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+        y[i] = cf_round(cf_dot(m[i], x), q);
+    }
+}
+
+static void cf_axis_pad(cfine_axis_params_t *a, unsigned n)
+{
+    for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+        for (unsigned j = 0; j < CF_MAX_STATES; j++) {
+            if (i >= n || j >= n) {
+                a->phic[i][j] = 0;
+                a->phif[i][j] = 0;
+            }
+        }
+        if (i >= n) {
+            a->gamc[i] = a->gamfu[i] = a->gamfd[i] = a->k[i] = a->rest[i] = 0;
+            a->x_q[i] = 0;
+        }
+    }
+}
+
+/* the fine observer's error dynamics e <- Phi_f e decay (cfine.h) */
+static bool cf_error_decays(const cfine_axis_params_t *a, unsigned n, unsigned period)
+{
+    const int32_t start = 1 << 20, limit = 1 << 30;
+    const uint32_t steps = CF_CHECK_TICKS / period;
+    const uint32_t half = steps / 2u, win = steps / 8u;
+    int32_t e[CF_MAX_STATES] = {0};
+    int64_t t[CF_MAX_STATES];
+    int32_t peak1 = 0, peak2 = 0;
+    for (unsigned i = 0; i < n; i++) {
+        e[i] = start;
+    }
+    for (uint32_t k = 0; k < steps; k++) {
+        cf_matvec(a->phif, a->phif_q, e, t);
+        for (unsigned i = 0; i < n; i++) {
+            e[i] = fx_sat32(t[i]);
+            int32_t m = fx_abs_sat(e[i]);
+            if (m >= limit) {
+                return false;
+            }
+            if (k >= half - win && k < half && m > peak1) {
+                peak1 = m;
+            }
+            if (k >= steps - win && m > peak2) {
+                peak2 = m;
+            }
+        }
+    }
+    return peak2 <= (start >> 10) || peak2 < peak1 / 2;
+}
+
+/* every check of cfine_configure; on success the padded copy is in *pz */
+static int cf_check(const cfine_params_t *p, cfine_params_t *pz)
+{
+    if (p->n_hat < 1u || p->n_hat > CF_MAX_ELEMS || p->period_ticks < 1u || p->period_ticks > CF_MAX_PERIOD) {
+        return CTL_ERR_PARAM;
+    }
+    unsigned n = 2u * ((unsigned)p->n_hat + 1u);
+    for (unsigned a = 0; a < CF_AXES; a++) {
+        if (!cf_axis_ok(&p->ax[a], n)) {
+            return CTL_ERR_PARAM;
+        }
+    }
+    *pz = *p;
+    for (unsigned a = 0; a < CF_AXES; a++) {
+        cf_axis_pad(&pz->ax[a], n); /* entries beyond the n states: zero (cf_dot runs over all) */
+        if (!cf_error_decays(&pz->ax[a], n, p->period_ticks)) {
+            return CTL_ERR_UNSTABLE;
+        }
+    }
+    return CTL_OK;
+}
+
+/* the padded copy a check builds: module static (~2 kB not on the stack; the checks are
+ * not reentrant, as the shaper's design workspace) */
+static cfine_params_t cf_scratch;
+
+int cfine_check(const cfine_params_t *p)
+{
+    return p == NULL ? CTL_ERR_ARG : cf_check(p, &cf_scratch);
+}
+
+int cfine_configure(cfine_t *c, const cfine_params_t *p)
+{
+    if (c == NULL || p == NULL) {
+        return CTL_ERR_ARG;
+    }
+    int rc = cf_check(p, &cf_scratch);
+    if (rc != CTL_OK) {
+        return rc;
+    }
+    unsigned n = 2u * ((unsigned)p->n_hat + 1u);
+    c->p = cf_scratch;
+    c->n = (uint8_t)n;
+    /* (Q^f)^T of eq. 2 at (theta^f, phi^f): rows = columns of Q^f */
+    int32_t st = fx_sin_q30(p->theta_f), ct = fx_cos_q30(p->theta_f);
+    int32_t sp = fx_sin_q30(p->phi_f), cp = fx_cos_q30(p->phi_f);
+    c->qf[0][0] = fx_mul_q(sp, ct, 30u);
+    c->qf[0][1] = fx_mul_q(sp, st, 30u);
+    c->qf[0][2] = cp;
+    c->qf[1][0] = fx_neg_sat(st);
+    c->qf[1][1] = ct;
+    c->qf[1][2] = 0;
+    c->qf[2][0] = fx_neg_sat(fx_mul_q(cp, ct, 30u));
+    c->qf[2][1] = fx_neg_sat(fx_mul_q(cp, st, 30u));
+    c->qf[2][2] = sp;
+    c->configured = true;
+    cfine_stop(c);
+    return CTL_OK;
+}
+
+void cfine_stop(cfine_t *c)
+{
+    c->phase = CF_PHASE_OFF;
+    c->have_tracker = false;
+    for (unsigned a = 0; a < CF_AXES; a++) {
+        c->u[a] = 0;
+        c->w_acc[a] = 0;
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            c->x[a][i] = 0;
+            c->x_used[a][i] = 0;
+        }
+    }
+    for (unsigned i = 0; i < 3u; i++) {
+        c->tracker[i] = 0;
+        c->delta[i] = 0;
+    }
+}
+
+void cfine_start(cfine_t *c, uint32_t tick, const int32_t theta[CF_AXES], const int32_t w0[CF_AXES])
+{
+    if (c == NULL || !c->configured) {
+        return;
+    }
+    const int32_t fin[CF_AXES] = {c->p.theta_f, c->p.phi_f};
+    unsigned nh = c->p.n_hat;
+    for (unsigned a = 0; a < CF_AXES; a++) {
+        const cfine_axis_params_t *ap = &c->p.ax[a];
+        int32_t off = fx_sub_sat(theta[a], fin[a]); /* theta'_0 of eq. 39, Q27 */
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            c->x[a][i] = fx_sat32(cf_round((int64_t)ap->rest[i] * off, ap->rest_q));
+            c->x_used[a][i] = 0; /* the first update (this tick) sets it */
+        }
+        c->x[a][2u * nh + 1u] = fx_q_convert(w0[a], FXS_ANG_VEL_Q, ap->x_q[2u * nh + 1u]);
+        /* w = w_acc * 16 / FXS_TICK_HZ: w_acc = w0 * FXS_TICK_HZ / 16 */
+        c->w_acc[a] = ((int64_t)w0[a] * FXS_TICK_HZ + 8) >> 4;
+        c->u[a] = 0;
+    }
+    for (unsigned i = 0; i < 3u; i++) {
+        c->tracker[i] = 0;
+        c->delta[i] = 0;
+    }
+    c->have_tracker = false;
+    c->start_tick = tick;
+    c->phase = CF_PHASE_COARSE;
+}
+
+/* eq. 58 from the held tracker reading: delta = (Q^f)^T x* - [l + d, 0, U_z^f(n)] */
+static void cf_delta(cfine_t *c)
+{
+    const int32_t off[3] = {c->p.l_plus_d, 0, c->p.uz_f_tip};
+    for (unsigned i = 0; i < 3u; i++) {
+        int64_t acc = 0;
+        for (unsigned j = 0; j < 3u; j++) {
+            acc += (int64_t)c->qf[i][j] * c->tracker[j];
+        }
+        c->delta[i] = fx_sat32(fx_rshift_round64(acc, 30u) - off[i]);
+    }
+}
+
+/* eq. 70: |theta_hat - theta^f| <= theta^e and |phi_hat - phi^f| <= phi^e */
+static bool cf_switch_ready(const cfine_t *c)
+{
+    unsigned idx = c->p.n_hat;
+    for (unsigned a = 0; a < CF_AXES; a++) {
+        int32_t off = fx_q_convert(c->x[a][idx], c->p.ax[a].x_q[idx], FXS_ANGLE_Q);
+        if (fx_abs_sat(off) > c->p.ax[a].sw) {
+            return false;
+        }
+    }
+    return c->have_tracker;
+}
+
+/* one axis at an update tick: the law of the phase (u held to the next update) and the
+ * observer's step over Delta t; the estimate used stays in x_used (double buffer) */
+static void cf_axis_update(cfine_t *c, unsigned a, int32_t delta)
+{
+    const cfine_axis_params_t *ap = &c->p.ax[a];
+    unsigned nh = c->p.n_hat;
+    int32_t *x = c->x[a];
+    int32_t *xu = c->x_used[a];
+    int64_t y[CF_MAX_STATES];
+    int32_t u;
+    for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+        xu[i] = x[i];
+    }
+    if (c->phase == CF_PHASE_FINE) {
+        u = fx_sat32(-cf_round(cf_dot(ap->k, xu), ap->k_q)); /* eq. 66: u = -C alpha_hat */
+        cf_matvec(ap->phif, ap->phif_q, xu, y);                /* eq. 85 over Delta t, u and delta held (86-87) */
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            int64_t v = y[i] + cf_round((int64_t)ap->gamfu[i] * u, ap->gamfu_q) +
+                        cf_round((int64_t)ap->gamfd[i] * delta, ap->gamfd_q);
+            x[i] = fx_sat32(v);
+        }
+    } else {
+        /* eqs. 68-69: u = c (theta^f - theta_hat) - d theta_hat_dot, c, d Q16 */
+        int32_t th = fx_q_convert(xu[nh], ap->x_q[nh], FXS_ANGLE_Q);
+        int32_t thd = fx_q_convert(xu[2u * nh + 1u], ap->x_q[2u * nh + 1u], FXS_ANG_VEL_Q);
+        int64_t s = (int64_t)ap->c_pd * th + (int64_t)ap->d_pd * thd * 8; /* Q43 */
+        u = fx_sat32(-fx_rshift_round64(s, 23u));
+        cf_matvec(ap->phic, ap->phic_q, xu, y);                /* eq. 67 without N-hat over Delta t */
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            x[i] = fx_sat32(y[i] + cf_round((int64_t)ap->gamc[i] * u, ap->gamc_q));
+        }
+    }
+    c->u[a] = u;
+}
+
+int cfine_step(cfine_t *c, uint32_t tick, const int32_t tracker[3], bool tracker_valid, int32_t w_out[CF_AXES])
+{
+    if (c == NULL || c->phase == CF_PHASE_OFF) {
+        return CF_PHASE_OFF;
+    }
+    if (tracker_valid && tracker != NULL) {
+        for (unsigned i = 0; i < 3u; i++) {
+            c->tracker[i] = tracker[i];
+        }
+        c->have_tracker = true;
+    }
+    if (tick % c->p.period_ticks == 0u) { /* the update ticks: multiples of Delta t (the tracker's schedule) */
+        if (c->have_tracker) {
+            cf_delta(c);
+        }
+        if (c->phase == CF_PHASE_COARSE && cf_switch_ready(c)) {
+            c->phase = CF_PHASE_FINE; /* eq. 70 */
+            c->switch_tick = tick;
+        }
+        cf_axis_update(c, 0u, c->delta[1]); /* theta axis: delta_y (eq. 59) */
+        cf_axis_update(c, 1u, c->delta[2]); /* phi axis: delta_z (eq. 60) */
+    }
+    for (unsigned a = 0; a < CF_AXES; a++) {
+        int64_t s = c->w_acc[a] + c->u[a]; /* w(k) = w(k-1) + u dt */
+        s = s > CF_WACC_MAX ? CF_WACC_MAX : (s < -CF_WACC_MAX ? -CF_WACC_MAX : s);
+        c->w_acc[a] = s;
+        w_out[a] = fx_sat32(fx_rshift_round64(s * CF_W_MUL, 30u));
+    }
+    return c->phase;
+}
+
+int32_t cfine_est_angle(const cfine_t *c, unsigned axis)
+{
+    if (axis >= CF_AXES) {
+        return 0;
+    }
+    unsigned idx = c->p.n_hat;
+    int32_t off = fx_q_convert(c->x_used[axis][idx], c->p.ax[axis].x_q[idx], FXS_ANGLE_Q);
+    return fx_add_sat(axis == 0u ? c->p.theta_f : c->p.phi_f, off);
+}
+
+int32_t cfine_est_rate(const cfine_t *c, unsigned axis)
+{
+    if (axis >= CF_AXES) {
+        return 0;
+    }
+    unsigned idx = 2u * c->p.n_hat + 1u;
+    return fx_q_convert(c->x_used[axis][idx], c->p.ax[axis].x_q[idx], FXS_ANG_VEL_Q);
+}
+
+int32_t cfine_est_deflection(const cfine_t *c, unsigned axis, unsigned i)
+{
+    if (axis >= CF_AXES || i >= c->p.n_hat) {
+        return 0;
+    }
+    return fx_q_convert(c->x_used[axis][i], c->p.ax[axis].x_q[i], 27u);
+}

@@ -1,0 +1,107 @@
+"""Double-precision twin of firmware/core/cfine.c: coarse/fine control of the NBS link
+(Lee et al. eqs. 58, 65-70, 84-87), SI throughout, on a flexarm.design.nbs.CfDesign
+(use design.quantized() to compare with the firmware: the same constants).
+
+Per axis (0 = theta, 1 = phi) the estimate alpha_hat = [U'(1..n), theta', U_dot(1..n),
+theta_dot]; once every period_ticks ticks (Delta t):
+    delta = (Q^f)^T x*_n - [l + d, 0, U_z^f(n)]                            (eq. 58)
+    fine from the first update with |theta_hat'| <= theta^e on both axes   (eq. 70)
+    coarse: u = -c theta_hat' - d theta_hat_dot                           (eqs. 68-69)
+            alpha_hat <- Phi_c alpha_hat + Gam_c u                          (eq. 67, N-hat omitted)
+    fine:   u = -C alpha_hat                                              (eq. 66)
+            alpha_hat <- Phi_f alpha_hat + Gam_fu u + Gam_fd delta          (eqs. 85-87)
+(the update ticks are the multiples of period_ticks; u = 0 before the first) and every
+tick w <- w + u dt (the velocity-loop drive's rate command).
+"""
+import math
+
+import numpy as np
+
+PHASE_OFF, PHASE_COARSE, PHASE_FINE = 0, 1, 2
+
+
+def qf_matrix(theta, phi):
+    """Q of eq. 2."""
+    st, ct, sp, cp = math.sin(theta), math.cos(theta), math.sin(phi), math.cos(phi)
+    return np.array([[sp * ct, -st, -cp * ct], [sp * st, ct, -cp * st], [cp, 0.0, sp]])
+
+
+class CoarseFine:
+    def __init__(self, design):
+        self.d = design
+        self.qft = qf_matrix(design.theta_f, design.phi_f).T
+        self.stop()
+
+    def stop(self):
+        self.phase = PHASE_OFF
+        n = 2 * self.d.n_hat + 2
+        self.x = [np.zeros(n), np.zeros(n)]
+        self.x_used = [np.zeros(n), np.zeros(n)]
+        self.u = [0.0, 0.0]
+        self.w = [0.0, 0.0]
+        self.tracker = np.zeros(3)
+        self.have_tracker = False
+        self.delta = np.zeros(3)
+        self.start_tick = 0
+        self.switch_tick = None
+
+    def start(self, tick, theta, w0=(0.0, 0.0)):
+        """Coarse control from the measured joint angles (rad) and rate commands (rad/s)."""
+        self.stop()
+        fin = (self.d.theta_f, self.d.phi_f)
+        nh = self.d.n_hat
+        for a in (0, 1):
+            ax = self.d.axes[a]
+            x = ax.rest * (theta[a] - fin[a])
+            x[2 * nh + 1] = w0[a]
+            self.x[a] = x
+            self.x_used[a] = x.copy()
+            self.w[a] = float(w0[a])
+        self.start_tick = tick
+        self.phase = PHASE_COARSE
+
+    def _switch_ready(self):
+        nh = self.d.n_hat
+        return self.have_tracker and all(abs(self.x[a][nh]) <= self.d.axes[a].sw for a in (0, 1))
+
+    def step(self, tick, tracker=None, applied=None):
+        """tracker: (x*, y*, z*) m or None. Returns the rate commands [w_theta, w_phi] rad/s.
+        applied: the accelerations another controller applied at this update (a replay of the
+        firmware's run): the estimate is propagated with them, the law's own u is still
+        computed (self.u) and integrated into the returned rates."""
+        if self.phase == PHASE_OFF:
+            return None
+        if tracker is not None:
+            self.tracker = np.asarray(tracker, float)
+            self.have_tracker = True
+        if tick % self.d.period_ticks == 0:          # multiples of Delta t (the tracker's schedule)
+            if self.have_tracker:
+                v = self.qft @ self.tracker
+                self.delta = np.array([v[0] - self.d.l_plus_d, v[1], v[2] - self.d.uz_f_tip])
+            if self.phase == PHASE_COARSE and self._switch_ready():
+                self.phase = PHASE_FINE
+                self.switch_tick = tick
+            nh = self.d.n_hat
+            for a, dl in ((0, self.delta[1]), (1, self.delta[2])):
+                ax = self.d.axes[a]
+                x = self.x[a]
+                self.x_used[a] = x.copy()
+                if self.phase == PHASE_FINE:
+                    u = -float(ax.C @ x)
+                else:
+                    u = -ax.c_pd * x[nh] - ax.d_pd * x[2 * nh + 1]
+                ua = u if applied is None else float(applied[a])
+                if self.phase == PHASE_FINE:
+                    self.x[a] = ax.Phi_f @ x + ax.Gam_fu * ua + ax.Gam_fd * dl
+                else:
+                    self.x[a] = ax.Phi_c @ x + ax.Gam_c * ua
+                self.u[a] = u
+        for a in (0, 1):
+            self.w[a] += self.u[a] * self.d.dt
+        return list(self.w)
+
+    def est_angle(self, a):
+        return (self.d.theta_f, self.d.phi_f)[a] + self.x_used[a][self.d.n_hat]
+
+    def est_rate(self, a):
+        return self.x_used[a][2 * self.d.n_hat + 1]

@@ -1,0 +1,67 @@
+"""The NBS link under coarse/fine control as a scenario: `flexarm sim --plant nbs_link
+--controller coarse_fine`, its JSON, its refusals, and (slow) the paper's Figs. 6 and 7."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from flexarm import sil
+from flexarm.experiments import lee, metrics, scenario
+from flexarm_protocol.cli import UsageError
+
+KEYS = ("settling_time_s", "converged", "switch_time_s", "final_tip_error_m", "phi_f_deg", "theta_f_deg",
+        "theta_tip_f_deg", "phi_tip_f_deg", "growth_rate_1_s", "diverged_at_s")
+
+
+def test_cli_json_has_the_metrics():
+    r = subprocess.run([sys.executable, "-m", "flexarm.cli", "sim", "--plant", "nbs_link", "--controller",
+                        "coarse_fine", "--duration", "0.8", "--set", "plant.case=fig6", "--set",
+                        "ctl.period_ticks=2", "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    m = out["metrics"]
+    for k in KEYS:
+        assert k in m
+    assert m["switch_time_s"] is not None and 0.5 < m["switch_time_s"] < 0.8   # Fig. 6 switches at ~0.67 s
+    assert m["converged"] is False                                           # 0.8 s: not yet
+
+
+@pytest.mark.parametrize("args, reason", [
+    (["--move", "10,10"], "target is plant.target"),
+    (["--set", "ctl.period_ticks=25"], "ctl.period_ticks"),
+    (["--set", "plant.case=fig13"], "plant.case"),
+])
+def test_cli_refusals_are_one_line(args, reason):
+    r = subprocess.run([sys.executable, "-m", "flexarm.cli", "sim", "--plant", "nbs_link", "--controller",
+                        "coarse_fine", "--duration", "0.1", "--json"] + args, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and reason in lines[0], r.stderr
+
+
+def test_controller_plant_pairing():
+    with pytest.raises(UsageError):
+        scenario.make_scenario("two_link", "coarse_fine", "10,10", 1.0, {})
+    with pytest.raises(UsageError):
+        scenario.make_scenario("nbs_link", "pd", None, 1.0, {})
+
+
+def test_paper_figures_table():
+    assert lee.paper_figure("fig8", 1)["settling_time_s"] == 5.0
+    assert lee.paper_figure("fig8", 5)["converged"] is False
+    assert lee.paper_figure("fig10", 10)["converged"] is True
+    labels = [r[0] for r in lee.runs()]
+    assert "fig11" in labels and "fig12" in labels and len(labels) == 13
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case, paper_ts", [("fig6", 3.0), ("fig7", 4.2)])
+def test_settling_time_within_1_5_of_the_paper(case, paper_ts):
+    sc = scenario.make_scenario("nbs_link", "coarse_fine", None, 8.0, {"plant.case": case})
+    m = metrics.run_metrics(sil.run(sc))
+    assert m["converged"]
+    assert paper_ts / 1.5 <= m["settling_time_s"] <= paper_ts * 1.5, m["settling_time_s"]
+    assert abs(m["phi_tip_f_deg"] - 45.0) < 0.05 and abs(m["theta_tip_f_deg"] - 45.0) < 0.05
+    assert m["final_tip_error_m"] < 2e-3
