@@ -130,8 +130,10 @@ def test_transmission_time_holds_u():
             us.append(tuple(cf["u"]))
             ups.append(cf["update"])
         r = plant.advance([int(round(o["cmd"] / VPV * 3276.7)) for o in out])
-    assert ups[::5] == [1] * 40 and sum(ups) == 40
-    for i in range(len(us)):
+    # u and delta are computed on the tracker's schedule (the ticks that are multiples of
+    # Delta t, when its reading arrives) and held between
+    assert [k for k, up in enumerate(ups, start=1) if up] == list(range(5, 200, 5))
+    for i in range(1, len(us)):
         if not ups[i]:
             assert us[i] == us[i - 1]
 
