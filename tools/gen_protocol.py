@@ -116,7 +116,30 @@ def i32_literal(raw, typ):
     return str(raw)
 
 
-def gen_prm_c(params, crc):
+def load_blocks(params, path=PARAMS):
+    """params.toml [block.NAME]: ranges of PARAM_REQ ids outside the table (RAM-only words a
+    design is loaded through), {name: {base, words, help}}; they must not overlap the table
+    or each other."""
+    doc = tomllib.loads(path.read_text())
+    blocks = {}
+    for name, b in sorted(doc.get("block", {}).items()):
+        unknown = sorted(set(b) - {"base", "words", "help"})
+        if unknown:
+            raise SystemExit(f"block.{name}: unknown key {', '.join(unknown)}")
+        base, words = b["base"], b["words"]
+        if not (0 < words and 0 <= base and base + words <= 0x10000):
+            raise SystemExit(f"block.{name}: ids 0x{base:04x} + {words} outside the 16-bit ParamId")
+        clash = [e["name"] for e in params if base <= e["id"] < base + words]
+        if clash:
+            raise SystemExit(f"block.{name}: ids overlap parameter {clash[0]}")
+        for other, o in blocks.items():
+            if base < o["base"] + o["words"] and o["base"] < base + words:
+                raise SystemExit(f"block.{name}: ids overlap block.{other}")
+        blocks[name] = {"base": base, "words": words, "help": b["help"]}
+    return blocks
+
+
+def gen_prm_c(params, crc, blocks):
     n = len(params)
     h = [f"/* prm_table.h - {HEADER_NOTE.replace('flexarm.dbc', 'params.toml')} */",
          "#ifndef PRM_TABLE_H", "#define PRM_TABLE_H", "",
@@ -150,6 +173,13 @@ def gen_prm_c(params, crc):
         h.append(f"#define PRM_{c_ident(e['name'])} {i}u")
     for e in params:
         h.append(f"#define PRM_ID_{c_ident(e['name'])} 0x{e['id']:04X}u")
+    if blocks:
+        h += ["", "/* Blocks of RAM-only words outside the table (params.toml [block.*]): PARAM_REQ",
+              " * get/set at ids PRM_BLOCK_<NAME>_BASE .. + PRM_BLOCK_<NAME>_WORDS - 1. */"]
+    for name, b in blocks.items():
+        h += [f"/* {b['help']} */",
+              f"#define PRM_BLOCK_{c_ident(name)}_BASE 0x{b['base']:04X}u",
+              f"#define PRM_BLOCK_{c_ident(name)}_WORDS {b['words']}u"]
     h += ["", "#endif /* PRM_TABLE_H */", ""]
     c = [f"/* prm_table.c - {HEADER_NOTE.replace('flexarm.dbc', 'params.toml')} */",
          '#include "prm_table.h"', "",
@@ -272,7 +302,7 @@ def tick_hz(db):
     return 1000 // ms
 
 
-def gen_python(params, crc, consts):
+def gen_python(params, crc, consts, blocks):
     import cantools
     db = cantools.database.load_file(str(DBC))
     hz = tick_hz(db)
@@ -311,7 +341,11 @@ def gen_python(params, crc, consts):
             "raw_default", "ro", "live", "idle", "choices", "joint", "mode", "help")
     for e in params:
         lines.append("    {" + ", ".join(f"{k!r}: {e[k]!r}" for k in keys) + "},")
-    lines += ["]", "", f"DBC_TEXT = {DBC.read_text()!r}", ""]
+    lines += ["]", "", "# params.toml [block.*]: PARAM_REQ ids outside the table, {name: {'base': id, 'words': n}}.",
+              "BLOCKS = {"]
+    for name, b in blocks.items():
+        lines.append(f"    {name!r}: {{'base': 0x{b['base']:04X}, 'words': {b['words']}}},")
+    lines += ["}", "", f"DBC_TEXT = {DBC.read_text()!r}", ""]
     return "\n".join(lines)
 
 
@@ -321,12 +355,13 @@ def generate():
     files = {}
     for name, text in gen_cantools_c().items():
         files[GEN_C / name] = text
-    h, c = gen_prm_c(params, crc)
+    blocks = load_blocks(params)
+    h, c = gen_prm_c(params, crc, blocks)
     files[GEN_C / "prm_table.h"] = h
     files[GEN_C / "prm_table.c"] = c
     consts = load_consts()
     files[GEN_C / "flexarm_consts.h"] = gen_consts_c(consts)
-    files[GEN_PY] = gen_python(params, crc, consts)
+    files[GEN_PY] = gen_python(params, crc, consts, blocks)
     return files
 
 

@@ -30,8 +30,10 @@
  * ctl.n_hat), theta_f, phi_f (rad Q27), l_plus_d, uz_f_tip (m Q24), then per axis x_q[10],
  * phic_q, gamc_q, phif_q, gamfu_q, gamfd_q, k_q, rest_q, phic[10][10], gamc[10], phif[10][10],
  * gamfu[10], gamfd[10], k[10], rest[10], c_pd, d_pd, sw. */
-#define NCTL_CF_BASE_ID 0x0900u
+#define NCTL_CF_BASE_ID PRM_BLOCK_CF_DESIGN_BASE
 #define NCTL_CF_WORDS (5u + CF_AXES * (CF_MAX_STATES + 7u + 2u * CF_MAX_STATES * CF_MAX_STATES + 5u * CF_MAX_STATES + 3u))
+/* The layout above and the block declared in params.toml ([block.cf_design]) agree in size. */
+typedef char nctl_cf_words_match_block[(NCTL_CF_WORDS == PRM_BLOCK_CF_DESIGN_WORDS) ? 1 : -1];
 
 typedef struct {
     ctl_t ctl;

@@ -8,7 +8,7 @@
  * one tick with good sensor frames after the request (values in use); ctl bit 2 starts a
  * move first (IDLE-only parameters must answer BUSY); ctl bit 3 makes the next storage
  * write fail. Checked after every request: stored RAM values in range and consistent; a
- * refused SET changed nothing; GET answers the RAM value. At the end: a second node
+ * refused SET changed nothing; GET answers the RAM value (of the table, or of a block word). At the end: a second node
  * booted from the same storage has exactly the values of the last successful save.
  */
 #include <string.h>
@@ -56,8 +56,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 }
             }
         }
-        if (op == NODE_OP_GET && st == PAR_OK) {
-            FZ_REQUIRE(idx >= 0 && result == fz_node.par.value[idx], "GET answer");
+        if (op == NODE_OP_GET && st == PAR_OK && idx < 0) {
+            /* a word of a RAM-only block outside the table (params.toml [block.*]) */
+            FZ_REQUIRE(id >= PRM_BLOCK_CF_DESIGN_BASE && id < PRM_BLOCK_CF_DESIGN_BASE + PRM_BLOCK_CF_DESIGN_WORDS &&
+                           result == fz_node.ctl.cf_words[id - PRM_BLOCK_CF_DESIGN_BASE],
+                       "GET answer (block word)");
+        } else if (op == NODE_OP_GET && st == PAR_OK) {
+            FZ_REQUIRE(result == fz_node.par.value[idx], "GET answer");
         }
         if (op == NODE_OP_SAVE && st == PAR_OK) {
             saved_ok = true;

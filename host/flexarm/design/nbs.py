@@ -38,11 +38,14 @@ import numpy as np
 from scipy.linalg import expm
 
 from flexarm.design.observer import bass_gura
+from flexarm_protocol.generated import BLOCKS
 
 MAX_ELEMS = 4
 MAX_STATES = 2 * (MAX_ELEMS + 1)
 MAX_PERIOD = 20
-WORDS_BASE_ID = 0x0900   # the node's design block (node_ctl.h NCTL_CF_BASE_ID)
+# The node's design block: PARAM_REQ ids declared in protocol/params.toml [block.cf_design].
+WORDS_BASE_ID = BLOCKS["cf_design"]["base"]
+WORDS = BLOCKS["cf_design"]["words"]
 ENTRY_BITS = 28
 U_Q, DELTA_Q, ANGLE_Q, RATE_Q, GAIN_Q = 20, 24, 27, 24, 16
 READINGS = ("literal", "per_mode")
@@ -221,8 +224,8 @@ class CfDesign:
                 "uz_f_tip": _r(self.uz_f_tip, DELTA_Q), "ax": [a.raw() for a in self.axes]}
 
     def words(self):
-        """The design block of the node (firmware/app/node_ctl.h NCTL_CF_*): 545 raw words,
-        written with PARAM_REQ set at ids 0x0900.. before cf.enable."""
+        """The design block of the node (layout: firmware/app/node_ctl.h NCTL_CF_*): WORDS raw
+        words, written with PARAM_REQ set at ids WORDS_BASE_ID.. before cf.enable."""
         r = self.raw()
         w = [self.period_ticks | (self.n_hat << 8), r["theta_f"], r["phi_f"], r["l_plus_d"], r["uz_f_tip"]]
         for ax in r["ax"]:
@@ -236,6 +239,8 @@ class CfDesign:
             for k in ("gamfu", "gamfd", "k", "rest"):
                 w += list(ax[k])
             w += [ax["c_pd"], ax["d_pd"], ax["sw"]]
+        if len(w) != WORDS:
+            raise AssertionError(f"design block of {len(w)} words, the node's has {WORDS} (params.toml block.cf_design)")
         return [int(v) for v in w]
 
     def quantized(self):

@@ -132,7 +132,7 @@ def make_nbs_scenario(move, duration_s, sets):
     pose = real.static_pose()
     sc = base.Scenario("nbs_link", "coarse_fine", (), float(duration_s), sets, plant_cfg, params,
                        CtlConfig(joints, cf=cf), ["coarse_fine", "coarse_fine"], [], engine="core")
-    sc.cf_words = cf.words()              # the node's design block (ids 0x0900..)
+    sc.cf_words = cf.words()              # the node's design block (params.toml block.cf_design)
     c = real.config
     sc.meta = {"case": case, "start_rad": [math.radians(c["theta0_deg"]), math.radians(c["phi0_deg"])],
                "target_rad": [pose["theta_f_deg"] * math.pi / 180, pose["phi_f_deg"] * math.pi / 180],

@@ -386,4 +386,10 @@ int prm_find(uint16_t id);
 #define PRM_ID_DIAG_SAVES 0x0F0Bu
 #define PRM_ID_DIAG_TX_DROPPED 0x0F0Cu
 
+/* Blocks of RAM-only words outside the table (params.toml [block.*]): PARAM_REQ
+ * get/set at ids PRM_BLOCK_<NAME>_BASE .. + PRM_BLOCK_<NAME>_WORDS - 1. */
+/* the coarse/fine design (flexarm.design.nbs CfDesign.words; layout in firmware/app/node_ctl.h), written before cf.enable; set only while no joint moves */
+#define PRM_BLOCK_CF_DESIGN_BASE 0x0900u
+#define PRM_BLOCK_CF_DESIGN_WORDS 545u
+
 #endif /* PRM_TABLE_H */
