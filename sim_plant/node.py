@@ -49,7 +49,7 @@ class PlantNode:
         self.cmd_missing_run = 0                # ticks in a row without a good COMMAND
         self.cmd_conflict = False               # two commands for one tick (a second node)
         self.lockstep = lockstep
-        self.aux = aux
+        self.aux = aux or bool(plant.config.get("aux_frames"))
         self.joints = plant.joint_count
         self.command = [0] * self.joints       # DAC codes held by the amplifiers
         self.flags = 0

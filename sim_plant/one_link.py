@@ -201,6 +201,9 @@ PARAMS = (
     Param("tacho_v_per_rad_s", 0.5, "V/(rad/s)", "float", "tachometer gain (+-10 V ADC)", positive),
     Param("strain_full_scale", 20.0, "N m", "float", "root strain gauge full scale (bending moment)",
           positive),
+    Param("aux_frames", False, "1", "bool",
+          "the plant node sends SENSOR_AUX (tachometer, strain) every tick, as flexarm-plant run "
+          "--aux does (the sampled inversion form takes the joint rate from the tachometer)"),
     Param("modal_sensor", False, "1", "bool",
           "the bench measures the link's modal state: the plant node sends SENSOR_MODAL_M<i> "
           "(devices.ModalSensor; section 5 assumes it measured)"),

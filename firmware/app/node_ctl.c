@@ -51,6 +51,11 @@ static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
     iv->gamma_margin = par_get(p, PRM_INV_GAMMA_MARGIN);
     iv->kp = par_get(p, PRM_INV_KP);
     iv->kv = par_get(p, PRM_INV_KV);
+    iv->form = (uint8_t)par_get(p, PRM_INV_FORM);
+    iv->dk_theta = par_get(p, PRM_INV_DK_THETA);
+    iv->dk_theta_dot = par_get(p, PRM_INV_DK_THETA_DOT);
+    iv->dk_tau = par_get(p, PRM_INV_DK_TAU);
+    iv->amp_pole = par_get(p, PRM_INV_AMP_POLE);
     for (unsigned m = 0; m < INV_MAX_MODES; m++) {
         iv->phi_e[m] = par_get(p, PRM_INV_PHI_E_M1 + m);
         iv->dphi_e[m] = par_get(p, PRM_INV_DPHI_E_M1 + m);
@@ -58,6 +63,8 @@ static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
         iv->k[m] = par_get(p, PRM_INV_K_M1 + m);
         iv->f[m] = par_get(p, PRM_INV_F_M1 + m);
         iv->phi_eta[m] = par_get(p, PRM_INV_PHI_ETA_M1 + m);
+        iv->dk_delta[m] = par_get(p, PRM_INV_DK_DELTA_M1 + m);
+        iv->dk_delta_dot[m] = par_get(p, PRM_INV_DK_DELTA_DOT_M1 + m);
     }
     for (unsigned j = 0; j < NCTL_JOINTS; j++) {
         ctl_joint_params_t *jp = &cp->joint[j];

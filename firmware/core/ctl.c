@@ -196,7 +196,7 @@ int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
     if (ctl == NULL || p == NULL) {
         return CTL_ERR_ARG;
     }
-    inversion_t inv;
+    static inversion_t inv; /* static: ~1.3 kB off the stack (configuration is not reentrant) */
     int rc = ctl_validate(p, &inv, NULL); /* everything is checked before ctl is touched */
     if (rc != CTL_OK) {
         return rc;
@@ -747,7 +747,7 @@ static void ctl_law(ctl_t *ctl, unsigned j, uint32_t tick, const ctl_inputs_t *i
         break;
     case CTL_MODE_INV_CL:
         ctl_inv_cl_state(ctl, j, in, t);
-        t->raw = inversion_cl(&ctl->inv, &t->ir, &t->st);
+        t->raw = inversion_cl_step(&ctl->inv, &t->ir, &t->st); /* the configured form (inversion.h) */
         t->have_state = true;
         break;
     default:

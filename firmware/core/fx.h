@@ -86,7 +86,10 @@ inline int64_t fx_rshift_round64(int64_t x, unsigned s)
     if (s > 62u) {
         s = 62u;
     }
-    return (x >> s) + ((x >> (s - 1u)) & 1);
+    /* (x >> s) + ((x >> (s - 1)) & 1) with one variable 64-bit shift: t = x >> (s - 1)
+     * gives both (t >> 1 = x >> s); the same value, half the work on a 32-bit core */
+    int64_t t = x >> (s - 1u);
+    return (t >> 1) + (t & 1);
 }
 
 /* round(x / 2^s) saturated to int32, s in [0, 62]. */

@@ -57,12 +57,45 @@ static bool inv_params_ok(const inversion_params_t *p)
     if (p->gamma_margin < 0 || p->gamma_margin >= (1 << 30) || p->kp < 0 || p->kv < 0) {
         return false;
     }
+    if (p->form != INV_FORM_PAPER && p->form != INV_FORM_SAMPLED) {
+        return false;
+    }
+    if (p->form == INV_FORM_SAMPLED && (p->amp_pole < 0 || p->amp_pole >= (1 << 30))) {
+        return false;
+    }
     for (unsigned i = 0; i < p->n_modes; i++) {
         if (p->k[i] <= 0 || p->f[i] < 0) {
             return false;
         }
     }
     return true;
+}
+
+/* The sampled form's constants: Kx, the law linearised at rest (inversion.h),
+ * Kd = Kx + dK, and the current loop's pole c and 1 - c. Zero for INV_FORM_PAPER. */
+static void inv_build_sampled(inversion_t *o, const inversion_params_t *p)
+{
+    bool on = p->form == INV_FORM_SAMPLED;
+    o->form = on ? (uint8_t)INV_FORM_SAMPLED : (uint8_t)INV_FORM_PAPER;
+    xn_t b = xn_mul(o->beta0, o->inv_gamma); /* beta0 / Gamma */
+    xn_t kp = xn_from_q(p->kp, 16u), kv = xn_from_q(p->kv, 16u);
+    o->dk_th = on ? xn_from_q(p->dk_theta, 8u) : xn_zero();
+    o->dk_thd = on ? xn_from_q(p->dk_theta_dot, 12u) : xn_zero();
+    o->kd_th = on ? xn_add(xn_neg(xn_mul(b, kp)), o->dk_th) : xn_zero();
+    o->kd_thd = on ? xn_add(xn_neg(xn_mul(b, kv)), o->dk_thd) : xn_zero();
+    for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+        bool mode = on && i < o->m;
+        o->dk_d[i] = mode ? xn_from_q(p->dk_delta[i], 8u) : xn_zero();
+        o->dk_dd[i] = mode ? xn_from_q(p->dk_delta_dot[i], 12u) : xn_zero();
+        /* b (-kp p + K h) - K g and b (-kv p + F h) - F g (F zero when dropped) */
+        xn_t kx_d = xn_sub(xn_mul(b, xn_sub(xn_mul(o->k[i], o->h[i]), xn_mul(kp, o->p[i]))), xn_mul(o->k[i], o->g[i]));
+        xn_t kx_dd = xn_sub(xn_mul(b, xn_sub(xn_mul(o->f[i], o->h[i]), xn_mul(kv, o->p[i]))), xn_mul(o->f[i], o->g[i]));
+        o->kd_d[i] = mode ? xn_add(kx_d, o->dk_d[i]) : xn_zero();
+        o->kd_dd[i] = mode ? xn_add(kx_dd, o->dk_dd[i]) : xn_zero();
+    }
+    o->dk_tau = on ? xn_from_q(p->dk_tau, 24u) : xn_zero();
+    o->amp_c = on ? xn_from_q(p->amp_pole, 30u) : xn_zero();
+    o->e_tau = 0;
 }
 
 /* Everything of inversion_configure except the margin check and the state. */
@@ -132,7 +165,10 @@ static int inv_build(inversion_t *o, const inversion_params_t *p)
         o->h[i] = on ? h[i] : xn_zero();
         o->gdt_gamma[i] = on ? xn_mul(xn_mul(g[i], o->dt), o->inv_gamma) : xn_zero();
     }
-    /* B22^-1 dt, column by column */
+    inv_build_sampled(o, p);
+    /* dt Zm = dt (B22^-1 + g h^T / Gamma), column by column; then dt Zm K, dt Zm F and
+     * dt Zm ML Phi_e for the internal dynamics (inversion_advance) */
+    xn_t zm[INV_MAX_MODES][INV_MAX_MODES];
     for (unsigned c = 0; c < INV_MAX_MODES; c++) {
         xn_t e[INV_MAX_MODES], col[INV_MAX_MODES];
         for (unsigned i = 0; i < INV_MAX_MODES; i++) {
@@ -143,7 +179,64 @@ static int inv_build(inversion_t *o, const inversion_params_t *p)
             return CTL_ERR_SINGULAR;
         }
         for (unsigned r = 0; r < INV_MAX_MODES; r++) {
-            o->binv_dt[r][c] = (r < m && c < m) ? xn_mul(col[r], o->dt) : xn_zero();
+            zm[r][c] = (r < m && c < m) ? xn_add(xn_mul(col[r], o->dt), xn_mul(o->gdt_gamma[r], o->h[c])) : xn_zero();
+        }
+    }
+    for (unsigned r = 0; r < INV_MAX_MODES; r++) {
+        xn_t zp = xn_zero();
+        for (unsigned c = 0; c < INV_MAX_MODES; c++) {
+            o->zk_dt[r][c] = xn_mul(zm[r][c], o->k[c]);
+            o->zf_dt[r][c] = xn_mul(zm[r][c], o->f[c]);
+            zp = xn_add(zp, xn_mul(zm[r][c], o->ml_phie[c]));
+        }
+        o->zphi_dt[r] = zp;
+    }
+    o->beta0_q20 = xn_apply64(o->beta0, 1 << 20, 20u, 20u);
+    /* the sampled form integrates the sink implicitly (backward Euler, inversion.h):
+     * v+ = Mi (v - dt^2 Zm K d + dt w), Mi = (I + dt^2 Zm K + dt Zm F)^-1, d+ = d + dt v+;
+     * as increments: dv = (Mi - I) v - Mi (dt Zm K) d + Mi (dt w) */
+    for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+        o->bi_zphi[i] = xn_zero();
+        o->bi_gdt[i] = xn_zero();
+        for (unsigned j = 0; j < INV_MAX_MODES; j++) {
+            o->bi_a1[i][j] = xn_zero();
+            o->bi_zk[i][j] = xn_zero();
+        }
+    }
+    if (p->form == INV_FORM_SAMPLED) {
+        /* zm and b22 are no longer needed: their storage holds I + dt^2 Zm K + dt Zm F and
+         * its inverse Mi (the configure path's stack is bounded, tests/target) */
+        xn_t (*a)[INV_MAX_MODES] = zm, (*mi)[INV_MAX_MODES] = b22;
+        for (unsigned i = 0; i < m; i++) {
+            for (unsigned j = 0; j < m; j++) {
+                xn_t v = xn_add(xn_mul(o->dt, o->zk_dt[i][j]), o->zf_dt[i][j]);
+                a[i][j] = (i == j) ? xn_add(xn_one(), v) : v;
+            }
+        }
+        for (unsigned c = 0; c < m; c++) {
+            xn_t e[INV_MAX_MODES], col[INV_MAX_MODES];
+            for (unsigned i = 0; i < INV_MAX_MODES; i++) {
+                e[i] = (i == c) ? xn_one() : xn_zero();
+                col[i] = xn_zero();
+            }
+            if (!inv_solve(m, a, e, col)) {
+                return CTL_ERR_SINGULAR;
+            }
+            for (unsigned r = 0; r < m; r++) {
+                mi[r][c] = col[r];
+            }
+        }
+        for (unsigned i = 0; i < m; i++) {
+            for (unsigned j = 0; j < m; j++) {
+                xn_t zk = xn_zero();
+                for (unsigned l = 0; l < m; l++) {
+                    zk = xn_add(zk, xn_mul(mi[i][l], o->zk_dt[l][j]));
+                }
+                o->bi_zk[i][j] = zk;
+                o->bi_a1[i][j] = (i == j) ? xn_sub(mi[i][j], xn_one()) : mi[i][j];
+                o->bi_zphi[i] = xn_add(o->bi_zphi[i], xn_mul(mi[i][j], o->zphi_dt[j]));
+                o->bi_gdt[i] = xn_add(o->bi_gdt[i], xn_mul(mi[i][j], o->gdt_gamma[j]));
+            }
         }
     }
     return CTL_OK;
@@ -154,7 +247,7 @@ int inversion_gamma_of(const inversion_params_t *p, int32_t *gamma_q30)
     if (p == NULL || gamma_q30 == NULL) {
         return CTL_ERR_ARG;
     }
-    inversion_t tmp;
+    static inversion_t tmp; /* static: ~1.3 kB off the stack (not reentrant) */
     int rc = inv_build(&tmp, p);
     if (rc == CTL_OK) {
         *gamma_q30 = xn_to_q(tmp.gamma, 30u, NULL);
@@ -167,7 +260,7 @@ int inversion_configure(inversion_t *inv, const inversion_params_t *p)
     if (inv == NULL || p == NULL) {
         return CTL_ERR_ARG;
     }
-    inversion_t tmp;
+    static inversion_t tmp; /* static: ~1.3 kB off the stack (configuration is not reentrant) */
     int rc = inv_build(&tmp, p);
     if (rc != CTL_OK) {
         return rc;
@@ -189,6 +282,7 @@ void inversion_reset(inversion_t *inv)
         inv->dref[i] = 0;
         inv->dref_dot[i] = 0;
     }
+    inv->e_tau = 0;
 }
 
 int32_t inversion_output(const inversion_t *inv, const inversion_state_t *s)
@@ -243,7 +337,7 @@ int32_t inversion_ustar(const inversion_t *inv, int32_t a, const inversion_state
     int64_t u = xn_apply64(inv->ml2, t2, 24u, 20u);
     /* beta(delta) = 1/d11(delta) = beta0 + ML (Phi_e^T delta)^2, kg m^2 Q20 */
     int32_t s2 = fx_mul_q(s, s, 27u);
-    int32_t beta = fx_sat32(xn_apply64(inv->beta0, 1 << 20, 20u, 20u) + xn_apply64(inv->ml, s2, 27u, 20u));
+    int32_t beta = fx_sat32(inv->beta0_q20 + xn_apply64(inv->ml, s2, 27u, 20u));
     int32_t beta_g = xn_apply(inv->inv_gamma, beta, 20u, 20u);
     int64_t acc = a; /* a + h^T N, rad/s^2 Q20 */
     int64_t gn = 0;  /* g^T N, N m Q20 */
@@ -265,6 +359,30 @@ int32_t inversion_cl(const inversion_t *inv, const inversion_ref_t *r, const inv
     a += fx_rshift_round64((int64_t)inv->kp * fx_sub_sat(r->y, y), 23u);  /* Q16*Q27 -> Q20 */
     a += fx_rshift_round64((int64_t)inv->kv * fx_sub_sat(r->y_d, yd), 20u); /* Q16*Q24 -> Q20 */
     return inversion_ustar(inv, fx_sat32(a), s);
+}
+
+int32_t inversion_cl_step(inversion_t *inv, const inversion_ref_t *r, const inversion_state_t *s)
+{
+    int32_t u = inversion_cl(inv, r, s); /* u_CL,PD (sections 3.2, 4) */
+    if (inv->form != INV_FORM_SAMPLED) {
+        return u;
+    }
+    /* sampled-data correction (inversion.h): dK^T (x - x_d) + dk_tau e, and
+     * e+ = c e + (1 - c) (Kd^T (x - x_d) + dk_tau e); torques N m Q20 */
+    inversion_state_t d;
+    inversion_ref_state(inv, r, &d);
+    int32_t e_th = fx_sub_sat(s->theta, d.theta), e_thd = fx_sub_sat(s->theta_dot, d.theta_dot);
+    int64_t te = xn_apply64(inv->dk_tau, inv->e_tau, 20u, 20u);
+    int64_t corr = te + xn_apply64(inv->dk_th, e_th, 27u, 20u) + xn_apply64(inv->dk_thd, e_thd, 24u, 20u);
+    int64_t lin = te + xn_apply64(inv->kd_th, e_th, 27u, 20u) + xn_apply64(inv->kd_thd, e_thd, 24u, 20u);
+    for (unsigned i = 0; i < inv->m; i++) {
+        int32_t e_d = fx_sub_sat(s->delta[i], d.delta[i]), e_dd = fx_sub_sat(s->delta_dot[i], d.delta_dot[i]);
+        corr += xn_apply64(inv->dk_d[i], e_d, 27u, 20u) + xn_apply64(inv->dk_dd[i], e_dd, 24u, 20u);
+        lin += xn_apply64(inv->kd_d[i], e_d, 27u, 20u) + xn_apply64(inv->kd_dd[i], e_dd, 24u, 20u);
+    }
+    int32_t lin32 = fx_sat32(lin); /* e+ = c e + (1 - c) lin = lin + c (e - lin) */
+    inv->e_tau = fx_sat32((int64_t)lin32 + xn_apply64(inv->amp_c, fx_sub_sat(inv->e_tau, lin32), 20u, 20u));
+    return fx_sat32((int64_t)u + fx_sat32(corr));
 }
 
 void inversion_ref_state(const inversion_t *inv, const inversion_ref_t *r, inversion_state_t *out)
@@ -295,24 +413,53 @@ int32_t inversion_ol(const inversion_t *inv, const inversion_ref_t *r, int32_t t
 
 void inversion_advance(inversion_t *inv, const inversion_ref_t *r)
 {
-    inversion_state_t d;
-    int32_t n[INV_MAX_MODES], s, sd;
-    inversion_ref_state(inv, r, &d);
-    inv_forces(inv, &d, n, &s, &sd);
-    int64_t hn = r->y_dd; /* yd'' + h^T N, Q20 */
-    for (unsigned i = 0; i < inv->m; i++) {
-        hn += xn_apply64(inv->h[i], n[i], 20u, 20u);
+    /* delta'' = -B22^-1 N - g (yd'' + h^T N) / Gamma = -Zm N - g yd'' / Gamma,
+     * Zm = B22^-1 + g h^T / Gamma, N = n2 + K delta + F delta_dot (section 3.1
+     * "delta_dd = -B22^-1 [B12 theta_d_dd + n2 + K delta + F delta_d]" for eta = 0, the
+     * sink of section 4 for eta > 0); semi-implicit Euler (the sampled form: backward
+     * Euler, inversion_configure) with dt Zm K, dt Zm F,
+     * dt Zm ML Phi_e (n2 = -ML theta_d_dot^2 Phi_e Phi_e^T delta) and dt g / Gamma
+     * precomputed. The reference deflection enters at delta Q30, delta_dot Q27 from its
+     * Q40 state: finer than the law's state formats, because the integration's own
+     * rounding is what makes delta_d drift from its double twin (near eta* the sink
+     * amplifies it by ~1/Gamma). theta_d_dot (Q24) = y_d' - p^T delta_d_dot. */
+    int32_t d30[INV_MAX_MODES], v27[INV_MAX_MODES];
+    int64_t s = 0, thd = r->y_d;
+    unsigned m = inv->m;
+    for (unsigned i = 0; i < m; i++) {
+        d30[i] = fx_rshift_round_sat(inv->dref[i], INV_Q40 - 30u);
+        v27[i] = fx_rshift_round_sat(inv->dref_dot[i], INV_Q40 - 27u);
+        s += xn_apply64(inv->phie[i], d30[i], 30u, 30u);
+        thd -= xn_apply64(inv->p[i], v27[i], 27u, 24u);
     }
-    int32_t hn32 = fx_sat32(hn);
-    /* delta'' = -B22^-1 N - g (yd'' + h^T N) / Gamma; semi-implicit Euler */
-    for (unsigned i = 0; i < inv->m; i++) {
-        int64_t dv = -xn_apply64(inv->gdt_gamma[i], hn32, 20u, INV_Q40);
-        for (unsigned j = 0; j < inv->m; j++) {
-            dv -= xn_apply64(inv->binv_dt[i][j], n[j], 20u, INV_Q40);
+    int32_t thd32 = fx_sat32(thd);
+    int32_t w2 = fx_mul_q(thd32, thd32, 24u);     /* rad^2/s^2, Q24 */
+    int32_t w2s = fx_mul_q(w2, fx_sat32(s), 30u);  /* theta_d_dot^2 Phi_e^T delta_d, m/s^2, Q24 */
+    int64_t dv[INV_MAX_MODES];
+    if (inv->form == INV_FORM_SAMPLED) { /* backward Euler (see inversion_configure) */
+        for (unsigned i = 0; i < m; i++) {
+            dv[i] = xn_apply64(inv->bi_zphi[i], w2s, 24u, INV_Q40) - xn_apply64(inv->bi_gdt[i], r->y_dd, 20u, INV_Q40);
+            for (unsigned j = 0; j < m; j++) {
+                dv[i] += xn_apply64(inv->bi_a1[i][j], v27[j], 27u, INV_Q40) - xn_apply64(inv->bi_zk[i][j], d30[j], 30u, INV_Q40);
+            }
         }
-        inv->dref_dot[i] = fx_add_sat64(inv->dref_dot[i], dv);
+    } else {
+        for (unsigned i = 0; i < m; i++) {
+            dv[i] = xn_apply64(inv->zphi_dt[i], w2s, 24u, INV_Q40) - xn_apply64(inv->gdt_gamma[i], r->y_dd, 20u, INV_Q40);
+            for (unsigned j = 0; j < m; j++) {
+                dv[i] -= xn_apply64(inv->zk_dt[i][j], d30[j], 30u, INV_Q40);
+            }
+            if (inv->use_damping) {
+                for (unsigned j = 0; j < m; j++) {
+                    dv[i] -= xn_apply64(inv->zf_dt[i][j], v27[j], 27u, INV_Q40);
+                }
+            }
+        }
     }
-    for (unsigned i = 0; i < inv->m; i++) {
+    for (unsigned i = 0; i < m; i++) {
+        inv->dref_dot[i] = fx_add_sat64(inv->dref_dot[i], dv[i]);
+    }
+    for (unsigned i = 0; i < m; i++) {
         int32_t v28 = fx_rshift_round_sat(inv->dref_dot[i], INV_Q40 - 28u);
         inv->dref[i] = fx_add_sat64(inv->dref[i], xn_apply64(inv->dt, v28, 28u, INV_Q40));
     }

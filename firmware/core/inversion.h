@@ -39,6 +39,31 @@
  * structural damping is unknown (sec. 3.2 end); then F is absent from both the
  * law and the internal dynamics.
  *
+ * Two forms of the closed loop (inversion_cl_step):
+ *   INV_FORM_PAPER    u_k = u_CL,PD(x_k) as the paper writes it (continuous time), the
+ *                     torque held over the tick.
+ *   INV_FORM_SAMPLED  the same law plus a sampled-data correction on the deviation from
+ *                     the desired trajectory (not in the paper; see
+ *                     flexarm.design.inversion_sampled and docs/control-laws-dls-eta.md):
+ *       u_k   = u_CL,PD(x_k) + dK^T (x_k - x_d,k) + dk_tau e_k
+ *       e_k+1 = c e_k + (1 - c) (Kd^T (x_k - x_d,k) + dk_tau e_k),   Kd = Kx + dK
+ *     x = [theta, delta, theta_dot, delta_dot], x_d the reference state of
+ *     inversion_ref_state (theta_d = y_d - p^T delta_d, delta_d from the internal
+ *     dynamics), e the amplifier torque's deviation from its value on the desired
+ *     trajectory, predicted through the current loop's pole c = exp(-T/tau_c); Kx the
+ *     law linearised at rest (computed here from the model):
+ *       Kx = [-b kp,  b (-kp p + K h) - K g,  -b kv,  b (-kv p + F h) - F g],  b = beta0/Gamma.
+ *     The host designs dK, dk_tau so that the ZOH-sampled arm + amplifier under the law
+ *     has the poles exp(lambda T) of the paper's continuous loop (the output PD's double
+ *     pole and the zero dynamics of section 4). On the desired trajectory the correction
+ *     is zero: the law is the paper's there. The sampled form integrates the internal
+ *     dynamics implicitly (backward Euler, for INV_OL too):
+ *       v+ = (I + dt^2 Zm K + dt Zm F)^-1 (v - dt^2 Zm K d + dt w),  d+ = d + dt v+,
+ *       Zm = B22^-1 + g h^T / Gamma,  w = -Zm n2 - g yd'' / Gamma,
+ *     which damps the reference's fast ringing (|z| = 1/sqrt(1 + (w T)^2) per tick): with
+ *     F = 0 the loop's zero dynamics sit on |z| = 1, and a reference ringing at their
+ *     frequency (the semi-implicit scheme's |z| = 1) keeps forcing them.
+ *
  * Formats: theta rad Q27, theta_dot rad/s Q24, delta m Q27, delta_dot m/s Q24,
  * yd Q27, yd_d Q24, yd_dd rad/s^2 Q20, torque N m Q20.
  * Amplifier: the output is a joint torque; the joint must use a torque-mode
@@ -72,7 +97,18 @@ typedef struct {
     int32_t gamma_margin;             /* refuse when Gamma(eta) <= margin, 1, Q30, in [0, 1) */
     int32_t kp;                       /* PD on the output acceleration, 1/s^2, Q16, >= 0 */
     int32_t kv;                       /* 1/s, Q16, >= 0 */
+    /* closed-loop form (zero: INV_FORM_PAPER, the rest ignored) */
+    uint8_t form;                     /* INV_FORM_PAPER or INV_FORM_SAMPLED */
+    int32_t dk_theta;                 /* dK on theta - theta_d, N m/rad, Q8 */
+    int32_t dk_delta[INV_MAX_MODES];  /* dK on delta_i - delta_d,i, N m/m, Q8 */
+    int32_t dk_theta_dot;             /* dK on theta_dot - theta_d_dot, N m s/rad, Q12 */
+    int32_t dk_delta_dot[INV_MAX_MODES]; /* dK on delta_dot_i - ..., N m s/m, Q12 */
+    int32_t dk_tau;                   /* dk_tau on the amplifier torque deviation, 1, Q24 */
+    int32_t amp_pole;                 /* c = exp(-T/tau_c) of the current loop, 1, Q30, [0, 1) */
 } inversion_params_t;
+
+#define INV_FORM_PAPER 0u
+#define INV_FORM_SAMPLED 1u
 
 /* Full state of the arm (measured, estimated or reference). */
 typedef struct {
@@ -104,16 +140,28 @@ typedef struct {
     xn_t p[INV_MAX_MODES];                  /* Phi(eta/L)/eta, 1/m */
     xn_t h[INV_MAX_MODES];                  /* B22^-1 p, 1/(kg m) */
     xn_t gdt_gamma[INV_MAX_MODES];          /* g dt / Gamma, m s */
-    xn_t binv_dt[INV_MAX_MODES][INV_MAX_MODES]; /* B22^-1 dt, s/kg */
+    xn_t zk_dt[INV_MAX_MODES][INV_MAX_MODES]; /* dt Zm K, Zm = B22^-1 + g h^T / Gamma, 1/s */
+    xn_t zf_dt[INV_MAX_MODES][INV_MAX_MODES]; /* dt Zm F (zero when F is dropped), 1 */
+    xn_t zphi_dt[INV_MAX_MODES];            /* dt Zm ML Phi_e, s */
+    int64_t beta0_q20;                      /* beta0, kg m^2, Q20 */
+    /* the sampled form's implicit integration of the sink: Mi - I, Mi dt Zm K, Mi dt Zm ML Phi_e, Mi dt g/Gamma */
+    xn_t bi_a1[INV_MAX_MODES][INV_MAX_MODES], bi_zk[INV_MAX_MODES][INV_MAX_MODES];
+    xn_t bi_zphi[INV_MAX_MODES], bi_gdt[INV_MAX_MODES];
     xn_t dt;                                /* 1 tick in s */
     /* reference deflection (internal dynamics), m and m/s in Q40 */
     int64_t dref[INV_MAX_MODES];
     int64_t dref_dot[INV_MAX_MODES];
+    /* sampled-data form: correction dK, Kd = Kx + dK, on [theta, delta, theta_dot, delta_dot] */
+    uint8_t form;
+    xn_t dk_th, dk_thd, dk_d[INV_MAX_MODES], dk_dd[INV_MAX_MODES];
+    xn_t kd_th, kd_thd, kd_d[INV_MAX_MODES], kd_dd[INV_MAX_MODES];
+    xn_t dk_tau, amp_c;                     /* dk_tau, c */
+    int32_t e_tau;                          /* amplifier torque deviation e_k, N m, Q20 */
     bool configured;
 } inversion_t;
 
 /* Check the parameters, build B12/B22 (section 2), precompute g, h,
- * Gamma(eta) (section 4) and everything constant. Returns CTL_OK,
+ * Gamma(eta) (section 4), the sampled form's Kx + dK and everything constant. Returns CTL_OK,
  * CTL_ERR_ARG, CTL_ERR_PARAM (range), CTL_ERR_SINGULAR (B22 not positive
  * definite) or CTL_ERR_GAMMA (Gamma(eta) <= gamma_margin: the sink is
  * unstable, e.g. the paper's eta = 2.0 ft). On error *inv is unchanged.
@@ -137,6 +185,12 @@ int32_t inversion_ustar(const inversion_t *inv, int32_t a, const inversion_state
 /* u_CL,PD from the (measured or estimated) state and the reference. Q20. */
 int32_t inversion_cl(const inversion_t *inv, const inversion_ref_t *r, const inversion_state_t *s);
 
+/* The closed loop of the configured form, one tick: INV_FORM_PAPER is inversion_cl;
+ * INV_FORM_SAMPLED adds the sampled-data correction against the reference state of
+ * this tick (call before inversion_advance) and advances its amplifier-deviation
+ * state. Q20. */
+int32_t inversion_cl_step(inversion_t *inv, const inversion_ref_t *r, const inversion_state_t *s);
+
 /* u_OL,PD from the reference deflection and the measured joint angle/rate
  * (no deflection measurement). Q20. Does not advance the internal dynamics. */
 int32_t inversion_ol(const inversion_t *inv, const inversion_ref_t *r, int32_t theta, int32_t theta_dot);
@@ -147,7 +201,8 @@ void inversion_ref_state(const inversion_t *inv, const inversion_ref_t *r, inver
 /* Advance the reference deflection by one tick along the reference r. */
 void inversion_advance(inversion_t *inv, const inversion_ref_t *r);
 
-/* Reset the reference deflection to rest (delta_d = delta_d_dot = 0). */
+/* Reset the reference deflection to rest (delta_d = delta_d_dot = 0) and the
+ * sampled form's amplifier deviation to 0. */
 void inversion_reset(inversion_t *inv);
 
 #endif /* FLEXARM_INVERSION_H */

@@ -156,20 +156,6 @@ int32_t xn_to_q(xn_t a, unsigned q, bool *sat)
     return r;
 }
 
-int64_t xn_apply64(xn_t c, int32_t x, unsigned qx, unsigned qout)
-{
-    int64_t p = (int64_t)c.m * x; /* |p| < 2^61 */
-    int32_t sh = (int32_t)qx - (int32_t)qout - c.e; /* result = p / 2^sh */
-    if (p == 0) {
-        return 0;
-    }
-    if (sh > 0) {
-        return sh > 62 ? 0 : fx_rshift_round64(p, (unsigned)sh);
-    }
-    if (sh < -62 || xn_mag(p) > ((uint64_t)INT64_MAX >> (unsigned)(-sh))) {
-        return p > 0 ? INT64_MAX : INT64_MIN;
-    }
-    return p * ((int64_t)1 << (unsigned)(-sh));
-}
-
-int32_t xn_apply(xn_t c, int32_t x, unsigned qx, unsigned qout) { return fx_sat32(xn_apply64(c, x, qx, qout)); }
+/* external definitions of the inline per-tick multiplies of xn.h (C99 6.7.4) */
+extern inline int64_t xn_apply64(xn_t c, int32_t x, unsigned qx, unsigned qout);
+extern inline int32_t xn_apply(xn_t c, int32_t x, unsigned qx, unsigned qout);

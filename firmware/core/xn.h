@@ -23,6 +23,8 @@
 #include <stdint.h>
 #include <stdbool.h>
 
+#include "fx.h"
+
 typedef struct {
     int32_t m; /* mantissa, 2^29 <= |m| < 2^30, or 0 */
     int16_t e; /* exponent: value = m * 2^e */
@@ -55,11 +57,33 @@ bool xn_is_zero(xn_t a);
  * the value did not fit. */
 int32_t xn_to_q(xn_t a, unsigned q, bool *sat);
 
-/* round(c * x) with x in Q qx, result in Q qout (both in [0, 62]),
- * saturated to int32. The per-tick coefficient multiply. */
-int32_t xn_apply(xn_t c, int32_t x, unsigned qx, unsigned qout);
+/* round(c * x) with x in Q qx, result in Q qout (both in [0, 62]), as an int64
+ * (saturated to the int64 range). The per-tick coefficient multiply: a C99 inline
+ * definition here (xn.c has its one external definition) so that the tick path inlines
+ * it with qx - qout folded at each call site (on the Cortex-M4 the call, the struct on
+ * the stack and the shift arithmetic cost more than the multiply itself). */
+inline int64_t xn_apply64(xn_t c, int32_t x, unsigned qx, unsigned qout)
+{
+    int64_t p = (int64_t)c.m * x; /* |p| < 2^61 */
+    int32_t sh = (int32_t)qx - (int32_t)qout - c.e; /* result = p / 2^sh */
+    if (sh > 0) { /* the usual case: fx_rshift_round64(p, sh), its checks done here */
+        if (sh > 62) {
+            return 0;
+        }
+        int64_t t = p >> (unsigned)(sh - 1);
+        return (t >> 1) + (t & 1);
+    }
+    if (p == 0) {
+        return 0;
+    }
+    uint64_t mag = p < 0 ? (uint64_t)0 - (uint64_t)p : (uint64_t)p;
+    if (sh < -62 || mag > ((uint64_t)INT64_MAX >> (unsigned)(-sh))) {
+        return p > 0 ? INT64_MAX : INT64_MIN;
+    }
+    return p * ((int64_t)1 << (unsigned)(-sh));
+}
 
-/* The same with an int64 result (saturated to the int64 range). */
-int64_t xn_apply64(xn_t c, int32_t x, unsigned qx, unsigned qout);
+/* The same saturated to int32. */
+inline int32_t xn_apply(xn_t c, int32_t x, unsigned qx, unsigned qout) { return fx_sat32(xn_apply64(c, x, qx, qout)); }
 
 #endif /* FLEXARM_XN_H */

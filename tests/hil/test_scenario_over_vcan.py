@@ -100,3 +100,15 @@ def test_one_link_closed_loop_inversion_equals_sil_bit_for_bit(can_channel, tmp_
                 "--set", "plant.encoder_cpr=1048576"]
     out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
     assert out["faults"] == [] and max(abs(hil_tr["torque"])) > 0
+
+
+def test_one_link_sampled_inversion_at_a_link_point_equals_sil_bit_for_bit(can_channel, tmp_path):
+    """The sampled-data form of inversion_cl at the paper's eta = 0.9 ft (ctl.inv_form=sampled):
+    its correction gains through the node's parameter table over CAN, the joint rate from
+    the plant node's tachometer frames (SENSOR_AUX, plant.aux_frames) and the modal state
+    from SENSOR_MODAL: the HIL trace equals SIL's exactly. Short (0.2 s) for TCG."""
+    scenario = ["--plant", "one_link", "--controller", "inversion_cl", "--move", "90", "--duration", "0.2",
+                "--set", "plant.encoder_cpr=1048576", "--set", "ctl.eta=0.27432", "--set", "ctl.inv_form=sampled"]
+    out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
+    assert out["metrics"]["eta_m"] == 0.27432 and out["faults"] == []
+    assert max(abs(hil_tr["torque"])) > 0 and "y_eta" in hil_tr.names

@@ -1,6 +1,7 @@
 /* cmocka tests of firmware/core/inversion (De Luca-Siciliano): model algebra,
  * Gamma(eta) and its refusal, u* against a double-precision evaluation of the
- * section-3/4 formulas, internal dynamics at rest, parameter refusals. */
+ * section-3/4 formulas, internal dynamics at rest, parameter refusals, the sampled
+ * form's correction against its double formula. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -196,6 +197,92 @@ static void test_pd_terms_and_rest(void **state)
     assert_true(fabs(dd0 - (-m.g[0] * 10.0 * 0.001)) < 1e-6);
 }
 
+/* the linearised law Kx of inversion.h, double (K diagonal, F as the law uses it) */
+static void kx_d(const inversion_params_t *ip, const model_d *m, double kx[6])
+{
+    double b = m->beta0 / m->gamma, kp = dq(ip->kp, 16), kv = dq(ip->kv, 16);
+    kx[0] = -b * kp;
+    kx[3] = -b * kv;
+    for (int i = 0; i < 2; i++) {
+        double k = dq(ip->k[i], 12), f = ip->use_damping ? dq(ip->f[i], 16) : 0.0;
+        kx[1 + i] = b * (-kp * m->p[i] + k * m->h[i]) - k * m->g[i];
+        kx[4 + i] = b * (-kv * m->p[i] + f * m->h[i]) - f * m->g[i];
+    }
+}
+
+static void test_sampled_form(void **state)
+{
+    (void)state;
+    inversion_t paper, smp;
+    inversion_params_t p = params(0.3, 0.1, -0.15);
+    model_d m = model_of(&p);
+    assert_int_equal(inversion_configure(&paper, &p), CTL_OK);
+    /* the paper's form: inversion_cl_step is inversion_cl */
+    inversion_ref_t r = {q(0.2, 27), q(0.5, 24), q(3.0, 20)};
+    inversion_state_t st = {q(0.19, 27), q(0.47, 24), {q(0.002, 27), q(-0.0001, 27), 0, 0}, {q(0.03, 24), q(-0.002, 24), 0, 0}};
+    assert_int_equal(inversion_cl_step(&paper, &r, &st), inversion_cl(&paper, &r, &st));
+    /* the sampled form with a zero correction is the paper's law too */
+    inversion_params_t z = p;
+    z.form = INV_FORM_SAMPLED;
+    z.amp_pole = q(0.0019, 30);
+    assert_int_equal(inversion_configure(&smp, &z), CTL_OK);
+    for (int k = 0; k < 5; k++) {
+        assert_int_equal(inversion_cl_step(&smp, &r, &st), inversion_cl(&paper, &r, &st));
+    }
+    /* with a correction: u = u_CL,PD + dK^T (x - x_d) + dk_tau e, e+ = c e + (1 - c) (Kd^T dx + dk_tau e) */
+    inversion_params_t s = z;
+    const double dk[6] = {1078.5, 608.8, -2045.6, 33.15, 19.71, -167.36}, dkt = -0.0332, c = 0.0019;
+    s.dk_theta = q(dk[0], 8);
+    s.dk_delta[0] = q(dk[1], 8);
+    s.dk_delta[1] = q(dk[2], 8);
+    s.dk_theta_dot = q(dk[3], 12);
+    s.dk_delta_dot[0] = q(dk[4], 12);
+    s.dk_delta_dot[1] = q(dk[5], 12);
+    s.dk_tau = q(dkt, 24);
+    s.amp_pole = q(c, 30);
+    assert_int_equal(inversion_configure(&smp, &s), CTL_OK);
+    double kx[6], e = 0.0, worst = 0.0;
+    kx_d(&s, &m, kx);
+    for (int k = 0; k < 50; k++) {
+        inversion_ref_t rk = {q(0.2 + 0.001 * k, 27), q(0.5, 24), q(3.0 * cos(0.1 * k), 20)};
+        inversion_state_t d;
+        inversion_ref_state(&smp, &rk, &d);
+        inversion_state_t sk = {d.theta + q(1e-4 * sin(0.3 * k), 27), d.theta_dot + q(0.01 * cos(0.2 * k), 24),
+                                {d.delta[0] + q(2e-5 * k, 27), d.delta[1] - q(1e-6, 27), 0, 0},
+                                {d.delta_dot[0] + q(1e-3, 24), d.delta_dot[1] + q(2e-4 * sin(0.5 * k), 24), 0, 0}};
+        double dx[6] = {dq(sk.theta - d.theta, 27), dq(sk.delta[0] - d.delta[0], 27), dq(sk.delta[1] - d.delta[1], 27),
+                        dq(sk.theta_dot - d.theta_dot, 24), dq(sk.delta_dot[0] - d.delta_dot[0], 24),
+                        dq(sk.delta_dot[1] - d.delta_dot[1], 24)};
+        double corr = dkt * e, lin = dkt * e;
+        for (int i = 0; i < 6; i++) {
+            double dki = i == 0 ? dq(s.dk_theta, 8) : (i < 3 ? dq(s.dk_delta[i - 1], 8)
+                                                       : (i == 3 ? dq(s.dk_theta_dot, 12) : dq(s.dk_delta_dot[i - 4], 12)));
+            corr += dki * dx[i];
+            lin += (kx[i] + dki) * dx[i];
+        }
+        double want = dq(inversion_cl(&paper, &rk, &sk), 20) + corr;
+        double got = dq(inversion_cl_step(&smp, &rk, &sk), 20);
+        worst = fmax(worst, fabs(got - want));
+        e = c * e + (1.0 - c) * lin;
+        assert_true(fabs(dq(smp.e_tau, 20) - e) < 1e-4 + 1e-5 * fabs(e));
+        inversion_advance(&smp, &rk);
+        inversion_advance(&paper, &rk);
+    }
+    assert_true(worst < 1e-4); /* N m */
+    /* reset clears the amplifier deviation */
+    inversion_reset(&smp);
+    assert_int_equal(smp.e_tau, 0);
+    /* refused: an unknown form, a pole outside [0, 1) */
+    inversion_params_t bad = s;
+    bad.form = 2;
+    assert_int_equal(inversion_configure(&smp, &bad), CTL_ERR_PARAM);
+    bad = s;
+    bad.amp_pole = 1 << 30;
+    assert_int_equal(inversion_configure(&smp, &bad), CTL_ERR_PARAM);
+    bad.amp_pole = -1;
+    assert_int_equal(inversion_configure(&smp, &bad), CTL_ERR_PARAM);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -203,6 +290,7 @@ int main(void)
         cmocka_unit_test(test_refused_parameters),
         cmocka_unit_test(test_ustar_against_double),
         cmocka_unit_test(test_pd_terms_and_rest),
+        cmocka_unit_test(test_sampled_form),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

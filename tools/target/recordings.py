@@ -252,6 +252,13 @@ def _inversion_words(model):
     return w + [raw["gamma_margin"], raw["kp"], raw["kv"]]
 
 
+def _inversion_ctl_words(model):
+    """The 48 inversion words of scenarios 8 and 10 (scen_ctl.h): scenario 3's, then the form."""
+    raw = model.raw()
+    return (_inversion_words(model) + [raw["form"], raw["dk_theta"]] + raw["dk_delta"] + [raw["dk_theta_dot"]]
+            + raw["dk_delta_dot"] + [raw["dk_tau"], raw["amp_pole"]])
+
+
 def two_link_composite_inputs(ticks=3500):
     """Composite control of the two-link arm (Hillsley-Yurkovich 5.2): upper arm 45 deg,
     forearm 90 deg, two-impulse shaper for 1.07 Hz / 0.11 and 2.33 Hz / 0.065, then
@@ -274,7 +281,7 @@ def two_link_composite_inputs(ticks=3500):
                              slew=(0, 2, TWO_LINK_MODES), mode=CTL_MODE["composite"])
     moves = [(100, 0, q(math.radians(45), 27), 1000, CTL_PROFILE["vpulse"]),
              (100, 1, q(math.radians(90), 27), 1000, CTL_PROFILE["vpulse"])]
-    cfg = [2, 0] + joints + [0] * 35 + [len(moves)]
+    cfg = [2, 0] + joints + [0] * 48 + [len(moves)]   # no inversion: its 48 words (scen_ctl.h) zero
     for m in moves:
         cfg += list(m)
     lib = ReplayLib()
@@ -299,20 +306,38 @@ def one_link_inversion_ctl_inputs(ticks=2500):
     """u_CL,PD of the controller (joint output, eta = 0) with the modal state as input,
     on the assumed-modes one-link arm (RK4 of the same model, tools/target/ctl_fixtures.py):
     the section-5 cycloid of 90 deg in 2 s."""
-    from ctl_fixtures import paper_like_model, simulate
+    from ctl_fixtures import paper_like_model
+    return _inversion_ctl_run(8, paper_like_model().quantized(), ticks)
+
+
+def one_link_inversion_sampled_ctl_inputs(ticks=2500):
+    """Scenario 10: the sampled-data form of INV_CL (inv.form = sampled) at eta = 0.9 ft
+    on the emulated section-5 arm's model (sim_plant one_link, Gamma = 0.019), designed for
+    the 1 ms tick and an ideal torque input (the recording's arm is the model itself)."""
+    import sim_plant
+    from dataclasses import replace
+    from flexarm.design.ctl_model import inversion_model
+    from flexarm.design.inversion_sampled import sampled_model
+
+    plant = sim_plant.make_plant("one_link")
+    model = replace(inversion_model(plant, eta=0.9 * 0.3048), gamma_margin=0.01)
+    return _inversion_ctl_run(10, sampled_model(model, plant.dt).quantized(), ticks)
+
+
+def _inversion_ctl_run(scenario, model, ticks):
+    from ctl_fixtures import simulate
     from flexarm.twins.inversion import InversionLaw
 
-    model = paper_like_model().quantized()
     law = InversionLaw(model)
     m = model.m
     joint0 = _ctl_joint(1, q(20.0, 20), pd_kp=q(50.0, 16), pd_kv=q(5.0, 16), mode=CTL_MODE["inv_cl"])
     joint1 = _ctl_joint(1, q(20.0, 20))
     moves = [(0, 0, q(math.pi / 2, 27), 2000, CTL_PROFILE["cycloid"])]
-    cfg = [1, 1] + joint0 + joint1 + _inversion_words(model) + [len(moves)]
+    cfg = [1, 1] + joint0 + joint1 + _inversion_ctl_words(model) + [len(moves)]
     for mv in moves:
         cfg += list(mv)
     lib = ReplayLib()
-    lib.init(8, cfg)
+    lib.init(scenario, cfg)
     rows = []
 
     def controller(k, x):
@@ -321,10 +346,10 @@ def one_link_inversion_ctl_inputs(ticks=2500):
         words = ([q(x[0], 27), 0, q(x[m + 1], 24), 0, 0, 0] + [q(v, 27) for v in delta]
                  + [q(v, 24) for v in delta_dot] + [0x1 | 0x2 | CTL_IN_MODAL])
         rows.append(words)
-        return lib.step(8, k, words, 16)[0] / (1 << 20)
+        return lib.step(scenario, k, words, 16)[0] / (1 << 20)
 
     simulate(law, controller, ticks)
-    return 8, cfg, rows
+    return scenario, cfg, rows
 
 
 # -- scenario 9: one core operation per tick (cost breakdown for make bench) -------------
@@ -346,10 +371,11 @@ SCENARIOS = {
     "one_link_node": one_link_node_inputs,
     "two_link_composite": two_link_composite_inputs,
     "one_link_inversion": one_link_inversion_ctl_inputs,
+    "one_link_inversion_sampled": one_link_inversion_sampled_ctl_inputs,
     "core_costs": core_costs_inputs,
 }
 # the whole node_step per tick (supervisor, conversions, controller, trace): reported
 NODES = ("two_link_node", "one_link_node")
-CONTROLLERS = ("two_link_composite", "one_link_inversion")   # the budget applies to these
+CONTROLLERS = ("two_link_composite", "one_link_inversion", "one_link_inversion_sampled")   # the budget applies
 # reported beside them: the signal core, the inversion law alone, the whole node_step
 COMPONENTS = ("two_link_signal", "one_link_inversion_cl", "one_link_inversion_ol")

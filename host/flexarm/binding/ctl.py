@@ -55,7 +55,9 @@ class InversionParams(ctypes.Structure):
                 ("dphi_e", c_i32 * INV_MAX_MODES), ("sigma", c_i32 * INV_MAX_MODES),
                 ("k", c_i32 * INV_MAX_MODES), ("f", c_i32 * INV_MAX_MODES), ("use_damping", c_bool),
                 ("eta", c_i32), ("phi_eta", c_i32 * INV_MAX_MODES), ("gamma_margin", c_i32),
-                ("kp", c_i32), ("kv", c_i32)]
+                ("kp", c_i32), ("kv", c_i32), ("form", c_u8), ("dk_theta", c_i32),
+                ("dk_delta", c_i32 * INV_MAX_MODES), ("dk_theta_dot", c_i32),
+                ("dk_delta_dot", c_i32 * INV_MAX_MODES), ("dk_tau", c_i32), ("amp_pole", c_i32)]
 
 
 class InversionState(ctypes.Structure):
@@ -148,6 +150,14 @@ class Inversion:
         r = ref_struct(yd, yd_d, yd_dd)
         fn = core.declare("inversion_cl", c_i32, [ctypes.c_void_p, ctypes.POINTER(InversionRef),
                                                  ctypes.POINTER(InversionState)])
+        return core.from_q(fn(self.buf, ctypes.byref(r), ctypes.byref(s)), 20)
+
+    def cl_step(self, yd, yd_d, yd_dd, theta, theta_dot, delta, delta_dot):
+        """inversion_cl_step: the configured form, one tick (before advance())."""
+        s = state_struct(theta, theta_dot, delta, delta_dot)
+        r = ref_struct(yd, yd_d, yd_dd)
+        fn = core.declare("inversion_cl_step", c_i32, [ctypes.c_void_p, ctypes.POINTER(InversionRef),
+                                                      ctypes.POINTER(InversionState)])
         return core.from_q(fn(self.buf, ctypes.byref(r), ctypes.byref(s)), 20)
 
     def ol(self, yd, yd_d, yd_dd, theta, theta_dot):

@@ -11,7 +11,10 @@ def inversion_params(model):
     out = {f"inv.{k}": r[k] for k in ("n_modes", "b11_0", "m_link", "m_load", "j_load", "length",
                                       "eta", "gamma_margin", "kp", "kv")}
     out["inv.use_damping"] = int(r["use_damping"])
-    for name in ("phi_e", "dphi_e", "sigma", "k", "f", "phi_eta"):
+    out["inv.form"] = r["form"]
+    for k in ("dk_theta", "dk_theta_dot", "dk_tau", "amp_pole"):
+        out[f"inv.{k}"] = r[k]
+    for name in ("phi_e", "dphi_e", "sigma", "k", "f", "phi_eta", "dk_delta", "dk_delta_dot"):
         for m, v in enumerate(r[name]):
             out[f"inv.{name}.m{m + 1}"] = v
     return out

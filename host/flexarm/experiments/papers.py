@@ -12,6 +12,9 @@ hy42   section 4.2: about 20 deg per link from (0, -10) deg, same direction; ind
        four-impulse shaper (both modes convolved) on both joints.
 dls5   De Luca-Siciliano section 5: 0 -> 90 deg in T = 2 s (cycloid), 4 s run, kp 2500,
        kv 100, torque amplifier, encoder 2^20 counts/rev.
+dls_eta  the closed-loop inversion at a link point on a sampled tick: eigenvalues at
+       eta = 0.9 ft and the largest stable eta against the sample rate (an analysis, not
+       runs: flexarm.experiments.dls_eta; its own options --json, --png PATH).
 """
 import argparse
 import sys
@@ -46,6 +49,8 @@ EXPERIMENTS = {
         ("cl_double_load_damped", "one_link", "inversion_cl", "90", 4.0,
          {**HI_RES, "plant.load_scale": "2", "plant.passive_damping": "1"}),
         ("ol_eta_0.9ft", "one_link", "inversion_ol", "90", 4.0, {**HI_RES, "ctl.eta": ETA_09FT}),
+        ("cl_eta_0.9ft_sampled", "one_link", "inversion_cl", "90", 4.0,
+         {**HI_RES, "ctl.eta": ETA_09FT, "ctl.inv_form": "sampled"}),
     ],
 }
 # Refused configurations: (label, plant, controller, move, sets) -> must exit non-zero.
@@ -63,6 +68,7 @@ PAPER = {
              "inversion_cl": {"max_joint_error_deg": 0.006},
              "inversion_ol": {"max_joint_error_deg": "about 2x closed loop (Fig. 10)"},
              "ol_eta_0.9ft": {"max_tip_error_m": "half of joint-based (Figs 15-16)"},
+             "cl_eta_0.9ft_sampled": {"max_tip_error_m": "half of joint-based (Figs 15-16)"},
              "eta_2.0ft": "beyond eta* = 0.934 ft: unstable, refused"},
 }
 
@@ -97,6 +103,10 @@ def refusal(name, label):
 
 
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "dls_eta":
+        from flexarm.experiments import dls_eta
+        return dls_eta.main(argv[1:])
     ap = argparse.ArgumentParser(prog="python -m flexarm.experiments", description=__doc__.splitlines()[0])
     ap.add_argument("names", nargs="*", default=list(EXPERIMENTS))
     ap.add_argument("--json", action="store_true")

@@ -21,6 +21,17 @@ Overrides (`--set KEY=VALUE`):
     ctl.shaper_per_joint=1   shorthand for shaper.modes.jN = 1 << N: joint j is shaped
                         for mode j+1 only (section 4.2's independent two-impulse shapers)
                         instead of all modes convolved (shaper.modes = 7)
+    ctl.inv_form=paper|sampled   inversion_cl: the paper's law as written (default), or the
+                        sampled-data form (flexarm.design.inversion_sampled, designed here
+                        for the node's tick from the nominal plant and its amplifier; it
+                        takes the joint rate from the tachometer)
+    ctl.inv_zeta=Z      the sampled form's damping ratio for the loop's undamped pairs (the
+                        zero dynamics with F = 0) before they are mapped; 0 (default) = the
+                        paper's continuous loop exactly (marginal: sensor quantisation then
+                        random-walks the fast pair's ripple, docs/control-laws-dls-eta.md)
+    ctl.rate=estimate|tacho  the joint rate the law uses: the firmware's filtered angle
+                        difference (ctl.vel_filter_hz; default of the paper's form) or the
+                        plant's tachometer (SENSOR_AUX; default of the sampled form)
 
 Calibration of the emulated apparatus (documented choices; docs/experiments.md, "Calibration of the emulated apparatus"):
   * Velocity amplifiers: the +-10 V input spans the motor's no-load speed, so the
@@ -80,6 +91,7 @@ AMP_FULL_SCALE_V = 10.0   # velocity amplifier: +-10 V input = +-no-load speed
 # De Luca-Siciliano section 5.
 DLS_KP, DLS_KV = 2500.0, 100.0
 DLS_T_MS = 2000
+DLS_VEL_FILTER_HZ = 200.0   # the joint-rate estimate of the one-link scenarios (ctl.vel_filter_hz)
 
 # Refuse link points with Gamma(eta) <= 0.01 (Gamma(0) = 1): close enough to eta* that a
 # 1 % model error could put the zero dynamics on the unstable side. Gamma(0.9 ft) = 0.019
@@ -90,7 +102,9 @@ GAMMA_MARGIN = 0.01
 ENC_STEP_MARGIN = 4.0     # a link can back-drive its joint past the motor's no-load speed
 
 DEFAULT_DURATION_S = {"one_link": 4.0, "two_link": 5.0}
-EXTRA_CTL_KEYS = ("ctl.eta", "ctl.gamma_margin", "ctl.shaper_per_joint")
+EXTRA_CTL_KEYS = ("ctl.eta", "ctl.gamma_margin", "ctl.shaper_per_joint", "ctl.inv_form", "ctl.inv_zeta", "ctl.rate")
+INV_FORMS = ("paper", "sampled")
+RATES = ("estimate", "tacho")
 SHAPER_ALL_MODES = 7      # shaper.modes: every configured mode, convolved (section 5.2)
 # Plant keys that are "the real arm differs from the model": the controller's model
 # (inversion constants, PD inertia) stays nominal, as in the paper's robustness runs.
@@ -132,6 +146,7 @@ class Scenario:
     move_tick: int = 2            # tick the moves start (step 0 IDLE, mode from step 1)
     eta_m: float = 0.0            # output point (one_link)
     use_modal_state: bool = False  # inversion_cl: modal state from the plant (section 5)
+    use_tacho: bool = False       # joint rate from the tachometer (SENSOR_AUX, node.aux_enable)
     engine: str = "node"          # node: node_step (firmware app + core); core: ctl_step only
     meta: dict = field(default_factory=dict)
 
@@ -245,6 +260,8 @@ def make_scenario(plant, controller, move, duration_s=None, sets=None):
         raise UsageError(f"--controller {controller}: the Hillsley-Yurkovich laws are set up for two_link")
     if controller == "inversion_cl":   # section 5: the closed loop on the measured modal state
         plant_cfg.setdefault("modal_sensor", "1")
+    if plant == "one_link" and _rate_choice(controller, extra) == "tacho":
+        plant_cfg.setdefault("aux_frames", "1")   # the plant node sends SENSOR_AUX (tachometer)
     if plant == "two_link":
         probe = _plant_defaults(plant, plant_cfg).config
         for j in (1, 2):   # the amplifier's +-10 V input spans the motor's speed range
@@ -262,6 +279,24 @@ def make_scenario(plant, controller, move, duration_s=None, sets=None):
     sc.duration_s, sc.overrides, sc.plant_config = float(duration_s), sets, plant_cfg
     _check_ctl(sc)
     return sc
+
+
+def _choice(extra, name, choices, default):
+    v = extra.get(name, default)
+    if v not in choices:
+        raise UsageError(f"--set {name}={v}: must be one of {', '.join(choices)}")
+    return v
+
+
+def _inv_form(controller, extra):
+    form = _choice(extra, "ctl.inv_form", INV_FORMS, "paper")
+    if form != "paper" and controller != "inversion_cl":
+        raise UsageError(f"--set ctl.inv_form={form}: a form of the closed-loop inversion (--controller inversion_cl)")
+    return form
+
+
+def _rate_choice(controller, extra):
+    return _choice(extra, "ctl.rate", RATES, "tacho" if _inv_form(controller, extra) == "sampled" else "estimate")
 
 
 def _extra(extra, name, j, default, conv=float):
@@ -415,15 +450,25 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
     _global_params(params, table, [], 2, HY_FILTER)
     _joint_params(params, table, 0, controller, kp=DLS_KP * b11, kv=DLS_KV * b11, kff_v=0.0,
                   kff_a=b11 if controller == "pd_ff" else 0.0, fb_kp=0.0, ka=0.0,
-                  out_limit=min(plant.config["torque_limit"], 127.0), rate_limit=0.0, bumpless_ms=0, vel_filter_hz=200.0,
+                  out_limit=min(plant.config["torque_limit"], 127.0), rate_limit=0.0, bumpless_ms=0, vel_filter_hz=DLS_VEL_FILTER_HZ,
                   move_ms=DLS_T_MS, profile="cycloid")
     params.update(plausibility_params(plant, params, table, move_deg))
     eta = _extra(extra, "ctl.eta", 0, 0.0)
     if not 0 <= eta <= plant.length:
         raise UsageError(f"--set ctl.eta={eta}: the output point must be in [0, L = {plant.length:.4f} m]")
     inv = None
+    form = _inv_form(controller, extra)
     if controller in ("inversion_ol", "inversion_cl"):
         inv = inversion_model(nominal, eta, margin=_extra(extra, "ctl.gamma_margin", 0, GAMMA_MARGIN))
+        if form == "sampled":
+            from flexarm.design.inversion_sampled import sampled_model
+            zeta = _extra(extra, "ctl.inv_zeta", 0, 0.0)
+            if not 0.0 <= zeta < 1.0:
+                raise UsageError(f"--set ctl.inv_zeta={zeta}: must be in [0, 1)")
+            try:   # for the node's tick, the nominal arm and its current loop
+                inv = sampled_model(inv, nominal.dt, nominal.config["torque_bandwidth_hz"], zeta_zd=zeta)
+            except ValueError as e:
+                raise UsageError(f"--set ctl.inv_form=sampled: {e}") from None
     elif eta != 0:
         raise UsageError("--set ctl.eta: the output point is used by the inversion controllers only")
     start = math.radians(float(plant.config["theta1_deg"]))
@@ -433,6 +478,10 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
     # the plant node's SENSOR_MODAL frames (plant.modal_sensor, set for inversion_cl) feed INV_CL
     modal = bool(plant.config["modal_sensor"])
     params["node.modal_enable"] = modal
+    tacho = _rate_choice(controller, extra) == "tacho"
+    if tacho:   # the joint rate from the tachometer: volts per rad/s into the +-10 V ADC
+        _put(params, table, "node.aux_enable", True)
+        _put(params, table, "conv.tach_per_count.j1", 10.0 / 32767.0 / plant.config["tacho_v_per_rad_s"])
     _user_table_rest(params, table)
     if inv is not None:
         _inversion_table(params, inv)
@@ -440,9 +489,11 @@ def _one_link(plant, nominal, controller, move_deg, table, extra):
                   [controller], moves)
     sc.eta_m = eta
     sc.use_modal_state = modal
+    sc.use_tacho = tacho
     pm = nominal.paper_model()
     sc.meta = {"start_rad": [start], "target_rad": [moves[0].target_rad], "length": pm["length"], "eta_m": eta,
-               "b11_0": b11, "gamma_zero_m": nominal.gamma_zero()}
+               "b11_0": b11, "gamma_zero_m": nominal.gamma_zero(), "inv_form": form,
+               "rate": "tacho" if tacho else "estimate"}
     return sc
 
 

@@ -17,7 +17,9 @@ Two engines, one result:
          node.c, tested equal to node_step): the reference the node engine is checked
          against.
 With the plant's modal_sensor (inversion_cl), both take joint 0's modal state as the
-plant node's SENSOR_MODAL frames carry it (sim_plant.devices.ModalSensor).
+plant node's SENSOR_MODAL frames carry it (sim_plant.devices.ModalSensor); with the
+scenario's tachometer (use_tacho: SENSOR_AUX, node.aux_enable) the joint rate from its
+ADC counts, converted as node.c does (conv.tach_per_count).
 tests/python/sil/test_silrun.py checks that both engines give the same DAC codes.
 """
 from sim_plant.devices import ModalSensor
@@ -82,6 +84,9 @@ class SilRun:
         self.ctl = core_ctl.Controller(scenario.ctl_config)
         self.edges = [EdgeConverter(scenario.node_params, j) for j in range(self.plant.joint_count)]
         self.recorder = TraceRecorder(self.plant, _meta(scenario, self.plant, "core"))
+        self.tach_per_count = [prm.lookup(f"conv.tach_per_count.j{j + 1}").to_raw(
+            scenario.node_params.get(f"conv.tach_per_count.j{j + 1}", prm.lookup(f"conv.tach_per_count.j{j + 1}").default))
+            for j in range(self.plant.joint_count)]
 
     def _modal(self, inp):
         for i, (d, r, _sat) in enumerate(ModalSensor.counts(*self.plant.modal_state())):
@@ -111,6 +116,11 @@ class SilRun:
             valid = valid_base
             if sc.use_modal_state:
                 valid |= self._modal(inp)
+            if sc.use_tacho:   # node.c: rate = sat32(tach * conv.tach_per_count), Q24
+                for j in range(n):
+                    inp.omega[j] = _sat32(r.tacho[j] * self.tach_per_count[j])
+                    if self.tach_per_count[j] != 0:
+                        valid |= core_ctl.in_omega(j)
             inp.valid = valid
             rc = step(k)
             if rc != 0:
@@ -156,8 +166,9 @@ class NodeRun:
             modal = None
             if sc.use_modal_state:   # what the plant node's SENSOR_MODAL frames carry
                 modal = [(d, v) for d, v, _sat in ModalSensor.counts(*plant.modal_state())]
+            tach = (list(r.tacho) + [0] * (3 - n)) if sc.use_tacho else (0, 0, 0)
             dac, flags = node.step(k, list(r.encoder) + [0] * (3 - n), list(r.accel) + [0] * (3 - n), valid,
-                                   modal=modal)
+                                   tach=tach, modal=modal)
             codes = [0 if (flags >> (j + 1)) & 1 else dac[j] for j in range(n)]
             ref = [node.signal(16 * j + self.SIG_REFERENCE) / (1 << 27) for j in range(n)]
             self.recorder.record(r, codes, ref)

@@ -433,7 +433,7 @@ class RefController:
         elif mode == "inversion_cl":
             self._inv_cl_state(cj, delta, delta_dot, t)
             _, _, dl, dd = t.state
-            t.raw = self.inv.cl(cj.theta_r, cj.omega_r, cj.acc_r, t.theta, t.omega, dl, dd)
+            t.raw = self.inv.cl_step(cj.theta_r, cj.omega_r, cj.acc_r, t.theta, t.omega, dl, dd)  # the configured form
 
     @staticmethod
     def _bumpless(cj, t):

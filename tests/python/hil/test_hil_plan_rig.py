@@ -67,3 +67,17 @@ def test_hil_plan_closed_loop_inversion_on_the_plants_modal_frames(tmp_path):
     tr, _start, _log = run_plan_on_rig(plan, tmp_path)
     assert trace_differences(tr, silrun.run(plan.sc)) == []
     assert np.any(tr["torque"] != 0)
+
+
+def test_hil_plan_sampled_inversion_at_a_link_point_on_tacho_and_modal_frames(tmp_path):
+    """The sampled-data form of inversion_cl at eta = 0.9 ft over CAN: its correction gains
+    through the parameter table (inv.form, inv.dk_*, inv.amp_pole), the joint rate from the
+    plant node's SENSOR_AUX (plant.aux_frames, node.aux_enable) and the modal state from
+    SENSOR_MODAL; the trace equals SIL's, which takes the same integers."""
+    plan = scenarios.hil_plan("one_link", "inversion_cl", (90,), 0.4,
+                              ["plant.encoder_cpr=1048576", "ctl.eta=0.27432", "ctl.inv_form=sampled"])
+    assert "aux_frames=1" in plan.plant_config and plan.sc.node_params["node.aux_enable"] is True
+    assert plan.sc.node_params["inv.form"] == "sampled" and plan.sc.node_params["inv.dk_theta"] != 0
+    tr, _start, _log = run_plan_on_rig(plan, tmp_path)
+    assert trace_differences(tr, silrun.run(plan.sc)) == []
+    assert np.any(tr["torque"] != 0)

@@ -15,6 +15,7 @@ static const replay_scenario_t *const replay_table[] = {
     &scen_node_one_link,
     &scen_ctl_two_link,
     &scen_ctl_one_link,
+    &scen_ctl_one_link_sampled,
     &scen_costs,
 };
 

@@ -31,6 +31,15 @@ static void scen_ctl_inv(inversion_params_t *p, const int32_t *c)
     p->gamma_margin = c[32];
     p->kp = c[33];
     p->kv = c[34];
+    p->form = (uint8_t)c[35];
+    p->dk_theta = c[36];
+    for (uint32_t i = 0; i < INV_MAX_MODES; i++) {
+        p->dk_delta[i] = c[37u + i];
+        p->dk_delta_dot[i] = c[42u + i];
+    }
+    p->dk_theta_dot = c[41];
+    p->dk_tau = c[46];
+    p->amp_pole = c[47];
 }
 
 static void scen_ctl_joint(ctl_joint_params_t *jp, const int32_t *c)
@@ -138,3 +147,5 @@ const replay_scenario_t scen_ctl_two_link = { 7u, "two_link_composite", 15u, 16u
                                               scen_ctl_step };
 const replay_scenario_t scen_ctl_one_link = { 8u, "one_link_inversion", 15u, 16u, scen_ctl_init, scen_ctl_prepare,
                                               scen_ctl_step };
+const replay_scenario_t scen_ctl_one_link_sampled = { 10u, "one_link_inversion_sampled", 15u, 16u, scen_ctl_init,
+                                                      scen_ctl_prepare, scen_ctl_step };

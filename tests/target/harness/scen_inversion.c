@@ -14,7 +14,7 @@ static void scen_inversion_take4(int32_t dst[INV_MAX_MODES], const int32_t *src)
 
 static int scen_inversion_init(const int32_t *cfg, uint32_t n_cfg)
 {
-    inversion_params_t p;
+    inversion_params_t p = { 0 }; /* the paper's form (scenarios 3, 4 give its 35 words) */
     if (n_cfg != 35u) {
         return -1;
     }
