@@ -15,6 +15,9 @@ dls5   De Luca-Siciliano section 5: 0 -> 90 deg in T = 2 s (cycloid), 4 s run, k
 lee    Lee et al. (NBS), Figs. 6-12: coarse/fine control of the 3-D link, Figs. 6-10 at
        Delta t = 1 ms and the sampling study (flexarm.experiments.lee; not in the default set:
        about 10 minutes on two cores). `--out DIR` for its PNGs, `--jobs N`, `--only LABEL`.
+dls_eta  the closed-loop inversion at a link point on a sampled tick: eigenvalues at
+       eta = 0.9 ft and the largest stable eta against the sample rate (an analysis, not
+       runs: flexarm.experiments.dls_eta; its own options --json, --png PATH).
 """
 import argparse
 import sys
@@ -49,6 +52,8 @@ EXPERIMENTS = {
         ("cl_double_load_damped", "one_link", "inversion_cl", "90", 4.0,
          {**HI_RES, "plant.load_scale": "2", "plant.passive_damping": "1"}),
         ("ol_eta_0.9ft", "one_link", "inversion_ol", "90", 4.0, {**HI_RES, "ctl.eta": ETA_09FT}),
+        ("cl_eta_0.9ft_sampled", "one_link", "inversion_cl", "90", 4.0,
+         {**HI_RES, "ctl.eta": ETA_09FT, "ctl.inv_form": "sampled"}),
     ],
 }
 # Refused configurations: (label, plant, controller, move, sets) -> must exit non-zero.
@@ -66,6 +71,7 @@ PAPER = {
              "inversion_cl": {"max_joint_error_deg": 0.006},
              "inversion_ol": {"max_joint_error_deg": "about 2x closed loop (Fig. 10)"},
              "ol_eta_0.9ft": {"max_tip_error_m": "half of joint-based (Figs 15-16)"},
+             "cl_eta_0.9ft_sampled": {"max_tip_error_m": "half of joint-based (Figs 15-16)"},
              "eta_2.0ft": "beyond eta* = 0.934 ft: unstable, refused"},
 }
 
@@ -108,6 +114,10 @@ def _lee(a):
 
 
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "dls_eta":
+        from flexarm.experiments import dls_eta
+        return dls_eta.main(argv[1:])
     ap = argparse.ArgumentParser(prog="python -m flexarm.experiments", description=__doc__.splitlines()[0])
     ap.add_argument("names", nargs="*", default=list(EXPERIMENTS))
     ap.add_argument("--json", action="store_true")

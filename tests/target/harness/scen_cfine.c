@@ -104,4 +104,4 @@ static void scen_cf_step(uint32_t tick, const int32_t *in, int32_t *out)
     out[10] = co.j[0].raw_cmd;
 }
 
-const replay_scenario_t scen_cfine = { 10u, "nbs_coarse_fine", 6u, 11u, scen_cf_init, scen_cf_prepare, scen_cf_step };
+const replay_scenario_t scen_cfine = { 11u, "nbs_coarse_fine", 6u, 11u, scen_cf_init, scen_cf_prepare, scen_cf_step };
