@@ -2,6 +2,18 @@
 
 #include "fx_signals.h"
 
+/* shaper.type (the parameter table's choices, the one list of shaper types) is passed to the
+ * core as the shaper_type_t value: the two must name the same types in the same order */
+#define NCTL_SAME(a, b) ((unsigned)(a) == (unsigned)(b))
+typedef char nctl_shaper_types_match[NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_NIMPULSE, SHAPER_NIMPULSE) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_MZV, SHAPER_MZV) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_EI, SHAPER_EI) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_ZV, SHAPER_ZV) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_ZVD, SHAPER_ZVD) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_2HUMP_EI, SHAPER_EI2) &&
+                                     NCTL_SAME(PRM_CHOICE_SHAPER_TYPE_3HUMP_EI, SHAPER_EI3) &&
+                                     NCTL_SAME(PRM_CHOICES_SHAPER_TYPE, SHAPER_TYPE_COUNT) ? 1 : -1];
+
 void nctl_init(nctl_t *c)
 {
     ctl_init(&c->ctl);
@@ -108,11 +120,34 @@ static bool nctl_cf_words(const par_t *p, const int32_t *w, cfine_params_t *cf)
     return ok && k == NCTL_CF_WORDS;
 }
 
+/* the table's breakpoints (.k0..k7) are the core's */
+typedef char nctl_points_fit[PRM_POINTS == SCHED_MAX_POINTS ? 1 : -1];
+
+/* shaper.schedule.* -> the core's mode table (sched.h); checked by ctl_configure */
+static void nctl_schedule(const par_t *p, sched_table_t *t)
+{
+    static const unsigned fidx[SCHED_MODES] = {PRM_SHAPER_SCHEDULE_F1_HZ_K0, PRM_SHAPER_SCHEDULE_F2_HZ_K0,
+                                               PRM_SHAPER_SCHEDULE_F3_HZ_K0};
+    static const unsigned zidx[SCHED_MODES] = {PRM_SHAPER_SCHEDULE_Z1_K0, PRM_SHAPER_SCHEDULE_Z2_K0,
+                                               PRM_SHAPER_SCHEDULE_Z3_K0};
+    t->points = (uint8_t)par_get(p, PRM_SHAPER_SCHEDULE_POINTS);
+    t->parts = (uint8_t)par_get(p, PRM_SHAPER_SCHEDULE_PARTS);
+    for (unsigned k = 0; k < SCHED_MAX_POINTS; k++) {
+        t->elbow_q27[k] = par_get(p, PRM_SHAPER_SCHEDULE_ELBOW_K0 + k);
+        for (unsigned m = 0; m < SCHED_MODES; m++) {
+            t->mode[k][m].freq_q16 = (uint32_t)par_get(p, fidx[m] + k);
+            t->mode[k][m].zeta_q30 = par_get(p, zidx[m] + k);
+        }
+    }
+}
+
 static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
 {
     static const unsigned fidx[3] = {PRM_SHAPER_F1_HZ, PRM_SHAPER_F2_HZ, PRM_SHAPER_F3_HZ};
     static const unsigned zidx[3] = {PRM_SHAPER_Z1, PRM_SHAPER_Z2, PRM_SHAPER_Z3};
     cp->n_joints = (uint8_t)joints;
+    nctl_schedule(p, &cp->sched);
+    bool sched = cp->sched.points > 0u && sched_check(&cp->sched) == SCHED_OK;
     cp->inv_enabled = par_get(p, PRM_INV_ENABLE) != 0;
     inversion_params_t *iv = &cp->inv;
     iv->n_modes = (uint8_t)par_get(p, PRM_INV_N_MODES);
@@ -163,16 +198,25 @@ static void nctl_build(const par_t *p, ctl_params_t *cp, uint32_t joints)
         jp->slew.type = (uint8_t)par_get(p, PRM_SHAPER_TYPE);
         jp->slew.n_impulses = (uint8_t)par_get(p, PRM_SHAPER_IMPULSES);
         jp->slew.n_modes = 0;
-        for (unsigned m = 0; m < 3u && m < SLEW_MAX_MODES; m++) {
-            if (par_get(p, fidx[m]) > 0 && ((mask >> m) & 1u) != 0u) {
-                jp->slew.modes[jp->slew.n_modes].freq_q16 = (uint32_t)par_get(p, fidx[m]);
-                jp->slew.modes[jp->slew.n_modes].zeta_q30 = par_get(p, zidx[m]);
-                jp->slew.n_modes++;
+        jp->slew.mask = (uint8_t)mask;
+        if (sched) {
+            /* with a mode table: its slots; designed at the first breakpoint until a move
+             * designs its own (ctl.h, Scheduled shaping) */
+            jp->slew.n_modes = (uint8_t)sched_modes_at(&cp->sched, cp->sched.elbow_q27[0], mask, jp->slew.modes);
+        } else {
+            for (unsigned m = 0; m < 3u && m < SLEW_MAX_MODES; m++) {
+                if (par_get(p, fidx[m]) > 0 && ((mask >> m) & 1u) != 0u) {
+                    jp->slew.modes[jp->slew.n_modes].freq_q16 = (uint32_t)par_get(p, fidx[m]);
+                    jp->slew.modes[jp->slew.n_modes].zeta_q30 = par_get(p, zidx[m]);
+                    jp->slew.n_modes++;
+                }
             }
         }
-        /* shaper.f1_hz = 0 switches shaping off for every joint; a mask without any of the
-         * configured modes leaves this joint unshaped (its shaped modes are then refused) */
-        jp->slew_enabled = par_get(p, PRM_SHAPER_F1_HZ) > 0 && jp->slew.n_modes > 0u;
+        /* shaper.f1_hz = 0 (or, with a table, slot 1 unused) switches shaping off for every
+         * joint; a mask without any of the configured modes leaves this joint unshaped (its
+         * shaped modes are then refused) */
+        bool on = sched ? cp->sched.mode[0][0].freq_q16 > 0u : par_get(p, PRM_SHAPER_F1_HZ) > 0;
+        jp->slew_enabled = on && jp->slew.n_modes > 0u;
         jp->obs_enabled = false;
     }
     /* the coarse/fine design comes from the design block (nctl_configure) */
@@ -300,7 +344,7 @@ bool nctl_moving(const nctl_t *c, unsigned joint)
     }
     unsigned m = nctl_mode(c, joint);
     bool shaped = m == CTL_MODE_SHAPED || m == CTL_MODE_COMPOSITE || m == CTL_MODE_SHAPED_FB;
-    return c->ctl.j[joint].ref_moving || (shaped && (c->out.j[joint].flags & CTL_OF_SHAPING) != 0u);
+    return ctl_moving(&c->ctl, joint) || (shaped && (c->out.j[joint].flags & CTL_OF_SHAPING) != 0u);
 }
 
 unsigned nctl_mode(const nctl_t *c, unsigned joint)

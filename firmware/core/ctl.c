@@ -1,6 +1,7 @@
 /* ctl.c - per-joint controller step; contract and mode table in ctl.h. */
 #include "ctl.h"
 
+#include "ctl_sched.h"
 #include "fx.h"
 #include "fx_signals.h"
 
@@ -25,6 +26,7 @@ void ctl_init(ctl_t *ctl)
 {
     if (ctl != NULL) {
         ctl_zero(ctl, sizeof *ctl);
+        ctl->job_joint = -1;
     }
 }
 
@@ -190,6 +192,10 @@ static int ctl_validate(const ctl_params_t *p, inversion_t *inv, const ctl_t *cu
             }
         }
     }
+    int rc = ctl_sched_validate(p, cur);
+    if (rc != CTL_OK) {
+        return rc;
+    }
     if (p->inv_enabled && !(cur != NULL && ctl_inv_same(&cur->p, p))) {
         return inversion_configure(inv, &p->inv);
     }
@@ -347,7 +353,19 @@ int ctl_reconfigure(ctl_t *ctl, const ctl_params_t *p, uint32_t tick)
     } else if (!p->cf_enabled) {
         cfine_stop(&ctl->cf);
     }
+    bool sched_same = ctl_same(&ctl->p.sched, &p->sched, sizeof p->sched);
+    for (unsigned j = 0; j < kept; j++) {
+        sched_same = sched_same && ctl_slew_same(&ctl->p.joint[j], &p->joint[j]);
+    }
     ctl->p = *p;
+    if (!sched_same || kept < p->n_joints) {
+        ctl_sched_replan(ctl); /* pending moves designed again, parts to come dropped */
+    }
+    for (unsigned j = 0; j < p->n_joints; j++) {
+        if (ctl->j[j].sj.pending && ctl->j[j].mode == CTL_MODE_HOLD) {
+            ctl_sched_cancel(ctl, j); /* held: the new parameters no longer offer its mode */
+        }
+    }
     return CTL_OK;
 }
 
@@ -387,7 +405,7 @@ static void ctl_freeze(ctl_joint_t *cj, uint32_t tick)
     cj->ref_moving = false;
 }
 
-static void ctl_composite_arm(ctl_joint_t *cj, uint32_t tick)
+void ctl_composite_arm(ctl_joint_t *cj, uint32_t tick)
 {
     uint32_t end = cj->ref_moving ? cj->traj.start_tick + cj->traj.duration_ticks : tick;
     if (cj->comp_fb) {
@@ -425,6 +443,9 @@ int ctl_set_mode(ctl_t *ctl, unsigned joint, ctl_mode_t mode, uint32_t tick)
     if (cj->mode == CTL_MODE_IDLE && mode != CTL_MODE_IDLE) {
         cj->leaving_idle = true;
     }
+    if (mode == CTL_MODE_HOLD || mode == CTL_MODE_IDLE) {
+        ctl_sched_cancel(ctl, joint); /* a move waiting for its design does not start */
+    }
     if (mode == CTL_MODE_HOLD) {
         ctl_freeze(cj, tick);
     }
@@ -460,7 +481,15 @@ int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_
         return CTL_ERR_MODE;
     }
     int32_t start = ctl_ref_pos_at(cj, tick);
+    bool sched = ctl_sched_applies(ctl, joint);
+    if (!sched) {
+        ctl_sched_cancel(ctl, joint); /* a pending move is replaced by this one */
+    }
     if (profile == CTL_PROFILE_STEP) {
+        if (sched) {
+            ctl_sched_move(ctl, joint, target, NULL, profile, tick);
+            return CTL_OK;
+        }
         cj->ref_moving = false;
         cj->ref_target = target;
     } else {
@@ -473,6 +502,11 @@ int ctl_move(ctl_t *ctl, unsigned joint, int32_t target, uint32_t duration, ctl_
         if (dist > INT32_MAX || dist < INT32_MIN ||
             traj_init(&t, type, tick, duration, FXS_TICK_HZ, start, (int32_t)dist) != TRAJ_OK) {
             return CTL_ERR_MOVE;
+        }
+        if (sched) {
+            /* starts once the design of its first part is done (ctl_sched_step) */
+            ctl_sched_move(ctl, joint, target, &t, profile, tick);
+            return CTL_OK;
         }
         cj->traj = t;
         cj->next_valid = false;
@@ -491,6 +525,7 @@ int ctl_stop(ctl_t *ctl, unsigned joint, uint32_t tick)
         return ctl == NULL ? CTL_ERR_ARG : (ctl->configured ? CTL_ERR_ARG : CTL_ERR_STATE);
     }
     ctl_joint_t *cj = &ctl->j[joint];
+    ctl_sched_cancel(ctl, joint);
     ctl_freeze(cj, tick);
     if (cj->mode != CTL_MODE_HOLD && cj->mode != CTL_MODE_IDLE) {
         cj->need_bump = true;
@@ -505,6 +540,14 @@ ctl_mode_t ctl_mode(const ctl_t *ctl, unsigned joint)
         return CTL_MODE_IDLE;
     }
     return (ctl_mode_t)ctl->j[joint].mode;
+}
+
+bool ctl_moving(const ctl_t *ctl, unsigned joint)
+{
+    if (ctl == NULL || joint >= CTL_MAX_JOINTS) {
+        return false;
+    }
+    return ctl->j[joint].ref_moving || ctl->j[joint].sj.pending;
 }
 
 /* ---------------------------------------------------------------- one tick of one joint
@@ -864,7 +907,7 @@ static void ctl_trace(const ctl_t *ctl, unsigned j, const ctl_tick_t *t, int32_t
     const ctl_joint_params_t *jp = &ctl->p.joint[j];
     const ctl_joint_t *cj = &ctl->j[j];
     uint8_t flags = t->flags;
-    if (cj->ref_moving) {
+    if (cj->ref_moving || cj->sj.pending) {
         flags |= CTL_OF_MOVING;
     }
     if (jp->slew_enabled && (t->ths != cj->theta_r || t->ws != 0)) {
@@ -986,6 +1029,7 @@ int ctl_step(ctl_t *ctl, uint32_t tick, const ctl_inputs_t *in, ctl_outputs_t *o
     if (ctl->p.cf_enabled) {
         ctl_coarse_fine(ctl, tick, in, &out->cf);
     }
+    ctl_sched_step(ctl, tick); /* scheduled shaping: design steps, starts, part switches */
     for (unsigned j = 0; j < ctl->p.n_joints; j++) {
         ctl_step_joint(ctl, j, tick, in, &out->j[j]);
         out->j[j].cmd_kind = ctl->p.joint[j].amp;

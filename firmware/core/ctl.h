@@ -53,8 +53,36 @@
  * ctl_reconfigure changes the parameters of a running controller and holds every
  * joint where it is (see there).
  *
- * Memory: ctl_t holds two shaper histories (shaper.h, 16 kB each): ~41 kB,
+ * Memory: ctl_t holds two shaper histories (shaper.h, 16 kB each) and the scheduled
+ * shaping state (~10 kB): ~52 kB,
  * allocate it statically. Cost per tick: `make bench-ctl`.
+ *
+ * Scheduled shaping (ctl_params_t.sched, sched.h): with a table of modes over the elbow
+ * angle, a move of a joint in a shaped mode (SHAPED, COMPOSITE, SHAPED_FB) that starts from
+ * rest is shaped for the configurations it passes through, not for one fixed pair of modes:
+ * - the move's reference is cut in sched.parts parts of equal time; the increments of part p
+ *   are shaped by a shaper designed for the elbow angle at the middle of part p (the elbow's
+ *   reference there, moving or not), the switches between them jump-free (shaper_switch:
+ *   earlier increments finish with their own sequence; the move ends exactly at its target).
+ *   Why: the vibration a part of the move leaves is set by the modes where that part is
+ *   commanded; on the emulated arm the start and the end of the 45/90 deg move of section
+ *   5.2 differ by 6 % in the upper-arm mode and 8 % in the forearm mode, and a shaper right
+ *   at one end is wrong at the other (docs/shapers.md has the measured comparison of end,
+ *   start, middle and parts);
+ * - designing costs 25-60 thousand instructions per part on the Cortex-M4, far more than a
+ *   tick has, so the design runs in ctl_step as a resumable job (shaper_job_*) of
+ *   CTL_SCHED_STEPS steps (each at most one W56 division) per tick: the move starts when the
+ *   design of its first part is done (a few tens of ticks after ctl_move; every move asked
+ *   for before then starts in the same tick), later parts are designed while it runs and
+ *   switched in at their first tick (or as soon as they are ready). Until it starts the joint
+ *   reports CTL_OF_MOVING;
+ * - the configuration path is evaluated when the design of a part begins: for the first part
+ *   with the start taken as that tick (the actual start comes a few ticks later);
+ * - a move asked for while the joint's reference still moves, a STEP move (one part), and
+ *   joints in other modes start at once with the shaper they have;
+ * - COMPOSITE switches to feedback once every part's sequence is at rest.
+ * An empty table (points = 0) is the fixed shaper of slew.modes. Memory: one design job
+ * (~5 KB) and one waiting sequence per joint (2 KB).
  *
  * Inputs without a valid flag are not used. Without a tachometer the joint
  * rate is the observer's estimate when one is configured, else the filtered
@@ -83,8 +111,10 @@
 #include "observer.h"
 #include "traj.h"
 #include "cfine.h"
+#include "sched.h"
 
 #define CTL_MAX_JOINTS 2
+#define CTL_SCHED_STEPS 2u  /* design steps (shaper_job_run) per tick, ~1000 instructions each */
 #define CTL_MAX_MODES INV_MAX_MODES /* modal inputs (joint 0) */
 
 typedef enum {
@@ -209,7 +239,28 @@ typedef struct {
     inversion_params_t inv;
     bool cf_enabled;                    /* coarse/fine law (two joints, velocity amplifiers) */
     cfine_params_t cf;
+    sched_table_t sched;                /* modes over the elbow angle (points 0: fixed shaper);
+                                           each joint's shaper takes the slots of slew.mask;
+                                           needs n_joints = 2 (the elbow is joint 1) */
 } ctl_params_t;
+
+/* A joint's scheduled move (see "Scheduled shaping"). */
+typedef struct {
+    bool pending;                       /* a move waits for the design of its first part */
+    bool ready;                         /* seq holds the design of part `next` */
+    uint8_t parts;                      /* parts of the move (pending or in progress), 0 = none */
+    uint8_t next;                       /* next part to design and switch in */
+    uint8_t planned;                    /* parts whose configuration is computed */
+    uint8_t profile;                    /* pending: ctl_profile_t */
+    int32_t target;                     /* pending: target, rad Q27 */
+    traj_t traj;                        /* pending: the move (start tick set when it starts) */
+    uint32_t start_tick;                /* in progress: the tick it started */
+    int32_t elbow_q27[SCHED_MAX_PARTS]; /* configuration of each part (sched_elbow) */
+    uint32_t parts_rest;                /* tick by which the superseded sequences are at rest */
+    bool seq_valid;                     /* seq holds a design (for seq_elbow_q27), ready or used */
+    int32_t seq_elbow_q27;              /* the configuration seq was designed for */
+    shaper_seq_t seq;                   /* design of part `next` (when ready) */
+} ctl_sched_joint_t;
 
 typedef struct {
     /* reference generator */
@@ -239,6 +290,7 @@ typedef struct {
     accfb_t fb;
     slew_t slew;
     observer_t obs;
+    ctl_sched_joint_t sj;               /* scheduled shaping */
     unsigned out_q;
     int32_t bump_decay_q30;
     int32_t vel_alpha_q30;
@@ -253,6 +305,10 @@ typedef struct {
     uint32_t tick;
     cfine_t cf;
     int32_t cf_w[CTL_MAX_JOINTS];       /* this tick's coarse/fine rate commands, Q24 */
+    shaper_job_t job;                   /* scheduled shaping: the design in progress */
+    int8_t job_joint;                   /* its joint, -1 none */
+    uint8_t job_part;                   /* its part */
+    int32_t job_elbow_q27;              /* its configuration */
 } ctl_t;
 
 /* Zero everything; the controller is IDLE and unconfigured (ctl_step gives 0). */
@@ -313,6 +369,9 @@ int ctl_step(ctl_t *ctl, uint32_t tick, const ctl_inputs_t *in, ctl_outputs_t *o
 
 /* Current mode of a joint (CTL_MODE_IDLE for a bad index). */
 ctl_mode_t ctl_mode(const ctl_t *ctl, unsigned joint);
+
+/* The joint's reference moves, or a move waits for its scheduled design (false for a bad index). */
+bool ctl_moving(const ctl_t *ctl, unsigned joint);
 
 /* sizeof of the public structs, for bindings that mirror them:
  * [ctl_t, ctl_params_t, ctl_inputs_t, ctl_outputs_t, inversion_params_t,

@@ -31,6 +31,7 @@ typedef struct {
     uint8_t n_impulses;                 /* impulses per mode (2 = the paper's two-impulse) */
     uint8_t n_modes;                    /* 0 = no shaping (identity), 1..SLEW_MAX_MODES */
     shaper_mode_t modes[SLEW_MAX_MODES];/* undamped frequency Hz Q16, zeta Q30 */
+    uint8_t mask;                       /* scheduled shaping: table slots taken (bit i = slot i+1) */
 } slew_params_t;
 
 typedef struct {

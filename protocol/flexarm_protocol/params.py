@@ -26,6 +26,7 @@ class Param:
     choices: tuple
     joint: object
     mode: object
+    point: object
     help: str
 
     def to_raw(self, value):
@@ -67,22 +68,33 @@ BY_ID = {p.id: p for p in PARAMS}
 SCHEMA_CRC = gen.SCHEMA_CRC
 
 
+def _indexed(name):
+    """The per-joint (.jN), per-mode (.mN) or per-breakpoint (.kN) parameters of a base name."""
+    out = []
+    for n in BY_NAME:
+        head, _, tail = n.rpartition(".")
+        if head == name and len(tail) >= 2 and tail[0] in "jmk" and tail[1:].isdigit():
+            out.append(n)
+    return out
+
+
 def lookup(name):
     """Parameter by exact name; a name without .jN that exists per joint raises with a hint."""
     if name in BY_NAME:
         return BY_NAME[name]
-    joints = [n for n in BY_NAME if n.startswith(name + ".j") or n.startswith(name + ".m")]
+    joints = _indexed(name)
     if joints:
-        raise ValueError(f"{name} is per joint/mode: use {', '.join(joints)}")
+        raise ValueError(f"{name} is per joint/mode/breakpoint: use {', '.join(joints)}")
     raise ValueError(f"unknown parameter {name!r}")
 
 
 def expand(name):
     """Names a user key stands for: 'ctl.kp' -> ctl.kp.j1..j2 (all joints), 'inv.k' ->
-    inv.k.m0..m3 (all modes), exact otherwise."""
+    inv.k.m0..m3 (all modes), 'shaper.schedule.z1' -> .k0..k7 (all breakpoints), exact
+    otherwise."""
     if name in BY_NAME:
         return [name]
-    joints = [n for n in BY_NAME if n.startswith(name + ".j") or n.startswith(name + ".m")]
+    joints = _indexed(name)
     if not joints:
         raise ValueError(f"unknown parameter {name!r}")
     return joints

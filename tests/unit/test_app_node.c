@@ -872,9 +872,17 @@ static void test_controller_refusals_change_nothing(void **state)
     assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SHAPER_IMPULSES, 16, &v), PAR_ERANGE);
     assert_int_equal(v, 2);
     assert_int_equal(node_a.ctl.cp.joint[0].slew.n_impulses, 2);
-    /* mzv needs 3 impulses: refused with 2 */
-    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SHAPER_TYPE, 1, &v), PAR_ERANGE);
-    assert_int_equal(par_get(&node_a.par, PRM_SHAPER_TYPE), 0);
+    /* mzv has its own impulse count: accepted with shaper.impulses = 2 (ignored) */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SHAPER_TYPE, PRM_CHOICE_SHAPER_TYPE_MZV, &v), PAR_OK);
+    assert_int_equal(node_a.ctl.cp.joint[0].slew.type, SHAPER_MZV);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SHAPER_TYPE, PRM_CHOICE_SHAPER_TYPE_NIMPULSE, &v), PAR_OK);
+    /* 3-hump EI's published fit holds for zeta <= 0.2: refused at z1 = 0.25 */
+    int32_t z1 = par_get(&node_a.par, PRM_SHAPER_Z1);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SHAPER_Z1, 268435456, &v), PAR_OK); /* 0.25 */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SHAPER_TYPE, PRM_CHOICE_SHAPER_TYPE_3HUMP_EI, &v),
+                     PAR_ERANGE);
+    assert_int_equal(par_get(&node_a.par, PRM_SHAPER_TYPE), PRM_CHOICE_SHAPER_TYPE_NIMPULSE);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SHAPER_Z1, z1, &v), PAR_OK);
     /* three joints: the core controller serves two */
     assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_NODE_JOINTS, 3, &v), PAR_ERANGE);
     assert_int_equal(v, 2);

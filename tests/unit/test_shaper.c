@@ -147,7 +147,7 @@ static void test_convolution_eq23(void **state)
     assert_int_equal(g_seq.duration_ticks, g_seq.tick[3]);
 }
 
-static void test_mzv_ei(void **state)
+static void test_mzv(void **state)
 {
     shaper_mode_t m = mode(2.0, 0.0);
     (void)state;
@@ -158,12 +158,70 @@ static void test_mzv_ei(void **state)
     assert_true(fabs(g_seq.amp_q30[0] / 1073741824.0 - (1.0 - 1.0 / sqrt(2.0))) < 2e-9);
     assert_true(fabs(g_seq.amp_q30[1] / 1073741824.0 - (sqrt(2.0) - 1.0)) < 2e-9);
     assert_true(amp_sum(&g_seq) == (1 << 30));
+    /* a fixed-count type ignores n */
+    assert_int_equal(shaper_design(&g_seq, SHAPER_MZV, &m, 1, 2, 1000), SHAPER_OK);
+    assert_int_equal(g_seq.count, 3);
+}
+
+/* The damped EI of Singhose et al. (V = 5 %) at 40 Hz, zeta = 0.1: a1 = 0.35488, middle
+ * impulse at t2 t_d = 12.681 ms (t2 = 0.504698, t_d = 1 / (40 sqrt(0.99)) s). */
+static void test_ei_published_fit(void **state)
+{
+    shaper_mode_t m = mode(40.0, 0.1);
+    double zeta = zq(&m);
+    double td = 1.0 / (fq(&m) * sqrt(1.0 - zeta * zeta));
+    double v = 0.05;
+    double a1 = (0.24968 + 0.24961 * v) + ((0.80008 + 1.23328 * v) + (0.49599 + 3.17316 * v) * zeta) * zeta;
+    double a3 = (0.25149 + 0.21474 * v) + ((-0.83249 + 1.41498 * v) + (0.85181 - 4.90094 * v) * zeta) * zeta;
+    double t2 = 0.4999 + (((0.46159 + 8.57843 * v) * v) +
+                          (((4.26169 - 108.644 * v) * v) + ((1.75601 + 336.989 * v) * v) * zeta) * zeta) * zeta;
+    uint32_t n = 0;
+    int32_t lim = 0;
+    (void)state;
+    assert_int_equal(shaper_design(&g_seq, SHAPER_EI, &m, 1, 0, 1000), SHAPER_OK);
+    assert_int_equal(g_seq.count, 3);
+    assert_true(fabs(g_seq.amp_q30[0] / 1073741824.0 - a1) < 2e-9);
+    assert_true(fabs(g_seq.amp_q30[2] / 1073741824.0 - a3) < 2e-9);
+    assert_true(fabs(a1 - 0.35488) < 1e-5);
+    assert_true(fabs((double)g_seq.time_q24[1] / 16777216.0 / 1000.0 - t2 * td) < 1e-9);
+    assert_true(fabs(t2 * td - 0.012681) < 1e-6);
+    assert_true(fabs((double)g_seq.time_q24[2] / 16777216.0 / 1000.0 - td) < 1e-9);
+    assert_true(amp_sum(&g_seq) == (1 << 30));
+    /* range: zeta <= 0.4 */
+    assert_true(shaper_type_info(SHAPER_EI, &n, &lim));
+    assert_int_equal(n, 3);
+    m.zeta_q30 = lim - 1;
     assert_int_equal(shaper_design(&g_seq, SHAPER_EI, &m, 1, 3, 1000), SHAPER_OK);
-    assert_true(fabs(g_seq.amp_q30[0] / 1073741824.0 - (1.0 + SHAPER_EI_VTOL_Q30 / 1073741824.0) / 4.0) < 2e-9);
-    assert_true(fabs(g_seq.amp_q30[1] / 1073741824.0 - (1.0 - SHAPER_EI_VTOL_Q30 / 1073741824.0) / 2.0) < 2e-9);
-    assert_int_equal(g_seq.tick[2], 500);
-    assert_int_equal(shaper_design(&g_seq, SHAPER_MZV, &m, 1, 2, 1000), SHAPER_E_N);
-    assert_int_equal(shaper_design(&g_seq, SHAPER_EI, &m, 1, 4, 1000), SHAPER_E_N);
+    m.zeta_q30 = lim;
+    assert_int_equal(shaper_design(&g_seq, SHAPER_EI, &m, 1, 3, 1000), SHAPER_E_ZETA);
+    assert_false(shaper_type_info(SHAPER_TYPE_COUNT, &n, &lim));
+}
+
+/* 2-hump and 3-hump EI: 4 and 5 impulses, zeta limits 0.3 and 0.2, times in undamped periods */
+static void test_multi_hump_ei(void **state)
+{
+    shaper_mode_t m = mode(10.0, 0.0);
+    uint32_t n = 0;
+    int32_t lim = 0;
+    (void)state;
+    assert_int_equal(shaper_design(&g_seq, SHAPER_EI2, &m, 1, 0, 1000), SHAPER_OK);
+    assert_int_equal(g_seq.count, 4);
+    /* zeta = 0: t = (0, 0.49890, 0.99748, 1.49920) / f, A = (0.16054, 0.33911, 0.34089, 0.15997) / 1.00051 */
+    assert_true(fabs((double)g_seq.time_q24[3] / 16777216.0 - 149.920) < 1e-6);
+    assert_true(fabs(g_seq.amp_q30[0] / 1073741824.0 - 0.16054 / 1.00051) < 2e-9);
+    assert_true(shaper_type_info(SHAPER_EI2, &n, &lim));
+    assert_int_equal(n, 4);
+    assert_int_equal(lim, 322122548);
+    assert_int_equal(shaper_design(&g_seq, SHAPER_EI3, &m, 1, 0, 1000), SHAPER_OK);
+    assert_int_equal(g_seq.count, 5);
+    assert_true(fabs((double)g_seq.time_q24[4] / 16777216.0 - 199.960) < 1e-6);
+    assert_true(amp_sum(&g_seq) == (1 << 30));
+    m = mode(10.0, 0.2001);
+    assert_int_equal(shaper_design(&g_seq, SHAPER_EI3, &m, 1, 0, 1000), SHAPER_E_ZETA);
+    assert_int_equal(shaper_design(&g_seq, SHAPER_EI2, &m, 1, 0, 1000), SHAPER_OK);
+    m = mode(10.0, 0.3001);
+    assert_int_equal(shaper_design(&g_seq, SHAPER_EI2, &m, 1, 0, 1000), SHAPER_E_ZETA);
+    assert_int_equal(shaper_design(&g_seq, (shaper_type_t)SHAPER_TYPE_COUNT, &m, 1, 0, 1000), SHAPER_E_TYPE);
 }
 
 static void test_refusals_keep_previous(void **state)
@@ -296,7 +354,10 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_zv_zvd_closed_form),  cmocka_unit_test(test_nimpulse_decreasing_and_sum),
         cmocka_unit_test(test_rounding_to_nearest_tick), cmocka_unit_test(test_convolution_eq23),
-        cmocka_unit_test(test_mzv_ei),              cmocka_unit_test(test_refusals_keep_previous),
+        cmocka_unit_test(test_mzv),
+        cmocka_unit_test(test_ei_published_fit),
+        cmocka_unit_test(test_multi_hump_ei),
+        cmocka_unit_test(test_refusals_keep_previous),
         cmocka_unit_test(test_realtime_step_and_lag), cmocka_unit_test(test_install_checks),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -259,7 +259,7 @@ def _inversion_ctl_words(model):
             + raw["dk_delta_dot"] + [raw["dk_tau"], raw["amp_pole"]])
 
 
-def two_link_composite_inputs(ticks=3500):
+def two_link_composite_inputs(ticks=3500, scheduled=False):
     """Composite control of the two-link arm (Hillsley-Yurkovich 5.2): upper arm 45 deg,
     forearm 90 deg, two-impulse shaper for 1.07 Hz / 0.11 and 2.33 Hz / 0.065, then
     eqs. 24-25 with the paper's gains (Kp1 0.0025 V/count, Ka1 -0.04 V/V, Kp2 0.01 V/count,
@@ -284,8 +284,19 @@ def two_link_composite_inputs(ticks=3500):
     cfg = [2, 0] + joints + [0] * 48 + [len(moves)]   # no inversion: its 48 words (scen_ctl.h) zero
     for m in moves:
         cfg += list(m)
+    scenario = 7
+    if scheduled:   # the mode table of the emulated arm's modes at 45..180 deg (design.schedule)
+        from flexarm.design import schedule
+        rows = schedule.plant_table("two_link")
+        cfg += [len(rows), 3, 3, 3]
+        for k in range(8):
+            e, ms = rows[min(k, len(rows) - 1)]
+            cfg += [q(math.radians(e), 27)]
+            for f, z in list(ms) + [(0.0, 0.02)] * (3 - len(ms)):
+                cfg += [q(f, 16), q(z, 30)]
+        scenario = 12
     lib = ReplayLib()
-    lib.init(7, cfg)
+    lib.init(scenario, cfg)
     rows = []
     r = plant.sample()
     for k in range(ticks):
@@ -296,10 +307,10 @@ def two_link_composite_inputs(ticks=3500):
         valid = 0x77                          # theta, omega, acc of joints 0 and 1
         words = theta + omega + acc + [0] * 8 + [valid]
         rows.append(words)
-        out = lib.step(7, k, words, 16)
+        out = lib.step(scenario, k, words, 16)
         codes = scales.codes([out[8 * j] / (1 << 24) for j in range(2)])
         r = plant.advance(codes)
-    return 7, cfg, rows
+    return scenario, cfg, rows
 
 
 def one_link_inversion_ctl_inputs(ticks=2500):
@@ -401,10 +412,11 @@ def nbs_coarse_fine_inputs(ticks=3000, case="fig6"):
 
 # -- scenario 9: one core operation per tick (cost breakdown for make bench) -------------
 COST_OPS = ("traj_eval cycloid", "traj_eval pulse", "shaper_step 2 modes ZV", "butter_step order 8",
-            "shaper_reset (4096 history)", "accfb_filter + law")
+            "shaper_reset (4096 history)", "accfb_filter + law", "shaper_job_run 1 step",
+            "shaper_step switched, ZVD parts")
 
 
-def core_costs_inputs(ticks=600, seed=11):
+def core_costs_inputs(ticks=9600, seed=11):
     rng = random.Random(seed)
     return 9, [], [[rng.randrange(-(1 << 27), 1 << 27)] for _ in range(ticks)]
 
@@ -417,6 +429,7 @@ SCENARIOS = {
     "two_link_node": two_link_node_inputs,
     "one_link_node": one_link_node_inputs,
     "two_link_composite": two_link_composite_inputs,
+    "two_link_scheduled": lambda: two_link_composite_inputs(scheduled=True),
     "one_link_inversion": one_link_inversion_ctl_inputs,
     "one_link_inversion_sampled": one_link_inversion_sampled_ctl_inputs,
     "core_costs": core_costs_inputs,
@@ -424,7 +437,9 @@ SCENARIOS = {
 }
 # the whole node_step per tick (supervisor, conversions, controller, trace): reported
 NODES = ("two_link_node", "one_link_node")
-CONTROLLERS = ("two_link_composite", "one_link_inversion", "one_link_inversion_sampled",
-               "nbs_coarse_fine")   # the budget applies to these
+# the budget applies to these (two_link_scheduled: the shaper scheduled on the elbow angle,
+# design steps in the ticks before the moves start and during them)
+CONTROLLERS = ("two_link_composite", "two_link_scheduled", "one_link_inversion", "one_link_inversion_sampled",
+               "nbs_coarse_fine")
 # reported beside them: the signal core, the inversion law alone, the whole node_step
 COMPONENTS = ("two_link_signal", "one_link_inversion_cl", "one_link_inversion_ol")

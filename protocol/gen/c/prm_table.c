@@ -105,7 +105,7 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x04FDu, 0u, 12u, 16u, 0, 5898240, 327680}, /* ctl.cf_switch_deg.j2 */
     {0x04FEu, 0u, 12u, 16u, 0, 5898240, 327680}, /* ctl.cf_switch_deg.j3 */
     {0x04FFu, 2u, 14u, 0u, 0, 1, 0}, /* cf.enable */
-    {0x0500u, 3u, 12u, 0u, 0, 2, 0}, /* shaper.type */
+    {0x0500u, 3u, 12u, 0u, 0, 6, 0}, /* shaper.type */
     {0x0501u, 1u, 12u, 0u, 2, 16, 2}, /* shaper.impulses */
     {0x0502u, 0u, 12u, 16u, 0, 16384000, 70124}, /* shaper.f1_hz */
     {0x0503u, 0u, 12u, 30u, 0, 1052266988, 118111601}, /* shaper.z1 */
@@ -116,6 +116,64 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0508u, 1u, 12u, 0u, 0, 7, 7}, /* shaper.modes.j1 */
     {0x0509u, 1u, 12u, 0u, 0, 7, 7}, /* shaper.modes.j2 */
     {0x050Au, 1u, 12u, 0u, 0, 7, 7}, /* shaper.modes.j3 */
+    {0x0520u, 1u, 12u, 0u, 0, 8, 0}, /* shaper.schedule.points */
+    {0x0521u, 1u, 12u, 0u, 1, 4, 3}, /* shaper.schedule.parts */
+    {0x0528u, 0u, 12u, 27u, 0, 421657429, 105414357}, /* shaper.schedule.elbow.k0 */
+    {0x0529u, 0u, 12u, 27u, 0, 421657429, 210828714}, /* shaper.schedule.elbow.k1 */
+    {0x052Au, 0u, 12u, 27u, 0, 421657429, 316243071}, /* shaper.schedule.elbow.k2 */
+    {0x052Bu, 0u, 12u, 27u, 0, 421657429, 421657428}, /* shaper.schedule.elbow.k3 */
+    {0x052Cu, 0u, 12u, 27u, 0, 421657429, 421657428}, /* shaper.schedule.elbow.k4 */
+    {0x052Du, 0u, 12u, 27u, 0, 421657429, 421657428}, /* shaper.schedule.elbow.k5 */
+    {0x052Eu, 0u, 12u, 27u, 0, 421657429, 421657428}, /* shaper.schedule.elbow.k6 */
+    {0x052Fu, 0u, 12u, 27u, 0, 421657429, 421657428}, /* shaper.schedule.elbow.k7 */
+    {0x0530u, 0u, 12u, 16u, 0, 16384000, 77280}, /* shaper.schedule.f1_hz.k0 */
+    {0x0531u, 0u, 12u, 16u, 0, 16384000, 74049}, /* shaper.schedule.f1_hz.k1 */
+    {0x0532u, 0u, 12u, 16u, 0, 16384000, 70818}, /* shaper.schedule.f1_hz.k2 */
+    {0x0533u, 0u, 12u, 16u, 0, 16384000, 70818}, /* shaper.schedule.f1_hz.k3 */
+    {0x0534u, 0u, 12u, 16u, 0, 16384000, 70818}, /* shaper.schedule.f1_hz.k4 */
+    {0x0535u, 0u, 12u, 16u, 0, 16384000, 70818}, /* shaper.schedule.f1_hz.k5 */
+    {0x0536u, 0u, 12u, 16u, 0, 16384000, 70818}, /* shaper.schedule.f1_hz.k6 */
+    {0x0537u, 0u, 12u, 16u, 0, 16384000, 70818}, /* shaper.schedule.f1_hz.k7 */
+    {0x0538u, 0u, 12u, 30u, 0, 1052266988, 118111601}, /* shaper.schedule.z1.k0 */
+    {0x0539u, 0u, 12u, 30u, 0, 1052266988, 118111601}, /* shaper.schedule.z1.k1 */
+    {0x053Au, 0u, 12u, 30u, 0, 1052266988, 118111601}, /* shaper.schedule.z1.k2 */
+    {0x053Bu, 0u, 12u, 30u, 0, 1052266988, 118111601}, /* shaper.schedule.z1.k3 */
+    {0x053Cu, 0u, 12u, 30u, 0, 1052266988, 118111601}, /* shaper.schedule.z1.k4 */
+    {0x053Du, 0u, 12u, 30u, 0, 1052266988, 118111601}, /* shaper.schedule.z1.k5 */
+    {0x053Eu, 0u, 12u, 30u, 0, 1052266988, 118111601}, /* shaper.schedule.z1.k6 */
+    {0x053Fu, 0u, 12u, 30u, 0, 1052266988, 118111601}, /* shaper.schedule.z1.k7 */
+    {0x0540u, 0u, 12u, 16u, 0, 16384000, 153944}, /* shaper.schedule.f2_hz.k0 */
+    {0x0541u, 0u, 12u, 16u, 0, 16384000, 157162}, /* shaper.schedule.f2_hz.k1 */
+    {0x0542u, 0u, 12u, 16u, 0, 16384000, 166750}, /* shaper.schedule.f2_hz.k2 */
+    {0x0543u, 0u, 12u, 16u, 0, 16384000, 169968}, /* shaper.schedule.f2_hz.k3 */
+    {0x0544u, 0u, 12u, 16u, 0, 16384000, 169968}, /* shaper.schedule.f2_hz.k4 */
+    {0x0545u, 0u, 12u, 16u, 0, 16384000, 169968}, /* shaper.schedule.f2_hz.k5 */
+    {0x0546u, 0u, 12u, 16u, 0, 16384000, 169968}, /* shaper.schedule.f2_hz.k6 */
+    {0x0547u, 0u, 12u, 16u, 0, 16384000, 169968}, /* shaper.schedule.f2_hz.k7 */
+    {0x0548u, 0u, 12u, 30u, 0, 1052266988, 69793219}, /* shaper.schedule.z2.k0 */
+    {0x0549u, 0u, 12u, 30u, 0, 1052266988, 69793219}, /* shaper.schedule.z2.k1 */
+    {0x054Au, 0u, 12u, 30u, 0, 1052266988, 69793219}, /* shaper.schedule.z2.k2 */
+    {0x054Bu, 0u, 12u, 30u, 0, 1052266988, 69793219}, /* shaper.schedule.z2.k3 */
+    {0x054Cu, 0u, 12u, 30u, 0, 1052266988, 69793219}, /* shaper.schedule.z2.k4 */
+    {0x054Du, 0u, 12u, 30u, 0, 1052266988, 69793219}, /* shaper.schedule.z2.k5 */
+    {0x054Eu, 0u, 12u, 30u, 0, 1052266988, 69793219}, /* shaper.schedule.z2.k6 */
+    {0x054Fu, 0u, 12u, 30u, 0, 1052266988, 69793219}, /* shaper.schedule.z2.k7 */
+    {0x0550u, 0u, 12u, 16u, 0, 16384000, 0}, /* shaper.schedule.f3_hz.k0 */
+    {0x0551u, 0u, 12u, 16u, 0, 16384000, 0}, /* shaper.schedule.f3_hz.k1 */
+    {0x0552u, 0u, 12u, 16u, 0, 16384000, 0}, /* shaper.schedule.f3_hz.k2 */
+    {0x0553u, 0u, 12u, 16u, 0, 16384000, 0}, /* shaper.schedule.f3_hz.k3 */
+    {0x0554u, 0u, 12u, 16u, 0, 16384000, 0}, /* shaper.schedule.f3_hz.k4 */
+    {0x0555u, 0u, 12u, 16u, 0, 16384000, 0}, /* shaper.schedule.f3_hz.k5 */
+    {0x0556u, 0u, 12u, 16u, 0, 16384000, 0}, /* shaper.schedule.f3_hz.k6 */
+    {0x0557u, 0u, 12u, 16u, 0, 16384000, 0}, /* shaper.schedule.f3_hz.k7 */
+    {0x0558u, 0u, 12u, 30u, 0, 1052266988, 21474836}, /* shaper.schedule.z3.k0 */
+    {0x0559u, 0u, 12u, 30u, 0, 1052266988, 21474836}, /* shaper.schedule.z3.k1 */
+    {0x055Au, 0u, 12u, 30u, 0, 1052266988, 21474836}, /* shaper.schedule.z3.k2 */
+    {0x055Bu, 0u, 12u, 30u, 0, 1052266988, 21474836}, /* shaper.schedule.z3.k3 */
+    {0x055Cu, 0u, 12u, 30u, 0, 1052266988, 21474836}, /* shaper.schedule.z3.k4 */
+    {0x055Du, 0u, 12u, 30u, 0, 1052266988, 21474836}, /* shaper.schedule.z3.k5 */
+    {0x055Eu, 0u, 12u, 30u, 0, 1052266988, 21474836}, /* shaper.schedule.z3.k6 */
+    {0x055Fu, 0u, 12u, 30u, 0, 1052266988, 21474836}, /* shaper.schedule.z3.k7 */
     {0x0600u, 1u, 12u, 0u, 0, 8, 8}, /* filter.order */
     {0x0601u, 0u, 12u, 16u, 32768, 16384000, 458752}, /* filter.cutoff_hz */
     {0x0701u, 1u, 0u, 0u, 0, 255, 1}, /* trace.sig0 */

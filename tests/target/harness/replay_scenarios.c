@@ -19,6 +19,7 @@ static const replay_scenario_t *const replay_table[] = {
     &scen_ctl_one_link_sampled,
     &scen_costs,
     &scen_cfine,
+    &scen_ctl_two_link_sched,
 };
 
 const replay_scenario_t *replay_find(uint32_t id)

@@ -69,6 +69,24 @@ static void scen_ctl_joint(ctl_joint_params_t *jp, const int32_t *c)
     jp->obs_enabled = false;
 }
 
+/* the mode table after the moves: points, parts, mask j0, mask j1, then per breakpoint
+ * (elbow Q27, (freq Q16, zeta Q30) x SCHED_MODES) */
+static void scen_ctl_sched(ctl_params_t *p, const int32_t *c)
+{
+    p->sched.points = (uint8_t)c[0];
+    p->sched.parts = (uint8_t)c[1];
+    p->joint[0].slew.mask = (uint8_t)c[2];
+    p->joint[1].slew.mask = (uint8_t)c[3];
+    for (uint32_t k = 0; k < SCHED_MAX_POINTS; k++) {
+        const int32_t *b = &c[4u + (1u + 2u * SCHED_MODES) * k];
+        p->sched.elbow_q27[k] = b[0];
+        for (uint32_t m = 0; m < SCHED_MODES; m++) {
+            p->sched.mode[k][m].freq_q16 = (uint32_t)b[1u + 2u * m];
+            p->sched.mode[k][m].zeta_q30 = b[2u + 2u * m];
+        }
+    }
+}
+
 static int scen_ctl_init(const int32_t *cfg, uint32_t n_cfg)
 {
     static ctl_params_t p;
@@ -76,7 +94,8 @@ static int scen_ctl_init(const int32_t *cfg, uint32_t n_cfg)
         return -1;
     }
     uint32_t nm = (uint32_t)cfg[SCEN_CTL_HEAD];
-    if (nm > SCEN_CTL_MAX_MOVES || n_cfg != SCEN_CTL_HEAD + 1u + 5u * nm) {
+    uint32_t base = SCEN_CTL_HEAD + 1u + 5u * nm;
+    if (nm > SCEN_CTL_MAX_MOVES || (n_cfg != base && n_cfg != base + SCEN_CTL_SCHED_WORDS)) {
         return -1;
     }
     p = (ctl_params_t){ 0 };
@@ -86,6 +105,9 @@ static int scen_ctl_init(const int32_t *cfg, uint32_t n_cfg)
         scen_ctl_joint(&p.joint[j], &cfg[2u + SCEN_CTL_JOINT_WORDS * j]);
     }
     scen_ctl_inv(&p.inv, &cfg[2u + 2u * SCEN_CTL_JOINT_WORDS]);
+    if (n_cfg == base + SCEN_CTL_SCHED_WORDS) {
+        scen_ctl_sched(&p, &cfg[base]);
+    }
     ctl_init(&scen_ctl);
     if (ctl_configure(&scen_ctl, &p) != CTL_OK) {
         return -1;
@@ -145,6 +167,8 @@ static void scen_ctl_step(uint32_t tick, const int32_t *in, int32_t *out)
 
 const replay_scenario_t scen_ctl_two_link = { 7u, "two_link_composite", 15u, 16u, scen_ctl_init, scen_ctl_prepare,
                                               scen_ctl_step };
+const replay_scenario_t scen_ctl_two_link_sched = { 12u, "two_link_scheduled", 15u, 16u, scen_ctl_init,
+                                                    scen_ctl_prepare, scen_ctl_step };
 const replay_scenario_t scen_ctl_one_link = { 8u, "one_link_inversion", 15u, 16u, scen_ctl_init, scen_ctl_prepare,
                                               scen_ctl_step };
 const replay_scenario_t scen_ctl_one_link_sampled = { 10u, "one_link_inversion_sampled", 15u, 16u, scen_ctl_init,

@@ -13,9 +13,14 @@
  *   filter_order cutoff_q16, slew_enabled, slew type n_impulses n_modes, (freq_q16,
  *   zeta_q30) x 2, mode, 0), 48 inversion words (the 35 of scenario 3, then form,
  *   dk_theta, dk_delta[4], dk_theta_dot, dk_delta_dot[4], dk_tau, amp_pole), n_moves,
- *   then moves (tick, joint, target rad Q27, duration ticks, profile).
+ *   then moves (tick, joint, target rad Q27, duration ticks, profile); optionally the mode
+ *   table (scenario 12, else 0 words): points, parts, mask j0, mask j1, then
+ *   8 x (elbow Q27, (freq Q16, zeta Q30) x 3).
  *   10: scenario 8 with the sampled-data form of INV_CL (inversion.h INV_FORM_SAMPLED) at
  *      the output point eta = 0.9 ft of the emulated section-5 arm.
+ *   12: as 7 with the shaper scheduled on the elbow angle (ctl.h, Scheduled shaping; the
+ *      mode table above): the first part designed across ticks before the moves start,
+ *      the others during them.
  * Inputs per tick (15): theta[2] Q27, omega[2] Q24, tip_acc[2] Q24, delta[4] Q27,
  *   delta_dot[4] Q24, valid (CTL_IN_* bits).
  * Outputs per tick, per joint (8): cmd, flags | mode << 8 | cmd_kind << 16, theta_ref,
@@ -28,9 +33,11 @@
 
 #define SCEN_CTL_JOINT_WORDS 24u
 #define SCEN_CTL_INV_WORDS 48u
+#define SCEN_CTL_SCHED_WORDS (4u + 8u * 7u)
 
 extern const replay_scenario_t scen_ctl_two_link;
 extern const replay_scenario_t scen_ctl_one_link;
 extern const replay_scenario_t scen_ctl_one_link_sampled;
+extern const replay_scenario_t scen_ctl_two_link_sched;
 
 #endif
