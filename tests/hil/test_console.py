@@ -103,6 +103,33 @@ def test_identify_matches_plant_modes_and_tunes_the_shaper(node, tmp_path):
     assert abs(values["shaper.f2_hz"] - res["modes"][1]["frequency_hz"]) < 0.01
 
 
+def test_autotune_matches_plant_modes_over_elbow_angles(node, tmp_path):
+    """`flexarm autotune` over vcan: the identified table within 1 % in frequency and 15 % in
+    damping of `flexarm-plant modes` at the tuned angles (the poses measured during the
+    ring-downs), the interpolated modes between breakpoints within 2 % in frequency; the
+    table is written and saved, the before/after runs plotted."""
+    import math
+    png = tmp_path / "autotune.png"
+    r = flexarm("autotune", "--channel", node.channel, "--elbows", "90,135,180", "--png", str(png), "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["saved"] and png.read_bytes()[:4] == b"\x89PNG"
+    for e, modes in out["rows"]:
+        truth = plant_modes(f"elbow_deg={e}", "joints=servo")
+        for (f, z), ft, zt in zip(modes, truth["frequencies_hz"], truth["damping_ratios"]):
+            assert abs(f / ft - 1) < 0.01 and abs(z / zt - 1) < 0.15, (e, f, ft, z, zt)
+    from flexarm.binding import core
+    rows = out["rows"]
+    table = core.sched_table([math.radians(e) for e, _ in rows], [m for _, m in rows])
+    for e in (112.5, 157.5):
+        truth = plant_modes(f"elbow_deg={e}", "joints=servo")
+        for (f, _z), ft in zip(core.sched_modes_at(table, math.radians(e)), truth["frequencies_hz"]):
+            assert abs(f / ft - 1) < 0.02, (e, f, ft)
+    assert set(out["residual"]) == {"tip_acc.j1", "tip_acc.j2"}
+    r = flexarm_in_process("param", "--channel", node.channel, "--json", "get", "shaper.schedule.points")
+    assert r.returncode == 0 and json.loads(r.stdout)["shaper.schedule.points"] == 3
+
+
 def test_interactive_console(node, tmp_path):
     s = PtySession(["console", "--channel", node.channel, "--timeout", "5"],
                    env={"FLEXARM_CONSOLE_HISTORY": str(tmp_path / "hist")}, cwd=ROOT)

@@ -112,3 +112,15 @@ def test_one_link_sampled_inversion_at_a_link_point_equals_sil_bit_for_bit(can_c
     out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
     assert out["metrics"]["eta_m"] == 0.27432 and out["faults"] == []
     assert max(abs(hil_tr["torque"])) > 0 and "y_eta" in hil_tr.names
+
+
+def test_two_link_scheduled_shaper_equals_sil_bit_for_bit(can_channel, tmp_path):
+    """The shaper scheduled on the elbow angle (the mode table shaper.schedule.* written over
+    CAN, the first part designed across ticks before the move starts, the second switched in
+    during it): the HIL trace equals SIL's exactly. 0.45 s: the start and one part switch."""
+    scenario = ["--plant", "two_link", "--controller", "shaped", "--move", "45,90", "--duration", "0.45",
+                "--set", "ctl.shaper_schedule=auto"]
+    _out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
+    ref = hil_tr["theta1_ref"]
+    first = int(np.argmax(np.abs(ref - ref[0]) > 1e-9))
+    assert 0 < first < 80 and max(abs(hil_tr["dac1"])) > 0 and max(abs(hil_tr["dac2"])) > 0

@@ -12,6 +12,7 @@ Stable API (other modules build on it):
   lib(), declare(name, restype, argtypes), lib_path(), CoreLibraryMissing
   to_q(value, q, bits=32), from_q(raw, q), to_w56(value), from_w56(raw)
   fx_exp_q, fx_sqrt_q, fx_div_q, fx_mul_q, fx_sin_q30, fx_cos_q30, fx_atan2_q27, fx_w56(name, *raw)
+  shaper_type_info(type) -> (impulses or None, zeta limit); SHAPER_TYPES (the table's choices)
   shaper_design(modes, n, type, fs_hz) -> dict; Shaper(initial).configure/install/step/run/reset/sequence,
       .duration_ticks, .centroid_ticks; ShaperError(.code), ShaperMode, ShaperSeq, ShaperState
   butter_design(order, cutoff_hz, fs_hz) -> [(b0, b1, b2, a1, a2) raw Q30]; sos_to_float(sections);
@@ -25,6 +26,7 @@ from pathlib import Path
 
 from flexarm_protocol.cli import UsageError
 from flexarm_protocol.generated import TICK_HZ
+from flexarm_protocol import params as prm
 from flexarm import REPO_ROOT
 from flexarm.errors import FlexarmError
 
@@ -136,18 +138,24 @@ def fx_w56(name, *args):
 SHAPER_HISTORY = 4096
 SHAPER_MAX_IMPULSES = 128
 SHAPER_MAX_MODES = 4
-SHAPER_TYPES = {"nimpulse": 0, "mzv": 1, "ei": 2}
+SHAPER_MAX_PARTS = 4
+SHAPER_PART_MAX_IMPULSES = 32
+# shaper_type_t values are the indices of the parameter table's shaper.type choices
+# (protocol/params.toml, the one list of shaper types)
+SHAPER_TYPES = {name: i for i, name in enumerate(prm.lookup("shaper.type").choices)}
 SHAPER_STATUS = {
     0: "ok",
-    1: "damping ratio outside [0, 0.99)",
+    1: "damping ratio outside the type's range",
     2: "frequency not positive or above fs/4",
-    3: "impulse count invalid for this shaper type",
+    3: "impulse count outside 2..16 (nimpulse)",
     4: f"total duration longer than the history buffer ({SHAPER_HISTORY - 1} ticks)",
     5: f"more than {SHAPER_MAX_IMPULSES} impulses after convolution",
     6: f"need 1 to {SHAPER_MAX_MODES} modes",
     7: "unknown shaper type",
     8: "sample rate outside [1, 100000] Hz",
     9: "malformed impulse sequence",
+    10: f"earlier sequences still shaping, no room for another (switch refused)",
+    11: "design not finished",
 }
 
 
@@ -166,6 +174,20 @@ class ShaperSeq(ctypes.Structure):
     ]
 
 
+class ShaperPart(ctypes.Structure):
+    _fields_ = [
+        ("count", ctypes.c_uint32),
+        ("tick", ctypes.c_uint32 * SHAPER_PART_MAX_IMPULSES),
+        ("amp_q30", ctypes.c_int32 * SHAPER_PART_MAX_IMPULSES),
+        ("duration_ticks", ctypes.c_uint32),
+        ("bounded", ctypes.c_bool),
+        ("from_", ctypes.c_uint32),
+        ("hi", ctypes.c_uint32),
+        ("base", ctypes.c_int32),
+        ("top", ctypes.c_int32),
+    ]
+
+
 class ShaperState(ctypes.Structure):
     _fields_ = [
         ("seq", ShaperSeq),
@@ -173,6 +195,15 @@ class ShaperState(ctypes.Structure):
         ("head", ctypes.c_uint32),
         ("fill", ctypes.c_int32),
         ("valid", ctypes.c_uint32),
+        ("pushed", ctypes.c_uint32),
+        ("last", ctypes.c_int32),
+        ("still", ctypes.c_uint32),
+        ("offset", ctypes.c_int64),
+        ("cur_bounded", ctypes.c_bool),
+        ("cur_from", ctypes.c_uint32),
+        ("cur_base", ctypes.c_int32),
+        ("n_parts", ctypes.c_uint32),
+        ("part", ShaperPart * SHAPER_MAX_PARTS),
     ]
 
 
@@ -215,6 +246,20 @@ def _seq_dict(seq, fs_hz):
     }
 
 
+def shaper_type_info(shaper_type):
+    """(impulses per mode or None for the N-impulse type, first refused damping ratio as the
+    core's Q30 limit / 2^30) of a type, from the C core (shaper_type_info)."""
+    if shaper_type not in SHAPER_TYPES:
+        raise ShaperError(7)
+    n = ctypes.c_uint32()
+    lim = ctypes.c_int32()
+    fn = declare("shaper_type_info", ctypes.c_bool,
+                 [ctypes.c_int, ctypes.POINTER(ctypes.c_uint32), ctypes.POINTER(ctypes.c_int32)])
+    if not fn(SHAPER_TYPES[shaper_type], ctypes.byref(n), ctypes.byref(lim)):
+        raise ShaperError(7)
+    return (int(n.value) or None), lim.value / 2**30
+
+
 def shaper_design(modes, n, shaper_type="nimpulse", fs_hz=TICK_HZ):
     """Design through the C core. modes: [(f_hz, zeta), ...]. Returns a dict
     (ticks, times_s as applied, design_times_s unrounded, amplitudes, amplitudes_q30,
@@ -230,6 +275,33 @@ def shaper_design(modes, n, shaper_type="nimpulse", fs_hz=TICK_HZ):
     if st != 0:
         raise ShaperError(st)
     return _seq_dict(seq, fs_hz)
+
+
+class ShaperJob:
+    """The resumable design (shaper_job_t): run(steps) -> "busy" | "ok" | "error"; .status
+    (shaper_status_t), .steps, sequence() (dict as shaper_design's, None unless ok)."""
+
+    def __init__(self, modes, n, shaper_type="nimpulse", fs_hz=1000):
+        if shaper_type not in SHAPER_TYPES:
+            raise ShaperError(7)
+        self._buf = ctypes.create_string_buffer(16384)
+        self.fs_hz = fs_hz
+        declare("shaper_job_start", None, [ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ShaperMode),
+                                           ctypes.c_uint32, ctypes.c_uint32, ctypes.c_uint32])(
+            self._buf, SHAPER_TYPES[shaper_type], _modes_array(modes), len(modes), int(n), int(fs_hz))
+        self.status = 11
+
+    def run(self, steps):
+        self.status = declare("shaper_job_run", ctypes.c_int, [ctypes.c_void_p, ctypes.c_uint32])(self._buf, steps)
+        return {0: "ok", 11: "busy"}.get(self.status, "error")
+
+    @property
+    def steps(self):
+        return int(declare("shaper_job_steps", ctypes.c_uint32, [ctypes.c_void_p])(self._buf))
+
+    def sequence(self):
+        p = declare("shaper_job_seq", ctypes.POINTER(ShaperSeq), [ctypes.c_void_p])(self._buf)
+        return _seq_dict(p.contents, self.fs_hz) if p else None
 
 
 class Shaper:
@@ -264,6 +336,27 @@ class Shaper:
         if st != 0:
             raise ShaperError(st)
 
+    def switch(self, ticks, amplitudes_q30):
+        """shaper_switch: from the next step on, increments are shaped by this sequence, the
+        earlier ones keep theirs (ShaperError on refusal, nothing changes)."""
+        if not 1 <= len(ticks) <= SHAPER_MAX_IMPULSES or len(ticks) != len(amplitudes_q30):
+            raise ShaperError(9)
+        seq = ShaperSeq()
+        seq.count = len(ticks)
+        for i, (t, a) in enumerate(zip(ticks, amplitudes_q30)):
+            seq.tick[i], seq.amp_q30[i] = int(t), int(a)
+        fn = declare("shaper_switch", ctypes.c_int, [ctypes.POINTER(ShaperState), ctypes.POINTER(ShaperSeq)])
+        st = fn(ctypes.byref(self._s), ctypes.byref(seq))
+        if st != 0:
+            raise ShaperError(st)
+
+    @property
+    def parts(self):
+        return int(self._s.n_parts)
+
+    def rest_in(self):
+        return declare("shaper_rest_in", ctypes.c_uint32, [ctypes.POINTER(ShaperState)])(ctypes.byref(self._s))
+
     def reset(self, value):
         declare("shaper_reset", None, [ctypes.POINTER(ShaperState), ctypes.c_int32])(ctypes.byref(self._s), value)
 
@@ -285,6 +378,50 @@ class Shaper:
 
     def sequence(self, fs_hz=TICK_HZ):
         return _seq_dict(self._s.seq, fs_hz)
+
+
+# ---------------------------------------------------------------- schedule (sched.h)
+
+SCHED_MAX_POINTS = 8
+SCHED_MODES = 3
+
+
+class SchedTable(ctypes.Structure):
+    _fields_ = [("points", ctypes.c_uint8), ("parts", ctypes.c_uint8),
+                ("elbow_q27", ctypes.c_int32 * SCHED_MAX_POINTS),
+                ("mode", (ShaperMode * SCHED_MODES) * SCHED_MAX_POINTS)]
+
+
+def sched_table(elbows_rad, modes, parts=3):
+    """SchedTable from elbow angles (rad) and per-breakpoint [(f, zeta)] per slot (raw as
+    the node's parameters hold them: Q27, Q16, Q30)."""
+    t = SchedTable()
+    t.points, t.parts = len(elbows_rad), parts
+    for k, (e, ms) in enumerate(zip(elbows_rad, modes)):
+        t.elbow_q27[k] = int(round(e * 2**27))
+        for s, (f, z) in enumerate(ms):
+            t.mode[k][s].freq_q16 = int(round(f * 65536))
+            t.mode[k][s].zeta_q30 = int(round(z * 2**30))
+    return t
+
+
+def sched_check(table):
+    """sched_check status (0 ok, 1 points/parts, 2 order, 3 slots)."""
+    return declare("sched_check", ctypes.c_int, [ctypes.POINTER(SchedTable)])(ctypes.byref(table))
+
+
+def sched_modes_at(table, elbow_rad, mask=7):
+    """The core's interpolated modes [(f Hz, zeta)] (as Q16 / Q30 values) at elbow_rad."""
+    out = (ShaperMode * SCHED_MODES)()
+    n = declare("sched_modes_at", ctypes.c_uint32, [ctypes.POINTER(SchedTable), ctypes.c_int32, ctypes.c_uint32,
+                                                    ctypes.POINTER(ShaperMode)])(
+        ctypes.byref(table), int(round(elbow_rad * 2**27)), mask, out)
+    return [(out[i].freq_q16 / 65536, out[i].zeta_q30 / 2**30) for i in range(n)]
+
+
+def sched_elbow(theta1_rad):
+    raw = declare("sched_elbow", ctypes.c_int32, [ctypes.c_int32])(int(round(theta1_rad * 2**27)))
+    return raw / 2**27
 
 
 # ---------------------------------------------------------------- butter

@@ -257,7 +257,18 @@ class ShaperModeP(ctypes.Structure):
 
 
 class SlewParams(ctypes.Structure):
-    _fields_ = [("type", c_u8), ("n_impulses", c_u8), ("n_modes", c_u8), ("modes", ShaperModeP * SLEW_MAX_MODES)]
+    _fields_ = [("type", c_u8), ("n_impulses", c_u8), ("n_modes", c_u8), ("modes", ShaperModeP * SLEW_MAX_MODES),
+                ("mask", c_u8)]
+
+
+SCHED_MAX_POINTS = 8
+SCHED_MODES = 3
+
+
+class SchedTable(ctypes.Structure):
+    """sched.h sched_table_t: modes over the elbow angle."""
+    _fields_ = [("points", c_u8), ("parts", c_u8), ("elbow_q27", c_i32 * SCHED_MAX_POINTS),
+                ("mode", (ShaperModeP * SCHED_MODES) * SCHED_MAX_POINTS)]
 
 
 class JointParams(ctypes.Structure):
@@ -297,7 +308,8 @@ def cf_params(design_raw, st=None):
 
 class CtlParams(ctypes.Structure):
     _fields_ = [("n_joints", c_u8), ("joint", JointParams * CTL_MAX_JOINTS), ("inv_enabled", c_bool),
-                ("inv", InversionParams), ("cf_enabled", c_bool), ("cf", CfParams)]
+                ("inv", InversionParams), ("cf_enabled", c_bool), ("cf", CfParams),
+                ("sched", SchedTable)]
 
 
 class CtlInputs(ctypes.Structure):
@@ -395,8 +407,16 @@ def ctl_params(config):
             jp.slew.type, jp.slew.n_impulses, jp.slew.n_modes = s["type"], s["n_impulses"], s["n_modes"]
             for i, m in enumerate(s["modes"]):
                 jp.slew.modes[i].freq_q16, jp.slew.modes[i].zeta_q30 = m["freq_q16"], m["zeta_q30"]
+            jp.slew.mask = s.get("mask", 7)
         if "obs" in jr:
             fill_struct(jp.obs, jr["obs"])
+    if "sched" in raw:
+        t = raw["sched"]
+        p.sched.points, p.sched.parts = t["points"], t["parts"]
+        for k, (e, ms) in enumerate(zip(t["elbow_q27"], t["mode"])):
+            p.sched.elbow_q27[k] = e
+            for i, m in enumerate(ms):
+                p.sched.mode[k][i].freq_q16, p.sched.mode[k][i].zeta_q30 = m["freq_q16"], m["zeta_q30"]
     return p
 
 

@@ -13,6 +13,7 @@ COMMANDS = {
     "capture": "flexarm.cli.capture",
     "identify": "flexarm.cli.identify",
     "sweep": "flexarm.cli.sweep",
+    "autotune": "flexarm.cli.autotune",
 }
 
 

@@ -1,4 +1,4 @@
-"""flexarm.console.tune: identify and shaper (design, apply, verify) console commands."""
+"""flexarm.console.tune: identify and shaper (design, apply, verify, tune over elbow angles) console commands."""
 import math
 
 from flexarm.binding import core
@@ -11,7 +11,15 @@ from flexarm.console.session import ConsoleError, command
 from flexarm_protocol import params as prm
 from flexarm_protocol.generated import TICK_HZ
 
-SHAPER_PARAMS = [p.name for p in prm.PARAMS if p.name.startswith("shaper.")]
+# the fixed shaper and the mode table's size (its entries: `get shaper.schedule`)
+SHAPER_PARAMS = [p.name for p in prm.PARAMS if p.name.startswith("shaper.") and ".schedule." not in p.name] + [
+    "shaper.schedule.points", "shaper.schedule.parts"]
+# verify / tune move from the default pose (both joints at 0: extended): 20 deg shoulder and
+# 40 deg elbow keep the forearm on the table's range (elbow 140..180 deg) and within the
+# default position limits
+DEFAULT_MOVE = "20,40"
+DEFAULT_ELBOWS = (45.0, 90.0, 135.0, 180.0)
+REST_ACC = 0.05
 
 
 def _identify_setup(p):
@@ -60,15 +68,30 @@ def cmd_identify(s, a):
 
 
 def _shaper_setup(p):
-    p.add_argument("action", choices=["design", "apply", "verify", "show"],
-                   help="design (print), apply (write to the node), verify (shaped vs unshaped move), show")
+    p.add_argument("action", choices=["design", "apply", "verify", "show", "tune"],
+                   help="design (print), apply (write to the node), verify (shaped vs unshaped move), show, "
+                        "tune (identify at --elbows, write the mode table, verify before/after)")
     p.add_argument("--mode", action="append", default=[], metavar="F:ZETA",
                    help="mode (default: the last identification)")
-    p.add_argument("--impulses", type=int, default=2, help="impulses per mode (default 2, as the paper)")
-    p.add_argument("--type", default="nimpulse", choices=SHAPER_TYPES)
-    p.add_argument("--move", default="45,90", help="verify: joint displacements (deg, relative)")
-    p.add_argument("--time", type=float, default=1.0, help="verify: move duration (s)")
-    p.add_argument("--png", default="flexarm-shaper.png", help="V(f) / verify plot (PNG)")
+    p.add_argument("--impulses", type=int, default=2,
+                   help="impulses per mode of the nimpulse type (default 2, as the paper); the other types "
+                        "have their own count")
+    p.add_argument("--type", default="nimpulse", choices=SHAPER_TYPES,
+                   help="shaper type (the parameter table's shaper.type choices; default nimpulse)")
+    p.add_argument("--move", default=None,
+                   help=f"verify / tune: joint displacements (deg, relative; default {DEFAULT_MOVE}, "
+                        f"valid from the default pose)")
+    p.add_argument("--time", type=float, default=1.0, help="verify / tune: move duration (s)")
+    p.add_argument("--png", default="flexarm-shaper.png", help="V(f) / verify / tune plot (PNG)")
+    p.add_argument("--elbows", default=",".join(f"{e:g}" for e in DEFAULT_ELBOWS),
+                   help="tune: elbow angles (deg, between the links, 180 = extended), ascending")
+    p.add_argument("--joint", default="1", help="tune: joint to excite, 1|2 (default 1)")
+    p.add_argument("--modes", type=int, default=2, help="tune: modes per breakpoint (1..3, default 2)")
+    p.add_argument("--parts", type=int, default=3, help="tune: shaper.schedule.parts (default 3)")
+    p.add_argument("--no-save", action="store_true", help="tune: write the table without saving it")
+    p.add_argument("--rest-acc", type=float, default=REST_ACC,
+                   help=f"verify / tune: the arm is at rest when each tip acceleration's standard deviation "
+                        f"over 256 ms is below this (m/s^2, default {REST_ACC})")
 
 
 def _modes_from(s, a):
@@ -87,6 +110,8 @@ def cmd_shaper(s, a):
     if a.action == "design":
         return _design(s, a, _modes_from(s, a))
     c = s.node()
+    if a.action == "tune":
+        return _tune(s, a, c)
     if a.action == "show":
         vals = {n: c.get(n) for n in SHAPER_PARAMS}
         for n, v in vals.items():
@@ -129,13 +154,65 @@ def _design(s, a, modes):
             "duration_s": seq["duration_s"], "predicted": pred, "png": path}
 
 
+def _disp(a, what):
+    text = a.move or DEFAULT_MOVE
+    try:
+        return [math.radians(float(v)) for v in text.split(",")]
+    except ValueError:
+        raise ConsoleError(f"shaper {what}: bad --move {text!r} (deg,deg)") from None
+
+
+def _at_rest(s, c, a, label):
+    """Wait for the arm at rest before a run (tip vibration below --rest-acc), or say it is not."""
+    from flexarm.tuning import schedule as tune_schedule
+    try:
+        v = tune_schedule.wait_still(c, a.rest_acc, what=f"shaper verify: before the {label} run, the arm")
+    except tune_schedule.TuneError as exc:
+        raise ConsoleError(str(exc)) from None
+    s.out(f"  {label}: at rest (tip vibration {max(v):.3g} m/s^2 < {a.rest_acc:g})")
+
+
+def _tune(s, a, c):
+    from flexarm.experiments import plots
+    from flexarm.tuning import schedule as tune_schedule
+    try:
+        elbows = [float(v) for v in a.elbows.split(",")]
+    except ValueError:
+        raise ConsoleError(f"shaper tune: bad --elbows {a.elbows!r} (deg,deg,...)") from None
+    if not 1 <= a.modes <= 3:
+        raise ConsoleError("shaper tune: --modes must be 1..3")
+    disp = [math.degrees(d) for d in _disp(a, "tune")]
+    try:
+        res = tune_schedule.tune(c, elbows, joint=parse_joint(a.joint, c.get("node.joints"), allow_all=False), modes=a.modes, shaper_type=a.type,
+                                 impulses=a.impulses, parts=a.parts, verify_move_deg=disp, verify_time_s=a.time,
+                                 save=not a.no_save, progress=s.out)
+    except tune_schedule.TuneError as exc:
+        raise ConsoleError(str(exc)) from None
+    s.out(f"{'elbow (deg)':>12} " + " ".join(f"{'f%d (Hz)' % (i + 1):>10} {'zeta%d' % (i + 1):>8}"
+                                             for i in range(a.modes)))
+    for e, ms in res["rows"]:
+        s.out(f"{e:>12.2f} " + " ".join(f"{f:>10.4f} {z:>8.4f}" for f, z in ms))
+    lines, side = [], {}
+    for name in res["before"]["residual"]:
+        b, f = res["before"]["residual"][name], res["after"]["residual"][name]
+        ratio = f["std"] / b["std"] if b["std"] > 0 else math.nan
+        side[name] = {"before": b, "after": f, "after_over_before": ratio}
+        lines.append(f"{name}: before {b['std']:.4g}, after {f['std']:.4g} m/s^2 ({100 * ratio:.0f} %)")
+    s.out("residual tip acceleration (std over the last second): " + "; ".join(lines))
+    title = "shaper tune: before (fixed shaper) and after (scheduled), " + "; ".join(lines)
+    path = plots.runs([run_for_plot(res["before"]), run_for_plot(res["after"])], a.png, title)
+    s.out(f"table {'saved' if res['saved'] is not None else 'written (not saved)'}; runs in {path}")
+    return {"rows": res["rows"], "identified": res["identified"], "residual": side, "png": path,
+            "saved": res["saved"] is not None}
+
+
 def _verify(s, a, c):
     """Unshaped then shaped run of the same relative move; residual at each mode."""
     import numpy as np
 
     from flexarm.experiments import plots
     n = c.get("node.joints")
-    disp = [math.radians(v) for v in parse_move(a.move, n)]
+    disp = [math.radians(v) for v in parse_move(a.move or DEFAULT_MOVE, n)]
     vals = {k: c.get(k) for k in SHAPER_PARAMS}
     modes = tuning.shaper_modes(vals)
     seq = core.shaper_design(modes, vals["shaper.impulses"], vals["shaper.type"])
@@ -146,7 +223,12 @@ def _verify(s, a, c):
     from flexarm.console.commands import arm_move_trace
     runs = {}
     try:
+        # each run from rest: the joints shaped first (each then held by its velocity loop
+        # alone, so the arm rings down; a position loop can keep it ringing)
+        for j in range(len(disp)):
+            c.set_mode(j, "shaped")
         for label, mode in (("unshaped", "pd_ff"), ("shaped", "shaped")):
+            _at_rest(s, c, a, label)
             for j in range(len(disp)):
                 c.set_mode(j, mode)
             arm_move_trace(s, c, a.time + seq["duration_s"] + 2.5)
@@ -154,8 +236,10 @@ def _verify(s, a, c):
                 c.move(j, start[j] + d, a.time)
             c.wait_idle(60.0)
             runs[label] = capture_record(s, c, f"verify {label}")
+            # back shaped: open-loop shaped velocity, then each joint held by its velocity loop
+            # alone, so that the arm rings down to rest (a position loop can keep it ringing)
             for j in range(len(disp)):
-                c.set_mode(j, saved_modes[j])
+                c.set_mode(j, "shaped")
             for j in range(len(disp)):
                 c.move(j, start[j], a.time)
             c.wait_idle(60.0)

@@ -6,14 +6,18 @@ for the ctypes mirror of ctl_params_t (flexarm.binding.ctl) and `quantized()` th
 same configuration rounded to what the firmware holds, for the double twin
 (flexarm.twins.ctl). Formats: ctl.h, pd.h, accfb.h, slew.h.
 """
+import math
 from dataclasses import dataclass, field, replace
+
+from flexarm_protocol import params as prm
 
 MODES = ("idle", "hold", "pd", "pd_ff", "feedback", "shaped", "composite", "shaped_fb", "inversion_ol",
          "inversion_cl", "coarse_fine")
 MODE_ID = {name: i for i, name in enumerate(MODES)}
 PROFILES = {"step": 0, "cycloid": 1, "pulse": 2, "quintic": 3}
 AMPS = {"velocity": 0, "torque": 1}
-SHAPER_TYPES = {"nimpulse": 0, "mzv": 1, "ei": 2}
+# the parameter table's shaper.type choices are the one list of shaper types (shaper.h values)
+SHAPER_TYPES = {name: i for i, name in enumerate(prm.lookup("shaper.type").choices)}
 CMD_Q = {"velocity": 24, "torque": 20}
 KA_Q = 20
 
@@ -40,7 +44,7 @@ class JointConfig:
     kff_v: float = 0.0
     kff_a: float = 0.0
     fb: dict = None                  # {"kp", "ka", "filter_order", "cutoff_hz"}
-    slew: dict = None                # {"type", "n_impulses", "modes": [(f_hz, zeta), ...]}
+    slew: dict = None                # {"type", "n_impulses", "modes": [(f_hz, zeta), ...], "mask"}
     obs: object = None               # flexarm.design.observer.ObserverDesign
 
     @property
@@ -63,7 +67,8 @@ class JointConfig:
             modes = list(self.slew.get("modes", []))
             out["slew"] = {"type": SHAPER_TYPES[self.slew.get("type", "nimpulse")],
                            "n_impulses": int(self.slew.get("n_impulses", 2)), "n_modes": len(modes),
-                           "modes": [{"freq_q16": _r(f, 16), "zeta_q30": _r(z, 30)} for f, z in modes]}
+                           "modes": [{"freq_q16": _r(f, 16), "zeta_q30": _r(z, 30)} for f, z in modes],
+                           "mask": int(self.slew.get("mask", 7))}
         if self.obs is not None:
             out["obs"] = self.obs.raw()
         return out
@@ -89,14 +94,24 @@ class CtlConfig:
     joints: list = field(default_factory=list)
     inversion: object = None         # flexarm.twins.inversion.InversionModel (joint 0)
     cf: object = None                # flexarm.design.nbs.CfDesign (coarse/fine, two joints)
+    schedule: dict = None            # {"rows": [(elbow_deg, [(f, zeta), ...]), ...], "parts": 3}
+                                     # (sched.h; flexarm.design.schedule); each joint's slew
+                                     # "mask" picks its slots
 
     def raw(self):
-        return {"n_joints": len(self.joints), "joint": [j.raw() for j in self.joints],
-                "inv_enabled": self.inversion is not None,
-                "inv": self.inversion.raw() if self.inversion is not None else {},
-                "cf_enabled": self.cf is not None, "cf": self.cf.raw() if self.cf is not None else {}}
+        out = {"n_joints": len(self.joints), "joint": [j.raw() for j in self.joints],
+               "inv_enabled": self.inversion is not None,
+               "inv": self.inversion.raw() if self.inversion is not None else {},
+               "cf_enabled": self.cf is not None, "cf": self.cf.raw() if self.cf is not None else {}}
+        if self.schedule:
+            rows = self.schedule["rows"]
+            out["sched"] = {"points": len(rows), "parts": int(self.schedule.get("parts", 3)),
+                            "elbow_q27": [_r(math.radians(e), 27) for e, _ in rows],
+                            "mode": [[{"freq_q16": _r(f, 16), "zeta_q30": _r(z, 30)} for f, z in ms]
+                                     for _, ms in rows]}
+        return out
 
     def quantized(self):
         return CtlConfig([j.quantized() for j in self.joints],
                          self.inversion.quantized() if self.inversion is not None else None,
-                         self.cf.quantized() if self.cf is not None else None)
+                         self.cf.quantized() if self.cf is not None else None, self.schedule)

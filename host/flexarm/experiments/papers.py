@@ -10,6 +10,10 @@ hy52   Hillsley-Yurkovich 5.2 / Fig. 10: upper arm 45 deg, forearm 90 deg, endin
 hy42   section 4.2: about 20 deg per link from (0, -10) deg, same direction; independent
        two-impulse shapers (1.2 Hz/0.11 upper arm, 2.5 Hz/0.065 forearm) versus the coupled
        four-impulse shaper (both modes convolved) on both joints.
+hysched beyond the papers: the moves of hy52 (shaped only and composite) and hy42 (the coupled
+       shaper, shaped only and composite) with the paper's fixed shaper and, next to each, the
+       shaper scheduled on the elbow angle (ctl.shaper_schedule=auto: the emulated arm's own
+       modes at 45, 90, 135, 180 deg; the same two-impulse type; docs/shapers.md).
 dls5   De Luca-Siciliano section 5: 0 -> 90 deg in T = 2 s (cycloid), 4 s run, kp 2500,
        kv 100, torque amplifier, encoder 2^20 counts/rev.
 lee    Lee et al. (NBS), Figs. 6-12: coarse/fine control of the 3-D link, Figs. 6-10 at
@@ -26,6 +30,9 @@ from flexarm.experiments import metrics, scenario
 from flexarm import sil
 
 HI_RES = {"plant.encoder_cpr": "1048576"}
+HY42_COUPLED = {"plant.theta2_deg": "-10", "ctl.shaper.f1_hz": "1.2", "ctl.shaper.z1": "0.11",
+                "ctl.shaper.f2_hz": "2.5", "ctl.shaper.z2": "0.065"}
+SCHED = {"ctl.shaper_schedule": "auto"}
 ETA_09FT = "0.27432"
 ETA_20FT = "0.6096"
 
@@ -39,9 +46,17 @@ EXPERIMENTS = {
         ("per_link", "two_link", "shaped", "20,20", 4.0,
          {"plant.theta2_deg": "-10", "ctl.shaper.f1_hz": "1.2", "ctl.shaper.z1": "0.11",
           "ctl.shaper.f2_hz": "2.5", "ctl.shaper.z2": "0.065", "ctl.shaper_per_joint": "1"}),
-        ("coupled", "two_link", "shaped", "20,20", 4.0,
-         {"plant.theta2_deg": "-10", "ctl.shaper.f1_hz": "1.2", "ctl.shaper.z1": "0.11",
-          "ctl.shaper.f2_hz": "2.5", "ctl.shaper.z2": "0.065"}),
+        ("coupled", "two_link", "shaped", "20,20", 4.0, HY42_COUPLED),
+    ],
+    "hysched": [
+        ("hy52_shaped_fixed", "two_link", "shaped", "45,90", 3.0, {}),
+        ("hy52_shaped_scheduled", "two_link", "shaped", "45,90", 3.0, SCHED),
+        ("hy52_composite_fixed", "two_link", "composite", "45,90", 3.0, {}),
+        ("hy52_composite_scheduled", "two_link", "composite", "45,90", 3.0, SCHED),
+        ("hy42_coupled_fixed", "two_link", "shaped", "20,20", 4.0, HY42_COUPLED),
+        ("hy42_coupled_scheduled", "two_link", "shaped", "20,20", 4.0, {**HY42_COUPLED, **SCHED}),
+        ("hy42_composite_fixed", "two_link", "composite", "20,20", 4.0, HY42_COUPLED),
+        ("hy42_composite_scheduled", "two_link", "composite", "20,20", 4.0, {**HY42_COUPLED, **SCHED}),
     ],
     "dls5": [
         ("pd", "one_link", "pd", "90", 4.0, HI_RES),
@@ -66,6 +81,13 @@ PAPER = {
              "composite": {"settling_time_s": 1.5, "undershoot_deg": 5.0}},
     "hy42": {"per_link": {"residual_pp_deg": "2.5 Hz vibration remains (Fig. 5)"},
              "coupled": {"residual_pp_deg": "vibrationless (Fig. 6)"}},
+    "hysched": {"hy52_shaped_fixed": "the paper's shaper (hy52 shaped)",
+                "hy52_composite_fixed": "the paper's shaper (hy52 composite)",
+                "hy42_coupled_fixed": "the paper's shaper (hy42 coupled)",
+                "hy42_composite_fixed": "not in the paper: composite control of 4.2's move",
+                **{k: "not in the paper: shaper scheduled on the elbow angle (docs/shapers.md)"
+                   for k in ("hy52_shaped_scheduled", "hy52_composite_scheduled", "hy42_coupled_scheduled",
+                             "hy42_composite_scheduled")}},
     "dls5": {"pd": {"max_joint_error_deg": "~1e-2 scale (Fig. 3)"},
              "pd_ff": {"max_joint_error_deg": "an order of magnitude below PD (Fig. 5)"},
              "inversion_cl": {"max_joint_error_deg": 0.006},

@@ -10,6 +10,8 @@ runs(...)        joint angles (and endpoint angle when a run has it) against tim
                  several runs on one figure, with tip accelerations below
 spectrum(...)    amplitude spectrum of tip accelerations with the identified peaks marked
 sensitivity(...) predicted residual vibration V(f) of an impulse sequence, with the modes
+robustness(...)  V(f) of one or several shapers at the same modes, with their durations
+                 (`flexarm shaper --plot`)
 verify(...)      measured against predicted residual vibration, over V(f)
 Studies (flexarm.experiments.study):
 study_metric(...) one metric over one or two swept keys: lines, a heat map of a grid, or
@@ -103,6 +105,36 @@ def sensitivity(times_s, amps, modes, path, fmax=6.0, title="shaper sensitivity"
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def robustness(curves, modes, path, primary=None, title=None):
+    """curves: {label: shaper sequence dict (times_s, amplitudes, duration_s)}; modes: [(f, zeta)].
+    V(f) in % against frequency, the damping ratio interpolated linearly between the modes'
+    (constant beyond the first and last),
+    the modes marked with their +-20 % bands, the 5 % line; the legend gives each shaper's
+    duration. `primary` is drawn thicker."""
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    fmax = 1.6 * max(f for f, _ in modes)
+    f = np.linspace(fmax / 400, fmax, 800)
+    ms = sorted(modes)
+    zeta = np.interp(f, [m[0] for m in ms], [m[1] for m in ms])
+    for label, seq in curves.items():
+        v = [ref_signal.residual_vibration(seq["times_s"], seq["amplitudes"], fi, zi) for fi, zi in zip(f, zeta)]
+        lw = 2.4 if label == primary else 1.2
+        ax.plot(f, 100 * np.array(v), lw=lw, label=f"{label}: duration {seq['duration_s']:.3f} s")
+    for fm, zm in modes:
+        ax.axvline(fm, color="k", ls=":", lw=1)
+        ax.axvspan(0.8 * fm, 1.2 * fm, color="0.85", alpha=0.4, lw=0)
+        ax.annotate(f"{fm:.3f} Hz, zeta {zm:.3f}", (fm, 101), fontsize=8, ha="center", va="bottom")
+    ax.axhline(5.0, color="r", ls="--", lw=0.8, label="5 % (EI tolerance)")
+    ax.set_xlim(0, fmax)
+    ax.set_ylim(0, 110)
+    ax.set_xlabel("plant mode frequency (Hz)")
+    ax.set_ylabel("residual vibration V (% of unshaped)")
+    ax.set_title(title or "shaper robustness: V(f); grey = +-20 % frequency error around each mode")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
     return _save(fig, path)
 
 

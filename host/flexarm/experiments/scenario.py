@@ -32,6 +32,11 @@ Overrides (`--set KEY=VALUE`):
     ctl.rate=estimate|tacho  the joint rate the law uses: the firmware's filtered angle
                         difference (ctl.vel_filter_hz; default of the paper's form) or the
                         plant's tachometer (SENSOR_AUX; default of the sampled form)
+    ctl.shaper_schedule=auto  two_link: the shaper's mode table (shaper.schedule.*, sched.h)
+                        from the emulated arm's own modes (`flexarm-plant modes`, joints in
+                        their velocity loops as in a shaped move) at elbow angles 45, 90,
+                        135 and 180 deg, loaded with the other parameters (points last);
+                        without it (or =off) the fixed shaper
 
 Calibration of the emulated apparatus (documented choices; docs/experiments.md, "Calibration of the emulated apparatus"):
   * Velocity amplifiers: the +-10 V input spans the motor's no-load speed, so the
@@ -102,7 +107,8 @@ GAMMA_MARGIN = 0.01
 ENC_STEP_MARGIN = 4.0     # a link can back-drive its joint past the motor's no-load speed
 
 DEFAULT_DURATION_S = {"one_link": 4.0, "two_link": 5.0, "nbs_link": 8.0}
-EXTRA_CTL_KEYS = ("ctl.eta", "ctl.gamma_margin", "ctl.shaper_per_joint", "ctl.inv_form", "ctl.inv_zeta", "ctl.rate")
+EXTRA_CTL_KEYS = ("ctl.eta", "ctl.gamma_margin", "ctl.shaper_per_joint", "ctl.inv_form", "ctl.inv_zeta", "ctl.rate",
+                  "ctl.shaper_schedule")
 INV_FORMS = ("paper", "sampled")
 RATES = ("estimate", "tacho")
 SHAPER_ALL_MODES = 7      # shaper.modes: every configured mode, convolved (section 5.2)
@@ -424,7 +430,16 @@ def _two_link(plant, controller, move_deg, table, extra):
                       ka=ka_si[j], out_limit=plant.config[f"no_load_speed_{j + 1}"], rate_limit=0.0,
                       bumpless_ms=0, vel_filter_hz=50.0, move_ms=HY_SLEW_MS, profile=profile)
     params.update(plausibility_params(plant, params, table, move_deg))
+    sched = _extra(extra, "ctl.shaper_schedule", 0, "off", str)
+    if sched not in ("auto", "off"):
+        raise UsageError(f"--set ctl.shaper_schedule={sched}: must be auto or off")
+    if sched == "auto":
+        from flexarm.design import schedule
+        for name, value in schedule.table_params(schedule.plant_table("two_link", plant.config)).items():
+            _put(params, table, name, value)
     _user_table_rest(params, table)
+    if "shaper.schedule.points" in params:     # the table is checked as a whole when points is written
+        params["shaper.schedule.points"] = params.pop("shaper.schedule.points")
     joints = [joint_config(params, j) for j in range(2)]
     start = (math.radians(float(plant.config["theta1_deg"])), math.radians(float(plant.config["theta2_deg"])))
     if plant.config["q0"]:

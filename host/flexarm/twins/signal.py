@@ -7,7 +7,35 @@ import math
 
 import numpy as np
 
-EI_VTOL = 53687027 / 2**30   # 5 % less 6e-8, as SHAPER_EI_VTOL_Q30 in shaper.h
+EI_V = 0.05   # vibration tolerance of the EI family (Klipper's SHAPER_VIBRATION_REDUCTION = 20)
+
+# Per type: impulses per mode (None: n, the N-impulse shaper) and the damping range the
+# definition holds on, [0, max] for the fits (Klipper's max_damping_ratio), [0, 0.99) for
+# the closed forms. The list of type names itself is the parameter table's shaper.type
+# choices (tests/python/test_core_shaper.py checks that both name the same types).
+TYPES = {
+    "nimpulse": (None, 0.99, False),
+    "zv": (2, 0.99, False),
+    "zvd": (3, 0.99, False),
+    "mzv": (3, 0.99, False),
+    "ei": (3, 0.4, True),
+    "2hump_ei": (4, 0.3, True),
+    "3hump_ei": (5, 0.2, True),
+}
+
+# 2-hump / 3-hump EI (Singhose, Seering, Singer, "Vibration reduction using multi-hump
+# input shapers"; the curve fits Klipper's shaper_defs.py uses): per impulse, time in
+# undamped periods and amplitude, each c0 + c1 z + c2 z^2 + c3 z^3.
+EI2_T = ((0.0, 0.0, 0.0, 0.0), (0.49890, 0.16270, -0.54262, 6.16180),
+         (0.99748, 0.18382, -1.58270, 8.17120), (1.49920, -0.09297, -0.28338, 1.85710))
+EI2_A = ((0.16054, 0.76699, 2.26560, -1.22750), (0.33911, 0.45081, -2.58080, 1.73650),
+         (0.34089, -0.61533, -0.68765, 0.42261), (0.15997, -0.60246, 1.00280, -0.93145))
+EI3_T = ((0.0, 0.0, 0.0, 0.0), (0.49974, 0.23834, 0.44559, 12.4720),
+         (0.99849, 0.29808, -2.36460, 23.3990), (1.49870, 0.10306, -2.01390, 17.0320),
+         (1.99960, -0.28231, 0.61536, 5.40450))
+EI3_A = ((0.11275, 0.76632, 3.29160, -1.44380), (0.23698, 0.61164, -2.57850, 4.85220),
+         (0.30008, -0.19062, -2.14560, 0.13744), (0.23775, -0.73297, 0.46885, -2.08650),
+         (0.11244, -0.45439, 0.96382, -1.46000))
 
 
 def _k(zeta, scale=1.0):
@@ -19,10 +47,33 @@ def half_damped_period(f_hz, zeta):
     return 1.0 / (2.0 * f_hz * math.sqrt(1.0 - zeta * zeta))
 
 
-def shaper_mode(f_hz, zeta, n, shaper_type="nimpulse"):
-    """One mode's sequence: (times_s, amplitudes), amplitudes summing to 1."""
+def check_mode(f_hz, zeta, shaper_type):
+    """ValueError (one line) unless the type is known and (f, zeta) is in its range."""
+    if shaper_type not in TYPES:
+        raise ValueError(f"unknown shaper type {shaper_type!r} (known: {', '.join(TYPES)})")
+    _, zmax, closed = TYPES[shaper_type]
+    if not f_hz > 0:
+        raise ValueError(f"mode frequency {f_hz:g} Hz must be positive")
+    # a closed limit includes its Q30 rounding (0.4 is held as 0.4000000004)
+    if not (0 <= zeta <= zmax + 2**-31 if closed else 0 <= zeta < zmax):
+        rng = f"[0, {zmax:g}]" if closed else f"[0, {zmax:g})"
+        raise ValueError(f"{shaper_type}: damping ratio {zeta:g} outside {rng}")
+
+
+def _poly(c, z):
+    return sum(ci * z**i for i, ci in enumerate(c))
+
+
+def shaper_mode(f_hz, zeta, n=None, shaper_type="nimpulse"):
+    """One mode's sequence: (times_s, amplitudes), amplitudes summing to 1; n is the
+    impulse count of the N-impulse shaper (the other types have theirs)."""
+    check_mode(f_hz, zeta, shaper_type)
     t1 = half_damped_period(f_hz, zeta)
-    if shaper_type == "nimpulse":
+    td = 2 * t1                               # damped period
+    if shaper_type in ("nimpulse", "zv", "zvd"):
+        n = {"zv": 2, "zvd": 3}.get(shaper_type, n)
+        if n is None or not 2 <= n <= 16:
+            raise ValueError(f"nimpulse: impulse count {n} outside 2..16")
         k = _k(zeta)
         # eq. 21 with the sign of eqs. 8-9 / 18-20 (amplitudes decrease with j)
         w = [math.comb(n - 1, j) * k**j for j in range(n)]
@@ -30,16 +81,51 @@ def shaper_mode(f_hz, zeta, n, shaper_type="nimpulse"):
     elif shaper_type == "mzv":
         k = _k(zeta, 0.75)
         w = [1.0, math.sqrt(2.0) * k, k * k]
-        times = [0.0, 0.75 * t1, 1.5 * t1]
+        times = [0.0, 0.375 * td, 0.75 * td]
     elif shaper_type == "ei":
-        k = _k(zeta)
-        v = EI_VTOL
-        w = [(1 + v) / 4, (1 - v) / 2 * k, (1 + v) / 4 * k * k]
-        times = [0.0, t1, 2 * t1]
+        v, z = EI_V, zeta
+        a1 = (0.24968 + 0.24961 * v) + (0.80008 + 1.23328 * v) * z + (0.49599 + 3.17316 * v) * z * z
+        a3 = (0.25149 + 0.21474 * v) + (-0.83249 + 1.41498 * v) * z + (0.85181 - 4.90094 * v) * z * z
+        t2 = (0.4999 + (0.46159 + 8.57843 * v) * v * z + (4.26169 - 108.644 * v) * v * z * z
+              + (1.75601 + 336.989 * v) * v * z**3)
+        w = [a1, 1.0 - a1 - a3, a3]
+        times = [0.0, t2 * td, td]
     else:
-        raise ValueError(shaper_type)
+        tc, ac = (EI2_T, EI2_A) if shaper_type == "2hump_ei" else (EI3_T, EI3_A)
+        period = 1.0 / f_hz
+        times = [_poly(c, zeta) * period for c in tc]
+        w = [_poly(c, zeta) for c in ac]
     s = sum(w)
     return times, [x / s for x in w]
+
+
+def elbow_angle(theta1_rad):
+    """sched.h: the configuration of the mode table, pi - |theta_1| clamped to [0, pi] (rad)."""
+    return min(math.pi, max(0.0, math.pi - abs(theta1_rad)))
+
+
+def schedule_modes(elbows, modes, elbow, mask=7):
+    """Double twin of sched_modes_at: the modes of the slots in mask at elbow angle `elbow`
+    (rad) of the table (elbows[k] rad ascending, modes[k] = [(f, zeta)] per slot, f = 0 an
+    unused slot): linear between breakpoints, held outside."""
+    k = 0
+    w = 0.0
+    if elbow >= elbows[-1]:
+        k = len(elbows) - 1
+    elif elbow > elbows[0]:
+        while elbow >= elbows[k + 1]:
+            k += 1
+        w = (elbow - elbows[k]) / (elbows[k + 1] - elbows[k])
+    out = []
+    for s, (f, z) in enumerate(modes[k]):
+        if not (mask >> s) & 1 or f <= 0:
+            continue
+        if w == 0.0:
+            out.append((f, z))
+        else:
+            f2, z2 = modes[k + 1][s]
+            out.append((f + w * (f2 - f), z + w * (z2 - z)))
+    return out
 
 
 def convolve(seq_a, seq_b):
@@ -78,6 +164,38 @@ def shaped_reference(times_ticks, amps, reference):
     for t, a in zip(times_ticks, amps):
         shifted = np.concatenate([np.full(t, r[0]), r[: len(r) - t]]) if t else r
         y += a * shifted[: len(r)]
+    return y
+
+
+def switched_reference(first, switches, reference):
+    """The shaper with switched sequences (shaper.h shaper_switch): `first` = (ticks, amps) from
+    sample 0, `switches` = [(b, ticks, amps)] with b the index of the first sample whose
+    increment the new sequence shapes (ascending). Each segment's part of the reference,
+    r_s(m) = r(clamp(m, b_s - 1, b_{s+1} - 1)) - r(b_s - 1) (the first from r itself, unbounded
+    below), is convolved with its sequence; y is their sum. r is r[0] before sample 0."""
+    r = np.asarray(reference, dtype=float)
+    n = len(r)
+    idx = np.arange(n)
+    bounds = [b for b, _, _ in switches]
+    seqs = [first] + [(t, a) for _, t, a in switches]
+    y = np.zeros(n)
+    for s, (ticks, amps) in enumerate(seqs):
+        hi = bounds[s] - 1 if s < len(bounds) else n - 1
+        if s == 0:
+            part = r[np.minimum(idx, hi)]
+        else:
+            lo = bounds[s - 1] - 1
+            part = r[np.clip(idx, lo, hi)] - r[lo]
+        y += shaped_reference(ticks, amps, part) if s == 0 else _shift_sum(ticks, amps, part)
+    return y
+
+
+def _shift_sum(ticks, amps, part):
+    """sum A_i part(k - t_i) with part 0 before sample 0 (a later segment's part is 0 there)"""
+    n = len(part)
+    y = np.zeros(n)
+    for t, a in zip(ticks, amps):
+        y[t:] += a * part[: n - t] if t < n else 0.0
     return y
 
 

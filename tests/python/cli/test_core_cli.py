@@ -34,11 +34,51 @@ def test_shaper_json_contract(capsys):
 
 
 def test_shaper_dt_and_types(capsys):
-    rc, out, _ = run_cli(capsys, "shaper", "--mode", "2:0", "--impulses", "3", "--type", "ei", "--dt", "0.0005", "--json")
+    rc, out, _ = run_cli(capsys, "shaper", "--mode", "2:0", "--type", "zvd", "--dt", "0.0005", "--json")
     obj = json.loads(out)
     assert rc == 0 and obj["ticks"] == [0, 500, 1000] and obj["dt_s"] == 0.0005
+    assert obj["impulses_per_mode"] == 3
     rc, out, _ = run_cli(capsys, "shaper", "--mode", "2:0", "--impulses", "3")
     assert rc == 0 and "tick" in out
+
+
+@pytest.mark.parametrize("typ,count", [("zv", 2), ("zvd", 3), ("mzv", 3), ("ei", 3), ("2hump_ei", 4),
+                                       ("3hump_ei", 5)])
+def test_shaper_each_type_json(capsys, typ, count):
+    """--json as before plus design_times_s (before rounding to ticks), amplitudes (one per
+    designed impulse) and the robustness figures: V at -20, -10, +10, +20 % frequency error."""
+    rc, out, err = run_cli(capsys, "shaper", "--type", typ, "--mode", "2.5:0.1", "--json")
+    assert rc == 0 and err == ""
+    obj = json.loads(out)
+    assert obj["type"] == typ and obj["impulses_per_mode"] == count
+    assert len(obj["design_times_s"]) == len(obj["amplitudes"]) == len(obj["ticks"]) == count
+    times, amps = ref.shaper_mode(round(2.5 * 65536) / 65536, round(0.1 * 2**30) / 2**30, None, typ)
+    assert obj["design_times_s"] == pytest.approx(times, abs=1e-8)
+    assert obj["amplitudes"] == pytest.approx(amps, abs=1e-8)
+    (r,) = obj["robustness"]
+    assert r["frequency_error"] == [-0.2, -0.1, 0.1, 0.2] and len(r["residual_vibration"]) == 4
+    assert all(0 <= v < 1 for v in r["residual_vibration"])
+    assert r["residual_at_design_unrounded"] < (0.053 if "ei" in typ else 1e-6)
+    assert obj["duration_s"] == obj["ticks"][-1] / 1000
+
+
+def test_shaper_plot_and_compare(tmp_path, capsys):
+    png = tmp_path / "v.png"
+    rc, out, _ = run_cli(capsys, "shaper", "--type", "ei", "--mode", "1.07:0.11", "--mode", "2.33:0.065",
+                         "--plot", str(png), "--compare", "--json")
+    assert rc == 0
+    obj = json.loads(out)
+    assert obj["plot"] == str(png) and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert set(obj["compare"]) == {"zv", "zvd", "mzv", "2hump_ei", "3hump_ei"}
+    # robustness ranks as published: over +-20 % the EI family keeps V lower than ZV
+    worst = {k: max(max(r["residual_vibration"]) for r in v["robustness"]) for k, v in obj["compare"].items()}
+    mine = max(max(r["residual_vibration"]) for r in obj["robustness"])
+    assert worst["3hump_ei"] < worst["zvd"] < worst["zv"] and mine < worst["zv"]
+    assert obj["compare"]["3hump_ei"]["duration_s"] > obj["compare"]["zv"]["duration_s"]
+    # a type that refuses the modes is listed with its reason
+    rc, out, _ = run_cli(capsys, "shaper", "--type", "zv", "--mode", "2:0.35", "--compare", "--json")
+    c = json.loads(out)["compare"]
+    assert "refused" in c["2hump_ei"] and "refused" in c["3hump_ei"] and "robustness" in c["ei"]
 
 
 @pytest.mark.parametrize("argv,needle", [
@@ -53,6 +93,11 @@ def test_shaper_dt_and_types(capsys):
     (["--mode", "2:0.1", "--impulses", "1"], "impulse count"),
     (["--mode", "2:0.1", "--impulses", "2", "--dt", "0"], "--dt"),
     (["--mode", "2:0.1", "--impulses", "2", "--dt", "x"], "--dt"),
+    (["--mode", "2:0.1"], "needs --impulses"),
+    (["--mode", "2:0.1", "--type", "zv", "--impulses", "2"], "--impulses applies to --type nimpulse only"),
+    (["--mode", "2:0.45", "--type", "ei"], "out of range for ei"),
+    (["--mode", "2:0.25", "--type", "3hump_ei"], "[0, 0.2]"),
+    (["--mode", "2:0.1", "--type", "ei", "--compare"], "--compare goes with"),
 ])
 def test_shaper_bad_input_one_line(capsys, argv, needle):
     rc, out, err = run_cli(capsys, "shaper", *argv)

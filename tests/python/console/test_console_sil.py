@@ -276,3 +276,67 @@ def test_node_stops_answering_mid_session_is_one_line_and_changes_nothing(rig):
         assert "\n" not in msg and ("not answering" in msg or "absent" in msg), (line, msg)
     assert {n: node.get(n) for n in before} == before
     c.close()
+
+
+def test_shaper_verify_default_move_from_rest(session, tmp_path):
+    """`shaper verify` with its default move from the default pose: each run starts with the
+    arm at rest (tip vibration below --rest-acc, waited for), or says it is not."""
+    s, c = session, session.client
+    s.execute(f"shaper verify --png {tmp_path / 'verify.png'}")
+    r = s.results[-1]
+    assert len(r["measured"]) == 2 and all(np.isfinite(m) for _, m in r["measured"])
+    assert [line for line in s.lines if "at rest (tip vibration" in line][:2]
+    assert c.get("ctl.mode.j1") == DEFAULT_MODE
+    with pytest.raises(ConsoleError, match="not at rest: tip vibration .* above 1e-06 m/s\\^2"):
+        s.execute("shaper verify --rest-acc 1e-6")
+
+
+def test_shaper_tune_over_elbow_angles(session, tmp_path):
+    """`shaper tune`: identify at each elbow angle, write and save the table, verify before
+    and after. The identified table within 1 % in frequency and 15 % in damping of the
+    emulated arm's modes at the tuned angles (joints in their velocity loops, at the pose
+    measured during each ring-down); the firmware's interpolation between breakpoints within
+    2 % in frequency; the pose and the modes restored."""
+    s, c = session, session.client
+    plant = s._rig_plant
+    start = [c.get(f"ctl.mode.j{j + 1}") for j in range(2)]
+    s.execute(f"shaper tune --elbows 90,135,180 --png {tmp_path / 'tune.png'}")
+    r = s.results[-1]
+    assert r["saved"] and (tmp_path / "tune.png").read_bytes()[:4] == b"\x89PNG"
+    assert any(line.startswith("[3/3] elbow") for line in s.lines)          # progress shown
+    for e, modes in r["rows"]:
+        f_true, z_true = plant.modes(joints="servo", elbow_deg=e)
+        for (f, z), ft, zt in zip(modes, f_true, z_true):
+            assert abs(f / ft - 1) < 0.01 and abs(z / zt - 1) < 0.15, (e, f, ft, z, zt)
+    assert c.get("shaper.schedule.points") == 3 and c.get_saved("shaper.schedule.points") == 3
+    assert abs(math.degrees(c.get("shaper.schedule.elbow.k1")) - r["rows"][1][0]) < 1e-3
+    from flexarm.binding import core
+    from flexarm.design import schedule
+    values = {n: c.get(n) for n in schedule.param_names()}
+    rows = schedule.table_from_params(values)
+    table = core.sched_table([math.radians(e) for e, _ in rows], [m for _, m in rows])
+    for e in (112.5, 157.5):
+        f_true, _ = plant.modes(joints="servo", elbow_deg=e)
+        for (f, _z), ft in zip(core.sched_modes_at(table, math.radians(e)), f_true):
+            assert abs(f / ft - 1) < 0.02, (e, f, ft)
+    assert set(r["residual"]) == {"tip_acc.j1", "tip_acc.j2"}
+    assert [c.get(f"ctl.mode.j{j + 1}") for j in range(2)] == start
+
+
+def test_shaper_tune_failed_identification_keeps_the_table(session):
+    s, c = session, session.client
+    before = {n: c.get(n) for n in prm.BY_NAME if n.startswith("shaper.")}
+    with pytest.raises(ConsoleError, match="identification failed at elbow 90 deg: 2 mode\\(s\\) found, 3 needed; "
+                                           "the table is unchanged"):
+        s.execute("shaper tune --elbows 90,180 --modes 3")
+    assert {n: c.get(n) for n in before} == before
+
+
+def test_cli_autotune_failure_is_one_line_naming_the_angle():
+    """`flexarm autotune` (the console's `shaper tune`): a failed identification at one angle
+    is one line naming it; nothing was written."""
+    p = cli("autotune", "--sil", "two_link", "--elbows", "135,180", "--modes", "3", "--png", "/dev/null",
+            timeout=600)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and "identification failed at elbow 135 deg" in p.stderr
+    assert "the table is unchanged" in p.stderr
