@@ -220,20 +220,25 @@ static void ctl_joint_laws(ctl_joint_t *cj, const ctl_joint_params_t *jp)
     cj->vel_alpha_q30 = ctl_lowpass_q30(jp->vel_filter_hz_q16);
 }
 
+/* the candidate inversion of ctl_configure and ctl_reconfigure: static, ~1.2 kB off the
+ * stack; one for both (ctl_reconfigure calls ctl_configure only instead of using it, and
+ * configuration is not reentrant), so the flash image's RAM holds it once */
+static inversion_t ctl_inv_scratch;
+
 int ctl_configure(ctl_t *ctl, const ctl_params_t *p)
 {
     if (ctl == NULL || p == NULL) {
         return CTL_ERR_ARG;
     }
-    static inversion_t inv; /* static: ~1.3 kB off the stack (configuration is not reentrant) */
-    int rc = ctl_validate(p, &inv, NULL); /* everything is checked before ctl is touched */
+    inversion_t *inv = &ctl_inv_scratch;
+    int rc = ctl_validate(p, inv, NULL); /* everything is checked before ctl is touched */
     if (rc != CTL_OK) {
         return rc;
     }
     ctl_init(ctl);
     ctl->p = *p;
     if (p->inv_enabled) {
-        ctl->inv = inv;
+        ctl->inv = *inv;
     }
     if (p->cf_enabled) {
         (void)cfine_configure(&ctl->cf, &p->cf);
@@ -327,8 +332,8 @@ int ctl_reconfigure(ctl_t *ctl, const ctl_params_t *p, uint32_t tick)
     if (!ctl->configured) {
         return ctl_configure(ctl, p);
     }
-    static inversion_t inv; /* static: ~2 kB not on the stack */
-    int rc = ctl_validate(p, &inv, ctl);
+    inversion_t *inv = &ctl_inv_scratch;
+    int rc = ctl_validate(p, inv, ctl);
     if (rc != CTL_OK) {
         return rc;
     }
@@ -345,7 +350,7 @@ int ctl_reconfigure(ctl_t *ctl, const ctl_params_t *p, uint32_t tick)
         }
     }
     if (p->inv_enabled && !ctl_inv_same(&ctl->p, p)) {
-        ctl->inv = inv; /* a new model: reference deflection at rest */
+        ctl->inv = *inv; /* a new model: reference deflection at rest */
     }
     if (p->cf_enabled && !ctl_cf_same(&ctl->p, p)) {
         /* a new design: coarse control restarts from the measured angles at the next step */

@@ -242,15 +242,20 @@ static int inv_build(inversion_t *o, const inversion_params_t *p)
     return CTL_OK;
 }
 
+/* the workspace of inversion_gamma_of and inversion_configure: static, ~1.2 kB off the
+ * stack; one for both (neither calls the other and configuration is not reentrant), so the
+ * flash image's RAM holds it once */
+static inversion_t inv_scratch;
+
 int inversion_gamma_of(const inversion_params_t *p, int32_t *gamma_q30)
 {
     if (p == NULL || gamma_q30 == NULL) {
         return CTL_ERR_ARG;
     }
-    static inversion_t tmp; /* static: ~1.3 kB off the stack (not reentrant) */
-    int rc = inv_build(&tmp, p);
+    inversion_t *tmp = &inv_scratch;
+    int rc = inv_build(tmp, p);
     if (rc == CTL_OK) {
-        *gamma_q30 = xn_to_q(tmp.gamma, 30u, NULL);
+        *gamma_q30 = xn_to_q(tmp->gamma, 30u, NULL);
     }
     return rc;
 }
@@ -260,16 +265,16 @@ int inversion_configure(inversion_t *inv, const inversion_params_t *p)
     if (inv == NULL || p == NULL) {
         return CTL_ERR_ARG;
     }
-    static inversion_t tmp; /* static: ~1.3 kB off the stack (configuration is not reentrant) */
-    int rc = inv_build(&tmp, p);
+    inversion_t *tmp = &inv_scratch;
+    int rc = inv_build(tmp, p);
     if (rc != CTL_OK) {
         return rc;
     }
-    if (xn_cmp(tmp.gamma, xn_from_q(p->gamma_margin, 30u)) <= 0) {
+    if (xn_cmp(tmp->gamma, xn_from_q(p->gamma_margin, 30u)) <= 0) {
         return CTL_ERR_GAMMA;
     }
-    tmp.configured = true;
-    *inv = tmp;
+    tmp->configured = true;
+    *inv = *tmp;
     inversion_reset(inv);
     return CTL_OK;
 }

@@ -558,8 +558,8 @@ uint32_t shaper_job_steps(const shaper_job_t *jb) { return jb->steps; }
 /* Design-time scratch, module-static instead of on the stack so that a parameter write fits
  * the tick path's stack budget; see "Memory" in shaper.h. */
 static struct {
-    shaper_job_t job; /* shaper_design's job */
-    shaper_seq_t seq; /* candidate sequence (configure, install, check) */
+    shaper_job_t job; /* the job of shaper_design, shaper_configure and shaper_check: its
+                         output is the candidate sequence (no copy of its own: RAM) */
 } shaper_scratch;
 
 static void shaper_copy(shaper_seq_t *dst, const shaper_seq_t *src)
@@ -575,15 +575,21 @@ static void shaper_copy(shaper_seq_t *dst, const shaper_seq_t *src)
     dst->centroid_q16 = src->centroid_q16;
 }
 
+/* the design run to completion in the scratch job; its sequence is shaper_scratch.job.out */
+static shaper_status_t shaper_design_scratch(shaper_type_t type, const shaper_mode_t *modes, uint32_t n_modes,
+                                             uint32_t n, uint32_t fs_hz)
+{
+    shaper_job_t *jb = &shaper_scratch.job;
+    shaper_job_start(jb, type, modes, n_modes, n, fs_hz);
+    return shaper_job_run(jb, UINT32_MAX);
+}
+
 shaper_status_t shaper_design(shaper_seq_t *out, shaper_type_t type, const shaper_mode_t *modes,
                               uint32_t n_modes, uint32_t n, uint32_t fs_hz)
 {
-    shaper_job_t *jb = &shaper_scratch.job;
-    shaper_status_t st;
-    shaper_job_start(jb, type, modes, n_modes, n, fs_hz);
-    st = shaper_job_run(jb, UINT32_MAX);
+    shaper_status_t st = shaper_design_scratch(type, modes, n_modes, n, fs_hz);
     if (st == SHAPER_OK) {
-        shaper_copy(out, &jb->out);
+        shaper_copy(out, &shaper_scratch.job.out);
     }
     return st;
 }
@@ -618,9 +624,9 @@ void shaper_init(shaper_t *s, int32_t initial)
 shaper_status_t shaper_configure(shaper_t *s, shaper_type_t type, const shaper_mode_t *modes,
                                  uint32_t n_modes, uint32_t n, uint32_t fs_hz)
 {
-    shaper_status_t st = shaper_design(&shaper_scratch.seq, type, modes, n_modes, n, fs_hz);
+    shaper_status_t st = shaper_design_scratch(type, modes, n_modes, n, fs_hz);
     if (st == SHAPER_OK) {
-        shaper_copy(&s->seq, &shaper_scratch.seq);
+        shaper_copy(&s->seq, &shaper_scratch.job.out);
     }
     return st;
 }
@@ -628,7 +634,7 @@ shaper_status_t shaper_configure(shaper_t *s, shaper_type_t type, const shaper_m
 shaper_status_t shaper_check(shaper_type_t type, const shaper_mode_t *modes, uint32_t n_modes, uint32_t n,
                              uint32_t fs_hz)
 {
-    return shaper_design(&shaper_scratch.seq, type, modes, n_modes, n, fs_hz);
+    return shaper_design_scratch(type, modes, n_modes, n, fs_hz);
 }
 
 static shaper_status_t shaper_seq_ok(const shaper_seq_t *seq)
@@ -656,14 +662,14 @@ static shaper_status_t shaper_seq_ok(const shaper_seq_t *seq)
 
 shaper_status_t shaper_install(shaper_t *s, const shaper_seq_t *seq)
 {
-    shaper_seq_t *tmp = &shaper_scratch.seq;
     shaper_status_t st = shaper_seq_ok(seq);
     if (st != SHAPER_OK) {
         return st;
     }
-    shaper_copy(tmp, seq);
-    shaper_summarise(tmp);
-    shaper_copy(&s->seq, tmp);
+    if (seq != &s->seq) {
+        shaper_copy(&s->seq, seq);   /* checked above: it cannot fail from here */
+    }
+    shaper_summarise(&s->seq);
     return SHAPER_OK;
 }
 

@@ -53,10 +53,10 @@
  * shaper_switch); shaper_job_t about 5.3 KB.
  *
  * Memory and reentrancy: the design-time workspace of shaper_design, shaper_configure,
- * shaper_check and shaper_install (about 7.4 KB: one design job, one candidate sequence)
+ * shaper_check (about 5.3 KB: one design job, whose output is the candidate sequence)
  * is ONE module-static scratch area, not stack, so
- * that a parameter write stays within the firmware's 4 KB tick-path stack. These four
- * functions are therefore not reentrant: call them from one context at a time (the
+ * that a parameter write stays within the firmware's 4 KB tick-path stack (shaper_install
+ * works in place). These functions are therefore not reentrant: call them from one context at a time (the
  * firmware designs only from its parameter service, never from an interrupt).
  * shaper_step, shaper_reset and the accessors use only their shaper_t and are reentrant
  * per instance.
