@@ -546,6 +546,7 @@ class NbsLink(Plant):
     def _initial_state(self):
         c = self.config
         n = self.n
+        self._rest_tick = 0          # the initial rest lasts while ticks keep it (_at_static_rest)
         x = np.zeros(4 + 4 * n)
         x[0] = math.radians(c["theta0_deg"])
         x[1] = math.radians(c["phi0_deg"])
@@ -600,6 +601,7 @@ class NbsLink(Plant):
             raise ValueError(f"{self.name}: state has {4 + 4 * n} entries, got {len(x)}")
         new = self.internal_state(x)
         self._x = new
+        self._rest_tick = -1         # a given state is integrated, never held
         self._last = None
         self.tracker.reset()
         self.tracker.record(self._tip_position(new))
@@ -636,12 +638,26 @@ class NbsLink(Plant):
             self.sample()
         for a, code in zip(self.amplifiers, commands):
             a.command(devices.check_dac_code(code))
-        self._x = self._step(self._x)
+        if not self._at_static_rest(commands):
+            self._x = self._step(self._x)
         self.tick += 1
         row = self._trace_row(self._x)
         self.tracker.record(row[5:8])
         self.trace.rows.append(row)
         return self.sample()
+
+    def _at_static_rest(self, commands):
+        """Whether the arm is still in its initial static rest (initial_deflection=static,
+        joints at rest, no command other than 0 so far) and this tick's commands are 0: the
+        exact solution is then the state itself, kept exactly (the integration would drift by
+        rounding, ~1e-15 m per 300 ticks), so the rest before a start is the same however long
+        it lasts -- SIL's two ticks and a node's bring-up over CAN give the same trace."""
+        x = self._x
+        if (self._motion is None and self.config["initial_deflection"] == "static" and self.tick == self._rest_tick
+                and x[2] == 0.0 and x[3] == 0.0 and not any(commands)):
+            self._rest_tick += 1
+            return True
+        return False
 
     def set_joint_motion(self, motion):
         """Prescribe the joint motion (the paper's eq. 20 "with theta and phi given as

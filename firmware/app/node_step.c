@@ -73,6 +73,8 @@ int32_t node_signal(const node_t *n, uint32_t sig)
         return nctl_out(&n->ctl, j)->flags;
     case NODE_SIG_TACH:
         return n->in.tach[j];
+    case NODE_SIG_CF_PHASE:
+        return (int32_t)n->ctl.out.cf.phase;
     default:
         return 0;
     }

@@ -112,3 +112,39 @@ def test_one_link_sampled_inversion_at_a_link_point_equals_sil_bit_for_bit(can_c
     out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
     assert out["metrics"]["eta_m"] == 0.27432 and out["faults"] == []
     assert max(abs(hil_tr["torque"])) > 0 and "y_eta" in hil_tr.names
+
+
+def test_nbs_link_coarse_fine_fig6_equals_sil_bit_for_bit(can_channel, tmp_path):
+    """The NBS link's Fig. 6 case over CAN: the plant node sends the end-point tracker frames
+    (SENSOR_TRACKER), the host writes the coarse/fine design block word by word (PARAM_REQ at
+    the block's ids) and the parameters as SIL's node engine does, and starts the law with one
+    MODE_REQ; the tick it started comes from the node's coarse/fine phase trace signal. Every
+    column of the HIL trace equals `flexarm sim`'s, which adds the law's internals (cf_phase,
+    u, the estimates: not on the bus); the CSV equals SIL's without them byte for byte, and
+    the metrics (switch time included) are SIL's. 1.2 s: the switch (0.67 s) plus 0.5 s."""
+    from flexarm.experiments.tracefile import write_trace_csv
+    from flexarm.sil.runner import CF_COLUMNS
+    scenario = ["--plant", "nbs_link", "--controller", "coarse_fine", "--duration", "1.2", "--set", "plant.case=fig6"]
+    result, trace, sil_trace = tmp_path / "result.json", tmp_path / "hil.csv", tmp_path / "sil.csv"
+    proc = subprocess.run([sys.executable, "-m", "flexarm.hil.scenario", "-q", "--channel", can_channel, *scenario,
+                           "--trace", str(trace), "--result", str(result)],
+                          capture_output=True, text=True, timeout=1800, check=False)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(result.read_text())
+    assert out["node_state"] == "operational" and out["faults"] == []
+    sil = flexarm_cli.in_process("sim", *scenario, "--trace", sil_trace, "--json")
+    assert sil.returncode == 0, sil.stderr
+    hil_tr, sil_tr = read_trace_csv(trace), read_trace_csv(sil_trace)
+    internals = {name for name, _unit, _scale in CF_COLUMNS}
+    assert hil_tr.names == [n for n in sil_tr.names if n not in internals] and len(hil_tr) == 1200
+    for name in internals:
+        sil_tr.columns = [(n, u) for n, u in sil_tr.columns if n != name]
+        sil_tr.data.pop(name)
+    assert trace_differences(hil_tr, sil_tr) == []
+    shared = tmp_path / "sil_shared.csv"
+    write_trace_csv(shared, sil_tr)
+    assert trace.read_bytes() == shared.read_bytes()
+    sil_metrics = json.loads(sil.stdout)["metrics"]
+    assert out["metrics"] == {k: v for k, v in sil_metrics.items() if k in out["metrics"]}
+    assert out["metrics"]["switch_time_s"] == sil_metrics["switch_time_s"] and 0.5 < sil_metrics["switch_time_s"] < 0.7
+    assert np.ptp(hil_tr["dac2"]) > 1000          # the arm moved

@@ -53,7 +53,8 @@ def _fail(message, status=EXIT_SETUP_FAILED):
 def run(args):
     scenario = args.exec_command is None and not args.shell
     if scenario:
-        missing = [o for o in ("plant", "controller", "move") if getattr(args, o) is None]
+        needed = ("plant", "controller") if args.plant == "nbs_link" else ("plant", "controller", "move")
+        missing = [o for o in needed if getattr(args, o) is None]
         if missing:
             raise UsageError("scenario mode needs " + ", ".join(f"--{m}" for m in missing)
                              + " (or use --exec CMD / --shell)")

@@ -258,6 +258,12 @@ class Client:
             raise ValueError(f"{name}: raw {raw} outside [{p.raw_min}, {p.raw_max}]")
         return self._param("set", p.id, p.wire(raw), what=f"set {name}")
 
+    def set_word(self, param_id, raw):
+        """Write a raw int32 word at a parameter id outside the named table: a word of a
+        RAM-only block (params.toml [block.*], ids from flexarm_protocol.generated.BLOCKS);
+        returns the word now in RAM. NodeError (status) when the node refuses it."""
+        return self._param("set", int(param_id), int(raw), what=f"set word {int(param_id):#06x}")
+
     def get_saved(self, name):
         p = prm.lookup(name)
         return p.from_raw(self._param("get_saved", p.id, what=f"get saved {name}"))

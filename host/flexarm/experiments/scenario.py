@@ -68,7 +68,7 @@ from flexarm_protocol import params as prm
 from flexarm.design import edge
 from flexarm.design.ctl_config import CtlConfig, JointConfig
 from flexarm_protocol.cli import UsageError
-from flexarm_protocol.generated import TICK_HZ
+from flexarm_protocol.generated import BLOCKS, TICK_HZ
 
 PLANTS = ("one_link", "two_link", "nbs_link")
 CONTROLLERS = ("pd", "pd_ff", "feedback", "shaped", "composite", "inversion_ol", "inversion_cl", "coarse_fine")
@@ -160,6 +160,26 @@ class Scenario:
     def describe(self):
         return {"plant": self.plant, "controller": self.controller, "move_deg": list(self.move_deg),
                 "duration_s": self.duration_s, "set": dict(self.overrides)}
+
+    def node_configuration(self):
+        """The node's configuration for this scenario, in the order it is written, the same
+        for the SIL node engine (flexarm.sil.runner.NodeRun) and over CAN (flexarm.hil.plan):
+        every joint IDLE first (idle-only parameters need it), then the coarse/fine design
+        block's words (PARAM_REQ set at the ids of params.toml [block.cf_design],
+        flexarm_protocol.generated.BLOCKS; before cf.enable, which checks them), then the
+        parameters by name in node_params' order (cf.enable after ctl.period_ticks and the
+        block) except the modes: ctl.mode.* are the start (self.modes), set by the caller.
+        Steps: ("mode", joint, "idle"), ("word", param_id, raw), ("param", name, SI value)."""
+        steps = [("mode", j, "idle") for j in range(len(self.modes))]
+        words = getattr(self, "cf_words", None) or ()
+        if words:
+            block = BLOCKS["cf_design"]
+            if len(words) != block["words"]:
+                raise ValueError(f"coarse/fine design block: {len(words)} words, the node's has {block['words']}")
+            steps += [("word", block["base"] + i, int(w)) for i, w in enumerate(words)]
+        steps += [("param", name, value) for name, value in self.node_params.items()
+                  if not name.startswith("ctl.mode.")]
+        return steps
 
 
 def parse_sets(items, option="--set"):

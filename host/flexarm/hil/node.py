@@ -28,7 +28,7 @@ from flexarm.hil.errors import EXIT_SETUP_FAILED, HilSetupError
 FW_BINARY = hil_kernel.repo_root() / "build" / "host" / "flexarm-fw"
 STOP_GRACE_S = 10.0
 # Joints each plant model serves; the node is told (node.joints) before it is declared live.
-PLANT_JOINTS = {"one_link": 1, "two_link": 2}
+PLANT_JOINTS = {"one_link": 1, "two_link": 2, "nbs_link": 2}
 
 
 def firmware_path():

@@ -50,22 +50,34 @@ class HilPlan:
         self.ticks = sc.ticks
         self.joints = len(sc.modes)
 
+    @property
+    def mode_start(self):
+        """A scenario without moves (coarse_fine) starts with its mode switch: the law runs
+        from the first step in the mode (SIL: the step of tick move_tick - 1)."""
+        return not self.sc.moves
+
     def configure(self, client):
-        for j in range(len(self.sc.modes)):   # idle-only parameters need the joint off
-            client.mode(j, "idle")
-        for name, value in self.sc.node_params.items():
-            if name.startswith("ctl.mode."):
-                continue
-            client.set(name, value)
-        for j, mode in enumerate(self.sc.modes):
-            client.mode(j, mode)
+        for kind, key, value in self.sc.node_configuration():   # as SIL's node engine
+            if kind == "mode":
+                client.mode(key, value)
+            elif kind == "word":
+                client.set_word(key, value)
+            else:
+                client.set(key, value)
         signals = [protocol.SIG_TICK] + [("reference", j) for j in range(self.joints)]
+        if self.mode_start:   # the coarse/fine phase tells the tick the law started
+            signals.append(("cf_phase", 0))
+        else:
+            for j, mode in enumerate(self.sc.modes):
+                client.mode(j, mode)
         client.set("trace.stream", True)
         client.set("trace.upload_per_tick", TRACE_UPLOAD_PER_TICK)
         client.trace_arm(["move"], signals=signals, length=TRACE_DEPTH, pretrigger=self.sc.move_tick, decimation=1)
-        self._reference, self._next = {}, 0
+        self._reference, self._phase, self._next = {}, {}, 0
 
     def start(self, client):
+        if self.mode_start:
+            return self._start_mode(client)
         from flexarm.client.node import MoveTooLate
         from flexarm.hil.errors import HilSetupError
         lead = START_LEAD_TICKS
@@ -80,6 +92,27 @@ class HilPlan:
                 lead *= 4
         raise HilSetupError(f"the node answered every synchronised start late (last lead {lead // 4} ticks)")
 
+    def _start_mode(self, client, timeout_s=120.0):
+        """Start the record (trigger request), switch every joint to its mode with one
+        MODE_REQ (joint all: the same step for both, as SIL), and find the first step of the
+        law in the recorded coarse/fine phase: tick F. Returns F + 1, the tick of row
+        move_tick (row 0 = F - (move_tick - 1), the IDLE step SIL runs first)."""
+        import time as _time
+        from flexarm.hil.errors import HilSetupError
+        modes = set(self.sc.modes)
+        if len(modes) != 1:
+            raise HilSetupError(f"a start by mode switch needs one mode for every joint, not {self.sc.modes}")
+        client.trace_trigger()
+        client.mode("all", modes.pop())
+        deadline = _time.monotonic() + timeout_s
+        while True:
+            self.drain(client, least=1)
+            started = [k for k, ph in self._phase.items() if ph != 0]
+            if started:
+                return min(started) + 1
+            if _time.monotonic() > deadline:
+                raise HilSetupError(f"the coarse/fine law did not start within {timeout_s:.0f} s of the mode switch")
+
     def drain(self, client, timeout=600.0, least=REF_CHUNK):
         """Upload the reference samples recorded since the last drain, if at least `least`."""
         from flexarm.hil.errors import HilSetupError
@@ -92,6 +125,8 @@ class HilPlan:
         up = client.trace_upload(timeout=timeout, start=self._next)
         for i, k in enumerate(up["data"][0]):
             self._reference[k & 0xFFFFFFFF] = [up["data"][1 + j][i] / (1 << 27) for j in range(self.joints)]
+            if self.mode_start:
+                self._phase[k & 0xFFFFFFFF] = up["data"][1 + self.joints][i]
         self._next += up["samples"]
 
     def reference(self, client, timeout=600.0):
@@ -104,10 +139,18 @@ class HilPlan:
         return dict(self._reference)
 
     def trace(self, plant_log_csv, start_tick, reference=None):
-        return trace_from_plant_log(plant_log_csv, self.sc, start_tick - self.sc.move_tick, reference)
+        first = start_tick - self.sc.move_tick
+        tr = trace_from_plant_log(plant_log_csv, self.sc, first, reference)
+        if self.mode_start:   # the coarse->fine switch (eq. 70), row numbered as SIL's meta switch_tick
+            fine = sorted(k for k, ph in self._phase.items() if ph == CF_PHASE_FINE and first <= k < first + self.ticks)
+            tr.meta["switch_tick"] = fine[0] - first if fine else None
+        return tr
 
     def metrics(self, trace):
         return metrics_mod.run_metrics(trace)
+
+
+CF_PHASE_FINE = 2          # firmware/core/cfine.h CF_PHASE_FINE (trace signal cf_phase)
 
 
 def hil_plan(plant, controller, move_deg, duration_s, sets):
@@ -116,7 +159,7 @@ def hil_plan(plant, controller, move_deg, duration_s, sets):
     move_deg: degrees per joint, or the --move text (flexarm.experiments.scenario.parse_move)."""
     if isinstance(sets, (list, tuple)):
         sets = scenario_mod.parse_sets(sets)
-    move = move_deg if isinstance(move_deg, str) else tuple(move_deg)
+    move = move_deg if move_deg is None or isinstance(move_deg, str) else tuple(move_deg)
     return HilPlan(scenario_mod.make_scenario(plant, controller, move, duration_s, sets))
 
 

@@ -25,7 +25,7 @@ from flexarm.hil.node import LiveNode
 from flexarm.experiments.tracefile import write_trace_csv
 from flexarm_protocol.generated import TICK_HZ
 
-JOINT_COLUMNS = {"one_link": ("theta",), "two_link": ("theta1", "theta2")}
+JOINT_COLUMNS = {"one_link": ("theta",), "two_link": ("theta1", "theta2"), "nbs_link": ("theta1", "theta2")}
 
 
 def make_plan(args):
@@ -82,9 +82,10 @@ def run_scenario(args, progress=None):
 def add_scenario_arguments(p):
     p.add_argument("--plant", choices=tuple(JOINT_COLUMNS), help="plant model")
     p.add_argument("--controller", help="controller (a node mode: pd, pd_ff, feedback, shaped, composite, ...)")
-    p.add_argument("--move", metavar="DEG[,DEG]", help="target joint angles in degrees")
+    p.add_argument("--move", metavar="DEG[,DEG]",
+                   help="target joint angles in degrees (not for nbs_link: its target is plant.target_*)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="simulated run length (default as flexarm sim: one_link 4 s, two_link 5 s)")
+                   help="simulated run length (default as flexarm sim: one_link 4 s, two_link 5 s, nbs_link 8 s)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override plant.NAME (plant node config) or ctl.NAME (node parameter)")
     p.add_argument("--trace", metavar="CSV",
@@ -99,7 +100,7 @@ def command(python, plant, controller, move, result, duration=None, sets=(), tra
     scenario (move as given to --move, sets as KEY=VALUE strings), the result JSON path,
     and optionally the trace CSV and bus capture paths; quiet: no progress lines."""
     argv = [python, "-m", "flexarm.hil.scenario", *(["-q"] if quiet else []), "--plant", plant,
-            "--controller", controller, "--move", move, "--result", str(result)]
+            "--controller", controller, *(["--move", move] if move is not None else []), "--result", str(result)]
     if duration is not None:
         argv += ["--duration", str(duration)]
     for item in sets:

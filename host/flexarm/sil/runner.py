@@ -192,19 +192,15 @@ class NodeRun:
         self.sc = scenario
         self.plant = scenario.make_plant()
         self.node = node = SilNode()
-        n = self.plant.joint_count
-        for j in range(n):
-            self._set(f"ctl.mode.j{j + 1}", "idle")
-        words = getattr(scenario, "cf_words", None)
-        if words:   # the coarse/fine design block (node_ctl.h), before cf.enable
-            from flexarm.design.nbs import WORDS_BASE_ID
-            for i, w in enumerate(words):
-                st, _ = node.param_op("set", WORDS_BASE_ID + i, w)
-                if st != 0:
-                    raise RuntimeError(f"node refused design word {i} (status {st})")
-        for name, value in scenario.node_params.items():
-            if not name.startswith("ctl.mode."):
-                self._set(name, value)
+        for kind, key, value in scenario.node_configuration():
+            if kind == "mode":
+                st = node.set_mode(key, value)
+            elif kind == "word":
+                st, _ = node.param_op("set", key, value)
+            else:
+                st = node.set(key, value)
+            if st != 0:
+                raise RuntimeError(f"node refused {kind} {key}={value} (status {st})")
         self.recorder = TraceRecorder(self.plant, _meta(scenario, self.plant, "node"))
 
     def _set(self, name, value):

@@ -47,6 +47,7 @@
 #define NODE_SIG_RATE 11u  /* joint rate used by the laws, Q24 rad/s */
 #define NODE_SIG_CTL_FLAGS 12u  /* controller output flags (ctl.h CTL_OF_*) */
 #define NODE_SIG_TACH 13u  /* raw tachometer ADC */
+#define NODE_SIG_CF_PHASE 14u  /* coarse/fine phase of the law (0 off, 1 coarse, 2 fine; ctl.h CF_PHASE_*), the same for both joints */
 #define NODE_SIG_TICK 240u  /* the tick index (not per joint) */
 
 #endif /* FLEXARM_CONSTS_H */
