@@ -2,8 +2,10 @@
 #   make gen            regenerate protocol/gen/c/*, protocol/flexarm_protocol/generated.py
 #   make node-lib       build/host/libflexarm_node.so (core + app + codec + SIL HAL)
 #   make fw             build/host/flexarm-fw (core + app + codec + SocketCAN port)
-#   make busload        worst-case bus load of the cyclic set, from the DBC (two-link set, then
-#                       the NBS link's: two joints + SENSOR_TRACKER)
+#   make busload        worst-case bus load of the cyclic set, from the DBC: the two-link set, the
+#                       NBS link's (two joints + SENSOR_TRACKER at 100 Hz), the NBS set as the
+#                       Fig. 6 scenario runs it (tracker every 1 ms tick), and that with the
+#                       trace `flexarm hil` streams (4 TRACE_DATA frames per tick)
 # `make test` builds both (test-py needs them).
 .PHONY: gen gen-check node-lib fw busload
 
@@ -32,6 +34,8 @@ $(FW_BIN): $(CORE_SRC) $(CORE_HDR) $(APP_SRC) $(APP_HDR) $(LINUX_SRC) $(LINUX_HD
 busload: | $(SETUP)
 	$(PY) tools/busload.py
 	$(PY) tools/busload.py --tracker
+	$(PY) tools/busload.py --tracker --tracker-period-ms 1
+	$(PY) tools/busload.py --tracker --tracker-period-ms 1 --trace-frames-per-tick 4
 
 test-py: $(NODE_LIB) $(FW_BIN)
 build: $(NODE_LIB) $(FW_BIN)

@@ -65,3 +65,22 @@ def test_settling_time_within_1_5_of_the_paper(case, paper_ts):
     assert paper_ts / 1.5 <= m["settling_time_s"] <= paper_ts * 1.5, m["settling_time_s"]
     assert abs(m["phi_tip_f_deg"] - 45.0) < 0.05 and abs(m["theta_tip_f_deg"] - 45.0) < 0.05
     assert m["final_tip_error_m"] < 2e-3
+
+
+def test_node_configuration_order_design_block_before_cf_enable():
+    """The one configuration both the SIL node engine and `flexarm hil` write: joints idle,
+    the design block's words at the ids of params.toml [block.cf_design], then the
+    parameters by name (cf.enable last, after ctl.period_ticks), never the modes."""
+    from flexarm_protocol.generated import BLOCKS
+    sc = scenario.make_scenario("nbs_link", "coarse_fine", None, 0.1, {"plant.case": "fig6"})
+    steps = sc.node_configuration()
+    kinds = [k for k, _key, _v in steps]
+    assert steps[:2] == [("mode", 0, "idle"), ("mode", 1, "idle")]
+    block = BLOCKS["cf_design"]
+    words = [(key, v) for k, key, v in steps if k == "word"]
+    assert [key for key, _v in words] == list(range(block["base"], block["base"] + block["words"]))
+    assert [v for _key, v in words] == list(sc.cf_words)
+    names = [key for k, key, _v in steps if k == "param"]
+    assert kinds.index("param") > max(i for i, k in enumerate(kinds) if k == "word")
+    assert names[-1] == "cf.enable" and names.index("ctl.period_ticks") < names.index("cf.enable")
+    assert "node.tracker_enable" in names and not any(n.startswith("ctl.mode.") for n in names)

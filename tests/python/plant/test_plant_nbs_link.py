@@ -683,3 +683,22 @@ def test_static_cli_contract():
         r = subprocess.run(argv, capture_output=True, text=True)
         assert r.returncode == 2 and r.stdout == ""
         assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_initial_static_rest_is_kept_exactly_until_the_first_command():
+    """Commands 0 from the statically deflected start: the state stays the initial one bit
+    for bit however many ticks pass (the integration alone drifts by rounding), so a node's
+    long idle over CAN before the start gives SIL's trace; the first command ends the rest,
+    and a straight beam (initial_deflection=none) is integrated from the first tick."""
+    p = nbs_link.NbsLink(elements=4)
+    first = np.array(p.trace.rows[0][1:])
+    for _ in range(50):
+        p.advance([0, 0])
+    assert all(np.array_equal(np.array(r[1:]), first) for r in p.trace.rows)
+    p.advance([100, 0])
+    p.advance([0, 0])
+    assert not np.array_equal(np.array(p.trace.rows[-1][1:]), first)
+    straight = nbs_link.NbsLink(elements=4, initial_deflection="none")
+    s0 = np.array(straight.trace.rows[0][1:])
+    straight.advance([0, 0])
+    assert not np.array_equal(np.array(straight.trace.rows[-1][1:]), s0)   # it falls under gravity

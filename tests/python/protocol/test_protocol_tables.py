@@ -137,6 +137,44 @@ def test_nbs_link_bus_load_with_tracker_under_half():
     assert "SENSOR_TRACKER" not in {r["name"] for r in busload.bus_load(db, joints=2, aux=True)[1]}
 
 
+def test_nbs_link_bus_load_at_fig6_tracker_rate_and_with_the_hil_trace_stream():
+    """The NBS set as the Fig. 6 scenario runs it (Delta t = 1 ms: the tracker frame every
+    tick, plant.tracker_period_ticks = ctl.period_ticks) and with `flexarm hil`'s streamed
+    trace (4 channels every tick: 4 TRACE_DATA frames per tick): both over the 50 % budget,
+    figures stated in docs/experiments-nbs.md; only the 100 Hz tracker set is within it."""
+    db = cantools.database.load_file(str(ROOT / "protocol" / "flexarm.dbc"))
+    nbs, _ = busload.bus_load(db, joints=2, tracker=True)
+    fig6, rows = busload.bus_load(db, joints=2, tracker=True, tracker_period_ms=1)
+    assert {r["name"]: r["cycle_ms"] for r in rows}["SENSOR_TRACKER"] == 1
+    assert fig6 == pytest.approx(nbs + 135 * 900 / 1e6) and fig6 > 0.5
+    streamed, rows = busload.bus_load(db, joints=2, tracker=True, trace_frames_per_tick=4)
+    assert streamed == pytest.approx(nbs + 4 * 135 * 1000 / 1e6)
+    assert {r["name"] for r in rows} >= {"SYNC", "SENSOR_J0", "SENSOR_J1", "SENSOR_TRACKER", "COMMAND",
+                                         "HEARTBEAT", "TRACE_DATA"}
+    # the trace a 1 Mbit/s bus can still carry beside the NBS set within 50 %: under 0.04 frames per tick
+    room = (0.5 - nbs) * 1e6 / 135 / 1000
+    assert 0 < room < 0.04
+
+
+def test_busload_measured_from_a_capture(tmp_path):
+    """--capture: worst-case bits of every recorded frame over the run's ticks (its SYNCs)."""
+    log = tmp_path / "bus.log"
+    lines = []
+    for k in range(10):
+        lines += [f"({k}.000000) vcan0 080#0000", f"({k}.000100) vcan0 181#0000000000000000",
+                  f"({k}.000200) vcan0 201#0000000000000000"]
+    lines.append("(10.0) vcan0 601#0000000000000000")
+    log.write_text("\n".join(lines) + "\n")
+    db = cantools.database.load_file(str(ROOT / "protocol" / "flexarm.dbc"))
+    load, ticks, rows = busload.measured_load(db, log)
+    assert ticks == 10
+    assert load == pytest.approx((10 * (75 + 135 + 135) + 135) / 0.010 / 1e6)
+    assert {r["name"]: r["per_tick"] for r in rows}["SENSOR_J0"] == 1.0
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "busload.py"), "--capture", str(tmp_path / "none.log")],
+                       capture_output=True, text=True, check=False)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
 def test_busload_cli_json():
     r = subprocess.run([sys.executable, str(ROOT / "tools" / "busload.py"), "--json"],
                        capture_output=True, text=True, check=True)
