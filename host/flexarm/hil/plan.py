@@ -2,14 +2,24 @@
 
 hil_plan(plant, controller, move_deg, duration_s, sets) -> HilPlan with
   plant_config    ["KEY=VALUE", ...] for `flexarm-plant run --config` (the scenario's plant)
-  configure(c)    the node's parameters by name over CAN (flexarm.client.Client.set), the
-                  controller mode of every joint (the same values SIL applies), and the
-                  node's trace recorder armed as a stream (trace.stream) of the tick and
-                  the reference of every joint
+  configure(c)    the node's configuration over CAN, Scenario.node_configuration as SIL's node
+                  engine writes it (joints idle, a design block's words by id with
+                  Client.set_word, the parameters by name with Client.set), the controller
+                  mode of every joint, and the node's trace recorder armed as a stream
+                  (trace.stream) of the tick and the reference of every joint
   start(c)        synchronised start of every joint's move at a future tick T (MOVE_AT_REQ,
                   then the staged MOVE_REQs), retried further ahead when answered late;
                   returns T. Row 0 of the scenario trace is node tick T - move_tick, as in
-                  SIL (flexarm.sil.runner.NodeRun, which starts the moves the same way)
+                  SIL (flexarm.sil.runner.NodeRun, which starts the moves the same way).
+                  A scenario without moves (nbs_link / coarse_fine) starts with its mode
+                  switch instead: configure leaves the joints idle and records the law's
+                  phase (trace signal cf_phase) as a fourth channel; start triggers the
+                  record, sets every joint's mode with one MODE_REQ (joint all) and reads the
+                  tick F of the law's first step from the phase: T = F + 1 (SIL's first
+                  step in the mode is row move_tick - 1). The trace's meta switch_tick (eq. 70)
+                  comes from the same phase, so the metrics are SIL's. The start tick is not
+                  chosen, so the law's update schedule (tick mod ctl.period_ticks) equals
+                  SIL's only at Delta t = 1 ms
   ticks           run length
   drain(c)        during the run: upload the reference samples recorded since the last
                   call once there are REF_CHUNK of them (the node's ring holds TRACE_DEPTH)

@@ -40,3 +40,23 @@ def test_design_block_refusals_keep_the_configuration():
         for k in range(10):
             assert n.param_op("set", WORDS_BASE_ID + base + 10 * i + k, (1 << q) if i == k else 0)[0] == 0
     assert n.set("cf.enable", True) != 0 and n.get("cf.enable") == 0
+
+
+def test_cf_phase_trace_signal_is_the_laws_phase():
+    """Trace signal cf_phase (what `flexarm hil` records to find the law's start and the
+    switch): after every node step it equals the core engine's cf_phase column."""
+    from flexarm.sil.runner import NodeRun
+    from flexarm_protocol import codec
+    sc = scenario.make_scenario("nbs_link", "coarse_fine", None, 0.8, {"plant.case": "fig6"})
+    core = sil.run(sc, engine="core")
+    run = NodeRun(sc)
+    step, phases = run.node.step, []
+
+    def recording_step(*a, **kw):
+        out = step(*a, **kw)
+        phases.append(run.node.signal(codec.sig_id("cf_phase", 0)))
+        return out
+    run.node.step = recording_step
+    run.run()
+    assert np.array_equal(np.array(phases, dtype=float), core["cf_phase"])
+    assert phases[0] == 0 and phases[sc.move_tick - 1] == 1 and 2 in phases
