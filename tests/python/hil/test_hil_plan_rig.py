@@ -81,3 +81,21 @@ def test_hil_plan_sampled_inversion_at_a_link_point_on_tacho_and_modal_frames(tm
     tr, _start, _log = run_plan_on_rig(plan, tmp_path)
     assert trace_differences(tr, silrun.run(plan.sc)) == []
     assert np.any(tr["torque"] != 0)
+
+
+def test_hil_plan_nbs_coarse_fine_equals_sil_bit_for_bit(tmp_path):
+    """The NBS link's Fig. 6 case: the design block and the parameters written over CAN,
+    the tracker frames from the plant node, the law started by its mode switch (its start
+    tick from the cf_phase trace signal): every column equals SIL's node engine, and the
+    core engine's (which adds the law's internals), switch tick included."""
+    plan = scenarios.hil_plan("nbs_link", "coarse_fine", None, 0.8, ["plant.case=fig6"])
+    tr, start, _log = run_plan_on_rig(plan, tmp_path)
+    assert start > plan.sc.move_tick + 50            # the node ran (configuration: 545 design words) before
+    assert trace_differences(tr, silrun.run(plan.sc, engine="node")) == []
+    core = silrun.run(plan.sc, engine="core")
+    for name in [n for n, _u, _s in silrun.CF_COLUMNS]:
+        core.columns = [(n, u) for n, u in core.columns if n != name]
+        core.data.pop(name)
+    assert trace_differences(tr, core) == []
+    assert tr.meta["switch_tick"] == core.meta["switch_tick"] and 500 < tr.meta["switch_tick"] < 700
+    assert np.ptp(tr["dac2"]) > 1000
