@@ -35,6 +35,7 @@ of any length has every reference. A chunk whose start the ring no longer holds 
 (HilSetupError), never a silent gap.
 """
 import math
+import time
 
 import numpy as np
 
@@ -107,20 +108,19 @@ class HilPlan:
         MODE_REQ (joint all: the same step for both, as SIL), and find the first step of the
         law in the recorded coarse/fine phase: tick F. Returns F + 1, the tick of row
         move_tick (row 0 = F - (move_tick - 1), the IDLE step SIL runs first)."""
-        import time as _time
         from flexarm.hil.errors import HilSetupError
         modes = set(self.sc.modes)
         if len(modes) != 1:
             raise HilSetupError(f"a start by mode switch needs one mode for every joint, not {self.sc.modes}")
         client.trace_trigger()
         client.mode("all", modes.pop())
-        deadline = _time.monotonic() + timeout_s
+        deadline = time.monotonic() + timeout_s
         while True:
             self.drain(client, least=1)
             started = [k for k, ph in self._phase.items() if ph != 0]
             if started:
                 return min(started) + 1
-            if _time.monotonic() > deadline:
+            if time.monotonic() > deadline:
                 raise HilSetupError(f"the coarse/fine law did not start within {timeout_s:.0f} s of the mode switch")
 
     def drain(self, client, timeout=600.0, least=REF_CHUNK):
