@@ -68,6 +68,10 @@ class HilPlan:
         return not self.sc.moves
 
     def configure(self, client):
+        from flexarm.hil.errors import HilSetupError
+        faults = client.status(fresh=True)["faults"]
+        if faults:   # a latched fault holds the safe state: every mode request would be busy
+            raise HilSetupError(f"the node reports faults before the scenario's configuration: {faults}")
         for kind, key, value in self.sc.node_configuration():   # as SIL's node engine
             if kind == "mode":
                 client.mode(key, value)
@@ -113,8 +117,15 @@ class HilPlan:
         if len(modes) != 1:
             raise HilSetupError(f"a start by mode switch needs one mode for every joint, not {self.sc.modes}")
         client.trace_trigger()
-        client.mode("all", modes.pop())
         deadline = time.monotonic() + timeout_s
+        # the record must hold row 0 (the step before the law's first): let move_tick steps
+        # pass in it first (a node that answers several requests per tick, as the SIL rig,
+        # could otherwise take the mode with the trigger's step)
+        while client.trace_status()["samples"] < self.sc.move_tick:
+            if time.monotonic() > deadline:
+                raise HilSetupError(f"the trace record did not start within {timeout_s:.0f} s of its trigger")
+            time.sleep(0.01)
+        client.mode("all", modes.pop())
         while True:
             self.drain(client, least=1)
             started = [k for k, ph in self._phase.items() if ph != 0]
