@@ -68,10 +68,6 @@ class HilPlan:
         return not self.sc.moves
 
     def configure(self, client):
-        from flexarm.hil.errors import HilSetupError
-        faults = client.status(fresh=True)["faults"]
-        if faults:   # a latched fault holds the safe state: every mode request would be busy
-            raise HilSetupError(f"the node reports faults before the scenario's configuration: {faults}")
         for kind, key, value in self.sc.node_configuration():   # as SIL's node engine
             if kind == "mode":
                 client.mode(key, value)

@@ -47,6 +47,9 @@ def run_scenario(args, progress=None):
     with capture, LiveNode(args.plant, args.channel, plant_config=plan.plant_config, plant_trace=plant_log,
                            progress=progress) as node:
         with Client(channel=args.channel, timeout=30.0) as client:
+            faults = client.status(fresh=True, timeout=60.0)["faults"]
+            if faults:   # a latched fault holds the safe state: every mode request would be busy
+                raise HilSetupError(f"the node reports faults before the scenario's configuration: {faults}")
             plan.configure(client)
             start_tick = plan.start(client)          # synchronised start at this node tick
             first = start_tick - plan.sc.move_tick   # row 0 of the scenario trace
