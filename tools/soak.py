@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Soak: a long lockstep run of back-and-forth moves with random faults from the
-fault table (docs/faults.md) injected, on the CAN path of the C firmware (libflexarm_node.so:
-node_tick_begin / node_on_frame / node_tick_end, exactly the Linux port's tick loop) and
-the plant node (sim_plant.node.PlantNode with sim_plant.faults), frames passed in memory
-(no bus, no timeouts: a missing frame simply is not there when the tick ends).
+fault table (docs/faults.md) injected, on the CAN path of the C firmware (libflexarm_node.so
+through flexarm.sil.bus_node.lockstep_tick: the Linux port's tick loop, the same function the
+in-process rigs run) and the plant node (sim_plant.node.PlantNode with sim_plant.faults),
+frames passed in memory (MemBus: no bus, no timeouts; a missing frame simply is not there
+when the tick ends).
 
 Checks, failing the run (exit 1) when broken:
   - no crash (the C node runs in this process; a crash ends the run without a summary);
@@ -28,6 +29,7 @@ import sim_plant
 from flexarm_protocol import codec as protocol
 from flexarm_protocol.generated import TICK_HZ
 from flexarm.binding.node import SilNode
+from flexarm.sil.bus_node import lockstep_tick
 from sim_plant.node import PlantNode
 
 N = 3
@@ -59,6 +61,23 @@ class MemBus:
             p.append((msg.arbitration_id, bytes(msg.data)))
 
 
+class MemPort:
+    """The firmware's end of the memory transport, as lockstep_tick uses it: a frame sent
+    is handled by the plant node at once (then what the second bus sent the plant); recv
+    pops what reached the firmware, never waiting."""
+
+    def __init__(self, plant_node, fw_in, plant_in):
+        self.pn, self.fw_in, self.plant_in = plant_node, fw_in, plant_in
+
+    def send(self, fid, data):
+        self.pn.handle(_Msg(fid, data))
+        while self.plant_in:
+            self.pn.handle(_Msg(*self.plant_in.pop(0)))
+
+    def recv(self, _timeout):
+        return self.fw_in.pop(0) if self.fw_in else None
+
+
 class _Msg:
     __slots__ = ("arbitration_id", "data", "is_extended_id", "is_remote_frame", "is_error_frame")
 
@@ -88,6 +107,7 @@ def main(argv=None):
     second.peers = [fw_in, plant_in]    # the impostor's reach both
     plant = sim_plant.make_plant("two_link", noise=True)
     pn = PlantNode(plant, bus, lockstep=True, second_bus=second)
+    port = MemPort(pn, fw_in, plant_in)
     joints = 2
     log = []                  # (tick, event, kind, bits)
     injected, detected, missed, false_alarms = {}, {}, [], []
@@ -117,18 +137,7 @@ def main(argv=None):
                 target = -target
             next_move = k + 3000
         # ---- one tick on the CAN path ----
-        fw.tick_begin(k)
-        for fid, data in fw.sent():
-            pn.handle(_Msg(fid, data))
-        while plant_in:
-            fid, data = plant_in.pop(0)
-            pn.handle(_Msg(fid, data))
-        while fw_in:
-            fid, data = fw_in.pop(0)
-            fw.on_frame(fid, data)
-        fw.tick_end()
-        for fid, data in fw.sent():
-            pn.handle(_Msg(fid, data))
+        lockstep_tick(fw, k, port.send, port.recv, 0.0)
         # ---- observe ----
         f = fw.faults
         if f & ~prev_faults:

@@ -67,10 +67,9 @@ def live_node(can_channel):
     try:
         node.start()
     except HilSetupError as exc:
-        node.stop()
         pytest.fail(str(exc))
     yield node
-    status = node.stop()
+    status = node.close()
     assert status["fw"] == 0, f"flexarm-fw did not exit cleanly on SIGTERM: {status}"
 
 
@@ -80,14 +79,17 @@ FAULT_LOCKSTEP_TIMEOUT_S = 0.6
 
 
 def make_fault_rig(channel):
-    """The fault-injection rig over vcan: the flexarm-fw binary, the plant node in this process."""
-    from flexarm.sil.fault_rig import Rig
-    return Rig("hil", channel=channel, lockstep_timeout=FAULT_LOCKSTEP_TIMEOUT_S)
+    """The fault-injection rig over vcan: the flexarm-fw binary, the plant node in this process
+    (not started: start() or `with`)."""
+    from flexarm.hil.node import FirmwareProcess
+    from flexarm.sil.fault_rig import FaultRig
+    return FaultRig(FirmwareProcess(lockstep_timeout=FAULT_LOCKSTEP_TIMEOUT_S), interface="socketcan",
+                    channel=channel, client_timeout=20.0)
 
 
 @pytest.fixture
 def rig(can_channel):
     """A fault-injection rig per test (the rows of tests/support/fault_cases.py)."""
-    r = make_fault_rig(can_channel)
+    r = make_fault_rig(can_channel).start()
     yield r
     r.close()

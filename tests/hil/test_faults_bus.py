@@ -1,7 +1,7 @@
 """HIL: the bus rows of the fault table (docs/faults.md, "Faults and reactions") against the real
 flexarm-fw binary on vcan0 in lockstep, the plant node in this process injecting the fault
-(flexarm.sil.fault_rig, transport "hil"). Test bodies: tests/support/fault_cases.py (shared with the
-SIL run tests/python/sil/test_faults_sil.py). Each is a short lockstep run; a missing frame
+(flexarm.sil.fault_rig.FaultRig with flexarm.hil.node.FirmwareProcess). Test bodies:
+tests/support/fault_cases.py (shared with the SIL run tests/python/sil/test_faults_sil.py). Each is a short lockstep run; a missing frame
 costs the firmware its lockstep timeout (conftest.FAULT_LOCKSTEP_TIMEOUT_S), so bursts are short."""
 
 

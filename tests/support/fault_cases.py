@@ -1,7 +1,7 @@
 """The rows of the fault table (docs/faults.md) as test bodies, shared by the SIL run
 (tests/python/sil/test_faults_sil.py, python-can virtual bus, in-process firmware) and the HIL
 run (tests/hil/test_faults_*.py, the flexarm-fw binary on vcan0). Each takes a started
-flexarm.sil.fault_rig.Rig and returns the measured figures (ticks).
+flexarm.sil.fault_rig.FaultRig and returns the measured figures (ticks).
 
 Latching rows check: detection tick (the firmware's own trace) and reaction tick (the
 first COMMAND with the SAFE flag the drives received) both within sup.miss_limit ticks
@@ -22,17 +22,17 @@ FOLLOW_TICKS = int(params.lookup("sup.follow_ticks").default)
 
 
 def _prepare(r):
-    r.client.set("node.hb_period_ms", 10)
+    r.host.set("node.hb_period_ms", 10)
     r.arm_fault_trace()
 
 
-# Ticks of a latching burst, by the rig's transport: over vcan every missing frame costs the
-# firmware its lockstep timeout, so the HIL bursts are shorter.
-BURST = {"sil": 10, "hil": 7}
+# Ticks of a latching burst, by where the rig's firmware runs: the flexarm-fw process on vcan waits
+# its longer lockstep timeout (tests/hil/conftest.py) for every missing frame, so its bursts are shorter.
+BURST_IN_PROCESS, BURST_PROCESS = 10, 7
 
 
 def burst_of(r):
-    return BURST[r.transport]
+    return BURST_IN_PROCESS if r.firmware.in_process else BURST_PROCESS
 
 
 def latching_row(r, spec, bits, burst=None, limit=MISS_LIMIT, lead=20, clear_during=True):
@@ -55,13 +55,13 @@ def latching_row(r, spec, bits, burst=None, limit=MISS_LIMIT, lead=20, clear_dur
     r.wait_ticks(2)
     assert r.safe_at(r.tick - 2), "not in the safe state while the cause lasts"
     if clear_during and r.tick < k0 + burst - limit - 2:
-        r.client.clear()
+        r.host.clear()
         r.wait_ticks(limit + 1)
         assert r.faults() & bits, "clear stuck although the cause is still present"
     r.wait_tick(k0 + burst + 3)
     assert r.faults() & bits, "the fault did not stay latched after the cause went"
     assert r.safe_at(r.tick - 2), "left the safe state without a clear"
-    assert r.client.clear() == 0
+    assert r.host.clear() == 0
     k1 = r.tick
     r.wait_ticks(30)
     assert r.faults() == 0, f"re-latched {r.faults():#06x} after the cause went"
@@ -79,16 +79,16 @@ def row_node_silent(r):
 
 
 def row_crc_error(r):
-    before = r.client.get("diag.bad_crc")
+    before = r.host.get("diag.bad_crc")
     out = latching_row(r, "corrupt:joint=0,where=crc", SENSOR[0])
-    assert r.client.get("diag.bad_crc") - before >= burst_of(r)
+    assert r.host.get("diag.bad_crc") - before >= burst_of(r)
     return out
 
 
 def row_payload_corrupt(r):
-    before = r.client.get("diag.e2e_wrong")
+    before = r.host.get("diag.e2e_wrong")
     out = latching_row(r, "corrupt:joint=0,where=payload,bits=2,seed=3", SENSOR[0])
-    assert r.client.get("diag.e2e_wrong") - before >= burst_of(r)
+    assert r.host.get("diag.e2e_wrong") - before >= burst_of(r)
     return out
 
 
@@ -107,8 +107,8 @@ def row_accel_saturated(r):
 def row_accel_stuck(r):
     """Stuck accelerometer: detected only where the law uses it (feedback, composite)
     and while the joint moves: sup.acc_stuck_ticks equal codes, then miss_limit ticks."""
-    r.client.mode(0, "feedback")
-    r.client.move(0, 0.3, duration_s=1.0)
+    r.host.mode(0, "feedback")
+    r.host.move(0, 0.3, duration_s=1.0)
     r.wait_ticks(5)
     return latching_row(r, "accel_stuck:joint=0", ACCEL[0], burst=STUCK_TICKS + 20,
                         limit=STUCK_TICKS + MISS_LIMIT, lead=5, clear_during=False)
@@ -121,7 +121,7 @@ def row_amplifier_ignores(r):
     k0 = r.tick + 10
     r.plant_node.add_fault("amp_ignore:joint=0,ticks=2000", start=k0)
     r.wait_tick(k0)
-    r.client.move(0, 1.0, duration_s=0.2)
+    r.host.move(0, 1.0, duration_s=0.2)
     # the (rate-limited) reference passes 0.5 rad a few hundred ms into the move; then
     # sup.follow_ticks of persistence
     r.wait_tick(k0 + 900)
@@ -131,7 +131,7 @@ def row_amplifier_ignores(r):
     assert react is not None and react <= det_tick
     detection = det_tick - k0 + 1
     assert FOLLOW_TICKS < detection < FOLLOW_TICKS + 700
-    r.client.clear()
+    r.host.clear()
     r.wait_ticks(5)
     assert r.faults() == 0  # safe state resyncs the reference: nothing left to follow
     r.plant_node.clear_faults()
@@ -162,7 +162,7 @@ def row_impostor(r):
     # each impostor frame was refused one way or another (conflict, late, E2E repeated)
     assert st["commands_conflict"] + st["commands_late"] + st["commands_bad"] >= burst - 1, st
     assert r.faults() & ID_CLASH and r.safe_at(r.tick - 2)  # latched, the SAFE COMMAND alone now
-    assert r.client.clear() == 0
+    assert r.host.clear() == 0
     k1 = r.tick
     r.wait_ticks(20)
     assert r.faults() == 0 and r.reaction_tick(k1 + 3) is None
@@ -171,22 +171,22 @@ def row_impostor(r):
 
 # ---- rows that must not latch ----
 def row_duplicates_counted_only(r):
-    before = r.client.get("diag.e2e_repeated")
+    before = r.host.get("diag.e2e_repeated")
     k0 = r.tick + 10
     r.plant_node.add_fault("duplicate:joint=0,ticks=50", start=k0)
     r.wait_tick(k0 + 60)
     assert r.faults() == 0
-    assert r.client.get("diag.e2e_repeated") - before == 50
+    assert r.host.get("diag.e2e_repeated") - before == 50
     assert r.reaction_tick(k0) is None
 
 
 def row_accel_noise_filtered(r):
     k0 = r.tick + 10
     r.plant_node.add_fault("accel_noise:joint=0,sigma=300,ticks=300,seed=4", start=k0)
-    r.client.move(0, 0.2, duration_s=0.2)
+    r.host.move(0, 0.2, duration_s=0.2)
     r.wait_tick(k0 + 320)
     assert r.faults() == 0 and r.reaction_tick(k0) is None
-    assert abs(r.plant.true_state()["theta"][0] - 0.2) < 0.03
+    assert abs(r.plant.arm.true_state()["theta"][0] - 0.2) < 0.03
 
 
 def row_command_corrupt(r):
@@ -195,7 +195,7 @@ def row_command_corrupt(r):
     to 0 V by themselves. (After a burst of B >= 2 the first good frame resynchronises the
     counter and is refused too: the drive's E2E max_delta is 2.)"""
     st = r.plant_node.stats
-    r.client.move(0, 0.2, duration_s=0.5)
+    r.host.move(0, 0.2, duration_s=0.5)
     r.wait_ticks(20)
     bad0, wd0 = st["commands_bad"], st["drive_watchdog_ticks"]
     k0 = r.tick + 10
@@ -225,7 +225,7 @@ def move_theta(r, faults=(), ticks=500, target=0.3, duration=0.3):
     """One move; plant joint-0 angle from the first tick the drives got a non-zero code."""
     for spec, start in faults:
         r.plant_node.add_fault(spec, start=start)
-    r.client.move(0, target, duration_s=duration)
+    r.host.move(0, target, duration_s=duration)
     r.wait_ticks(ticks)
     k = first_drive_tick(r)
     theta = r.theta(0)
@@ -238,14 +238,14 @@ def row_isolated_losses(rig_factory, drops=60):
     theta_ref| stays below the largest one-tick step of the reference trajectory."""
     with rig_factory() as r:
         ref = move_theta(r)
-        ref_misses = r.client.get("diag.deadline_miss")
+        ref_misses = r.host.get("diag.deadline_miss")
     with rig_factory() as r:
         k = r.tick + 5
         faults = [(f"drop:joint=0,ticks=1", k + 7 * i) for i in range(drops)]
         faults.append(("reorder:joint=0,ticks=1", k + 3))
         got = move_theta(r, faults)
         assert r.faults() == 0 and r.reaction_tick(0) is None, (
-            f"faults {r.faults():#06x}, misses {r.client.get('diag.deadline_miss')}")
+            f"faults {r.faults():#06x}, misses {r.host.get('diag.deadline_miss')}")
         lost = r.plant_node.faults.counts().get("drop", 0)
     n = min(len(ref), len(got))
     step = max(abs(ref[i] - ref[i - 1]) for i in range(1, n))

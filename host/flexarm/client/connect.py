@@ -58,9 +58,9 @@ def connect(args, discover=True):
         from flexarm.sil.rig import SilRig
         if args.sil not in sim_plant.MODELS:
             raise UsageError(f"unknown plant model {args.sil!r} (known: {', '.join(sim_plant.MODELS)})")
-        rig = SilRig(args.sil, sim_plant.parse_config(args.plant), timeout=max(args.timeout, 2.0))
+        rig = SilRig(args.sil, sim_plant.parse_config(args.plant), timeout=max(args.timeout, 2.0)).start()
         client = rig.client()
-        factory = rig._bus
+        factory = rig.bus
         channel = rig.channel
     else:
         client = Client(channel=args.channel, interface=args.interface, node_id=args.node_id,

@@ -55,9 +55,7 @@ def run_scenario(args, progress=None):
             last_tick = client.status(fresh=True, timeout=60.0)["tick"]
             run_from = last_tick
             while last_tick < end:
-                for name, proc in node.procs.items():
-                    if proc.poll() is not None:
-                        raise HilSetupError(f"{name} exited with {proc.returncode} during the scenario")
+                node.check()                         # HilSetupError if an end exited
                 last_tick = client.status(fresh=True, timeout=60.0)["tick"]
                 plan.drain(client)
                 if progress:

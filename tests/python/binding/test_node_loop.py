@@ -1,82 +1,55 @@
 """The C firmware node (in-process, libflexarm_node.so), the plant node and the client on
-a python-can 'virtual' bus, in lockstep: frames, parameters, motion, faults, trace."""
-import itertools
+a python-can 'virtual' bus, in lockstep (flexarm.sil.wiring: NodeThread + PlantThread):
+frames, parameters, motion, faults, trace."""
 import threading
 
 import can
 import pytest
 
-import sim_plant
-from flexarm_protocol import params, codec as protocol
+from flexarm_protocol import params
 from flexarm.client.node import Client, NodeAbsent, NodeError
-from flexarm.sil.bus_node import SilBusFirmware
-from sim_plant.node import PlantNode
-
-_chan = itertools.count()
+from flexarm.sil.wiring import NodeThread, PlantThread, Wiring
 
 
-class Rig:
-    def __init__(self, plant=True, model="two_link", aux=False):
-        self.name = f"loop-{next(_chan)}"
-        self.stop = threading.Event()
-        self.buses = []
-        # lockstep: with a plant, wait long enough that a busy machine never misses a frame;
-        # without one, every tick waits this out
-        self.fw = SilBusFirmware(self._bus(), lockstep_timeout=1.0 if plant else 0.05)
-        self.threads = [threading.Thread(target=self.fw.run, kwargs={"stop": self.stop.is_set}, daemon=True)]
-        self.plant_node = None
-        if plant:
-            self.plant = sim_plant.make_plant(model, noise=False)
-            self.plant_node = PlantNode(self.plant, self._bus(), lockstep=True, aux=aux)
-            self.threads.append(threading.Thread(target=self.plant_node.run,
-                                                 kwargs={"stop": self.stop.is_set}, daemon=True))
-        self.client = Client(bus=self._bus(), timeout=2.0)
-        for t in self.threads:
-            t.start()
+def make_rig(plant=True, aux=False):
+    """Started wiring; rig.host: its client. With a plant, the firmware waits long enough that
+    a busy machine never misses a frame; without one, every tick waits the timeout out."""
+    rig = Wiring(NodeThread(lockstep_timeout=1.0 if plant else 0.05),
+                 PlantThread("two_link", {"noise": False}, aux=aux) if plant else None).start()
+    rig.host = rig.client()
+    return rig
 
-    def _bus(self):
-        b = can.Bus(interface="virtual", channel=self.name)
-        self.buses.append(b)
-        return b
 
-    def wait_ticks(self, n):
-        start = self.fw.tick
-        ev = threading.Event()
-        while self.fw.tick < start + n:
-            ev.wait(0.01)
-
-    def close(self):
-        self.stop.set()
-        for t in self.threads:
-            t.join(timeout=5)
-        self.client.close()
-        for b in self.buses:
-            b.shutdown()
+def wait_ticks(rig, n):
+    start = rig.firmware.tick
+    ev = threading.Event()
+    while rig.firmware.tick < start + n:
+        ev.wait(0.01)
 
 
 @pytest.fixture
 def rig():
-    r = Rig()
+    r = make_rig()
     yield r
     r.close()
 
 
 def test_lockstep_exchange_and_discovery(rig):
-    info = rig.client.discover()
+    info = rig.host.discover()
     assert info.state == "operational" and info.faults == []
-    rig.wait_ticks(300)
-    assert rig.client.get("diag.deadline_miss") == 0
-    ticks = rig.client.get("diag.ticks")
-    assert rig.client.get("diag.e2e_ok") >= 2 * (ticks - 1)
-    assert rig.client.get("diag.e2e_wrong") == 0
+    wait_ticks(rig, 300)
+    assert rig.host.get("diag.deadline_miss") == 0
+    ticks = rig.host.get("diag.ticks")
+    assert rig.host.get("diag.e2e_ok") >= 2 * (ticks - 1)
+    assert rig.host.get("diag.e2e_wrong") == 0
     assert rig.plant_node.stats["commands_bad"] == 0
     assert rig.plant_node.stats["commands_missing"] == 0
-    st = rig.client.status(fresh=True)
+    st = rig.host.status(fresh=True)
     assert st["modes"][:2] == ["hold", "hold"] and st["tick"] > 0
 
 
 def test_parameters_by_name_and_errors(rig):
-    c = rig.client
+    c = rig.host
     assert c.set("ctl.kp.j1", 12.5) == 12.5
     assert c.get("ctl.kp.j1") == 12.5
     d = c.describe("sup.miss_limit")
@@ -102,7 +75,7 @@ def test_parameters_by_name_and_errors(rig):
 
 
 def test_move_reaches_target_and_trace_upload(rig):
-    c = rig.client
+    c = rig.host
     c.set("trace.pretrigger", 50)
     c.trace_arm(["move"], signals=[("tick",), ("angle", 0), ("dac", 0), ("reference", 0)],
                 length=400, pretrigger=50)
@@ -112,8 +85,8 @@ def test_move_reaches_target_and_trace_upload(rig):
     assert e.value.status_name == "busy"
     st = c.trace_wait_done(timeout=30)
     assert st["samples"] == 400
-    rig.wait_ticks(600)
-    theta = rig.plant.true_state()["theta"][0]
+    wait_ticks(rig, 600)
+    theta = rig.plant.arm.true_state()["theta"][0]
     assert abs(theta - 0.3) < 0.02, theta
     up = c.trace_upload()
     ticks = up["data"][0]
@@ -124,11 +97,11 @@ def test_move_reaches_target_and_trace_upload(rig):
 
 
 def test_fault_latch_and_clear_over_the_bus():
-    r = Rig(plant=False)  # nobody answers SYNC
+    r = make_rig(plant=False)  # nobody answers SYNC
     try:
-        c = r.client
+        c = r.host
         c.set("node.hb_period_ms", 10)  # ticks are slow here: each waits out the deadline
-        r.wait_ticks(5)
+        wait_ticks(r, 5)
         st = c.status(fresh=True)
         assert st["state"] == "fault"
         assert st["faults"] == ["sensor_j0", "sensor_j1"]
@@ -150,9 +123,9 @@ def test_node_absent():
 
 
 def test_tachometer_frames_feed_the_controller():
-    r = Rig(aux=True)
+    r = make_rig(aux=True)
     try:
-        c = r.client
+        c = r.host
         c.set("node.aux_enable", True)
         c.trace_arm(["move"], signals=[("tach", 0), ("rate", 0), ("angle", 0)], length=200, pretrigger=0)
         c.move(0, 0.3, duration_s=0.2)
@@ -169,11 +142,11 @@ def test_tachometer_frames_feed_the_controller():
 
 
 def test_stop_and_request_triggered_capture(rig):
-    c = rig.client
+    c = rig.host
     c.trace_arm([], signals=[("tick",), ("reference", 0)], length=50, pretrigger=10)
     assert c.trace_status()["state"] == "armed"
     c.move(0, 0.5, duration_s=5.0)
-    rig.wait_ticks(100)
+    wait_ticks(rig, 100)
     assert c.trace_status()["state"] == "armed"      # move start not enabled as a trigger
     c.stop([0])
     st = c.status(fresh=True)

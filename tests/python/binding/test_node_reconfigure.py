@@ -203,11 +203,11 @@ def test_console_session_reconfigures_without_moving_the_arm(tmp_path):
     from flexarm.console import commands as console_commands  # noqa: F401 - registers the commands
     from flexarm.console.session import Session
     from flexarm.sil.rig import SilRig
-    rig = SilRig("two_link", {"noise": False})
+    rig = SilRig("two_link", {"noise": False}).start()
     try:
         c = rig.client()
         c.discover()
-        s = Session(c, out=lambda *_: None, bus_factory=rig._bus)
+        s = Session(c, out=lambda *_: None, bus_factory=rig.bus)
         s.execute("move 45 90 --no-trace; wait")
         # the trace configuration is part of the saved record and the dump (load/restore keep it)
         c.trace_arm(["request"], signals=REF + ANG, length=2048, pretrigger=0, decimation=4)

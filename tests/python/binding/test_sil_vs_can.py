@@ -2,7 +2,7 @@
 python-can virtual bus, plant node, client) give the same trace, bit for bit."""
 from flexarm.binding.node import sil_move_trace
 
-from test_node_loop import Rig
+from test_node_loop import make_rig, wait_ticks
 
 SIGNALS = [("angle", 0), ("dac", 0), ("reference", 0), ("tip_acc", 0)]
 LENGTH = 300
@@ -23,11 +23,11 @@ def test_sil_is_time_invariant():
 
 def test_can_path_trace_equals_sil_trace():
     expected = sil_trace()
-    r = Rig()
+    r = make_rig()
     try:
-        c = r.client
+        c = r.host
         c.trace_arm(["move"], signals=SIGNALS, length=LENGTH, pretrigger=0)
-        r.wait_ticks(30)
+        wait_ticks(r, 30)
         c.move(0, TARGET, duration_s=MOVE_MS / 1000)
         c.trace_wait_done(timeout=60)
         got = c.trace_upload()["data"]

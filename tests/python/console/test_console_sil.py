@@ -22,7 +22,7 @@ DEFAULT_MODE = _m.from_raw(_m.raw_default)
 
 @pytest.fixture
 def rig():
-    r = SilRig("two_link", {"seed": 4})
+    r = SilRig("two_link", {"seed": 4}).start()
     yield r
     r.close()
 
@@ -32,7 +32,7 @@ def session(rig):
     c = rig.client()
     c.discover()
     lines = []
-    s = Session(c, out=lines.append, bus_factory=rig._bus)
+    s = Session(c, out=lines.append, bus_factory=rig.bus)
     s.lines = lines
     yield s
     if getattr(s, "recording", None):
@@ -171,7 +171,7 @@ def session_plant_modes(s):
 def _attach_plant(request):
     if "session" in request.fixturenames:
         s = request.getfixturevalue("session")
-        s._rig_plant = request.getfixturevalue("rig").plant
+        s._rig_plant = request.getfixturevalue("rig").plant.arm
 
 
 def cli(*args, timeout=120):
@@ -251,7 +251,7 @@ def test_identify_through_the_node_at_elbow_90(rig):
         c.close()
     elbow = 180.0 - math.degrees(r["pose_rad"][1])
     assert 80 < elbow < 100
-    f, z = rig.plant.modes(joints="servo", elbow_deg=elbow)
+    f, z = rig.plant.arm.modes(joints="servo", elbow_deg=elbow)
     assert len(r["modes"]) == 2
     for m, ft, zt in zip(r["modes"], f, z):
         assert abs(m["frequency_hz"] / ft - 1) < 0.01 and abs(m["damping_ratio"] / zt - 1) < 0.15
@@ -263,10 +263,9 @@ def test_node_stops_answering_mid_session_is_one_line_and_changes_nothing(rig):
     c = rig.client()
     c.discover()
     c.timeout = 0.3
-    s = Session(c, out=lambda *_: None, bus_factory=rig._bus)
+    s = Session(c, out=lambda *_: None, bus_factory=rig.bus)
     s.execute("get ctl.kp.j1")
-    rig.stop_event.set()                          # firmware loop ends; the node object stays
-    rig.threads[0].join(timeout=5)
+    rig.firmware.stop()                           # firmware loop ends; the node object stays
     node = rig.firmware.node
     before = {n: node.get(n) for n in ("ctl.kp.j1", "ctl.mode.j2", "shaper.f1_hz")}
     for line in ("set ctl.kp.j1 33", "mode 1 pd", "defaults", "status", "move 5 5"):

@@ -21,7 +21,7 @@ def run_plan_on_rig(plan, tmp_path):
             start = plan.start(c)
             end = start - plan.sc.move_tick + plan.ticks
             deadline = time.monotonic() + 300
-            while rig.plant.tick < end + 2:
+            while rig.plant.arm.tick < end + 2:
                 assert time.monotonic() < deadline, "rig too slow"
                 plan.drain(c)
                 time.sleep(0.05)

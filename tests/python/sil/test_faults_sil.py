@@ -1,5 +1,5 @@
 """The fault table (docs/faults.md, "Faults and reactions") row by row against the C firmware
-in-process on a python-can virtual bus (flexarm.sil.fault_rig, transport "sil"): the same
+in-process on a python-can virtual bus (flexarm.sil.fault_rig.FaultRig with a NodeThread): the same
 test bodies (tests/support/fault_cases.py) run against the flexarm-fw binary on vcan in
 tests/hil/test_faults_*.py."""
 
@@ -7,12 +7,13 @@ import pytest
 
 import fault_cases as fc
 
-from flexarm.sil.fault_rig import Rig
+from flexarm.sil.fault_rig import FaultRig
+from flexarm.sil.wiring import NodeThread
 
 
 @pytest.fixture
 def rig():
-    r = Rig("sil", lockstep_timeout=0.05)
+    r = FaultRig(NodeThread(lockstep_timeout=0.05)).start()
     yield r
     r.close()
 
@@ -32,5 +33,5 @@ def test_counted_row(rig, row):
 # tick and marks it held (ctl.h CTL_IN_HELD), so the rate estimate does not differentiate
 # the held sample (it did: one lost frame moved the trajectory by ~8 one-tick steps).
 def test_isolated_losses_hold_one_sample():
-    dev, step = fc.row_isolated_losses(lambda: Rig("sil", lockstep_timeout=0.1), drops=40)
+    dev, step = fc.row_isolated_losses(lambda: FaultRig(NodeThread(lockstep_timeout=0.1)), drops=40)
     print(f"isolated losses: max deviation {dev:.3e} rad, one-sample step {step:.3e} rad")

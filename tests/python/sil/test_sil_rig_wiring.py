@@ -11,15 +11,15 @@ from flexarm.sil.rig import SilRig
 
 @pytest.mark.parametrize("model", ["one_link", "two_link"])
 def test_rig_node_matches_its_plant(model):
-    rig = SilRig(model, {"noise": False})
+    rig = SilRig(model, {"noise": False}).start()
     try:
         node = rig.firmware.node
         deadline = time.monotonic() + 120.0       # a guard against a hang, not a speed check
         while rig.firmware.tick < 50 and time.monotonic() < deadline:
             time.sleep(0.01)
         assert rig.firmware.tick >= 50
-        assert node.get("node.joints") == rig.plant.joint_count
-        for name, value in edge_params(rig.plant, {}).items():
+        assert node.get("node.joints") == rig.plant.arm.joint_count
+        for name, value in edge_params(rig.plant.arm, {}).items():
             if isinstance(value, float):
                 assert node.get(name) == pytest.approx(value, rel=1e-6), name
         assert node.faults == 0, f"{model}: faults {node.faults:#x} with the node wired to the plant"
