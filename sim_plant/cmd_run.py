@@ -23,7 +23,7 @@ def add_arguments(p):
     p.add_argument("--idle-timeout", type=float, default=0.0, metavar="S",
                    help="stop when no SYNC came for S seconds after the first (0 = never)")
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
-                   help="inject a fault (repeatable), e.g. drop:joint=0,start=100,ticks=5 or "
+                   help="inject a fault (repeatable), e.g. drop:joint=1,start=100,ticks=5 or "
                         "corrupt:where=crc,rate=0.01 (grammar: sim_plant/faults.py, docs/faults.md)")
     p.add_argument("--fault-control", metavar="PATH",
                    help="file of fault SPECs, one per line ('#' comments), re-read whenever it "

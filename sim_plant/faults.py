@@ -8,7 +8,7 @@ from a test):
     SPEC := KIND [ ":" KEY "=" VALUE { "," KEY "=" VALUE } ]
 
 Keys every kind takes:
-    joint=J|all   joint(s) hit (default all)
+    joint=J|all   joint(s) hit, 1 .. 3 (joint 1 = the shoulder; default all)
     start=T       first plant tick affected (default: the tick after the fault is added;
                   plant tick k = the tick of SYNC(k) answered = the firmware's tick k)
     ticks=N       burst length in ticks (default: until removed)
@@ -115,7 +115,7 @@ def parse(spec):
         if not eq or not val:
             raise ValueError(f"fault: {item!r} is not KEY=VALUE")
         if key == "joint":
-            f.joints = None if val == "all" else (_int(key, val, 0, 2),)
+            f.joints = None if val == "all" else (_int(key, val, 1, 3) - 1,)
         elif key == "start":
             f.start = _int(key, val, 0)
         elif key == "ticks":
@@ -306,7 +306,7 @@ class FaultSet:
                 continue
             self._note(tick, "impostor", None)
             if f.args["id"] == "command":
-                out.append(protocol.encode("COMMAND", {"Flags": 0, "Dac0": 4000, "Dac1": -4000},
+                out.append(protocol.encode("COMMAND", {"Flags": 0, "Dac1": 4000, "Dac2": -4000},
                                            counter=sync_counter))
             else:
                 out.append(protocol.encode("SYNC", {}, counter=(sync_counter + 1) % COUNTER_MOD))

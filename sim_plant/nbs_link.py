@@ -76,9 +76,9 @@ Interface for a controller (the paper's coarse/fine control on this plant):
   the tick      r = p.sample(): readings at t_k (NbsReadings, cached per tick);
                 r = p.advance([code_theta, code_phi]): command(k) held over
                 [t_k, t_k+1), returns the readings at t_k+1 (DESIGN.md, "The tick").
-                On the bus: SENSOR_J0 = theta encoder + U_y accelerometer, SENSOR_J1 =
+                On the bus: SENSOR_J1 = theta encoder + U_y accelerometer, SENSOR_J2 =
                 phi encoder + U_z accelerometer, SENSOR_TRACKER on ticks k % 10 == 0,
-                COMMAND Dac0 = theta drive, Dac1 = phi drive.
+                COMMAND Dac1 = theta drive, Dac2 = phi drive.
   readings      r.encoder  (theta, phi) int32 counts     rad = counts * 2 pi / encoder_cpr
                 r.tracker  (x, y, z) int16 counts | None m = counts * 2**-11 (the
                            position at t_(k-1)); r.tracker_status bit0 = clipped

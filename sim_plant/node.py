@@ -31,7 +31,7 @@ from .devices import ModalSensor
 from .faults import FaultSet
 
 SENSOR_STATUS_ACCEL_OVER = 0x1
-MODAL_FRAMES = 4          # SENSOR_MODAL_M0..M3 (the firmware's CTL_MAX_MODES)
+MODAL_FRAMES = 4          # SENSOR_MODAL_M1..M3 (the firmware's CTL_MAX_MODES)
 
 
 class PlantNode:
@@ -121,20 +121,20 @@ class PlantNode:
                 enc, acc = self.faults.sensor_values(tick, j, enc, acc)
             status = SENSOR_STATUS_ACCEL_OVER if abs(acc) >= limit else 0
             enc = ((enc + (1 << 31)) % (1 << 32)) - (1 << 31)
-            self._send(f"SENSOR_J{j}", {"Status": status, "Encoder": enc, "Accel": acc}, counter, joint=j)
+            self._send(f"SENSOR_J{j + 1}", {"Status": status, "Encoder": enc, "Accel": acc}, counter, joint=j)
         if self.faults:
             for fid, data in self.faults.released(tick, after=True):
                 self._send_raw(fid, data)
         if self.aux:
             for j in range(self.joints):
-                self._send(f"SENSOR_AUX_J{j}", {"Tach": r.tacho[j], "Strain": r.strain[j]}, counter)
+                self._send(f"SENSOR_AUX_J{j + 1}", {"Tach": r.tacho[j], "Strain": r.strain[j]}, counter)
         tracker = getattr(r, "tracker", None)
         if tracker is not None:   # the NBS link's end-point tracker (its own period)
             self._send("SENSOR_TRACKER", {"Status": r.tracker_status, "X": tracker[0],
                                           "Y": tracker[1], "Z": tracker[2]}, counter)
         if self.plant.config.get("modal_sensor"):
             for i, (dq, rq, sat) in enumerate(ModalSensor.counts(*self.plant.modal_state())[:MODAL_FRAMES]):
-                self._send(f"SENSOR_MODAL_M{i}", {"Status": 1 if sat else 0, "Delta": dq, "DeltaDot": rq}, counter)
+                self._send(f"SENSOR_MODAL_M{i + 1}", {"Status": 1 if sat else 0, "Delta": dq, "DeltaDot": rq}, counter)
 
     def on_sync(self, data, newest=True):
         cls = self.sync_rx.check(protocol.can_id("SYNC"), data, self._sync_len)
@@ -186,7 +186,7 @@ class PlantNode:
             ok = False  # a second command for the same tick (counted above)
         values = protocol.decode("COMMAND", data) if ok else None
         if ok:
-            dacs = [values[f"Dac{j}"] for j in range(self.joints)]
+            dacs = [values[f"Dac{j + 1}"] for j in range(self.joints)]
             if any(not -32767 <= d <= 32767 for d in dacs):
                 ok = False
         if not ok:
@@ -256,8 +256,8 @@ class PlantNode:
         cols = list(self.plant.trace.columns)
         n = self.joints
         header = (["tick [tick]", "sync_counter [1]"] + [f"{c} [{column_unit(c)}]" for c in cols]
-                  + [f"encoder_j{j} [count]" for j in range(n)] + [f"accel_j{j} [count]" for j in range(n)]
-                  + [f"dac_j{j} [count]" for j in range(n)] + ["cmd_flags [1]"])
+                  + [f"encoder_j{j} [count]" for j in range(1, n + 1)] + [f"accel_j{j} [count]" for j in range(1, n + 1)]
+                  + [f"dac_j{j} [count]" for j in range(1, n + 1)] + ["cmd_flags [1]"])
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)

@@ -5,9 +5,9 @@ A classical standard (11-bit) frame with n data bytes takes at most 55 + 10 n bi
 the wire with worst-case bit stuffing (44 + 8n frame bits, stuffed, plus interframe
 space). A frame with cycle time T ms adds (55 + 10 n) / T bits per ms.
 
-Sets: `joints` sensor frames SENSOR_J0.. (of the n joints), the other cyclic frames
+Sets: `joints` sensor frames SENSOR_J1.. (of the n joints), the other cyclic frames
 (SYNC, COMMAND, HEARTBEAT), optional frames (FxOptional) only when asked: tachometer/strain
-with --aux, the modal state SENSOR_MODAL_M0.. of --modal N modes (node.modal_enable,
+with --aux, the modal state SENSOR_MODAL_M1.. of --modal N modes (node.modal_enable,
 inv.n_modes), the NBS link's end-point tracker SENSOR_TRACKER with --tracker (the NBS
 set: --joints 2 --tracker). Prints a table and the load at --bitrate; --json prints one
 object.
@@ -36,7 +36,7 @@ def cyclic_set(db, joints=2, aux=False, modal=0, tracker=False):
         if cycle <= 0:
             continue
         per_joint = re.search(r"_J(\d)$", m.name)
-        if per_joint and int(per_joint.group(1)) >= joints:
+        if per_joint and int(per_joint.group(1)) > joints:
             continue
         if m.name == "SENSOR_TRACKER":
             if tracker:
@@ -44,7 +44,7 @@ def cyclic_set(db, joints=2, aux=False, modal=0, tracker=False):
             continue
         per_mode = re.search(r"^SENSOR_MODAL_M(\d)$", m.name)
         if per_mode:
-            if int(per_mode.group(1)) < modal:
+            if int(per_mode.group(1)) <= modal:
                 out.append((m, cycle))
             continue
         optional = m.dbc is not None and "FxOptional" in m.dbc.attributes and \
@@ -82,7 +82,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     db = cantools.database.load_file(str(DBC))
     if not 0 <= args.modal <= 4:
-        ap.error(f"--modal {args.modal}: must be 0..4 (SENSOR_MODAL_M0..M3)")
+        ap.error(f"--modal {args.modal}: must be 0..4 (SENSOR_MODAL_M1..M4)")
     load, rows = bus_load(db, args.joints, args.aux, args.bitrate, args.modal, args.tracker)
     if args.json:
         print(json.dumps({"joints": args.joints, "aux": args.aux, "modal": args.modal,

@@ -99,7 +99,7 @@ def main(argv):
     log = capture()
     if len(log) < 100:
         raise SystemExit(f"fuzz_seeds: capture too short ({len(log)} frames)")
-    sensor_ids = {protocol.can_id(f"SENSOR_J{j}") for j in range(3)}
+    sensor_ids = {protocol.can_id(f"SENSOR_J{j}") for j in (1, 2, 3)}
     req_ids = {protocol.can_id(n): n for n in ("PARAM_REQ", "MOVE_REQ", "MODE_REQ", "STOP_REQ",
                                                 "CLEAR_REQ", "TRACE_REQ")}
     seeds = {"fuzz_frames": [], "fuzz_params": [], "fuzz_cmds": [], "fuzz_pstore": []}
@@ -116,8 +116,8 @@ def main(argv):
     for fid, data in log:
         name = req_ids.get(fid)
         if name is None:
-            if fid in sensor_ids and fid == protocol.can_id("SENSOR_J0"):
-                v = protocol.decode("SENSOR_J0", data)
+            if fid in sensor_ids and fid == protocol.can_id("SENSOR_J1"):
+                v = protocol.decode("SENSOR_J1", data)
                 cmd_recs.append(struct.pack("<BBiH", 5, 0, v["Encoder"], v["Accel"] & 0xFFFF))
             continue
         v = protocol.decode(name, data)

@@ -182,7 +182,7 @@ def gen_prm_c(params, crc):
 def load_consts(path=PARAMS):
     """The [const.*] groups of the table: {group: {"help", "c_prefix", "c_cast", "kind",
     "entries": [{"name", "value", "c", "help"}]}}; a flag group's value is a bit number, a
-    per-joint flag (`joints = true`) one entry per joint (NAME_jJ, bit + J) and "joint_flags"."""
+    per-joint flag (`joints = true`) one entry per joint (NAME_jJ for J = 1.., bit + J - 1) and "joint_flags"."""
     doc = tomllib.loads(path.read_text())
     out = {}
     for group, g in doc.get("const", {}).items():
@@ -192,7 +192,7 @@ def load_consts(path=PARAMS):
             c = g["c_prefix"] + e.get("c", e["name"]).upper()
             if kind == "flags" and e.get("joints"):
                 joint_flags.append({"c": c, "bit": e["bit"], "help": e.get("help", "")})
-                entries += [{"name": f"{e['name']}_j{j}", "value": e["bit"] + j, "c": None}
+                entries += [{"name": f"{e['name']}_j{j + 1}", "value": e["bit"] + j, "c": None}
                             for j in range(JOINTS)]
             else:
                 entries.append({"name": e["name"], "value": e["bit" if kind == "flags" else "value"],

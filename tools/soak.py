@@ -33,7 +33,7 @@ from sim_plant.node import PlantNode
 N = 3
 TICKS_PER_MIN = 60 * TICK_HZ
 F = protocol.FAULTS
-BITS = {"drop": lambda j: F[f"sensor_j{j}"], "silent": lambda j: F["sensor_j0"] | F["sensor_j1"],
+BITS = {"drop": lambda j: F[f"sensor_j{j}"], "silent": lambda j: F["sensor_j1"] | F["sensor_j2"],
         "corrupt": lambda j: F[f"sensor_j{j}"], "delay": lambda j: F[f"sensor_j{j}"],
         "enc_jump": lambda j: F[f"enc_jump_j{j}"], "accel_sat": lambda j: F[f"accel_j{j}"],
         "impostor": lambda j: F["id_clash"]}
@@ -105,9 +105,9 @@ def main(argv=None):
             j = rng.randrange(joints)
             burst = rng.randint(lo, hi)
             kind = tmpl.split(":")[0]
-            spec = tmpl.format(j=j) + ("," if ":" in tmpl else ":") + f"ticks={burst},seed={rng.randrange(1 << 16)}"
+            spec = tmpl.format(j=j + 1) + ("," if ":" in tmpl else ":") + f"ticks={burst},seed={rng.randrange(1 << 16)}"
             pn.add_fault(spec, start=k + 1)
-            bits = BITS[kind](j) if latching else 0
+            bits = BITS[kind](j + 1) if latching else 0
             active = (kind, spec, k + 1, k + 1 + burst, latching, bits, LIMIT.get(kind, N))
             injected[kind] = injected.get(kind, 0) + 1
             log.append((k + 1, "inject", spec, bits))

@@ -86,7 +86,7 @@
  * for this tick; values of an invalid joint are ignored (the last good ones are held).
  * With node.aux_enable, tach/strain come from SENSOR_AUX (part of "good"); the
  * tachometer feeds the controller when conv.tach_per_count.jN != 0. With
- * node.modal_enable, modal_* come from SENSOR_MODAL_M0 .. M(inv.n_modes - 1) (part of
+ * node.modal_enable, modal_* come from SENSOR_MODAL_M1 .. M(inv.n_modes) (part of
  * joint 0's "good"; NODE_IN_MODAL), held as the other inputs through a lost tick, and go
  * to the controller as its modal inputs (CTL_IN_MODAL, used by INV_CL). */
 typedef struct {

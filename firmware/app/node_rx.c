@@ -46,11 +46,11 @@ static void node_sensor_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
 {
     e2e_cause_t cause;
     e2e_rx_t before;
-    e2e_class_t cls = node_rx_fresh(n, &n->rx_sensor[j], f, FLEXARM_SENSOR_J0_LENGTH, ((n->got >> j) & 1u) != 0u,
+    e2e_class_t cls = node_rx_fresh(n, &n->rx_sensor[j], f, FLEXARM_SENSOR_J1_LENGTH, ((n->got >> j) & 1u) != 0u,
                                     &before, &cause);
-    struct flexarm_sensor_j0_t m;
+    struct flexarm_sensor_j1_t m;
     if (cls == E2E_OK || cls == E2E_LOST_SOME) {
-        (void)flexarm_sensor_j0_unpack(&m, f->data, f->len);
+        (void)flexarm_sensor_j1_unpack(&m, f->data, f->len);
         if ((m.status & 0x2u) != 0u) {
             cls = E2E_WRONG;  /* the sensor node reports an encoder error */
             cause = E2E_CAUSE_VALUE;
@@ -82,29 +82,29 @@ static void node_aux_frame(node_t *n, unsigned j, const hal_can_frame_t *f)
 {
     e2e_cause_t cause;
     e2e_rx_t before;
-    e2e_class_t cls = node_rx_fresh(n, &n->rx_aux[j], f, FLEXARM_SENSOR_AUX_J0_LENGTH,
+    e2e_class_t cls = node_rx_fresh(n, &n->rx_aux[j], f, FLEXARM_SENSOR_AUX_J1_LENGTH,
                                     ((n->got_aux >> j) & 1u) != 0u, &before, &cause);
     e2e_count(&n->e2e, cls, cause);
     if (cls == E2E_OK || cls == E2E_LOST_SOME) {
-        struct flexarm_sensor_aux_j0_t m;
-        (void)flexarm_sensor_aux_j0_unpack(&m, f->data, f->len);
+        struct flexarm_sensor_aux_j1_t m;
+        (void)flexarm_sensor_aux_j1_unpack(&m, f->data, f->len);
         n->rx.tach[j] = m.tach;
         n->rx.strain[j] = m.strain;
         n->got_aux |= 1u << j;
     }
 }
 
-/* SENSOR_MODAL_M<i>: layout of M0 for every mode (DBC). A saturated value is refused
+/* SENSOR_MODAL_M<i>: layout of M1 for every mode (DBC). A saturated value is refused
  * as implausible: joint 0's sample of this tick is then bad (the supervisor counts it). */
 static void node_modal_frame(node_t *n, unsigned i, const hal_can_frame_t *f)
 {
     e2e_cause_t cause;
     e2e_rx_t before;
-    e2e_class_t cls = node_rx_fresh(n, &n->rx_modal[i], f, FLEXARM_SENSOR_MODAL_M0_LENGTH,
+    e2e_class_t cls = node_rx_fresh(n, &n->rx_modal[i], f, FLEXARM_SENSOR_MODAL_M1_LENGTH,
                                     ((n->got_modal >> i) & 1u) != 0u, &before, &cause);
-    struct flexarm_sensor_modal_m0_t m;
+    struct flexarm_sensor_modal_m1_t m;
     if (cls == E2E_OK || cls == E2E_LOST_SOME) {
-        (void)flexarm_sensor_modal_m0_unpack(&m, f->data, f->len);
+        (void)flexarm_sensor_modal_m1_unpack(&m, f->data, f->len);
         if ((m.status & 0x1u) != 0u) {
             cls = E2E_WRONG;
             cause = E2E_CAUSE_VALUE;
@@ -180,7 +180,7 @@ static bool node_on_sensor_frame(node_t *n, const hal_can_frame_t *f)
 {
     uint16_t id = f->id;
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
-        if (id == FLEXARM_SENSOR_J0_FRAME_ID + j) {
+        if (id == FLEXARM_SENSOR_J1_FRAME_ID + j) {
             if (j < node_joints(n)) {
                 node_sensor_frame(n, j, f);
             } else {
@@ -188,7 +188,7 @@ static bool node_on_sensor_frame(node_t *n, const hal_can_frame_t *f)
             }
             return true;
         }
-        if (id == FLEXARM_SENSOR_AUX_J0_FRAME_ID + j) {
+        if (id == FLEXARM_SENSOR_AUX_J1_FRAME_ID + j) {
             if (!n->aux_tick) {
                 return true;  /* auxiliary sensors not used: their frames are ignored */
             }
@@ -200,8 +200,8 @@ static bool node_on_sensor_frame(node_t *n, const hal_can_frame_t *f)
             return true;
         }
     }
-    if (id >= FLEXARM_SENSOR_MODAL_M0_FRAME_ID && id < FLEXARM_SENSOR_MODAL_M0_FRAME_ID + NODE_MODES) {
-        unsigned i = (unsigned)(id - FLEXARM_SENSOR_MODAL_M0_FRAME_ID);
+    if (id >= FLEXARM_SENSOR_MODAL_M1_FRAME_ID && id < FLEXARM_SENSOR_MODAL_M1_FRAME_ID + NODE_MODES) {
+        unsigned i = (unsigned)(id - FLEXARM_SENSOR_MODAL_M1_FRAME_ID);
         if (((n->modal_need >> i) & 1u) != 0u) {
             node_modal_frame(n, i, f);  /* modes the node does not read are ignored */
         }

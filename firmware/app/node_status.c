@@ -11,9 +11,9 @@ void node_send_heartbeat(node_t *n)
     struct flexarm_heartbeat_t m;
     m.state = node_state(n);
     m.faults = node_faults(n);
-    m.mode_j0 = (uint8_t)nctl_mode(&n->ctl, 0);
-    m.mode_j1 = (uint8_t)nctl_mode(&n->ctl, 1);
-    m.mode_j2 = (uint8_t)nctl_mode(&n->ctl, 2);
+    m.mode_j1 = (uint8_t)nctl_mode(&n->ctl, 0);
+    m.mode_j2 = (uint8_t)nctl_mode(&n->ctl, 1);
+    m.mode_j3 = (uint8_t)nctl_mode(&n->ctl, 2);
     m.moving = 0;
     for (unsigned j = 0; j < NODE_JOINTS; j++) {
         if (nctl_moving(&n->ctl, j)) {

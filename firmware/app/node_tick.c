@@ -81,9 +81,9 @@ void node_tick_end(node_t *n)
     m.crc = 0;
     m.counter = 0;
     m.flags = out.flags;
-    m.dac0 = out.dac[0];
-    m.dac1 = out.dac[1];
-    m.dac2 = out.dac[2];
+    m.dac1 = out.dac[0];
+    m.dac2 = out.dac[1];
+    m.dac3 = out.dac[2];
     uint8_t d[FLEXARM_COMMAND_LENGTH];
     (void)flexarm_command_pack(d, &m, sizeof d);
     e2e_protect(FLEXARM_COMMAND_FRAME_ID, d, FLEXARM_COMMAND_LENGTH, n->tick);

@@ -79,7 +79,7 @@ def lookup(name):
 
 def expand(name):
     """Names a user key stands for: 'ctl.kp' -> ctl.kp.j1..j2 (all joints), 'inv.k' ->
-    inv.k.m0..m3 (all modes), exact otherwise."""
+    inv.k.m1..m4 (all modes), exact otherwise."""
     if name in BY_NAME:
         return [name]
     joints = [n for n in BY_NAME if n.startswith(name + ".j") or n.startswith(name + ".m")]

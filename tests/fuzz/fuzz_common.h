@@ -78,7 +78,7 @@ static inline void fz_check_command(const node_t *n)
     FZ_REQUIRE(f->data[0] == e2e_crc(f->id, f->data, f->len), "COMMAND CRC");
     struct flexarm_command_t m;
     FZ_REQUIRE(flexarm_command_unpack(&m, f->data, f->len) == 0, "COMMAND unpack");
-    int16_t dac[3] = {m.dac0, m.dac1, m.dac2};
+    int16_t dac[3] = {m.dac1, m.dac2, m.dac3};
     for (unsigned j = 0; j < 3u; j++) {
         int32_t lim = par_get(&n->par, PRM_AMP_DAC_LIMIT_J1 + j);
         FZ_REQUIRE(dac[j] <= lim && dac[j] >= -lim, "DAC code beyond amp.dac_limit");

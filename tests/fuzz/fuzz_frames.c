@@ -33,12 +33,12 @@
 
 /* upper-case lengths through one indirection so the macro can paste lower-case names */
 #define FLEXARM_sync_LENGTH_UC FLEXARM_SYNC_LENGTH
-#define FLEXARM_sensor_j0_LENGTH_UC FLEXARM_SENSOR_J0_LENGTH
 #define FLEXARM_sensor_j1_LENGTH_UC FLEXARM_SENSOR_J1_LENGTH
 #define FLEXARM_sensor_j2_LENGTH_UC FLEXARM_SENSOR_J2_LENGTH
-#define FLEXARM_sensor_aux_j0_LENGTH_UC FLEXARM_SENSOR_AUX_J0_LENGTH
+#define FLEXARM_sensor_j3_LENGTH_UC FLEXARM_SENSOR_J3_LENGTH
 #define FLEXARM_sensor_aux_j1_LENGTH_UC FLEXARM_SENSOR_AUX_J1_LENGTH
 #define FLEXARM_sensor_aux_j2_LENGTH_UC FLEXARM_SENSOR_AUX_J2_LENGTH
+#define FLEXARM_sensor_aux_j3_LENGTH_UC FLEXARM_SENSOR_AUX_J3_LENGTH
 #define FLEXARM_command_LENGTH_UC FLEXARM_COMMAND_LENGTH
 #define FLEXARM_stop_req_LENGTH_UC FLEXARM_STOP_REQ_LENGTH
 #define FLEXARM_param_rsp_LENGTH_UC FLEXARM_PARAM_RSP_LENGTH
@@ -54,12 +54,12 @@
 static void fz_decoders(const uint8_t *d, uint8_t len)
 {
     FZ_ROUNDTRIP(sync);
-    FZ_ROUNDTRIP(sensor_j0);
     FZ_ROUNDTRIP(sensor_j1);
     FZ_ROUNDTRIP(sensor_j2);
-    FZ_ROUNDTRIP(sensor_aux_j0);
+    FZ_ROUNDTRIP(sensor_j3);
     FZ_ROUNDTRIP(sensor_aux_j1);
     FZ_ROUNDTRIP(sensor_aux_j2);
+    FZ_ROUNDTRIP(sensor_aux_j3);
     FZ_ROUNDTRIP(command);
     FZ_ROUNDTRIP(stop_req);
     FZ_ROUNDTRIP(param_rsp);

@@ -81,14 +81,14 @@ def test_lockstep_exchange_on_the_wire(can_channel, tmp_path):
     stats = json.loads(out_pl)
     assert stats["syncs"] == ticks and stats["commands_bad"] == 0 and stats["commands_missing"] == 0
     assert stats["commands_applied"] >= ticks - 1
-    # the wire, in order: SYNC(k), SENSOR_J0(k), SENSOR_J1(k), COMMAND(k), (heartbeat)
+    # the wire, in order: SYNC(k), SENSOR_J1(k), SENSOR_J2(k), COMMAND(k), (heartbeat)
     db = protocol.database()
     frames = []
     for line in log.read_text().splitlines():
         _ts, _chan, frame = line.split()
         fid, data = frame.split("#")
         frames.append((int(fid, 16), bytes.fromhex(data)))
-    sync, s0, s1, cmd = (protocol.can_id(n) for n in ("SYNC", "SENSOR_J0", "SENSOR_J1", "COMMAND"))
+    sync, s0, s1, cmd = (protocol.can_id(n) for n in ("SYNC", "SENSOR_J1", "SENSOR_J2", "COMMAND"))
     seq = [f for f in frames if f[0] in (sync, s0, s1, cmd)]
     assert len(seq) >= 4 * ticks - 1
     for k in range(ticks - 1):
@@ -156,7 +156,7 @@ def test_realtime_tick_latches_sensor_loss_and_clears(can_channel):
         with Client(channel=can_channel, timeout=20.0) as c:
             c.discover()
             c.set("node.hb_period_ms", 10)
-            sensor_loss = {"sensor_j0", "sensor_j1"}
+            sensor_loss = {"sensor_j1", "sensor_j2"}
             first = c.status(fresh=True)
             second = c.status(fresh=True)
             # 'overrun' may be reported too: under emulation the 1 ms deadlines are missed.

@@ -49,7 +49,7 @@ def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_chann
     frames = decode_log(capture)                      # every frame of the run decodes with the DBC
     assert len(frames) == out["capture_frames"] and len(frames) >= 3 * 2200
     names = {n for n, _s in frames}
-    assert {"SYNC", "SENSOR_J0", "COMMAND", "MODE_REQ", "MOVE_AT_REQ", "MOVE_REQ", "TRACE_DATA"} <= names
+    assert {"SYNC", "SENSOR_J1", "COMMAND", "MODE_REQ", "MOVE_AT_REQ", "MOVE_REQ", "TRACE_DATA"} <= names
     starts = [s for n, s in frames if n == "MOVE_AT_REQ"]
     assert starts[-1]["StartTick"] == out["start_tick"] and starts[-1]["JointMask"] == 1
 
@@ -93,7 +93,7 @@ def test_two_link_per_link_shapers_equal_sil_bit_for_bit(can_channel, tmp_path):
 
 
 def test_one_link_closed_loop_inversion_equals_sil_bit_for_bit(can_channel, tmp_path):
-    """inversion_cl over CAN: the plant node sends the link's modal state (SENSOR_MODAL_M0,
+    """inversion_cl over CAN: the plant node sends the link's modal state (SENSOR_MODAL_M1,
     M1; plant.modal_sensor), the node feeds it to INV_CL (node.modal_enable): the HIL trace
     equals SIL's exactly. Short (0.2 s) for TCG."""
     scenario = ["--plant", "one_link", "--controller", "inversion_cl", "--move", "90", "--duration", "0.2",

@@ -12,10 +12,10 @@ not stick; a clear after the cause is gone does.
 from flexarm_protocol import params, codec as protocol
 
 MISS_LIMIT = 3
-SENSOR = {j: protocol.FAULTS[f"sensor_j{j}"] for j in (0, 1)}
-ENC_JUMP = {j: protocol.FAULTS[f"enc_jump_j{j}"] for j in (0, 1)}
+SENSOR = {j: protocol.FAULTS[f"sensor_j{j}"] for j in (1, 2)}
+ENC_JUMP = {j: protocol.FAULTS[f"enc_jump_j{j}"] for j in (1, 2)}
 FOLLOW = protocol.FAULTS["following"]
-ACCEL = {j: protocol.FAULTS[f"accel_j{j}"] for j in (0, 1)}
+ACCEL = {j: protocol.FAULTS[f"accel_j{j}"] for j in (1, 2)}
 ID_CLASH = protocol.FAULTS["id_clash"]
 STUCK_TICKS = int(params.lookup("sup.acc_stuck_ticks").default)   # node defaults (params.toml)
 FOLLOW_TICKS = int(params.lookup("sup.follow_ticks").default)
@@ -71,37 +71,37 @@ def latching_row(r, spec, bits, burst=None, limit=MISS_LIMIT, lead=20, clear_dur
 
 # ---- rows ----
 def row_frame_loss(r):
-    return latching_row(r, "drop:joint=1", SENSOR[1])
+    return latching_row(r, "drop:joint=2", SENSOR[2])
 
 
 def row_node_silent(r):
-    return latching_row(r, "silent", SENSOR[0] | SENSOR[1])
+    return latching_row(r, "silent", SENSOR[1] | SENSOR[2])
 
 
 def row_crc_error(r):
     before = r.client.get("diag.bad_crc")
-    out = latching_row(r, "corrupt:joint=0,where=crc", SENSOR[0])
+    out = latching_row(r, "corrupt:joint=1,where=crc", SENSOR[1])
     assert r.client.get("diag.bad_crc") - before >= burst_of(r)
     return out
 
 
 def row_payload_corrupt(r):
     before = r.client.get("diag.e2e_wrong")
-    out = latching_row(r, "corrupt:joint=0,where=payload,bits=2,seed=3", SENSOR[0])
+    out = latching_row(r, "corrupt:joint=1,where=payload,bits=2,seed=3", SENSOR[1])
     assert r.client.get("diag.e2e_wrong") - before >= burst_of(r)
     return out
 
 
 def row_delayed_frames(r):
-    return latching_row(r, "delay:joint=0,by=2", SENSOR[0])
+    return latching_row(r, "delay:joint=1,by=2", SENSOR[1])
 
 
 def row_encoder_jump(r):
-    return latching_row(r, "enc_jump:joint=0,counts=200000", ENC_JUMP[0])
+    return latching_row(r, "enc_jump:joint=1,counts=200000", ENC_JUMP[1])
 
 
 def row_accel_saturated(r):
-    return latching_row(r, "accel_sat:joint=1,sign=-1", ACCEL[1])
+    return latching_row(r, "accel_sat:joint=2,sign=-1", ACCEL[2])
 
 
 def row_accel_stuck(r):
@@ -110,7 +110,7 @@ def row_accel_stuck(r):
     r.client.mode(0, "feedback")
     r.client.move(0, 0.3, duration_s=1.0)
     r.wait_ticks(5)
-    return latching_row(r, "accel_stuck:joint=0", ACCEL[0], burst=STUCK_TICKS + 20,
+    return latching_row(r, "accel_stuck:joint=1", ACCEL[1], burst=STUCK_TICKS + 20,
                         limit=STUCK_TICKS + MISS_LIMIT, lead=5, clear_during=False)
 
 
@@ -119,7 +119,7 @@ def row_amplifier_ignores(r):
     sup.follow_ticks ticks latches SUP_F_FOLLOW (limit counted from the move start)."""
     _prepare(r)
     k0 = r.tick + 10
-    r.plant_node.add_fault("amp_ignore:joint=0,ticks=2000", start=k0)
+    r.plant_node.add_fault("amp_ignore:joint=1,ticks=2000", start=k0)
     r.wait_tick(k0)
     r.client.move(0, 1.0, duration_s=0.2)
     # the (rate-limited) reference passes 0.5 rad a few hundred ms into the move; then
@@ -173,7 +173,7 @@ def row_impostor(r):
 def row_duplicates_counted_only(r):
     before = r.client.get("diag.e2e_repeated")
     k0 = r.tick + 10
-    r.plant_node.add_fault("duplicate:joint=0,ticks=50", start=k0)
+    r.plant_node.add_fault("duplicate:joint=1,ticks=50", start=k0)
     r.wait_tick(k0 + 60)
     assert r.faults() == 0
     assert r.client.get("diag.e2e_repeated") - before == 50
@@ -182,7 +182,7 @@ def row_duplicates_counted_only(r):
 
 def row_accel_noise_filtered(r):
     k0 = r.tick + 10
-    r.plant_node.add_fault("accel_noise:joint=0,sigma=300,ticks=300,seed=4", start=k0)
+    r.plant_node.add_fault("accel_noise:joint=1,sigma=300,ticks=300,seed=4", start=k0)
     r.client.move(0, 0.2, duration_s=0.2)
     r.wait_tick(k0 + 320)
     assert r.faults() == 0 and r.reaction_tick(k0) is None
@@ -222,7 +222,7 @@ def first_drive_tick(r):
 
 
 def move_theta(r, faults=(), ticks=500, target=0.3, duration=0.3):
-    """One move; plant joint-0 angle from the first tick the drives got a non-zero code."""
+    """One move; plant joint-1 angle from the first tick the drives got a non-zero code."""
     for spec, start in faults:
         r.plant_node.add_fault(spec, start=start)
     r.client.move(0, target, duration_s=duration)
@@ -241,8 +241,8 @@ def row_isolated_losses(rig_factory, drops=60):
         ref_misses = r.client.get("diag.deadline_miss")
     with rig_factory() as r:
         k = r.tick + 5
-        faults = [(f"drop:joint=0,ticks=1", k + 7 * i) for i in range(drops)]
-        faults.append(("reorder:joint=0,ticks=1", k + 3))
+        faults = [(f"drop:joint=1,ticks=1", k + 7 * i) for i in range(drops)]
+        faults.append(("reorder:joint=1,ticks=1", k + 3))
         got = move_theta(r, faults)
         assert r.faults() == 0 and r.reaction_tick(0) is None, (
             f"faults {r.faults():#06x}, misses {r.client.get('diag.deadline_miss')}")

@@ -91,7 +91,7 @@ static void test_heartbeat_content(void **state)
     assert_int_equal(flexarm_heartbeat_unpack(&m, hb->data, hb->len), 0);
     assert_int_equal(m.state, NODE_STATE_OPERATIONAL);
     assert_int_equal(m.faults, 0);
-    assert_int_equal(m.mode_j0, CTL_MODE_HOLD);
+    assert_int_equal(m.mode_j1, CTL_MODE_HOLD);
     /* node 3 uses id + 2 */
     fake_hal_reset();
     node_init(&node_b, 3);

@@ -217,7 +217,7 @@ class Client:
         modes = prm.lookup("ctl.mode.j1").choices
         return {"state": protocol.NODE_STATES.get(hb["State"], hb["State"]),
                 "fault_bits": hb["Faults"], "faults": protocol.fault_names(hb["Faults"]),
-                "modes": [modes[hb[f"ModeJ{j}"]] if hb[f"ModeJ{j}"] < len(modes) else hb[f"ModeJ{j}"]
+                "modes": [modes[hb[f"ModeJ{j + 1}"]] if hb[f"ModeJ{j + 1}"] < len(modes) else hb[f"ModeJ{j + 1}"]
                           for j in range(3)],
                 "moving": [bool(hb["Moving"] >> j & 1) for j in range(3)],
                 "trace_done": bool(hb["TraceState"]), "tick": hb["Tick"]}

@@ -149,8 +149,8 @@ def trace_from_plant_log(path, sc, first_tick, reference=None):
             raise HilSetupError(f"plant log {path}: tick {k} answered SYNC counter {counter[r]}, "
                                 f"not {k % 15}: the plant's ticks are not the node's")
         state = [log[c][r] for c in plant.TRACE_COLUMNS]
-        rec.record_row(i, state, [log[f"encoder_j{j}"][r] for j in range(n)],
-                       [log[f"accel_j{j}"][r] for j in range(n)], [log[f"dac_j{j}"][r] for j in range(n)],
+        rec.record_row(i, state, [log[f"encoder_j{j}"][r] for j in range(1, n + 1)],
+                       [log[f"accel_j{j}"][r] for j in range(1, n + 1)], [log[f"dac_j{j}"][r] for j in range(1, n + 1)],
                        (reference or {}).get(k))
     tr = rec.trace()
     tr.meta["engine"] = "hil"

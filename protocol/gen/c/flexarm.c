@@ -166,102 +166,6 @@ bool flexarm_sync_counter_is_in_range(uint8_t value)
     return (value <= 14u);
 }
 
-int flexarm_sensor_j0_pack(
-    uint8_t *dst_p,
-    const struct flexarm_sensor_j0_t *src_p,
-    size_t size)
-{
-    uint16_t accel;
-    uint32_t encoder;
-
-    if (size < 8u) {
-        return (-EINVAL);
-    }
-
-    memset(&dst_p[0], 0, 8);
-
-    dst_p[0] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
-    dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0x0fu);
-    dst_p[1] |= pack_left_shift_u8(src_p->status, 4u, 0xf0u);
-    encoder = (uint32_t)src_p->encoder;
-    dst_p[2] |= pack_left_shift_u32(encoder, 0u, 0xffu);
-    dst_p[3] |= pack_right_shift_u32(encoder, 8u, 0xffu);
-    dst_p[4] |= pack_right_shift_u32(encoder, 16u, 0xffu);
-    dst_p[5] |= pack_right_shift_u32(encoder, 24u, 0xffu);
-    accel = (uint16_t)src_p->accel;
-    dst_p[6] |= pack_left_shift_u16(accel, 0u, 0xffu);
-    dst_p[7] |= pack_right_shift_u16(accel, 8u, 0xffu);
-
-    return (8);
-}
-
-int flexarm_sensor_j0_unpack(
-    struct flexarm_sensor_j0_t *dst_p,
-    const uint8_t *src_p,
-    size_t size)
-{
-    uint16_t accel;
-    uint32_t encoder;
-
-    if (size < 8u) {
-        return (-EINVAL);
-    }
-
-    dst_p->crc = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
-    dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0x0fu);
-    dst_p->status = unpack_right_shift_u8(src_p[1], 4u, 0xf0u);
-    encoder = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
-    encoder |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
-    encoder |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
-    encoder |= unpack_left_shift_u32(src_p[5], 24u, 0xffu);
-    dst_p->encoder = (int32_t)encoder;
-    accel = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
-    accel |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
-    dst_p->accel = (int16_t)accel;
-
-    return (0);
-}
-
-int flexarm_sensor_j0_init(struct flexarm_sensor_j0_t *msg_p)
-{
-    if (msg_p == NULL) return -1;
-
-    memset(msg_p, 0, sizeof(struct flexarm_sensor_j0_t));
-
-    return 0;
-}
-
-bool flexarm_sensor_j0_crc_is_in_range(uint8_t value)
-{
-    (void)value;
-
-    return (true);
-}
-
-bool flexarm_sensor_j0_counter_is_in_range(uint8_t value)
-{
-    return (value <= 14u);
-}
-
-bool flexarm_sensor_j0_status_is_in_range(uint8_t value)
-{
-    return (value <= 15u);
-}
-
-bool flexarm_sensor_j0_encoder_is_in_range(int32_t value)
-{
-    (void)value;
-
-    return (true);
-}
-
-bool flexarm_sensor_j0_accel_is_in_range(int16_t value)
-{
-    (void)value;
-
-    return (true);
-}
-
 int flexarm_sensor_j1_pack(
     uint8_t *dst_p,
     const struct flexarm_sensor_j1_t *src_p,
@@ -454,92 +358,96 @@ bool flexarm_sensor_j2_accel_is_in_range(int16_t value)
     return (true);
 }
 
-int flexarm_sensor_aux_j0_pack(
+int flexarm_sensor_j3_pack(
     uint8_t *dst_p,
-    const struct flexarm_sensor_aux_j0_t *src_p,
+    const struct flexarm_sensor_j3_t *src_p,
     size_t size)
 {
-    uint16_t strain;
-    uint16_t tach;
+    uint16_t accel;
+    uint32_t encoder;
 
-    if (size < 6u) {
+    if (size < 8u) {
         return (-EINVAL);
     }
 
-    memset(&dst_p[0], 0, 6);
+    memset(&dst_p[0], 0, 8);
 
     dst_p[0] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
     dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0x0fu);
     dst_p[1] |= pack_left_shift_u8(src_p->status, 4u, 0xf0u);
-    tach = (uint16_t)src_p->tach;
-    dst_p[2] |= pack_left_shift_u16(tach, 0u, 0xffu);
-    dst_p[3] |= pack_right_shift_u16(tach, 8u, 0xffu);
-    strain = (uint16_t)src_p->strain;
-    dst_p[4] |= pack_left_shift_u16(strain, 0u, 0xffu);
-    dst_p[5] |= pack_right_shift_u16(strain, 8u, 0xffu);
+    encoder = (uint32_t)src_p->encoder;
+    dst_p[2] |= pack_left_shift_u32(encoder, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(encoder, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(encoder, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(encoder, 24u, 0xffu);
+    accel = (uint16_t)src_p->accel;
+    dst_p[6] |= pack_left_shift_u16(accel, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(accel, 8u, 0xffu);
 
-    return (6);
+    return (8);
 }
 
-int flexarm_sensor_aux_j0_unpack(
-    struct flexarm_sensor_aux_j0_t *dst_p,
+int flexarm_sensor_j3_unpack(
+    struct flexarm_sensor_j3_t *dst_p,
     const uint8_t *src_p,
     size_t size)
 {
-    uint16_t strain;
-    uint16_t tach;
+    uint16_t accel;
+    uint32_t encoder;
 
-    if (size < 6u) {
+    if (size < 8u) {
         return (-EINVAL);
     }
 
     dst_p->crc = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
     dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0x0fu);
     dst_p->status = unpack_right_shift_u8(src_p[1], 4u, 0xf0u);
-    tach = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
-    tach |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
-    dst_p->tach = (int16_t)tach;
-    strain = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
-    strain |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
-    dst_p->strain = (int16_t)strain;
+    encoder = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    encoder |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    encoder |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    encoder |= unpack_left_shift_u32(src_p[5], 24u, 0xffu);
+    dst_p->encoder = (int32_t)encoder;
+    accel = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    accel |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+    dst_p->accel = (int16_t)accel;
 
     return (0);
 }
 
-int flexarm_sensor_aux_j0_init(struct flexarm_sensor_aux_j0_t *msg_p)
+int flexarm_sensor_j3_init(struct flexarm_sensor_j3_t *msg_p)
 {
     if (msg_p == NULL) return -1;
 
-    memset(msg_p, 0, sizeof(struct flexarm_sensor_aux_j0_t));
+    memset(msg_p, 0, sizeof(struct flexarm_sensor_j3_t));
 
     return 0;
 }
 
-bool flexarm_sensor_aux_j0_crc_is_in_range(uint8_t value)
+bool flexarm_sensor_j3_crc_is_in_range(uint8_t value)
 {
     (void)value;
 
     return (true);
 }
 
-bool flexarm_sensor_aux_j0_counter_is_in_range(uint8_t value)
+bool flexarm_sensor_j3_counter_is_in_range(uint8_t value)
 {
     return (value <= 14u);
 }
 
-bool flexarm_sensor_aux_j0_status_is_in_range(uint8_t value)
+bool flexarm_sensor_j3_status_is_in_range(uint8_t value)
 {
     return (value <= 15u);
 }
 
-bool flexarm_sensor_aux_j0_tach_is_in_range(int16_t value)
+bool flexarm_sensor_j3_encoder_is_in_range(int32_t value)
 {
     (void)value;
 
     return (true);
 }
 
-bool flexarm_sensor_aux_j0_strain_is_in_range(int16_t value)
+bool flexarm_sensor_j3_accel_is_in_range(int16_t value)
 {
     (void)value;
 
@@ -730,106 +638,96 @@ bool flexarm_sensor_aux_j2_strain_is_in_range(int16_t value)
     return (true);
 }
 
-int flexarm_sensor_modal_m0_pack(
+int flexarm_sensor_aux_j3_pack(
     uint8_t *dst_p,
-    const struct flexarm_sensor_modal_m0_t *src_p,
+    const struct flexarm_sensor_aux_j3_t *src_p,
     size_t size)
 {
-    uint32_t delta;
-    uint32_t delta_dot;
+    uint16_t strain;
+    uint16_t tach;
 
-    if (size < 8u) {
+    if (size < 6u) {
         return (-EINVAL);
     }
 
-    memset(&dst_p[0], 0, 8);
+    memset(&dst_p[0], 0, 6);
 
     dst_p[0] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
     dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0x0fu);
     dst_p[1] |= pack_left_shift_u8(src_p->status, 4u, 0xf0u);
-    delta = (uint32_t)src_p->delta;
-    dst_p[2] |= pack_left_shift_u32(delta, 0u, 0xffu);
-    dst_p[3] |= pack_right_shift_u32(delta, 8u, 0xffu);
-    dst_p[4] |= pack_right_shift_u32(delta, 16u, 0xffu);
-    delta_dot = (uint32_t)src_p->delta_dot;
-    dst_p[5] |= pack_left_shift_u32(delta_dot, 0u, 0xffu);
-    dst_p[6] |= pack_right_shift_u32(delta_dot, 8u, 0xffu);
-    dst_p[7] |= pack_right_shift_u32(delta_dot, 16u, 0xffu);
+    tach = (uint16_t)src_p->tach;
+    dst_p[2] |= pack_left_shift_u16(tach, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u16(tach, 8u, 0xffu);
+    strain = (uint16_t)src_p->strain;
+    dst_p[4] |= pack_left_shift_u16(strain, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(strain, 8u, 0xffu);
 
-    return (8);
+    return (6);
 }
 
-int flexarm_sensor_modal_m0_unpack(
-    struct flexarm_sensor_modal_m0_t *dst_p,
+int flexarm_sensor_aux_j3_unpack(
+    struct flexarm_sensor_aux_j3_t *dst_p,
     const uint8_t *src_p,
     size_t size)
 {
-    uint32_t delta;
-    uint32_t delta_dot;
+    uint16_t strain;
+    uint16_t tach;
 
-    if (size < 8u) {
+    if (size < 6u) {
         return (-EINVAL);
     }
 
     dst_p->crc = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
     dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0x0fu);
     dst_p->status = unpack_right_shift_u8(src_p[1], 4u, 0xf0u);
-    delta = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
-    delta |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
-    delta |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
-
-    if ((delta & (1u << 23)) != 0u) {
-        delta |= 0xff000000u;
-    }
-
-    dst_p->delta = (int32_t)delta;
-    delta_dot = unpack_right_shift_u32(src_p[5], 0u, 0xffu);
-    delta_dot |= unpack_left_shift_u32(src_p[6], 8u, 0xffu);
-    delta_dot |= unpack_left_shift_u32(src_p[7], 16u, 0xffu);
-
-    if ((delta_dot & (1u << 23)) != 0u) {
-        delta_dot |= 0xff000000u;
-    }
-
-    dst_p->delta_dot = (int32_t)delta_dot;
+    tach = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
+    tach |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
+    dst_p->tach = (int16_t)tach;
+    strain = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
+    strain |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+    dst_p->strain = (int16_t)strain;
 
     return (0);
 }
 
-int flexarm_sensor_modal_m0_init(struct flexarm_sensor_modal_m0_t *msg_p)
+int flexarm_sensor_aux_j3_init(struct flexarm_sensor_aux_j3_t *msg_p)
 {
     if (msg_p == NULL) return -1;
 
-    memset(msg_p, 0, sizeof(struct flexarm_sensor_modal_m0_t));
+    memset(msg_p, 0, sizeof(struct flexarm_sensor_aux_j3_t));
 
     return 0;
 }
 
-bool flexarm_sensor_modal_m0_crc_is_in_range(uint8_t value)
+bool flexarm_sensor_aux_j3_crc_is_in_range(uint8_t value)
 {
     (void)value;
 
     return (true);
 }
 
-bool flexarm_sensor_modal_m0_counter_is_in_range(uint8_t value)
+bool flexarm_sensor_aux_j3_counter_is_in_range(uint8_t value)
 {
     return (value <= 14u);
 }
 
-bool flexarm_sensor_modal_m0_status_is_in_range(uint8_t value)
+bool flexarm_sensor_aux_j3_status_is_in_range(uint8_t value)
 {
     return (value <= 15u);
 }
 
-bool flexarm_sensor_modal_m0_delta_is_in_range(int32_t value)
+bool flexarm_sensor_aux_j3_tach_is_in_range(int16_t value)
 {
-    return ((value >= -8388608) && (value <= 8388607));
+    (void)value;
+
+    return (true);
 }
 
-bool flexarm_sensor_modal_m0_delta_dot_is_in_range(int32_t value)
+bool flexarm_sensor_aux_j3_strain_is_in_range(int16_t value)
 {
-    return ((value >= -8388608) && (value <= 8388607));
+    (void)value;
+
+    return (true);
 }
 
 int flexarm_sensor_modal_m1_pack(
@@ -1138,6 +1036,108 @@ bool flexarm_sensor_modal_m3_delta_dot_is_in_range(int32_t value)
     return ((value >= -8388608) && (value <= 8388607));
 }
 
+int flexarm_sensor_modal_m4_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_modal_m4_t *src_p,
+    size_t size)
+{
+    uint32_t delta;
+    uint32_t delta_dot;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0x0fu);
+    dst_p[1] |= pack_left_shift_u8(src_p->status, 4u, 0xf0u);
+    delta = (uint32_t)src_p->delta;
+    dst_p[2] |= pack_left_shift_u32(delta, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(delta, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(delta, 16u, 0xffu);
+    delta_dot = (uint32_t)src_p->delta_dot;
+    dst_p[5] |= pack_left_shift_u32(delta_dot, 0u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(delta_dot, 8u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(delta_dot, 16u, 0xffu);
+
+    return (8);
+}
+
+int flexarm_sensor_modal_m4_unpack(
+    struct flexarm_sensor_modal_m4_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t delta;
+    uint32_t delta_dot;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->crc = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0x0fu);
+    dst_p->status = unpack_right_shift_u8(src_p[1], 4u, 0xf0u);
+    delta = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    delta |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    delta |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+
+    if ((delta & (1u << 23)) != 0u) {
+        delta |= 0xff000000u;
+    }
+
+    dst_p->delta = (int32_t)delta;
+    delta_dot = unpack_right_shift_u32(src_p[5], 0u, 0xffu);
+    delta_dot |= unpack_left_shift_u32(src_p[6], 8u, 0xffu);
+    delta_dot |= unpack_left_shift_u32(src_p[7], 16u, 0xffu);
+
+    if ((delta_dot & (1u << 23)) != 0u) {
+        delta_dot |= 0xff000000u;
+    }
+
+    dst_p->delta_dot = (int32_t)delta_dot;
+
+    return (0);
+}
+
+int flexarm_sensor_modal_m4_init(struct flexarm_sensor_modal_m4_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct flexarm_sensor_modal_m4_t));
+
+    return 0;
+}
+
+bool flexarm_sensor_modal_m4_crc_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool flexarm_sensor_modal_m4_counter_is_in_range(uint8_t value)
+{
+    return (value <= 14u);
+}
+
+bool flexarm_sensor_modal_m4_status_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool flexarm_sensor_modal_m4_delta_is_in_range(int32_t value)
+{
+    return ((value >= -8388608) && (value <= 8388607));
+}
+
+bool flexarm_sensor_modal_m4_delta_dot_is_in_range(int32_t value)
+{
+    return ((value >= -8388608) && (value <= 8388607));
+}
+
 int flexarm_sensor_tracker_pack(
     uint8_t *dst_p,
     const struct flexarm_sensor_tracker_t *src_p,
@@ -1244,9 +1244,9 @@ int flexarm_command_pack(
     const struct flexarm_command_t *src_p,
     size_t size)
 {
-    uint16_t dac0;
     uint16_t dac1;
     uint16_t dac2;
+    uint16_t dac3;
 
     if (size < 8u) {
         return (-EINVAL);
@@ -1257,15 +1257,15 @@ int flexarm_command_pack(
     dst_p[0] |= pack_left_shift_u8(src_p->crc, 0u, 0xffu);
     dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0x0fu);
     dst_p[1] |= pack_left_shift_u8(src_p->flags, 4u, 0xf0u);
-    dac0 = (uint16_t)src_p->dac0;
-    dst_p[2] |= pack_left_shift_u16(dac0, 0u, 0xffu);
-    dst_p[3] |= pack_right_shift_u16(dac0, 8u, 0xffu);
     dac1 = (uint16_t)src_p->dac1;
-    dst_p[4] |= pack_left_shift_u16(dac1, 0u, 0xffu);
-    dst_p[5] |= pack_right_shift_u16(dac1, 8u, 0xffu);
+    dst_p[2] |= pack_left_shift_u16(dac1, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u16(dac1, 8u, 0xffu);
     dac2 = (uint16_t)src_p->dac2;
-    dst_p[6] |= pack_left_shift_u16(dac2, 0u, 0xffu);
-    dst_p[7] |= pack_right_shift_u16(dac2, 8u, 0xffu);
+    dst_p[4] |= pack_left_shift_u16(dac2, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(dac2, 8u, 0xffu);
+    dac3 = (uint16_t)src_p->dac3;
+    dst_p[6] |= pack_left_shift_u16(dac3, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(dac3, 8u, 0xffu);
 
     return (8);
 }
@@ -1275,9 +1275,9 @@ int flexarm_command_unpack(
     const uint8_t *src_p,
     size_t size)
 {
-    uint16_t dac0;
     uint16_t dac1;
     uint16_t dac2;
+    uint16_t dac3;
 
     if (size < 8u) {
         return (-EINVAL);
@@ -1286,15 +1286,15 @@ int flexarm_command_unpack(
     dst_p->crc = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
     dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0x0fu);
     dst_p->flags = unpack_right_shift_u8(src_p[1], 4u, 0xf0u);
-    dac0 = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
-    dac0 |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
-    dst_p->dac0 = (int16_t)dac0;
-    dac1 = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
-    dac1 |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+    dac1 = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
+    dac1 |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
     dst_p->dac1 = (int16_t)dac1;
-    dac2 = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
-    dac2 |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+    dac2 = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
+    dac2 |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
     dst_p->dac2 = (int16_t)dac2;
+    dac3 = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    dac3 |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+    dst_p->dac3 = (int16_t)dac3;
 
     return (0);
 }
@@ -1325,17 +1325,17 @@ bool flexarm_command_flags_is_in_range(uint8_t value)
     return (value <= 15u);
 }
 
-bool flexarm_command_dac0_is_in_range(int16_t value)
-{
-    return (value >= -32767);
-}
-
 bool flexarm_command_dac1_is_in_range(int16_t value)
 {
     return (value >= -32767);
 }
 
 bool flexarm_command_dac2_is_in_range(int16_t value)
+{
+    return (value >= -32767);
+}
+
+bool flexarm_command_dac3_is_in_range(int16_t value)
 {
     return (value >= -32767);
 }
@@ -2108,9 +2108,9 @@ int flexarm_heartbeat_pack(
     dst_p[0] |= pack_left_shift_u8(src_p->state, 0u, 0xffu);
     dst_p[1] |= pack_left_shift_u16(src_p->faults, 0u, 0xffu);
     dst_p[2] |= pack_right_shift_u16(src_p->faults, 8u, 0xffu);
-    dst_p[3] |= pack_left_shift_u8(src_p->mode_j0, 0u, 0x0fu);
-    dst_p[3] |= pack_left_shift_u8(src_p->mode_j1, 4u, 0xf0u);
-    dst_p[4] |= pack_left_shift_u8(src_p->mode_j2, 0u, 0x0fu);
+    dst_p[3] |= pack_left_shift_u8(src_p->mode_j1, 0u, 0x0fu);
+    dst_p[3] |= pack_left_shift_u8(src_p->mode_j2, 4u, 0xf0u);
+    dst_p[4] |= pack_left_shift_u8(src_p->mode_j3, 0u, 0x0fu);
     dst_p[4] |= pack_left_shift_u8(src_p->moving, 4u, 0x70u);
     dst_p[4] |= pack_left_shift_u8(src_p->trace_state, 7u, 0x80u);
     dst_p[5] |= pack_left_shift_u32(src_p->tick, 0u, 0xffu);
@@ -2132,9 +2132,9 @@ int flexarm_heartbeat_unpack(
     dst_p->state = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
     dst_p->faults = unpack_right_shift_u16(src_p[1], 0u, 0xffu);
     dst_p->faults |= unpack_left_shift_u16(src_p[2], 8u, 0xffu);
-    dst_p->mode_j0 = unpack_right_shift_u8(src_p[3], 0u, 0x0fu);
-    dst_p->mode_j1 = unpack_right_shift_u8(src_p[3], 4u, 0xf0u);
-    dst_p->mode_j2 = unpack_right_shift_u8(src_p[4], 0u, 0x0fu);
+    dst_p->mode_j1 = unpack_right_shift_u8(src_p[3], 0u, 0x0fu);
+    dst_p->mode_j2 = unpack_right_shift_u8(src_p[3], 4u, 0xf0u);
+    dst_p->mode_j3 = unpack_right_shift_u8(src_p[4], 0u, 0x0fu);
     dst_p->moving = unpack_right_shift_u8(src_p[4], 4u, 0x70u);
     dst_p->trace_state = unpack_right_shift_u8(src_p[4], 7u, 0x80u);
     dst_p->tick = unpack_right_shift_u32(src_p[5], 0u, 0xffu);
@@ -2167,17 +2167,17 @@ bool flexarm_heartbeat_faults_is_in_range(uint16_t value)
     return (true);
 }
 
-bool flexarm_heartbeat_mode_j0_is_in_range(uint8_t value)
-{
-    return (value <= 15u);
-}
-
 bool flexarm_heartbeat_mode_j1_is_in_range(uint8_t value)
 {
     return (value <= 15u);
 }
 
 bool flexarm_heartbeat_mode_j2_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool flexarm_heartbeat_mode_j3_is_in_range(uint8_t value)
 {
     return (value <= 15u);
 }

@@ -46,16 +46,16 @@ extern "C" {
 
 /* Frame ids. */
 #define FLEXARM_SYNC_FRAME_ID (0x80u)
-#define FLEXARM_SENSOR_J0_FRAME_ID (0x181u)
-#define FLEXARM_SENSOR_J1_FRAME_ID (0x182u)
-#define FLEXARM_SENSOR_J2_FRAME_ID (0x183u)
-#define FLEXARM_SENSOR_AUX_J0_FRAME_ID (0x191u)
-#define FLEXARM_SENSOR_AUX_J1_FRAME_ID (0x192u)
-#define FLEXARM_SENSOR_AUX_J2_FRAME_ID (0x193u)
-#define FLEXARM_SENSOR_MODAL_M0_FRAME_ID (0x199u)
-#define FLEXARM_SENSOR_MODAL_M1_FRAME_ID (0x19au)
-#define FLEXARM_SENSOR_MODAL_M2_FRAME_ID (0x19bu)
-#define FLEXARM_SENSOR_MODAL_M3_FRAME_ID (0x19cu)
+#define FLEXARM_SENSOR_J1_FRAME_ID (0x181u)
+#define FLEXARM_SENSOR_J2_FRAME_ID (0x182u)
+#define FLEXARM_SENSOR_J3_FRAME_ID (0x183u)
+#define FLEXARM_SENSOR_AUX_J1_FRAME_ID (0x191u)
+#define FLEXARM_SENSOR_AUX_J2_FRAME_ID (0x192u)
+#define FLEXARM_SENSOR_AUX_J3_FRAME_ID (0x193u)
+#define FLEXARM_SENSOR_MODAL_M1_FRAME_ID (0x199u)
+#define FLEXARM_SENSOR_MODAL_M2_FRAME_ID (0x19au)
+#define FLEXARM_SENSOR_MODAL_M3_FRAME_ID (0x19bu)
+#define FLEXARM_SENSOR_MODAL_M4_FRAME_ID (0x19cu)
 #define FLEXARM_SENSOR_TRACKER_FRAME_ID (0x1a0u)
 #define FLEXARM_COMMAND_FRAME_ID (0x201u)
 #define FLEXARM_STOP_REQ_FRAME_ID (0x11u)
@@ -73,16 +73,16 @@ extern "C" {
 
 /* Frame lengths in bytes. */
 #define FLEXARM_SYNC_LENGTH (2u)
-#define FLEXARM_SENSOR_J0_LENGTH (8u)
 #define FLEXARM_SENSOR_J1_LENGTH (8u)
 #define FLEXARM_SENSOR_J2_LENGTH (8u)
-#define FLEXARM_SENSOR_AUX_J0_LENGTH (6u)
+#define FLEXARM_SENSOR_J3_LENGTH (8u)
 #define FLEXARM_SENSOR_AUX_J1_LENGTH (6u)
 #define FLEXARM_SENSOR_AUX_J2_LENGTH (6u)
-#define FLEXARM_SENSOR_MODAL_M0_LENGTH (8u)
+#define FLEXARM_SENSOR_AUX_J3_LENGTH (6u)
 #define FLEXARM_SENSOR_MODAL_M1_LENGTH (8u)
 #define FLEXARM_SENSOR_MODAL_M2_LENGTH (8u)
 #define FLEXARM_SENSOR_MODAL_M3_LENGTH (8u)
+#define FLEXARM_SENSOR_MODAL_M4_LENGTH (8u)
 #define FLEXARM_SENSOR_TRACKER_LENGTH (8u)
 #define FLEXARM_COMMAND_LENGTH (8u)
 #define FLEXARM_STOP_REQ_LENGTH (2u)
@@ -100,16 +100,16 @@ extern "C" {
 
 /* Extended or standard frame types. */
 #define FLEXARM_SYNC_IS_EXTENDED (0)
-#define FLEXARM_SENSOR_J0_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_J1_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_J2_IS_EXTENDED (0)
-#define FLEXARM_SENSOR_AUX_J0_IS_EXTENDED (0)
+#define FLEXARM_SENSOR_J3_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_AUX_J1_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_AUX_J2_IS_EXTENDED (0)
-#define FLEXARM_SENSOR_MODAL_M0_IS_EXTENDED (0)
+#define FLEXARM_SENSOR_AUX_J3_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_MODAL_M1_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_MODAL_M2_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_MODAL_M3_IS_EXTENDED (0)
+#define FLEXARM_SENSOR_MODAL_M4_IS_EXTENDED (0)
 #define FLEXARM_SENSOR_TRACKER_IS_EXTENDED (0)
 #define FLEXARM_COMMAND_IS_EXTENDED (0)
 #define FLEXARM_STOP_REQ_IS_EXTENDED (0)
@@ -127,16 +127,16 @@ extern "C" {
 
 /* Frame cycle times in milliseconds. */
 #define FLEXARM_SYNC_CYCLE_TIME_MS (1u)
-#define FLEXARM_SENSOR_J0_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_J1_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_J2_CYCLE_TIME_MS (1u)
-#define FLEXARM_SENSOR_AUX_J0_CYCLE_TIME_MS (1u)
+#define FLEXARM_SENSOR_J3_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_AUX_J1_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_AUX_J2_CYCLE_TIME_MS (1u)
-#define FLEXARM_SENSOR_MODAL_M0_CYCLE_TIME_MS (1u)
+#define FLEXARM_SENSOR_AUX_J3_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_MODAL_M1_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_MODAL_M2_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_MODAL_M3_CYCLE_TIME_MS (1u)
+#define FLEXARM_SENSOR_MODAL_M4_CYCLE_TIME_MS (1u)
 #define FLEXARM_SENSOR_TRACKER_CYCLE_TIME_MS (10u)
 #define FLEXARM_COMMAND_CYCLE_TIME_MS (1u)
 #define FLEXARM_HEARTBEAT_CYCLE_TIME_MS (100u)
@@ -208,16 +208,16 @@ extern "C" {
 
 /* Frame Names. */
 #define FLEXARM_SYNC_NAME "SYNC"
-#define FLEXARM_SENSOR_J0_NAME "SENSOR_J0"
 #define FLEXARM_SENSOR_J1_NAME "SENSOR_J1"
 #define FLEXARM_SENSOR_J2_NAME "SENSOR_J2"
-#define FLEXARM_SENSOR_AUX_J0_NAME "SENSOR_AUX_J0"
+#define FLEXARM_SENSOR_J3_NAME "SENSOR_J3"
 #define FLEXARM_SENSOR_AUX_J1_NAME "SENSOR_AUX_J1"
 #define FLEXARM_SENSOR_AUX_J2_NAME "SENSOR_AUX_J2"
-#define FLEXARM_SENSOR_MODAL_M0_NAME "SENSOR_MODAL_M0"
+#define FLEXARM_SENSOR_AUX_J3_NAME "SENSOR_AUX_J3"
 #define FLEXARM_SENSOR_MODAL_M1_NAME "SENSOR_MODAL_M1"
 #define FLEXARM_SENSOR_MODAL_M2_NAME "SENSOR_MODAL_M2"
 #define FLEXARM_SENSOR_MODAL_M3_NAME "SENSOR_MODAL_M3"
+#define FLEXARM_SENSOR_MODAL_M4_NAME "SENSOR_MODAL_M4"
 #define FLEXARM_SENSOR_TRACKER_NAME "SENSOR_TRACKER"
 #define FLEXARM_COMMAND_NAME "COMMAND"
 #define FLEXARM_STOP_REQ_NAME "STOP_REQ"
@@ -236,11 +236,6 @@ extern "C" {
 /* Signal Names. */
 #define FLEXARM_SYNC_CRC_NAME "Crc"
 #define FLEXARM_SYNC_COUNTER_NAME "Counter"
-#define FLEXARM_SENSOR_J0_CRC_NAME "Crc"
-#define FLEXARM_SENSOR_J0_COUNTER_NAME "Counter"
-#define FLEXARM_SENSOR_J0_STATUS_NAME "Status"
-#define FLEXARM_SENSOR_J0_ENCODER_NAME "Encoder"
-#define FLEXARM_SENSOR_J0_ACCEL_NAME "Accel"
 #define FLEXARM_SENSOR_J1_CRC_NAME "Crc"
 #define FLEXARM_SENSOR_J1_COUNTER_NAME "Counter"
 #define FLEXARM_SENSOR_J1_STATUS_NAME "Status"
@@ -251,11 +246,11 @@ extern "C" {
 #define FLEXARM_SENSOR_J2_STATUS_NAME "Status"
 #define FLEXARM_SENSOR_J2_ENCODER_NAME "Encoder"
 #define FLEXARM_SENSOR_J2_ACCEL_NAME "Accel"
-#define FLEXARM_SENSOR_AUX_J0_CRC_NAME "Crc"
-#define FLEXARM_SENSOR_AUX_J0_COUNTER_NAME "Counter"
-#define FLEXARM_SENSOR_AUX_J0_STATUS_NAME "Status"
-#define FLEXARM_SENSOR_AUX_J0_TACH_NAME "Tach"
-#define FLEXARM_SENSOR_AUX_J0_STRAIN_NAME "Strain"
+#define FLEXARM_SENSOR_J3_CRC_NAME "Crc"
+#define FLEXARM_SENSOR_J3_COUNTER_NAME "Counter"
+#define FLEXARM_SENSOR_J3_STATUS_NAME "Status"
+#define FLEXARM_SENSOR_J3_ENCODER_NAME "Encoder"
+#define FLEXARM_SENSOR_J3_ACCEL_NAME "Accel"
 #define FLEXARM_SENSOR_AUX_J1_CRC_NAME "Crc"
 #define FLEXARM_SENSOR_AUX_J1_COUNTER_NAME "Counter"
 #define FLEXARM_SENSOR_AUX_J1_STATUS_NAME "Status"
@@ -266,11 +261,11 @@ extern "C" {
 #define FLEXARM_SENSOR_AUX_J2_STATUS_NAME "Status"
 #define FLEXARM_SENSOR_AUX_J2_TACH_NAME "Tach"
 #define FLEXARM_SENSOR_AUX_J2_STRAIN_NAME "Strain"
-#define FLEXARM_SENSOR_MODAL_M0_CRC_NAME "Crc"
-#define FLEXARM_SENSOR_MODAL_M0_COUNTER_NAME "Counter"
-#define FLEXARM_SENSOR_MODAL_M0_STATUS_NAME "Status"
-#define FLEXARM_SENSOR_MODAL_M0_DELTA_NAME "Delta"
-#define FLEXARM_SENSOR_MODAL_M0_DELTA_DOT_NAME "DeltaDot"
+#define FLEXARM_SENSOR_AUX_J3_CRC_NAME "Crc"
+#define FLEXARM_SENSOR_AUX_J3_COUNTER_NAME "Counter"
+#define FLEXARM_SENSOR_AUX_J3_STATUS_NAME "Status"
+#define FLEXARM_SENSOR_AUX_J3_TACH_NAME "Tach"
+#define FLEXARM_SENSOR_AUX_J3_STRAIN_NAME "Strain"
 #define FLEXARM_SENSOR_MODAL_M1_CRC_NAME "Crc"
 #define FLEXARM_SENSOR_MODAL_M1_COUNTER_NAME "Counter"
 #define FLEXARM_SENSOR_MODAL_M1_STATUS_NAME "Status"
@@ -286,6 +281,11 @@ extern "C" {
 #define FLEXARM_SENSOR_MODAL_M3_STATUS_NAME "Status"
 #define FLEXARM_SENSOR_MODAL_M3_DELTA_NAME "Delta"
 #define FLEXARM_SENSOR_MODAL_M3_DELTA_DOT_NAME "DeltaDot"
+#define FLEXARM_SENSOR_MODAL_M4_CRC_NAME "Crc"
+#define FLEXARM_SENSOR_MODAL_M4_COUNTER_NAME "Counter"
+#define FLEXARM_SENSOR_MODAL_M4_STATUS_NAME "Status"
+#define FLEXARM_SENSOR_MODAL_M4_DELTA_NAME "Delta"
+#define FLEXARM_SENSOR_MODAL_M4_DELTA_DOT_NAME "DeltaDot"
 #define FLEXARM_SENSOR_TRACKER_CRC_NAME "Crc"
 #define FLEXARM_SENSOR_TRACKER_COUNTER_NAME "Counter"
 #define FLEXARM_SENSOR_TRACKER_STATUS_NAME "Status"
@@ -295,9 +295,9 @@ extern "C" {
 #define FLEXARM_COMMAND_CRC_NAME "Crc"
 #define FLEXARM_COMMAND_COUNTER_NAME "Counter"
 #define FLEXARM_COMMAND_FLAGS_NAME "Flags"
-#define FLEXARM_COMMAND_DAC0_NAME "Dac0"
 #define FLEXARM_COMMAND_DAC1_NAME "Dac1"
 #define FLEXARM_COMMAND_DAC2_NAME "Dac2"
+#define FLEXARM_COMMAND_DAC3_NAME "Dac3"
 #define FLEXARM_STOP_REQ_JOINT_MASK_NAME "JointMask"
 #define FLEXARM_STOP_REQ_SEQ_NAME "Seq"
 #define FLEXARM_PARAM_RSP_OP_NAME "Op"
@@ -336,9 +336,9 @@ extern "C" {
 #define FLEXARM_MOVE_AT_REQ_START_TICK_NAME "StartTick"
 #define FLEXARM_HEARTBEAT_STATE_NAME "State"
 #define FLEXARM_HEARTBEAT_FAULTS_NAME "Faults"
-#define FLEXARM_HEARTBEAT_MODE_J0_NAME "ModeJ0"
 #define FLEXARM_HEARTBEAT_MODE_J1_NAME "ModeJ1"
 #define FLEXARM_HEARTBEAT_MODE_J2_NAME "ModeJ2"
+#define FLEXARM_HEARTBEAT_MODE_J3_NAME "ModeJ3"
 #define FLEXARM_HEARTBEAT_MOVING_NAME "Moving"
 #define FLEXARM_HEARTBEAT_TRACE_STATE_NAME "TraceState"
 #define FLEXARM_HEARTBEAT_TICK_NAME "Tick"
@@ -376,13 +376,13 @@ struct flexarm_sync_t {
 };
 
 /**
- * Signals in message SENSOR_J0.
+ * Signals in message SENSOR_J1.
  *
- * Joint 0 sensor node answer to SYNC: values sampled at the SYNC instant. Counter echoes the SYNC counter being answered.
+ * Joint 1 sensor node answer to SYNC: values sampled at the SYNC instant. Counter echoes the SYNC counter being answered.
  *
  * All signal values are as on the CAN bus.
  */
-struct flexarm_sensor_j0_t {
+struct flexarm_sensor_j1_t {
     /**
      * Range: 0..255 (0..255 -)
      * Scale: 1
@@ -426,53 +426,9 @@ struct flexarm_sensor_j0_t {
 };
 
 /**
- * Signals in message SENSOR_J1.
- *
- * Joint 1 sensor node answer to SYNC (layout as SENSOR_J0).
- *
- * All signal values are as on the CAN bus.
- */
-struct flexarm_sensor_j1_t {
-    /**
-     * Range: 0..255 (0..255 -)
-     * Scale: 1
-     * Offset: 0
-     */
-    uint8_t crc;
-
-    /**
-     * Range: 0..14 (0..14 -)
-     * Scale: 1
-     * Offset: 0
-     */
-    uint8_t counter;
-
-    /**
-     * Range: 0..15 (0..15 -)
-     * Scale: 1
-     * Offset: 0
-     */
-    uint8_t status;
-
-    /**
-     * Range: -2147483648..2147483647 (-2147483648..2147483647 count)
-     * Scale: 1
-     * Offset: 0
-     */
-    int32_t encoder;
-
-    /**
-     * Range: -32768..32767 (-32768..32767 count)
-     * Scale: 1
-     * Offset: 0
-     */
-    int16_t accel;
-};
-
-/**
  * Signals in message SENSOR_J2.
  *
- * Joint 2 sensor node answer to SYNC (layout as SENSOR_J0).
+ * Joint 2 sensor node answer to SYNC (layout as SENSOR_J1).
  *
  * All signal values are as on the CAN bus.
  */
@@ -514,13 +470,57 @@ struct flexarm_sensor_j2_t {
 };
 
 /**
- * Signals in message SENSOR_AUX_J0.
+ * Signals in message SENSOR_J3.
  *
- * Optional joint 0 auxiliary sensors (tachometer, strain gauge), sampled at SYNC, only when the plant enables them.
+ * Joint 3 sensor node answer to SYNC (layout as SENSOR_J1).
  *
  * All signal values are as on the CAN bus.
  */
-struct flexarm_sensor_aux_j0_t {
+struct flexarm_sensor_j3_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
+
+    /**
+     * Range: 0..14 (0..14 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t counter;
+
+    /**
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 count)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t encoder;
+
+    /**
+     * Range: -32768..32767 (-32768..32767 count)
+     * Scale: 1
+     * Offset: 0
+     */
+    int16_t accel;
+};
+
+/**
+ * Signals in message SENSOR_AUX_J1.
+ *
+ * Optional joint 1 auxiliary sensors (tachometer, strain gauge), sampled at SYNC, only when the plant enables them.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct flexarm_sensor_aux_j1_t {
     /**
      * Range: 0..255 (0..255 -)
      * Scale: 1
@@ -562,53 +562,9 @@ struct flexarm_sensor_aux_j0_t {
 };
 
 /**
- * Signals in message SENSOR_AUX_J1.
- *
- * Optional joint 1 auxiliary sensors (layout as SENSOR_AUX_J0).
- *
- * All signal values are as on the CAN bus.
- */
-struct flexarm_sensor_aux_j1_t {
-    /**
-     * Range: 0..255 (0..255 -)
-     * Scale: 1
-     * Offset: 0
-     */
-    uint8_t crc;
-
-    /**
-     * Range: 0..14 (0..14 -)
-     * Scale: 1
-     * Offset: 0
-     */
-    uint8_t counter;
-
-    /**
-     * Range: 0..15 (0..15 -)
-     * Scale: 1
-     * Offset: 0
-     */
-    uint8_t status;
-
-    /**
-     * Range: -32768..32767 (-32768..32767 count)
-     * Scale: 1
-     * Offset: 0
-     */
-    int16_t tach;
-
-    /**
-     * Range: -32768..32767 (-32768..32767 count)
-     * Scale: 1
-     * Offset: 0
-     */
-    int16_t strain;
-};
-
-/**
  * Signals in message SENSOR_AUX_J2.
  *
- * Optional joint 2 auxiliary sensors (layout as SENSOR_AUX_J0).
+ * Optional joint 2 auxiliary sensors (layout as SENSOR_AUX_J1).
  *
  * All signal values are as on the CAN bus.
  */
@@ -650,13 +606,57 @@ struct flexarm_sensor_aux_j2_t {
 };
 
 /**
- * Signals in message SENSOR_MODAL_M0.
+ * Signals in message SENSOR_AUX_J3.
  *
- * Optional modal state of joint 0's link, mode 0 (De Luca-Siciliano section 5 assumes it measured; the emulator sends its own), sampled at SYNC, only when the plant is asked for it; the node reads modes 0 .. inv.n_modes - 1 with node.modal_enable.
+ * Optional joint 3 auxiliary sensors (layout as SENSOR_AUX_J1).
  *
  * All signal values are as on the CAN bus.
  */
-struct flexarm_sensor_modal_m0_t {
+struct flexarm_sensor_aux_j3_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
+
+    /**
+     * Range: 0..14 (0..14 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t counter;
+
+    /**
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * Range: -32768..32767 (-32768..32767 count)
+     * Scale: 1
+     * Offset: 0
+     */
+    int16_t tach;
+
+    /**
+     * Range: -32768..32767 (-32768..32767 count)
+     * Scale: 1
+     * Offset: 0
+     */
+    int16_t strain;
+};
+
+/**
+ * Signals in message SENSOR_MODAL_M1.
+ *
+ * Optional modal state of joint 1's link, mode 1 (De Luca-Siciliano section 5 assumes it measured; the emulator sends its own), sampled at SYNC, only when the plant is asked for it; the node reads modes 1 .. inv.n_modes with node.modal_enable.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct flexarm_sensor_modal_m1_t {
     /**
      * Range: 0..255 (0..255 -)
      * Scale: 1
@@ -700,53 +700,9 @@ struct flexarm_sensor_modal_m0_t {
 };
 
 /**
- * Signals in message SENSOR_MODAL_M1.
- *
- * Optional modal state of joint 0's link, mode 1 (layout as SENSOR_MODAL_M0).
- *
- * All signal values are as on the CAN bus.
- */
-struct flexarm_sensor_modal_m1_t {
-    /**
-     * Range: 0..255 (0..255 -)
-     * Scale: 1
-     * Offset: 0
-     */
-    uint8_t crc;
-
-    /**
-     * Range: 0..14 (0..14 -)
-     * Scale: 1
-     * Offset: 0
-     */
-    uint8_t counter;
-
-    /**
-     * Range: 0..15 (0..15 -)
-     * Scale: 1
-     * Offset: 0
-     */
-    uint8_t status;
-
-    /**
-     * Range: -8388608..8388607 (-0.0625..0.0625 m)
-     * Scale: 7.450580596923828e-09
-     * Offset: 0
-     */
-    int32_t delta;
-
-    /**
-     * Range: -8388608..8388607 (-0.5..0.5 m/s)
-     * Scale: 5.960464477539063e-08
-     * Offset: 0
-     */
-    int32_t delta_dot;
-};
-
-/**
  * Signals in message SENSOR_MODAL_M2.
  *
- * Optional modal state of joint 0's link, mode 2 (layout as SENSOR_MODAL_M0).
+ * Optional modal state of joint 1's link, mode 2 (layout as SENSOR_MODAL_M1).
  *
  * All signal values are as on the CAN bus.
  */
@@ -790,11 +746,55 @@ struct flexarm_sensor_modal_m2_t {
 /**
  * Signals in message SENSOR_MODAL_M3.
  *
- * Optional modal state of joint 0's link, mode 3 (layout as SENSOR_MODAL_M0).
+ * Optional modal state of joint 1's link, mode 3 (layout as SENSOR_MODAL_M1).
  *
  * All signal values are as on the CAN bus.
  */
 struct flexarm_sensor_modal_m3_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t crc;
+
+    /**
+     * Range: 0..14 (0..14 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t counter;
+
+    /**
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * Range: -8388608..8388607 (-0.0625..0.0625 m)
+     * Scale: 7.450580596923828e-09
+     * Offset: 0
+     */
+    int32_t delta;
+
+    /**
+     * Range: -8388608..8388607 (-0.5..0.5 m/s)
+     * Scale: 5.960464477539063e-08
+     * Offset: 0
+     */
+    int32_t delta_dot;
+};
+
+/**
+ * Signals in message SENSOR_MODAL_M4.
+ *
+ * Optional modal state of joint 1's link, mode 4 (layout as SENSOR_MODAL_M1).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct flexarm_sensor_modal_m4_t {
     /**
      * Range: 0..255 (0..255 -)
      * Scale: 1
@@ -916,15 +916,8 @@ struct flexarm_command_t {
     uint8_t flags;
 
     /**
-     * Joint 0 amplifier command, +-32767 = +-10 V.
+     * Joint 1 amplifier command, +-32767 = +-10 V.
      *
-     * Range: -32767..32767 (-32767..32767 count)
-     * Scale: 1
-     * Offset: 0
-     */
-    int16_t dac0;
-
-    /**
      * Range: -32767..32767 (-32767..32767 count)
      * Scale: 1
      * Offset: 0
@@ -937,12 +930,19 @@ struct flexarm_command_t {
      * Offset: 0
      */
     int16_t dac2;
+
+    /**
+     * Range: -32767..32767 (-32767..32767 count)
+     * Scale: 1
+     * Offset: 0
+     */
+    int16_t dac3;
 };
 
 /**
  * Signals in message STOP_REQ.
  *
- * Stop the joints in JointMask now (bit j = joint j): the controller holds them (commanded velocity/torque to zero through the controller's stop).
+ * Stop the joints in JointMask now (bit j - 1 = joint j): the controller holds them (commanded velocity/torque to zero through the controller's stop).
  *
  * All signal values are as on the CAN bus.
  */
@@ -1127,7 +1127,7 @@ struct flexarm_param_req_t {
 /**
  * Signals in message MOVE_REQ.
  *
- * Move joint Joint (15 = all joints with the same target) to Target (rad) within DurationMs (0 = ctl.move_ms) with Profile (0 = ctl.profile of the joint, 1 step, 2 cycloid, 3 velocity pulse, 4 quintic).
+ * Move joint Joint + 1 (Joint 0 = joint 1; 15 = all joints with the same target) to Target (rad) within DurationMs (0 = ctl.move_ms) with Profile (0 = ctl.profile of the joint, 1 step, 2 cycloid, 3 velocity pulse, 4 quintic).
  *
  * All signal values are as on the CAN bus.
  */
@@ -1173,7 +1173,7 @@ struct flexarm_move_req_t {
 /**
  * Signals in message MODE_REQ.
  *
- * Select the controller mode of Joint (15 = all).
+ * Select the controller mode of joint Joint + 1 (Joint 0 = joint 1; 15 = all).
  *
  * All signal values are as on the CAN bus.
  */
@@ -1256,7 +1256,7 @@ struct flexarm_trace_req_t {
 /**
  * Signals in message MOVE_AT_REQ.
  *
- * Synchronised move start: the next MOVE_REQ of each joint in JointMask (bit j = joint j) is staged and all of them start together with the node step of tick StartTick (as if requested right before it). All or nothing: if a joint of the mask has no staged move when StartTick comes, none starts. JointMask 0 cancels. CMD_RSP Req 6: Status 0 with Value = StartTick; 8 (late) when StartTick is before the tick of the node's next step, Value = the earliest acceptable tick; a MOVE_REQ to an armed joint after StartTick passed is answered 8 too.
+ * Synchronised move start: the next MOVE_REQ of each joint in JointMask (bit j - 1 = joint j) is staged and all of them start together with the node step of tick StartTick (as if requested right before it). All or nothing: if a joint of the mask has no staged move when StartTick comes, none starts. JointMask 0 cancels. CMD_RSP Req 6: Status 0 with Value = StartTick; 8 (late) when StartTick is before the tick of the node's next step, Value = the earliest acceptable tick; a MOVE_REQ to an armed joint after StartTick passed is answered 8 too.
  *
  * All signal values are as on the CAN bus.
  */
@@ -1286,7 +1286,7 @@ struct flexarm_move_at_req_t {
 /**
  * Signals in message HEARTBEAT.
  *
- * Node state every 100 ms. State: 0 boot, 4 stopped, 5 operational, 127 pre-operational, 128 fault (safe state latched). Faults: bit j = sensor loss on joint j, bit 8 storage, bit 9 deadline overrun, bit 10 parameter refused at load.
+ * Node state every 100 ms. State: 0 boot, 4 stopped, 5 operational, 127 pre-operational, 128 fault (safe state latched). Faults: bit j - 1 = sensor loss on joint j (sensor_jJ), bit 8 storage, bit 9 deadline overrun, bit 10 parameter refused at load.
  *
  * All signal values are as on the CAN bus.
  */
@@ -1310,13 +1310,6 @@ struct flexarm_heartbeat_t {
      * Scale: 1
      * Offset: 0
      */
-    uint8_t mode_j0;
-
-    /**
-     * Range: 0..15 (0..15 -)
-     * Scale: 1
-     * Offset: 0
-     */
     uint8_t mode_j1;
 
     /**
@@ -1325,6 +1318,13 @@ struct flexarm_heartbeat_t {
      * Offset: 0
      */
     uint8_t mode_j2;
+
+    /**
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t mode_j3;
 
     /**
      * Range: 0..7 (0..7 -)
@@ -1494,88 +1494,6 @@ bool flexarm_sync_crc_is_in_range(uint8_t value);
 bool flexarm_sync_counter_is_in_range(uint8_t value);
 
 /**
- * Pack message SENSOR_J0.
- *
- * @param[out] dst_p Buffer to pack the message into.
- * @param[in] src_p Data to pack.
- * @param[in] size Size of dst_p.
- *
- * @return Size of packed data, or negative error code.
- */
-int flexarm_sensor_j0_pack(
-    uint8_t *dst_p,
-    const struct flexarm_sensor_j0_t *src_p,
-    size_t size);
-
-/**
- * Unpack message SENSOR_J0.
- *
- * @param[out] dst_p Object to unpack the message into.
- * @param[in] src_p Message to unpack.
- * @param[in] size Size of src_p.
- *
- * @return zero(0) or negative error code.
- */
-int flexarm_sensor_j0_unpack(
-    struct flexarm_sensor_j0_t *dst_p,
-    const uint8_t *src_p,
-    size_t size);
-
-/**
- * Init message fields to default values from SENSOR_J0.
- *
- * @param[in] msg_p Message to init.
- *
- * @return zero(0) on success or (-1) in case of nullptr argument.
- */
-int flexarm_sensor_j0_init(struct flexarm_sensor_j0_t *msg_p);
-
-/**
- * Check that given signal is in allowed range.
- *
- * @param[in] value Signal to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j0_crc_is_in_range(uint8_t value);
-
-/**
- * Check that given signal is in allowed range.
- *
- * @param[in] value Signal to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j0_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given signal is in allowed range.
- *
- * @param[in] value Signal to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j0_status_is_in_range(uint8_t value);
-
-/**
- * Check that given signal is in allowed range.
- *
- * @param[in] value Signal to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j0_encoder_is_in_range(int32_t value);
-
-/**
- * Check that given signal is in allowed range.
- *
- * @param[in] value Signal to check.
- *
- * @return true if in range, false otherwise.
- */
-bool flexarm_sensor_j0_accel_is_in_range(int16_t value);
-
-/**
  * Pack message SENSOR_J1.
  *
  * @param[out] dst_p Buffer to pack the message into.
@@ -1740,7 +1658,7 @@ bool flexarm_sensor_j2_encoder_is_in_range(int32_t value);
 bool flexarm_sensor_j2_accel_is_in_range(int16_t value);
 
 /**
- * Pack message SENSOR_AUX_J0.
+ * Pack message SENSOR_J3.
  *
  * @param[out] dst_p Buffer to pack the message into.
  * @param[in] src_p Data to pack.
@@ -1748,13 +1666,13 @@ bool flexarm_sensor_j2_accel_is_in_range(int16_t value);
  *
  * @return Size of packed data, or negative error code.
  */
-int flexarm_sensor_aux_j0_pack(
+int flexarm_sensor_j3_pack(
     uint8_t *dst_p,
-    const struct flexarm_sensor_aux_j0_t *src_p,
+    const struct flexarm_sensor_j3_t *src_p,
     size_t size);
 
 /**
- * Unpack message SENSOR_AUX_J0.
+ * Unpack message SENSOR_J3.
  *
  * @param[out] dst_p Object to unpack the message into.
  * @param[in] src_p Message to unpack.
@@ -1762,19 +1680,19 @@ int flexarm_sensor_aux_j0_pack(
  *
  * @return zero(0) or negative error code.
  */
-int flexarm_sensor_aux_j0_unpack(
-    struct flexarm_sensor_aux_j0_t *dst_p,
+int flexarm_sensor_j3_unpack(
+    struct flexarm_sensor_j3_t *dst_p,
     const uint8_t *src_p,
     size_t size);
 
 /**
- * Init message fields to default values from SENSOR_AUX_J0.
+ * Init message fields to default values from SENSOR_J3.
  *
  * @param[in] msg_p Message to init.
  *
  * @return zero(0) on success or (-1) in case of nullptr argument.
  */
-int flexarm_sensor_aux_j0_init(struct flexarm_sensor_aux_j0_t *msg_p);
+int flexarm_sensor_j3_init(struct flexarm_sensor_j3_t *msg_p);
 
 /**
  * Check that given signal is in allowed range.
@@ -1783,7 +1701,7 @@ int flexarm_sensor_aux_j0_init(struct flexarm_sensor_aux_j0_t *msg_p);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_sensor_aux_j0_crc_is_in_range(uint8_t value);
+bool flexarm_sensor_j3_crc_is_in_range(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1792,7 +1710,7 @@ bool flexarm_sensor_aux_j0_crc_is_in_range(uint8_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_sensor_aux_j0_counter_is_in_range(uint8_t value);
+bool flexarm_sensor_j3_counter_is_in_range(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1801,7 +1719,7 @@ bool flexarm_sensor_aux_j0_counter_is_in_range(uint8_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_sensor_aux_j0_status_is_in_range(uint8_t value);
+bool flexarm_sensor_j3_status_is_in_range(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1810,7 +1728,7 @@ bool flexarm_sensor_aux_j0_status_is_in_range(uint8_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_sensor_aux_j0_tach_is_in_range(int16_t value);
+bool flexarm_sensor_j3_encoder_is_in_range(int32_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1819,7 +1737,7 @@ bool flexarm_sensor_aux_j0_tach_is_in_range(int16_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_sensor_aux_j0_strain_is_in_range(int16_t value);
+bool flexarm_sensor_j3_accel_is_in_range(int16_t value);
 
 /**
  * Pack message SENSOR_AUX_J1.
@@ -1986,7 +1904,7 @@ bool flexarm_sensor_aux_j2_tach_is_in_range(int16_t value);
 bool flexarm_sensor_aux_j2_strain_is_in_range(int16_t value);
 
 /**
- * Pack message SENSOR_MODAL_M0.
+ * Pack message SENSOR_AUX_J3.
  *
  * @param[out] dst_p Buffer to pack the message into.
  * @param[in] src_p Data to pack.
@@ -1994,13 +1912,13 @@ bool flexarm_sensor_aux_j2_strain_is_in_range(int16_t value);
  *
  * @return Size of packed data, or negative error code.
  */
-int flexarm_sensor_modal_m0_pack(
+int flexarm_sensor_aux_j3_pack(
     uint8_t *dst_p,
-    const struct flexarm_sensor_modal_m0_t *src_p,
+    const struct flexarm_sensor_aux_j3_t *src_p,
     size_t size);
 
 /**
- * Unpack message SENSOR_MODAL_M0.
+ * Unpack message SENSOR_AUX_J3.
  *
  * @param[out] dst_p Object to unpack the message into.
  * @param[in] src_p Message to unpack.
@@ -2008,19 +1926,19 @@ int flexarm_sensor_modal_m0_pack(
  *
  * @return zero(0) or negative error code.
  */
-int flexarm_sensor_modal_m0_unpack(
-    struct flexarm_sensor_modal_m0_t *dst_p,
+int flexarm_sensor_aux_j3_unpack(
+    struct flexarm_sensor_aux_j3_t *dst_p,
     const uint8_t *src_p,
     size_t size);
 
 /**
- * Init message fields to default values from SENSOR_MODAL_M0.
+ * Init message fields to default values from SENSOR_AUX_J3.
  *
  * @param[in] msg_p Message to init.
  *
  * @return zero(0) on success or (-1) in case of nullptr argument.
  */
-int flexarm_sensor_modal_m0_init(struct flexarm_sensor_modal_m0_t *msg_p);
+int flexarm_sensor_aux_j3_init(struct flexarm_sensor_aux_j3_t *msg_p);
 
 /**
  * Check that given signal is in allowed range.
@@ -2029,7 +1947,7 @@ int flexarm_sensor_modal_m0_init(struct flexarm_sensor_modal_m0_t *msg_p);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_sensor_modal_m0_crc_is_in_range(uint8_t value);
+bool flexarm_sensor_aux_j3_crc_is_in_range(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2038,7 +1956,7 @@ bool flexarm_sensor_modal_m0_crc_is_in_range(uint8_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_sensor_modal_m0_counter_is_in_range(uint8_t value);
+bool flexarm_sensor_aux_j3_counter_is_in_range(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2047,7 +1965,7 @@ bool flexarm_sensor_modal_m0_counter_is_in_range(uint8_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_sensor_modal_m0_status_is_in_range(uint8_t value);
+bool flexarm_sensor_aux_j3_status_is_in_range(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2056,7 +1974,7 @@ bool flexarm_sensor_modal_m0_status_is_in_range(uint8_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_sensor_modal_m0_delta_is_in_range(int32_t value);
+bool flexarm_sensor_aux_j3_tach_is_in_range(int16_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2065,7 +1983,7 @@ bool flexarm_sensor_modal_m0_delta_is_in_range(int32_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_sensor_modal_m0_delta_dot_is_in_range(int32_t value);
+bool flexarm_sensor_aux_j3_strain_is_in_range(int16_t value);
 
 /**
  * Pack message SENSOR_MODAL_M1.
@@ -2314,6 +2232,88 @@ bool flexarm_sensor_modal_m3_delta_is_in_range(int32_t value);
 bool flexarm_sensor_modal_m3_delta_dot_is_in_range(int32_t value);
 
 /**
+ * Pack message SENSOR_MODAL_M4.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int flexarm_sensor_modal_m4_pack(
+    uint8_t *dst_p,
+    const struct flexarm_sensor_modal_m4_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message SENSOR_MODAL_M4.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int flexarm_sensor_modal_m4_unpack(
+    struct flexarm_sensor_modal_m4_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from SENSOR_MODAL_M4.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int flexarm_sensor_modal_m4_init(struct flexarm_sensor_modal_m4_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m4_crc_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m4_counter_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m4_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m4_delta_is_in_range(int32_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_sensor_modal_m4_delta_dot_is_in_range(int32_t value);
+
+/**
  * Pack message SENSOR_TRACKER.
  *
  * @param[out] dst_p Buffer to pack the message into.
@@ -2475,15 +2475,6 @@ bool flexarm_command_flags_is_in_range(uint8_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_command_dac0_is_in_range(int16_t value);
-
-/**
- * Check that given signal is in allowed range.
- *
- * @param[in] value Signal to check.
- *
- * @return true if in range, false otherwise.
- */
 bool flexarm_command_dac1_is_in_range(int16_t value);
 
 /**
@@ -2494,6 +2485,15 @@ bool flexarm_command_dac1_is_in_range(int16_t value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_command_dac2_is_in_range(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_command_dac3_is_in_range(int16_t value);
 
 /**
  * Pack message STOP_REQ.
@@ -3251,15 +3251,6 @@ bool flexarm_heartbeat_faults_is_in_range(uint16_t value);
  *
  * @return true if in range, false otherwise.
  */
-bool flexarm_heartbeat_mode_j0_is_in_range(uint8_t value);
-
-/**
- * Check that given signal is in allowed range.
- *
- * @param[in] value Signal to check.
- *
- * @return true if in range, false otherwise.
- */
 bool flexarm_heartbeat_mode_j1_is_in_range(uint8_t value);
 
 /**
@@ -3270,6 +3261,15 @@ bool flexarm_heartbeat_mode_j1_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool flexarm_heartbeat_mode_j2_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool flexarm_heartbeat_mode_j3_is_in_range(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.

@@ -12,7 +12,7 @@ from sim_plant.devices import G0
 
 ANGLE_LSB = 2.0 ** -27
 ACC_LSB = 2.0 ** -24
-ENC_JUMP_BITS = sum(protocol.FAULTS[f"enc_jump_j{j}"] for j in range(3))   # SUP_F_ENC_JUMP_ALL
+ENC_JUMP_BITS = sum(protocol.FAULTS[f"enc_jump_j{j}"] for j in (1, 2, 3))   # SUP_F_ENC_JUMP_ALL
 
 
 def protocol_bit(name):
@@ -81,7 +81,7 @@ def test_encoder_wraps_like_the_counter(node):
 
 def test_encoder_jump_is_refused(node):
     """One count beyond sup.enc_step_max in one tick: refused, the last count held; the
-    same jump across the wrap too; miss_limit of them latch enc_jump_j0."""
+    same jump across the wrap too; miss_limit of them latch enc_jump_j1."""
     step = params.lookup("sup.enc_step_max").raw_default
     assert node.clear() == 0
     node.step(0, [2**31 - 3, 0], [0, 0])
@@ -89,7 +89,7 @@ def test_encoder_jump_is_refused(node):
     for k in range(1, 4):
         node.step(k, [_wrap32(2**31 - 3 + step + 1), 0], [0, 0])
         assert node.signal(protocol.sig_id("angle", 0)) == held
-    assert node.faults == protocol_bit("enc_jump_j0")
+    assert node.faults == protocol_bit("enc_jump_j1")
     assert node.clear() == 0
     node.step(4, [0, 0], [0, 0])
     assert node.faults == 0
@@ -114,7 +114,7 @@ def test_accel_adc_to_si_matches_double(node):
         node.step(0, [0, 0], [adc, 5])
         assert node.signal(protocol.sig_id("tip_acc", 0)) * ACC_LSB == pytest.approx(12345 * k, abs=1e-12)
         assert node.signal(protocol.sig_id("tip_acc", 1)) * ACC_LSB == pytest.approx(5 * k, abs=1e-12)
-    assert node.faults == protocol_bit("accel_j0")   # three in a row latched
+    assert node.faults == protocol_bit("accel_j1")   # three in a row latched
     assert node.clear() == 0
 
 

@@ -131,7 +131,7 @@ def test_fault_latch_and_clear_over_the_bus():
         r.wait_ticks(5)
         st = c.status(fresh=True)
         assert st["state"] == "fault"
-        assert st["faults"] == ["sensor_j0", "sensor_j1"]
+        assert st["faults"] == ["sensor_j1", "sensor_j2"]
         with pytest.raises(NodeError) as e:
             c.move(0, 0.1)
         assert e.value.status_name == "busy"

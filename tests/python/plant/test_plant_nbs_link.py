@@ -565,7 +565,7 @@ def test_plant_node_sends_the_tracker_frame_every_tenth_sync():
                     v = codec.decode("SENSOR_TRACKER", m.data)
                     assert (v["X"], v["Y"], v["Z"]) == p.sample().tracker
                     seen.append(k)
-            fid, data = codec.encode("COMMAND", {"Dac0": 0, "Dac1": 0, "Flags": 0}, counter=k)
+            fid, data = codec.encode("COMMAND", {"Dac1": 0, "Dac2": 0, "Flags": 0}, counter=k)
             host.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
             node.handle(pbus.recv(timeout=1))
         assert seen == [0, 10, 20]

@@ -36,7 +36,7 @@ def sync(host, node, k):
 
 
 def command(host, node, k, dacs, counter=None, mutate=None, flags=0):
-    fid, data = protocol.encode("COMMAND", {"Dac0": dacs[0], "Dac1": dacs[1], "Flags": flags},
+    fid, data = protocol.encode("COMMAND", {"Dac1": dacs[0], "Dac2": dacs[1], "Flags": flags},
                                 counter=k if counter is None else counter)
     if mutate:
         data = mutate(bytearray(data))
@@ -61,7 +61,7 @@ def test_answers_each_sync_with_samples_at_that_instant(rig):
             m = frames[0x181 + j]
             assert rx[j].check(m.arbitration_id, bytes(m.data), 8) == e2e.E2EClass.OK
             assert e2e.counter_of(m.data) == k % 15
-            v = protocol.decode(f"SENSOR_J{j}", m.data)
+            v = protocol.decode(f"SENSOR_J{j + 1}", m.data)
             assert v["Encoder"] == plant.sample().encoder[j]
             assert v["Accel"] == plant.sample().accel[j]
         assert plant.tick == k  # SYNC(k) answered at t_k
@@ -85,7 +85,7 @@ def test_bad_commands_not_applied(rig, kind):
         command(host, node, 1, [9000, 9000], mutate=lambda d: d[:7])
     elif kind == "range":
         def minus_32768(d):
-            d[2], d[3] = 0x00, 0x80  # Dac0 = -32768, outside the DBC's -32767..32767
+            d[2], d[3] = 0x00, 0x80  # Dac1 = -32768, outside the DBC's -32767..32767
             return bytearray(e2e.protect(0x201, d, 1))
         command(host, node, 1, [9000, 9000], mutate=minus_32768)
     elif kind == "twice":
@@ -110,10 +110,10 @@ def test_trace_csv(rig, tmp_path):
     node.write_trace(path)
     rows = list(csv.DictReader(open(path)))
     assert len(rows) == 5
-    assert [int(r["dac_j0 [count]"]) for r in rows[:4]] == [0, 100, 200, 300]
+    assert [int(r["dac_j1 [count]"]) for r in rows[:4]] == [0, 100, 200, 300]
     assert float(rows[4]["theta1 [rad]"]) > 0
     assert [int(r["sync_counter [1]"]) for r in rows] == [0, 1, 2, 3, 4]
-    assert all(int(r["encoder_j1 [count]"]) == plant.sample().encoder[1] for r in rows[:1])
+    assert all(int(r["encoder_j2 [count]"]) == plant.sample().encoder[1] for r in rows[:1])
     assert all(h.endswith("]") and " [" in h for h in rows[0])   # every column named with its unit
 
 
@@ -132,11 +132,11 @@ def test_drop_logs_keeps_memory_flat_and_the_trace_aligned(rig, tmp_path):
     node.write_trace(tail)
     rows = list(csv.DictReader(open(tail)))
     assert [int(r["tick [tick]"]) for r in rows] == list(range(49, 60))
-    assert int(rows[0]["dac_j0 [count]"]) == 490      # the code held over [t_49, t_50)
+    assert int(rows[0]["dac_j1 [count]"]) == 490      # the code held over [t_49, t_50)
     assert [int(r["sync_counter [1]"]) for r in rows] == [k % e2e.COUNTER_MOD for k in range(49, 60)]
     before = list(csv.DictReader(open(full)))[-1]     # tick 49 as written before the drop
-    assert {c: before[c] for c in before if c != "dac_j0 [count]"} == \
-        {c: rows[0][c] for c in rows[0] if c != "dac_j0 [count]"}
+    assert {c: before[c] for c in before if c != "dac_j1 [count]"} == \
+        {c: rows[0][c] for c in rows[0] if c != "dac_j1 [count]"}
 
 
 def test_realtime_backlog_advances_every_sync_answers_newest():

@@ -104,7 +104,7 @@ def test_two_link_bus_load_under_half():
     db = cantools.database.load_file(str(ROOT / "protocol" / "flexarm.dbc"))
     load, rows = busload.bus_load(db, joints=2)
     names = {r["name"] for r in rows}
-    assert names == {"SYNC", "SENSOR_J0", "SENSOR_J1", "COMMAND", "HEARTBEAT", "CAN_STATUS"}
+    assert names == {"SYNC", "SENSOR_J1", "SENSOR_J2", "COMMAND", "HEARTBEAT", "CAN_STATUS"}
     expected = (75 + 2 * 135 + 135) * 1000 + 135 * 10 + 135 * 1
     assert load == pytest.approx(expected / 1e6)
     assert load < 0.5
@@ -114,12 +114,12 @@ def test_two_link_bus_load_under_half():
 
 
 def test_one_link_closed_loop_inversion_bus_load():
-    """inversion_cl: one joint and the modal state of its two modes (SENSOR_MODAL_M0, M1)."""
+    """inversion_cl: one joint and the modal state of its two modes (SENSOR_MODAL_M1, M1)."""
     db = cantools.database.load_file(str(ROOT / "protocol" / "flexarm.dbc"))
     base, _ = busload.bus_load(db, joints=1)
     load, rows = busload.bus_load(db, joints=1, modal=2)
     assert {r["name"] for r in rows} - {r["name"] for r in busload.bus_load(db, joints=1)[1]} == \
-        {"SENSOR_MODAL_M0", "SENSOR_MODAL_M1"}
+        {"SENSOR_MODAL_M1", "SENSOR_MODAL_M2"}
     # 61.6 %: the 50 % budget (DESIGN.md) is the two-link arm's; this bench carries one joint
     assert load == pytest.approx(base + 2 * 135 * 1000 / 1e6) and load < 0.65
 

@@ -35,7 +35,7 @@ def test_edge_conversions_equal_the_node(plant, ctrl, move, sets):
         # random full-range counts tick after tick are encoder jumps to the node's
         # plausibility check: re-reference every tick (CLEAR of the jump bits), so every
         # value is converted; ADC codes below the rail (at the rail a reading is refused)
-        assert node.clear(sum(protocol.FAULTS[f"enc_jump_j{j}"] for j in range(3))) == 0
+        assert node.clear(sum(protocol.FAULTS[f"enc_jump_j{j}"] for j in (1, 2, 3))) == 0
         enc = [int(v) for v in rng.integers(-2**31, 2**31 - 1, 3)]
         acc = [int(v) for v in rng.integers(-rail + 1, rail, 3)]
         node.step(k, enc, acc)

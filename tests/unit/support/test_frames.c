@@ -17,30 +17,30 @@ static hal_can_frame_t tf_frame(uint16_t id, const uint8_t *d, uint8_t len)
 
 hal_can_frame_t tf_sensor(unsigned joint, uint32_t counter, int32_t enc, int16_t acc, uint8_t status)
 {
-    struct flexarm_sensor_j0_t m = {0, 0, status, enc, acc};
+    struct flexarm_sensor_j1_t m = {0, 0, status, enc, acc};
     uint8_t d[8];
-    (void)flexarm_sensor_j0_pack(d, &m, sizeof d);
-    uint16_t id = (uint16_t)(FLEXARM_SENSOR_J0_FRAME_ID + joint);
+    (void)flexarm_sensor_j1_pack(d, &m, sizeof d);
+    uint16_t id = (uint16_t)(FLEXARM_SENSOR_J1_FRAME_ID + joint);
     e2e_protect(id, d, 8, counter);
     return tf_frame(id, d, 8);
 }
 
 hal_can_frame_t tf_aux(unsigned joint, uint32_t counter, int16_t tach, int16_t strain)
 {
-    struct flexarm_sensor_aux_j0_t m = {0, 0, 0, tach, strain};
+    struct flexarm_sensor_aux_j1_t m = {0, 0, 0, tach, strain};
     uint8_t d[6];
-    (void)flexarm_sensor_aux_j0_pack(d, &m, sizeof d);
-    uint16_t id = (uint16_t)(FLEXARM_SENSOR_AUX_J0_FRAME_ID + joint);
+    (void)flexarm_sensor_aux_j1_pack(d, &m, sizeof d);
+    uint16_t id = (uint16_t)(FLEXARM_SENSOR_AUX_J1_FRAME_ID + joint);
     e2e_protect(id, d, 6, counter);
     return tf_frame(id, d, 6);
 }
 
 hal_can_frame_t tf_modal(unsigned mode, uint32_t counter, int32_t delta, int32_t rate, uint8_t status)
 {
-    struct flexarm_sensor_modal_m0_t m = {0, 0, status, delta, rate};
+    struct flexarm_sensor_modal_m1_t m = {0, 0, status, delta, rate};
     uint8_t d[8];
-    (void)flexarm_sensor_modal_m0_pack(d, &m, sizeof d);
-    uint16_t id = (uint16_t)(FLEXARM_SENSOR_MODAL_M0_FRAME_ID + mode);
+    (void)flexarm_sensor_modal_m1_pack(d, &m, sizeof d);
+    uint16_t id = (uint16_t)(FLEXARM_SENSOR_MODAL_M1_FRAME_ID + mode);
     e2e_protect(id, d, 8, counter);
     return tf_frame(id, d, 8);
 }
@@ -132,9 +132,9 @@ int tf_last_command(tf_command_t *c)
     }
     c->counter = m.counter;
     c->flags = m.flags;
-    c->dac[0] = m.dac0;
-    c->dac[1] = m.dac1;
-    c->dac[2] = m.dac2;
+    c->dac[0] = m.dac1;
+    c->dac[1] = m.dac2;
+    c->dac[2] = m.dac3;
     c->crc_ok = e2e_crc(f->id, f->data, f->len) == f->data[0];
     return 1;
 }
