@@ -140,15 +140,65 @@ def test_monitor_runs_within_bus_budget(session):
     assert set(r["last"]["values"]) >= {"angle.j1", "tip_acc.j2", "command.j1", "reference.j2"}
 
 
-def test_identify_then_shaper_apply_and_verify(session, tmp_path):
-    s, c = session, session.client
-    s.execute(f"identify --joint 1 --png {tmp_path / 'id.png'}")
+@pytest.fixture(scope="module")
+def identified(tmp_path_factory):
+    """One identification shared by the identify tests (a ring-down costs seconds of
+    firmware ticks): the console's `identify --joint 1` (what `flexarm identify` runs)
+    on a rig whose elbow stands at 90 deg. Yields the rig, the session, the result as the
+    console returns it and where its spectrum PNG went."""
+    r = SilRig("two_link", {"seed": 4, "elbow_deg": 90.0})
+    c = r.client()
+    c.discover()
+    lines = []
+    s = Session(c, out=lines.append, bus_factory=r._bus)
+    png = tmp_path_factory.mktemp("identify") / "id.png"
+    s.execute(f"identify --joint 1 --png {png}")
+    yield {"rig": r, "session": s, "client": c, "result": s.results[-1], "png": png}
+    c.close()
+    r.close()
+
+
+def test_identify_finds_the_plant_modes_at_its_pose(identified):
+    """identify_node through the node: the pose of the ring-down (elbow near 90 deg) and
+    the modes of the plant linearised there."""
+    r = identified["result"]
+    elbow = 180.0 - r["pose_deg"][1]
+    assert 80 < elbow < 100
+    f, z = identified["rig"].plant.modes(joints="servo", elbow_deg=elbow)
+    assert len(r["modes"]) == 2
+    for m, ft, zt in zip(r["modes"], f, z):
+        assert abs(m["frequency_hz"] / ft - 1) < 0.01 and abs(m["damping_ratio"] / zt - 1) < 0.15
+
+
+def test_identify_json_matches_plant_cli_modes(identified):
+    """The result as `flexarm identify --json` prints it (cli.oneshot: the console result,
+    made JSON-able) against `flexarm-plant modes` at the pose of the ring-down."""
+    from flexarm.cli.console import _jsonable
+    out = json.loads(json.dumps(_jsonable(identified["result"])))
+    modes = out["modes"]
+    elbow = 180.0 - out["pose_deg"][1]
+    ref = subprocess.run([sys.executable, "-m", "sim_plant.cli", "modes", "--model", "two_link",
+                          "--config", f"elbow_deg={elbow}", "--config", "joints=servo", "--json"],
+                         capture_output=True, text=True)
+    truth = json.loads(ref.stdout)
+    assert out["excitation"]["duration_s"] <= 5.0
+    assert len(modes) == 2
+    for m, f, z in zip(modes, truth["frequencies_hz"], truth["damping_ratios"]):
+        assert abs(m["frequency_hz"] / f - 1) < 0.01
+        assert abs(m["damping_ratio"] / z - 1) < 0.15
+        assert m["frequency_hz_std"] > 0 and m["damping_ratio_std"] > 0
+
+
+def test_identify_then_shaper_apply_and_verify(identified, tmp_path):
+    """After the shared identification (last of its users: it writes the shaper)."""
+    s, c = identified["session"], identified["client"]
     modes = s.results[-1]["modes"]
-    true_f, true_z = session_plant_modes(s)
+    # the rig's plant, linearised where the ring-down happened (joint 1 displaced only)
+    true_f, true_z = identified["rig"].plant.modes(joints="servo")
     assert len(modes) == 2
     for m, f, z in zip(modes, true_f, true_z):
         assert abs(m["frequency_hz"] / f - 1) < 0.01 and abs(m["damping_ratio"] / z - 1) < 0.15
-    assert (tmp_path / "id.png").read_bytes()[:4] == b"\x89PNG"
+    assert identified["png"].read_bytes()[:4] == b"\x89PNG"
     assert c.get("ctl.kp.j1") == 20 and c.get("ctl.mode.j1") == DEFAULT_MODE      # restored
     s.execute(f"shaper apply; shaper design --png {tmp_path / 'v.png'}")
     assert abs(c.get("shaper.f1_hz") - modes[0]["frequency_hz"]) < 1e-3
@@ -159,19 +209,6 @@ def test_identify_then_shaper_apply_and_verify(session, tmp_path):
     assert len(r["measured"]) == 2 and all(np.isfinite(m) for _, m in r["measured"])
     assert (tmp_path / "verify.png").read_bytes()[:4] == b"\x89PNG"
     assert c.get("ctl.mode.j1") == DEFAULT_MODE
-
-
-def session_plant_modes(s):
-    # the rig's plant, linearised where the ring-down happened (joint 0 displaced only)
-    rig_plant = s._rig_plant
-    return rig_plant.modes(joints="servo")
-
-
-@pytest.fixture(autouse=True)
-def _attach_plant(request):
-    if "session" in request.fixturenames:
-        s = request.getfixturevalue("session")
-        s._rig_plant = request.getfixturevalue("rig").plant
 
 
 def cli(*args, timeout=120):
@@ -193,24 +230,13 @@ def test_cli_scripted_console_and_file(tmp_path):
     assert "ctl.kp.j1 = 20" in p.stdout and "ctl.kp.j2" not in p.stdout
 
 
-def test_cli_identify_json_matches_plant_modes():
-    p = cli("identify", "--sil", "two_link", "--plant", "elbow_deg=135", "--joint", "1", "--json",
+def test_cli_identify_refuses_a_joint_not_served():
+    """`flexarm identify` is wired to the console command (the identification itself is
+    the shared one above): a joint the node does not serve is one line, status 2."""
+    p = cli("identify", "--sil", "two_link", "--plant", "elbow_deg=135", "--joint", "3", "--json",
             "--png", "/dev/null")
-    assert p.returncode == 0, p.stderr
-    out = json.loads(p.stdout)
-    modes = out["modes"]
-    # the modes of the pose the arm rang down in (the node's start-up hold may have moved it)
-    elbow = 180.0 - out["pose_deg"][1]
-    ref = subprocess.run([sys.executable, "-m", "sim_plant.cli", "modes", "--model", "two_link",
-                          "--config", f"elbow_deg={elbow}", "--config", "joints=servo", "--json"],
-                         capture_output=True, text=True)
-    truth = json.loads(ref.stdout)
-    assert out["excitation"]["duration_s"] <= 5.0
-    assert len(modes) == 2
-    for m, f, z in zip(modes, truth["frequencies_hz"], truth["damping_ratios"]):
-        assert abs(m["frequency_hz"] / f - 1) < 0.01
-        assert abs(m["damping_ratio"] / z - 1) < 0.15
-        assert m["frequency_hz_std"] > 0 and m["damping_ratio_std"] > 0
+    assert p.returncode == 2 and p.stderr.count("\n") == 1
+    assert "joint 3 not served (1..2)" in p.stderr
 
 
 def test_cli_param_and_node_absent():
@@ -236,25 +262,6 @@ def test_cli_move_and_capture(tmp_path):
     p = cli("move", "3", "-", "--time", "0.4", "--wait", "--sil", "two_link", "--json")
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["results"][0]["targets_rad"] == {"0": math.radians(3)}
-
-
-def test_identify_through_the_node_at_elbow_90(rig):
-    from flexarm.tuning import live as tuning
-    c = rig.client()
-    try:
-        c.discover()
-        c.mode(1, "pd")
-        c.move(1, math.radians(90), 2.0)
-        c.wait_idle(60)
-        r = tuning.identify_node(c, 0)
-    finally:
-        c.close()
-    elbow = 180.0 - math.degrees(r["pose_rad"][1])
-    assert 80 < elbow < 100
-    f, z = rig.plant.modes(joints="servo", elbow_deg=elbow)
-    assert len(r["modes"]) == 2
-    for m, ft, zt in zip(r["modes"], f, z):
-        assert abs(m["frequency_hz"] / ft - 1) < 0.01 and abs(m["damping_ratio"] / zt - 1) < 0.15
 
 
 def test_node_stops_answering_mid_session_is_one_line_and_changes_nothing(rig):
