@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 
 from flexarm_protocol import params as prm
+from flexarm_protocol.cli import UsageError, number
 from flexarm.tuning import live as tuning
 from flexarm.errors import NodeAbsent, NodeError, NodeTimeout
 from flexarm.console.session import COMMANDS, ConsoleError, command
@@ -356,19 +357,19 @@ def _move_setup(p):
 
 
 def parse_targets(tokens, rad, n):
+    """The move command's targets: one per joint from joint 1, deg (rad with `rad`), '-' or
+    '_' keeps a joint (None); numbers as every tool reads them (flexarm_protocol.cli.number)."""
     if len(tokens) > n:
         raise ConsoleError(f"move: {len(tokens)} targets for {n} joints")
     out = []
-    for t in tokens:
+    for j, t in enumerate(tokens):
         if t in ("-", "_"):
             out.append(None)
             continue
         try:
-            v = float(t)
-        except ValueError:
-            raise ConsoleError(f"move: bad target {t!r}") from None
-        if not math.isfinite(v):
-            raise ConsoleError(f"move: bad target {t!r}")
+            v = number(t, f"target of joint {joint_label(j)}")
+        except UsageError as exc:
+            raise ConsoleError(f"move: {exc}") from None
         out.append(v if rad else math.radians(v))
     return out
 

@@ -1,5 +1,7 @@
 """Console command layer without a node: script splitting, registry, completion,
 argument validation (nothing is sent when the input is bad)."""
+import math
+
 import pytest
 from prompt_toolkit.document import Document
 
@@ -53,7 +55,9 @@ def run_bad(line):
     ("set ctl.mode.j1 turbo", "not one of"),
     ("mode 1 turbo", "not one of"),
     ("move 45 --time -1", "--time"),
-    ("move 45 abc", "bad target"),
+    ("move 45 abc", "move: target of joint 2 must be a number, got 'abc'"),
+    ("move nan", "move: target of joint 1 must be finite, got 'nan'"),
+    ("move - inf --rad", "move: target of joint 2 must be finite, got 'inf'"),
     ("move 1 2 3 4", "targets for"),
     ("move 45 --record-s 0", "--record-s"),
     ("move 45 --record-s 5000", "--record-s"),
@@ -72,6 +76,12 @@ def test_bad_input_is_one_line_and_sends_nothing(line, needle):
     msg = run_bad(line)
     if needle != "error":
         assert needle in msg
+
+
+def test_move_targets_parse_as_numbers_per_joint():
+    from flexarm.console.commands import parse_targets
+    assert parse_targets(["45", "-", "-1.5e1"], False, 3) == [math.radians(45), None, math.radians(-15)]
+    assert parse_targets(["_", " 0.25"], True, 2) == [None, 0.25]
 
 
 def test_script_stops_at_first_error():
