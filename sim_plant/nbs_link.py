@@ -121,7 +121,8 @@ from flexarm_protocol.generated import TICK_S
 from . import devices
 from .fem_beam import FemBeam
 from .nbs_cases import CASES
-from .plant import ConfigError, Param, Plant, SensorReadings, in_range, non_negative, positive
+from .plant import (ACCELEROMETER, ENCODER_BITS, SENSOR_NOISE, ConfigError, Param, Plant, SensorReadings,
+                    encoder_cpr, in_range, non_negative, positive, strain_full_scale, tachometer_gain)
 
 G_PAPER = 9.81          # m/s^2: the paper's g; payload_n is a weight at this g
 _FIG7 = CASES["fig7"]["plant"]
@@ -182,27 +183,19 @@ PARAMS = (
     Param("velocity_per_volt", 0.2, "rad/s/V", "float",
           "rate command per DAC volt (+-10 V = +-2 rad/s)", positive),
     # sensors
-    Param("encoder_cpr", 1 << 20, "counts/rev", "int", "both joint encoders",
-          lambda v: None if v > 0 else "must be > 0"),
-    Param("encoder_bits", 32, "bit", "int", "hardware counter width (16, 24 or 32)",
-          lambda v: None if v in (16, 24, 32) else "must be 16, 24 or 32"),
+    encoder_cpr(1 << 20, "both joint encoders"),
+    ENCODER_BITS,
     Param("accelerometers", True, "1", "bool", "tip accelerometers fitted (else accel counts 0)"),
-    Param("accel_range_g", 5.0, "g", "float", "accelerometer range (output saturates)", positive),
-    Param("accel_sensitivity", 1.0, "V/g", "float", "accelerometer sensitivity", positive),
-    Param("accel_noise_density", 50e-6, "g/sqrt(Hz)", "float", "accelerometer noise density",
-          non_negative),
-    Param("accel_highpass_hz", 0.0, "Hz", "float",
-          "piezo accelerometer low-frequency corner (0 = DC response)", non_negative),
+    *ACCELEROMETER,
     Param("tracker_noise_m", 1e-4, "m", "float", "tracker white noise rms per axis", non_negative),
     Param("tracker_period_ticks", 10, "tick", "int",
           "ticks between tracker measurements (10 = 100 Hz, the 50 % bus budget)",
           in_range(1, 10000)),
     Param("tracker_latency_ticks", 1, "tick", "int",
           "age of a tracker measurement when its frame answers SYNC", in_range(0, 1000)),
-    Param("noise", True, "1", "bool", "sensor noise on/off"),
-    Param("seed", 1, "1", "int", "noise seed (PCG64)", non_negative),
-    Param("tacho_v_per_rad_s", 1.0, "V/(rad/s)", "float", "tachometer gain (+-10 V ADC)", positive),
-    Param("strain_full_scale", 5000.0, "N m", "float", "root strain gauge full scale", positive),
+    *SENSOR_NOISE,
+    tachometer_gain(1.0),
+    strain_full_scale(5000.0),
 )
 
 

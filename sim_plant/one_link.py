@@ -61,7 +61,8 @@ import numpy as np
 from flexarm_protocol.generated import TICK_S
 
 from . import beam, devices, modal
-from .plant import ConfigError, Param, Plant, in_range, non_negative, positive
+from .plant import (ACCELEROMETER, ENCODER_BITS, SENSOR_NOISE, ConfigError, Param, Plant, encoder_cpr,
+                    in_range, non_negative, positive, strain_full_scale, tachometer_gain)
 
 FT = 0.3048
 LBF = 4.4482216152605
@@ -186,21 +187,12 @@ PARAMS = (
           positive),
     Param("no_load_speed", 30.0, "rad/s", "float", "motor no-load speed at full supply (back-EMF)",
           positive),
-    Param("encoder_cpr", 7200, "counts/rev", "int", "encoder counts per rev after x4 (1800 lines)",
-          lambda v: None if v > 0 else "must be > 0"),
-    Param("encoder_bits", 32, "bit", "int", "hardware counter width (16, 24 or 32)",
-          lambda v: None if v in (16, 24, 32) else "must be 16, 24 or 32"),
-    Param("accel_range_g", 5.0, "g", "float", "accelerometer range (output saturates)", positive),
-    Param("accel_sensitivity", 1.0, "V/g", "float", "accelerometer sensitivity", positive),
-    Param("accel_noise_density", 50e-6, "g/sqrt(Hz)", "float", "accelerometer noise density",
-          non_negative),
-    Param("accel_highpass_hz", 0.0, "Hz", "float",
-          "piezo accelerometer low-frequency corner (0 = DC response)", non_negative),
-    Param("noise", True, "1", "bool", "sensor noise on/off"),
-    Param("seed", 1, "1", "int", "noise seed (PCG64)", non_negative),
-    Param("tacho_v_per_rad_s", 0.5, "V/(rad/s)", "float", "tachometer gain (+-10 V ADC)", positive),
-    Param("strain_full_scale", 20.0, "N m", "float", "root strain gauge full scale (bending moment)",
-          positive),
+    encoder_cpr(7200, "encoder counts per rev after x4 (1800 lines)"),
+    ENCODER_BITS,
+    *ACCELEROMETER,
+    *SENSOR_NOISE,
+    tachometer_gain(0.5),
+    strain_full_scale(20.0, "root strain gauge full scale (bending moment)"),
     Param("modal_sensor", False, "1", "bool",
           "the bench measures the link's modal state: the plant node sends SENSOR_MODAL_M<i> "
           "(devices.ModalSensor; section 5 assumes it measured)"),

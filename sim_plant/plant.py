@@ -113,6 +113,39 @@ def in_range(lo, hi):
     return check
 
 
+# --- sensor configuration keys every model declares alike (sim_plant.devices) ---------
+def encoder_cpr(default, doc, key="encoder_cpr", check=positive):
+    """An encoder's counts per revolution after x4 decoding (devices.Encoder)."""
+    return Param(key, default, "counts/rev", "int", doc, check)
+
+
+ENCODER_BITS = Param("encoder_bits", 32, "bit", "int", "hardware counter width (16, 24 or 32)",
+                     lambda v: None if v in (16, 24, 32) else "must be 16, 24 or 32")
+ACCELEROMETER = (   # devices.Accelerometer
+    Param("accel_range_g", 5.0, "g", "float", "accelerometer range (output saturates)", positive),
+    Param("accel_sensitivity", 1.0, "V/g", "float", "accelerometer sensitivity", positive),
+    Param("accel_noise_density", 50e-6, "g/sqrt(Hz)", "float", "accelerometer noise density",
+          non_negative),
+    Param("accel_highpass_hz", 0.0, "Hz", "float",
+          "piezo accelerometer low-frequency corner (0 = DC response)", non_negative),
+)
+SENSOR_NOISE = (
+    Param("noise", True, "1", "bool", "sensor noise on/off"),
+    Param("seed", 1, "1", "int", "noise seed (PCG64)", non_negative),
+)
+
+
+def tachometer_gain(default):
+    """devices.Tachometer: volts per rad/s into the +-10 V ADC."""
+    return Param("tacho_v_per_rad_s", default, "V/(rad/s)", "float", "tachometer gain (+-10 V ADC)",
+                 positive)
+
+
+def strain_full_scale(default, doc="root strain gauge full scale"):
+    """devices.StrainGauge: the bending moment at the ADC's full scale."""
+    return Param("strain_full_scale", default, "N m", "float", doc, positive)
+
+
 class SensorReadings:
     """Raw device values at one tick instant (what the sensor frames carry).
 

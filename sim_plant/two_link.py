@@ -92,7 +92,8 @@ import numpy as np
 from flexarm_protocol.generated import TICK_S
 
 from . import beam, devices, modal
-from .plant import ConfigError, Param, Plant, in_range, non_negative, positive
+from .plant import (ACCELEROMETER, ENCODER_BITS, SENSOR_NOISE, ConfigError, Param, Plant, encoder_cpr,
+                    in_range, non_negative, positive, strain_full_scale, tachometer_gain)
 
 RHO_AL = 2700.0      # kg/m^3, aluminium
 E_AL = 69.0e9        # Pa, aluminium 6061
@@ -248,24 +249,14 @@ PARAMS = (
     Param("no_load_speed_2", 250.0 * 2 * math.pi / 60, "rad/s", "float",
           "elbow gearmotor no-load speed (250 rpm)", positive),
     # sensors
-    Param("encoder_cpr_1", 7200, "counts/rev", "int", "shoulder encoder (1800 lines x4)",
-          lambda v: None if v > 0 else "must be > 0"),
-    Param("encoder_cpr_2", 2000, "counts/rev", "int", "elbow encoder (500 pulses/rev x4)",
-          lambda v: None if v > 0 else "must be > 0"),
-    Param("encoder_cpr", 0, "counts/rev", "int", "if > 0: both encoders (e.g. 1048576)",
-          lambda v: None if v >= 0 else "must be >= 0"),
-    Param("encoder_bits", 32, "bit", "int", "hardware counter width (16, 24 or 32)",
-          lambda v: None if v in (16, 24, 32) else "must be 16, 24 or 32"),
-    Param("accel_range_g", 5.0, "g", "float", "accelerometer range (output saturates)", positive),
-    Param("accel_sensitivity", 1.0, "V/g", "float", "accelerometer sensitivity", positive),
-    Param("accel_noise_density", 50e-6, "g/sqrt(Hz)", "float", "accelerometer noise density",
-          non_negative),
-    Param("accel_highpass_hz", 0.0, "Hz", "float",
-          "piezo accelerometer low-frequency corner (0 = DC response)", non_negative),
-    Param("noise", True, "1", "bool", "sensor noise on/off"),
-    Param("seed", 1, "1", "int", "noise seed (PCG64)", non_negative),
-    Param("tacho_v_per_rad_s", 1.0, "V/(rad/s)", "float", "tachometer gain (+-10 V ADC)", positive),
-    Param("strain_full_scale", 5.0, "N m", "float", "root strain gauge full scale", positive),
+    encoder_cpr(7200, "shoulder encoder (1800 lines x4)", "encoder_cpr_1"),
+    encoder_cpr(2000, "elbow encoder (500 pulses/rev x4)", "encoder_cpr_2"),
+    encoder_cpr(0, "if > 0: both encoders (e.g. 1048576)", check=non_negative),
+    ENCODER_BITS,
+    *ACCELEROMETER,
+    *SENSOR_NOISE,
+    tachometer_gain(1.0),
+    strain_full_scale(5.0),
 )
 
 
