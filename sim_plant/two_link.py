@@ -321,7 +321,7 @@ class TwoLinkArm(Plant):
     name = "two_link"
     joint_count = 2
     PARAMS = PARAMS
-    _force_numpy = False  # tests set it to compare the generic path with the scalar one
+    _generic_only = False  # tests set it to run one mode per link on the generic path too
 
     def _build(self):
         c = self.config
@@ -364,7 +364,6 @@ class TwoLinkArm(Plant):
         idx1 = np.concatenate(([0], self.i_d1))
         m_const[np.ix_(idx1, idx1)] += mb1
         self.m_const = m_const
-        self.mb2_0 = link2.body_matrix()
         self.k_full = np.zeros((nd, nd))
         self.k_full[np.ix_(self.i_d1, self.i_d1)] = link1.K
         self.k_full[np.ix_(self.i_d2, self.i_d2)] = link2.K
@@ -414,14 +413,14 @@ class TwoLinkArm(Plant):
         cols += [f"delta1_{i+1}_dot" for i in range(n)] + [f"delta2_{i+1}_dot" for i in range(n)]
         cols += ["tau1", "tau2", "elbow_x", "elbow_y", "tip_x", "tip_y", "energy"]
         self.TRACE_COLUMNS = tuple(cols)
-        self._setup_fast()
-        if self._force_numpy:
-            self._scalar = None
-        elif n == 1:
-            self._scalar = _ScalarDynamics(self)
+        self._setup_tables()
+        # one right-hand side per step: written out entry by entry for one mode per link
+        # (the default, about twice as fast interpreted), the generic loops otherwise; both
+        # pure float, so a run gives the same bits wherever it runs (tests compare the two)
+        if n == 1 and not self._generic_only:
+            self._dyn = _ScalarDynamics(self)
         else:
-            self._scalar = _ListDynamics(self)
-        self._unlocked = np.array([i for i in range(nd) if i != 1])
+            self._dyn = _ListDynamics(self)
 
     def _rng_reset(self):
         c = self.config
@@ -433,80 +432,15 @@ class TwoLinkArm(Plant):
     def _initial_state(self):
         x = [0.0] * (2 * self.ndof)
         x[0], x[1] = self.q0
-        return x if self._scalar is not None else np.array(x)
+        return x
 
     # --- dynamics ----------------------------------------------------------------
-    def _setup_fast(self):
+    def _setup_tables(self):
+        """Mode-shape values at the link ends as float tuples (kinematics, sensors)."""
         l1, l2 = self.links
-        n = self.n1
-        nd = self.ndof
-        self._pe1, self._dpe1 = l1.phi_e, l1.dphi_e
-        # Mphi in the Omega terms (not in the deltad block): minus the geometric stiffness
-        gs = 1.0 if self.config["geometric_stiffening"] else 0.0
-        self._mphi1, self._mphi2 = l1.mphi - gs * l1.G, l2.mphi - gs * l2.G
-        self._s2, self._S2 = l2.s, l2.S
-        self._L1 = l1.length
-        # body-2 map P2 (3 + n rows): rows 0,1 filled per call; row 2, rows 3.. constant
-        self._p2 = np.zeros((3 + n, nd))
-        self._p2[2, 0] = 1.0
-        self._p2[2, 1] = 1.0
-        self._p2[2, 2:2 + n] = l1.dphi_e
-        self._p2[3:, 2 + n:] = np.eye(n)
-        self._pa = np.zeros((2, nd))
-        self._pa[1, 0] = l1.length
-        self._pa[1, 2:2 + n] = l1.phi_e
         self._t = {"pe1": tuple(float(v) for v in l1.phi_e), "dpe1": tuple(float(v) for v in l1.dphi_e),
                    "pe2": tuple(float(v) for v in l2.phi_e), "dpe2": tuple(float(v) for v in l2.dphi_e),
                    "dd01": tuple(float(v) for v in l1.ddphi_0), "dd02": tuple(float(v) for v in l2.ddphi_0)}
-
-    def _mass_bias(self, x):
-        """M(q) and h(q, qd) (module doc)."""
-        nd = self.ndof
-        n = self.n1
-        q = x[:nd]
-        qd = x[nd:]
-        d1 = q[2:2 + n]
-        d2 = q[2 + n:]
-        d1d = qd[2:2 + n]
-        d2d = qd[2 + n:]
-        th1d = qd[0]
-        pe1 = self._pe1
-        w1e = float(pe1 @ d1)
-        w1ed = float(pe1 @ d1d)
-        psi = q[1] + float(self._dpe1 @ d1)
-        cp, sp = math.cos(psi), math.sin(psi)
-        om1 = th1d
-        om2 = th1d + qd[1] + float(self._dpe1 @ d1d)
-        mphi1_d1 = self._mphi1 @ d1
-        mphi2_d2 = self._mphi2 @ d2
-        sd2 = float(self._s2 @ d2)
-        # body 2
-        mb2 = self.mb2_0.copy()
-        mb2[0, 2] = mb2[2, 0] = -sd2
-        mb2[2, 2] += float(d2 @ mphi2_d2)
-        pa = self._pa
-        pa[0, 0] = -w1e
-        p2 = self._p2
-        p2[0] = cp * pa[0] + sp * pa[1]
-        p2[1] = -sp * pa[0] + cp * pa[1]
-        ca0 = -th1d * th1d * self._L1 - 2.0 * th1d * w1ed
-        ca1 = -th1d * th1d * w1e
-        c2 = np.zeros(3 + n)
-        c2[0] = cp * ca0 + sp * ca1
-        c2[1] = -sp * ca0 + cp * ca1
-        v2 = np.empty(3 + n)
-        v2[0] = -om2 * om2 * self._S2 - 2.0 * om2 * float(self._s2 @ d2d)
-        v2[1] = -om2 * om2 * sd2
-        v2[2] = 2.0 * om2 * float(mphi2_d2 @ d2d)
-        v2[3:] = -om2 * om2 * mphi2_d2
-        p2t = p2.T
-        mass = self.m_const + p2t @ mb2 @ p2
-        mass[0, 0] += float(d1 @ mphi1_d1)
-        h = p2t @ (mb2 @ c2 + v2)
-        # body 1 bias in (Omega, delta1)
-        h[0] += 2.0 * om1 * float(mphi1_d1 @ d1d)
-        h[2:2 + n] -= om1 * om1 * mphi1_d1
-        return mass, h
 
     def _torques(self, x):
         """Joint torques at the tick instant (amplifier states at t_k)."""
@@ -516,47 +450,22 @@ class TwoLinkArm(Plant):
 
     def _qdd(self, x, taus):
         """Joint and modal accelerations (list of floats) for state x and joint torques."""
-        if self._scalar is not None:
-            return list(self._scalar.qdd(x, taus[0], taus[1]))
-        return [float(v) for v in self._qdd_numpy(np.asarray(x, dtype=float), taus)]
-
-    def _qdd_numpy(self, x, taus):
-        nd = self.ndof
-        mass, h = self._mass_bias(x)
-        rhs = -h - self.k_full @ x[:nd] - self.d_full @ x[nd:]
-        rhs[0] += taus[0]
-        rhs[1] += taus[1]
-        if self.config["elbow_locked"]:
-            keep = self._unlocked
-            out = np.zeros(nd)
-            out[keep] = np.linalg.solve(mass[np.ix_(keep, keep)], rhs[keep])
-            return out
-        return np.linalg.solve(mass, rhs)
+        return list(self._dyn.qdd(x, taus[0], taus[1]))
 
     def _deriv(self, x, u):
         a1, a2 = self.amplifiers
         nd = self.ndof
-        if self._scalar is not None:
-            t1 = a1.torque(u[0], x[nd])
-            t2 = a2.torque(u[1], x[nd + 1])
-            return x[nd:] + list(self._scalar.qdd(x, t1, t2))
-        out = np.empty(2 * nd)
-        out[:nd] = x[nd:]
-        out[nd:] = self._qdd_numpy(x, (a1.torque(u[0], float(x[nd])),
-                                       a2.torque(u[1], float(x[nd + 1]))))
-        return out
+        t1 = a1.torque(u[0], x[nd])
+        t2 = a2.torque(u[1], x[nd + 1])
+        return x[nd:] + list(self._dyn.qdd(x, t1, t2))
 
     def _axpy(self, x, a, y):
-        if self._scalar is not None:
-            return [xi + a * yi for xi, yi in zip(x, y)]
-        return x + a * y
+        return [xi + a * yi for xi, yi in zip(x, y)]
 
     def _rk4_combine(self, x, h, k1, k2, k3, k4):
-        if self._scalar is not None:
-            c = h / 6.0
-            return [xi + c * (a + 2.0 * b + 2.0 * cc + d)
-                    for xi, a, b, cc, d in zip(x, k1, k2, k3, k4)]
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        c = h / 6.0
+        return [xi + c * (a + 2.0 * b + 2.0 * cc + d)
+                for xi, a, b, cc, d in zip(x, k1, k2, k3, k4)]
 
     def set_state(self, x):
         x = [float(v) for v in x]
@@ -564,16 +473,16 @@ class TwoLinkArm(Plant):
             raise ValueError(f"{self.name}: state has {2 * self.ndof} entries, got {len(x)}")
         if self.config["elbow_locked"] and x[self.ndof + 1] != 0.0:
             raise ValueError(f"{self.name}: elbow_locked: the elbow rate must be 0")
-        self._x = x if self._scalar is not None else np.array(x)
+        self._x = x
         self._last = None
         self.trace.rows[-1] = self._trace_row(self._x)
 
     # --- damping (Lee eq. 92) ----------------------------------------------------
     def _structural_damping(self, theta2_ref):
         nd = self.ndof
-        x = np.zeros(2 * nd)
-        x[1] = theta2_ref
-        mass, _ = self._mass_bias_at_rest(x)
+        q = [0.0] * nd
+        q[1] = theta2_ref
+        mass = self._mass(q)
         idx = np.concatenate((self.i_d1, self.i_d2))
         mff = mass[np.ix_(idx, idx)]
         kff = self.k_full[np.ix_(idx, idx)]
@@ -589,10 +498,9 @@ class TwoLinkArm(Plant):
         d[np.ix_(idx, idx)] = dff
         return d
 
-    def _mass_bias_at_rest(self, x):
-        if not hasattr(self, "_p2"):
-            self._setup_fast()
-        return self._mass_bias(x)
+    def _mass(self, q):
+        """M(q) as a numpy array (linear analysis), from the generic pure-float form."""
+        return np.array(_ListDynamics(self).mass([float(v) for v in q])[0])
 
     # --- outputs -----------------------------------------------------------------
     @staticmethod
@@ -657,14 +565,7 @@ class TwoLinkArm(Plant):
     def energy(self, x=None):
         """Kinetic + elastic energy (J) at state x (default: current)."""
         x = self._x if x is None else x
-        if self._scalar is not None:
-            return self._scalar.energy([float(v) for v in x])
-        x = np.asarray(x, dtype=float)
-        nd = self.ndof
-        mass, _ = self._mass_bias(x)
-        qd = x[nd:]
-        q = x[:nd]
-        return float(0.5 * qd @ mass @ qd + 0.5 * q @ self.k_full @ q)
+        return self._dyn.energy([float(v) for v in x])
 
     def _positions(self, x):
         nd = self.ndof
@@ -727,10 +628,10 @@ class TwoLinkArm(Plant):
         """(M, C, K) linearised at rest at the current elbow angle (or elbow_deg)."""
         joints = joints or self.config["joints"]
         nd = self.ndof
-        x = np.zeros(2 * nd)
-        x[0] = float(self._x[0])
-        x[1] = float(self._x[1]) if elbow_deg is None else math.radians(180.0 - elbow_deg)
-        mass, _ = self._mass_bias(x)
+        q = [0.0] * nd
+        q[0] = float(self._x[0])
+        q[1] = float(self._x[1]) if elbow_deg is None else math.radians(180.0 - elbow_deg)
+        mass = self._mass(q)
         damp = self.d_full.copy()
         stiff = self.k_full.copy()
         c = self.config
@@ -754,9 +655,10 @@ class TwoLinkArm(Plant):
 class _ScalarDynamics:
     """Pure-float M(q), h(q, qd) and qdd for one mode per link (the default).
 
-    The same equations as TwoLinkArm._mass_bias, written out entry by entry
-    (P2 has nonzeros only in the theta1 and delta1 columns of its V rows), because
-    small numpy calls cost more than the arithmetic; tests compare both paths.
+    M = M_const + P2^T Mb2 P2 and h of the module doc, written out entry by entry for
+    n = 1 (P2 has nonzeros only in the theta1 and delta1 columns of its V rows): the
+    path of every default run, about twice as fast as _ListDynamics interpreted; tests
+    compare the two.
     """
 
     def __init__(self, arm):
@@ -908,9 +810,11 @@ class _ScalarDynamics:
 class _ListDynamics:
     """Pure-float M(q), h(q, qd) and qdd for any number of modes per link.
 
-    The entries of TwoLinkArm._mass_bias written out (see _ScalarDynamics for the
-    structure of P2); a dense symmetric solve by Gaussian elimination. Used for
-    modes_per_link >= 2; tests compare it with the numpy path.
+    M = M_const + P2^T Mb2 P2 and h of the module doc as loops over the modes (see
+    _ScalarDynamics for the structure of P2); a dense symmetric solve by Gaussian
+    elimination. The path for modes_per_link >= 2, and M(q) of the linear analysis
+    (TwoLinkArm._mass: modes, the structural damping); tests compare it with
+    _ScalarDynamics and with a brute-force kinetic energy.
     """
 
     def __init__(self, arm):

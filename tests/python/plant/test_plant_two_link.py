@@ -58,33 +58,51 @@ def test_boundary_conditions_change_modes():
     assert all(np.diff(free) > 0) and all(np.diff(servo) > 0)
 
 
-@pytest.mark.parametrize("modes_per_link", [1, 2, 3])
-def test_scalar_and_generic_paths_agree(modes_per_link):
-    """The pure-float paths (one mode: _ScalarDynamics, more: _ListDynamics) against the
-    numpy formulation of the module doc."""
-    cfg = dict(noise=False, amplifier="torque", modes_per_link=modes_per_link,
-               joint_friction_2=0.01)
+class Generic(TwoLinkArm):
+    """One mode per link on the generic path (_ListDynamics) instead of _ScalarDynamics."""
+    _generic_only = True
+
+
+def test_scalar_and_generic_paths_agree():
+    """The two pure-float right-hand sides (one mode per link written out, and the loops
+    over any number of modes) on the same states and along the same run."""
+    cfg = dict(noise=False, amplifier="torque", joint_friction_2=0.01)
     fast = sim_plant.make_plant("two_link", **cfg)
-
-    class Generic(TwoLinkArm):
-        _force_numpy = True
-
     slow = Generic(**cfg)
-    assert fast._scalar is not None and slow._scalar is None
+    assert type(fast._dyn).__name__ == "_ScalarDynamics" and type(slow._dyn).__name__ == "_ListDynamics"
     nd = fast.ndof
     scale = np.array([1, 1] + [0.05] * (nd - 2) + [2, 2] + [0.3] * (nd - 2))
     rng = np.random.default_rng(5)
     for _ in range(5):
-        x = rng.normal(size=2 * nd) * scale
-        a = np.array(fast._qdd(list(map(float, x)), (0.4, -0.05)))
+        x = list(map(float, rng.normal(size=2 * nd) * scale))
+        a = np.array(fast._qdd(x, (0.4, -0.05)))
         b = np.array(slow._qdd(x, (0.4, -0.05)))
         assert np.allclose(a, b, rtol=1e-11, atol=1e-12)
-        assert fast.energy(list(map(float, x))) == pytest.approx(slow.energy(x), rel=1e-12)
+        assert fast.energy(x) == pytest.approx(slow.energy(x), rel=1e-12)
     for k in range(50):
         cmd = [int(8000 * math.sin(k / 7)), int(-5000 * math.cos(k / 5))]
         ra, rb = fast.advance(cmd), slow.advance(cmd)
         assert ra.encoder == rb.encoder
     assert np.allclose(fast.state_vector(), slow.state_vector(), rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("modes_per_link", [2, 3])
+def test_generic_path_mass_matrix_symmetric_positive_definite(modes_per_link):
+    """More modes per link run only the generic path: its M(q) is symmetric and positive
+    definite at random deformed states (the brute-force kinetic energy of
+    test_plant_two_link_kinetics checks its entries). Without the centrifugal-stiffening
+    term: its -G delta^2 in the Omega entries is a small-deflection approximation that
+    may make M indefinite at the large deflections drawn here."""
+    p = sim_plant.make_plant("two_link", noise=False, modes_per_link=modes_per_link,
+                             geometric_stiffening=False)
+    assert type(p._dyn).__name__ == "_ListDynamics"
+    nd = p.ndof
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = rng.normal(size=nd) * np.r_[1.0, 1.0, [0.05] * (nd - 2)]
+        m = p._mass(q)
+        assert np.allclose(m, m.T, rtol=0, atol=1e-15)
+        assert np.all(np.linalg.eigvalsh(m) > 0)
 
 
 def _free_spin(p):
@@ -278,8 +296,6 @@ def test_table1_experiment_in_time_domain(elbow):
 
 
 def test_elbow_locked_both_paths():
-    class Generic(TwoLinkArm):
-        _force_numpy = True
     a = sim_plant.make_plant("two_link", noise=False, elbow_deg=90, elbow_locked=True)
     b = Generic(noise=False, elbow_deg=90, elbow_locked=True)
     for _ in range(200):

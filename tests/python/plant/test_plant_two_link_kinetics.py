@@ -71,7 +71,7 @@ def test_mass_matrix_matches_brute_force_kinetic_energy(modes_per_link):
         q = rng.normal(size=nd) * np.r_[1.0, 1.0, [0.03] * (nd - 2)]
         qd = rng.normal(size=nd) * np.r_[1.0, 1.0, [0.2] * (nd - 2)]
         x = np.concatenate([q, qd])
-        kin = p.energy(list(x) if p._scalar is not None else x) - 0.5 * q @ p.k_full @ q
+        kin = p.energy(list(x)) - 0.5 * q @ p.k_full @ q
         assert kin == pytest.approx(_kinetic(p, q, qd), rel=1e-7)
 
 
