@@ -193,6 +193,9 @@ PARAMS = (
     *SENSOR_NOISE,
     tachometer_gain(0.5),
     strain_full_scale(20.0, "root strain gauge full scale (bending moment)"),
+    Param("aux_frames", False, "1", "bool",
+          "the plant node sends SENSOR_AUX (tachometer, strain) every tick, as flexarm-plant run "
+          "--aux does (the sampled inversion form takes the joint rate from the tachometer)"),
     Param("modal_sensor", False, "1", "bool",
           "the bench measures the link's modal state: the plant node sends SENSOR_MODAL_M<i> "
           "(devices.ModalSensor; section 5 assumes it measured)"),
