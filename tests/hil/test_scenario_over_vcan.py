@@ -49,7 +49,7 @@ def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_chann
     frames = decode_log(capture)                      # every frame of the run decodes with the DBC
     assert len(frames) == out["capture_frames"] and len(frames) >= 3 * 2200
     names = {n for n, _s in frames}
-    assert {"SYNC", "SENSOR_J0", "COMMAND", "MODE_REQ", "MOVE_AT_REQ", "MOVE_REQ", "TRACE_DATA"} <= names
+    assert {"SYNC", "SENSOR_J1", "COMMAND", "MODE_REQ", "MOVE_AT_REQ", "MOVE_REQ", "TRACE_DATA"} <= names
     starts = [s for n, s in frames if n == "MOVE_AT_REQ"]
     assert starts[-1]["StartTick"] == out["start_tick"] and starts[-1]["JointMask"] == 1
 
@@ -93,10 +93,22 @@ def test_two_link_per_link_shapers_equal_sil_bit_for_bit(can_channel, tmp_path):
 
 
 def test_one_link_closed_loop_inversion_equals_sil_bit_for_bit(can_channel, tmp_path):
-    """inversion_cl over CAN: the plant node sends the link's modal state (SENSOR_MODAL_M0,
+    """inversion_cl over CAN: the plant node sends the link's modal state (SENSOR_MODAL_M1,
     M1; plant.modal_sensor), the node feeds it to INV_CL (node.modal_enable): the HIL trace
     equals SIL's exactly. Short (0.2 s) for TCG."""
     scenario = ["--plant", "one_link", "--controller", "inversion_cl", "--move", "90", "--duration", "0.2",
                 "--set", "plant.encoder_cpr=1048576"]
     out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
     assert out["faults"] == [] and max(abs(hil_tr["torque"])) > 0
+
+
+def test_one_link_sampled_inversion_at_a_link_point_equals_sil_bit_for_bit(can_channel, tmp_path):
+    """The sampled-data form of inversion_cl at the paper's eta = 0.9 ft (ctl.inv_form=sampled):
+    its correction gains through the node's parameter table over CAN, the joint rate from
+    the plant node's tachometer frames (SENSOR_AUX, plant.aux_frames) and the modal state
+    from SENSOR_MODAL: the HIL trace equals SIL's exactly. Short (0.2 s) for TCG."""
+    scenario = ["--plant", "one_link", "--controller", "inversion_cl", "--move", "90", "--duration", "0.2",
+                "--set", "plant.encoder_cpr=1048576", "--set", "ctl.eta=0.27432", "--set", "ctl.inv_form=sampled"]
+    out, hil_tr = _hil_equals_sil(can_channel, tmp_path, scenario)
+    assert out["metrics"]["eta_m"] == 0.27432 and out["faults"] == []
+    assert max(abs(hil_tr["torque"])) > 0 and "y_eta" in hil_tr.names

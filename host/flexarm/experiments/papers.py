@@ -12,6 +12,12 @@ hy42   section 4.2: about 20 deg per link from (0, -10) deg, same direction; ind
        four-impulse shaper (both modes convolved) on both joints.
 dls5   De Luca-Siciliano section 5: 0 -> 90 deg in T = 2 s (cycloid), 4 s run, kp 2500,
        kv 100, torque amplifier, encoder 2^20 counts/rev.
+lee    Lee et al. (NBS), Figs. 6-12: coarse/fine control of the 3-D link, Figs. 6-10 at
+       Delta t = 1 ms and the sampling study (flexarm.experiments.lee; not in the default set:
+       about 10 minutes on two cores). `--out DIR` for its PNGs, `--jobs N`, `--only LABEL`.
+dls_eta  the closed-loop inversion at a link point on a sampled tick: eigenvalues at
+       eta = 0.9 ft and the largest stable eta against the sample rate (an analysis, not
+       runs: flexarm.experiments.dls_eta; its own options --json, --png PATH).
 """
 import argparse
 import sys
@@ -46,6 +52,8 @@ EXPERIMENTS = {
         ("cl_double_load_damped", "one_link", "inversion_cl", "90", 4.0,
          {**HI_RES, "plant.load_scale": "2", "plant.passive_damping": "1"}),
         ("ol_eta_0.9ft", "one_link", "inversion_ol", "90", 4.0, {**HI_RES, "ctl.eta": ETA_09FT}),
+        ("cl_eta_0.9ft_sampled", "one_link", "inversion_cl", "90", 4.0,
+         {**HI_RES, "ctl.eta": ETA_09FT, "ctl.inv_form": "sampled"}),
     ],
 }
 # Refused configurations: (label, plant, controller, move, sets) -> must exit non-zero.
@@ -63,6 +71,7 @@ PAPER = {
              "inversion_cl": {"max_joint_error_deg": 0.006},
              "inversion_ol": {"max_joint_error_deg": "about 2x closed loop (Fig. 10)"},
              "ol_eta_0.9ft": {"max_tip_error_m": "half of joint-based (Figs 15-16)"},
+             "cl_eta_0.9ft_sampled": {"max_tip_error_m": "half of joint-based (Figs 15-16)"},
              "eta_2.0ft": "beyond eta* = 0.934 ft: unstable, refused"},
 }
 
@@ -96,11 +105,43 @@ def refusal(name, label):
     raise KeyError(label)
 
 
+def _lee(a):
+    from flexarm.experiments import lee
+    prog = None if a.json else (lambda label, m: print(f"  {label}: converged {m['converged']}, "
+                                                      f"t_s {m['settling_time_s']}", file=sys.stderr))
+    res = lee.run_study(jobs=a.jobs, out_dir=a.out, selection=a.only or None, progress=prog)
+    return res
+
+
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "dls_eta":
+        from flexarm.experiments import dls_eta
+        return dls_eta.main(argv[1:])
     ap = argparse.ArgumentParser(prog="python -m flexarm.experiments", description=__doc__.splitlines()[0])
     ap.add_argument("names", nargs="*", default=list(EXPERIMENTS))
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--out", default=None, help="lee: directory for the PNGs (default build/experiments/lee)")
+    ap.add_argument("--jobs", type=int, default=2, help="lee: runs in parallel")
+    ap.add_argument("--only", action="append", default=[], metavar="LABEL", help="lee: only this run (repeatable)")
     a = ap.parse_args(argv)
+    unknown = [n for n in a.names if n not in EXPERIMENTS and n != "lee"]
+    if unknown:
+        print(f"unknown experiment {unknown[0]!r} (known: {', '.join(list(EXPERIMENTS) + ['lee'])})", file=sys.stderr)
+        return 2
+    if "lee" in a.names:
+        from flexarm.experiments import lee
+        res = _lee(a)
+        if a.json:
+            import json
+            print(json.dumps({"measured": {"lee": res}}, sort_keys=True, default=str))
+        else:
+            print("== lee")
+            for line in lee.table(res):
+                print("  " + line)
+        a.names = [n for n in a.names if n != "lee"]
+        if not a.names:
+            return 0
     result = {}
     for name in a.names:
         res = run_experiment(name)

@@ -17,7 +17,9 @@ Two engines, one result:
          node.c, tested equal to node_step): the reference the node engine is checked
          against.
 With the plant's modal_sensor (inversion_cl), both take joint 0's modal state as the
-plant node's SENSOR_MODAL frames carry it (sim_plant.devices.ModalSensor).
+plant node's SENSOR_MODAL frames carry it (sim_plant.devices.ModalSensor); with the
+scenario's tachometer (use_tacho: SENSOR_AUX, node.aux_enable) the joint rate from its
+ADC counts, converted as node.c does (conv.tach_per_count).
 tests/python/sil/test_silrun.py checks that both engines give the same DAC codes.
 """
 from sim_plant.devices import ModalSensor
@@ -82,6 +84,9 @@ class SilRun:
         self.ctl = core_ctl.Controller(scenario.ctl_config)
         self.edges = [EdgeConverter(scenario.node_params, j) for j in range(self.plant.joint_count)]
         self.recorder = TraceRecorder(self.plant, _meta(scenario, self.plant, "core"))
+        self.tach_per_count = [prm.lookup(f"conv.tach_per_count.j{j + 1}").to_raw(
+            scenario.node_params.get(f"conv.tach_per_count.j{j + 1}", prm.lookup(f"conv.tach_per_count.j{j + 1}").default))
+            for j in range(self.plant.joint_count)]
 
     def _modal(self, inp):
         for i, (d, r, _sat) in enumerate(ModalSensor.counts(*self.plant.modal_state())):
@@ -92,6 +97,9 @@ class SilRun:
         sc, plant, ctl = self.sc, self.plant, self.ctl
         n = plant.joint_count
         inp, out = ctl.inputs, ctl.outputs
+        cf = sc.ctl_config.cf is not None
+        cf_log = []
+        diverge = sc.meta.get("diverge_m")   # stop a run whose tip deflection passes this (m)
         step = ctl.step_raw
         valid_base = 0
         for j in range(n):
@@ -111,6 +119,16 @@ class SilRun:
             valid = valid_base
             if sc.use_modal_state:
                 valid |= self._modal(inp)
+            trk = getattr(r, "tracker", None)
+            if trk is not None:   # the node's edge: counts of 2^-11 m -> m Q24 (exact)
+                for i in range(3):
+                    inp.tracker[i] = int(trk[i]) << (core_ctl.TRACKER_Q - TRACKER_LSB_BITS)
+                valid |= core_ctl.IN_TRACKER
+            if sc.use_tacho:   # node.c: rate = sat32(tach * conv.tach_per_count), Q24
+                for j in range(n):
+                    inp.omega[j] = _sat32(r.tacho[j] * self.tach_per_count[j])
+                    if self.tach_per_count[j] != 0:
+                        valid |= core_ctl.in_omega(j)
             inp.valid = valid
             rc = step(k)
             if rc != 0:
@@ -118,10 +136,50 @@ class SilRun:
             dac = [self.edges[j].dac(out.j[j].cmd) for j in range(n)]
             ref = [out.j[j].theta_ref / (1 << 27) for j in range(n)]
             self.recorder.record(r, dac, ref)
+            if diverge is not None and k % 100 == 0 and _diverged(plant, diverge):
+                self.recorder.meta["diverged_at_s"] = k * plant.dt
+                if cf:
+                    o = out.cf
+                    cf_log.append((o.phase, o.update, o.u[0], o.u[1], out.j[0].est_theta, out.j[1].est_theta,
+                                   out.j[0].cmd, out.j[1].cmd))
+                break
+            if cf:
+                o = out.cf
+                cf_log.append((o.phase, o.update, o.u[0], o.u[1], out.j[0].est_theta, out.j[1].est_theta,
+                               out.j[0].cmd, out.j[1].cmd))
             plant.advance(dac)
             if progress is not None and k % 500 == 0:
                 progress(k, sc.ticks)
-        return self.recorder.trace()
+        trace = self.recorder.trace()
+        if cf:
+            add_cf_columns(trace, cf_log)
+        return trace
+
+
+def _diverged(plant, limit):
+    row = plant.trace.rows[-1]
+    cols = plant.TRACE_COLUMNS
+    vals = [row[cols.index(c)] for c in ("tip_uy", "tip_uz") if c in cols]
+    return any(not (abs(v) < limit) for v in vals)
+
+
+TRACKER_LSB_BITS = 11   # SENSOR_TRACKER: counts of 2^-11 m (protocol/flexarm.dbc)
+CF_COLUMNS = (("cf_phase", "1", 1.0), ("cf_update", "1", 1.0), ("u1", "rad/s^2", 2.0 ** -20),
+              ("u2", "rad/s^2", 2.0 ** -20), ("est_theta1", "deg", 2.0 ** -27 * 180 / 3.141592653589793),
+              ("est_theta2", "deg", 2.0 ** -27 * 180 / 3.141592653589793), ("cmd1", "rad/s", 2.0 ** -24),
+              ("cmd2", "rad/s", 2.0 ** -24))
+
+
+def add_cf_columns(trace, rows):
+    """The coarse/fine block's per-tick outputs as trace columns: phase (0 off, 1 coarse, 2
+    fine), update ticks, the held accelerations u, the estimated joint angles, the rate commands."""
+    import numpy as np
+    arr = np.array(rows, dtype=float).reshape(len(rows), len(CF_COLUMNS))
+    for i, (name, unit, scale) in enumerate(CF_COLUMNS):
+        trace.columns.append((name, unit))
+        trace.data[name] = arr[:, i] * scale
+    fine = np.nonzero(arr[:, 0] == 2)[0]
+    trace.meta["switch_tick"] = int(trace["tick"][fine[0]]) if len(fine) else None
 
 
 class NodeRun:
@@ -137,6 +195,13 @@ class NodeRun:
         n = self.plant.joint_count
         for j in range(n):
             self._set(f"ctl.mode.j{j + 1}", "idle")
+        words = getattr(scenario, "cf_words", None)
+        if words:   # the coarse/fine design block (node_ctl.h), before cf.enable
+            from flexarm.design.nbs import WORDS_BASE_ID
+            for i, w in enumerate(words):
+                st, _ = node.param_op("set", WORDS_BASE_ID + i, w)
+                if st != 0:
+                    raise RuntimeError(f"node refused design word {i} (status {st})")
         for name, value in scenario.node_params.items():
             if not name.startswith("ctl.mode."):
                 self._set(name, value)
@@ -156,8 +221,9 @@ class NodeRun:
             modal = None
             if sc.use_modal_state:   # what the plant node's SENSOR_MODAL frames carry
                 modal = [(d, v) for d, v, _sat in ModalSensor.counts(*plant.modal_state())]
+            tach = (list(r.tacho) + [0] * (3 - n)) if sc.use_tacho else (0, 0, 0)
             dac, flags = node.step(k, list(r.encoder) + [0] * (3 - n), list(r.accel) + [0] * (3 - n), valid,
-                                   modal=modal)
+                                   tach=tach, modal=modal, tracker=getattr(r, "tracker", None))
             codes = [0 if (flags >> (j + 1)) & 1 else dac[j] for j in range(n)]
             ref = [node.signal(16 * j + self.SIG_REFERENCE) / (1 << 27) for j in range(n)]
             self.recorder.record(r, codes, ref)
@@ -167,7 +233,9 @@ class NodeRun:
                     if st != 0:
                         raise RuntimeError(f"node refused mode {mode} for joint {j} (status {st})")
                 # synchronised start at move_tick (MOVE_AT_REQ + staged moves), as `flexarm hil` does
-                st, _ = node.move_at(sum(1 << mv.joint for mv in sc.moves), sc.move_tick)
+                st = 0
+                if sc.moves:
+                    st, _ = node.move_at(sum(1 << mv.joint for mv in sc.moves), sc.move_tick)
                 if st != 0:
                     raise RuntimeError(f"node refused the start at tick {sc.move_tick} (status {st})")
                 for mv in sc.moves:
