@@ -1,13 +1,13 @@
 """The console against the real C firmware node and the plant node on a python-can virtual
 bus (flexarm.sil.rig), through flexarm.client: scripted sessions, dump/restore, bad input
-that changes nothing, motion and capture, bus recording, identify, shaper apply/verify."""
+that changes nothing, motion and capture, bus recording (identify and the shaper:
+test_console_identify.py)."""
 import json
 import math
 import subprocess
 import sys
 
 import can
-import numpy as np
 import pytest
 
 from flexarm.console import capture as console_capture, commands as console_commands, tune as console_tune, view as console_view  # noqa: F401
@@ -22,7 +22,7 @@ DEFAULT_MODE = _m.from_raw(_m.raw_default)
 
 @pytest.fixture
 def rig():
-    r = SilRig("two_link", {"seed": 4})
+    r = SilRig("two_link", {"seed": 4}).start()
     yield r
     r.close()
 
@@ -32,7 +32,7 @@ def session(rig):
     c = rig.client()
     c.discover()
     lines = []
-    s = Session(c, out=lines.append, bus_factory=rig._bus)
+    s = Session(c, out=lines.append, bus_factory=rig.bus)
     s.lines = lines
     yield s
     if getattr(s, "recording", None):
@@ -140,40 +140,6 @@ def test_monitor_runs_within_bus_budget(session):
     assert set(r["last"]["values"]) >= {"angle.j1", "tip_acc.j2", "command.j1", "reference.j2"}
 
 
-def test_identify_then_shaper_apply_and_verify(session, tmp_path):
-    s, c = session, session.client
-    s.execute(f"identify --joint 1 --png {tmp_path / 'id.png'}")
-    modes = s.results[-1]["modes"]
-    true_f, true_z = session_plant_modes(s)
-    assert len(modes) == 2
-    for m, f, z in zip(modes, true_f, true_z):
-        assert abs(m["frequency_hz"] / f - 1) < 0.01 and abs(m["damping_ratio"] / z - 1) < 0.15
-    assert (tmp_path / "id.png").read_bytes()[:4] == b"\x89PNG"
-    assert c.get("ctl.kp.j1") == 20 and c.get("ctl.mode.j1") == DEFAULT_MODE      # restored
-    s.execute(f"shaper apply; shaper design --png {tmp_path / 'v.png'}")
-    assert abs(c.get("shaper.f1_hz") - modes[0]["frequency_hz"]) < 1e-3
-    assert abs(c.get("shaper.z2") - modes[1]["damping_ratio"]) < 1e-3
-    assert max(v for _, v in s.results[-1]["predicted"]) < 0.01
-    s.execute(f"shaper verify --move 10,20 --time 0.8 --png {tmp_path / 'verify.png'}")
-    r = s.results[-1]
-    assert len(r["measured"]) == 2 and all(np.isfinite(m) for _, m in r["measured"])
-    assert (tmp_path / "verify.png").read_bytes()[:4] == b"\x89PNG"
-    assert c.get("ctl.mode.j1") == DEFAULT_MODE
-
-
-def session_plant_modes(s):
-    # the rig's plant, linearised where the ring-down happened (joint 0 displaced only)
-    rig_plant = s._rig_plant
-    return rig_plant.modes(joints="servo")
-
-
-@pytest.fixture(autouse=True)
-def _attach_plant(request):
-    if "session" in request.fixturenames:
-        s = request.getfixturevalue("session")
-        s._rig_plant = request.getfixturevalue("rig").plant
-
-
 def cli(*args, timeout=120):
     return subprocess.run([sys.executable, "-m", "flexarm.cli", *args], capture_output=True,
                           text=True, timeout=timeout)
@@ -191,26 +157,6 @@ def test_cli_scripted_console_and_file(tmp_path):
     assert p.returncode == 2
     assert p.stderr.strip().count("\n") == 0 and "unknown parameter 'ctl.nope'" in p.stderr
     assert "ctl.kp.j1 = 20" in p.stdout and "ctl.kp.j2" not in p.stdout
-
-
-def test_cli_identify_json_matches_plant_modes():
-    p = cli("identify", "--sil", "two_link", "--plant", "elbow_deg=135", "--joint", "1", "--json",
-            "--png", "/dev/null")
-    assert p.returncode == 0, p.stderr
-    out = json.loads(p.stdout)
-    modes = out["modes"]
-    # the modes of the pose the arm rang down in (the node's start-up hold may have moved it)
-    elbow = 180.0 - out["pose_deg"][1]
-    ref = subprocess.run([sys.executable, "-m", "sim_plant.cli", "modes", "--model", "two_link",
-                          "--config", f"elbow_deg={elbow}", "--config", "joints=servo", "--json"],
-                         capture_output=True, text=True)
-    truth = json.loads(ref.stdout)
-    assert out["excitation"]["duration_s"] <= 5.0
-    assert len(modes) == 2
-    for m, f, z in zip(modes, truth["frequencies_hz"], truth["damping_ratios"]):
-        assert abs(m["frequency_hz"] / f - 1) < 0.01
-        assert abs(m["damping_ratio"] / z - 1) < 0.15
-        assert m["frequency_hz_std"] > 0 and m["damping_ratio_std"] > 0
 
 
 def test_cli_param_and_node_absent():
@@ -238,35 +184,15 @@ def test_cli_move_and_capture(tmp_path):
     assert json.loads(p.stdout)["results"][0]["targets_rad"] == {"0": math.radians(3)}
 
 
-def test_identify_through_the_node_at_elbow_90(rig):
-    from flexarm.tuning import live as tuning
-    c = rig.client()
-    try:
-        c.discover()
-        c.mode(1, "pd")
-        c.move(1, math.radians(90), 2.0)
-        c.wait_idle(60)
-        r = tuning.identify_node(c, 0)
-    finally:
-        c.close()
-    elbow = 180.0 - math.degrees(r["pose_rad"][1])
-    assert 80 < elbow < 100
-    f, z = rig.plant.modes(joints="servo", elbow_deg=elbow)
-    assert len(r["modes"]) == 2
-    for m, ft, zt in zip(r["modes"], f, z):
-        assert abs(m["frequency_hz"] / ft - 1) < 0.01 and abs(m["damping_ratio"] / zt - 1) < 0.15
-
-
 def test_node_stops_answering_mid_session_is_one_line_and_changes_nothing(rig):
     """The node goes silent after discovery (firmware loop stopped): each command that needs
     it fails with one line naming the timeout; the node's RAM values are as before."""
     c = rig.client()
     c.discover()
     c.timeout = 0.3
-    s = Session(c, out=lambda *_: None, bus_factory=rig._bus)
+    s = Session(c, out=lambda *_: None, bus_factory=rig.bus)
     s.execute("get ctl.kp.j1")
-    rig.stop_event.set()                          # firmware loop ends; the node object stays
-    rig.threads[0].join(timeout=5)
+    rig.firmware.stop()                           # firmware loop ends; the node object stays
     node = rig.firmware.node
     before = {n: node.get(n) for n in ("ctl.kp.j1", "ctl.mode.j2", "shaper.f1_hz")}
     for line in ("set ctl.kp.j1 33", "mode 1 pd", "defaults", "status", "move 5 5"):
