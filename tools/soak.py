@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Soak: a long lockstep run of back-and-forth moves with random faults from the
-fault table (docs/faults.md) injected, on the CAN path of the C firmware (libflexarm_node.so:
-node_tick_begin / node_on_frame / node_tick_end, exactly the Linux port's tick loop) and
-the plant node (sim_plant.node.PlantNode with sim_plant.faults), frames passed in memory
-(no bus, no timeouts: a missing frame simply is not there when the tick ends).
+fault table (docs/faults.md) injected, on the CAN path of the C firmware (libflexarm_node.so
+through flexarm.sil.bus_node.lockstep_tick: the Linux port's tick loop, the same function the
+in-process rigs run) and the plant node (sim_plant.node.PlantNode with sim_plant.faults),
+frames passed in memory (MemBus: no bus, no timeouts; a missing frame simply is not there
+when the tick ends).
 
 Checks, failing the run (exit 1) when broken:
   - no crash (the C node runs in this process; a crash ends the run without a summary);
@@ -28,12 +29,13 @@ import sim_plant
 from flexarm_protocol import codec as protocol
 from flexarm_protocol.generated import TICK_HZ
 from flexarm.binding.node import SilNode
+from flexarm.sil.bus_node import lockstep_tick
 from sim_plant.node import PlantNode
 
 N = 3
 TICKS_PER_MIN = 60 * TICK_HZ
 F = protocol.FAULTS
-BITS = {"drop": lambda j: F[f"sensor_j{j}"], "silent": lambda j: F["sensor_j0"] | F["sensor_j1"],
+BITS = {"drop": lambda j: F[f"sensor_j{j}"], "silent": lambda j: F["sensor_j1"] | F["sensor_j2"],
         "corrupt": lambda j: F[f"sensor_j{j}"], "delay": lambda j: F[f"sensor_j{j}"],
         "enc_jump": lambda j: F[f"enc_jump_j{j}"], "accel_sat": lambda j: F[f"accel_j{j}"],
         "impostor": lambda j: F["id_clash"]}
@@ -57,6 +59,23 @@ class MemBus:
     def send(self, msg):
         for p in self.peers:
             p.append((msg.arbitration_id, bytes(msg.data)))
+
+
+class MemPort:
+    """The firmware's end of the memory transport, as lockstep_tick uses it: a frame sent
+    is handled by the plant node at once (then what the second bus sent the plant); recv
+    pops what reached the firmware, never waiting."""
+
+    def __init__(self, plant_node, fw_in, plant_in):
+        self.pn, self.fw_in, self.plant_in = plant_node, fw_in, plant_in
+
+    def send(self, fid, data):
+        self.pn.handle(_Msg(fid, data))
+        while self.plant_in:
+            self.pn.handle(_Msg(*self.plant_in.pop(0)))
+
+    def recv(self, _timeout):
+        return self.fw_in.pop(0) if self.fw_in else None
 
 
 class _Msg:
@@ -88,6 +107,7 @@ def main(argv=None):
     second.peers = [fw_in, plant_in]    # the impostor's reach both
     plant = sim_plant.make_plant("two_link", noise=True)
     pn = PlantNode(plant, bus, lockstep=True, second_bus=second)
+    port = MemPort(pn, fw_in, plant_in)
     joints = 2
     log = []                  # (tick, event, kind, bits)
     injected, detected, missed, false_alarms = {}, {}, [], []
@@ -105,9 +125,9 @@ def main(argv=None):
             j = rng.randrange(joints)
             burst = rng.randint(lo, hi)
             kind = tmpl.split(":")[0]
-            spec = tmpl.format(j=j) + ("," if ":" in tmpl else ":") + f"ticks={burst},seed={rng.randrange(1 << 16)}"
+            spec = tmpl.format(j=j + 1) + ("," if ":" in tmpl else ":") + f"ticks={burst},seed={rng.randrange(1 << 16)}"
             pn.add_fault(spec, start=k + 1)
-            bits = BITS[kind](j) if latching else 0
+            bits = BITS[kind](j + 1) if latching else 0
             active = (kind, spec, k + 1, k + 1 + burst, latching, bits, LIMIT.get(kind, N))
             injected[kind] = injected.get(kind, 0) + 1
             log.append((k + 1, "inject", spec, bits))
@@ -117,18 +137,7 @@ def main(argv=None):
                 target = -target
             next_move = k + 3000
         # ---- one tick on the CAN path ----
-        fw.tick_begin(k)
-        for fid, data in fw.sent():
-            pn.handle(_Msg(fid, data))
-        while plant_in:
-            fid, data = plant_in.pop(0)
-            pn.handle(_Msg(fid, data))
-        while fw_in:
-            fid, data = fw_in.pop(0)
-            fw.on_frame(fid, data)
-        fw.tick_end()
-        for fid, data in fw.sent():
-            pn.handle(_Msg(fid, data))
+        lockstep_tick(fw, k, port.send, port.recv, 0.0)
         # ---- observe ----
         f = fw.faults
         if f & ~prev_faults:

@@ -90,7 +90,7 @@ def lookup(name):
 
 def expand(name):
     """Names a user key stands for: 'ctl.kp' -> ctl.kp.j1..j2 (all joints), 'inv.k' ->
-    inv.k.m0..m3 (all modes), 'shaper.schedule.z1' -> .k0..k7 (all breakpoints), exact
+    inv.k.m1..m4 (all modes), 'shaper.schedule.z1' -> .k0..k7 (all breakpoints), exact
     otherwise."""
     if name in BY_NAME:
         return [name]

@@ -49,7 +49,7 @@ def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_chann
     frames = decode_log(capture)                      # every frame of the run decodes with the DBC
     assert len(frames) == out["capture_frames"] and len(frames) >= 3 * 2200
     names = {n for n, _s in frames}
-    assert {"SYNC", "SENSOR_J0", "COMMAND", "MODE_REQ", "MOVE_AT_REQ", "MOVE_REQ", "TRACE_DATA"} <= names
+    assert {"SYNC", "SENSOR_J1", "COMMAND", "MODE_REQ", "MOVE_AT_REQ", "MOVE_REQ", "TRACE_DATA"} <= names
     starts = [s for n, s in frames if n == "MOVE_AT_REQ"]
     assert starts[-1]["StartTick"] == out["start_tick"] and starts[-1]["JointMask"] == 1
 
@@ -93,7 +93,7 @@ def test_two_link_per_link_shapers_equal_sil_bit_for_bit(can_channel, tmp_path):
 
 
 def test_one_link_closed_loop_inversion_equals_sil_bit_for_bit(can_channel, tmp_path):
-    """inversion_cl over CAN: the plant node sends the link's modal state (SENSOR_MODAL_M0,
+    """inversion_cl over CAN: the plant node sends the link's modal state (SENSOR_MODAL_M1,
     M1; plant.modal_sensor), the node feeds it to INV_CL (node.modal_enable): the HIL trace
     equals SIL's exactly. Short (0.2 s) for TCG."""
     scenario = ["--plant", "one_link", "--controller", "inversion_cl", "--move", "90", "--duration", "0.2",
@@ -124,3 +124,39 @@ def test_two_link_scheduled_shaper_equals_sil_bit_for_bit(can_channel, tmp_path)
     ref = hil_tr["theta1_ref"]
     first = int(np.argmax(np.abs(ref - ref[0]) > 1e-9))
     assert 0 < first < 80 and max(abs(hil_tr["dac1"])) > 0 and max(abs(hil_tr["dac2"])) > 0
+
+
+def test_nbs_link_coarse_fine_fig6_equals_sil_bit_for_bit(can_channel, tmp_path):
+    """The NBS link's Fig. 6 case over CAN: the plant node sends the end-point tracker frames
+    (SENSOR_TRACKER), the host writes the coarse/fine design block word by word (PARAM_REQ at
+    the block's ids) and the parameters as SIL's node engine does, and starts the law with one
+    MODE_REQ; the tick it started comes from the node's coarse/fine phase trace signal. Every
+    column of the HIL trace equals `flexarm sim`'s, which adds the law's internals (cf_phase,
+    u, the estimates: not on the bus); the CSV equals SIL's without them byte for byte, and
+    the metrics (switch time included) are SIL's. 1.2 s: the switch (0.67 s) plus 0.5 s."""
+    from flexarm.experiments.tracefile import write_trace_csv
+    from flexarm.sil.runner import CF_COLUMNS
+    scenario = ["--plant", "nbs_link", "--controller", "coarse_fine", "--duration", "1.2", "--set", "plant.case=fig6"]
+    result, trace, sil_trace = tmp_path / "result.json", tmp_path / "hil.csv", tmp_path / "sil.csv"
+    proc = subprocess.run([sys.executable, "-m", "flexarm.hil.scenario", "-q", "--channel", can_channel, *scenario,
+                           "--trace", str(trace), "--result", str(result)],
+                          capture_output=True, text=True, timeout=1800, check=False)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(result.read_text())
+    assert out["node_state"] == "operational" and out["faults"] == []
+    sil = flexarm_cli.in_process("sim", *scenario, "--trace", sil_trace, "--json")
+    assert sil.returncode == 0, sil.stderr
+    hil_tr, sil_tr = read_trace_csv(trace), read_trace_csv(sil_trace)
+    internals = {name for name, _unit, _scale in CF_COLUMNS}
+    assert hil_tr.names == [n for n in sil_tr.names if n not in internals] and len(hil_tr) == 1200
+    for name in internals:
+        sil_tr.columns = [(n, u) for n, u in sil_tr.columns if n != name]
+        sil_tr.data.pop(name)
+    assert trace_differences(hil_tr, sil_tr) == []
+    shared = tmp_path / "sil_shared.csv"
+    write_trace_csv(shared, sil_tr)
+    assert trace.read_bytes() == shared.read_bytes()
+    sil_metrics = json.loads(sil.stdout)["metrics"]
+    assert out["metrics"] == {k: v for k, v in sil_metrics.items() if k in out["metrics"]}
+    assert out["metrics"]["switch_time_s"] == sil_metrics["switch_time_s"] and 0.5 < sil_metrics["switch_time_s"] < 0.7
+    assert np.ptp(hil_tr["dac2"]) > 1000          # the arm moved

@@ -217,7 +217,7 @@ class Client:
         modes = prm.lookup("ctl.mode.j1").choices
         return {"state": protocol.NODE_STATES.get(hb["State"], hb["State"]),
                 "fault_bits": hb["Faults"], "faults": protocol.fault_names(hb["Faults"]),
-                "modes": [modes[hb[f"ModeJ{j}"]] if hb[f"ModeJ{j}"] < len(modes) else hb[f"ModeJ{j}"]
+                "modes": [modes[hb[f"ModeJ{j + 1}"]] if hb[f"ModeJ{j + 1}"] < len(modes) else hb[f"ModeJ{j + 1}"]
                           for j in range(3)],
                 "moving": [bool(hb["Moving"] >> j & 1) for j in range(3)],
                 "trace_done": bool(hb["TraceState"]), "tick": hb["Tick"]}
@@ -257,6 +257,12 @@ class Client:
         if not p.raw_min <= raw <= p.raw_max:
             raise ValueError(f"{name}: raw {raw} outside [{p.raw_min}, {p.raw_max}]")
         return self._param("set", p.id, p.wire(raw), what=f"set {name}")
+
+    def set_word(self, param_id, raw):
+        """Write a raw int32 word at a parameter id outside the named table: a word of a
+        RAM-only block (params.toml [block.*], ids from flexarm_protocol.generated.BLOCKS);
+        returns the word now in RAM. NodeError (status) when the node refuses it."""
+        return self._param("set", int(param_id), int(raw), what=f"set word {int(param_id):#06x}")
 
     def get_saved(self, name):
         p = prm.lookup(name)
