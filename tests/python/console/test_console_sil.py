@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import can
+import numpy as np
 import pytest
 
 from flexarm.console import capture as console_capture, commands as console_commands, tune as console_tune, view as console_view  # noqa: F401
@@ -217,14 +218,14 @@ def test_shaper_verify_default_move_from_rest(session, tmp_path):
         s.execute("shaper verify --rest-acc 1e-6")
 
 
-def test_shaper_tune_over_elbow_angles(session, tmp_path):
+def test_shaper_tune_over_elbow_angles(rig, session, tmp_path):
     """`shaper tune`: identify at each elbow angle, write and save the table, verify before
     and after. The identified table within 1 % in frequency and 15 % in damping of the
     emulated arm's modes at the tuned angles (joints in their velocity loops, at the pose
     measured during each ring-down); the firmware's interpolation between breakpoints within
     2 % in frequency; the pose and the modes restored."""
     s, c = session, session.client
-    plant = s._rig_plant
+    plant = rig.plant.arm                         # the session's rig: the emulated arm itself
     start = [c.get(f"ctl.mode.j{j + 1}") for j in range(2)]
     s.execute(f"shaper tune --elbows 90,135,180 --png {tmp_path / 'tune.png'}")
     r = s.results[-1]
