@@ -54,22 +54,29 @@ def test_scenario_trace_equals_sil_bit_for_bit_and_the_capture_decodes(can_chann
     assert starts[-1]["StartTick"] == out["start_tick"] and starts[-1]["JointMask"] == 1
 
 
-def _hil_equals_sil(can_channel, tmp_path, scenario):
-    """Run the scenario over vcan and in SIL: the traces are equal (columns, rows, CSV bytes)
-    and so are the metrics. Returns (HIL result JSON, HIL trace)."""
+def _run_hil_and_sil(can_channel, tmp_path, scenario, timeout=900):
+    """Run the scenario over vcan (healthy node at the end) and with `flexarm sim`. Returns
+    (HIL result JSON, HIL trace path, SIL trace path, SIL metrics)."""
     result, trace, sil_trace = tmp_path / "result.json", tmp_path / "hil.csv", tmp_path / "sil.csv"
     proc = subprocess.run([sys.executable, "-m", "flexarm.hil.scenario", "-q", "--channel", can_channel, *scenario,
                            "--trace", str(trace), "--result", str(result)],
-                          capture_output=True, text=True, timeout=900, check=False)
+                          capture_output=True, text=True, timeout=timeout, check=False)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(result.read_text())
     assert out["node_state"] == "operational" and out["faults"] == []
     sil = flexarm_cli.in_process("sim", *scenario, "--trace", sil_trace, "--json")
     assert sil.returncode == 0, sil.stderr
+    return out, trace, sil_trace, json.loads(sil.stdout)["metrics"]
+
+
+def _hil_equals_sil(can_channel, tmp_path, scenario):
+    """Run the scenario over vcan and in SIL: the traces are equal (columns, rows, CSV bytes)
+    and so are the metrics. Returns (HIL result JSON, HIL trace)."""
+    out, trace, sil_trace, sil_metrics = _run_hil_and_sil(can_channel, tmp_path, scenario)
     hil_tr = read_trace_csv(trace)
     assert trace_differences(hil_tr, read_trace_csv(sil_trace)) == []
     assert trace.read_bytes() == sil_trace.read_bytes()
-    assert out["metrics"] == json.loads(sil.stdout)["metrics"]
+    assert out["metrics"] == sil_metrics
     return out, hil_tr
 
 
@@ -125,15 +132,7 @@ def test_nbs_link_coarse_fine_fig6_equals_sil_bit_for_bit(can_channel, tmp_path)
     from flexarm.experiments.tracefile import write_trace_csv
     from flexarm.sil.runner import CF_COLUMNS
     scenario = ["--plant", "nbs_link", "--controller", "coarse_fine", "--duration", "1.2", "--set", "plant.case=fig6"]
-    result, trace, sil_trace = tmp_path / "result.json", tmp_path / "hil.csv", tmp_path / "sil.csv"
-    proc = subprocess.run([sys.executable, "-m", "flexarm.hil.scenario", "-q", "--channel", can_channel, *scenario,
-                           "--trace", str(trace), "--result", str(result)],
-                          capture_output=True, text=True, timeout=1800, check=False)
-    assert proc.returncode == 0, proc.stderr
-    out = json.loads(result.read_text())
-    assert out["node_state"] == "operational" and out["faults"] == []
-    sil = flexarm_cli.in_process("sim", *scenario, "--trace", sil_trace, "--json")
-    assert sil.returncode == 0, sil.stderr
+    out, trace, sil_trace, sil_metrics = _run_hil_and_sil(can_channel, tmp_path, scenario, timeout=1800)
     hil_tr, sil_tr = read_trace_csv(trace), read_trace_csv(sil_trace)
     internals = {name for name, _unit, _scale in CF_COLUMNS}
     assert hil_tr.names == [n for n in sil_tr.names if n not in internals] and len(hil_tr) == 1200
@@ -144,7 +143,6 @@ def test_nbs_link_coarse_fine_fig6_equals_sil_bit_for_bit(can_channel, tmp_path)
     shared = tmp_path / "sil_shared.csv"
     write_trace_csv(shared, sil_tr)
     assert trace.read_bytes() == shared.read_bytes()
-    sil_metrics = json.loads(sil.stdout)["metrics"]
     assert out["metrics"] == {k: v for k, v in sil_metrics.items() if k in out["metrics"]}
     assert out["metrics"]["switch_time_s"] == sil_metrics["switch_time_s"] and 0.5 < sil_metrics["switch_time_s"] < 0.7
     assert np.ptp(hil_tr["dac2"]) > 1000          # the arm moved

@@ -355,17 +355,10 @@ def _inversion_ctl_run(scenario, model, ticks):
 # -- scenario 11: coarse/fine control of the NBS link (Lee et al.) ----------------------
 def cfine_words(design_raw):
     """cfine_params_t of flexarm.design.nbs.CfDesign.raw() as the words of scen_cfine.h."""
+    from flexarm.design.nbs import axis_words
     w = [design_raw[k] for k in ("n_hat", "period_ticks", "theta_f", "phi_f", "l_plus_d", "uz_f_tip")]
     for ax in design_raw["ax"]:
-        w += list(ax["x_q"]) + [ax[k] for k in ("phic_q", "gamc_q", "phif_q", "gamfu_q", "gamfd_q", "k_q", "rest_q")]
-        for row in ax["phic"]:
-            w += list(row)
-        w += list(ax["gamc"])
-        for row in ax["phif"]:
-            w += list(row)
-        for k in ("gamfu", "gamfd", "k", "rest"):
-            w += list(ax[k])
-        w += [ax["c_pd"], ax["d_pd"], ax["sw"]]
+        w += axis_words(ax)
     return w
 
 

@@ -145,6 +145,21 @@ def _r(v, q):
     return int(max(-(1 << 31), min((1 << 31) - 1, round(float(v) * (1 << q)))))
 
 
+def axis_words(ax):
+    """One axis of a raw design (CfDesign.raw()["ax"][i]) as raw words in cfine_axis_params_t's
+    order (firmware/core/cfine.h, the per-axis part of the design): x_q, the formats, phic, gamc, phif, gamfu, gamfd, k, rest,
+    c_pd, d_pd, sw."""
+    w = list(ax["x_q"]) + [ax[k] for k in ("phic_q", "gamc_q", "phif_q", "gamfu_q", "gamfd_q", "k_q", "rest_q")]
+    for row in ax["phic"]:
+        w += list(row)
+    w += list(ax["gamc"])
+    for row in ax["phif"]:
+        w += list(row)
+    for k in ("gamfu", "gamfd", "k", "rest"):
+        w += list(ax[k])
+    return w + [ax["c_pd"], ax["d_pd"], ax["sw"]]
+
+
 @dataclass
 class AxisDesign:
     """One axis in SI: the continuous design and its discretisation at dt."""
@@ -229,16 +244,7 @@ class CfDesign:
         r = self.raw()
         w = [self.period_ticks | (self.n_hat << 8), r["theta_f"], r["phi_f"], r["l_plus_d"], r["uz_f_tip"]]
         for ax in r["ax"]:
-            w += list(ax["x_q"]) + [ax[k] for k in ("phic_q", "gamc_q", "phif_q", "gamfu_q", "gamfd_q", "k_q",
-                                                     "rest_q")]
-            for row in ax["phic"]:
-                w += list(row)
-            w += list(ax["gamc"])
-            for row in ax["phif"]:
-                w += list(row)
-            for k in ("gamfu", "gamfd", "k", "rest"):
-                w += list(ax[k])
-            w += [ax["c_pd"], ax["d_pd"], ax["sw"]]
+            w += axis_words(ax)
         if len(w) != WORDS:
             raise AssertionError(f"design block of {len(w)} words, the node's has {WORDS} (params.toml block.cf_design)")
         return [int(v) for v in w]
