@@ -135,6 +135,7 @@ void node_init(node_t *n, uint8_t node_id)
     n->deadline_miss = 0;
     n->overruns = 0;
     n->bad_request = 0;
+    n->param_busy = 0;
     n->tx_dropped = 0;
     n->id_clash = 0;
     n->uploading = false;

@@ -163,6 +163,7 @@ typedef struct {
     uint32_t deadline_miss;
     uint32_t overruns;
     uint32_t bad_request;
+    uint32_t param_busy;      /* parameter requests refused (PAR_EBUSY) because a joint moves */
     uint32_t tx_dropped;
     uint32_t id_clash;        /* frames received with this node's own transmit ids */
     /* trace upload in progress */
@@ -217,7 +218,9 @@ bool node_run_tick(node_t *n);
 /* ---- services (the CAN requests call these; SIL may call them directly) ---- */
 
 /* Parameter service: op NODE_OP_*, id, value (SET) -> status PAR_*, *result = value
- * answered (current value after the op, or the meta value asked for). */
+ * answered (current value after the op, or the meta value asked for). While any joint
+ * moves, SET of a PRM_F_IDLE entry, SAVE, LOAD and DEFAULTS answer PAR_EBUSY and change
+ * nothing; each such refusal is counted in param_busy (diag.param_busy). */
 int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *result);
 
 /* Move joint (0..joints-1, or NODE_ALL_JOINTS) to target_q27 over duration_ms (0 =

@@ -62,6 +62,7 @@ static void node_refresh_live(node_t *n)
     par_put(&n->par, PRM_DIAG_BAD_REQUEST, (int32_t)n->bad_request);
     par_put(&n->par, PRM_DIAG_SAVES, (int32_t)n->pst.seq);
     par_put(&n->par, PRM_DIAG_TX_DROPPED, (int32_t)n->tx_dropped);
+    par_put(&n->par, PRM_DIAG_PARAM_BUSY, (int32_t)n->param_busy);
 }
 
 /* Configure the controller from the RAM values; PAR_ERANGE (nothing changed) if refused. */
@@ -225,11 +226,10 @@ static int node_param_cf_word(node_t *n, uint8_t op, unsigned index, int32_t val
     return PAR_EBADREQ;
 }
 
-int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *result)
+/* The request itself: node_param without the busy count. */
+static int node_param_op(node_t *n, uint8_t op, uint16_t id, int32_t value, bool busy, int32_t *result)
 {
     int i = prm_find(id);
-    bool busy = node_moving(n);
-    *result = 0;
     if (i < 0 && id >= NCTL_CF_BASE_ID && id < NCTL_CF_BASE_ID + NCTL_CF_WORDS) {
         return node_param_cf_word(n, op, id - NCTL_CF_BASE_ID, value, busy, result);
     }
@@ -254,4 +254,18 @@ int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *resul
     default:
         return PAR_EBADREQ;
     }
+}
+
+int node_param(node_t *n, uint8_t op, uint16_t id, int32_t value, int32_t *result)
+{
+    /* Who may change what: while any joint moves, a PRM_F_IDLE entry (limits, supervisor
+     * thresholds, amplifier and sensor edge, controller configuration), save, load and
+     * defaults are refused with PAR_EBUSY, and each refusal is counted (diag.param_busy). */
+    bool busy = node_moving(n);
+    *result = 0;
+    int st = node_param_op(n, op, id, value, busy, result);
+    if (st == PAR_EBUSY) {
+        n->param_busy++;
+    }
+    return st;
 }

@@ -3,6 +3,7 @@
     FlexarmError
       NodeAbsent       the node is not there: the CAN channel cannot be opened, no node
                        answers discovery
+        AdapterError   the CAN adapter itself cannot be opened (the message names it)
       NodeTimeout      a wait on the node ran out of time (no answer, no heartbeat, a trace not
                        done, joints still moving, the arm not at rest); also a TimeoutError
       NodeError        the node answered with a non-zero status code (.status, .status_name)
@@ -21,6 +22,10 @@ class FlexarmError(Exception):
 
 class NodeAbsent(FlexarmError):
     """No node: the channel cannot be opened or nothing answered."""
+
+
+class AdapterError(NodeAbsent):
+    """The CAN adapter could not be opened (the message names it and python-can's reason)."""
 
 
 class NodeTimeout(FlexarmError, TimeoutError):

@@ -19,6 +19,7 @@ STATUS_NAMES = dict(gen.CHOICES["PARAM_RSP.Status"])          # PARAM_RSP / CMD_
 STATUS = _by_name(STATUS_NAMES)                               # name -> code
 OP = _by_name(gen.CHOICES["PARAM_REQ.Op"])
 REQ = _by_name(gen.CHOICES["CMD_RSP.Req"])
+STATUS_BUSY = STATUS["busy"]   # not now: a joint moves, or the safe state
 STATUS_LATE = STATUS["late"]   # node commands: start tick passed
 TRACE_OP = _by_name(gen.CHOICES["TRACE_REQ.Op"])
 TRIGGER = {name: 1 << bit for name, bit in gen.FLAGS["trigger"].items()}

@@ -214,7 +214,7 @@ static void test_param_status_codes(void **state)
     assert_int_equal(tf_param(&node_a, NODE_OP_SAVE, 0, 0, &v), PAR_EBUSY);
     assert_int_equal(tf_param(&node_a, NODE_OP_DEFAULTS, 0, 0, &v), PAR_EBUSY);
     assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_KP_J1, 655360, &v), PAR_EBUSY);
-    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SUP_MISS_LIMIT, 5, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_NODE_HB_PERIOD_MS, 200, &v), PAR_OK);
     hal_can_frame_t md = tf_mode_req(&node_a, 0, 2, 0);
     tf_deliver(&node_a, &md);
     tf_cmd_rsp_t r;
@@ -968,6 +968,73 @@ static void test_can_status_frame(void **state)
     assert_memory_equal(f->data, zeros, 8);
 }
 
+/* Who may change what: while a joint moves, every parameter that changes a limit, a
+ * supervisor threshold or safe state, the amplifier or the sensor edge is refused with
+ * PAR_EBUSY and left as it was, as save, load and defaults are; each refusal counts once in
+ * diag.param_busy. Others (heartbeat period, trace) stay writable. At rest all are. */
+static void test_idle_parameters_refused_while_moving_and_counted(void **state)
+{
+    (void)state;
+    static const unsigned guarded[] = {
+        PRM_NODE_JOINTS, PRM_NODE_DEADLINE_US, PRM_SUP_MISS_LIMIT, PRM_SUP_MAX_DELTA_COUNTER,
+        PRM_SUP_ENC_STEP_MAX, PRM_SUP_SAFE_J1, PRM_SUP_SAFE_J2, PRM_SUP_SAFE_J3, PRM_SUP_ACC_RAIL,
+        PRM_SUP_ACC_STUCK_TICKS, PRM_SUP_FOLLOW_MAX, PRM_SUP_FOLLOW_TICKS, PRM_AMP_TYPE_J1,
+        PRM_AMP_TYPE_J2, PRM_AMP_TYPE_J3, PRM_AMP_DAC_PER_UNIT_J1, PRM_AMP_DAC_LIMIT_J1,
+        PRM_AMP_DAC_LIMIT_J2, PRM_AMP_DAC_LIMIT_J3, PRM_CONV_ENC_RAD_PER_COUNT_J1,
+        PRM_CONV_ENC_OFFSET_J1, PRM_CTL_OUT_LIMIT_J1, PRM_CTL_RATE_LIMIT_J1, PRM_CTL_POS_MIN_J1,
+        PRM_CTL_POS_MIN_J2, PRM_CTL_POS_MIN_J3, PRM_CTL_POS_MAX_J1, PRM_CTL_POS_MAX_J2,
+        PRM_CTL_POS_MAX_J3};
+    const unsigned n_guarded = sizeof guarded / sizeof guarded[0];
+    /* the table says so (params.toml idle = true), not an id range in the node */
+    for (unsigned k = 0; k < n_guarded; k++) {
+        assert_int_equal(prm_table[guarded[k]].flags & PRM_F_IDLE, PRM_F_IDLE);
+    }
+    for (unsigned i = PRM_SUP_MISS_LIMIT; i <= PRM_SUP_FOLLOW_TICKS; i++) {
+        assert_int_equal(prm_table[i].flags & PRM_F_IDLE, PRM_F_IDLE); /* every sup.* entry */
+    }
+    int32_t v = 0;
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    hal_can_frame_t mv = tf_move_req(&node_a, 0, 1, 1 << 26, 500);
+    tf_deliver(&node_a, &mv);
+    assert_true(node_moving(&node_a));
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_PARAM_BUSY), 0);
+    for (unsigned k = 0; k < n_guarded; k++) {
+        const prm_desc_t *d = &prm_table[guarded[k]];
+        int32_t before = par_get(&node_a.par, guarded[k]);
+        int32_t other = before == d->max ? d->min : d->max;
+        assert_int_equal(tf_param(&node_a, NODE_OP_SET, d->id, other, &v), PAR_EBUSY);
+        assert_int_equal(v, before); /* answered with the value kept */
+        assert_int_equal(par_get(&node_a.par, guarded[k]), before);
+        assert_int_equal(diag(&node_a, PRM_ID_DIAG_PARAM_BUSY), (int32_t)(k + 1u));
+    }
+    assert_int_equal(tf_param(&node_a, NODE_OP_SAVE, 0, 0, &v), PAR_EBUSY);
+    assert_int_equal(tf_param(&node_a, NODE_OP_LOAD, 0, 0, &v), PAR_EBUSY);
+    assert_int_equal(tf_param(&node_a, NODE_OP_DEFAULTS, 0, 0, &v), PAR_EBUSY);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_PARAM_BUSY), (int32_t)(n_guarded + 3u));
+    /* not guarded: the heartbeat period and the recorder; other refusals are not busy ones */
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_NODE_HB_PERIOD_MS, 250, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_TRACE_DECIMATION, 2, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_DIAG_TICKS, 1, &v), PAR_ERO);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_PARAM_BUSY), (int32_t)(n_guarded + 3u));
+    /* over CAN: the PARAM_RSP carries status busy, the counter goes on */
+    hal_can_frame_t f = tf_param_req(&node_a, NODE_OP_SET, 9, PRM_ID_SUP_MISS_LIMIT, 5);
+    tf_deliver(&node_a, &f);
+    tf_param_rsp_t r;
+    assert_true(tf_last_param_rsp(&node_a, &r));
+    assert_int_equal(r.status, PAR_EBUSY);
+    assert_int_equal(r.seq, 9);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_PARAM_BUSY), (int32_t)(n_guarded + 4u));
+    /* at rest: written */
+    hal_can_frame_t st = tf_stop_req(&node_a, 0x7, 3);
+    tf_deliver(&node_a, &st);
+    assert_false(node_moving(&node_a));
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_SUP_MISS_LIMIT, 5, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_CTL_POS_MAX_J1, 1 << 27, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_AMP_DAC_LIMIT_J2, 1000, &v), PAR_OK);
+    assert_int_equal(tf_param(&node_a, NODE_OP_SAVE, 0, 0, &v), PAR_OK);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_PARAM_BUSY), (int32_t)(n_guarded + 4u));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -978,6 +1045,7 @@ int main(void)
         cmocka_unit_test_setup(test_deadline_miss_and_fault_latch, setup),
         cmocka_unit_test_setup(test_safe_state_kind_per_joint, setup),
         cmocka_unit_test_setup(test_param_status_codes, setup),
+        cmocka_unit_test_setup(test_idle_parameters_refused_while_moving_and_counted, setup),
         cmocka_unit_test_setup(test_ram_vs_saved_and_refused_write, setup),
         cmocka_unit_test_setup(test_saved_record_out_of_range_refused_at_boot, setup),
         cmocka_unit_test_setup(test_bad_frames_counted_and_harmless, setup),

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from flexarm.console import capture as console_capture, commands as console_commands, tune as console_tune, view as console_view  # noqa: F401 - register
-from flexarm.errors import NodeAbsent, NodeError, NodeTimeout
+from flexarm.errors import AdapterError, NodeAbsent, NodeError, NodeTimeout
 from flexarm_protocol.cli import UsageError, print_json
 from flexarm.console.session import ConsoleError, Session
 from flexarm.client.connect import add_connection_arguments, connect
@@ -54,7 +54,9 @@ def interactive(session):
     from flexarm.console.complete import ConsoleCompleter
     prompt = PromptSession(history=FileHistory(str(HISTORY)), completer=ConsoleCompleter(),
                            complete_while_typing=False)
-    session.out("flexarm console: `help` lists the commands, Tab completes, Ctrl-D quits")
+    adapter = session.connect_info.get("adapter")
+    session.out(f"flexarm console{' on ' + adapter if adapter else ''}: "
+                "`help` lists the commands, Tab completes, Ctrl-D quits")
     banner(session)
     while True:
         try:
@@ -86,12 +88,14 @@ def run(args):
         text = args.commands
     try:
         conn = connect(args)
+    except AdapterError as exc:
+        raise UsageError(str(exc)) from None
     except (NodeAbsent, NodeTimeout, NodeError) as exc:
         raise UsageError(f"node absent: {exc}") from None
     with conn:
         quiet = args.json and text is not None
         session = Session(conn.client, out=(lambda *_: None) if quiet else print,
-                          bus_factory=conn.bus_factory)
+                          bus_factory=conn.bus_factory, connect_info={"adapter": conn.adapter})
         if text is None:
             return interactive(session)
         try:

@@ -3,7 +3,7 @@ connect, run console commands, print their text or one JSON object, one-line err
 import sys
 
 from flexarm.console import capture as console_capture, commands as console_commands, tune as console_tune, view as console_view  # noqa: F401 - register
-from flexarm.errors import NodeAbsent, NodeError, NodeTimeout
+from flexarm.errors import AdapterError, NodeAbsent, NodeError, NodeTimeout
 from flexarm_protocol.cli import print_json
 from flexarm.console.session import ConsoleError, Session
 from flexarm_protocol.cli import UsageError
@@ -14,6 +14,8 @@ def run_commands(args, token_lists, result_key=None, combine=None):
     """Run console commands [tokens...] on the node of args; returns the exit status."""
     try:
         conn = connect(args)
+    except AdapterError as exc:
+        raise UsageError(str(exc)) from None
     except (NodeAbsent, NodeTimeout, NodeError) as exc:
         raise UsageError(f"node absent: {exc}") from None
     with conn:

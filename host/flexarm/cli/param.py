@@ -23,7 +23,7 @@ def add_arguments(parser):
                         help="get/describe/diff: names (ctl.kp = every joint) or globs; set: NAME=VALUE "
                              "or NAME VALUE (SI units, enum by name); list: name prefixes; dump/restore: FILE")
     parser.add_argument("--saved", action="store_true", help="get: the saved value")
-    add_connection_arguments(parser)
+    add_connection_arguments(parser, default_channel="vcan0")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -67,8 +67,6 @@ def run(args):
         raise UsageError("--node-id must be 1..15")
     if args.action == "list":
         return _list(args)
-    if not args.channel and not args.sil:
-        args.channel = "vcan0"
     if args.action in ("get", "describe", "set") and not args.items:
         raise UsageError(f"{args.action}: give at least one parameter name")
     if args.action == "set":

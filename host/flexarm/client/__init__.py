@@ -9,6 +9,6 @@ May import: flexarm_protocol, python-can; `connect` imports flexarm.sil and sim_
 for --sil. Never the console, CLI or experiments.
 """
 from flexarm.client.node import Client, NodeInfo
-from flexarm.errors import FlexarmError, MoveTooLate, NodeAbsent, NodeError, NodeTimeout
+from flexarm.errors import AdapterError, FlexarmError, MoveTooLate, NodeAbsent, NodeError, NodeTimeout
 
-__all__ = ["Client", "FlexarmError", "MoveTooLate", "NodeAbsent", "NodeError", "NodeInfo", "NodeTimeout"]
+__all__ = ["AdapterError", "Client", "FlexarmError", "MoveTooLate", "NodeAbsent", "NodeError", "NodeInfo", "NodeTimeout"]

@@ -31,11 +31,11 @@ from dataclasses import dataclass
 
 import can
 
-from flexarm.errors import MoveTooLate, NodeAbsent, NodeError, NodeTimeout
+from flexarm.errors import AdapterError, MoveTooLate, NodeAbsent, NodeError, NodeTimeout
 from flexarm_protocol import params as prm
 from flexarm_protocol import codec as protocol
 
-__all__ = ["Client", "MoveTooLate", "NodeAbsent", "NodeError", "NodeInfo", "NodeTimeout"]
+__all__ = ["AdapterError", "Client", "MoveTooLate", "NodeAbsent", "NodeError", "NodeInfo", "NodeTimeout"]
 
 
 WAIT_SLICE_S = 0.1   # waits look at the bus error this often
@@ -68,7 +68,11 @@ class NodeInfo:
 
 
 class Client:
-    def __init__(self, channel="vcan0", interface="socketcan", node_id=1, timeout=1.0, bus=None):
+    def __init__(self, channel="vcan0", interface="socketcan", node_id=1, timeout=1.0, bus=None,
+                 bus_opener=None):
+        """A bus: `bus` (not closed by close()), or bus_opener(can_filters=...) -> can.Bus
+        (flexarm.client.connect.open_bus: any python-can configuration), or socketcan/virtual
+        `interface` and `channel`. AdapterError when it cannot be opened."""
         self.node_id = node_id
         self.timeout = timeout
         ids = {n: protocol.can_id(n, node_id) for n in ("PARAM_RSP", "CMD_RSP", "TRACE_DATA", "HEARTBEAT",
@@ -76,10 +80,15 @@ class Client:
         self._ids = {v: k for k, v in ids.items()}
         filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids.values()]
         self._own_bus = bus is None
-        try:
-            self.bus = bus or can.Bus(interface=interface, channel=channel, can_filters=filters)
-        except (OSError, can.CanError, ValueError) as exc:
-            raise NodeAbsent(f"cannot open CAN channel {channel} ({interface}): {exc}") from None
+        if bus is not None:
+            self.bus = bus
+        elif bus_opener is not None:
+            self.bus = bus_opener(can_filters=filters)
+        else:
+            try:
+                self.bus = can.Bus(interface=interface, channel=channel, can_filters=filters)
+            except (OSError, can.CanError, ValueError) as exc:
+                raise AdapterError(f"cannot open CAN adapter {interface} {channel}: {exc}") from None
         self._seq = 0
         self._lock = threading.Lock()
         self._answers = {"PARAM_RSP": queue.Queue(), "CMD_RSP": queue.Queue()}

@@ -8,6 +8,7 @@ import json
 import math
 from pathlib import Path
 
+from flexarm_protocol import codec as protocol
 from flexarm_protocol import params as prm
 from flexarm_protocol.cli import UsageError, number
 from flexarm.tuning import live as tuning
@@ -18,6 +19,8 @@ DUMP_FORMAT = "flexarm-params"
 BUS_COUNTERS = ("diag.ticks", "diag.e2e_ok", "diag.e2e_repeated", "diag.e2e_lost_some",
                 "diag.e2e_wrong", "diag.bad_crc", "diag.bad_length", "diag.unknown_id",
                 "diag.deadline_miss", "diag.overruns", "diag.tx_dropped")
+# requests the node refused: all of them, and those refused because a joint moved
+REFUSAL_COUNTERS = ("diag.bad_request", "diag.param_busy")
 
 
 def fmt_value(p, v):
@@ -72,7 +75,8 @@ def node_status(c):
     return {"node_id": c.node_id, "schema_crc": f"0x{c.get('node.schema_crc'):08X}",
             "protocol_version": c.get("node.protocol_version"), "joints": c.get("node.joints"),
             "state": st["state"], "faults": st["faults"], "modes": st["modes"],
-            "moving": st["moving"], "tick": st["tick"], "bus": bus, "can": can_controller(c)}
+            "moving": st["moving"], "tick": st["tick"], "bus": bus,
+            "refused": {n.split(".", 1)[1]: c.get(n) for n in REFUSAL_COUNTERS}, "can": can_controller(c)}
 
 
 def can_controller(c):
@@ -100,6 +104,8 @@ def cmd_status(s, a):
     s.out(f"state {info['state']}  faults {', '.join(info['faults']) or 'none'}  "
           f"modes {' '.join(info['modes'][:n])}  moving {' '.join(str(int(m)) for m in info['moving'][:n])}")
     s.out("bus " + "  ".join(f"{k} {v}" for k, v in info["bus"].items()))
+    s.out(f"refused requests {info['refused']['bad_request']}  "
+          f"of them while a joint moved {info['refused']['param_busy']}")
     s.out(fmt_can_controller(info["can"]))
     return info
 
@@ -166,16 +172,29 @@ def _set_setup(p):
                    help="SI values; a group prefix (ctl.kp) sets every joint")
 
 
-def write_params(c, pairs):
-    """Write validated (Param, value) pairs; trace.length before a pretrigger that needs it."""
+def write_params(c, pairs, what="set"):
+    """Write validated (Param, value) pairs. The parameters writable only at rest (idle:
+    limits, supervisor thresholds, amplifier, sensor edge, controller configuration) go
+    first, so that when the node refuses one because a joint moves (status busy, counted
+    in diag.param_busy) nothing has been written; trace.length before a pretrigger that
+    needs it."""
     def order(pair):
         p, v = pair
+        if p.idle:
+            return 0
         if p.name == "trace.length":
-            return 0 if float(v) > c.get("trace.length") else 2
-        return 1
+            return 1 if float(v) > c.get("trace.length") else 3
+        return 2
     written = {}
     for p, v in sorted(pairs, key=order):
-        written[p.name] = c.set(p.name, v)
+        try:
+            written[p.name] = c.set(p.name, v)
+        except NodeError as exc:
+            if exc.status != protocol.STATUS_BUSY:
+                raise
+            done = f"{len(written)} written before it" if written else "nothing written"
+            raise ConsoleError(f"{what}: {p.name} refused while a joint moves (busy, status "
+                               f"{exc.status}): it changes only at rest; {done}") from None
     return written
 
 
@@ -183,9 +202,6 @@ def write_params(c, pairs):
 def cmd_set(s, a):
     pairs = parse_assignments(a.assignments)
     c = s.node()
-    if any(p.idle for p, _ in pairs) and any(c.status()["moving"]):
-        raise ConsoleError("set: a joint is moving; " +
-                           ", ".join(p.name for p, _ in pairs if p.idle) + " may only change at rest")
     written = write_params(c, pairs)
     for n, v in written.items():
         s.out(fmt_value(prm.lookup(n), v))
@@ -299,9 +315,7 @@ def cmd_restore(s, a):
     pairs = load_dump(a.file)
     c = s.node()
     changed = [(p, v) for p, v in pairs if p.from_raw(p.to_raw(v)) != c.get(p.name)]
-    if any(p.idle for p, _ in changed) and any(c.status()["moving"]):
-        raise ConsoleError("restore: a joint is moving; stop first")
-    written = write_params(c, changed)
+    written = write_params(c, changed, what="restore")
     s.out(f"{len(written)} of {len(pairs)} parameters changed")
     return {"file": a.file, "changed": written, "count": len(pairs)}
 

@@ -4,31 +4,31 @@
 const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0001u, 1u, 12u, 0u, 1, 3, 2}, /* node.joints */
     {0x0002u, 1u, 0u, 0u, 10, 1000, 100}, /* node.hb_period_ms */
-    {0x0003u, 1u, 0u, 0u, 100, 950, 800}, /* node.deadline_us */
+    {0x0003u, 1u, 4u, 0u, 100, 950, 800}, /* node.deadline_us */
     {0x0004u, 2u, 0u, 0u, 0, 1, 0}, /* node.aux_enable */
     {0x0005u, 1u, 3u, 0u, 0, -1, 0}, /* node.schema_crc */
     {0x0006u, 1u, 3u, 0u, 0, 65535, 1}, /* node.protocol_version */
     {0x0007u, 2u, 4u, 0u, 0, 1, 0}, /* node.modal_enable */
     {0x0008u, 2u, 4u, 0u, 0, 1, 0}, /* node.tracker_enable */
-    {0x0100u, 1u, 0u, 0u, 1, 100, 3}, /* sup.miss_limit */
-    {0x0101u, 1u, 0u, 0u, 1, 7, 2}, /* sup.max_delta_counter */
-    {0x0102u, 1u, 0u, 0u, 1, 1000000, 56}, /* sup.enc_step_max */
-    {0x0110u, 3u, 0u, 0u, 0, 1, 0}, /* sup.safe.j1 */
-    {0x0111u, 3u, 0u, 0u, 0, 1, 0}, /* sup.safe.j2 */
-    {0x0112u, 3u, 0u, 0u, 0, 1, 0}, /* sup.safe.j3 */
-    {0x0120u, 1u, 0u, 0u, 1, 32768, 32767}, /* sup.acc_rail */
-    {0x0121u, 1u, 0u, 0u, 2, 60000, 100}, /* sup.acc_stuck_ticks */
-    {0x0122u, 0u, 0u, 27u, 134218, 2146141471, 67108864}, /* sup.follow_max */
-    {0x0123u, 1u, 0u, 0u, 1, 60000, 100}, /* sup.follow_ticks */
+    {0x0100u, 1u, 4u, 0u, 1, 100, 3}, /* sup.miss_limit */
+    {0x0101u, 1u, 4u, 0u, 1, 7, 2}, /* sup.max_delta_counter */
+    {0x0102u, 1u, 4u, 0u, 1, 1000000, 56}, /* sup.enc_step_max */
+    {0x0110u, 3u, 4u, 0u, 0, 1, 0}, /* sup.safe.j1 */
+    {0x0111u, 3u, 4u, 0u, 0, 1, 0}, /* sup.safe.j2 */
+    {0x0112u, 3u, 4u, 0u, 0, 1, 0}, /* sup.safe.j3 */
+    {0x0120u, 1u, 4u, 0u, 1, 32768, 32767}, /* sup.acc_rail */
+    {0x0121u, 1u, 4u, 0u, 2, 60000, 100}, /* sup.acc_stuck_ticks */
+    {0x0122u, 0u, 4u, 27u, 134218, 2146141471, 67108864}, /* sup.follow_max */
+    {0x0123u, 1u, 4u, 0u, 1, 60000, 100}, /* sup.follow_ticks */
     {0x0200u, 3u, 12u, 0u, 0, 1, 0}, /* amp.type.j1 */
     {0x0201u, 3u, 12u, 0u, 0, 1, 0}, /* amp.type.j2 */
     {0x0202u, 3u, 12u, 0u, 0, 1, 0}, /* amp.type.j3 */
     {0x0210u, 0u, 4u, 16u, -2147418112, 2147418112, 214741811}, /* amp.dac_per_unit.j1 */
     {0x0211u, 0u, 4u, 16u, -2147418112, 2147418112, 214741811}, /* amp.dac_per_unit.j2 */
     {0x0212u, 0u, 4u, 16u, -2147418112, 2147418112, 214741811}, /* amp.dac_per_unit.j3 */
-    {0x0220u, 1u, 0u, 0u, 0, 32767, 32767}, /* amp.dac_limit.j1 */
-    {0x0221u, 1u, 0u, 0u, 0, 32767, 32767}, /* amp.dac_limit.j2 */
-    {0x0222u, 1u, 0u, 0u, 0, 32767, 32767}, /* amp.dac_limit.j3 */
+    {0x0220u, 1u, 4u, 0u, 0, 32767, 32767}, /* amp.dac_limit.j1 */
+    {0x0221u, 1u, 4u, 0u, 0, 32767, 32767}, /* amp.dac_limit.j2 */
+    {0x0222u, 1u, 4u, 0u, 0, 32767, 32767}, /* amp.dac_limit.j3 */
     {0x0300u, 0u, 4u, 32u, -2147054151, 2147054151, 3748066}, /* conv.enc_rad_per_count.j1 */
     {0x0301u, 0u, 4u, 32u, -2147054151, 2147054151, 13493038}, /* conv.enc_rad_per_count.j2 */
     {0x0302u, 0u, 4u, 32u, -2147054151, 2147054151, 13493038}, /* conv.enc_rad_per_count.j3 */
@@ -83,12 +83,12 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x04C0u, 1u, 0u, 0u, 1, 60000, 2000}, /* ctl.move_ms.j1 */
     {0x04C1u, 1u, 0u, 0u, 1, 60000, 2000}, /* ctl.move_ms.j2 */
     {0x04C2u, 1u, 0u, 0u, 1, 60000, 2000}, /* ctl.move_ms.j3 */
-    {0x04D0u, 0u, 0u, 27u, -1685774664, 1685774664, -421657072}, /* ctl.pos_min.j1 */
-    {0x04D1u, 0u, 0u, 27u, -1685774664, 1685774664, -421657072}, /* ctl.pos_min.j2 */
-    {0x04D2u, 0u, 0u, 27u, -1685774664, 1685774664, -421657072}, /* ctl.pos_min.j3 */
-    {0x04E0u, 0u, 0u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j1 */
-    {0x04E1u, 0u, 0u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j2 */
-    {0x04E2u, 0u, 0u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j3 */
+    {0x04D0u, 0u, 4u, 27u, -1685774664, 1685774664, -421657072}, /* ctl.pos_min.j1 */
+    {0x04D1u, 0u, 4u, 27u, -1685774664, 1685774664, -421657072}, /* ctl.pos_min.j2 */
+    {0x04D2u, 0u, 4u, 27u, -1685774664, 1685774664, -421657072}, /* ctl.pos_min.j3 */
+    {0x04E0u, 0u, 4u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j1 */
+    {0x04E1u, 0u, 4u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j2 */
+    {0x04E2u, 0u, 4u, 27u, -1685774664, 1685774664, 421657072}, /* ctl.pos_max.j3 */
     {0x04F0u, 1u, 12u, 0u, 1, 20, 1}, /* ctl.period_ticks */
     {0x04F1u, 1u, 12u, 0u, 1, 4, 4}, /* ctl.n_hat */
     {0x04F2u, 0u, 12u, 16u, 655, 65536000, 1638400}, /* ctl.cf_lambda0 */
@@ -247,6 +247,7 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0F0Au, 1u, 3u, 0u, 0, -1, 0}, /* diag.bad_request */
     {0x0F0Bu, 1u, 3u, 0u, 0, -1, 0}, /* diag.saves */
     {0x0F0Cu, 1u, 3u, 0u, 0, -1, 0}, /* diag.tx_dropped */
+    {0x0F0Du, 1u, 3u, 0u, 0, -1, 0}, /* diag.param_busy */
 };
 
 int prm_find(uint16_t id)

@@ -6,8 +6,8 @@
 
 /* Parameter descriptors, sorted by id. Values are int32 raw: SI = raw / 2^q.
  * For PRM_T_U32 the int32 holds the uint32 bit pattern (compare as uint32). */
-#define PRM_COUNT 245u
-#define PRM_SCHEMA_CRC 0xBCB832C7u
+#define PRM_COUNT 246u
+#define PRM_SCHEMA_CRC 0xA81CF8CFu
 #define PRM_JOINTS 3u
 #define PRM_POINTS 8u  /* NAME.k0..k7: breakpoints of the shaper's mode table */
 
@@ -283,6 +283,7 @@ int prm_find(uint16_t id);
 #define PRM_DIAG_BAD_REQUEST 242u
 #define PRM_DIAG_SAVES 243u
 #define PRM_DIAG_TX_DROPPED 244u
+#define PRM_DIAG_PARAM_BUSY 245u
 #define PRM_ID_NODE_JOINTS 0x0001u
 #define PRM_ID_NODE_HB_PERIOD_MS 0x0002u
 #define PRM_ID_NODE_DEADLINE_US 0x0003u
@@ -528,6 +529,7 @@ int prm_find(uint16_t id);
 #define PRM_ID_DIAG_BAD_REQUEST 0x0F0Au
 #define PRM_ID_DIAG_SAVES 0x0F0Bu
 #define PRM_ID_DIAG_TX_DROPPED 0x0F0Cu
+#define PRM_ID_DIAG_PARAM_BUSY 0x0F0Du
 
 /* Blocks of RAM-only words outside the table (params.toml [block.*]): PARAM_REQ
  * get/set at ids PRM_BLOCK_<NAME>_BASE .. + PRM_BLOCK_<NAME>_WORDS - 1. */
