@@ -336,6 +336,11 @@ def gen_python(params, crc, consts, blocks):
              "FRAME_IDS = {"]
     for m in sorted(db.messages, key=lambda m: m.frame_id):
         lines.append(f"    {m.name!r}: 0x{m.frame_id:03X},")
+    lines += ["}", "", "# Cycle times declared in the DBC (GenMsgCycleTime, ms of the node's time): frame -> ms.",
+              "CYCLE_MS = {"]
+    for m in sorted(db.messages, key=lambda m: m.frame_id):
+        if m.cycle_time:
+            lines.append(f"    {m.name!r}: {m.cycle_time},")
     lines += ["}", ""]
     def attr(m, name):
         a = m.dbc.attributes.get(name) if m.dbc else None

@@ -15,7 +15,12 @@
 
         c.wait_idle(); c.set_mode(0, "pd")       # at rest: waits until no joint moves
 
-Every call blocks until the node answers or `timeout` (s) passes. Errors (flexarm.errors):
+Every request blocks until the node answers or `timeout` (s, wall time) passes. What the
+node sends by itself (the heartbeat every node.hb_period_ms ticks, CAN_STATUS every 1000
+ticks) and what it does in its ticks (a trace that fills, an upload, a move) is waited for
+in the node's time, counted in its ticks (diag.ticks): a lockstep node runs as fast as its
+plant, under the HIL VM's emulation a few hundred ticks per second or less, and the tools
+work against it with their defaults (NodeDeadline). Errors (flexarm.errors):
 NodeAbsent (the channel cannot be opened, no node answers discover), NodeTimeout (an
 answer or a state did not come in time), NodeError (the node answered with a non-zero
 status; .status, .status_name), ValueError (bad name/value before anything is sent).
@@ -34,8 +39,18 @@ import can
 from flexarm.errors import AdapterError, MoveTooLate, NodeAbsent, NodeError, NodeTimeout
 from flexarm_protocol import params as prm
 from flexarm_protocol import codec as protocol
+from flexarm_protocol.generated import CYCLE_MS, TICK_HZ
 
-__all__ = ["AdapterError", "Client", "MoveTooLate", "NodeAbsent", "NodeError", "NodeInfo", "NodeTimeout"]
+__all__ = ["AdapterError", "Client", "MoveTooLate", "NodeAbsent", "NodeDeadline", "NodeError", "NodeInfo",
+           "NodeTimeout"]
+
+# The node's time: TICK_HZ ticks a second; CAN_STATUS every CYCLE_MS of them (protocol/flexarm.dbc).
+CAN_STATUS_PERIOD_TICKS = CYCLE_MS["CAN_STATUS"] * TICK_HZ // 1000
+
+
+def tick_delta(now, then):
+    """Ticks from `then` to `now` on the node's 32-bit counter."""
+    return (now - then) & 0xFFFFFFFF
 
 
 WAIT_SLICE_S = 0.1   # waits look at the bus error this often
@@ -55,6 +70,35 @@ class _Listener(can.Listener):
         # arrives clears it), after a pause: a broken bus raises on every recv
         self.client.bus_error = exc
         time.sleep(WAIT_SLICE_S)
+
+
+class NodeDeadline:
+    """`seconds` of the node's time from now (TICK_HZ ticks per second): expired() once
+    both that much wall time and that many of the node's ticks (diag.ticks) have passed.
+    On a real-time node the two pass together; a lockstep node slower than real time (the
+    HIL VM) gets its ticks; a node that stops answering makes expired() raise NodeTimeout
+    (the request's own wall timeout). The node's counter is read once at the start and,
+    when the wall time is up, at most every `check_s` seconds."""
+
+    def __init__(self, client, seconds, check_s=0.25):
+        self.client, self.seconds, self.check_s = client, float(seconds), check_s
+        self.start_tick = client.node_ticks()
+        self.ticks = round(self.seconds * TICK_HZ)
+        self._next_check = time.monotonic() + self.seconds
+
+    def elapsed_ticks(self):
+        return tick_delta(self.client.node_ticks(), self.start_tick)
+
+    def expired(self):
+        now = time.monotonic()
+        if now < self._next_check:
+            return False
+        self._next_check = now + self.check_s
+        return self.elapsed_ticks() >= self.ticks
+
+    def left_s(self):
+        """Wall seconds until the next expired() that may be true."""
+        return max(0.0, self._next_check - time.monotonic())
 
 
 @dataclass
@@ -215,13 +259,38 @@ class Client:
         st = self.status(timeout=max(t, 0.3))
         return NodeInfo(self.node_id, st["state"], st["faults"], crc, len(prm.PARAMS), version)
 
+    def node_ticks(self, timeout=None):
+        """The node's tick counter now (diag.ticks: ticks run since it started)."""
+        return self._param("get", prm.lookup("diag.ticks").id, what="get diag.ticks",
+                           timeout=timeout) & 0xFFFFFFFF
+
+    def _wait_sent(self, event, timeout, period_ticks, what):
+        """Wait for a frame the node sends every `period_ticks` of its ticks (event set by
+        the listener): `timeout` wall seconds, then, while the node answers requests, until
+        period_ticks + timeout * TICK_HZ of its ticks have passed without one. timeout 0:
+        only what is already here. NodeTimeout when none came."""
+        if event.is_set() or (timeout > 0 and self._wait(event, timeout)):
+            return
+        if timeout <= 0:
+            raise NodeTimeout(f"node {self.node_id}: no {what} received yet")
+        start = self.node_ticks()           # NodeTimeout if the node does not answer either
+        period = period_ticks() if callable(period_ticks) else period_ticks
+        budget = period + round(timeout * TICK_HZ)
+        while not self._wait(event, max(timeout, WAIT_SLICE_S)):
+            if tick_delta(self.node_ticks(), start) >= budget:
+                raise NodeTimeout(f"node {self.node_id} not sending: no {what} within {budget} of its "
+                                  f"ticks (it answers requests)")
+
     def status(self, timeout=None, fresh=False):
-        """Newest heartbeat: state, faults (names and bits), modes, moving joints, tick."""
+        """Newest heartbeat: state, faults (names and bits), modes, moving joints, tick.
+        fresh: one sent after this call. Waits `timeout` s, then as long as the node takes
+        for one heartbeat period and `timeout` s of its time (counted in its ticks: a
+        lockstep node may run slower than real time)."""
         t = self.timeout if timeout is None else timeout
         if fresh:
             self._hb_event.clear()
-        if (fresh or self.heartbeat is None) and not self._wait(self._hb_event, t):
-            raise NodeTimeout(f"node {self.node_id} not answering: no heartbeat within {t} s")
+        if fresh or self.heartbeat is None:
+            self._wait_sent(self._hb_event, t, lambda: int(self.get("node.hb_period_ms")), "heartbeat")
         hb = self.heartbeat
         modes = prm.lookup("ctl.mode.j1").choices
         return {"state": protocol.NODE_STATES.get(hb["State"], hb["State"]),
@@ -232,14 +301,15 @@ class Client:
                 "trace_done": bool(hb["TraceState"]), "tick": hb["Tick"]}
 
     def can_status(self, timeout=None, fresh=False):
-        """Newest CAN_STATUS (sent every 1 s): the node's CAN controller error state as
-        protocol.can_status_fields gives it, plus age_s (seconds since it arrived).
-        NodeTimeout when none arrived within timeout (0 = only what is already here)."""
+        """Newest CAN_STATUS (sent every 1000 ticks, 1 s in real time): the node's CAN
+        controller error state as protocol.can_status_fields gives it, plus age_s (seconds
+        since it arrived). NodeTimeout when none arrived within timeout (0 = only what is
+        already here), counted as status() counts it."""
         t = self.timeout if timeout is None else timeout
         if fresh:
             self._cs_event.clear()
-        if (fresh or self.can_status_values is None) and not self._wait(self._cs_event, t):
-            raise NodeTimeout(f"node {self.node_id} not answering: no CAN_STATUS within {t} s (sent every 1 s)")
+        if fresh or self.can_status_values is None:
+            self._wait_sent(self._cs_event, t, CAN_STATUS_PERIOD_TICKS, "CAN_STATUS")
         out = protocol.can_status_fields(self.can_status_values)
         out["age_s"] = time.monotonic() - self.can_status_time
         return out
@@ -330,9 +400,9 @@ class Client:
 
     def wait_idle(self, timeout=30.0, poll=0.05):
         """Block until no joint is moving (fresh heartbeats); returns that status.
-        NodeTimeout when joints still move after `timeout` s."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
+        NodeTimeout when joints still move after `timeout` s of the node's time."""
+        deadline = NodeDeadline(self, timeout)
+        while not deadline.expired():
             # a heartbeat sent after this call: an older one may predate a move just requested
             st = self.status(fresh=True, timeout=max(1.0, self.timeout))
             if not any(st["moving"]):
@@ -393,32 +463,35 @@ class Client:
         return self._trace_op("abort")
 
     def trace_wait_done(self, timeout=10.0, poll=0.05):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
+        """Poll the recorder until its record is complete, for `timeout` s of the node's
+        time (NodeDeadline: a lockstep node slower than real time gets its ticks)."""
+        deadline = NodeDeadline(self, timeout)
+        while True:
             st = self.trace_status()
             if st["state"] == "done":
                 return st
+            if deadline.expired():
+                raise NodeTimeout(f"trace not complete within {timeout} s of the node's time")
             time.sleep(poll)
-        raise NodeTimeout(f"trace not complete within {timeout} s")
 
     def trace_upload(self, timeout=30.0, start=0):
         """Upload a record from its sample `start` to the node's count at the request:
         {'signals': [ids], 'first': start, 'samples': n, 'data': {channel: [n values]}}.
         A complete record (state done) from 0 by default; a streaming one (trace.stream)
         also while it grows, chunk after chunk from first + samples, each start still held
-        by the node's ring (trace.length samples back), else NodeError (status range)."""
+        by the node's ring (trace.length samples back), else NodeError (status range).
+        timeout: seconds of the node's time (it sends trace.upload_per_tick frames a tick)."""
         while not self._trace.empty():
             self._trace.get_nowait()
         sig = [self.get(f"trace.sig{c}") for c in range(4)]
         st = self._trace_op("upload", start & 0xFFFF)   # the wire carries the index mod 2^16
         n = st["samples"] - start
         data = {c: [None] * n for c in range(4) if sig[c]}
-        end = time.monotonic() + timeout
+        deadline = NodeDeadline(self, timeout)
         while True:
-            left = end - time.monotonic()
-            if left <= 0:
-                raise NodeTimeout(f"trace upload incomplete after {timeout} s")
-            f = self._get(self._trace, left)
+            if deadline.expired():
+                raise NodeTimeout(f"trace upload incomplete after {timeout} s of the node's time")
+            f = self._get(self._trace, max(WAIT_SLICE_S, deadline.left_s()))
             if f is None:
                 continue
             i = (f["Sample"] - start) & 0xFFFF

@@ -83,6 +83,7 @@ def render(snap, n, bus_load):
 def _monitor_setup(p):
     p.add_argument("--seconds", type=float, default=None, help="stop after this long (default: Ctrl-C)")
     p.add_argument("--rate", type=float, default=2.0, help="refreshes per second (0.5..4)")
+    p.add_argument("--count", type=int, default=None, help="stop after this many refreshes (default: Ctrl-C)")
 
 
 @command("monitor", "live view: joint angles, commands, tip accelerations, state, fault counters",
@@ -90,6 +91,8 @@ def _monitor_setup(p):
 def cmd_monitor(s, a):
     if not 0.5 <= a.rate <= 4:
         raise ConsoleError("monitor: --rate must be 0.5..4 per second (bus budget)")
+    if a.count is not None and a.count < 1:
+        raise ConsoleError("monitor: --count must be at least 1")
     c = s.node()
     n = min(c.get("node.joints"), 2)
     end = None if a.seconds is None else time.monotonic() + a.seconds
@@ -100,7 +103,7 @@ def cmd_monitor(s, a):
     try:
         with Live(console=getattr(s, "rich_console", None), refresh_per_second=a.rate,
                   transient=False) as live:
-            while end is None or time.monotonic() < end:
+            while (end is None or time.monotonic() < end) and (a.count is None or refreshes < a.count):
                 t0 = time.monotonic()
                 snap, frames = snapshot(c, n)
                 refreshes += 1

@@ -176,9 +176,10 @@ def wait_at_rest(client, n, tol_rad=1e-3, window_ticks=200, timeout_s=60.0):
     """Angles (rad) once no joint angle changed by more than tol_rad over window_ticks
     node ticks (the modes depend on the pose: identify only a resting arm)."""
     import time
-    end = time.monotonic() + timeout_s
+    from flexarm.client.node import NodeDeadline
+    deadline = NodeDeadline(client, timeout_s)       # the node's time: a lockstep node may be slow
     prev, prev_tick = read_angles(client, n), client.status(fresh=True)["tick"]
-    while time.monotonic() < end:
+    while not deadline.expired():
         time.sleep(0.05)
         tick = client.status(fresh=True)["tick"]
         if (tick - prev_tick) % (1 << 32) < window_ticks:

@@ -133,9 +133,9 @@ def test_monitor_runs_within_bus_budget(session):
     import io
     buf = io.StringIO()
     session.rich_console = Console(file=buf, width=140, force_terminal=False)
-    session.execute("monitor --seconds 1.6 --rate 2")
+    session.execute("monitor --count 3 --rate 2")     # refreshes counted, not timed: any node speed
     r = session.results[-1]
-    assert r["refreshes"] >= 2
+    assert r["refreshes"] == 3
     assert 0 < r["bus_load_fraction"] < 0.05
     assert "angle deg" in buf.getvalue() and "operational" in buf.getvalue()
     assert set(r["last"]["values"]) >= {"angle.j1", "tip_acc.j2", "command.j1", "reference.j2"}

@@ -1,0 +1,72 @@
+"""The client against a lockstep node slower than real time (as in the HIL VM under TCG): the
+heartbeat, CAN_STATUS and trace waits count the node's ticks, so the tools' defaults work
+whatever the node's speed; a node that answers but never sends the frame still fails, in
+its ticks. The rig: the C firmware and the plant node in lockstep (flexarm.sil.rig), the
+plant slowed to ~50 ticks per second (a heartbeat every 2 s, a CAN_STATUS every 20 s)."""
+import time
+
+import pytest
+
+from flexarm.client.node import NodeDeadline, NodeTimeout, tick_delta
+from flexarm.sil.rig import SilRig
+
+TICK_S = 0.02          # wall seconds per plant tick: 50 ticks/s
+
+
+@pytest.fixture(scope="module")
+def slow_rig():
+    rig = SilRig("two_link", timeout=1.0)
+    advance = rig.plant.advance
+
+    def slow_advance(cmd):
+        time.sleep(TICK_S)
+        return advance(cmd)
+    rig.plant.advance = slow_advance
+    yield rig
+    rig.close()
+
+
+def test_discover_and_fresh_heartbeats_with_the_default_timeout(slow_rig):
+    with slow_rig.client() as c:
+        assert c.timeout == 1.0
+        info = c.discover()                       # its status waits past one heartbeat period
+        assert info.state == "operational"
+        first = c.status(fresh=True)              # 100 ticks: ~2 s at this speed, timeout 1 s
+        second = c.status(fresh=True)
+        assert tick_delta(second["tick"], first["tick"]) == 100
+
+
+def test_a_node_that_answers_but_sends_no_heartbeat_fails_in_its_ticks(slow_rig):
+    with slow_rig.client() as c:
+        c.discover()
+        hb_id = next(i for i, kind in c._ids.items() if kind == "HEARTBEAT")
+        c._ids[hb_id] = None                      # this client no longer sees heartbeats
+        start = c.node_ticks()
+        with pytest.raises(NodeTimeout, match="no heartbeat within 200 of its ticks"):
+            c.status(fresh=True, timeout=0.1)     # one period (100 ticks) + 0.1 s of node time
+        assert tick_delta(c.node_ticks(), start) >= 200
+
+
+def test_node_deadline_counts_ticks_not_wall_seconds(slow_rig):
+    with slow_rig.client() as c:
+        c.discover()
+        d = NodeDeadline(c, 0.1)                 # 100 ticks: ~2 s at 50 ticks/s
+        while not d.expired():
+            time.sleep(0.02)
+        # a wall-time deadline of 0.1 s would have ended after ~5 of the node's ticks
+        assert d.elapsed_ticks() >= 100
+
+
+def test_trace_wait_and_upload_in_the_node_time(slow_rig):
+    """A 200-sample record takes ~4 s and its upload (4 frames a tick) ~1 s of wall time at
+    this speed: both within timeouts of 0.5 s of the node's time (500 ticks)."""
+    with slow_rig.client() as c:
+        c.discover()
+        c.trace_arm(["request"], signals=[("angle", 0), ("tick", 0)], length=200, pretrigger=0)
+        c.trace_trigger()
+        assert c.trace_wait_done(timeout=0.5)["state"] == "done"
+        rec = c.trace_upload(timeout=0.5)
+        ticks = rec["data"][1]
+        assert rec["samples"] == 200 and ticks == list(range(ticks[0], ticks[0] + 200))
+        c.move(0, 0.01, duration_s=0.2)
+        assert not any(c.wait_idle(timeout=0.5)["moving"])     # 200 ticks of motion: ~4 s
