@@ -54,6 +54,8 @@ def tick_delta(now, then):
 
 
 WAIT_SLICE_S = 0.1   # waits look at the bus error this often
+# parameter ops whose answer echoes the request's ParamId (identify answers the parameter count)
+PARAM_ID_ECHO = frozenset(op for op in protocol.OP if op != "identify")
 
 
 class _Listener(can.Listener):
@@ -214,7 +216,10 @@ class Client:
             self._seq = (self._seq + 1) & 0xFF
             return self._seq
 
-    def _request(self, name, signals, answer, what, timeout=None):
+    def _request(self, name, signals, answer, what, timeout=None, echo=()):
+        """Send `name` and wait for its answer: the frame on `answer` with this request's Seq
+        and the request's values of the `echo` signals (another client on the bus counts its
+        own Seq: an answer to it may carry ours)."""
         seq = self._next_seq()
         fid, data = protocol.encode(name, {**signals, "Seq": seq}, node_id=self.node_id)
         q = self._answers[answer]
@@ -226,7 +231,7 @@ class Client:
                 raise NodeTimeout(f"{what}: node {self.node_id} not answering (no answer within "
                                   f"{self.timeout if timeout is None else timeout} s)")
             r = self._get(q, left)
-            if r is not None and r["Seq"] == seq:
+            if r is not None and r["Seq"] == seq and all(r[k] == signals[k] for k in echo):
                 if r["Status"] != 0:
                     if r["Status"] == protocol.STATUS_LATE:
                         raise MoveTooLate(what, r.get("Value") if name == "MOVE_AT_REQ" else None)
@@ -234,8 +239,10 @@ class Client:
                 return r
 
     def _param(self, op, pid=0, value=0, what=None, timeout=None):
+        # PARAM_RSP echoes Op, and the ParamId of the requests about one parameter
+        echo = ("Op", "ParamId") if op in PARAM_ID_ECHO else ("Op",)
         r = self._request("PARAM_REQ", {"Op": protocol.OP[op], "ParamId": pid, "Value": value},
-                          "PARAM_RSP", what or op, timeout)
+                          "PARAM_RSP", what or op, timeout, echo)
         return r["Value"]
 
     def _cmd(self, name, signals, what, timeout=None):
