@@ -95,11 +95,11 @@ def test_refused_while_moving_counted_and_nothing_changes():
 
 @pytest.fixture
 def session():
-    rig = SilRig("two_link", {"seed": 5})
+    rig = SilRig("two_link", {"seed": 5}).start()
     c = rig.client()
     c.discover()
     lines = []
-    s = Session(c, out=lines.append, bus_factory=rig._bus)
+    s = Session(c, out=lines.append, bus_factory=rig.bus)
     s.lines = lines
     yield s
     c.close()

@@ -33,7 +33,7 @@ def no_can_config(monkeypatch, tmp_path):
 
 @pytest.fixture(scope="module")
 def rig():
-    r = SilRig("two_link", {"seed": 2})
+    r = SilRig("two_link", {"seed": 2}).start()
     yield r
     r.close()
 

@@ -16,12 +16,14 @@ TICK_S = 0.02          # wall seconds per plant tick: 50 ticks/s
 @pytest.fixture(scope="module")
 def slow_rig():
     rig = SilRig("two_link", timeout=1.0)
-    advance = rig.plant.advance
+    arm = rig.plant.arm
+    advance = arm.advance
 
     def slow_advance(cmd):
         time.sleep(TICK_S)
         return advance(cmd)
-    rig.plant.advance = slow_advance
+    arm.advance = slow_advance          # before the rig starts: every tick of its life is slow
+    rig.start()
     yield rig
     rig.close()
 

@@ -6,7 +6,7 @@ from flexarm_protocol import params as prm
 
 
 def test_answers_to_another_client_are_not_taken():
-    rig = SilRig("two_link")
+    rig = SilRig("two_link").start()
     try:
         with rig.client() as a, rig.client() as b:
             a.discover()
