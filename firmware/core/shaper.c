@@ -14,8 +14,12 @@ typedef char shaper_check_pow2[(SHAPER_HISTORY & SHAPER_MASK) == 0u ? 1 : -1];
  * constant expression, exact to the nearest W56 LSB. m = q 1e9 + r, r 2^56 / 1e9 split
  * as (r 2^33 / 1e9) 2^23 so that nothing overflows int64. */
 #define SHP_E9 INT64_C(1000000000)
-#define SHP_FRAC9(r) (((((int64_t)(r) << 33) / SHP_E9) << 23) + \
-                      (((((int64_t)(r) << 33) % SHP_E9) << 23) + SHP_E9 / 2) / SHP_E9)
+#define SHP_2_33 (INT64_C(1) << 33)
+#define SHP_2_23 (INT64_C(1) << 23)
+/* multiplications, not shifts: SHP_W9 expands both signs' branches, and a shift of the
+ * (unused) negative one is undefined even where it is never evaluated (clang warns) */
+#define SHP_FRAC9(r) ((((int64_t)(r) * SHP_2_33) / SHP_E9) * SHP_2_23 + \
+                      ((((int64_t)(r) * SHP_2_33) % SHP_E9) * SHP_2_23 + SHP_E9 / 2) / SHP_E9)
 #define SHP_POS9(m) (((int64_t)(m) / SHP_E9) * FX_W56_ONE + SHP_FRAC9((int64_t)(m) % SHP_E9))
 #define SHP_W9(m) ((m) < 0 ? -SHP_POS9(-(int64_t)(m)) : SHP_POS9(m))
 /* a published coefficient with five decimals (c 1e-5) */
