@@ -67,9 +67,7 @@ static int32_t ctl_lowpass_q30(uint32_t f_q16)
     return fx_w56_to_q(FX_W56_ONE - fx_w56_exp(-x), 30u);
 }
 
-/* byte-wise equality; structs built differently (padding) compare unequal, which only
- * costs a state reset or a design */
-static bool ctl_same(const void *a, const void *b, size_t n)
+bool ctl_bytes_same(const void *a, const void *b, size_t n)
 {
     const unsigned char *x = (const unsigned char *)a;
     const unsigned char *y = (const unsigned char *)b;
@@ -91,22 +89,22 @@ static bool ctl_filter_same(const ctl_joint_params_t *a, const ctl_joint_params_
 
 static bool ctl_slew_same(const ctl_joint_params_t *a, const ctl_joint_params_t *b)
 {
-    return a->slew_enabled && b->slew_enabled && ctl_same(&a->slew, &b->slew, sizeof a->slew);
+    return a->slew_enabled && b->slew_enabled && ctl_bytes_same(&a->slew, &b->slew, sizeof a->slew);
 }
 
 static bool ctl_obs_same(const ctl_joint_params_t *a, const ctl_joint_params_t *b)
 {
-    return a->obs_enabled && b->obs_enabled && a->amp == b->amp && ctl_same(&a->obs, &b->obs, sizeof a->obs);
+    return a->obs_enabled && b->obs_enabled && a->amp == b->amp && ctl_bytes_same(&a->obs, &b->obs, sizeof a->obs);
 }
 
 static bool ctl_inv_same(const ctl_params_t *a, const ctl_params_t *b)
 {
-    return a->inv_enabled && b->inv_enabled && ctl_same(&a->inv, &b->inv, sizeof a->inv);
+    return a->inv_enabled && b->inv_enabled && ctl_bytes_same(&a->inv, &b->inv, sizeof a->inv);
 }
 
 static bool ctl_cf_same(const ctl_params_t *a, const ctl_params_t *b)
 {
-    return a->cf_enabled && b->cf_enabled && ctl_same(&a->cf, &b->cf, sizeof a->cf);
+    return a->cf_enabled && b->cf_enabled && ctl_bytes_same(&a->cf, &b->cf, sizeof a->cf);
 }
 
 static int ctl_check_joint(const ctl_joint_params_t *jp, unsigned j, const ctl_params_t *p)
@@ -358,7 +356,7 @@ int ctl_reconfigure(ctl_t *ctl, const ctl_params_t *p, uint32_t tick)
     } else if (!p->cf_enabled) {
         cfine_stop(&ctl->cf);
     }
-    bool sched_same = ctl_same(&ctl->p.sched, &p->sched, sizeof p->sched);
+    bool sched_same = ctl_bytes_same(&ctl->p.sched, &p->sched, sizeof p->sched);
     for (unsigned j = 0; j < kept; j++) {
         sched_same = sched_same && ctl_slew_same(&ctl->p.joint[j], &p->joint[j]);
     }

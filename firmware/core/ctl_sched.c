@@ -12,18 +12,6 @@ static bool ctl_sched_shaped(unsigned m)
     return m == CTL_MODE_SHAPED || m == CTL_MODE_COMPOSITE || m == CTL_MODE_SHAPED_FB;
 }
 
-static bool ctl_sched_bytes_same(const void *a, const void *b, size_t n)
-{
-    const unsigned char *x = (const unsigned char *)a;
-    const unsigned char *y = (const unsigned char *)b;
-    for (size_t i = 0; i < n; i++) {
-        if (x[i] != y[i]) {
-            return false;
-        }
-    }
-    return true;
-}
-
 static bool ctl_sched_slew_same(const slew_params_t *a, const slew_params_t *b)
 {
     return a->type == b->type && a->n_impulses == b->n_impulses && a->mask == b->mask;
@@ -40,7 +28,7 @@ int ctl_sched_validate(const ctl_params_t *p, const ctl_t *cur)
     if (p->n_joints < 2u || sched_check(t) != SCHED_OK) {
         return CTL_ERR_PARAM;
     }
-    bool known = cur != NULL && cur->configured && ctl_sched_bytes_same(&cur->p.sched, t, sizeof *t);
+    bool known = cur != NULL && cur->configured && ctl_bytes_same(&cur->p.sched, t, sizeof *t);
     for (unsigned j = 0; j < p->n_joints; j++) {
         const ctl_joint_params_t *jp = &p->joint[j];
         if (!jp->slew_enabled) {

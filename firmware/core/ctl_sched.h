@@ -5,6 +5,9 @@
 #ifndef FLEXARM_CTL_SCHED_H
 #define FLEXARM_CTL_SCHED_H
 
+#include <stdbool.h>
+#include <stddef.h>
+
 #include "ctl.h"
 
 /* Joint 1 is the elbow whose angle is the configuration. */
@@ -40,5 +43,9 @@ void ctl_sched_step(ctl_t *ctl, uint32_t tick);
 /* ctl.c: arm the composite's phase logic for the move of cj (t = T at the end of the shaped
  * profile). */
 void ctl_composite_arm(ctl_joint_t *cj, uint32_t tick);
+
+/* ctl.c: byte-wise equality of two parameter blocks of n bytes; blocks built differently
+ * (padding) compare unequal, which only costs a state reset or a design. */
+bool ctl_bytes_same(const void *a, const void *b, size_t n);
 
 #endif /* FLEXARM_CTL_SCHED_H */

@@ -304,6 +304,18 @@ class ShaperJob:
         return _seq_dict(p.contents, self.fs_hz) if p else None
 
 
+def _shaper_seq(ticks, amplitudes_q30):
+    """A shaper_seq_t of impulse ticks and Q30 amplitudes (ShaperError 9, the core's bad
+    request, when the counts differ or are outside 1..SHAPER_MAX_IMPULSES)."""
+    if not 1 <= len(ticks) <= SHAPER_MAX_IMPULSES or len(ticks) != len(amplitudes_q30):
+        raise ShaperError(9)
+    seq = ShaperSeq()
+    seq.count = len(ticks)
+    for i, (t, a) in enumerate(zip(ticks, amplitudes_q30)):
+        seq.tick[i], seq.amp_q30[i] = int(t), int(a)
+    return seq
+
+
 class Shaper:
     """A real-time shaper instance (shaper_t) in the C core."""
 
@@ -325,12 +337,7 @@ class Shaper:
     def install(self, ticks, amplitudes_q30):
         """Activate an externally designed sequence after the firmware's checks
         (ShaperError on refusal, previous shaper stays)."""
-        if not 1 <= len(ticks) <= SHAPER_MAX_IMPULSES or len(ticks) != len(amplitudes_q30):
-            raise ShaperError(9)
-        seq = ShaperSeq()
-        seq.count = len(ticks)
-        for i, (t, a) in enumerate(zip(ticks, amplitudes_q30)):
-            seq.tick[i], seq.amp_q30[i] = int(t), int(a)
+        seq = _shaper_seq(ticks, amplitudes_q30)
         fn = declare("shaper_install", ctypes.c_int, [ctypes.POINTER(ShaperState), ctypes.POINTER(ShaperSeq)])
         st = fn(ctypes.byref(self._s), ctypes.byref(seq))
         if st != 0:
@@ -339,12 +346,7 @@ class Shaper:
     def switch(self, ticks, amplitudes_q30):
         """shaper_switch: from the next step on, increments are shaped by this sequence, the
         earlier ones keep theirs (ShaperError on refusal, nothing changes)."""
-        if not 1 <= len(ticks) <= SHAPER_MAX_IMPULSES or len(ticks) != len(amplitudes_q30):
-            raise ShaperError(9)
-        seq = ShaperSeq()
-        seq.count = len(ticks)
-        for i, (t, a) in enumerate(zip(ticks, amplitudes_q30)):
-            seq.tick[i], seq.amp_q30[i] = int(t), int(a)
+        seq = _shaper_seq(ticks, amplitudes_q30)
         fn = declare("shaper_switch", ctypes.c_int, [ctypes.POINTER(ShaperState), ctypes.POINTER(ShaperSeq)])
         st = fn(ctypes.byref(self._s), ctypes.byref(seq))
         if st != 0:
