@@ -1,7 +1,9 @@
 """`make demo`: the two-link 45/90 deg move of Hillsley-Yurkovich 5.2 with the three controllers.
 
 Feedback only (the paper's gains), shaping only (two-impulse 1.07 Hz/0.11 * 2.33 Hz/0.065)
-and composite, each run as a scenario (flexarm.experiments.scenario). Prints the metrics table
+and composite, then shaping only and composite with the shaper scheduled on the elbow angle
+(ctl.shaper_schedule=auto, the hysched runs of flexarm.experiments.papers; not in the paper),
+each run as a scenario (flexarm.experiments.scenario). Prints the metrics table
 (flexarm.experiments.metrics) next to the paper's figures and writes two PNGs (flexarm.experiments.plots): the
 forearm endpoint angle over time (like Fig. 10) and the joint angles.
 
@@ -29,15 +31,25 @@ from flexarm.experiments.tracefile import write_trace_csv
 from flexarm import REPO_ROOT
 
 DEFAULT_OUT = REPO_ROOT / "build" / "demo"
-RUNS = ("feedback", "shaped", "composite")
-PAPER = experiments.PAPER["hy52"]
+# The paper's three runs, then the scheduled-shaper runs of hysched under the demo's short labels.
+SCHEDULED = {"hy52_shaped_scheduled": "shaped_sched", "hy52_composite_scheduled": "composite_sched"}
+DEMO_RUNS = [*experiments.EXPERIMENTS["hy52"],
+             *[(SCHEDULED[run[0]], *run[1:]) for run in experiments.EXPERIMENTS["hysched"] if run[0] in SCHEDULED]]
+RUNS = tuple(run[0] for run in DEMO_RUNS)
+PAPER = {**experiments.PAPER["hy52"], **{short: "not in the paper" for short in SCHEDULED.values()}}
+# HIL runs at once (each a bus): more plant nodes starting together in the 2-vCPU TCG guest
+# take minutes to import numpy/scipy; the others wait for a bus.
+MAX_AT_ONCE = 3
+# Scheduled runs dashed, in the colour of the fixed-shaper run they stand beside.
+STYLES = {"feedback": {"color": "C0"}, "shaped": {"color": "C1"}, "composite": {"color": "C2"},
+          "shaped_sched": {"color": "C1", "ls": "--"}, "composite_sched": {"color": "C2", "ls": "--"}}
 
 
 def run_demo(outdir, duration=3.0, progress=None):
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     traces, table = {}, {}
-    for label, plant, ctrl, move, _, sets in experiments.EXPERIMENTS["hy52"]:
+    for label, plant, ctrl, move, _, sets in DEMO_RUNS:
         sc = experiments.make((label, plant, ctrl, move, duration, sets))
         t0 = time.monotonic()
         tr = sil.run(sc)
@@ -48,8 +60,8 @@ def run_demo(outdir, duration=3.0, progress=None):
         if progress:
             progress(label, table[label])
     from flexarm.experiments import plots  # matplotlib: not in the HIL environment's process (start-up under TCG)
-    endpoint_png = plots.plot_endpoint(traces, outdir / "hy52_endpoint.png")
-    joints_png = plots.plot_joints(traces, outdir / "hy52_joints.png")
+    endpoint_png = plots.plot_endpoint(traces, outdir / "hy52_endpoint.png", styles=STYLES)
+    joints_png = plots.plot_joints(traces, outdir / "hy52_joints.png", styles=STYLES)
     return table, {"endpoint_png": str(endpoint_png), "joints_png": str(joints_png),
                    "traces": [str(outdir / f"hy52_{k}.csv") for k in traces]}
 
@@ -108,14 +120,14 @@ def _inside_hil(outdir, duration, quiet=False):
     from flexarm.hil.env import CAN_CHANNEL
     outdir = Path(outdir)
     jobs, result_files = [], {}
-    for label, plant, ctrl, move, _, sets in experiments.EXPERIMENTS["hy52"]:
+    for label, plant, ctrl, move, _, sets in DEMO_RUNS:
         result_files[label] = outdir / f"hy52_{label}_result.json"
         result_files[label].unlink(missing_ok=True)
         jobs.append((label, hil_scenario.command(sys.executable, plant, ctrl, move, result_files[label],
                                                  duration=duration, sets=[f"{k}={v}" for k, v in sets.items()],
                                                  trace=outdir / f"hy52_{label}_hil.csv", quiet=quiet)))
     extra = []
-    for k in range(1, len(jobs)):
+    for k in range(1, min(len(jobs), MAX_AT_ONCE)):
         vcan, why = hil_native.bring_up(hil_native.extra_channel(CAN_CHANNEL, k))
         if vcan is None:
             _say(f"demo: {len(extra) + 1} bus(es) only ({why}): the other runs wait for one")
@@ -155,14 +167,14 @@ def run_demo_hil(outdir, duration=3.0, progress=None):
         raise HilSetupError(f"the HIL runs failed (status {status}); see the messages above")
     results = json.loads(res_path.read_text())
     traces, table = {}, {}
-    for label, plant, ctrl, move, _, sets in experiments.EXPERIMENTS["hy52"]:
+    for label, plant, ctrl, move, _, sets in DEMO_RUNS:
         sc = experiments.make((label, plant, ctrl, move, duration, sets))
         tr = scenarios.read_scenario_trace(outdir / f"hy52_{label}_hil.csv", sc)
         traces[label] = tr
         table[label] = dict(metrics.run_metrics(tr), sim_s_per_wall_s=results[label].get("sim_s_per_wall_s"))
     from flexarm.experiments import plots
-    files = {"endpoint_png": str(plots.plot_endpoint(traces, outdir / "hy52_endpoint.png")),
-             "joints_png": str(plots.plot_joints(traces, outdir / "hy52_joints.png")),
+    files = {"endpoint_png": str(plots.plot_endpoint(traces, outdir / "hy52_endpoint.png", styles=STYLES)),
+             "joints_png": str(plots.plot_joints(traces, outdir / "hy52_joints.png", styles=STYLES)),
              "traces": [str(outdir / f"hy52_{k}_hil.csv") for k in traces]}
     return table, files, getattr(run, "path", None) or results[RUNS[0]].get("hil_path", "hil")
 
@@ -202,22 +214,24 @@ def main(argv=None):
     if not mode.startswith("hil"):
         if not a.json and a.mode == "sil":
             print(head + ", SIL: the firmware node library in lockstep with the emulated arm")
-        say = None if a.json else (lambda label, m: print(f"  ran {label:9s} ({m['sim_s_per_wall_s']} x real time)"))
+        say = None if a.json else (lambda label, m: print(f"  ran {label:15s} ({m['sim_s_per_wall_s']} x real time)"))
         table, files = run_demo(a.outdir, a.duration, say)
     if a.json:
         print_json({"mode": mode, "hil_unavailable": why, "metrics": table, "paper": PAPER, **files})
         return 0
     print(f"\n  ({mode})")
-    print(f"\n  {'controller':10s} {'settling':>10s} {'undershoot':>11s} {'overshoot':>10s} {'residual pp':>12s}"
+    print(f"\n  {'controller':15s} {'settling':>10s} {'undershoot':>11s} {'overshoot':>10s} {'residual pp':>12s}"
           f" {'final err':>10s}   paper")
     for label in RUNS:
         m = table[label]
         paper = PAPER.get(label, {})
-        ps = ", ".join(f"{k.split('_')[0]} {v}" for k, v in paper.items())
-        print(f"  {label:10s} {_fmt(m['settling_time_s'], ' s'):>10s} {_fmt(m['undershoot_deg'], ' deg'):>11s}"
+        ps = paper if isinstance(paper, str) else ", ".join(f"{k.split('_')[0]} {v}" for k, v in paper.items())
+        print(f"  {label:15s} {_fmt(m['settling_time_s'], ' s'):>10s} {_fmt(m['undershoot_deg'], ' deg'):>11s}"
               f" {_fmt(m['overshoot_deg'], ' deg'):>10s} {_fmt(m['residual_pp_deg'], ' deg'):>12s}"
               f" {_fmt(m['final_error_deg'], ' deg'):>10s}   {ps}")
-    print("\n  settling: endpoint within +-1 deg of the target from then on; undershoot: deepest swing "
+    print("\n  *_sched: the shaper scheduled on the elbow angle (the arm's own modes at 45, 90, 135, 180 deg;"
+          " docs/shapers.md)")
+    print("  settling: endpoint within +-1 deg of the target from then on; undershoot: deepest swing "
           "back short of the target after first arriving; residual: peak-to-peak over the last second")
     print(f"\nplots:  {files['endpoint_png']}\n        {files['joints_png']}")
     print("traces: " + " ".join(files["traces"]))

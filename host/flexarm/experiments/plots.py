@@ -162,30 +162,42 @@ def deg(rad):
     return np.asarray(rad, dtype=float) * 180.0 / math.pi
 
 
-def plot_endpoint(runs, path, title="Forearm endpoint angle (cf. Hillsley-Yurkovich Fig. 10)"):
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+def plot_endpoint(runs, path, title="Forearm endpoint angle (cf. Hillsley-Yurkovich Fig. 10)", styles=None,
+                  zoom_from_s=1.5):
+    """runs: {label: trace}; styles: {label: matplotlib line keywords} (optional). Two panels:
+    the whole move, and from zoom_from_s on at +-3 deg about the target (the residual vibration)."""
+    fig, (ax, zoom) = plt.subplots(2, 1, figsize=(8, 7), gridspec_kw={"height_ratios": [3, 2]})
     target = None
     for label, tr in runs.items():
-        ax.plot(tr["t"], tr["endpoint"], label=label, lw=1.3)
+        style = (styles or {}).get(label, {})
+        ax.plot(tr["t"], tr["endpoint"], label=label, lw=1.3, **style)
+        late = tr["t"] >= zoom_from_s
+        zoom.plot(tr["t"][late], tr["endpoint"][late], label=label, lw=1.3, **style)
         target = metrics.endpoint_target_deg(tr.meta)
     if target is not None:
-        ax.axhline(target, color="k", lw=0.8, ls="--", label=f"target {target:.1f} deg")
-        ax.axhspan(target - 1, target + 1, color="0.85", zorder=0)
+        for a in (ax, zoom):
+            a.axhline(target, color="k", lw=0.8, ls="--", label=f"target {target:.1f} deg")
+            a.axhspan(target - 1, target + 1, color="0.85", zorder=0)
         ax.set_ylim(target - 30, target + 45)
-    ax.set_xlabel("time [s]")
+        zoom.set_ylim(target - 3, target + 3)
     ax.set_ylabel("forearm endpoint angle [deg]")
     ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
+    zoom.set_title(f"from {zoom_from_s:g} s, +-3 deg about the target (grey: +-1 deg settling band)", fontsize=9)
+    zoom.set_xlabel("time [s]")
+    zoom.set_ylabel("[deg]")
+    for a in (ax, zoom):
+        a.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
     return _save(fig, path)
 
 
-def plot_joints(runs, path, title="Joint angles"):
+def plot_joints(runs, path, title="Joint angles", styles=None):
+    """runs: {label: trace}; styles: {label: matplotlib line keywords} (optional)."""
     names = [n for n in ("theta", "theta1", "theta2") if n in next(iter(runs.values()))]
     fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.6 * len(names)), sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], names):
         for label, tr in runs.items():
-            line, = ax.plot(tr["t"], tr[name], label=label, lw=1.2)
+            line, = ax.plot(tr["t"], tr[name], label=label, lw=1.2, **(styles or {}).get(label, {}))
             if f"{name}_ref" in tr:
                 ax.plot(tr["t"], tr[f"{name}_ref"], color=line.get_color(), lw=0.7, ls=":")
         ax.set_ylabel(f"{name} [deg]")

@@ -56,6 +56,20 @@ def check_pieces(need_plant=True):
     return missing
 
 
+PLANT_STALL_S = 60.0      # no CPU time for this long: the starting plant node is hung
+PLANT_START_SLACK = 3.0   # a slow but running plant node gets this many ready_timeouts more
+
+
+def _cpu_seconds(pid):
+    """User + system CPU time of process pid (s), from /proc; 0.0 once it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
 def _socket_fds(pid):
     try:
         fds = os.listdir(f"/proc/{pid}/fd")
@@ -158,11 +172,21 @@ class PlantProcess(_ProcessEnd, PlantEnd):
         if self.trace:
             argv += ["--trace", str(self.trace)]
         plant = self._spawn(wiring, argv)
+        t0 = time.monotonic()
+        cpu, moved = _cpu_seconds(plant.pid), t0
         while _socket_fds(plant.pid) == 0:
             if plant.poll() is not None:
                 wiring.fail(f"plant node exited with {plant.returncode} before opening {wiring.channel}")
-            if time.monotonic() > deadline:
-                wiring.fail(f"plant node did not open {wiring.channel} within {wiring.ready_timeout:.0f} s")
+            now = time.monotonic()
+            if _cpu_seconds(plant.pid) != cpu:
+                cpu, moved = _cpu_seconds(plant.pid), now
+            # Past the deadline a plant that still runs is slow (a loaded machine, imports under
+            # TCG), not hung: it gets PLANT_START_SLACK times more, unless its CPU time stalls.
+            stalled = now - moved > PLANT_STALL_S
+            if now > deadline and (stalled or now > deadline + PLANT_START_SLACK * wiring.ready_timeout):
+                wiring.fail(f"plant node did not open {wiring.channel} within {now - t0:.0f} s "
+                            f"({cpu:.1f} s of CPU time; "
+                            + (f"none for the last {now - moved:.0f} s: hung)" if stalled else "still starting)"))
             time.sleep(0.05)
 
 

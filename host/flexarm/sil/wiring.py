@@ -247,6 +247,7 @@ class Wiring:
                 self.say(f"{self.label}: plant node up in {self.bringup_s['plant']:.1f} s; "
                          f"starting the firmware ({type(self.firmware).__name__})")
             t1 = time.monotonic()
+            deadline = t1 + self.ready_timeout      # each end has ready_timeout of its own
             self.firmware.start(self, deadline)
             self._identify(deadline)
             self.bringup_s["fw"] = round(time.monotonic() - t1, 3)

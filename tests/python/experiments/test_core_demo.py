@@ -1,4 +1,5 @@
-"""make demo: the three controllers of Hillsley-Yurkovich 5.2, metrics table, two PNGs."""
+"""make demo: the three controllers of Hillsley-Yurkovich 5.2 and the two scheduled-shaper runs,
+metrics table, two PNGs."""
 import json
 
 from flexarm.experiments import demo
@@ -14,10 +15,15 @@ def test_demo_metrics_and_pngs(tmp_path, capsys):
     from pathlib import Path
     assert Path(obj["endpoint_png"]).stat().st_size > 20000
     m = obj["metrics"]
-    assert set(m) == {"feedback", "shaped", "composite"}
+    assert set(m) == {"feedback", "shaped", "composite", "shaped_sched", "composite_sched"}
     assert m["composite"]["settling_time_s"] < m["feedback"]["settling_time_s"]
     assert m["composite"]["undershoot_deg"] < m["feedback"]["undershoot_deg"]
-    assert len(obj["traces"]) == 3
+    # issue 18's claims, as the demo shows them: the scheduled shaper leaves at most a third of the
+    # fixed shaper's residual vibration shaped only, and composite with it settles no later
+    assert m["shaped_sched"]["residual_pp_deg"] <= m["shaped"]["residual_pp_deg"] / 3
+    assert m["composite_sched"]["settling_time_s"] <= m["composite"]["settling_time_s"]
+    assert obj["paper"]["shaped_sched"] == "not in the paper"
+    assert len(obj["traces"]) == 5 and all(Path(t).exists() for t in obj["traces"])
 
 
 JOB = r"""

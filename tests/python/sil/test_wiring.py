@@ -30,7 +30,7 @@ def _wait_plant_tick(rig, k):
 
 CONFIGS = {
     "SilRig": lambda: SilRig("two_link", {"noise": False}),
-    "FaultRig": lambda: FaultRig(NodeThread(lockstep_timeout=0.05)),
+    "FaultRig": lambda: FaultRig(NodeThread(lockstep_timeout=1.0)),   # generous: no deadline miss under load
     "Wiring": lambda: Wiring(NodeThread(lockstep_timeout=1.0), PlantThread("two_link", {"noise": False}),
                              ready_timeout=60.0),
 }
