@@ -12,7 +12,8 @@ their headers define:
   fuzz_cmds    8-byte records from MOVE/MODE/STOP/CLEAR/TRACE requests and the sensor
                values of the ticks between them
   fuzz_pstore  [ctl][record 0][record 1]: the parameter records the captured SAVEs wrote
-               (the on-flash format of pstore.h, CRC-32 as crc_32 = zlib.crc32)
+               (the on-flash format 2 of pstore.h: the stored, not live, parameters only;
+               CRC-32 as crc_32 = zlib.crc32), and a record of the old format 1
 Usage: fuzz_seeds.py OUTDIR
 """
 import struct
@@ -30,7 +31,8 @@ from flexarm.client.node import Client, NodeError
 from flexarm.sil.bus_node import SilBusFirmware
 from sim_plant.node import PlantNode
 
-PST_MAGIC = 0x31505846
+PST_MAGIC = 0x32505846     # 'FXP2': pstore.h record format 2
+PST_MAGIC_V1 = 0x31505846  # 'FXP1': format 1 (every parameter), refused by the firmware
 
 
 def capture(channel="fuzz-seeds"):
@@ -88,8 +90,12 @@ def capture(channel="fuzz-seeds"):
     return log
 
 
-def pst_record(seq, values):
-    body = struct.pack("<IIII", PST_MAGIC, prm.SCHEMA_CRC, seq, len(values))
+def pst_record(seq, values, magic=PST_MAGIC):
+    """A record of pstore.h from the values of every parameter (table order): format 2
+    holds the stored ones (not live), format 1 (magic PST_MAGIC_V1) all of them."""
+    if magic == PST_MAGIC:
+        values = [v for p, v in zip(prm.PARAMS, values) if not p.live]
+    body = struct.pack("<IIII", magic, prm.SCHEMA_CRC, seq, len(values))
     body += struct.pack(f"<{len(values)}i", *values)
     return body + struct.pack("<I", zlib.crc32(body))
 
@@ -145,8 +151,9 @@ def main(argv):
     values2[list(prm.PARAMS).index(kp)] = kp.to_raw(12.5)
     r2 = pst_record(2, values2)
     blank = b"\xff" * len(r1)
+    old = pst_record(3, values2, magic=PST_MAGIC_V1)[:len(r1)]   # what fits one record slot
     for ctl, a, b in ((0, r1, blank), (0, r1, r2), (0, r2, r1), (0, blank, r2), (3, r1, r2),
-                      (0, r1[:-1] + b"\0", r2)):
+                      (0, r1[:-1] + b"\0", r2), (0, old, blank), (0, old, r2)):
         seeds["fuzz_pstore"].append(bytes([ctl]) + a + b)
     for target, items in seeds.items():
         d = out / target

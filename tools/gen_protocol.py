@@ -144,14 +144,22 @@ def load_blocks(params, path=PARAMS):
     return blocks
 
 
+def stored_indices(params):
+    """Table indices of the entries a saved record holds (not live), in table order."""
+    return [i for i, e in enumerate(params) if not e["live"]]
+
+
 def gen_prm_c(params, crc, blocks):
     n = len(params)
+    stored = stored_indices(params)
     h = [f"/* prm_table.h - {HEADER_NOTE.replace('flexarm.dbc', 'params.toml')} */",
          "#ifndef PRM_TABLE_H", "#define PRM_TABLE_H", "",
          "#include <stdint.h>", "",
          "/* Parameter descriptors, sorted by id. Values are int32 raw: SI = raw / 2^q.",
          " * For PRM_T_U32 the int32 holds the uint32 bit pattern (compare as uint32). */",
          f"#define PRM_COUNT {n}u",
+         "/* Entries a saved record holds: every entry without PRM_F_LIVE (pstore.h). */",
+         f"#define PRM_STORED_COUNT {len(stored)}u",
          f"#define PRM_SCHEMA_CRC 0x{crc:08X}u",
          f"#define PRM_JOINTS {JOINTS}u",
          f"#define PRM_POINTS {POINTS}u  /* NAME.k0..k{POINTS - 1}: breakpoints of the shaper's mode table */", "",
@@ -172,6 +180,9 @@ def gen_prm_c(params, crc, blocks):
          "} prm_desc_t;", "",
          "/* The table, index order = id order. */",
          "extern const prm_desc_t prm_table[PRM_COUNT];", "",
+         "/* Table indices of the stored entries (no PRM_F_LIVE), ascending: a saved record's",
+         " * value k is prm_table[prm_stored[k]]. */",
+         "extern const uint16_t prm_stored[PRM_STORED_COUNT];", "",
          "/* Index of parameter id in prm_table, or -1 when the id is unknown. */",
          "int prm_find(uint16_t id);", "",
          "/* Indices (PRM_<NAME>) and wire ids (PRM_ID_<NAME>). */"]
@@ -206,6 +217,9 @@ def gen_prm_c(params, crc, blocks):
         c.append(f"    {{0x{e['id']:04X}u, {TYPES[e['type']]}u, {e['flags']}u, {e['q']}u, "
                  f"{i32_literal(e['raw_min'], e['type'])}, {i32_literal(e['raw_max'], e['type'])}, "
                  f"{i32_literal(e['raw_default'], e['type'])}}}, /* {e['name']} */")
+    c += ["};", "", "const uint16_t prm_stored[PRM_STORED_COUNT] = {"]
+    for k in range(0, len(stored), 12):
+        c.append("    " + " ".join(f"{i}u," for i in stored[k:k + 12]))
     c += ["};", "",
           "int prm_find(uint16_t id)",
           "{",

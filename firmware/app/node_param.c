@@ -8,6 +8,9 @@
 
 #define NODE_PROTOCOL_VERSION 1
 
+/* the diag.late_* bins are consecutive table entries in hal_tick_timing_t's order */
+typedef char node_late_bins_in_order[(PRM_DIAG_LATE_OVERRUN - PRM_DIAG_LATE_LT50US + 1u == HAL_LATE_BINS) ? 1 : -1];
+
 /* Check a full value set before it replaces the RAM values. */
 static bool node_values_ok(const int32_t value[PRM_COUNT])
 {
@@ -40,6 +43,8 @@ void node_load_boot_record(node_t *n)
         } else {
             sup_raise(&n->sup, SUP_F_PARAM_LOAD);
         }
+    } else if (r == PST_EREFUSED) {
+        sup_raise(&n->sup, SUP_F_PARAM_LOAD);  /* a record of another format/schema or torn: defaults */
     } else if (r == PST_EIO) {
         sup_raise(&n->sup, SUP_F_STORAGE);
     }
@@ -63,6 +68,13 @@ static void node_refresh_live(node_t *n)
     par_put(&n->par, PRM_DIAG_SAVES, (int32_t)n->pst.seq);
     par_put(&n->par, PRM_DIAG_TX_DROPPED, (int32_t)n->tx_dropped);
     par_put(&n->par, PRM_DIAG_PARAM_BUSY, (int32_t)n->param_busy);
+    hal_tick_timing_t t = {{0}, 0, 0};
+    (void)hal_tick_timing(&t);  /* a port without deadlines reports zeros */
+    for (unsigned b = 0; b < HAL_LATE_BINS; b++) {
+        par_put(&n->par, PRM_DIAG_LATE_LT50US + b, (int32_t)t.late[b]);
+    }
+    par_put(&n->par, PRM_DIAG_LATE_MAX_US, (int32_t)t.late_max_us);
+    par_put(&n->par, PRM_DIAG_LATE_DEADLINE_MISS, (int32_t)t.deadline_miss);
 }
 
 /* Configure the controller from the RAM values; PAR_ERANGE (nothing changed) if refused. */
@@ -177,7 +189,7 @@ static int node_param_load(node_t *n, bool busy, int32_t *result)
         loaded[k] = n->par.value[k];
     }
     int r = pst_load(&n->pst, loaded);
-    if (r == PST_ENONE) {
+    if (r == PST_ENONE || r == PST_EREFUSED) {
         return PAR_ENOSAVED;
     }
     if (r != PST_OK) {

@@ -14,6 +14,8 @@ void node_tick_begin(node_t *n, uint32_t tick)
         uint32_t gap = tick - n->tick - 1u;
         n->overruns += gap;
         sup_raise(&n->sup, SUP_F_OVERRUN);
+        /* the skipped ticks sampled nothing: bad ticks for the sensor-loss count */
+        sup_skip_at(&n->sup, tick, gap, node_joints(n), (uint32_t)par_get(&n->par, PRM_SUP_MISS_LIMIT));
     }
     n->started = true;
     n->tick = tick;

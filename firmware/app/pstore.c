@@ -3,7 +3,8 @@
 #include "crc.h"
 #include "hal.h"
 
-/* every port offers records of at least 1024 bytes (hal.h) */
+/* every port offers records of at least 1024 bytes (hal.h): the stored entries (not the
+ * whole table) must fit; a stored parameter more than the room left breaks the build */
 typedef char pst_record_fits_1024[(PST_RECORD_BYTES <= 1024u) ? 1 : -1];
 
 static void pst_put32(uint8_t *b, uint32_t v)
@@ -24,10 +25,9 @@ void pst_encode(uint8_t buf[PST_RECORD_BYTES], uint32_t seq, const int32_t value
     pst_put32(buf, PST_MAGIC);
     pst_put32(buf + 4, PRM_SCHEMA_CRC);
     pst_put32(buf + 8, seq);
-    pst_put32(buf + 12, PRM_COUNT);
-    for (unsigned i = 0; i < PRM_COUNT; i++) {
-        int32_t v = (prm_table[i].flags & PRM_F_LIVE) ? prm_table[i].def : value[i];
-        pst_put32(buf + 16 + 4 * i, (uint32_t)v);
+    pst_put32(buf + 12, PRM_STORED_COUNT);
+    for (unsigned k = 0; k < PRM_STORED_COUNT; k++) {
+        pst_put32(buf + 16 + 4 * k, (uint32_t)value[prm_stored[k]]);
     }
     pst_put32(buf + PST_RECORD_BYTES - 4, crc_32(buf, PST_RECORD_BYTES - 4));
 }
@@ -35,19 +35,27 @@ void pst_encode(uint8_t buf[PST_RECORD_BYTES], uint32_t seq, const int32_t value
 int pst_decode(const uint8_t buf[PST_RECORD_BYTES], uint32_t *seq, int32_t value[PRM_COUNT])
 {
     if (pst_get32(buf) != PST_MAGIC || pst_get32(buf + 4) != PRM_SCHEMA_CRC ||
-        pst_get32(buf + 12) != PRM_COUNT || pst_get32(buf + 8) == 0u ||
+        pst_get32(buf + 12) != PRM_STORED_COUNT || pst_get32(buf + 8) == 0u ||
         pst_get32(buf + PST_RECORD_BYTES - 4) != crc_32(buf, PST_RECORD_BYTES - 4)) {
         return PST_ENONE;
     }
     *seq = pst_get32(buf + 8);
     if (value != NULL) {
-        for (unsigned i = 0; i < PRM_COUNT; i++) {
-            if ((prm_table[i].flags & PRM_F_LIVE) == 0u) {
-                value[i] = (int32_t)pst_get32(buf + 16 + 4 * i);
-            }
+        for (unsigned k = 0; k < PRM_STORED_COUNT; k++) {
+            value[prm_stored[k]] = (int32_t)pst_get32(buf + 16 + 4 * k);
         }
     }
     return PST_OK;
+}
+
+static bool pst_erased(const uint8_t *buf)
+{
+    for (unsigned i = 0; i < PST_RECORD_BYTES; i++) {
+        if (buf[i] != 0xFFu) {
+            return false;
+        }
+    }
+    return true;
 }
 
 int pst_load(pst_t *ps, int32_t value[PRM_COUNT])
@@ -56,14 +64,16 @@ int pst_load(pst_t *ps, int32_t value[PRM_COUNT])
     uint32_t best_seq = 0;
     int32_t best = -1;
     bool io_error = false;
+    bool refused = false;
     for (uint32_t r = 0; r < HAL_STORAGE_RECORDS; r++) {
         uint32_t seq;
         if (hal_storage_read(r, 0, buf, PST_RECORD_BYTES) != HAL_OK) {
             io_error = true;
             continue;
         }
-        if (pst_decode(buf, &seq, NULL) == PST_OK &&
-            (best < 0 || (int32_t)(seq - best_seq) > 0)) {
+        if (pst_decode(buf, &seq, NULL) != PST_OK) {
+            refused = refused || !pst_erased(buf);
+        } else if (best < 0 || (int32_t)(seq - best_seq) > 0) {
             best_seq = seq;
             best = (int32_t)r;
         }
@@ -71,7 +81,7 @@ int pst_load(pst_t *ps, int32_t value[PRM_COUNT])
     if (best < 0) {
         ps->seq = 0;
         ps->newest = -1;
-        return io_error ? PST_EIO : PST_ENONE;
+        return io_error ? PST_EIO : (refused ? PST_EREFUSED : PST_ENONE);
     }
     if (hal_storage_read((uint32_t)best, 0, buf, PST_RECORD_BYTES) != HAL_OK ||
         pst_decode(buf, &best_seq, value) != PST_OK) {

@@ -73,6 +73,17 @@ uint16_t sup_step_at(sup_t *s, uint32_t tick, uint32_t good_mask, uint32_t joint
     return s->faults;
 }
 
+void sup_skip_at(sup_t *s, uint32_t tick, uint32_t skipped, uint32_t joints, uint32_t miss_limit)
+{
+    s->tick = tick;
+    for (unsigned j = 0; j < SUP_JOINTS && j < joints; j++) {
+        s->miss[j] = skipped > 0xFFFFFFFFu - s->miss[j] ? 0xFFFFFFFFu : s->miss[j] + skipped;
+        if (skipped > 0u && s->miss[j] >= miss_limit) {
+            sup_raise(s, sup_bit_of(j, s->cause[j]));
+        }
+    }
+}
+
 uint16_t sup_step(sup_t *s, uint32_t good_mask, uint32_t joints, uint32_t miss_limit)
 {
     return sup_step_at(s, s->tick + 1u, good_mask, joints, miss_limit);

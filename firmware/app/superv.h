@@ -71,6 +71,13 @@ void sup_note(sup_t *s, unsigned j, sup_bad_t cause);
 uint16_t sup_step_at(sup_t *s, uint32_t tick, uint32_t good_mask, uint32_t joints,
                      uint32_t miss_limit);
 
+/* `skipped` tick indices before `tick` were not run (an overrun: hal_tick_wait went past
+ * them). Nothing was sampled in them, so each counts as a bad tick of every served joint
+ * (cause: missing) and a run that reaches miss_limit latches SUP_F_SENSOR(j) now, at
+ * `tick`: an overrun of miss_limit ticks or more, or one that with the bad ticks before
+ * it adds up to miss_limit in a row, shows as sensor loss (docs/faults.md). */
+void sup_skip_at(sup_t *s, uint32_t tick, uint32_t skipped, uint32_t joints, uint32_t miss_limit);
+
 /* Latch extra fault bits. */
 void sup_raise(sup_t *s, uint16_t bits);
 

@@ -25,7 +25,7 @@
 #define HAL_EFULL   (-1)  /* transmit queue/mailboxes full: frame not sent, retry later */
 #define HAL_EIO     (-2)  /* bus or device error (bus-off, interface down, I/O error) */
 #define HAL_EINVAL  (-3)  /* bad argument (too many filters, record out of range, ...) */
-#define HAL_ENODATA (-4)  /* storage record erased / never written */
+#define HAL_ENODATA (-4)  /* storage record erased / never written; nothing measured (tick timing) */
 
 /* ---- CAN (classical CAN 2.0A, 11-bit identifiers, 0..8 data bytes) ---- */
 
@@ -112,6 +112,31 @@ int hal_can_status(hal_can_status_t *st);
  * (SYNC(k+1) goes out as soon as command(k) is out).
  * Returns false when the port wants the node to stop (signal, end of test). */
 bool hal_tick_wait(uint32_t *tick);
+
+/* ---- Tick timing (what a real-time port measures of its own ticks) ----
+ * The port reads its clock; the app never does. Lateness of a tick = the time its start
+ * (hal_tick_wait returning) comes after its deadline (the absolute expiry of the tick's
+ * timer: t0 + k ms on Linux, the SysTick expiry on the MCU). Every started tick is
+ * counted in exactly one bin, so the bins add up to the ticks run; a start 1 tick or
+ * more late went past one or more tick indices (an overrun, hal_tick_wait) and lands in
+ * the last bin. A tick whose work ended (the next hal_tick_wait called) after the next
+ * tick's deadline is a deadline miss. The app exports these as the diag.late_*
+ * parameters (protocol/params.toml). Counts are since the port started and wrap as
+ * uint32. */
+
+#define HAL_LATE_BINS 6u
+/* Exclusive upper bounds of bins 0..4 in microseconds; bin 5: >= 1 tick (overrun). */
+#define HAL_LATE_BIN_US {50u, 100u, 200u, 500u, 1000u}
+
+typedef struct {
+    uint32_t late[HAL_LATE_BINS];  /* ticks started per lateness bin (count) */
+    uint32_t late_max_us;          /* largest lateness since start (us, saturates) */
+    uint32_t deadline_miss;        /* ticks whose work ended after the next tick's deadline (count) */
+} hal_tick_timing_t;
+
+/* Write the tick timing measured so far to *t. Returns HAL_OK, or HAL_ENODATA when the
+ * port has no deadlines to measure against (lockstep, SIL): then *t holds zeros. */
+int hal_tick_timing(hal_tick_timing_t *t);
 
 /* ---- Persistent storage: HAL_STORAGE_RECORDS records of hal_storage_size() bytes ----
  * A record is erased as a whole (reads back 0xFF), then written once. The app

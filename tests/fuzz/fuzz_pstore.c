@@ -5,8 +5,10 @@
  * Input: [ctl][record 0 bytes][record 1 bytes] (each PST_RECORD_BYTES, missing bytes
  * erased 0xFF). ctl bit 0 / bit 1: rewrite magic, schema CRC, count and the CRC-32 of
  * record 0 / 1 so that it passes the integrity checks and the fuzzer reaches the value
- * checks. Checked: the node boots; its RAM values are in range and consistent; when the
- * record was refused (SUP_F_PARAM_LOAD) or none was valid, the values are the defaults;
+ * checks (record format 2 of pstore.h: PRM_STORED_COUNT values). Checked: the node boots;
+ * its RAM values are in range and consistent; when the record was refused
+ * (SUP_F_PARAM_LOAD) or none was valid, the values are the defaults, and with no valid
+ * record the fault is raised exactly when a record was not erased (another format, torn);
  * when one was taken, it is the valid record with the newer sequence, value for value;
  * a save after boot goes to the other slot and a reboot loads it.
  */
@@ -29,7 +31,7 @@ static void fz_fix(uint8_t *rec)
 {
     fz_put32(rec, PST_MAGIC);
     fz_put32(rec + 4, PRM_SCHEMA_CRC);
-    fz_put32(rec + 12, PRM_COUNT);
+    fz_put32(rec + 12, PRM_STORED_COUNT);
     fz_put32(rec + PST_RECORD_BYTES - 4, crc_32(rec, PST_RECORD_BYTES - 4));
 }
 
@@ -55,6 +57,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     fake_hal_reset();
     uint32_t seq[2] = {0, 0};
     bool ok[2];
+    bool written = false;  /* some record holds other bytes than erased ones */
+    for (unsigned r = 0; r < 2u; r++) {
+        for (unsigned i = 0; i < PST_RECORD_BYTES; i++) {
+            written = written || rec[r][i] != 0xFFu;
+        }
+    }
     for (unsigned r = 0; r < 2u; r++) {
         memcpy(fake_hal_record(r), rec[r], PST_RECORD_BYTES);
         for (unsigned i = 0; i < PRM_COUNT; i++) {
@@ -78,7 +86,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 FZ_REQUIRE(fz_node.par.value[i] == prm_table[i].def, "not the defaults");
             }
         }
-        FZ_REQUIRE(want >= 0 || !refused, "PARAM_LOAD without a valid record");
+        FZ_REQUIRE(want >= 0 || refused == written, "PARAM_LOAD not raised exactly for a non-erased record");
     } else {
         FZ_REQUIRE(fz_node.pst.newest == want, "not the newest valid record");
         for (unsigned i = 0; i < PRM_COUNT; i++) {

@@ -14,6 +14,8 @@
  *                                     "gen G faults 0xFFFF saved_valid V seq S"
  *                                     G = the generation every HARNESS_SET value belongs
  *                                     to, 0 = all defaults, -1 = a mix of generations
+ *   pstore_harness FILE layout        print "format F record_bytes B stored S of N magic 0xM"
+ *                                     (pstore.h record format, what tools must write)
  * Exit 0, 2 bad usage, 3 the node refused a write or a save (message on stderr).
  */
 #include <stdio.h>
@@ -71,6 +73,11 @@ int main(int argc, char **argv)
     if (argc < 3) {
         fprintf(stderr, "usage: pstore_harness FILE save [COUNT] | FILE check\n");
         return 2;
+    }
+    if (strcmp(argv[2], "layout") == 0) {
+        printf("format 2 record_bytes %u stored %u of %u magic 0x%08x\n", (unsigned)PST_RECORD_BYTES,
+               (unsigned)PRM_STORED_COUNT, (unsigned)PRM_COUNT, (unsigned)PST_MAGIC);
+        return 0;
     }
     if (hal_linux_storage_open(argv[1]) != 0) {
         perror("pstore_harness: storage");

@@ -106,9 +106,11 @@ static void test_heartbeat_content(void **state)
 static void test_overrun_counted(void **state)
 {
     (void)state;
+    /* skipped ticks below sup.miss_limit (3): counted and reported, not a sensor loss */
     tf_tick(&node_a, 10, 3, enc0, acc0);
     tf_tick(&node_a, 11, 3, enc0, acc0);
-    tf_tick(&node_a, 15, 3, enc0, acc0);
+    tf_tick(&node_a, 13, 3, enc0, acc0);  /* 1 skipped */
+    tf_tick(&node_a, 16, 3, enc0, acc0);  /* 2 skipped */
     assert_int_equal(diag(&node_a, PRM_ID_DIAG_OVERRUNS), 3);
     assert_int_equal(node_faults(&node_a), SUP_F_OVERRUN);
     assert_int_equal(node_state(&node_a), NODE_STATE_OPERATIONAL); /* reported, not safe */
@@ -117,6 +119,56 @@ static void test_overrun_counted(void **state)
     assert_int_equal(c.flags, 0);
     assert_int_equal(node_clear(&node_a, SUP_F_OVERRUN), PAR_OK);
     assert_int_equal(node_faults(&node_a), 0);
+}
+
+static void test_lasting_overrun_is_sensor_loss(void **state)
+{
+    (void)state;
+    tf_command_t c;
+    /* 3 skipped ticks = sup.miss_limit ticks without a sample of any served joint: the
+     * sensor-loss latch of both joints (node.joints = 2), safe from that tick's COMMAND on,
+     * although the tick that follows the gap has its frames */
+    tf_tick(&node_a, 20, 3, enc0, acc0);
+    tf_tick(&node_a, 24, 3, enc0, acc0);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_OVERRUNS), 3);
+    assert_int_equal(node_faults(&node_a), SUP_F_OVERRUN | SUP_F_SENSOR(0) | SUP_F_SENSOR(1));
+    assert_true(tf_last_command(&c));
+    assert_true((c.flags & NODE_CMD_SAFE) != 0u);
+    /* a shorter gap that adds up with bad ticks before it latches as well: 2 bad, 1 skipped */
+    fake_hal_reset();
+    node_init(&node_a, 1);
+    tf_tick(&node_a, 0, 3, enc0, acc0);
+    tf_tick(&node_a, 1, 1, enc0, acc0);  /* joint 2 missing */
+    tf_tick(&node_a, 2, 1, enc0, acc0);  /* joint 2 missing */
+    assert_int_equal(node_faults(&node_a), 0);
+    tf_tick(&node_a, 4, 3, enc0, acc0);  /* tick 3 skipped: joint 2's third bad tick */
+    assert_int_equal(node_faults(&node_a), SUP_F_OVERRUN | SUP_F_SENSOR(1));
+}
+
+static void test_tick_timing_exported(void **state)
+{
+    (void)state;
+    /* a port without deadlines (fake HAL default, as lockstep and SIL): zeros */
+    for (uint16_t id = PRM_ID_DIAG_LATE_LT50US; id <= PRM_ID_DIAG_LATE_DEADLINE_MISS; id++) {
+        assert_int_equal(diag(&node_a, id), 0);
+    }
+    hal_tick_timing_t t = {{900u, 50u, 7u, 3u, 1u, 2u}, 0xF0000000u, 4u};
+    fake_hal_tick_timing_set(&t, HAL_OK);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_LATE_LT50US), 900);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_LATE_LT100US), 50);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_LATE_LT200US), 7);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_LATE_LT500US), 3);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_LATE_LT1000US), 1);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_LATE_OVERRUN), 2);
+    assert_int_equal((uint32_t)diag(&node_a, PRM_ID_DIAG_LATE_MAX_US), 0xF0000000u);
+    assert_int_equal(diag(&node_a, PRM_ID_DIAG_LATE_DEADLINE_MISS), 4);
+    /* read-only, live, never in a saved record */
+    int32_t v = 0;
+    assert_int_equal(tf_param(&node_a, NODE_OP_SET, PRM_ID_DIAG_LATE_MAX_US, 1, &v), PAR_ERO);
+    for (unsigned k = 0; k < PRM_STORED_COUNT; k++) {
+        assert_int_equal(prm_table[prm_stored[k]].flags & PRM_F_LIVE, 0);
+        assert_true(prm_stored[k] < PRM_DIAG_LATE_LT50US || prm_stored[k] > PRM_DIAG_LATE_DEADLINE_MISS);
+    }
 }
 
 static void test_deadline_miss_and_fault_latch(void **state)
@@ -283,6 +335,30 @@ static void test_saved_record_out_of_range_refused_at_boot(void **state)
     node_init(&node_b, 1);
     assert_int_equal(par_get(&node_b.par, PRM_SUP_MISS_LIMIT), 3);
     assert_int_equal(node_faults(&node_b), SUP_F_PARAM_LOAD);
+}
+
+/* A record of the previous format (or of no format) is refused at boot: defaults, and the
+ * param_load fault says so; an erased device boots from defaults without a fault. */
+static void test_foreign_record_refused_at_boot(void **state)
+{
+    (void)state;
+    node_init(&node_b, 1);
+    assert_int_equal(node_faults(&node_b), 0);
+    assert_false(node_b.saved_valid);
+    par_t p;
+    par_defaults(&p);
+    p.value[PRM_SUP_MISS_LIMIT] = 7;
+    static uint8_t buf[PST_RECORD_BYTES];
+    pst_encode(buf, 1, p.value);
+    buf[3] = (uint8_t)(PST_MAGIC_V1 >> 24);  /* 'FXP1' */
+    memcpy(fake_hal_record(0), buf, PST_RECORD_BYTES);
+    node_init(&node_b, 1);
+    assert_int_equal(par_get(&node_b.par, PRM_SUP_MISS_LIMIT), 3);
+    assert_int_equal(node_faults(&node_b), SUP_F_PARAM_LOAD);
+    assert_false(node_b.saved_valid);
+    int32_t v = 0;
+    assert_int_equal(tf_param(&node_b, NODE_OP_LOAD, 0, 0, &v), PAR_ENOSAVED);
+    assert_false(sup_safe_state(&node_b.sup));  /* reported only */
 }
 
 static void test_bad_frames_counted_and_harmless(void **state)
@@ -1042,12 +1118,15 @@ int main(void)
         cmocka_unit_test_setup(test_tick_sequence_lockstep, setup),
         cmocka_unit_test_setup(test_heartbeat_content, setup),
         cmocka_unit_test_setup(test_overrun_counted, setup),
+        cmocka_unit_test_setup(test_lasting_overrun_is_sensor_loss, setup),
+        cmocka_unit_test_setup(test_tick_timing_exported, setup),
         cmocka_unit_test_setup(test_deadline_miss_and_fault_latch, setup),
         cmocka_unit_test_setup(test_safe_state_kind_per_joint, setup),
         cmocka_unit_test_setup(test_param_status_codes, setup),
         cmocka_unit_test_setup(test_idle_parameters_refused_while_moving_and_counted, setup),
         cmocka_unit_test_setup(test_ram_vs_saved_and_refused_write, setup),
         cmocka_unit_test_setup(test_saved_record_out_of_range_refused_at_boot, setup),
+        cmocka_unit_test_setup(test_foreign_record_refused_at_boot, setup),
         cmocka_unit_test_setup(test_bad_frames_counted_and_harmless, setup),
         cmocka_unit_test_setup(test_repeated_and_lost_some, setup),
         cmocka_unit_test_setup(test_move_refusals, setup),

@@ -101,6 +101,101 @@ static void test_record_roundtrip_and_corruption(void **state)
     assert_int_equal(pst_decode(buf, &seq, NULL), PST_OK);
 }
 
+
+static void put32(uint8_t *b, uint32_t v)
+{
+    b[0] = (uint8_t)v;
+    b[1] = (uint8_t)(v >> 8);
+    b[2] = (uint8_t)(v >> 16);
+    b[3] = (uint8_t)(v >> 24);
+}
+
+static uint32_t get32(const uint8_t *b)
+{
+    return (uint32_t)b[0] | ((uint32_t)b[1] << 8) | ((uint32_t)b[2] << 16) | ((uint32_t)b[3] << 24);
+}
+
+/* Format 2: only the stored (not live) entries, in table order, and it fits the 1024 bytes
+ * every port offers with room to spare. */
+static void test_record_holds_the_stored_entries_only(void **state)
+{
+    (void)state;
+    size_t live = 0;
+    for (unsigned i = 0; i < PRM_COUNT; i++) {
+        live += (prm_table[i].flags & PRM_F_LIVE) ? 1u : 0u;
+    }
+    assert_int_equal(PRM_STORED_COUNT, PRM_COUNT - live);
+    assert_int_equal(PST_RECORD_BYTES, 20u + 4u * PRM_STORED_COUNT);
+    assert_true(PST_RECORD_BYTES <= 1024u);
+    assert_true(20u + 4u * PRM_COUNT > 1024u);  /* the whole table would no longer fit */
+    for (unsigned k = 1; k < PRM_STORED_COUNT; k++) {
+        assert_true(prm_stored[k - 1] < prm_stored[k]);
+    }
+    par_t p;
+    par_defaults(&p);
+    for (unsigned i = 0; i < PRM_COUNT; i++) {
+        p.value[i] = (int32_t)(0x1000 + i);  /* not valid values: the layout only */
+    }
+    static uint8_t buf[PST_RECORD_BYTES];
+    pst_encode(buf, 5, p.value);
+    assert_int_equal(get32(buf), PST_MAGIC);
+    assert_int_equal(get32(buf + 4), PRM_SCHEMA_CRC);
+    assert_int_equal(get32(buf + 8), 5);
+    assert_int_equal(get32(buf + 12), PRM_STORED_COUNT);
+    for (unsigned k = 0; k < PRM_STORED_COUNT; k++) {
+        assert_int_equal(get32(buf + 16 + 4 * k), 0x1000 + prm_stored[k]);
+    }
+    assert_int_equal(get32(buf + PST_RECORD_BYTES - 4), crc_32(buf, PST_RECORD_BYTES - 4));
+}
+
+/* A format-1 record (magic 'FXP1', every table entry) with a correct CRC, and bytes of no
+ * format: refused, so the node starts from defaults (PST_EREFUSED: it says so); erased
+ * storage is PST_ENONE; a refused record beside a valid one does not hide the valid one. */
+static void test_old_format_and_foreign_records_refused(void **state)
+{
+    (void)state;
+    par_t p;
+    par_defaults(&p);
+    static uint8_t buf[PST_RECORD_BYTES];
+    pst_t ps;
+    int32_t v[PRM_COUNT];
+    uint32_t seq = 0;
+    assert_int_equal(pst_load(&ps, v), PST_ENONE);
+    /* format 1 as the previous firmware wrote it, cut to what fits this record */
+    static uint8_t v1[20u + 4u * 246u];
+    memset(v1, 0, sizeof v1);
+    put32(v1, PST_MAGIC_V1);
+    put32(v1 + 4, PRM_SCHEMA_CRC);
+    put32(v1 + 8, 3);
+    put32(v1 + 12, 246u);
+    put32(v1 + sizeof v1 - 4, crc_32(v1, sizeof v1 - 4));
+    assert_int_equal(pst_decode(v1, &seq, NULL), PST_ENONE);
+    memcpy(fake_hal_record(0), v1, sizeof v1);
+    assert_int_equal(pst_load(&ps, v), PST_EREFUSED);
+    assert_int_equal(ps.newest, -1);
+    /* the format-2 layout with the format-1 count, CRC fixed: refused too */
+    pst_encode(buf, 4, p.value);
+    put32(buf + 12, PRM_COUNT);
+    put32(buf + PST_RECORD_BYTES - 4, crc_32(buf, PST_RECORD_BYTES - 4));
+    assert_int_equal(pst_decode(buf, &seq, NULL), PST_ENONE);
+    /* noise */
+    fake_hal_reset();
+    for (size_t i = 0; i < PST_RECORD_BYTES; i++) {
+        fake_hal_record(1)[i] = (uint8_t)(i * 151u + 7u);
+    }
+    assert_int_equal(pst_load(&ps, v), PST_EREFUSED);
+    /* one byte written into an erased record (a torn first write) */
+    fake_hal_reset();
+    fake_hal_record(0)[0] = 0x46;
+    assert_int_equal(pst_load(&ps, v), PST_EREFUSED);
+    /* a valid record in the other slot wins */
+    pst_encode(buf, 9, p.value);
+    memcpy(fake_hal_record(1), buf, PST_RECORD_BYTES);
+    assert_int_equal(pst_load(&ps, v), PST_OK);
+    assert_int_equal(ps.newest, 1);
+    assert_int_equal(ps.seq, 9);
+}
+
 static void test_save_alternates_and_load_newest(void **state)
 {
     (void)state;
@@ -234,6 +329,8 @@ int main(void)
         cmocka_unit_test_setup(test_defaults_in_range_and_consistent, setup),
         cmocka_unit_test_setup(test_write_status_codes, setup),
         cmocka_unit_test_setup(test_record_roundtrip_and_corruption, setup),
+        cmocka_unit_test_setup(test_record_holds_the_stored_entries_only, setup),
+        cmocka_unit_test_setup(test_old_format_and_foreign_records_refused, setup),
         cmocka_unit_test_setup(test_save_alternates_and_load_newest, setup),
         cmocka_unit_test_setup(test_reset_during_save_keeps_previous, setup),
         cmocka_unit_test_setup(test_sequence_wrap_compare, setup),

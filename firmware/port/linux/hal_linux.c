@@ -33,6 +33,7 @@ static struct timespec lx_tick_start;  /* start of the current tick */
 static bool lx_deadline_passed;
 static uint8_t lx_store[HAL_STORAGE_RECORDS][LX_RECORD_BYTES];
 static hal_can_status_t lx_can_st;     /* folded from error frames; zeros on vcan */
+static hal_tick_timing_t lx_timing;    /* real-time mode: lateness of each tick start */
 
 static int64_t lx_ns(const struct timespec *t)
 {
@@ -129,6 +130,7 @@ int hal_linux_open(const hal_linux_config_t *cfg, char *why, unsigned long why_l
     lx_cfg = *cfg;
     lx_stop = 0;
     lx_ticks_started = 0;
+    memset(&lx_timing, 0, sizeof lx_timing);
     if (strlen(cfg->iface) >= IFNAMSIZ) {
         snprintf(why, why_len, "interface name '%s' too long", cfg->iface);
         return -1;
@@ -386,6 +388,27 @@ int hal_can_wait(hal_can_frame_t *frame)
 
 /* ---- tick ---- */
 
+void hal_linux_timing_count(hal_tick_timing_t *t, int64_t late_ns)
+{
+    static const uint32_t bound_us[HAL_LATE_BINS - 1u] = HAL_LATE_BIN_US;
+    int64_t us64 = late_ns <= 0 ? 0 : late_ns / 1000;
+    uint32_t us = us64 > 0xFFFFFFFF ? 0xFFFFFFFFu : (uint32_t)us64;
+    unsigned b = 0;
+    while (b < HAL_LATE_BINS - 1u && us >= bound_us[b]) {
+        b++;
+    }
+    t->late[b]++;
+    if (us > t->late_max_us) {
+        t->late_max_us = us;
+    }
+}
+
+int hal_tick_timing(hal_tick_timing_t *t)
+{
+    *t = lx_timing;
+    return lx_cfg.lockstep ? HAL_ENODATA : HAL_OK;
+}
+
 bool hal_tick_wait(uint32_t *tick)
 {
     if (lx_stop || (lx_cfg.max_ticks != 0u && lx_ticks_started >= lx_cfg.max_ticks)) {
@@ -398,10 +421,15 @@ bool hal_tick_wait(uint32_t *tick)
         if (lx_ticks_started == 0u) {
             clock_gettime(CLOCK_MONOTONIC, &lx_t0);
             lx_tick = 0;
+            hal_linux_timing_count(&lx_timing, 0);  /* tick 0 starts now: on time */
         } else {
             struct itimerspec its;
             memset(&its, 0, sizeof its);
-            its.it_value = lx_from_ns(lx_ns(&lx_t0) + (int64_t)(lx_tick + 1u) * 1000000);
+            int64_t due = lx_ns(&lx_t0) + (int64_t)(lx_tick + 1u) * 1000000;
+            if (lx_now_ns() > due) {
+                lx_timing.deadline_miss++;  /* tick lx_tick's work ran into the next tick */
+            }
+            its.it_value = lx_from_ns(due);
             timerfd_settime(lx_timer, TFD_TIMER_ABSTIME, &its, NULL);
             uint64_t exp;
             while (read(lx_timer, &exp, sizeof exp) < 0) {
@@ -409,8 +437,11 @@ bool hal_tick_wait(uint32_t *tick)
                     return false;
                 }
             }
-            /* the tick now current (skips ticks after an overrun) */
-            int64_t k = (lx_now_ns() - lx_ns(&lx_t0)) / 1000000;
+            /* the tick now current (skips ticks after an overrun); lateness against the
+             * deadline of the tick waited for, so a start >= 1 tick late is an overrun */
+            int64_t now = lx_now_ns();
+            hal_linux_timing_count(&lx_timing, now - due);
+            int64_t k = (now - lx_ns(&lx_t0)) / 1000000;
             lx_tick = (uint32_t)k;
         }
         lx_tick_start = lx_from_ns(lx_ns(&lx_t0) + (int64_t)lx_tick * 1000000);

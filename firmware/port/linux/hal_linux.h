@@ -46,5 +46,8 @@ void hal_linux_close(void);
  * Folds one error frame (can_id with CAN_ERR_FLAG, data[0..7]) into *st. Pure. */
 void hal_linux_can_error(hal_can_status_t *st, uint32_t can_id, const uint8_t data[8]);
 
+/* Count one tick start late_ns nanoseconds after its deadline (<= 0: on time) into *t:
+ * its bin (HAL_LATE_BIN_US; >= 1 ms: the overrun bin) and the maximum. Pure. */
+void hal_linux_timing_count(hal_tick_timing_t *t, int64_t late_ns);
 
 #endif /* HAL_LINUX_H */

@@ -20,6 +20,8 @@ static size_t sil_tx_head, sil_tx_n;
 static uint8_t sil_store[HAL_STORAGE_RECORDS][SIL_RECORD_BYTES];
 static bool sil_store_init;
 static hal_can_status_t sil_can_st;       /* zeros: the in-process bus has no error states */
+static hal_tick_timing_t sil_timing;      /* zeros: the host steps the ticks, no deadlines */
+static int sil_timing_rc = HAL_ENODATA;
 
 static void sil_store_check(void)
 {
@@ -67,6 +69,20 @@ int hal_can_status(hal_can_status_t *st)
 {
     *st = sil_can_st;
     return HAL_OK;
+}
+
+/* Set what hal_tick_timing reports (tests drive the diag.late_* parameters with it); rc
+ * HAL_OK as a real-time port, HAL_ENODATA (the default, zeros) as a lockstep one. */
+void sil_tick_timing_set(const hal_tick_timing_t *t, int rc)
+{
+    sil_timing = *t;
+    sil_timing_rc = rc;
+}
+
+int hal_tick_timing(hal_tick_timing_t *t)
+{
+    *t = sil_timing;
+    return sil_timing_rc;
 }
 
 int hal_can_set_filters(const hal_can_filter_t *filters, size_t count)
@@ -136,12 +152,14 @@ int hal_storage_erase(uint32_t record)
 }
 
 /* Sizes of the structs the host mirrors in ctypes (flexarm.binding.node.check_abi), in
- * this order: node_inputs_t, node_outputs_t, hal_can_frame_t, hal_can_status_t. Writes at
+ * this order: node_inputs_t, node_outputs_t, hal_can_frame_t, hal_can_status_t,
+ * hal_tick_timing_t. Writes at
  * most n of them to out; returns how many it knows. */
 unsigned sil_abi_sizes(uint32_t *out, unsigned n)
 {
     const uint32_t sizes[] = {(uint32_t)sizeof(node_inputs_t), (uint32_t)sizeof(node_outputs_t),
-                              (uint32_t)sizeof(hal_can_frame_t), (uint32_t)sizeof(hal_can_status_t)};
+                              (uint32_t)sizeof(hal_can_frame_t), (uint32_t)sizeof(hal_can_status_t),
+                              (uint32_t)sizeof(hal_tick_timing_t)};
     unsigned count = (unsigned)(sizeof sizes / sizeof sizes[0]);
     for (unsigned i = 0; i < count && i < n; i++) {
         out[i] = sizes[i];

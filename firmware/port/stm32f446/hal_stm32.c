@@ -13,6 +13,8 @@ static uint32_t hal_stm32_current;        /* SysTick count of the tick in progre
 static uint32_t hal_stm32_deadline_counts;
 static bool hal_stm32_deadline_passed;
 static uint32_t hal_stm32_lost_ticks;
+static hal_tick_timing_t hal_stm32_timing;  /* lateness of each tick start (hal.h) */
+static uint32_t hal_stm32_counts_per_us;
 
 hal_stm32_info_t hal_stm32_init(void)
 {
@@ -20,7 +22,8 @@ hal_stm32_info_t hal_stm32_init(void)
     s->clock = clock_init();
     s->reset_flags = clock_reset_flags();
     s->tick_ok = systick_init(s->clock.hclk_hz, HAL_STM32_TICK_HZ);
-    hal_stm32_deadline_counts = s->clock.hclk_hz / 1000000u * HAL_STM32_SENSOR_DEADLINE_US;
+    hal_stm32_counts_per_us = s->clock.hclk_hz / 1000000u;
+    hal_stm32_deadline_counts = hal_stm32_counts_per_us * HAL_STM32_SENSOR_DEADLINE_US;
     bxcan_config_t cfg = { s->clock.pclk1_hz, HAL_STM32_CAN_BITRATE, BXCAN_PINS_PB8_PB9, false };
     s->can_ok = bxcan_init(&cfg);
     s->watchdog_ms = iwdg_start();
@@ -122,6 +125,26 @@ int hal_can_wait(hal_can_frame_t *frame)
 
 /* ---- tick ----------------------------------------------------------------- */
 
+/* Count a tick start `late_us` after its deadline into the lateness histogram. */
+static void hal_stm32_count_late(uint32_t late_us)
+{
+    static const uint32_t bound_us[HAL_LATE_BINS - 1u] = HAL_LATE_BIN_US;
+    unsigned b = 0;
+    while (b < HAL_LATE_BINS - 1u && late_us >= bound_us[b]) {
+        b++;
+    }
+    hal_stm32_timing.late[b]++;
+    if (late_us > hal_stm32_timing.late_max_us) {
+        hal_stm32_timing.late_max_us = late_us;
+    }
+}
+
+int hal_tick_timing(hal_tick_timing_t *t)
+{
+    *t = hal_stm32_timing;
+    return HAL_OK;
+}
+
 bool hal_tick_wait(uint32_t *tick)
 {
     uint32_t now = systick_count();
@@ -135,11 +158,24 @@ bool hal_tick_wait(uint32_t *tick)
         hal_stm32_started = true;
         hal_stm32_origin = systick_count();
         hal_stm32_current = hal_stm32_origin;
+        hal_stm32_count_late(0u);
     } else {
+        if (systick_count() != hal_stm32_current) {
+            hal_stm32_timing.deadline_miss++;  /* this tick's work ran into the next one */
+        }
         while (systick_count() == hal_stm32_current) {
             cm4_wfi();
         }
-        now = systick_count();
+        /* the count and the phase inside it, read consistently around a reload */
+        uint32_t phase;
+        do {
+            now = systick_count();
+            phase = systick_phase();
+        } while (systick_count() != now);
+        uint32_t whole = now - hal_stm32_current - 1u;  /* ticks past the one waited for */
+        uint32_t late_us = hal_stm32_counts_per_us ? phase / hal_stm32_counts_per_us : 0u;
+        late_us = whole >= 4294966u ? 0xFFFFFFFFu : late_us + whole * 1000u;
+        hal_stm32_count_late(late_us);
         hal_stm32_lost_ticks += now - hal_stm32_current - 1u;
         hal_stm32_current = now;
     }

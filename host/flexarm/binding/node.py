@@ -60,6 +60,15 @@ class CanStatus(ctypes.Structure):
 
 CAN_ST_WARNING, CAN_ST_PASSIVE, CAN_ST_BUS_OFF = 0x1, 0x2, 0x4   # hal.h HAL_CAN_ST_*
 
+LATE_BINS = 6         # hal.h HAL_LATE_BINS
+HAL_OK, HAL_ENODATA = 0, -4
+
+
+class TickTiming(ctypes.Structure):
+    """hal.h hal_tick_timing_t: what the SIL HAL's hal_tick_timing reports."""
+    _fields_ = [("late", ctypes.c_uint32 * LATE_BINS), ("late_max_us", ctypes.c_uint32),
+                ("deadline_miss", ctypes.c_uint32)]
+
 
 def lib():
     global _lib
@@ -95,6 +104,7 @@ def lib():
             "sil_tx_clear": (None, []),
             "sil_storage_erase_all": (None, []),
             "sil_can_status_set": (None, [ctypes.POINTER(CanStatus)]),
+            "sil_tick_timing_set": (None, [ctypes.POINTER(TickTiming), ctypes.c_int]),
             "sil_abi_sizes": (ctypes.c_uint, [ctypes.POINTER(ctypes.c_uint32), ctypes.c_uint]),
         }
         for name, (res, args) in sig.items():
@@ -106,7 +116,7 @@ def lib():
     return _lib
 
 
-ABI_STRUCTS = (Inputs, Outputs, Frame, CanStatus)   # the order of sil_abi_sizes
+ABI_STRUCTS = (Inputs, Outputs, Frame, CanStatus, TickTiming)   # the order of sil_abi_sizes
 
 
 def check_abi(L):
@@ -131,6 +141,7 @@ class SilNode:
             L.sil_storage_erase_all()
         L.sil_tx_clear()
         L.sil_can_status_set(ctypes.byref(CanStatus()))   # no error states, as vcan
+        L.sil_tick_timing_set(ctypes.byref(TickTiming()), HAL_ENODATA)   # no deadlines, as lockstep
         self._buf = ctypes.create_string_buffer(L.node_sizeof())
         self._p = ctypes.cast(self._buf, ctypes.c_void_p)
         self.node_id = node_id
@@ -254,6 +265,15 @@ class SilNode:
         """What the node's hal_can_status reports from now on (CanStatus field names;
         the SIL bus itself has no error states: all zero unless set here)."""
         lib().sil_can_status_set(ctypes.byref(CanStatus(**fields)))
+
+    def set_tick_timing(self, late=(0,) * LATE_BINS, late_max_us=0, deadline_miss=0, measured=True):
+        """What the node's hal_tick_timing reports from now on (hal.h hal_tick_timing_t):
+        `late` the six lateness bins (<50, <100, <200, <500, <1000 us, >= 1 tick), as a
+        real-time port measures them (measured=False: a port without deadlines)."""
+        if len(late) != LATE_BINS:
+            raise ValueError(f"late: {LATE_BINS} bins, got {len(late)}")
+        t = TickTiming((ctypes.c_uint32 * LATE_BINS)(*late), late_max_us, deadline_miss)
+        lib().sil_tick_timing_set(ctypes.byref(t), HAL_OK if measured else HAL_ENODATA)
 
     def sent(self):
         """Frames the node sent since the last call: list of (id, bytes)."""

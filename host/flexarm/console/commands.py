@@ -21,6 +21,11 @@ BUS_COUNTERS = ("diag.ticks", "diag.e2e_ok", "diag.e2e_repeated", "diag.e2e_lost
                 "diag.deadline_miss", "diag.overruns", "diag.tx_dropped")
 # requests the node refused: all of them, and those refused because a joint moved
 REFUSAL_COUNTERS = ("diag.bad_request", "diag.param_busy")
+# the real-time port's tick timing (hal.h hal_tick_timing): lateness histogram, in bin order
+LATE_BINS = (("diag.late_lt50us", "<50us"), ("diag.late_lt100us", "<100us"),
+             ("diag.late_lt200us", "<200us"), ("diag.late_lt500us", "<500us"),
+             ("diag.late_lt1000us", "<1ms"), ("diag.late_overrun", ">=1 tick"))
+TIMING_COUNTERS = tuple(n for n, _ in LATE_BINS) + ("diag.late_max_us", "diag.late_deadline_miss")
 
 
 def fmt_value(p, v):
@@ -76,7 +81,26 @@ def node_status(c):
             "protocol_version": c.get("node.protocol_version"), "joints": c.get("node.joints"),
             "state": st["state"], "faults": st["faults"], "modes": st["modes"],
             "moving": st["moving"], "tick": st["tick"], "bus": bus,
-            "refused": {n.split(".", 1)[1]: c.get(n) for n in REFUSAL_COUNTERS}, "can": can_controller(c)}
+            "refused": {n.split(".", 1)[1]: c.get(n) for n in REFUSAL_COUNTERS}, "can": can_controller(c),
+            "timing": tick_timing({n: c.get(n) for n in TIMING_COUNTERS + ("diag.ticks", "diag.overruns")})}
+
+
+def tick_timing(v):
+    """The diag.late_* readings (and diag.ticks, diag.overruns) -> the status' timing dict:
+    histogram {label: ticks}, max_us, deadline_miss (ticks that ended past the next tick's
+    deadline), overruns (ticks skipped), measured (False: a port without deadlines, as
+    lockstep and SIL, reports zeros), ticks_run."""
+    hist = {label: v[n] for n, label in LATE_BINS}
+    return {"histogram": hist, "max_us": v["diag.late_max_us"],
+            "deadline_miss": v["diag.late_deadline_miss"], "overruns": v["diag.overruns"],
+            "ticks_run": v["diag.ticks"], "measured": sum(hist.values()) > 0}
+
+
+def fmt_tick_timing(t):
+    if not t["measured"]:
+        return "tick timing: not measured (lockstep or SIL: no deadlines)"
+    return ("tick late " + "  ".join(f"{k} {n}" for k, n in t["histogram"].items())
+            + f"  max {t['max_us']} us  past deadline {t['deadline_miss']}  overruns {t['overruns']}")
 
 
 def can_controller(c):
@@ -107,6 +131,7 @@ def cmd_status(s, a):
     s.out(f"refused requests {info['refused']['bad_request']}  "
           f"of them while a joint moved {info['refused']['param_busy']}")
     s.out(fmt_can_controller(info["can"]))
+    s.out(fmt_tick_timing(info["timing"]))
     return info
 
 
@@ -263,15 +288,18 @@ def _dump_setup(p):
     p.add_argument("file", help="JSON file to write")
 
 
-@command("dump", "write every writable parameter (RAM) to a JSON file", _dump_setup)
+@command("dump", "write every writable parameter (RAM) and the diag.* readings to a JSON file",
+         _dump_setup)
 def cmd_dump(s, a):
     c = s.node()
     values = {p.name: c.get(p.name) for p in prm.PARAMS if writable(p)}
+    # the diagnostics at the time of the dump (read-only: restore leaves them alone)
+    diag = {p.name: c.get(p.name) for p in prm.PARAMS if p.name.startswith("diag.")}
     doc = {"format": DUMP_FORMAT, "schema_crc": f"0x{prm.SCHEMA_CRC:08X}", "node_id": c.node_id,
-           "params": values}
+           "params": values, "diag": diag}
     Path(a.file).write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
-    s.out(f"{len(values)} parameters written to {a.file}")
-    return {"file": a.file, "count": len(values)}
+    s.out(f"{len(values)} parameters written to {a.file} (and {len(diag)} diag.* readings)")
+    return {"file": a.file, "count": len(values), "diag": diag}
 
 
 def load_dump(path):

@@ -248,6 +248,37 @@ const prm_desc_t prm_table[PRM_COUNT] = {
     {0x0F0Bu, 1u, 3u, 0u, 0, -1, 0}, /* diag.saves */
     {0x0F0Cu, 1u, 3u, 0u, 0, -1, 0}, /* diag.tx_dropped */
     {0x0F0Du, 1u, 3u, 0u, 0, -1, 0}, /* diag.param_busy */
+    {0x0F10u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_lt50us */
+    {0x0F11u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_lt100us */
+    {0x0F12u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_lt200us */
+    {0x0F13u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_lt500us */
+    {0x0F14u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_lt1000us */
+    {0x0F15u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_overrun */
+    {0x0F16u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_max_us */
+    {0x0F17u, 1u, 3u, 0u, 0, -1, 0}, /* diag.late_deadline_miss */
+};
+
+const uint16_t prm_stored[PRM_STORED_COUNT] = {
+    0u, 1u, 2u, 3u, 6u, 7u, 8u, 9u, 10u, 11u, 12u, 13u,
+    14u, 15u, 16u, 17u, 18u, 19u, 20u, 21u, 22u, 23u, 24u, 25u,
+    26u, 27u, 28u, 29u, 30u, 31u, 32u, 33u, 34u, 35u, 36u, 37u,
+    38u, 39u, 40u, 41u, 42u, 43u, 44u, 45u, 46u, 47u, 48u, 49u,
+    50u, 51u, 52u, 53u, 54u, 55u, 56u, 57u, 58u, 59u, 60u, 61u,
+    62u, 63u, 64u, 65u, 66u, 67u, 68u, 69u, 70u, 71u, 72u, 73u,
+    74u, 75u, 76u, 77u, 78u, 79u, 80u, 81u, 82u, 83u, 84u, 85u,
+    86u, 87u, 88u, 89u, 90u, 91u, 92u, 93u, 94u, 95u, 96u, 97u,
+    98u, 99u, 100u, 101u, 103u, 104u, 105u, 106u, 107u, 108u, 109u, 110u,
+    111u, 112u, 113u, 114u, 115u, 116u, 117u, 118u, 119u, 120u, 121u, 122u,
+    123u, 124u, 125u, 126u, 127u, 128u, 129u, 130u, 131u, 132u, 133u, 134u,
+    135u, 136u, 137u, 138u, 139u, 140u, 141u, 142u, 143u, 144u, 145u, 146u,
+    147u, 148u, 149u, 150u, 151u, 152u, 153u, 154u, 155u, 156u, 157u, 158u,
+    159u, 160u, 161u, 162u, 163u, 164u, 165u, 166u, 167u, 168u, 169u, 170u,
+    171u, 172u, 173u, 174u, 175u, 176u, 177u, 178u, 179u, 180u, 181u, 182u,
+    183u, 184u, 185u, 186u, 187u, 188u, 189u, 190u, 191u, 192u, 193u, 194u,
+    195u, 196u, 197u, 198u, 199u, 200u, 201u, 202u, 203u, 204u, 205u, 206u,
+    207u, 208u, 209u, 210u, 211u, 212u, 213u, 214u, 215u, 216u, 217u, 218u,
+    219u, 220u, 221u, 222u, 223u, 224u, 225u, 226u, 227u, 228u, 229u, 230u,
+    231u,
 };
 
 int prm_find(uint16_t id)

@@ -6,8 +6,10 @@
 
 /* Parameter descriptors, sorted by id. Values are int32 raw: SI = raw / 2^q.
  * For PRM_T_U32 the int32 holds the uint32 bit pattern (compare as uint32). */
-#define PRM_COUNT 246u
-#define PRM_SCHEMA_CRC 0xA81CF8CFu
+#define PRM_COUNT 254u
+/* Entries a saved record holds: every entry without PRM_F_LIVE (pstore.h). */
+#define PRM_STORED_COUNT 229u
+#define PRM_SCHEMA_CRC 0xE1206813u
 #define PRM_JOINTS 3u
 #define PRM_POINTS 8u  /* NAME.k0..k7: breakpoints of the shaper's mode table */
 
@@ -33,6 +35,10 @@ typedef struct {
 
 /* The table, index order = id order. */
 extern const prm_desc_t prm_table[PRM_COUNT];
+
+/* Table indices of the stored entries (no PRM_F_LIVE), ascending: a saved record's
+ * value k is prm_table[prm_stored[k]]. */
+extern const uint16_t prm_stored[PRM_STORED_COUNT];
 
 /* Index of parameter id in prm_table, or -1 when the id is unknown. */
 int prm_find(uint16_t id);
@@ -284,6 +290,14 @@ int prm_find(uint16_t id);
 #define PRM_DIAG_SAVES 243u
 #define PRM_DIAG_TX_DROPPED 244u
 #define PRM_DIAG_PARAM_BUSY 245u
+#define PRM_DIAG_LATE_LT50US 246u
+#define PRM_DIAG_LATE_LT100US 247u
+#define PRM_DIAG_LATE_LT200US 248u
+#define PRM_DIAG_LATE_LT500US 249u
+#define PRM_DIAG_LATE_LT1000US 250u
+#define PRM_DIAG_LATE_OVERRUN 251u
+#define PRM_DIAG_LATE_MAX_US 252u
+#define PRM_DIAG_LATE_DEADLINE_MISS 253u
 #define PRM_ID_NODE_JOINTS 0x0001u
 #define PRM_ID_NODE_HB_PERIOD_MS 0x0002u
 #define PRM_ID_NODE_DEADLINE_US 0x0003u
@@ -530,6 +544,14 @@ int prm_find(uint16_t id);
 #define PRM_ID_DIAG_SAVES 0x0F0Bu
 #define PRM_ID_DIAG_TX_DROPPED 0x0F0Cu
 #define PRM_ID_DIAG_PARAM_BUSY 0x0F0Du
+#define PRM_ID_DIAG_LATE_LT50US 0x0F10u
+#define PRM_ID_DIAG_LATE_LT100US 0x0F11u
+#define PRM_ID_DIAG_LATE_LT200US 0x0F12u
+#define PRM_ID_DIAG_LATE_LT500US 0x0F13u
+#define PRM_ID_DIAG_LATE_LT1000US 0x0F14u
+#define PRM_ID_DIAG_LATE_OVERRUN 0x0F15u
+#define PRM_ID_DIAG_LATE_MAX_US 0x0F16u
+#define PRM_ID_DIAG_LATE_DEADLINE_MISS 0x0F17u
 
 /* Blocks of RAM-only words outside the table (params.toml [block.*]): PARAM_REQ
  * get/set at ids PRM_BLOCK_<NAME>_BASE .. + PRM_BLOCK_<NAME>_WORDS - 1. */

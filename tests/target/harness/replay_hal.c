@@ -65,6 +65,17 @@ int hal_can_set_filters(const hal_can_filter_t *filters, size_t count)
     return HAL_OK;
 }
 
+int hal_tick_timing(hal_tick_timing_t *t)
+{
+    /* replayed ticks have no deadlines: nothing measured */
+    for (unsigned b = 0; b < HAL_LATE_BINS; b++) {
+        t->late[b] = 0u;
+    }
+    t->late_max_us = 0u;
+    t->deadline_miss = 0u;
+    return HAL_ENODATA;
+}
+
 int hal_can_status(hal_can_status_t *st)
 {
     /* the replayed bus has no error states: zeros, as the SIL library reports by default */

@@ -32,8 +32,25 @@ int hal_can_status(hal_can_status_t *st)
     return fh_can_st_rc;
 }
 
+static hal_tick_timing_t fh_timing;
+static int fh_timing_rc = HAL_ENODATA;
+
+void fake_hal_tick_timing_set(const hal_tick_timing_t *t, int rc)
+{
+    fh_timing = *t;
+    fh_timing_rc = rc;
+}
+
+int hal_tick_timing(hal_tick_timing_t *t)
+{
+    *t = fh_timing;
+    return fh_timing_rc;
+}
+
 void fake_hal_reset(void)
 {
+    memset(&fh_timing, 0, sizeof fh_timing);
+    fh_timing_rc = HAL_ENODATA;
     memset(&fh_can_st, 0, sizeof fh_can_st);
     fh_can_st_rc = HAL_OK;
     fh_can_st_calls = 0;

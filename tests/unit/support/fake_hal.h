@@ -39,6 +39,9 @@ size_t fake_hal_rx_pending(void);
 void fake_hal_can_status_set(const hal_can_status_t *st, int rc);
 unsigned fake_hal_can_status_calls(void);
 
+/* What hal_tick_timing reports (zeros and HAL_ENODATA after fake_hal_reset: no deadlines). */
+void fake_hal_tick_timing_set(const hal_tick_timing_t *t, int rc);
+
 /* Filters as last set by the app. */
 size_t fake_hal_filter_count(void);
 const hal_can_filter_t *fake_hal_filter(size_t i);
