@@ -10,6 +10,7 @@ APT_PACKAGES=(
   clang libclang-rt-14-dev                   # libFuzzer, ASan/UBSan
   qemu-system-x86 busybox-static cpio kmod   # HIL VM path (kernels without CAN)
   iproute2 can-utils                         # vcan, candump
+  stress-ng                                  # CPU + memory load beside real-time mode (tests/hil/test_realtime.py)
   qemu-system-arm gcc-arm-none-eabi libnewlib-arm-none-eabi openocd  # target tier, flashing
 )
 

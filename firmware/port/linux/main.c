@@ -179,13 +179,14 @@ int main(int argc, char **argv)
     fprintf(stderr,
             "flexarm-fw: stopped after %u ticks: faults 0x%04x, e2e ok %u repeated %u lost-some %u "
             "wrong %u, deadline misses %u, overruns %u, late ticks <50us %u <100us %u <200us %u "
-            "<500us %u <1ms %u >=1 tick %u, max lateness %u us, ticks past their deadline %u\n",
+            "<500us %u <1ms %u >=1 tick %u, max lateness %u us, ticks past their deadline %u, "
+            "last tick index %u\n",
             (unsigned)fw_node.ticks, (unsigned)node_faults(&fw_node), (unsigned)fw_node.e2e.n[E2E_OK],
             (unsigned)fw_node.e2e.n[E2E_REPEATED], (unsigned)fw_node.e2e.n[E2E_LOST_SOME],
             (unsigned)fw_node.e2e.n[E2E_WRONG], (unsigned)fw_node.deadline_miss,
             (unsigned)fw_node.overruns, (unsigned)tm.late[0], (unsigned)tm.late[1],
             (unsigned)tm.late[2], (unsigned)tm.late[3], (unsigned)tm.late[4], (unsigned)tm.late[5],
-            (unsigned)tm.late_max_us, (unsigned)tm.deadline_miss);
+            (unsigned)tm.late_max_us, (unsigned)tm.deadline_miss, (unsigned)fw_node.tick);
     hal_linux_close();
     return 0;
 }
