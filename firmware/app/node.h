@@ -251,6 +251,13 @@ int node_set_mode(node_t *n, uint8_t joint, uint8_t mode);
 /* Stop the joints in joint_mask (bit j): reference frozen, mode hold. PAR_OK. */
 int node_stop(node_t *n, uint8_t joint_mask);
 
+/* Start in the safe state (call after node_init, before the first tick): latches
+ * SUP_F_RESTART, so every joint is IDLE (command 0, references follow the measured
+ * angles) and moves are refused (PAR_EBUSY) until node_clear removes the bit; the clear
+ * puts every joint in hold where the arm is. For a node that may restart while the arm
+ * moves (flexarm-fw --start-safe): it never takes over with a stale reference. */
+void node_start_safe(node_t *n);
+
 /* Clear latched faults in mask (0xFFFF = all). Leaving the safe state puts every joint
  * in hold at its measured angle. A mask with SUP_F_ENC_JUMP(j) also acknowledges joint
  * j's encoder position: its next count is the new reference of the jump check. PAR_OK. */

@@ -168,6 +168,12 @@ int node_stop(node_t *n, uint8_t joint_mask)
     return PAR_OK;
 }
 
+void node_start_safe(node_t *n)
+{
+    sup_raise(&n->sup, SUP_F_RESTART);
+    nctl_idle_all(&n->ctl, n->tick);
+}
+
 int node_clear(node_t *n, uint16_t mask)
 {
     bool was = sup_safe_state(&n->sup);

@@ -23,7 +23,9 @@
  * Raised directly (sup_raise): SUP_F_FOLLOW (following error larger than
  * sup.follow_max for sup.follow_ticks consecutive ticks while the joint executes a
  * move), SUP_F_ID_CLASH (a frame
- * with one of this node's transmit ids was received: a second node uses its ids).
+ * with one of this node's transmit ids was received: a second node uses its ids),
+ * SUP_F_RESTART (node_start_safe: the node came up in the safe state, as a restarted
+ * node must not take over an arm that may still move).
  */
 #ifndef SUPERV_H
 #define SUPERV_H
@@ -38,7 +40,7 @@
 /* Faults that force the safe state (the others are reported only: a skipped tick is
  * already caught by the sensor-loss check when it lasts). */
 #define SUP_F_SAFE_MASK  (SUP_F_SENSOR_ALL | SUP_F_ENC_JUMP_ALL | SUP_F_FOLLOW | SUP_F_ACCEL_ALL | \
-                          SUP_F_ID_CLASH)
+                          SUP_F_ID_CLASH | SUP_F_RESTART)
 
 /* Plausibility limits are parameters (protocol/params.toml, defaults derived there):
  * sup.enc_step_max, sup.acc_rail, sup.acc_stuck_ticks, sup.follow_max, sup.follow_ticks;

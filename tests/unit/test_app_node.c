@@ -103,6 +103,39 @@ static void test_heartbeat_content(void **state)
     assert_null(fake_hal_tx_last(FLEXARM_HEARTBEAT_FRAME_ID));
 }
 
+/* node_start_safe (flexarm-fw --start-safe): a restarted node comes up with every joint
+ * idle and zero commands, refuses moves until a CLEAR, then holds where the arm is. */
+static void test_start_safe_idles_until_clear(void **state)
+{
+    (void)state;
+    static const int32_t enc_at[3] = {1000, -500, 0};   /* the arm is not at the start pose */
+    node_start_safe(&node_a);
+    for (uint32_t k = 0; k < 3; k++) {
+        tf_tick(&node_a, k, 3, enc_at, acc0);
+    }
+    assert_int_equal(node_faults(&node_a), SUP_F_RESTART);
+    assert_int_equal(node_state(&node_a), NODE_STATE_FAULT);
+    tf_command_t c;
+    assert_true(tf_last_command(&c));
+    assert_true((c.flags & NODE_CMD_SAFE) != 0u);
+    assert_int_equal(c.dac[0], 0);
+    assert_int_equal(c.dac[1], 0);
+    assert_int_equal(nctl_mode(&node_a.ctl, 0), CTL_MODE_IDLE);
+    assert_int_equal(nctl_mode(&node_a.ctl, 1), CTL_MODE_IDLE);
+    assert_int_equal(node_move(&node_a, 0, 1 << 24, 10, 0), PAR_EBUSY);
+    assert_int_equal(node_clear(&node_a, 0xFFFF), PAR_OK);
+    assert_int_equal(node_faults(&node_a), 0);
+    tf_tick(&node_a, 3, 3, enc_at, acc0);
+    assert_int_equal(nctl_mode(&node_a.ctl, 0), CTL_MODE_HOLD);
+    assert_int_equal(node_state(&node_a), NODE_STATE_OPERATIONAL);
+    /* the hold reference is the measured angle: no command toward the start pose */
+    assert_true(tf_last_command(&c));
+    assert_int_equal(c.flags & NODE_CMD_SAFE, 0);
+    assert_int_equal(c.dac[0], 0);
+    assert_int_equal(c.dac[1], 0);
+    assert_int_equal(node_move(&node_a, 0, 1 << 24, 10, 0), PAR_OK);
+}
+
 static void test_overrun_counted(void **state)
 {
     (void)state;
@@ -1063,6 +1096,7 @@ int main(void)
         cmocka_unit_test_setup(test_controller_refusals_change_nothing, setup),
         cmocka_unit_test_setup(test_tx_full_counted, setup),
         cmocka_unit_test_setup(test_can_status_frame, setup),
+        cmocka_unit_test_setup(test_start_safe_idles_until_clear, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

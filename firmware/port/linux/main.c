@@ -19,7 +19,7 @@ static void fw_usage(FILE *f)
 {
     fprintf(f,
             "usage: flexarm-fw --can IFACE [--lockstep] [--storage PATH] [--node-id N]\n"
-            "                  [--ticks N] [--lockstep-timeout-ms MS]\n"
+            "                  [--ticks N] [--lockstep-timeout-ms MS] [--start-safe]\n"
             "The flexarm firmware node on a SocketCAN interface: SYNC producer (1 ms), sensor\n"
             "collection, controller step, COMMAND, heartbeat, parameter service, trace.\n"
             "  --can IFACE              SocketCAN interface (vcan0, can0)\n"
@@ -28,7 +28,10 @@ static void fw_usage(FILE *f)
             "  --storage PATH           parameter records file (replaced atomically); default RAM\n"
             "  --node-id N              node id 1..15 (default 1)\n"
             "  --ticks N                stop after N ticks (default: run until SIGINT/SIGTERM)\n"
-            "  --lockstep-timeout-ms MS lockstep: wait this long for sensor frames (default 1000)\n");
+            "  --lockstep-timeout-ms MS lockstep: wait this long for sensor frames (default 1000)\n"
+            "  --start-safe             come up in the safe state (fault 'restart'): every joint\n"
+            "                           idle, moves refused, until a CLEAR (for a node that may\n"
+            "                           restart while the arm moves)\n");
 }
 
 static int fw_uint(const char *s, unsigned long lo, unsigned long hi, unsigned long *out)
@@ -46,6 +49,7 @@ int main(int argc, char **argv)
 {
     hal_linux_config_t cfg = {NULL, false, 1000, NULL, 0};
     unsigned long node_id = 1;
+    bool start_safe = false;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -53,6 +57,8 @@ int main(int argc, char **argv)
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
             fw_usage(stdout);
             return 0;
+        } else if (strcmp(a, "--start-safe") == 0) {
+            start_safe = true;
         } else if (strcmp(a, "--lockstep") == 0) {
             cfg.lockstep = true;
         } else if (strcmp(a, "--can") == 0 && v) {
@@ -101,8 +107,12 @@ int main(int argc, char **argv)
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
     node_init(&fw_node, (uint8_t)node_id);
-    fprintf(stderr, "flexarm-fw: node %lu on %s, %s tick, storage %s\n", node_id, cfg.iface,
-            cfg.lockstep ? "lockstep" : "real-time 1 ms", cfg.storage_path ? cfg.storage_path : "RAM");
+    if (start_safe) {
+        node_start_safe(&fw_node);
+    }
+    fprintf(stderr, "flexarm-fw: node %lu on %s, %s tick, storage %s%s\n", node_id, cfg.iface,
+            cfg.lockstep ? "lockstep" : "real-time 1 ms", cfg.storage_path ? cfg.storage_path : "RAM",
+            start_safe ? ", started in the safe state (clear to move)" : "");
     for (;;) {
         hal_linux_set_deadline_us((uint32_t)par_get(&fw_node.par, PRM_NODE_DEADLINE_US));
         if (!node_run_tick(&fw_node)) {

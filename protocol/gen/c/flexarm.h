@@ -1286,7 +1286,7 @@ struct flexarm_move_at_req_t {
 /**
  * Signals in message HEARTBEAT.
  *
- * Node state every 100 ms. State: 0 boot, 4 stopped, 5 operational, 127 pre-operational, 128 fault (safe state latched). Faults: bit j - 1 = sensor loss on joint j (sensor_jJ), bit 8 storage, bit 9 deadline overrun, bit 10 parameter refused at load.
+ * Node state every 100 ms. State: 0 boot, 4 stopped, 5 operational, 127 pre-operational, 128 fault (safe state latched). Faults: bit j - 1 = sensor loss on joint j (sensor_jJ), bit 8 storage, bit 9 deadline overrun, bit 10 parameter refused at load, bit 15 started in the safe state (restart).
  *
  * All signal values are as on the CAN bus.
  */

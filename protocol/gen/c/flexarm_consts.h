@@ -16,6 +16,7 @@
 #define SUP_F_PARAM_LOAD 0x0400u  /* saved record refused at load (defaults used) */
 #define SUP_F_FOLLOW 0x0040u  /* following error (amplifier ignores / saturates) */
 #define SUP_F_ID_CLASH 0x4000u  /* another node sends with this node's ids */
+#define SUP_F_RESTART 0x8000u  /* the node started in the safe state (flexarm-fw --start-safe, node_start_safe): every joint idle, moves refused, until CLEAR */
 
 /* COMMAND.Flags bits */
 #define NODE_CMD_DISABLE(j) (0x0002u << (j))  /* amplifier of joint j disabled (zero torque) */
