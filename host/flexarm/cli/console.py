@@ -4,6 +4,9 @@
     flexarm console --channel vcan0 -c "set ctl.kp.j1 25; move 45 90; wait; capture; plot"
     flexarm console --channel vcan0 session.txt      one command per line (or ;-separated)
 A script stops at the first error: one line on stderr, exit status 2.
+The console watches the node's heartbeat (flexarm.console.link): a lost node is said in one
+line and commands are refused until its heartbeat returns; its return (and whether it
+restarted) is said in one line too, and the console goes on with it.
 """
 import os
 import sys
@@ -12,6 +15,7 @@ from pathlib import Path
 from flexarm.console import capture as console_capture, commands as console_commands, tune as console_tune, view as console_view  # noqa: F401 - register
 from flexarm.errors import AdapterError, NodeAbsent, NodeError, NodeTimeout
 from flexarm_protocol.cli import UsageError, print_json
+from flexarm.console.link import Link
 from flexarm.console.session import ConsoleError, Session
 from flexarm.client.connect import add_connection_arguments, connect
 
@@ -51,6 +55,8 @@ def interactive(session):
     from prompt_toolkit import PromptSession
     from prompt_toolkit.history import FileHistory
 
+    from prompt_toolkit.patch_stdout import patch_stdout
+
     from flexarm.console.complete import ConsoleCompleter
     prompt = PromptSession(history=FileHistory(str(HISTORY)), completer=ConsoleCompleter(),
                            complete_while_typing=False)
@@ -60,7 +66,8 @@ def interactive(session):
     banner(session)
     while True:
         try:
-            line = prompt.prompt("flexarm> ")
+            with patch_stdout():      # the heartbeat watch's lines appear above the prompt
+                line = prompt.prompt("flexarm> ")
         except KeyboardInterrupt:
             continue
         except EOFError:
@@ -96,17 +103,25 @@ def run(args):
         quiet = args.json and text is not None
         session = Session(conn.client, out=(lambda *_: None) if quiet else print,
                           bus_factory=conn.bus_factory, connect_info={"adapter": conn.adapter})
-        if text is None:
-            return interactive(session)
+        session.link = Link(session).start()
         try:
-            session.execute(text)
-        except ConsoleError as exc:
-            if args.json:
-                print_json({"ok": False, "error": str(exc), "results": _jsonable(session.results)})
-            sys.stderr.write(f"flexarm console: error: {exc}\n")
-            return 2
+            return _run_session(args, session, text)
+        finally:
+            session.link.stop()
+
+
+def _run_session(args, session, text):
+    if text is None:
+        return interactive(session)
+    try:
+        session.execute(text)
+    except ConsoleError as exc:
         if args.json:
-            print_json({"ok": True, "results": _jsonable(session.results)})
-        return 0
+            print_json({"ok": False, "error": str(exc), "results": _jsonable(session.results)})
+        sys.stderr.write(f"flexarm console: error: {exc}\n")
+        return 2
+    if args.json:
+        print_json({"ok": True, "results": _jsonable(session.results)})
+    return 0
 
 

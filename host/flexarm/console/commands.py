@@ -76,7 +76,8 @@ def node_status(c):
             "protocol_version": c.get("node.protocol_version"), "joints": c.get("node.joints"),
             "state": st["state"], "faults": st["faults"], "modes": st["modes"],
             "moving": st["moving"], "tick": st["tick"], "bus": bus,
-            "refused": {n.split(".", 1)[1]: c.get(n) for n in REFUSAL_COUNTERS}, "can": can_controller(c)}
+            "refused": {n.split(".", 1)[1]: c.get(n) for n in REFUSAL_COUNTERS},
+            "saved_record": c.get("diag.saves"), "can": can_controller(c)}
 
 
 def can_controller(c):
@@ -106,6 +107,9 @@ def cmd_status(s, a):
     s.out("bus " + "  ".join(f"{k} {v}" for k, v in info["bus"].items()))
     s.out(f"refused requests {info['refused']['bad_request']}  "
           f"of them while a joint moved {info['refused']['param_busy']}")
+    # diag.saves: the record loaded at start, or written by the last save since
+    s.out(f"saved parameters: record {info['saved_record']}" if info["saved_record"]
+          else "saved parameters: none")
     s.out(fmt_can_controller(info["can"]))
     return info
 

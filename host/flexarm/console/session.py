@@ -8,6 +8,7 @@ the first error. Every node access goes through flexarm.client (python-can only)
 import argparse
 import io
 import shlex
+import threading
 from contextlib import redirect_stdout
 
 from flexarm.errors import FlexarmError, NodeAbsent, NodeError, NodeTimeout
@@ -93,6 +94,8 @@ class Session:
         self.armed_move_trace = False
         self.plot_dir = plot_dir
         self.results = []                   # (command, result dict) of this session
+        self.link = None                    # flexarm.console.link.Link watching the heartbeat
+        self.lock = threading.RLock()       # one user of the client at a time (commands, the link)
 
     def node(self):
         if self.client is None:
@@ -113,8 +116,12 @@ class Session:
             return {"help": name}
         if cmd.needs_node:
             self.node()
+            refusal = self.link.refusal() if self.link is not None else None
+            if refusal:
+                raise ConsoleError(f"{name}: {refusal}")
         try:
-            result = cmd.fn(self, args) or {}
+            with self.lock:
+                result = cmd.fn(self, args) or {}
         except NodeTimeout as exc:       # the message says what did not come in time
             raise ConsoleError(f"{name}: {exc}") from None
         except (NodeAbsent, TimeoutError) as exc:
