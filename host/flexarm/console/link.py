@@ -5,8 +5,9 @@ and when it came) from a thread of its own, started by start():
 
   - lost: no heartbeat for LOSS_PERIODS heartbeat intervals (the longer of node.hb_period_ms
     and the longest gap seen between two heartbeats) and at least MIN_LOSS_S, and no answer
-    to one request (diag.ticks, PROBE_S) either: a lockstep node slower than real time (a
-    loaded host, the HIL VM) answers it and is not taken for a lost one. The request is
+    to one request (diag.ticks, within the client's answer timeout, at least PROBE_S)
+    either: a lockstep node slower than real time (a loaded host, the HIL VM) answers it
+    and is not taken for a lost one. The request is
     only made while no command uses the client (a running command sees the loss itself,
     as a timeout). One line:
         node 1 lost: no heartbeat for 1.2 s (last tick 51234); commands are refused until it is back
@@ -29,7 +30,7 @@ from flexarm.errors import FlexarmError, NodeAbsent, NodeError, NodeTimeout
 
 LOSS_PERIODS = 3          # heartbeat intervals without one before the node counts as lost
 MIN_LOSS_S = 0.5          # never fewer seconds than this (scheduling of the host itself)
-PROBE_S = 1.0             # answer timeout of the request that confirms a loss
+PROBE_S = 1.0             # least answer timeout of the request that confirms a loss (else the client's)
 POLL_S = 0.05
 HB_TICK_MASK = (1 << 24) - 1   # HEARTBEAT.Tick: 24 bits of the node's tick counter
 
@@ -127,7 +128,7 @@ class Link:
         if not self.session.lock.acquire(blocking=False):
             return True
         try:
-            self.client.node_ticks(timeout=PROBE_S)
+            self.client.node_ticks(timeout=max(PROBE_S, self.client.timeout))
         except (NodeAbsent, NodeTimeout):
             return False
         finally:
