@@ -85,6 +85,7 @@ def test_systemd_unit_verifies(tmp_path):
     cp, argv = unit_exec_start()
     svc = cp["Service"]
     assert argv[0] == "/usr/local/bin/flexarm-fw"
+    assert "--start-safe" in argv      # a restarted service does not move until CLEARed
     assert svc["LimitRTPRIO"] == "99" and svc["LimitMEMLOCK"] == "infinity" and svc["CPUAffinity"]
     assert "ip link set can0 type can bitrate 1000000" in UNIT.read_text()
     assert cp["Install"]["WantedBy"] == "multi-user.target"
