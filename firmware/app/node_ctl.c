@@ -88,11 +88,20 @@ static bool nctl_cf_words(const par_t *p, const int32_t *w, cfine_params_t *cf)
     cf->n_hat = (uint8_t)par_get(p, PRM_CTL_N_HAT);
     cf->period_ticks = (uint8_t)par_get(p, PRM_CTL_PERIOD_TICKS);
     unsigned k = 0;
-    bool ok = w[k++] == (int32_t)((uint32_t)cf->period_ticks | ((uint32_t)cf->n_hat << 8));
+    uint32_t w0 = (uint32_t)w[k++];
+    bool ok = (w0 & 0xFFFFu) == ((uint32_t)cf->period_ticks | ((uint32_t)cf->n_hat << 8)) && (w0 >> 24) == 0u;
+    cf->nhat = (uint8_t)((w0 >> 16) & 0xFFu);
     cf->theta_f = w[k++];
     cf->phi_f = w[k++];
     cf->l_plus_d = w[k++];
     cf->uz_f_tip = w[k++];
+    cf->grav = w[k++];
+    ok = nctl_cf_byte(w, &k, &cf->gamn_q) && ok;
+    nctl_cf_take(w, &k, cf->xd, CF_MAX_ELEMS);
+    nctl_cf_take(w, &k, cf->uzf, CF_MAX_ELEMS);
+    for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+        nctl_cf_take(w, &k, cf->gamn[i], CF_MAX_ELEMS);
+    }
     for (unsigned a = 0; a < CF_AXES; a++) {
         cfine_axis_params_t *ax = &cf->ax[a];
         for (unsigned i = 0; i < CF_MAX_STATES; i++) {

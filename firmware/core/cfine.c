@@ -124,7 +124,26 @@ static int cf_check(const cfine_params_t *p, cfine_params_t *pz)
             return CTL_ERR_PARAM;
         }
     }
+    if (p->nhat > 1u || p->gamn_q > 30u || !cf_entries_ok(p->xd, p->n_hat) || !cf_entries_ok(p->uzf, p->n_hat) ||
+        !cf_entries_ok(&p->grav, 1u)) {
+        return CTL_ERR_PARAM;
+    }
+    for (unsigned i = 0; i < n; i++) {
+        if (!cf_entries_ok(p->gamn[i], p->n_hat)) {
+            return CTL_ERR_PARAM;
+        }
+    }
     *pz = *p;
+    for (unsigned i = 0; i < CF_MAX_STATES; i++) { /* beyond n states / n-hat nodes: zero */
+        for (unsigned j = 0; j < CF_MAX_ELEMS; j++) {
+            if (i >= n || j >= p->n_hat) {
+                pz->gamn[i][j] = 0;
+            }
+        }
+        if (i < CF_MAX_ELEMS && i >= p->n_hat) {
+            pz->xd[i] = pz->uzf[i] = 0;
+        }
+    }
     for (unsigned a = 0; a < CF_AXES; a++) {
         cf_axis_pad(&pz->ax[a], n); /* entries beyond the n states: zero (cf_dot runs over all) */
         if (!cf_error_decays(&pz->ax[a], n, p->period_ticks)) {
@@ -167,6 +186,8 @@ int cfine_configure(cfine_t *c, const cfine_params_t *p)
     c->qf[2][0] = fx_neg_sat(fx_mul_q(cp, ct, 30u));
     c->qf[2][1] = fx_neg_sat(fx_mul_q(cp, st, 30u));
     c->qf[2][2] = sp;
+    c->sin_phi_f = sp;
+    c->cos_phi_f = cp;
     c->configured = true;
     cfine_stop(c);
     return CTL_OK;
@@ -200,10 +221,15 @@ void cfine_start(cfine_t *c, uint32_t tick, const int32_t theta[CF_AXES], const 
     for (unsigned a = 0; a < CF_AXES; a++) {
         const cfine_axis_params_t *ap = &c->p.ax[a];
         int32_t off = fx_sub_sat(theta[a], fin[a]); /* theta'_0 of eq. 39, Q27 */
+        int32_t s = off;
+        if (c->p.nhat != 0u && a == 1u) { /* eq. 25 at phi(0): the gravity term of eq. 49 in full */
+            s = fx_rshift_round_sat((int64_t)fx_sin_q30(theta[a]) - c->sin_phi_f, 3u);
+        }
         for (unsigned i = 0; i < CF_MAX_STATES; i++) {
-            c->x[a][i] = fx_sat32(cf_round((int64_t)ap->rest[i] * off, ap->rest_q));
+            c->x[a][i] = fx_sat32(cf_round((int64_t)ap->rest[i] * s, ap->rest_q));
             c->x_used[a][i] = 0; /* the first update (this tick) sets it */
         }
+        c->x[a][nh] = fx_q_convert(off, FXS_ANGLE_Q, ap->x_q[nh]);
         c->x[a][2u * nh + 1u] = fx_q_convert(w0[a], FXS_ANG_VEL_Q, ap->x_q[2u * nh + 1u]);
         /* w = w_acc * 16 / FXS_TICK_HZ: w_acc = w0 * FXS_TICK_HZ / 16 */
         c->w_acc[a] = ((int64_t)w0[a] * FXS_TICK_HZ + 8) >> 4;
@@ -244,21 +270,85 @@ static bool cf_switch_ready(const cfine_t *c)
     return c->have_tracker;
 }
 
-/* one axis at an update tick: the law of the phase (u held to the next update) and the
- * observer's step over Delta t; the estimate used stays in x_used (double buffer) */
-static void cf_axis_update(cfine_t *c, unsigned a, int32_t delta)
+#define CF_COEF_MAX (((int64_t)1 << 29) - 1)
+
+static inline int64_t cf_clamp_coef(int64_t v)
+{
+    return v > CF_COEF_MAX ? CF_COEF_MAX : (v < -CF_COEF_MAX ? -CF_COEF_MAX : v);
+}
+
+/* N-hat of eqs. 47 (theta axis) and 49 (phi axis) per observer node, m/s^2 Q20, at the
+ * estimate the update uses and the held theta_dd = u1 (cfine.h). Each N(i) is a sum of
+ * node vectors (X_i + d, U_z^f, U', U_dot) times scalars of the joint motion (Q20). */
+static void cf_nhat(const cfine_t *c, int32_t nn[CF_AXES][CF_MAX_ELEMS])
+{
+    const cfine_params_t *p = &c->p;
+    unsigned nh = p->n_hat, r = 2u * nh + 1u;
+    const int32_t *x1 = c->x_used[0], *x2 = c->x_used[1];
+    const uint8_t *q1 = p->ax[0].x_q, *q2 = p->ax[1].x_q;
+    int32_t phio = fx_q_convert(x2[nh], q2[nh], FXS_ANGLE_Q); /* phi' */
+    int32_t ph = fx_add_sat(p->phi_f, phio);
+    int64_t sp = fx_sin_q30(ph), cp = fx_cos_q30(ph), spf = c->sin_phi_f, cpf = c->cos_phi_f;
+    int64_t thd = fx_q_convert(x1[r], q1[r], 24u), phd = fx_q_convert(x2[r], q2[r], 24u); /* Q24 */
+    int64_t u1 = c->u[0];
+    int64_t tt = cf_clamp_coef(cf_round(thd * thd, 28u)); /* theta_dot^2, Q20 */
+    int64_t pp = cf_clamp_coef(cf_round(phd * phd, 28u)); /* phi_dot^2 */
+    int64_t pt = cf_clamp_coef(cf_round(phd * thd, 28u)); /* phi_dot theta_dot */
+    int64_t cth = cf_clamp_coef(2 * cf_round(cp * thd, 34u)); /* 2 cos(phi) theta_dot, 1/s Q20 */
+    /* eq. 47: N1 = [(sin phi^f - sin phi)(X+d) + cos phi U_z - cos phi^f U_z^f] theta_dd + theta_dot^2 U_y
+     *              + 2 cos phi theta_dot U_z_dot - 2 [cos phi (X+d) + sin phi U_z] phi_dot theta_dot,
+     * U_z = U_z^f + U_z' */
+    int64_t a_x = cf_clamp_coef(cf_round((spf - sp) * u1, 30u) - 2 * cf_round(cp * pt, 30u));
+    int64_t a_f = cf_clamp_coef(cf_round((cp - cpf) * u1, 30u) - 2 * cf_round(sp * pt, 30u));
+    int64_t a_u = cf_clamp_coef(cf_round(cp * u1, 30u) - 2 * cf_round(sp * pt, 30u));
+    /* eq. 49: N2 = -cos phi U_y theta_dd + [cos^2 phi U_z - sin phi cos phi (X+d)] theta_dot^2
+     *              + U_z phi_dot^2 - 2 cos phi theta_dot U_y_dot - g [sin phi - sin phi^f - cos phi^f phi'] */
+    int64_t b_x = cf_clamp_coef(-cf_round(cf_round(sp * cp, 30u) * tt, 30u));
+    int64_t b_z = cf_clamp_coef(cf_round(cf_round(cp * cp, 30u) * tt, 30u) + pp);
+    int64_t b_y = cf_clamp_coef(-cf_round(cp * u1, 30u));
+    int64_t gb = sp - spf - cf_round(cpf * phio, 27u);                 /* Q30, |.| < 2^33 (|phi'| < 8 rad) */
+    gb = gb > ((int64_t)1 << 33) ? ((int64_t)1 << 33) : (gb < -((int64_t)1 << 33) ? -((int64_t)1 << 33) : gb);
+    int64_t grav = -cf_round((int64_t)p->grav * gb, 34u);
+    for (unsigned i = 0; i < nh; i++) {
+        int64_t xd = p->xd[i], uzf = p->uzf[i];
+        int64_t uy = fx_q_convert(x1[i], q1[i], 24u), uz = fx_q_convert(x2[i], q2[i], 24u);
+        int64_t uyd = fx_q_convert(x1[nh + 1u + i], q1[nh + 1u + i], 24u);
+        int64_t uzd = fx_q_convert(x2[nh + 1u + i], q2[nh + 1u + i], 24u);
+        nn[0][i] = fx_sat32(cf_round(xd * a_x + uzf * a_f + uz * a_u + uy * tt + uzd * cth, 24u));
+        nn[1][i] = fx_sat32(cf_round(xd * b_x + (uzf + uz) * b_z + uy * b_y - uyd * cth, 24u) + grav);
+    }
+}
+
+/* one axis at an update tick, the law: the estimate used is kept in x_used (double buffer)
+ * and u of the phase computed (held to the next update) */
+static void cf_axis_law(cfine_t *c, unsigned a)
 {
     const cfine_axis_params_t *ap = &c->p.ax[a];
     unsigned nh = c->p.n_hat;
-    int32_t *x = c->x[a];
     int32_t *xu = c->x_used[a];
-    int64_t y[CF_MAX_STATES];
-    int32_t u;
     for (unsigned i = 0; i < CF_MAX_STATES; i++) {
-        xu[i] = x[i];
+        xu[i] = c->x[a][i];
     }
     if (c->phase == CF_PHASE_FINE) {
-        u = fx_sat32(-cf_round(cf_dot(ap->k, xu), ap->k_q)); /* eq. 66: u = -C alpha_hat */
+        c->u[a] = fx_sat32(-cf_round(cf_dot(ap->k, xu), ap->k_q)); /* eq. 66: u = -C alpha_hat */
+    } else {
+        /* eqs. 68-69: u = c (theta^f - theta_hat) - d theta_hat_dot, c, d Q16 */
+        int32_t th = fx_q_convert(xu[nh], ap->x_q[nh], FXS_ANGLE_Q);
+        int32_t thd = fx_q_convert(xu[2u * nh + 1u], ap->x_q[2u * nh + 1u], FXS_ANG_VEL_Q);
+        int64_t s = (int64_t)ap->c_pd * th + (int64_t)ap->d_pd * thd * 8; /* Q43 */
+        c->u[a] = fx_sat32(-fx_rshift_round64(s, 23u));
+    }
+}
+
+/* one axis at an update tick, the observer's step over Delta t (nn: N-hat per node, or NULL) */
+static void cf_axis_propagate(cfine_t *c, unsigned a, int32_t delta, const int32_t *nn)
+{
+    const cfine_axis_params_t *ap = &c->p.ax[a];
+    int32_t *x = c->x[a];
+    const int32_t *xu = c->x_used[a];
+    int32_t u = c->u[a];
+    int64_t y[CF_MAX_STATES];
+    if (c->phase == CF_PHASE_FINE) {
         cf_matvec(ap->phif, ap->phif_q, xu, y);                /* eq. 85 over Delta t, u and delta held (86-87) */
         for (unsigned i = 0; i < CF_MAX_STATES; i++) {
             int64_t v = y[i] + cf_round((int64_t)ap->gamfu[i] * u, ap->gamfu_q) +
@@ -266,17 +356,17 @@ static void cf_axis_update(cfine_t *c, unsigned a, int32_t delta)
             x[i] = fx_sat32(v);
         }
     } else {
-        /* eqs. 68-69: u = c (theta^f - theta_hat) - d theta_hat_dot, c, d Q16 */
-        int32_t th = fx_q_convert(xu[nh], ap->x_q[nh], FXS_ANGLE_Q);
-        int32_t thd = fx_q_convert(xu[2u * nh + 1u], ap->x_q[2u * nh + 1u], FXS_ANG_VEL_Q);
-        int64_t s = (int64_t)ap->c_pd * th + (int64_t)ap->d_pd * thd * 8; /* Q43 */
-        u = fx_sat32(-fx_rshift_round64(s, 23u));
-        cf_matvec(ap->phic, ap->phic_q, xu, y);                /* eq. 67 without N-hat over Delta t */
+        cf_matvec(ap->phic, ap->phic_q, xu, y);                /* eq. 67 over Delta t */
         for (unsigned i = 0; i < CF_MAX_STATES; i++) {
-            x[i] = fx_sat32(y[i] + cf_round((int64_t)ap->gamc[i] * u, ap->gamc_q));
+            int64_t v = y[i] + cf_round((int64_t)ap->gamc[i] * u, ap->gamc_q);
+            if (nn != NULL) {                                  /* + Gam_n N-hat (eqs. 46-49) */
+                const int32_t *g = c->p.gamn[i];
+                v += cf_round((int64_t)g[0] * nn[0] + (int64_t)g[1] * nn[1] + (int64_t)g[2] * nn[2] +
+                                  (int64_t)g[3] * nn[3], c->p.gamn_q);
+            }
+            x[i] = fx_sat32(v);
         }
     }
-    c->u[a] = u;
 }
 
 int cfine_step(cfine_t *c, uint32_t tick, const int32_t tracker[3], bool tracker_valid, int32_t w_out[CF_AXES])
@@ -298,8 +388,15 @@ int cfine_step(cfine_t *c, uint32_t tick, const int32_t tracker[3], bool tracker
             c->phase = CF_PHASE_FINE; /* eq. 70 */
             c->switch_tick = tick;
         }
-        cf_axis_update(c, 0u, c->delta[1]); /* theta axis: delta_y (eq. 59) */
-        cf_axis_update(c, 1u, c->delta[2]); /* phi axis: delta_z (eq. 60) */
+        cf_axis_law(c, 0u);
+        cf_axis_law(c, 1u);
+        int32_t nn[CF_AXES][CF_MAX_ELEMS] = {{0}};
+        bool with_n = c->phase == CF_PHASE_COARSE && c->p.nhat != 0u;
+        if (with_n) {
+            cf_nhat(c, nn); /* from both axes' estimates: before either moves on */
+        }
+        cf_axis_propagate(c, 0u, c->delta[1], with_n ? nn[0] : NULL); /* theta axis: delta_y (eq. 59) */
+        cf_axis_propagate(c, 1u, c->delta[2], with_n ? nn[1] : NULL); /* phi axis: delta_z (eq. 60) */
     }
     for (unsigned a = 0; a < CF_AXES; a++) {
         int64_t s = c->w_acc[a] + c->u[a]; /* w(k) = w(k-1) + u dt */

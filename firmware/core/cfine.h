@@ -9,7 +9,8 @@
  *     alpha = [U'(1..n-hat), theta', U_dot(1..n-hat), theta_dot]      (eqs. 37-39)
  * (n = 2 n-hat + 2 states; primes are offsets from the final configuration).
  *
- *   coarse  (eqs. 67-69) alpha_hat' = A alpha_hat + B u          (eq. 67 without N-hat)
+ *   coarse  (eqs. 67-69) alpha_hat' = A alpha_hat + B u + N-hat   (eq. 67; N-hat of eqs. 46-49
+ *           at the estimate when nhat is set, omitted when not: the paper's "may be omitted")
  *           u = c (theta^f - theta_hat) - d theta_hat_dot = -c theta_hat' - d theta_hat_dot
  *   switch  (eq. 70) at the first update with |theta_hat'| <= theta^e on both axes, once
  *   fine    (eqs. 65-66) alpha_hat' = (A - L H) alpha_hat + B u + L delta,  u = -C alpha_hat
@@ -19,11 +20,21 @@
  * measures on; from a start between two, u = 0 until the first), and held in between; the observer is the exact solution of its equation over
  * Delta t with u and delta constant, i.e. the host's zero-order-hold discretisation at
  * Delta t of the continuous observer:
- *     coarse  x(k + N) = Phi_c x(k) + Gam_c u(k)
+ *     coarse  x(k + N) = Phi_c x(k) + Gam_c u(k) [+ Gam_n N-hat(k)]
  *     fine    x(k + N) = Phi_f x(k) + Gam_fu u(k) + Gam_fd delta(k)
  * The host (flexarm.design.nbs) designs C and L by Bass-Gura (eqs. 71-81) in double and
  * gives Phi, Gam and C here as raw integers for the raw state, the diagonal scaling of
  * the state formats x_q applied (as observer.h): the firmware works on raw values only.
+ *
+ * N-hat (nhat set): eqs. 47 and 49 at the observer's nodes from the estimate the update uses
+ * (phi = phi^f + phi_hat', the joint rates, U_y, U_z = U_z^f + U_z', their rates) and the
+ * coarse law's u1 (theta_dd), held over Delta t like u (Gam_n = int_0^Dt exp(A s) ds on the
+ * deflection-rate rows, the same for both axes: N-hat reaches neither theta' nor theta_dot),
+ * in m/s^2 Q20; its joint-rate and acceleration coefficients saturate at +-2^29 (Q20), far
+ * beyond the coarse law's range. Fine control (eqs. 65-66) has no N-hat, as the paper's.
+ * Initial estimate (cfine_start): the observer at rest at the measured angles; with nhat the
+ * rest of eq. 67 with N-hat, i.e. eq. 25 at phi(0): U'(0) = rest * (sin phi(0) - sin phi^f)
+ * (the gravity term of eq. 49 in full), without it the linear rest U'(0) = rest * phi'(0).
  *
  * The velocity-loop drives take a rate command: each tick the firmware integrates the
  * held acceleration into it, w(k) = w(k-1) + u dt (exact: the sum of u in Q20 is kept,
@@ -39,7 +50,7 @@
  * delta m Q24, coarse gains c (1/s^2) and d (1/s) Q16, state i in Q x_q[i].
  *
  * Checks (cfine_configure): n_hat 1..CF_MAX_ELEMS, period_ticks 1..CF_MAX_PERIOD, every Q
- * format <= 30, every used matrix entry |raw| < 2^CF_ENTRY_BITS (so that the int64 sums of
+ * format <= 30, nhat 0 or 1, every used matrix entry (and xd, uzf, grav) |raw| < 2^CF_ENTRY_BITS (so that the int64 sums of
  * a row never overflow: 10 products < 2^59 each), c, d, theta^e >= 0; and the fine
  * observer's integer error dynamics e <- Phi_f e (the homogeneous part of eq. 85, with
  * the firmware's own rounding) must decay: iterated from e = 2^20 in every state for
@@ -77,8 +88,10 @@ typedef struct {
     int32_t gamfu[CF_MAX_STATES];
     int32_t gamfd[CF_MAX_STATES];           /* raw state per delta raw (m Q24) */
     int32_t k[CF_MAX_STATES];               /* u raw (Q20) = -(k . x) >> k_q */
-    int32_t rest[CF_MAX_STATES];            /* x0 = (rest * theta'_0 raw Q27) >> rest_q: the
-                                               linear model at rest at the start angle */
+    int32_t rest[CF_MAX_STATES];            /* U'(0) = (rest * s raw Q27) >> rest_q, s = theta'_0,
+                                               or sin phi(0) - sin phi^f (phi axis with nhat): the
+                                               observer at rest at the start angle (rest[n-hat]
+                                               unused: theta'(0) is the measured offset) */
     int32_t c_pd;                           /* c_i of eqs. 68-69, 1/s^2 Q16, >= 0 */
     int32_t d_pd;                           /* d_i, 1/s Q16, >= 0 */
     int32_t sw;                             /* theta^e / phi^e of eq. 70, rad Q27, >= 0 */
@@ -90,6 +103,13 @@ typedef struct {
     int32_t theta_f, phi_f;                 /* final joint angles (eqs. 27-29), rad Q27 */
     int32_t l_plus_d;                       /* l + d, m Q24 */
     int32_t uz_f_tip;                       /* U_z^f(n), m Q24 */
+    uint8_t nhat;                           /* 1: coarse observer eq. 67 with N-hat, 0: without */
+    uint8_t gamn_q;                         /* format of gamn */
+    int32_t grav;                           /* g, m/s^2 Q24 (eq. 49) */
+    int32_t xd[CF_MAX_ELEMS];               /* X_i + d of the observer's nodes, m Q24 */
+    int32_t uzf[CF_MAX_ELEMS];              /* U_z^f(i) of the observer's nodes, m Q24 */
+    int32_t gamn[CF_MAX_STATES][CF_MAX_ELEMS]; /* raw state per N-hat(i) raw (m/s^2 Q20) over
+                                               Delta t, both axes (used when nhat) */
     cfine_axis_params_t ax[CF_AXES];
 } cfine_params_t;
 
@@ -97,6 +117,7 @@ typedef struct {
     cfine_params_t p;
     uint8_t n;                              /* states per axis, 2 n_hat + 2 */
     int32_t qf[3][3];                       /* (Q^f)^T, Q30: row i = column i of Q^f */
+    int32_t sin_phi_f, cos_phi_f;           /* Q30 */
     /* run state */
     uint8_t phase;                          /* CF_PHASE_* */
     uint32_t start_tick;
@@ -122,8 +143,9 @@ int cfine_check(const cfine_params_t *p);
 
 /* Start coarse control at `tick` from the measured joint angles theta[axis] (rad Q27)
  * and the rate commands in effect w0[axis] (rad/s Q24, the integrators start there: the
- * command is continuous). The estimate starts at rest in the linear model at the
- * measured angles (rest vectors), its joint rates at w0. */
+ * command is continuous). The estimate starts at rest in the coarse observer at the
+ * measured angles (rest vectors; with nhat the gravity balance of eq. 25 at phi(0)), its
+ * joint rates at w0. */
 void cfine_start(cfine_t *c, uint32_t tick, const int32_t theta[CF_AXES], const int32_t w0[CF_AXES]);
 
 /* Stop (CF_PHASE_OFF); cfine_start restarts. */

@@ -292,7 +292,9 @@ class CfAxisParams(ctypes.Structure):
 class CfParams(ctypes.Structure):
     """cfine_params_t (cfine.h)."""
     _fields_ = [("n_hat", c_u8), ("period_ticks", c_u8), ("theta_f", c_i32), ("phi_f", c_i32),
-                ("l_plus_d", c_i32), ("uz_f_tip", c_i32), ("ax", CfAxisParams * CF_AXES)]
+                ("l_plus_d", c_i32), ("uz_f_tip", c_i32), ("nhat", c_u8), ("gamn_q", c_u8), ("grav", c_i32),
+                ("xd", c_i32 * CF_MAX_ELEMS), ("uzf", c_i32 * CF_MAX_ELEMS),
+                ("gamn", (c_i32 * CF_MAX_ELEMS) * CF_MAX_STATES), ("ax", CfAxisParams * CF_AXES)]
 
 
 def cf_params(design_raw, st=None):

@@ -25,8 +25,15 @@ Gains by Bass-Gura (eqs. 77-81) with flexarm.design.observer.bass_gura (the dual
 L; C^T is the same formula on (A^T, B^T)), on a time-scaled model (s -> s / sigma, sigma the
 largest |pole|) for conditioning; the placed eigenvalues are checked.
 
+Coarse observer (eq. 67): with N-hat (coarse="nhat", default) the nonlinear terms of eqs. 46-49
+evaluated at the estimate (firmware/core/cfine.h), held over Delta t: Gam_n = int_0^Dt exp(A s)
+ds E (E: the deflection-rate rows), the same for both axes; coarse="linear" omits them (the
+paper: N-hat "may be omitted"; on the Fig. 8-10 arms that estimate fails, docs/experiments-nbs.md).
+The initial estimate is the coarse observer at rest at the measured angles: with N-hat eq. 25 at
+phi(0), U'(0) = -g (m^-1 K)^-1 1 (sin phi(0) - sin phi^f); linear, U'(0) = -g cos phi^f (m^-1 K)^-1 1 phi'(0).
+
 Transmission time (eqs. 84-87): the observer is discretised exactly over Delta t with u and
-delta held (zero-order hold): coarse (eq. 67 without N-hat) Phi_c = exp(A dt), Gam_c; fine
+delta held (zero-order hold): coarse (eq. 67) Phi_c = exp(A dt), Gam_c, Gam_n; fine
 (eq. 85) Phi_f = exp((A - L H) dt), [Gam_fu, Gam_fd] for [B, L]. The raw parameters act on
 the raw state (formats x_q, CF_STATE_Q), each matrix in the largest Q format that keeps its
 entries below 2^28 (cfine.h).
@@ -49,6 +56,7 @@ WORDS = BLOCKS["cf_design"]["words"]
 ENTRY_BITS = 28
 U_Q, DELTA_Q, ANGLE_Q, RATE_Q, GAIN_Q = 20, 24, 27, 24, 16
 READINGS = ("literal", "per_mode")
+COARSE = ("nhat", "linear")
 
 
 def state_q(n_hat, droop=None):
@@ -145,6 +153,16 @@ def _r(v, q):
     return int(max(-(1 << 31), min((1 << 31) - 1, round(float(v) * (1 << q)))))
 
 
+def head_words(r):
+    """The shared N-hat part of a raw design (CfDesign.raw()) as raw words in cfine_params_t's
+    order after uz_f_tip: grav, gamn_q, xd[4], uzf[4], gamn[10][4] (the nhat flag travels in the
+    first word of the design block, bits 16..23)."""
+    w = [r["grav"], r["gamn_q"]] + list(r["xd"]) + list(r["uzf"])
+    for row in r["gamn"]:
+        w += list(row)
+    return w
+
+
 def axis_words(ax):
     """One axis of a raw design (CfDesign.raw()["ax"][i]) as raw words in cfine_axis_params_t's
     order (firmware/core/cfine.h, the per-axis part of the design): x_q, the formats, phic, gamc, phif, gamfu, gamfd, k, rest,
@@ -173,7 +191,7 @@ class AxisDesign:
     Phi_f: np.ndarray
     Gam_fu: np.ndarray
     Gam_fd: np.ndarray
-    rest: np.ndarray         # the linear model at rest per rad of joint offset
+    rest: np.ndarray         # U' at rest per unit of s (cfine.h: theta'_0, or sin phi0 - sin phi^f)
     c_pd: float
     d_pd: float
     sw: float                # rad
@@ -232,17 +250,35 @@ class CfDesign:
     uz_f_tip: float
     axes: tuple              # (AxisDesign theta, AxisDesign phi)
     reading: str = "literal"
+    nhat: bool = True        # coarse observer eq. 67 with N-hat (eqs. 46-49)
+    grav: float = 9.81       # g, m/s^2 (eq. 49)
+    xd: np.ndarray = None    # X_i + d of the observer's nodes, m
+    uzf: np.ndarray = None   # U_z^f(i), m
+    Gam_n: np.ndarray = None  # n x n-hat: state per N-hat(i) (m/s^2) over Delta t
+
+    def _gamn_scaled(self):
+        S = np.diag([2.0 ** q for q in self.axes[0].x_q])
+        return S @ self.Gam_n / 2.0 ** U_Q
 
     def raw(self):
+        nh, n = self.n_hat, 2 * self.n_hat + 2
+        gs = self._gamn_scaled()
+        gq = _qfmt(gs)
+        gamn = np.zeros((MAX_STATES, MAX_ELEMS), np.int64)
+        gamn[:n, :nh] = _raw(gs, gq)
+        pad = lambda v: [_r(x, DELTA_Q) for x in v] + [0] * (MAX_ELEMS - nh)  # noqa: E731
         return {"n_hat": self.n_hat, "period_ticks": self.period_ticks, "theta_f": _r(self.theta_f, ANGLE_Q),
                 "phi_f": _r(self.phi_f, ANGLE_Q), "l_plus_d": _r(self.l_plus_d, DELTA_Q),
-                "uz_f_tip": _r(self.uz_f_tip, DELTA_Q), "ax": [a.raw() for a in self.axes]}
+                "uz_f_tip": _r(self.uz_f_tip, DELTA_Q), "nhat": int(bool(self.nhat)), "gamn_q": gq,
+                "grav": _r(self.grav, DELTA_Q), "xd": pad(self.xd), "uzf": pad(self.uzf), "gamn": gamn.tolist(),
+                "ax": [a.raw() for a in self.axes]}
 
     def words(self):
         """The design block of the node (layout: firmware/app/node_ctl.h NCTL_CF_*): WORDS raw
         words, written with PARAM_REQ set at ids WORDS_BASE_ID.. before cf.enable."""
         r = self.raw()
-        w = [self.period_ticks | (self.n_hat << 8), r["theta_f"], r["phi_f"], r["l_plus_d"], r["uz_f_tip"]]
+        w = [self.period_ticks | (self.n_hat << 8) | (r["nhat"] << 16), r["theta_f"], r["phi_f"], r["l_plus_d"],
+             r["uz_f_tip"]] + head_words(r)
         for ax in r["ax"]:
             w += axis_words(ax)
         if len(w) != WORDS:
@@ -251,16 +287,24 @@ class CfDesign:
 
     def quantized(self):
         r = self.raw()
+        nh, n = self.n_hat, 2 * self.n_hat + 2
+        S = np.diag([2.0 ** q for q in self.axes[0].x_q])
+        gamn = np.linalg.inv(S) @ (np.array(r["gamn"], float)[:n, :nh] / 2.0 ** r["gamn_q"]) * 2.0 ** U_Q
         return replace(self, theta_f=r["theta_f"] / 2.0 ** ANGLE_Q, phi_f=r["phi_f"] / 2.0 ** ANGLE_Q,
                        l_plus_d=r["l_plus_d"] / 2.0 ** DELTA_Q, uz_f_tip=r["uz_f_tip"] / 2.0 ** DELTA_Q,
+                       grav=r["grav"] / 2.0 ** DELTA_Q, xd=np.array(r["xd"][:nh], float) / 2.0 ** DELTA_Q,
+                       uzf=np.array(r["uzf"][:nh], float) / 2.0 ** DELTA_Q, Gam_n=gamn,
                        axes=tuple(a.quantized() for a in self.axes))
 
 
 def design(lm, c=(40.0, 40.0), d=(40.0, 40.0), lambda0=25.0, gamma0=26.25, xi=4.0, zeta=4.0,
-           switch_deg=(5.0, 5.0), period_ticks=1, dt=0.001, reading="literal", plant_elements=None):
+           switch_deg=(5.0, 5.0), period_ticks=1, dt=0.001, reading="literal", plant_elements=None,
+           coarse="nhat"):
     """CfDesign for the linear model `lm` (linear_model(), n-hat elements). ValueError with one
     line on bad input: n-hat >= plant_elements (the observer must be smaller than the plant),
-    n-hat outside 1..4, period_ticks outside 1..20, negative gains."""
+    n-hat outside 1..4, period_ticks outside 1..20, negative gains, coarse not nhat|linear."""
+    if coarse not in COARSE:
+        raise ValueError(f"coarse must be one of {', '.join(COARSE)}, got {coarse!r}")
     n_hat = int(lm["elements"])
     if plant_elements is not None and n_hat >= int(plant_elements):
         raise ValueError(f"n-hat = {n_hat} must be smaller than the plant's n = {plant_elements} elements")
@@ -276,6 +320,7 @@ def design(lm, c=(40.0, 40.0), d=(40.0, 40.0), lambda0=25.0, gamma0=26.25, xi=4.
     if lambda0 <= 0 or gamma0 <= 0:
         raise ValueError(f"lambda_0 = {lambda0}, gamma_0 = {gamma0}: the pole displacements must be positive")
     h = period_ticks * dt
+    grav = float(lm.get("gravity", 9.81))
     axes = []
     A1 = axis_model(lm, 1)[0]
     mk1 = -A1[n_hat + 1:2 * n_hat + 1, :n_hat]
@@ -294,14 +339,24 @@ def design(lm, c=(40.0, 40.0), d=(40.0, 40.0), lambda0=25.0, gamma0=26.25, xi=4.
         Gam_c = G[:, 0]
         Phi_f, G = zoh(A - np.outer(L, H), np.column_stack([B, L]), h)
         n = n_hat
-        rest = np.zeros(2 * n + 2)
-        rest[n] = 1.0
+        rest = np.zeros(2 * n + 2)         # rest[n] unused: theta'(0) is the measured offset
         mk = -A[n + 1:2 * n + 1, :n]       # m^-1 K
-        rest[:n] = np.linalg.solve(mk, A[n + 1:2 * n + 1, n])   # 0 = -m^-1 K U' + A[:, n] theta'
+        if coarse == "nhat" and ax == 1:   # eq. 25 at phi(0): 0 = -m^-1 K U' - g (sin phi - sin phi^f)
+            rest[:n] = np.linalg.solve(mk, -grav * np.ones(n))
+        else:                              # 0 = -m^-1 K U' + A[:, n] theta' (theta axis: 0)
+            rest[:n] = np.linalg.solve(mk, A[n + 1:2 * n + 1, n])
         axes.append(AxisDesign(A, B, H, C, L, Phi_c, Gam_c, Phi_f, G[:, 0], G[:, 1], rest, float(c[ax]),
                                float(d[ax]), math.radians(switch_deg[ax]), xq, pc, pl))
+    # Gam_n: N-hat enters the deflection-rate rows (eqs. 46, 48); the same for both axes (A1 and A2
+    # differ only in the phi' column, which N-hat does not reach)
+    E = np.zeros((2 * n_hat + 2, n_hat))
+    E[n_hat + 1:2 * n_hat + 1, :] = np.eye(n_hat)
+    gn = [zoh(axes[a].A, E, h)[1] for a in (0, 1)]
+    if not np.allclose(gn[0], gn[1], rtol=1e-9, atol=1e-15):
+        raise AssertionError("Gam_n differs between the axes")
     return CfDesign(n_hat, period_ticks, dt, float(lm["theta_f"]), float(lm["phi_f"]), float(lm["l_plus_d"]),
-                    float(np.asarray(lm["uz_f"])[-1]), tuple(axes), reading)
+                    float(np.asarray(lm["uz_f"])[-1]), tuple(axes), reading, nhat=coarse == "nhat", grav=grav,
+                    xd=np.asarray(lm["X"], float) + float(lm["d"]), uzf=np.asarray(lm["uz_f"], float), Gam_n=gn[1])
 
 
 def closed_loop_growth(lm_plant, cf, periods=(1,)):

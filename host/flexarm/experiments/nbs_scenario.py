@@ -9,7 +9,8 @@ control of Lee et al. (firmware/core/cfine.h), as a flexarm.experiments.scenario
   ctl.period_ticks=N  the transmission time Delta t = N ms (eqs. 84-87), 1..20
   ctl.n_hat=N         observer elements (below the plant's n), ctl.cf_c/cf_d[.jN] (eqs. 68-69),
                       ctl.cf_lambda0, cf_gamma0, cf_xi, cf_zeta (eqs. 73-76), ctl.cf_switch_deg[.jN]
-                      (eq. 70), ctl.cf_reading=literal|per_mode (eq. 75, flexarm.design.nbs)
+                      (eq. 70), ctl.cf_reading=literal|per_mode (eq. 75, flexarm.design.nbs),
+                      ctl.cf_coarse=nhat|linear (eq. 67 with N-hat, the default, or without it)
 The target is the plant's (plant.target_*); there is no --move.
 
 Calibration of the emulated bench (documented choices, not in the paper):
@@ -38,7 +39,7 @@ from flexarm_protocol.cli import UsageError
 
 DRIVE_RAD_S_PER_V = 2.0
 DIVERGE_LENGTHS = 2.0     # a run stops when the tip deflection passes twice the beam length (diverged)
-EXTRA_KEYS = ("ctl.cf_reading",)
+EXTRA_KEYS = ("ctl.cf_reading", "ctl.cf_coarse")
 RUNTIME_PLANT_KEYS = ("noise", "seed", "tracker_noise_m", "tracker_period_ticks", "tracker_latency_ticks",
                       "velocity_per_volt", "drive_bandwidth_hz", "substeps", "accel_noise_density")
 
@@ -104,6 +105,9 @@ def make_nbs_scenario(move, duration_s, sets):
     reading = extra.get("ctl.cf_reading", "literal")
     if reading not in nbs_design.READINGS:
         raise UsageError(f"--set ctl.cf_reading={reading}: must be one of {', '.join(nbs_design.READINGS)}")
+    coarse = extra.get("ctl.cf_coarse", "nhat")
+    if coarse not in nbs_design.COARSE:
+        raise UsageError(f"--set ctl.cf_coarse={coarse}: must be one of {', '.join(nbs_design.COARSE)}")
     model_cfg = {k: v for k, v in real.config.items() if k not in RUNTIME_PLANT_KEYS}
     n_hat = int(params["ctl.n_hat"])
     if n_hat >= real.n:
@@ -114,7 +118,8 @@ def make_nbs_scenario(move, duration_s, sets):
                                d=(params["ctl.cf_d.j1"], params["ctl.cf_d.j2"]), lambda0=params["ctl.cf_lambda0"],
                                gamma0=params["ctl.cf_gamma0"], xi=params["ctl.cf_xi"], zeta=params["ctl.cf_zeta"],
                                switch_deg=(params["ctl.cf_switch_deg.j1"], params["ctl.cf_switch_deg.j2"]),
-                               period_ticks=period, dt=real.dt, reading=reading, plant_elements=real.n)
+                               period_ticks=period, dt=real.dt, reading=reading, plant_elements=real.n,
+                               coarse=coarse)
     except ValueError as e:
         raise UsageError(str(e).splitlines()[0]) from None
     params.update(edge_params(real, table))
@@ -139,7 +144,7 @@ def make_nbs_scenario(move, duration_s, sets):
                "target_tip_deg": [c["target_theta_deg"], c["target_phi_deg"]],
                "target_xyz_m": pose["target_xyz_m"], "theta_f_deg": pose["theta_f_deg"],
                "phi_f_deg": pose["phi_f_deg"], "period_ticks": period, "n_hat": n_hat, "elements": real.n,
-               "reading": reading, "paper": dict(nbs_cases.CASES[case]["paper"]) if case else {},
+               "reading": reading, "coarse": coarse, "paper": dict(nbs_cases.CASES[case]["paper"]) if case else {},
                "diverge_m": DIVERGE_LENGTHS * c["length_m"]}
     _check(sc)
     return sc

@@ -7,7 +7,8 @@ theta_dot]; once every period_ticks ticks (Delta t):
     delta = (Q^f)^T x*_n - [l + d, 0, U_z^f(n)]                            (eq. 58)
     fine from the first update with |theta_hat'| <= theta^e on both axes   (eq. 70)
     coarse: u = -c theta_hat' - d theta_hat_dot                           (eqs. 68-69)
-            alpha_hat <- Phi_c alpha_hat + Gam_c u                          (eq. 67, N-hat omitted)
+            alpha_hat <- Phi_c alpha_hat + Gam_c u [+ Gam_n N-hat]          (eq. 67; N-hat of eqs.
+            47, 49 at the estimate used and u1 when design.nhat, else omitted)
     fine:   u = -C alpha_hat                                              (eq. 66)
             alpha_hat <- Phi_f alpha_hat + Gam_fu u + Gam_fd delta          (eqs. 85-87)
 (the update ticks are the multiples of period_ticks; u = 0 before the first) and every
@@ -52,7 +53,11 @@ class CoarseFine:
         nh = self.d.n_hat
         for a in (0, 1):
             ax = self.d.axes[a]
-            x = ax.rest * (theta[a] - fin[a])
+            s = theta[a] - fin[a]
+            if self.d.nhat and a == 1:                # eq. 25 at phi(0)
+                s = math.sin(theta[a]) - math.sin(self.d.phi_f)
+            x = ax.rest * s
+            x[nh] = theta[a] - fin[a]
             x[2 * nh + 1] = w0[a]
             self.x[a] = x
             self.x_used[a] = x.copy()
@@ -82,7 +87,8 @@ class CoarseFine:
                 self.phase = PHASE_FINE
                 self.switch_tick = tick
             nh = self.d.n_hat
-            for a, dl in ((0, self.delta[1]), (1, self.delta[2])):
+            ua = [0.0, 0.0]
+            for a in (0, 1):
                 ax = self.d.axes[a]
                 x = self.x[a]
                 self.x_used[a] = x.copy()
@@ -90,15 +96,38 @@ class CoarseFine:
                     u = -float(ax.C @ x)
                 else:
                     u = -ax.c_pd * x[nh] - ax.d_pd * x[2 * nh + 1]
-                ua = u if applied is None else float(applied[a])
-                if self.phase == PHASE_FINE:
-                    self.x[a] = ax.Phi_f @ x + ax.Gam_fu * ua + ax.Gam_fd * dl
-                else:
-                    self.x[a] = ax.Phi_c @ x + ax.Gam_c * ua
+                ua[a] = u if applied is None else float(applied[a])
                 self.u[a] = u
+            nn = self.nhat(ua[0]) if self.phase == PHASE_COARSE and self.d.nhat else None
+            for a, dl in ((0, self.delta[1]), (1, self.delta[2])):
+                ax = self.d.axes[a]
+                x = self.x_used[a]
+                if self.phase == PHASE_FINE:
+                    self.x[a] = ax.Phi_f @ x + ax.Gam_fu * ua[a] + ax.Gam_fd * dl
+                else:
+                    self.x[a] = ax.Phi_c @ x + ax.Gam_c * ua[a]
+                    if nn is not None:
+                        self.x[a] = self.x[a] + self.d.Gam_n @ nn[a]
         for a in (0, 1):
             self.w[a] += self.u[a] * self.d.dt
         return list(self.w)
+
+    def nhat(self, u1):
+        """N-hat of eqs. 47 (theta axis) and 49 (phi axis) at the observer's nodes, m/s^2, from
+        the estimate the update uses (x_used) and theta_dd = u1."""
+        d, nh = self.d, self.d.n_hat
+        x1, x2 = self.x_used
+        phi = d.phi_f + x2[nh]
+        sp, cp, spf, cpf = math.sin(phi), math.cos(phi), math.sin(d.phi_f), math.cos(d.phi_f)
+        thd, phd = x1[2 * nh + 1], x2[2 * nh + 1]
+        xd, uzf = np.asarray(d.xd), np.asarray(d.uzf)
+        uy, uz = x1[:nh], uzf + x2[:nh]
+        uyd, uzd = x1[nh + 1:2 * nh + 1], x2[nh + 1:2 * nh + 1]
+        n1 = (((spf - sp) * xd + cp * uz - cpf * uzf) * u1 + thd ** 2 * uy + 2 * cp * thd * uzd
+              - 2 * (cp * xd + sp * uz) * phd * thd)
+        n2 = (-cp * uy * u1 + (cp ** 2 * uz - sp * cp * xd) * thd ** 2 + uz * phd ** 2 - 2 * cp * thd * uyd
+              - d.grav * (sp - spf - cpf * x2[nh]))
+        return n1, n2
 
     def est_angle(self, a):
         return (self.d.theta_f, self.d.phi_f)[a] + self.x_used[a][self.d.n_hat]

@@ -4,7 +4,8 @@
  * encoder angles and tracker readings recorded from a closed-loop run of the host build of
  * the same controller against sim_plant's nbs_link (the paper's Fig. 6 arm, Delta t = 1 ms).
  * Config: out_limit (rad/s Q24), then cfine_params_t as words: n_hat, period_ticks,
- *   theta_f, phi_f, l_plus_d, uz_f_tip, and per axis (SCEN_CFINE_AXIS_WORDS): x_q[10],
+ *   theta_f, phi_f, l_plus_d, uz_f_tip, nhat, grav, gamn_q, xd[4], uzf[4], gamn[10][4],
+ *   and per axis (SCEN_CFINE_AXIS_WORDS): x_q[10],
  *   phic_q, gamc_q, phif_q, gamfu_q, gamfd_q, k_q, rest_q, phic[10][10], gamc[10],
  *   phif[10][10], gamfu[10], gamfd[10], k[10], rest[10], c_pd, d_pd, sw.
  * Inputs per tick (6): theta[2] rad Q27, tracker[3] m Q24, valid (CTL_IN_* bits).
@@ -14,10 +15,11 @@
 #ifndef FLEXARM_SCEN_CFINE_H
 #define FLEXARM_SCEN_CFINE_H
 
+#include "cfine.h"
 #include "replay.h"
 
 #define SCEN_CFINE_AXIS_WORDS 270u
-#define SCEN_CFINE_HEAD 7u
+#define SCEN_CFINE_HEAD (10u + 2u * CF_MAX_ELEMS + CF_MAX_STATES * CF_MAX_ELEMS)
 
 extern const replay_scenario_t scen_cfine;
 
