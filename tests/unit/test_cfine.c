@@ -2,7 +2,8 @@
  * 4 states per axis: [U', theta', U_dot, theta_dot]) whose coarse model is a rigid
  * joint (double integrator) and whose fine model is a plain decay; the coarse law
  * against the same equations in double, the rate integration, delta (eq. 58), the
- * switch (eq. 70), the transmission time and the refusals. */
+ * switch (eq. 70), the transmission time, N-hat (eqs. 47, 49) and the initial estimate of
+ * the coarse observer with it (eq. 25 at phi(0)), and the refusals. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -18,6 +19,7 @@ static double dq(int64_t v, int n) { return (double)v / (double)(1LL << n); }
 
 #define U 0 /* state indices for n-hat = 1 */
 #define THP 1
+#define UD 2
 #define THD 3
 
 static cfine_params_t params(unsigned period)
@@ -178,6 +180,18 @@ static void test_refusals(void **state)
     p = good;
     p.ax[0].c_pd = -1;
     assert_int_equal(cfine_configure(&c, &p), CTL_ERR_PARAM);
+    p = good;
+    p.nhat = 2;
+    assert_int_equal(cfine_configure(&c, &p), CTL_ERR_PARAM);
+    p = good;
+    p.gamn[UD][0] = 1 << CF_ENTRY_BITS;
+    assert_int_equal(cfine_configure(&c, &p), CTL_ERR_PARAM);
+    p = good;
+    p.xd[0] = -(1 << CF_ENTRY_BITS);
+    assert_int_equal(cfine_configure(&c, &p), CTL_ERR_PARAM);
+    p = good;
+    p.gamn_q = 31;
+    assert_int_equal(cfine_configure(&c, &p), CTL_ERR_PARAM);
     /* fine error dynamics that do not decay: identity, and a slow growth */
     p = good;
     for (unsigned i = 0; i < 4u; i++) {
@@ -192,6 +206,51 @@ static void test_refusals(void **state)
     assert_int_equal(cfine_configure(NULL, &good), CTL_ERR_ARG);
 }
 
+/* N-hat (eqs. 47, 49) held over Delta t: with Gam_n = h on the deflection-rate row, one coarse
+ * update from rest adds N-hat * h to U_dot on each axis; N-hat at the start (rates 0, U' at the
+ * rest of eq. 25) in double: N1 = [(sin phi^f - sin phi)(X + d) + (cos phi - cos phi^f) U_z^f] u1,
+ * N2 = -g (sin phi - sin phi^f - cos phi^f phi') (U_y = 0); and the initial estimate
+ * U'(0) = rest * (sin phi(0) - sin phi^f) */
+static void test_nhat_and_rest(void **state)
+{
+    (void)state;
+    static cfine_t c;
+    const double h = 0.002, xd = 3.0, uzf = -0.1, g = 9.81, phif = 1.0, rest = -0.05;
+    cfine_params_t p = params(2);
+    p.nhat = 1;
+    p.grav = q(g, 24);
+    p.xd[0] = q(xd, 24);
+    p.uzf[0] = q(uzf, 24);
+    p.gamn_q = 28;
+    p.gamn[UD][0] = q(h * 16.0, 28); /* U_dot (Q24) per N (Q20): h * 2^4 */
+    p.ax[1].rest[U] = q(rest, 27);   /* U' (Q27) per unit of sin phi(0) - sin phi^f (Q27) */
+    assert_int_equal(cfine_configure(&c, &p), CTL_OK);
+    const double th0 = 0.2, ph0 = 1.5;
+    int32_t th[2] = {q(th0, 27), q(ph0, 27)}, w0[2] = {0, 0}, w[2];
+    cfine_start(&c, 0u, th, w0);
+    double uz0 = rest * (sin(ph0) - sin(phif));
+    assert_true(fabs(dq(c.x[1][U], 27) - uz0) < 1e-8);
+    assert_true(fabs(dq(c.x[1][THP], 27) - (ph0 - phif)) < 1e-8);
+    assert_int_equal(c.x[0][U], 0);
+    (void)cfine_step(&c, 0u, NULL, false, w);
+    double u1 = dq(c.u[0], 20);
+    assert_true(fabs(u1 + 40.0 * (th0 - 0.5)) < 1e-5);
+    double sp = sin(ph0), cp = cos(ph0), spf = sin(phif), cpf = cos(phif);
+    double uz = uzf + uz0;
+    double n1 = ((spf - sp) * xd + cp * uz - cpf * uzf) * u1;
+    double n2 = -g * (sp - spf - cpf * (ph0 - phif));
+    assert_true(fabs(dq(c.x[0][UD], 24) - n1 * h) < 1e-6 * fabs(n1 * h) + 1e-7);
+    assert_true(fabs(dq(c.x[1][UD], 24) - n2 * h) < 1e-6 * fabs(n2 * h) + 1e-7);
+    /* without N-hat the same step leaves U_dot at 0 and starts from the linear rest */
+    p.nhat = 0;
+    assert_int_equal(cfine_configure(&c, &p), CTL_OK);
+    cfine_start(&c, 0u, th, w0);
+    assert_true(fabs(dq(c.x[1][U], 27) - rest * (ph0 - phif)) < 1e-8);
+    (void)cfine_step(&c, 0u, NULL, false, w);
+    assert_int_equal(c.x[0][UD], 0);
+    assert_int_equal(c.x[1][UD], 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -199,6 +258,7 @@ int main(void)
         cmocka_unit_test(test_rate_is_the_sum_of_u),
         cmocka_unit_test(test_delta_and_switch),
         cmocka_unit_test(test_refusals),
+        cmocka_unit_test(test_nhat_and_rest),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

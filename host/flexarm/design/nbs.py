@@ -54,6 +54,10 @@ MAX_PERIOD = 20
 WORDS_BASE_ID = BLOCKS["cf_design"]["base"]
 WORDS = BLOCKS["cf_design"]["words"]
 ENTRY_BITS = 28
+# the design block's layout (CfDesign.words): the head (the first word, theta_f, phi_f, l_plus_d,
+# uz_f_tip, then head_words: grav, gamn_q, xd, uzf, gamn) and per axis axis_words
+HEAD_WORDS = 5 + 2 + 2 * MAX_ELEMS + MAX_STATES * MAX_ELEMS
+AXIS_WORDS = MAX_STATES + 7 + 2 * MAX_STATES * MAX_STATES + 5 * MAX_STATES + 3
 U_Q, DELTA_Q, ANGLE_Q, RATE_Q, GAIN_Q = 20, 24, 27, 24, 16
 READINGS = ("literal", "per_mode")
 COARSE = ("nhat", "linear")

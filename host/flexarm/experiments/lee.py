@@ -7,13 +7,13 @@ parameters, nothing fitted):
   sampling study       the Fig. 8 and Fig. 10 arms at Delta t = 1, 2, 4, 5, 10 ms
                        (Fig. 11 = Fig. 10 at 10 ms; Fig. 12 = Fig. 8 at 4 ms; the paper: Fig. 8
                        at 5 and 10 ms has no converging solution)
-Evidence next to each run: the metrics (flexarm.experiments.metrics, nbs_link), the linear
-closed loop's growth rate (flexarm.design.nbs.closed_loop_growth: the plant's n = 12 linear
-model with the n-hat = 4 observer, unified and sampled), and for a run that does not
-converge at 1 ms a diagnostic the firmware cannot do (the double twin with its estimate set to
-the plant's true state, projected on the observer's nodes, at the switch): whether the fine
-control converges from a correct estimate, i.e. whether the coarse stage's open-loop estimate
-(eq. 67 without N-hat) is what fails.
+Evidence next to each run: the metrics (flexarm.experiments.metrics, nbs_link), the same run
+with the coarse observer without N-hat (ctl.cf_coarse=linear, the paper's "may be omitted":
+"linear_coarse"), the linear closed loop's growth rate (flexarm.design.nbs.closed_loop_growth:
+the plant's n = 12 linear model with the n-hat = 4 observer, unified and sampled), and for a
+run that does not converge a diagnostic the firmware cannot do (the double twin with its
+estimate set to the plant's true state, projected on the observer's nodes, at the switch):
+whether the fine control converges from a correct estimate.
 PNGs (build/experiments/lee/ by default): per run the joint angles theta, phi (solid) and the
 tip angles of eqs. 94-95 (marked) against time, the switch to fine control marked, as the
 paper's Figs. 6-12 draw them.
@@ -56,9 +56,9 @@ def paper_figure(case, period):
             "note": text}
 
 
-def scenario_for(case, period, duration=None):
+def scenario_for(case, period, duration=None, coarse="nhat"):
     from flexarm.experiments import scenario
-    sets = {"plant.case": case, "ctl.period_ticks": str(period)}
+    sets = {"plant.case": case, "ctl.period_ticks": str(period), "ctl.cf_coarse": coarse}
     return scenario.make_scenario("nbs_link", "coarse_fine", None, duration or DURATION_S[case], sets)
 
 
@@ -140,8 +140,21 @@ def _one(args):
     return label, case, period, trace, metrics.run_metrics(trace)
 
 
-def run_study(jobs=2, out_dir=None, plots=True, selection=None, oracle=True, progress=None):
-    """All runs (or `selection`, labels) -> {"runs": {label: {...}}, "linear": {...}}."""
+LINEAR_KEYS = ("converged", "settling_time_s", "switch_time_s", "diverged_at_s", "max_u_rad_s2")
+
+
+def _linear(args):
+    """The run with the coarse observer without N-hat (eq. 67 linear): the evidence."""
+    label, case, period = args
+    from flexarm import sil
+    from flexarm.experiments import metrics
+    m = metrics.run_metrics(sil.run(scenario_for(case, period, coarse="linear")))
+    return label, {k: m.get(k) for k in LINEAR_KEYS}
+
+
+def run_study(jobs=2, out_dir=None, plots=True, selection=None, oracle=True, progress=None, linear_coarse=True):
+    """All runs (or `selection`, labels) -> {"runs": {label: {...}}, "linear": {...}, "oracle": {...}};
+    each run has "linear_coarse" (the run without N-hat) unless linear_coarse is false."""
     todo = [r for r in runs() if selection is None or r[0] in selection]
     result = {"runs": {}, "linear": {}, "oracle": {}}
     traces = {}
@@ -153,6 +166,10 @@ def run_study(jobs=2, out_dir=None, plots=True, selection=None, oracle=True, pro
                                  "paper": paper_figure(case, period)}
         if progress:
             progress(label, m)
+    if linear_coarse:
+        it = pool.map(_linear, todo) if pool else map(_linear, todo)
+        for label, m in it:
+            result["runs"][label]["linear_coarse"] = m
     if pool:
         pool.shutdown()
     for case in sorted({c for _, c, _ in todo}):
@@ -216,7 +233,8 @@ def _fmt(v, nd=3):
 def table(result):
     """The study as text lines: measured next to the paper."""
     lines = [f"{'run':9s} {'arm':6s} {'dt ms':>5s} {'converged':>9s} {'paper':>6s} {'t_s s':>6s} {'paper':>6s} "
-             f"{'switch s':>8s} {'diverged s':>10s} {'phi_f':>6s} {'lin. 1/s':>8s} {'true-estimate diag.':>19s}"]
+             f"{'switch s':>8s} {'diverged s':>10s} {'phi_f':>6s} {'lin. 1/s':>8s} {'true-estimate diag.':>19s} "
+             f"{'without N-hat':>22s}"]
     order = sorted(result["runs"].items(), key=lambda kv: (CASES.index(kv[1]["case"]), kv[1]["period_ms"]))
     for label, r in order:
         m, p = r["measured"], r["paper"]
@@ -224,8 +242,13 @@ def table(result):
         o = result.get("oracle", {}).get(label)
         diag = "-" if o is None else (f"t_s {_fmt(o['settling_time_s'])} s" if o["converged"]
                                       else "not converged")
+        lc = r.get("linear_coarse")
+        lin_c = "-" if lc is None else (f"t_s {_fmt(lc['settling_time_s'])} s" if lc["converged"] else
+                                        (f"diverged at {_fmt(lc['diverged_at_s'])} s" if lc.get("diverged_at_s")
+                                         else "not converged"))
         lines.append(f"{label:9s} {r['case']:6s} {r['period_ms']:5d} {_fmt(m['converged']):>9s} "
                      f"{_fmt(p.get('converged')):>6s} {_fmt(m['settling_time_s']):>6s} "
                      f"{_fmt(p.get('settling_time_s')):>6s} {_fmt(m['switch_time_s']):>8s} "
-                     f"{_fmt(m.get('diverged_at_s')):>10s} {_fmt(m['phi_f_deg'], 4):>6s} {_fmt(lin):>8s} {diag:>19s}")
+                     f"{_fmt(m.get('diverged_at_s')):>10s} {_fmt(m['phi_f_deg'], 4):>6s} {_fmt(lin):>8s} {diag:>19s} "
+                     f"{lin_c:>22s}")
     return lines

@@ -43,10 +43,10 @@ def test_eq75_literal_reading_and_placed_poles():
     assert per_mode[1] > per_mode[0]
 
 
-def _run_fig6(ticks):
-    """Fig. 6 closed loop with the C core; returns the raw inputs per tick and the C outputs."""
-    d = case_design("fig6")
-    cfg = nbs_cases.case_config("fig6", noise=False, tracker_period_ticks=1, velocity_per_volt=VPV)
+def _run_fig6(ticks, case="fig6"):
+    """Fig. 6 (or `case`) closed loop with the C core; returns the raw inputs per tick and the C outputs."""
+    d = case_design(case)
+    cfg = nbs_cases.case_config(case, noise=False, tracker_period_ticks=1, velocity_per_volt=VPV)
     plant = sim_plant.make_plant("nbs_link", **cfg)
     joints = [JointConfig(amp="velocity", out_limit=FULL_SCALE, vel_filter_hz=50.0) for _ in range(2)]
     ctl = core_ctl.Controller(CtlConfig(joints, cf=d))
@@ -68,13 +68,17 @@ def _run_fig6(ticks):
 
 
 @pytest.mark.slow
-def test_fixed_point_against_double_twin_over_fig6():
+@pytest.mark.parametrize("case", ["fig6", "fig8"])
+def test_fixed_point_against_double_twin_over_fig6(case):
     """The C core's Fig. 6 run replayed into the double twin on the firmware's constants:
     the same measurements, and at each update the twin's estimate is propagated with the
     acceleration the firmware applied (as an observer is fed the applied command; the
     observer with its own feedback, A - B C - L H, is unstable by itself and would amplify
-    any rounding difference), while the twin's own law gives its u and rate command."""
-    d, log = _run_fig6(6000)
+    any rounding difference), while the twin's own law gives its u and rate command. The
+    coarse stage includes N-hat (eq. 67); Fig. 8 (6 m arm, 2 m deflections in the coarse
+    stage) checks the formats on a long arm."""
+    d, log = _run_fig6(6000, case)
+    assert d.nhat
     tw = CoarseFine(d.quantized())
     cmd_err, u_err, x_err, phases = 0.0, 0.0, 0.0, []
     for k, rec in enumerate(log):
@@ -90,8 +94,36 @@ def test_fixed_point_against_double_twin_over_fig6():
     assert all(p == q for p, q in phases) and any(p == 2 for p, _ in phases)   # the same switch tick
     assert cmd_err <= 1e-4 * FULL_SCALE, cmd_err                 # rate commands within 1e-4 of full scale
     assert x_err <= 1e-3, x_err                                  # estimates within 1e-3 (m, rad, m/s, rad/s)
-    print(f"fig6 C vs twin: rate command {cmd_err:.3g} rad/s ({cmd_err / FULL_SCALE:.2g} of full scale), "
+    print(f"{case} C vs twin: rate command {cmd_err:.3g} rad/s ({cmd_err / FULL_SCALE:.2g} of full scale), "
           f"u {u_err:.3g} rad/s^2, estimate {x_err:.3g}")
+
+
+def test_nhat_is_the_plants_nonlinear_part():
+    """N-hat of the twin (eqs. 47, 49) on an observer as fine as the plant (both n = 4) equals
+    the plant's nodal accelerations (eqs. 20-22) less the linear model's (eq. 52, 42-45) at
+    random states far from the final pose."""
+    cfg = nbs_cases.case_config("fig8", elements=4, noise=False)
+    plant = sim_plant.make_plant("nbs_link", **cfg)
+    d = nbs.design(nbs_link.linear_model(**cfg), plant_elements=12)
+    lm = plant.linear_model()
+    tw = CoarseFine(d)
+    rng = np.random.default_rng(5)
+    n = 4
+    for _ in range(20):
+        th, ph = d.theta_f + rng.uniform(-1, 1), d.phi_f + rng.uniform(-1, 1)
+        thd, phd, u1, u2 = rng.uniform(-2, 2, 4)
+        uy, uzp, uyd, uzd = (rng.uniform(-1, 1, n) for _ in range(4))
+        uz = np.asarray(lm["uz_f"]) + uzp
+        x = [th, ph] + list(uy) + list(uz) + [thd, phd] + list(uyd) + list(uzd)
+        ay, az = plant.beam_accel(plant.internal_state(x), u1, u2)
+        a1 = np.concatenate([uy, [th - d.theta_f], uyd, [thd]])
+        a2 = np.concatenate([uzp, [ph - d.phi_f], uzd, [phd]])
+        tw.x_used = [a1, a2]
+        n1, n2 = tw.nhat(u1)
+        lin1 = (lm["A1"] @ a1 + lm["B1"] * u1)[n + 1:2 * n + 1]
+        lin2 = (lm["A2"] @ a2 + lm["B2"] * u2)[n + 1:2 * n + 1]
+        assert np.allclose(n1, ay - lin1, rtol=1e-9, atol=1e-9 * np.max(np.abs(ay)))
+        assert np.allclose(n2, az - lin2, rtol=1e-9, atol=1e-9 * np.max(np.abs(az)))
 
 
 def test_switch_when_eq70_holds_and_command_continuous():

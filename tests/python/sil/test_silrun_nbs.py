@@ -33,8 +33,9 @@ def test_design_block_refusals_keep_the_configuration():
     assert n.set("ctl.period_ticks", 1) == 0
     assert n.set("cf.enable", True) == 0
     # an observer whose error dynamics do not decay: Phi_f of axis 1 = identity (raw in its Q)
-    base = 5 + 270 + 10 + 7 + 100 + 10      # axis 1's Phi_f
-    q = sc.cf_words[5 + 270 + 10 + 2]       # its phif_q
+    from flexarm.design.nbs import AXIS_WORDS, HEAD_WORDS
+    base = HEAD_WORDS + AXIS_WORDS + 10 + 7 + 100 + 10      # axis 1's Phi_f
+    q = sc.cf_words[HEAD_WORDS + AXIS_WORDS + 10 + 2]       # its phif_q
     assert n.set("cf.enable", False) == 0
     for i in range(10):
         for k in range(10):
