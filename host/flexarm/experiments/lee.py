@@ -71,15 +71,16 @@ def linear_evidence(case, periods=PERIODS):
     return {"unified_1_s": g["unified"], "sampled_1_s": {str(k): v for k, v in g["sampled"].items()}}
 
 
-def oracle_run(case, period=1, duration=None):
+def oracle_run(case, period=1, duration=None, coarse="nhat", replace=True, until_switch=False):
     """Diagnostic (double twin, not the firmware): the scenario's bench and design, the
-    estimate set to the plant's true state at the switch. Returns the metrics."""
+    estimate set to the plant's true state at the switch (replace). Returns the metrics, or
+    with until_switch the estimate at the switch against the true state (switch_estimate)."""
     import sim_plant
     from flexarm.experiments import metrics
     from flexarm.experiments.tracefile import TraceRecorder
     from flexarm.sil.runner import EdgeConverter, _diverged, add_cf_columns
     from flexarm.twins.cfine import CoarseFine
-    sc = scenario_for(case, period, duration)
+    sc = scenario_for(case, period, duration, coarse)
     plant = sim_plant.make_plant("nbs_link", **sc.plant_config)
     d = sc.ctl_config.cf.quantized()
     tw = CoarseFine(d)
@@ -106,12 +107,17 @@ def oracle_run(case, period=1, duration=None):
             if tw._switch_ready():
                 x = plant.state_vector()
                 pf = plant.pose
+                true = []
                 for a in range(2):
                     off = 2 + a * n
                     U = np.asarray(x[off:off + n])[idx] - (uzf_hat if a == 1 else 0.0)
                     Ud = np.asarray(x[4 + 2 * n + a * n:4 + 3 * n + a * n])[idx]
                     fin = pf["theta_f"] if a == 0 else pf["phi_f"]
-                    tw.x[a] = np.concatenate([U, [x[a] - fin], Ud, [x[2 + 2 * n + a]]])
+                    true.append(np.concatenate([U, [x[a] - fin], Ud, [x[2 + 2 * n + a]]]))
+                if until_switch:
+                    return switch_estimate(tw, true, k * plant.dt)
+                if replace:
+                    tw.x = true
         if tw.phase:
             w = tw.step(k, trk)
         dac = [edges[j].dac(int(round(w[j] * 2 ** 24))) for j in range(2)]
@@ -124,6 +130,24 @@ def oracle_run(case, period=1, duration=None):
     tr = rec.trace()
     add_cf_columns(tr, log)
     return metrics.run_metrics(tr)
+
+
+def switch_estimate(tw, true, t):
+    """The estimate at the switch against the true state (per axis theta, phi): the tip
+    deflection (m), its rate (m/s), and the fine law's first u = -C alpha from each (rad/s^2)."""
+    nh = tw.d.n_hat
+    out = {"t_s": t}
+    for a, name in ((0, "theta"), (1, "phi")):
+        e, x, C = tw.x[a], true[a], tw.d.axes[a].C
+        out[name] = {"tip_est_m": float(e[nh - 1]), "tip_true_m": float(x[nh - 1]),
+                     "tip_rate_est_m_s": float(e[2 * nh]), "tip_rate_true_m_s": float(x[2 * nh]),
+                     "u_from_est": float(-C @ e), "u_from_true": float(-C @ x)}
+    return out
+
+
+def _switch_estimates(args):
+    case, coarse = args
+    return case, coarse, oracle_run(case, 1, coarse=coarse, until_switch=True)
 
 
 def _oracle(args):
@@ -174,6 +198,16 @@ def run_study(jobs=2, out_dir=None, plots=True, selection=None, oracle=True, pro
         pool.shutdown()
     for case in sorted({c for _, c, _ in todo}):
         result["linear"][case] = linear_evidence(case)
+    if linear_coarse:   # the estimate at the switch with and without N-hat (Delta t = 1 ms)
+        result["switch_estimate"] = {}
+        cases = sorted({c for _, c, p in todo if p == 1}, key=CASES.index)
+        args = [(c, co) for c in cases for co in ("nhat", "linear")]
+        pool = ProcessPoolExecutor(max_workers=jobs) if jobs > 1 and len(args) > 1 else None
+        it = pool.map(_switch_estimates, args) if pool else map(_switch_estimates, args)
+        for case, coarse, est in it:
+            result["switch_estimate"].setdefault(case, {})[coarse] = est
+        if pool:
+            pool.shutdown()
     if oracle:
         todo_o = [(label, r["case"], r["period_ms"]) for label, r in result["runs"].items()
                   if not r["measured"]["converged"]]
