@@ -57,6 +57,41 @@ static inline int64_t cf_dot(const int32_t *m, const int32_t *x)
            (int64_t)m[8] * x[8] + (int64_t)m[9] * x[9];
 }
 
+/* a state in Q q (0..30) in Q24, rounded (inline: the N-hat loop converts 20 of them) */
+static inline int32_t cf_to_q24(int32_t v, unsigned q)
+{
+    return q > 24u ? (int32_t)cf_round(v, q - 24u) : fx_q_convert(v, q, 24u);
+}
+
+/* sin and cos (Q30) of an angle (rad Q27, |a| < 16): quarter-turn reduction to |r| <= pi/4 and
+ * the Taylor series to r^9 / r^10 in Q30 (|error| < 1.1e-8, tests/unit/test_cfine.c). Why not fx_sin_q30: its W56 series
+ * costs thousands of instructions on the M4, and N-hat needs sin and cos of phi_hat every tick. */
+static void cf_sincos(int32_t a, int32_t *s, int32_t *c)
+{
+    const int32_t half_pi = 210828714; /* pi/2, Q27 */
+    int32_t k = (a >= 0 ? a + half_pi / 2 : a - half_pi / 2) / half_pi;
+    int32_t r = fx_sat32(((int64_t)a - (int64_t)k * half_pi) << 3); /* Q30, |r| <= pi/4 */
+    int32_t r2 = (int32_t)cf_round((int64_t)r * r, 30u);
+    /* Horner in Q30: sin r = r (1 - r^2/6 (1 - r^2/20 (1 - r^2/42 (1 - r^2/72)))) */
+    int32_t ps = (1 << 30) - (int32_t)cf_round((int64_t)r2 * 14913081, 30u);  /* 2^30 / 72 */
+    ps = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * ps, 30u) * 25565282, 30u); /* / 42 */
+    ps = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * ps, 30u) * 53687091, 30u); /* / 20 */
+    ps = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * ps, 30u) * 178956971, 30u); /* / 6 */
+    int32_t sn = (int32_t)cf_round((int64_t)r * ps, 30u);
+    /* cos r = 1 - r^2/2 (1 - r^2/12 (1 - r^2/30 (1 - r^2/56 (1 - r^2/90)))) */
+    int32_t pc = (1 << 30) - (int32_t)cf_round((int64_t)r2 * 11930465, 30u);  /* 2^30 / 90 */
+    pc = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * pc, 30u) * 19173962, 30u); /* / 56 */
+    pc = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * pc, 30u) * 35791394, 30u); /* / 30 */
+    pc = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * pc, 30u) * 89478485, 30u); /* / 12 */
+    int32_t cs = (1 << 30) - (int32_t)cf_round((int64_t)r2 * pc, 31u);
+    switch (((unsigned)k) & 3u) {
+    case 0u: *s = sn; *c = cs; break;
+    case 1u: *s = cs; *c = -sn; break;
+    case 2u: *s = -sn; *c = -cs; break;
+    default: *s = -cs; *c = sn; break;
+    }
+}
+
 /* y = (M x) >> q per row, rounded */
 static void cf_matvec(const int32_t m[CF_MAX_STATES][CF_MAX_STATES], unsigned q, const int32_t *x, int64_t *y)
 {
@@ -223,7 +258,9 @@ void cfine_start(cfine_t *c, uint32_t tick, const int32_t theta[CF_AXES], const 
         int32_t off = fx_sub_sat(theta[a], fin[a]); /* theta'_0 of eq. 39, Q27 */
         int32_t s = off;
         if (c->p.nhat != 0u && a == 1u) { /* eq. 25 at phi(0): the gravity term of eq. 49 in full */
-            s = fx_rshift_round_sat((int64_t)fx_sin_q30(theta[a]) - c->sin_phi_f, 3u);
+            int32_t sn, cs;
+            cf_sincos(theta[a], &sn, &cs);
+            s = fx_rshift_round_sat((int64_t)sn - c->sin_phi_f, 3u);
         }
         for (unsigned i = 0; i < CF_MAX_STATES; i++) {
             c->x[a][i] = fx_sat32(cf_round((int64_t)ap->rest[i] * s, ap->rest_q));
@@ -272,14 +309,15 @@ static bool cf_switch_ready(const cfine_t *c)
 
 #define CF_COEF_MAX (((int64_t)1 << 29) - 1)
 
-static inline int64_t cf_clamp_coef(int64_t v)
+static inline int32_t cf_coef(int64_t v)
 {
-    return v > CF_COEF_MAX ? CF_COEF_MAX : (v < -CF_COEF_MAX ? -CF_COEF_MAX : v);
+    return (int32_t)(v > CF_COEF_MAX ? CF_COEF_MAX : (v < -CF_COEF_MAX ? -CF_COEF_MAX : v));
 }
 
 /* N-hat of eqs. 47 (theta axis) and 49 (phi axis) per observer node, m/s^2 Q20, at the
  * estimate the update uses and the held theta_dd = u1 (cfine.h). Each N(i) is a sum of
- * node vectors (X_i + d, U_z^f, U', U_dot) times scalars of the joint motion (Q20). */
+ * node vectors (X_i + d, U_z^f, U', U_dot) times scalars of the joint motion (Q20, clamped
+ * at +-2^29); every product is 32 x 32 bits. */
 static void cf_nhat(const cfine_t *c, int32_t nn[CF_AXES][CF_MAX_ELEMS])
 {
     const cfine_params_t *p = &c->p;
@@ -287,35 +325,38 @@ static void cf_nhat(const cfine_t *c, int32_t nn[CF_AXES][CF_MAX_ELEMS])
     const int32_t *x1 = c->x_used[0], *x2 = c->x_used[1];
     const uint8_t *q1 = p->ax[0].x_q, *q2 = p->ax[1].x_q;
     int32_t phio = fx_q_convert(x2[nh], q2[nh], FXS_ANGLE_Q); /* phi' */
-    int32_t ph = fx_add_sat(p->phi_f, phio);
-    int64_t sp = fx_sin_q30(ph), cp = fx_cos_q30(ph), spf = c->sin_phi_f, cpf = c->cos_phi_f;
-    int64_t thd = fx_q_convert(x1[r], q1[r], 24u), phd = fx_q_convert(x2[r], q2[r], 24u); /* Q24 */
-    int64_t u1 = c->u[0];
-    int64_t tt = cf_clamp_coef(cf_round(thd * thd, 28u)); /* theta_dot^2, Q20 */
-    int64_t pp = cf_clamp_coef(cf_round(phd * phd, 28u)); /* phi_dot^2 */
-    int64_t pt = cf_clamp_coef(cf_round(phd * thd, 28u)); /* phi_dot theta_dot */
-    int64_t cth = cf_clamp_coef(2 * cf_round(cp * thd, 34u)); /* 2 cos(phi) theta_dot, 1/s Q20 */
+    int32_t sp, cp;
+    cf_sincos(fx_add_sat(p->phi_f, phio), &sp, &cp);
+    int32_t spf = c->sin_phi_f, cpf = c->cos_phi_f;
+    int32_t thd = cf_to_q24(x1[r], q1[r]), phd = cf_to_q24(x2[r], q2[r]); /* rad/s Q24 */
+    int32_t u1 = c->u[0];
+    int32_t tt = cf_coef(cf_round((int64_t)thd * thd, 28u)); /* theta_dot^2, 1/s^2 Q20 */
+    int32_t pp = cf_coef(cf_round((int64_t)phd * phd, 28u)); /* phi_dot^2 */
+    int32_t pt = cf_coef(cf_round((int64_t)phd * thd, 28u)); /* phi_dot theta_dot */
+    int32_t cth = cf_coef(2 * cf_round((int64_t)cp * thd, 34u)); /* 2 cos(phi) theta_dot, 1/s Q20 */
+    int64_t sp_pt = 2 * cf_round((int64_t)sp * pt, 30u);
     /* eq. 47: N1 = [(sin phi^f - sin phi)(X+d) + cos phi U_z - cos phi^f U_z^f] theta_dd + theta_dot^2 U_y
      *              + 2 cos phi theta_dot U_z_dot - 2 [cos phi (X+d) + sin phi U_z] phi_dot theta_dot,
      * U_z = U_z^f + U_z' */
-    int64_t a_x = cf_clamp_coef(cf_round((spf - sp) * u1, 30u) - 2 * cf_round(cp * pt, 30u));
-    int64_t a_f = cf_clamp_coef(cf_round((cp - cpf) * u1, 30u) - 2 * cf_round(sp * pt, 30u));
-    int64_t a_u = cf_clamp_coef(cf_round(cp * u1, 30u) - 2 * cf_round(sp * pt, 30u));
+    int32_t a_x = cf_coef(cf_round((int64_t)spf * u1 - (int64_t)sp * u1, 30u) - 2 * cf_round((int64_t)cp * pt, 30u));
+    int32_t a_f = cf_coef(cf_round((int64_t)cp * u1 - (int64_t)cpf * u1, 30u) - sp_pt);
+    int32_t a_u = cf_coef(cf_round((int64_t)cp * u1, 30u) - sp_pt);
     /* eq. 49: N2 = -cos phi U_y theta_dd + [cos^2 phi U_z - sin phi cos phi (X+d)] theta_dot^2
      *              + U_z phi_dot^2 - 2 cos phi theta_dot U_y_dot - g [sin phi - sin phi^f - cos phi^f phi'] */
-    int64_t b_x = cf_clamp_coef(-cf_round(cf_round(sp * cp, 30u) * tt, 30u));
-    int64_t b_z = cf_clamp_coef(cf_round(cf_round(cp * cp, 30u) * tt, 30u) + pp);
-    int64_t b_y = cf_clamp_coef(-cf_round(cp * u1, 30u));
-    int64_t gb = sp - spf - cf_round(cpf * phio, 27u);                 /* Q30, |.| < 2^33 (|phi'| < 8 rad) */
-    gb = gb > ((int64_t)1 << 33) ? ((int64_t)1 << 33) : (gb < -((int64_t)1 << 33) ? -((int64_t)1 << 33) : gb);
-    int64_t grav = -cf_round((int64_t)p->grav * gb, 34u);
+    int32_t b_x = cf_coef(-cf_round((int64_t)(int32_t)cf_round((int64_t)sp * cp, 30u) * tt, 30u));
+    int32_t b_z = cf_coef(cf_round((int64_t)(int32_t)cf_round((int64_t)cp * cp, 30u) * tt, 30u) + pp);
+    int32_t b_y = cf_coef(-cf_round((int64_t)cp * u1, 30u));
+    int32_t gb = fx_rshift_round_sat((int64_t)sp - spf - cf_round((int64_t)cpf * phio, 27u), 2u); /* Q28 */
+    int32_t grav = (int32_t)(-cf_round((int64_t)p->grav * gb, 32u));                          /* Q20 */
     for (unsigned i = 0; i < nh; i++) {
-        int64_t xd = p->xd[i], uzf = p->uzf[i];
-        int64_t uy = fx_q_convert(x1[i], q1[i], 24u), uz = fx_q_convert(x2[i], q2[i], 24u);
-        int64_t uyd = fx_q_convert(x1[nh + 1u + i], q1[nh + 1u + i], 24u);
-        int64_t uzd = fx_q_convert(x2[nh + 1u + i], q2[nh + 1u + i], 24u);
-        nn[0][i] = fx_sat32(cf_round(xd * a_x + uzf * a_f + uz * a_u + uy * tt + uzd * cth, 24u));
-        nn[1][i] = fx_sat32(cf_round(xd * b_x + (uzf + uz) * b_z + uy * b_y - uyd * cth, 24u) + grav);
+        int32_t xd = p->xd[i], uzf = p->uzf[i];
+        int32_t uy = cf_to_q24(x1[i], q1[i]), uz = cf_to_q24(x2[i], q2[i]);
+        int32_t uyd = cf_to_q24(x1[nh + 1u + i], q1[nh + 1u + i]);
+        int32_t uzd = cf_to_q24(x2[nh + 1u + i], q2[nh + 1u + i]);
+        nn[0][i] = fx_sat32(cf_round((int64_t)xd * a_x + (int64_t)uzf * a_f + (int64_t)uz * a_u + (int64_t)uy * tt +
+                                         (int64_t)uzd * cth, 24u));
+        nn[1][i] = fx_sat32(cf_round((int64_t)xd * b_x + (int64_t)uzf * b_z + (int64_t)uz * b_z + (int64_t)uy * b_y -
+                                         (int64_t)uyd * cth, 24u) + grav);
     }
 }
 

@@ -225,22 +225,29 @@ static void test_nhat_and_rest(void **state)
     p.gamn[UD][0] = q(h * 16.0, 28); /* U_dot (Q24) per N (Q20): h * 2^4 */
     p.ax[1].rest[U] = q(rest, 27);   /* U' (Q27) per unit of sin phi(0) - sin phi^f (Q27) */
     assert_int_equal(cfine_configure(&c, &p), CTL_OK);
-    const double th0 = 0.2, ph0 = 1.5;
-    int32_t th[2] = {q(th0, 27), q(ph0, 27)}, w0[2] = {0, 0}, w[2];
-    cfine_start(&c, 0u, th, w0);
-    double uz0 = rest * (sin(ph0) - sin(phif));
-    assert_true(fabs(dq(c.x[1][U], 27) - uz0) < 1e-8);
-    assert_true(fabs(dq(c.x[1][THP], 27) - (ph0 - phif)) < 1e-8);
-    assert_int_equal(c.x[0][U], 0);
-    (void)cfine_step(&c, 0u, NULL, false, w);
-    double u1 = dq(c.u[0], 20);
-    assert_true(fabs(u1 + 40.0 * (th0 - 0.5)) < 1e-5);
-    double sp = sin(ph0), cp = cos(ph0), spf = sin(phif), cpf = cos(phif);
-    double uz = uzf + uz0;
-    double n1 = ((spf - sp) * xd + cp * uz - cpf * uzf) * u1;
-    double n2 = -g * (sp - spf - cpf * (ph0 - phif));
-    assert_true(fabs(dq(c.x[0][UD], 24) - n1 * h) < 1e-6 * fabs(n1 * h) + 1e-7);
-    assert_true(fabs(dq(c.x[1][UD], 24) - n2 * h) < 1e-6 * fabs(n2 * h) + 1e-7);
+    const double th0 = 0.2;
+    int32_t th[2], w0[2] = {0, 0}, w[2];
+    /* phi(0) over all four quarter turns (the firmware's own sin/cos, cf_sincos) */
+    for (double ph0 = -3.1; ph0 < 3.2; ph0 += 0.37) {
+        th[0] = q(th0, 27);
+        th[1] = q(ph0, 27);
+        cfine_start(&c, 0u, th, w0);
+        double uz0 = rest * (sin(ph0) - sin(phif));
+        assert_true(fabs(dq(c.x[1][U], 27) - uz0) < 2e-8); /* 3 LSB of Q27 */
+        assert_true(fabs(dq(c.x[1][THP], 27) - (ph0 - phif)) < 1e-8);
+        assert_int_equal(c.x[0][U], 0);
+        (void)cfine_step(&c, 0u, NULL, false, w);
+        double u1 = dq(c.u[0], 20);
+        assert_true(fabs(u1 + 40.0 * (th0 - 0.5)) < 1e-5);
+        double sp = sin(ph0), cp = cos(ph0), spf = sin(phif), cpf = cos(phif);
+        double uz = uzf + uz0;
+        double n1 = ((spf - sp) * xd + cp * uz - cpf * uzf) * u1;
+        double n2 = -g * (sp - spf - cpf * (ph0 - phif));
+        assert_true(fabs(dq(c.x[0][UD], 24) - n1 * h) < 1e-6 * fabs(n1 * h) + 1.2e-7); /* 2 LSB of Q24 */
+        assert_true(fabs(dq(c.x[1][UD], 24) - n2 * h) < 1e-6 * fabs(n2 * h) + 1.2e-7);
+    }
+    const double ph0 = 1.5;
+    th[1] = q(ph0, 27);
     /* without N-hat the same step leaves U_dot at 0 and starts from the linear rest */
     p.nhat = 0;
     assert_int_equal(cfine_configure(&c, &p), CTL_OK);
