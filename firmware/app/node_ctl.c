@@ -96,12 +96,8 @@ static bool nctl_cf_words(const par_t *p, const int32_t *w, cfine_params_t *cf)
     cf->l_plus_d = w[k++];
     cf->uz_f_tip = w[k++];
     cf->grav = w[k++];
-    ok = nctl_cf_byte(w, &k, &cf->gamn_q) && ok;
     nctl_cf_take(w, &k, cf->xd, CF_MAX_ELEMS);
     nctl_cf_take(w, &k, cf->uzf, CF_MAX_ELEMS);
-    for (unsigned i = 0; i < CF_MAX_STATES; i++) {
-        nctl_cf_take(w, &k, cf->gamn[i], CF_MAX_ELEMS);
-    }
     for (unsigned a = 0; a < CF_AXES; a++) {
         cfine_axis_params_t *ax = &cf->ax[a];
         for (unsigned i = 0; i < CF_MAX_STATES; i++) {
@@ -125,6 +121,10 @@ static bool nctl_cf_words(const par_t *p, const int32_t *w, cfine_params_t *cf)
         ax->c_pd = w[k++];
         ax->d_pd = w[k++];
         ax->sw = w[k++];
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            nctl_cf_take(w, &k, ax->gamn[i], CF_MAX_ELEMS);
+        }
+        nctl_cf_take(w, &k, ax->gamcn, CF_MAX_STATES);
     }
     return ok && k == NCTL_CF_WORDS;
 }

@@ -24,16 +24,18 @@
 
 #define NCTL_JOINTS CTL_MAX_JOINTS
 /* The coarse/fine design block (cfine.h): NCTL_CF_WORDS raw words written with PARAM_REQ set
- * at ids NCTL_CF_BASE_ID.. (outside the parameter table: 595 words would not fit the saved
+ * at ids NCTL_CF_BASE_ID.. (outside the parameter table: 654 words would not fit the saved
  * record; RAM only, read by nctl_configure when cf.enable is set). Layout (flexarm.design.nbs,
  * CfDesign.words): [0] period_ticks | n_hat << 8 | nhat << 16 (period and n-hat the design is
  * for: must equal ctl.period_ticks, ctl.n_hat; nhat: the coarse observer with N-hat), theta_f,
- * phi_f (rad Q27), l_plus_d, uz_f_tip (m Q24), grav (m/s^2 Q24), gamn_q, xd[4], uzf[4] (m Q24),
- * gamn[10][4], then per axis x_q[10],
+ * phi_f (rad Q27), l_plus_d, uz_f_tip (m Q24), grav (m/s^2 Q24), xd[4], uzf[4] (m Q24), then
+ * per axis x_q[10],
  * phic_q, gamc_q, phif_q, gamfu_q, gamfd_q, k_q, rest_q, phic[10][10], gamc[10], phif[10][10],
- * gamfu[10], gamfd[10], k[10], rest[10], c_pd, d_pd, sw. */
+ * gamfu[10], gamfd[10], k[10], rest[10], c_pd, d_pd, sw, gamn[10][4], gamcn[10]. */
 #define NCTL_CF_BASE_ID PRM_BLOCK_CF_DESIGN_BASE
-#define NCTL_CF_WORDS (7u + 2u * CF_MAX_ELEMS + CF_MAX_STATES * CF_MAX_ELEMS + CF_AXES * (CF_MAX_STATES + 7u + 2u * CF_MAX_STATES * CF_MAX_STATES + 5u * CF_MAX_STATES + 3u))
+#define NCTL_CF_WORDS                                                                                            \
+    (6u + 2u * CF_MAX_ELEMS +                                                                                    \
+     CF_AXES * (CF_MAX_STATES + 7u + 2u * CF_MAX_STATES * CF_MAX_STATES + 5u * CF_MAX_STATES + 3u + CF_MAX_STATES * CF_MAX_ELEMS + CF_MAX_STATES))
 /* The layout above and the block declared in params.toml ([block.cf_design]) agree in size. */
 typedef char nctl_cf_words_match_block[(NCTL_CF_WORDS == PRM_BLOCK_CF_DESIGN_WORDS) ? 1 : -1];
 

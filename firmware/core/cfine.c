@@ -38,6 +38,14 @@ static bool cf_axis_ok(const cfine_axis_params_t *a, unsigned n)
         !cf_entries_ok(a->k, n) || !cf_entries_ok(a->rest, n)) {
         return false;
     }
+    for (unsigned i = 0; i < n; i++) {
+        if (!cf_entries_ok(a->gamn[i], CF_MAX_ELEMS)) {
+            return false;
+        }
+    }
+    if (!cf_entries_ok(a->gamcn, n)) {
+        return false;
+    }
     return a->c_pd >= 0 && a->c_pd < CF_ENTRY_MAX && a->d_pd >= 0 && a->d_pd < CF_ENTRY_MAX && a->sw >= 0;
 }
 
@@ -60,7 +68,10 @@ static inline int64_t cf_dot(const int32_t *m, const int32_t *x)
 /* a state in Q q (0..30) in Q24, rounded (inline: the N-hat loop converts 20 of them) */
 static inline int32_t cf_to_q24(int32_t v, unsigned q)
 {
-    return q > 24u ? (int32_t)cf_round(v, q - 24u) : fx_q_convert(v, q, 24u);
+    if (q > 24u) { /* round(v / 2^s) = floor((floor(v / 2^(s-1)) + 1) / 2), in 32 bits */
+        return ((v >> (q - 25u)) + 1) >> 1;
+    }
+    return q == 24u ? v : fx_q_convert(v, q, 24u);
 }
 
 /* sin and cos (Q30) of an angle (rad Q27, |a| < 16): quarter-turn reduction to |r| <= pi/4 and
@@ -72,18 +83,18 @@ static void cf_sincos(int32_t a, int32_t *s, int32_t *c)
     int32_t k = (a >= 0 ? a + half_pi / 2 : a - half_pi / 2) / half_pi;
     int32_t r = fx_sat32(((int64_t)a - (int64_t)k * half_pi) << 3); /* Q30, |r| <= pi/4 */
     int32_t r2 = (int32_t)cf_round((int64_t)r * r, 30u);
-    /* Horner in Q30: sin r = r (1 - r^2/6 (1 - r^2/20 (1 - r^2/42 (1 - r^2/72)))) */
-    int32_t ps = (1 << 30) - (int32_t)cf_round((int64_t)r2 * 14913081, 30u);  /* 2^30 / 72 */
-    ps = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * ps, 30u) * 25565282, 30u); /* / 42 */
-    ps = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * ps, 30u) * 53687091, 30u); /* / 20 */
-    ps = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * ps, 30u) * 178956971, 30u); /* / 6 */
-    int32_t sn = (int32_t)cf_round((int64_t)r * ps, 30u);
-    /* cos r = 1 - r^2/2 (1 - r^2/12 (1 - r^2/30 (1 - r^2/56 (1 - r^2/90)))) */
-    int32_t pc = (1 << 30) - (int32_t)cf_round((int64_t)r2 * 11930465, 30u);  /* 2^30 / 90 */
-    pc = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * pc, 30u) * 19173962, 30u); /* / 56 */
-    pc = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * pc, 30u) * 35791394, 30u); /* / 30 */
-    pc = (1 << 30) - (int32_t)cf_round((int64_t)cf_round((int64_t)r2 * pc, 30u) * 89478485, 30u); /* / 12 */
-    int32_t cs = (1 << 30) - (int32_t)cf_round((int64_t)r2 * pc, 31u);
+    /* Horner in Q30 on the coefficients 1/k! (Q30): sin r = r (1 + r^2 (-1/6 + r^2 (1/120 + ...))) */
+    int32_t t = 2959;                                                      /* 1/9! */
+    t = -213043 + (int32_t)cf_round((int64_t)r2 * t, 30u);                 /* -1/7! */
+    t = 8947849 + (int32_t)cf_round((int64_t)r2 * t, 30u);                 /* 1/5! */
+    t = -178956971 + (int32_t)cf_round((int64_t)r2 * t, 30u);              /* -1/3! */
+    int32_t sn = (int32_t)cf_round((int64_t)r * ((1 << 30) + (int32_t)cf_round((int64_t)r2 * t, 30u)), 30u);
+    t = -296;                                                              /* -1/10! */
+    t = 26631 + (int32_t)cf_round((int64_t)r2 * t, 30u);                   /* 1/8! */
+    t = -1491308 + (int32_t)cf_round((int64_t)r2 * t, 30u);                /* -1/6! */
+    t = 44739243 + (int32_t)cf_round((int64_t)r2 * t, 30u);                /* 1/4! */
+    t = -536870912 + (int32_t)cf_round((int64_t)r2 * t, 30u);              /* -1/2! */
+    int32_t cs = (1 << 30) + (int32_t)cf_round((int64_t)r2 * t, 30u);
     switch (((unsigned)k) & 3u) {
     case 0u: *s = sn; *c = cs; break;
     case 1u: *s = cs; *c = -sn; break;
@@ -109,8 +120,13 @@ static void cf_axis_pad(cfine_axis_params_t *a, unsigned n)
                 a->phif[i][j] = 0;
             }
         }
+        for (unsigned j = 0; j < CF_MAX_ELEMS; j++) {
+            if (i >= n || 2u * j + 2u > n) { /* node j < n-hat = n / 2 - 1 */
+                a->gamn[i][j] = 0;
+            }
+        }
         if (i >= n) {
-            a->gamc[i] = a->gamfu[i] = a->gamfd[i] = a->k[i] = a->rest[i] = 0;
+            a->gamc[i] = a->gamfu[i] = a->gamfd[i] = a->k[i] = a->rest[i] = a->gamcn[i] = 0;
             a->x_q[i] = 0;
         }
     }
@@ -159,25 +175,13 @@ static int cf_check(const cfine_params_t *p, cfine_params_t *pz)
             return CTL_ERR_PARAM;
         }
     }
-    if (p->nhat > 1u || p->gamn_q > 30u || !cf_entries_ok(p->xd, p->n_hat) || !cf_entries_ok(p->uzf, p->n_hat) ||
+    if (p->nhat > 1u || !cf_entries_ok(p->xd, p->n_hat) || !cf_entries_ok(p->uzf, p->n_hat) ||
         !cf_entries_ok(&p->grav, 1u)) {
         return CTL_ERR_PARAM;
     }
-    for (unsigned i = 0; i < n; i++) {
-        if (!cf_entries_ok(p->gamn[i], p->n_hat)) {
-            return CTL_ERR_PARAM;
-        }
-    }
     *pz = *p;
-    for (unsigned i = 0; i < CF_MAX_STATES; i++) { /* beyond n states / n-hat nodes: zero */
-        for (unsigned j = 0; j < CF_MAX_ELEMS; j++) {
-            if (i >= n || j >= p->n_hat) {
-                pz->gamn[i][j] = 0;
-            }
-        }
-        if (i < CF_MAX_ELEMS && i >= p->n_hat) {
-            pz->xd[i] = pz->uzf[i] = 0;
-        }
+    for (unsigned i = p->n_hat; i < CF_MAX_ELEMS; i++) { /* beyond the n-hat nodes: zero */
+        pz->xd[i] = pz->uzf[i] = 0;
     }
     for (unsigned a = 0; a < CF_AXES; a++) {
         cf_axis_pad(&pz->ax[a], n); /* entries beyond the n states: zero (cf_dot runs over all) */
@@ -316,8 +320,8 @@ static inline int32_t cf_coef(int64_t v)
 
 /* N-hat of eqs. 47 (theta axis) and 49 (phi axis) per observer node, m/s^2 Q20, at the
  * estimate the update uses and the held theta_dd = u1 (cfine.h). Each N(i) is a sum of
- * node vectors (X_i + d, U_z^f, U', U_dot) times scalars of the joint motion (Q20, clamped
- * at +-2^29); every product is 32 x 32 bits. */
+ * node vectors (X_i + d, U_z^f, U', U_dot) times scalars of the joint motion (Q20, < 2^31);
+ * every product is 32 x 32 bits, the node sums < 5 * 2^60. */
 static void cf_nhat(const cfine_t *c, int32_t nn[CF_AXES][CF_MAX_ELEMS])
 {
     const cfine_params_t *p = &c->p;
@@ -329,23 +333,25 @@ static void cf_nhat(const cfine_t *c, int32_t nn[CF_AXES][CF_MAX_ELEMS])
     cf_sincos(fx_add_sat(p->phi_f, phio), &sp, &cp);
     int32_t spf = c->sin_phi_f, cpf = c->cos_phi_f;
     int32_t thd = cf_to_q24(x1[r], q1[r]), phd = cf_to_q24(x2[r], q2[r]); /* rad/s Q24 */
-    int32_t u1 = c->u[0];
+    /* theta_dd clamped at +-256 rad/s^2 (far beyond the coarse law's) and the rate products at
+     * +-2^29 (Q20): then every coefficient below is < 2^31 by construction */
+    int32_t u1 = c->u[0] > (1 << 28) ? (1 << 28) : (c->u[0] < -(1 << 28) ? -(1 << 28) : c->u[0]);
     int32_t tt = cf_coef(cf_round((int64_t)thd * thd, 28u)); /* theta_dot^2, 1/s^2 Q20 */
     int32_t pp = cf_coef(cf_round((int64_t)phd * phd, 28u)); /* phi_dot^2 */
     int32_t pt = cf_coef(cf_round((int64_t)phd * thd, 28u)); /* phi_dot theta_dot */
-    int32_t cth = cf_coef(2 * cf_round((int64_t)cp * thd, 34u)); /* 2 cos(phi) theta_dot, 1/s Q20 */
+    int32_t cth = (int32_t)(2 * cf_round((int64_t)cp * thd, 34u)); /* 2 cos(phi) theta_dot, 1/s Q20, < 2^28 */
     int64_t sp_pt = 2 * cf_round((int64_t)sp * pt, 30u);
     /* eq. 47: N1 = [(sin phi^f - sin phi)(X+d) + cos phi U_z - cos phi^f U_z^f] theta_dd + theta_dot^2 U_y
      *              + 2 cos phi theta_dot U_z_dot - 2 [cos phi (X+d) + sin phi U_z] phi_dot theta_dot,
      * U_z = U_z^f + U_z' */
-    int32_t a_x = cf_coef(cf_round((int64_t)spf * u1 - (int64_t)sp * u1, 30u) - 2 * cf_round((int64_t)cp * pt, 30u));
-    int32_t a_f = cf_coef(cf_round((int64_t)cp * u1 - (int64_t)cpf * u1, 30u) - sp_pt);
-    int32_t a_u = cf_coef(cf_round((int64_t)cp * u1, 30u) - sp_pt);
+    int32_t a_x = (int32_t)(cf_round((int64_t)spf * u1 - (int64_t)sp * u1, 30u) - 2 * cf_round((int64_t)cp * pt, 30u));
+    int32_t a_f = (int32_t)(cf_round((int64_t)cp * u1 - (int64_t)cpf * u1, 30u) - sp_pt);
+    int32_t a_u = (int32_t)(cf_round((int64_t)cp * u1, 30u) - sp_pt);
     /* eq. 49: N2 = -cos phi U_y theta_dd + [cos^2 phi U_z - sin phi cos phi (X+d)] theta_dot^2
      *              + U_z phi_dot^2 - 2 cos phi theta_dot U_y_dot - g [sin phi - sin phi^f - cos phi^f phi'] */
-    int32_t b_x = cf_coef(-cf_round((int64_t)(int32_t)cf_round((int64_t)sp * cp, 30u) * tt, 30u));
-    int32_t b_z = cf_coef(cf_round((int64_t)(int32_t)cf_round((int64_t)cp * cp, 30u) * tt, 30u) + pp);
-    int32_t b_y = cf_coef(-cf_round((int64_t)cp * u1, 30u));
+    int32_t b_x = (int32_t)(-cf_round((int64_t)(int32_t)cf_round((int64_t)sp * cp, 30u) * tt, 30u));
+    int32_t b_z = (int32_t)(cf_round((int64_t)(int32_t)cf_round((int64_t)cp * cp, 30u) * tt, 30u) + pp);
+    int32_t b_y = (int32_t)(-cf_round((int64_t)cp * u1, 30u));
     int32_t gb = fx_rshift_round_sat((int64_t)sp - spf - cf_round((int64_t)cpf * phio, 27u), 2u); /* Q28 */
     int32_t grav = (int32_t)(-cf_round((int64_t)p->grav * gb, 32u));                          /* Q20 */
     for (unsigned i = 0; i < nh; i++) {
@@ -396,16 +402,18 @@ static void cf_axis_propagate(cfine_t *c, unsigned a, int32_t delta, const int32
                         cf_round((int64_t)ap->gamfd[i] * delta, ap->gamfd_q);
             x[i] = fx_sat32(v);
         }
-    } else {
-        cf_matvec(ap->phic, ap->phic_q, xu, y);                /* eq. 67 over Delta t */
+    } else if (nn != NULL) {
+        /* eq. 67 with N-hat over Delta t: Phi_c x + Gam_c u + Gam_n N-hat in one sum (phic_q) */
         for (unsigned i = 0; i < CF_MAX_STATES; i++) {
-            int64_t v = y[i] + cf_round((int64_t)ap->gamc[i] * u, ap->gamc_q);
-            if (nn != NULL) {                                  /* + Gam_n N-hat (eqs. 46-49) */
-                const int32_t *g = c->p.gamn[i];
-                v += cf_round((int64_t)g[0] * nn[0] + (int64_t)g[1] * nn[1] + (int64_t)g[2] * nn[2] +
-                                  (int64_t)g[3] * nn[3], c->p.gamn_q);
-            }
-            x[i] = fx_sat32(v);
+            const int32_t *g = ap->gamn[i];
+            int64_t acc = cf_dot(ap->phic[i], xu) + (int64_t)ap->gamcn[i] * u + (int64_t)g[0] * nn[0] +
+                          (int64_t)g[1] * nn[1] + (int64_t)g[2] * nn[2] + (int64_t)g[3] * nn[3];
+            x[i] = fx_sat32(cf_round(acc, ap->phic_q));
+        }
+    } else {
+        cf_matvec(ap->phic, ap->phic_q, xu, y);                /* eq. 67 without N-hat over Delta t */
+        for (unsigned i = 0; i < CF_MAX_STATES; i++) {
+            x[i] = fx_sat32(y[i] + cf_round((int64_t)ap->gamc[i] * u, ap->gamc_q));
         }
     }
 }
@@ -421,7 +429,9 @@ int cfine_step(cfine_t *c, uint32_t tick, const int32_t tracker[3], bool tracker
         }
         c->have_tracker = true;
     }
-    if (tick % c->p.period_ticks == 0u) { /* the update ticks: multiples of Delta t (the tracker's schedule) */
+    /* the update ticks: multiples of Delta t (the tracker's schedule), from the first after the
+     * start tick (the start's tick carries the start: it stays within the tick budget) */
+    if (tick % c->p.period_ticks == 0u && tick != c->start_tick) {
         if (c->have_tracker) {
             cf_delta(c);
         }

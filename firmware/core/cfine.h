@@ -17,7 +17,8 @@
  *
  * Transmission time (eqs. 84-87): u and delta are computed once every period_ticks ticks
  * (Delta t), on the ticks that are multiples of period_ticks (the schedule the tracker
- * measures on; from a start between two, u = 0 until the first), and held in between; the observer is the exact solution of its equation over
+ * measures on) after the start tick (u = 0 until the first: the start tick carries the
+ * start, within the tick's budget), and held in between; the observer is the exact solution of its equation over
  * Delta t with u and delta constant, i.e. the host's zero-order-hold discretisation at
  * Delta t of the continuous observer:
  *     coarse  x(k + N) = Phi_c x(k) + Gam_c u(k) [+ Gam_n N-hat(k)]
@@ -29,9 +30,10 @@
  * N-hat (nhat set): eqs. 47 and 49 at the observer's nodes from the estimate the update uses
  * (phi = phi^f + phi_hat', the joint rates, U_y, U_z = U_z^f + U_z', their rates) and the
  * coarse law's u1 (theta_dd), held over Delta t like u (Gam_n = int_0^Dt exp(A s) ds on the
- * deflection-rate rows, the same for both axes: N-hat reaches neither theta' nor theta_dot),
- * in m/s^2 Q20; its joint-rate and acceleration coefficients saturate at +-2^29 (Q20), far
- * beyond the coarse law's range. Fine control (eqs. 65-66) has no N-hat, as the paper's.
+ * deflection-rate rows: N-hat reaches neither theta' nor theta_dot), in m/s^2 Q20; its
+ * joint-rate and acceleration coefficients saturate at +-2^29 (Q20), far beyond the coarse
+ * law's range. Gam_n and Gam_c (gamcn) are held in Phi_c's format and summed with its row
+ * before the one rounding (10 + 5 products < 2^28 * 2^31 each: the int64 sum cannot overflow). Fine control (eqs. 65-66) has no N-hat, as the paper's.
  * Initial estimate (cfine_start): the observer at rest at the measured angles; with nhat the
  * rest of eq. 67 with N-hat, i.e. eq. 25 at phi(0): U'(0) = rest * (sin phi(0) - sin phi^f)
  * (the gravity term of eq. 49 in full), without it the linear rest U'(0) = rest * phi'(0).
@@ -95,6 +97,10 @@ typedef struct {
     int32_t c_pd;                           /* c_i of eqs. 68-69, 1/s^2 Q16, >= 0 */
     int32_t d_pd;                           /* d_i, 1/s Q16, >= 0 */
     int32_t sw;                             /* theta^e / phi^e of eq. 70, rad Q27, >= 0 */
+    int32_t gamn[CF_MAX_STATES][CF_MAX_ELEMS]; /* Gam_n in phic_q: raw state per N-hat(i) raw
+                                               (m/s^2 Q20) over Delta t (used when nhat; summed
+                                               with Phi_c's row before its rounding) */
+    int32_t gamcn[CF_MAX_STATES];           /* Gam_c in phic_q (used instead of gamc when nhat) */
 } cfine_axis_params_t;
 
 typedef struct {
@@ -104,12 +110,9 @@ typedef struct {
     int32_t l_plus_d;                       /* l + d, m Q24 */
     int32_t uz_f_tip;                       /* U_z^f(n), m Q24 */
     uint8_t nhat;                           /* 1: coarse observer eq. 67 with N-hat, 0: without */
-    uint8_t gamn_q;                         /* format of gamn */
     int32_t grav;                           /* g, m/s^2 Q24 (eq. 49) */
     int32_t xd[CF_MAX_ELEMS];               /* X_i + d of the observer's nodes, m Q24 */
     int32_t uzf[CF_MAX_ELEMS];              /* U_z^f(i) of the observer's nodes, m Q24 */
-    int32_t gamn[CF_MAX_STATES][CF_MAX_ELEMS]; /* raw state per N-hat(i) raw (m/s^2 Q20) over
-                                               Delta t, both axes (used when nhat) */
     cfine_axis_params_t ax[CF_AXES];
 } cfine_params_t;
 

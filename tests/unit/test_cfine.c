@@ -82,7 +82,7 @@ static void test_coarse_tracks_double(void **state)
         double maxerr = 0.0, used[2] = {0.0, 0.0};
         for (uint32_t k = 7; k < 7 + 3000; k++) {
             assert_int_equal(cfine_step(&c, k, NULL, false, w), CF_PHASE_COARSE); /* no tracker: no switch */
-            if (k % period == 0u) {
+            if (k % period == 0u && k != 7u) { /* the updates after the start tick */
                 for (int a = 0; a < 2; a++) {
                     used[a] = x[a];
                     u[a] = -40.0 * x[a] - 40.0 * xd[a];
@@ -121,7 +121,9 @@ static void test_rate_is_the_sum_of_u(void **state)
     }
     /* the estimate's joint rate started at the command in effect (the first update uses it) */
     cfine_start(&c, 100u, th0, w0);
-    (void)cfine_step(&c, 100u, NULL, false, w);
+    for (uint32_t k = 100; k <= 105u; k++) {  /* the first update: tick 105 (not the start tick) */
+        (void)cfine_step(&c, k, NULL, false, w);
+    }
     assert_true(fabs(dq(cfine_est_rate(&c, 0), 24) - 0.25) < 1e-6);
     assert_true(fabs(dq(cfine_est_rate(&c, 1), 24) + 0.5) < 1e-6);
 }
@@ -153,6 +155,7 @@ static void test_delta_and_switch(void **state)
     int32_t far[2] = {q(0.5 + 0.2, 27), q(1.0, 27)};
     cfine_start(&c, 10u, far, w0);
     assert_int_equal(cfine_step(&c, 10u, trk, true, w), CF_PHASE_COARSE);
+    assert_int_equal(cfine_step(&c, 11u, trk, true, w), CF_PHASE_COARSE);
 }
 
 static void test_refusals(void **state)
@@ -184,13 +187,10 @@ static void test_refusals(void **state)
     p.nhat = 2;
     assert_int_equal(cfine_configure(&c, &p), CTL_ERR_PARAM);
     p = good;
-    p.gamn[UD][0] = 1 << CF_ENTRY_BITS;
+    p.ax[0].gamn[UD][0] = 1 << CF_ENTRY_BITS;
     assert_int_equal(cfine_configure(&c, &p), CTL_ERR_PARAM);
     p = good;
     p.xd[0] = -(1 << CF_ENTRY_BITS);
-    assert_int_equal(cfine_configure(&c, &p), CTL_ERR_PARAM);
-    p = good;
-    p.gamn_q = 31;
     assert_int_equal(cfine_configure(&c, &p), CTL_ERR_PARAM);
     /* fine error dynamics that do not decay: identity, and a slow growth */
     p = good;
@@ -221,8 +221,11 @@ static void test_nhat_and_rest(void **state)
     p.grav = q(g, 24);
     p.xd[0] = q(xd, 24);
     p.uzf[0] = q(uzf, 24);
-    p.gamn_q = 28;
-    p.gamn[UD][0] = q(h * 16.0, 28); /* U_dot (Q24) per N (Q20): h * 2^4 */
+    for (unsigned a = 0; a < CF_AXES; a++) {
+        p.ax[a].gamn[UD][0] = q(h * 16.0, 24); /* in phic_q (24): U_dot (Q24) per N (Q20): h * 2^4 */
+        p.ax[a].gamcn[THP] = q(h * h / 2.0 * 128.0, 24); /* Gam_c in phic_q */
+        p.ax[a].gamcn[THD] = q(h * 16.0, 24);
+    }
     p.ax[1].rest[U] = q(rest, 27);   /* U' (Q27) per unit of sin phi(0) - sin phi^f (Q27) */
     assert_int_equal(cfine_configure(&c, &p), CTL_OK);
     const double th0 = 0.2;
@@ -231,12 +234,13 @@ static void test_nhat_and_rest(void **state)
     for (double ph0 = -3.1; ph0 < 3.2; ph0 += 0.37) {
         th[0] = q(th0, 27);
         th[1] = q(ph0, 27);
-        cfine_start(&c, 0u, th, w0);
+        cfine_start(&c, 1u, th, w0); /* the first update: tick 2 */
         double uz0 = rest * (sin(ph0) - sin(phif));
         assert_true(fabs(dq(c.x[1][U], 27) - uz0) < 2e-8); /* 3 LSB of Q27 */
         assert_true(fabs(dq(c.x[1][THP], 27) - (ph0 - phif)) < 1e-8);
         assert_int_equal(c.x[0][U], 0);
-        (void)cfine_step(&c, 0u, NULL, false, w);
+        (void)cfine_step(&c, 1u, NULL, false, w);
+        (void)cfine_step(&c, 2u, NULL, false, w);
         double u1 = dq(c.u[0], 20);
         assert_true(fabs(u1 + 40.0 * (th0 - 0.5)) < 1e-5);
         double sp = sin(ph0), cp = cos(ph0), spf = sin(phif), cpf = cos(phif);
@@ -251,9 +255,10 @@ static void test_nhat_and_rest(void **state)
     /* without N-hat the same step leaves U_dot at 0 and starts from the linear rest */
     p.nhat = 0;
     assert_int_equal(cfine_configure(&c, &p), CTL_OK);
-    cfine_start(&c, 0u, th, w0);
+    cfine_start(&c, 1u, th, w0);
     assert_true(fabs(dq(c.x[1][U], 27) - rest * (ph0 - phif)) < 1e-8);
-    (void)cfine_step(&c, 0u, NULL, false, w);
+    (void)cfine_step(&c, 1u, NULL, false, w);
+    (void)cfine_step(&c, 2u, NULL, false, w);
     assert_int_equal(c.x[0][UD], 0);
     assert_int_equal(c.x[1][UD], 0);
 }

@@ -368,10 +368,8 @@ def cfine_words(design_raw):
     """cfine_params_t of flexarm.design.nbs.CfDesign.raw() as the words of scen_cfine.h."""
     from flexarm.design.nbs import axis_words
     w = [design_raw[k] for k in ("n_hat", "period_ticks", "theta_f", "phi_f", "l_plus_d", "uz_f_tip", "nhat",
-                                 "grav", "gamn_q")]
+                                 "grav")]
     w += list(design_raw["xd"]) + list(design_raw["uzf"])
-    for row in design_raw["gamn"]:
-        w += list(row)
     for ax in design_raw["ax"]:
         w += axis_words(ax)
     return w

@@ -286,15 +286,15 @@ class CfAxisParams(ctypes.Structure):
     _fields_ = [("x_q", c_u8 * CF_MAX_STATES), ("phic_q", c_u8), ("gamc_q", c_u8), ("phif_q", c_u8),
                 ("gamfu_q", c_u8), ("gamfd_q", c_u8), ("k_q", c_u8), ("rest_q", c_u8),
                 ("phic", _CF_MAT), ("gamc", _CF_VEC), ("phif", _CF_MAT), ("gamfu", _CF_VEC), ("gamfd", _CF_VEC),
-                ("k", _CF_VEC), ("rest", _CF_VEC), ("c_pd", c_i32), ("d_pd", c_i32), ("sw", c_i32)]
+                ("k", _CF_VEC), ("rest", _CF_VEC), ("c_pd", c_i32), ("d_pd", c_i32), ("sw", c_i32),
+                ("gamn", (c_i32 * CF_MAX_ELEMS) * CF_MAX_STATES), ("gamcn", _CF_VEC)]
 
 
 class CfParams(ctypes.Structure):
     """cfine_params_t (cfine.h)."""
     _fields_ = [("n_hat", c_u8), ("period_ticks", c_u8), ("theta_f", c_i32), ("phi_f", c_i32),
-                ("l_plus_d", c_i32), ("uz_f_tip", c_i32), ("nhat", c_u8), ("gamn_q", c_u8), ("grav", c_i32),
-                ("xd", c_i32 * CF_MAX_ELEMS), ("uzf", c_i32 * CF_MAX_ELEMS),
-                ("gamn", (c_i32 * CF_MAX_ELEMS) * CF_MAX_STATES), ("ax", CfAxisParams * CF_AXES)]
+                ("l_plus_d", c_i32), ("uz_f_tip", c_i32), ("nhat", c_u8), ("grav", c_i32),
+                ("xd", c_i32 * CF_MAX_ELEMS), ("uzf", c_i32 * CF_MAX_ELEMS), ("ax", CfAxisParams * CF_AXES)]
 
 
 def cf_params(design_raw, st=None):

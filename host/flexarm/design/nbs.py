@@ -55,9 +55,9 @@ WORDS_BASE_ID = BLOCKS["cf_design"]["base"]
 WORDS = BLOCKS["cf_design"]["words"]
 ENTRY_BITS = 28
 # the design block's layout (CfDesign.words): the head (the first word, theta_f, phi_f, l_plus_d,
-# uz_f_tip, then head_words: grav, gamn_q, xd, uzf, gamn) and per axis axis_words
-HEAD_WORDS = 5 + 2 + 2 * MAX_ELEMS + MAX_STATES * MAX_ELEMS
-AXIS_WORDS = MAX_STATES + 7 + 2 * MAX_STATES * MAX_STATES + 5 * MAX_STATES + 3
+# uz_f_tip, then head_words: grav, xd, uzf) and per axis axis_words (its Gam_n last)
+HEAD_WORDS = 5 + 1 + 2 * MAX_ELEMS
+AXIS_WORDS = MAX_STATES + 7 + 2 * MAX_STATES * MAX_STATES + 5 * MAX_STATES + 3 + MAX_STATES * MAX_ELEMS + MAX_STATES
 U_Q, DELTA_Q, ANGLE_Q, RATE_Q, GAIN_Q = 20, 24, 27, 24, 16
 READINGS = ("literal", "per_mode")
 COARSE = ("nhat", "linear")
@@ -159,18 +159,15 @@ def _r(v, q):
 
 def head_words(r):
     """The shared N-hat part of a raw design (CfDesign.raw()) as raw words in cfine_params_t's
-    order after uz_f_tip: grav, gamn_q, xd[4], uzf[4], gamn[10][4] (the nhat flag travels in the
-    first word of the design block, bits 16..23)."""
-    w = [r["grav"], r["gamn_q"]] + list(r["xd"]) + list(r["uzf"])
-    for row in r["gamn"]:
-        w += list(row)
-    return w
+    order after uz_f_tip: grav, xd[4], uzf[4] (the nhat flag travels in the first word of the
+    design block, bits 16..23)."""
+    return [r["grav"]] + list(r["xd"]) + list(r["uzf"])
 
 
 def axis_words(ax):
     """One axis of a raw design (CfDesign.raw()["ax"][i]) as raw words in cfine_axis_params_t's
     order (firmware/core/cfine.h, the per-axis part of the design): x_q, the formats, phic, gamc, phif, gamfu, gamfd, k, rest,
-    c_pd, d_pd, sw."""
+    c_pd, d_pd, sw, gamn, gamcn."""
     w = list(ax["x_q"]) + [ax[k] for k in ("phic_q", "gamc_q", "phif_q", "gamfu_q", "gamfd_q", "k_q", "rest_q")]
     for row in ax["phic"]:
         w += list(row)
@@ -179,7 +176,10 @@ def axis_words(ax):
         w += list(row)
     for k in ("gamfu", "gamfd", "k", "rest"):
         w += list(ax[k])
-    return w + [ax["c_pd"], ax["d_pd"], ax["sw"]]
+    w += [ax["c_pd"], ax["d_pd"], ax["sw"]]
+    for row in ax["gamn"]:
+        w += list(row)
+    return w + list(ax["gamcn"])
 
 
 @dataclass
@@ -202,6 +202,7 @@ class AxisDesign:
     x_q: tuple
     poles_c: np.ndarray      # eq. 73
     poles_l: np.ndarray      # eq. 74
+    Gam_n: np.ndarray = None  # quantized(): the axis' Gam_n as the firmware holds it (n x n-hat)
 
     def _mats(self):
         S = np.diag([2.0 ** q for q in self.x_q])
@@ -211,7 +212,9 @@ class AxisDesign:
                 "gamfd": S @ self.Gam_fd / 2.0 ** DELTA_Q, "k": self.C @ Si * 2.0 ** U_Q,
                 "rest": S @ self.rest / 2.0 ** ANGLE_Q}
 
-    def raw(self):
+    def raw(self, gam_n=None):
+        """Raw parameters; gam_n (n x n-hat, state per m/s^2, the design's Gam_n) is held in
+        Phi_c's format (cfine.h), per axis."""
         n = len(self.x_q)
         out = {"x_q": list(self.x_q) + [0] * (MAX_STATES - n)}
         for name, m in self._mats().items():
@@ -226,20 +229,37 @@ class AxisDesign:
                 full[:n] = r
             out[name] = full.tolist()
         out.update(c_pd=_r(self.c_pd, GAIN_Q), d_pd=_r(self.d_pd, GAIN_Q), sw=_r(self.sw, ANGLE_Q))
+        gamn = np.zeros((MAX_STATES, MAX_ELEMS), np.int64)
+        gamcn = np.zeros(MAX_STATES, np.int64)
+        if gam_n is not None:   # with N-hat: Gam_n and Gam_c in Phi_c's format (one sum, cfine.h)
+            S = np.diag([2.0 ** q for q in self.x_q])
+            gs = S @ np.asarray(gam_n, float) / 2.0 ** U_Q
+            gc = S @ self.Gam_c / 2.0 ** U_Q
+            if max(np.max(np.abs(gs)), np.max(np.abs(gc))) * 2.0 ** out["phic_q"] >= 2.0 ** ENTRY_BITS:
+                raise ValueError("Gam_n, Gam_c do not fit Phi_c's format (entries below 2^28)")
+            gamn[:n, :gs.shape[1]] = _raw(gs, out["phic_q"])
+            gamcn[:n] = _raw(gc, out["phic_q"])
+        out["gamn"] = gamn.tolist()
+        out["gamcn"] = gamcn.tolist()
         return out
 
-    def quantized(self):
+    def quantized(self, gam_n=None):
         """The axis as the firmware holds it, back in SI (for the double twin)."""
-        r = self.raw()
+        r = self.raw(gam_n)
         n = len(self.x_q)
         S = np.diag([2.0 ** q for q in self.x_q])
         Si = np.linalg.inv(S)
         g = lambda k: np.array(r[k], float) / 2.0 ** r[k + "_q"]  # noqa: E731
-        return replace(self, Phi_c=Si @ g("phic")[:n, :n] @ S, Gam_c=Si @ g("gamc")[:n] * 2.0 ** U_Q,
+        q = replace(self, Phi_c=Si @ g("phic")[:n, :n] @ S, Gam_c=Si @ g("gamc")[:n] * 2.0 ** U_Q,
                        Phi_f=Si @ g("phif")[:n, :n] @ S, Gam_fu=Si @ g("gamfu")[:n] * 2.0 ** U_Q,
                        Gam_fd=Si @ g("gamfd")[:n] * 2.0 ** DELTA_Q, C=g("k")[:n] @ S / 2.0 ** U_Q,
                        rest=Si @ g("rest")[:n] * 2.0 ** ANGLE_Q, c_pd=r["c_pd"] / 2.0 ** GAIN_Q,
-                       d_pd=r["d_pd"] / 2.0 ** GAIN_Q, sw=r["sw"] / 2.0 ** ANGLE_Q)
+                       d_pd=r["d_pd"] / 2.0 ** GAIN_Q, sw=r["sw"] / 2.0 ** ANGLE_Q,
+                       Gam_n=None if gam_n is None else
+                       Si @ (np.array(r["gamn"], float)[:n, :np.shape(gam_n)[1]] / 2.0 ** r["phic_q"]) * 2.0 ** U_Q)
+        if gam_n is not None:   # the firmware's Gam_c with N-hat is gamcn
+            q = replace(q, Gam_c=Si @ (np.array(r["gamcn"], float)[:n] / 2.0 ** r["phic_q"]) * 2.0 ** U_Q)
+        return q
 
 
 @dataclass
@@ -260,22 +280,14 @@ class CfDesign:
     uzf: np.ndarray = None   # U_z^f(i), m
     Gam_n: np.ndarray = None  # n x n-hat: state per N-hat(i) (m/s^2) over Delta t
 
-    def _gamn_scaled(self):
-        S = np.diag([2.0 ** q for q in self.axes[0].x_q])
-        return S @ self.Gam_n / 2.0 ** U_Q
-
     def raw(self):
-        nh, n = self.n_hat, 2 * self.n_hat + 2
-        gs = self._gamn_scaled()
-        gq = _qfmt(gs)
-        gamn = np.zeros((MAX_STATES, MAX_ELEMS), np.int64)
-        gamn[:n, :nh] = _raw(gs, gq)
+        nh = self.n_hat
         pad = lambda v: [_r(x, DELTA_Q) for x in v] + [0] * (MAX_ELEMS - nh)  # noqa: E731
         return {"n_hat": self.n_hat, "period_ticks": self.period_ticks, "theta_f": _r(self.theta_f, ANGLE_Q),
                 "phi_f": _r(self.phi_f, ANGLE_Q), "l_plus_d": _r(self.l_plus_d, DELTA_Q),
-                "uz_f_tip": _r(self.uz_f_tip, DELTA_Q), "nhat": int(bool(self.nhat)), "gamn_q": gq,
-                "grav": _r(self.grav, DELTA_Q), "xd": pad(self.xd), "uzf": pad(self.uzf), "gamn": gamn.tolist(),
-                "ax": [a.raw() for a in self.axes]}
+                "uz_f_tip": _r(self.uz_f_tip, DELTA_Q), "nhat": int(bool(self.nhat)),
+                "grav": _r(self.grav, DELTA_Q), "xd": pad(self.xd), "uzf": pad(self.uzf),
+                "ax": [a.raw(self.Gam_n) for a in self.axes]}
 
     def words(self):
         """The design block of the node (layout: firmware/app/node_ctl.h NCTL_CF_*): WORDS raw
@@ -291,14 +303,12 @@ class CfDesign:
 
     def quantized(self):
         r = self.raw()
-        nh, n = self.n_hat, 2 * self.n_hat + 2
-        S = np.diag([2.0 ** q for q in self.axes[0].x_q])
-        gamn = np.linalg.inv(S) @ (np.array(r["gamn"], float)[:n, :nh] / 2.0 ** r["gamn_q"]) * 2.0 ** U_Q
+        nh = self.n_hat
+        axes = tuple(a.quantized(self.Gam_n) for a in self.axes)
         return replace(self, theta_f=r["theta_f"] / 2.0 ** ANGLE_Q, phi_f=r["phi_f"] / 2.0 ** ANGLE_Q,
                        l_plus_d=r["l_plus_d"] / 2.0 ** DELTA_Q, uz_f_tip=r["uz_f_tip"] / 2.0 ** DELTA_Q,
                        grav=r["grav"] / 2.0 ** DELTA_Q, xd=np.array(r["xd"][:nh], float) / 2.0 ** DELTA_Q,
-                       uzf=np.array(r["uzf"][:nh], float) / 2.0 ** DELTA_Q, Gam_n=gamn,
-                       axes=tuple(a.quantized() for a in self.axes))
+                       uzf=np.array(r["uzf"][:nh], float) / 2.0 ** DELTA_Q, axes=axes)
 
 
 def design(lm, c=(40.0, 40.0), d=(40.0, 40.0), lambda0=25.0, gamma0=26.25, xi=4.0, zeta=4.0,

@@ -79,7 +79,7 @@ class CoarseFine:
         if tracker is not None:
             self.tracker = np.asarray(tracker, float)
             self.have_tracker = True
-        if tick % self.d.period_ticks == 0:          # multiples of Delta t (the tracker's schedule)
+        if tick % self.d.period_ticks == 0 and tick != self.start_tick:   # multiples of Delta t after the start tick
             if self.have_tracker:
                 v = self.qft @ self.tracker
                 self.delta = np.array([v[0] - self.d.l_plus_d, v[1], v[2] - self.d.uz_f_tip])
@@ -106,8 +106,9 @@ class CoarseFine:
                     self.x[a] = ax.Phi_f @ x + ax.Gam_fu * ua[a] + ax.Gam_fd * dl
                 else:
                     self.x[a] = ax.Phi_c @ x + ax.Gam_c * ua[a]
-                    if nn is not None:
-                        self.x[a] = self.x[a] + self.d.Gam_n @ nn[a]
+                    if nn is not None:   # the axis' Gam_n as the firmware holds it (quantized()), else the design's
+                        g = ax.Gam_n if ax.Gam_n is not None else self.d.Gam_n
+                        self.x[a] = self.x[a] + g @ nn[a]
         for a in (0, 1):
             self.w[a] += self.u[a] * self.d.dt
         return list(self.w)

@@ -535,7 +535,7 @@ int prm_find(uint16_t id);
  * get/set at ids PRM_BLOCK_<NAME>_BASE .. + PRM_BLOCK_<NAME>_WORDS - 1. */
 /* the coarse/fine design (flexarm.design.nbs CfDesign.words; layout in firmware/app/node_ctl.h), written before cf.enable; set only while no joint moves */
 #define PRM_BLOCK_CF_DESIGN_BASE 0x0900u
-#define PRM_BLOCK_CF_DESIGN_WORDS 595u
+#define PRM_BLOCK_CF_DESIGN_WORDS 654u
 
 /* Choices of the enum parameters (raw value = index): PRM_CHOICE_<NAME>_<CHOICE>, NAME without .jN; PRM_CHOICES_<NAME> how many. */
 #define PRM_CHOICES_SUP_SAFE 2u

@@ -40,6 +40,11 @@ static void scen_cf_axis(cfine_axis_params_t *a, const int32_t *c)
     a->c_pd = c[0];
     a->d_pd = c[1];
     a->sw = c[2];
+    c += 3;
+    for (uint32_t i = 0; i < CF_MAX_STATES; i++) {
+        c = scen_cf_take(a->gamn[i], c, CF_MAX_ELEMS);
+    }
+    (void)scen_cf_take(a->gamcn, c, CF_MAX_STATES);
 }
 
 static int scen_cf_init(const int32_t *cfg, uint32_t n_cfg)
@@ -65,12 +70,7 @@ static int scen_cf_init(const int32_t *cfg, uint32_t n_cfg)
     p.cf.uz_f_tip = cfg[6];
     p.cf.nhat = (uint8_t)cfg[7];
     p.cf.grav = cfg[8];
-    p.cf.gamn_q = (uint8_t)cfg[9];
-    const int32_t *c = scen_cf_take(p.cf.xd, &cfg[10], CF_MAX_ELEMS);
-    c = scen_cf_take(p.cf.uzf, c, CF_MAX_ELEMS);
-    for (uint32_t i = 0; i < CF_MAX_STATES; i++) {
-        c = scen_cf_take(p.cf.gamn[i], c, CF_MAX_ELEMS);
-    }
+    (void)scen_cf_take(p.cf.uzf, scen_cf_take(p.cf.xd, &cfg[9], CF_MAX_ELEMS), CF_MAX_ELEMS);
     for (uint32_t a = 0; a < CF_AXES; a++) {
         scen_cf_axis(&p.cf.ax[a], &cfg[SCEN_CFINE_HEAD + SCEN_CFINE_AXIS_WORDS * a]);
     }
