@@ -30,10 +30,11 @@
  * N-hat (nhat set): eqs. 47 and 49 at the observer's nodes from the estimate the update uses
  * (phi = phi^f + phi_hat', the joint rates, U_y, U_z = U_z^f + U_z', their rates) and the
  * coarse law's u1 (theta_dd), held over Delta t like u (Gam_n = int_0^Dt exp(A s) ds on the
- * deflection-rate rows: N-hat reaches neither theta' nor theta_dot), in m/s^2 Q20; its
- * joint-rate and acceleration coefficients saturate at +-2^29 (Q20), far beyond the coarse
- * law's range. Gam_n and Gam_c (gamcn) are held in Phi_c's format and summed with its row
- * before the one rounding (10 + 5 products < 2^28 * 2^31 each: the int64 sum cannot overflow). Fine control (eqs. 65-66) has no N-hat, as the paper's.
+ * deflection-rate rows: N-hat reaches neither theta' nor theta_dot), in m/s^2 Q20; theta_dd
+ * is clamped there at +-256 rad/s^2 and the joint-rate products at +-2^29 (Q20), far beyond
+ * the coarse law's range. Gam_n and Gam_c (gamcn) are held in Phi_c's format and summed with
+ * its row before the one rounding (10 + 5 products < 2^28 * 2^31 each: the int64 sum cannot
+ * overflow). Fine control (eqs. 65-66) has no N-hat, as the paper's.
  * Initial estimate (cfine_start): the observer at rest at the measured angles; with nhat the
  * rest of eq. 67 with N-hat, i.e. eq. 25 at phi(0): U'(0) = rest * (sin phi(0) - sin phi^f)
  * (the gravity term of eq. 49 in full), without it the linear rest U'(0) = rest * phi'(0).
@@ -155,7 +156,7 @@ void cfine_start(cfine_t *c, uint32_t tick, const int32_t theta[CF_AXES], const 
 void cfine_stop(cfine_t *c);
 
 /* One tick: `tracker` (m Q24, x*, y*, z*) when tracker_valid is true. On update ticks
- * (tick % period_ticks == 0) computes delta, checks eq. 70, the law and the
+ * (tick % period_ticks == 0, after the start tick) computes delta, checks eq. 70, the law and the
  * observer's step to the next update; every tick integrates u into the rate commands
  * w_out[axis] (rad/s Q24). Returns the phase (CF_PHASE_OFF: w_out untouched). */
 int cfine_step(cfine_t *c, uint32_t tick, const int32_t tracker[3], bool tracker_valid, int32_t w_out[CF_AXES]);
