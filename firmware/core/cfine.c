@@ -132,6 +132,11 @@ static void cf_axis_pad(cfine_axis_params_t *a, unsigned n)
     }
 }
 
+/* the padded Phi_f a check iterates: module static (the checks are not reentrant, as the
+ * shaper's design workspace); the parameters themselves are checked in place (no copy: the
+ * STM32's RAM) */
+static int32_t cf_phif_scratch[CF_MAX_STATES][CF_MAX_STATES];
+
 /* the fine observer's error dynamics e <- Phi_f e decay (cfine.h) */
 static bool cf_error_decays(const cfine_axis_params_t *a, unsigned n, unsigned period)
 {
@@ -141,11 +146,16 @@ static bool cf_error_decays(const cfine_axis_params_t *a, unsigned n, unsigned p
     int32_t e[CF_MAX_STATES] = {0};
     int64_t t[CF_MAX_STATES];
     int32_t peak1 = 0, peak2 = 0;
+    for (unsigned i = 0; i < CF_MAX_STATES; i++) { /* entries beyond the n states: zero */
+        for (unsigned j = 0; j < CF_MAX_STATES; j++) {
+            cf_phif_scratch[i][j] = (i < n && j < n) ? a->phif[i][j] : 0;
+        }
+    }
     for (unsigned i = 0; i < n; i++) {
         e[i] = start;
     }
     for (uint32_t k = 0; k < steps; k++) {
-        cf_matvec(a->phif, a->phif_q, e, t);
+        cf_matvec((const int32_t(*)[CF_MAX_STATES])cf_phif_scratch, a->phif_q, e, t);
         for (unsigned i = 0; i < n; i++) {
             e[i] = fx_sat32(t[i]);
             int32_t m = fx_abs_sat(e[i]);
@@ -163,8 +173,8 @@ static bool cf_error_decays(const cfine_axis_params_t *a, unsigned n, unsigned p
     return peak2 <= (start >> 10) || peak2 < peak1 / 2;
 }
 
-/* every check of cfine_configure; on success the padded copy is in *pz */
-static int cf_check(const cfine_params_t *p, cfine_params_t *pz)
+/* every check of cfine_configure, on the parameters as given */
+static int cf_check(const cfine_params_t *p)
 {
     if (p->n_hat < 1u || p->n_hat > CF_MAX_ELEMS || p->period_ticks < 1u || p->period_ticks > CF_MAX_PERIOD) {
         return CTL_ERR_PARAM;
@@ -179,26 +189,17 @@ static int cf_check(const cfine_params_t *p, cfine_params_t *pz)
         !cf_entries_ok(&p->grav, 1u)) {
         return CTL_ERR_PARAM;
     }
-    *pz = *p;
-    for (unsigned i = p->n_hat; i < CF_MAX_ELEMS; i++) { /* beyond the n-hat nodes: zero */
-        pz->xd[i] = pz->uzf[i] = 0;
-    }
     for (unsigned a = 0; a < CF_AXES; a++) {
-        cf_axis_pad(&pz->ax[a], n); /* entries beyond the n states: zero (cf_dot runs over all) */
-        if (!cf_error_decays(&pz->ax[a], n, p->period_ticks)) {
+        if (!cf_error_decays(&p->ax[a], n, p->period_ticks)) {
             return CTL_ERR_UNSTABLE;
         }
     }
     return CTL_OK;
 }
 
-/* the padded copy a check builds: module static (~2 kB not on the stack; the checks are
- * not reentrant, as the shaper's design workspace) */
-static cfine_params_t cf_scratch;
-
 int cfine_check(const cfine_params_t *p)
 {
-    return p == NULL ? CTL_ERR_ARG : cf_check(p, &cf_scratch);
+    return p == NULL ? CTL_ERR_ARG : cf_check(p);
 }
 
 int cfine_configure(cfine_t *c, const cfine_params_t *p)
@@ -206,12 +207,18 @@ int cfine_configure(cfine_t *c, const cfine_params_t *p)
     if (c == NULL || p == NULL) {
         return CTL_ERR_ARG;
     }
-    int rc = cf_check(p, &cf_scratch);
+    int rc = cf_check(p);
     if (rc != CTL_OK) {
         return rc;
     }
     unsigned n = 2u * ((unsigned)p->n_hat + 1u);
-    c->p = cf_scratch;
+    c->p = *p;
+    for (unsigned i = p->n_hat; i < CF_MAX_ELEMS; i++) { /* beyond the n-hat nodes: zero */
+        c->p.xd[i] = c->p.uzf[i] = 0;
+    }
+    for (unsigned a = 0; a < CF_AXES; a++) {
+        cf_axis_pad(&c->p.ax[a], n); /* entries beyond the n states: zero (cf_dot runs over all) */
+    }
     c->n = (uint8_t)n;
     /* (Q^f)^T of eq. 2 at (theta^f, phi^f): rows = columns of Q^f */
     int32_t st = fx_sin_q30(p->theta_f), ct = fx_cos_q30(p->theta_f);

@@ -31,6 +31,7 @@ def test_cli_json_has_the_metrics():
     (["--move", "10,10"], "target is plant.target"),
     (["--set", "ctl.period_ticks=25"], "ctl.period_ticks"),
     (["--set", "plant.case=fig13"], "plant.case"),
+    (["--set", "ctl.cf_coarse=quadratic"], "ctl.cf_coarse"),
 ])
 def test_cli_refusals_are_one_line(args, reason):
     r = subprocess.run([sys.executable, "-m", "flexarm.cli", "sim", "--plant", "nbs_link", "--controller",
@@ -56,10 +57,25 @@ def test_paper_figures_table():
     assert "fig11" in labels and "fig12" in labels and len(labels) == 13
 
 
+def test_fig8_without_nhat_diverges_after_the_switch():
+    """The evidence for eq. 67 with N-hat: without it (the paper's "may be omitted") the coarse
+    stage's estimate of the 6 m Fig. 8 arm is 1.1 m off at the switch and the fine stage
+    diverges within half a second of it (docs/experiments-nbs.md)."""
+    sc = scenario.make_scenario("nbs_link", "coarse_fine", None, 3.5, {"plant.case": "fig8", "ctl.cf_coarse": "linear"})
+    m = metrics.run_metrics(sil.run(sc))
+    assert not m["converged"] and m["diverged_at_s"] is not None
+    assert 2.2 < m["switch_time_s"] < 2.5 and m["diverged_at_s"] < m["switch_time_s"] + 0.6
+    est = lee.oracle_run("fig8", 1, coarse="linear", until_switch=True)
+    assert abs(est["theta"]["tip_est_m"] - est["theta"]["tip_true_m"]) > 1.0
+    est = lee.oracle_run("fig8", 1, coarse="nhat", until_switch=True)
+    assert abs(est["theta"]["tip_est_m"] - est["theta"]["tip_true_m"]) < 0.05
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("case, paper_ts", [("fig6", 3.0), ("fig7", 4.2)])
-def test_settling_time_within_1_5_of_the_paper(case, paper_ts):
-    sc = scenario.make_scenario("nbs_link", "coarse_fine", None, 8.0, {"plant.case": case})
+@pytest.mark.parametrize("case, paper_ts, duration", [("fig6", 3.0, 8.0), ("fig7", 4.2, 8.0), ("fig8", 5.0, 15.0),
+                                                      ("fig9", 5.0, 15.0)])
+def test_settling_time_within_1_5_of_the_paper(case, paper_ts, duration):
+    sc = scenario.make_scenario("nbs_link", "coarse_fine", None, duration, {"plant.case": case})
     m = metrics.run_metrics(sil.run(sc))
     assert m["converged"]
     assert paper_ts / 1.5 <= m["settling_time_s"] <= paper_ts * 1.5, m["settling_time_s"]

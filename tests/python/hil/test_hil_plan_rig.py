@@ -90,7 +90,7 @@ def test_hil_plan_nbs_coarse_fine_equals_sil_bit_for_bit(tmp_path):
     core engine's (which adds the law's internals), switch tick included."""
     plan = scenarios.hil_plan("nbs_link", "coarse_fine", None, 0.8, ["plant.case=fig6"])
     tr, start, _log = run_plan_on_rig(plan, tmp_path)
-    assert start > plan.sc.move_tick + 50            # the node ran (configuration: 545 design words) before
+    assert start > plan.sc.move_tick + 50            # the node ran (configuration: 654 design words) before
     assert trace_differences(tr, silrun.run(plan.sc, engine="node")) == []
     core = silrun.run(plan.sc, engine="core")
     for name in [n for n, _u, _s in silrun.CF_COLUMNS]:
