@@ -60,7 +60,7 @@ class CoarseFine:
             x[nh] = theta[a] - fin[a]
             x[2 * nh + 1] = w0[a]
             self.x[a] = x
-            self.x_used[a] = x.copy()
+            self.x_used[a] = np.zeros(len(x))     # as the firmware: set by the first update
             self.w[a] = float(w0[a])
         self.start_tick = tick
         self.phase = PHASE_COARSE
