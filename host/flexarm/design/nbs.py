@@ -25,8 +25,15 @@ Gains by Bass-Gura (eqs. 77-81) with flexarm.design.observer.bass_gura (the dual
 L; C^T is the same formula on (A^T, B^T)), on a time-scaled model (s -> s / sigma, sigma the
 largest |pole|) for conditioning; the placed eigenvalues are checked.
 
+Coarse observer (eq. 67): with N-hat (coarse="nhat", default) the nonlinear terms of eqs. 46-49
+evaluated at the estimate (firmware/core/cfine.h), held over Delta t: Gam_n = int_0^Dt exp(A s)
+ds E (E: the deflection-rate rows), the same for both axes; coarse="linear" omits them (the
+paper: N-hat "may be omitted"; on the Fig. 8-10 arms that estimate fails, docs/experiments-nbs.md).
+The initial estimate is the coarse observer at rest at the measured angles: with N-hat eq. 25 at
+phi(0), U'(0) = -g (m^-1 K)^-1 1 (sin phi(0) - sin phi^f); linear, U'(0) = -g cos phi^f (m^-1 K)^-1 1 phi'(0).
+
 Transmission time (eqs. 84-87): the observer is discretised exactly over Delta t with u and
-delta held (zero-order hold): coarse (eq. 67 without N-hat) Phi_c = exp(A dt), Gam_c; fine
+delta held (zero-order hold): coarse (eq. 67) Phi_c = exp(A dt), Gam_c, Gam_n; fine
 (eq. 85) Phi_f = exp((A - L H) dt), [Gam_fu, Gam_fd] for [B, L]. The raw parameters act on
 the raw state (formats x_q, CF_STATE_Q), each matrix in the largest Q format that keeps its
 entries below 2^28 (cfine.h).
@@ -47,8 +54,13 @@ MAX_PERIOD = 20
 WORDS_BASE_ID = BLOCKS["cf_design"]["base"]
 WORDS = BLOCKS["cf_design"]["words"]
 ENTRY_BITS = 28
+# the design block's layout (CfDesign.words): the head (the first word, theta_f, phi_f, l_plus_d,
+# uz_f_tip, then head_words: grav, xd, uzf) and per axis axis_words (its Gam_n last)
+HEAD_WORDS = 5 + 1 + 2 * MAX_ELEMS
+AXIS_WORDS = MAX_STATES + 7 + 2 * MAX_STATES * MAX_STATES + 5 * MAX_STATES + 3 + MAX_STATES * MAX_ELEMS + MAX_STATES
 U_Q, DELTA_Q, ANGLE_Q, RATE_Q, GAIN_Q = 20, 24, 27, 24, 16
 READINGS = ("literal", "per_mode")
+COARSE = ("nhat", "linear")
 
 
 def state_q(n_hat, droop=None):
@@ -145,10 +157,17 @@ def _r(v, q):
     return int(max(-(1 << 31), min((1 << 31) - 1, round(float(v) * (1 << q)))))
 
 
+def head_words(r):
+    """The shared N-hat part of a raw design (CfDesign.raw()) as raw words in cfine_params_t's
+    order after uz_f_tip: grav, xd[4], uzf[4] (the nhat flag travels in the first word of the
+    design block, bits 16..23)."""
+    return [r["grav"]] + list(r["xd"]) + list(r["uzf"])
+
+
 def axis_words(ax):
     """One axis of a raw design (CfDesign.raw()["ax"][i]) as raw words in cfine_axis_params_t's
     order (firmware/core/cfine.h, the per-axis part of the design): x_q, the formats, phic, gamc, phif, gamfu, gamfd, k, rest,
-    c_pd, d_pd, sw."""
+    c_pd, d_pd, sw, gamn, gamcn."""
     w = list(ax["x_q"]) + [ax[k] for k in ("phic_q", "gamc_q", "phif_q", "gamfu_q", "gamfd_q", "k_q", "rest_q")]
     for row in ax["phic"]:
         w += list(row)
@@ -157,7 +176,10 @@ def axis_words(ax):
         w += list(row)
     for k in ("gamfu", "gamfd", "k", "rest"):
         w += list(ax[k])
-    return w + [ax["c_pd"], ax["d_pd"], ax["sw"]]
+    w += [ax["c_pd"], ax["d_pd"], ax["sw"]]
+    for row in ax["gamn"]:
+        w += list(row)
+    return w + list(ax["gamcn"])
 
 
 @dataclass
@@ -173,13 +195,14 @@ class AxisDesign:
     Phi_f: np.ndarray
     Gam_fu: np.ndarray
     Gam_fd: np.ndarray
-    rest: np.ndarray         # the linear model at rest per rad of joint offset
+    rest: np.ndarray         # U' at rest per unit of s (cfine.h: theta'_0, or sin phi0 - sin phi^f)
     c_pd: float
     d_pd: float
     sw: float                # rad
     x_q: tuple
     poles_c: np.ndarray      # eq. 73
     poles_l: np.ndarray      # eq. 74
+    Gam_n: np.ndarray = None  # quantized(): the axis' Gam_n as the firmware holds it (n x n-hat)
 
     def _mats(self):
         S = np.diag([2.0 ** q for q in self.x_q])
@@ -189,7 +212,9 @@ class AxisDesign:
                 "gamfd": S @ self.Gam_fd / 2.0 ** DELTA_Q, "k": self.C @ Si * 2.0 ** U_Q,
                 "rest": S @ self.rest / 2.0 ** ANGLE_Q}
 
-    def raw(self):
+    def raw(self, gam_n=None):
+        """Raw parameters; gam_n (n x n-hat, state per m/s^2, the design's Gam_n) is held in
+        Phi_c's format (cfine.h), per axis."""
         n = len(self.x_q)
         out = {"x_q": list(self.x_q) + [0] * (MAX_STATES - n)}
         for name, m in self._mats().items():
@@ -204,20 +229,37 @@ class AxisDesign:
                 full[:n] = r
             out[name] = full.tolist()
         out.update(c_pd=_r(self.c_pd, GAIN_Q), d_pd=_r(self.d_pd, GAIN_Q), sw=_r(self.sw, ANGLE_Q))
+        gamn = np.zeros((MAX_STATES, MAX_ELEMS), np.int64)
+        gamcn = np.zeros(MAX_STATES, np.int64)
+        if gam_n is not None:   # with N-hat: Gam_n and Gam_c in Phi_c's format (one sum, cfine.h)
+            S = np.diag([2.0 ** q for q in self.x_q])
+            gs = S @ np.asarray(gam_n, float) / 2.0 ** U_Q
+            gc = S @ self.Gam_c / 2.0 ** U_Q
+            if max(np.max(np.abs(gs)), np.max(np.abs(gc))) * 2.0 ** out["phic_q"] >= 2.0 ** ENTRY_BITS:
+                raise ValueError("Gam_n, Gam_c do not fit Phi_c's format (entries below 2^28)")
+            gamn[:n, :gs.shape[1]] = _raw(gs, out["phic_q"])
+            gamcn[:n] = _raw(gc, out["phic_q"])
+        out["gamn"] = gamn.tolist()
+        out["gamcn"] = gamcn.tolist()
         return out
 
-    def quantized(self):
+    def quantized(self, gam_n=None):
         """The axis as the firmware holds it, back in SI (for the double twin)."""
-        r = self.raw()
+        r = self.raw(gam_n)
         n = len(self.x_q)
         S = np.diag([2.0 ** q for q in self.x_q])
         Si = np.linalg.inv(S)
         g = lambda k: np.array(r[k], float) / 2.0 ** r[k + "_q"]  # noqa: E731
-        return replace(self, Phi_c=Si @ g("phic")[:n, :n] @ S, Gam_c=Si @ g("gamc")[:n] * 2.0 ** U_Q,
+        q = replace(self, Phi_c=Si @ g("phic")[:n, :n] @ S, Gam_c=Si @ g("gamc")[:n] * 2.0 ** U_Q,
                        Phi_f=Si @ g("phif")[:n, :n] @ S, Gam_fu=Si @ g("gamfu")[:n] * 2.0 ** U_Q,
                        Gam_fd=Si @ g("gamfd")[:n] * 2.0 ** DELTA_Q, C=g("k")[:n] @ S / 2.0 ** U_Q,
                        rest=Si @ g("rest")[:n] * 2.0 ** ANGLE_Q, c_pd=r["c_pd"] / 2.0 ** GAIN_Q,
-                       d_pd=r["d_pd"] / 2.0 ** GAIN_Q, sw=r["sw"] / 2.0 ** ANGLE_Q)
+                       d_pd=r["d_pd"] / 2.0 ** GAIN_Q, sw=r["sw"] / 2.0 ** ANGLE_Q,
+                       Gam_n=None if gam_n is None else
+                       Si @ (np.array(r["gamn"], float)[:n, :np.shape(gam_n)[1]] / 2.0 ** r["phic_q"]) * 2.0 ** U_Q)
+        if gam_n is not None:   # the firmware's Gam_c with N-hat is gamcn
+            q = replace(q, Gam_c=Si @ (np.array(r["gamcn"], float)[:n] / 2.0 ** r["phic_q"]) * 2.0 ** U_Q)
+        return q
 
 
 @dataclass
@@ -232,17 +274,27 @@ class CfDesign:
     uz_f_tip: float
     axes: tuple              # (AxisDesign theta, AxisDesign phi)
     reading: str = "literal"
+    nhat: bool = True        # coarse observer eq. 67 with N-hat (eqs. 46-49)
+    grav: float = 9.81       # g, m/s^2 (eq. 49)
+    xd: np.ndarray = None    # X_i + d of the observer's nodes, m
+    uzf: np.ndarray = None   # U_z^f(i), m
+    Gam_n: np.ndarray = None  # n x n-hat: state per N-hat(i) (m/s^2) over Delta t
 
     def raw(self):
+        nh = self.n_hat
+        pad = lambda v: [_r(x, DELTA_Q) for x in v] + [0] * (MAX_ELEMS - nh)  # noqa: E731
         return {"n_hat": self.n_hat, "period_ticks": self.period_ticks, "theta_f": _r(self.theta_f, ANGLE_Q),
                 "phi_f": _r(self.phi_f, ANGLE_Q), "l_plus_d": _r(self.l_plus_d, DELTA_Q),
-                "uz_f_tip": _r(self.uz_f_tip, DELTA_Q), "ax": [a.raw() for a in self.axes]}
+                "uz_f_tip": _r(self.uz_f_tip, DELTA_Q), "nhat": int(bool(self.nhat)),
+                "grav": _r(self.grav, DELTA_Q), "xd": pad(self.xd), "uzf": pad(self.uzf),
+                "ax": [a.raw(self.Gam_n) for a in self.axes]}
 
     def words(self):
         """The design block of the node (layout: firmware/app/node_ctl.h NCTL_CF_*): WORDS raw
         words, written with PARAM_REQ set at ids WORDS_BASE_ID.. before cf.enable."""
         r = self.raw()
-        w = [self.period_ticks | (self.n_hat << 8), r["theta_f"], r["phi_f"], r["l_plus_d"], r["uz_f_tip"]]
+        w = [self.period_ticks | (self.n_hat << 8) | (r["nhat"] << 16), r["theta_f"], r["phi_f"], r["l_plus_d"],
+             r["uz_f_tip"]] + head_words(r)
         for ax in r["ax"]:
             w += axis_words(ax)
         if len(w) != WORDS:
@@ -251,16 +303,22 @@ class CfDesign:
 
     def quantized(self):
         r = self.raw()
+        nh = self.n_hat
+        axes = tuple(a.quantized(self.Gam_n) for a in self.axes)
         return replace(self, theta_f=r["theta_f"] / 2.0 ** ANGLE_Q, phi_f=r["phi_f"] / 2.0 ** ANGLE_Q,
                        l_plus_d=r["l_plus_d"] / 2.0 ** DELTA_Q, uz_f_tip=r["uz_f_tip"] / 2.0 ** DELTA_Q,
-                       axes=tuple(a.quantized() for a in self.axes))
+                       grav=r["grav"] / 2.0 ** DELTA_Q, xd=np.array(r["xd"][:nh], float) / 2.0 ** DELTA_Q,
+                       uzf=np.array(r["uzf"][:nh], float) / 2.0 ** DELTA_Q, axes=axes)
 
 
 def design(lm, c=(40.0, 40.0), d=(40.0, 40.0), lambda0=25.0, gamma0=26.25, xi=4.0, zeta=4.0,
-           switch_deg=(5.0, 5.0), period_ticks=1, dt=0.001, reading="literal", plant_elements=None):
+           switch_deg=(5.0, 5.0), period_ticks=1, dt=0.001, reading="literal", plant_elements=None,
+           coarse="nhat"):
     """CfDesign for the linear model `lm` (linear_model(), n-hat elements). ValueError with one
     line on bad input: n-hat >= plant_elements (the observer must be smaller than the plant),
-    n-hat outside 1..4, period_ticks outside 1..20, negative gains."""
+    n-hat outside 1..4, period_ticks outside 1..20, negative gains, coarse not nhat|linear."""
+    if coarse not in COARSE:
+        raise ValueError(f"coarse must be one of {', '.join(COARSE)}, got {coarse!r}")
     n_hat = int(lm["elements"])
     if plant_elements is not None and n_hat >= int(plant_elements):
         raise ValueError(f"n-hat = {n_hat} must be smaller than the plant's n = {plant_elements} elements")
@@ -276,6 +334,7 @@ def design(lm, c=(40.0, 40.0), d=(40.0, 40.0), lambda0=25.0, gamma0=26.25, xi=4.
     if lambda0 <= 0 or gamma0 <= 0:
         raise ValueError(f"lambda_0 = {lambda0}, gamma_0 = {gamma0}: the pole displacements must be positive")
     h = period_ticks * dt
+    grav = float(lm.get("gravity", 9.81))
     axes = []
     A1 = axis_model(lm, 1)[0]
     mk1 = -A1[n_hat + 1:2 * n_hat + 1, :n_hat]
@@ -294,14 +353,24 @@ def design(lm, c=(40.0, 40.0), d=(40.0, 40.0), lambda0=25.0, gamma0=26.25, xi=4.
         Gam_c = G[:, 0]
         Phi_f, G = zoh(A - np.outer(L, H), np.column_stack([B, L]), h)
         n = n_hat
-        rest = np.zeros(2 * n + 2)
-        rest[n] = 1.0
+        rest = np.zeros(2 * n + 2)         # rest[n] unused: theta'(0) is the measured offset
         mk = -A[n + 1:2 * n + 1, :n]       # m^-1 K
-        rest[:n] = np.linalg.solve(mk, A[n + 1:2 * n + 1, n])   # 0 = -m^-1 K U' + A[:, n] theta'
+        if coarse == "nhat" and ax == 1:   # eq. 25 at phi(0): 0 = -m^-1 K U' - g (sin phi - sin phi^f)
+            rest[:n] = np.linalg.solve(mk, -grav * np.ones(n))
+        else:                              # 0 = -m^-1 K U' + A[:, n] theta' (theta axis: 0)
+            rest[:n] = np.linalg.solve(mk, A[n + 1:2 * n + 1, n])
         axes.append(AxisDesign(A, B, H, C, L, Phi_c, Gam_c, Phi_f, G[:, 0], G[:, 1], rest, float(c[ax]),
                                float(d[ax]), math.radians(switch_deg[ax]), xq, pc, pl))
+    # Gam_n: N-hat enters the deflection-rate rows (eqs. 46, 48); the same for both axes (A1 and A2
+    # differ only in the phi' column, which N-hat does not reach)
+    E = np.zeros((2 * n_hat + 2, n_hat))
+    E[n_hat + 1:2 * n_hat + 1, :] = np.eye(n_hat)
+    gn = [zoh(axes[a].A, E, h)[1] for a in (0, 1)]
+    if not np.allclose(gn[0], gn[1], rtol=1e-9, atol=1e-15):
+        raise AssertionError("Gam_n differs between the axes")
     return CfDesign(n_hat, period_ticks, dt, float(lm["theta_f"]), float(lm["phi_f"]), float(lm["l_plus_d"]),
-                    float(np.asarray(lm["uz_f"])[-1]), tuple(axes), reading)
+                    float(np.asarray(lm["uz_f"])[-1]), tuple(axes), reading, nhat=coarse == "nhat", grav=grav,
+                    xd=np.asarray(lm["X"], float) + float(lm["d"]), uzf=np.asarray(lm["uz_f"], float), Gam_n=gn[1])
 
 
 def closed_loop_growth(lm_plant, cf, periods=(1,)):
