@@ -18,18 +18,24 @@ holds): integral_0^1 phi_i(xi)^2 dxi = 1, sign such that phi_i(1) > 0.
 Derivatives returned by `ModeSet` are with respect to xi (dimensionless); divide
 by L (L^2) for slopes (curvatures) in physical units.
 
-Pure functions, numpy only; used by both arm models and by `gamma` (eq. for
-Gamma(eta), section 4), which the firmware's double-precision twin may reuse.
+Pure functions; used by both arm models and by `gamma` (eq. for Gamma(eta), section 4),
+which the firmware's double-precision twin may reuse. The mode shapes and their integrals
+take their sines, exponentials, sums and products from sim_plant.fixedmath, not from
+libm, BLAS or numpy's SIMD loops: the same bits on every CPU (a plant's constants, and so
+its trajectory, do not depend on where it runs).
 """
 import math
 
 import numpy as np
 
+from . import fixedmath as fm
+
 # Gauss-Legendre nodes on [0, 1] for the modal integrals (exact for the
 # polynomial-times-trig integrands far beyond what 2-4 modes need).
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(96)
+_GL_X, _GL_W = fm.gauss_legendre(96)
 _GL_X = 0.5 * (_GL_X + 1.0)
 _GL_W = 0.5 * _GL_W
+_GL_WL = [float(v) for v in _GL_W]
 
 
 def frequency_equation(beta, mass_ratio, inertia_ratio):
@@ -38,10 +44,12 @@ def frequency_equation(beta, mass_ratio, inertia_ratio):
     mass_ratio = M_L/(rho A L), inertia_ratio = J_L/(rho A L^3); zero at each beta_i.
     """
     b = np.asarray(beta, dtype=float)
-    s, c, sh, ch = np.sin(b), np.cos(b), np.sinh(b), np.cosh(b)
+    s, c = fm.sincos_array(b)
+    sh, ch = fm.sinh_array(b), fm.cosh_array(b)
     m, j = mass_ratio, inertia_ratio
+    b3 = b * b * b
     return ((1.0 + c * ch) - m * b * (s * ch - c * sh)
-            - j * b ** 3 * (s * ch + c * sh) + m * j * b ** 4 * (1.0 - c * ch))
+            - j * b3 * (s * ch + c * sh) + m * j * (b3 * b) * (1.0 - c * ch))
 
 
 def clamped_mass_betas(mass_ratio, inertia_ratio, count):
@@ -87,18 +95,21 @@ class ModeSet:
         self.betas = clamped_mass_betas(mass_ratio, inertia_ratio, count)
         coef = []
         for b in self.betas:
-            s, c, sh, ch = math.sin(b), math.cos(b), math.sinh(b), math.cosh(b)
+            b = float(b)
+            s, c = fm.sincos(b)
+            sh, ch = fm.sinh(b), fm.cosh(b)
             j = self.inertia_ratio
+            b3 = b * b * b
             # first row of Q(beta) (moment condition); the null vector is orthogonal to it
-            a0 = (-s - sh) - j * b ** 3 * (c - ch)
-            a1 = (-c - ch) - j * b ** 3 * (-s - sh)
+            a0 = (-s - sh) - j * b3 * (c - ch)
+            a1 = (-c - ch) - j * b3 * (-s - sh)
             if abs(a0) + abs(a1) < 1e-300:
                 m = self.mass_ratio
                 a0 = (-c - ch) + m * b * (s - sh)
                 a1 = (s - sh) + m * b * (c - ch)
             c1, c2 = a1, -a0
             raw = self._eval(b, c1, c2, _GL_X, 0)
-            norm = math.sqrt(float(np.dot(_GL_W, raw * raw)))
+            norm = math.sqrt(fm.dot(_GL_WL, raw * raw))
             tip = float(self._eval(b, c1, c2, np.array([1.0]), 0)[0])
             sign = 1.0 if tip >= 0.0 else -1.0
             coef.append((sign * c1 / norm, sign * c2 / norm))
@@ -107,7 +118,8 @@ class ModeSet:
     @staticmethod
     def _eval(b, c1, c2, xi, order):
         x = b * np.asarray(xi, dtype=float)
-        s, c, sh, ch = np.sin(x), np.cos(x), np.sinh(x), np.cosh(x)
+        s, c = fm.sincos_array(x)
+        sh, ch = fm.sinh_array(x), fm.cosh_array(x)
         if order == 0:
             return c1 * (s - sh) + c2 * (c - ch)
         if order == 1:
@@ -115,7 +127,7 @@ class ModeSet:
         if order == 2:
             return b * b * (c1 * (-s - sh) + c2 * (-c - ch))
         if order == 3:
-            return b ** 3 * (c1 * (-c - ch) + c2 * (s - sh))
+            return b * b * b * (c1 * (-c - ch) + c2 * (s - sh))
         raise ValueError("derivative order must be 0..3")
 
     @property
@@ -134,25 +146,32 @@ class ModeSet:
 
     def integral(self, fn):
         """Integral over xi in [0, 1] of fn(xi) (vectorised callable), Gauss-Legendre."""
-        return float(np.dot(_GL_W, fn(_GL_X)))
+        return fm.dot(_GL_WL, fn(_GL_X))
 
     def slope_integral(self, weight):
         """int_0^1 weight(xi) phi'_i(xi) phi'_j(xi) dxi (slopes in d/dxi), matrix (m, m)."""
-        d = self.phi(_GL_X, 1)
-        return (d * (_GL_W * weight(_GL_X))) @ d.T
+        d = self._phi_gl(1)
+        return fm.matmul(d * (_GL_W * weight(_GL_X)), d.T)
 
     def moments(self):
         """Modal integrals over xi in [0,1]: dict with
         int_phi (m,), int_xi_phi (m,), int_phi_phi (m,m), int_ddphi_ddphi (m,m)."""
-        p = self.phi(_GL_X, 0)
-        pp = self.phi(_GL_X, 2)
+        p = self._phi_gl(0)
+        pp = self._phi_gl(2)
         w = _GL_W
         return {
-            "int_phi": p @ w,
-            "int_xi_phi": p @ (w * _GL_X),
-            "int_phi_phi": (p * w) @ p.T,
-            "int_ddphi_ddphi": (pp * w) @ pp.T,
+            "int_phi": fm.matmul(p, w),
+            "int_xi_phi": fm.matmul(p, w * _GL_X),
+            "int_phi_phi": fm.matmul(p * w, p.T),
+            "int_ddphi_ddphi": fm.matmul(pp * w, pp.T),
         }
+
+    def _phi_gl(self, order):
+        """phi(_GL_X, order), computed once per order (the integrals share the nodes)."""
+        cache = self.__dict__.setdefault("_gl_cache", {})
+        if order not in cache:
+            cache[order] = self.phi(_GL_X, order)
+        return cache[order].copy()
 
 
 def gamma(eta, length, phi_fn, b12, b22):

@@ -22,6 +22,8 @@ import math
 
 import numpy as np
 
+from . import fixedmath as fm
+
 DAC_FULL_SCALE_CODE = 32767
 DAC_FULL_SCALE_V = 10.0
 ADC_FULL_SCALE_CODE = 32767     # every sensor ADC: int16 +-32767 at +- its full-scale voltage
@@ -242,7 +244,17 @@ class Amplifier:
         self.loop_gain = float(velocity_loop_gain)
         self.tau_v = 1.0 / (2.0 * math.pi * velocity_input_bandwidth_hz)
         self.no_load_speed = float(no_load_speed)
+        self._exps = {}
         self.reset()
+
+    def _exp(self, a):
+        """fixedmath.exp(a) (the same bits on every CPU), kept: a tick's arguments repeat."""
+        v = self._exps.get(a)
+        if v is None:
+            if len(self._exps) > 256:
+                self._exps.clear()
+            v = self._exps[a] = fm.exp(a)
+        return v
 
     def reset(self):
         self.state = 0.0     # torque mode: joint torque (N m); velocity mode: filtered volts
@@ -263,7 +275,7 @@ class Amplifier:
 
     def state_at(self, s, tau):
         """State s seconds into the tick (exact first-order response)."""
-        return self.target + (self.state - self.target) * math.exp(-s / tau)
+        return self.target + (self.state - self.target) * self._exp(-s / tau)
 
     def end_tick(self, h):
         self.state = self.state_at(h, self.lag())
@@ -287,12 +299,12 @@ class Amplifier:
         if self.mode != "torque":
             for j in range(substeps):
                 s0 = j * h
-                out.append((c + d0 * math.exp(-s0 / T), c + d0 * math.exp(-(s0 + 0.5 * h) / T),
-                            c + d0 * math.exp(-(s0 + h) / T)))
+                out.append((c + d0 * self._exp(-s0 / T), c + d0 * self._exp(-(s0 + 0.5 * h) / T),
+                            c + d0 * self._exp(-(s0 + h) / T)))
             return out
-        E = math.exp(-h / T)
+        E = self._exp(-h / T)
         for j in range(substeps):
-            d = d0 * math.exp(-j * h / T)
+            d = d0 * self._exp(-j * h / T)
             i0 = c * h + d * T * (1.0 - E)
             i1 = 0.5 * c * h * h + d * (h * T - T * T * (1.0 - E))
             g4 = c + d * E

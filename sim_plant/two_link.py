@@ -91,7 +91,7 @@ import numpy as np
 
 from flexarm_protocol.generated import TICK_S
 
-from . import beam, devices, modal
+from . import beam, devices, fixedmath as fm, modal
 from .plant import (ACCELEROMETER, ENCODER_BITS, SENSOR_NOISE, ConfigError, Param, Plant, encoder_cpr,
                     in_range, non_negative, positive, strain_full_scale, tachometer_gain)
 
@@ -294,7 +294,7 @@ class _Link:
         self.dphi_e = self.modes.tip(1) / L
         self.ddphi_0 = self.modes.phi(0.0, 2)[:, 0] / (L * L)
         self.ei = ei
-        self.K = ei / L ** 3 * mom["int_ddphi_ddphi"]
+        self.K = ei / (L * L * L) * mom["int_ddphi_ddphi"]
         # centrifugal (geometric) stiffness: axial force n(x) = Omega^2 int_x^L rho x' dx'
         # from the foreshortening u = -1/2 int_0^x w'^2 (module doc); tip loads at L
         tip_pull = sum(pm * x for x, pm, _ in points if x >= L) + extra_tip_pull
@@ -331,8 +331,9 @@ class TwoLinkArm(Plant):
         L1, L2 = c["length_1"], c["length_2"]
         rho_a1 = c["density"] * c["height_1"] * c["thickness_1"]
         rho_a2 = c["density"] * c["height_2"] * c["thickness_2"]
-        ei1 = c["stiffness_factor_1"] * E * c["height_1"] * c["thickness_1"] ** 3 / 12.0
-        ei2 = c["stiffness_factor_2"] * E * c["height_2"] * c["thickness_2"] ** 3 / 12.0
+        t1, t2 = c["thickness_1"], c["thickness_2"]
+        ei1 = c["stiffness_factor_1"] * E * c["height_1"] * (t1 * t1 * t1) / 12.0
+        ei2 = c["stiffness_factor_2"] * E * c["height_2"] * (t2 * t2 * t2) / 12.0
         ma = c["accel_mass"]
         mh2, jh2 = c["forearm_hub_mass"], c["forearm_hub_inertia"]
         # link 2: hub at the root, accelerometer at the tip
@@ -486,14 +487,13 @@ class TwoLinkArm(Plant):
         idx = np.concatenate((self.i_d1, self.i_d2))
         mff = mass[np.ix_(idx, idx)]
         kff = self.k_full[np.ix_(idx, idx)]
-        import scipy.linalg
-        w2, z = scipy.linalg.eigh(kff, mff)  # z^T mff z = I
+        w2, z = fm.eigh_generalized(kff, mff)  # z^T mff z = I (no LAPACK: the same bits on every CPU)
         zetas = list(self.config["damping_ratios"])
         while len(zetas) < len(w2):
             zetas.append(zetas[-1])
         inner = sum(2.0 * zetas[i] * math.sqrt(max(w2[i], 0.0)) * np.outer(z[:, i], z[:, i])
                     for i in range(len(w2)))
-        dff = mff @ inner @ mff
+        dff = fm.matmul(fm.matmul(mff, inner), mff)
         d = np.zeros((nd, nd))
         d[np.ix_(idx, idx)] = dff
         return d
@@ -533,7 +533,7 @@ class TwoLinkArm(Plant):
         a1x = -th1dd * w1 - th1d * th1d * L1 - 2.0 * th1d * w1d
         a1y = w1dd + th1dd * L1 - th1d * th1d * w1
         psi = th2 + sl1
-        cp, sp = math.cos(psi), math.sin(psi)
+        sp, cp = fm.sincos(psi)
         om2 = th1d + qd[1] + sl1d
         om2d = th1dd + qdd[1] + sl1dd
         # link-2 tip acceleration, frame 2
@@ -541,8 +541,10 @@ class TwoLinkArm(Plant):
         a2x = Ax - om2d * w2 - om2 * om2 * L2 - 2.0 * om2 * w2d
         a2y = Ay + w2dd + om2d * L2 - om2 * om2 * w2
         # sensitive axes: normal to the deformed link at each tip
-        s1 = -math.sin(sl1) * a1x + math.cos(sl1) * a1y
-        s2 = -math.sin(sl2) * a2x + math.cos(sl2) * a2y
+        ss1, cs1 = fm.sincos(sl1)
+        ss2, cs2 = fm.sincos(sl2)
+        s1 = -ss1 * a1x + cs1 * a1y
+        s2 = -ss2 * a2x + cs2 * a2y
         elbow, tip = self._positions(x)
         return {"qdd": qdd, "accel_sensor": (s1, s2), "accel_frame": ((a1x, a1y), (a2x, a2y)),
                 "elbow": elbow, "tip": tip, "w": (w1, w2), "slope": (sl1, sl2)}
@@ -576,10 +578,10 @@ class TwoLinkArm(Plant):
         w1 = self._dot(t["pe1"], x[2:2 + n])
         sl1 = self._dot(t["dpe1"], x[2:2 + n])
         w2 = self._dot(t["pe2"], x[2 + n:nd])
-        c1, s1 = math.cos(th1), math.sin(th1)
+        s1, c1 = fm.sincos(th1)
         elbow = (l1.length * c1 - w1 * s1, l1.length * s1 + w1 * c1)
         a2 = th1 + float(x[1]) + sl1
-        c2, s2 = math.cos(a2), math.sin(a2)
+        s2, c2 = fm.sincos(a2)
         tip = (elbow[0] + l2.length * c2 - w2 * s2, elbow[1] + l2.length * s2 + w2 * c2)
         return elbow, tip
 
@@ -601,8 +603,8 @@ class TwoLinkArm(Plant):
         kin = self._kinematics(x, taus)
         th1, th2 = float(x[0]), float(x[1])
         L1, L2 = self.links[0].length, self.links[1].length
-        rig = (L1 * math.cos(th1) + L2 * math.cos(th1 + th2),
-               L1 * math.sin(th1) + L2 * math.sin(th1 + th2))
+        (s1, c1), (s12, c12) = fm.sincos(th1), fm.sincos(th1 + th2)
+        rig = (L1 * c1 + L2 * c12, L1 * s1 + L2 * s12)
         return {
             "tick": self.tick, "t": self.time,
             "theta": [th1, th2], "theta_dot": [float(x[nd]), float(x[nd + 1])],
@@ -702,7 +704,7 @@ class _ScalarDynamics:
         p, e = self.p, self.e
         w = p * q2
         psi = q1 + e * q2
-        c, s = math.cos(psi), math.sin(psi)
+        s, c = fm.sincos(psi)
         return self._mass(w, c, s, q2, q3)
 
     def _mass(self, w, c, s, q2, q3):
@@ -731,7 +733,7 @@ class _ScalarDynamics:
         w = p * q2
         wd = p * v2
         psi = q1 + e * q2
-        c, s = math.cos(psi), math.sin(psi)
+        s, c = fm.sincos(psi)
         (m00, m01, m02, m03, m11, m12, m13, m22, m23, m33), a0, a1, sd, c, s = \
             self._mass(w, c, s, q2, q3)
         om1 = v0
@@ -837,7 +839,7 @@ class _ListDynamics:
         mc = np.array(arm.m_const, dtype=float)
         i1 = np.arange(2, 2 + n)
         i2 = np.arange(2 + n, nd)
-        mc[0, 0] += l2.mass * l1.length ** 2
+        mc[0, 0] += l2.mass * (l1.length * l1.length)
         mc[0, i1] += l2.mass * l1.length * l1.phi_e
         mc[i1, 0] += l2.mass * l1.length * l1.phi_e
         mc[np.ix_(i1, i1)] += l2.mass * np.outer(l1.phi_e, l1.phi_e)
@@ -861,7 +863,7 @@ class _ListDynamics:
             w += p[i] * d1[i]
             sl += e[i] * d1[i]
         psi = q[1] + sl
-        c, s = math.cos(psi), math.sin(psi)
+        s, c = fm.sincos(psi)
         a0 = -c * w + s * L1
         a1 = s * w + c * L1
         sd = 0.0
