@@ -13,11 +13,16 @@ HIL_WORKERS      ?= $(if $(filter 1,$(NPROC)),1,2)
 # What the suite runs against (firmware binary, core library), built before the VM boots.
 HIL_DEPS         += $(HOST_BUILD)/flexarm-fw
 
-.PHONY: test-hil bench-hil hil-kernel
+.PHONY: test-hil bench-hil hil-kernel hil-reference
 
-test-hil: $(HIL_DEPS) | $(SETUP)
+test-hil: $(HIL_DEPS) hil-reference | $(SETUP)
 	$(WITH_VCAN) --cpus $(HIL_WORKERS) --timeout $(HIL_TEST_TIMEOUT) \
 	  $(PY) -m pytest tests/hil -q $(call pytest_workers,$(HIL_WORKERS))
+
+# SIL traces on this machine's own CPU, outside the VM, for the HIL tier's whole-run comparison
+# (flexarm.hil.reference: build/hil/reference/NAME.csv + the digest of the inputs it depends on).
+hil-reference: $(NODE_LIB) | $(SETUP)
+	$(PY) -m flexarm.hil.reference
 
 # Fetch (once) and show the VM kernel; `make test-hil` does this by itself when needed.
 hil-kernel: | $(SETUP)

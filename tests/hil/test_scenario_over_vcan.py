@@ -158,3 +158,34 @@ def test_nbs_link_coarse_fine_fig6_equals_sil_bit_for_bit(can_channel, tmp_path)
     assert out["metrics"] == {k: v for k, v in sil_metrics.items() if k in out["metrics"]}
     assert out["metrics"]["switch_time_s"] == sil_metrics["switch_time_s"] and 0.5 < sil_metrics["switch_time_s"] < 0.7
     assert np.ptp(hil_tr["dac2"]) > 1000          # the arm moved
+
+
+def test_two_link_composite_whole_3s_run_equals_host_sil_bit_for_bit(can_channel, hil_path, tmp_path):
+    """Hillsley-Yurkovich section 5.2's composite move, the whole 3 s run, over vcan: the
+    trace equals the SIL trace computed on the host's own CPU outside the VM (`make
+    hil-reference`, flexarm.hil.reference: `flexarm sim`, same arguments) byte for byte,
+    every column (the plant's float state included: its arithmetic does not depend on the
+    CPU, sim_plant.fixedmath), and the metrics are the host's."""
+    import pytest
+    from flexarm.hil import reference
+    try:
+        ref_csv, meta = reference.check("hy52_composite_3s")
+    except ValueError as exc:
+        pytest.fail(str(exc))
+    scenario = reference.SCENARIOS["hy52_composite_3s"]
+    result, trace = tmp_path / "result.json", tmp_path / "hil.csv"
+    proc = subprocess.run([sys.executable, "-m", "flexarm.hil.scenario", "-q", "--channel", can_channel, *scenario,
+                           "--trace", str(trace), "--result", str(result)],
+                          capture_output=True, text=True, timeout=1800, check=False)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(result.read_text())
+    assert out["node_state"] == "operational" and out["faults"] == []
+    if hil_path == "vm":                          # the claim: another CPU than the one SIL ran on
+        assert reference.cpu_model() != meta["cpu_model"], (reference.cpu_model(), meta["cpu_model"])
+    hil_tr, sil_tr = read_trace_csv(trace), read_trace_csv(ref_csv)
+    assert len(hil_tr) == 3000 and hil_tr.names == sil_tr.names
+    assert {"theta1", "theta2", "elbow_x", "elbow_y", "tip_x", "tip_y", "delta1_1", "tau1"} <= set(hil_tr.names)
+    assert trace_differences(hil_tr, sil_tr) == []
+    assert trace.read_bytes() == ref_csv.read_bytes()
+    assert out["metrics"] == meta["metrics"]
+    assert max(abs(hil_tr["theta1"])) > 40.0 and max(abs(hil_tr["theta2"])) > 80.0   # the move was made
