@@ -43,10 +43,17 @@ def frequency_equation(beta, mass_ratio, inertia_ratio):
 
     mass_ratio = M_L/(rho A L), inertia_ratio = J_L/(rho A L^3); zero at each beta_i.
     """
+    m, j = mass_ratio, inertia_ratio
+    if np.ndim(beta) == 0:                        # the root search's scalars: the same operations
+        b = float(beta)
+        s, c = fm.sincos(b)
+        sh, ch = fm.sinh(b), fm.cosh(b)
+        b3 = b * b * b
+        return ((1.0 + c * ch) - m * b * (s * ch - c * sh)
+                - j * b3 * (s * ch + c * sh) + m * j * (b3 * b) * (1.0 - c * ch))
     b = np.asarray(beta, dtype=float)
     s, c = fm.sincos_array(b)
     sh, ch = fm.sinh_array(b), fm.cosh_array(b)
-    m, j = mass_ratio, inertia_ratio
     b3 = b * b * b
     return ((1.0 + c * ch) - m * b * (s * ch - c * sh)
             - j * b3 * (s * ch + c * sh) + m * j * (b3 * b) * (1.0 - c * ch))

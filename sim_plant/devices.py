@@ -244,17 +244,11 @@ class Amplifier:
         self.loop_gain = float(velocity_loop_gain)
         self.tau_v = 1.0 / (2.0 * math.pi * velocity_input_bandwidth_hz)
         self.no_load_speed = float(no_load_speed)
-        self._exps = {}
+        self._exps = {}      # exponential factors of a tick, by (h, lag) / (mode, substeps, h, lag)
         self.reset()
 
     def _exp(self, a):
-        """fixedmath.exp(a) (the same bits on every CPU), kept: a tick's arguments repeat."""
-        v = self._exps.get(a)
-        if v is None:
-            if len(self._exps) > 256:
-                self._exps.clear()
-            v = self._exps[a] = fm.exp(a)
-        return v
+        return fm.exp(a)     # the same bits on every CPU (sim_plant.fixedmath), not libm's
 
     def reset(self):
         self.state = 0.0     # torque mode: joint torque (N m); velocity mode: filtered volts
@@ -278,7 +272,11 @@ class Amplifier:
         return self.target + (self.state - self.target) * self._exp(-s / tau)
 
     def end_tick(self, h):
-        self.state = self.state_at(h, self.lag())
+        T = self.lag()
+        f = self._exps.get((h, T))
+        if f is None:
+            f = self._exps[(h, T)] = fm.exp(-h / T)
+        self.state = self.target + (self.state - self.target) * f   # state_at(h, T), its factor kept
 
     def stage_values(self, substeps, h):
         """Amplifier states for the RK4 stages of each sub-step of this tick:
@@ -295,16 +293,19 @@ class Amplifier:
         T = self.lag()
         c = self.target
         d0 = self.state - c
-        out = []
+        key = (self.mode, substeps, h, T)
+        factors = self._exps.get(key)          # the exponentials of a tick repeat every tick: kept
         if self.mode != "torque":
-            for j in range(substeps):
-                s0 = j * h
-                out.append((c + d0 * self._exp(-s0 / T), c + d0 * self._exp(-(s0 + 0.5 * h) / T),
-                            c + d0 * self._exp(-(s0 + h) / T)))
-            return out
-        E = self._exp(-h / T)
+            if factors is None:
+                factors = self._exps[key] = [(fm.exp(-(j * h) / T), fm.exp(-(j * h + 0.5 * h) / T),
+                                              fm.exp(-(j * h + h) / T)) for j in range(substeps)]
+            return [(c + d0 * e0, c + d0 * em, c + d0 * e1) for e0, em, e1 in factors]
+        if factors is None:
+            factors = self._exps[key] = (fm.exp(-h / T), [fm.exp(-j * h / T) for j in range(substeps)])
+        E, decay = factors
+        out = []
         for j in range(substeps):
-            d = d0 * self._exp(-j * h / T)
+            d = d0 * decay[j]
             i0 = c * h + d * T * (1.0 - E)
             i1 = 0.5 * c * h * h + d * (h * T - T * T * (1.0 - E))
             g4 = c + d * E

@@ -36,7 +36,7 @@ __all__ = ["sincos", "sin", "cos", "exp", "sinh", "cosh", "dot", "matmul", "sinc
 
 
 # ---- constants, computed once from exact rational arithmetic (no libm) -----------------------
-def _pi(bits=1100):
+def _pi(bits=320):
     """pi as a Fraction to `bits` bits (Machin's formula in integers)."""
     one = 1 << (bits + 16)
 
@@ -58,16 +58,16 @@ def _leading(v, bits):
     return Fraction(math.floor(v * scale)) / scale
 
 
-_FIX = 1 << 1200                                 # fixed point of the table computations
+_FIX = 1 << 300                                  # fixed point of the table computations
 
 
 def _to_fix(v):
     return math.floor(v * _FIX)
 
 
-def _sin_cos_exact(a, terms=90):
+def _sin_cos_exact(a, terms=110):
     """(sin a, cos a) rounded once to doubles; a a Fraction with |a| < 7 (Taylor in
-    1200-bit fixed point: the error, < 2^-1100, never reaches a double's rounding)."""
+    300-bit fixed point: the error, < 2^-280, does not reach a double's rounding)."""
     x = _to_fix(a)
     s = c = 0
     p = _FIX
@@ -103,13 +103,15 @@ _P2 = _leading(_STEP - _P1, 30)
 SC_P1, SC_P2, SC_P3 = float(_P1), float(_P2), float(_STEP - _P1 - _P2)
 SC_INV = float(1 / _STEP)
 SC_REDUCE_MAX = 1.0e5                            # |k| < 2^20 below: k P1, k P2 exact; beyond: exact (Fractions), slow
-SC_SIN = tuple(_sin_cos_exact(_STEP * k)[0] for k in range(2 * _TABLE_N))
-SC_COS = tuple(_sin_cos_exact(_STEP * k)[1] for k in range(2 * _TABLE_N))
+_SC = [((0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0))[k // 16] if k % 16 == 0 else _sin_cos_exact(_STEP * k)
+       for k in range(2 * _TABLE_N)]                # multiples of pi/2 exact
+SC_SIN = tuple(v[0] for v in _SC)
+SC_COS = tuple(v[1] for v in _SC)
 # Taylor coefficients (-1)^k / (2k+1)! and (-1)^k / (2k)!, |r| <= pi/64: truncation < 1e-21
 S1, S2, S3, S4 = (float(Fraction((-1) ** k, math.factorial(2 * k + 1))) for k in range(1, 5))
 C1, C2, C3, C4, C5 = (float(Fraction((-1) ** k, math.factorial(2 * k))) for k in range(1, 6))
 
-_LN2 = Fraction(sum((1 << 1300) // (k << k) for k in range(1, 1300)), 1 << 1300)   # ln 2 = sum 1/(k 2^k)
+_LN2 = Fraction(sum((1 << 320) // (k << k) for k in range(1, 320)), 1 << 320)   # ln 2 = sum 1/(k 2^k)
 _EXP_N = 64                                      # exp table 2^(j/64)
 _ESTEP = _LN2 / _EXP_N
 _L1 = _leading(_ESTEP, 32)
@@ -118,6 +120,8 @@ EX_INV = float(1 / _ESTEP)
 EX_TABLE = tuple(_exp_exact(_ESTEP * j) for j in range(_EXP_N))
 # 1/n!, |r| <= ln2/128: truncation < 1e-21
 E2, E3, E4, E5 = (float(Fraction(1, math.factorial(n))) for n in range(2, 6))
+# 1/n! of sinh's series below |x| = 0.5 (truncation < 1e-22)
+H3, H5, H7, H9, H11, H13, H15, H17 = (float(Fraction(1, math.factorial(n))) for n in range(3, 18, 2))
 EX_MAX = 709.78                                  # exp overflows past about this
 EX_MIN = -745.2                                  # and is 0 below
 
@@ -198,11 +202,10 @@ def cos(x):
 
 
 def sinh(x):
-    """sinh x: Taylor below |x| = 0.5 (no cancellation), (e^x - e^-x)/2 above."""
+    """sinh x: Taylor below |x| = 0.5 (no cancellation), (e^x - e^-x)/2 above (within 3 ulp)."""
     if abs(x) < 0.5:
         z = x * x
-        return x + x * z * (1.0 / 6.0 + z * (1.0 / 120.0 + z * (1.0 / 5040.0 + z * (1.0 / 362880.0
-                                                                                    + z / 39916800.0))))
+        return x + x * z * (H3 + z * (H5 + z * (H7 + z * (H9 + z * (H11 + z * (H13 + z * (H15 + z * H17)))))))
     e = exp(x)
     return 0.5 * (e - 1.0 / e)
 

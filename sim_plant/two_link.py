@@ -417,7 +417,8 @@ class TwoLinkArm(Plant):
         self._setup_tables()
         # one right-hand side per step: written out entry by entry for one mode per link
         # (the default, 2.2x faster: _ScalarDynamics), the generic loops otherwise; both
-        # pure float, so a run gives the same bits wherever it runs (tests compare the two)
+        # pure float with sim_plant.fixedmath's sincos (not libm's, whose variant depends on the CPU),
+        # so a run gives the same bits wherever it runs (tests compare the two paths)
         if n == 1 and not self._generic_only:
             self._dyn = _ScalarDynamics(self)
         else:

@@ -2,6 +2,7 @@
 damping ratio, uncertainties) from the tip accelerations; table or JSON, spectrum PNG."""
 from flexarm.cli.oneshot import run_commands
 from flexarm.client.connect import add_connection_arguments
+from flexarm_protocol.cli import UsageError
 
 HELP = "identify the modes (frequency, damping, uncertainty) from one short joint pulse"
 
@@ -17,7 +18,14 @@ def add_arguments(parser):
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+def check_joint(joint):
+    """Joints are numbered from 1 (the papers' numbering): refused before the bus is opened."""
+    if joint < 1:
+        raise UsageError(f"--joint {joint}: joints are numbered from 1 (1 = shoulder, 2 = elbow)")
+
+
 def run(args):
+    check_joint(args.joint)
     tok = ["identify", "--joint", str(args.joint), "--png", args.png]
     if args.amplitude is not None:
         tok += ["--amplitude", str(args.amplitude)]

@@ -63,9 +63,11 @@ def run(command, mode=None, cwd=None, env=None, timeout_s=None, boot_timeout_s=9
     say = progress or (lambda _m: None)
     native_reason = None
     if mode in ("auto", "native"):
-        vcan, native_reason = hil_native.bring_up(CAN_CHANNEL)
+        # inside an environment already (a HIL test worker's own bus): that bus, else vcan0
+        channel = os.environ.get("FLEXARM_HIL_CAN") or CAN_CHANNEL
+        vcan, native_reason = hil_native.bring_up(channel)
         if vcan is not None:
-            say(f"hil: native vcan ({CAN_CHANNEL}{', created' if vcan.created else ', existing'})")
+            say(f"hil: native vcan ({channel}{', created' if vcan.created else ', existing'})")
             try:
                 status = hil_native.run_native(command, cwd=cwd, env=env, timeout_s=timeout_s,
                                                vcan=vcan, shell_mode=shell_mode)
