@@ -12,7 +12,7 @@ and numpy's own SIMD loops (AVX-512 sin/cos/exp) by its dispatch. The plant ther
 takes none of them on the path to a trajectory: this module's functions instead.
 
 Functions (scalars; the `*_array` forms map them over a numpy array):
-    sincos(x) -> (sin x, cos x), sin, cos, exp, sinh, cosh
+    sincos(x) -> (sin x, cos x), sin, cos, exp, sinh, cosh, atan2(y, x)
     dot(a, b)                  sum of the products, exactly rounded (fsum)
     matmul(a, b)               numpy arrays, every entry a dot()
     gauss_legendre(n)          nodes and weights on [-1, 1] (Newton on P_n)
@@ -31,7 +31,7 @@ from fractions import Fraction
 
 import numpy as np
 
-__all__ = ["sincos", "sin", "cos", "exp", "sinh", "cosh", "dot", "matmul", "sincos_array", "exp_array",
+__all__ = ["sincos", "sin", "cos", "exp", "sinh", "cosh", "atan2", "atan2_array", "dot", "matmul", "sincos_array", "exp_array",
            "sinh_array", "cosh_array", "gauss_legendre", "eigh_generalized", "COMPILED"]
 
 
@@ -126,11 +126,18 @@ EX_MAX = 709.78                                  # exp overflows past about this
 EX_MIN = -745.2                                  # and is 0 below
 
 
+_PI_LARGE = []                                   # pi to 1200 bits, made on first use
+
+
 def _sincos_large(x):
-    """x reduced exactly by pi/32 (Fractions), then the same polynomial as sincos()."""
+    """x reduced exactly by pi/32 (Fractions, pi to 1200 bits: |x| < 2^1024 leaves > 150
+    bits of the remainder), then the same polynomial as sincos()."""
+    if not _PI_LARGE:
+        _PI_LARGE.append(_pi(1200) / _TABLE_N)
+    step = _PI_LARGE[0]
     fx = Fraction(x)
-    k = math.floor(fx / _STEP + Fraction(1, 2))
-    r = float(fx - k * _STEP)
+    k = math.floor(fx / step + Fraction(1, 2))
+    r = float(fx - k * step)
     return _sincos_poly(r, k)
 
 
@@ -370,3 +377,62 @@ def eigh_generalized(k, m, sweeps=60):
         sign = -1.0 if col[pivot] < 0.0 else 1.0          # fixed sign: largest entry positive
         z[:, out_col] = [sign * c for c in col]
     return w2, z
+
+
+# ---- atan2 (the trace's endpoint angle) ------------------------------------------------------
+def _atan_exact(a, terms=400):
+    """atan(a) rounded once to a double, a a Fraction in [0, 1] (Euler's series in fixed point:
+    atan a = sum 2^2n (n!)^2 / (2n+1)! a^(2n+1) / (1 + a^2)^(n+1))."""
+    x = _to_fix(a)
+    q = x * x // _FIX                            # a^2
+    den = _FIX + q                               # 1 + a^2
+    term = x * _FIX // den                       # n = 0: a / (1 + a^2)
+    total = 0
+    for n in range(terms):
+        total += term
+        term = term * (2 * n + 2) * q // ((2 * n + 3) * den)
+        if term == 0:
+            break
+    return float(Fraction(total, _FIX))
+
+
+_AT_N = 32                                       # atan table at k/32, k = 0..32
+AT_TABLE = tuple(_atan_exact(Fraction(k, _AT_N)) for k in range(_AT_N + 1))
+AT_PI = float(PI_EXACT)
+AT_PI_2 = float(PI_EXACT / 2)
+# (-1)^k / (2k+1), |u| <= 1/64: truncation < 1e-22
+A3, A5, A7, A9 = (float(Fraction((-1) ** k, 2 * k + 1)) for k in range(1, 5))
+
+
+def _atan01(t):
+    """atan t for t in [0, 1]: atan(k/32) + atan((t - k/32) / (1 + t k/32))."""
+    k = math.floor(t * _AT_N + 0.5)
+    c = k / _AT_N
+    u = (t - c) / (1.0 + t * c)
+    z = u * u
+    return AT_TABLE[k] + (u + u * z * (A3 + z * (A5 + z * (A7 + z * A9))))
+
+
+def atan2(y, x):
+    """atan2(y, x) in [-pi, pi] as libm's for the quadrants and signed zeros, within 2 ulp of
+    it (tested); a nan or infinite argument goes to libm (exact special cases there)."""
+    if y != y or x != x or y in (math.inf, -math.inf) or x in (math.inf, -math.inf):
+        return math.atan2(y, x)
+    ay, ax = abs(y), abs(x)
+    if ax == 0.0 and ay == 0.0:
+        a = 0.0 if math.copysign(1.0, x) > 0 else AT_PI
+        return math.copysign(a, y)
+    if ay <= ax:
+        a = _atan01(ay / ax)                     # |angle from the x axis| <= pi/4
+    else:
+        a = AT_PI_2 - _atan01(ax / ay)
+    if x < 0.0 or (x == 0.0 and math.copysign(1.0, x) < 0):
+        a = AT_PI - a
+    return -a if (y < 0.0 or (y == 0.0 and math.copysign(1.0, y) < 0)) else a
+
+
+def atan2_array(y, x):
+    """atan2 entry by entry of two numpy arrays (broadcast)."""
+    y, x = np.broadcast_arrays(np.asarray(y, dtype=float), np.asarray(x, dtype=float))
+    return np.array([atan2(float(a), float(b)) for a, b in zip(y.ravel(), x.ravel())],
+                    dtype=float).reshape(y.shape)

@@ -50,6 +50,8 @@ import math
 
 import numpy as np
 
+from sim_plant import fixedmath
+
 SETTLE_BAND_DEG = 1.0
 RESIDUAL_WINDOW_S = 1.0
 
@@ -84,7 +86,9 @@ def desired(trace, joint=0):
 def endpoint_target_deg(meta):
     a, b = meta["target_rad"]
     l1, l2 = meta["lengths"]
-    return math.degrees(math.atan2(l1 * math.sin(a) + l2 * math.sin(a + b), l1 * math.cos(a) + l2 * math.cos(a + b)))
+    # the plant's sin/cos/atan2 (sim_plant.fixedmath), not libm's: the same bits on every CPU
+    (sa, ca), (sab, cab) = fixedmath.sincos(a), fixedmath.sincos(a + b)
+    return math.degrees(fixedmath.atan2(l1 * sa + l2 * sab, l1 * ca + l2 * cab))
 
 
 def two_link_metrics(trace):

@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from sim_plant import fixedmath
+
 DEG = 180.0 / math.pi
 
 
@@ -129,7 +131,8 @@ class TraceRecorder:
                 cols.append((c, "m"))
                 data[c] = by[c]
             cols.append(("endpoint", "deg"))
-            data["endpoint"] = np.degrees(np.arctan2(by["tip_y"], by["tip_x"]))
+            # the plant's atan2 (sim_plant.fixedmath), not libm's: the same bits on every CPU
+            data["endpoint"] = np.degrees(fixedmath.atan2_array(by["tip_y"], by["tip_x"]))
             for c in pcols:
                 if c.startswith("delta"):
                     cols.append((c, "m/s" if c.endswith("_dot") else "m"))

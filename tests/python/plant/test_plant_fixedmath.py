@@ -43,6 +43,32 @@ def test_the_compiled_twin_is_built_and_gives_the_pythons_bits():
     assert fm.exp(math.inf) == fm._py_exp(math.inf) == math.inf and fm.exp(-math.inf) == 0.0
 
 
+def test_tables_are_the_correctly_rounded_values():
+    """sin/cos(k pi/32) and 2^(j/64) as the module computes them (300-bit fixed point) equal
+    the same computed to 1500 bits, rounded once: correctly rounded."""
+    from fractions import Fraction
+    one = 1 << 1500
+
+    def series(a, signs, terms=170):
+        x, acc, p = math.floor(a * one), [0, 0], one
+        for n in range(terms):
+            which, sign = signs[n % len(signs)]
+            if which is not None:
+                acc[which] += sign * p
+            p = p * x // (one * (n + 1))
+        return [float(Fraction(v, one)) for v in acc]
+    pi = fm._pi(1500)
+    for k in range(64):
+        if k % 16:
+            c, s = series(pi * k / 32, [(0, 1), (1, 1), (0, -1), (1, -1)])
+            assert (fm.SC_SIN[k], fm.SC_COS[k]) == (s, c), k
+    assert (fm.SC_SIN[16], fm.SC_COS[16], fm.SC_SIN[32], fm.SC_COS[32]) == (1.0, 0.0, 0.0, -1.0)
+    ln2 = Fraction(sum(one // (k << k) for k in range(1, 1500)), one)
+    for j in range(64):
+        assert fm.EX_TABLE[j] == series(ln2 * j / 64, [(0, 1)])[0], j
+    assert float(pi) == math.pi and float(ln2) == math.log(2.0)
+
+
 def test_accuracy_against_libm():
     rng = random.Random(3)
     worst_s = worst_c = worst_e = worst_h = 0.0
@@ -58,6 +84,16 @@ def test_accuracy_against_libm():
     # libm is within about 0.5 ulp of the exact value: these within 2.5 of it
     assert worst_s <= 2.0 and worst_c <= 2.0 and worst_e <= 1.0 and worst_h <= 4.0, (worst_s, worst_c, worst_e,
                                                                                        worst_h)
+    worst_a = 0.0
+    for _ in range(50000):
+        y, x = rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0)
+        worst_a = max(worst_a, ulps(fm.atan2(y, x), math.atan2(y, x)))
+    assert worst_a <= 2.0, worst_a
+    for y, x in ((0.0, 0.0), (-0.0, 0.0), (0.0, -0.0), (-0.0, -0.0), (1.0, 0.0), (-1.0, -0.0), (0.0, -1.0),
+                 (-0.0, -1.0), (1e-300, 1.0), (1.0, 1e-300), (-1.0, -1.0), (math.inf, 1.0), (math.nan, 1.0)):
+        e, a = math.atan2(y, x), fm.atan2(y, x)
+        assert (math.isnan(e) and math.isnan(a)) or (a == e and math.copysign(1, a) == math.copysign(1, e)), (y, x)
+    assert np.array_equal(fm.atan2_array([1.0, -2.0], [0.5, 3.0]), [fm.atan2(1.0, 0.5), fm.atan2(-2.0, 3.0)])
     assert fm.sincos(1e300) == pytest.approx((math.sin(1e300), math.cos(1e300)), abs=1e-15)   # exact reduction
     assert fm.exp(710.0) == math.inf and fm.exp(-746.0) == 0.0 and fm.exp(0.0) == 1.0
 
@@ -142,7 +178,8 @@ def test_plant_trajectory_is_the_same_bits_whatever_the_cpu_features_pick():
 
 def test_sil_trace_is_the_same_bytes_with_other_kernels(tmp_path):
     """`flexarm sim` of the HY 5.2 composite move (1 s) in this process and in a process with
-    every variant at once: the trace CSVs are equal byte for byte."""
+    every variant at once: the trace CSVs are equal byte for byte (the endpoint column too:
+    the trace's atan2 is fixedmath's)."""
     import flexarm_cli
     scenario = ["--plant", "two_link", "--controller", "composite", "--move", "45,90", "--duration", "1"]
     here, there = tmp_path / "here.csv", tmp_path / "there.csv"
