@@ -30,6 +30,10 @@ from flexarm.sil.wiring import FirmwareEnd, PlantEnd, Wiring
 
 FW_BINARY = hil_kernel.repo_root() / "build" / "host" / "flexarm-fw"
 STOP_GRACE_S = 10.0
+# a plant node with --trace writes its whole true-state trace on SIGTERM: thousands of rows of
+# floats, which under TCG on a loaded host took longer than STOP_GRACE_S (a 3 s run's log was
+# cut at tick 2213 by the SIGKILL)
+TRACE_STOP_GRACE_S = 600.0
 # Joints each plant model serves; the node is told (node.joints) before it is declared live.
 PLANT_JOINTS = {"one_link": 1, "two_link": 2, "nbs_link": 2}
 
@@ -85,6 +89,7 @@ class _ProcessEnd:
     what = "process"
     proc = None
     log = None
+    grace_s = STOP_GRACE_S
 
     def _spawn(self, wiring, argv):
         self.log = wiring.log_path(self.role)
@@ -114,7 +119,7 @@ class _ProcessEnd:
             except ProcessLookupError:
                 pass
         try:
-            self.proc.wait(timeout=STOP_GRACE_S)
+            self.proc.wait(timeout=self.grace_s)
         except subprocess.TimeoutExpired:
             try:
                 os.killpg(self.proc.pid, signal.SIGKILL)
@@ -149,6 +154,8 @@ class PlantProcess(_ProcessEnd, PlantEnd):
         self.model = model
         self.config = list(config)
         self.trace = trace
+        if trace:
+            self.grace_s = TRACE_STOP_GRACE_S
 
     def start(self, wiring, deadline):
         argv = [sys.executable, "-m", "sim_plant.cli", "run", "--model", self.model,
