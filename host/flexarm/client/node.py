@@ -15,7 +15,9 @@
 
         c.wait_idle(); c.set_mode(0, "pd")       # at rest: waits until no joint moves
 
-Every request blocks until the node answers or `timeout` (s, wall time) passes. What the
+Every request blocks until the node answers or `timeout` s pass: wall time, and while the
+node's SYNC frames come (one a tick), also `timeout` s of its time (TICK_HZ SYNCs since the
+request; _AnswerWait), so a slow lockstep node's answers are waited for. What the
 node sends by itself (the heartbeat every node.hb_period_ms ticks, CAN_STATUS every 1000
 ticks) and what it does in its ticks (a trace that fills, an upload, a move) is waited for
 in the node's time, counted in its ticks (diag.ticks): a lockstep node runs as fast as its
@@ -103,6 +105,37 @@ class NodeDeadline:
         return max(0.0, self._next_check - time.monotonic())
 
 
+class _AnswerWait:
+    """The wait for one answer: `seconds` of wall time, then, while the node's SYNC frames
+    keep coming (one a tick), until `seconds` of the node's time (TICK_HZ SYNCs) have passed
+    since the request: a real-time node has passed both together, a lockstep node slower
+    than real time (the HIL VM) gets its ticks. No SYNC for `seconds` of wall time: over."""
+
+    def __init__(self, client, seconds):
+        self.client, self.seconds = client, float(seconds)
+        self.start_syncs = self.last_syncs = client.syncs
+        now = time.monotonic()
+        self.end, self.last_change = now + self.seconds, now
+        self.ticks = round(self.seconds * TICK_HZ)
+
+    def left_s(self):
+        now = time.monotonic()
+        if now < self.end:
+            return self.end - now
+        syncs = self.client.syncs
+        if syncs != self.last_syncs:
+            self.last_syncs, self.last_change = syncs, now
+        if syncs == self.start_syncs or syncs - self.start_syncs >= self.ticks:
+            return 0.0                                  # no tick seen, or the node's time is up too
+        if now - self.last_change >= max(self.seconds, WAIT_SLICE_S):
+            return 0.0                                  # the ticks stopped
+        return WAIT_SLICE_S
+
+    def node_time_note(self):
+        n = self.client.syncs - self.start_syncs
+        return f", {n} node ticks" if n else ""
+
+
 @dataclass
 class NodeInfo:
     node_id: int
@@ -124,7 +157,11 @@ class Client:
         ids = {n: protocol.can_id(n, node_id) for n in ("PARAM_RSP", "CMD_RSP", "TRACE_DATA", "HEARTBEAT",
                                                          "CAN_STATUS")}
         self._ids = {v: k for k, v in ids.items()}
-        filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids.values()]
+        # SYNC: the node's tick (the firmware sends one a tick): an answer is waited for in the
+        # node's time while SYNCs come (a lockstep node may run far slower than real time)
+        self._sync_id = protocol.can_id("SYNC", node_id)
+        self.syncs = 0
+        filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in (*ids.values(), self._sync_id)]
         self._own_bus = bus is None
         if bus is not None:
             self.bus = bus
@@ -165,6 +202,9 @@ class Client:
     def _on_frame(self, msg):
         """One received frame (the notifier's thread): answers, heartbeat, trace data."""
         if msg.is_extended_id or msg.is_error_frame:
+            return
+        if msg.arbitration_id == self._sync_id:
+            self.syncs += 1
             return
         kind = self._ids.get(msg.arbitration_id)
         if kind is None:
@@ -223,13 +263,14 @@ class Client:
         seq = self._next_seq()
         fid, data = protocol.encode(name, {**signals, "Seq": seq}, node_id=self.node_id)
         q = self._answers[answer]
+        t = self.timeout if timeout is None else timeout
+        wait = _AnswerWait(self, t)
         self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
-        end = time.monotonic() + (self.timeout if timeout is None else timeout)
         while True:
-            left = end - time.monotonic()
+            left = wait.left_s()
             if left <= 0:
                 raise NodeTimeout(f"{what}: node {self.node_id} not answering (no answer within "
-                                  f"{self.timeout if timeout is None else timeout} s)")
+                                  f"{t} s{wait.node_time_note()})")
             r = self._get(q, left)
             if r is not None and r["Seq"] == seq and all(r[k] == signals[k] for k in echo):
                 if r["Status"] != 0:
@@ -252,14 +293,15 @@ class Client:
     def discover(self, timeout=None):
         """Identify the node: schema CRC must match this host's parameter table."""
         t = self.timeout if timeout is None else timeout
-        end = time.monotonic() + t
+        wait = _AnswerWait(self, t)      # the node's time while its SYNCs come (as each request)
         while True:  # the node may still be starting: ask again until the timeout
             try:
                 crc = self._param("identify", what="identify", timeout=min(0.5, t)) & 0xFFFFFFFF
                 break
             except NodeTimeout:
-                if time.monotonic() >= end:
-                    raise NodeAbsent(f"discover: no node {self.node_id} answered within {t} s") from None
+                if wait.left_s() <= 0:
+                    raise NodeAbsent(f"discover: no node {self.node_id} answered within {t} s"
+                                     f"{wait.node_time_note()}") from None
         if crc != prm.SCHEMA_CRC:
             raise NodeError(f"identify: node schema 0x{crc:08X} != host 0x{prm.SCHEMA_CRC:08X}", 1)
         version = self.get("node.protocol_version")

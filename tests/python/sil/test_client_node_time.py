@@ -72,3 +72,43 @@ def test_trace_wait_and_upload_in_the_node_time(slow_rig):
         assert rec["samples"] == 200 and ticks == list(range(ticks[0], ticks[0] + 200))
         c.move(0, 0.01, duration_s=0.2)
         assert not any(c.wait_idle(timeout=0.5)["moving"])     # 200 ticks of motion: ~4 s
+
+
+def test_an_answer_is_waited_for_in_the_node_time_while_its_syncs_come():
+    """_AnswerWait (every request, discover): past the wall timeout the wait goes on while
+    the node's SYNCs come, until `timeout` s of its ticks (TICK_HZ SYNCs) have passed; with
+    no SYNC at all, or once they stop, it ends. A fake client, SYNCs counted by a thread at
+    a tenth of real time (100 a second); asserted on the SYNC counts, not on wall time."""
+    import threading
+
+    from flexarm.client.node import _AnswerWait
+    from flexarm_protocol.generated import TICK_HZ
+
+    class Fake:
+        syncs = 0
+
+    def run_until_over(client, seconds, ticker):
+        wait = _AnswerWait(client, seconds)
+        stop = threading.Event()
+        th = threading.Thread(target=ticker, args=(client, stop), daemon=True)
+        th.start()
+        while wait.left_s() > 0:
+            time.sleep(0.01)
+        stop.set()
+        th.join()
+        return client.syncs - wait.start_syncs
+
+    def slow(client, stop):
+        while not stop.is_set():
+            client.syncs += 1
+            time.sleep(0.01)
+
+    def stalls(client, stop):
+        for _ in range(20):
+            client.syncs += 1
+            time.sleep(0.01)
+        stop.wait()
+
+    assert run_until_over(Fake(), 0.2, slow) >= round(0.2 * TICK_HZ)      # the node's 0.2 s: 200 ticks
+    assert run_until_over(Fake(), 0.2, lambda c, stop: stop.wait()) == 0   # a silent bus: wall time
+    assert run_until_over(Fake(), 0.2, stalls) == 20                       # the ticks stopped
