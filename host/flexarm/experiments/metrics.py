@@ -50,8 +50,6 @@ import math
 
 import numpy as np
 
-from sim_plant import fixedmath
-
 SETTLE_BAND_DEG = 1.0
 RESIDUAL_WINDOW_S = 1.0
 
@@ -87,6 +85,7 @@ def endpoint_target_deg(meta):
     a, b = meta["target_rad"]
     l1, l2 = meta["lengths"]
     # the plant's sin/cos/atan2 (sim_plant.fixedmath), not libm's: the same bits on every CPU
+    from sim_plant import fixedmath
     (sa, ca), (sab, cab) = fixedmath.sincos(a), fixedmath.sincos(a + b)
     return math.degrees(fixedmath.atan2(l1 * sa + l2 * sab, l1 * ca + l2 * cab))
 

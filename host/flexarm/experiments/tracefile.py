@@ -15,8 +15,6 @@ import math
 
 import numpy as np
 
-from sim_plant import fixedmath
-
 DEG = 180.0 / math.pi
 
 
@@ -132,6 +130,7 @@ class TraceRecorder:
                 data[c] = by[c]
             cols.append(("endpoint", "deg"))
             # the plant's atan2 (sim_plant.fixedmath), not libm's: the same bits on every CPU
+            from sim_plant import fixedmath
             data["endpoint"] = np.degrees(fixedmath.atan2_array(by["tip_y"], by["tip_x"]))
             for c in pcols:
                 if c.startswith("delta"):
