@@ -129,7 +129,9 @@ class TraceRecorder:
                 cols.append((c, "m"))
                 data[c] = by[c]
             cols.append(("endpoint", "deg"))
-            data["endpoint"] = np.degrees(np.arctan2(by["tip_y"], by["tip_x"]))
+            # the plant's atan2 (sim_plant.fixedmath), not libm's: the same bits on every CPU
+            from sim_plant import fixedmath
+            data["endpoint"] = np.degrees(fixedmath.atan2_array(by["tip_y"], by["tip_x"]))
             for c in pcols:
                 if c.startswith("delta"):
                     cols.append((c, "m/s" if c.endswith("_dot") else "m"))
