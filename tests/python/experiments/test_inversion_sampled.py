@@ -43,7 +43,8 @@ def test_diagnosis_at_the_papers_point():
     d = dls_eta.diagnosis()
     assert abs(d["gamma"] - 0.019) < 5e-4
     cont = np.array(d["continuous_loop"])
-    real, osc = cont[cont[:, 1] == 0], cont[cont[:, 1] != 0]
+    # the PD's double pole comes out of eig split by rounding (|Im| ~ 50 sqrt(eps)): real below 1e-3
+    real, osc = cont[np.abs(cont[:, 1]) < 1e-3], cont[np.abs(cont[:, 1]) >= 1e-3]
     assert len(real) == 2 and np.abs(real[:, 0] + 50).max() < 1e-3      # the output PD: s^2 + kv s + kp
     assert len(osc) == 4 and np.abs(osc[:, 0]).max() < 1e-6             # F = 0: undamped sink
     assert sorted(round(v) for v in d["zero_dynamics_hz"]) == [3, 79]
