@@ -6,7 +6,7 @@ TEST_TIERS  += test-hil
 BENCH_PARTS += bench-hil
 
 WITH_VCAN        := tools/with-vcan
-HIL_TEST_TIMEOUT ?= 2400
+HIL_TEST_TIMEOUT ?= 4200
 # pytest-xdist workers, each on its own vcan bus (tests/hil/conftest.py), in a VM of as many
 # vCPUs (TCG: a host thread each); 1 runs the tier in one process. The host's cores, at most 2.
 HIL_WORKERS      ?= $(if $(filter 1,$(NPROC)),1,2)

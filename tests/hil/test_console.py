@@ -110,7 +110,9 @@ def test_autotune_matches_plant_modes_over_elbow_angles(node, tmp_path):
     table is written and saved, the before/after runs plotted."""
     import math
     png = tmp_path / "autotune.png"
-    r = flexarm("autotune", "--channel", node.channel, "--elbows", "90,135,180", "--png", str(png), "--json")
+    # three identifications, moves and a verify at 30-45 lockstep ticks per second: a guard, not a speed check
+    r = flexarm("autotune", "--channel", node.channel, "--elbows", "90,135,180", "--png", str(png), "--json",
+                timeout=2400)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["saved"] and png.read_bytes()[:4] == b"\x89PNG"
