@@ -69,9 +69,11 @@ class FwProcess:
                 self.kill()
 
 
-def wait_answer(c, fw, timeout=30.0, try_s=0.05):
+def wait_answer(c, fw, timeout=30.0, try_s=1.0):
     """Poll the node with short requests until it answers (a fresh process takes a few
-    tens of ms to open its socket and load its storage); returns diag.saves."""
+    tens of ms to open its socket and load its storage); returns diag.saves. try_s is in the
+    node's time too (the client's answer wait counts SYNC tick indices, and a real-time node
+    under TCG skips tens of indices a tick): 1 s, not the 50 ms that never let one answer in."""
     end = time.monotonic() + timeout
     saved_timeout = c.timeout
     c.timeout = try_s
