@@ -16,8 +16,8 @@
         c.wait_idle(); c.set_mode(0, "pd")       # at rest: waits until no joint moves
 
 Every request blocks until the node answers or `timeout` s pass: wall time, and while the
-node's SYNC frames come (one a tick), also `timeout` s of its time (TICK_HZ SYNCs since the
-request; _AnswerWait), so a slow lockstep node's answers are waited for. What the
+node's heartbeats come, also `timeout` s of its time (HEARTBEAT.Tick since the request;
+_AnswerWait), so a slow lockstep node's answers are waited for. What the
 node sends by itself (the heartbeat every node.hb_period_ms ticks, CAN_STATUS every 1000
 ticks) and what it does in its ticks (a trace that fills, an upload, a move) is waited for
 in the node's time, counted in its ticks (diag.ticks): a lockstep node runs as fast as its
@@ -105,34 +105,54 @@ class NodeDeadline:
         return max(0.0, self._next_check - time.monotonic())
 
 
+HB_TICK_MASK = 0xFFFFFF   # HEARTBEAT.Tick: the node's tick counter, 24 bits (ms)
+
+
 class _AnswerWait:
-    """The wait for one answer: `seconds` of wall time, then, while the node's SYNC frames
-    keep coming (one a tick), until `seconds` of the node's time (TICK_HZ SYNCs) have passed
-    since the request: a real-time node has passed both together, a lockstep node slower
-    than real time (the HIL VM) gets its ticks. No SYNC for `seconds` of wall time: over."""
+    """The wait for one answer: `seconds` of wall time, then, while the node's heartbeats
+    keep coming, until `seconds` of the node's time have passed (HEARTBEAT.Tick, counted from
+    the first heartbeat after the request): a real-time node has passed both together, a
+    lockstep node slower than real time (the HIL VM) gets its ticks. The heartbeats stopped
+    (none for `seconds` nor for 1.5 of their last interval) or none ever seen: over.
+    Heartbeats, not the node's SYNCs: a client reading 1000 SYNCs a second in Python falls
+    behind under emulation and its socket drops frames, the answers among them."""
 
     def __init__(self, client, seconds):
         self.client, self.seconds = client, float(seconds)
-        self.start_syncs = self.last_syncs = client.syncs
+        self.start_count = self.last_count = client.heartbeats
+        self.first_tick = None
         now = time.monotonic()
         self.end, self.last_change = now + self.seconds, now
         self.ticks = round(self.seconds * TICK_HZ)
 
+    def elapsed_ticks(self):
+        """The node's ticks from the first heartbeat after the request to the newest one."""
+        if self.first_tick is None:
+            return 0
+        return (self.client.heartbeat_tick - self.first_tick) & HB_TICK_MASK
+
+    def _look(self, now):
+        count = self.client.heartbeats
+        if count != self.last_count:
+            if self.first_tick is None:
+                self.first_tick = self.client.heartbeat_tick_first_after(self.start_count)
+            self.last_count, self.last_change = count, now
+
     def left_s(self):
         now = time.monotonic()
+        self._look(now)
         if now < self.end:
             return self.end - now
-        syncs = self.client.syncs
-        if syncs != self.last_syncs:
-            self.last_syncs, self.last_change = syncs, now
-        if syncs == self.start_syncs or syncs - self.start_syncs >= self.ticks:
-            return 0.0                                  # no tick seen, or the node's time is up too
-        if now - self.last_change >= max(self.seconds, WAIT_SLICE_S):
-            return 0.0                                  # the ticks stopped
+        if self.elapsed_ticks() >= self.ticks:
+            return 0.0                                  # the node's time is up too
+        interval = self.client.heartbeat_interval_s
+        stall = max(self.seconds, 1.5 * interval if interval else 0.0)
+        if now - self.last_change >= stall:
+            return 0.0                                  # no heartbeat (or they stopped)
         return WAIT_SLICE_S
 
     def node_time_note(self):
-        n = self.client.syncs - self.start_syncs
+        n = self.elapsed_ticks()
         return f", {n} node ticks" if n else ""
 
 
@@ -157,11 +177,7 @@ class Client:
         ids = {n: protocol.can_id(n, node_id) for n in ("PARAM_RSP", "CMD_RSP", "TRACE_DATA", "HEARTBEAT",
                                                          "CAN_STATUS")}
         self._ids = {v: k for k, v in ids.items()}
-        # SYNC: the node's tick (the firmware sends one a tick): an answer is waited for in the
-        # node's time while SYNCs come (a lockstep node may run far slower than real time)
-        self._sync_id = protocol.can_id("SYNC", node_id)
-        self.syncs = 0
-        filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in (*ids.values(), self._sync_id)]
+        filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids.values()]
         self._own_bus = bus is None
         if bus is not None:
             self.bus = bus
@@ -178,6 +194,10 @@ class Client:
         self._trace = queue.Queue()
         self.heartbeat = None        # decoded signals of the newest heartbeat
         self.heartbeat_time = None
+        self.heartbeats = 0            # heartbeats received (answers are waited for in their ticks)
+        self.heartbeat_tick = 0        # HEARTBEAT.Tick of the newest (24 bits, ms)
+        self.heartbeat_interval_s = None   # wall seconds between the newest two
+        self._hb_ticks = {}            # heartbeat number -> its Tick, the last few (_AnswerWait)
         self._hb_event = threading.Event()
         self.can_status_values = None  # decoded signals of the newest CAN_STATUS
         self.can_status_time = None
@@ -203,9 +223,6 @@ class Client:
         """One received frame (the notifier's thread): answers, heartbeat, trace data."""
         if msg.is_extended_id or msg.is_error_frame:
             return
-        if msg.arbitration_id == self._sync_id:
-            self.syncs += 1
-            return
         kind = self._ids.get(msg.arbitration_id)
         if kind is None:
             return
@@ -216,8 +233,16 @@ class Client:
             return
         self.bus_error = None
         if kind == "HEARTBEAT":
-            self.heartbeat = values
-            self.heartbeat_time = time.monotonic()
+            now = time.monotonic()
+            if self.heartbeat_time is not None:
+                self.heartbeat_interval_s = now - self.heartbeat_time
+            self.heartbeat, self.heartbeat_time = values, now
+            n = self.heartbeats + 1
+            with self._lock:
+                self._hb_ticks[n] = values["Tick"]
+                self._hb_ticks.pop(n - 64, None)
+            self.heartbeat_tick = values["Tick"]
+            self.heartbeats = n                      # last: a waiter that sees n sees its Tick
             self._hb_event.set()
         elif kind == "CAN_STATUS":
             self.can_status_values = values
@@ -250,6 +275,13 @@ class Client:
             return q.get(timeout=max(0.0, min(left, WAIT_SLICE_S)))
         except queue.Empty:
             return None
+
+    def heartbeat_tick_first_after(self, count):
+        """HEARTBEAT.Tick of heartbeat number count + 1 (the first after a wait began with
+        `count` received); the oldest kept if that one is gone."""
+        with self._lock:
+            kept = self._hb_ticks.get(count + 1)
+            return kept if kept is not None else self._hb_ticks[min(self._hb_ticks)]
 
     def _next_seq(self):
         with self._lock:
@@ -293,7 +325,7 @@ class Client:
     def discover(self, timeout=None):
         """Identify the node: schema CRC must match this host's parameter table."""
         t = self.timeout if timeout is None else timeout
-        wait = _AnswerWait(self, t)      # the node's time while its SYNCs come (as each request)
+        wait = _AnswerWait(self, t)      # the node's time while its heartbeats come (as each request)
         while True:  # the node may still be starting: ask again until the timeout
             try:
                 crc = self._param("identify", what="identify", timeout=min(0.5, t)) & 0xFFFFFFFF

@@ -74,18 +74,29 @@ def test_trace_wait_and_upload_in_the_node_time(slow_rig):
         assert not any(c.wait_idle(timeout=0.5)["moving"])     # 200 ticks of motion: ~4 s
 
 
-def test_an_answer_is_waited_for_in_the_node_time_while_its_syncs_come():
+def test_an_answer_is_waited_for_in_the_node_time_while_its_heartbeats_come():
     """_AnswerWait (every request, discover): past the wall timeout the wait goes on while
-    the node's SYNCs come, until `timeout` s of its ticks (TICK_HZ SYNCs) have passed; with
-    no SYNC at all, or once they stop, it ends. A fake client, SYNCs counted by a thread at
-    a tenth of real time (100 a second); asserted on the SYNC counts, not on wall time."""
+    the node's heartbeats come, until `timeout` s of its ticks (HEARTBEAT.Tick) have passed;
+    with no heartbeat at all, or once they stop, it ends. A fake client fed by a thread: a
+    heartbeat every 10 ticks, one every 0.01 s (a tenth of real time); asserted on the
+    ticks counted, not on wall time."""
     import threading
 
-    from flexarm.client.node import _AnswerWait
+    from flexarm.client.node import Client, _AnswerWait
     from flexarm_protocol.generated import TICK_HZ
 
     class Fake:
-        syncs = 0
+        heartbeat_tick_first_after = Client.heartbeat_tick_first_after
+
+        def __init__(self):
+            self.heartbeats, self.heartbeat_tick, self.heartbeat_interval_s = 0, 0xFFFFF0, None
+            self._hb_ticks, self._lock = {}, threading.Lock()
+
+        def beat(self):
+            tick = (self.heartbeat_tick + 10) & 0xFFFFFF      # wraps at 2^24 in the first run
+            self._hb_ticks[self.heartbeats + 1] = tick
+            self.heartbeat_tick, self.heartbeat_interval_s = tick, 0.01
+            self.heartbeats += 1
 
     def run_until_over(client, seconds, ticker):
         wait = _AnswerWait(client, seconds)
@@ -96,19 +107,19 @@ def test_an_answer_is_waited_for_in_the_node_time_while_its_syncs_come():
             time.sleep(0.01)
         stop.set()
         th.join()
-        return client.syncs - wait.start_syncs
+        return wait.elapsed_ticks()
 
     def slow(client, stop):
         while not stop.is_set():
-            client.syncs += 1
+            client.beat()
             time.sleep(0.01)
 
     def stalls(client, stop):
         for _ in range(20):
-            client.syncs += 1
+            client.beat()
             time.sleep(0.01)
         stop.wait()
 
-    assert run_until_over(Fake(), 0.2, slow) >= round(0.2 * TICK_HZ)      # the node's 0.2 s: 200 ticks
-    assert run_until_over(Fake(), 0.2, lambda c, stop: stop.wait()) == 0   # a silent bus: wall time
-    assert run_until_over(Fake(), 0.2, stalls) == 20                       # the ticks stopped
+    assert run_until_over(Fake(), 0.2, slow) >= round(0.2 * TICK_HZ)     # the node's 0.2 s: 200 ticks
+    assert run_until_over(Fake(), 0.2, lambda c, stop: stop.wait()) == 0  # a silent bus: wall time
+    assert run_until_over(Fake(), 0.2, stalls) == 190                     # the beats stopped (20th - 1st)
