@@ -81,7 +81,8 @@ static void cf_sincos(int32_t a, int32_t *s, int32_t *c)
 {
     const int32_t half_pi = 210828714; /* pi/2, Q27 */
     int32_t k = (a >= 0 ? a + half_pi / 2 : a - half_pi / 2) / half_pi;
-    int32_t r = fx_sat32(((int64_t)a - (int64_t)k * half_pi) << 3); /* Q30, |r| <= pi/4 */
+    /* Q27 to Q30 as a product: a left shift of a negative value is undefined in C99 */
+    int32_t r = fx_sat32(((int64_t)a - (int64_t)k * half_pi) * 8); /* |r| <= pi/4 */
     int32_t r2 = (int32_t)cf_round((int64_t)r * r, 30u);
     /* Horner in Q30 on the coefficients 1/k! (Q30): sin r = r (1 + r^2 (-1/6 + r^2 (1/120 + ...))) */
     int32_t t = 2959;                                                      /* 1/9! */
