@@ -77,7 +77,7 @@ REFUSED = {"dls5": [("eta_2.0ft", "one_link", "inversion_cl", "90", {**HI_RES, "
 # The papers' figures (None: stated qualitatively only).
 PAPER = {
     "hy52": {"feedback": {"settling_time_s": 2.5, "undershoot_deg": 16.0},
-             "shaped": {"undershoot_deg": "very little", "residual_pp_deg": "residual vibration"},
+             "shaped": {"undershoot_deg": "very little", "residual_pp_deg": "vibration remains"},
              "composite": {"settling_time_s": 1.5, "undershoot_deg": 5.0}},
     "hy42": {"per_link": {"residual_pp_deg": "2.5 Hz vibration remains (Fig. 5)"},
              "coupled": {"residual_pp_deg": "vibrationless (Fig. 6)"}},

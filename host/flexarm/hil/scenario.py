@@ -62,7 +62,7 @@ def run_scenario(args, progress=None):
                 last_tick = client.status(fresh=True, timeout=60.0)["tick"]
                 plan.drain(client)
                 if progress:
-                    progress(f"hil: tick {max(0, last_tick - first)}/{plan.ticks}")
+                    progress(f"hil: tick {min(plan.ticks, max(0, last_tick - first))}/{plan.ticks}")   # the last heartbeat may be past the end
             wall = time.monotonic() - t_run
             reference = plan.reference(client)
             final = client.status(fresh=True, timeout=60.0)
