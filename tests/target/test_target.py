@@ -209,6 +209,22 @@ def test_cost_measured_every_tick(replays, name):
     assert ins.min() > 0 and np.all(ins % INSNS_PER_COUNT == 0)
 
 
+@pytest.mark.parametrize("name", list(recordings.CONTROLLERS))
+def test_controller_ticks_within_the_budget(replays, name):
+    """The budget make bench-target reports (bench_target.BUDGET), enforced in this tier: the
+    worst controller step of each recorded run on the M4. For the composite and the scheduled
+    two-link runs also the tick their moves start in, with the move requests handled in it."""
+    from bench_target import BUDGET
+    rp = replays[name]
+    step = rp.instructions()
+    assert int(step.max()) <= BUDGET, f"{name}: {int(step.max())} instructions at tick {int(np.argmax(step))}"
+    if name in ("two_link_composite", "two_link_scheduled"):
+        k = recordings.COMPOSITE_MOVE_TICK
+        req = rp.request_instructions()
+        assert req[k] > 0, f"{name}: no request measured at the move's tick {k}"
+        assert int(req[k] + step[k]) <= BUDGET, f"{name}: move start tick {k}: {int(req[k])} + {int(step[k])}"
+
+
 def test_parameter_writes_at_rest_fit_in_half_a_tick(replays):
     """The one-link node's start-up writes (node.joints, amp.type.j1) reconfigure the
     controller in the tick where they arrive. Blocks whose parameters did not change are

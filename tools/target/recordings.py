@@ -259,6 +259,9 @@ def _inversion_ctl_words(model):
             + raw["dk_delta_dot"] + [raw["dk_tau"], raw["amp_pole"]])
 
 
+COMPOSITE_MOVE_TICK = 100   # the tick both joints' moves start in the composite/scheduled replays
+
+
 def two_link_composite_inputs(ticks=3500, scheduled=False):
     """Composite control of the two-link arm (Hillsley-Yurkovich 5.2): upper arm 45 deg,
     forearm 90 deg, two-impulse shaper for 1.07 Hz / 0.11 and 2.33 Hz / 0.065, then
@@ -279,8 +282,8 @@ def two_link_composite_inputs(ticks=3500, scheduled=False):
         fb = (q(kp, 16), q(ka, 20), 8, q(7.0, 16))
         joints += _ctl_joint(0, q(10.0 * vpv[j], 24), pd_kp=q(kp, 16), fb=fb,
                              slew=(0, 2, TWO_LINK_MODES), mode=CTL_MODE["composite"])
-    moves = [(100, 0, q(math.radians(45), 27), 1000, CTL_PROFILE["vpulse"]),
-             (100, 1, q(math.radians(90), 27), 1000, CTL_PROFILE["vpulse"])]
+    moves = [(COMPOSITE_MOVE_TICK, 0, q(math.radians(45), 27), 1000, CTL_PROFILE["vpulse"]),
+             (COMPOSITE_MOVE_TICK, 1, q(math.radians(90), 27), 1000, CTL_PROFILE["vpulse"])]
     cfg = [2, 0] + joints + [0] * 48 + [len(moves)]   # no inversion: its 48 words (scen_ctl.h) zero
     for m in moves:
         cfg += list(m)
