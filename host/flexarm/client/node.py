@@ -108,14 +108,20 @@ class NodeDeadline:
 HB_TICK_MASK = 0xFFFFFF   # HEARTBEAT.Tick: the node's tick counter, 24 bits (ms)
 
 
+FIRST_HEARTBEAT_WAIT_S = 5.0   # past the wall timeout, how long a first heartbeat is waited for
+
+
 class _AnswerWait:
     """The wait for one answer: `seconds` of wall time, then, while the node's heartbeats
-    keep coming, until `seconds` of the node's time have passed (HEARTBEAT.Tick, counted from
-    the first heartbeat after the request): a real-time node has passed both together, a
-    lockstep node slower than real time (the HIL VM) gets its ticks. The heartbeats stopped
-    (none for `seconds` nor for 1.5 of their last interval) or none ever seen: over.
-    Heartbeats, not the node's SYNCs: a client reading 1000 SYNCs a second in Python falls
-    behind under emulation and its socket drops frames, the answers among them."""
+    keep coming, until `seconds` of the node's time have passed: HEARTBEAT.Tick counted from
+    the first heartbeat after the request, and as many ticks run (heartbeats received times
+    their period: a real-time node starved of CPU skips ticks, and their heartbeats, while its
+    counter follows real time). A real-time node has passed both with the wall time, a
+    lockstep node slower than real time (the HIL VM) gets its ticks. Over when the heartbeats
+    stopped (none for `seconds` nor for 3 of their last interval; none at all for
+    FIRST_HEARTBEAT_WAIT_S). Heartbeats, not the node's SYNCs: a client reading 1000 SYNCs a
+    second in Python falls behind under emulation and its socket drops frames, the answers
+    among them."""
 
     def __init__(self, client, seconds):
         self.client, self.seconds = client, float(seconds)
@@ -131,6 +137,10 @@ class _AnswerWait:
             return 0
         return (self.client.heartbeat_tick - self.first_tick) & HB_TICK_MASK
 
+    def run_ticks(self):
+        """Ticks the node ran since the request: heartbeats received times their period."""
+        return (self.client.heartbeats - self.start_count) * (self.client.heartbeat_period_ticks or 0)
+
     def _look(self, now):
         count = self.client.heartbeats
         if count != self.last_count:
@@ -143,10 +153,10 @@ class _AnswerWait:
         self._look(now)
         if now < self.end:
             return self.end - now
-        if self.elapsed_ticks() >= self.ticks:
+        if self.elapsed_ticks() >= self.ticks and self.run_ticks() >= self.ticks:
             return 0.0                                  # the node's time is up too
         interval = self.client.heartbeat_interval_s
-        stall = max(self.seconds, 1.5 * interval if interval else 0.0)
+        stall = max(self.seconds, 3.0 * interval if interval else FIRST_HEARTBEAT_WAIT_S)
         if now - self.last_change >= stall:
             return 0.0                                  # no heartbeat (or they stopped)
         return WAIT_SLICE_S
@@ -197,6 +207,7 @@ class Client:
         self.heartbeats = 0            # heartbeats received (answers are waited for in their ticks)
         self.heartbeat_tick = 0        # HEARTBEAT.Tick of the newest (24 bits, ms)
         self.heartbeat_interval_s = None   # wall seconds between the newest two
+        self.heartbeat_period_ticks = None  # the smallest Tick step between two of them
         self._hb_ticks = {}            # heartbeat number -> its Tick, the last few (_AnswerWait)
         self._hb_event = threading.Event()
         self.can_status_values = None  # decoded signals of the newest CAN_STATUS
@@ -241,6 +252,10 @@ class Client:
             with self._lock:
                 self._hb_ticks[n] = values["Tick"]
                 self._hb_ticks.pop(n - 64, None)
+            if n > 1:
+                step = (values["Tick"] - self.heartbeat_tick) & HB_TICK_MASK
+                if step and (self.heartbeat_period_ticks is None or step < self.heartbeat_period_ticks):
+                    self.heartbeat_period_ticks = step
             self.heartbeat_tick = values["Tick"]
             self.heartbeats = n                      # last: a waiter that sees n sees its Tick
             self._hb_event.set()

@@ -76,10 +76,12 @@ def test_trace_wait_and_upload_in_the_node_time(slow_rig):
 
 def test_an_answer_is_waited_for_in_the_node_time_while_its_heartbeats_come():
     """_AnswerWait (every request, discover): past the wall timeout the wait goes on while
-    the node's heartbeats come, until `timeout` s of its ticks (HEARTBEAT.Tick) have passed;
-    with no heartbeat at all, or once they stop, it ends. A fake client fed by a thread: a
-    heartbeat every 10 ticks, one every 0.01 s (a tenth of real time); asserted on the
-    ticks counted, not on wall time."""
+    the node's heartbeats come, until `timeout` s of its ticks (HEARTBEAT.Tick) have passed
+    and as many ticks ran (heartbeats times their period); with no heartbeat at all, or once
+    they stop, it ends. A fake client fed by a thread: a heartbeat every 10 ticks, one every
+    0.01 s (a tenth of real time); a starved real-time node whose counter jumps 50 ticks a
+    heartbeat (4 of 5 heartbeat ticks skipped); asserted on the ticks counted, not on wall
+    time."""
     import threading
 
     from flexarm.client.node import Client, _AnswerWait
@@ -90,10 +92,11 @@ def test_an_answer_is_waited_for_in_the_node_time_while_its_heartbeats_come():
 
         def __init__(self):
             self.heartbeats, self.heartbeat_tick, self.heartbeat_interval_s = 0, 0xFFFFF0, None
+            self.heartbeat_period_ticks = 10
             self._hb_ticks, self._lock = {}, threading.Lock()
 
-        def beat(self):
-            tick = (self.heartbeat_tick + 10) & 0xFFFFFF      # wraps at 2^24 in the first run
+        def beat(self, step=10):
+            tick = (self.heartbeat_tick + step) & 0xFFFFFF    # wraps at 2^24 in the first run
             self._hb_ticks[self.heartbeats + 1] = tick
             self.heartbeat_tick, self.heartbeat_interval_s = tick, 0.01
             self.heartbeats += 1
@@ -114,6 +117,11 @@ def test_an_answer_is_waited_for_in_the_node_time_while_its_heartbeats_come():
             client.beat()
             time.sleep(0.01)
 
+    def skips(client, stop):
+        while not stop.is_set():
+            client.beat(50)
+            time.sleep(0.01)
+
     def stalls(client, stop):
         for _ in range(20):
             client.beat()
@@ -121,5 +129,6 @@ def test_an_answer_is_waited_for_in_the_node_time_while_its_heartbeats_come():
         stop.wait()
 
     assert run_until_over(Fake(), 0.2, slow) >= round(0.2 * TICK_HZ)     # the node's 0.2 s: 200 ticks
+    assert run_until_over(Fake(), 0.2, skips) >= 4 * round(0.2 * TICK_HZ)  # 200 ticks run: ~950 counted
     assert run_until_over(Fake(), 0.2, lambda c, stop: stop.wait()) == 0  # a silent bus: wall time
     assert run_until_over(Fake(), 0.2, stalls) == 190                     # the beats stopped (20th - 1st)
